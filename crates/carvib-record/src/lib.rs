@@ -6,6 +6,13 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+mod foxglove;
+pub mod proto;
+mod reader;
+mod wav;
+
+pub use wav::{export_wav, WavExport};
+
 /// A scalar time series written as its own topic (e.g. `/accel/body_front_right`).
 #[derive(Debug, Clone)]
 pub struct ScalarChannel {
@@ -82,34 +89,281 @@ pub enum RecordError {
 
 pub type Result<T> = std::result::Result<T, RecordError>;
 
+/// Topic of the `foxglove.FrameTransforms` messages.
+pub const TF_TOPIC: &str = "/tf";
+/// Topic of the `foxglove.SceneUpdate` that draws the vehicle.
+pub const SCENE_TOPIC: &str = "/vehicle/scene";
+/// The scene is re-published every this many ns of log time (so a seek anywhere finds one close by).
+pub const SCENE_REPUBLISH_NS: u64 = 10_000_000_000;
+/// Target uncompressed chunk size [bytes]: bounds the writer's memory and the seek granularity.
+pub const CHUNK_SIZE: u64 = 1 << 20;
+
+/// The name a recording has while it is being written: `<path>.partial`.
+pub fn partial_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(".partial");
+    PathBuf::from(s)
+}
+
+type McapWriter = mcap::Writer<std::io::BufWriter<std::fs::File>>;
+
 /// Streams a recording to `<path>.partial` and renames it to `path` in [`RecordingWriter::finish`].
+///
+/// Dropping the writer without calling `finish` leaves the unfinished `<path>.partial` on disk
+/// (no summary, no footer: readers reject it) and never creates `path`.
 pub struct RecordingWriter {
-    _private: (),
+    mcap: Option<McapWriter>,
+    path: PathBuf,
+    partial: PathBuf,
+    overwrite: bool,
+    scalar_ids: Vec<u16>,
+    frames: Vec<String>,
+    tf_id: Option<u16>,
+    scene_id: Option<u16>,
+    shapes: Vec<Shape>,
+    last_t: Option<u64>,
+    last_scalar_t: Option<u64>,
+    last_frame_t: Option<u64>,
+    next_scene_t: Option<u64>,
+    seq: u32,
 }
 
 impl RecordingWriter {
     /// Create a writer. Fails with [`RecordError::Exists`] if `path` exists and `overwrite` is false.
     pub fn create(path: &Path, setup: &RecordingSetup, overwrite: bool) -> Result<Self> {
-        let _ = (path, setup, overwrite);
-        todo!("carvib-record: writer")
+        validate_setup(setup)?;
+        if path.exists() && !overwrite {
+            return Err(RecordError::Exists { path: path.to_owned() });
+        }
+        if path.is_dir() {
+            return Err(RecordError::Io { path: path.to_owned(), message: "is a directory".into() });
+        }
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "cannot create directory", e))?;
+        }
+        let partial = partial_path(path);
+        // A stale `.partial` from an interrupted run is replaced.
+        let file = std::fs::File::create(&partial).map_err(|e| io_err(&partial, "cannot create", e))?;
+        let opts = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(CHUNK_SIZE))
+            .compression_threads(0)
+            .library(format!("carvib-record {}", env!("CARGO_PKG_VERSION")))
+            // 16 bytes per message, uncompressed, would be bigger than the compressed data
+            // itself for 1-2 kHz scalar channels; chunk indexes (time range per chunk) and
+            // statistics are written, which is what Foxglove and the readers seek with.
+            .emit_message_indexes(false);
+        let mut w = RecordingWriter {
+            mcap: None,
+            path: path.to_owned(),
+            partial: partial.clone(),
+            overwrite,
+            scalar_ids: Vec::new(),
+            frames: setup.frames.iter().map(|f| f.id.clone()).collect(),
+            tf_id: None,
+            scene_id: None,
+            shapes: setup.shapes.clone(),
+            last_t: None,
+            last_scalar_t: None,
+            last_frame_t: None,
+            next_scene_t: None,
+            seq: 0,
+        };
+        let mut m = opts
+            .create(std::io::BufWriter::with_capacity(1 << 16, file))
+            .map_err(|e| w.mcap_err(e))?;
+        (|| -> mcap::McapResult<()> {
+            for (name, map) in &setup.metadata {
+                m.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: map.clone() })?;
+            }
+            for a in &setup.attachments {
+                m.attach(&mcap::Attachment {
+                    log_time: 0,
+                    create_time: 0,
+                    name: a.name.clone(),
+                    media_type: a.media_type.clone(),
+                    data: std::borrow::Cow::Borrowed(&a.data),
+                })?;
+            }
+            if !setup.scalars.is_empty() {
+                let sid = m.add_schema(proto::SCALAR_SCHEMA_NAME, "protobuf", &proto::scalar_descriptor_set())?;
+                for s in &setup.scalars {
+                    let meta = BTreeMap::from([
+                        ("unit".to_string(), s.unit.clone()),
+                        ("description".to_string(), s.description.clone()),
+                    ]);
+                    w.scalar_ids.push(m.add_channel(sid, &s.topic, "protobuf", &meta)?);
+                }
+            }
+            if !setup.frames.is_empty() {
+                let sid = m.add_schema(foxglove::FRAME_TRANSFORMS, "jsonschema", &foxglove::frame_transforms_schema())?;
+                w.tf_id = Some(m.add_channel(sid, TF_TOPIC, "json", &BTreeMap::new())?);
+            }
+            if !setup.shapes.is_empty() {
+                let sid = m.add_schema(foxglove::SCENE_UPDATE, "jsonschema", &foxglove::scene_update_schema())?;
+                w.scene_id = Some(m.add_channel(sid, SCENE_TOPIC, "json", &BTreeMap::new())?);
+            }
+            Ok(())
+        })()
+        .map_err(|e| w.mcap_err(e))?;
+        w.mcap = Some(m);
+        Ok(w)
     }
 
     /// One sample of every scalar channel, in the order of `setup.scalars`; `t_ns` monotonic.
     pub fn write_scalars(&mut self, t_ns: u64, values: &[f64]) -> Result<()> {
-        let _ = (t_ns, values);
-        todo!()
+        if values.len() != self.scalar_ids.len() {
+            return Err(RecordError::Usage(format!(
+                "write_scalars: got {} values for {} scalar channels",
+                values.len(),
+                self.scalar_ids.len()
+            )));
+        }
+        self.check_time(t_ns, self.last_scalar_t, "write_scalars")?;
+        self.maybe_scene(t_ns)?;
+        for i in 0..values.len() {
+            let data = proto::encode_scalar(values[i]);
+            self.write_msg(self.scalar_ids[i], t_ns, &data)?;
+        }
+        self.last_scalar_t = Some(t_ns);
+        self.last_t = Some(t_ns);
+        Ok(())
     }
 
     /// One pose per frame of `setup.frames`, in order (already magnified by the caller).
     pub fn write_frames(&mut self, t_ns: u64, poses: &[FramePose]) -> Result<()> {
-        let _ = (t_ns, poses);
-        todo!()
+        let Some(tf_id) = self.tf_id else {
+            return Err(RecordError::Usage("write_frames: the recording setup has no frames".into()));
+        };
+        if poses.len() != self.frames.len() {
+            return Err(RecordError::Usage(format!(
+                "write_frames: got {} poses for {} frames",
+                poses.len(),
+                self.frames.len()
+            )));
+        }
+        if let Some((f, _)) = self.frames.iter().zip(poses).find(|(_, p)| {
+            !(p.translation.iter().chain(&p.rotation).all(|v| v.is_finite()))
+        }) {
+            return Err(RecordError::Usage(format!("write_frames: non-finite pose of frame `{f}` at t = {t_ns} ns")));
+        }
+        self.check_time(t_ns, self.last_frame_t, "write_frames")?;
+        self.maybe_scene(t_ns)?;
+        let data = foxglove::frame_transforms(t_ns, &self.frames, poses);
+        self.write_msg(tf_id, t_ns, &data)?;
+        self.last_frame_t = Some(t_ns);
+        self.last_t = Some(t_ns);
+        Ok(())
     }
 
     /// Write summary/index, flush, rename `<path>.partial` -> `path`. Returns the final path.
-    pub fn finish(self) -> Result<PathBuf> {
-        todo!()
+    pub fn finish(mut self) -> Result<PathBuf> {
+        let mut m = self.mcap.take().expect("writer present until finish");
+        m.finish().map_err(|e| self.mcap_err(e))?;
+        let buf = m.into_inner();
+        let file = buf.into_inner().map_err(|e| io_err(&self.partial, "cannot write", e.into_error()))?;
+        file.sync_all().map_err(|e| io_err(&self.partial, "cannot sync", e))?;
+        drop(file);
+        if !self.overwrite && self.path.exists() {
+            // Appeared while we were recording: keep both, say where the new one is.
+            return Err(RecordError::Io {
+                path: self.path.clone(),
+                message: format!(
+                    "appeared during the run and overwrite is off; the finished recording is left at {}",
+                    self.partial.display()
+                ),
+            });
+        }
+        std::fs::rename(&self.partial, &self.path).map_err(|e| io_err(&self.path, "cannot rename the .partial file to", e))?;
+        Ok(self.path.clone())
     }
+
+    /// The final path (`<path>`, which exists only after [`finish`](Self::finish)).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The file being written (`<path>.partial`).
+    pub fn partial_path(&self) -> &Path {
+        &self.partial
+    }
+
+    fn check_time(&self, t_ns: u64, last_same: Option<u64>, what: &str) -> Result<()> {
+        if let Some(last) = self.last_t.filter(|&l| t_ns < l) {
+            return Err(RecordError::Usage(format!(
+                "{what}: time {t_ns} ns is before the previous message at {last} ns (log time must not decrease)"
+            )));
+        }
+        if let Some(last) = last_same.filter(|&l| t_ns <= l) {
+            return Err(RecordError::Usage(format!(
+                "{what}: time {t_ns} ns is not after the previous {what} at {last} ns"
+            )));
+        }
+        Ok(())
+    }
+
+    fn maybe_scene(&mut self, t_ns: u64) -> Result<()> {
+        let Some(id) = self.scene_id else { return Ok(()) };
+        if self.next_scene_t.is_some_and(|n| t_ns < n) {
+            return Ok(());
+        }
+        let data = foxglove::scene_update(t_ns, &self.shapes);
+        self.write_msg(id, t_ns, &data)?;
+        self.next_scene_t = Some(t_ns.saturating_add(SCENE_REPUBLISH_NS));
+        Ok(())
+    }
+
+    fn write_msg(&mut self, channel_id: u16, t_ns: u64, data: &[u8]) -> Result<()> {
+        let header = mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: t_ns, publish_time: t_ns };
+        self.seq = self.seq.wrapping_add(1);
+        let m = self.mcap.as_mut().expect("writer present until finish");
+        m.write_to_known_channel(&header, data).map_err(|e| RecordError::Io {
+            path: self.partial.clone(),
+            message: format!("write failed: {e}"),
+        })
+    }
+
+    fn mcap_err(&self, e: mcap::McapError) -> RecordError {
+        RecordError::Io { path: self.partial.clone(), message: format!("MCAP write failed: {e}") }
+    }
+}
+
+impl Drop for RecordingWriter {
+    fn drop(&mut self) {
+        // Not finished: flush what we have but write no summary/footer (mcap's own Drop would
+        // finish the file), so the `.partial` stays recognisably unfinished. Never renamed.
+        if let Some(m) = self.mcap.take() {
+            let _ = m.into_inner().into_inner();
+        }
+    }
+}
+
+fn validate_setup(setup: &RecordingSetup) -> Result<()> {
+    let mut seen = std::collections::BTreeSet::new();
+    for s in &setup.scalars {
+        if !s.topic.starts_with('/') || s.topic.len() < 2 {
+            return Err(RecordError::Usage(format!("scalar topic `{}` must start with `/`", s.topic)));
+        }
+        if s.topic == TF_TOPIC || s.topic == SCENE_TOPIC || !seen.insert(s.topic.as_str()) {
+            return Err(RecordError::Usage(format!("scalar topic `{}` is used twice or reserved", s.topic)));
+        }
+    }
+    let mut frames = std::collections::BTreeSet::new();
+    for f in &setup.frames {
+        if f.id.is_empty() || f.id == "world" || !frames.insert(f.id.as_str()) {
+            return Err(RecordError::Usage(format!("frame id `{}` is empty, `world` or used twice", f.id)));
+        }
+    }
+    for s in &setup.shapes {
+        if !frames.contains(s.frame.as_str()) {
+            return Err(RecordError::Usage(format!("shape on unknown frame `{}`", s.frame)));
+        }
+    }
+    Ok(())
+}
+
+pub(crate) fn io_err(path: &Path, what: &str, e: std::io::Error) -> RecordError {
+    RecordError::Io { path: path.to_owned(), message: format!("{what}: {e}") }
 }
 
 /// One scalar channel read back.
@@ -134,8 +388,11 @@ impl Recording {
     }
 }
 
-/// Read scalar channels (all, or only `topics`) and metadata.
+/// Read scalar channels (all, or only `topics`, in that order) and metadata.
+///
+/// Scalar channels are those with the `carvib.Scalar` schema; `times` are seconds from the
+/// first message of the recording (any topic). Fails with [`RecordError::Format`] naming the
+/// file for a non-MCAP, truncated or unfinished (`.partial`) file.
 pub fn read_recording(path: &Path, topics: Option<&[&str]>) -> Result<Recording> {
-    let _ = (path, topics);
-    todo!()
+    reader::read(path, topics)
 }

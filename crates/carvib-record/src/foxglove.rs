@@ -1,0 +1,150 @@
+//! Foxglove well-known schemas `foxglove.FrameTransforms` and `foxglove.SceneUpdate`,
+//! JSON-encoded (`jsonschema` schema encoding, `json` message encoding).
+//!
+//! Foxglove recognises these types by schema *name*; the schema *data* is a JSON Schema that
+//! describes the subset of fields carvib writes (written here, not copied from Foxglove).
+
+use serde_json::{json, Value};
+
+use crate::{FramePose, Shape, ShapeKind};
+
+pub const FRAME_TRANSFORMS: &str = "foxglove.FrameTransforms";
+pub const SCENE_UPDATE: &str = "foxglove.SceneUpdate";
+
+fn time_schema() -> Value {
+    json!({"type": "object", "title": "time",
+           "properties": {"sec": {"type": "integer", "minimum": 0},
+                          "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999u32}}})
+}
+fn vec3_schema(title: &str) -> Value {
+    json!({"type": "object", "title": title,
+           "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}})
+}
+fn quat_schema() -> Value {
+    json!({"type": "object", "title": "foxglove.Quaternion",
+           "properties": {"x": {"type": "number"}, "y": {"type": "number"},
+                          "z": {"type": "number"}, "w": {"type": "number"}}})
+}
+fn pose_schema() -> Value {
+    json!({"type": "object", "title": "foxglove.Pose",
+           "properties": {"position": vec3_schema("foxglove.Vector3"), "orientation": quat_schema()}})
+}
+fn color_schema() -> Value {
+    json!({"type": "object", "title": "foxglove.Color",
+           "properties": {"r": {"type": "number"}, "g": {"type": "number"},
+                          "b": {"type": "number"}, "a": {"type": "number"}}})
+}
+
+/// JSON Schema of `foxglove.FrameTransforms` (fields written by carvib).
+pub fn frame_transforms_schema() -> Vec<u8> {
+    let s = json!({
+        "title": FRAME_TRANSFORMS,
+        "description": "Poses of the carvib body frames in `world` (x rearward, y right, z up; m)",
+        "type": "object",
+        "properties": {"transforms": {"type": "array", "items": {
+            "title": "foxglove.FrameTransform", "type": "object",
+            "properties": {
+                "timestamp": time_schema(),
+                "parent_frame_id": {"type": "string"},
+                "child_frame_id": {"type": "string"},
+                "translation": vec3_schema("foxglove.Vector3"),
+                "rotation": quat_schema()}}}}
+    });
+    serde_json::to_vec(&s).expect("static schema")
+}
+
+/// JSON Schema of `foxglove.SceneUpdate` (fields written by carvib).
+pub fn scene_update_schema() -> Vec<u8> {
+    let cube = json!({"title": "foxglove.CubePrimitive", "type": "object",
+        "properties": {"pose": pose_schema(), "size": vec3_schema("foxglove.Vector3"), "color": color_schema()}});
+    let cylinder = json!({"title": "foxglove.CylinderPrimitive", "type": "object",
+        "properties": {"pose": pose_schema(), "size": vec3_schema("foxglove.Vector3"),
+                       "bottom_scale": {"type": "number"}, "top_scale": {"type": "number"},
+                       "color": color_schema()}});
+    let empty = json!({"type": "array", "maxItems": 0});
+    let s = json!({
+        "title": SCENE_UPDATE,
+        "description": "The vehicle's shapes, each locked to the frame it moves with",
+        "type": "object",
+        "properties": {
+            "deletions": empty.clone(),
+            "entities": {"type": "array", "items": {
+                "title": "foxglove.SceneEntity", "type": "object",
+                "properties": {
+                    "timestamp": time_schema(),
+                    "frame_id": {"type": "string"},
+                    "id": {"type": "string"},
+                    "lifetime": {"type": "object", "title": "duration",
+                                 "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+                    "frame_locked": {"type": "boolean"},
+                    "metadata": empty.clone(),
+                    "arrows": empty.clone(), "spheres": empty.clone(), "lines": empty.clone(),
+                    "triangles": empty.clone(), "texts": empty.clone(), "models": empty.clone(),
+                    "cubes": {"type": "array", "items": cube},
+                    "cylinders": {"type": "array", "items": cylinder}}}}}
+    });
+    serde_json::to_vec(&s).expect("static schema")
+}
+
+fn time(t_ns: u64) -> Value {
+    json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000})
+}
+
+pub fn frame_transforms(t_ns: u64, frames: &[String], poses: &[FramePose]) -> Vec<u8> {
+    let ts = time(t_ns);
+    let transforms: Vec<Value> = frames
+        .iter()
+        .zip(poses)
+        .map(|(id, p)| {
+            let [x, y, z] = p.translation;
+            let [qx, qy, qz, qw] = p.rotation;
+            json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": id,
+                   "translation": {"x": x, "y": y, "z": z},
+                   "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})
+        })
+        .collect();
+    serde_json::to_vec(&json!({ "transforms": transforms })).expect("json")
+}
+
+/// Rotation taking a Foxglove cylinder's axis (its local z) onto the frame's y axis:
+/// -90 degrees about x.
+const Z_TO_Y: [f64; 4] = [-std::f64::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f64::consts::FRAC_1_SQRT_2];
+
+/// One entity per frame that has shapes (entity id = frame id), frame-locked, infinite lifetime.
+pub fn scene_update(t_ns: u64, shapes: &[Shape]) -> Vec<u8> {
+    let mut frames: Vec<&str> = Vec::new();
+    for s in shapes {
+        if !frames.contains(&s.frame.as_str()) {
+            frames.push(&s.frame);
+        }
+    }
+    let ts = time(t_ns);
+    let entities: Vec<Value> = frames
+        .iter()
+        .map(|frame| {
+            let (mut cubes, mut cylinders) = (Vec::new(), Vec::new());
+            for s in shapes.iter().filter(|s| s.frame == *frame) {
+                let [r, g, b, a] = s.color;
+                let color = json!({"r": r, "g": g, "b": b, "a": a});
+                let position = json!({"x": s.offset[0], "y": s.offset[1], "z": s.offset[2]});
+                match s.kind {
+                    ShapeKind::Cuboid { size } => cubes.push(json!({
+                        "pose": {"position": position, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                        "size": {"x": size[0], "y": size[1], "z": size[2]},
+                        "color": color})),
+                    ShapeKind::Cylinder { diameter, width } => cylinders.push(json!({
+                        "pose": {"position": position,
+                                 "orientation": {"x": Z_TO_Y[0], "y": Z_TO_Y[1], "z": Z_TO_Y[2], "w": Z_TO_Y[3]}},
+                        "size": {"x": diameter, "y": diameter, "z": width},
+                        "bottom_scale": 1.0, "top_scale": 1.0,
+                        "color": color})),
+                }
+            }
+            json!({"timestamp": ts, "frame_id": frame, "id": frame,
+                   "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+                   "arrows": [], "cubes": cubes, "spheres": [], "cylinders": cylinders,
+                   "lines": [], "triangles": [], "texts": [], "models": []})
+        })
+        .collect();
+    serde_json::to_vec(&json!({"deletions": [], "entities": entities})).expect("json")
+}
