@@ -1,14 +1,156 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
+//! carvib-signal: excitation signals, FRF estimation (H1/H2/Hv/coherence by Welch averaging,
+//! stepped sine), resonance identification and modal-parameter fitting, FRF file formats.
+//!
+//! Conventions used throughout (see `docs/signal.md`):
+//! * time of sample `n` is `n / fs` (signals start at t = 0);
+//! * cross spectra are `Gxy = E[conj(X)·Y]` (scipy `csd(x, y)`, MATLAB `cpsd`), so
+//!   `H1 = Gxy / Gxx`, `H2 = Gyy / Gyx`, coherence `|Gxy|² / (Gxx·Gyy)`;
+//! * spectral densities are one-sided, in unit²/Hz (scipy `scaling='density'`);
+//! * complex amplitudes of sines: `y(t) = Re(A·e^{iωt})`, i.e. `A = a − i·b` for
+//!   `y = a·cos ωt + b·sin ωt`.
+
+pub mod excitation;
+pub mod io;
+pub mod modal;
+pub mod spectral;
+pub mod stepped;
+
+pub use rustfft::num_complex::Complex64;
+
+pub use excitation::{
+    band_limited_noise, swept_sine, NoiseOptions, NoiseStream, SineStep, SteppedSineSchedule,
+    SweepKind, Duration,
+};
+pub use io::{read_frf_json, write_frf_csv, write_frf_json, ResonanceTable};
+pub use modal::{
+    find_peaks, fit_modes, mac, mac_matrix, FrfKind, ModalFitOptions, Mode, Peak, PeakKind,
+    PeakOptions,
+};
+pub use spectral::{
+    cross_spectra, nperseg_for_resolution, welch_frf, CrossSpectra, Detrend, Estimator,
+    SegmentRule, WelchOptions, Window,
+};
+pub use stepped::{sine_fit, stepped_sine_frf, SineFit, SteppedSineOptions, SteppedSineResult, StepQuality};
+
+/// Errors of this crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("invalid argument: {0}")]
+    Invalid(String),
+    #[error("signal too short: {0}")]
+    TooShort(String),
+    #[error("I/O error: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("JSON error: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("numerical failure: {0}")]
+    Numerical(String),
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+pub type Result<T> = std::result::Result<T, Error>;
 
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
+/// A set of FRFs sharing one input (reference) channel. Serializes to the FRF JSON format
+/// (`{"channels":[...], "estimator":..., "resolution_hz":..., "averages":..., ...}`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FrfSet {
+    /// One entry per output channel.
+    pub channels: Vec<FrfChannel>,
+    /// "H1", "H2", "Hv" or "stepped_sine".
+    pub estimator: String,
+    /// Frequency resolution in Hz (fs/nperseg for Welch; the step for stepped sine).
+    pub resolution_hz: f64,
+    /// Number of averaged segments (Welch) or measured periods of the shortest step (stepped sine: 1 per step).
+    pub averages: usize,
+    /// Sampling rate of the time data, Hz.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample_rate_hz: Option<f64>,
+    /// Welch segment length in samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nperseg: Option<usize>,
+    /// Welch overlap in samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noverlap: Option<usize>,
+    /// Window name ("hann", "hamming", "rectangular").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<String>,
+    /// Detrend applied per segment ("none", "constant").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detrend: Option<String>,
+    /// Input (reference) channel name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_name: Option<String>,
+    /// Input unit (e.g. "N").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_unit: Option<String>,
+    /// One-sided input auto-spectral density Gxx (unit²/Hz), on the frequencies of the channels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gxx: Option<Vec<f64>>,
+}
+
+/// One FRF channel: output/input at each frequency.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FrfChannel {
+    pub name: String,
+    /// Unit of the FRF (e.g. "(m/s²)/N").
+    pub unit: String,
+    pub frequency_hz: Vec<f64>,
+    pub re: Vec<f64>,
+    pub im: Vec<f64>,
+    /// Ordinary coherence (Welch); `null`/absent where it does not apply (stepped sine).
+    #[serde(default)]
+    pub coherence: Option<Vec<f64>>,
+    /// One-sided output auto-spectral density Gyy (Welch only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyy: Option<Vec<f64>>,
+}
+
+impl FrfChannel {
+    /// Build from complex values.
+    pub fn from_complex(name: &str, unit: &str, frequency_hz: Vec<f64>, h: &[Complex64]) -> Self {
+        FrfChannel {
+            name: name.to_string(),
+            unit: unit.to_string(),
+            frequency_hz,
+            re: h.iter().map(|c| c.re).collect(),
+            im: h.iter().map(|c| c.im).collect(),
+            coherence: None,
+            gyy: None,
+        }
+    }
+    /// Complex FRF values.
+    pub fn values(&self) -> Vec<Complex64> {
+        self.re.iter().zip(&self.im).map(|(&r, &i)| Complex64::new(r, i)).collect()
+    }
+    /// |H|.
+    pub fn magnitude(&self) -> Vec<f64> {
+        self.re.iter().zip(&self.im).map(|(r, i)| r.hypot(*i)).collect()
+    }
+    /// Phase in degrees, (−180, 180].
+    pub fn phase_deg(&self) -> Vec<f64> {
+        self.re.iter().zip(&self.im).map(|(r, i)| i.atan2(*r).to_degrees()).collect()
+    }
+}
+
+impl FrfSet {
+    /// Set channel names and units (slices may be shorter than the channel count; the rest
+    /// keep their defaults "ch0", "ch1", ... and "").
+    pub fn with_labels(mut self, names: &[&str], units: &[&str]) -> Self {
+        for (c, n) in self.channels.iter_mut().zip(names) {
+            c.name = n.to_string();
+        }
+        for (c, u) in self.channels.iter_mut().zip(units) {
+            c.unit = u.to_string();
+        }
+        self
+    }
+    /// Set the input channel name/unit.
+    pub fn with_input(mut self, name: &str, unit: &str) -> Self {
+        self.input_name = Some(name.to_string());
+        self.input_unit = Some(unit.to_string());
+        self
+    }
+    /// Channel by name.
+    pub fn channel(&self, name: &str) -> Option<&FrfChannel> {
+        self.channels.iter().find(|c| c.name == name)
     }
 }

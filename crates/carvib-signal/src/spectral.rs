@@ -1,0 +1,358 @@
+//! Welch-averaged auto/cross spectra and FRF estimators (H1, H2, Hv, coherence).
+//!
+//! Matches `scipy.signal.csd/welch/coherence` with `scaling='density'`,
+//! `return_onesided=True`, `average='mean'`, periodic windows (`get_window(name, nperseg)`),
+//! segments starting at `k·(nperseg − noverlap)` and the incomplete tail dropped
+//! (scipy's default `boundary=None, padded=False` behaviour of `csd`/`welch`).
+
+use crate::{Complex64, Error, FrfChannel, FrfSet, Result};
+use realfft::RealFftPlanner;
+
+/// Data window applied to every segment. Periodic (DFT-even) versions, as scipy's
+/// `get_window` returns for spectral analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Window {
+    /// w[n] = 0.5 − 0.5·cos(2πn/N)  (default)
+    Hann,
+    /// w[n] = 0.54 − 0.46·cos(2πn/N)
+    Hamming,
+    /// w[n] = 1 (a.k.a. boxcar / uniform)
+    Rectangular,
+}
+
+impl Window {
+    /// Window coefficients of length `n` (periodic).
+    pub fn coefficients(self, n: usize) -> Vec<f64> {
+        let nf = n as f64;
+        (0..n)
+            .map(|i| {
+                let c = (2.0 * std::f64::consts::PI * i as f64 / nf).cos();
+                match self {
+                    Window::Hann => 0.5 - 0.5 * c,
+                    Window::Hamming => 0.54 - 0.46 * c,
+                    Window::Rectangular => 1.0,
+                }
+            })
+            .collect()
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Window::Hann => "hann",
+            Window::Hamming => "hamming",
+            Window::Rectangular => "rectangular",
+        }
+    }
+}
+
+/// Per-segment detrending.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Detrend {
+    /// No detrending.
+    None,
+    /// Subtract the segment mean (scipy's default `detrend='constant'`). Default.
+    Constant,
+}
+
+impl Detrend {
+    pub fn name(self) -> &'static str {
+        match self {
+            Detrend::None => "none",
+            Detrend::Constant => "constant",
+        }
+    }
+}
+
+/// FRF estimator written into `FrfChannel::re/im` by [`welch_frf`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Estimator {
+    /// H1 = Gxy / Gxx — unbiased by output noise (default; the lab standard for shaker tests).
+    H1,
+    /// H2 = Gyy / Gyx — unbiased by input noise.
+    H2,
+    /// Hv — total-least-squares (geometric) estimator, lies between H1 and H2:
+    /// Hv = (Gyy − Gxx + sqrt((Gxx − Gyy)² + 4|Gxy|²)) / (2·Gyx).
+    Hv,
+}
+
+impl Estimator {
+    pub fn name(self) -> &'static str {
+        match self {
+            Estimator::H1 => "H1",
+            Estimator::H2 => "H2",
+            Estimator::Hv => "Hv",
+        }
+    }
+}
+
+/// How the segment length is derived from `WelchOptions::resolution_hz`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum SegmentRule {
+    /// nperseg = round(fs / df) — the resolution is (almost exactly) the requested one. Default.
+    Round,
+    /// nperseg = next power of two ≥ fs / df — resolution equal to or finer than requested.
+    NextPowerOfTwo,
+}
+
+/// Options of the Welch estimators. `Default` gives: resolution 0.25 Hz, `SegmentRule::Round`,
+/// Hann window, 50 % overlap, constant detrend, H1.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WelchOptions {
+    /// Requested frequency resolution df in Hz (default 0.25). Ignored if `nperseg` is set.
+    pub resolution_hz: f64,
+    /// Rule turning `resolution_hz` into a segment length (default `Round`).
+    pub segment_rule: SegmentRule,
+    /// Explicit segment length in samples; overrides `resolution_hz` (default `None`).
+    pub nperseg: Option<usize>,
+    /// Overlap as a fraction of the segment, 0 ≤ overlap < 1 (default 0.5);
+    /// noverlap = floor(overlap · nperseg) (scipy's default is nperseg // 2).
+    pub overlap: f64,
+    /// Window (default Hann).
+    pub window: Window,
+    /// Detrend per segment (default Constant, as scipy).
+    pub detrend: Detrend,
+    /// Estimator written into the FRF values (default H1).
+    pub estimator: Estimator,
+}
+
+impl Default for WelchOptions {
+    fn default() -> Self {
+        WelchOptions {
+            resolution_hz: 0.25,
+            segment_rule: SegmentRule::Round,
+            nperseg: None,
+            overlap: 0.5,
+            window: Window::Hann,
+            detrend: Detrend::Constant,
+            estimator: Estimator::H1,
+        }
+    }
+}
+
+/// Segment length for a requested resolution: `Round` → round(fs/df),
+/// `NextPowerOfTwo` → smallest power of two ≥ fs/df.
+pub fn nperseg_for_resolution(fs: f64, df: f64, rule: SegmentRule) -> usize {
+    let n = fs / df;
+    match rule {
+        SegmentRule::Round => (n.round() as usize).max(2),
+        SegmentRule::NextPowerOfTwo => ((n - 1e-9).ceil().max(2.0) as usize).next_power_of_two(),
+    }
+}
+
+/// Averaged one-sided spectra of one input and several outputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrossSpectra {
+    /// Frequencies k·fs/nperseg, k = 0..=nperseg/2.
+    pub frequency_hz: Vec<f64>,
+    /// Input auto-spectral density Gxx (unit_x²/Hz).
+    pub gxx: Vec<f64>,
+    /// Output auto-spectral densities Gyy per output.
+    pub gyy: Vec<Vec<f64>>,
+    /// Cross-spectral densities Gxy = E[conj(X)·Y] per output.
+    pub gxy: Vec<Vec<Complex64>>,
+    pub fs: f64,
+    pub nperseg: usize,
+    pub noverlap: usize,
+    /// Number of averaged segments.
+    pub averages: usize,
+    pub window: Window,
+    pub detrend: Detrend,
+}
+
+impl CrossSpectra {
+    /// H1 = Gxy/Gxx for output `o`.
+    pub fn h1(&self, o: usize) -> Vec<Complex64> {
+        self.gxy[o].iter().zip(&self.gxx).map(|(g, x)| g / x).collect()
+    }
+    /// H2 = Gyy/Gyx for output `o` (Gyx = conj(Gxy)).
+    pub fn h2(&self, o: usize) -> Vec<Complex64> {
+        self.gxy[o].iter().zip(&self.gyy[o]).map(|(g, y)| *y / g.conj()).collect()
+    }
+    /// Hv (total least squares) for output `o`.
+    pub fn hv(&self, o: usize) -> Vec<Complex64> {
+        self.gxy[o]
+            .iter()
+            .zip(&self.gxx)
+            .zip(&self.gyy[o])
+            .map(|((g, &x), &y)| {
+                let d = ((x - y).powi(2) + 4.0 * g.norm_sqr()).sqrt();
+                Complex64::new(y - x + d, 0.0) / (2.0 * g.conj())
+            })
+            .collect()
+    }
+    /// Ordinary coherence |Gxy|²/(Gxx·Gyy) for output `o` (0 where a density is 0).
+    pub fn coherence(&self, o: usize) -> Vec<f64> {
+        self.gxy[o]
+            .iter()
+            .zip(&self.gxx)
+            .zip(&self.gyy[o])
+            .map(|((g, &x), &y)| if x * y > 0.0 { g.norm_sqr() / (x * y) } else { 0.0 })
+            .collect()
+    }
+    /// FRF of output `o` with the given estimator.
+    pub fn frf(&self, o: usize, est: Estimator) -> Vec<Complex64> {
+        match est {
+            Estimator::H1 => self.h1(o),
+            Estimator::H2 => self.h2(o),
+            Estimator::Hv => self.hv(o),
+        }
+    }
+    /// Build an [`FrfSet`] (channels named "ch0", "ch1", ..., empty units).
+    pub fn to_frf_set(&self, est: Estimator) -> FrfSet {
+        let channels = (0..self.gxy.len())
+            .map(|o| {
+                let mut c = FrfChannel::from_complex(
+                    &format!("ch{o}"),
+                    "",
+                    self.frequency_hz.clone(),
+                    &self.frf(o, est),
+                );
+                c.coherence = Some(self.coherence(o));
+                c.gyy = Some(self.gyy[o].clone());
+                c
+            })
+            .collect();
+        FrfSet {
+            channels,
+            estimator: est.name().to_string(),
+            resolution_hz: self.fs / self.nperseg as f64,
+            averages: self.averages,
+            sample_rate_hz: Some(self.fs),
+            nperseg: Some(self.nperseg),
+            noverlap: Some(self.noverlap),
+            window: Some(self.window.name().to_string()),
+            detrend: Some(self.detrend.name().to_string()),
+            input_name: None,
+            input_unit: None,
+            gxx: Some(self.gxx.clone()),
+        }
+    }
+}
+
+/// Welch-averaged Gxx, Gyy and Gxy of one input and any number of outputs (all the same
+/// length as the input). One real-FFT plan is reused; the input spectrum is computed once
+/// per segment.
+pub fn cross_spectra(input: &[f64], outputs: &[&[f64]], fs: f64, opts: &WelchOptions) -> Result<CrossSpectra> {
+    if !(fs > 0.0) {
+        return Err(Error::Invalid(format!("fs must be > 0, got {fs}")));
+    }
+    if !(0.0..1.0).contains(&opts.overlap) {
+        return Err(Error::Invalid(format!("overlap must be in [0, 1), got {}", opts.overlap)));
+    }
+    for (i, o) in outputs.iter().enumerate() {
+        if o.len() != input.len() {
+            return Err(Error::Invalid(format!(
+                "output {i} has {} samples, input has {}",
+                o.len(),
+                input.len()
+            )));
+        }
+    }
+    let nperseg = match opts.nperseg {
+        Some(n) => n,
+        None => {
+            if !(opts.resolution_hz > 0.0) {
+                return Err(Error::Invalid("resolution_hz must be > 0".into()));
+            }
+            nperseg_for_resolution(fs, opts.resolution_hz, opts.segment_rule)
+        }
+    };
+    if nperseg < 2 {
+        return Err(Error::Invalid("nperseg must be ≥ 2".into()));
+    }
+    if input.len() < nperseg {
+        return Err(Error::TooShort(format!(
+            "{} samples < one segment of {nperseg} (df = {} Hz)",
+            input.len(),
+            fs / nperseg as f64
+        )));
+    }
+    let noverlap = ((opts.overlap * nperseg as f64).floor() as usize).min(nperseg - 1);
+    let step = nperseg - noverlap;
+    let nseg = (input.len() - noverlap) / step;
+    let nf = nperseg / 2 + 1;
+    let win = opts.window.coefficients(nperseg);
+    let wsum2: f64 = win.iter().map(|w| w * w).sum();
+
+    let mut planner = RealFftPlanner::<f64>::new();
+    let fft = planner.plan_fft_forward(nperseg);
+    let mut buf = fft.make_input_vec();
+    let mut xspec = fft.make_output_vec();
+    let mut yspec = fft.make_output_vec();
+    let mut scratch = fft.make_scratch_vec();
+
+    let mut gxx = vec![0.0; nf];
+    let mut gyy = vec![vec![0.0; nf]; outputs.len()];
+    let mut gxy = vec![vec![Complex64::new(0.0, 0.0); nf]; outputs.len()];
+
+    let load = |seg: &[f64], buf: &mut [f64]| {
+        let mean = match opts.detrend {
+            Detrend::None => 0.0,
+            Detrend::Constant => seg.iter().sum::<f64>() / seg.len() as f64,
+        };
+        for ((b, s), w) in buf.iter_mut().zip(seg).zip(&win) {
+            *b = (s - mean) * w;
+        }
+    };
+
+    for k in 0..nseg {
+        let a = k * step;
+        load(&input[a..a + nperseg], &mut buf);
+        fft.process_with_scratch(&mut buf, &mut xspec, &mut scratch)
+            .map_err(|e| Error::Numerical(e.to_string()))?;
+        for (g, x) in gxx.iter_mut().zip(&xspec) {
+            *g += x.norm_sqr();
+        }
+        for (o, y) in outputs.iter().enumerate() {
+            load(&y[a..a + nperseg], &mut buf);
+            fft.process_with_scratch(&mut buf, &mut yspec, &mut scratch)
+                .map_err(|e| Error::Numerical(e.to_string()))?;
+            let gy = &mut gyy[o];
+            let gc = &mut gxy[o];
+            for i in 0..nf {
+                let x = xspec[i];
+                let y = yspec[i];
+                gy[i] += y.norm_sqr();
+                gc[i] += x.conj() * y;
+            }
+        }
+    }
+    // One-sided density scaling: 1/(fs·Σw²)/nseg, doubled except at DC and (even N) Nyquist.
+    let base = 1.0 / (fs * wsum2 * nseg as f64);
+    let scale: Vec<f64> = (0..nf)
+        .map(|i| {
+            let edge = i == 0 || (nperseg % 2 == 0 && i == nf - 1);
+            if edge { base } else { 2.0 * base }
+        })
+        .collect();
+    for (g, s) in gxx.iter_mut().zip(&scale) {
+        *g *= s;
+    }
+    for o in 0..outputs.len() {
+        for i in 0..nf {
+            gyy[o][i] *= scale[i];
+            gxy[o][i] *= scale[i];
+        }
+    }
+    let frequency_hz = (0..nf).map(|i| i as f64 * fs / nperseg as f64).collect();
+    Ok(CrossSpectra {
+        frequency_hz,
+        gxx,
+        gyy,
+        gxy,
+        fs,
+        nperseg,
+        noverlap,
+        averages: nseg,
+        window: opts.window,
+        detrend: opts.detrend,
+    })
+}
+
+/// FRFs (estimator per `opts.estimator`, default H1) with coherence, Gxx and Gyy of every
+/// output with respect to `input`. Channels are named "ch0", "ch1", ...; use
+/// [`FrfSet::with_labels`] to name them.
+pub fn welch_frf(input: &[f64], outputs: &[&[f64]], fs: f64, opts: &WelchOptions) -> Result<FrfSet> {
+    Ok(cross_spectra(input, outputs, fs, opts)?.to_frf_set(opts.estimator))
+}

@@ -1,0 +1,190 @@
+//! Stepped-sine FRF: complex amplitude of each channel at the excitation frequency.
+
+use crate::excitation::SineStep;
+use crate::{Complex64, Error, FrfChannel, FrfSet, Result};
+use std::f64::consts::PI;
+
+/// Least-squares fit of `y ≈ a·cos(ωt) + b·sin(ωt) + c` (3-parameter sine fit, IEEE 1057)
+/// over the samples with `t_start ≤ t < t_end`, t = i/fs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SineFit {
+    /// Complex amplitude A = a − i·b, y = Re(A·e^{iωt}) (phase referred to t = 0).
+    pub amplitude: Complex64,
+    /// Fitted offset c.
+    pub offset: f64,
+    /// RMS of the residual (noise, harmonics, transients).
+    pub residual_rms: f64,
+    /// Number of samples used.
+    pub samples: usize,
+}
+
+/// Sine fit at frequency `f_hz` over `[t_start, t_end)` of `y` sampled at `fs` (sample i at i/fs).
+pub fn sine_fit(y: &[f64], fs: f64, f_hz: f64, t_start: f64, t_end: f64) -> Result<SineFit> {
+    let i0 = ((t_start * fs) - 1e-9).ceil().max(0.0) as usize;
+    let i1 = (((t_end * fs) - 1e-9).ceil().max(0.0) as usize).min(y.len());
+    if i1 < i0 + 3 {
+        return Err(Error::TooShort(format!(
+            "window [{t_start}, {t_end}) s holds fewer than 3 samples of the {}-sample signal",
+            y.len()
+        )));
+    }
+    let w = 2.0 * PI * f_hz;
+    // normal equations of [cos sin 1]
+    let mut m = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for (i, &v) in y.iter().enumerate().take(i1).skip(i0) {
+        let t = i as f64 / fs;
+        let (s, c) = (w * t).sin_cos();
+        let basis = [c, s, 1.0];
+        for p in 0..3 {
+            r[p] += basis[p] * v;
+            for q in 0..3 {
+                m[p][q] += basis[p] * basis[q];
+            }
+        }
+    }
+    let mm = nalgebra::Matrix3::from_fn(|p, q| m[p][q]);
+    let sol = mm
+        .lu()
+        .solve(&nalgebra::Vector3::new(r[0], r[1], r[2]))
+        .ok_or_else(|| Error::Numerical("singular sine-fit matrix".into()))?;
+    let (a, b, c0) = (sol[0], sol[1], sol[2]);
+    let mut ss = 0.0;
+    for (i, &v) in y.iter().enumerate().take(i1).skip(i0) {
+        let t = i as f64 / fs;
+        let e = v - (a * (w * t).cos() + b * (w * t).sin() + c0);
+        ss += e * e;
+    }
+    let n = i1 - i0;
+    Ok(SineFit { amplitude: Complex64::new(a, -b), offset: c0, residual_rms: (ss / n as f64).sqrt(), samples: n })
+}
+
+/// Options of [`stepped_sine_frf`]. `Default`: `steady_tolerance` 0.01.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SteppedSineOptions {
+    /// A step is flagged steady when, for the input and every output,
+    /// |A_second_half − A_first_half| / |A_window| ≤ this (default 0.01, i.e. 1 %
+    /// amplitude or about 0.57° phase drift between the two halves of the measure window).
+    pub steady_tolerance: f64,
+}
+
+impl Default for SteppedSineOptions {
+    fn default() -> Self {
+        SteppedSineOptions { steady_tolerance: 0.01 }
+    }
+}
+
+/// Quality metrics of one step.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StepQuality {
+    pub frequency_hz: f64,
+    /// Complex amplitude of the input over the measure window.
+    pub input_re: f64,
+    pub input_im: f64,
+    /// Steady-state metric |A₂ − A₁|/|A| of the input.
+    pub input_drift: f64,
+    /// Steady-state metric per output channel.
+    pub drift: Vec<f64>,
+    /// residual RMS / (|A|/√2) per output (noise + harmonic distortion + transient, relative).
+    pub distortion: Vec<f64>,
+    /// All drifts ≤ `steady_tolerance`.
+    pub steady: bool,
+}
+
+/// Result of [`stepped_sine_frf`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SteppedSineResult {
+    /// FRF = A_output / A_input per channel at the step frequencies (estimator "stepped_sine",
+    /// coherence `None`, resolution = step spacing, averages = 1).
+    pub frf: FrfSet,
+    pub steps: Vec<StepQuality>,
+}
+
+impl SteppedSineResult {
+    /// True if every step was steady.
+    pub fn all_steady(&self) -> bool {
+        self.steps.iter().all(|s| s.steady)
+    }
+}
+
+/// Stepped-sine FRF. For each step, the complex amplitudes of input and outputs at the step
+/// frequency are fitted (see [`sine_fit`]) over the measure window `[measure_start_s,
+/// measure_end_s)` — a whole number of periods after the settle time — and H = A_y/A_x.
+/// The steady-state check fits the first and second half of the window separately.
+/// Signals start at t = 0 (sample i at i/fs) on the same clock as the steps.
+pub fn stepped_sine_frf(
+    input: &[f64],
+    outputs: &[&[f64]],
+    fs: f64,
+    steps: &[SineStep],
+    opts: &SteppedSineOptions,
+) -> Result<SteppedSineResult> {
+    for (i, o) in outputs.iter().enumerate() {
+        if o.len() != input.len() {
+            return Err(Error::Invalid(format!("output {i} length {} ≠ input length {}", o.len(), input.len())));
+        }
+    }
+    if steps.is_empty() {
+        return Err(Error::Invalid("no steps".into()));
+    }
+    let drift_of = |y: &[f64], s: &SineStep, a: Complex64| -> Result<f64> {
+        let mid = 0.5 * (s.measure_start_s + s.measure_end_s);
+        let a1 = sine_fit(y, fs, s.frequency_hz, s.measure_start_s, mid)?.amplitude;
+        let a2 = sine_fit(y, fs, s.frequency_hz, mid, s.measure_end_s)?.amplitude;
+        Ok(if a.norm() > 0.0 { (a2 - a1).norm() / a.norm() } else { 0.0 })
+    };
+    let mut h = vec![Vec::with_capacity(steps.len()); outputs.len()];
+    let mut quality = Vec::with_capacity(steps.len());
+    for s in steps {
+        let fx = sine_fit(input, fs, s.frequency_hz, s.measure_start_s, s.measure_end_s)?;
+        if fx.amplitude.norm() == 0.0 {
+            return Err(Error::Numerical(format!("zero input amplitude at {} Hz", s.frequency_hz)));
+        }
+        let input_drift = drift_of(input, s, fx.amplitude)?;
+        let mut drift = Vec::new();
+        let mut distortion = Vec::new();
+        let mut steady = input_drift <= opts.steady_tolerance;
+        for (o, y) in outputs.iter().enumerate() {
+            let fy = sine_fit(y, fs, s.frequency_hz, s.measure_start_s, s.measure_end_s)?;
+            h[o].push(fy.amplitude / fx.amplitude);
+            let d = drift_of(y, s, fy.amplitude)?;
+            steady &= d <= opts.steady_tolerance;
+            drift.push(d);
+            let amp = fy.amplitude.norm() / 2f64.sqrt();
+            distortion.push(if amp > 0.0 { fy.residual_rms / amp } else { f64::INFINITY });
+        }
+        quality.push(StepQuality {
+            frequency_hz: s.frequency_hz,
+            input_re: fx.amplitude.re,
+            input_im: fx.amplitude.im,
+            input_drift,
+            drift,
+            distortion,
+            steady,
+        });
+    }
+    let freqs: Vec<f64> = steps.iter().map(|s| s.frequency_hz).collect();
+    let resolution_hz = if freqs.len() > 1 { (freqs[freqs.len() - 1] - freqs[0]) / (freqs.len() - 1) as f64 } else { 0.0 };
+    let channels = h
+        .iter()
+        .enumerate()
+        .map(|(o, v)| FrfChannel::from_complex(&format!("ch{o}"), "", freqs.clone(), v))
+        .collect();
+    Ok(SteppedSineResult {
+        frf: FrfSet {
+            channels,
+            estimator: "stepped_sine".into(),
+            resolution_hz,
+            averages: 1,
+            sample_rate_hz: Some(fs),
+            nperseg: None,
+            noverlap: None,
+            window: None,
+            detrend: None,
+            input_name: None,
+            input_unit: None,
+            gxx: None,
+        },
+        steps: quality,
+    })
+}
