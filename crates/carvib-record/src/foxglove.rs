@@ -61,7 +61,8 @@ pub fn scene_update_schema() -> Vec<u8> {
         "properties": {"pose": pose_schema(), "size": vec3_schema("foxglove.Vector3"),
                        "bottom_scale": {"type": "number"}, "top_scale": {"type": "number"},
                        "color": color_schema()}});
-    let empty = json!({"type": "array", "maxItems": 0});
+    // Arrays carvib leaves empty: items typed loosely (Foxglove's schema parser needs `items`).
+    let empty = json!({"type": "array", "items": {"type": "object", "properties": {}}});
     let s = json!({
         "title": SCENE_UPDATE,
         "description": "The vehicle's shapes, each locked to the frame it moves with",
@@ -77,7 +78,8 @@ pub fn scene_update_schema() -> Vec<u8> {
                     "lifetime": {"type": "object", "title": "duration",
                                  "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
                     "frame_locked": {"type": "boolean"},
-                    "metadata": empty.clone(),
+                    "metadata": {"type": "array", "items": {"title": "foxglove.KeyValuePair", "type": "object",
+                        "properties": {"key": {"type": "string"}, "value": {"type": "string"}}}},
                     "arrows": empty.clone(), "spheres": empty.clone(), "lines": empty.clone(),
                     "triangles": empty.clone(), "texts": empty.clone(), "models": empty.clone(),
                     "cubes": {"type": "array", "items": cube},

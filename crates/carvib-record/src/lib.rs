@@ -11,7 +11,7 @@ pub mod proto;
 mod reader;
 mod wav;
 
-pub use wav::{export_wav, WavExport};
+pub use wav::{export_wav, sidecar_path, WavExport};
 
 /// A scalar time series written as its own topic (e.g. `/accel/body_front_right`).
 #[derive(Debug, Clone)]
@@ -148,11 +148,8 @@ impl RecordingWriter {
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_SIZE))
             .compression_threads(0)
-            .library(format!("carvib-record {}", env!("CARGO_PKG_VERSION")))
-            // 16 bytes per message, uncompressed, would be bigger than the compressed data
-            // itself for 1-2 kHz scalar channels; chunk indexes (time range per chunk) and
-            // statistics are written, which is what Foxglove and the readers seek with.
-            .emit_message_indexes(false);
+            .library(format!("carvib-record {}", env!("CARGO_PKG_VERSION")));
+        // Message indexes stay on: Foxglove refuses chunks without them.
         let mut w = RecordingWriter {
             mcap: None,
             path: path.to_owned(),

@@ -1,0 +1,376 @@
+//! Round trip, safe-writing, WAV and independent-reader (Python) tests of carvib-record.
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use carvib_record::*;
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("carvib-record-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn setup() -> RecordingSetup {
+    let sc = |t: &str, u: &str| ScalarChannel { topic: t.into(), unit: u.into(), description: format!("{t} test") };
+    RecordingSetup {
+        scalars: vec![
+            sc("/accel/body_front_right", "m/s^2"),
+            sc("/accel/body_rear_left", "m/s^2"),
+            sc("/excitation/shaker_force", "N"),
+            sc("/friction/strut_fr/stuck", "1"),
+        ],
+        frames: vec![FrameDef { id: "middle_body".into() }, FrameDef { id: "wheel_fr".into() }],
+        shapes: vec![
+            Shape { frame: "middle_body".into(), kind: ShapeKind::Cuboid { size: [1.364, 1.781, 0.69] }, offset: [0.0, 0.0, 0.1], color: [0.5, 0.5, 0.5, 1.0] },
+            Shape { frame: "wheel_fr".into(), kind: ShapeKind::Cylinder { diameter: 0.632, width: 0.205 }, offset: [0.0; 3], color: [0.1, 0.1, 0.1, 1.0] },
+        ],
+        metadata: BTreeMap::from([
+            ("carvib".into(), BTreeMap::from([("version".into(), "0.1.0".into()), ("scene".into(), "test.toml".into())])),
+            ("solver".into(), BTreeMap::from([("dt_s".into(), "0.0005".into()), ("seed".into(), "42".into())])),
+        ]),
+        attachments: vec![Attachment { name: "scene.toml".into(), media_type: "application/toml".into(), data: b"a = 1\n".to_vec() }],
+    }
+}
+
+/// Sample `k` of channel `c` (arbitrary but exactly reproducible doubles).
+fn value(c: usize, k: u64) -> f64 {
+    match c {
+        3 => (k / 7 % 2) as f64,
+        _ => ((k as f64) * 0.013 * (c + 1) as f64).sin() * 10f64.powi(c as i32 - 1) + 1e-17 * k as f64,
+    }
+}
+
+fn pose(i: usize, k: u64) -> FramePose {
+    let a = 0.001 * k as f64 + i as f64;
+    let (s, c) = (a * 0.01).sin_cos();
+    FramePose { translation: [1.2 * i as f64, 0.5, 0.5 + 0.01 * a.sin()], rotation: [0.0, s, 0.0, c] }
+}
+
+const RATE_HZ: u64 = 1000;
+const START_NS: u64 = 5_000_000_000; // log times need not start at 0
+
+/// Writes `n` samples at 1 kHz and poses every 10th sample. Returns the final path.
+fn write(path: &Path, n: u64) -> PathBuf {
+    let setup = setup();
+    let mut w = RecordingWriter::create(path, &setup, false).unwrap();
+    for k in 0..n {
+        let t = START_NS + k * 1_000_000_000 / RATE_HZ;
+        let v: Vec<f64> = (0..4).map(|c| value(c, k)).collect();
+        w.write_scalars(t, &v).unwrap();
+        if k % 10 == 0 {
+            w.write_frames(t, &[pose(0, k), pose(1, k)]).unwrap();
+        }
+    }
+    w.finish().unwrap()
+}
+
+#[test]
+fn round_trip() {
+    let dir = tmpdir("roundtrip");
+    let path = dir.join("sub/rec.mcap"); // parent created
+    let n = 25_000; // 25 s: the scene is re-published at +10 s and +20 s
+    assert_eq!(write(&path, n), path);
+    assert!(!partial_path(&path).exists());
+
+    let rec = read_recording(&path, None).unwrap();
+    let setup = setup();
+    assert_eq!(rec.channels.len(), 4);
+    assert_eq!(rec.metadata, setup.metadata);
+    for (c, (ch, sc)) in rec.channels.iter().zip(&setup.scalars).enumerate() {
+        assert_eq!(ch.topic, sc.topic);
+        assert_eq!(ch.unit, sc.unit);
+        assert_eq!(ch.values.len(), n as usize);
+        for k in 0..n as usize {
+            assert_eq!(ch.values[k], value(c, k as u64), "{} [{k}]", ch.topic);
+            assert!((ch.times[k] - k as f64 * 1e-3).abs() < 1e-12);
+        }
+    }
+    // subset, in the requested order
+    let sub = read_recording(&path, Some(&["/excitation/shaker_force", "/accel/body_front_right"])).unwrap();
+    assert_eq!(sub.channels.len(), 2);
+    assert_eq!(sub.channels[0].topic, "/excitation/shaker_force");
+    assert_eq!(sub.channel("/accel/body_front_right").unwrap().values[123], value(0, 123));
+    // unknown topic: names the file and what is there
+    let e = read_recording(&path, Some(&["/accel/nope"])).unwrap_err().to_string();
+    assert!(e.contains("rec.mcap") && e.contains("/accel/nope") && e.contains("/accel/body_rear_left"), "{e}");
+
+    // existing file is not overwritten without the flag, and the error says so
+    let e = RecordingWriter::create(&path, &setup, false).err().expect("must refuse");
+    assert!(matches!(e, RecordError::Exists { .. }));
+    let msg = e.to_string();
+    assert!(msg.contains("rec.mcap") && msg.contains("--overwrite"), "{msg}");
+    // with the flag: replaced
+    let mut w = RecordingWriter::create(&path, &setup, true).unwrap();
+    w.write_scalars(0, &[1.0, 2.0, 3.0, 4.0]).unwrap();
+    w.finish().unwrap();
+    assert_eq!(read_recording(&path, None).unwrap().channels[0].values, vec![1.0]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn usage_errors() {
+    let dir = tmpdir("usage");
+    let path = dir.join("rec.mcap");
+    let mut w = RecordingWriter::create(&path, &setup(), false).unwrap();
+    w.write_scalars(1000, &[0.0; 4]).unwrap();
+    let e = w.write_scalars(999, &[0.0; 4]).unwrap_err().to_string();
+    assert!(e.contains("999") && e.contains("before"), "{e}");
+    assert!(w.write_scalars(1000, &[0.0; 4]).is_err(), "same time twice");
+    assert!(w.write_frames(500, &[pose(0, 0), pose(1, 0)]).is_err(), "frames before scalars' time");
+    w.write_frames(1000, &[pose(0, 0), pose(1, 0)]).unwrap(); // same time as scalars is fine
+    assert!(w.write_scalars(2000, &[0.0; 3]).is_err(), "wrong count");
+    assert!(w.write_frames(2000, &[pose(0, 0)]).is_err(), "wrong count");
+    let mut bad = pose(0, 0);
+    bad.translation[1] = f64::NAN;
+    assert!(w.write_frames(2000, &[bad, pose(1, 0)]).is_err(), "NaN pose");
+    w.finish().unwrap();
+
+    let mut s = setup();
+    s.scalars.push(s.scalars[0].clone());
+    assert!(matches!(RecordingWriter::create(&dir.join("x.mcap"), &s, false), Err(RecordError::Usage(_))));
+    let mut s = setup();
+    s.shapes[0].frame = "nowhere".into();
+    assert!(matches!(RecordingWriter::create(&dir.join("x.mcap"), &s, false), Err(RecordError::Usage(_))));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn dropped_writer_leaves_only_partial() {
+    let dir = tmpdir("dropped");
+    let path = dir.join("rec.mcap");
+    {
+        let mut w = RecordingWriter::create(&path, &setup(), false).unwrap();
+        for k in 0..5000u64 {
+            w.write_scalars(k * 1_000_000, &[1.0, 2.0, 3.0, 4.0]).unwrap();
+        }
+        // dropped without finish (e.g. the run errored out)
+    }
+    assert!(!path.exists(), "an unfinished run must not produce the final file");
+    let partial = partial_path(&path);
+    assert!(partial.exists());
+    let e = read_recording(&partial, None).unwrap_err().to_string();
+    assert!(e.contains("rec.mcap.partial") && e.contains("unfinished"), "{e}");
+    let e = read_recording(&path, None).unwrap_err().to_string();
+    assert!(e.contains("rec.mcap.partial"), "{e}");
+    // the .partial, renamed by hand, is still not taken for a recording
+    let renamed = dir.join("renamed.mcap");
+    std::fs::copy(&partial, &renamed).unwrap();
+    assert!(matches!(read_recording(&renamed, None), Err(RecordError::Format { .. })));
+    // a new run replaces the stale .partial
+    assert_eq!(write(&path, 100), path);
+    assert!(!partial.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Child half of `killed_run_leaves_no_recording`: writes until killed.
+#[test]
+fn child_writer_until_killed() {
+    let Ok(out) = std::env::var("CARVIB_RECORD_TEST_CHILD_OUT") else { return };
+    let mut w = RecordingWriter::create(Path::new(&out), &setup(), false).unwrap();
+    for k in 0u64.. {
+        w.write_scalars(k * 1_000_000, &[value(0, k), value(1, k), value(2, k), value(3, k)]).unwrap();
+        if k % 2000 == 0 {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
+}
+
+#[test]
+fn killed_run_leaves_no_recording() {
+    let dir = tmpdir("killed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("rec.mcap");
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args(["child_writer_until_killed", "--exact", "--nocapture", "--test-threads=1"])
+        .env("CARVIB_RECORD_TEST_CHILD_OUT", &path)
+        .spawn()
+        .unwrap();
+    let partial = partial_path(&path);
+    let t0 = std::time::Instant::now();
+    // wait until a few chunks are on disk
+    while std::fs::metadata(&partial).map(|m| m.len()).unwrap_or(0) < 200_000 {
+        assert!(t0.elapsed().as_secs() < 120, "child wrote nothing");
+        assert!(child.try_wait().unwrap().is_none(), "child exited early");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL: no destructor runs
+    child.wait().unwrap();
+    assert!(!path.exists(), "a killed run must not leave a finished-looking file");
+    assert!(partial.exists());
+    for p in [&path, &partial] {
+        let e = read_recording(p, None).unwrap_err().to_string();
+        assert!(e.contains("rec.mcap.partial"), "{e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_files_are_named() {
+    let dir = tmpdir("bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"this is not an mcap file at all").unwrap();
+    let e = read_recording(&junk, None).unwrap_err();
+    assert!(matches!(e, RecordError::Format { .. }));
+    assert!(e.to_string().contains("junk.mcap") && e.to_string().contains("not an MCAP"), "{e}");
+
+    let good = write(&dir.join("good.mcap"), 3000);
+    let bytes = std::fs::read(&good).unwrap();
+    for cut in [bytes.len() / 2, bytes.len() - 3, 20] {
+        let t = dir.join("truncated.mcap");
+        std::fs::write(&t, &bytes[..cut]).unwrap();
+        let e = read_recording(&t, None).unwrap_err();
+        assert!(matches!(e, RecordError::Format { .. }), "{e}");
+        assert!(e.to_string().contains("truncated.mcap"), "{e}");
+    }
+    let e = read_recording(&dir.join("missing.mcap"), None).unwrap_err();
+    assert!(e.to_string().contains("missing.mcap"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn wav_export() {
+    let dir = tmpdir("wav");
+    let rec = write(&dir.join("rec.mcap"), 2500);
+    let out = dir.join("out/accel.wav");
+    let x = export_wav(&rec, &out, false, "/accel/").unwrap();
+    assert_eq!(x.topics, vec!["/accel/body_front_right", "/accel/body_rear_left"]);
+    assert_eq!((x.sample_rate, x.frames), (1000, 2500));
+    let r = read_recording(&rec, None).unwrap();
+    let peak = r.channels[..2].iter().flat_map(|c| &c.values).fold(0.0f64, |m, v| m.max(v.abs()));
+    assert_eq!(x.scale, peak);
+
+    let mut wr = hound::WavReader::open(&out).unwrap();
+    let spec = wr.spec();
+    assert_eq!((spec.channels, spec.sample_rate, spec.bits_per_sample), (2, 1000, 32));
+    assert_eq!(spec.sample_format, hound::SampleFormat::Float);
+    let s: Vec<f32> = wr.samples::<f32>().map(|s| s.unwrap()).collect();
+    assert_eq!(s.len(), 5000);
+    assert!(s.iter().all(|v| v.abs() <= 1.0));
+    for k in 0..2500 {
+        for c in 0..2 {
+            let back = s[2 * k + c] as f64 * x.scale;
+            assert!((back - r.channels[c].values[k]).abs() < 1e-6 * peak, "{k} {c}");
+        }
+    }
+    let side: serde_json::Value = serde_json::from_slice(&std::fs::read(sidecar_path(&out)).unwrap()).unwrap();
+    assert_eq!(side["sample_rate_hz"], 1000);
+    assert_eq!(side["channels"][1]["topic"], "/accel/body_rear_left");
+    assert_eq!(side["channels"][1]["unit"], "m/s^2");
+    assert_eq!(side["scale"].as_f64().unwrap(), x.scale);
+
+    // refuses to overwrite, names the file and the remedy
+    let e = export_wav(&rec, &out, false, "/accel/").unwrap_err().to_string();
+    assert!(e.contains("accel.wav") && e.contains("--overwrite"), "{e}");
+    export_wav(&rec, &out, true, "/accel/").unwrap();
+    assert!(export_wav(&rec, &dir.join("y.wav"), false, "/nothing/").is_err());
+
+    // independent reader: hand-written RIFF parser in Python
+    let expected = serde_json::json!({
+        "channels": 2, "sample_rate": 1000, "topics": x.topics,
+        "values": [r.channels[0].values, r.channels[1].values],
+    });
+    let exp_path = dir.join("wav_expected.json");
+    std::fs::write(&exp_path, expected.to_string()).unwrap();
+    run_python("check_wav.py", &out, &exp_path, &[]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn python_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python")
+}
+
+/// Runs `python3 tests/python/<script> <file> <expected>`; skips loudly when python3 or the
+/// modules are missing (set CARVIB_REQUIRE_PYTHON=1 to make that a failure, as CI should).
+fn run_python(script: &str, file: &Path, expected: &Path, modules: &[&str]) {
+    let import = if modules.is_empty() { "pass".to_string() } else { format!("import {}", modules.join(", ")) };
+    let ok = Command::new("python3").args(["-c", &import]).status().map(|s| s.success()).unwrap_or(false);
+    if !ok {
+        let msg = format!(
+            "python3 with {modules:?} not available: {script} NOT RUN \
+             (pip install -r tests/python/requirements.txt)"
+        );
+        if std::env::var_os("CARVIB_REQUIRE_PYTHON").is_some_and(|v| v != "0") {
+            panic!("{msg}");
+        }
+        eprintln!("\n!!!!!!!! SKIPPED: {msg} !!!!!!!!\n");
+        return;
+    }
+    let out = Command::new("python3").arg(python_dir().join(script)).arg(file).arg(expected).output().unwrap();
+    eprintln!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{script} failed on {}", file.display());
+}
+
+#[test]
+fn python_mcap_reader_agrees() {
+    let dir = tmpdir("python");
+    let n = 21_000u64; // scene at +0, +10 s, +20 s
+    let path = write(&dir.join("rec.mcap"), n);
+    let setup = setup();
+    let times: Vec<u64> = (0..n).map(|k| START_NS + k * 1_000_000_000 / RATE_HZ).collect();
+    let scalars: Vec<serde_json::Value> = setup
+        .scalars
+        .iter()
+        .enumerate()
+        .map(|(c, s)| {
+            serde_json::json!({"topic": s.topic, "unit": s.unit, "description": s.description,
+                "times_ns": times, "values": (0..n).map(|k| value(c, k)).collect::<Vec<_>>()})
+        })
+        .collect();
+    let p0: Vec<Vec<f64>> = (0..2)
+        .map(|i| {
+            let p = pose(i, 0);
+            p.translation.iter().chain(&p.rotation).copied().collect()
+        })
+        .collect();
+    let expected = serde_json::json!({
+        "scalars": scalars,
+        "frames": ["middle_body", "wheel_fr"],
+        "frame_times_ns": times.iter().step_by(10).collect::<Vec<_>>(),
+        "first_poses": p0,
+        "shapes": [{"frame": "middle_body", "kind": "cube", "size": [1.364, 1.781, 0.69]},
+                   {"frame": "wheel_fr", "kind": "cylinder", "size": [0.632, 0.632, 0.205]}],
+        "scene_times_ns": [START_NS, START_NS + 10_000_000_000, START_NS + 20_000_000_000],
+        "metadata": setup.metadata,
+        "attachments": {"scene.toml": "application/toml"},
+    });
+    let exp_path = dir.join("expected.json");
+    std::fs::write(&exp_path, expected.to_string()).unwrap();
+    run_python("check_mcap.py", &path, &exp_path, &["mcap", "mcap_protobuf"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// 14 channels x 200 s x 2 kHz; run with `cargo test -p carvib-record --release -- --ignored read_speed`.
+#[test]
+#[ignore]
+fn read_speed() {
+    let dir = tmpdir("speed");
+    let path = dir.join("big.mcap");
+    let scalars: Vec<ScalarChannel> = (0..14)
+        .map(|i| ScalarChannel { topic: format!("/accel/a{i}"), unit: "m/s^2".into(), description: String::new() })
+        .collect();
+    let setup = RecordingSetup { scalars, ..Default::default() };
+    let t = std::time::Instant::now();
+    let mut w = RecordingWriter::create(&path, &setup, false).unwrap();
+    let n = 200 * 2000u64;
+    let mut v = vec![0.0; 14];
+    for k in 0..n {
+        for (i, x) in v.iter_mut().enumerate() {
+            *x = (k as f64 * 0.001 * (i + 1) as f64).sin() + 1e-3 * ((k * 7919 + i as u64) % 1000) as f64;
+        }
+        w.write_scalars(k * 500_000, &v).unwrap();
+    }
+    w.finish().unwrap();
+    let size = std::fs::metadata(&path).unwrap().len();
+    eprintln!("write: {:.2} s, {:.1} MB", t.elapsed().as_secs_f64(), size as f64 / 1e6);
+    let t = std::time::Instant::now();
+    let r = read_recording(&path, None).unwrap();
+    let dt = t.elapsed().as_secs_f64();
+    eprintln!("read 14 x {} samples: {dt:.3} s", r.channels[0].values.len());
+    assert_eq!(r.channels[13].values.len(), n as usize);
+    if !cfg!(debug_assertions) {
+        assert!(dt < 1.0, "read took {dt} s");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,140 @@
+#!/usr/bin/env python3
+"""Check a carvib MCAP recording with the independent `mcap` Python reader.
+
+usage: check_mcap.py RECORDING.mcap EXPECTED.json
+
+EXPECTED.json (written by the Rust test that made the recording):
+  {"scalars": [{"topic", "unit", "description", "times_ns": [...], "values": [...]}],
+   "frames": ["id", ...], "frame_times_ns": [...], "first_poses": [[tx,ty,tz,qx,qy,qz,qw], ...],
+   "shapes": [{"frame", "kind": "cube"|"cylinder", "size": [x,y,z]}],
+   "scene_times_ns": [...], "metadata": {name: {k: v}}, "attachments": {name: media_type}}
+Exits non-zero with a message on the first mismatch; prints "check_mcap: OK ..." otherwise.
+"""
+import json
+import math
+import sys
+
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+
+def fail(msg):
+    print(f"check_mcap: FAIL: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def check(cond, msg):
+    if not cond:
+        fail(msg)
+
+
+def rotate(q, v):
+    """Rotate vector v by unit quaternion q = (x, y, z, w)."""
+    x, y, z, w = q
+    # v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    ux = (y * v[2] - z * v[1], z * v[0] - x * v[2], x * v[1] - y * v[0])
+    uux = (y * ux[2] - z * ux[1], z * ux[0] - x * ux[2], x * ux[1] - y * ux[0])
+    return [v[i] + 2 * w * ux[i] + 2 * uux[i] for i in range(3)]
+
+
+def main(path, expected_path):
+    exp = json.load(open(expected_path))
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        check(summary is not None, "no summary section")
+        check(summary.statistics is not None, "no statistics record")
+        check(len(summary.chunk_indexes) > 0, "no chunk indexes")
+        for ci in summary.chunk_indexes:
+            check(ci.compression == "zstd", f"chunk compression {ci.compression!r}, want zstd")
+            check(len(ci.message_index_offsets) > 0, "chunk without message indexes (Foxglove needs them)")
+        topics = {c.topic: c for c in summary.channels.values()}
+
+        # Channels and schemas.
+        for s in exp["scalars"]:
+            c = topics.get(s["topic"])
+            check(c is not None, f"missing topic {s['topic']}")
+            schema = summary.schemas[c.schema_id]
+            check((schema.name, schema.encoding, c.message_encoding) == ("carvib.Scalar", "protobuf", "protobuf"),
+                  f"{s['topic']}: schema {schema.name}/{schema.encoding}/{c.message_encoding}")
+            check(c.metadata.get("unit") == s["unit"], f"{s['topic']}: unit {c.metadata.get('unit')!r}")
+            check(c.metadata.get("description") == s["description"], f"{s['topic']}: description")
+        want = {"/tf": ("foxglove.FrameTransforms", "jsonschema", "json"),
+                "/vehicle/scene": ("foxglove.SceneUpdate", "jsonschema", "json")}
+        for t, w in want.items():
+            c = topics.get(t)
+            check(c is not None, f"missing topic {t}")
+            schema = summary.schemas[c.schema_id]
+            check((schema.name, schema.encoding, c.message_encoding) == w, f"{t}: {schema.name}/{schema.encoding}")
+            json.loads(schema.data)  # the schema itself is valid JSON
+        check(len(topics) == len(exp["scalars"]) + 2, f"unexpected topics: {sorted(topics)}")
+
+        # Messages: counts, log times, decoded values.
+        got = {t: ([], []) for t in topics}
+        last = -1
+        n = 0
+        factory = DecoderFactory()
+        decoders = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            n += 1
+            if channel.message_encoding == "protobuf":
+                if channel.id not in decoders:
+                    decoders[channel.id] = factory.decoder_for("protobuf", schema)
+                decoded = decoders[channel.id](message.data)
+            check(message.log_time >= last, f"log_time decreases in file order at message {n}")
+            last = message.log_time
+            if channel.message_encoding == "json":
+                decoded = json.loads(message.data)
+            got[channel.topic][0].append(message.log_time)
+            got[channel.topic][1].append(decoded)
+        check(n == summary.statistics.message_count, f"statistics say {summary.statistics.message_count} messages, read {n}")
+        for cid, cnt in summary.statistics.channel_message_counts.items():
+            t = summary.channels[cid].topic
+            check(len(got[t][0]) == cnt, f"{t}: statistics count {cnt}, read {len(got[t][0])}")
+        for s in exp["scalars"]:
+            times, msgs = got[s["topic"]]
+            check(times == s["times_ns"], f"{s['topic']}: log times differ")
+            vals = [m.value for m in msgs]
+            check(len(vals) == len(s["values"]), f"{s['topic']}: {len(vals)} values, want {len(s['values'])}")
+            for i, (a, b) in enumerate(zip(vals, s["values"])):
+                check(a == b, f"{s['topic']}[{i}] = {a!r}, want {b!r}")
+
+        times, tfs = got["/tf"]
+        check(times == exp["frame_times_ns"], "/tf log times differ")
+        for tf, t in zip(tfs, times):
+            tr = tf["transforms"]
+            check([x["child_frame_id"] for x in tr] == exp["frames"], "/tf child frames differ")
+            check(all(x["parent_frame_id"] == "world" for x in tr), "/tf parent is not world")
+            ts = tr[0]["timestamp"]
+            check(ts["sec"] * 10**9 + ts["nsec"] == t, "/tf header timestamp differs from log_time")
+        for x, p in zip(tfs[0]["transforms"], exp["first_poses"]):
+            got_p = [x["translation"][k] for k in "xyz"] + [x["rotation"][k] for k in "xyzw"]
+            check(got_p == p, f"first pose of {x['child_frame_id']}: {got_p} != {p}")
+
+        times, scenes = got["/vehicle/scene"]
+        check(times == exp["scene_times_ns"], f"/vehicle/scene log times {times}, want {exp['scene_times_ns']}")
+        shapes = []
+        for e in scenes[0]["entities"]:
+            check(e["frame_locked"] is True, f"entity {e['id']} not frame_locked")
+            check(e["lifetime"] == {"sec": 0, "nsec": 0}, "entity lifetime not 0 (forever)")
+            for c in e["cubes"]:
+                shapes.append({"frame": e["frame_id"], "kind": "cube", "size": [c["size"][k] for k in "xyz"]})
+            for c in e["cylinders"]:
+                q = [c["pose"]["orientation"][k] for k in "xyzw"]
+                axis = rotate(q, [0, 0, 1])
+                check(all(math.isclose(a, b, abs_tol=1e-9) for a, b in zip(axis, [0, 1, 0])),
+                      f"cylinder on {e['frame_id']}: axis {axis}, want the frame's y")
+                shapes.append({"frame": e["frame_id"], "kind": "cylinder", "size": [c["size"][k] for k in "xyz"]})
+        check(shapes == exp["shapes"], f"scene shapes {shapes} != {exp['shapes']}")
+
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        check(meta == exp["metadata"], f"metadata {meta} != {exp['metadata']}")
+        att = {a.name: a.media_type for a in reader.iter_attachments()}
+        check(att == exp["attachments"], f"attachments {att} != {exp['attachments']}")
+    print(f"check_mcap: OK {path}: {n} messages, {len(topics)} topics")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        sys.exit(__doc__)
+    main(sys.argv[1], sys.argv[2])
