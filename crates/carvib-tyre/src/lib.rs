@@ -1,14 +1,35 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
-}
+//! # carvib-tyre: MF-Tyre / Pacejka tyre model
+//!
+//! * [`tir`]: reader for `.tir` property files (MF 5.2, PAC2002, MF 6.1/6.2);
+//! * [`mf`]: the Magic Formula (Pacejka, *Tire and Vehicle Dynamics*, 3rd ed., 4.3.2);
+//! * [`TyreModel`]: validated data, vertical model, carcass stiffness, contact.
+//!
+//! ## API used by the simulator
+//! ```ignore
+//! let (tyre, warnings) = TyreModel::from_tir_file("scenes/tyres/205_55R16.tir")?;
+//! let rho0 = tyre.static_deflection(fz_static);          // design-position deflection
+//! let lin = tyre.standstill_stiffness(fz_static);        // kx, ky, kz, cx, cy, cz
+//! let mut st = ContactState::default();
+//! let kin = WheelKinematics { centre, velocity, spin_axis, angular_velocity,
+//!                             road_height, road_height_rate };
+//! let out = tyre.contact(&st, &kin);   // out.force / out.moment on the wheel, world axes,
+//!                                      // moment about the wheel centre
+//! tyre.advance(&mut st, &kin, dt);     // exact update, stable for any dt
+//! ```
+//! Conventions: SI units, world frame with z = road normal (up). `spin_axis` is the ISO
+//! wheel y axis and points to the *left* of the tyre's forward direction
+//! (forward = spin_axis × z); in the carvib world (forward = −x, y to the right) that is
+//! ≈ (0, −1, 0) for all four wheels. Forward rolling has `angular_velocity·spin_axis > 0`.
+//! Deflection ρ = R0 − (centre.z − road_height)/cos γ; Fz ≥ 0 always.
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+pub mod contact;
+pub mod mf;
+pub mod model;
+pub mod params;
+pub mod tir;
 
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
-    }
-}
+pub use contact::{ContactOutput, ContactState, FlatRoad, RoadSurface, WheelKinematics};
+pub use mf::{MfInput, MfOutput};
+pub use model::{CarcassLinear, StructuralSource, TyreError, TyreModel, Warning, WarningKind};
+pub use params::{Coeffs, MfVersion};
+pub use tir::{TirError, TirFile, TirValue};
