@@ -23,7 +23,7 @@ pub use excitation::{
 };
 pub use io::{read_frf_json, write_frf_csv, write_frf_json, ResonanceTable};
 pub use modal::{
-    find_peaks, fit_modes, mac, mac_matrix, FrfKind, ModalFitOptions, Mode, Peak, PeakKind,
+    find_peaks, fit_modes, stabilisation_diagram, mac, mac_matrix, FrfKind, ModalFitOptions, Mode, Peak, PeakKind,
     PeakOptions,
 };
 pub use spectral::{

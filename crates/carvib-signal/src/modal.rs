@@ -252,25 +252,33 @@ fn lscf_poles(w: &[f64], h: &[Vec<Complex64>], order: usize, ts: f64) -> Result<
             x[(k, j)] = Complex64::from_polar(1.0, w[k] * ts * j as f64);
         }
     }
-    let xh = x.adjoint();
-    let r = (&xh * &x).map(|c| c.re);
-    let r_inv = r.clone().try_inverse().ok_or_else(|| Error::Numerical("singular LSCF R".into()))?;
-    let mut mm = DMatrix::<f64>::zeros(nb, nb);
-    for ho in h {
-        let mut y = x.clone();
-        for k in 0..nf {
-            let s = -ho[k];
+    // For each output the real stacked [X, −diag(H)X] is QR-factorised; the lower-right
+    // block R22 of R satisfies R22ᵀR22 = T − SᵀR⁻¹S (the reduced normal matrix) without
+    // squaring the condition number. The R22 blocks of all outputs are stacked and the
+    // constrained problem min ‖R22·α‖, α_m = 1 is solved by least squares (SVD).
+    let mut stack = DMatrix::<f64>::zeros(h.len() * nb, nb);
+    for (oi, ho) in h.iter().enumerate() {
+        let mut k = DMatrix::<f64>::zeros(2 * nf, 2 * nb);
+        for i in 0..nf {
+            let s = -ho[i];
             for j in 0..nb {
-                y[(k, j)] *= s;
+                let xv = x[(i, j)];
+                let yv = xv * s;
+                k[(2 * i, j)] = xv.re;
+                k[(2 * i + 1, j)] = xv.im;
+                k[(2 * i, nb + j)] = yv.re;
+                k[(2 * i + 1, nb + j)] = yv.im;
             }
         }
-        let s = (&xh * &y).map(|c| c.re);
-        let t = (y.adjoint() * &y).map(|c| c.re);
-        mm += t - s.transpose() * &r_inv * &s;
+        let r = k.qr().r();
+        stack.view_mut((oi * nb, 0), (nb, nb)).copy_from(&r.view((nb, nb), (nb, nb)));
     }
-    let a = mm.view((0, 0), (m, m)).into_owned();
-    let b = -mm.view((0, m), (m, 1)).into_owned();
-    let alpha = a.lu().solve(&b).ok_or_else(|| Error::Numerical("singular LSCF M".into()))?;
+    let a = stack.columns(0, m).into_owned();
+    let b = -stack.column(m).into_owned();
+    let alpha = a
+        .svd(true, true)
+        .solve(&b, 1e-14)
+        .map_err(|e| Error::Numerical(format!("LSCF solve: {e}")))?;
     // companion matrix of z^m + α_{m-1} z^{m-1} + ... + α_0
     let mut c = DMatrix::<f64>::zeros(m, m);
     for i in 0..m {
@@ -332,6 +340,33 @@ fn lsfd(w: &[f64], h: &[Complex64], poles: &[Complex64], p: i32) -> Result<Vec<C
 /// ≥ `min_stable` orders). Residues then come from an LSFD least-squares fit with the model of
 /// [`FrfKind`] including real upper/lower residual terms.
 pub fn fit_modes(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<Vec<Mode>> {
+    let (idx, w, diagram) = stabilisation(frequency_hz, frfs, opts)?;
+    let mut prev: &[(f64, f64, Complex64)] = &[];
+    // stable poles: (f, zeta, pole, order)
+    let mut stable: Vec<(f64, f64, Complex64, usize)> = Vec::new();
+    for (o, cur) in &diagram {
+        for &(f, z, l) in cur {
+            let ok = prev.iter().any(|&(fp, zp, _)| {
+                (f - fp).abs() <= opts.freq_tolerance * f && (z - zp).abs() <= opts.damping_tolerance * z
+            });
+            if ok {
+                stable.push((f, z, l, *o));
+            }
+        }
+        prev = cur;
+    }
+    fit_from_stable(frfs, opts, idx, w, stable)
+}
+
+/// Stabilisation diagram: for each LSCF order scanned by [`fit_modes`], the physical poles as
+/// (frequency Hz, damping ratio, λ).
+pub fn stabilisation_diagram(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<Vec<(usize, Vec<(f64, f64, Complex64)>)>> {
+    Ok(stabilisation(frequency_hz, frfs, opts)?.2)
+}
+
+type Diagram = Vec<(usize, Vec<(f64, f64, Complex64)>)>;
+
+fn stabilisation(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<(Vec<usize>, Vec<f64>, Diagram)> {
     if frfs.is_empty() {
         return Err(Error::Invalid("no FRFs".into()));
     }
@@ -369,24 +404,22 @@ pub fn fit_modes(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOpt
     if orders.is_empty() {
         orders.push(opts.max_order.max(2));
     }
-    let mut prev: Vec<(f64, f64, Complex64)> = Vec::new();
-    // stable poles: (f, zeta, pole, order)
-    let mut stable: Vec<(f64, f64, Complex64, usize)> = Vec::new();
+    let mut diagram = Vec::new();
     for &o in &orders {
-        let cur = match lscf_poles(&w, &h, o, ts) {
-            Ok(p) => phys(p),
-            Err(_) => continue,
-        };
-        for &(f, z, l) in &cur {
-            let ok = prev.iter().any(|&(fp, zp, _)| {
-                (f - fp).abs() <= opts.freq_tolerance * f && (z - zp).abs() <= opts.damping_tolerance * z
-            });
-            if ok {
-                stable.push((f, z, l, o));
-            }
+        if let Ok(p) = lscf_poles(&w, &h, o, ts) {
+            diagram.push((o, phys(p)));
         }
-        prev = cur;
     }
+    Ok((idx, w, diagram))
+}
+
+fn fit_from_stable(
+    frfs: &[&[Complex64]],
+    opts: &ModalFitOptions,
+    idx: Vec<usize>,
+    w: Vec<f64>,
+    mut stable: Vec<(f64, f64, Complex64, usize)>,
+) -> Result<Vec<Mode>> {
     stable.sort_by(|a, b| a.0.total_cmp(&b.0));
     // cluster
     let mut clusters: Vec<Vec<(f64, f64, Complex64, usize)>> = Vec::new();
@@ -399,7 +432,21 @@ pub fn fit_modes(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOpt
     let mut picked: Vec<(usize, Complex64)> = clusters
         .iter()
         .map(|c| {
-            let best = c.iter().max_by_key(|s| s.3).unwrap();
+            // representative: the pole closest to the cluster's median frequency and damping
+            let med = |mut v: Vec<f64>| {
+                v.sort_by(|a, b| a.total_cmp(b));
+                v[v.len() / 2]
+            };
+            let fm = med(c.iter().map(|s| s.0).collect());
+            let zm = med(c.iter().map(|s| s.1).collect());
+            let best = c
+                .iter()
+                .min_by(|a, b| {
+                    let da = ((a.0 - fm) / fm).powi(2) + ((a.1 - zm) / zm * 0.05).powi(2);
+                    let db = ((b.0 - fm) / fm).powi(2) + ((b.1 - zm) / zm * 0.05).powi(2);
+                    da.total_cmp(&db)
+                })
+                .unwrap();
             let distinct_orders = {
                 let mut o: Vec<usize> = c.iter().map(|s| s.3).collect();
                 o.dedup();
