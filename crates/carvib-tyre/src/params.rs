@@ -131,7 +131,13 @@ fn lookup(
     if found.is_none() {
         // Tolerate a key in another section (some tools move FNOMIN, NOMPRES ...), but say so.
         for n in &names {
-            let secs = f.sections_with(n);
+            // Never from [UNITS] (MASS = 'kg') or the header, and only numbers.
+            let secs: Vec<&str> = f
+                .sections_with(n)
+                .into_iter()
+                .filter(|s| !matches!(*s, "UNITS" | "MDI_HEADER"))
+                .filter(|s| matches!(f.get(s, n).map(|e| &e.value), Some(TirValue::Number(_))))
+                .collect();
             if let Some(s) = secs.first() {
                 let e = f.get(s, n).unwrap();
                 notes.push(format!(
@@ -163,7 +169,8 @@ fn lookup(
 
 /// True when the file actually sets (section, key) under any accepted spelling/section.
 pub(crate) fn present(f: &TirFile, section: &str, key: &str) -> bool {
-    spellings(key)
-        .iter()
-        .any(|n| f.get(section, n).is_some() || !f.sections_with(n).is_empty())
+    spellings(key).iter().any(|n| {
+        f.get(section, n).is_some()
+            || f.sections_with(n).iter().any(|s| !matches!(*s, "UNITS" | "MDI_HEADER"))
+    })
 }
