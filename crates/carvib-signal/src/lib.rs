@@ -21,7 +21,7 @@ pub use excitation::{
     band_limited_noise, swept_sine, NoiseOptions, NoiseStream, SineStep, SteppedSineSchedule,
     SweepKind, Duration,
 };
-pub use io::{read_frf_json, write_frf_csv, write_frf_json, ResonanceTable};
+pub use io::{frf_csv_string, read_frf_json, write_frf_csv, write_frf_json, ModeRow, ResonanceRow, ResonanceTable};
 pub use modal::{
     find_peaks, fit_modes, stabilisation_diagram, mac, mac_matrix, FrfKind, ModalFitOptions, Mode, Peak, PeakKind,
     PeakOptions,
