@@ -130,8 +130,10 @@ fn wheel_mass_on_tyre_settles_without_drift() {
         for i in 0..n {
             let o = t.contact(&st, &kin);
             assert!(finite(&o));
-            t.advance(&mut st, &kin, dt);
             kin.velocity.y += o.force.y / m * dt;
+            // advance the tread state with the same velocity that moves the wheel, so
+            // the tread deflection and the wheel position stay consistent
+            t.advance(&mut st, &kin, dt);
             kin.centre.y += kin.velocity.y * dt;
             if i > n - (0.5 / dt) as usize {
                 peak_late = peak_late.max((kin.centre.y - y0).abs());
