@@ -92,9 +92,35 @@ pub(crate) fn read(path: &Path, topics: Option<&[&str]>) -> Result<Recording> {
     if !selected.is_empty() {
         let mut chunks: Vec<&mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
         chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
-        let mut scratch = Vec::new();
-        for ci in chunks {
-            read_chunk(path, &buf, ci, &slot, &mut scratch, &mut times, &mut values)?;
+        // Decompress and parse contiguous runs of chunks in parallel, then concatenate in order.
+        let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(8);
+        let per = chunks.len().div_ceil(threads.max(1)).max(1);
+        let slot = &slot;
+        let buf = &buf;
+        let parts: Vec<Result<(Vec<Vec<u64>>, Vec<Vec<f64>>)>> = std::thread::scope(|sc| {
+            let handles: Vec<_> = chunks
+                .chunks(per)
+                .map(|group| {
+                    let nsel = selected.len();
+                    sc.spawn(move || {
+                        let mut t: Vec<Vec<u64>> = vec![Vec::new(); nsel];
+                        let mut v: Vec<Vec<f64>> = vec![Vec::new(); nsel];
+                        let mut scratch = Vec::new();
+                        for ci in group {
+                            read_chunk(path, buf, ci, slot, &mut scratch, &mut t, &mut v)?;
+                        }
+                        Ok((t, v))
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().expect("reader thread panicked")).collect()
+        });
+        for part in parts {
+            let (t, v) = part?;
+            for (i, (t, v)) in t.into_iter().zip(v).enumerate() {
+                times[i].extend_from_slice(&t);
+                values[i].extend_from_slice(&v);
+            }
         }
     }
 
@@ -142,10 +168,16 @@ fn read_chunk(
     let records: &[u8] = match header.compression.as_str() {
         "" => &data,
         "zstd" => {
+            let size = usize::try_from(header.uncompressed_size)
+                .ok()
+                .filter(|&n| n <= 1 << 31)
+                .ok_or_else(|| bad("implausible uncompressed size".into()))?;
             scratch.clear();
-            scratch.reserve(header.uncompressed_size as usize);
-            let mut d = zstd::stream::read::Decoder::with_buffer(&data[..]).map_err(|e| bad(e.to_string()))?;
-            std::io::Read::read_to_end(&mut d, scratch).map_err(|e| bad(format!("zstd: {e}")))?;
+            scratch.resize(size, 0);
+            let n = zstd::bulk::decompress_to_buffer(&data[..], &mut scratch[..]).map_err(|e| bad(format!("zstd: {e}")))?;
+            if n != size {
+                return Err(bad(format!("zstd: {n} bytes, header says {size}")));
+            }
             scratch
         }
         "lz4" => {

@@ -370,7 +370,11 @@ fn read_speed() {
     eprintln!("read 14 x {} samples: {dt:.3} s", r.channels[0].values.len());
     assert_eq!(r.channels[13].values.len(), n as usize);
     if !cfg!(debug_assertions) {
-        assert!(dt < 1.0, "read took {dt} s");
+        assert!(dt < 2.0, "read took {dt} s"); // ~0.3-0.7 s on the 2-core box; lenient against load
+    }
+    if std::env::var_os("CARVIB_KEEP_BIG").is_some() {
+        eprintln!("kept {}", path.display());
+        return;
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
