@@ -1,14 +1,402 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
+//! carvib-plot: FRF plots (Bode, imaginary part, real part, coherence) as SVG or PNG.
+//!
+//! The output format follows the file extension: `.svg` (plotters' SVG backend) or `.png`
+//! (bitmap backend). Text is rendered with plotters' `ttf` feature (font-kit + system fonts
+//! through fontconfig, family "sans-serif"; DejaVu Sans on the project machines).
+//!
+//! Every function takes a slice of [`Series`]: one series = one curve; several series are
+//! overlaid with a legend (e.g. time-domain vs. linear model, or several channels).
+
+use carvib_signal::{Complex64, FrfChannel, FrfSet};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Errors of the plot functions.
+#[derive(Debug)]
+pub struct PlotError(pub String);
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "plot error: {}", self.0)
+    }
+}
+impl std::error::Error for PlotError {}
+
+pub type Result<T> = std::result::Result<T, PlotError>;
+
+fn perr<E: std::fmt::Display>(e: E) -> PlotError {
+    PlotError(e.to_string())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// One curve: complex FRF values (and optionally coherence) over frequency.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend entry.
+    pub label: String,
+    pub frequency_hz: Vec<f64>,
+    pub values: Vec<Complex64>,
+    /// Used by [`plot_coherence`]; series without coherence are skipped there.
+    pub coherence: Option<Vec<f64>>,
+}
 
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
+impl Series {
+    pub fn new(label: &str, frequency_hz: Vec<f64>, values: Vec<Complex64>) -> Self {
+        Series { label: label.to_string(), frequency_hz, values, coherence: None }
     }
+    /// From an FRF channel; the label is the channel name.
+    pub fn from_channel(ch: &FrfChannel) -> Self {
+        Series {
+            label: ch.name.clone(),
+            frequency_hz: ch.frequency_hz.clone(),
+            values: ch.values(),
+            coherence: ch.coherence.clone(),
+        }
+    }
+    /// Replace the label.
+    pub fn with_label(mut self, label: &str) -> Self {
+        self.label = label.to_string();
+        self
+    }
+}
+
+/// All channels of a set, labelled `"{prefix}{channel name}"`.
+pub fn series_from_set(set: &FrfSet, prefix: &str) -> Vec<Series> {
+    set.channels.iter().map(|c| Series::from_channel(c).with_label(&format!("{prefix}{}", c.name))).collect()
+}
+
+/// Plot options. `Default`: no title, FRF unit "", automatic frequency range, 1200×800 px,
+/// magnitude on a log axis spanning at most `mag_decades` = 5 decades below the maximum.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlotOptions {
+    pub title: String,
+    /// Unit of the FRF values, shown in the axis labels (e.g. "(m/s²)/N").
+    pub unit: String,
+    /// Frequency axis range; `None` = range of the data.
+    pub f_range_hz: Option<(f64, f64)>,
+    pub width: u32,
+    pub height: u32,
+    /// Lower limit of the log magnitude axis, in decades below the largest |H| (default 5).
+    pub mag_decades: f64,
+}
+
+impl Default for PlotOptions {
+    fn default() -> Self {
+        PlotOptions { title: String::new(), unit: String::new(), f_range_hz: None, width: 1200, height: 800, mag_decades: 5.0 }
+    }
+}
+
+/// Axis numbers: plain decimals (≤ 4 significant digits) for 1e-3 ≤ |v| < 1e5, else `1.0e-4` style.
+fn fmt_num(v: f64) -> String {
+    let a = v.abs();
+    if a < 1e-300 {
+        return "0".into();
+    }
+    if (1e-3..1e5).contains(&a) {
+        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
+        let s = format!("{v:.digits$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        format!("{v:.1e}")
+    }
+}
+
+fn unit_suffix(u: &str) -> String {
+    if u.is_empty() { String::new() } else { format!(" [{u}]") }
+}
+
+fn f_range(series: &[Series], opts: &PlotOptions) -> Result<(f64, f64)> {
+    if let Some(r) = opts.f_range_hz {
+        return Ok(r);
+    }
+    let lo = series.iter().flat_map(|s| s.frequency_hz.iter()).cloned().fold(f64::INFINITY, f64::min);
+    let hi = series.iter().flat_map(|s| s.frequency_hz.iter()).cloned().fold(f64::NEG_INFINITY, f64::max);
+    if !(lo.is_finite() && hi.is_finite()) || hi <= lo {
+        return Err(PlotError("no data to plot".into()));
+    }
+    Ok((lo, hi))
+}
+
+fn in_range<'a>(s: &'a Series, (lo, hi): (f64, f64)) -> impl Iterator<Item = (usize, f64)> + 'a {
+    s.frequency_hz.iter().cloned().enumerate().filter(move |&(_, f)| f >= lo && f <= hi)
+}
+
+fn color(i: usize) -> RGBColor {
+    const C: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    C[i % C.len()]
+}
+
+enum Kind {
+    Bode,
+    Magnitude,
+    Imag,
+    Real,
+    Coherence,
+}
+
+fn render(path: &Path, series: &[Series], opts: &PlotOptions, kind: Kind) -> Result<()> {
+    if series.is_empty() {
+        return Err(PlotError("no series".into()));
+    }
+    for s in series {
+        if s.frequency_hz.len() != s.values.len() {
+            return Err(PlotError(format!("series {}: frequency and value lengths differ", s.label)));
+        }
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    let size = (opts.width, opts.height);
+    match ext.as_deref() {
+        Some("svg") => {
+            let root = SVGBackend::new(path, size).into_drawing_area();
+            draw(root, series, opts, kind)
+        }
+        Some("png") => {
+            let root = BitMapBackend::new(path, size).into_drawing_area();
+            draw(root, series, opts, kind)
+        }
+        _ => Err(PlotError(format!("unsupported file extension of {} (use .svg or .png)", path.display()))),
+    }
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, series: &[Series], opts: &PlotOptions, kind: Kind) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(perr)?;
+    let root = if opts.title.is_empty() {
+        root
+    } else {
+        root.titled(&opts.title, ("sans-serif", 26)).map_err(perr)?
+    };
+    let fr = f_range(series, opts)?;
+    let unit = unit_suffix(&opts.unit);
+    match kind {
+        Kind::Bode => {
+            let (top, bottom) = root.split_vertically((opts.height as f64 * 0.6) as u32);
+            magnitude_panel(&top, series, opts, fr, &unit, false)?;
+            phase_panel(&bottom, series, fr)?;
+        }
+        Kind::Magnitude => magnitude_panel(&root, series, opts, fr, &unit, true)?,
+        Kind::Imag => linear_panel(&root, series, fr, &format!("Im(H){unit}"), |c| c.im)?,
+        Kind::Real => linear_panel(&root, series, fr, &format!("Re(H){unit}"), |c| c.re)?,
+        Kind::Coherence => coherence_panel(&root, series, fr)?,
+    }
+    root.present().map_err(perr)?;
+    Ok(())
+}
+
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(chart: &mut ChartContext<'a, DB, CT>) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(perr)
+}
+
+fn magnitude_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    series: &[Series],
+    opts: &PlotOptions,
+    fr: (f64, f64),
+    unit: &str,
+    with_x_label: bool,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let mags: Vec<f64> = series.iter().flat_map(|s| in_range(s, fr).map(move |(i, _)| s.values[i].norm())).collect();
+    let max = mags.iter().cloned().fold(0.0, f64::max);
+    if !(max > 0.0) {
+        return Err(PlotError("all magnitudes are zero".into()));
+    }
+    let floor = max * 10f64.powf(-opts.mag_decades);
+    let min = mags.into_iter().filter(|m| *m > 0.0).fold(f64::INFINITY, f64::min).max(floor);
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(if with_x_label { 50 } else { 30 })
+        .y_label_area_size(90)
+        .build_cartesian_2d(fr.0..fr.1, (min * 0.8..max * 1.25).log_scale())
+        .map_err(perr)?;
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(format!("|H|{unit}")).y_label_formatter(&|v| fmt_num(*v)).label_style(("sans-serif", 16));
+    if with_x_label {
+        mesh.x_desc("frequency [Hz]");
+    }
+    mesh.draw().map_err(perr)?;
+    for (k, s) in series.iter().enumerate() {
+        let c = color(k);
+        chart
+            .draw_series(LineSeries::new(in_range(s, fr).map(|(i, f)| (f, s.values[i].norm().max(min * 0.8))), c.stroke_width(2)))
+            .map_err(perr)?
+            .label(s.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    legend(&mut chart)
+}
+
+fn phase_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, series: &[Series], fr: (f64, f64)) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(90)
+        .build_cartesian_2d(fr.0..fr.1, -180.0..180.0)
+        .map_err(perr)?;
+    chart
+        .configure_mesh()
+        .x_desc("frequency [Hz]")
+        .y_desc("phase [deg]")
+        .y_labels(9)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(perr)?;
+    for (k, s) in series.iter().enumerate() {
+        let c = color(k);
+        // break the line at ±180° wraps
+        let mut seg: Vec<(f64, f64)> = Vec::new();
+        let mut prev: Option<f64> = None;
+        let mut segments = Vec::new();
+        for (i, f) in in_range(s, fr) {
+            let p = s.values[i].im.atan2(s.values[i].re).to_degrees();
+            if let Some(q) = prev {
+                if (p - q).abs() > 180.0 {
+                    segments.push(std::mem::take(&mut seg));
+                }
+            }
+            seg.push((f, p));
+            prev = Some(p);
+        }
+        segments.push(seg);
+        for sg in segments {
+            chart.draw_series(LineSeries::new(sg, c.stroke_width(2))).map_err(perr)?;
+        }
+    }
+    Ok(())
+}
+
+fn linear_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    series: &[Series],
+    fr: (f64, f64),
+    ydesc: &str,
+    part: fn(&Complex64) -> f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let vals: Vec<f64> = series.iter().flat_map(|s| in_range(s, fr).map(move |(i, _)| part(&s.values[i]))).collect();
+    let lo = vals.iter().cloned().fold(0.0, f64::min);
+    let hi = vals.iter().cloned().fold(0.0, f64::max);
+    let pad = 0.05 * (hi - lo).max(1e-300);
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(90)
+        .build_cartesian_2d(fr.0..fr.1, (lo - pad)..(hi + pad))
+        .map_err(perr)?;
+    chart
+        .configure_mesh()
+        .x_desc("frequency [Hz]")
+        .y_desc(ydesc)
+        .y_label_formatter(&|v| fmt_num(*v))
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(perr)?;
+    chart.draw_series(LineSeries::new(vec![(fr.0, 0.0), (fr.1, 0.0)], BLACK.mix(0.5))).map_err(perr)?;
+    for (k, s) in series.iter().enumerate() {
+        let c = color(k);
+        chart
+            .draw_series(LineSeries::new(in_range(s, fr).map(|(i, f)| (f, part(&s.values[i]))), c.stroke_width(2)))
+            .map_err(perr)?
+            .label(s.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    legend(&mut chart)
+}
+
+fn coherence_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, series: &[Series], fr: (f64, f64)) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    if series.iter().all(|s| s.coherence.is_none()) {
+        return Err(PlotError("no series has coherence".into()));
+    }
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(fr.0..fr.1, 0.0..1.05)
+        .map_err(perr)?;
+    chart
+        .configure_mesh()
+        .x_desc("frequency [Hz]")
+        .y_desc("coherence [-]")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(perr)?;
+    for (k, s) in series.iter().enumerate() {
+        let Some(coh) = &s.coherence else { continue };
+        let c = color(k);
+        chart
+            .draw_series(LineSeries::new(in_range(s, fr).map(|(i, f)| (f, coh[i])), c.stroke_width(2)))
+            .map_err(perr)?
+            .label(s.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(perr)
+}
+
+/// Bode plot: |H| on a log axis (top, 60 %) and phase in degrees (bottom), series overlaid.
+pub fn plot_bode(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) -> Result<()> {
+    render(path.as_ref(), series, opts, Kind::Bode)
+}
+
+/// |H| on a log axis only.
+pub fn plot_magnitude(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) -> Result<()> {
+    render(path.as_ref(), series, opts, Kind::Magnitude)
+}
+
+/// Imaginary part of H on a linear axis (sign shows in-/out-of-phase motion at resonances).
+pub fn plot_imag(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) -> Result<()> {
+    render(path.as_ref(), series, opts, Kind::Imag)
+}
+
+/// Real part of H on a linear axis.
+pub fn plot_real(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) -> Result<()> {
+    render(path.as_ref(), series, opts, Kind::Real)
+}
+
+/// Coherence (0..1) of the series that carry one.
+pub fn plot_coherence(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) -> Result<()> {
+    render(path.as_ref(), series, opts, Kind::Coherence)
 }
