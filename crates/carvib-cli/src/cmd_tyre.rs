@@ -1,0 +1,275 @@
+//! `carvib tyre <file.tir>`: key data of a tyre property file, Magic Formula forces at a
+//! given operating point, and characteristic curves as SVG and PNG.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use carvib_tyre::{TyreModel, Warning, WarningKind};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct TyreArgs {
+    /// Tyre property file (.tir: MF 5.2, PAC2002, MF 6.1/6.2).
+    pub file: PathBuf,
+    /// Vertical load [N] (default: FNOMIN of the file).
+    #[arg(long, allow_hyphen_values = true)]
+    pub fz: Option<f64>,
+    /// Longitudinal slip [-].
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub kappa: f64,
+    /// Slip angle [rad] (ISO sign: tan α = Vy/|Vx|), or [deg] with --degrees.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub alpha: f64,
+    /// Inclination (camber) angle [rad], or [deg] with --degrees.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub gamma: f64,
+    /// Forward speed [m/s] (rolling resistance only; default: LONGVL of the file).
+    #[arg(long, allow_hyphen_values = true)]
+    pub vx: Option<f64>,
+    /// Inflation pressure [Pa] (default: INFLPRES of the file).
+    #[arg(long)]
+    pub pressure: Option<f64>,
+    /// --alpha and --gamma are in degrees.
+    #[arg(long)]
+    pub degrees: bool,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// List every warning (all defaulted keys, unknown keys, notes).
+    #[arg(long)]
+    pub all_warnings: bool,
+    /// Write Fx(κ), Fy(α), Mz(α) families for several loads as SVG and PNG into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+}
+
+pub fn run(a: TyreArgs) -> Result<()> {
+    let (mut tyre, warnings) = TyreModel::from_tir_file(&a.file)
+        .with_context(|| format!("reading tyre property file {}", a.file.display()))?;
+    if let Some(p) = a.pressure {
+        anyhow::ensure!(p > 0.0, "--pressure must be > 0 Pa, got {p}");
+        tyre = tyre.with_pressure(p);
+    }
+    let fz = a.fz.unwrap_or(tyre.nominal_load());
+    anyhow::ensure!(fz >= 0.0 && fz.is_finite(), "--fz must be >= 0 N, got {fz}");
+    let deg = if a.degrees { std::f64::consts::PI / 180.0 } else { 1.0 };
+    let alpha = a.alpha * deg;
+    let gamma = a.gamma * deg;
+    let vx = a.vx.unwrap_or(tyre.coeffs().LONGVL);
+    let out = tyre.steady(fz, a.kappa, alpha, gamma, vx);
+    let rho = tyre.static_deflection(fz);
+    let lin = tyre.standstill_stiffness(fz.max(1.0));
+    let (long_src, lat_src) = tyre.structural_source();
+
+    let plots = match &a.plot {
+        Some(dir) => write_plots(&tyre, dir)?,
+        None => Vec::new(),
+    };
+
+    if a.json {
+        let v = serde_json::json!({
+            "file": a.file.display().to_string(),
+            "version": tyre.version(),
+            "unloaded_radius": tyre.unloaded_radius(),
+            "width": tyre.width(),
+            "rim_radius": tyre.rim_radius(),
+            "fnomin": tyre.nominal_load(),
+            "pressure": tyre.pressure(),
+            "vertical_stiffness_nominal": tyre.nominal_vertical_stiffness(),
+            "vertical_damping": tyre.vertical_damping(),
+            "static_deflection": rho,
+            "loaded_radius": tyre.loaded_radius(rho),
+            "effective_rolling_radius": tyre.effective_rolling_radius(rho, 0.0),
+            "standstill": lin,
+            "relaxation_length_long": tyre.sigma_kappa(fz),
+            "relaxation_length_lat": tyre.sigma_alpha(fz, gamma),
+            "structural_source": [long_src, lat_src],
+            "defaulted_keys": tyre.defaulted_keys(),
+            "warnings": warnings,
+            "input": {"fz": fz, "kappa": a.kappa, "alpha": alpha, "gamma": gamma, "vx": vx},
+            "output": out,
+            "plots": plots.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string(&v)?);
+        return Ok(());
+    }
+
+    println!("tyre           {}", a.file.display());
+    println!("equations      {:?}", tyre.version());
+    println!(
+        "radius         R0 {:.4} m, rim {:.4} m, width {:.3} m",
+        tyre.unloaded_radius(),
+        tyre.rim_radius(),
+        tyre.width()
+    );
+    println!("nominal load   Fz0 {:.0} N, pressure {:.0} Pa", tyre.nominal_load(), tyre.pressure());
+    println!(
+        "vertical       Cz {:.0} N/m at Fz0, damping {:.1} Ns/m",
+        tyre.nominal_vertical_stiffness(),
+        tyre.vertical_damping()
+    );
+    println!(
+        "at Fz {:.0} N   deflection {:.2} mm, loaded radius {:.4} m, Re {:.4} m, kz {:.0} N/m",
+        fz,
+        rho * 1e3,
+        tyre.loaded_radius(rho),
+        tyre.effective_rolling_radius(rho, 0.0),
+        lin.kz
+    );
+    println!(
+        "carcass        kx {:.0} N/m ({:?}), ky {:.0} N/m ({:?}), cx {:.0}, cy {:.0} Ns/m",
+        lin.kx, long_src, lin.ky, lat_src, lin.cx, lin.cy
+    );
+    println!(
+        "relaxation     sigma_kappa {:.3} m, sigma_alpha {:.3} m",
+        tyre.sigma_kappa(fz),
+        tyre.sigma_alpha(fz, gamma)
+    );
+    println!(
+        "slip stiffness Kxk {:.0} N, Kya {:.0} N/rad ({:.1} Fz/rad), mu_x {:.3}, mu_y {:.3}",
+        out.kxk,
+        out.kya,
+        out.kya.abs() / fz.max(1e-9),
+        out.mux,
+        out.muy
+    );
+    println!(
+        "forces at      kappa {} alpha {:.5} rad gamma {:.5} rad vx {} m/s",
+        a.kappa, alpha, gamma, vx
+    );
+    println!(
+        "               Fx {:.1} N  Fy {:.1} N  Mz {:.2} Nm  Mx {:.2} Nm  My {:.2} Nm",
+        out.fx, out.fy, out.mz, out.mx, out.my
+    );
+    let defaulted = tyre.defaulted_keys();
+    if defaulted.is_empty() {
+        println!("defaulted keys none");
+    } else {
+        println!("defaulted keys {} (MF defaults used):", defaulted.len());
+        for d in defaulted {
+            println!("  {d}");
+        }
+    }
+    let shown: Vec<&Warning> = warnings
+        .iter()
+        .filter(|w| a.all_warnings || w.kind != WarningKind::Defaulted)
+        .collect();
+    for w in shown {
+        println!("warning        {w}");
+    }
+    for p in &plots {
+        println!("wrote          {}", p.display());
+    }
+    Ok(())
+}
+
+/// Write Fx(κ), Fy(α) and Mz(α) for 0.5, 1, 1.5 and 2 × FNOMIN (zero camber) as
+/// `fx_kappa`, `fy_alpha`, `mz_alpha` .svg and .png in `dir`. Returns the files written.
+pub fn write_plots(tyre: &TyreModel, dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let f0 = tyre.nominal_load();
+    let loads = [0.5 * f0, f0, 1.5 * f0, 2.0 * f0];
+    let n = 201;
+    let kappas: Vec<f64> = (0..n).map(|i| -0.5 + i as f64 / (n - 1) as f64).collect();
+    let alphas: Vec<f64> = (0..n).map(|i| (-15.0 + 30.0 * i as f64 / (n - 1) as f64).to_radians()).collect();
+    let fam = |f: &dyn Fn(f64, f64) -> f64, xs: &[f64], xscale: f64| -> Vec<(String, Vec<(f64, f64)>)> {
+        loads
+            .iter()
+            .map(|&fz| (format!("Fz = {fz:.0} N"), xs.iter().map(|&x| (x * xscale, f(fz, x))).collect()))
+            .collect()
+    };
+    let deg = 180.0 / std::f64::consts::PI;
+    let charts = [
+        (
+            "fx_kappa",
+            "Longitudinal force Fx(kappa), pure slip",
+            "kappa [-]",
+            "Fx [N]",
+            fam(&|fz, k| tyre.steady(fz, k, 0.0, 0.0, 0.0).fx, &kappas, 1.0),
+        ),
+        (
+            "fy_alpha",
+            "Lateral force Fy(alpha), pure slip",
+            "alpha [deg]",
+            "Fy [N]",
+            fam(&|fz, a| tyre.steady(fz, 0.0, a, 0.0, 0.0).fy, &alphas, deg),
+        ),
+        (
+            "mz_alpha",
+            "Aligning moment Mz(alpha), pure slip",
+            "alpha [deg]",
+            "Mz [Nm]",
+            fam(&|fz, a| tyre.steady(fz, 0.0, a, 0.0, 0.0).mz, &alphas, deg),
+        ),
+    ];
+    let mut written = Vec::new();
+    for (stem, title, xl, yl, series) in &charts {
+        let title = format!("{title} - {}", tyre.name().rsplit('/').next().unwrap_or(""));
+        let svg = dir.join(format!("{stem}.svg"));
+        {
+            let root = SVGBackend::new(&svg, (900, 600)).into_drawing_area();
+            draw(&root, &title, xl, yl, series)?;
+            root.present().map_err(|e| anyhow::anyhow!("writing {}: {e}", svg.display()))?;
+        }
+        written.push(svg);
+        let png = dir.join(format!("{stem}.png"));
+        {
+            let root = BitMapBackend::new(&png, (900, 600)).into_drawing_area();
+            draw(&root, &title, xl, yl, series)?;
+            root.present().map_err(|e| anyhow::anyhow!("writing {}: {e}", png.display()))?;
+        }
+        written.push(png);
+    }
+    Ok(written)
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<()> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("plot: {e:?}");
+    root.fill(&WHITE).map_err(e)?;
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (_, pts) in series {
+        for &(x, y) in pts {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    let pad = 0.05 * (y1 - y0).max(1e-9);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(ylabel)
+        .draw()
+        .map_err(e)?;
+    for (i, (label, pts)) in series.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+            .map_err(e)?
+            .label(label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(e)?;
+    Ok(())
+}
