@@ -24,7 +24,12 @@ pub enum ExportCmd {
 
 pub fn run(cmd: ExportCmd) -> anyhow::Result<()> {
     match cmd {
-        ExportCmd::Wav { recording, out, overwrite, prefix } => {
+        ExportCmd::Wav {
+            recording,
+            out,
+            overwrite,
+            prefix,
+        } => {
             let out = out.unwrap_or_else(|| recording.with_extension("wav"));
             let x = carvib_record::export_wav(&recording, &out, overwrite, &prefix)
                 .with_context(|| format!("exporting {} to WAV", recording.display()))?;

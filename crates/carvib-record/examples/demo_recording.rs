@@ -22,33 +22,107 @@ const WHEELS: [(&str, [f64; 3]); 4] = [
     ("wheel_rr", [2.495, 0.762, 0.319]),
     ("wheel_rl", [2.495, -0.762, 0.319]),
 ];
-pub const ACCELS: [&str; 6] =
-    ["body_front_right", "body_front_left", "body_rear_right", "body_rear_left", "engine_front_left", "windscreen_top"];
+pub const ACCELS: [&str; 6] = [
+    "body_front_right",
+    "body_front_left",
+    "body_rear_right",
+    "body_rear_left",
+    "engine_front_left",
+    "windscreen_top",
+];
 
 fn setup(seconds: f64, rate: f64) -> RecordingSetup {
     let mut scalars: Vec<ScalarChannel> = ACCELS
         .iter()
-        .map(|a| ScalarChannel { topic: format!("/accel/{a}"), unit: "m/s^2".into(), description: format!("{a}, z (synthetic)") })
+        .map(|a| ScalarChannel {
+            topic: format!("/accel/{a}"),
+            unit: "m/s^2".into(),
+            description: format!("{a}, z (synthetic)"),
+        })
         .collect();
-    scalars.push(ScalarChannel { topic: "/excitation/shaker_force".into(), unit: "N".into(), description: "shaker force, +z".into() });
-    scalars.push(ScalarChannel { topic: "/friction/strut_fr/stuck".into(), unit: "1".into(), description: "1 while the FR strut sticks".into() });
-    let frames = BODIES.iter().chain(&WHEELS).map(|(id, _)| FrameDef { id: id.to_string() }).collect();
+    scalars.push(ScalarChannel {
+        topic: "/excitation/shaker_force".into(),
+        unit: "N".into(),
+        description: "shaker force, +z".into(),
+    });
+    scalars.push(ScalarChannel {
+        topic: "/friction/strut_fr/stuck".into(),
+        unit: "1".into(),
+        description: "1 while the FR strut sticks".into(),
+    });
+    let frames = BODIES
+        .iter()
+        .chain(&WHEELS)
+        .map(|(id, _)| FrameDef { id: id.to_string() })
+        .collect();
     let grey = [0.6, 0.62, 0.66, 0.55];
     let mut shapes: Vec<Shape> = BODIES[..3]
         .iter()
-        .map(|(id, _)| Shape { frame: id.to_string(), kind: ShapeKind::Cuboid { size: [1.364, 1.781, 0.69] }, offset: [0.0; 3], color: grey })
+        .map(|(id, _)| Shape {
+            frame: id.to_string(),
+            kind: ShapeKind::Cuboid {
+                size: [1.364, 1.781, 0.69],
+            },
+            offset: [0.0; 3],
+            color: grey,
+        })
         .collect();
-    shapes.push(Shape { frame: "engine".into(), kind: ShapeKind::Cuboid { size: [0.65, 0.45, 0.45] }, offset: [0.0; 3], color: [0.8, 0.3, 0.2, 1.0] });
-    shapes.push(Shape { frame: "windscreen".into(), kind: ShapeKind::Cuboid { size: [0.05, 1.3, 0.6] }, offset: [0.0; 3], color: [0.3, 0.6, 0.9, 0.6] });
+    shapes.push(Shape {
+        frame: "engine".into(),
+        kind: ShapeKind::Cuboid {
+            size: [0.65, 0.45, 0.45],
+        },
+        offset: [0.0; 3],
+        color: [0.8, 0.3, 0.2, 1.0],
+    });
+    shapes.push(Shape {
+        frame: "windscreen".into(),
+        kind: ShapeKind::Cuboid {
+            size: [0.05, 1.3, 0.6],
+        },
+        offset: [0.0; 3],
+        color: [0.3, 0.6, 0.9, 0.6],
+    });
     for (id, _) in WHEELS {
-        shapes.push(Shape { frame: id.into(), kind: ShapeKind::Cylinder { diameter: 0.632, width: 0.205 }, offset: [0.0; 3], color: [0.1, 0.1, 0.1, 1.0] });
+        shapes.push(Shape {
+            frame: id.into(),
+            kind: ShapeKind::Cylinder {
+                diameter: 0.632,
+                width: 0.205,
+            },
+            offset: [0.0; 3],
+            color: [0.1, 0.1, 0.1, 1.0],
+        });
     }
     let metadata = BTreeMap::from([
-        ("carvib".to_string(), BTreeMap::from([("version".to_string(), env!("CARGO_PKG_VERSION").to_string()), ("scene".to_string(), "demo (synthetic)".to_string())])),
-        ("run".to_string(), BTreeMap::from([("duration_s".to_string(), seconds.to_string()), ("sample_rate_hz".to_string(), rate.to_string()), ("seed".to_string(), "0".to_string())])),
+        (
+            "carvib".to_string(),
+            BTreeMap::from([
+                ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+                ("scene".to_string(), "demo (synthetic)".to_string()),
+            ]),
+        ),
+        (
+            "run".to_string(),
+            BTreeMap::from([
+                ("duration_s".to_string(), seconds.to_string()),
+                ("sample_rate_hz".to_string(), rate.to_string()),
+                ("seed".to_string(), "0".to_string()),
+            ]),
+        ),
     ]);
-    let attachments = vec![Attachment { name: "scene.toml".into(), media_type: "application/toml".into(), data: b"# synthetic demo scene\n".to_vec() }];
-    RecordingSetup { scalars, frames, shapes, metadata, attachments }
+    let attachments = vec![Attachment {
+        name: "scene.toml".into(),
+        media_type: "application/toml".into(),
+        data: b"# synthetic demo scene\n".to_vec(),
+    }];
+    RecordingSetup {
+        scalars,
+        frames,
+        shapes,
+        metadata,
+        attachments,
+    }
 }
 
 /// Body vertical motion [m] of frame `i` at time `t` (magnified for viewing).
@@ -74,7 +148,13 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
     let frame_every = (rate / 50.0).round().max(1.0) as u64; // 50 Hz poses
     let nframes = BODIES.len() + WHEELS.len();
     let mut vals = vec![0.0; setup.scalars.len()];
-    let mut poses = vec![FramePose { translation: [0.0; 3], rotation: [0.0, 0.0, 0.0, 1.0] }; nframes];
+    let mut poses = vec![
+        FramePose {
+            translation: [0.0; 3],
+            rotation: [0.0, 0.0, 0.0, 1.0]
+        };
+        nframes
+    ];
     for k in 0..n {
         let t_ns = k * 1_000_000_000 / rate as u64;
         let t = t_ns as f64 * 1e-9;
@@ -89,7 +169,11 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
             for (i, (_, p0)) in BODIES.iter().chain(&WHEELS).enumerate() {
                 let pitch = 0.02 * (TAU * 0.9 * t + i as f64).sin();
                 poses[i] = FramePose {
-                    translation: [p0[0], p0[1], p0[2] + heave(i.min(4), t) * if i >= 5 { 0.5 } else { 1.0 }],
+                    translation: [
+                        p0[0],
+                        p0[1],
+                        p0[2] + heave(i.min(4), t) * if i >= 5 { 0.5 } else { 1.0 },
+                    ],
                     rotation: [0.0, (pitch / 2.0).sin(), 0.0, (pitch / 2.0).cos()],
                 };
             }

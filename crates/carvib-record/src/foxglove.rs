@@ -110,7 +110,12 @@ pub fn frame_transforms(t_ns: u64, frames: &[String], poses: &[FramePose]) -> Ve
 
 /// Rotation taking a Foxglove cylinder's axis (its local z) onto the frame's y axis:
 /// -90 degrees about x.
-const Z_TO_Y: [f64; 4] = [-std::f64::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f64::consts::FRAC_1_SQRT_2];
+const Z_TO_Y: [f64; 4] = [
+    -std::f64::consts::FRAC_1_SQRT_2,
+    0.0,
+    0.0,
+    std::f64::consts::FRAC_1_SQRT_2,
+];
 
 /// One entity per frame that has shapes (entity id = frame id), frame-locked, infinite lifetime.
 pub fn scene_update(t_ns: u64, shapes: &[Shape]) -> Vec<u8> {

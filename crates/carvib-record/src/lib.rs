@@ -133,17 +133,23 @@ impl RecordingWriter {
     pub fn create(path: &Path, setup: &RecordingSetup, overwrite: bool) -> Result<Self> {
         validate_setup(setup)?;
         if path.exists() && !overwrite {
-            return Err(RecordError::Exists { path: path.to_owned() });
+            return Err(RecordError::Exists {
+                path: path.to_owned(),
+            });
         }
         if path.is_dir() {
-            return Err(RecordError::Io { path: path.to_owned(), message: "is a directory".into() });
+            return Err(RecordError::Io {
+                path: path.to_owned(),
+                message: "is a directory".into(),
+            });
         }
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "cannot create directory", e))?;
         }
         let partial = partial_path(path);
         // A stale `.partial` from an interrupted run is replaced.
-        let file = std::fs::File::create(&partial).map_err(|e| io_err(&partial, "cannot create", e))?;
+        let file =
+            std::fs::File::create(&partial).map_err(|e| io_err(&partial, "cannot create", e))?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_SIZE))
@@ -171,7 +177,10 @@ impl RecordingWriter {
             .map_err(|e| w.mcap_err(e))?;
         (|| -> mcap::McapResult<()> {
             for (name, map) in &setup.metadata {
-                m.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: map.clone() })?;
+                m.write_metadata(&mcap::records::Metadata {
+                    name: name.clone(),
+                    metadata: map.clone(),
+                })?;
             }
             for a in &setup.attachments {
                 m.attach(&mcap::Attachment {
@@ -183,21 +192,34 @@ impl RecordingWriter {
                 })?;
             }
             if !setup.scalars.is_empty() {
-                let sid = m.add_schema(proto::SCALAR_SCHEMA_NAME, "protobuf", &proto::scalar_descriptor_set())?;
+                let sid = m.add_schema(
+                    proto::SCALAR_SCHEMA_NAME,
+                    "protobuf",
+                    &proto::scalar_descriptor_set(),
+                )?;
                 for s in &setup.scalars {
                     let meta = BTreeMap::from([
                         ("unit".to_string(), s.unit.clone()),
                         ("description".to_string(), s.description.clone()),
                     ]);
-                    w.scalar_ids.push(m.add_channel(sid, &s.topic, "protobuf", &meta)?);
+                    w.scalar_ids
+                        .push(m.add_channel(sid, &s.topic, "protobuf", &meta)?);
                 }
             }
             if !setup.frames.is_empty() {
-                let sid = m.add_schema(foxglove::FRAME_TRANSFORMS, "jsonschema", &foxglove::frame_transforms_schema())?;
+                let sid = m.add_schema(
+                    foxglove::FRAME_TRANSFORMS,
+                    "jsonschema",
+                    &foxglove::frame_transforms_schema(),
+                )?;
                 w.tf_id = Some(m.add_channel(sid, TF_TOPIC, "json", &BTreeMap::new())?);
             }
             if !setup.shapes.is_empty() {
-                let sid = m.add_schema(foxglove::SCENE_UPDATE, "jsonschema", &foxglove::scene_update_schema())?;
+                let sid = m.add_schema(
+                    foxglove::SCENE_UPDATE,
+                    "jsonschema",
+                    &foxglove::scene_update_schema(),
+                )?;
                 w.scene_id = Some(m.add_channel(sid, SCENE_TOPIC, "json", &BTreeMap::new())?);
             }
             Ok(())
@@ -218,9 +240,8 @@ impl RecordingWriter {
         }
         self.check_time(t_ns, self.last_scalar_t, "write_scalars")?;
         self.maybe_scene(t_ns)?;
-        for i in 0..values.len() {
-            let data = proto::encode_scalar(values[i]);
-            self.write_msg(self.scalar_ids[i], t_ns, &data)?;
+        for (i, &v) in values.iter().enumerate() {
+            self.write_msg(self.scalar_ids[i], t_ns, &proto::encode_scalar(v))?;
         }
         self.last_scalar_t = Some(t_ns);
         self.last_t = Some(t_ns);
@@ -230,7 +251,9 @@ impl RecordingWriter {
     /// One pose per frame of `setup.frames`, in order (already magnified by the caller).
     pub fn write_frames(&mut self, t_ns: u64, poses: &[FramePose]) -> Result<()> {
         let Some(tf_id) = self.tf_id else {
-            return Err(RecordError::Usage("write_frames: the recording setup has no frames".into()));
+            return Err(RecordError::Usage(
+                "write_frames: the recording setup has no frames".into(),
+            ));
         };
         if poses.len() != self.frames.len() {
             return Err(RecordError::Usage(format!(
@@ -240,9 +263,14 @@ impl RecordingWriter {
             )));
         }
         if let Some((f, _)) = self.frames.iter().zip(poses).find(|(_, p)| {
-            !(p.translation.iter().chain(&p.rotation).all(|v| v.is_finite()))
+            !(p.translation
+                .iter()
+                .chain(&p.rotation)
+                .all(|v| v.is_finite()))
         }) {
-            return Err(RecordError::Usage(format!("write_frames: non-finite pose of frame `{f}` at t = {t_ns} ns")));
+            return Err(RecordError::Usage(format!(
+                "write_frames: non-finite pose of frame `{f}` at t = {t_ns} ns"
+            )));
         }
         self.check_time(t_ns, self.last_frame_t, "write_frames")?;
         self.maybe_scene(t_ns)?;
@@ -258,8 +286,11 @@ impl RecordingWriter {
         let mut m = self.mcap.take().expect("writer present until finish");
         m.finish().map_err(|e| self.mcap_err(e))?;
         let buf = m.into_inner();
-        let file = buf.into_inner().map_err(|e| io_err(&self.partial, "cannot write", e.into_error()))?;
-        file.sync_all().map_err(|e| io_err(&self.partial, "cannot sync", e))?;
+        let file = buf
+            .into_inner()
+            .map_err(|e| io_err(&self.partial, "cannot write", e.into_error()))?;
+        file.sync_all()
+            .map_err(|e| io_err(&self.partial, "cannot sync", e))?;
         drop(file);
         if !self.overwrite && self.path.exists() {
             // Appeared while we were recording: keep both, say where the new one is.
@@ -271,7 +302,8 @@ impl RecordingWriter {
                 ),
             });
         }
-        std::fs::rename(&self.partial, &self.path).map_err(|e| io_err(&self.path, "cannot rename the .partial file to", e))?;
+        std::fs::rename(&self.partial, &self.path)
+            .map_err(|e| io_err(&self.path, "cannot rename the .partial file to", e))?;
         Ok(self.path.clone())
     }
 
@@ -300,7 +332,9 @@ impl RecordingWriter {
     }
 
     fn maybe_scene(&mut self, t_ns: u64) -> Result<()> {
-        let Some(id) = self.scene_id else { return Ok(()) };
+        let Some(id) = self.scene_id else {
+            return Ok(());
+        };
         if self.next_scene_t.is_some_and(|n| t_ns < n) {
             return Ok(());
         }
@@ -311,17 +345,26 @@ impl RecordingWriter {
     }
 
     fn write_msg(&mut self, channel_id: u16, t_ns: u64, data: &[u8]) -> Result<()> {
-        let header = mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: t_ns, publish_time: t_ns };
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.seq,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
         self.seq = self.seq.wrapping_add(1);
         let m = self.mcap.as_mut().expect("writer present until finish");
-        m.write_to_known_channel(&header, data).map_err(|e| RecordError::Io {
-            path: self.partial.clone(),
-            message: format!("write failed: {e}"),
-        })
+        m.write_to_known_channel(&header, data)
+            .map_err(|e| RecordError::Io {
+                path: self.partial.clone(),
+                message: format!("write failed: {e}"),
+            })
     }
 
     fn mcap_err(&self, e: mcap::McapError) -> RecordError {
-        RecordError::Io { path: self.partial.clone(), message: format!("MCAP write failed: {e}") }
+        RecordError::Io {
+            path: self.partial.clone(),
+            message: format!("MCAP write failed: {e}"),
+        }
     }
 }
 
@@ -339,28 +382,43 @@ fn validate_setup(setup: &RecordingSetup) -> Result<()> {
     let mut seen = std::collections::BTreeSet::new();
     for s in &setup.scalars {
         if !s.topic.starts_with('/') || s.topic.len() < 2 {
-            return Err(RecordError::Usage(format!("scalar topic `{}` must start with `/`", s.topic)));
+            return Err(RecordError::Usage(format!(
+                "scalar topic `{}` must start with `/`",
+                s.topic
+            )));
         }
         if s.topic == TF_TOPIC || s.topic == SCENE_TOPIC || !seen.insert(s.topic.as_str()) {
-            return Err(RecordError::Usage(format!("scalar topic `{}` is used twice or reserved", s.topic)));
+            return Err(RecordError::Usage(format!(
+                "scalar topic `{}` is used twice or reserved",
+                s.topic
+            )));
         }
     }
     let mut frames = std::collections::BTreeSet::new();
     for f in &setup.frames {
         if f.id.is_empty() || f.id == "world" || !frames.insert(f.id.as_str()) {
-            return Err(RecordError::Usage(format!("frame id `{}` is empty, `world` or used twice", f.id)));
+            return Err(RecordError::Usage(format!(
+                "frame id `{}` is empty, `world` or used twice",
+                f.id
+            )));
         }
     }
     for s in &setup.shapes {
         if !frames.contains(s.frame.as_str()) {
-            return Err(RecordError::Usage(format!("shape on unknown frame `{}`", s.frame)));
+            return Err(RecordError::Usage(format!(
+                "shape on unknown frame `{}`",
+                s.frame
+            )));
         }
     }
     Ok(())
 }
 
 pub(crate) fn io_err(path: &Path, what: &str, e: std::io::Error) -> RecordError {
-    RecordError::Io { path: path.to_owned(), message: format!("{what}: {e}") }
+    RecordError::Io {
+        path: path.to_owned(),
+        message: format!("{what}: {e}"),
+    }
 }
 
 /// One scalar channel read back.

@@ -34,7 +34,12 @@ pub fn sidecar_path(wav: &Path) -> PathBuf {
 /// so they lie in [-1, 1] as audio tools expect; the sidecar `<out>.json` gives the scale,
 /// channel names and units (value = sample * scale). Both files are written as `.partial`
 /// and renamed at the end; existing files are replaced only when `overwrite` is true.
-pub fn export_wav(recording: &Path, out: &Path, overwrite: bool, topics_prefix: &str) -> Result<WavExport> {
+pub fn export_wav(
+    recording: &Path,
+    out: &Path,
+    overwrite: bool,
+    topics_prefix: &str,
+) -> Result<WavExport> {
     let sidecar = sidecar_path(out);
     for p in [out, sidecar.as_path()] {
         if p.exists() && !overwrite {
@@ -42,10 +47,17 @@ pub fn export_wav(recording: &Path, out: &Path, overwrite: bool, topics_prefix: 
         }
     }
     if out == recording {
-        return Err(RecordError::Usage(format!("{}: the WAV output would replace the recording", out.display())));
+        return Err(RecordError::Usage(format!(
+            "{}: the WAV output would replace the recording",
+            out.display()
+        )));
     }
     let rec = read_recording(recording, None)?;
-    let chans: Vec<_> = rec.channels.iter().filter(|c| c.topic.starts_with(topics_prefix)).collect();
+    let chans: Vec<_> = rec
+        .channels
+        .iter()
+        .filter(|c| c.topic.starts_with(topics_prefix))
+        .collect();
     if chans.is_empty() {
         let avail: Vec<&str> = rec.channels.iter().map(|c| c.topic.as_str()).collect();
         return Err(RecordError::Usage(format!(
@@ -55,7 +67,10 @@ pub fn export_wav(recording: &Path, out: &Path, overwrite: bool, topics_prefix: 
         )));
     }
     let n = chans[0].values.len();
-    if let Some(c) = chans.iter().find(|c| c.values.len() != n || c.times != chans[0].times) {
+    if let Some(c) = chans
+        .iter()
+        .find(|c| c.values.len() != n || c.times != chans[0].times)
+    {
         return Err(RecordError::Usage(format!(
             "{}: `{}` is not sampled at the same times as `{}`; cannot interleave them into one WAV",
             recording.display(),
@@ -64,12 +79,19 @@ pub fn export_wav(recording: &Path, out: &Path, overwrite: bool, topics_prefix: 
         )));
     }
     if n < 2 {
-        return Err(RecordError::Usage(format!("{}: fewer than 2 samples; no sample rate", recording.display())));
+        return Err(RecordError::Usage(format!(
+            "{}: fewer than 2 samples; no sample rate",
+            recording.display()
+        )));
     }
     let t = &chans[0].times;
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
     // Uniform sampling, to the ns rounding of the timestamps.
-    if !(dt > 0.0) || t.windows(2).any(|w| ((w[1] - w[0]) - dt).abs() > 1e-3 * dt + 2e-9) {
+    if dt.is_nan()
+        || dt <= 0.0
+        || t.windows(2)
+            .any(|w| ((w[1] - w[0]) - dt).abs() > 1e-3 * dt + 2e-9)
+    {
         return Err(RecordError::Usage(format!(
             "{}: `{}` is not uniformly sampled; a WAV needs a constant sample rate",
             recording.display(),
@@ -78,17 +100,29 @@ pub fn export_wav(recording: &Path, out: &Path, overwrite: bool, topics_prefix: 
     }
     let rate_exact = 1.0 / dt;
     let sample_rate = rate_exact.round();
-    if !(1.0..=u32::MAX as f64).contains(&sample_rate) || (rate_exact - sample_rate).abs() > 1e-3 * sample_rate {
+    if !(1.0..=u32::MAX as f64).contains(&sample_rate)
+        || (rate_exact - sample_rate).abs() > 1e-3 * sample_rate
+    {
         return Err(RecordError::Usage(format!(
             "{}: sample rate {rate_exact:.4} Hz is not a whole number of Hz (WAV needs one)",
             recording.display()
         )));
     }
     let sample_rate = sample_rate as u32;
-    if let Some(c) = chans.iter().find(|c| c.values.iter().any(|v| !v.is_finite())) {
-        return Err(RecordError::Usage(format!("{}: `{}` has non-finite values", recording.display(), c.topic)));
+    if let Some(c) = chans
+        .iter()
+        .find(|c| c.values.iter().any(|v| !v.is_finite()))
+    {
+        return Err(RecordError::Usage(format!(
+            "{}: `{}` has non-finite values",
+            recording.display(),
+            c.topic
+        )));
     }
-    let peak = chans.iter().flat_map(|c| c.values.iter()).fold(0.0f64, |m, v| m.max(v.abs()));
+    let peak = chans
+        .iter()
+        .flat_map(|c| c.values.iter())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
     let scale = if peak > 0.0 { peak } else { 1.0 };
 
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -96,12 +130,16 @@ pub fn export_wav(recording: &Path, out: &Path, overwrite: bool, topics_prefix: 
     }
     let wav_partial = partial_path(out);
     let spec = hound::WavSpec {
-        channels: u16::try_from(chans.len()).map_err(|_| RecordError::Usage("too many channels for a WAV".into()))?,
+        channels: u16::try_from(chans.len())
+            .map_err(|_| RecordError::Usage("too many channels for a WAV".into()))?,
         sample_rate,
         bits_per_sample: 32,
         sample_format: hound::SampleFormat::Float,
     };
-    let herr = |e: hound::Error| RecordError::Io { path: wav_partial.clone(), message: format!("WAV write failed: {e}") };
+    let herr = |e: hound::Error| RecordError::Io {
+        path: wav_partial.clone(),
+        message: format!("WAV write failed: {e}"),
+    };
     let mut w = hound::WavWriter::create(&wav_partial, spec).map_err(herr)?;
     for i in 0..n {
         for c in &chans {
@@ -131,8 +169,10 @@ pub fn export_wav(recording: &Path, out: &Path, overwrite: bool, topics_prefix: 
     let side_partial = partial_path(&sidecar);
     let text = serde_json::to_string_pretty(&json).expect("json") + "\n";
     std::fs::write(&side_partial, text).map_err(|e| io_err(&side_partial, "cannot write", e))?;
-    std::fs::rename(&wav_partial, out).map_err(|e| io_err(out, "cannot rename the .partial file to", e))?;
-    std::fs::rename(&side_partial, &sidecar).map_err(|e| io_err(&sidecar, "cannot rename the .partial file to", e))?;
+    std::fs::rename(&wav_partial, out)
+        .map_err(|e| io_err(out, "cannot rename the .partial file to", e))?;
+    std::fs::rename(&side_partial, &sidecar)
+        .map_err(|e| io_err(&sidecar, "cannot rename the .partial file to", e))?;
     Ok(WavExport {
         wav: out.to_owned(),
         sidecar,

@@ -12,7 +12,11 @@ fn tmpdir(name: &str) -> PathBuf {
 }
 
 fn setup() -> RecordingSetup {
-    let sc = |t: &str, u: &str| ScalarChannel { topic: t.into(), unit: u.into(), description: format!("{t} test") };
+    let sc = |t: &str, u: &str| ScalarChannel {
+        topic: t.into(),
+        unit: u.into(),
+        description: format!("{t} test"),
+    };
     RecordingSetup {
         scalars: vec![
             sc("/accel/body_front_right", "m/s^2"),
@@ -20,16 +24,54 @@ fn setup() -> RecordingSetup {
             sc("/excitation/shaker_force", "N"),
             sc("/friction/strut_fr/stuck", "1"),
         ],
-        frames: vec![FrameDef { id: "middle_body".into() }, FrameDef { id: "wheel_fr".into() }],
+        frames: vec![
+            FrameDef {
+                id: "middle_body".into(),
+            },
+            FrameDef {
+                id: "wheel_fr".into(),
+            },
+        ],
         shapes: vec![
-            Shape { frame: "middle_body".into(), kind: ShapeKind::Cuboid { size: [1.364, 1.781, 0.69] }, offset: [0.0, 0.0, 0.1], color: [0.5, 0.5, 0.5, 1.0] },
-            Shape { frame: "wheel_fr".into(), kind: ShapeKind::Cylinder { diameter: 0.632, width: 0.205 }, offset: [0.0; 3], color: [0.1, 0.1, 0.1, 1.0] },
+            Shape {
+                frame: "middle_body".into(),
+                kind: ShapeKind::Cuboid {
+                    size: [1.364, 1.781, 0.69],
+                },
+                offset: [0.0, 0.0, 0.1],
+                color: [0.5, 0.5, 0.5, 1.0],
+            },
+            Shape {
+                frame: "wheel_fr".into(),
+                kind: ShapeKind::Cylinder {
+                    diameter: 0.632,
+                    width: 0.205,
+                },
+                offset: [0.0; 3],
+                color: [0.1, 0.1, 0.1, 1.0],
+            },
         ],
         metadata: BTreeMap::from([
-            ("carvib".into(), BTreeMap::from([("version".into(), "0.1.0".into()), ("scene".into(), "test.toml".into())])),
-            ("solver".into(), BTreeMap::from([("dt_s".into(), "0.0005".into()), ("seed".into(), "42".into())])),
+            (
+                "carvib".into(),
+                BTreeMap::from([
+                    ("version".into(), "0.1.0".into()),
+                    ("scene".into(), "test.toml".into()),
+                ]),
+            ),
+            (
+                "solver".into(),
+                BTreeMap::from([
+                    ("dt_s".into(), "0.0005".into()),
+                    ("seed".into(), "42".into()),
+                ]),
+            ),
         ]),
-        attachments: vec![Attachment { name: "scene.toml".into(), media_type: "application/toml".into(), data: b"a = 1\n".to_vec() }],
+        attachments: vec![Attachment {
+            name: "scene.toml".into(),
+            media_type: "application/toml".into(),
+            data: b"a = 1\n".to_vec(),
+        }],
     }
 }
 
@@ -37,14 +79,20 @@ fn setup() -> RecordingSetup {
 fn value(c: usize, k: u64) -> f64 {
     match c {
         3 => (k / 7 % 2) as f64,
-        _ => ((k as f64) * 0.013 * (c + 1) as f64).sin() * 10f64.powi(c as i32 - 1) + 1e-17 * k as f64,
+        _ => {
+            ((k as f64) * 0.013 * (c + 1) as f64).sin() * 10f64.powi(c as i32 - 1)
+                + 1e-17 * k as f64
+        }
     }
 }
 
 fn pose(i: usize, k: u64) -> FramePose {
     let a = 0.001 * k as f64 + i as f64;
     let (s, c) = (a * 0.01).sin_cos();
-    FramePose { translation: [1.2 * i as f64, 0.5, 0.5 + 0.01 * a.sin()], rotation: [0.0, s, 0.0, c] }
+    FramePose {
+        translation: [1.2 * i as f64, 0.5, 0.5 + 0.01 * a.sin()],
+        rotation: [0.0, s, 0.0, c],
+    }
 }
 
 const RATE_HZ: u64 = 1000;
@@ -87,24 +135,44 @@ fn round_trip() {
         }
     }
     // subset, in the requested order
-    let sub = read_recording(&path, Some(&["/excitation/shaker_force", "/accel/body_front_right"])).unwrap();
+    let sub = read_recording(
+        &path,
+        Some(&["/excitation/shaker_force", "/accel/body_front_right"]),
+    )
+    .unwrap();
     assert_eq!(sub.channels.len(), 2);
     assert_eq!(sub.channels[0].topic, "/excitation/shaker_force");
-    assert_eq!(sub.channel("/accel/body_front_right").unwrap().values[123], value(0, 123));
+    assert_eq!(
+        sub.channel("/accel/body_front_right").unwrap().values[123],
+        value(0, 123)
+    );
     // unknown topic: names the file and what is there
-    let e = read_recording(&path, Some(&["/accel/nope"])).unwrap_err().to_string();
-    assert!(e.contains("rec.mcap") && e.contains("/accel/nope") && e.contains("/accel/body_rear_left"), "{e}");
+    let e = read_recording(&path, Some(&["/accel/nope"]))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("rec.mcap") && e.contains("/accel/nope") && e.contains("/accel/body_rear_left"),
+        "{e}"
+    );
 
     // existing file is not overwritten without the flag, and the error says so
-    let e = RecordingWriter::create(&path, &setup, false).err().expect("must refuse");
+    let e = RecordingWriter::create(&path, &setup, false)
+        .err()
+        .expect("must refuse");
     assert!(matches!(e, RecordError::Exists { .. }));
     let msg = e.to_string();
-    assert!(msg.contains("rec.mcap") && msg.contains("--overwrite"), "{msg}");
+    assert!(
+        msg.contains("rec.mcap") && msg.contains("--overwrite"),
+        "{msg}"
+    );
     // with the flag: replaced
     let mut w = RecordingWriter::create(&path, &setup, true).unwrap();
     w.write_scalars(0, &[1.0, 2.0, 3.0, 4.0]).unwrap();
     w.finish().unwrap();
-    assert_eq!(read_recording(&path, None).unwrap().channels[0].values, vec![1.0]);
+    assert_eq!(
+        read_recording(&path, None).unwrap().channels[0].values,
+        vec![1.0]
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -117,21 +185,33 @@ fn usage_errors() {
     let e = w.write_scalars(999, &[0.0; 4]).unwrap_err().to_string();
     assert!(e.contains("999") && e.contains("before"), "{e}");
     assert!(w.write_scalars(1000, &[0.0; 4]).is_err(), "same time twice");
-    assert!(w.write_frames(500, &[pose(0, 0), pose(1, 0)]).is_err(), "frames before scalars' time");
+    assert!(
+        w.write_frames(500, &[pose(0, 0), pose(1, 0)]).is_err(),
+        "frames before scalars' time"
+    );
     w.write_frames(1000, &[pose(0, 0), pose(1, 0)]).unwrap(); // same time as scalars is fine
     assert!(w.write_scalars(2000, &[0.0; 3]).is_err(), "wrong count");
     assert!(w.write_frames(2000, &[pose(0, 0)]).is_err(), "wrong count");
     let mut bad = pose(0, 0);
     bad.translation[1] = f64::NAN;
-    assert!(w.write_frames(2000, &[bad, pose(1, 0)]).is_err(), "NaN pose");
+    assert!(
+        w.write_frames(2000, &[bad, pose(1, 0)]).is_err(),
+        "NaN pose"
+    );
     w.finish().unwrap();
 
     let mut s = setup();
     s.scalars.push(s.scalars[0].clone());
-    assert!(matches!(RecordingWriter::create(&dir.join("x.mcap"), &s, false), Err(RecordError::Usage(_))));
+    assert!(matches!(
+        RecordingWriter::create(&dir.join("x.mcap"), &s, false),
+        Err(RecordError::Usage(_))
+    ));
     let mut s = setup();
     s.shapes[0].frame = "nowhere".into();
-    assert!(matches!(RecordingWriter::create(&dir.join("x.mcap"), &s, false), Err(RecordError::Usage(_))));
+    assert!(matches!(
+        RecordingWriter::create(&dir.join("x.mcap"), &s, false),
+        Err(RecordError::Usage(_))
+    ));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -142,21 +222,31 @@ fn dropped_writer_leaves_only_partial() {
     {
         let mut w = RecordingWriter::create(&path, &setup(), false).unwrap();
         for k in 0..5000u64 {
-            w.write_scalars(k * 1_000_000, &[1.0, 2.0, 3.0, 4.0]).unwrap();
+            w.write_scalars(k * 1_000_000, &[1.0, 2.0, 3.0, 4.0])
+                .unwrap();
         }
         // dropped without finish (e.g. the run errored out)
     }
-    assert!(!path.exists(), "an unfinished run must not produce the final file");
+    assert!(
+        !path.exists(),
+        "an unfinished run must not produce the final file"
+    );
     let partial = partial_path(&path);
     assert!(partial.exists());
     let e = read_recording(&partial, None).unwrap_err().to_string();
-    assert!(e.contains("rec.mcap.partial") && e.contains("unfinished"), "{e}");
+    assert!(
+        e.contains("rec.mcap.partial") && e.contains("unfinished"),
+        "{e}"
+    );
     let e = read_recording(&path, None).unwrap_err().to_string();
     assert!(e.contains("rec.mcap.partial"), "{e}");
     // the .partial, renamed by hand, is still not taken for a recording
     let renamed = dir.join("renamed.mcap");
     std::fs::copy(&partial, &renamed).unwrap();
-    assert!(matches!(read_recording(&renamed, None), Err(RecordError::Format { .. })));
+    assert!(matches!(
+        read_recording(&renamed, None),
+        Err(RecordError::Format { .. })
+    ));
     // a new run replaces the stale .partial
     assert_eq!(write(&path, 100), path);
     assert!(!partial.exists());
@@ -166,10 +256,16 @@ fn dropped_writer_leaves_only_partial() {
 /// Child half of `killed_run_leaves_no_recording`: writes until killed.
 #[test]
 fn child_writer_until_killed() {
-    let Ok(out) = std::env::var("CARVIB_RECORD_TEST_CHILD_OUT") else { return };
+    let Ok(out) = std::env::var("CARVIB_RECORD_TEST_CHILD_OUT") else {
+        return;
+    };
     let mut w = RecordingWriter::create(Path::new(&out), &setup(), false).unwrap();
     for k in 0u64.. {
-        w.write_scalars(k * 1_000_000, &[value(0, k), value(1, k), value(2, k), value(3, k)]).unwrap();
+        w.write_scalars(
+            k * 1_000_000,
+            &[value(0, k), value(1, k), value(2, k), value(3, k)],
+        )
+        .unwrap();
         if k % 2000 == 0 {
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
@@ -182,7 +278,12 @@ fn killed_run_leaves_no_recording() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("rec.mcap");
     let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["child_writer_until_killed", "--exact", "--nocapture", "--test-threads=1"])
+        .args([
+            "child_writer_until_killed",
+            "--exact",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env("CARVIB_RECORD_TEST_CHILD_OUT", &path)
         .spawn()
         .unwrap();
@@ -196,7 +297,10 @@ fn killed_run_leaves_no_recording() {
     }
     child.kill().unwrap(); // SIGKILL: no destructor runs
     child.wait().unwrap();
-    assert!(!path.exists(), "a killed run must not leave a finished-looking file");
+    assert!(
+        !path.exists(),
+        "a killed run must not leave a finished-looking file"
+    );
     assert!(partial.exists());
     for p in [&path, &partial] {
         let e = read_recording(p, None).unwrap_err().to_string();
@@ -213,7 +317,10 @@ fn bad_files_are_named() {
     std::fs::write(&junk, b"this is not an mcap file at all").unwrap();
     let e = read_recording(&junk, None).unwrap_err();
     assert!(matches!(e, RecordError::Format { .. }));
-    assert!(e.to_string().contains("junk.mcap") && e.to_string().contains("not an MCAP"), "{e}");
+    assert!(
+        e.to_string().contains("junk.mcap") && e.to_string().contains("not an MCAP"),
+        "{e}"
+    );
 
     let good = write(&dir.join("good.mcap"), 3000);
     let bytes = std::fs::read(&good).unwrap();
@@ -235,15 +342,24 @@ fn wav_export() {
     let rec = write(&dir.join("rec.mcap"), 2500);
     let out = dir.join("out/accel.wav");
     let x = export_wav(&rec, &out, false, "/accel/").unwrap();
-    assert_eq!(x.topics, vec!["/accel/body_front_right", "/accel/body_rear_left"]);
+    assert_eq!(
+        x.topics,
+        vec!["/accel/body_front_right", "/accel/body_rear_left"]
+    );
     assert_eq!((x.sample_rate, x.frames), (1000, 2500));
     let r = read_recording(&rec, None).unwrap();
-    let peak = r.channels[..2].iter().flat_map(|c| &c.values).fold(0.0f64, |m, v| m.max(v.abs()));
+    let peak = r.channels[..2]
+        .iter()
+        .flat_map(|c| &c.values)
+        .fold(0.0f64, |m, v| m.max(v.abs()));
     assert_eq!(x.scale, peak);
 
     let mut wr = hound::WavReader::open(&out).unwrap();
     let spec = wr.spec();
-    assert_eq!((spec.channels, spec.sample_rate, spec.bits_per_sample), (2, 1000, 32));
+    assert_eq!(
+        (spec.channels, spec.sample_rate, spec.bits_per_sample),
+        (2, 1000, 32)
+    );
     assert_eq!(spec.sample_format, hound::SampleFormat::Float);
     let s: Vec<f32> = wr.samples::<f32>().map(|s| s.unwrap()).collect();
     assert_eq!(s.len(), 5000);
@@ -251,17 +367,23 @@ fn wav_export() {
     for k in 0..2500 {
         for c in 0..2 {
             let back = s[2 * k + c] as f64 * x.scale;
-            assert!((back - r.channels[c].values[k]).abs() < 1e-6 * peak, "{k} {c}");
+            assert!(
+                (back - r.channels[c].values[k]).abs() < 1e-6 * peak,
+                "{k} {c}"
+            );
         }
     }
-    let side: serde_json::Value = serde_json::from_slice(&std::fs::read(sidecar_path(&out)).unwrap()).unwrap();
+    let side: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(sidecar_path(&out)).unwrap()).unwrap();
     assert_eq!(side["sample_rate_hz"], 1000);
     assert_eq!(side["channels"][1]["topic"], "/accel/body_rear_left");
     assert_eq!(side["channels"][1]["unit"], "m/s^2");
     assert_eq!(side["scale"].as_f64().unwrap(), x.scale);
 
     // refuses to overwrite, names the file and the remedy
-    let e = export_wav(&rec, &out, false, "/accel/").unwrap_err().to_string();
+    let e = export_wav(&rec, &out, false, "/accel/")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("accel.wav") && e.contains("--overwrite"), "{e}");
     export_wav(&rec, &out, true, "/accel/").unwrap();
     assert!(export_wav(&rec, &dir.join("y.wav"), false, "/nothing/").is_err());
@@ -284,8 +406,16 @@ fn python_dir() -> PathBuf {
 /// Runs `python3 tests/python/<script> <file> <expected>`; skips loudly when python3 or the
 /// modules are missing (set CARVIB_REQUIRE_PYTHON=1 to make that a failure, as CI should).
 fn run_python(script: &str, file: &Path, expected: &Path, modules: &[&str]) {
-    let import = if modules.is_empty() { "pass".to_string() } else { format!("import {}", modules.join(", ")) };
-    let ok = Command::new("python3").args(["-c", &import]).status().map(|s| s.success()).unwrap_or(false);
+    let import = if modules.is_empty() {
+        "pass".to_string()
+    } else {
+        format!("import {}", modules.join(", "))
+    };
+    let ok = Command::new("python3")
+        .args(["-c", &import])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
     if !ok {
         let msg = format!(
             "python3 with {modules:?} not available: {script} NOT RUN \
@@ -297,9 +427,22 @@ fn run_python(script: &str, file: &Path, expected: &Path, modules: &[&str]) {
         eprintln!("\n!!!!!!!! SKIPPED: {msg} !!!!!!!!\n");
         return;
     }
-    let out = Command::new("python3").arg(python_dir().join(script)).arg(file).arg(expected).output().unwrap();
-    eprintln!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "{script} failed on {}", file.display());
+    let out = Command::new("python3")
+        .arg(python_dir().join(script))
+        .arg(file)
+        .arg(expected)
+        .output()
+        .unwrap();
+    eprintln!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.status.success(),
+        "{script} failed on {}",
+        file.display()
+    );
 }
 
 #[test]
@@ -308,7 +451,9 @@ fn python_mcap_reader_agrees() {
     let n = 21_000u64; // scene at +0, +10 s, +20 s
     let path = write(&dir.join("rec.mcap"), n);
     let setup = setup();
-    let times: Vec<u64> = (0..n).map(|k| START_NS + k * 1_000_000_000 / RATE_HZ).collect();
+    let times: Vec<u64> = (0..n)
+        .map(|k| START_NS + k * 1_000_000_000 / RATE_HZ)
+        .collect();
     let scalars: Vec<serde_json::Value> = setup
         .scalars
         .iter()
@@ -337,7 +482,12 @@ fn python_mcap_reader_agrees() {
     });
     let exp_path = dir.join("expected.json");
     std::fs::write(&exp_path, expected.to_string()).unwrap();
-    run_python("check_mcap.py", &path, &exp_path, &["mcap", "mcap_protobuf"]);
+    run_python(
+        "check_mcap.py",
+        &path,
+        &exp_path,
+        &["mcap", "mcap_protobuf"],
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -348,26 +498,41 @@ fn read_speed() {
     let dir = tmpdir("speed");
     let path = dir.join("big.mcap");
     let scalars: Vec<ScalarChannel> = (0..14)
-        .map(|i| ScalarChannel { topic: format!("/accel/a{i}"), unit: "m/s^2".into(), description: String::new() })
+        .map(|i| ScalarChannel {
+            topic: format!("/accel/a{i}"),
+            unit: "m/s^2".into(),
+            description: String::new(),
+        })
         .collect();
-    let setup = RecordingSetup { scalars, ..Default::default() };
+    let setup = RecordingSetup {
+        scalars,
+        ..Default::default()
+    };
     let t = std::time::Instant::now();
     let mut w = RecordingWriter::create(&path, &setup, false).unwrap();
     let n = 200 * 2000u64;
     let mut v = vec![0.0; 14];
     for k in 0..n {
         for (i, x) in v.iter_mut().enumerate() {
-            *x = (k as f64 * 0.001 * (i + 1) as f64).sin() + 1e-3 * ((k * 7919 + i as u64) % 1000) as f64;
+            *x = (k as f64 * 0.001 * (i + 1) as f64).sin()
+                + 1e-3 * ((k * 7919 + i as u64) % 1000) as f64;
         }
         w.write_scalars(k * 500_000, &v).unwrap();
     }
     w.finish().unwrap();
     let size = std::fs::metadata(&path).unwrap().len();
-    eprintln!("write: {:.2} s, {:.1} MB", t.elapsed().as_secs_f64(), size as f64 / 1e6);
+    eprintln!(
+        "write: {:.2} s, {:.1} MB",
+        t.elapsed().as_secs_f64(),
+        size as f64 / 1e6
+    );
     let t = std::time::Instant::now();
     let r = read_recording(&path, None).unwrap();
     let dt = t.elapsed().as_secs_f64();
-    eprintln!("read 14 x {} samples: {dt:.3} s", r.channels[0].values.len());
+    eprintln!(
+        "read 14 x {} samples: {dt:.3} s",
+        r.channels[0].values.len()
+    );
     assert_eq!(r.channels[13].values.len(), n as usize);
     if !cfg!(debug_assertions) {
         assert!(dt < 2.0, "read took {dt} s"); // ~0.3-0.7 s on the 2-core box; lenient against load
