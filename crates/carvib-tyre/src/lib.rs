@@ -22,6 +22,9 @@
 //! ≈ (0, −1, 0) for all four wheels. Forward rolling has `angular_velocity·spin_axis > 0`.
 //! Deflection ρ = R0 − (centre.z − road_height)/cos γ; Fz ≥ 0 always.
 
+// `!(x > 0.0)` is deliberate: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod contact;
 pub mod mf;
 pub mod model;

@@ -528,7 +528,7 @@ impl TyreModel {
             }
             let k = self.vertical_stiffness_at(r);
             let mut rn = r - fr / k;
-            if !(rn > lo && rn < hi) || !k.is_finite() || k <= 0.0 {
+            if !(rn > lo && rn < hi && k.is_finite() && k > 0.0) {
                 rn = 0.5 * (lo + hi);
             }
             if (rn - r).abs() < 1e-15 {

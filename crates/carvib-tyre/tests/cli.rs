@@ -29,7 +29,12 @@ fn args_parse_and_run() {
 
 #[test]
 fn plots_written() {
-    let dir = std::env::temp_dir().join(format!("carvib-tyre-plot-{}", std::process::id()));
+    // CARVIB_TYRE_PLOT_DIR=... keeps the plots for a look
+    let keep = std::env::var_os("CARVIB_TYRE_PLOT_DIR");
+    let dir = match &keep {
+        Some(d) => std::path::PathBuf::from(d),
+        None => std::env::temp_dir().join(format!("carvib-tyre-plot-{}", std::process::id())),
+    };
     let (t, _) = carvib_tyre::TyreModel::from_tir_file(ours()).unwrap();
     let files = cmd_tyre::write_plots(&t, &dir).unwrap();
     assert_eq!(files.len(), 6);
@@ -41,7 +46,9 @@ fn plots_written() {
     assert!(svg.contains("<svg") && svg.contains("Fz = 4000 N"));
     let png = std::fs::read(dir.join("fy_alpha.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
-    std::fs::remove_dir_all(&dir).ok();
+    if keep.is_none() {
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
 
 #[test]
