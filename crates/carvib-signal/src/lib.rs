@@ -9,6 +9,9 @@
 //! * complex amplitudes of sines: `y(t) = Re(A·e^{iωt})`, i.e. `A = a − i·b` for
 //!   `y = a·cos ωt + b·sin ωt`.
 
+// `!(x > 0.0)` is used on purpose: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod excitation;
 pub mod io;
 pub mod modal;
@@ -23,7 +26,7 @@ pub use excitation::{
 };
 pub use io::{frf_csv_string, read_frf_json, write_frf_csv, write_frf_json, ModeRow, ResonanceRow, ResonanceTable};
 pub use modal::{
-    find_peaks, fit_modes, stabilisation_diagram, mac, mac_matrix, FrfKind, ModalFitOptions, Mode, Peak, PeakKind,
+    find_peaks, fit_modes, half_power_damping, stabilisation_diagram, StabilisationDiagram, mac, mac_matrix, FrfKind, ModalFitOptions, Mode, Peak, PeakKind,
     PeakOptions,
 };
 pub use spectral::{
@@ -147,6 +150,20 @@ impl FrfSet {
     pub fn with_input(mut self, name: &str, unit: &str) -> Self {
         self.input_name = Some(name.to_string());
         self.input_unit = Some(unit.to_string());
+        self
+    }
+    /// Multiply every channel by (iω)^p, ω = 2πf — e.g. p = −2 turns
+    /// (acceleration / post displacement) into (acceleration / post acceleration), p = 2 turns
+    /// receptance into accelerance. Gxx/Gyy and coherence are left unchanged.
+    pub fn multiply_by_iw_power(mut self, p: i32) -> Self {
+        for c in &mut self.channels {
+            for i in 0..c.frequency_hz.len() {
+                let g = Complex64::new(0.0, 2.0 * std::f64::consts::PI * c.frequency_hz[i]).powi(p);
+                let h = Complex64::new(c.re[i], c.im[i]) * g;
+                c.re[i] = h.re;
+                c.im[i] = h.im;
+            }
+        }
         self
     }
     /// Channel by name.

@@ -360,13 +360,14 @@ pub fn fit_modes(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOpt
 
 /// Stabilisation diagram: for each LSCF order scanned by [`fit_modes`], the physical poles as
 /// (frequency Hz, damping ratio, λ).
-pub fn stabilisation_diagram(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<Vec<(usize, Vec<(f64, f64, Complex64)>)>> {
+pub fn stabilisation_diagram(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<StabilisationDiagram> {
     Ok(stabilisation(frequency_hz, frfs, opts)?.2)
 }
 
-type Diagram = Vec<(usize, Vec<(f64, f64, Complex64)>)>;
+/// Per model order: the physical poles (frequency Hz, damping ratio, λ rad/s).
+pub type StabilisationDiagram = Vec<(usize, Vec<(f64, f64, Complex64)>)>;
 
-fn stabilisation(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<(Vec<usize>, Vec<f64>, Diagram)> {
+fn stabilisation(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<(Vec<usize>, Vec<f64>, StabilisationDiagram)> {
     if frfs.is_empty() {
         return Err(Error::Invalid("no FRFs".into()));
     }

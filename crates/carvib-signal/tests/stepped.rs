@@ -84,3 +84,14 @@ fn sine_fit_exact_on_non_integer_samples_per_period() {
     assert!((fit.offset - 0.4).abs() < 1e-10);
     assert!(fit.residual_rms < 1e-10);
 }
+
+#[test]
+fn displacement_input_to_acceleration_ratio() {
+    // H = x/x_post → (a/a_post) is the same ratio; multiply_by_iw_power(2) on a receptance gives accelerance
+    let f = vec![1.0, 2.0];
+    let ch = FrfChannel::from_complex("a", "", f.clone(), &[Complex64::new(1.0, 0.0); 2]);
+    let set = FrfSet { channels: vec![ch], estimator: "stepped_sine".into(), resolution_hz: 1.0, averages: 1, sample_rate_hz: None, nperseg: None, noverlap: None, window: None, detrend: None, input_name: None, input_unit: None, gxx: None };
+    let acc = set.multiply_by_iw_power(2);
+    let v = acc.channels[0].values();
+    assert!((v[1] - Complex64::new(-(2.0 * PI * 2.0f64).powi(2), 0.0)).norm() < 1e-9);
+}
