@@ -1,14 +1,280 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
+//! carvib's vehicle model: scene files (TOML) in, a validated model out.
+//!
+//! A [`Model`] is the compiled, immutable description of a multibody vibration model
+//! (MuJoCo's `mjModel` idea): every reference resolved to an index, every value in SI
+//! units, every check done. A [`Scenario`] is a model plus the rig that drives it
+//! (shaker, hydropuls) and the analysis settings. Nothing here knows about Rapier.
+//!
+//! Conventions (MODEL.md): x rearward, y right, z up, origin on the ground midway
+//! between the front contact points. All coordinates are in the design position, which
+//! is the static equilibrium under gravity.
+
+mod scene;
+
+pub use nalgebra::{Unit, Vector3};
+pub use scene::{load_model, load_scenario};
+use std::path::PathBuf;
+
+/// An error in a scene file: names the file, the key and what was expected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelError {
+    pub file: PathBuf,
+    /// Dotted key path, e.g. `joints.D.dofs[1].stiffness`; empty for whole-file errors.
+    pub key: String,
+    /// Line of the key's table in the file, where it could be found.
+    pub line: Option<usize>,
+    pub message: String,
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.key.is_empty() {
+            write!(f, "{}: {}", self.file.display(), self.message)
+        } else {
+            match self.line {
+                Some(l) => write!(f, "{}:{}: `{}`: {}", self.file.display(), l, self.key, self.message),
+                None => write!(f, "{}: `{}`: {}", self.file.display(), self.key, self.message),
+            }
+        }
     }
+}
+impl std::error::Error for ModelError {}
+
+/// A rigid body. Its frame sits at the CoG with axes parallel to the world axes in the
+/// design position; `inertia` holds the principal moments about those axes.
+#[derive(Debug, Clone)]
+pub struct Body {
+    pub name: String,
+    /// [kg]; 0 only for a declared massless link (a kinematic frame such as a hub).
+    pub mass: f64,
+    /// Ixx, Iyy, Izz about the CoG [kg m^2].
+    pub inertia: Vector3<f64>,
+    /// CoG in the design position [m].
+    pub cog: Vector3<f64>,
+    pub massless: bool,
+    /// Drawing only (3D view).
+    pub shape: Option<Shape>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    /// Full edge lengths along x, y, z [m].
+    Box([f64; 3]),
+    /// Plate (windscreen): a thin box.
+    Plate([f64; 3]),
+    /// Wheel: diameter and width, axis along y [m].
+    Cylinder { diameter: f64, width: f64 },
+}
+
+/// Either the fixed ground or a body (by index into [`Model::bodies`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Attach {
+    Ground,
+    Body(usize),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DofKind {
+    Translation,
+    Rotation,
+}
+
+/// Coulomb friction on a joint DOF with a breakaway (static) and a sliding (kinetic) level.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DryFriction {
+    /// Breakaway force/torque [N or Nm].
+    pub static_level: f64,
+    /// Sliding force/torque [N or Nm].
+    pub kinetic_level: f64,
+    /// Below this relative speed the DOF counts as stuck [m/s or rad/s].
+    pub stick_velocity: f64,
+}
+
+/// One elementary DOF of a joint, in the order it is chained (parent side first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointDof {
+    pub kind: DofKind,
+    /// Unit axis in world coordinates at the design position.
+    pub axis: Unit<Vector3<f64>>,
+    /// [N/m or Nm/rad]
+    pub stiffness: f64,
+    /// [Ns/m or Nms/rad]
+    pub damping: f64,
+    pub friction: Option<DryFriction>,
+}
+
+/// A tree joint: the child body moves relative to the parent through `dofs`, all acting
+/// at `anchor`. Multi-DOF joints are chains of 1-DOF joints through massless links.
+#[derive(Debug, Clone)]
+pub struct Joint {
+    pub name: String,
+    pub parent: Attach,
+    pub child: usize,
+    pub anchor: Vector3<f64>,
+    pub dofs: Vec<JointDof>,
+}
+
+/// One term of a spring's measured coordinate: the displacement of a body point along
+/// an axis (translation) or the body's rotation about an axis, times `coefficient`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Term {
+    pub attach: Attach,
+    pub kind: DofKind,
+    /// Body point (design position, world) for translation terms; unused for rotation.
+    pub point: Vector3<f64>,
+    pub axis: Unit<Vector3<f64>>,
+    pub coefficient: f64,
+}
+
+/// A force element that closes a loop of the tree (second engine mount, anti-roll bar):
+/// a linear spring-damper on the coordinate `s = Σ coefficient·(term displacement)`.
+/// The element force `F = -k (s - s_preload) - c ṡ` acts on each term with weight
+/// `coefficient`, so action equals reaction.
+#[derive(Debug, Clone)]
+pub struct Spring {
+    pub name: String,
+    pub stiffness: f64,
+    pub damping: f64,
+    pub terms: Vec<Term>,
+}
+
+/// A tyre–road contact on a wheel body.
+#[derive(Debug, Clone)]
+pub struct Tyre {
+    pub name: String,
+    pub wheel: usize,
+    /// Resolved path of the `.tir` property file.
+    pub property_file: PathBuf,
+}
+
+/// An accelerometer: measures the acceleration of a body point along a body-fixed axis
+/// (vibration acceleration, gravity excluded, as an AC-coupled accelerometer).
+#[derive(Debug, Clone)]
+pub struct Sensor {
+    pub name: String,
+    pub body: usize,
+    pub point: Vector3<f64>,
+    pub axis: Unit<Vector3<f64>>,
+}
+
+/// Solver and output settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSettings {
+    /// Time step [s].
+    pub dt: f64,
+    /// Rapier solver iterations (substeps) per step.
+    pub substeps: usize,
+    /// Sensor output rate [Hz]; must divide 1/dt.
+    pub sample_rate: f64,
+}
+
+/// The validated model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub name: String,
+    /// The scene file the model was read from.
+    pub source: PathBuf,
+    /// Text of every file the model was read from (for recordings' metadata).
+    pub source_texts: Vec<(PathBuf, String)>,
+    pub gravity: Vector3<f64>,
+    pub bodies: Vec<Body>,
+    pub joints: Vec<Joint>,
+    pub springs: Vec<Spring>,
+    pub tyres: Vec<Tyre>,
+    pub sensors: Vec<Sensor>,
+    pub simulation: SimSettings,
+}
+
+impl Model {
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+    /// Index of the joint whose child is `body`, if any (the root has none).
+    pub fn parent_joint(&self, body: usize) -> Option<usize> {
+        self.joints.iter().position(|j| j.child == body)
+    }
+    /// The body that is no body's child (free-floating, or joined to ground).
+    pub fn root(&self) -> usize {
+        (0..self.bodies.len())
+            .find(|&b| self.parent_joint(b).is_none_or(|j| self.joints[j].parent == Attach::Ground))
+            .expect("validated model has a root")
+    }
+    pub fn total_mass(&self) -> f64 {
+        self.bodies.iter().map(|b| b.mass).sum()
+    }
+}
+
+/// A point force on a body along a body-fixed axis (the shaker's stinger).
+#[derive(Debug, Clone)]
+pub struct Shaker {
+    pub body: usize,
+    pub point: Vector3<f64>,
+    pub axis: Unit<Vector3<f64>>,
+    /// Force RMS [N].
+    pub rms: f64,
+    /// Excitation band [Hz].
+    pub band: [f64; 2],
+}
+
+/// Hydraulic posts under the tyres of one axle.
+#[derive(Debug, Clone)]
+pub struct Hydropuls {
+    /// Tyre indices of the excited axle: left (+a sin) and right (−a sin).
+    pub left: usize,
+    pub right: usize,
+    /// Post displacement amplitude [m].
+    pub amplitude: f64,
+    pub start_hz: f64,
+    pub stop_hz: f64,
+    pub step_hz: f64,
+    /// Settling time before measuring, at least this many seconds and cycles.
+    pub settle_s: f64,
+    pub settle_cycles: f64,
+    /// Whole cycles measured per step (at least `measure_s` long).
+    pub measure_cycles: f64,
+    pub measure_s: f64,
+}
+
+#[derive(Debug, Clone)]
+pub enum Rig {
+    /// No excitation (a model file on its own).
+    None,
+    Shaker(Shaker),
+    Hydropuls(Hydropuls),
+}
+
+/// FRF settings of a scenario.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// Frequency resolution [Hz].
+    pub resolution_hz: f64,
+    /// Minimum number of Welch averages.
+    pub averages: usize,
+    /// Segment overlap, 0..1.
+    pub overlap: f64,
+    /// "hann", "hamming" or "rectangular".
+    pub window: String,
+    /// "H1", "H2" or "Hv".
+    pub estimator: String,
+    /// Band of the FRF and resonance table [Hz].
+    pub band: [f64; 2],
+    /// Friction DOFs treated as "stuck" or "sliding" in the linear reference.
+    pub friction: String,
+}
+
+/// A model driven by a rig.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub name: String,
+    pub model: Model,
+    pub rig: Rig,
+    pub analysis: Analysis,
+    /// Seed of every random signal.
+    pub seed: u64,
+    /// Transient discarded before recording analysis data [s].
+    pub settle_s: f64,
+    /// Simulated duration for broadband rigs [s]; derived from the analysis if absent.
+    pub duration_s: Option<f64>,
+    /// 3D view magnification of displacements.
+    pub magnification: f64,
 }

@@ -1,0 +1,239 @@
+//! Linearisation about the static equilibrium, modal analysis and forced response.
+//!
+//! M is assembled from the Jacobians; K = -∂Q/∂q and C = -∂Q/∂q̇ are central differences
+//! of the nonlinear generalised forces, so gravity and preload (geometric) stiffness and
+//! the tyre law are linearised exactly as the simulator evaluates them. Dry-friction DOFs
+//! are either stuck (removed: the DOF is locked) or sliding (kept, friction ignored).
+
+use crate::Mechanism;
+use carvib_model::Vector3;
+use nalgebra::{Complex, DMatrix, DVector};
+use serde::Serialize;
+
+type C64 = Complex<f64>;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionMode {
+    /// Friction DOFs locked (the breakaway force is never reached).
+    Stuck,
+    /// Friction DOFs free (friction force neglected: fully sliding).
+    Sliding,
+}
+
+impl std::str::FromStr for FrictionMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "stuck" => Ok(FrictionMode::Stuck),
+            "sliding" => Ok(FrictionMode::Sliding),
+            _ => Err(format!("expected \"stuck\" or \"sliding\", found \"{s}\"")),
+        }
+    }
+}
+
+/// M q̈ + C q̇ + K q = B u on the kept DOFs.
+#[derive(Debug, Clone)]
+pub struct Linearization {
+    pub m: DMatrix<f64>,
+    pub c: DMatrix<f64>,
+    pub k: DMatrix<f64>,
+    /// Indices (into `Mechanism::dofs`) of the kept DOFs.
+    pub kept: Vec<usize>,
+    pub friction: FrictionMode,
+}
+
+/// One mode.
+#[derive(Debug, Clone, Serialize)]
+pub struct Mode {
+    /// Undamped natural frequency |λ|/2π [Hz].
+    pub frequency_hz: f64,
+    /// Damped frequency Im(λ)/2π [Hz].
+    pub damped_frequency_hz: f64,
+    /// −Re(λ)/|λ|.
+    pub damping_ratio: f64,
+    /// A real eigenvalue (overdamped, non-oscillating).
+    pub overdamped: bool,
+    /// A name from the dominant kinetic energy (e.g. "engine bounce").
+    pub label: String,
+    /// Displacement at each sensor along its axis, normalised to max |.| = 1.
+    pub sensors: Vec<SensorShape>,
+    /// Share of kinetic energy per body (sums to 1), largest first.
+    pub energy: Vec<EnergyShare>,
+    /// Shape in the kept generalised coordinates (real parts, same normalisation).
+    #[serde(skip)]
+    pub dof_shape: Vec<C64>,
+    #[serde(skip)]
+    pub eigenvalue: C64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SensorShape {
+    pub name: String,
+    pub re: f64,
+    pub im: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct EnergyShare {
+    pub body: String,
+    pub share: f64,
+}
+
+impl Mechanism {
+    /// Linearises about the design position.
+    pub fn linearize(&self, friction: FrictionMode) -> Linearization {
+        let n = self.ndofs();
+        let zero = vec![0.0; n];
+        let m = self.mass_matrix(&zero);
+        let k = self.tangent_stiffness();
+        let c = self.damping_matrix();
+        let kept: Vec<usize> = (0..n).filter(|&d| friction == FrictionMode::Sliding || self.dofs[d].friction.is_none()).collect();
+        let pick = |a: &DMatrix<f64>| DMatrix::from_fn(kept.len(), kept.len(), |i, j| a[(kept[i], kept[j])]);
+        Linearization { m: pick(&m), c: pick(&c), k: pick(&k), kept, friction }
+    }
+
+    /// Row (1 x kept) mapping kept DOF displacements to the displacement of a body point
+    /// along an axis (in the design position).
+    pub fn point_row(&self, lin: &Linearization, body: usize, point: &Vector3<f64>, axis: &Vector3<f64>) -> DVector<f64> {
+        let kin = self.kinematics(&vec![0.0; self.ndofs()]);
+        let (jv, _) = self.jacobians(&kin, self.body_link[body], point);
+        let row = jv.transpose() * axis;
+        DVector::from_iterator(lin.kept.len(), lin.kept.iter().map(|&d| row[d]))
+    }
+
+    /// Modes sorted by frequency, rigid-body modes included.
+    pub fn modes(&self, lin: &Linearization) -> Vec<Mode> {
+        let n = lin.kept.len();
+        let minv = lin.m.clone().try_inverse().expect("mass matrix is regular (massless links carry bodies)");
+        let mut a = DMatrix::<f64>::zeros(2 * n, 2 * n);
+        a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+        a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
+        a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
+        let eig = a.clone().complex_eigenvalues();
+        let ac: DMatrix<C64> = a.map(|x| C64::new(x, 0.0));
+        let sensors: Vec<(String, DVector<f64>)> =
+            self.model.sensors.iter().map(|s| (s.name.clone(), self.point_row(lin, s.body, &s.point, &s.axis))).collect();
+        // Per-body mass matrices in the kept coordinates, for energy shares.
+        let body_m: Vec<DMatrix<f64>> = (0..self.model.bodies.len()).map(|b| self.body_mass_matrix(lin, b)).collect();
+        let mut modes = Vec::new();
+        let scale = eig.iter().map(|l| l.norm()).fold(0.0, f64::max).max(1.0);
+        for lam in eig.iter() {
+            if lam.im < -1e-9 * scale {
+                continue; // one of each conjugate pair
+            }
+            let overdamped = lam.im.abs() <= 1e-9 * scale;
+            let x = inverse_iteration(&ac, *lam);
+            let mut phi: Vec<C64> = (0..n).map(|i| x[i]).collect();
+            // Normalise: largest generalised displacement... by sensors when there are any.
+            let sens_vals: Vec<C64> = sensors.iter().map(|(_, r)| (0..n).map(|i| phi[i] * r[i]).sum()).collect();
+            let energies: Vec<f64> = body_m
+                .iter()
+                .map(|mb| {
+                    let mut e = 0.0;
+                    for i in 0..n {
+                        for j in 0..n {
+                            e += (phi[i].conj() * mb[(i, j)] * phi[j]).re;
+                        }
+                    }
+                    e.max(0.0)
+                })
+                .collect();
+            let big = sens_vals.iter().copied().max_by(|a, b| a.norm().partial_cmp(&b.norm()).unwrap()).filter(|v| v.norm() > 1e-300);
+            let pivot = big.unwrap_or_else(|| phi.iter().copied().max_by(|a, b| a.norm().partial_cmp(&b.norm()).unwrap()).unwrap());
+            let unit = C64::new(1.0, 0.0) / pivot;
+            for p in &mut phi {
+                *p *= unit;
+            }
+            let total: f64 = energies.iter().sum::<f64>().max(1e-300);
+            let mut energy: Vec<EnergyShare> = self
+                .model
+                .bodies
+                .iter()
+                .zip(&energies)
+                .filter(|(b, _)| !b.massless)
+                .map(|(b, e)| EnergyShare { body: b.name.clone(), share: e / total })
+                .collect();
+            energy.sort_by(|a, b| b.share.partial_cmp(&a.share).unwrap());
+            let label = self.mode_label(&phi, lin, &energy);
+            let w = lam.norm();
+            modes.push(Mode {
+                frequency_hz: w / (2.0 * std::f64::consts::PI),
+                damped_frequency_hz: lam.im.abs() / (2.0 * std::f64::consts::PI),
+                // A zero eigenvalue is a rigid-body mode without stiffness (rolling on free bearings).
+                damping_ratio: if w > 1e-6 { -lam.re / w } else { 0.0 },
+                overdamped,
+                label,
+                sensors: sensors
+                    .iter()
+                    .zip(&sens_vals)
+                    .map(|((name, _), v)| {
+                        let v = v * unit;
+                        SensorShape { name: name.clone(), re: v.re, im: v.im }
+                    })
+                    .collect(),
+                energy,
+                dof_shape: phi,
+                eigenvalue: *lam,
+            });
+        }
+        modes.sort_by(|a, b| a.frequency_hz.partial_cmp(&b.frequency_hz).unwrap());
+        modes
+    }
+
+    /// Mass matrix of one body in the kept coordinates.
+    fn body_mass_matrix(&self, lin: &Linearization, b: usize) -> DMatrix<f64> {
+        let body = &self.model.bodies[b];
+        let n = lin.kept.len();
+        if body.mass == 0.0 {
+            return DMatrix::zeros(n, n);
+        }
+        let kin = self.kinematics(&vec![0.0; self.ndofs()]);
+        let (jv, jw) = self.jacobians(&kin, self.body_link[b], &body.cog);
+        let pick = |j: &nalgebra::Matrix3xX<f64>| nalgebra::Matrix3xX::from_fn(n, |r, c| j[(r, lin.kept[c])]);
+        let (jv, jw) = (pick(&jv), pick(&jw));
+        body.mass * jv.transpose() * &jv + jw.transpose() * nalgebra::Matrix3::from_diagonal(&body.inertia) * &jw
+    }
+
+    /// "engine bounce", "front_body roll", ...: the body with the most kinetic energy and
+    /// its dominant motion.
+    fn mode_label(&self, phi: &[C64], lin: &Linearization, energy: &[EnergyShare]) -> String {
+        let Some(top) = energy.first() else { return String::new() };
+        let b = self.model.body_index(&top.body).unwrap();
+        let body = &self.model.bodies[b];
+        let kin = self.kinematics(&vec![0.0; self.ndofs()]);
+        let (jv, jw) = self.jacobians(&kin, self.body_link[b], &body.cog);
+        let mut v = [C64::new(0.0, 0.0); 6];
+        for (c, &d) in lin.kept.iter().enumerate() {
+            for r in 0..3 {
+                v[r] += jv[(r, d)] * phi[c];
+                v[r + 3] += jw[(r, d)] * phi[c];
+            }
+        }
+        let e: Vec<f64> = (0..6).map(|i| if i < 3 { body.mass * v[i].norm_sqr() } else { body.inertia[i - 3] * v[i].norm_sqr() }).collect();
+        let names = ["fore-aft", "lateral", "bounce", "roll", "pitch", "yaw"];
+        let (imax, _) = e.iter().enumerate().max_by(|a, b| a.1.partial_cmp(b.1).unwrap()).unwrap();
+        format!("{} {}", top.body, names[imax])
+    }
+}
+
+/// Eigenvector of `a` for eigenvalue `lam` by inverse iteration.
+fn inverse_iteration(a: &DMatrix<C64>, lam: C64) -> DVector<C64> {
+    let n = a.nrows();
+    let shift = lam + C64::new(1e-9 * (1.0 + lam.norm()), 1e-9 * (1.0 + lam.norm()));
+    let mut m = a.clone();
+    for i in 0..n {
+        m[(i, i)] -= shift;
+    }
+    let lu = m.lu();
+    let mut x = DVector::from_fn(n, |i, _| C64::new(1.0 + 0.1 * (i as f64).sin(), 0.05 * (i as f64).cos()));
+    for _ in 0..4 {
+        if let Some(y) = lu.solve(&x) {
+            let nrm = y.norm();
+            if nrm > 0.0 && nrm.is_finite() {
+                x = y / C64::new(nrm, 0.0);
+            }
+        }
+    }
+    x
+}
