@@ -543,3 +543,63 @@ fn read_speed() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Files recompressed/rewritten by other tools: lz4 or uncompressed chunks, foreign topics.
+#[test]
+fn reads_other_writers_files() {
+    let dir = tmpdir("foreign");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, compression) in [("lz4", Some(mcap::Compression::Lz4)), ("none", None)] {
+        let path = dir.join(format!("{name}.mcap"));
+        let f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+        let mut w = mcap::WriteOptions::new()
+            .compression(compression)
+            .chunk_size(Some(4096))
+            .create(f)
+            .unwrap();
+        let sid = w
+            .add_schema("carvib.Scalar", "protobuf", &proto::scalar_descriptor_set())
+            .unwrap();
+        let meta = BTreeMap::from([("unit".to_string(), "N".to_string())]);
+        let a = w
+            .add_channel(sid, "/excitation/force", "protobuf", &meta)
+            .unwrap();
+        let other = w.add_schema("other.Thing", "jsonschema", b"{}").unwrap();
+        let b = w
+            .add_channel(other, "/other", "json", &BTreeMap::new())
+            .unwrap();
+        for k in 0..2000u64 {
+            let h = mcap::records::MessageHeader {
+                channel_id: a,
+                sequence: 0,
+                log_time: 100 + k * 1000,
+                publish_time: 0,
+            };
+            w.write_to_known_channel(&h, &proto::encode_scalar(k as f64))
+                .unwrap();
+            let h = mcap::records::MessageHeader {
+                channel_id: b,
+                sequence: 0,
+                log_time: 50 + k * 1000,
+                publish_time: 0,
+            };
+            w.write_to_known_channel(&h, b"{}").unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        let r = read_recording(&path, None).unwrap();
+        assert_eq!(r.channels.len(), 1, "{name}: only carvib.Scalar channels");
+        let c = &r.channels[0];
+        assert_eq!(
+            (c.topic.as_str(), c.unit.as_str(), c.values.len()),
+            ("/excitation/force", "N", 2000)
+        );
+        assert_eq!(c.values[1999], 1999.0);
+        // time zero is the first message of the file (the foreign one at 50 ns)
+        assert!(
+            (c.times[0] - 50e-9).abs() < 1e-15 && (c.times[1] - 1050e-9).abs() < 1e-15,
+            "{name}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
