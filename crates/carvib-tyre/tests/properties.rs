@@ -157,3 +157,22 @@ fn deflection_with_camber_uses_the_wheel_plane() {
     // contact point on the road
     assert!(o.contact_point.z.abs() < 1e-12);
 }
+
+#[test]
+fn model_is_send_sync_clone_and_road_closures_work() {
+    fn check<T: Send + Sync + Clone + 'static>() {}
+    check::<TyreModel>();
+    check::<ContactState>();
+    use nalgebra::Vector3;
+    let t = ours();
+    // a road bump given as a closure: 5 mm at the wheel, rising at 0.1 m/s
+    let bump = |_x: f64, _y: f64, _t: f64| (0.005, 0.1);
+    let c = Vector3::new(0.0, 0.0, t.unloaded_radius() - t.static_deflection(3000.0));
+    let kin = WheelKinematics::on_road(c, Vector3::zeros(), -Vector3::y(), Vector3::zeros(), &bump, 0.0);
+    let o = t.contact(&ContactState::default(), &kin);
+    let rho = t.static_deflection(3000.0) + 0.005;
+    assert!((o.deflection - rho).abs() < 1e-12);
+    assert!((o.fz - (t.vertical_spring_force(rho, 0.0, 0.0) + 0.1 * t.vertical_damping())).abs() < 1e-9);
+    let flat = WheelKinematics::on_road(c, Vector3::zeros(), -Vector3::y(), Vector3::zeros(), &FlatRoad, 0.0);
+    assert!((t.contact(&ContactState::default(), &flat).fz - 3000.0).abs() < 1e-6);
+}
