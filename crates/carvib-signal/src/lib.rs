@@ -62,7 +62,7 @@ pub struct FrfSet {
     pub estimator: String,
     /// Frequency resolution in Hz (fs/nperseg for Welch; the step for stepped sine).
     pub resolution_hz: f64,
-    /// Number of averaged segments (Welch) or measured periods of the shortest step (stepped sine: 1 per step).
+    /// Number of averaged segments (Welch); 1 for stepped sine.
     pub averages: usize,
     /// Sampling rate of the time data, Hz.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -86,24 +86,40 @@ pub struct FrfSet {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input_unit: Option<String>,
     /// One-sided input auto-spectral density Gxx (unit²/Hz), on the frequencies of the channels.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "de_opt_f64s")]
     pub gxx: Option<Vec<f64>>,
 }
 
-/// One FRF channel: output/input at each frequency.
+// JSON has no NaN: serde_json writes non-finite floats as `null`. These read `null` back as NaN
+// so that every file we write can be read again.
+fn de_f64s<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Vec<f64>, D::Error> {
+    let v: Vec<Option<f64>> = serde::Deserialize::deserialize(d)?;
+    Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+}
+
+fn de_opt_f64s<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Option<Vec<f64>>, D::Error> {
+    let v: Option<Vec<Option<f64>>> = serde::Deserialize::deserialize(d)?;
+    Ok(v.map(|v| v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect()))
+}
+
+/// One FRF channel: output/input at each frequency. Non-finite values (e.g. H1 at a line
+/// where Gxx = 0) are written as JSON `null` and read back as NaN.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FrfChannel {
     pub name: String,
     /// Unit of the FRF (e.g. "(m/s²)/N").
     pub unit: String,
+    #[serde(deserialize_with = "de_f64s")]
     pub frequency_hz: Vec<f64>,
+    #[serde(deserialize_with = "de_f64s")]
     pub re: Vec<f64>,
+    #[serde(deserialize_with = "de_f64s")]
     pub im: Vec<f64>,
     /// Ordinary coherence (Welch); `null`/absent where it does not apply (stepped sine).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de_opt_f64s")]
     pub coherence: Option<Vec<f64>>,
     /// One-sided output auto-spectral density Gyy (Welch only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "de_opt_f64s")]
     pub gyy: Option<Vec<f64>>,
 }
 

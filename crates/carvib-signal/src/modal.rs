@@ -122,7 +122,9 @@ pub fn find_peaks(frequency_hz: &[f64], h: &[Complex64], opts: &PeakOptions) -> 
                 continue;
             }
             let fk = f[k];
-            let dominated = (0..v.len()).any(|j| j != k && (f[j] - fk).abs() <= opts.neighbourhood_hz && v[j] > v[k]);
+            let left = (0..k).rev().take_while(|&j| fk - f[j] <= opts.neighbourhood_hz).any(|j| v[j] > v[k]);
+            let right = (k + 1..v.len()).take_while(|&j| f[j] - fk <= opts.neighbourhood_hz).any(|j| v[j] > v[k]);
+            let dominated = left || right;
             if dominated {
                 continue;
             }

@@ -112,3 +112,24 @@ fn noise_to_modes_pipeline_and_files() {
     assert!(frf_csv_string(&ss).unwrap().lines().nth(1).unwrap().ends_with(','));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn non_finite_values_round_trip_as_null() {
+    // rectangular window + mean removal: Gxx(0) = 0 → H1(0) = NaN
+    let x: Vec<f64> = (0..4096).map(|i| ((i * 7919) % 101) as f64 - 50.0).collect();
+    let y: Vec<f64> = x.iter().map(|v| 2.0 * v).collect();
+    let opts = WelchOptions { nperseg: Some(256), window: Window::Rectangular, ..Default::default() };
+    let set = welch_frf(&x, &[&y], 100.0, &opts).unwrap();
+    let dir = std::env::temp_dir().join(format!("carvib-signal-nan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    assert!(!set.channels[0].re[0].is_finite(), "expected a non-finite DC line, got {}", set.channels[0].re[0]);
+    let p = dir.join("f.json");
+    write_frf_json(&p, &set).unwrap();
+    let back = read_frf_json(&p).unwrap();
+    assert_eq!(back.channels[0].re.len(), set.channels[0].re.len());
+    for (a, b) in back.channels[0].re.iter().zip(&set.channels[0].re) {
+        assert!(a == b || (a.is_nan() && !b.is_finite()));
+    }
+    assert!((back.channels[0].re[10] - 2.0).abs() < 1e-9);
+    std::fs::remove_dir_all(&dir).ok();
+}
