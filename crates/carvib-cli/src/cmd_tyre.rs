@@ -164,7 +164,7 @@ pub fn run(a: TyreArgs) -> Result<()> {
     Ok(())
 }
 
-/// Write Fx(κ), Fy(α) and Mz(α) for 0.5, 1, 1.5 and 2 × FNOMIN (zero camber) as
+/// Write Fx(κ), Fy(α) and Mz(α) for 0.5, 1, 1.5 and 2 × FNOMIN (zero camber, rolling at LONGVL) as
 /// `fx_kappa`, `fy_alpha`, `mz_alpha` .svg and .png in `dir`. Returns the files written.
 pub fn write_plots(tyre: &TyreModel, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -180,27 +180,28 @@ pub fn write_plots(tyre: &TyreModel, dir: &Path) -> Result<Vec<PathBuf>> {
             .collect()
     };
     let deg = 180.0 / std::f64::consts::PI;
+    let v = tyre.coeffs().LONGVL; // rolling at the reference speed
     let charts = [
         (
             "fx_kappa",
             "Longitudinal force Fx(kappa), pure slip",
             "kappa [-]",
             "Fx [N]",
-            fam(&|fz, k| tyre.steady(fz, k, 0.0, 0.0, 0.0).fx, &kappas, 1.0),
+            fam(&|fz, k| tyre.steady(fz, k, 0.0, 0.0, v).fx, &kappas, 1.0),
         ),
         (
             "fy_alpha",
             "Lateral force Fy(alpha), pure slip",
             "alpha [deg]",
             "Fy [N]",
-            fam(&|fz, a| tyre.steady(fz, 0.0, a, 0.0, 0.0).fy, &alphas, deg),
+            fam(&|fz, a| tyre.steady(fz, 0.0, a, 0.0, v).fy, &alphas, deg),
         ),
         (
             "mz_alpha",
             "Aligning moment Mz(alpha), pure slip",
             "alpha [deg]",
             "Mz [Nm]",
-            fam(&|fz, a| tyre.steady(fz, 0.0, a, 0.0, 0.0).mz, &alphas, deg),
+            fam(&|fz, a| tyre.steady(fz, 0.0, a, 0.0, v).mz, &alphas, deg),
         ),
     ];
     let mut written = Vec::new();

@@ -17,7 +17,9 @@
 //! u = σκ·κ, v = −σα·tan α, so the steady Magic Formula is recovered. At Vx = 0 the states
 //! integrate the slip velocity (a spring), and they are clamped at the peak-force slip, so
 //! a sliding contact does not wind up. The zero-slip offsets of the MF (conicity, ply steer,
-//! camber thrust) build up only with rolling: w(V)·MF(0, 0) is subtracted.
+//! camber thrust) build up only with rolling: w(V)·MF(0, 0) is subtracted. Likewise the
+//! pneumatic trail and residual torque take the smooth direction factor tanh(2·Vcx/VXLOW)
+//! instead of sgn(Vcx): no aligning moment at standstill, no sign flip around Vx = 0.
 
 use nalgebra::Vector3;
 
@@ -250,10 +252,12 @@ impl TyreModel {
         let tau = self.coeffs().DAMP_VLOW;
         let kappa = (state.u + w * tau * du) / sk;
         let alpha = (-(state.v + w * tau * dv) / sa).atan();
-        let o = self.steady(fz, kappa, alpha, g.gamma, g.vcx);
+        // Trail and residual torque need rolling: smooth direction factor, 0 at standstill.
+        let dir = Some((2.0 * g.vcx / self.coeffs().VXLOW).tanh());
+        let o = self.steady_dir(fz, kappa, alpha, g.gamma, g.vcx, dir);
         let (mut fx, mut fy, mut mz) = (o.fx, o.fy, o.mz);
         if w > 0.0 {
-            let o0 = self.steady(fz, 0.0, 0.0, g.gamma, g.vcx);
+            let o0 = self.steady_dir(fz, 0.0, 0.0, g.gamma, g.vcx, dir);
             fx -= w * o0.fx;
             fy -= w * o0.fy;
             mz -= w * o0.mz;

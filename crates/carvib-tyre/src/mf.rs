@@ -25,6 +25,10 @@ pub struct MfInput {
     pub vx: f64,
     /// Inflation pressure [Pa]; `None` = INFLPRES of the file.
     pub pressure: Option<f64>,
+    /// Factor replacing sgn(Vcx) in the trail and residual torque (Dt, Dr); `None` = the
+    /// book's sgn(Vcx) with +1 at standstill. The contact passes a smooth value that is 0
+    /// at standstill (no pneumatic trail without rolling, no sign flip as Vx crosses 0).
+    pub direction: Option<f64>,
 }
 
 /// Forces [N] and moments [Nm] in the contact-point axes (ISO-W), plus by-products.
@@ -113,7 +117,9 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
     let gamma = inp.gamma;
     let gs = if mf6 { gamma.sin() } else { gamma }; // γ* (4.E4)
     let cos_a = inp.alpha.cos();
-    let sv = if inp.vx < 0.0 { -1.0 } else { 1.0 }; // sgn(Vcx), forward at standstill
+    let sv = inp
+        .direction
+        .unwrap_or(if inp.vx < 0.0 { -1.0 } else { 1.0 }); // sgn(Vcx), forward at standstill
     // Composite friction scaling (4.E7/4.E8), no speed decay (LMUV) at the contact speeds here.
     let amu = 10.0;
     let lmux_s = c.LMUX;

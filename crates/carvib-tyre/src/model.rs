@@ -427,8 +427,21 @@ impl TyreModel {
         }
     }
 
-    /// Steady-state Magic Formula at the operating pressure (vx only matters for My).
+    /// Steady-state Magic Formula at the operating pressure (vx only matters for My and
+    /// the sign of the trail: forward for vx ≥ 0).
     pub fn steady(&self, fz: f64, kappa: f64, alpha: f64, gamma: f64, vx: f64) -> MfOutput {
+        self.steady_dir(fz, kappa, alpha, gamma, vx, None)
+    }
+
+    pub(crate) fn steady_dir(
+        &self,
+        fz: f64,
+        kappa: f64,
+        alpha: f64,
+        gamma: f64,
+        vx: f64,
+        direction: Option<f64>,
+    ) -> MfOutput {
         mf::evaluate(
             &self.c,
             self.version,
@@ -439,6 +452,7 @@ impl TyreModel {
                 gamma,
                 vx,
                 pressure: Some(self.pressure),
+                direction,
             },
         )
     }
@@ -487,25 +501,35 @@ impl TyreModel {
 
     /// Local vertical stiffness dFz/dρ [N/m] at deflection ρ (standstill, zero camber).
     pub fn vertical_stiffness_at(&self, rho: f64) -> f64 {
-        if !(rho > 0.0) {
-            // One-sided: the stiffness the tyre has as soon as it touches.
-            let c = &self.c;
-            return c.QFZ1 * (1.0 + c.PFZ1 * self.dpi()) * c.FNOMIN / c.UNLOADED_RADIUS;
-        }
+        self.vertical_stiffness_cambered(rho, 0.0)
+    }
+
+    /// Local vertical stiffness dFz/dρ [N/m] at deflection ρ and camber γ (standstill).
+    pub fn vertical_stiffness_cambered(&self, rho: f64, gamma: f64) -> f64 {
         let c = &self.c;
         let r0 = c.UNLOADED_RADIUS;
-        (c.QFZ1 / r0 + 2.0 * c.QFZ2 * rho / (r0 * r0)) * (1.0 + c.PFZ1 * self.dpi()) * c.FNOMIN
-            + self.bottoming(rho).1
+        let q1 = c.QFZ1 + c.QFZ3 * gamma * gamma;
+        let p = (1.0 + c.PFZ1 * self.dpi()) * c.FNOMIN;
+        if !(rho > 0.0) {
+            // One-sided: the stiffness the tyre has as soon as it touches.
+            return q1 * p / r0;
+        }
+        (q1 / r0 + 2.0 * c.QFZ2 * rho / (r0 * r0)) * p + self.bottoming(rho).1
     }
 
     /// Static deflection ρ [m] under load fz [N] (standstill, zero camber): the inverse of
     /// [`vertical_spring_force`](Self::vertical_spring_force). 0 for fz ≤ 0.
     pub fn static_deflection(&self, fz: f64) -> f64 {
+        self.static_deflection_cambered(fz, 0.0)
+    }
+
+    /// Static deflection ρ [m] (in the wheel plane) under load fz [N] at camber γ.
+    pub fn static_deflection_cambered(&self, fz: f64, gamma: f64) -> f64 {
         if !(fz > 0.0) {
             return 0.0;
         }
         let r0 = self.c.UNLOADED_RADIUS;
-        let f = |r: f64| self.vertical_spring_force(r, 0.0, 0.0) - fz;
+        let f = |r: f64| self.vertical_spring_force(r, gamma, 0.0) - fz;
         let mut hi = fz / self.cz_nominal.max(1.0);
         let mut n = 0;
         while f(hi) < 0.0 && n < 60 {
@@ -526,7 +550,7 @@ impl TyreModel {
             } else {
                 lo = r
             }
-            let k = self.vertical_stiffness_at(r);
+            let k = self.vertical_stiffness_cambered(r, gamma);
             let mut rn = r - fr / k;
             if !(rn > lo && rn < hi && k.is_finite() && k > 0.0) {
                 rn = 0.5 * (lo + hi);
@@ -538,6 +562,12 @@ impl TyreModel {
             r = rn;
         }
         r
+    }
+
+    /// Height of the wheel centre above a level road [m] at which the tyre carries fz [N]
+    /// at rest with camber γ: (R0 − ρ)·cos γ. Use it to place the design position.
+    pub fn static_centre_height(&self, fz: f64, gamma: f64) -> f64 {
+        (self.c.UNLOADED_RADIUS - self.static_deflection_cambered(fz, gamma)) * gamma.cos()
     }
 
     /// Loaded radius R0 − ρ [m].

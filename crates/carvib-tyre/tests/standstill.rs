@@ -261,3 +261,36 @@ fn vertical_shaking_at_standstill_keeps_lateral_preload() {
     }
     assert!((st.v + 0.001).abs() < 1e-12, "{}", st.v);
 }
+
+#[test]
+fn cambered_design_position_is_in_equilibrium() {
+    // The simulator places a cambered wheel with static_centre_height: the contact then
+    // carries exactly the load, and at rest there is no aligning moment.
+    let t = tyre();
+    for g in [-0.03f64, 0.0, 0.02] {
+        let mut kin = at_rest(&t, 3500.0);
+        kin.spin_axis = Vector3::new(0.0, -g.cos(), g.sin());
+        kin.centre.z = t.static_centre_height(3500.0, g);
+        let o = t.contact(&ContactState { u: 0.0, v: -0.002 }, &kin);
+        assert!((o.fz - 3500.0).abs() < 1e-6, "{g}: {}", o.fz);
+        assert!(o.mz.abs() < 1e-9, "no trail at standstill: {}", o.mz);
+    }
+}
+
+#[test]
+fn aligning_moment_builds_up_smoothly_with_speed() {
+    let t = tyre();
+    let fz = 3500.0;
+    let mut last = 0.0f64;
+    for i in 0..=40 {
+        let v = i as f64 * 0.05; // 0 .. 2 m/s
+        let mut kin = at_rest(&t, fz);
+        kin.velocity = Vector3::new(-v, 0.0, 0.0);
+        kin.angular_velocity = Vector3::new(0.0, -v / t.effective_rolling_radius(t.static_deflection(fz), 0.0), 0.0);
+        let o = t.contact(&ContactState { u: 0.0, v: -0.004 }, &kin);
+        assert!(finite(&o));
+        assert!(o.mz.abs() >= last - 1e-9, "monotone build-up");
+        last = o.mz.abs();
+    }
+    assert!(last > 5.0, "{last}");
+}
