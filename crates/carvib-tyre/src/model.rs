@@ -173,8 +173,25 @@ impl TyreModel {
                 message: "[MODEL] FITTYP missing: MF 6.1 equations assumed".into(),
             });
             MfVersion::Mf61
-        } else if [6.0, 60.0, 61.0, 62.0].contains(&fittyp) {
+        } else if [61.0, 62.0].contains(&fittyp) {
             MfVersion::Mf61
+        } else if [6.0, 60.0].contains(&fittyp) {
+            // FITTYP = 6 is used both by MF 6.x and by older MF 5.2-style files: decide by
+            // whether any MF 6-only coefficient is present.
+            let mf6_key = ["PKY4", "PKY6", "PPX1", "PPY1", "NOMPRES", "QSY7", "QDZ10", "PEY5", "QBZ6"]
+                .iter()
+                .any(|k| params::present(&tir, "", k));
+            if mf6_key {
+                MfVersion::Mf61
+            } else {
+                w.push(Warning {
+                    kind: WarningKind::Note,
+                    message: format!(
+                        "FITTYP = {fittyp} without any MF 6 coefficient (PKY4, PKY6, PPX1, NOMPRES, ...): MF 5.2 equations used"
+                    ),
+                });
+                MfVersion::Mf52
+            }
         } else {
             let line = tir.get("MODEL", "FITTYP").map(|e| e.line).unwrap_or(0);
             return Err(TyreError::Parse(TirError {

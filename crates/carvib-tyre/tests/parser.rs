@@ -162,3 +162,14 @@ fn minimal_file_defaults_and_derived_structure() {
     let lin = t.standstill_stiffness(4000.0);
     assert!(lin.kx.is_finite() && lin.ky > 0.0);
 }
+
+#[test]
+fn fittyp_6_is_decided_by_the_coefficients() {
+    let mf61 = std::fs::read_to_string(data("mf61_full.tir")).unwrap().replace("FITTYP = 61", "FITTYP = 6");
+    let (t, _) = TyreModel::from_tir_str(&mf61, "a.tir").unwrap();
+    assert_eq!(t.version(), MfVersion::Mf61);
+    let mf52 = std::fs::read_to_string(data("mf52_crlf.tir")).unwrap().replace("fittyp = 5 ", "fittyp = 6 ");
+    let (t, w) = TyreModel::from_tir_str(&mf52, "b.tir").unwrap();
+    assert_eq!(t.version(), MfVersion::Mf52);
+    assert!(has(&w, WarningKind::Note, "MF 5.2 equations used"));
+}
