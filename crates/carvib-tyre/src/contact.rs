@@ -15,8 +15,8 @@
 //! in the linear range Fx ≈ kx·u + w·cx·du/dt with kx = Kxκ/σκ the carcass stiffness and
 //! cx = τ·kx, and the MF saturation still limits the total force. In steady rolling
 //! u = σκ·κ, v = −σα·tan α, so the steady Magic Formula is recovered. At Vx = 0 the states
-//! integrate the slip velocity (a spring), and they are clamped at the peak-force slip, so
-//! a sliding contact does not wind up. The zero-slip offsets of the MF (conicity, ply steer,
+//! integrate the slip velocity (a spring), and they are clamped at the peak-force slip
+//! (limit ∝ 1/w, open from VXLOW on), so a sliding contact does not wind up. The zero-slip offsets of the MF (conicity, ply steer,
 //! camber thrust) build up only with rolling: w(V)·MF(0, 0) is subtracted. Likewise the
 //! pneumatic trail and residual torque take the smooth direction factor tanh(2·Vcx/VXLOW)
 //! instead of sgn(Vcx): no aligning moment at standstill, no sign flip around Vx = 0.
@@ -309,12 +309,19 @@ impl TyreModel {
         };
         let mut u = step(state.u, g.vsx, sk);
         let mut v = step(state.v, g.vsy, sa);
-        // Clamp at the peak-force slip: beyond it the contact slides.
-        let o = self.steady(fz, 0.0, 0.0, g.gamma, 0.0);
-        let klim = peak_slip(o.bx.abs(), o.cx, o.ex).unwrap_or(1.0).min(1.0);
-        let alim = peak_slip(o.by.abs(), o.cy, o.ey).unwrap_or(1.0).min(1.0);
-        u = u.clamp(-klim * sk, klim * sk);
-        v = v.clamp(-alim * sa, alim * sa);
+        // At low speed, clamp at the peak-force slip: beyond it the contact slides (no
+        // wind-up at standstill). The limit opens as 1/w towards VXLOW, so it is continuous
+        // in speed and the rolling tyre keeps the full (post-peak) Magic Formula.
+        let w = self.low_speed_weight(g.vcx);
+        if w > 0.0 {
+            let o = self.steady(fz, 0.0, 0.0, g.gamma, 0.0);
+            let klim = peak_slip(o.bx.abs(), o.cx, o.ex).unwrap_or(1.0).min(1.0) / w;
+            let alim = peak_slip(o.by.abs(), o.cy, o.ey).unwrap_or(1.0).min(1.0) / w;
+            if klim.is_finite() && alim.is_finite() {
+                u = u.clamp(-klim * sk, klim * sk);
+                v = v.clamp(-alim * sa, alim * sa);
+            }
+        }
         if !u.is_finite() {
             u = 0.0;
         }

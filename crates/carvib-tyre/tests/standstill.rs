@@ -294,3 +294,25 @@ fn aligning_moment_builds_up_smoothly_with_speed() {
     }
     assert!(last > 5.0, "{last}");
 }
+
+#[test]
+fn rolling_beyond_the_peak_keeps_the_sliding_branch() {
+    // 20 m/s at 14 deg slip angle: the state is not clamped, Fy is on the falling branch.
+    let t = tyre();
+    let fz = 3500.0;
+    let mut kin = at_rest(&t, fz);
+    let v = 20.0;
+    let a: f64 = 14f64.to_radians();
+    let re = t.effective_rolling_radius(t.static_deflection(fz), 0.0);
+    kin.velocity = Vector3::new(-v, -v * a.tan(), 0.0);
+    kin.angular_velocity = Vector3::new(0.0, -v / re, 0.0);
+    let mut st = ContactState::default();
+    for _ in 0..2000 {
+        t.advance(&mut st, &kin, 1e-3);
+    }
+    let o = t.contact(&st, &kin);
+    assert!((o.alpha - a).abs() < 1e-6, "{}", o.alpha.to_degrees());
+    let s = t.steady(o.fz, 0.0, a, 0.0, v);
+    assert!((o.fy - s.fy).abs() < 1e-6 * s.fy.abs());
+    assert!(s.fy.abs() < 0.99 * s.muy * o.fz);
+}
