@@ -21,6 +21,13 @@
 //! (forward = spin_axis × z); in the carvib world (forward = −x, y to the right) that is
 //! ≈ (0, −1, 0) for all four wheels. Forward rolling has `angular_velocity·spin_axis > 0`.
 //! Deflection ρ = R0 − (centre.z − road_height)/cos γ; Fz ≥ 0 always.
+//!
+//! Design position: put the wheel centre at `static_centre_height(fz, γ)` above level road
+//! (= `R0 − static_deflection(fz)` for γ = 0); `contact` then returns exactly fz.
+//! Call `contact` for the forces of a step, and `advance` with the kinematics (velocity)
+//! that the integrator uses to move the wheel over the same step, so that tread and wheel
+//! displacements stay consistent. `ContactOutput::kappa/alpha` are the transient slips.
+//! See docs/tyre.md for the standstill formulation.
 
 // `!(x > 0.0)` is deliberate: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
