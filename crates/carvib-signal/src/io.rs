@@ -62,6 +62,20 @@ pub fn write_frf_csv(path: impl AsRef<Path>, set: &FrfSet) -> Result<()> {
     Ok(())
 }
 
+/// 5 significant digits, plain for 1e-3 ≤ |v| < 1e5, else scientific.
+fn sig(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || !a.is_finite() {
+        return format!("{v}");
+    }
+    if (1e-3..1e5).contains(&a) {
+        let d = (4 - a.log10().floor() as i32).max(0) as usize;
+        format!("{v:.d$}")
+    } else {
+        format!("{v:.4e}")
+    }
+}
+
 /// One row of the resonance table.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ResonanceRow {
@@ -141,7 +155,7 @@ impl ResonanceTable {
                 _ => "0",
             };
             let z = p.zeta_half_power.map(|z| format!("{z:.4}")).unwrap_or_else(|| "–".into());
-            writeln!(s, "| {} | {} | {:.3} | {:.4e} | {:.1} | {} | {} |", r.channel, kind, p.frequency_hz, p.magnitude, p.phase_deg, sign, z).unwrap();
+            writeln!(s, "| {} | {} | {:.3} | {} | {:.1} | {} | {} |", r.channel, kind, p.frequency_hz, sig(p.magnitude), p.phase_deg, sign, z).unwrap();
         }
         if !self.modes.is_empty() {
             s.push_str("\n## Fitted modes\n\n| mode | f [Hz] | zeta | shape (abs ∠deg per channel) |\n|---|---|---|---|\n");
