@@ -217,8 +217,19 @@ impl Mechanism {
     }
 }
 
+/// First-order form x = [q; q̇], ẋ = A x, of a linearisation.
+pub fn state_matrix(lin: &Linearization) -> DMatrix<f64> {
+    let n = lin.kept.len();
+    let minv = lin.m.clone().try_inverse().expect("regular mass matrix");
+    let mut a = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+    a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
+    a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
+    a
+}
+
 /// Eigenvector of `a` for eigenvalue `lam` by inverse iteration.
-fn inverse_iteration(a: &DMatrix<C64>, lam: C64) -> DVector<C64> {
+pub fn inverse_iteration(a: &DMatrix<C64>, lam: C64) -> DVector<C64> {
     let n = a.nrows();
     let shift = lam + C64::new(1e-9 * (1.0 + lam.norm()), 1e-9 * (1.0 + lam.norm()));
     let mut m = a.clone();

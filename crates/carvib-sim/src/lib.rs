@@ -1,14 +1,411 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
+//! Time-domain simulation of a carvib model on Rapier (rapier3d-f64) multibody joints.
+//!
+//! Design, from the facts in `shared/spec/RAPIER.md`:
+//! * every elementary DOF is a 1-DOF Rapier multibody joint; multi-DOF joints are chains
+//!   through massless links (Rapier has no joint with exactly two free angular DOFs);
+//! * joint springs are Rapier's implicit passive springs, which behave like an extra
+//!   damper k·h (h = dt/substeps): the joint damping is set to c − k·h so the scheme is
+//!   symplectic Euler with the physical damping (measured in docs/accuracy.md);
+//! * loop-closing springs, tyres and rig forces are computed here each step from the
+//!   shared force laws of `carvib-mech` and applied as body forces (exact with one
+//!   substep; with several substeps they are held and slightly anti-damped);
+//! * body velocities are rebuilt from the generalised velocities and the body Jacobians
+//!   (link velocities lag one substep), accelerations from the change of generalised
+//!   velocity over the step;
+//! * dry friction uses Rapier's per-DOF friction bound, switched between the breakaway
+//!   and the sliding level each step (stick-slip);
+//! * sleeping is disabled: vibrations are micrometres.
+//!
+//! Rapier types never leave this crate.
+
+use carvib_mech::elements::BodyState;
+use carvib_mech::Mechanism;
+use carvib_model::{DofKind, Model};
+use carvib_tyre::ContactState;
+use nalgebra::{DVector, Quaternion, UnitQuaternion, Vector3};
+use rapier3d_f64::prelude::*;
+use std::sync::Arc;
+
+/// External inputs held over one step.
+#[derive(Debug, Clone, Default)]
+pub struct Inputs {
+    /// Forces at body points: (body, point in the design position, force in world) [N].
+    pub point_forces: Vec<(usize, Vector3<f64>, Vector3<f64>)>,
+    /// Road displacement under each tyre relative to the design position and its rate
+    /// [m, m/s]; empty = level ground.
+    pub road: Vec<(f64, f64)>,
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// State of one dry-friction DOF after a step.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FrictionState {
+    pub stuck: bool,
+    /// Relative velocity of the DOF [m/s or rad/s].
+    pub velocity: f64,
+    /// Friction force on the child side (estimated from the strut's equation of motion) [N].
+    pub force: f64,
+}
 
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
+/// A running simulation (the mutable data; the [`Mechanism`] is shared read-only).
+pub struct Simulation {
+    mech: Arc<Mechanism>,
+    world: PhysicsWorld,
+    /// Rapier body of each mechanism link.
+    link_body: Vec<RigidBodyHandle>,
+    multibody: MultibodyIndex,
+    /// Multibody link id of each mechanism link.
+    link_id: Vec<usize>,
+    /// Rapier generalised DOF index of each mechanism DOF.
+    dof_index: Vec<usize>,
+    tyre_states: Vec<ContactState>,
+    friction_dofs: Vec<usize>,
+    friction: Vec<FrictionState>,
+    prev_qd: DVector<f64>,
+    accel: Vec<(Vector3<f64>, Vector3<f64>)>,
+    time: f64,
+    dt: f64,
+}
+
+#[derive(Debug)]
+pub struct SimError(pub String);
+impl std::fmt::Display for SimError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for SimError {}
+
+fn v(x: &Vector3<f64>) -> Vector {
+    Vector::new(x.x, x.y, x.z)
+}
+fn nv(x: Vector) -> Vector3<f64> {
+    Vector3::new(x.x, x.y, x.z)
+}
+
+impl Simulation {
+    /// Assembles the mechanism in Rapier at its design position, at rest.
+    pub fn new(mech: Arc<Mechanism>) -> Result<Simulation, SimError> {
+        let mech_ref = mech.clone();
+        let model: &Model = &mech_ref.model;
+        let s = &model.simulation;
+        let mut world = PhysicsWorld::new();
+        world.gravity = v(&model.gravity);
+        world.integration_parameters.dt = s.dt;
+        world.integration_parameters.num_solver_iterations = s.substeps;
+        // Several PGS sweeps so the (up to four, coupled) friction constraints converge.
+        world.integration_parameters.num_internal_pgs_iterations = 4;
+        let h = s.dt / s.substeps as f64;
+
+        let ground = world.insert_body(RigidBodyBuilder::fixed());
+        let mut link_body = Vec::new();
+        for l in &mech.links {
+            let (mass, inertia) = match l.body {
+                Some(b) => (model.bodies[b].mass, model.bodies[b].inertia),
+                None => (0.0, Vector3::zeros()),
+            };
+            let mp = MassProperties::new(Vector::ZERO, mass, v(&inertia));
+            let rb = RigidBodyBuilder::dynamic().translation(v(&l.origin)).additional_mass_properties(mp).can_sleep(false);
+            link_body.push(world.insert_body(rb));
+        }
+        let mut first_handle = None;
+        for (li, l) in mech.links.iter().enumerate() {
+            if mech.free_root && li == 0 {
+                continue;
+            }
+            let d = &mech.dofs[l.dofs[0]];
+            let parent_origin = l.parent.map(|p| mech.links[p].origin).unwrap_or(Vector3::zeros());
+            let parent_body = l.parent.map(|p| link_body[p]).unwrap_or(ground);
+            // Joint frame: its local x axis is the DOF axis.
+            let rot = Rotation::from_rotation_arc(Vector::X, v(&d.axis.normalize()));
+            let f1 = Pose::from_parts(v(&(d.anchor - parent_origin)), rot);
+            let f2 = Pose::from_parts(v(&(d.anchor - l.origin)), rot);
+            let (mask, spring_axis) = match d.kind {
+                DofKind::Rotation => (JointAxesMask::LOCKED_REVOLUTE_AXES, 3),
+                DofKind::Translation => (JointAxesMask::LOCKED_PRISMATIC_AXES, 0),
+            };
+            let joint: GenericJoint = GenericJointBuilder::new(mask).local_frame1(f1).local_frame2(f2).build();
+            let handle = world
+                .multibody_joints
+                .insert(parent_body, link_body[li], joint, true)
+                .ok_or_else(|| SimError(format!("Rapier refused joint `{}` (a loop?)", d.name)))?;
+            // `insert` takes a GenericJoint: set the spring on the stored joint.
+            if d.stiffness > 0.0 {
+                let (mb, lid) = world.multibody_joints.get_mut(handle).unwrap();
+                mb.link_mut(lid).unwrap().joint.set_spring(spring_axis, d.stiffness, d.rest);
+            }
+            first_handle.get_or_insert(handle);
+        }
+        let first = first_handle.ok_or_else(|| SimError("the model has no joints".into()))?;
+        let _ = first;
+        let multibody = world.multibody_joints.rigid_body_link(link_body[mech.links.len() - 1]).map(|l| l.multibody).unwrap();
+        let mut link_id = Vec::new();
+        for &b in &link_body {
+            let l = world.multibody_joints.rigid_body_link(b).ok_or_else(|| SimError("a link is not in the multibody".into()))?;
+            if l.multibody != multibody {
+                return Err(SimError("the model's tree is not one multibody".into()));
+            }
+            link_id.push(l.id);
+        }
+        // Rapier turns a dynamic root into a free (6-DOF) root lazily, inside `step`: take
+        // one negligible step (1e-12 s) so the DOF layout is final before mapping it.
+        world.integration_parameters.dt = 1e-12;
+        world.step();
+        world.integration_parameters.dt = s.dt;
+        let mb = &world.multibody_joints.get_multibody(multibody).unwrap();
+        let mut dof_index = vec![0; mech.dofs.len()];
+        for (li, l) in mech.links.iter().enumerate() {
+            let link = mb.link(link_id[li]).unwrap();
+            for (k, &d) in l.dofs.iter().enumerate() {
+                dof_index[d] = link.assembly_id() + k;
+            }
+        }
+        if mb.ndofs() != mech.dofs.len() {
+            return Err(SimError(format!("Rapier multibody has {} DOFs, the mechanism {}", mb.ndofs(), mech.dofs.len())));
+        }
+        // Damping: physical c minus the implicit-spring damping k·h; no default damping.
+        let mbm = world.multibody_joints.get_multibody_mut(multibody).unwrap();
+        mbm.damping_mut().fill(0.0);
+        for (d, dof) in mech.dofs.iter().enumerate() {
+            mbm.damping_mut()[dof_index[d]] = dof.damping - dof.stiffness * h;
+        }
+        let friction_dofs: Vec<usize> = (0..mech.dofs.len()).filter(|&d| mech.dofs[d].friction.is_some()).collect();
+        for &d in &friction_dofs {
+            mbm.frictions_mut()[dof_index[d]] = mech.dofs[d].friction.unwrap().static_level;
+        }
+        mbm.generalized_velocity_mut().fill(0.0);
+        let n = mech.dofs.len();
+        let tyre_states = mech.tyres.iter().map(|t| t.initial_state()).collect();
+        let nf = friction_dofs.len();
+        let nb = model.bodies.len();
+        let mut sim = Simulation {
+            mech,
+            world,
+            link_body,
+            multibody,
+            link_id,
+            dof_index,
+            tyre_states,
+            friction_dofs,
+            friction: vec![FrictionState { stuck: true, ..Default::default() }; nf],
+            prev_qd: DVector::zeros(n),
+            accel: vec![(Vector3::zeros(), Vector3::zeros()); nb],
+            time: 0.0,
+            dt: s.dt,
+        };
+        sim.reset_pose();
+        Ok(sim)
+    }
+
+    /// Puts every body back at its design pose (the zero step may have moved nothing, but
+    /// be explicit).
+    fn reset_pose(&mut self) {
+        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
+        mb.generalized_velocity_mut().fill(0.0);
+    }
+
+    pub fn mechanism(&self) -> &Mechanism {
+        &self.mech
+    }
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Generalised velocities in the mechanism's DOF order.
+    pub fn generalized_velocity(&self) -> Vec<f64> {
+        let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
+        let qd = mb.generalized_velocity();
+        self.dof_index.iter().map(|&i| qd[i]).collect()
+    }
+
+    /// Sets the generalised velocities (mechanism DOF order), e.g. a modal initial condition.
+    pub fn set_generalized_velocity(&mut self, qd: &[f64]) {
+        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
+        let mut g = mb.generalized_velocity_mut();
+        for (d, &i) in self.dof_index.iter().enumerate() {
+            g[i] = qd[d];
+        }
+        let prev: Vec<f64> = (0..self.prev_qd.len()).map(|i| g[i]).collect();
+        self.prev_qd = DVector::from_vec(prev);
+    }
+
+    /// Generalised coordinates (mechanism DOF order; the free root's rotation as a
+    /// rotation vector of its orientation).
+    pub fn generalized_position(&self) -> Vec<f64> {
+        let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
+        let mut q = vec![0.0; self.mech.dofs.len()];
+        for (li, l) in self.mech.links.iter().enumerate() {
+            let link = mb.link(self.link_id[li]).unwrap();
+            let c = link.joint().coords();
+            if self.mech.free_root && li == 0 {
+                let rb = &self.world.bodies[self.link_body[0]];
+                let p = rb.position();
+                let o = self.mech.links[0].origin;
+                q[0] = p.translation.x - o.x;
+                q[1] = p.translation.y - o.y;
+                q[2] = p.translation.z - o.z;
+                let r = p.rotation;
+                let rv = UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z)).scaled_axis();
+                q[3] = rv.x;
+                q[4] = rv.y;
+                q[5] = rv.z;
+            } else {
+                let d = l.dofs[0];
+                q[d] = match self.mech.dofs[d].kind {
+                    DofKind::Translation => c[0],
+                    DofKind::Rotation => c[3],
+                };
+            }
+        }
+        q
+    }
+
+    /// World state of every model body, velocities from the generalised velocities.
+    pub fn body_states(&self) -> Vec<BodyState> {
+        let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
+        let qd = mb.generalized_velocity();
+        self.mech
+            .body_link
+            .iter()
+            .map(|&li| {
+                let rb = &self.world.bodies[self.link_body[li]];
+                let p = rb.position();
+                let j = mb.body_jacobian(self.link_id[li]);
+                let vel = j * qd;
+                BodyState {
+                    position: nv(p.translation),
+                    rotation: UnitQuaternion::from_quaternion(Quaternion::new(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z)),
+                    linvel: Vector3::new(vel[0], vel[1], vel[2]),
+                    angvel: Vector3::new(vel[3], vel[4], vel[5]),
+                }
+            })
+            .collect()
+    }
+
+    /// Advances one step with `inputs` held over it.
+    pub fn step(&mut self, inputs: &Inputs) {
+        let model = &self.mech.model;
+        let states = self.body_states();
+        let mut wrench = vec![(Vector3::zeros(), Vector3::zeros()); model.bodies.len()];
+        for s in &self.mech.springs {
+            s.add_wrenches(model, &states, &mut wrench);
+        }
+        for (ti, t) in self.mech.tyres.iter().enumerate() {
+            let (dh, dhd) = inputs.road.get(ti).copied().unwrap_or((0.0, 0.0));
+            let road = (t.road_height + dh, dhd);
+            let kin = t.kinematics(&states[t.wheel], road);
+            let o = t.model.contact(&self.tyre_states[ti], &kin);
+            wrench[t.wheel].0 += o.force;
+            wrench[t.wheel].1 += o.moment;
+            // Transient states advance with the same kinematics (explicit in the forces).
+            t.model.advance(&mut self.tyre_states[ti], &kin, self.dt);
+        }
+        for (b, p, f) in &inputs.point_forces {
+            let st = &states[*b];
+            let arm = st.point(&model.bodies[*b].cog, p) - st.position;
+            wrench[*b].0 += f;
+            wrench[*b].1 += arm.cross(f);
+        }
+        for (bi, (f, m)) in wrench.iter().enumerate() {
+            let rb = &mut self.world.bodies[self.link_body[self.mech.body_link[bi]]];
+            rb.reset_forces(false);
+            rb.reset_torques(false);
+            rb.add_force(v(f), false);
+            rb.add_torque(v(m), false);
+        }
+        // Stick-slip: breakaway level while stuck, sliding level while moving.
+        {
+            let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
+            for (k, &d) in self.friction_dofs.iter().enumerate() {
+                let f = self.mech.dofs[d].friction.unwrap();
+                let level = if self.friction[k].stuck { f.static_level } else { f.kinetic_level };
+                mb.frictions_mut()[self.dof_index[d]] = level;
+            }
+        }
+        let qd_before: DVector<f64> = self.world.multibody_joints.get_multibody(self.multibody).unwrap().generalized_velocity().into_owned();
+        self.world.step();
+        self.time += self.dt;
+        let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
+        let qd = mb.generalized_velocity().into_owned();
+        let qdd = (&qd - &qd_before) / self.dt;
+        // Body accelerations (CoG linear, angular): J q̈ (+ the J̇ q̇ centripetal part is
+        // added per sensor point from ω).
+        for (bi, &li) in self.mech.body_link.iter().enumerate() {
+            let j = mb.body_jacobian(self.link_id[li]);
+            let a = j * &qdd;
+            self.accel[bi] = (Vector3::new(a[0], a[1], a[2]), Vector3::new(a[3], a[4], a[5]));
+        }
+        // Friction bookkeeping.
+        let states = self.body_states();
+        for (k, &d) in self.friction_dofs.iter().enumerate() {
+            let f = self.mech.dofs[d].friction.unwrap();
+            let vel = qd[self.dof_index[d]];
+            self.friction[k].velocity = vel;
+            self.friction[k].stuck = vel.abs() < f.stick_velocity;
+            self.friction[k].force = self.friction_force_estimate(d, &states, &qdd, &qd);
+        }
+        self.prev_qd = qd;
+    }
+
+    /// Friction force on a translational friction DOF from the Newton equation of the
+    /// DOF's parent body (the strut) along the DOF axis: m a = F_parent_joint − F_slider −
+    /// m g. Returns 0 where the parent is not a single-DOF translational link.
+    fn friction_force_estimate(&self, d: usize, states: &[BodyState], qdd: &DVector<f64>, qd: &DVector<f64>) -> f64 {
+        let mech = &self.mech;
+        let dof = &mech.dofs[d];
+        let link = &mech.links[dof.link];
+        let Some(parent) = link.parent else { return 0.0 };
+        let pl = &mech.links[parent];
+        let Some(pb) = pl.body else { return 0.0 };
+        if pl.dofs.len() != 1 || mech.dofs[pl.dofs[0]].kind != DofKind::Translation || dof.kind != DofKind::Translation {
+            return 0.0;
+        }
+        let pd = &mech.dofs[pl.dofs[0]];
+        let axis = dof.axis;
+        let m = mech.model.bodies[pb].mass;
+        let q = self.generalized_position();
+        let f_parent = -pd.stiffness * (q[pl.dofs[0]] - pd.rest) - pd.damping * qd[self.dof_index[pl.dofs[0]]];
+        let f_slider = -dof.stiffness * (q[d] - dof.rest) - dof.damping * qd[self.dof_index[d]];
+        let a = self.accel[pb].0.dot(&axis);
+        let g = mech.model.gravity.dot(&axis);
+        let _ = (states, qdd);
+        // Strut: m a = f_parent (from the body side) − f_slider (reaction of the hub side)
+        //        + m g − F_friction (on the strut, reaction of the friction on the hub).
+        f_parent - f_slider + m * g - m * a
+    }
+
+    /// Acceleration of a body point along a body-fixed axis (design-position point and axis),
+    /// gravity excluded.
+    pub fn point_acceleration(&self, states: &[BodyState], body: usize, point: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
+        let st = &states[body];
+        let r = st.rotation * (point - self.mech.model.bodies[body].cog);
+        let (a, alpha) = self.accel[body];
+        let ap = a + alpha.cross(&r) + st.angvel.cross(&st.angvel.cross(&r));
+        ap.dot(&(st.rotation * axis))
+    }
+
+    /// Accelerations of the model's sensors (last step).
+    pub fn sensor_accelerations(&self) -> Vec<f64> {
+        let states = self.body_states();
+        self.mech.model.sensors.iter().map(|s| self.point_acceleration(&states, s.body, &s.point, &s.axis)).collect()
+    }
+
+    /// Displacement of a body point along a world axis relative to the design position.
+    pub fn point_displacement(&self, states: &[BodyState], body: usize, point: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
+        let st = &states[body];
+        (st.point(&self.mech.model.bodies[body].cog, point) - point).dot(axis)
+    }
+
+    pub fn friction_states(&self) -> &[FrictionState] {
+        &self.friction
+    }
+    /// Mechanism DOF index of each friction state.
+    pub fn friction_dofs(&self) -> &[usize] {
+        &self.friction_dofs
+    }
+    pub fn tyre_states(&self) -> &[ContactState] {
+        &self.tyre_states
     }
 }
