@@ -14,6 +14,7 @@
 
 pub mod elements;
 pub mod linear;
+pub mod frf;
 
 use carvib_model::{Attach, DofKind, DryFriction, Model};
 use carvib_tyre::TyreModel;
