@@ -84,6 +84,18 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     if let Some(m) = a.magnification {
         sc.magnification = m;
     }
+    if let (Some(d), Rig::Shaker(_)) = (a.duration, &sc.rig) {
+        // A shorter run than the analysis asks for: keep the averages, coarsen the resolution.
+        if d <= sc.settle_s {
+            sc.settle_s = 0.25 * d;
+        }
+        let n = sc.analysis.averages as f64;
+        let need = (1.0 + (n - 1.0) * (1.0 - sc.analysis.overlap)) / (d - sc.settle_s);
+        if need > sc.analysis.resolution_hz {
+            eprintln!("note: --duration {d} s: FRF resolution coarsened from {} Hz to {need:.3} Hz to keep {} averages", sc.analysis.resolution_hz, sc.analysis.averages);
+            sc.analysis.resolution_hz = need * 1.0001;
+        }
+    }
     if matches!(sc.rig, Rig::None) {
         bail!("{}: no rig: a scenario needs a [shaker] or a [hydropuls] section", a.scenario.display());
     }

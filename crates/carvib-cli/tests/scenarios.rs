@@ -1,0 +1,152 @@
+//! End-to-end scenario tests through the `carvib` binary: stick-slip from the friction
+//! model alone, reproducibility, and bad input stopped before simulating.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn carvib() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_carvib"))
+}
+
+fn scenes() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").canonicalize().unwrap()
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("carvib-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run_ok(args: &[&str]) -> String {
+    let out = carvib().args(args).output().unwrap();
+    assert!(out.status.success(), "carvib {args:?} failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn run_err(args: &[&str]) -> String {
+    let out = carvib().args(args).output().unwrap();
+    assert!(!out.status.success(), "carvib {args:?} should have failed");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Mean of a 0/1 channel.
+fn stuck_fraction(rec: &carvib_record::Recording, topic: &str) -> f64 {
+    let c = rec.channel(topic).unwrap_or_else(|| panic!("no channel {topic}"));
+    c.values.iter().sum::<f64>() / c.values.len() as f64
+}
+
+/// A short hydropuls scenario (two frequencies) on the real vehicle model.
+fn short_hydropuls(dir: &Path) -> PathBuf {
+    let p = dir.join("hydropuls_short.toml");
+    std::fs::write(
+        &p,
+        format!(
+            r#"model = "{}"
+[hydropuls]
+left = "fl"
+right = "fr"
+amplitude = 1.0e-3
+start = 8.0
+stop = 12.0
+step = 4.0
+settle_time = 0.3
+settle_cycles = 3.0
+measure_cycles = 4.0
+measure_time = 0.2
+[analysis]
+friction = "sliding"
+"#,
+            scenes().join("vehicle.toml").display()
+        ),
+    )
+    .unwrap();
+    p
+}
+
+#[test]
+fn shaker_sticks_and_hydropuls_slides_from_the_friction_model_alone() {
+    let d = tmpdir("stick");
+    let out = d.join("shaker");
+    run_ok(&["run", scenes().join("shaker.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--duration", "3", "-q"]);
+    let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
+    for s in ["fr", "fl", "rr", "rl"] {
+        let f = stuck_fraction(&rec, &format!("/friction/suspension_{s}/stuck"));
+        assert!(f > 0.999, "shaker: strut {s} should stay stuck, stuck {:.1} %", 100.0 * f);
+    }
+    let sc = short_hydropuls(&d);
+    let out = d.join("hydro");
+    run_ok(&["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
+    for s in ["fr", "fl"] {
+        let f = stuck_fraction(&rec, &format!("/friction/suspension_{s}/stuck"));
+        assert!(f < 0.7, "hydropuls: excited strut {s} should slide most of the time, stuck {:.1} %", 100.0 * f);
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("time stuck"), "the report shows the stuck fractions");
+}
+
+#[test]
+fn same_scenario_and_seed_give_the_same_recording() {
+    let d = tmpdir("repro");
+    let sc = scenes().join("biw_shaker.toml");
+    let (a, b) = (d.join("a"), d.join("b"));
+    for o in [&a, &b] {
+        run_ok(&["run", sc.to_str().unwrap(), "--out", o.to_str().unwrap(), "--duration", "2", "-q"]);
+    }
+    let ra = carvib_record::read_recording(&a.join("recording.mcap"), None).unwrap();
+    let rb = carvib_record::read_recording(&b.join("recording.mcap"), None).unwrap();
+    assert_eq!(ra.channels.len(), rb.channels.len());
+    for (x, y) in ra.channels.iter().zip(&rb.channels) {
+        assert_eq!(x.topic, y.topic);
+        assert_eq!(x.values, y.values, "{} differs between runs", x.topic);
+    }
+    // A different seed gives a different excitation.
+    let c = d.join("c");
+    run_ok(&["run", sc.to_str().unwrap(), "--out", c.to_str().unwrap(), "--duration", "2", "--seed", "7", "-q"]);
+    let rc = carvib_record::read_recording(&c.join("recording.mcap"), None).unwrap();
+    assert_ne!(rc.channel("/excitation/shaker_force").unwrap().values, ra.channel("/excitation/shaker_force").unwrap().values);
+    // An existing run is not overwritten without --overwrite.
+    let e = run_err(&["run", sc.to_str().unwrap(), "--out", a.to_str().unwrap(), "--duration", "2", "-q"]);
+    assert!(e.contains("--overwrite"), "{e}");
+}
+
+#[test]
+fn bad_scenarios_stop_before_simulating() {
+    let d = tmpdir("bad");
+    let vehicle = scenes().join("vehicle.toml");
+    let case = |name: &str, text: String, expect: &[&str]| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        let e = run_err(&["run", p.to_str().unwrap(), "--out", d.join("out").to_str().unwrap(), "-q"]);
+        for x in expect {
+            assert!(e.contains(x), "{name}: error should mention `{x}`:\n{e}");
+        }
+        assert!(!d.join("out").join("recording.mcap").exists(), "{name}: nothing may be recorded");
+    };
+    case("missing_model.toml", "model = \"no_such_model.toml\"\n[shaker]\nbody = \"front_body\"\nat = [0,0,0.5]\naxis = \"z\"\nrms = 1.0\nband = [0, 100]\n".into(), &["missing_model.toml", "no_such_model.toml", "does not exist"]);
+    let base = format!("model = \"{}\"\n", vehicle.display());
+    case("above_nyquist.toml", format!("{base}[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrms = 49.0\nband = [0, 800]\n"), &["shaker.band", "Nyquist"]);
+    case("missing_sensor_body.toml", format!("{base}[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrms = 49.0\nband = [0, 100]\n[sensors.x]\nbody = \"roof\"\nat = [0,0,1]\naxis = \"z\"\n"), &["sensors.x.body", "unknown body `roof`"]);
+    case("typo.toml", format!("{base}[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrmss = 49.0\nband = [0, 100]\n"), &["typo.toml", "rmss"]);
+    case("unit_typo.toml", format!("{base}[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrms = \"49 N\"\nband = [0, 100]\n"), &["unit_typo.toml", "line"]);
+    // A model with a missing tyre file.
+    let text = std::fs::read_to_string(&vehicle).unwrap().replace("tyres/205_55R16.tir", "tyres/missing.tir");
+    let m = d.join("vehicle_bad_tyre.toml");
+    std::fs::write(&m, text).unwrap();
+    case("bad_tyre.toml", format!("model = \"{}\"\n[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrms = 49.0\nband = [0, 100]\n", m.display()), &["property_file", "missing.tir", "does not exist"]);
+}
+
+#[test]
+fn modes_json_lists_sorted_modes_for_both_models() {
+    for scene in ["biw.toml", "vehicle.toml"] {
+        let out = run_ok(&["modes", scenes().join(scene).to_str().unwrap(), "--json"]);
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let modes = v["modes"].as_array().unwrap();
+        assert!(modes.len() >= 7);
+        let f: Vec<f64> = modes.iter().map(|m| m["frequency_hz"].as_f64().unwrap()).collect();
+        assert!(f.windows(2).all(|w| w[0] <= w[1]), "{scene}: modes sorted by frequency");
+        assert!(modes.iter().all(|m| m["damping_ratio"].is_number()));
+    }
+}
