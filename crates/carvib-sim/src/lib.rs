@@ -25,6 +25,40 @@ use carvib_tyre::ContactState;
 use nalgebra::{DVector, Quaternion, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::*;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+pub mod verify;
+
+/// Construction options of a [`Simulation`]; `Default` = the model's `[simulation]`
+/// settings with the implicit-spring damping compensated.
+#[derive(Debug, Clone, Copy)]
+pub struct SimOptions {
+    /// Time step [s]; None = the model's `simulation.dt`.
+    pub dt: Option<f64>,
+    /// Rapier substeps (solver iterations) per step; None = the model's `simulation.substeps`.
+    pub substeps: Option<usize>,
+    /// Set the joint damping to c − k·h so Rapier's implicit springs do not add the
+    /// numerical damping k·h (true by default; false shows Rapier's raw behaviour).
+    pub spring_damping_compensation: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions { dt: None, substeps: None, spring_damping_compensation: true }
+    }
+}
+
+/// Accumulated wall time of the parts of [`Simulation::step`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepTiming {
+    pub steps: u64,
+    /// Body states, springs, tyres, input forces, applying them, friction levels.
+    pub forces: Duration,
+    /// Rapier `world.step()`.
+    pub rapier: Duration,
+    /// Accelerations and friction bookkeeping after the step.
+    pub post: Duration,
+}
 
 /// External inputs held over one step.
 #[derive(Debug, Clone, Default)]
@@ -64,6 +98,9 @@ pub struct Simulation {
     accel: Vec<(Vector3<f64>, Vector3<f64>)>,
     time: f64,
     dt: f64,
+    substeps: usize,
+    compensation: bool,
+    timing: StepTiming,
 }
 
 #[derive(Debug)]
@@ -85,16 +122,25 @@ fn nv(x: Vector) -> Vector3<f64> {
 impl Simulation {
     /// Assembles the mechanism in Rapier at its design position, at rest.
     pub fn new(mech: Arc<Mechanism>) -> Result<Simulation, SimError> {
+        Self::with_options(mech, SimOptions::default())
+    }
+
+    /// Like [`Simulation::new`] with a time step, substep count or damping compensation
+    /// other than the model's.
+    pub fn with_options(mech: Arc<Mechanism>, opts: SimOptions) -> Result<Simulation, SimError> {
         let mech_ref = mech.clone();
         let model: &Model = &mech_ref.model;
-        let s = &model.simulation;
+        let dt = opts.dt.unwrap_or(model.simulation.dt);
+        let substeps = opts.substeps.unwrap_or(model.simulation.substeps);
+        if !(dt > 0.0) || substeps == 0 {
+            return Err(SimError(format!("invalid time step {dt} s / substeps {substeps}")));
+        }
         let mut world = PhysicsWorld::new();
         world.gravity = v(&model.gravity);
-        world.integration_parameters.dt = s.dt;
-        world.integration_parameters.num_solver_iterations = s.substeps;
+        world.integration_parameters.dt = dt;
+        world.integration_parameters.num_solver_iterations = substeps;
         // Several PGS sweeps so the (up to four, coupled) friction constraints converge.
         world.integration_parameters.num_internal_pgs_iterations = 4;
-        let h = s.dt / s.substeps as f64;
 
         let ground = world.insert_body(RigidBodyBuilder::fixed());
         let mut link_body = Vec::new();
@@ -150,7 +196,7 @@ impl Simulation {
         // one negligible step (1e-12 s) so the DOF layout is final before mapping it.
         world.integration_parameters.dt = 1e-12;
         world.step();
-        world.integration_parameters.dt = s.dt;
+        world.integration_parameters.dt = dt;
         let mb = &world.multibody_joints.get_multibody(multibody).unwrap();
         let mut dof_index = vec![0; mech.dofs.len()];
         for (li, l) in mech.links.iter().enumerate() {
@@ -162,12 +208,7 @@ impl Simulation {
         if mb.ndofs() != mech.dofs.len() {
             return Err(SimError(format!("Rapier multibody has {} DOFs, the mechanism {}", mb.ndofs(), mech.dofs.len())));
         }
-        // Damping: physical c minus the implicit-spring damping k·h; no default damping.
         let mbm = world.multibody_joints.get_multibody_mut(multibody).unwrap();
-        mbm.damping_mut().fill(0.0);
-        for (d, dof) in mech.dofs.iter().enumerate() {
-            mbm.damping_mut()[dof_index[d]] = dof.damping - dof.stiffness * h;
-        }
         let friction_dofs: Vec<usize> = (0..mech.dofs.len()).filter(|&d| mech.dofs[d].friction.is_some()).collect();
         for &d in &friction_dofs {
             mbm.frictions_mut()[dof_index[d]] = mech.dofs[d].friction.unwrap().static_level;
@@ -190,8 +231,12 @@ impl Simulation {
             prev_qd: DVector::zeros(n),
             accel: vec![(Vector3::zeros(), Vector3::zeros()); nb],
             time: 0.0,
-            dt: s.dt,
+            dt,
+            substeps,
+            compensation: opts.spring_damping_compensation,
+            timing: StepTiming::default(),
         };
+        sim.apply_damping();
         sim.reset_pose();
         Ok(sim)
     }
@@ -201,6 +246,38 @@ impl Simulation {
     fn reset_pose(&mut self) {
         let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
         mb.generalized_velocity_mut().fill(0.0);
+    }
+
+    /// Joint damping: physical c, minus the implicit-spring damping k·h (h = dt/substeps)
+    /// when compensating; no Rapier default damping.
+    fn apply_damping(&mut self) {
+        let h = self.dt / self.substeps as f64;
+        let comp = self.compensation;
+        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
+        mb.damping_mut().fill(0.0);
+        for (d, dof) in self.mech.dofs.iter().enumerate() {
+            mb.damping_mut()[self.dof_index[d]] = if comp { dof.damping - dof.stiffness * h } else { dof.damping };
+        }
+    }
+
+    /// Switches the c − k·h compensation of Rapier's implicit-spring damping on (default)
+    /// or off (Rapier's raw numerical damping, for measurements).
+    pub fn set_spring_damping_compensation(&mut self, on: bool) {
+        self.compensation = on;
+        self.apply_damping();
+    }
+    pub fn spring_damping_compensation(&self) -> bool {
+        self.compensation
+    }
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+    /// Wall time spent in the parts of `step` since construction or `reset_timing`.
+    pub fn timing(&self) -> StepTiming {
+        self.timing
+    }
+    pub fn reset_timing(&mut self) {
+        self.timing = StepTiming::default();
     }
 
     pub fn mechanism(&self) -> &Mechanism {
@@ -286,6 +363,7 @@ impl Simulation {
 
     /// Advances one step with `inputs` held over it.
     pub fn step(&mut self, inputs: &Inputs) {
+        let t0 = Instant::now();
         let model = &self.mech.model;
         let states = self.body_states();
         let mut wrench = vec![(Vector3::zeros(), Vector3::zeros()); model.bodies.len()];
@@ -325,7 +403,9 @@ impl Simulation {
             }
         }
         let qd_before: DVector<f64> = self.world.multibody_joints.get_multibody(self.multibody).unwrap().generalized_velocity().into_owned();
+        let t1 = Instant::now();
         self.world.step();
+        let t2 = Instant::now();
         self.time += self.dt;
         let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
         let qd = mb.generalized_velocity().into_owned();
@@ -347,6 +427,11 @@ impl Simulation {
             self.friction[k].force = self.friction_force_estimate(d, &states, &qdd, &qd);
         }
         self.prev_qd = qd;
+        let t3 = Instant::now();
+        self.timing.steps += 1;
+        self.timing.forces += t1 - t0;
+        self.timing.rapier += t2 - t1;
+        self.timing.post += t3 - t2;
     }
 
     /// Friction force on a translational friction DOF from the Newton equation of the
