@@ -44,10 +44,12 @@ fn main() {
         }
     }
     let veh = mech("vehicle.toml");
-    println!("\nVehicle, suspension friction stuck, default settings (dt = {} ms, {} substep)", veh.model.simulation.dt * 1e3, veh.model.simulation.substeps);
+    for sub in [1usize, 2] {
+    println!("\nVehicle, suspension friction stuck, dt = {} ms, {} substep(s)", veh.model.simulation.dt * 1e3, sub);
     println!("| mode | f modal [Hz] | f sim [Hz] | df [%] | zeta modal | zeta sim | dzeta [%] | max |v| friction DOFs |");
     println!("|---|---|---|---|---|---|---|---|");
-    for c in check_modes(&veh, FrictionMode::Stuck, SimOptions::default(), 0.5, 3.0) {
+    let opts = SimOptions { substeps: Some(sub), ..Default::default() };
+    for c in check_modes(&veh, FrictionMode::Stuck, opts, 0.5, 3.0) {
         println!(
             "| {} | {:.3} | {:.3} | {:+.3} | {:.4} | {:.4} | {:+.1} | {:.1e} |",
             c.label,
@@ -59,5 +61,6 @@ fn main() {
             c.dzeta_percent(),
             c.locked_velocity
         );
+    }
     }
 }
