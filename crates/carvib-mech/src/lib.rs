@@ -419,36 +419,30 @@ impl Mechanism {
     /// Tangent stiffness -dQ/dq at the design position (gravity and preloads included),
     /// by central differences.
     pub fn tangent_stiffness(&self) -> DMatrix<f64> {
-        let n = self.ndofs();
-        let zero = vec![0.0; n];
-        let mut k = DMatrix::zeros(n, n);
-        let h = 1e-7;
-        for j in 0..n {
-            let mut qp = zero.clone();
-            qp[j] = h;
-            let mut qm = zero.clone();
-            qm[j] = -h;
-            let col = (self.generalized_forces(&qp, &zero, true) - self.generalized_forces(&qm, &zero, true)) / (2.0 * h);
-            k.set_column(j, &(-col));
-        }
-        k
+        let zero = vec![0.0; self.ndofs()];
+        self.negative_jacobian(1e-7, |x| self.generalized_forces(x, &zero, true))
     }
 
     /// Damping matrix -dQ/dqd at the design position.
     pub fn damping_matrix(&self) -> DMatrix<f64> {
+        let zero = vec![0.0; self.ndofs()];
+        self.negative_jacobian(1e-6, |x| self.generalized_forces(&zero, x, true))
+    }
+
+    /// -df/dx at x = 0 by central differences with step h.
+    fn negative_jacobian(&self, h: f64, f: impl Fn(&[f64]) -> DVector<f64>) -> DMatrix<f64> {
         let n = self.ndofs();
-        let zero = vec![0.0; n];
-        let mut c = DMatrix::zeros(n, n);
-        let h = 1e-6;
+        let mut out = DMatrix::zeros(n, n);
+        let mut x = vec![0.0; n];
         for j in 0..n {
-            let mut vp = zero.clone();
-            vp[j] = h;
-            let mut vm = zero.clone();
-            vm[j] = -h;
-            let col = (self.generalized_forces(&zero, &vp, true) - self.generalized_forces(&zero, &vm, true)) / (2.0 * h);
-            c.set_column(j, &(-col));
+            x[j] = h;
+            let fp = f(&x);
+            x[j] = -h;
+            let fm = f(&x);
+            x[j] = 0.0;
+            out.set_column(j, &(-(fp - fm) / (2.0 * h)));
         }
-        c
+        out
     }
 
     /// Residual generalised force at the design position (should be ~0).
