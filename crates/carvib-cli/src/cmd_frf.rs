@@ -49,7 +49,9 @@ pub struct FrfArgs {
 }
 
 fn stem(p: &Path) -> String {
-    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into())
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into())
 }
 
 pub fn run(a: FrfArgs) -> Result<()> {
@@ -59,12 +61,31 @@ pub fn run(a: FrfArgs) -> Result<()> {
     if a.compare.is_some() {
         bail!("--compare needs --linear (it compares a time-domain frf.json with the linear FRF)");
     }
-    let rec = carvib_record::read_recording(&a.input, None).with_context(|| format!("reading {}", a.input.display()))?;
-    let out = a.out.clone().unwrap_or_else(|| a.input.with_file_name(format!("{}_frf", stem(&a.input))));
-    let ov = Overrides { resolution_hz: a.resolution, window: a.window.clone(), estimator: a.estimator.clone() };
+    let rec = carvib_record::read_recording(&a.input, None)
+        .with_context(|| format!("reading {}", a.input.display()))?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| a.input.with_file_name(format!("{}_frf", stem(&a.input))));
+    let ov = Overrides {
+        resolution_hz: a.resolution,
+        window: a.window.clone(),
+        estimator: a.estimator.clone(),
+    };
     let t = std::time::Instant::now();
     let r = analysis::analyse_recording_with(&rec, &out, a.overwrite, &ov)?;
-    println!("{}: {} channels, {} lines ({}), {:.2} s", a.input.display(), r.frf.channels.len(), r.frf.channels.first().map(|c| c.frequency_hz.len()).unwrap_or(0), r.frf.estimator, t.elapsed().as_secs_f64());
+    println!(
+        "{}: {} channels, {} lines ({}), {:.2} s",
+        a.input.display(),
+        r.frf.channels.len(),
+        r.frf
+            .channels
+            .first()
+            .map(|c| c.frequency_hz.len())
+            .unwrap_or(0),
+        r.frf.estimator,
+        t.elapsed().as_secs_f64()
+    );
     print!("{}", analysis::summary(&r.resonances));
     println!("wrote {} files to {}", r.files.len(), out.display());
     Ok(())
@@ -72,21 +93,44 @@ pub fn run(a: FrfArgs) -> Result<()> {
 
 fn run_linear(a: &FrfArgs) -> Result<()> {
     let sc = carvib_model::load_scenario(&a.input)?;
-    let mech = Mechanism::new(&sc.model).with_context(|| format!("{}: cannot assemble the model", a.input.display()))?;
+    let mech = Mechanism::new(&sc.model)
+        .with_context(|| format!("{}: cannot assemble the model", a.input.display()))?;
     let friction = if a.sliding {
         FrictionMode::Sliding
     } else if a.stuck {
         FrictionMode::Stuck
     } else {
-        sc.analysis.friction.parse().map_err(|e: String| anyhow!("analysis.friction: {e}"))?
+        sc.analysis
+            .friction
+            .parse()
+            .map_err(|e: String| anyhow!("analysis.friction: {e}"))?
     };
-    let input = FrfInput::from_rig(&sc.rig).ok_or_else(|| anyhow!("{}: no [shaker] or [hydropuls] rig: the linear FRF needs an input", a.input.display()))?;
+    let input = FrfInput::from_rig(&sc.rig).ok_or_else(|| {
+        anyhow!(
+            "{}: no [shaker] or [hydropuls] rig: the linear FRF needs an input",
+            a.input.display()
+        )
+    })?;
     let grid = match &sc.rig {
-        Rig::Hydropuls(h) => frequency_grid(h.start_hz, h.stop_hz, a.resolution.unwrap_or(h.step_hz)),
-        _ => frequency_grid(sc.analysis.band[0], sc.analysis.band[1], a.resolution.unwrap_or(sc.analysis.resolution_hz)),
+        Rig::Hydropuls(h) => {
+            frequency_grid(h.start_hz, h.stop_hz, a.resolution.unwrap_or(h.step_hz))
+        }
+        _ => frequency_grid(
+            sc.analysis.band[0],
+            sc.analysis.band[1],
+            a.resolution.unwrap_or(sc.analysis.resolution_hz),
+        ),
     };
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("recordings").join(format!("{}_linear", stem(&a.input))));
-    let extra = ["modal_contributions.md", "modal_contributions.svg", "modal_contributions.png"].map(|n| out.join(n));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("recordings").join(format!("{}_linear", stem(&a.input))));
+    let extra = [
+        "modal_contributions.md",
+        "modal_contributions.svg",
+        "modal_contributions.png",
+    ]
+    .map(|n| out.join(n));
     analysis::check_writable(&extra, a.overwrite)?;
     let t = std::time::Instant::now();
     let lin = mech.linearize(friction);
@@ -99,12 +143,22 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
     let title = format!("{} — linear FRF ({fname} friction)", sc.name);
     let files = analysis::write_frf_outputs(&set, &out, &title, a.overwrite)?;
     let table = analysis::resonance_table(&set);
-    println!("{}: linear FRF, {} DOF ({fname}), {} channels × {} lines in {:.1} ms", a.input.display(), lin.kept.len(), set.channels.len(), grid.len(), 1e3 * t_frf);
+    println!(
+        "{}: linear FRF, {} DOF ({fname}), {} channels × {} lines in {:.1} ms",
+        a.input.display(),
+        lin.kept.len(),
+        set.channels.len(),
+        grid.len(),
+        1e3 * t_frf
+    );
     print!("{}", analysis::summary(&table));
     // Modal contributions at one output.
     let rows = mech.sensor_rows(&lin);
     let oi = match &a.output {
-        Some(n) => rows.iter().position(|r| &r.name == n).ok_or_else(|| anyhow!("--output: no sensor `{n}`"))?,
+        Some(n) => rows
+            .iter()
+            .position(|r| &r.name == n)
+            .ok_or_else(|| anyhow!("--output: no sensor `{n}`"))?,
         None => (0..set.channels.len())
             .max_by(|&x, &y| {
                 let m = |i: usize| set.channels[i].magnitude().into_iter().fold(0.0, f64::max);
@@ -113,36 +167,88 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
             .unwrap_or(0),
     };
     let mc = modal_contributions(&mech, &lin, &input, &rows[oi], &grid);
-    let (lo, hi) = (grid.first().copied().unwrap_or(0.0), grid.last().copied().unwrap_or(0.0));
+    let (lo, hi) = (
+        grid.first().copied().unwrap_or(0.0),
+        grid.last().copied().unwrap_or(0.0),
+    );
     let total = set.channels[oi].values();
     let mut md = format!("# Modal contributions at `{}` ({fname} friction)\n\nPer mode: its term of the modal superposition (state-space residue), peak over {lo}–{hi} Hz, and its share of |H| at the mode's damped frequency (nearest line).\n\n| mode | label | f [Hz] | zeta [%] | max abs contribution | abs(H) at f | share at f [%] |\n|---|---|---|---|---|---|---|\n", rows[oi].name);
-    let mut series = vec![carvib_plot::Series::new(&format!("total {}", rows[oi].name), grid.clone(), total.clone())];
+    let mut series = vec![carvib_plot::Series::new(
+        &format!("total {}", rows[oi].name),
+        grid.clone(),
+        total.clone(),
+    )];
     for (i, c) in mc.iter().enumerate() {
         let peak = c.magnitude().into_iter().fold(0.0, f64::max);
-        let k = grid.iter().enumerate().min_by(|x, y| (x.1 - c.frequency_hz).abs().partial_cmp(&(y.1 - c.frequency_hz).abs()).unwrap()).map(|x| x.0).unwrap_or(0);
+        let k = grid
+            .iter()
+            .enumerate()
+            .min_by(|x, y| {
+                (x.1 - c.frequency_hz)
+                    .abs()
+                    .partial_cmp(&(y.1 - c.frequency_hz).abs())
+                    .unwrap()
+            })
+            .map(|x| x.0)
+            .unwrap_or(0);
         let in_band = c.frequency_hz >= lo && c.frequency_hz <= hi;
-        let share = if in_band && total[k].norm() > 0.0 { format!("{:.0}", 100.0 * c.values[k].norm() / total[k].norm()) } else { "–".into() };
-        writeln!(md, "| {} | {} | {:.3} | {:.2} | {:.4e} | {} | {} |", i + 1, c.label, c.frequency_hz, 100.0 * c.damping_ratio, peak, if in_band { format!("{:.4e}", total[k].norm()) } else { "–".into() }, share).unwrap();
+        let share = if in_band && total[k].norm() > 0.0 {
+            format!("{:.0}", 100.0 * c.values[k].norm() / total[k].norm())
+        } else {
+            "–".into()
+        };
+        writeln!(
+            md,
+            "| {} | {} | {:.3} | {:.2} | {:.4e} | {} | {} |",
+            i + 1,
+            c.label,
+            c.frequency_hz,
+            100.0 * c.damping_ratio,
+            peak,
+            if in_band {
+                format!("{:.4e}", total[k].norm())
+            } else {
+                "–".into()
+            },
+            share
+        )
+        .unwrap();
         if in_band && peak > 1e-3 * total.iter().map(|v| v.norm()).fold(0.0, f64::max) {
-            series.push(carvib_plot::Series::new(&format!("{} {:.1} Hz", c.label, c.frequency_hz), grid.clone(), c.values.clone()));
+            series.push(carvib_plot::Series::new(
+                &format!("{} {:.1} Hz", c.label, c.frequency_hz),
+                grid.clone(),
+                c.values.clone(),
+            ));
         }
     }
     std::fs::write(&extra[0], md)?;
-    let po = carvib_plot::PlotOptions { title: format!("modal contributions at {}", rows[oi].name), unit: set.channels[oi].unit.clone(), ..Default::default() };
+    let po = carvib_plot::PlotOptions {
+        title: format!("modal contributions at {}", rows[oi].name),
+        unit: set.channels[oi].unit.clone(),
+        ..Default::default()
+    };
     for p in &extra[1..] {
-        carvib_plot::plot_magnitude(p, &series, &po).map_err(|e| anyhow!("plot {}: {e}", p.display()))?;
+        carvib_plot::plot_magnitude(p, &series, &po)
+            .map_err(|e| anyhow!("plot {}: {e}", p.display()))?;
     }
     let mut n_files = files.len() + extra.len();
     if let Some(c) = &a.compare {
-        let time = carvib_signal::read_frf_json(c).with_context(|| format!("reading {}", c.display()))?;
+        let time =
+            carvib_signal::read_frf_json(c).with_context(|| format!("reading {}", c.display()))?;
         let (paths, rows) = analysis::compare(&time, &set, &out, a.overwrite)?;
         n_files += paths.len();
         println!("compared with {}: {} peaks", c.display(), rows.len());
         for r in &rows {
             if let (Some(fl), Some(dm)) = (r.f_linear_hz, r.dmag_percent) {
-                println!("  {:<24} {:>8.3} Hz (linear {:>8.3})  |H| {:+.1} %", r.channel, r.f_time_hz, fl, dm);
+                println!(
+                    "  {:<24} {:>8.3} Hz (linear {:>8.3})  |H| {:+.1} %",
+                    r.channel, r.f_time_hz, fl, dm
+                );
             } else {
-                println!("  {:<24} {:>8.3} Hz (no linear peak nearby)", r.channel, r.f_time_hz);
+                println!(
+                    "  {:<24} {:>8.3} Hz (no linear peak nearby)",
+                    r.channel, r.f_time_hz
+                );
             }
         }
     }

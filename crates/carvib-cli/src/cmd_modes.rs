@@ -21,8 +21,13 @@ pub struct ModesArgs {
 
 pub fn run(a: ModesArgs) -> anyhow::Result<()> {
     let model = carvib_model::load_model(&a.scene)?;
-    let mech = Mechanism::new(&model).with_context(|| format!("{}: cannot assemble the model", a.scene.display()))?;
-    let friction = if a.sliding { FrictionMode::Sliding } else { FrictionMode::Stuck };
+    let mech = Mechanism::new(&model)
+        .with_context(|| format!("{}: cannot assemble the model", a.scene.display()))?;
+    let friction = if a.sliding {
+        FrictionMode::Sliding
+    } else {
+        FrictionMode::Stuck
+    };
     let lin = mech.linearize(friction);
     let modes = mech.modes(&lin);
     if a.json {
@@ -36,14 +41,37 @@ pub fn run(a: ModesArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!("{}: {} DOF ({} friction DOFs {})", model.name, lin.kept.len(), mech.dofs.iter().filter(|d| d.friction.is_some()).count(), match friction {
-        FrictionMode::Stuck => "stuck",
-        FrictionMode::Sliding => "sliding",
-    });
-    println!("{:>4} {:>10} {:>9}  {:<28} energy", "mode", "f [Hz]", "zeta [%]", "label");
+    println!(
+        "{}: {} DOF ({} friction DOFs {})",
+        model.name,
+        lin.kept.len(),
+        mech.dofs.iter().filter(|d| d.friction.is_some()).count(),
+        match friction {
+            FrictionMode::Stuck => "stuck",
+            FrictionMode::Sliding => "sliding",
+        }
+    );
+    println!(
+        "{:>4} {:>10} {:>9}  {:<28} energy",
+        "mode", "f [Hz]", "zeta [%]", "label"
+    );
     for (i, m) in modes.iter().enumerate() {
-        let e: Vec<String> = m.energy.iter().take(3).filter(|e| e.share > 0.05).map(|e| format!("{} {:.0}%", e.body, 100.0 * e.share)).collect();
-        println!("{:>4} {:>10.3} {:>9.3}  {:<28} {}{}", i + 1, m.frequency_hz, 100.0 * m.damping_ratio, m.label, e.join(", "), if m.overdamped { " (overdamped)" } else { "" });
+        let e: Vec<String> = m
+            .energy
+            .iter()
+            .take(3)
+            .filter(|e| e.share > 0.05)
+            .map(|e| format!("{} {:.0}%", e.body, 100.0 * e.share))
+            .collect();
+        println!(
+            "{:>4} {:>10.3} {:>9.3}  {:<28} {}{}",
+            i + 1,
+            m.frequency_hz,
+            100.0 * m.damping_ratio,
+            m.label,
+            e.join(", "),
+            if m.overdamped { " (overdamped)" } else { "" }
+        );
         if a.shapes {
             for s in &m.sensors {
                 println!("{:>26} {:>8.4} {:>8.4}", s.name, s.re, s.im);

@@ -53,7 +53,11 @@ pub fn run(a: TyreArgs) -> Result<()> {
     }
     let fz = a.fz.unwrap_or(tyre.nominal_load());
     anyhow::ensure!(fz >= 0.0 && fz.is_finite(), "--fz must be >= 0 N, got {fz}");
-    let deg = if a.degrees { std::f64::consts::PI / 180.0 } else { 1.0 };
+    let deg = if a.degrees {
+        std::f64::consts::PI / 180.0
+    } else {
+        1.0
+    };
     let alpha = a.alpha * deg;
     let gamma = a.gamma * deg;
     let vx = a.vx.unwrap_or(tyre.coeffs().LONGVL);
@@ -103,7 +107,11 @@ pub fn run(a: TyreArgs) -> Result<()> {
         tyre.rim_radius(),
         tyre.width()
     );
-    println!("nominal load   Fz0 {:.0} N, pressure {:.0} Pa", tyre.nominal_load(), tyre.pressure());
+    println!(
+        "nominal load   Fz0 {:.0} N, pressure {:.0} Pa",
+        tyre.nominal_load(),
+        tyre.pressure()
+    );
     println!(
         "vertical       Cz {:.0} N/m at Fz0, damping {:.1} Ns/m",
         tyre.nominal_vertical_stiffness(),
@@ -172,13 +180,21 @@ pub fn write_plots(tyre: &TyreModel, dir: &Path) -> Result<Vec<PathBuf>> {
     let loads = [0.5 * f0, f0, 1.5 * f0, 2.0 * f0];
     let n = 201;
     let kappas: Vec<f64> = (0..n).map(|i| -0.5 + i as f64 / (n - 1) as f64).collect();
-    let alphas: Vec<f64> = (0..n).map(|i| (-15.0 + 30.0 * i as f64 / (n - 1) as f64).to_radians()).collect();
-    let fam = |f: &dyn Fn(f64, f64) -> f64, xs: &[f64], xscale: f64| -> Vec<(String, Vec<(f64, f64)>)> {
-        loads
-            .iter()
-            .map(|&fz| (format!("Fz = {fz:.0} N"), xs.iter().map(|&x| (x * xscale, f(fz, x))).collect()))
-            .collect()
-    };
+    let alphas: Vec<f64> = (0..n)
+        .map(|i| (-15.0 + 30.0 * i as f64 / (n - 1) as f64).to_radians())
+        .collect();
+    let fam =
+        |f: &dyn Fn(f64, f64) -> f64, xs: &[f64], xscale: f64| -> Vec<(String, Vec<(f64, f64)>)> {
+            loads
+                .iter()
+                .map(|&fz| {
+                    (
+                        format!("Fz = {fz:.0} N"),
+                        xs.iter().map(|&x| (x * xscale, f(fz, x))).collect(),
+                    )
+                })
+                .collect()
+        };
     let deg = 180.0 / std::f64::consts::PI;
     let v = tyre.coeffs().LONGVL; // rolling at the reference speed
     let charts = [
@@ -211,14 +227,16 @@ pub fn write_plots(tyre: &TyreModel, dir: &Path) -> Result<Vec<PathBuf>> {
         {
             let root = SVGBackend::new(&svg, (900, 600)).into_drawing_area();
             draw(&root, &title, xl, yl, series)?;
-            root.present().map_err(|e| anyhow::anyhow!("writing {}: {e}", svg.display()))?;
+            root.present()
+                .map_err(|e| anyhow::anyhow!("writing {}: {e}", svg.display()))?;
         }
         written.push(svg);
         let png = dir.join(format!("{stem}.png"));
         {
             let root = BitMapBackend::new(&png, (900, 600)).into_drawing_area();
             draw(&root, &title, xl, yl, series)?;
-            root.present().map_err(|e| anyhow::anyhow!("writing {}: {e}", png.display()))?;
+            root.present()
+                .map_err(|e| anyhow::anyhow!("writing {}: {e}", png.display()))?;
         }
         written.push(png);
     }
@@ -263,7 +281,9 @@ fn draw<DB: DrawingBackend>(
             .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
             .map_err(e)?
             .label(label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
     }
     chart
         .configure_series_labels()

@@ -2,7 +2,11 @@
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "carvib", version, about = "Full-vehicle vibration (NVH / ride) simulator")]
+#[command(
+    name = "carvib",
+    version,
+    about = "Full-vehicle vibration (NVH / ride) simulator"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

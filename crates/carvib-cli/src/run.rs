@@ -7,7 +7,9 @@ use anyhow::{bail, Context};
 use carvib_mech::linear::FrictionMode;
 use carvib_mech::Mechanism;
 use carvib_model::{Rig, Scenario, Shape};
-use carvib_record::{Attachment, FrameDef, FramePose, RecordingSetup, RecordingWriter, ScalarChannel, ShapeKind};
+use carvib_record::{
+    Attachment, FrameDef, FramePose, RecordingSetup, RecordingWriter, ScalarChannel, ShapeKind,
+};
 use carvib_sim::{Inputs, Simulation};
 use clap::Args;
 use std::collections::BTreeMap;
@@ -62,7 +64,12 @@ fn stepped_schedule(h: &carvib_model::Hydropuls, t0: f64) -> Vec<Step> {
         // Whole cycles: at least measure_cycles and at least measure_s long.
         let cycles = h.measure_cycles.max((h.measure_s * f).ceil()).ceil();
         let measure = cycles / f;
-        steps.push(Step { frequency_hz: f, start_s: t, measure_start_s: t + settle, measure_end_s: t + settle + measure });
+        steps.push(Step {
+            frequency_hz: f,
+            start_s: t,
+            measure_start_s: t + settle,
+            measure_end_s: t + settle + measure,
+        });
         t += settle + measure;
     }
     steps
@@ -97,17 +104,33 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         }
     }
     if matches!(sc.rig, Rig::None) {
-        bail!("{}: no rig: a scenario needs a [shaker] or a [hydropuls] section", a.scenario.display());
+        bail!(
+            "{}: no rig: a scenario needs a [shaker] or a [hydropuls] section",
+            a.scenario.display()
+        );
     }
-    let stem = a.scenario.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("recordings").join(&stem));
+    let stem = a
+        .scenario
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into());
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("recordings").join(&stem));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let mcap = out.join("recording.mcap");
     if mcap.exists() && !a.overwrite {
-        bail!("{}: exists (an earlier run); pass --overwrite or choose another --out", mcap.display());
+        bail!(
+            "{}: exists (an earlier run); pass --overwrite or choose another --out",
+            mcap.display()
+        );
     }
     let wall = Instant::now();
-    let mech = Arc::new(Mechanism::new(&sc.model).with_context(|| format!("{}: cannot assemble the model", a.scenario.display()))?);
+    let mech = Arc::new(
+        Mechanism::new(&sc.model)
+            .with_context(|| format!("{}: cannot assemble the model", a.scenario.display()))?,
+    );
     let stats = simulate(&sc, mech.clone(), &mcap, a.duration, a.overwrite, a.quiet)?;
     let t_sim = wall.elapsed().as_secs_f64();
     let rec = carvib_record::read_recording(&mcap, None)?;
@@ -118,10 +141,26 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let friction: FrictionMode = sc.analysis.friction.parse().map_err(anyhow::Error::msg)?;
     let lin = mech.linearize(friction);
     let modes = mech.modes(&lin);
-    let report = report_markdown(&sc, &a.scenario, &stats, &analysis, &modes, friction, t_sim, t_frf);
+    let report = report_markdown(
+        &sc,
+        &a.scenario,
+        &stats,
+        &analysis,
+        &modes,
+        friction,
+        t_sim,
+        t_frf,
+    );
     let report_path = out.join("report.md");
     write_new(&report_path, report.as_bytes(), a.overwrite)?;
-    println!("{}: simulated {:.1} s in {:.1} s wall ({:.3} s/s), FRFs in {:.2} s", sc.name, stats.duration, t_sim, t_sim / stats.duration, t_frf);
+    println!(
+        "{}: simulated {:.1} s in {:.1} s wall ({:.3} s/s), FRFs in {:.2} s",
+        sc.name,
+        stats.duration,
+        t_sim,
+        t_sim / stats.duration,
+        t_frf
+    );
     for (name, frac) in &stats.stuck_fraction {
         println!("  friction {name}: stuck {:.1} % of the time", 100.0 * frac);
     }
@@ -148,11 +187,21 @@ pub struct RunStats {
 fn shape_kind(s: &Shape) -> ShapeKind {
     match s {
         Shape::Box(v) | Shape::Plate(v) => ShapeKind::Cuboid { size: *v },
-        Shape::Cylinder { diameter, width } => ShapeKind::Cylinder { diameter: *diameter, width: *width },
+        Shape::Cylinder { diameter, width } => ShapeKind::Cylinder {
+            diameter: *diameter,
+            width: *width,
+        },
     }
 }
 
-fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f64>, overwrite: bool, quiet: bool) -> anyhow::Result<RunStats> {
+fn simulate(
+    sc: &Scenario,
+    mech: Arc<Mechanism>,
+    path: &Path,
+    duration: Option<f64>,
+    overwrite: bool,
+    quiet: bool,
+) -> anyhow::Result<RunStats> {
     let model = &mech.model;
     let dt = model.simulation.dt;
     let fs_sim = 1.0 / dt;
@@ -160,7 +209,12 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
     let pose_every = ((fs_sim / POSE_RATE_HZ).round() as usize).max(1);
     // Excitation.
     let (duration, steps) = match &sc.rig {
-        Rig::Shaker(_) => (duration.or(sc.duration_s).unwrap_or_else(|| broadband_duration(sc)), Vec::new()),
+        Rig::Shaker(_) => (
+            duration
+                .or(sc.duration_s)
+                .unwrap_or_else(|| broadband_duration(sc)),
+            Vec::new(),
+        ),
         Rig::Hydropuls(h) => {
             let steps = stepped_schedule(h, 0.0);
             (steps.last().map(|s| s.measure_end_s).unwrap_or(0.0), steps)
@@ -169,7 +223,16 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
     };
     let nsteps = (duration / dt).round() as usize;
     let noise = match &sc.rig {
-        Rig::Shaker(s) => carvib_signal::band_limited_noise(nsteps.max(2), fs_sim, &carvib_signal::NoiseOptions { f_lo_hz: s.band[0], f_hi_hz: s.band[1], rms: s.rms, seed: sc.seed })?,
+        Rig::Shaker(s) => carvib_signal::band_limited_noise(
+            nsteps.max(2),
+            fs_sim,
+            &carvib_signal::NoiseOptions {
+                f_lo_hz: s.band[0],
+                f_hi_hz: s.band[1],
+                rms: s.rms,
+                seed: sc.seed,
+            },
+        )?,
         _ => Vec::new(),
     };
     // Channels.
@@ -179,38 +242,95 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
         .map(|s| ScalarChannel {
             topic: format!("/accel/{}", s.name),
             unit: "m/s^2".into(),
-            description: format!("accelerometer on {} at ({}, {}, {}) along body-fixed ({:.3}, {:.3}, {:.3})", model.bodies[s.body].name, s.point.x, s.point.y, s.point.z, s.axis.x, s.axis.y, s.axis.z),
+            description: format!(
+                "accelerometer on {} at ({}, {}, {}) along body-fixed ({:.3}, {:.3}, {:.3})",
+                model.bodies[s.body].name,
+                s.point.x,
+                s.point.y,
+                s.point.z,
+                s.axis.x,
+                s.axis.y,
+                s.axis.z
+            ),
         })
         .collect();
     let n_sensors = scalars.len();
     let (input_topic, input_unit) = match &sc.rig {
         Rig::Shaker(s) => {
-            scalars.push(ScalarChannel { topic: "/excitation/shaker_force".into(), unit: "N".into(), description: format!("shaker force on {} along its axis", model.bodies[s.body].name) });
+            scalars.push(ScalarChannel {
+                topic: "/excitation/shaker_force".into(),
+                unit: "N".into(),
+                description: format!(
+                    "shaker force on {} along its axis",
+                    model.bodies[s.body].name
+                ),
+            });
             ("/excitation/shaker_force", "N")
         }
         Rig::Hydropuls(h) => {
             for (ti, side) in [(h.left, "left"), (h.right, "right")] {
                 let t = &model.tyres[ti].name;
-                scalars.push(ScalarChannel { topic: format!("/excitation/post_{t}_displacement"), unit: "m".into(), description: format!("{side} post under tyre {t}") });
-                scalars.push(ScalarChannel { topic: format!("/excitation/post_{t}_acceleration"), unit: "m/s^2".into(), description: format!("{side} post under tyre {t}") });
+                scalars.push(ScalarChannel {
+                    topic: format!("/excitation/post_{t}_displacement"),
+                    unit: "m".into(),
+                    description: format!("{side} post under tyre {t}"),
+                });
+                scalars.push(ScalarChannel {
+                    topic: format!("/excitation/post_{t}_acceleration"),
+                    unit: "m/s^2".into(),
+                    description: format!("{side} post under tyre {t}"),
+                });
             }
-            scalars.push(ScalarChannel { topic: "/excitation/post_acceleration".into(), unit: "m/s^2".into(), description: "left post acceleration (FRF reference)".into() });
+            scalars.push(ScalarChannel {
+                topic: "/excitation/post_acceleration".into(),
+                unit: "m/s^2".into(),
+                description: "left post acceleration (FRF reference)".into(),
+            });
             ("/excitation/post_acceleration", "m/s^2")
         }
         Rig::None => unreachable!(),
     };
     let friction_names: Vec<String> = {
-        let sim_dofs: Vec<usize> = (0..mech.dofs.len()).filter(|&d| mech.dofs[d].friction.is_some()).collect();
-        sim_dofs.iter().map(|&d| model.joints[mech.dofs[d].joint.unwrap()].name.clone()).collect()
+        let sim_dofs: Vec<usize> = (0..mech.dofs.len())
+            .filter(|&d| mech.dofs[d].friction.is_some())
+            .collect();
+        sim_dofs
+            .iter()
+            .map(|&d| model.joints[mech.dofs[d].joint.unwrap()].name.clone())
+            .collect()
     };
     for n in &friction_names {
-        scalars.push(ScalarChannel { topic: format!("/friction/{n}/stuck"), unit: "1".into(), description: "1 = stuck, 0 = sliding".into() });
-        scalars.push(ScalarChannel { topic: format!("/friction/{n}/velocity"), unit: "m/s".into(), description: "slider relative velocity".into() });
-        scalars.push(ScalarChannel { topic: format!("/friction/{n}/force"), unit: "N".into(), description: "friction force on the hub (estimated)".into() });
+        scalars.push(ScalarChannel {
+            topic: format!("/friction/{n}/stuck"),
+            unit: "1".into(),
+            description: "1 = stuck, 0 = sliding".into(),
+        });
+        scalars.push(ScalarChannel {
+            topic: format!("/friction/{n}/velocity"),
+            unit: "m/s".into(),
+            description: "slider relative velocity".into(),
+        });
+        scalars.push(ScalarChannel {
+            topic: format!("/friction/{n}/force"),
+            unit: "N".into(),
+            description: "friction force on the hub (estimated)".into(),
+        });
     }
-    let frames: Vec<FrameDef> = model.bodies.iter().filter(|b| !b.massless).map(|b| FrameDef { id: b.name.clone() }).collect();
-    let frame_bodies: Vec<usize> = (0..model.bodies.len()).filter(|&b| !model.bodies[b].massless).collect();
-    let colors = [[0.55, 0.6, 0.7, 0.8], [0.8, 0.3, 0.2, 0.9], [0.3, 0.6, 0.9, 0.5], [0.15, 0.15, 0.15, 1.0]];
+    let frames: Vec<FrameDef> = model
+        .bodies
+        .iter()
+        .filter(|b| !b.massless)
+        .map(|b| FrameDef { id: b.name.clone() })
+        .collect();
+    let frame_bodies: Vec<usize> = (0..model.bodies.len())
+        .filter(|&b| !model.bodies[b].massless)
+        .collect();
+    let colors = [
+        [0.55, 0.6, 0.7, 0.8],
+        [0.8, 0.3, 0.2, 0.9],
+        [0.3, 0.6, 0.9, 0.5],
+        [0.15, 0.15, 0.15, 1.0],
+    ];
     let shapes = model
         .bodies
         .iter()
@@ -241,12 +361,34 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
             ("substeps".to_string(), s.substeps.to_string()),
             ("sample_rate_hz".to_string(), s.sample_rate.to_string()),
             ("magnification".to_string(), sc.magnification.to_string()),
-            ("integrator".to_string(), "rapier3d-f64 multibody, symplectic Euler (implicit spring damping compensated)".to_string()),
+            (
+                "integrator".to_string(),
+                "rapier3d-f64 multibody, symplectic Euler (implicit spring damping compensated)"
+                    .to_string(),
+            ),
         ]),
     );
     metadata.insert(
         "carvib.sensors".to_string(),
-        model.sensors.iter().map(|s| (s.name.clone(), format!("body={} point=[{}, {}, {}] axis=[{:.4}, {:.4}, {:.4}] unit=m/s^2", model.bodies[s.body].name, s.point.x, s.point.y, s.point.z, s.axis.x, s.axis.y, s.axis.z))).collect(),
+        model
+            .sensors
+            .iter()
+            .map(|s| {
+                (
+                    s.name.clone(),
+                    format!(
+                        "body={} point=[{}, {}, {}] axis=[{:.4}, {:.4}, {:.4}] unit=m/s^2",
+                        model.bodies[s.body].name,
+                        s.point.x,
+                        s.point.y,
+                        s.point.z,
+                        s.axis.x,
+                        s.axis.y,
+                        s.axis.z
+                    ),
+                )
+            })
+            .collect(),
     );
     let mut files = BTreeMap::new();
     for (p, text) in &model.source_texts {
@@ -255,11 +397,29 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
     metadata.insert("carvib.scene".to_string(), files);
     let (band_lo, band_hi) = (sc.analysis.band[0], sc.analysis.band[1]);
     let mut an = BTreeMap::from([
-        ("kind".to_string(), if steps.is_empty() { "broadband" } else { "stepped_sine" }.to_string()),
+        (
+            "kind".to_string(),
+            if steps.is_empty() {
+                "broadband"
+            } else {
+                "stepped_sine"
+            }
+            .to_string(),
+        ),
         ("input".to_string(), input_topic.to_string()),
         ("input_unit".to_string(), input_unit.to_string()),
-        ("outputs".to_string(), scalars[..n_sensors].iter().map(|c| c.topic.clone()).collect::<Vec<_>>().join(",")),
-        ("resolution_hz".to_string(), sc.analysis.resolution_hz.to_string()),
+        (
+            "outputs".to_string(),
+            scalars[..n_sensors]
+                .iter()
+                .map(|c| c.topic.clone())
+                .collect::<Vec<_>>()
+                .join(","),
+        ),
+        (
+            "resolution_hz".to_string(),
+            sc.analysis.resolution_hz.to_string(),
+        ),
         ("averages".to_string(), sc.analysis.averages.to_string()),
         ("overlap".to_string(), sc.analysis.overlap.to_string()),
         ("window".to_string(), sc.analysis.window.clone()),
@@ -267,22 +427,43 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
         ("band_hz".to_string(), format!("{band_lo},{band_hi}")),
         ("settle_s".to_string(), sc.settle_s.to_string()),
         ("friction".to_string(), sc.analysis.friction.clone()),
-        ("scenario".to_string(), sc.model.source_texts[0].0.display().to_string()),
+        (
+            "scenario".to_string(),
+            sc.model.source_texts[0].0.display().to_string(),
+        ),
     ]);
     if !steps.is_empty() {
         an.insert("steps".to_string(), serde_json::to_string(&steps)?);
     }
     metadata.insert("carvib.analysis".to_string(), an);
-    let mut attachments: Vec<Attachment> = model.source_texts.iter().map(|(p, t)| Attachment { name: p.display().to_string(), media_type: "application/toml".into(), data: t.as_bytes().to_vec() }).collect();
+    let mut attachments: Vec<Attachment> = model
+        .source_texts
+        .iter()
+        .map(|(p, t)| Attachment {
+            name: p.display().to_string(),
+            media_type: "application/toml".into(),
+            data: t.as_bytes().to_vec(),
+        })
+        .collect();
     let mut seen = std::collections::BTreeSet::new();
     for t in &model.tyres {
         if seen.insert(t.property_file.clone()) {
             if let Ok(d) = std::fs::read(&t.property_file) {
-                attachments.push(Attachment { name: t.property_file.display().to_string(), media_type: "text/plain".into(), data: d });
+                attachments.push(Attachment {
+                    name: t.property_file.display().to_string(),
+                    media_type: "text/plain".into(),
+                    data: d,
+                });
             }
         }
     }
-    let setup = RecordingSetup { scalars, frames, shapes, metadata, attachments };
+    let setup = RecordingSetup {
+        scalars,
+        frames,
+        shapes,
+        metadata,
+        attachments,
+    };
     let mut writer = RecordingWriter::create(path, &setup, overwrite)?;
 
     let mut sim = Simulation::new(mech.clone()).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -315,7 +496,11 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
                 let w = 2.0 * std::f64::consts::PI * st.frequency_hz;
                 // Evaluate at mid-step: the held road value is then second-order accurate.
                 let tm = t + 0.5 * dt - st.start_s;
-                let (z, zd, zdd) = (h.amplitude * (w * tm).sin(), h.amplitude * w * (w * tm).cos(), -h.amplitude * w * w * (w * tm).sin());
+                let (z, zd, zdd) = (
+                    h.amplitude * (w * tm).sin(),
+                    h.amplitude * w * (w * tm).cos(),
+                    -h.amplitude * w * w * (w * tm).sin(),
+                );
                 inputs.road[h.left] = (z, zd);
                 inputs.road[h.right] = (-z, -zd);
                 excitation.extend_from_slice(&[z, zdd, -z, -zdd, zdd]);
@@ -359,7 +544,10 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
                     let rv = st.rotation.scaled_axis();
                     max_rot = max_rot.max(rv.norm().to_degrees());
                     let r = nalgebra::UnitQuaternion::from_scaled_axis(rv * sc.magnification);
-                    FramePose { translation: [p.x, p.y, p.z], rotation: [r.i, r.j, r.k, r.w] }
+                    FramePose {
+                        translation: [p.x, p.y, p.z],
+                        rotation: [r.i, r.j, r.k, r.w],
+                    }
                 })
                 .collect();
             writer.write_frames((((k + 1) as f64) * dt * 1e9).round() as u64, &poses)?;
@@ -368,30 +556,61 @@ fn simulate(sc: &Scenario, mech: Arc<Mechanism>, path: &Path, duration: Option<f
             last_print = Instant::now();
             let frac = (k + 1) as f64 / nsteps as f64;
             let el = started.elapsed().as_secs_f64();
-            eprint!("\r  simulating {:5.1} % ({:.1}/{:.1} s simulated, {:.0} s left)   ", 100.0 * frac, (k + 1) as f64 * dt, duration, el / frac - el);
+            eprint!(
+                "\r  simulating {:5.1} % ({:.1}/{:.1} s simulated, {:.0} s left)   ",
+                100.0 * frac,
+                (k + 1) as f64 * dt,
+                duration,
+                el / frac - el
+            );
             let _ = std::io::stderr().flush();
         }
     }
     if !quiet {
-        eprintln!("\r  simulated {duration:.1} s in {:.1} s{:30}", started.elapsed().as_secs_f64(), "");
+        eprintln!(
+            "\r  simulated {duration:.1} s in {:.1} s{:30}",
+            started.elapsed().as_secs_f64(),
+            ""
+        );
     }
     writer.finish()?;
     Ok(RunStats {
         duration,
         steps: nsteps,
-        stuck_fraction: friction_names.iter().zip(&stuck_count).map(|(n, &c)| (n.clone(), c as f64 / samples.max(1) as f64)).collect(),
+        stuck_fraction: friction_names
+            .iter()
+            .zip(&stuck_count)
+            .map(|(n, &c)| (n.clone(), c as f64 / samples.max(1) as f64))
+            .collect(),
         max_rotation_deg: max_rot,
     })
 }
 
 #[allow(clippy::too_many_arguments)]
-fn report_markdown(sc: &Scenario, path: &Path, stats: &RunStats, an: &crate::analysis::AnalysisOutput, modes: &[carvib_mech::linear::Mode], friction: FrictionMode, t_sim: f64, t_frf: f64) -> String {
+fn report_markdown(
+    sc: &Scenario,
+    path: &Path,
+    stats: &RunStats,
+    an: &crate::analysis::AnalysisOutput,
+    modes: &[carvib_mech::linear::Mode],
+    friction: FrictionMode,
+    t_sim: f64,
+    t_frf: f64,
+) -> String {
     let mut s = String::new();
     s += &format!("# {} — carvib test report\n\n", sc.name);
-    s += &format!("Scenario `{}`, model *{}*, seed {}.\n\n", path.display(), sc.model.name, sc.seed);
+    s += &format!(
+        "Scenario `{}`, model *{}*, seed {}.\n\n",
+        path.display(),
+        sc.model.name,
+        sc.seed
+    );
     let m = &sc.model.simulation;
     s += &format!("Simulated {:.1} s at dt = {} s ({} substep), {} Hz output: {:.1} s wall ({:.3} s per simulated s); FRFs in {:.2} s.\n\n", stats.duration, m.dt, m.substeps, m.sample_rate, t_sim, t_sim / stats.duration, t_frf);
-    s += &format!("Largest body rotation from the design position: {:.4} deg.\n\n", stats.max_rotation_deg);
+    s += &format!(
+        "Largest body rotation from the design position: {:.4} deg.\n\n",
+        stats.max_rotation_deg
+    );
     if !stats.stuck_fraction.is_empty() {
         s += "## Suspension friction\n\n| strut | time stuck |\n|---|---|\n";
         for (n, f) in &stats.stuck_fraction {
@@ -402,8 +621,16 @@ fn report_markdown(sc: &Scenario, path: &Path, stats: &RunStats, an: &crate::ana
     s += &format!("## Resonances\n\nPlots: `bode.svg`, `imag.svg`{}; data: `frf.json`, `frf.csv`, `resonances.json`.\n\n", if matches!(sc.rig, Rig::Shaker(_)) { ", `coherence.svg`" } else { "" });
     s += &an.resonances_markdown;
     s += &format!("\n## Linear modes ({:?} friction), `carvib modes`\n\n| mode | f [Hz] | ζ [%] | label |\n|---|---|---|---|\n", friction);
-    for (i, md) in modes.iter().enumerate().filter(|(_, m)| m.frequency_hz >= sc.analysis.band[0] && m.frequency_hz <= sc.analysis.band[1]) {
-        s += &format!("| {} | {:.3} | {:.2} | {} |\n", i + 1, md.frequency_hz, 100.0 * md.damping_ratio, md.label);
+    for (i, md) in modes.iter().enumerate().filter(|(_, m)| {
+        m.frequency_hz >= sc.analysis.band[0] && m.frequency_hz <= sc.analysis.band[1]
+    }) {
+        s += &format!(
+            "| {} | {:.3} | {:.2} | {} |\n",
+            i + 1,
+            md.frequency_hz,
+            100.0 * md.damping_ratio,
+            md.label
+        );
     }
     s
 }

@@ -9,7 +9,10 @@ fn carvib() -> Command {
 }
 
 fn scenes() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").canonicalize().unwrap()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .canonicalize()
+        .unwrap()
 }
 
 fn tmpdir(name: &str) -> PathBuf {
@@ -21,7 +24,12 @@ fn tmpdir(name: &str) -> PathBuf {
 
 fn run_ok(args: &[&str]) -> String {
     let out = carvib().args(args).output().unwrap();
-    assert!(out.status.success(), "carvib {args:?} failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "carvib {args:?} failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
@@ -33,7 +41,9 @@ fn run_err(args: &[&str]) -> String {
 
 /// Mean of a 0/1 channel.
 fn stuck_fraction(rec: &carvib_record::Recording, topic: &str) -> f64 {
-    let c = rec.channel(topic).unwrap_or_else(|| panic!("no channel {topic}"));
+    let c = rec
+        .channel(topic)
+        .unwrap_or_else(|| panic!("no channel {topic}"));
     c.values.iter().sum::<f64>() / c.values.len() as f64
 }
 
@@ -69,22 +79,47 @@ friction = "sliding"
 fn shaker_sticks_and_hydropuls_slides_from_the_friction_model_alone() {
     let d = tmpdir("stick");
     let out = d.join("shaker");
-    run_ok(&["run", scenes().join("shaker.toml").to_str().unwrap(), "--out", out.to_str().unwrap(), "--duration", "3", "-q"]);
+    run_ok(&[
+        "run",
+        scenes().join("shaker.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "3",
+        "-q",
+    ]);
     let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
     for s in ["fr", "fl", "rr", "rl"] {
         let f = stuck_fraction(&rec, &format!("/friction/suspension_{s}/stuck"));
-        assert!(f > 0.999, "shaker: strut {s} should stay stuck, stuck {:.1} %", 100.0 * f);
+        assert!(
+            f > 0.999,
+            "shaker: strut {s} should stay stuck, stuck {:.1} %",
+            100.0 * f
+        );
     }
     let sc = short_hydropuls(&d);
     let out = d.join("hydro");
-    run_ok(&["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+    run_ok(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
     let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
     for s in ["fr", "fl"] {
         let f = stuck_fraction(&rec, &format!("/friction/suspension_{s}/stuck"));
-        assert!(f < 0.7, "hydropuls: excited strut {s} should slide most of the time, stuck {:.1} %", 100.0 * f);
+        assert!(
+            f < 0.7,
+            "hydropuls: excited strut {s} should slide most of the time, stuck {:.1} %",
+            100.0 * f
+        );
     }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(report.contains("time stuck"), "the report shows the stuck fractions");
+    assert!(
+        report.contains("time stuck"),
+        "the report shows the stuck fractions"
+    );
 }
 
 #[test]
@@ -93,7 +128,15 @@ fn same_scenario_and_seed_give_the_same_recording() {
     let sc = scenes().join("biw_shaker.toml");
     let (a, b) = (d.join("a"), d.join("b"));
     for o in [&a, &b] {
-        run_ok(&["run", sc.to_str().unwrap(), "--out", o.to_str().unwrap(), "--duration", "2", "-q"]);
+        run_ok(&[
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            o.to_str().unwrap(),
+            "--duration",
+            "2",
+            "-q",
+        ]);
     }
     let ra = carvib_record::read_recording(&a.join("recording.mcap"), None).unwrap();
     let rb = carvib_record::read_recording(&b.join("recording.mcap"), None).unwrap();
@@ -104,11 +147,32 @@ fn same_scenario_and_seed_give_the_same_recording() {
     }
     // A different seed gives a different excitation.
     let c = d.join("c");
-    run_ok(&["run", sc.to_str().unwrap(), "--out", c.to_str().unwrap(), "--duration", "2", "--seed", "7", "-q"]);
+    run_ok(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        c.to_str().unwrap(),
+        "--duration",
+        "2",
+        "--seed",
+        "7",
+        "-q",
+    ]);
     let rc = carvib_record::read_recording(&c.join("recording.mcap"), None).unwrap();
-    assert_ne!(rc.channel("/excitation/shaker_force").unwrap().values, ra.channel("/excitation/shaker_force").unwrap().values);
+    assert_ne!(
+        rc.channel("/excitation/shaker_force").unwrap().values,
+        ra.channel("/excitation/shaker_force").unwrap().values
+    );
     // An existing run is not overwritten without --overwrite.
-    let e = run_err(&["run", sc.to_str().unwrap(), "--out", a.to_str().unwrap(), "--duration", "2", "-q"]);
+    let e = run_err(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+        "--duration",
+        "2",
+        "-q",
+    ]);
     assert!(e.contains("--overwrite"), "{e}");
 }
 
@@ -119,11 +183,20 @@ fn bad_scenarios_stop_before_simulating() {
     let case = |name: &str, text: String, expect: &[&str]| {
         let p = d.join(name);
         std::fs::write(&p, text).unwrap();
-        let e = run_err(&["run", p.to_str().unwrap(), "--out", d.join("out").to_str().unwrap(), "-q"]);
+        let e = run_err(&[
+            "run",
+            p.to_str().unwrap(),
+            "--out",
+            d.join("out").to_str().unwrap(),
+            "-q",
+        ]);
         for x in expect {
             assert!(e.contains(x), "{name}: error should mention `{x}`:\n{e}");
         }
-        assert!(!d.join("out").join("recording.mcap").exists(), "{name}: nothing may be recorded");
+        assert!(
+            !d.join("out").join("recording.mcap").exists(),
+            "{name}: nothing may be recorded"
+        );
     };
     case("missing_model.toml", "model = \"no_such_model.toml\"\n[shaker]\nbody = \"front_body\"\nat = [0,0,0.5]\naxis = \"z\"\nrms = 1.0\nband = [0, 100]\n".into(), &["missing_model.toml", "no_such_model.toml", "does not exist"]);
     let base = format!("model = \"{}\"\n", vehicle.display());
@@ -132,7 +205,9 @@ fn bad_scenarios_stop_before_simulating() {
     case("typo.toml", format!("{base}[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrmss = 49.0\nband = [0, 100]\n"), &["typo.toml", "rmss"]);
     case("unit_typo.toml", format!("{base}[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrms = \"49 N\"\nband = [0, 100]\n"), &["unit_typo.toml", "line"]);
     // A model with a missing tyre file.
-    let text = std::fs::read_to_string(&vehicle).unwrap().replace("tyres/205_55R16.tir", "tyres/missing.tir");
+    let text = std::fs::read_to_string(&vehicle)
+        .unwrap()
+        .replace("tyres/205_55R16.tir", "tyres/missing.tir");
     let m = d.join("vehicle_bad_tyre.toml");
     std::fs::write(&m, text).unwrap();
     case("bad_tyre.toml", format!("model = \"{}\"\n[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrms = 49.0\nband = [0, 100]\n", m.display()), &["property_file", "missing.tir", "does not exist"]);
@@ -145,8 +220,14 @@ fn modes_json_lists_sorted_modes_for_both_models() {
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
         let modes = v["modes"].as_array().unwrap();
         assert!(modes.len() >= 7);
-        let f: Vec<f64> = modes.iter().map(|m| m["frequency_hz"].as_f64().unwrap()).collect();
-        assert!(f.windows(2).all(|w| w[0] <= w[1]), "{scene}: modes sorted by frequency");
+        let f: Vec<f64> = modes
+            .iter()
+            .map(|m| m["frequency_hz"].as_f64().unwrap())
+            .collect();
+        assert!(
+            f.windows(2).all(|w| w[0] <= w[1]),
+            "{scene}: modes sorted by frequency"
+        );
         assert!(modes.iter().all(|m| m["damping_ratio"].is_number()));
     }
 }

@@ -10,11 +10,21 @@ use std::time::Instant;
 
 fn main() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let scene = std::env::args().nth(1).map(std::path::PathBuf::from).unwrap_or_else(|| root.join("scenes/vehicle.toml"));
+    let scene = std::env::args()
+        .nth(1)
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| root.join("scenes/vehicle.toml"));
     let model = carvib_model::load_model(&scene).expect("scene");
     let mech = Mechanism::new(&model).expect("mechanism");
-    let body = model.body_index("front_body").or_else(|| model.body_index("front")).expect("front body");
-    let input = FrfInput::Force { body, point: Vector3::new(-0.823, 0.8905, 0.52), axis: Vector3::z() };
+    let body = model
+        .body_index("front_body")
+        .or_else(|| model.body_index("front"))
+        .expect("front body");
+    let input = FrfInput::Force {
+        body,
+        point: Vector3::new(-0.823, 0.8905, 0.52),
+        axis: Vector3::z(),
+    };
     let f = frequency_grid(0.0, 100.0, 0.01);
     for fm in [FrictionMode::Stuck, FrictionMode::Sliding] {
         let lin = mech.linearize(fm);

@@ -23,8 +23,15 @@ impl BodyState {
         self.position + self.rotation * (p_design - cog_design)
     }
     /// Velocity of that point.
-    pub fn point_velocity(&self, cog_design: &Vector3<f64>, p_design: &Vector3<f64>) -> Vector3<f64> {
-        self.linvel + self.angvel.cross(&(self.rotation * (p_design - cog_design)))
+    pub fn point_velocity(
+        &self,
+        cog_design: &Vector3<f64>,
+        p_design: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        self.linvel
+            + self
+                .angvel
+                .cross(&(self.rotation * (p_design - cog_design)))
     }
 }
 
@@ -43,11 +50,19 @@ pub struct SpringElement {
 
 impl SpringElement {
     pub fn new(s: &carvib_model::Spring, _model: &Model) -> Self {
-        SpringElement { name: s.name.clone(), stiffness: s.stiffness, damping: s.damping, terms: s.terms.clone(), rest: 0.0 }
+        SpringElement {
+            name: s.name.clone(),
+            stiffness: s.stiffness,
+            damping: s.damping,
+            terms: s.terms.clone(),
+            rest: 0.0,
+        }
     }
 
     fn term_value(t: &carvib_model::Term, model: &Model, states: &[BodyState]) -> (f64, f64) {
-        let Attach::Body(b) = t.attach else { return (0.0, 0.0) };
+        let Attach::Body(b) = t.attach else {
+            return (0.0, 0.0);
+        };
         let st = &states[b];
         let cog = model.bodies[b].cog;
         match t.kind {
@@ -56,7 +71,10 @@ impl SpringElement {
                 let v = st.point_velocity(&cog, &t.point);
                 (d.dot(&t.axis), v.dot(&t.axis))
             }
-            DofKind::Rotation => (st.rotation.scaled_axis().dot(&t.axis), st.angvel.dot(&t.axis)),
+            DofKind::Rotation => (
+                st.rotation.scaled_axis().dot(&t.axis),
+                st.angvel.dot(&t.axis),
+            ),
         }
     }
 
@@ -80,7 +98,12 @@ impl SpringElement {
             .enumerate()
             .map(|(bi, b)| {
                 let pose = kin.link_pose[body_link[bi]];
-                BodyState { position: (pose * nalgebra::Point3::from(b.cog)).coords, rotation: pose.rotation, linvel: Vector3::zeros(), angvel: Vector3::zeros() }
+                BodyState {
+                    position: (pose * nalgebra::Point3::from(b.cog)).coords,
+                    rotation: pose.rotation,
+                    linvel: Vector3::zeros(),
+                    angvel: Vector3::zeros(),
+                }
             })
             .collect();
         self.coordinate_of(model, &states).0
@@ -93,7 +116,12 @@ impl SpringElement {
     }
 
     /// Adds the element's force and torque (about each CoG) to `wrench[body]`.
-    pub fn add_wrenches(&self, model: &Model, states: &[BodyState], wrench: &mut [(Vector3<f64>, Vector3<f64>)]) {
+    pub fn add_wrenches(
+        &self,
+        model: &Model,
+        states: &[BodyState],
+        wrench: &mut [(Vector3<f64>, Vector3<f64>)],
+    ) {
         let f = self.force(model, states);
         for t in &self.terms {
             let Attach::Body(b) = t.attach else { continue };
@@ -138,7 +166,18 @@ pub const DESIGN_SPIN_AXIS: Vector3<f64> = Vector3::new(0.0, -1.0, 0.0);
 impl TyreElement {
     pub fn new(t: &carvib_model::Tyre, tm: TyreModel, model: &Model) -> Self {
         let cog = model.bodies[t.wheel].cog;
-        TyreElement { name: t.name.clone(), wheel: t.wheel, model: tm, road_height: 0.0, u0: 0.0, v0: 0.0, static_load: (0.0, 0.0, 0.0), cog, r: Vector3::zeros(), re: 0.0 }
+        TyreElement {
+            name: t.name.clone(),
+            wheel: t.wheel,
+            model: tm,
+            road_height: 0.0,
+            u0: 0.0,
+            v0: 0.0,
+            static_load: (0.0, 0.0, 0.0),
+            cog,
+            r: Vector3::zeros(),
+            re: 0.0,
+        }
     }
 
     /// Sets the preload so the tyre carries (fz, fx, fy) in the design position.
@@ -178,15 +217,28 @@ impl TyreElement {
         let x_fwd = DESIGN_SPIN_AXIS.cross(&Vector3::z());
         let y_lat = Vector3::z().cross(&x_fwd);
         let slip = dc + phi_ns.cross(&self.r);
-        ContactState { u: self.u0 - (slip.dot(&x_fwd) - self.re * spin), v: self.v0 - slip.dot(&y_lat) }
+        ContactState {
+            u: self.u0 - (slip.dot(&x_fwd) - self.re * spin),
+            v: self.v0 - slip.dot(&y_lat),
+        }
     }
 
     /// Force and moment (about the wheel centre) of the road on the wheel.
-    pub fn contact(&self, wheel: &BodyState, state: &ContactState, road: (f64, f64)) -> ContactOutput {
+    pub fn contact(
+        &self,
+        wheel: &BodyState,
+        state: &ContactState,
+        road: (f64, f64),
+    ) -> ContactOutput {
         self.model.contact(state, &self.kinematics(wheel, road))
     }
 
-    pub fn wrench(&self, wheel: &BodyState, state: &ContactState, road: (f64, f64)) -> (Vector3<f64>, Vector3<f64>) {
+    pub fn wrench(
+        &self,
+        wheel: &BodyState,
+        state: &ContactState,
+        road: (f64, f64),
+    ) -> (Vector3<f64>, Vector3<f64>) {
         let o = self.contact(wheel, state, road);
         (o.force, o.moment)
     }
@@ -200,6 +252,9 @@ impl TyreElement {
 
     /// Initial transient state in the design position.
     pub fn initial_state(&self) -> ContactState {
-        ContactState { u: self.u0, v: self.v0 }
+        ContactState {
+            u: self.u0,
+            v: self.v0,
+        }
     }
 }

@@ -36,7 +36,11 @@ type C64 = Complex<f64>;
 #[derive(Debug, Clone)]
 pub enum FrfInput {
     /// Unit force at a body point along a (world, design-position) axis.
-    Force { body: usize, point: Vector3<f64>, axis: Vector3<f64> },
+    Force {
+        body: usize,
+        point: Vector3<f64>,
+        axis: Vector3<f64>,
+    },
     /// Unit road displacement under the listed tyres, each with a sign (+1 left, −1 right).
     Road { tyres: Vec<(usize, f64)> },
 }
@@ -46,8 +50,14 @@ impl FrfInput {
     pub fn from_rig(rig: &Rig) -> Option<FrfInput> {
         match rig {
             Rig::None => None,
-            Rig::Shaker(s) => Some(FrfInput::Force { body: s.body, point: s.point, axis: s.axis.into_inner() }),
-            Rig::Hydropuls(h) => Some(FrfInput::Road { tyres: vec![(h.left, 1.0), (h.right, -1.0)] }),
+            Rig::Shaker(s) => Some(FrfInput::Force {
+                body: s.body,
+                point: s.point,
+                axis: s.axis.into_inner(),
+            }),
+            Rig::Hydropuls(h) => Some(FrfInput::Road {
+                tyres: vec![(h.left, 1.0), (h.right, -1.0)],
+            }),
         }
     }
     /// Unit of the FRF written for this input.
@@ -89,7 +99,12 @@ impl Mechanism {
     /// [`Mechanism::generalized_forces`] (gravity included) with the road under tyre `i`
     /// displaced by `road[i].0` [m] and moving at `road[i].1` [m/s] relative to the design
     /// road height. `road` may be shorter than the tyre list (missing = (0, 0)).
-    pub fn generalized_forces_with_road(&self, q: &[f64], qd: &[f64], road: &[(f64, f64)]) -> DVector<f64> {
+    pub fn generalized_forces_with_road(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        road: &[(f64, f64)],
+    ) -> DVector<f64> {
         let n = self.dofs.len();
         let kin = self.kinematics(q);
         let states = self.body_states(&kin, qd);
@@ -140,10 +155,15 @@ impl Mechanism {
                 }
                 r
             };
-            let d = (self.generalized_forces_with_road(&z, &z, &road(1.0)) - self.generalized_forces_with_road(&z, &z, &road(-1.0))) / (2.0 * h);
+            let d = (self.generalized_forces_with_road(&z, &z, &road(1.0))
+                - self.generalized_forces_with_road(&z, &z, &road(-1.0)))
+                / (2.0 * h);
             DVector::from_iterator(lin.kept.len(), lin.kept.iter().map(|&k| d[k]))
         };
-        InputVector { bk: diff(1e-7, false), bc: diff(1e-6, true) }
+        InputVector {
+            bk: diff(1e-7, false),
+            bc: diff(1e-6, true),
+        }
     }
 
     /// Generalised input of `input` on the kept DOFs.
@@ -160,7 +180,14 @@ impl Mechanism {
 
     /// Displacement rows of the model's sensors (along their axes).
     pub fn sensor_rows(&self, lin: &Linearization) -> Vec<OutputRow> {
-        self.model.sensors.iter().map(|s| OutputRow { name: s.name.clone(), row: self.point_row(lin, s.body, &s.point, &s.axis) }).collect()
+        self.model
+            .sensors
+            .iter()
+            .map(|s| OutputRow {
+                name: s.name.clone(),
+                row: self.point_row(lin, s.body, &s.point, &s.axis),
+            })
+            .collect()
     }
 }
 
@@ -181,9 +208,14 @@ pub struct LinearResponse {
 /// State matrix A = [0 I; −M⁻¹K −M⁻¹C].
 pub fn state_matrix(lin: &Linearization) -> DMatrix<f64> {
     let n = lin.kept.len();
-    let minv = lin.m.clone().try_inverse().expect("mass matrix is regular (massless links carry bodies)");
+    let minv = lin
+        .m
+        .clone()
+        .try_inverse()
+        .expect("mass matrix is regular (massless links carry bodies)");
     let mut a = DMatrix::<f64>::zeros(2 * n, 2 * n);
-    a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+    a.view_mut((0, n), (n, n))
+        .copy_from(&DMatrix::identity(n, n));
     a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
     a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
     a
@@ -203,8 +235,12 @@ impl LinearResponse {
         let nn = 2 * n;
         let a = state_matrix(lin);
         let (q, h) = nalgebra::linalg::Hessenberg::new(a).unpack();
-        let rk = (q.transpose() * state_input(lin, &input.bk)).as_slice().to_vec();
-        let rc = (q.transpose() * state_input(lin, &input.bc)).as_slice().to_vec();
+        let rk = (q.transpose() * state_input(lin, &input.bk))
+            .as_slice()
+            .to_vec();
+        let rc = (q.transpose() * state_input(lin, &input.bc))
+            .as_slice()
+            .to_vec();
         let g = outputs
             .iter()
             .map(|o| {
@@ -219,7 +255,14 @@ impl LinearResponse {
                 hv[i * nn + j] = C64::new(h[(i, j)], 0.0);
             }
         }
-        LinearResponse { h: hv, nn, rk, rc, g, names: outputs.iter().map(|o| o.name.clone()).collect() }
+        LinearResponse {
+            h: hv,
+            nn,
+            rk,
+            rc,
+            g,
+            names: outputs.iter().map(|o| o.name.clone()).collect(),
+        }
     }
 
     /// Complex displacement responses c·X per output at `omega` [rad/s] (per unit input).
@@ -231,7 +274,9 @@ impl LinearResponse {
         for i in 0..nn {
             work[i * nn + i] += jw;
         }
-        let mut z: Vec<C64> = (0..nn).map(|i| C64::new(self.rk[i], omega * self.rc[i])).collect();
+        let mut z: Vec<C64> = (0..nn)
+            .map(|i| C64::new(self.rk[i], omega * self.rc[i]))
+            .collect();
         let tiny = 1e-300;
         // Elimination of the single subdiagonal, with partial pivoting between rows k, k+1.
         for k in 0..nn - 1 {
@@ -247,7 +292,11 @@ impl LinearResponse {
             if s == C64::new(0.0, 0.0) {
                 continue;
             }
-            let l = if p.norm() > tiny { s / p } else { C64::new(0.0, 0.0) };
+            let l = if p.norm() > tiny {
+                s / p
+            } else {
+                C64::new(0.0, 0.0)
+            };
             for j in k..nn {
                 let v = work[r0 + j];
                 work[r1 + j] -= l * v;
@@ -262,7 +311,11 @@ impl LinearResponse {
             }
             let p = work[i * nn + i];
             // A singular pencil (rigid mode at ω = 0): regularise the pivot.
-            let p = if p.norm() > 1e-14 { p } else { C64::new(1e-14, 0.0) };
+            let p = if p.norm() > 1e-14 {
+                p
+            } else {
+                C64::new(1e-14, 0.0)
+            };
             z[i] = s / p;
         }
         for (o, g) in out.iter_mut().zip(&self.g) {
@@ -281,7 +334,13 @@ fn output_factor(input: &FrfInput, omega: f64) -> f64 {
 
 /// Complex FRFs (accelerance for a force input, acceleration transmissibility for a road
 /// input) at `outputs` on the grid `frequency_hz`; one vector per output.
-pub fn linear_frf_values(mech: &Mechanism, lin: &Linearization, input: &FrfInput, outputs: &[OutputRow], frequency_hz: &[f64]) -> Vec<Vec<C64>> {
+pub fn linear_frf_values(
+    mech: &Mechanism,
+    lin: &Linearization,
+    input: &FrfInput,
+    outputs: &[OutputRow],
+    frequency_hz: &[f64],
+) -> Vec<Vec<C64>> {
     let iv = mech.input_vector(lin, input);
     let lr = LinearResponse::new(lin, &iv, outputs);
     let mut res = vec![Vec::with_capacity(frequency_hz.len()); outputs.len()];
@@ -299,17 +358,33 @@ pub fn linear_frf_values(mech: &Mechanism, lin: &Linearization, input: &FrfInput
 }
 
 /// Linear FRF of every model sensor as an [`FrfSet`] (estimator "linear", coherence None).
-pub fn linear_frf(mech: &Mechanism, lin: &Linearization, input: &FrfInput, frequency_hz: &[f64]) -> FrfSet {
+pub fn linear_frf(
+    mech: &Mechanism,
+    lin: &Linearization,
+    input: &FrfInput,
+    frequency_hz: &[f64],
+) -> FrfSet {
     let outputs = mech.sensor_rows(lin);
     let vals = linear_frf_values(mech, lin, input, &outputs, frequency_hz);
-    let channels: Vec<FrfChannel> = outputs.iter().zip(&vals).map(|(o, h)| FrfChannel::from_complex(&o.name, input.unit(), frequency_hz.to_vec(), h)).collect();
-    let resolution = if frequency_hz.len() > 1 { frequency_hz[1] - frequency_hz[0] } else { 0.0 };
+    let channels: Vec<FrfChannel> = outputs
+        .iter()
+        .zip(&vals)
+        .map(|(o, h)| FrfChannel::from_complex(&o.name, input.unit(), frequency_hz.to_vec(), h))
+        .collect();
+    let resolution = if frequency_hz.len() > 1 {
+        frequency_hz[1] - frequency_hz[0]
+    } else {
+        0.0
+    };
     FrfSet {
         channels,
-        estimator: format!("linear ({})", match lin.friction {
-            crate::linear::FrictionMode::Stuck => "stuck",
-            crate::linear::FrictionMode::Sliding => "sliding",
-        }),
+        estimator: format!(
+            "linear ({})",
+            match lin.friction {
+                crate::linear::FrictionMode::Stuck => "stuck",
+                crate::linear::FrictionMode::Sliding => "sliding",
+            }
+        ),
         resolution_hz: resolution,
         averages: 1,
         sample_rate_hz: None,
@@ -354,7 +429,9 @@ fn left_eigenvector(a: &DMatrix<f64>, lam: C64) -> DVector<C64> {
         m[(i, i)] -= shift;
     }
     let lu = m.lu();
-    let mut x = DVector::from_fn(n, |i, _| C64::new(1.0 + 0.13 * (i as f64).cos(), 0.07 * (i as f64).sin()));
+    let mut x = DVector::from_fn(n, |i, _| {
+        C64::new(1.0 + 0.13 * (i as f64).cos(), 0.07 * (i as f64).sin())
+    });
     for _ in 0..4 {
         if let Some(y) = lu.solve(&x) {
             let nrm = y.norm();
@@ -370,7 +447,13 @@ fn left_eigenvector(a: &DMatrix<f64>, lam: C64) -> DVector<C64> {
 /// `c v_r (w_rᵀ b(ω))/(jω − λ_r)` (+ the conjugate mode's term for oscillating modes), in
 /// the FRF's units. Sorted as the modes (by frequency). Their sum equals
 /// [`linear_frf_values`] for distinct eigenvalues.
-pub fn modal_contributions(mech: &Mechanism, lin: &Linearization, input: &FrfInput, output: &OutputRow, frequency_hz: &[f64]) -> Vec<ModalContribution> {
+pub fn modal_contributions(
+    mech: &Mechanism,
+    lin: &Linearization,
+    input: &FrfInput,
+    output: &OutputRow,
+    frequency_hz: &[f64],
+) -> Vec<ModalContribution> {
     let n = lin.kept.len();
     let a = state_matrix(lin);
     let iv = mech.input_vector(lin, input);
@@ -381,7 +464,15 @@ pub fn modal_contributions(mech: &Mechanism, lin: &Linearization, input: &FrfInp
     for m in &modes {
         let lam = m.eigenvalue;
         // Right state vector [φ; λφ].
-        let v: Vec<C64> = (0..2 * n).map(|i| if i < n { m.dof_shape[i] } else { lam * m.dof_shape[i - n] }).collect();
+        let v: Vec<C64> = (0..2 * n)
+            .map(|i| {
+                if i < n {
+                    m.dof_shape[i]
+                } else {
+                    lam * m.dof_shape[i - n]
+                }
+            })
+            .collect();
         let w = left_eigenvector(&a, lam);
         let wv: C64 = (0..2 * n).map(|i| w[i] * v[i]).sum();
         let cv: C64 = (0..n).map(|i| v[i] * output.row[i]).sum::<C64>() / wv;
@@ -400,7 +491,12 @@ pub fn modal_contributions(mech: &Mechanism, lin: &Linearization, input: &FrfInp
                 t * output_factor(input, om)
             })
             .collect();
-        out.push(ModalContribution { label: m.label.clone(), frequency_hz: m.frequency_hz, damping_ratio: m.damping_ratio, values });
+        out.push(ModalContribution {
+            label: m.label.clone(),
+            frequency_hz: m.frequency_hz,
+            damping_ratio: m.damping_ratio,
+            values,
+        });
     }
     out
 }

@@ -13,13 +13,15 @@
 //! vector about world x, y, z through the CoG), as Rapier's free multibody root does.
 
 pub mod elements;
-pub mod linear;
 pub mod frf;
+pub mod linear;
 
 use carvib_model::{Attach, DofKind, DryFriction, Model};
 use carvib_tyre::TyreModel;
 use elements::{BodyState, TyreElement};
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix3xX, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    DMatrix, DVector, Isometry3, Matrix3xX, Rotation3, Translation3, UnitQuaternion, Vector3,
+};
 
 /// One generalised coordinate.
 #[derive(Debug, Clone)]
@@ -109,7 +111,11 @@ impl Mechanism {
         let root_joint = model.parent_joint(root);
         let free_root = root_joint.is_none();
         // Adds the chain of a joint from `parent_link` to `body`.
-        let add_joint = |links: &mut Vec<Link>, dofs: &mut Vec<Dof>, ji: usize, parent_link: Option<usize>| -> usize {
+        let add_joint = |links: &mut Vec<Link>,
+                         dofs: &mut Vec<Dof>,
+                         ji: usize,
+                         parent_link: Option<usize>|
+         -> usize {
             let j = &model.joints[ji];
             let body = &model.bodies[j.child];
             let mut parent = parent_link;
@@ -137,7 +143,11 @@ impl Mechanism {
                 let mut path = parent.map(|p| links[p].path.clone()).unwrap_or_default();
                 path.push(di);
                 links.push(Link {
-                    name: if last { body.name.clone() } else { format!("{}#{}", j.name, k) },
+                    name: if last {
+                        body.name.clone()
+                    } else {
+                        format!("{}#{}", j.name, k)
+                    },
                     body: if last { Some(j.child) } else { None },
                     parent,
                     dofs: vec![di],
@@ -157,7 +167,11 @@ impl Mechanism {
                 dofs.push(Dof {
                     name: format!("root.{}.{}", model.bodies[root].name, nm),
                     link: 0,
-                    kind: if k < 3 { DofKind::Translation } else { DofKind::Rotation },
+                    kind: if k < 3 {
+                        DofKind::Translation
+                    } else {
+                        DofKind::Rotation
+                    },
                     axis: Vector3::ith(k % 3, 1.0),
                     anchor: c,
                     stiffness: 0.0,
@@ -167,7 +181,14 @@ impl Mechanism {
                     joint: None,
                 });
             }
-            links.push(Link { name: model.bodies[root].name.clone(), body: Some(root), parent: None, dofs: ids.clone(), origin: c, path: ids });
+            links.push(Link {
+                name: model.bodies[root].name.clone(),
+                body: Some(root),
+                parent: None,
+                dofs: ids.clone(),
+                origin: c,
+                path: ids,
+            });
             body_link[root] = 0;
         } else {
             let li = add_joint(&mut links, &mut dofs, root_joint.unwrap(), None);
@@ -197,14 +218,26 @@ impl Mechanism {
                 break;
             }
         }
-        let springs = model.springs.iter().map(|s| elements::SpringElement::new(s, model)).collect();
+        let springs = model
+            .springs
+            .iter()
+            .map(|s| elements::SpringElement::new(s, model))
+            .collect();
         let tyres = model
             .tyres
             .iter()
             .zip(tyre_models)
             .map(|(t, tm)| TyreElement::new(t, tm, model))
             .collect();
-        Mechanism { model: model.clone(), links, dofs, body_link, free_root, springs, tyres }
+        Mechanism {
+            model: model.clone(),
+            links,
+            dofs,
+            body_link,
+            free_root,
+            springs,
+            tyres,
+        }
     }
 
     pub fn ndofs(&self) -> usize {
@@ -218,7 +251,10 @@ impl Mechanism {
         let mut axis = vec![Vector3::zeros(); n];
         let mut anchor = vec![Vector3::zeros(); n];
         for (li, l) in self.links.iter().enumerate() {
-            let parent = l.parent.map(|p| link_pose[p]).unwrap_or_else(Isometry3::identity);
+            let parent = l
+                .parent
+                .map(|p| link_pose[p])
+                .unwrap_or_else(Isometry3::identity);
             let mut pose = parent;
             if self.free_root && li == 0 {
                 let c = l.origin;
@@ -242,22 +278,40 @@ impl Mechanism {
                     anchor[d] = c_w.coords;
                     let local = match dof.kind {
                         DofKind::Rotation => {
-                            let r = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(dof.axis), q[d]);
-                            Isometry3::from_parts(Translation3::from(dof.anchor - r * dof.anchor), r)
+                            let r = UnitQuaternion::from_axis_angle(
+                                &nalgebra::Unit::new_normalize(dof.axis),
+                                q[d],
+                            );
+                            Isometry3::from_parts(
+                                Translation3::from(dof.anchor - r * dof.anchor),
+                                r,
+                            )
                         }
-                        DofKind::Translation => Isometry3::from_parts(Translation3::from(dof.axis * q[d]), UnitQuaternion::identity()),
+                        DofKind::Translation => Isometry3::from_parts(
+                            Translation3::from(dof.axis * q[d]),
+                            UnitQuaternion::identity(),
+                        ),
                     };
                     pose *= local;
                 }
             }
             link_pose[li] = pose;
         }
-        Kinematics { link_pose, axis, anchor }
+        Kinematics {
+            link_pose,
+            axis,
+            anchor,
+        }
     }
 
     /// Jacobian (3 x n) of the world velocity of the point that is at `p_design` on `link`
     /// in the design position, and (3 x n) of the link's angular velocity, at `kin`.
-    pub fn jacobians(&self, kin: &Kinematics, link: usize, p_design: &Vector3<f64>) -> (Matrix3xX<f64>, Matrix3xX<f64>) {
+    pub fn jacobians(
+        &self,
+        kin: &Kinematics,
+        link: usize,
+        p_design: &Vector3<f64>,
+    ) -> (Matrix3xX<f64>, Matrix3xX<f64>) {
         let n = self.dofs.len();
         let p = kin.link_pose[link] * nalgebra::Point3::from(*p_design);
         let mut jv = Matrix3xX::zeros(n);
@@ -287,7 +341,12 @@ impl Mechanism {
                 let pose = kin.link_pose[li];
                 let (jv, jw) = self.jacobians(kin, li, &b.cog);
                 let position = pose * nalgebra::Point3::from(b.cog);
-                BodyState { position: position.coords, rotation: pose.rotation, linvel: &jv * &qd, angvel: &jw * &qd }
+                BodyState {
+                    position: position.coords,
+                    rotation: pose.rotation,
+                    linvel: &jv * &qd,
+                    angvel: &jw * &qd,
+                }
             })
             .collect()
     }
@@ -340,7 +399,8 @@ impl Mechanism {
             let li = self.body_link[bi];
             let (jv, jw) = self.jacobians(&kin, li, &b.cog);
             let r = kin.link_pose[li].rotation.to_rotation_matrix();
-            let i_world = r.matrix() * nalgebra::Matrix3::from_diagonal(&b.inertia) * r.matrix().transpose();
+            let i_world =
+                r.matrix() * nalgebra::Matrix3::from_diagonal(&b.inertia) * r.matrix().transpose();
             m += b.mass * jv.transpose() * &jv + jw.transpose() * i_world * &jw;
         }
         m
@@ -362,7 +422,8 @@ impl Mechanism {
             s.rest = 0.0;
         }
         // First guess: the weight shared equally by the tyres.
-        let share = self.model.total_mass() * self.model.gravity.norm() / self.tyres.len().max(1) as f64;
+        let share =
+            self.model.total_mass() * self.model.gravity.norm() / self.tyres.len().max(1) as f64;
         for t in &mut self.tyres {
             t.set_static_load(share, 0.0, 0.0);
         }
@@ -380,7 +441,9 @@ impl Mechanism {
             // bearings) carry no gravity load and are left alone.
             let svd = k.clone().svd(true, true);
             let tol = 1e-9 * svd.singular_values.max();
-            let delta = svd.solve(&r, tol).map_err(|e| MechError(format!("statics: {e}")))?;
+            let delta = svd
+                .solve(&r, tol)
+                .map_err(|e| MechError(format!("statics: {e}")))?;
             let unbalanced = &r - &k * &delta;
             if unbalanced.amax() > 1e-6 * scale {
                 return Err(MechError(format!(
@@ -397,11 +460,16 @@ impl Mechanism {
                 }
             }
             for s in &mut self.springs {
-                let shift = s.coordinate(&self.model, &kin_d, &self.body_link) - s.coordinate(&self.model, &kin0, &self.body_link);
+                let shift = s.coordinate(&self.model, &kin_d, &self.body_link)
+                    - s.coordinate(&self.model, &kin0, &self.body_link);
                 s.rest -= shift;
             }
             let states_d = self.body_states(&kin_d, &zero);
-            let loads: Vec<(f64, f64, f64)> = self.tyres.iter().map(|t| t.loads_at(&self.model, &states_d)).collect();
+            let loads: Vec<(f64, f64, f64)> = self
+                .tyres
+                .iter()
+                .map(|t| t.loads_at(&self.model, &states_d))
+                .collect();
             for (t, (fz, fx, fy)) in self.tyres.iter_mut().zip(loads) {
                 if fz <= 0.0 {
                     return Err(MechError(format!("tyre `{}` carries no load in the design position (lift-off): check the wheel positions", t.name)));
@@ -411,7 +479,10 @@ impl Mechanism {
         }
         let r = self.generalized_forces(&zero, &zero, true);
         if r.amax() > 1e-6 * scale {
-            return Err(MechError(format!("static equilibrium not reached: residual generalised force {:.3e}", r.amax())));
+            return Err(MechError(format!(
+                "static equilibrium not reached: residual generalised force {:.3e}",
+                r.amax()
+            )));
         }
         Ok(())
     }
@@ -453,7 +524,10 @@ impl Mechanism {
 
     /// Design-position pose of a body's frame (CoG, world-aligned).
     pub fn design_pose(&self, body: usize) -> Isometry3<f64> {
-        Isometry3::from_parts(Translation3::from(self.model.bodies[body].cog), UnitQuaternion::identity())
+        Isometry3::from_parts(
+            Translation3::from(self.model.bodies[body].cog),
+            UnitQuaternion::identity(),
+        )
     }
 }
 

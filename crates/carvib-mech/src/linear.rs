@@ -88,14 +88,30 @@ impl Mechanism {
         let m = self.mass_matrix(&zero);
         let k = self.tangent_stiffness();
         let c = self.damping_matrix();
-        let kept: Vec<usize> = (0..n).filter(|&d| friction == FrictionMode::Sliding || self.dofs[d].friction.is_none()).collect();
-        let pick = |a: &DMatrix<f64>| DMatrix::from_fn(kept.len(), kept.len(), |i, j| a[(kept[i], kept[j])]);
-        Linearization { m: pick(&m), c: pick(&c), k: pick(&k), kept, friction }
+        let kept: Vec<usize> = (0..n)
+            .filter(|&d| friction == FrictionMode::Sliding || self.dofs[d].friction.is_none())
+            .collect();
+        let pick = |a: &DMatrix<f64>| {
+            DMatrix::from_fn(kept.len(), kept.len(), |i, j| a[(kept[i], kept[j])])
+        };
+        Linearization {
+            m: pick(&m),
+            c: pick(&c),
+            k: pick(&k),
+            kept,
+            friction,
+        }
     }
 
     /// Row (1 x kept) mapping kept DOF displacements to the displacement of a body point
     /// along an axis (in the design position).
-    pub fn point_row(&self, lin: &Linearization, body: usize, point: &Vector3<f64>, axis: &Vector3<f64>) -> DVector<f64> {
+    pub fn point_row(
+        &self,
+        lin: &Linearization,
+        body: usize,
+        point: &Vector3<f64>,
+        axis: &Vector3<f64>,
+    ) -> DVector<f64> {
         let kin = self.kinematics(&vec![0.0; self.ndofs()]);
         let (jv, _) = self.jacobians(&kin, self.body_link[body], point);
         let row = jv.transpose() * axis;
@@ -105,17 +121,33 @@ impl Mechanism {
     /// Modes sorted by frequency, rigid-body modes included.
     pub fn modes(&self, lin: &Linearization) -> Vec<Mode> {
         let n = lin.kept.len();
-        let minv = lin.m.clone().try_inverse().expect("mass matrix is regular (massless links carry bodies)");
+        let minv = lin
+            .m
+            .clone()
+            .try_inverse()
+            .expect("mass matrix is regular (massless links carry bodies)");
         let mut a = DMatrix::<f64>::zeros(2 * n, 2 * n);
-        a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+        a.view_mut((0, n), (n, n))
+            .copy_from(&DMatrix::identity(n, n));
         a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
         a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
         let eig = a.clone().complex_eigenvalues();
         let ac: DMatrix<C64> = a.map(|x| C64::new(x, 0.0));
-        let sensors: Vec<(String, DVector<f64>)> =
-            self.model.sensors.iter().map(|s| (s.name.clone(), self.point_row(lin, s.body, &s.point, &s.axis))).collect();
+        let sensors: Vec<(String, DVector<f64>)> = self
+            .model
+            .sensors
+            .iter()
+            .map(|s| {
+                (
+                    s.name.clone(),
+                    self.point_row(lin, s.body, &s.point, &s.axis),
+                )
+            })
+            .collect();
         // Per-body mass matrices in the kept coordinates, for energy shares.
-        let body_m: Vec<DMatrix<f64>> = (0..self.model.bodies.len()).map(|b| self.body_mass_matrix(lin, b)).collect();
+        let body_m: Vec<DMatrix<f64>> = (0..self.model.bodies.len())
+            .map(|b| self.body_mass_matrix(lin, b))
+            .collect();
         let mut modes = Vec::new();
         let scale = eig.iter().map(|l| l.norm()).fold(0.0, f64::max).max(1.0);
         for lam in eig.iter() {
@@ -126,7 +158,10 @@ impl Mechanism {
             let x = inverse_iteration(&ac, *lam);
             let mut phi: Vec<C64> = (0..n).map(|i| x[i]).collect();
             // Normalise: largest generalised displacement... by sensors when there are any.
-            let sens_vals: Vec<C64> = sensors.iter().map(|(_, r)| (0..n).map(|i| phi[i] * r[i]).sum()).collect();
+            let sens_vals: Vec<C64> = sensors
+                .iter()
+                .map(|(_, r)| (0..n).map(|i| phi[i] * r[i]).sum())
+                .collect();
             let energies: Vec<f64> = body_m
                 .iter()
                 .map(|mb| {
@@ -139,8 +174,17 @@ impl Mechanism {
                     e.max(0.0)
                 })
                 .collect();
-            let big = sens_vals.iter().copied().max_by(|a, b| a.norm().partial_cmp(&b.norm()).unwrap()).filter(|v| v.norm() > 1e-300);
-            let pivot = big.unwrap_or_else(|| phi.iter().copied().max_by(|a, b| a.norm().partial_cmp(&b.norm()).unwrap()).unwrap());
+            let big = sens_vals
+                .iter()
+                .copied()
+                .max_by(|a, b| a.norm().partial_cmp(&b.norm()).unwrap())
+                .filter(|v| v.norm() > 1e-300);
+            let pivot = big.unwrap_or_else(|| {
+                phi.iter()
+                    .copied()
+                    .max_by(|a, b| a.norm().partial_cmp(&b.norm()).unwrap())
+                    .unwrap()
+            });
             let unit = C64::new(1.0, 0.0) / pivot;
             for p in &mut phi {
                 *p *= unit;
@@ -152,7 +196,10 @@ impl Mechanism {
                 .iter()
                 .zip(&energies)
                 .filter(|(b, _)| !b.massless)
-                .map(|(b, e)| EnergyShare { body: b.name.clone(), share: e / total })
+                .map(|(b, e)| EnergyShare {
+                    body: b.name.clone(),
+                    share: e / total,
+                })
                 .collect();
             energy.sort_by(|a, b| b.share.partial_cmp(&a.share).unwrap());
             let label = self.mode_label(&phi, lin, &energy);
@@ -169,7 +216,11 @@ impl Mechanism {
                     .zip(&sens_vals)
                     .map(|((name, _), v)| {
                         let v = v * unit;
-                        SensorShape { name: name.clone(), re: v.re, im: v.im }
+                        SensorShape {
+                            name: name.clone(),
+                            re: v.re,
+                            im: v.im,
+                        }
                     })
                     .collect(),
                 energy,
@@ -190,15 +241,20 @@ impl Mechanism {
         }
         let kin = self.kinematics(&vec![0.0; self.ndofs()]);
         let (jv, jw) = self.jacobians(&kin, self.body_link[b], &body.cog);
-        let pick = |j: &nalgebra::Matrix3xX<f64>| nalgebra::Matrix3xX::from_fn(n, |r, c| j[(r, lin.kept[c])]);
+        let pick = |j: &nalgebra::Matrix3xX<f64>| {
+            nalgebra::Matrix3xX::from_fn(n, |r, c| j[(r, lin.kept[c])])
+        };
         let (jv, jw) = (pick(&jv), pick(&jw));
-        body.mass * jv.transpose() * &jv + jw.transpose() * nalgebra::Matrix3::from_diagonal(&body.inertia) * &jw
+        body.mass * jv.transpose() * &jv
+            + jw.transpose() * nalgebra::Matrix3::from_diagonal(&body.inertia) * &jw
     }
 
     /// "engine bounce", "front_body roll", ...: the body with the most kinetic energy and
     /// its dominant motion.
     fn mode_label(&self, phi: &[C64], lin: &Linearization, energy: &[EnergyShare]) -> String {
-        let Some(top) = energy.first() else { return String::new() };
+        let Some(top) = energy.first() else {
+            return String::new();
+        };
         let b = self.model.body_index(&top.body).unwrap();
         let body = &self.model.bodies[b];
         let kin = self.kinematics(&vec![0.0; self.ndofs()]);
@@ -210,9 +266,21 @@ impl Mechanism {
                 v[r + 3] += jw[(r, d)] * phi[c];
             }
         }
-        let e: Vec<f64> = (0..6).map(|i| if i < 3 { body.mass * v[i].norm_sqr() } else { body.inertia[i - 3] * v[i].norm_sqr() }).collect();
+        let e: Vec<f64> = (0..6)
+            .map(|i| {
+                if i < 3 {
+                    body.mass * v[i].norm_sqr()
+                } else {
+                    body.inertia[i - 3] * v[i].norm_sqr()
+                }
+            })
+            .collect();
         let names = ["fore-aft", "lateral", "bounce", "roll", "pitch", "yaw"];
-        let (imax, _) = e.iter().enumerate().max_by(|a, b| a.1.partial_cmp(b.1).unwrap()).unwrap();
+        let (imax, _) = e
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.partial_cmp(b.1).unwrap())
+            .unwrap();
         format!("{} {}", top.body, names[imax])
     }
 }
@@ -222,7 +290,8 @@ pub fn state_matrix(lin: &Linearization) -> DMatrix<f64> {
     let n = lin.kept.len();
     let minv = lin.m.clone().try_inverse().expect("regular mass matrix");
     let mut a = DMatrix::<f64>::zeros(2 * n, 2 * n);
-    a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+    a.view_mut((0, n), (n, n))
+        .copy_from(&DMatrix::identity(n, n));
     a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
     a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
     a
@@ -237,7 +306,9 @@ pub fn inverse_iteration(a: &DMatrix<C64>, lam: C64) -> DVector<C64> {
         m[(i, i)] -= shift;
     }
     let lu = m.lu();
-    let mut x = DVector::from_fn(n, |i, _| C64::new(1.0 + 0.1 * (i as f64).sin(), 0.05 * (i as f64).cos()));
+    let mut x = DVector::from_fn(n, |i, _| {
+        C64::new(1.0 + 0.1 * (i as f64).sin(), 0.05 * (i as f64).cos())
+    });
     for _ in 0..4 {
         if let Some(y) = lu.solve(&x) {
             let nrm = y.norm();

@@ -1,6 +1,8 @@
 //! Linear FRF checks: analytic 2-DOF accelerance, modal superposition, peaks at the modal
 //! frequencies, Im H ratios = mode-shape ratios, road input identities.
-use carvib_mech::frf::{frequency_grid, linear_frf, linear_frf_values, modal_contributions, FrfInput, OutputRow};
+use carvib_mech::frf::{
+    frequency_grid, linear_frf, linear_frf_values, modal_contributions, FrfInput, OutputRow,
+};
 use carvib_mech::linear::FrictionMode;
 use carvib_mech::Mechanism;
 use carvib_model::Vector3;
@@ -79,7 +81,11 @@ fn two_dof_matches_analytic_accelerance() {
     let mech = two_dof();
     let lin = mech.linearize(FrictionMode::Stuck);
     let upper = mech.model.body_index("upper").unwrap();
-    let input = FrfInput::Force { body: upper, point: Vector3::new(0.0, 0.0, 1.0), axis: Vector3::z() };
+    let input = FrfInput::Force {
+        body: upper,
+        point: Vector3::new(0.0, 0.0, 1.0),
+        axis: Vector3::z(),
+    };
     let f = frequency_grid(0.0, 40.0, 0.01);
     let set = linear_frf(&mech, &lin, &input, &f);
     assert_eq!(set.channels.len(), 2);
@@ -103,7 +109,10 @@ fn two_dof_matches_analytic_accelerance() {
     for (i, &fi) in f.iter().enumerate().skip(1).step_by(97) {
         let s: C64 = mc.iter().map(|m| m.values[i]).sum();
         let (_, a22) = analytic(fi);
-        assert!((s - a22).norm() < 1e-6 * a22.norm().max(1e-9), "modal sum at {fi} Hz: {s} vs {a22}");
+        assert!(
+            (s - a22).norm() < 1e-6 * a22.norm().max(1e-9),
+            "modal sum at {fi} Hz: {s} vs {a22}"
+        );
     }
 }
 
@@ -113,7 +122,11 @@ fn vehicle() -> Mechanism {
 }
 
 fn shaker(mech: &Mechanism) -> FrfInput {
-    FrfInput::Force { body: mech.model.body_index("front_body").unwrap(), point: Vector3::new(-0.823, 0.8905, 0.52), axis: Vector3::z() }
+    FrfInput::Force {
+        body: mech.model.body_index("front_body").unwrap(),
+        point: Vector3::new(-0.823, 0.8905, 0.52),
+        axis: Vector3::z(),
+    }
 }
 
 /// For every lightly damped, well-separated mode that dominates a sensor's FRF: |H| peaks at
@@ -128,29 +141,56 @@ fn check_peaks_and_shapes(mech: &Mechanism, input: &FrfInput, fm: FrictionMode) 
         if m.overdamped || m.damping_ratio > 0.08 || m.frequency_hz < 1.0 {
             continue;
         }
-        let sep = modes.iter().enumerate().all(|(j, o)| j == mi || (o.frequency_hz - m.frequency_hz).abs() > 0.1 * m.frequency_hz);
+        let sep = modes.iter().enumerate().all(|(j, o)| {
+            j == mi || (o.frequency_hz - m.frequency_hz).abs() > 0.1 * m.frequency_hz
+        });
         if !sep {
             continue;
         }
         let fd = m.damped_frequency_hz;
         // FRF at the resonance and the mode's own contribution there.
         let at = [fd];
-        let h: Vec<C64> = linear_frf_values(mech, &lin, input, &rows, &at).into_iter().map(|v| v[0]).collect();
-        let best = (0..rows.len()).max_by(|&a, &b| h[a].norm().partial_cmp(&h[b].norm()).unwrap()).unwrap();
+        let h: Vec<C64> = linear_frf_values(mech, &lin, input, &rows, &at)
+            .into_iter()
+            .map(|v| v[0])
+            .collect();
+        let best = (0..rows.len())
+            .max_by(|&a, &b| h[a].norm().partial_cmp(&h[b].norm()).unwrap())
+            .unwrap();
         let mc = modal_contributions(mech, &lin, input, &rows[best], &at);
-        let own = mc.iter().find(|c| (c.frequency_hz - m.frequency_hz).abs() < 1e-9).unwrap().values[0];
+        let own = mc
+            .iter()
+            .find(|c| (c.frequency_hz - m.frequency_hz).abs() < 1e-9)
+            .unwrap()
+            .values[0];
         if own.norm() < 0.9 * h[best].norm() {
             continue; // not dominant at this sensor
         }
         // Peak of |H| at the best sensor within the half-power band of the mode.
         let df = (m.damping_ratio * fd).max(1e-3) / 20.0;
         let grid = frequency_grid(fd * 0.9, fd * 1.1, df);
-        let row = [OutputRow { name: rows[best].name.clone(), row: rows[best].row.clone() }];
+        let row = [OutputRow {
+            name: rows[best].name.clone(),
+            row: rows[best].row.clone(),
+        }];
         let hh = &linear_frf_values(mech, &lin, input, &row, &grid)[0];
-        let (imax, _) = hh.iter().enumerate().max_by(|a, b| a.1.norm().partial_cmp(&b.1.norm()).unwrap()).unwrap();
+        let (imax, _) = hh
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.norm().partial_cmp(&b.1.norm()).unwrap())
+            .unwrap();
         let fpk = grid[imax];
-        assert!(imax > 0 && imax + 1 < grid.len(), "mode {} at {fd:.3} Hz: peak at the grid edge", m.label);
-        assert!((fpk - fd).abs() < 2.0 * m.damping_ratio * fd + 2.0 * df, "mode {} ({fd:.3} Hz, ζ {:.4}): |H| peak at {fpk:.3} Hz", m.label, m.damping_ratio);
+        assert!(
+            imax > 0 && imax + 1 < grid.len(),
+            "mode {} at {fd:.3} Hz: peak at the grid edge",
+            m.label
+        );
+        assert!(
+            (fpk - fd).abs() < 2.0 * m.damping_ratio * fd + 2.0 * df,
+            "mode {} ({fd:.3} Hz, ζ {:.4}): |H| peak at {fpk:.3} Hz",
+            m.label,
+            m.damping_ratio
+        );
         // Im H ratios vs mode-shape ratios, for sensors with a large shape entry where this
         // mode gives ≥ 95 % of Im H (the other modes' residual is then small).
         let sb = m.sensors[best].re;
@@ -160,13 +200,24 @@ fn check_peaks_and_shapes(mech: &Mechanism, input: &FrfInput, fm: FrictionMode) 
                 continue;
             }
             let mo = modal_contributions(mech, &lin, input, &rows[o], &at);
-            let own_o = mo.iter().find(|c| (c.frequency_hz - m.frequency_hz).abs() < 1e-9).unwrap().values[0];
-            if (own_o.im - h[o].im).abs() > 0.05 * h[o].im.abs() || (own.im - h[best].im).abs() > 0.05 * h[best].im.abs() {
+            let own_o = mo
+                .iter()
+                .find(|c| (c.frequency_hz - m.frequency_hz).abs() < 1e-9)
+                .unwrap()
+                .values[0];
+            if (own_o.im - h[o].im).abs() > 0.05 * h[o].im.abs()
+                || (own.im - h[best].im).abs() > 0.05 * h[best].im.abs()
+            {
                 continue;
             }
             let ratio_h = h[o].im / h[best].im;
             let ratio_s = s.re / sb;
-            assert!((ratio_h - ratio_s).abs() < 0.1 * ratio_s.abs(), "mode {} sensor {}: Im H ratio {ratio_h:.4} vs shape ratio {ratio_s:.4}", m.label, s.name);
+            assert!(
+                (ratio_h - ratio_s).abs() < 0.1 * ratio_s.abs(),
+                "mode {} sensor {}: Im H ratio {ratio_h:.4} vs shape ratio {ratio_s:.4}",
+                m.label,
+                s.name
+            );
             shapes += 1;
         }
         checked += 1;
@@ -179,16 +230,26 @@ fn check_peaks_and_shapes(mech: &Mechanism, input: &FrfInput, fm: FrictionMode) 
 fn vehicle_peaks_at_modes_and_shapes() {
     let mech = vehicle();
     let (n, s) = check_peaks_and_shapes(&mech, &shaker(&mech), FrictionMode::Stuck);
-    assert!(n >= 2 && s >= 8, "only {n} peaks / {s} shape ratios checked");
+    assert!(
+        n >= 2 && s >= 8,
+        "only {n} peaks / {s} shape ratios checked"
+    );
 }
 
 #[test]
 fn biw_peaks_at_modes_and_shapes() {
     let model = carvib_model::load_model(&root().join("scenes/biw.toml")).unwrap();
     let mech = Mechanism::new(&model).unwrap();
-    let input = FrfInput::Force { body: model.body_index("front").unwrap(), point: Vector3::new(0.033, 0.6, 0.146), axis: Vector3::z() };
+    let input = FrfInput::Force {
+        body: model.body_index("front").unwrap(),
+        point: Vector3::new(0.033, 0.6, 0.146),
+        axis: Vector3::z(),
+    };
     let (n, s) = check_peaks_and_shapes(&mech, &input, FrictionMode::Stuck);
-    assert!(n >= 1 && s >= 2, "only {n} peaks / {s} shape ratios checked");
+    assert!(
+        n >= 1 && s >= 2,
+        "only {n} peaks / {s} shape ratios checked"
+    );
 }
 
 #[test]
@@ -204,7 +265,12 @@ fn vehicle_modal_sum_equals_direct() {
         let hmax = h[0].iter().map(|v| v.norm()).fold(0.0, f64::max);
         for i in 0..f.len() {
             let s: C64 = mc.iter().map(|m| m.values[i]).sum();
-            assert!((s - h[0][i]).norm() < 1e-4 * hmax, "{fm:?} at {} Hz: modal sum {s} vs direct {}", f[i], h[0][i]);
+            assert!(
+                (s - h[0][i]).norm() < 1e-4 * hmax,
+                "{fm:?} at {} Hz: modal sum {s} vs direct {}",
+                f[i],
+                h[0][i]
+            );
         }
     }
 }
@@ -217,7 +283,11 @@ fn road_input_identities() {
     // ∂Q/∂h = K·e_tz (root vertical translation), and the quasi-static transmissibility is 1.
     let all: Vec<(usize, f64)> = (0..mech.tyres.len()).map(|t| (t, 1.0)).collect();
     let iv = mech.road_input(&lin, &all);
-    let tz = mech.dofs.iter().position(|d| d.name.ends_with(".tz")).expect("free root");
+    let tz = mech
+        .dofs
+        .iter()
+        .position(|d| d.name.ends_with(".tz"))
+        .expect("free root");
     let ctz = lin.kept.iter().position(|&k| k == tz).unwrap();
     let kcol = lin.k.column(ctz);
     let err = (&iv.bk - kcol).norm() / kcol.norm();
@@ -226,14 +296,23 @@ fn road_input_identities() {
     for c in &set.channels {
         assert_eq!(c.unit, "1");
         for i in 0..2 {
-            assert!((c.re[i] - 1.0).abs() < 1e-3 && c.im[i].abs() < 1e-3, "{} at {} Hz: {} + {}j", c.name, c.frequency_hz[i], c.re[i], c.im[i]);
+            assert!(
+                (c.re[i] - 1.0).abs() < 1e-3 && c.im[i].abs() < 1e-3,
+                "{} at {} Hz: {} + {}j",
+                c.name,
+                c.frequency_hz[i],
+                c.re[i],
+                c.im[i]
+            );
         }
     }
     // Out-of-phase front axle: antisymmetric response of symmetric sensor pairs (the model
     // is left/right symmetric), and a nonzero damping part B_c.
     let fr = mech.tyres.iter().position(|t| t.name == "fr").unwrap();
     let fl = mech.tyres.iter().position(|t| t.name == "fl").unwrap();
-    let input = FrfInput::Road { tyres: vec![(fl, 1.0), (fr, -1.0)] };
+    let input = FrfInput::Road {
+        tyres: vec![(fl, 1.0), (fr, -1.0)],
+    };
     assert!(mech.road_input(&lin, &[(fl, 1.0), (fr, -1.0)]).bc.norm() > 0.0);
     let set = linear_frf(&mech, &lin, &input, &frequency_grid(5.0, 30.0, 0.2));
     let r = set.channel("body_front_right").unwrap().values();
@@ -241,6 +320,9 @@ fn road_input_identities() {
     let big = r.iter().map(|v| v.norm()).fold(0.0, f64::max);
     assert!(big > 1e-3);
     for (a, b) in r.iter().zip(&l) {
-        assert!((a + b).norm() < 1e-2 * big, "left/right not antisymmetric: {a} vs {b}");
+        assert!(
+            (a + b).norm() < 1e-2 * big,
+            "left/right not antisymmetric: {a} vs {b}"
+        );
     }
 }

@@ -32,8 +32,21 @@ impl std::fmt::Display for ModelError {
             write!(f, "{}: {}", self.file.display(), self.message)
         } else {
             match self.line {
-                Some(l) => write!(f, "{}:{}: `{}`: {}", self.file.display(), l, self.key, self.message),
-                None => write!(f, "{}: `{}`: {}", self.file.display(), self.key, self.message),
+                Some(l) => write!(
+                    f,
+                    "{}:{}: `{}`: {}",
+                    self.file.display(),
+                    l,
+                    self.key,
+                    self.message
+                ),
+                None => write!(
+                    f,
+                    "{}: `{}`: {}",
+                    self.file.display(),
+                    self.key,
+                    self.message
+                ),
             }
         }
     }
@@ -196,7 +209,10 @@ impl Model {
     /// The body that is no body's child (free-floating, or joined to ground).
     pub fn root(&self) -> usize {
         (0..self.bodies.len())
-            .find(|&b| self.parent_joint(b).is_none_or(|j| self.joints[j].parent == Attach::Ground))
+            .find(|&b| {
+                self.parent_joint(b)
+                    .is_none_or(|j| self.joints[j].parent == Attach::Ground)
+            })
             .expect("validated model has a root")
     }
     pub fn total_mass(&self) -> f64 {

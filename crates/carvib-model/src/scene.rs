@@ -226,23 +226,43 @@ pub fn load_model(path: &Path) -> Result<Model, ModelError> {
 pub fn load_scenario(path: &Path) -> Result<Scenario, ModelError> {
     let (raw, text) = read_raw(path)?;
     let mut texts = vec![(path.to_path_buf(), text.clone())];
-    let ctx = Ctx { file: path.to_path_buf(), text: text.clone() };
+    let ctx = Ctx {
+        file: path.to_path_buf(),
+        text: text.clone(),
+    };
     // A scenario reuses a model file; its own sensors/simulation override the model's.
     let (mut model_raw, model_ctx) = match &raw.model {
         Some(rel) => {
             if !raw.bodies.is_empty() || !raw.joints.is_empty() {
-                return Err(ctx.err("model", "a scenario that names a model file must not define bodies or joints itself"));
+                return Err(ctx.err(
+                    "model",
+                    "a scenario that names a model file must not define bodies or joints itself",
+                ));
             }
             let mpath = resolve(path, rel);
             if !mpath.exists() {
-                return Err(ctx.err("model", &format!("model file `{}` does not exist", mpath.display())));
+                return Err(ctx.err(
+                    "model",
+                    &format!("model file `{}` does not exist", mpath.display()),
+                ));
             }
             let (m, mtext) = read_raw(&mpath)?;
             if m.model.is_some() {
-                return Err(ModelError { file: mpath, key: "model".into(), line: None, message: "a model file cannot itself point to another model".into() });
+                return Err(ModelError {
+                    file: mpath,
+                    key: "model".into(),
+                    line: None,
+                    message: "a model file cannot itself point to another model".into(),
+                });
             }
             texts.push((mpath.clone(), mtext.clone()));
-            (m, Ctx { file: mpath, text: mtext })
+            (
+                m,
+                Ctx {
+                    file: mpath,
+                    text: mtext,
+                },
+            )
         }
         None => (RawFile::default(), ctx.clone()),
     };
@@ -280,12 +300,22 @@ struct Ctx {
 
 impl Ctx {
     fn err(&self, key: &str, message: &str) -> ModelError {
-        ModelError { file: self.file.clone(), key: key.to_string(), line: self.line_of(key), message: message.to_string() }
+        ModelError {
+            file: self.file.clone(),
+            key: key.to_string(),
+            line: self.line_of(key),
+            message: message.to_string(),
+        }
     }
     /// Line of the table header `[a.b]` (or `a = `) of the first two key parts.
     fn line_of(&self, key: &str) -> Option<usize> {
         let parts: Vec<&str> = key.split('.').collect();
-        let head: String = parts.iter().take(2).map(|p| p.split('[').next().unwrap_or(p)).collect::<Vec<_>>().join(".");
+        let head: String = parts
+            .iter()
+            .take(2)
+            .map(|p| p.split('[').next().unwrap_or(p))
+            .collect::<Vec<_>>()
+            .join(".");
         for (i, l) in self.text.lines().enumerate() {
             let t = l.trim();
             if t == format!("[{head}]") || t.starts_with(&format!("[{head}]")) {
@@ -293,7 +323,13 @@ impl Ctx {
             }
         }
         let first = parts.first()?.split('[').next()?;
-        self.text.lines().position(|l| l.trim_start().starts_with(&format!("{first} ")) || l.trim_start().starts_with(&format!("{first}="))).map(|i| i + 1)
+        self.text
+            .lines()
+            .position(|l| {
+                l.trim_start().starts_with(&format!("{first} "))
+                    || l.trim_start().starts_with(&format!("{first}="))
+            })
+            .map(|i| i + 1)
     }
 }
 
@@ -373,9 +409,16 @@ fn positive(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, ModelError>
     }
 }
 
-fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -> Result<Model, ModelError> {
+fn build_model(
+    raw: &RawFile,
+    ctx: &Ctx,
+    source_texts: Vec<(PathBuf, String)>,
+) -> Result<Model, ModelError> {
     if raw.bodies.is_empty() {
-        return Err(ctx.err("bodies", "the model has no bodies (expected [bodies.<name>] tables)"));
+        return Err(ctx.err(
+            "bodies",
+            "the model has no bodies (expected [bodies.<name>] tables)",
+        ));
     }
     let mut bodies = Vec::new();
     for (name, b) in &raw.bodies {
@@ -385,19 +428,42 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
         }
         finite(ctx, &format!("{key}.cog"), &b.cog)?;
         if b.cog.iter().any(|c| c.abs() > 20.0) {
-            return Err(ctx.err(&format!("{key}.cog"), "CoG more than 20 m from the origin: expected metres"));
+            return Err(ctx.err(
+                &format!("{key}.cog"),
+                "CoG more than 20 m from the origin: expected metres",
+            ));
         }
         let (mass, inertia) = if b.massless {
-            if b.mass.unwrap_or(0.0) != 0.0 || b.inertia.is_some_and(|i| i.iter().any(|&x| x != 0.0)) {
-                return Err(ctx.err(&key, "a body declared `massless = true` must not have mass or inertia"));
+            if b.mass.unwrap_or(0.0) != 0.0
+                || b.inertia.is_some_and(|i| i.iter().any(|&x| x != 0.0))
+            {
+                return Err(ctx.err(
+                    &key,
+                    "a body declared `massless = true` must not have mass or inertia",
+                ));
             }
             (0.0, Vector3::zeros())
         } else {
-            let m = b.mass.ok_or_else(|| ctx.err(&format!("{key}.mass"), "missing: expected the mass [kg] (or `massless = true` for a kinematic link)"))?;
+            let m = b.mass.ok_or_else(|| {
+                ctx.err(
+                    &format!("{key}.mass"),
+                    "missing: expected the mass [kg] (or `massless = true` for a kinematic link)",
+                )
+            })?;
             let m = positive(ctx, &format!("{key}.mass"), m, "mass [kg]")?;
-            let i = b.inertia.ok_or_else(|| ctx.err(&format!("{key}.inertia"), "missing: expected [Ixx, Iyy, Izz] about the CoG [kg m^2]"))?;
+            let i = b.inertia.ok_or_else(|| {
+                ctx.err(
+                    &format!("{key}.inertia"),
+                    "missing: expected [Ixx, Iyy, Izz] about the CoG [kg m^2]",
+                )
+            })?;
             for (k, v) in i.iter().enumerate() {
-                positive(ctx, &format!("{key}.inertia[{k}]"), *v, "principal moment of inertia [kg m^2]")?;
+                positive(
+                    ctx,
+                    &format!("{key}.inertia[{k}]"),
+                    *v,
+                    "principal moment of inertia [kg m^2]",
+                )?;
             }
             // Principal moments of any real body satisfy the triangle inequality.
             let (a, bb, c) = (i[0], i[1], i[2]);
@@ -416,16 +482,37 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
                 _ => return Err(ctx.err(&format!("{key}.shape"), "expected exactly one of box = [lx, ly, lz], plate = [lx, ly, lz], cylinder = [diameter, width]")),
             }),
         };
-        bodies.push(Body { name: name.clone(), mass, inertia, cog: vec3(b.cog), massless: b.massless, shape });
+        bodies.push(Body {
+            name: name.clone(),
+            mass,
+            inertia,
+            cog: vec3(b.cog),
+            massless: b.massless,
+            shape,
+        });
     }
     let body_idx = |key: &str, name: &str, allow_ground: bool| -> Result<Attach, ModelError> {
         if name == "ground" {
-            return if allow_ground { Ok(Attach::Ground) } else { Err(ctx.err(key, "expected a body, found `ground`")) };
+            return if allow_ground {
+                Ok(Attach::Ground)
+            } else {
+                Err(ctx.err(key, "expected a body, found `ground`"))
+            };
         }
-        bodies.iter().position(|b| b.name == name).map(Attach::Body).ok_or_else(|| {
-            let names: Vec<&str> = bodies.iter().map(|b| b.name.as_str()).collect();
-            ctx.err(key, &format!("unknown body `{name}`; the bodies are: {}", names.join(", ")))
-        })
+        bodies
+            .iter()
+            .position(|b| b.name == name)
+            .map(Attach::Body)
+            .ok_or_else(|| {
+                let names: Vec<&str> = bodies.iter().map(|b| b.name.as_str()).collect();
+                ctx.err(
+                    key,
+                    &format!(
+                        "unknown body `{name}`; the bodies are: {}",
+                        names.join(", ")
+                    ),
+                )
+            })
     };
     let reach = |key: &str, p: Vector3<f64>, a: Attach, what: &str| -> Result<(), ModelError> {
         if let Attach::Body(i) = a {
@@ -451,9 +538,17 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
         finite(ctx, &format!("{key}.at"), &j.at)?;
         let anchor = vec3(j.at);
         reach(&format!("{key}.at"), anchor, parent, "joint location")?;
-        reach(&format!("{key}.at"), anchor, Attach::Body(child), "joint location")?;
+        reach(
+            &format!("{key}.at"),
+            anchor,
+            Attach::Body(child),
+            "joint location",
+        )?;
         if j.dofs.is_empty() {
-            return Err(ctx.err(&format!("{key}.dofs"), "a joint needs at least one DOF ({ rot = \"x\", ... } or { trans = \"z\", ... })"));
+            return Err(ctx.err(
+                &format!("{key}.dofs"),
+                "a joint needs at least one DOF ({ rot = \"x\", ... } or { trans = \"z\", ... })",
+            ));
         }
         let mut dofs = Vec::new();
         for (k, d) in j.dofs.iter().enumerate() {
@@ -461,54 +556,128 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
             let (kind, ax) = match (&d.rot, &d.trans) {
                 (Some(a), None) => (DofKind::Rotation, a),
                 (None, Some(a)) => (DofKind::Translation, a),
-                _ => return Err(ctx.err(&dk, "expected exactly one of `rot = <axis>` or `trans = <axis>`")),
+                _ => {
+                    return Err(ctx.err(
+                        &dk,
+                        "expected exactly one of `rot = <axis>` or `trans = <axis>`",
+                    ))
+                }
             };
-            let axis = axis(ctx, &format!("{dk}.{}", if kind == DofKind::Rotation { "rot" } else { "trans" }), ax)?;
-            let stiffness = nonneg(ctx, &format!("{dk}.stiffness"), d.stiffness, "stiffness [N/m or Nm/rad]")?;
-            let damping = nonneg(ctx, &format!("{dk}.damping"), d.damping, "damping [Ns/m or Nms/rad]")?;
+            let axis = axis(
+                ctx,
+                &format!(
+                    "{dk}.{}",
+                    if kind == DofKind::Rotation {
+                        "rot"
+                    } else {
+                        "trans"
+                    }
+                ),
+                ax,
+            )?;
+            let stiffness = nonneg(
+                ctx,
+                &format!("{dk}.stiffness"),
+                d.stiffness,
+                "stiffness [N/m or Nm/rad]",
+            )?;
+            let damping = nonneg(
+                ctx,
+                &format!("{dk}.damping"),
+                d.damping,
+                "damping [Ns/m or Nms/rad]",
+            )?;
             let friction = match &d.friction {
                 None => None,
                 Some(f) => {
                     let fk = format!("{dk}.friction");
-                    let s = nonneg(ctx, &format!("{fk}.static"), f.static_level, "breakaway force")?;
+                    let s = nonneg(
+                        ctx,
+                        &format!("{fk}.static"),
+                        f.static_level,
+                        "breakaway force",
+                    )?;
                     let kn = nonneg(ctx, &format!("{fk}.kinetic"), f.kinetic, "sliding force")?;
                     if kn > s {
-                        return Err(ctx.err(&fk, &format!("kinetic level {kn} exceeds the static (breakaway) level {s}")));
+                        return Err(ctx.err(
+                            &fk,
+                            &format!("kinetic level {kn} exceeds the static (breakaway) level {s}"),
+                        ));
                     }
-                    let v = positive(ctx, &format!("{fk}.stick_velocity"), f.stick_velocity.unwrap_or(1e-4), "stick velocity")?;
-                    Some(DryFriction { static_level: s, kinetic_level: kn, stick_velocity: v })
+                    let v = positive(
+                        ctx,
+                        &format!("{fk}.stick_velocity"),
+                        f.stick_velocity.unwrap_or(1e-4),
+                        "stick velocity",
+                    )?;
+                    Some(DryFriction {
+                        static_level: s,
+                        kinetic_level: kn,
+                        stick_velocity: v,
+                    })
                 }
             };
-            dofs.push(JointDof { kind, axis, stiffness, damping, friction });
+            dofs.push(JointDof {
+                kind,
+                axis,
+                stiffness,
+                damping,
+                friction,
+            });
         }
         // Two DOFs of the same kind about parallel axes at one point are degenerate.
         for a in 0..dofs.len() {
             for b in a + 1..dofs.len() {
-                if dofs[a].kind == dofs[b].kind && dofs[a].axis.dot(&dofs[b].axis).abs() > 1.0 - 1e-6 {
-                    return Err(ctx.err(&format!("{key}.dofs"), &format!("DOFs {a} and {b} have the same kind and parallel axes")));
+                if dofs[a].kind == dofs[b].kind
+                    && dofs[a].axis.dot(&dofs[b].axis).abs() > 1.0 - 1e-6
+                {
+                    return Err(ctx.err(
+                        &format!("{key}.dofs"),
+                        &format!("DOFs {a} and {b} have the same kind and parallel axes"),
+                    ));
                 }
             }
         }
-        joints.push(Joint { name: name.clone(), parent, child, anchor, dofs });
+        joints.push(Joint {
+            name: name.clone(),
+            parent,
+            child,
+            anchor,
+            dofs,
+        });
     }
     // Tree: each body is the child of at most one joint; exactly one root; no cycles.
     for (bi, b) in bodies.iter().enumerate() {
         let n = joints.iter().filter(|j| j.child == bi).count();
         if n > 1 {
-            return Err(ctx.err(&format!("bodies.{}", b.name), "is the child of more than one joint: close loops with [springs] instead"));
+            return Err(ctx.err(
+                &format!("bodies.{}", b.name),
+                "is the child of more than one joint: close loops with [springs] instead",
+            ));
         }
     }
-    let roots: Vec<usize> = (0..bodies.len()).filter(|&b| !joints.iter().any(|j| j.child == b && j.parent != Attach::Ground)).collect();
+    let roots: Vec<usize> = (0..bodies.len())
+        .filter(|&b| {
+            !joints
+                .iter()
+                .any(|j| j.child == b && j.parent != Attach::Ground)
+        })
+        .collect();
     if roots.len() != 1 {
         let names: Vec<&str> = roots.iter().map(|&r| bodies[r].name.as_str()).collect();
         return Err(ctx.err("joints", &format!("expected exactly one root body (no parent joint, or joined to `ground`), found {}: {}", roots.len(), names.join(", "))));
     }
-    if joints.iter().any(|j| j.parent == Attach::Ground) && joints.iter().filter(|j| j.parent == Attach::Ground).count() > 1 {
+    if joints.iter().any(|j| j.parent == Attach::Ground)
+        && joints.iter().filter(|j| j.parent == Attach::Ground).count() > 1
+    {
         return Err(ctx.err("joints", "only the root body may be joined to `ground` (close other ground connections with [springs])"));
     }
     if let Some(j) = joints.iter().find(|j| j.parent == Attach::Ground) {
         if j.child != roots[0] {
-            return Err(ctx.err(&format!("joints.{}", j.name), "only the root body may be joined to `ground`"));
+            return Err(ctx.err(
+                &format!("joints.{}", j.name),
+                "only the root body may be joined to `ground`",
+            ));
         }
     }
     // Cycle check: walk up from every body.
@@ -522,23 +691,45 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
             }
             steps += 1;
             if steps > bodies.len() {
-                return Err(ctx.err(&format!("bodies.{}", bodies[start].name), "joints form a cycle: close loops with [springs]"));
+                return Err(ctx.err(
+                    &format!("bodies.{}", bodies[start].name),
+                    "joints form a cycle: close loops with [springs]",
+                ));
             }
         }
     }
     // Massless links must carry mass downstream, else their DOFs have no inertia.
     for (bi, b) in bodies.iter().enumerate() {
         if b.massless && !joints.iter().any(|j| j.parent == Attach::Body(bi)) {
-            return Err(ctx.err(&format!("bodies.{}", b.name), "a massless body must be the parent of another body (its DOFs need inertia)"));
+            return Err(ctx.err(
+                &format!("bodies.{}", b.name),
+                "a massless body must be the parent of another body (its DOFs need inertia)",
+            ));
         }
     }
 
     let mut springs = Vec::new();
     for (name, s) in &raw.springs {
         let key = format!("springs.{name}");
-        let t = |a: Attach, kind: DofKind, point: Vector3<f64>, axis: Unit<Vector3<f64>>, c: f64| Term { attach: a, kind, point, axis, coefficient: c };
+        let t =
+            |a: Attach, kind: DofKind, point: Vector3<f64>, axis: Unit<Vector3<f64>>, c: f64| {
+                Term {
+                    attach: a,
+                    kind,
+                    point,
+                    axis,
+                    coefficient: c,
+                }
+            };
         let (k, c, terms) = match s {
-            RawSpring::Translation { body_a, body_b, at, axis: ax, stiffness, damping } => {
+            RawSpring::Translation {
+                body_a,
+                body_b,
+                at,
+                axis: ax,
+                stiffness,
+                damping,
+            } => {
                 let a = body_idx(&format!("{key}.body_a"), body_a, true)?;
                 let b = body_idx(&format!("{key}.body_b"), body_b, true)?;
                 finite(ctx, &format!("{key}.at"), at)?;
@@ -546,16 +737,45 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
                 reach(&format!("{key}.at"), p, a, "spring point")?;
                 reach(&format!("{key}.at"), p, b, "spring point")?;
                 let ax = axis(ctx, &format!("{key}.axis"), ax)?;
-                (*stiffness, *damping, vec![t(b, DofKind::Translation, p, ax, 1.0), t(a, DofKind::Translation, p, ax, -1.0)])
+                (
+                    *stiffness,
+                    *damping,
+                    vec![
+                        t(b, DofKind::Translation, p, ax, 1.0),
+                        t(a, DofKind::Translation, p, ax, -1.0),
+                    ],
+                )
             }
-            RawSpring::Rotation { body_a, body_b, axis: ax, stiffness, damping } => {
+            RawSpring::Rotation {
+                body_a,
+                body_b,
+                axis: ax,
+                stiffness,
+                damping,
+            } => {
                 let a = body_idx(&format!("{key}.body_a"), body_a, true)?;
                 let b = body_idx(&format!("{key}.body_b"), body_b, true)?;
                 let ax = axis(ctx, &format!("{key}.axis"), ax)?;
                 let z = Vector3::zeros();
-                (*stiffness, *damping, vec![t(b, DofKind::Rotation, z, ax, 1.0), t(a, DofKind::Rotation, z, ax, -1.0)])
+                (
+                    *stiffness,
+                    *damping,
+                    vec![
+                        t(b, DofKind::Rotation, z, ax, 1.0),
+                        t(a, DofKind::Rotation, z, ax, -1.0),
+                    ],
+                )
             }
-            RawSpring::AntiRollBar { body, left, right, at_left, at_right, axis: ax, stiffness, damping } => {
+            RawSpring::AntiRollBar {
+                body,
+                left,
+                right,
+                at_left,
+                at_right,
+                axis: ax,
+                stiffness,
+                damping,
+            } => {
                 let bd = body_idx(&format!("{key}.body"), body, false)?;
                 let l = body_idx(&format!("{key}.left"), left, false)?;
                 let r = body_idx(&format!("{key}.right"), right, false)?;
@@ -579,7 +799,12 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
         };
         let stiffness = nonneg(ctx, &format!("{key}.stiffness"), k, "stiffness")?;
         let damping = nonneg(ctx, &format!("{key}.damping"), c, "damping")?;
-        springs.push(Spring { name: name.clone(), stiffness, damping, terms });
+        springs.push(Spring {
+            name: name.clone(),
+            stiffness,
+            damping,
+            terms,
+        });
     }
 
     let mut tyres = Vec::new();
@@ -591,9 +816,19 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
         };
         let property_file = resolve(&ctx.file, &t.property_file);
         if !property_file.is_file() {
-            return Err(ctx.err(&format!("{key}.property_file"), &format!("tyre property file `{}` does not exist", property_file.display())));
+            return Err(ctx.err(
+                &format!("{key}.property_file"),
+                &format!(
+                    "tyre property file `{}` does not exist",
+                    property_file.display()
+                ),
+            ));
         }
-        tyres.push(Tyre { name: name.clone(), wheel, property_file });
+        tyres.push(Tyre {
+            name: name.clone(),
+            wheel,
+            property_file,
+        });
     }
 
     let mut sensors = Vec::new();
@@ -608,12 +843,22 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
             let point = vec3(s.at);
             reach(&format!("{key}.at"), point, Attach::Body(body), "sensor")?;
             let axis = axis(ctx, &format!("{key}.axis"), &s.axis)?;
-            sensors.push(Sensor { name: name.clone(), body, point, axis });
+            sensors.push(Sensor {
+                name: name.clone(),
+                body,
+                point,
+                axis,
+            });
         }
     }
 
     let sim = raw.simulation.clone().unwrap_or_default();
-    let dt = positive(ctx, "simulation.dt", sim.dt.unwrap_or(5e-4), "time step [s]")?;
+    let dt = positive(
+        ctx,
+        "simulation.dt",
+        sim.dt.unwrap_or(5e-4),
+        "time step [s]",
+    )?;
     if dt > 0.01 {
         return Err(ctx.err("simulation.dt", &format!("{dt} s is too coarse for vibration up to 100 Hz: expected <= 0.01 s (seconds, not milliseconds?)")));
     }
@@ -621,14 +866,33 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
     if substeps == 0 {
         return Err(ctx.err("simulation.substeps", "expected >= 1"));
     }
-    let sample_rate = positive(ctx, "simulation.sample_rate", sim.sample_rate.unwrap_or(1000.0), "sample rate [Hz]")?;
+    let sample_rate = positive(
+        ctx,
+        "simulation.sample_rate",
+        sim.sample_rate.unwrap_or(1000.0),
+        "sample rate [Hz]",
+    )?;
     let ratio = 1.0 / (dt * sample_rate);
     if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
-        return Err(ctx.err("simulation.sample_rate", &format!("{sample_rate} Hz must be 1/dt = {} Hz divided by a whole number", 1.0 / dt)));
+        return Err(ctx.err(
+            "simulation.sample_rate",
+            &format!(
+                "{sample_rate} Hz must be 1/dt = {} Hz divided by a whole number",
+                1.0 / dt
+            ),
+        ));
     }
-    let gravity = raw.gravity.map(vec3).unwrap_or(Vector3::new(0.0, 0.0, -9.81));
+    let gravity = raw
+        .gravity
+        .map(vec3)
+        .unwrap_or(Vector3::new(0.0, 0.0, -9.81));
     Ok(Model {
-        name: raw.name.clone().unwrap_or_else(|| ctx.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()),
+        name: raw.name.clone().unwrap_or_else(|| {
+            ctx.file
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        }),
         source: ctx.file.clone(),
         source_texts,
         gravity,
@@ -637,48 +901,89 @@ fn build_model(raw: &RawFile, ctx: &Ctx, source_texts: Vec<(PathBuf, String)>) -
         springs,
         tyres,
         sensors,
-        simulation: SimSettings { dt, substeps, sample_rate },
+        simulation: SimSettings {
+            dt,
+            substeps,
+            sample_rate,
+        },
     })
 }
 
 fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, ModelError> {
     let nyquist = model.simulation.sample_rate / 2.0;
     let tyre_idx = |key: &str, name: &str| -> Result<usize, ModelError> {
-        model.tyres.iter().position(|t| t.name == name).ok_or_else(|| {
-            let names: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
-            ctx.err(key, &format!("unknown tyre `{name}`; the tyres are: {}", names.join(", ")))
-        })
+        model
+            .tyres
+            .iter()
+            .position(|t| t.name == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
+                ctx.err(
+                    key,
+                    &format!("unknown tyre `{name}`; the tyres are: {}", names.join(", ")),
+                )
+            })
     };
     let rig = match (&raw.shaker, &raw.hydropuls) {
-        (Some(_), Some(_)) => return Err(ctx.err("shaker", "a scenario has one rig: [shaker] or [hydropuls], not both")),
+        (Some(_), Some(_)) => {
+            return Err(ctx.err(
+                "shaker",
+                "a scenario has one rig: [shaker] or [hydropuls], not both",
+            ))
+        }
         (None, None) => Rig::None,
         (Some(s), None) => {
-            let body = model.body_index(&s.body).ok_or_else(|| ctx.err("shaker.body", &format!("unknown body `{}`", s.body)))?;
+            let body = model
+                .body_index(&s.body)
+                .ok_or_else(|| ctx.err("shaker.body", &format!("unknown body `{}`", s.body)))?;
             finite(ctx, "shaker.at", &s.at)?;
             let point = vec3(s.at);
             if (point - model.bodies[body].cog).norm() > MAX_REACH_M {
-                return Err(ctx.err("shaker.at", "shaker point is not plausible for that body (more than 3 m from its CoG)"));
+                return Err(ctx.err(
+                    "shaker.at",
+                    "shaker point is not plausible for that body (more than 3 m from its CoG)",
+                ));
             }
             let axis = axis(ctx, "shaker.axis", &s.axis)?;
             let rms = positive(ctx, "shaker.rms", s.rms, "force RMS [N]")?;
             let band = s.band;
             if !(band[0] >= 0.0 && band[1] > band[0]) {
-                return Err(ctx.err("shaker.band", "expected [low, high] with 0 <= low < high [Hz]"));
+                return Err(ctx.err(
+                    "shaker.band",
+                    "expected [low, high] with 0 <= low < high [Hz]",
+                ));
             }
             if band[1] > nyquist {
                 return Err(ctx.err("shaker.band", &format!("upper band edge {} Hz is above the Nyquist frequency {} Hz of the sample rate", band[1], nyquist)));
             }
-            Rig::Shaker(Shaker { body, point, axis, rms, band })
+            Rig::Shaker(Shaker {
+                body,
+                point,
+                axis,
+                rms,
+                band,
+            })
         }
         (None, Some(h)) => {
             let left = tyre_idx("hydropuls.left", &h.left)?;
             let right = tyre_idx("hydropuls.right", &h.right)?;
             if left == right {
-                return Err(ctx.err("hydropuls.right", "left and right posts are under the same tyre"));
+                return Err(ctx.err(
+                    "hydropuls.right",
+                    "left and right posts are under the same tyre",
+                ));
             }
-            positive(ctx, "hydropuls.amplitude", h.amplitude, "post amplitude [m]")?;
+            positive(
+                ctx,
+                "hydropuls.amplitude",
+                h.amplitude,
+                "post amplitude [m]",
+            )?;
             if h.amplitude > 0.05 {
-                return Err(ctx.err("hydropuls.amplitude", "more than 50 mm: expected metres (1 mm = 0.001)"));
+                return Err(ctx.err(
+                    "hydropuls.amplitude",
+                    "more than 50 mm: expected metres (1 mm = 0.001)",
+                ));
             }
             positive(ctx, "hydropuls.start", h.start, "start frequency [Hz]")?;
             positive(ctx, "hydropuls.step", h.step, "frequency step [Hz]")?;
@@ -686,7 +991,13 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
                 return Err(ctx.err("hydropuls.stop", "stop frequency below start"));
             }
             if h.stop > nyquist {
-                return Err(ctx.err("hydropuls.stop", &format!("{} Hz is above the Nyquist frequency {} Hz", h.stop, nyquist)));
+                return Err(ctx.err(
+                    "hydropuls.stop",
+                    &format!(
+                        "{} Hz is above the Nyquist frequency {} Hz",
+                        h.stop, nyquist
+                    ),
+                ));
             }
             Rig::Hydropuls(Hydropuls {
                 left,
@@ -697,7 +1008,12 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
                 step_hz: h.step,
                 settle_s: nonneg(ctx, "hydropuls.settle_time", h.settle_time, "time [s]")?,
                 settle_cycles: nonneg(ctx, "hydropuls.settle_cycles", h.settle_cycles, "cycles")?,
-                measure_cycles: positive(ctx, "hydropuls.measure_cycles", h.measure_cycles, "cycles")?,
+                measure_cycles: positive(
+                    ctx,
+                    "hydropuls.measure_cycles",
+                    h.measure_cycles,
+                    "cycles",
+                )?,
                 measure_s: nonneg(ctx, "hydropuls.measure_time", h.measure_time, "time [s]")?,
             })
         }
@@ -713,28 +1029,60 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
         _ => "stuck",
     };
     let analysis = Analysis {
-        resolution_hz: positive(ctx, "analysis.resolution", a.and_then(|a| a.resolution).unwrap_or(0.05), "resolution [Hz]")?,
+        resolution_hz: positive(
+            ctx,
+            "analysis.resolution",
+            a.and_then(|a| a.resolution).unwrap_or(0.05),
+            "resolution [Hz]",
+        )?,
         averages: a.and_then(|a| a.averages).unwrap_or(8).max(1),
         overlap: a.and_then(|a| a.overlap).unwrap_or(0.5),
-        window: a.and_then(|a| a.window.clone()).unwrap_or_else(|| "hann".into()),
-        estimator: a.and_then(|a| a.estimator.clone()).unwrap_or_else(|| "H1".into()),
+        window: a
+            .and_then(|a| a.window.clone())
+            .unwrap_or_else(|| "hann".into()),
+        estimator: a
+            .and_then(|a| a.estimator.clone())
+            .unwrap_or_else(|| "H1".into()),
         band: a.and_then(|a| a.band).unwrap_or(band_default),
-        friction: a.and_then(|a| a.friction.clone()).unwrap_or_else(|| friction_default.into()),
+        friction: a
+            .and_then(|a| a.friction.clone())
+            .unwrap_or_else(|| friction_default.into()),
     };
     if !(0.0..0.95).contains(&analysis.overlap) {
-        return Err(ctx.err("analysis.overlap", "expected a fraction 0 <= overlap < 0.95"));
+        return Err(ctx.err(
+            "analysis.overlap",
+            "expected a fraction 0 <= overlap < 0.95",
+        ));
     }
     if !["hann", "hamming", "rectangular"].contains(&analysis.window.as_str()) {
-        return Err(ctx.err("analysis.window", &format!("expected \"hann\", \"hamming\" or \"rectangular\", found \"{}\"", analysis.window)));
+        return Err(ctx.err(
+            "analysis.window",
+            &format!(
+                "expected \"hann\", \"hamming\" or \"rectangular\", found \"{}\"",
+                analysis.window
+            ),
+        ));
     }
     if !["H1", "H2", "Hv"].contains(&analysis.estimator.as_str()) {
-        return Err(ctx.err("analysis.estimator", &format!("expected \"H1\", \"H2\" or \"Hv\", found \"{}\"", analysis.estimator)));
+        return Err(ctx.err(
+            "analysis.estimator",
+            &format!(
+                "expected \"H1\", \"H2\" or \"Hv\", found \"{}\"",
+                analysis.estimator
+            ),
+        ));
     }
     if !["stuck", "sliding"].contains(&analysis.friction.as_str()) {
         return Err(ctx.err("analysis.friction", "expected \"stuck\" or \"sliding\""));
     }
     if analysis.band[1] > nyquist {
-        return Err(ctx.err("analysis.band", &format!("upper edge {} Hz is above the Nyquist frequency {} Hz", analysis.band[1], nyquist)));
+        return Err(ctx.err(
+            "analysis.band",
+            &format!(
+                "upper edge {} Hz is above the Nyquist frequency {} Hz",
+                analysis.band[1], nyquist
+            ),
+        ));
     }
     let sc = raw.scenario.as_ref();
     let duration_s = match sc.and_then(|s| s.duration) {
@@ -742,11 +1090,23 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
         None => None,
     };
     Ok(Scenario {
-        name: sc.and_then(|s| s.name.clone()).unwrap_or_else(|| model.name.clone()),
+        name: sc
+            .and_then(|s| s.name.clone())
+            .unwrap_or_else(|| model.name.clone()),
         seed: sc.and_then(|s| s.seed).unwrap_or(1),
-        settle_s: nonneg(ctx, "scenario.settle", sc.and_then(|s| s.settle).unwrap_or(2.0), "settling time [s]")?,
+        settle_s: nonneg(
+            ctx,
+            "scenario.settle",
+            sc.and_then(|s| s.settle).unwrap_or(2.0),
+            "settling time [s]",
+        )?,
         duration_s,
-        magnification: positive(ctx, "scenario.magnification", sc.and_then(|s| s.magnification).unwrap_or(2000.0), "magnification")?,
+        magnification: positive(
+            ctx,
+            "scenario.magnification",
+            sc.and_then(|s| s.magnification).unwrap_or(2000.0),
+            "magnification",
+        )?,
         model,
         rig,
         analysis,

@@ -42,7 +42,12 @@ pub struct Series {
 
 impl Series {
     pub fn new(label: &str, frequency_hz: Vec<f64>, values: Vec<Complex64>) -> Self {
-        Series { label: label.to_string(), frequency_hz, values, coherence: None }
+        Series {
+            label: label.to_string(),
+            frequency_hz,
+            values,
+            coherence: None,
+        }
     }
     /// From an FRF channel; the label is the channel name.
     pub fn from_channel(ch: &FrfChannel) -> Self {
@@ -62,7 +67,10 @@ impl Series {
 
 /// All channels of a set, labelled `"{prefix}{channel name}"`.
 pub fn series_from_set(set: &FrfSet, prefix: &str) -> Vec<Series> {
-    set.channels.iter().map(|c| Series::from_channel(c).with_label(&format!("{prefix}{}", c.name))).collect()
+    set.channels
+        .iter()
+        .map(|c| Series::from_channel(c).with_label(&format!("{prefix}{}", c.name)))
+        .collect()
 }
 
 /// Plot options. `Default`: no title, FRF unit "", automatic frequency range, 1200×800 px,
@@ -82,7 +90,14 @@ pub struct PlotOptions {
 
 impl Default for PlotOptions {
     fn default() -> Self {
-        PlotOptions { title: String::new(), unit: String::new(), f_range_hz: None, width: 1200, height: 800, mag_decades: 5.0 }
+        PlotOptions {
+            title: String::new(),
+            unit: String::new(),
+            f_range_hz: None,
+            width: 1200,
+            height: 800,
+            mag_decades: 5.0,
+        }
     }
 }
 
@@ -106,15 +121,27 @@ fn fmt_num(v: f64) -> String {
 }
 
 fn unit_suffix(u: &str) -> String {
-    if u.is_empty() { String::new() } else { format!(" [{u}]") }
+    if u.is_empty() {
+        String::new()
+    } else {
+        format!(" [{u}]")
+    }
 }
 
 fn f_range(series: &[Series], opts: &PlotOptions) -> Result<(f64, f64)> {
     if let Some(r) = opts.f_range_hz {
         return Ok(r);
     }
-    let lo = series.iter().flat_map(|s| s.frequency_hz.iter()).cloned().fold(f64::INFINITY, f64::min);
-    let hi = series.iter().flat_map(|s| s.frequency_hz.iter()).cloned().fold(f64::NEG_INFINITY, f64::max);
+    let lo = series
+        .iter()
+        .flat_map(|s| s.frequency_hz.iter())
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
+    let hi = series
+        .iter()
+        .flat_map(|s| s.frequency_hz.iter())
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max);
     if !(lo.is_finite() && hi.is_finite()) || hi <= lo {
         return Err(PlotError("no data to plot".into()));
     }
@@ -122,7 +149,11 @@ fn f_range(series: &[Series], opts: &PlotOptions) -> Result<(f64, f64)> {
 }
 
 fn in_range<'a>(s: &'a Series, (lo, hi): (f64, f64)) -> impl Iterator<Item = (usize, f64)> + 'a {
-    s.frequency_hz.iter().cloned().enumerate().filter(move |&(_, f)| f >= lo && f <= hi)
+    s.frequency_hz
+        .iter()
+        .cloned()
+        .enumerate()
+        .filter(move |&(_, f)| f >= lo && f <= hi)
 }
 
 fn color(i: usize) -> RGBColor {
@@ -155,10 +186,16 @@ fn render(path: &Path, series: &[Series], opts: &PlotOptions, kind: Kind) -> Res
     }
     for s in series {
         if s.frequency_hz.len() != s.values.len() {
-            return Err(PlotError(format!("series {}: frequency and value lengths differ", s.label)));
+            return Err(PlotError(format!(
+                "series {}: frequency and value lengths differ",
+                s.label
+            )));
         }
     }
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
     let size = (opts.width, opts.height);
     match ext.as_deref() {
         Some("svg") => {
@@ -169,11 +206,19 @@ fn render(path: &Path, series: &[Series], opts: &PlotOptions, kind: Kind) -> Res
             let root = BitMapBackend::new(path, size).into_drawing_area();
             draw(root, series, opts, kind)
         }
-        _ => Err(PlotError(format!("unsupported file extension of {} (use .svg or .png)", path.display()))),
+        _ => Err(PlotError(format!(
+            "unsupported file extension of {} (use .svg or .png)",
+            path.display()
+        ))),
     }
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, series: &[Series], opts: &PlotOptions, kind: Kind) -> Result<()>
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    series: &[Series],
+    opts: &PlotOptions,
+    kind: Kind,
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -200,7 +245,9 @@ where
     Ok(())
 }
 
-fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(chart: &mut ChartContext<'a, DB, CT>) -> Result<()>
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -225,13 +272,20 @@ fn magnitude_panel<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let mags: Vec<f64> = series.iter().flat_map(|s| in_range(s, fr).map(move |(i, _)| s.values[i].norm())).collect();
+    let mags: Vec<f64> = series
+        .iter()
+        .flat_map(|s| in_range(s, fr).map(move |(i, _)| s.values[i].norm()))
+        .collect();
     let max = mags.iter().cloned().fold(0.0, f64::max);
     if !(max > 0.0) {
         return Err(PlotError("all magnitudes are zero".into()));
     }
     let floor = max * 10f64.powf(-opts.mag_decades);
-    let min = mags.into_iter().filter(|m| *m > 0.0).fold(f64::INFINITY, f64::min).max(floor);
+    let min = mags
+        .into_iter()
+        .filter(|m| *m > 0.0)
+        .fold(f64::INFINITY, f64::min)
+        .max(floor);
     let mut chart = ChartBuilder::on(area)
         .margin(12)
         .x_label_area_size(if with_x_label { 50 } else { 30 })
@@ -239,7 +293,9 @@ where
         .build_cartesian_2d(fr.0..fr.1, (min * 0.8..max * 1.25).log_scale())
         .map_err(perr)?;
     let mut mesh = chart.configure_mesh();
-    mesh.y_desc(format!("|H|{unit}")).y_label_formatter(&|v| fmt_num(*v)).label_style(("sans-serif", 16));
+    mesh.y_desc(format!("|H|{unit}"))
+        .y_label_formatter(&|v| fmt_num(*v))
+        .label_style(("sans-serif", 16));
     if with_x_label {
         mesh.x_desc("frequency [Hz]");
     }
@@ -247,7 +303,10 @@ where
     for (k, s) in series.iter().enumerate() {
         let c = color(k);
         chart
-            .draw_series(LineSeries::new(in_range(s, fr).map(|(i, f)| (f, s.values[i].norm().max(min * 0.8))), c.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                in_range(s, fr).map(|(i, f)| (f, s.values[i].norm().max(min * 0.8))),
+                c.stroke_width(2),
+            ))
             .map_err(perr)?
             .label(s.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
@@ -255,7 +314,11 @@ where
     legend(&mut chart)
 }
 
-fn phase_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, series: &[Series], fr: (f64, f64)) -> Result<()>
+fn phase_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    series: &[Series],
+    fr: (f64, f64),
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -291,7 +354,9 @@ where
         }
         segments.push(seg);
         for sg in segments {
-            chart.draw_series(LineSeries::new(sg, c.stroke_width(2))).map_err(perr)?;
+            chart
+                .draw_series(LineSeries::new(sg, c.stroke_width(2)))
+                .map_err(perr)?;
         }
     }
     Ok(())
@@ -307,7 +372,10 @@ fn linear_panel<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let vals: Vec<f64> = series.iter().flat_map(|s| in_range(s, fr).map(move |(i, _)| part(&s.values[i]))).collect();
+    let vals: Vec<f64> = series
+        .iter()
+        .flat_map(|s| in_range(s, fr).map(move |(i, _)| part(&s.values[i])))
+        .collect();
     let lo = vals.iter().cloned().fold(0.0, f64::min);
     let hi = vals.iter().cloned().fold(0.0, f64::max);
     let pad = 0.05 * (hi - lo).max(1e-300);
@@ -325,11 +393,19 @@ where
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(perr)?;
-    chart.draw_series(LineSeries::new(vec![(fr.0, 0.0), (fr.1, 0.0)], BLACK.mix(0.5))).map_err(perr)?;
+    chart
+        .draw_series(LineSeries::new(
+            vec![(fr.0, 0.0), (fr.1, 0.0)],
+            BLACK.mix(0.5),
+        ))
+        .map_err(perr)?;
     for (k, s) in series.iter().enumerate() {
         let c = color(k);
         chart
-            .draw_series(LineSeries::new(in_range(s, fr).map(|(i, f)| (f, part(&s.values[i]))), c.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                in_range(s, fr).map(|(i, f)| (f, part(&s.values[i]))),
+                c.stroke_width(2),
+            ))
             .map_err(perr)?
             .label(s.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
@@ -337,7 +413,11 @@ where
     legend(&mut chart)
 }
 
-fn coherence_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, series: &[Series], fr: (f64, f64)) -> Result<()>
+fn coherence_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    series: &[Series],
+    fr: (f64, f64),
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -361,7 +441,10 @@ where
         let Some(coh) = &s.coherence else { continue };
         let c = color(k);
         chart
-            .draw_series(LineSeries::new(in_range(s, fr).map(|(i, f)| (f, coh[i])), c.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                in_range(s, fr).map(|(i, f)| (f, coh[i])),
+                c.stroke_width(2),
+            ))
             .map_err(perr)?
             .label(s.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));

@@ -6,7 +6,14 @@ use std::f64::consts::PI;
 use std::time::Instant;
 
 fn main() {
-    let modes = [(12.0, 0.05), (18.0, 0.03), (30.0, 0.003), (31.5, 0.003), (55.0, 0.01), (80.0, 0.02)];
+    let modes = [
+        (12.0, 0.05),
+        (18.0, 0.03),
+        (30.0, 0.003),
+        (31.5, 0.003),
+        (55.0, 0.01),
+        (80.0, 0.02),
+    ];
     let nch = 14;
     let f: Vec<f64> = (20..=400).map(|i| i as f64 * 0.25).collect();
     let frfs: Vec<Vec<Complex64>> = (0..nch)
@@ -28,9 +35,26 @@ fn main() {
         .collect();
     let refs: Vec<&[Complex64]> = frfs.iter().map(|v| v.as_slice()).collect();
     let t = Instant::now();
-    let fit = fit_modes(&f, &refs, &ModalFitOptions { f_lo_hz: 5.0, f_hi_hz: 100.0, n_modes: Some(6), ..Default::default() }).unwrap();
-    println!("fit_modes, {nch} channels x {} lines, orders 4..=32: {:.0} ms", f.len(), t.elapsed().as_secs_f64() * 1e3);
+    let fit = fit_modes(
+        &f,
+        &refs,
+        &ModalFitOptions {
+            f_lo_hz: 5.0,
+            f_hi_hz: 100.0,
+            n_modes: Some(6),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    println!(
+        "fit_modes, {nch} channels x {} lines, orders 4..=32: {:.0} ms",
+        f.len(),
+        t.elapsed().as_secs_f64() * 1e3
+    );
     for m in &fit {
-        println!("  f {:.4} Hz  zeta {:.5}  stable in {} orders", m.frequency_hz, m.damping_ratio, m.stable_orders);
+        println!(
+            "  f {:.4} Hz  zeta {:.5}  stable in {} orders",
+            m.frequency_hz, m.damping_ratio, m.stable_orders
+        );
     }
 }

@@ -22,7 +22,12 @@ pub struct NoiseOptions {
 
 impl Default for NoiseOptions {
     fn default() -> Self {
-        NoiseOptions { f_lo_hz: 0.0, f_hi_hz: 100.0, rms: 1.0, seed: 0 }
+        NoiseOptions {
+            f_lo_hz: 0.0,
+            f_hi_hz: 100.0,
+            rms: 1.0,
+            seed: 0,
+        }
     }
 }
 
@@ -51,15 +56,22 @@ pub fn band_limited_noise(n: usize, fs: f64, opts: &NoiseOptions) -> Result<Vec<
         let im: f64 = StandardNormal.sample(&mut rng);
         let nyq = n % 2 == 0 && k == n / 2;
         if k > 0 && f >= opts.f_lo_hz && f <= opts.f_hi_hz {
-            *s = if nyq { Complex64::new(re, 0.0) } else { Complex64::new(re, im) };
+            *s = if nyq {
+                Complex64::new(re, 0.0)
+            } else {
+                Complex64::new(re, im)
+            };
             any = true;
         }
     }
     if !any {
-        return Err(Error::Invalid("no DFT bin inside the band; use more samples".into()));
+        return Err(Error::Invalid(
+            "no DFT bin inside the band; use more samples".into(),
+        ));
     }
     let mut out = ifft.make_output_vec();
-    ifft.process(&mut spec, &mut out).map_err(|e| Error::Numerical(e.to_string()))?;
+    ifft.process(&mut spec, &mut out)
+        .map_err(|e| Error::Numerical(e.to_string()))?;
     let rms = (out.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
     let g = opts.rms / rms;
     out.iter_mut().for_each(|v| *v *= g);
@@ -113,7 +125,13 @@ impl NoiseStream {
         let m = (taps - 1) as f64 / 2.0;
         let lo = opts.f_lo_hz / fs;
         let hi = opts.f_hi_hz / fs;
-        let sinc = |x: f64| if x == 0.0 { 1.0 } else { (PI * x).sin() / (PI * x) };
+        let sinc = |x: f64| {
+            if x == 0.0 {
+                1.0
+            } else {
+                (PI * x).sin() / (PI * x)
+            }
+        };
         let mut h: Vec<f64> = (0..taps)
             .map(|i| {
                 let t = i as f64 - m;
@@ -127,7 +145,12 @@ impl NoiseStream {
         h.iter_mut().for_each(|v| *v *= opts.rms / gain);
         let mut rng = StdRng::seed_from_u64(opts.seed);
         let hist: Vec<f64> = (0..taps).map(|_| StandardNormal.sample(&mut rng)).collect();
-        Ok(NoiseStream { rng, h, hist, pos: 0 })
+        Ok(NoiseStream {
+            rng,
+            h,
+            hist,
+            pos: 0,
+        })
     }
     /// Next sample.
     pub fn next_sample(&mut self) -> f64 {
@@ -222,7 +245,9 @@ impl SteppedSineSchedule {
             return vec![self.start_hz];
         }
         let n = ((self.stop_hz - self.start_hz) / self.step_hz + 1e-9).floor() as usize + 1;
-        (0..n).map(|i| self.start_hz + i as f64 * self.step_hz).collect()
+        (0..n)
+            .map(|i| self.start_hz + i as f64 * self.step_hz)
+            .collect()
     }
     /// All steps with their timing.
     pub fn steps(&self) -> Vec<SineStep> {
@@ -237,7 +262,14 @@ impl SteppedSineSchedule {
                 let measure_start_s = start_s + sc as f64 / f;
                 let measure_end_s = measure_start_s + mc as f64 / f;
                 t = measure_end_s;
-                SineStep { index, frequency_hz: f, start_s, measure_start_s, measure_end_s, measure_cycles: mc }
+                SineStep {
+                    index,
+                    frequency_hz: f,
+                    start_s,
+                    measure_start_s,
+                    measure_end_s,
+                    measure_cycles: mc,
+                }
             })
             .collect()
     }
@@ -250,13 +282,17 @@ impl SteppedSineSchedule {
         if steps.is_empty() || t < 0.0 {
             return None;
         }
-        let i = steps.partition_point(|s| s.measure_end_s <= t).min(steps.len() - 1);
+        let i = steps
+            .partition_point(|s| s.measure_end_s <= t)
+            .min(steps.len() - 1);
         Some(&steps[i])
     }
     /// Value `amplitude·sin(2πf(t − step.start))` at time t (0 before the start / after the end).
     pub fn value_at(steps: &[SineStep], amplitude: f64, t: f64) -> f64 {
         match Self::step_at(steps, t) {
-            Some(s) if t <= s.measure_end_s => amplitude * (2.0 * PI * s.frequency_hz * (t - s.start_s)).sin(),
+            Some(s) if t <= s.measure_end_s => {
+                amplitude * (2.0 * PI * s.frequency_hz * (t - s.start_s)).sin()
+            }
             _ => 0.0,
         }
     }
@@ -264,7 +300,9 @@ impl SteppedSineSchedule {
     pub fn generate(&self, fs: f64, amplitude: f64) -> Vec<f64> {
         let steps = self.steps();
         let n = (self.duration_s() * fs).ceil() as usize;
-        (0..n).map(|i| Self::value_at(&steps, amplitude, i as f64 / fs)).collect()
+        (0..n)
+            .map(|i| Self::value_at(&steps, amplitude, i as f64 / fs))
+            .collect()
     }
 }
 
@@ -279,7 +317,14 @@ pub enum SweepKind {
 
 /// Swept sine `amplitude·sin(φ(t))` of duration `t_s` from `f0` to `f1`, n = round(t_s·fs)
 /// samples (same phase law as `scipy.signal.chirp(..., phi=-90)`: starts at phase 0).
-pub fn swept_sine(f0: f64, f1: f64, t_s: f64, fs: f64, amplitude: f64, kind: SweepKind) -> Result<Vec<f64>> {
+pub fn swept_sine(
+    f0: f64,
+    f1: f64,
+    t_s: f64,
+    fs: f64,
+    amplitude: f64,
+    kind: SweepKind,
+) -> Result<Vec<f64>> {
     if !(f0 > 0.0 && f1 > 0.0 && t_s > 0.0 && fs > 0.0) {
         return Err(Error::Invalid("f0, f1, duration and fs must be > 0".into()));
     }

@@ -18,7 +18,10 @@ pub fn read_frf_json(path: impl AsRef<Path>) -> Result<FrfSet> {
     let set: FrfSet = serde_json::from_reader(f)?;
     for c in &set.channels {
         if c.re.len() != c.frequency_hz.len() || c.im.len() != c.frequency_hz.len() {
-            return Err(Error::Invalid(format!("channel {}: re/im/frequency_hz lengths differ", c.name)));
+            return Err(Error::Invalid(format!(
+                "channel {}: re/im/frequency_hz lengths differ",
+                c.name
+            )));
         }
     }
     Ok(set)
@@ -35,7 +38,10 @@ pub fn frf_csv_string(set: &FrfSet) -> Result<String> {
     };
     for c in &set.channels {
         if c.frequency_hz != first.frequency_hz {
-            return Err(Error::Invalid(format!("channel {} has a different frequency axis", c.name)));
+            return Err(Error::Invalid(format!(
+                "channel {} has a different frequency axis",
+                c.name
+            )));
         }
         let n = &c.name;
         write!(s, ",{n}_re,{n}_im,{n}_mag,{n}_phase_deg,{n}_coh").unwrap();
@@ -45,7 +51,13 @@ pub fn frf_csv_string(set: &FrfSet) -> Result<String> {
         write!(s, "{f}").unwrap();
         for c in &set.channels {
             let (re, im) = (c.re[i], c.im[i]);
-            write!(s, ",{re:e},{im:e},{:e},{:.4}", re.hypot(im), im.atan2(re).to_degrees()).unwrap();
+            write!(
+                s,
+                ",{re:e},{im:e},{:e},{:.4}",
+                re.hypot(im),
+                im.atan2(re).to_degrees()
+            )
+            .unwrap();
             match &c.coherence {
                 Some(v) => write!(s, ",{:.6}", v[i]).unwrap(),
                 None => s.push(','),
@@ -111,7 +123,10 @@ impl ResonanceTable {
         let mut peaks = Vec::new();
         for c in &set.channels {
             for p in find_peaks(&c.frequency_hz, &c.values(), opts) {
-                peaks.push(ResonanceRow { channel: c.name.clone(), peak: p });
+                peaks.push(ResonanceRow {
+                    channel: c.name.clone(),
+                    peak: p,
+                });
             }
         }
         let names: Vec<String> = set.channels.iter().map(|c| c.name.clone()).collect();
@@ -154,8 +169,22 @@ impl ResonanceTable {
                 -1 => "−",
                 _ => "0",
             };
-            let z = p.zeta_half_power.map(|z| format!("{z:.4}")).unwrap_or_else(|| "–".into());
-            writeln!(s, "| {} | {} | {:.3} | {} | {:.1} | {} | {} |", r.channel, kind, p.frequency_hz, sig(p.magnitude), p.phase_deg, sign, z).unwrap();
+            let z = p
+                .zeta_half_power
+                .map(|z| format!("{z:.4}"))
+                .unwrap_or_else(|| "–".into());
+            writeln!(
+                s,
+                "| {} | {} | {:.3} | {} | {:.1} | {} | {} |",
+                r.channel,
+                kind,
+                p.frequency_hz,
+                sig(p.magnitude),
+                p.phase_deg,
+                sign,
+                z
+            )
+            .unwrap();
         }
         if !self.modes.is_empty() {
             s.push_str("\n## Fitted modes\n\n| mode | f [Hz] | zeta | shape (abs ∠deg per channel) |\n|---|---|---|---|\n");
@@ -164,9 +193,19 @@ impl ResonanceTable {
                     .channels
                     .iter()
                     .zip(m.shape_re.iter().zip(&m.shape_im))
-                    .map(|(n, (r, im))| format!("{n}: {:.3} ∠{:.0}", r.hypot(*im), im.atan2(*r).to_degrees()))
+                    .map(|(n, (r, im))| {
+                        format!("{n}: {:.3} ∠{:.0}", r.hypot(*im), im.atan2(*r).to_degrees())
+                    })
                     .collect();
-                writeln!(s, "| {} | {:.3} | {:.5} | {} |", i + 1, m.frequency_hz, m.damping_ratio, shape.join("; ")).unwrap();
+                writeln!(
+                    s,
+                    "| {} | {:.3} | {:.5} | {} |",
+                    i + 1,
+                    m.frequency_hz,
+                    m.damping_ratio,
+                    shape.join("; ")
+                )
+                .unwrap();
             }
         }
         s

@@ -21,19 +21,24 @@ pub mod stepped;
 pub use rustfft::num_complex::Complex64;
 
 pub use excitation::{
-    band_limited_noise, swept_sine, NoiseOptions, NoiseStream, SineStep, SteppedSineSchedule,
-    SweepKind, Duration,
+    band_limited_noise, swept_sine, Duration, NoiseOptions, NoiseStream, SineStep,
+    SteppedSineSchedule, SweepKind,
 };
-pub use io::{frf_csv_string, read_frf_json, write_frf_csv, write_frf_json, ModeRow, ResonanceRow, ResonanceTable};
+pub use io::{
+    frf_csv_string, read_frf_json, write_frf_csv, write_frf_json, ModeRow, ResonanceRow,
+    ResonanceTable,
+};
 pub use modal::{
-    find_peaks, fit_modes, half_power_damping, stabilisation_diagram, StabilisationDiagram, mac, mac_matrix, FrfKind, ModalFitOptions, Mode, Peak, PeakKind,
-    PeakOptions,
+    find_peaks, fit_modes, half_power_damping, mac, mac_matrix, stabilisation_diagram, FrfKind,
+    ModalFitOptions, Mode, Peak, PeakKind, PeakOptions, StabilisationDiagram,
 };
 pub use spectral::{
     cross_spectra, nperseg_for_resolution, welch_frf, CrossSpectra, Detrend, Estimator,
     SegmentRule, WelchOptions, Window,
 };
-pub use stepped::{sine_fit, stepped_sine_frf, SineFit, SteppedSineOptions, SteppedSineResult, StepQuality};
+pub use stepped::{
+    sine_fit, stepped_sine_frf, SineFit, StepQuality, SteppedSineOptions, SteppedSineResult,
+};
 
 /// Errors of this crate.
 #[derive(Debug, thiserror::Error)]
@@ -86,7 +91,11 @@ pub struct FrfSet {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input_unit: Option<String>,
     /// One-sided input auto-spectral density Gxx (unit²/Hz), on the frequencies of the channels.
-    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "de_opt_f64s")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_opt_f64s"
+    )]
     pub gxx: Option<Vec<f64>>,
 }
 
@@ -97,7 +106,9 @@ fn de_f64s<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Vec<f6
     Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
 }
 
-fn de_opt_f64s<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Option<Vec<f64>>, D::Error> {
+fn de_opt_f64s<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Option<Vec<f64>>, D::Error> {
     let v: Option<Vec<Option<f64>>> = serde::Deserialize::deserialize(d)?;
     Ok(v.map(|v| v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect()))
 }
@@ -119,7 +130,11 @@ pub struct FrfChannel {
     #[serde(default, deserialize_with = "de_opt_f64s")]
     pub coherence: Option<Vec<f64>>,
     /// One-sided output auto-spectral density Gyy (Welch only).
-    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "de_opt_f64s")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_opt_f64s"
+    )]
     pub gyy: Option<Vec<f64>>,
 }
 
@@ -138,15 +153,27 @@ impl FrfChannel {
     }
     /// Complex FRF values.
     pub fn values(&self) -> Vec<Complex64> {
-        self.re.iter().zip(&self.im).map(|(&r, &i)| Complex64::new(r, i)).collect()
+        self.re
+            .iter()
+            .zip(&self.im)
+            .map(|(&r, &i)| Complex64::new(r, i))
+            .collect()
     }
     /// |H|.
     pub fn magnitude(&self) -> Vec<f64> {
-        self.re.iter().zip(&self.im).map(|(r, i)| r.hypot(*i)).collect()
+        self.re
+            .iter()
+            .zip(&self.im)
+            .map(|(r, i)| r.hypot(*i))
+            .collect()
     }
     /// Phase in degrees, (−180, 180].
     pub fn phase_deg(&self) -> Vec<f64> {
-        self.re.iter().zip(&self.im).map(|(r, i)| i.atan2(*r).to_degrees()).collect()
+        self.re
+            .iter()
+            .zip(&self.im)
+            .map(|(r, i)| i.atan2(*r).to_degrees())
+            .collect()
     }
 }
 

@@ -29,7 +29,11 @@ pub struct PeakOptions {
 
 impl Default for PeakOptions {
     fn default() -> Self {
-        PeakOptions { band_hz: None, min_relative: 0.02, neighbourhood_hz: 0.5 }
+        PeakOptions {
+            band_hz: None,
+            min_relative: 0.02,
+            neighbourhood_hz: 0.5,
+        }
     }
 }
 
@@ -63,7 +67,11 @@ fn parabolic(f: &[f64], v: &[f64], k: usize) -> (f64, f64) {
         return (f[k], b);
     }
     let d = (0.5 * (a - c) / den).clamp(-0.5, 0.5);
-    let df = if d >= 0.0 { f[k + 1] - f[k] } else { f[k] - f[k - 1] };
+    let df = if d >= 0.0 {
+        f[k + 1] - f[k]
+    } else {
+        f[k] - f[k - 1]
+    };
     (f[k] + d * df, b - 0.25 * (a - c) * d)
 }
 
@@ -105,7 +113,9 @@ pub fn half_power_damping(f: &[f64], m: &[f64], k: usize, peak: f64, fp: f64) ->
 pub fn find_peaks(frequency_hz: &[f64], h: &[Complex64], opts: &PeakOptions) -> Vec<Peak> {
     let n = frequency_hz.len().min(h.len());
     let (lo, hi) = opts.band_hz.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-    let idx: Vec<usize> = (0..n).filter(|&i| frequency_hz[i] >= lo && frequency_hz[i] <= hi).collect();
+    let idx: Vec<usize> = (0..n)
+        .filter(|&i| frequency_hz[i] >= lo && frequency_hz[i] <= hi)
+        .collect();
     if idx.len() < 3 {
         return Vec::new();
     }
@@ -118,26 +128,44 @@ pub fn find_peaks(frequency_hz: &[f64], h: &[Complex64], opts: &PeakOptions) -> 
     for (kind, v) in [(PeakKind::Magnitude, &mag), (PeakKind::Imaginary, &aim)] {
         let vmax = v.iter().cloned().fold(0.0, f64::max);
         for k in 1..v.len() - 1 {
-            if !(v[k] >= v[k - 1] && v[k] > v[k + 1]) || v[k] < opts.min_relative * vmax || v[k] <= 0.0 {
+            if !(v[k] >= v[k - 1] && v[k] > v[k + 1])
+                || v[k] < opts.min_relative * vmax
+                || v[k] <= 0.0
+            {
                 continue;
             }
             let fk = f[k];
-            let left = (0..k).rev().take_while(|&j| fk - f[j] <= opts.neighbourhood_hz).any(|j| v[j] > v[k]);
-            let right = (k + 1..v.len()).take_while(|&j| f[j] - fk <= opts.neighbourhood_hz).any(|j| v[j] > v[k]);
+            let left = (0..k)
+                .rev()
+                .take_while(|&j| fk - f[j] <= opts.neighbourhood_hz)
+                .any(|j| v[j] > v[k]);
+            let right = (k + 1..v.len())
+                .take_while(|&j| f[j] - fk <= opts.neighbourhood_hz)
+                .any(|j| v[j] > v[k]);
             let dominated = left || right;
             if dominated {
                 continue;
             }
             let (fp, vp) = parabolic(f, v, k);
             let c = hh[k];
-            let zeta = if kind == PeakKind::Magnitude { half_power_damping(f, v, k, vp, fp) } else { None };
+            let zeta = if kind == PeakKind::Magnitude {
+                half_power_damping(f, v, k, vp, fp)
+            } else {
+                None
+            };
             out.push(Peak {
                 kind,
                 frequency_hz: fp,
                 magnitude: c.norm(),
                 phase_deg: c.im.atan2(c.re).to_degrees(),
                 im: c.im,
-                im_sign: if c.im > 0.0 { 1 } else if c.im < 0.0 { -1 } else { 0 },
+                im_sign: if c.im > 0.0 {
+                    1
+                } else if c.im < 0.0 {
+                    -1
+                } else {
+                    0
+                },
                 zeta_half_power: zeta,
             });
         }
@@ -229,12 +257,22 @@ pub struct Mode {
 impl Mode {
     /// Complex residues per channel.
     pub fn residues(&self) -> Vec<Complex64> {
-        self.residue_re.iter().zip(&self.residue_im).map(|(&r, &i)| Complex64::new(r, i)).collect()
+        self.residue_re
+            .iter()
+            .zip(&self.residue_im)
+            .map(|(&r, &i)| Complex64::new(r, i))
+            .collect()
     }
     /// Mode shape: residues rotated and scaled so that the largest component is real, +1.
     pub fn shape(&self) -> Vec<Complex64> {
         let r = self.residues();
-        let big = r.iter().cloned().fold(Complex64::new(0.0, 0.0), |a, b| if b.norm() > a.norm() { b } else { a });
+        let big = r.iter().cloned().fold(Complex64::new(0.0, 0.0), |a, b| {
+            if b.norm() > a.norm() {
+                b
+            } else {
+                a
+            }
+        });
         if big.norm() == 0.0 {
             return r;
         }
@@ -273,7 +311,9 @@ fn lscf_poles(w: &[f64], h: &[Vec<Complex64>], order: usize, ts: f64) -> Result<
             }
         }
         let r = k.qr().r();
-        stack.view_mut((oi * nb, 0), (nb, nb)).copy_from(&r.view((nb, nb), (nb, nb)));
+        stack
+            .view_mut((oi * nb, 0), (nb, nb))
+            .copy_from(&r.view((nb, nb), (nb, nb)));
     }
     let a = stack.columns(0, m).into_owned();
     let b = -stack.column(m).into_owned();
@@ -290,7 +330,11 @@ fn lscf_poles(w: &[f64], h: &[Vec<Complex64>], order: usize, ts: f64) -> Result<
         c[(i, i - 1)] = 1.0;
     }
     let roots = c.complex_eigenvalues();
-    Ok(roots.iter().filter(|z| z.norm() > 0.0).map(|z| z.ln() / ts).collect())
+    Ok(roots
+        .iter()
+        .filter(|z| z.norm() > 0.0)
+        .map(|z| z.ln() / ts)
+        .collect())
 }
 
 /// Least-squares frequency-domain residues for fixed poles (LSFD), per channel.
@@ -326,8 +370,17 @@ fn lsfd(w: &[f64], h: &[Complex64], poles: &[Complex64], p: i32) -> Result<Vec<C
         a.column_mut(j).iter_mut().for_each(|v| *v /= sj);
     }
     let svd = a.svd(true, true);
-    let sol = svd.solve(&b, 1e-12).map_err(|e| Error::Numerical(e.to_string()))?;
-    Ok((0..nm).map(|r| Complex64::new(sol[2 * r] / scales[2 * r], sol[2 * r + 1] / scales[2 * r + 1])).collect())
+    let sol = svd
+        .solve(&b, 1e-12)
+        .map_err(|e| Error::Numerical(e.to_string()))?;
+    Ok((0..nm)
+        .map(|r| {
+            Complex64::new(
+                sol[2 * r] / scales[2 * r],
+                sol[2 * r + 1] / scales[2 * r + 1],
+            )
+        })
+        .collect())
 }
 
 /// Fit modes (frequency, damping, residues/mode shape) to a set of FRFs sharing one reference,
@@ -341,7 +394,11 @@ fn lsfd(w: &[f64], h: &[Complex64], poles: &[Complex64], p: i32) -> Result<Vec<C
 /// order is kept (the `n_modes` clusters stable in most orders, or all clusters stable in
 /// ≥ `min_stable` orders). Residues then come from an LSFD least-squares fit with the model of
 /// [`FrfKind`] including real upper/lower residual terms.
-pub fn fit_modes(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<Vec<Mode>> {
+pub fn fit_modes(
+    frequency_hz: &[f64],
+    frfs: &[&[Complex64]],
+    opts: &ModalFitOptions,
+) -> Result<Vec<Mode>> {
     let (idx, w, diagram) = stabilisation(frequency_hz, frfs, opts)?;
     let mut prev: &[(f64, f64, Complex64)] = &[];
     // stable poles: (f, zeta, pole, order)
@@ -349,7 +406,8 @@ pub fn fit_modes(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOpt
     for (o, cur) in &diagram {
         for &(f, z, l) in cur {
             let ok = prev.iter().any(|&(fp, zp, _)| {
-                (f - fp).abs() <= opts.freq_tolerance * f && (z - zp).abs() <= opts.damping_tolerance * z
+                (f - fp).abs() <= opts.freq_tolerance * f
+                    && (z - zp).abs() <= opts.damping_tolerance * z
             });
             if ok {
                 stable.push((f, z, l, *o));
@@ -362,23 +420,38 @@ pub fn fit_modes(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOpt
 
 /// Stabilisation diagram: for each LSCF order scanned by [`fit_modes`], the physical poles as
 /// (frequency Hz, damping ratio, λ).
-pub fn stabilisation_diagram(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<StabilisationDiagram> {
+pub fn stabilisation_diagram(
+    frequency_hz: &[f64],
+    frfs: &[&[Complex64]],
+    opts: &ModalFitOptions,
+) -> Result<StabilisationDiagram> {
     Ok(stabilisation(frequency_hz, frfs, opts)?.2)
 }
 
 /// Per model order: the physical poles (frequency Hz, damping ratio, λ rad/s).
 pub type StabilisationDiagram = Vec<(usize, Vec<(f64, f64, Complex64)>)>;
 
-fn stabilisation(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOptions) -> Result<(Vec<usize>, Vec<f64>, StabilisationDiagram)> {
+fn stabilisation(
+    frequency_hz: &[f64],
+    frfs: &[&[Complex64]],
+    opts: &ModalFitOptions,
+) -> Result<(Vec<usize>, Vec<f64>, StabilisationDiagram)> {
     if frfs.is_empty() {
         return Err(Error::Invalid("no FRFs".into()));
     }
     let idx: Vec<usize> = (0..frequency_hz.len())
-        .filter(|&i| frequency_hz[i] >= opts.f_lo_hz && frequency_hz[i] <= opts.f_hi_hz && frequency_hz[i] > 0.0)
+        .filter(|&i| {
+            frequency_hz[i] >= opts.f_lo_hz
+                && frequency_hz[i] <= opts.f_hi_hz
+                && frequency_hz[i] > 0.0
+        })
         .collect();
     let w: Vec<f64> = idx.iter().map(|&i| 2.0 * PI * frequency_hz[i]).collect();
     if w.len() < opts.max_order + 2 {
-        return Err(Error::TooShort(format!("{} lines in band, need more than max_order + 2", w.len())));
+        return Err(Error::TooShort(format!(
+            "{} lines in band, need more than max_order + 2",
+            w.len()
+        )));
     }
     let h: Vec<Vec<Complex64>> = frfs
         .iter()
@@ -398,12 +471,16 @@ fn stabilisation(frequency_hz: &[f64], frfs: &[&[Complex64]], opts: &ModalFitOpt
                 let wn = l.norm();
                 (wn / (2.0 * PI), -l.re / wn, l)
             })
-            .filter(|&(f, z, _)| z > 0.0 && z <= opts.max_damping && f >= opts.f_lo_hz && f <= opts.f_hi_hz)
+            .filter(|&(f, z, _)| {
+                z > 0.0 && z <= opts.max_damping && f >= opts.f_lo_hz && f <= opts.f_hi_hz
+            })
             .collect();
         v.sort_by(|a, b| a.0.total_cmp(&b.0));
         v
     };
-    let mut orders: Vec<usize> = (opts.min_order.max(2)..=opts.max_order).filter(|o| o % 2 == 0).collect();
+    let mut orders: Vec<usize> = (opts.min_order.max(2)..=opts.max_order)
+        .filter(|o| o % 2 == 0)
+        .collect();
     if orders.is_empty() {
         orders.push(opts.max_order.max(2));
     }
@@ -511,5 +588,7 @@ pub fn mac(a: &[Complex64], b: &[Complex64]) -> f64 {
 
 /// MAC matrix: entry [i][j] = mac(a[i], b[j]).
 pub fn mac_matrix(a: &[Vec<Complex64>], b: &[Vec<Complex64>]) -> Vec<Vec<f64>> {
-    a.iter().map(|x| b.iter().map(|y| mac(x, y)).collect()).collect()
+    a.iter()
+        .map(|x| b.iter().map(|y| mac(x, y)).collect())
+        .collect()
 }

@@ -163,11 +163,19 @@ pub struct CrossSpectra {
 impl CrossSpectra {
     /// H1 = Gxy/Gxx for output `o`.
     pub fn h1(&self, o: usize) -> Vec<Complex64> {
-        self.gxy[o].iter().zip(&self.gxx).map(|(g, x)| g / x).collect()
+        self.gxy[o]
+            .iter()
+            .zip(&self.gxx)
+            .map(|(g, x)| g / x)
+            .collect()
     }
     /// H2 = Gyy/Gyx for output `o` (Gyx = conj(Gxy)).
     pub fn h2(&self, o: usize) -> Vec<Complex64> {
-        self.gxy[o].iter().zip(&self.gyy[o]).map(|(g, y)| *y / g.conj()).collect()
+        self.gxy[o]
+            .iter()
+            .zip(&self.gyy[o])
+            .map(|(g, y)| *y / g.conj())
+            .collect()
     }
     /// Hv (total least squares) for output `o`.
     pub fn hv(&self, o: usize) -> Vec<Complex64> {
@@ -187,7 +195,13 @@ impl CrossSpectra {
             .iter()
             .zip(&self.gxx)
             .zip(&self.gyy[o])
-            .map(|((g, &x), &y)| if x * y > 0.0 { g.norm_sqr() / (x * y) } else { 0.0 })
+            .map(|((g, &x), &y)| {
+                if x * y > 0.0 {
+                    g.norm_sqr() / (x * y)
+                } else {
+                    0.0
+                }
+            })
             .collect()
     }
     /// FRF of output `o` with the given estimator.
@@ -233,12 +247,20 @@ impl CrossSpectra {
 /// Welch-averaged Gxx, Gyy and Gxy of one input and any number of outputs (all the same
 /// length as the input). One real-FFT plan is reused; the input spectrum is computed once
 /// per segment.
-pub fn cross_spectra(input: &[f64], outputs: &[&[f64]], fs: f64, opts: &WelchOptions) -> Result<CrossSpectra> {
+pub fn cross_spectra(
+    input: &[f64],
+    outputs: &[&[f64]],
+    fs: f64,
+    opts: &WelchOptions,
+) -> Result<CrossSpectra> {
     if !(fs > 0.0) {
         return Err(Error::Invalid(format!("fs must be > 0, got {fs}")));
     }
     if !(0.0..1.0).contains(&opts.overlap) {
-        return Err(Error::Invalid(format!("overlap must be in [0, 1), got {}", opts.overlap)));
+        return Err(Error::Invalid(format!(
+            "overlap must be in [0, 1), got {}",
+            opts.overlap
+        )));
     }
     for (i, o) in outputs.iter().enumerate() {
         if o.len() != input.len() {
@@ -323,7 +345,11 @@ pub fn cross_spectra(input: &[f64], outputs: &[&[f64]], fs: f64, opts: &WelchOpt
     let scale: Vec<f64> = (0..nf)
         .map(|i| {
             let edge = i == 0 || (nperseg % 2 == 0 && i == nf - 1);
-            if edge { base } else { 2.0 * base }
+            if edge {
+                base
+            } else {
+                2.0 * base
+            }
         })
         .collect();
     for (g, s) in gxx.iter_mut().zip(&scale) {
@@ -353,6 +379,11 @@ pub fn cross_spectra(input: &[f64], outputs: &[&[f64]], fs: f64, opts: &WelchOpt
 /// FRFs (estimator per `opts.estimator`, default H1) with coherence, Gxx and Gyy of every
 /// output with respect to `input`. Channels are named "ch0", "ch1", ...; use
 /// [`FrfSet::with_labels`] to name them.
-pub fn welch_frf(input: &[f64], outputs: &[&[f64]], fs: f64, opts: &WelchOptions) -> Result<FrfSet> {
+pub fn welch_frf(
+    input: &[f64],
+    outputs: &[&[f64]],
+    fs: f64,
+    opts: &WelchOptions,
+) -> Result<FrfSet> {
     Ok(cross_spectra(input, outputs, fs, opts)?.to_frf_set(opts.estimator))
 }

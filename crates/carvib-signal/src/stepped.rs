@@ -56,7 +56,12 @@ pub fn sine_fit(y: &[f64], fs: f64, f_hz: f64, t_start: f64, t_end: f64) -> Resu
         ss += e * e;
     }
     let n = i1 - i0;
-    Ok(SineFit { amplitude: Complex64::new(a, -b), offset: c0, residual_rms: (ss / n as f64).sqrt(), samples: n })
+    Ok(SineFit {
+        amplitude: Complex64::new(a, -b),
+        offset: c0,
+        residual_rms: (ss / n as f64).sqrt(),
+        samples: n,
+    })
 }
 
 /// Options of [`stepped_sine_frf`]. `Default`: `steady_tolerance` 0.01.
@@ -70,7 +75,9 @@ pub struct SteppedSineOptions {
 
 impl Default for SteppedSineOptions {
     fn default() -> Self {
-        SteppedSineOptions { steady_tolerance: 0.01 }
+        SteppedSineOptions {
+            steady_tolerance: 0.01,
+        }
     }
 }
 
@@ -121,7 +128,11 @@ pub fn stepped_sine_frf(
 ) -> Result<SteppedSineResult> {
     for (i, o) in outputs.iter().enumerate() {
         if o.len() != input.len() {
-            return Err(Error::Invalid(format!("output {i} length {} ≠ input length {}", o.len(), input.len())));
+            return Err(Error::Invalid(format!(
+                "output {i} length {} ≠ input length {}",
+                o.len(),
+                input.len()
+            )));
         }
     }
     if steps.is_empty() {
@@ -131,14 +142,27 @@ pub fn stepped_sine_frf(
         let mid = 0.5 * (s.measure_start_s + s.measure_end_s);
         let a1 = sine_fit(y, fs, s.frequency_hz, s.measure_start_s, mid)?.amplitude;
         let a2 = sine_fit(y, fs, s.frequency_hz, mid, s.measure_end_s)?.amplitude;
-        Ok(if a.norm() > 0.0 { (a2 - a1).norm() / a.norm() } else { 0.0 })
+        Ok(if a.norm() > 0.0 {
+            (a2 - a1).norm() / a.norm()
+        } else {
+            0.0
+        })
     };
     let mut h = vec![Vec::with_capacity(steps.len()); outputs.len()];
     let mut quality = Vec::with_capacity(steps.len());
     for s in steps {
-        let fx = sine_fit(input, fs, s.frequency_hz, s.measure_start_s, s.measure_end_s)?;
+        let fx = sine_fit(
+            input,
+            fs,
+            s.frequency_hz,
+            s.measure_start_s,
+            s.measure_end_s,
+        )?;
         if fx.amplitude.norm() == 0.0 {
-            return Err(Error::Numerical(format!("zero input amplitude at {} Hz", s.frequency_hz)));
+            return Err(Error::Numerical(format!(
+                "zero input amplitude at {} Hz",
+                s.frequency_hz
+            )));
         }
         let input_drift = drift_of(input, s, fx.amplitude)?;
         let mut drift = Vec::new();
@@ -151,7 +175,11 @@ pub fn stepped_sine_frf(
             steady &= d <= opts.steady_tolerance;
             drift.push(d);
             let amp = fy.amplitude.norm() / 2f64.sqrt();
-            distortion.push(if amp > 0.0 { fy.residual_rms / amp } else { f64::INFINITY });
+            distortion.push(if amp > 0.0 {
+                fy.residual_rms / amp
+            } else {
+                f64::INFINITY
+            });
         }
         quality.push(StepQuality {
             frequency_hz: s.frequency_hz,
@@ -164,7 +192,11 @@ pub fn stepped_sine_frf(
         });
     }
     let freqs: Vec<f64> = steps.iter().map(|s| s.frequency_hz).collect();
-    let resolution_hz = if freqs.len() > 1 { (freqs[freqs.len() - 1] - freqs[0]) / (freqs.len() - 1) as f64 } else { 0.0 };
+    let resolution_hz = if freqs.len() > 1 {
+        (freqs[freqs.len() - 1] - freqs[0]) / (freqs.len() - 1) as f64
+    } else {
+        0.0
+    };
     let channels = h
         .iter()
         .enumerate()

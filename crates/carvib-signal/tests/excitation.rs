@@ -4,31 +4,76 @@ use carvib_signal::*;
 fn band_limited_noise_rms_band_seed() {
     let fs = 2000.0;
     let n = 200_000;
-    let o = NoiseOptions { rms: 49.0, seed: 42, ..Default::default() };
+    let o = NoiseOptions {
+        rms: 49.0,
+        seed: 42,
+        ..Default::default()
+    };
     let x = band_limited_noise(n, fs, &o).unwrap();
     assert_eq!(x.len(), n);
     let rms = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
     assert!((rms - 49.0).abs() < 1e-9, "rms {rms}");
     assert!(x.iter().sum::<f64>().abs() / (n as f64) < 1e-9, "zero mean");
     assert_eq!(x, band_limited_noise(n, fs, &o).unwrap(), "reproducible");
-    assert_ne!(x, band_limited_noise(n, fs, &NoiseOptions { seed: 43, ..o.clone() }).unwrap());
+    assert_ne!(
+        x,
+        band_limited_noise(
+            n,
+            fs,
+            &NoiseOptions {
+                seed: 43,
+                ..o.clone()
+            }
+        )
+        .unwrap()
+    );
     // flat inside the band, nothing outside
-    let s = cross_spectra(&x, &[], fs, &WelchOptions { resolution_hz: 1.0, window: Window::Hann, ..Default::default() }).unwrap();
+    let s = cross_spectra(
+        &x,
+        &[],
+        fs,
+        &WelchOptions {
+            resolution_hz: 1.0,
+            window: Window::Hann,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let level = 49.0f64.powi(2) / 100.0; // unit²/Hz
-    let inband: Vec<f64> = s.frequency_hz.iter().zip(&s.gxx).filter(|(f, _)| **f >= 3.0 && **f <= 97.0).map(|(_, g)| *g).collect();
+    let inband: Vec<f64> = s
+        .frequency_hz
+        .iter()
+        .zip(&s.gxx)
+        .filter(|(f, _)| **f >= 3.0 && **f <= 97.0)
+        .map(|(_, g)| *g)
+        .collect();
     let mean = inband.iter().sum::<f64>() / inband.len() as f64;
-    assert!((mean / level - 1.0).abs() < 0.02, "mean in-band density {mean} vs {level}");
+    assert!(
+        (mean / level - 1.0).abs() < 0.02,
+        "mean in-band density {mean} vs {level}"
+    );
     for g in &inband {
         assert!((g / level - 1.0).abs() < 0.35, "flatness: {g} vs {level}"); // ~400 averages → ±5 % std
     }
-    let out: f64 = s.frequency_hz.iter().zip(&s.gxx).filter(|(f, _)| **f >= 110.0).map(|(_, g)| *g).fold(0.0, f64::max);
+    let out: f64 = s
+        .frequency_hz
+        .iter()
+        .zip(&s.gxx)
+        .filter(|(f, _)| **f >= 110.0)
+        .map(|(_, g)| *g)
+        .fold(0.0, f64::max);
     assert!(out < 1e-5 * level, "out of band {out}");
 }
 
 #[test]
 fn noise_stream_is_block_independent_and_band_limited() {
     let fs = 2000.0;
-    let o = NoiseOptions { f_lo_hz: 2.0, f_hi_hz: 100.0, rms: 3.0, seed: 5 };
+    let o = NoiseOptions {
+        f_lo_hz: 2.0,
+        f_hi_hz: 100.0,
+        rms: 3.0,
+        seed: 5,
+    };
     let mut a = NoiseStream::new(fs, &o).unwrap();
     let whole = a.next_block(300_000);
     let mut b = NoiseStream::new(fs, &o).unwrap();
@@ -38,13 +83,37 @@ fn noise_stream_is_block_independent_and_band_limited() {
     assert_eq!(whole, parts);
     let rms = (whole.iter().map(|v| v * v).sum::<f64>() / whole.len() as f64).sqrt();
     assert!((rms / 3.0 - 1.0).abs() < 0.02, "stream rms {rms}");
-    let s = cross_spectra(&whole, &[], fs, &WelchOptions { resolution_hz: 1.0, ..Default::default() }).unwrap();
+    let s = cross_spectra(
+        &whole,
+        &[],
+        fs,
+        &WelchOptions {
+            resolution_hz: 1.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let level = 9.0 / 98.0;
-    let out: f64 = s.frequency_hz.iter().zip(&s.gxx).filter(|(f, _)| **f >= 120.0).map(|(_, g)| *g).fold(0.0, f64::max);
+    let out: f64 = s
+        .frequency_hz
+        .iter()
+        .zip(&s.gxx)
+        .filter(|(f, _)| **f >= 120.0)
+        .map(|(_, g)| *g)
+        .fold(0.0, f64::max);
     assert!(out < 1e-4 * level, "out of band {out} vs {level}");
-    let mid: Vec<f64> = s.frequency_hz.iter().zip(&s.gxx).filter(|(f, _)| **f >= 10.0 && **f <= 90.0).map(|(_, g)| *g).collect();
+    let mid: Vec<f64> = s
+        .frequency_hz
+        .iter()
+        .zip(&s.gxx)
+        .filter(|(f, _)| **f >= 10.0 && **f <= 90.0)
+        .map(|(_, g)| *g)
+        .collect();
     let mean = mid.iter().sum::<f64>() / mid.len() as f64;
-    assert!((mean / level - 1.0).abs() < 0.05, "in-band {mean} vs {level}");
+    assert!(
+        (mean / level - 1.0).abs() < 0.05,
+        "in-band {mean} vs {level}"
+    );
 }
 
 #[test]
@@ -62,7 +131,10 @@ fn stepped_sine_schedule() {
     }
     for s in &steps {
         let settle_cycles = (s.measure_start_s - s.start_s) * s.frequency_hz;
-        assert!((settle_cycles - settle_cycles.round()).abs() < 1e-6 && settle_cycles >= s.frequency_hz - 1e-9);
+        assert!(
+            (settle_cycles - settle_cycles.round()).abs() < 1e-6
+                && settle_cycles >= s.frequency_hz - 1e-9
+        );
         assert!(((s.measure_end_s - s.measure_start_s) * s.frequency_hz - 10.0).abs() < 1e-9);
         assert_eq!(s.measure_cycles, 10);
     }
@@ -88,9 +160,19 @@ fn swept_sines() {
     // instantaneous frequency by zero-crossing spacing over 4.9..5.9 s (centre 5.4 s)
     let zc = |x: &[f64], t: f64| -> f64 {
         let i0 = (t * fs) as usize;
-        let idx: Vec<usize> = (i0..i0 + 1000).filter(|&i| x[i] <= 0.0 && x[i + 1] > 0.0).collect();
+        let idx: Vec<usize> = (i0..i0 + 1000)
+            .filter(|&i| x[i] <= 0.0 && x[i + 1] > 0.0)
+            .collect();
         (idx.len() - 1) as f64 / ((idx[idx.len() - 1] - idx[0]) as f64 / fs)
     };
-    assert!((zc(&lin, 4.9) - (1.0 + 49.0 * 0.54)).abs() < 0.3, "linear f(5s) {}", zc(&lin, 4.9));
-    assert!((zc(&log, 4.9) - 50f64.powf(0.54)).abs() < 0.2, "log f(5s) {}", zc(&log, 4.9));
+    assert!(
+        (zc(&lin, 4.9) - (1.0 + 49.0 * 0.54)).abs() < 0.3,
+        "linear f(5s) {}",
+        zc(&lin, 4.9)
+    );
+    assert!(
+        (zc(&log, 4.9) - 50f64.powf(0.54)).abs() < 0.2,
+        "log f(5s) {}",
+        zc(&log, 4.9)
+    );
 }

@@ -3,7 +3,13 @@ use carvib_signal::*;
 use std::f64::consts::PI;
 
 /// Mass-normalised modal synthesis: H_o(ω) = (iω)^p Σ_r φ_or φ_ref,r / (ω_r² − ω² + 2iζ_r ω_r ω).
-fn synth(f: &[f64], modes: &[(f64, f64)], shapes: &[Vec<f64>], refi: usize, p: i32) -> Vec<Vec<Complex64>> {
+fn synth(
+    f: &[f64],
+    modes: &[(f64, f64)],
+    shapes: &[Vec<f64>],
+    refi: usize,
+    p: i32,
+) -> Vec<Vec<Complex64>> {
     let nch = shapes[0].len();
     (0..nch)
         .map(|o| {
@@ -14,7 +20,8 @@ fn synth(f: &[f64], modes: &[(f64, f64)], shapes: &[Vec<f64>], refi: usize, p: i
                     let mut h = Complex64::new(0.0, 0.0);
                     for (r, &(fr, z)) in modes.iter().enumerate() {
                         let wr = 2.0 * PI * fr;
-                        h += shapes[r][o] * shapes[r][refi] / Complex64::new(wr * wr - w * w, 2.0 * z * wr * w);
+                        h += shapes[r][o] * shapes[r][refi]
+                            / Complex64::new(wr * wr - w * w, 2.0 * z * wr * w);
                     }
                     s.powi(p) * h
                 })
@@ -29,13 +36,26 @@ fn sdof_peak_and_half_power() {
     for (zeta, kind) in [(0.02, 0), (0.005, 2)] {
         let h = &synth(&f, &[(10.0, zeta)], &[vec![1.0]], 0, kind)[0];
         let peaks = find_peaks(&f, h, &PeakOptions::default());
-        let m: Vec<&Peak> = peaks.iter().filter(|p| p.kind == PeakKind::Magnitude).collect();
+        let m: Vec<&Peak> = peaks
+            .iter()
+            .filter(|p| p.kind == PeakKind::Magnitude)
+            .collect();
         assert_eq!(m.len(), 1, "{peaks:?}");
         // receptance peak at f_n·sqrt(1−2ζ²), accelerance peak at f_n/sqrt(1−2ζ²)
-        assert!((m[0].frequency_hz - 10.0).abs() < 0.01, "{}", m[0].frequency_hz);
+        assert!(
+            (m[0].frequency_hz - 10.0).abs() < 0.01,
+            "{}",
+            m[0].frequency_hz
+        );
         let zh = m[0].zeta_half_power.unwrap();
-        assert!((zh / zeta - 1.0).abs() < 0.03, "ζ half power {zh} vs {zeta}");
-        let im: Vec<&Peak> = peaks.iter().filter(|p| p.kind == PeakKind::Imaginary).collect();
+        assert!(
+            (zh / zeta - 1.0).abs() < 0.03,
+            "ζ half power {zh} vs {zeta}"
+        );
+        let im: Vec<&Peak> = peaks
+            .iter()
+            .filter(|p| p.kind == PeakKind::Imaginary)
+            .collect();
         assert_eq!(im.len(), 1);
         // receptance: Im < 0 at resonance; accelerance: (iω)² flips the sign → Im > 0
         assert_eq!(im[0].im_sign, if kind == 0 { -1 } else { 1 });
@@ -52,30 +72,51 @@ fn check_fit(modes: &[(f64, f64)], shapes: &[Vec<f64>], p: i32, kind: FrfKind, n
         for h in frfs.iter_mut() {
             let mx = h.iter().map(|c| c.norm()).fold(0.0, f64::max);
             for c in h.iter_mut() {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let a = ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * noise * mx;
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let b = ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * noise * mx;
                 *c += Complex64::new(a, b);
             }
         }
     }
     let refs: Vec<&[Complex64]> = frfs.iter().map(|v| v.as_slice()).collect();
-    let opts = ModalFitOptions { f_lo_hz: 25.0, f_hi_hz: 50.0, n_modes: Some(modes.len()), frf_kind: kind, ..Default::default() };
+    let opts = ModalFitOptions {
+        f_lo_hz: 25.0,
+        f_hi_hz: 50.0,
+        n_modes: Some(modes.len()),
+        frf_kind: kind,
+        ..Default::default()
+    };
     let fitted = fit_modes(&f, &refs, &opts).unwrap();
     assert_eq!(fitted.len(), modes.len(), "{fitted:#?}");
     let ftol = if noise > 0.0 { 2e-4 } else { 1e-5 };
     let ztol = if noise > 0.0 { 0.05 } else { 1e-3 };
     for (m, (&(fr, z), phi)) in fitted.iter().zip(modes.iter().zip(shapes)) {
-        assert!((m.frequency_hz / fr - 1.0).abs() < ftol, "f {} vs {fr}", m.frequency_hz);
-        assert!((m.damping_ratio / z - 1.0).abs() < ztol, "ζ {} vs {z} at {fr} Hz", m.damping_ratio);
+        assert!(
+            (m.frequency_hz / fr - 1.0).abs() < ftol,
+            "f {} vs {fr}",
+            m.frequency_hz
+        );
+        assert!(
+            (m.damping_ratio / z - 1.0).abs() < ztol,
+            "ζ {} vs {z} at {fr} Hz",
+            m.damping_ratio
+        );
         let phi_c: Vec<Complex64> = phi.iter().map(|&v| Complex64::new(v, 0.0)).collect();
         let mc = mac(&m.shape(), &phi_c);
         assert!(mc > 0.999, "MAC {mc} at {fr} Hz");
     }
     // the MAC matrix of fitted vs true shapes is close to identity
     let a: Vec<Vec<Complex64>> = fitted.iter().map(|m| m.shape()).collect();
-    let b: Vec<Vec<Complex64>> = shapes.iter().map(|s| s.iter().map(|&v| Complex64::new(v, 0.0)).collect()).collect();
+    let b: Vec<Vec<Complex64>> = shapes
+        .iter()
+        .map(|s| s.iter().map(|&v| Complex64::new(v, 0.0)).collect())
+        .collect();
     let mm = mac_matrix(&a, &b);
     for i in 0..mm.len() {
         for j in 0..mm.len() {
@@ -90,7 +131,11 @@ fn check_fit(modes: &[(f64, f64)], shapes: &[Vec<f64>], p: i32, kind: FrfKind, n
 fn lscf_resolves_two_close_light_modes() {
     // two modes 1.5 Hz apart with ζ = 0.003 plus a third mode, 4 channels
     let modes = [(30.0, 0.003), (31.5, 0.003), (44.0, 0.01)];
-    let shapes = vec![vec![1.0, 0.8, -0.5, 0.3], vec![0.7, -0.9, 0.4, 1.0], vec![0.5, 0.5, 1.0, -0.8]];
+    let shapes = vec![
+        vec![1.0, 0.8, -0.5, 0.3],
+        vec![0.7, -0.9, 0.4, 1.0],
+        vec![0.5, 0.5, 1.0, -0.8],
+    ];
     check_fit(&modes, &shapes, 2, FrfKind::Accelerance, 0.0);
     check_fit(&modes, &shapes, 0, FrfKind::Receptance, 0.0);
     check_fit(&modes, &shapes, 2, FrfKind::Accelerance, 0.01);
@@ -99,7 +144,13 @@ fn lscf_resolves_two_close_light_modes() {
 #[test]
 fn lscf_with_out_of_band_modes() {
     // modes below and above the band leave residual terms
-    let modes = [(12.0, 0.02), (30.0, 0.003), (31.5, 0.003), (44.0, 0.01), (70.0, 0.02)];
+    let modes = [
+        (12.0, 0.02),
+        (30.0, 0.003),
+        (31.5, 0.003),
+        (44.0, 0.01),
+        (70.0, 0.02),
+    ];
     let shapes = vec![
         vec![0.3, 0.3, 0.3, 0.3],
         vec![1.0, 0.8, -0.5, 0.3],
@@ -110,16 +161,44 @@ fn lscf_with_out_of_band_modes() {
     let f: Vec<f64> = (0..=1750).map(|i| 20.0 + i as f64 * 0.02).collect();
     let frfs = synth(&f, &modes, &shapes, 0, 2);
     let refs: Vec<&[Complex64]> = frfs.iter().map(|v| v.as_slice()).collect();
-    let opts = ModalFitOptions { f_lo_hz: 25.0, f_hi_hz: 50.0, n_modes: Some(3), ..Default::default() };
+    let opts = ModalFitOptions {
+        f_lo_hz: 25.0,
+        f_hi_hz: 50.0,
+        n_modes: Some(3),
+        ..Default::default()
+    };
     let fitted = fit_modes(&f, &refs, &opts).unwrap();
     assert_eq!(fitted.len(), 3);
     for (m, &(fr, z)) in fitted.iter().zip(&modes[1..4]) {
-        assert!((m.frequency_hz / fr - 1.0).abs() < 1e-4, "f {} vs {fr}", m.frequency_hz);
-        assert!((m.damping_ratio / z - 1.0).abs() < 0.02, "ζ {} vs {z}", m.damping_ratio);
+        assert!(
+            (m.frequency_hz / fr - 1.0).abs() < 1e-4,
+            "f {} vs {fr}",
+            m.frequency_hz
+        );
+        assert!(
+            (m.damping_ratio / z - 1.0).abs() < 0.02,
+            "ζ {} vs {z}",
+            m.damping_ratio
+        );
     }
     // automatic selection finds the same three
-    let auto = fit_modes(&f, &refs, &ModalFitOptions { n_modes: None, ..opts }).unwrap();
-    assert_eq!(auto.len(), 3, "{:?}", auto.iter().map(|m| (m.frequency_hz, m.damping_ratio, m.stable_orders)).collect::<Vec<_>>());
+    let auto = fit_modes(
+        &f,
+        &refs,
+        &ModalFitOptions {
+            n_modes: None,
+            ..opts
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        auto.len(),
+        3,
+        "{:?}",
+        auto.iter()
+            .map(|m| (m.frequency_hz, m.damping_ratio, m.stable_orders))
+            .collect::<Vec<_>>()
+    );
 }
 
 #[test]

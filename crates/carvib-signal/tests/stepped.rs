@@ -15,8 +15,14 @@ fn simulate_sdof(force: &[f64], fs: f64, fn_hz: f64, zeta: f64) -> Vec<f64> {
         let f1 = *force.get(i + 1).unwrap_or(&f0);
         let fm = 0.5 * (f0 + f1);
         let (k1x, k1v) = (v, acc(x, v, f0));
-        let (k2x, k2v) = (v + 0.5 * dt * k1v, acc(x + 0.5 * dt * k1x, v + 0.5 * dt * k1v, fm));
-        let (k3x, k3v) = (v + 0.5 * dt * k2v, acc(x + 0.5 * dt * k2x, v + 0.5 * dt * k2v, fm));
+        let (k2x, k2v) = (
+            v + 0.5 * dt * k1v,
+            acc(x + 0.5 * dt * k1x, v + 0.5 * dt * k1v, fm),
+        );
+        let (k3x, k3v) = (
+            v + 0.5 * dt * k2v,
+            acc(x + 0.5 * dt * k2x, v + 0.5 * dt * k2v, fm),
+        );
         let (k4x, k4v) = (v + dt * k3v, acc(x + dt * k3x, v + dt * k3v, f1));
         x += dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
         v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
@@ -35,7 +41,11 @@ fn stepped_sine_frf_matches_receptance() {
     let force = sch.generate(fs, 10.0);
     let x = simulate_sdof(&force, fs, fn_hz, zeta);
     let res = stepped_sine_frf(&force, &[&x], fs, &steps, &SteppedSineOptions::default()).unwrap();
-    assert!(res.all_steady(), "{:?}", res.steps.iter().map(|s| s.drift[0]).collect::<Vec<_>>());
+    assert!(
+        res.all_steady(),
+        "{:?}",
+        res.steps.iter().map(|s| s.drift[0]).collect::<Vec<_>>()
+    );
     let ch = &res.frf.channels[0];
     assert_eq!(ch.frequency_hz.len(), 21);
     assert!(ch.coherence.is_none());
@@ -45,7 +55,10 @@ fn stepped_sine_frf_matches_receptance() {
     for (f, h) in ch.frequency_hz.iter().zip(ch.values()) {
         let w = 2.0 * PI * f;
         let exact = 1.0 / Complex64::new(wn * wn - w * w, 2.0 * zeta * wn * w);
-        assert!((h - exact).norm() / exact.norm() < 2e-3, "{f} Hz: {h} vs {exact}");
+        assert!(
+            (h - exact).norm() / exact.norm() < 2e-3,
+            "{f} Hz: {h} vs {exact}"
+        );
     }
     for q in &res.steps {
         assert!((Complex64::new(q.input_re, q.input_im).norm() - 10.0).abs() < 1e-6);
@@ -53,7 +66,10 @@ fn stepped_sine_frf_matches_receptance() {
     }
     // peak picking on the stepped FRF: Im(H) < 0 at resonance for receptance
     let peaks = find_peaks(&ch.frequency_hz, &ch.values(), &PeakOptions::default());
-    let im = peaks.iter().find(|p| p.kind == PeakKind::Imaginary).unwrap();
+    let im = peaks
+        .iter()
+        .find(|p| p.kind == PeakKind::Imaginary)
+        .unwrap();
     assert_eq!(im.im_sign, -1);
     assert!((im.frequency_hz - 10.0).abs() < 0.1);
 }
@@ -77,7 +93,12 @@ fn stepped_sine_flags_transients() {
 fn sine_fit_exact_on_non_integer_samples_per_period() {
     let fs = 1000.0;
     let f = 7.3;
-    let y: Vec<f64> = (0..5000).map(|i| { let t = i as f64 / fs; 0.4 + 2.0 * (2.0 * PI * f * t + 0.7).cos() }).collect();
+    let y: Vec<f64> = (0..5000)
+        .map(|i| {
+            let t = i as f64 / fs;
+            0.4 + 2.0 * (2.0 * PI * f * t + 0.7).cos()
+        })
+        .collect();
     let fit = sine_fit(&y, fs, f, 1.0, 1.0 + 3.0 / f).unwrap();
     let expect = Complex64::from_polar(2.0, 0.7);
     assert!((fit.amplitude - expect).norm() < 1e-10, "{}", fit.amplitude);
@@ -90,7 +111,20 @@ fn displacement_input_to_acceleration_ratio() {
     // H = x/x_post → (a/a_post) is the same ratio; multiply_by_iw_power(2) on a receptance gives accelerance
     let f = vec![1.0, 2.0];
     let ch = FrfChannel::from_complex("a", "", f.clone(), &[Complex64::new(1.0, 0.0); 2]);
-    let set = FrfSet { channels: vec![ch], estimator: "stepped_sine".into(), resolution_hz: 1.0, averages: 1, sample_rate_hz: None, nperseg: None, noverlap: None, window: None, detrend: None, input_name: None, input_unit: None, gxx: None };
+    let set = FrfSet {
+        channels: vec![ch],
+        estimator: "stepped_sine".into(),
+        resolution_hz: 1.0,
+        averages: 1,
+        sample_rate_hz: None,
+        nperseg: None,
+        noverlap: None,
+        window: None,
+        detrend: None,
+        input_name: None,
+        input_unit: None,
+        gxx: None,
+    };
     let acc = set.multiply_by_iw_power(2);
     let v = acc.channels[0].values();
     assert!((v[1] - Complex64::new(-(2.0 * PI * 2.0f64).powi(2), 0.0)).norm() < 1e-9);

@@ -13,7 +13,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 fn mech(name: &str) -> Arc<Mechanism> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(name);
     Arc::new(Mechanism::new(&carvib_model::load_model(&p).unwrap()).unwrap())
 }
 
@@ -25,7 +27,11 @@ fn main() {
     for &dt in &[1.0e-3, 0.5e-3, 0.25e-3] {
         for &sub in &[1usize, 2] {
             for &comp in &[true, false] {
-                let opts = SimOptions { dt: Some(dt), substeps: Some(sub), spring_damping_compensation: comp };
+                let opts = SimOptions {
+                    dt: Some(dt),
+                    substeps: Some(sub),
+                    spring_damping_compensation: comp,
+                };
                 for c in check_modes(&biw, FrictionMode::Stuck, opts, 10.0, 1.5) {
                     println!(
                         "| {} | {} | {} | {} | {:.3} | {:+.3} | {:.5} | {:.5} | {:+.1} |",
@@ -45,22 +51,29 @@ fn main() {
     }
     let veh = mech("vehicle.toml");
     for sub in [1usize, 2] {
-    println!("\nVehicle, suspension friction stuck, dt = {} ms, {} substep(s)", veh.model.simulation.dt * 1e3, sub);
-    println!("| mode | f modal [Hz] | f sim [Hz] | df [%] | zeta modal | zeta sim | dzeta [%] | max |v| friction DOFs |");
-    println!("|---|---|---|---|---|---|---|---|");
-    let opts = SimOptions { substeps: Some(sub), ..Default::default() };
-    for c in check_modes(&veh, FrictionMode::Stuck, opts, 0.5, 3.0) {
         println!(
-            "| {} | {:.3} | {:.3} | {:+.3} | {:.4} | {:.4} | {:+.1} | {:.1e} |",
-            c.label,
-            c.f_modal,
-            c.f_sim,
-            c.df_percent(),
-            c.zeta_modal,
-            c.zeta_sim,
-            c.dzeta_percent(),
-            c.locked_velocity
+            "\nVehicle, suspension friction stuck, dt = {} ms, {} substep(s)",
+            veh.model.simulation.dt * 1e3,
+            sub
         );
-    }
+        println!("| mode | f modal [Hz] | f sim [Hz] | df [%] | zeta modal | zeta sim | dzeta [%] | max |v| friction DOFs |");
+        println!("|---|---|---|---|---|---|---|---|");
+        let opts = SimOptions {
+            substeps: Some(sub),
+            ..Default::default()
+        };
+        for c in check_modes(&veh, FrictionMode::Stuck, opts, 0.5, 3.0) {
+            println!(
+                "| {} | {:.3} | {:.3} | {:+.3} | {:.4} | {:.4} | {:+.1} | {:.1e} |",
+                c.label,
+                c.f_modal,
+                c.f_sim,
+                c.df_percent(),
+                c.zeta_modal,
+                c.zeta_sim,
+                c.dzeta_percent(),
+                c.locked_velocity
+            );
+        }
     }
 }

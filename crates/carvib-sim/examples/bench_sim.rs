@@ -14,7 +14,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 fn scene(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(name)
 }
 
 /// Symplectic Euler on M q̈ + C q̇ + K q = f: returns wall seconds for `steps` steps.
@@ -58,7 +60,9 @@ fn run(name: &str, seconds: f64) {
         let ta = Instant::now();
         let u = 200.0 * (2.0 * std::f64::consts::PI * 10.0 * k as f64 * dt).sin();
         inputs.point_forces.clear();
-        inputs.point_forces.push((0, cog, Vector3::new(0.0, 0.0, u)));
+        inputs
+            .point_forces
+            .push((0, cog, Vector3::new(0.0, 0.0, u)));
         let tb = Instant::now();
         sim.step(&inputs);
         let tc = Instant::now();
@@ -83,18 +87,44 @@ fn run(name: &str, seconds: f64) {
         sim.substeps(),
         steps
     );
-    println!("  Rapier simulation        {:9.5} s wall / simulated s  ({:6.1} us/step)", per(wall), wall / steps as f64 * 1e6);
-    println!("    forces (states, springs, tyres)  {:9.5} s/s", per(tm.forces.as_secs_f64()));
-    println!("    Rapier world.step()              {:9.5} s/s", per(tm.rapier.as_secs_f64()));
-    println!("    post (accelerations, friction)   {:9.5} s/s", per(tm.post.as_secs_f64()));
-    println!("    sensor accelerations             {:9.5} s/s", per(t_sensor));
-    println!("    inputs                           {:9.5} s/s", per(t_input));
-    println!("  linear symplectic Euler  {:9.5} s wall / simulated s  ({:6.2} us/step)", per(wb), wb / steps as f64 * 1e6);
+    println!(
+        "  Rapier simulation        {:9.5} s wall / simulated s  ({:6.1} us/step)",
+        per(wall),
+        wall / steps as f64 * 1e6
+    );
+    println!(
+        "    forces (states, springs, tyres)  {:9.5} s/s",
+        per(tm.forces.as_secs_f64())
+    );
+    println!(
+        "    Rapier world.step()              {:9.5} s/s",
+        per(tm.rapier.as_secs_f64())
+    );
+    println!(
+        "    post (accelerations, friction)   {:9.5} s/s",
+        per(tm.post.as_secs_f64())
+    );
+    println!(
+        "    sensor accelerations             {:9.5} s/s",
+        per(t_sensor)
+    );
+    println!(
+        "    inputs                           {:9.5} s/s",
+        per(t_input)
+    );
+    println!(
+        "  linear symplectic Euler  {:9.5} s wall / simulated s  ({:6.2} us/step)",
+        per(wb),
+        wb / steps as f64 * 1e6
+    );
     println!("  ratio Rapier / baseline  {:9.1}", wall / wb);
 }
 
 fn main() {
-    let seconds: f64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(5.0);
+    let seconds: f64 = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(5.0);
     run("biw.toml", seconds);
     run("vehicle.toml", seconds);
 }

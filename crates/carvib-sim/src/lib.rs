@@ -44,7 +44,11 @@ pub struct SimOptions {
 
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions { dt: None, substeps: None, spring_damping_compensation: true }
+        SimOptions {
+            dt: None,
+            substeps: None,
+            spring_damping_compensation: true,
+        }
     }
 }
 
@@ -133,7 +137,9 @@ impl Simulation {
         let dt = opts.dt.unwrap_or(model.simulation.dt);
         let substeps = opts.substeps.unwrap_or(model.simulation.substeps);
         if !(dt > 0.0) || substeps == 0 {
-            return Err(SimError(format!("invalid time step {dt} s / substeps {substeps}")));
+            return Err(SimError(format!(
+                "invalid time step {dt} s / substeps {substeps}"
+            )));
         }
         let mut world = PhysicsWorld::new();
         world.gravity = v(&model.gravity);
@@ -150,7 +156,10 @@ impl Simulation {
                 None => (0.0, Vector3::zeros()),
             };
             let mp = MassProperties::new(Vector::ZERO, mass, v(&inertia));
-            let rb = RigidBodyBuilder::dynamic().translation(v(&l.origin)).additional_mass_properties(mp).can_sleep(false);
+            let rb = RigidBodyBuilder::dynamic()
+                .translation(v(&l.origin))
+                .additional_mass_properties(mp)
+                .can_sleep(false);
             link_body.push(world.insert_body(rb));
         }
         let mut first_handle = None;
@@ -159,7 +168,10 @@ impl Simulation {
                 continue;
             }
             let d = &mech.dofs[l.dofs[0]];
-            let parent_origin = l.parent.map(|p| mech.links[p].origin).unwrap_or(Vector3::zeros());
+            let parent_origin = l
+                .parent
+                .map(|p| mech.links[p].origin)
+                .unwrap_or(Vector3::zeros());
             let parent_body = l.parent.map(|p| link_body[p]).unwrap_or(ground);
             // Joint frame: its local x axis is the DOF axis.
             let rot = Rotation::from_rotation_arc(Vector::X, v(&d.axis.normalize()));
@@ -169,7 +181,10 @@ impl Simulation {
                 DofKind::Rotation => (JointAxesMask::LOCKED_REVOLUTE_AXES, 3),
                 DofKind::Translation => (JointAxesMask::LOCKED_PRISMATIC_AXES, 0),
             };
-            let joint: GenericJoint = GenericJointBuilder::new(mask).local_frame1(f1).local_frame2(f2).build();
+            let joint: GenericJoint = GenericJointBuilder::new(mask)
+                .local_frame1(f1)
+                .local_frame2(f2)
+                .build();
             let handle = world
                 .multibody_joints
                 .insert(parent_body, link_body[li], joint, true)
@@ -177,16 +192,26 @@ impl Simulation {
             // `insert` takes a GenericJoint: set the spring on the stored joint.
             if d.stiffness > 0.0 {
                 let (mb, lid) = world.multibody_joints.get_mut(handle).unwrap();
-                mb.link_mut(lid).unwrap().joint.set_spring(spring_axis, d.stiffness, d.rest);
+                mb.link_mut(lid)
+                    .unwrap()
+                    .joint
+                    .set_spring(spring_axis, d.stiffness, d.rest);
             }
             first_handle.get_or_insert(handle);
         }
         let first = first_handle.ok_or_else(|| SimError("the model has no joints".into()))?;
         let _ = first;
-        let multibody = world.multibody_joints.rigid_body_link(link_body[mech.links.len() - 1]).map(|l| l.multibody).unwrap();
+        let multibody = world
+            .multibody_joints
+            .rigid_body_link(link_body[mech.links.len() - 1])
+            .map(|l| l.multibody)
+            .unwrap();
         let mut link_id = Vec::new();
         for &b in &link_body {
-            let l = world.multibody_joints.rigid_body_link(b).ok_or_else(|| SimError("a link is not in the multibody".into()))?;
+            let l = world
+                .multibody_joints
+                .rigid_body_link(b)
+                .ok_or_else(|| SimError("a link is not in the multibody".into()))?;
             if l.multibody != multibody {
                 return Err(SimError("the model's tree is not one multibody".into()));
             }
@@ -206,10 +231,16 @@ impl Simulation {
             }
         }
         if mb.ndofs() != mech.dofs.len() {
-            return Err(SimError(format!("Rapier multibody has {} DOFs, the mechanism {}", mb.ndofs(), mech.dofs.len())));
+            return Err(SimError(format!(
+                "Rapier multibody has {} DOFs, the mechanism {}",
+                mb.ndofs(),
+                mech.dofs.len()
+            )));
         }
         let mbm = world.multibody_joints.get_multibody_mut(multibody).unwrap();
-        let friction_dofs: Vec<usize> = (0..mech.dofs.len()).filter(|&d| mech.dofs[d].friction.is_some()).collect();
+        let friction_dofs: Vec<usize> = (0..mech.dofs.len())
+            .filter(|&d| mech.dofs[d].friction.is_some())
+            .collect();
         for &d in &friction_dofs {
             mbm.frictions_mut()[dof_index[d]] = mech.dofs[d].friction.unwrap().static_level;
         }
@@ -227,7 +258,13 @@ impl Simulation {
             dof_index,
             tyre_states,
             friction_dofs,
-            friction: vec![FrictionState { stuck: true, ..Default::default() }; nf],
+            friction: vec![
+                FrictionState {
+                    stuck: true,
+                    ..Default::default()
+                };
+                nf
+            ],
             prev_qd: DVector::zeros(n),
             accel: vec![(Vector3::zeros(), Vector3::zeros()); nb],
             time: 0.0,
@@ -244,7 +281,11 @@ impl Simulation {
     /// Puts every body back at its design pose (the zero step may have moved nothing, but
     /// be explicit).
     fn reset_pose(&mut self) {
-        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .unwrap();
         mb.generalized_velocity_mut().fill(0.0);
     }
 
@@ -253,10 +294,18 @@ impl Simulation {
     fn apply_damping(&mut self) {
         let h = self.dt / self.substeps as f64;
         let comp = self.compensation;
-        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .unwrap();
         mb.damping_mut().fill(0.0);
         for (d, dof) in self.mech.dofs.iter().enumerate() {
-            mb.damping_mut()[self.dof_index[d]] = if comp { dof.damping - dof.stiffness * h } else { dof.damping };
+            mb.damping_mut()[self.dof_index[d]] = if comp {
+                dof.damping - dof.stiffness * h
+            } else {
+                dof.damping
+            };
         }
     }
 
@@ -292,14 +341,22 @@ impl Simulation {
 
     /// Generalised velocities in the mechanism's DOF order.
     pub fn generalized_velocity(&self) -> Vec<f64> {
-        let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .unwrap();
         let qd = mb.generalized_velocity();
         self.dof_index.iter().map(|&i| qd[i]).collect()
     }
 
     /// Sets the generalised velocities (mechanism DOF order), e.g. a modal initial condition.
     pub fn set_generalized_velocity(&mut self, qd: &[f64]) {
-        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .unwrap();
         let mut g = mb.generalized_velocity_mut();
         for (d, &i) in self.dof_index.iter().enumerate() {
             g[i] = qd[d];
@@ -311,7 +368,11 @@ impl Simulation {
     /// Generalised coordinates (mechanism DOF order; the free root's rotation as a
     /// rotation vector of its orientation).
     pub fn generalized_position(&self) -> Vec<f64> {
-        let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .unwrap();
         let mut q = vec![0.0; self.mech.dofs.len()];
         for (li, l) in self.mech.links.iter().enumerate() {
             let link = mb.link(self.link_id[li]).unwrap();
@@ -324,7 +385,8 @@ impl Simulation {
                 q[1] = p.translation.y - o.y;
                 q[2] = p.translation.z - o.z;
                 let r = p.rotation;
-                let rv = UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z)).scaled_axis();
+                let rv = UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z))
+                    .scaled_axis();
                 q[3] = rv.x;
                 q[4] = rv.y;
                 q[5] = rv.z;
@@ -341,7 +403,11 @@ impl Simulation {
 
     /// World state of every model body, velocities from the generalised velocities.
     pub fn body_states(&self) -> Vec<BodyState> {
-        let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .unwrap();
         let qd = mb.generalized_velocity();
         self.mech
             .body_link
@@ -353,7 +419,12 @@ impl Simulation {
                 let vel = j * qd;
                 BodyState {
                     position: nv(p.translation),
-                    rotation: UnitQuaternion::from_quaternion(Quaternion::new(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z)),
+                    rotation: UnitQuaternion::from_quaternion(Quaternion::new(
+                        p.rotation.w,
+                        p.rotation.x,
+                        p.rotation.y,
+                        p.rotation.z,
+                    )),
                     linvel: Vector3::new(vel[0], vel[1], vel[2]),
                     angvel: Vector3::new(vel[3], vel[4], vel[5]),
                 }
@@ -395,19 +466,37 @@ impl Simulation {
         }
         // Stick-slip: breakaway level while stuck, sliding level while moving.
         {
-            let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).unwrap();
+            let mb = self
+                .world
+                .multibody_joints
+                .get_multibody_mut(self.multibody)
+                .unwrap();
             for (k, &d) in self.friction_dofs.iter().enumerate() {
                 let f = self.mech.dofs[d].friction.unwrap();
-                let level = if self.friction[k].stuck { f.static_level } else { f.kinetic_level };
+                let level = if self.friction[k].stuck {
+                    f.static_level
+                } else {
+                    f.kinetic_level
+                };
                 mb.frictions_mut()[self.dof_index[d]] = level;
             }
         }
-        let qd_before: DVector<f64> = self.world.multibody_joints.get_multibody(self.multibody).unwrap().generalized_velocity().into_owned();
+        let qd_before: DVector<f64> = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .unwrap()
+            .generalized_velocity()
+            .into_owned();
         let t1 = Instant::now();
         self.world.step();
         let t2 = Instant::now();
         self.time += self.dt;
-        let mb = self.world.multibody_joints.get_multibody(self.multibody).unwrap();
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .unwrap();
         let qd = mb.generalized_velocity().into_owned();
         let qdd = (&qd - &qd_before) / self.dt;
         // Body accelerations (CoG linear, angular): J q̈ (+ the J̇ q̇ centripetal part is
@@ -415,7 +504,10 @@ impl Simulation {
         for (bi, &li) in self.mech.body_link.iter().enumerate() {
             let j = mb.body_jacobian(self.link_id[li]);
             let a = j * &qdd;
-            self.accel[bi] = (Vector3::new(a[0], a[1], a[2]), Vector3::new(a[3], a[4], a[5]));
+            self.accel[bi] = (
+                Vector3::new(a[0], a[1], a[2]),
+                Vector3::new(a[3], a[4], a[5]),
+            );
         }
         // Friction bookkeeping.
         let states = self.body_states();
@@ -437,21 +529,33 @@ impl Simulation {
     /// Friction force on a translational friction DOF from the Newton equation of the
     /// DOF's parent body (the strut) along the DOF axis: m a = F_parent_joint − F_slider −
     /// m g. Returns 0 where the parent is not a single-DOF translational link.
-    fn friction_force_estimate(&self, d: usize, states: &[BodyState], qdd: &DVector<f64>, qd: &DVector<f64>) -> f64 {
+    fn friction_force_estimate(
+        &self,
+        d: usize,
+        states: &[BodyState],
+        qdd: &DVector<f64>,
+        qd: &DVector<f64>,
+    ) -> f64 {
         let mech = &self.mech;
         let dof = &mech.dofs[d];
         let link = &mech.links[dof.link];
-        let Some(parent) = link.parent else { return 0.0 };
+        let Some(parent) = link.parent else {
+            return 0.0;
+        };
         let pl = &mech.links[parent];
         let Some(pb) = pl.body else { return 0.0 };
-        if pl.dofs.len() != 1 || mech.dofs[pl.dofs[0]].kind != DofKind::Translation || dof.kind != DofKind::Translation {
+        if pl.dofs.len() != 1
+            || mech.dofs[pl.dofs[0]].kind != DofKind::Translation
+            || dof.kind != DofKind::Translation
+        {
             return 0.0;
         }
         let pd = &mech.dofs[pl.dofs[0]];
         let axis = dof.axis;
         let m = mech.model.bodies[pb].mass;
         let q = self.generalized_position();
-        let f_parent = -pd.stiffness * (q[pl.dofs[0]] - pd.rest) - pd.damping * qd[self.dof_index[pl.dofs[0]]];
+        let f_parent =
+            -pd.stiffness * (q[pl.dofs[0]] - pd.rest) - pd.damping * qd[self.dof_index[pl.dofs[0]]];
         let f_slider = -dof.stiffness * (q[d] - dof.rest) - dof.damping * qd[self.dof_index[d]];
         let a = self.accel[pb].0.dot(&axis);
         let g = mech.model.gravity.dot(&axis);
@@ -463,7 +567,13 @@ impl Simulation {
 
     /// Acceleration of a body point along a body-fixed axis (design-position point and axis),
     /// gravity excluded.
-    pub fn point_acceleration(&self, states: &[BodyState], body: usize, point: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
+    pub fn point_acceleration(
+        &self,
+        states: &[BodyState],
+        body: usize,
+        point: &Vector3<f64>,
+        axis: &Vector3<f64>,
+    ) -> f64 {
         let st = &states[body];
         let r = st.rotation * (point - self.mech.model.bodies[body].cog);
         let (a, alpha) = self.accel[body];
@@ -474,11 +584,22 @@ impl Simulation {
     /// Accelerations of the model's sensors (last step).
     pub fn sensor_accelerations(&self) -> Vec<f64> {
         let states = self.body_states();
-        self.mech.model.sensors.iter().map(|s| self.point_acceleration(&states, s.body, &s.point, &s.axis)).collect()
+        self.mech
+            .model
+            .sensors
+            .iter()
+            .map(|s| self.point_acceleration(&states, s.body, &s.point, &s.axis))
+            .collect()
     }
 
     /// Displacement of a body point along a world axis relative to the design position.
-    pub fn point_displacement(&self, states: &[BodyState], body: usize, point: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
+    pub fn point_displacement(
+        &self,
+        states: &[BodyState],
+        body: usize,
+        point: &Vector3<f64>,
+        axis: &Vector3<f64>,
+    ) -> f64 {
         let st = &states[body];
         (st.point(&self.mech.model.bodies[body].cog, point) - point).dot(axis)
     }

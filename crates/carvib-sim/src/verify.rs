@@ -52,7 +52,13 @@ fn slope(t: &[f64], y: &[f64]) -> f64 {
 
 /// Simulates every oscillating mode above `f_min` for up to `duration` s (stopping after
 /// four decades of decay) and returns the fitted frequency and damping next to the modal ones.
-pub fn check_modes(mech: &Arc<Mechanism>, friction: FrictionMode, opts: SimOptions, f_min: f64, duration: f64) -> Vec<ModeCheck> {
+pub fn check_modes(
+    mech: &Arc<Mechanism>,
+    friction: FrictionMode,
+    opts: SimOptions,
+    f_min: f64,
+    duration: f64,
+) -> Vec<ModeCheck> {
     let lin = mech.linearize(friction);
     let modes = mech.modes(&lin);
     let a = state_matrix(&lin);
@@ -62,7 +68,10 @@ pub fn check_modes(mech: &Arc<Mechanism>, friction: FrictionMode, opts: SimOptio
     let act = a.transpose().map(|x| C64::new(x, 0.0));
     let locked: Vec<usize> = (0..nd).filter(|d| !lin.kept.contains(d)).collect();
     let mut out = Vec::new();
-    for m in modes.iter().filter(|m| !m.overdamped && m.frequency_hz > f_min) {
+    for m in modes
+        .iter()
+        .filter(|m| !m.overdamped && m.frequency_hz > f_min)
+    {
         let lam = m.eigenvalue;
         let right = inverse_iteration(&ac, lam);
         let left = inverse_iteration(&act, lam);

@@ -10,7 +10,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 fn scene(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(name)
 }
 
 fn mech(name: &str) -> Arc<Mechanism> {
@@ -40,8 +42,18 @@ fn biw_elastic_modes_match_modal_analysis() {
     assert_eq!(checks.len(), 4, "the BiW has four elastic modes");
     for c in &checks {
         print(c);
-        assert!(c.df_percent().abs() < 0.25, "{}: frequency off by {:.3} %", c.label, c.df_percent());
-        assert!(c.dzeta_percent().abs() < 1.0, "{}: damping off by {:.2} %", c.label, c.dzeta_percent());
+        assert!(
+            c.df_percent().abs() < 0.25,
+            "{}: frequency off by {:.3} %",
+            c.label,
+            c.df_percent()
+        );
+        assert!(
+            c.dzeta_percent().abs() < 1.0,
+            "{}: damping off by {:.2} %",
+            c.label,
+            c.dzeta_percent()
+        );
     }
 }
 
@@ -61,16 +73,40 @@ fn vehicle_stuck_modes_match_modal_analysis() {
     let mut matched = 0;
     for c in &checks {
         print(c);
-        assert!(c.locked_velocity < 1e-6, "{}: a stuck friction DOF moved ({:.2e})", c.label, c.locked_velocity);
+        assert!(
+            c.locked_velocity < 1e-6,
+            "{}: a stuck friction DOF moved ({:.2e})",
+            c.label,
+            c.locked_velocity
+        );
         if c.df_percent().abs() < 0.1 && c.dzeta_percent().abs() < 2.5 {
             matched += 1;
         }
     }
-    println!("{matched} of {} vehicle modes within 0.1 % in frequency and 2.5 % in damping", checks.len());
-    for (label, f) in [("engine bounce", 3.185), ("rear_body bounce", 3.430), ("engine bounce", 9.804), ("engine pitch", 15.267)] {
-        let c = checks.iter().find(|c| c.label == label && (c.f_modal - f).abs() < 0.05).unwrap_or_else(|| panic!("no mode {label} near {f} Hz"));
-        assert!(c.df_percent().abs() < 0.1, "{label}: frequency off by {:.3} %", c.df_percent());
-        assert!(c.dzeta_percent().abs() < 2.5, "{label}: damping off by {:.2} %", c.dzeta_percent());
+    println!(
+        "{matched} of {} vehicle modes within 0.1 % in frequency and 2.5 % in damping",
+        checks.len()
+    );
+    for (label, f) in [
+        ("engine bounce", 3.185),
+        ("rear_body bounce", 3.430),
+        ("engine bounce", 9.804),
+        ("engine pitch", 15.267),
+    ] {
+        let c = checks
+            .iter()
+            .find(|c| c.label == label && (c.f_modal - f).abs() < 0.05)
+            .unwrap_or_else(|| panic!("no mode {label} near {f} Hz"));
+        assert!(
+            c.df_percent().abs() < 0.1,
+            "{label}: frequency off by {:.3} %",
+            c.df_percent()
+        );
+        assert!(
+            c.dzeta_percent().abs() < 2.5,
+            "{label}: damping off by {:.2} %",
+            c.dzeta_percent()
+        );
     }
     assert!(matched >= 4);
 }
@@ -88,6 +124,9 @@ fn models_start_in_static_equilibrium() {
         }
         println!("{name}: max residual sensor acceleration over 0.2 s: {worst:.3e} m/s^2");
         // 49 N on ~1500 kg gives ~1e-2 m/s^2 of response; the residual must be far below.
-        assert!(worst < 1e-5, "{name}: the design position is not at rest: {worst:.3e} m/s^2");
+        assert!(
+            worst < 1e-5,
+            "{name}: the design position is not at rest: {worst:.3e} m/s^2"
+        );
     }
 }

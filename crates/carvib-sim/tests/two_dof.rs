@@ -93,17 +93,29 @@ fn linearisation_matches_analytic_matrices_and_eigenvalues() {
     assert!((&lin.c - &c).amax() < 1e-6 * c.amax(), "C");
     // Preloads: the design position is the equilibrium, so each spring's rest coordinate
     // lies above it by the weight it carries over its stiffness (the gravity sag).
-    println!("rest = {:.6e}, {:.6e}", mech.dofs[0].rest, mech.dofs[1].rest);
-    assert!(close(mech.dofs[0].rest, (MA + MB) * G / K1, 1e-9), "rest of j1");
+    println!(
+        "rest = {:.6e}, {:.6e}",
+        mech.dofs[0].rest, mech.dofs[1].rest
+    );
+    assert!(
+        close(mech.dofs[0].rest, (MA + MB) * G / K1, 1e-9),
+        "rest of j1"
+    );
     assert!(close(mech.dofs[1].rest, MB * G / K2, 1e-9), "rest of j2");
 
     // Independent state-space eigenvalues of the analytic M, C, K.
     let minv = m.clone().try_inverse().unwrap();
     let mut a = DMatrix::<f64>::zeros(4, 4);
-    a.view_mut((0, 2), (2, 2)).copy_from(&DMatrix::identity(2, 2));
+    a.view_mut((0, 2), (2, 2))
+        .copy_from(&DMatrix::identity(2, 2));
     a.view_mut((2, 0), (2, 2)).copy_from(&(-&minv * &k));
     a.view_mut((2, 2), (2, 2)).copy_from(&(-&minv * &c));
-    let mut lam: Vec<Complex<f64>> = a.complex_eigenvalues().iter().copied().filter(|l| l.im > 0.0).collect();
+    let mut lam: Vec<Complex<f64>> = a
+        .complex_eigenvalues()
+        .iter()
+        .copied()
+        .filter(|l| l.im > 0.0)
+        .collect();
     lam.sort_by(|x, y| x.norm().partial_cmp(&y.norm()).unwrap());
     assert_eq!(lam.len(), 2);
     let modes = mech.modes(&lin);
@@ -120,7 +132,10 @@ fn linearisation_matches_analytic_matrices_and_eigenvalues() {
         );
         assert!(close(md.frequency_hz, f, 1e-8), "frequency of mode {i}");
         assert!(close(md.damping_ratio, zeta, 1e-6), "damping of mode {i}");
-        assert!((md.eigenvalue - lam[i]).norm() < 1e-8 * lam[i].norm(), "eigenvalue of mode {i}");
+        assert!(
+            (md.eigenvalue - lam[i]).norm() < 1e-8 * lam[i].norm(),
+            "eigenvalue of mode {i}"
+        );
     }
 }
 
@@ -129,7 +144,11 @@ fn simulated_free_response_matches_analytic_modes() {
     let mech = Arc::new(load(BETA * K1, BETA * K2, "free"));
     let w = omegas();
     // dt = 0.5 ms: (ωh)²/24 = 8e-5 on the upper mode.
-    let opts = SimOptions { dt: Some(5.0e-4), substeps: Some(1), ..Default::default() };
+    let opts = SimOptions {
+        dt: Some(5.0e-4),
+        substeps: Some(1),
+        ..Default::default()
+    };
     let checks = check_modes(&mech, FrictionMode::Stuck, opts, 0.0, 10.0);
     assert_eq!(checks.len(), 2);
     for (i, c) in checks.iter().enumerate() {
@@ -145,15 +164,26 @@ fn simulated_free_response_matches_analytic_modes() {
         let disc = Complex::new((2.0 + a - b).powi(2) - 4.0 * (1.0 + a), 0.0).sqrt();
         let z = (Complex::new(2.0 + a - b, 0.0) + disc) / (2.0 * (1.0 + a));
         let lam = z.ln() / h;
-        let (f_map, zeta_map) = (lam.norm() / (2.0 * std::f64::consts::PI), -lam.re / lam.norm());
+        let (f_map, zeta_map) = (
+            lam.norm() / (2.0 * std::f64::consts::PI),
+            -lam.re / lam.norm(),
+        );
         println!(
             "mode {i}: f {f:.4} Hz sim {:.4} ({df:+.4} %), zeta {zeta:.5} sim {:.5} ({dz:+.2} %); discrete map f {f_map:.4} zeta {zeta_map:.5}",
             c.f_sim, c.zeta_sim
         );
         assert!(df.abs() < 0.1, "mode {i}: frequency off by {df:.4} %");
         assert!(dz.abs() < 1.0, "mode {i}: damping off by {dz:.2} %");
-        assert!(close(c.f_sim, f_map, 2e-5), "mode {i}: {} vs discrete map {f_map}", c.f_sim);
-        assert!(close(c.zeta_sim, zeta_map, 2e-3), "mode {i}: {} vs discrete map {zeta_map}", c.zeta_sim);
+        assert!(
+            close(c.f_sim, f_map, 2e-5),
+            "mode {i}: {} vs discrete map {f_map}",
+            c.f_sim
+        );
+        assert!(
+            close(c.zeta_sim, zeta_map, 2e-3),
+            "mode {i}: {} vs discrete map {zeta_map}",
+            c.zeta_sim
+        );
     }
 }
 
@@ -165,7 +195,11 @@ fn symplectic_euler_frequency_error_is_omega_h_squared_over_24() {
     let mech = Arc::new(load(beta * K1, beta * K2, "se"));
     let w = omegas();
     let dt = 3.0e-3;
-    let opts = SimOptions { dt: Some(dt), substeps: Some(1), ..Default::default() };
+    let opts = SimOptions {
+        dt: Some(dt),
+        substeps: Some(1),
+        ..Default::default()
+    };
     let checks = check_modes(&mech, FrictionMode::Stuck, opts, 0.0, 5.0);
     for (i, c) in checks.iter().enumerate() {
         let wh = w[i] * dt;
@@ -173,8 +207,14 @@ fn symplectic_euler_frequency_error_is_omega_h_squared_over_24() {
         let exact_map = (1.0 - wh * wh / 2.0).acos() / wh - 1.0;
         let measured = c.f_sim * 2.0 * std::f64::consts::PI / w[i] - 1.0;
         println!("mode {i}: omega h = {wh:.4}: error measured {:.4e}, (omega h)^2/24 = {predicted:.4e}, exact map {exact_map:.4e}", measured);
-        assert!((measured - exact_map).abs() < 0.03 * exact_map, "mode {i}: {measured:.4e} vs {exact_map:.4e}");
-        assert!((measured - predicted).abs() < 0.05 * predicted, "mode {i}: {measured:.4e} vs {predicted:.4e}");
+        assert!(
+            (measured - exact_map).abs() < 0.03 * exact_map,
+            "mode {i}: {measured:.4e} vs {exact_map:.4e}"
+        );
+        assert!(
+            (measured - predicted).abs() < 0.05 * predicted,
+            "mode {i}: {measured:.4e} vs {predicted:.4e}"
+        );
     }
 }
 
@@ -192,18 +232,30 @@ fn static_deflection_under_gravity() {
     }
     let q = sim.generalized_position();
     let (s1, s2) = (-(MA + MB) * G / K1, -MB * G / K2);
-    println!("static q = {:.6e}, {:.6e}; analytic {s1:.6e}, {s2:.6e}", q[0], q[1]);
+    println!(
+        "static q = {:.6e}, {:.6e}; analytic {s1:.6e}, {s2:.6e}",
+        q[0], q[1]
+    );
     assert!(close(q[0], s1, 1e-6), "sag of j1");
     assert!(close(q[1], s2, 1e-6), "sag of j2");
     // The point forces path: an extra 30 N down on b adds 30/k1 and 30/k2.
     let f = 30.0;
     let b_cog = sim.mechanism().model.bodies[1].cog;
-    let inputs = Inputs { point_forces: vec![(1, b_cog, nalgebra::Vector3::new(0.0, 0.0, -f))], road: vec![] };
+    let inputs = Inputs {
+        point_forces: vec![(1, b_cog, nalgebra::Vector3::new(0.0, 0.0, -f))],
+        road: vec![],
+    };
     for _ in 0..4000 {
         sim.step(&inputs);
     }
     let q2 = sim.generalized_position();
-    println!("extra force: dq = {:.6e}, {:.6e}; analytic {:.6e}, {:.6e}", q2[0] - q[0], q2[1] - q[1], -f / K1, -f / K2);
+    println!(
+        "extra force: dq = {:.6e}, {:.6e}; analytic {:.6e}, {:.6e}",
+        q2[0] - q[0],
+        q2[1] - q[1],
+        -f / K1,
+        -f / K2
+    );
     assert!(close(q2[0] - q[0], -f / K1, 1e-5));
     assert!(close(q2[1] - q[1], -f / K2, 1e-5));
 }

@@ -120,37 +120,54 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
     let sv = inp
         .direction
         .unwrap_or(if inp.vx < 0.0 { -1.0 } else { 1.0 }); // sgn(Vcx), forward at standstill
-    // Composite friction scaling (4.E7/4.E8), no speed decay (LMUV) at the contact speeds here.
+                                                           // Composite friction scaling (4.E7/4.E8), no speed decay (LMUV) at the contact speeds here.
     let amu = 10.0;
     let lmux_s = c.LMUX;
     let lmuy_s = c.LMUY;
-    let lmux_p = if mf6 { amu * lmux_s / (1.0 + (amu - 1.0) * lmux_s) } else { lmux_s };
-    let lmuy_p = if mf6 { amu * lmuy_s / (1.0 + (amu - 1.0) * lmuy_s) } else { lmuy_s };
+    let lmux_p = if mf6 {
+        amu * lmux_s / (1.0 + (amu - 1.0) * lmux_s)
+    } else {
+        lmux_s
+    };
+    let lmuy_p = if mf6 {
+        amu * lmuy_s / (1.0 + (amu - 1.0) * lmuy_s)
+    } else {
+        lmuy_s
+    };
 
     // ---------------- pure longitudinal slip (4.E9 - 4.E18)
     let cx = c.PCX1 * c.LCX;
-    let mux = (c.PDX1 + c.PDX2 * dfz) * (1.0 + c.PPX3 * dpi + c.PPX4 * dpi * dpi)
+    let mux = (c.PDX1 + c.PDX2 * dfz)
+        * (1.0 + c.PPX3 * dpi + c.PPX4 * dpi * dpi)
         * (1.0 - c.PDX3 * gamma * gamma)
         * lmux_s;
     let dx = mux * fz;
-    let kxk = fz * (c.PKX1 + c.PKX2 * dfz) * (c.PKX3 * dfz).exp()
+    let kxk = fz
+        * (c.PKX1 + c.PKX2 * dfz)
+        * (c.PKX3 * dfz).exp()
         * (1.0 + c.PPX1 * dpi + c.PPX2 * dpi * dpi)
         * c.LKX;
     let bx = kxk / nz(cx * dx);
     let shx = (c.PHX1 + c.PHX2 * dfz) * c.LHX;
     let svx = fz * (c.PVX1 + c.PVX2 * dfz) * c.LVX * lmux_p;
     let kx = kappa + shx;
-    let ex = ((c.PEX1 + c.PEX2 * dfz + c.PEX3 * dfz * dfz) * (1.0 - c.PEX4 * sgn(kx)) * c.LEX).min(1.0);
+    let ex =
+        ((c.PEX1 + c.PEX2 * dfz + c.PEX3 * dfz * dfz) * (1.0 - c.PEX4 * sgn(kx)) * c.LEX).min(1.0);
     let fx0 = dx * mf_sin(bx, cx, ex, kx) + svx;
 
     // ---------------- pure lateral slip (4.E19 - 4.E30)
     let cy = c.PCY1 * c.LCY;
-    let muy = (c.PDY1 + c.PDY2 * dfz) * (1.0 + c.PPY3 * dpi + c.PPY4 * dpi * dpi)
+    let muy = (c.PDY1 + c.PDY2 * dfz)
+        * (1.0 + c.PPY3 * dpi + c.PPY4 * dpi * dpi)
         * (1.0 - c.PDY3 * gs * gs)
         * lmuy_s;
     let dy = muy * fz;
-    let kya = c.PKY1 * fz0p * (1.0 + c.PPY1 * dpi) * (1.0 - c.PKY3 * gs.abs())
-        * (c.PKY4 * (fz / fz0p / ((c.PKY2 + c.PKY5 * gs * gs) * (1.0 + c.PPY2 * dpi))).atan()).sin()
+    let kya = c.PKY1
+        * fz0p
+        * (1.0 + c.PPY1 * dpi)
+        * (1.0 - c.PKY3 * gs.abs())
+        * (c.PKY4 * (fz / fz0p / ((c.PKY2 + c.PKY5 * gs * gs) * (1.0 + c.PPY2 * dpi))).atan())
+            .sin()
         * c.LKY;
     let kya_p = nz(kya);
     let by = kya / nz(cy * dy);
@@ -194,14 +211,16 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
     let dr = if mf6 {
         fz * r0
             * ((c.QDZ6 + c.QDZ7 * dfz) * c.LRES
-                + ((c.QDZ8 + c.QDZ9 * dfz) * (1.0 + c.PPZ2 * dpi) + (c.QDZ10 + c.QDZ11 * dfz) * gs.abs())
+                + ((c.QDZ8 + c.QDZ9 * dfz) * (1.0 + c.PPZ2 * dpi)
+                    + (c.QDZ10 + c.QDZ11 * dfz) * gs.abs())
                     * gs
                     * c.LKZC)
             * lmuy_s
             * sv
             * cos_a
     } else {
-        fz * r0 * ((c.QDZ6 + c.QDZ7 * dfz) * c.LRES + (c.QDZ8 + c.QDZ9 * dfz) * gamma * c.LKZC)
+        fz * r0
+            * ((c.QDZ6 + c.QDZ7 * dfz) * c.LRES + (c.QDZ8 + c.QDZ9 * dfz) * gamma * c.LKZC)
             * lmuy_s
             * sv
             * cos_a
@@ -255,17 +274,27 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
     // Rolling resistance vanishes smoothly at standstill (tanh over VXLOW).
     let roll_sign = (inp.vx / c.VXLOW.max(1e-3)).tanh();
     let my = if mf6 {
-        let pr = if c.NOMPRES > 0.0 && p > 0.0 { p / c.NOMPRES } else { 1.0 };
+        let pr = if c.NOMPRES > 0.0 && p > 0.0 {
+            p / c.NOMPRES
+        } else {
+            1.0
+        };
         -r0 * fz0p
             * c.LMY
-            * (c.QSY1 * roll_sign + c.QSY2 * fx / fz0p + c.QSY3 * vr.abs() * roll_sign + c.QSY4 * vr.powi(4) * roll_sign
+            * (c.QSY1 * roll_sign
+                + c.QSY2 * fx / fz0p
+                + c.QSY3 * vr.abs() * roll_sign
+                + c.QSY4 * vr.powi(4) * roll_sign
                 + (c.QSY5 + c.QSY6 * fz / fz0p) * gamma * gamma * roll_sign)
             * (fz / fz0p).powf(c.QSY7)
             * pr.powf(c.QSY8)
     } else {
         -r0 * fz
             * c.LMY
-            * (c.QSY1 * roll_sign + c.QSY2 * fx / fz0p + c.QSY3 * vr.abs() * roll_sign + c.QSY4 * vr.powi(4) * roll_sign)
+            * (c.QSY1 * roll_sign
+                + c.QSY2 * fx / fz0p
+                + c.QSY3 * vr.abs() * roll_sign
+                + c.QSY4 * vr.powi(4) * roll_sign)
     };
 
     MfOutput {
@@ -288,7 +317,8 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
         ex: ((c.PEX1 + c.PEX2 * dfz + c.PEX3 * dfz * dfz) * (1.0 - c.PEX4) * c.LEX).min(1.0),
         by,
         cy,
-        ey: ((c.PEY1 + c.PEY2 * dfz) * (1.0 + c.PEY5 * gs * gs - (c.PEY3 + c.PEY4 * gs)) * c.LEY).min(1.0),
+        ey: ((c.PEY1 + c.PEY2 * dfz) * (1.0 + c.PEY5 * gs * gs - (c.PEY3 + c.PEY4 * gs)) * c.LEY)
+            .min(1.0),
     }
 }
 

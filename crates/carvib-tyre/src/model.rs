@@ -8,18 +8,76 @@ use crate::tir::{TirError, TirFile};
 
 /// Keys read only for information (header, validity ranges): never reported as unknown.
 pub const INFORMATIONAL_KEYS: &[&str] = &[
-    "PROPERTY_FILE_FORMAT", "TYRESIDE", "FILE_TYPE", "FILE_VERSION", "FILE_FORMAT", "USE_MODE",
-    "FZMIN", "FZMAX", "KPUMIN", "KPUMAX", "ALPMIN", "ALPMAX", "CAMMIN", "CAMMAX", "PRESMIN",
-    "PRESMAX", "TYRE_NAME", "MANUFACTURER", "COMMENT",
+    "PROPERTY_FILE_FORMAT",
+    "TYRESIDE",
+    "FILE_TYPE",
+    "FILE_VERSION",
+    "FILE_FORMAT",
+    "USE_MODE",
+    "FZMIN",
+    "FZMAX",
+    "KPUMIN",
+    "KPUMAX",
+    "ALPMIN",
+    "ALPMAX",
+    "CAMMIN",
+    "CAMMAX",
+    "PRESMIN",
+    "PRESMAX",
+    "TYRE_NAME",
+    "MANUFACTURER",
+    "COMMENT",
 ];
 
 /// Keys used only by the MF 6.x equations.
 const MF6_ONLY: &[&str] = &[
-    "INFLPRES", "NOMPRES", "PFZ1", "QFZ3", "PPX1", "PPX2", "PPX3", "PPX4", "PPY1", "PPY2", "PPY3",
-    "PPY4", "PPY5", "PKY4", "PKY5", "PKY6", "PKY7", "PEY5", "QSX4", "QSX5", "QSX6", "QSX7",
-    "QSX8", "QSX9", "QSX10", "QSX11", "PPMX1", "QSY5", "QSY6", "QSY7", "QSY8", "QDZ10", "QDZ11",
-    "QBZ6", "RBX3", "RBY4", "PPZ1", "PPZ2", "PCFX1", "PCFX2", "PCFX3", "PCFY1", "PCFY2", "PCFY3",
-    "LONGITUDINAL_STIFFNESS", "LATERAL_STIFFNESS", "DAMP_VLOW",
+    "INFLPRES",
+    "NOMPRES",
+    "PFZ1",
+    "QFZ3",
+    "PPX1",
+    "PPX2",
+    "PPX3",
+    "PPX4",
+    "PPY1",
+    "PPY2",
+    "PPY3",
+    "PPY4",
+    "PPY5",
+    "PKY4",
+    "PKY5",
+    "PKY6",
+    "PKY7",
+    "PEY5",
+    "QSX4",
+    "QSX5",
+    "QSX6",
+    "QSX7",
+    "QSX8",
+    "QSX9",
+    "QSX10",
+    "QSX11",
+    "PPMX1",
+    "QSY5",
+    "QSY6",
+    "QSY7",
+    "QSY8",
+    "QDZ10",
+    "QDZ11",
+    "QBZ6",
+    "RBX3",
+    "RBY4",
+    "PPZ1",
+    "PPZ2",
+    "PCFX1",
+    "PCFX2",
+    "PCFX3",
+    "PCFY1",
+    "PCFY2",
+    "PCFY3",
+    "LONGITUDINAL_STIFFNESS",
+    "LATERAL_STIFFNESS",
+    "DAMP_VLOW",
 ];
 /// Keys used only by the MF 5.2 / PAC2002 equations.
 const MF52_ONLY: &[&str] = &["PHY3", "QBZ4"];
@@ -178,9 +236,11 @@ impl TyreModel {
         } else if [6.0, 60.0].contains(&fittyp) {
             // FITTYP = 6 is used both by MF 6.x and by older MF 5.2-style files: decide by
             // whether any MF 6-only coefficient is present.
-            let mf6_key = ["PKY4", "PKY6", "PPX1", "PPY1", "NOMPRES", "QSY7", "QDZ10", "PEY5", "QBZ6"]
-                .iter()
-                .any(|k| params::present(&tir, "", k));
+            let mf6_key = [
+                "PKY4", "PKY6", "PPX1", "PPY1", "NOMPRES", "QSY7", "QDZ10", "PEY5", "QBZ6",
+            ]
+            .iter()
+            .any(|k| params::present(&tir, "", k));
             if mf6_key {
                 MfVersion::Mf61
             } else {
@@ -216,13 +276,22 @@ impl TyreModel {
         req(c.UNLOADED_RADIUS, "[DIMENSION] UNLOADED_RADIUS")?;
         req(c.FNOMIN, "[VERTICAL] FNOMIN")?;
         if !(c.LFZO > 0.0) {
-            return Err(invalid(format!("expected [SCALING_COEFFICIENTS] LFZO > 0, found {}", c.LFZO)));
+            return Err(invalid(format!(
+                "expected [SCALING_COEFFICIENTS] LFZO > 0, found {}",
+                c.LFZO
+            )));
         }
         if c.VXLOW <= 0.0 {
-            return Err(invalid(format!("expected [MODEL] VXLOW > 0, found {}", c.VXLOW)));
+            return Err(invalid(format!(
+                "expected [MODEL] VXLOW > 0, found {}",
+                c.VXLOW
+            )));
         }
         if c.LONGVL <= 0.0 {
-            return Err(invalid(format!("expected [MODEL] LONGVL > 0, found {}", c.LONGVL)));
+            return Err(invalid(format!(
+                "expected [MODEL] LONGVL > 0, found {}",
+                c.LONGVL
+            )));
         }
 
         // ---- vertical stiffness: VERTICAL_STIFFNESS is the stiffness at FNOMIN; derive QFZ1.
@@ -271,7 +340,11 @@ impl TyreModel {
         }
 
         // ---- pressure
-        let pressure = if c.INFLPRES > 0.0 { c.INFLPRES } else { c.NOMPRES };
+        let pressure = if c.INFLPRES > 0.0 {
+            c.INFLPRES
+        } else {
+            c.NOMPRES
+        };
 
         // ---- structural stiffness
         let (long_source, lat_source);
@@ -349,28 +422,41 @@ impl TyreModel {
             });
         }
         for ((s, k), e) in &m.tir.entries {
-            let known = params::KNOWN_KEYS
-                .iter()
-                .any(|(_, kk, _)| *kk == k || kk.strip_prefix('Q').map(|r| format!("Q_{r}")) == Some(k.clone()));
+            let known = params::KNOWN_KEYS.iter().any(|(_, kk, _)| {
+                *kk == k || kk.strip_prefix('Q').map(|r| format!("Q_{r}")) == Some(k.clone())
+            });
             let header = matches!(s.as_str(), "MDI_HEADER" | "UNITS")
                 || INFORMATIONAL_KEYS.contains(&k.as_str());
             if !known && !header {
                 w.push(Warning {
                     kind: WarningKind::UnknownKey,
-                    message: format!("{}:{}: [{s}] {k} not used by this model (kept)", m.name, e.line),
+                    message: format!(
+                        "{}:{}: [{s}] {k} not used by this model (kept)",
+                        m.name, e.line
+                    ),
                 });
             }
         }
         // Sanity of the friction data the simulator relies on.
         let o = m.steady(fz0, 0.0, 0.0, 0.0, 0.0);
         if !(o.kya.is_finite() && o.kxk.is_finite()) {
-            return Err(invalid("Magic Formula coefficients give non-finite slip stiffness".into()));
+            return Err(invalid(
+                "Magic Formula coefficients give non-finite slip stiffness".into(),
+            ));
         }
         // UNITS: only SI supported.
-        for (key, ok) in [("LENGTH", "meter"), ("FORCE", "newton"), ("ANGLE", "radians"), ("MASS", "kg"), ("TIME", "second")] {
+        for (key, ok) in [
+            ("LENGTH", "meter"),
+            ("FORCE", "newton"),
+            ("ANGLE", "radians"),
+            ("MASS", "kg"),
+            ("TIME", "second"),
+        ] {
             if let Some(u) = m.tir.text("UNITS", key) {
                 let u = u.to_ascii_lowercase();
-                if !(u.starts_with(&ok[..3.min(ok.len())]) || (key == "ANGLE" && u.starts_with("rad"))) {
+                if !(u.starts_with(&ok[..3.min(ok.len())])
+                    || (key == "ANGLE" && u.starts_with("rad")))
+                {
                     return Err(invalid(format!("expected [UNITS] {key} = '{ok}', found '{u}' (only SI files are supported)")));
                 }
             }
@@ -513,7 +599,8 @@ impl TyreModel {
         if !(rho > 0.0) {
             return 0.0;
         }
-        (self.vertical_spring_force(rho, gamma, omega) + self.c.VERTICAL_DAMPING * rho_rate).max(0.0)
+        (self.vertical_spring_force(rho, gamma, omega) + self.c.VERTICAL_DAMPING * rho_rate)
+            .max(0.0)
     }
 
     /// Local vertical stiffness dFz/dρ [N/m] at deflection ρ (standstill, zero camber).
@@ -616,7 +703,9 @@ impl TyreModel {
         match self.long_source {
             StructuralSource::Stiffness => {
                 let d = self.dfz(fz);
-                c.LONGITUDINAL_STIFFNESS * (1.0 + c.PCFX1 * d + c.PCFX2 * d * d) * (1.0 + c.PCFX3 * self.dpi())
+                c.LONGITUDINAL_STIFFNESS
+                    * (1.0 + c.PCFX1 * d + c.PCFX2 * d * d)
+                    * (1.0 + c.PCFX3 * self.dpi())
             }
             _ => self.steady(fz.max(1e-3), 0.0, 0.0, 0.0, 0.0).kxk / self.sigma_kappa(fz),
         }
@@ -628,9 +717,14 @@ impl TyreModel {
         match self.lat_source {
             StructuralSource::Stiffness => {
                 let d = self.dfz(fz);
-                c.LATERAL_STIFFNESS * (1.0 + c.PCFY1 * d + c.PCFY2 * d * d) * (1.0 + c.PCFY3 * self.dpi())
+                c.LATERAL_STIFFNESS
+                    * (1.0 + c.PCFY1 * d + c.PCFY2 * d * d)
+                    * (1.0 + c.PCFY3 * self.dpi())
             }
-            _ => self.steady(fz.max(1e-3), 0.0, 0.0, gamma, 0.0).kya.abs() / self.sigma_alpha(fz, gamma),
+            _ => {
+                self.steady(fz.max(1e-3), 0.0, 0.0, gamma, 0.0).kya.abs()
+                    / self.sigma_alpha(fz, gamma)
+            }
         }
     }
 
@@ -639,14 +733,23 @@ impl TyreModel {
         let c = &self.c;
         let fz = fz.max(0.0);
         let s = match self.long_source {
-            StructuralSource::Stiffness => self.steady(fz, 0.0, 0.0, 0.0, 0.0).kxk / self.carcass_kx(fz),
+            StructuralSource::Stiffness => {
+                self.steady(fz, 0.0, 0.0, 0.0, 0.0).kxk / self.carcass_kx(fz)
+            }
             StructuralSource::RelaxationLength => {
                 let d = self.dfz(fz);
-                fz * (c.PTX1 + c.PTX2 * d) * (-c.PTX3 * d).exp() * c.LSGKP * c.UNLOADED_RADIUS / (c.FNOMIN * c.LFZO)
+                fz * (c.PTX1 + c.PTX2 * d) * (-c.PTX3 * d).exp() * c.LSGKP * c.UNLOADED_RADIUS
+                    / (c.FNOMIN * c.LFZO)
             }
-            StructuralSource::Assumed => 0.5 * c.UNLOADED_RADIUS * (fz / (c.FNOMIN * c.LFZO)).min(2.0),
+            StructuralSource::Assumed => {
+                0.5 * c.UNLOADED_RADIUS * (fz / (c.FNOMIN * c.LFZO)).min(2.0)
+            }
         };
-        if s.is_finite() { s.max(1e-4) } else { 1e-4 }
+        if s.is_finite() {
+            s.max(1e-4)
+        } else {
+            1e-4
+        }
     }
 
     /// Lateral relaxation length σα [m] = Kyα/ky (or from PTY1, PTY2), ≥ 1e-4 m.
@@ -654,17 +757,25 @@ impl TyreModel {
         let c = &self.c;
         let fz = fz.max(0.0);
         let s = match self.lat_source {
-            StructuralSource::Stiffness => self.steady(fz, 0.0, 0.0, gamma, 0.0).kya.abs() / self.carcass_ky(fz, gamma),
+            StructuralSource::Stiffness => {
+                self.steady(fz, 0.0, 0.0, gamma, 0.0).kya.abs() / self.carcass_ky(fz, gamma)
+            }
             StructuralSource::RelaxationLength => {
                 let fz0p = c.FNOMIN * c.LFZO;
-                c.PTY1 * (2.0 * (fz / (c.PTY2 * fz0p)).atan()).sin() * (1.0 - c.PKY3 * gamma.abs())
+                c.PTY1
+                    * (2.0 * (fz / (c.PTY2 * fz0p)).atan()).sin()
+                    * (1.0 - c.PKY3 * gamma.abs())
                     * c.UNLOADED_RADIUS
                     * c.LFZO
                     * c.LSGAL
             }
             StructuralSource::Assumed => c.UNLOADED_RADIUS * (fz / (c.FNOMIN * c.LFZO)).min(2.0),
         };
-        if s.is_finite() { s.abs().max(1e-4) } else { 1e-4 }
+        if s.is_finite() {
+            s.abs().max(1e-4)
+        } else {
+            1e-4
+        }
     }
 
     /// Linearised contact at standstill under load fz [N]: carcass stiffnesses, low-speed

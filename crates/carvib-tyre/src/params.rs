@@ -105,7 +105,10 @@ coeffs! {
 fn spellings(key: &str) -> Vec<String> {
     let mut v = vec![key.to_string()];
     if let Some(rest) = key.strip_prefix('Q') {
-        if matches!(key, "QRE0" | "QV1" | "QV2" | "QFZ1" | "QFZ2" | "QFZ3" | "QFCX" | "QFCY") {
+        if matches!(
+            key,
+            "QRE0" | "QV1" | "QV2" | "QFZ1" | "QFZ2" | "QFZ3" | "QFCX" | "QFCY"
+        ) {
             v.push(format!("Q_{rest}"));
         }
     }
@@ -171,6 +174,8 @@ fn lookup(
 pub(crate) fn present(f: &TirFile, section: &str, key: &str) -> bool {
     spellings(key).iter().any(|n| {
         f.get(section, n).is_some()
-            || f.sections_with(n).iter().any(|s| !matches!(*s, "UNITS" | "MDI_HEADER"))
+            || f.sections_with(n)
+                .iter()
+                .any(|s| !matches!(*s, "UNITS" | "MDI_HEADER"))
     })
 }

@@ -118,18 +118,26 @@ impl TirFile {
             }
             if let Some(rest) = t.strip_prefix('[') {
                 let Some(end) = rest.find(']') else {
-                    return Err(err(lineno, format!("expected `]` closing the section header `{t}`")));
+                    return Err(err(
+                        lineno,
+                        format!("expected `]` closing the section header `{t}`"),
+                    ));
                 };
                 let after = rest[end + 1..].trim();
                 if !(after.is_empty() || after.starts_with('$') || after.starts_with('!')) {
                     return Err(err(
                         lineno,
-                        format!("expected only a comment after the section header, found `{after}`"),
+                        format!(
+                            "expected only a comment after the section header, found `{after}`"
+                        ),
                     ));
                 }
                 let s = rest[..end].trim().to_ascii_uppercase();
                 if s.is_empty() {
-                    return Err(err(lineno, "expected a section name between `[` and `]`".into()));
+                    return Err(err(
+                        lineno,
+                        "expected a section name between `[` and `]`".into(),
+                    ));
                 }
                 section = s.clone();
                 if !f.sections.contains(&s) {
@@ -173,7 +181,13 @@ impl TirFile {
                         section, k.1, prev.line
                     ));
                 }
-                f.entries.insert(k, TirEntry { value, line: lineno });
+                f.entries.insert(
+                    k,
+                    TirEntry {
+                        value,
+                        line: lineno,
+                    },
+                );
                 in_table = false;
                 continue;
             }
@@ -183,7 +197,10 @@ impl TirFile {
                 let mut row = Vec::new();
                 for tok in body.split_whitespace() {
                     row.push(parse_number(tok).ok_or_else(|| {
-                        err(lineno, format!("expected a number in the table row, found `{tok}`"))
+                        err(
+                            lineno,
+                            format!("expected a number in the table row, found `{tok}`"),
+                        )
                     })?);
                 }
                 let tab = f.tables.get_mut(&section).expect("table exists");
@@ -264,7 +281,10 @@ mod tests {
     fn basic() {
         let t = "[MODEL]\r\nFITTYP = 61 $ version\r\n\tTYRESIDE\t=\t'LEFT'\r\n! c\n[SHAPE]\n{radial width}\n 1.0 0.0\n 1.0 0.4 $x\n[X]\nA=1.2E5\nB = -.5e-3 ! c\nC = \"q $ q\"\n";
         let f = TirFile::parse(t, "t.tir").unwrap();
-        assert_eq!(f.get("model", "fittyp").unwrap().value, TirValue::Number(61.0));
+        assert_eq!(
+            f.get("model", "fittyp").unwrap().value,
+            TirValue::Number(61.0)
+        );
         assert_eq!(f.text("MODEL", "TYRESIDE").unwrap(), "LEFT");
         assert_eq!(f.tables["SHAPE"].rows.len(), 2);
         assert_eq!(f.get("X", "A").unwrap().value, TirValue::Number(1.2e5));

@@ -13,12 +13,26 @@ struct Cli {
 }
 
 fn ours() -> String {
-    concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tyres/205_55R16.tir").to_string()
+    concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenes/tyres/205_55R16.tir"
+    )
+    .to_string()
 }
 
 #[test]
 fn args_parse_and_run() {
-    let cli = Cli::parse_from(["tyre", &ours(), "--fz", "3500", "--kappa", "-0.05", "--alpha", "-2", "--degrees"]);
+    let cli = Cli::parse_from([
+        "tyre",
+        &ours(),
+        "--fz",
+        "3500",
+        "--kappa",
+        "-0.05",
+        "--alpha",
+        "-2",
+        "--degrees",
+    ]);
     assert_eq!(cli.a.kappa, -0.05);
     assert_eq!(cli.a.alpha, -2.0);
     cmd_tyre::run(cli.a.clone()).unwrap();

@@ -8,7 +8,11 @@ mod values {
 
 fn load(name: &str) -> TyreModel {
     let path = match name {
-        "ours" => concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tyres/205_55R16.tir").to_string(),
+        "ours" => concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenes/tyres/205_55R16.tir"
+        )
+        .to_string(),
         n => format!("{}/tests/data/{n}.tir", env!("CARGO_MANIFEST_DIR")),
     };
     TyreModel::from_tir_file(&path).unwrap().0
@@ -25,8 +29,12 @@ fn magic_formula_matches_oracle() {
         let t = load(name);
         let [fz, k, a, g, vx] = *inp;
         let o = t.steady(fz, k, a, g, vx);
-        let got = [o.fx, o.fy, o.mz, o.mx, o.my, o.fx0, o.fy0, o.mz0, o.kxk, o.kya];
-        let names = ["fx", "fy", "mz", "mx", "my", "fx0", "fy0", "mz0", "kxk", "kya"];
+        let got = [
+            o.fx, o.fy, o.mz, o.mx, o.my, o.fx0, o.fy0, o.mz0, o.kxk, o.kya,
+        ];
+        let names = [
+            "fx", "fy", "mz", "mx", "my", "fx0", "fy0", "mz0", "kxk", "kya",
+        ];
         for i in 0..10 {
             close(got[i], exp[i], &format!("{name} {inp:?} {}", names[i]));
         }
@@ -39,9 +47,21 @@ fn vertical_matches_oracle() {
         let t = load(name);
         let rho = t.static_deflection(*fz);
         close(rho, exp[0], &format!("{name} {fz} deflection"));
-        close(t.vertical_stiffness_at(rho), exp[1], &format!("{name} {fz} stiffness"));
-        close(t.effective_rolling_radius(rho, 0.0), exp[2], &format!("{name} {fz} Re"));
+        close(
+            t.vertical_stiffness_at(rho),
+            exp[1],
+            &format!("{name} {fz} stiffness"),
+        );
+        close(
+            t.effective_rolling_radius(rho, 0.0),
+            exp[2],
+            &format!("{name} {fz} Re"),
+        );
         // and the forward model returns the load
-        close(t.vertical_spring_force(rho, 0.0, 0.0), *fz, &format!("{name} {fz} round trip"));
+        close(
+            t.vertical_spring_force(rho, 0.0, 0.0),
+            *fz,
+            &format!("{name} {fz} round trip"),
+        );
     }
 }

@@ -2,13 +2,17 @@
 use carvib_tyre::*;
 
 fn tyre() -> TyreModel {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tyres/205_55R16.tir");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenes/tyres/205_55R16.tir"
+    );
     let (t, w) = TyreModel::from_tir_file(p).expect("our .tir loads");
     for x in &w {
         eprintln!("{x}");
     }
     assert!(
-        !w.iter().any(|x| matches!(x.kind, WarningKind::UnknownKey | WarningKind::Defaulted)),
+        !w.iter()
+            .any(|x| matches!(x.kind, WarningKind::UnknownKey | WarningKind::Defaulted)),
         "our file sets every key it uses and no unknown ones"
     );
     t
@@ -26,10 +30,17 @@ fn key_data() {
     assert!((1.0..=1.1).contains(&o.mux) && (1.0..=1.1).contains(&o.muy));
     let rho = t.static_deflection(4000.0);
     let k = t.vertical_stiffness_at(rho);
-    eprintln!("rho {rho} k {k} Re {}", t.effective_rolling_radius(rho, 0.0));
+    eprintln!(
+        "rho {rho} k {k} Re {}",
+        t.effective_rolling_radius(rho, 0.0)
+    );
     assert!((k - 2.2e5).abs() < 1.0, "{k}");
     let lin = t.standstill_stiffness(4000.0);
-    eprintln!("{lin:?} sigma_k {} sigma_a {}", t.sigma_kappa(4000.0), t.sigma_alpha(4000.0, 0.0));
+    eprintln!(
+        "{lin:?} sigma_k {} sigma_a {}",
+        t.sigma_kappa(4000.0),
+        t.sigma_alpha(4000.0, 0.0)
+    );
     assert!((lin.kx - 3.5e5).abs() < 1e-6 && (lin.ky - 1.7e5).abs() < 1e-6);
     // Peak lateral force and its slip angle
     let mut best = (0.0, 0.0);
@@ -52,6 +63,9 @@ fn key_data() {
     eprintln!("Fx peak {:.1} at kappa {:.3}", bestx.1, bestx.0);
     for a in [1.0f64, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0] {
         let o = t.steady(4000.0, 0.0, a.to_radians(), 0.0, 20.0);
-        eprintln!("alpha {a}: Fy {:.1} Mz {:.2} trail {:.4}", o.fy, o.mz, o.trail);
+        eprintln!(
+            "alpha {a}: Fy {:.1} Mz {:.2} trail {:.4}",
+            o.fy, o.mz, o.trail
+        );
     }
 }

@@ -6,7 +6,8 @@ fn data(n: &str) -> String {
 }
 
 fn has(w: &[Warning], kind: WarningKind, needle: &str) -> bool {
-    w.iter().any(|x| x.kind == kind && x.message.contains(needle))
+    w.iter()
+        .any(|x| x.kind == kind && x.message.contains(needle))
 }
 
 #[test]
@@ -21,10 +22,20 @@ fn mf61_tabs_table_aliases() {
     assert_eq!(t.pressure(), 2.4e5);
     let shape = &t.tir().tables["SHAPE"];
     assert_eq!(shape.columns, ["radial", "width"]);
-    assert_eq!(shape.rows, vec![vec![1.0, 0.0], vec![1.0, 0.4], vec![0.95, 0.5]]);
-    assert_eq!(t.structural_source(), (StructuralSource::Stiffness, StructuralSource::Stiffness));
+    assert_eq!(
+        shape.rows,
+        vec![vec![1.0, 0.0], vec![1.0, 0.4], vec![0.95, 0.5]]
+    );
+    assert_eq!(
+        t.structural_source(),
+        (StructuralSource::Stiffness, StructuralSource::Stiffness)
+    );
     // every MF 6.1 coefficient is in the file, only the relaxation-length keys are not needed
-    assert!(t.defaulted_keys().iter().all(|k| !k.contains("PCX1")), "{:?}", t.defaulted_keys());
+    assert!(
+        t.defaulted_keys().iter().all(|k| !k.contains("PCX1")),
+        "{:?}",
+        t.defaulted_keys()
+    );
     assert!(!has(&w, WarningKind::UnknownKey, "USE_MODE"));
 }
 
@@ -35,12 +46,19 @@ fn pac2002_adams_style() {
     assert_eq!(t.coeffs().PHY3, 0.02863);
     assert_eq!(t.coeffs().PEX4, -3.229e-05);
     assert_eq!(t.tir().text("MDI_HEADER", "FILE_TYPE").unwrap(), "tir"); // ="tir"
-    // no [STRUCTURAL]: stiffness derived from the relaxation lengths, and said so
+                                                                         // no [STRUCTURAL]: stiffness derived from the relaxation lengths, and said so
     assert_eq!(
         t.structural_source(),
-        (StructuralSource::RelaxationLength, StructuralSource::RelaxationLength)
+        (
+            StructuralSource::RelaxationLength,
+            StructuralSource::RelaxationLength
+        )
     );
-    assert!(has(&w, WarningKind::Derived, "longitudinal carcass stiffness"));
+    assert!(has(
+        &w,
+        WarningKind::Derived,
+        "longitudinal carcass stiffness"
+    ));
     assert!(has(&w, WarningKind::Derived, "lateral carcass stiffness"));
     // kx = Kxk/sigma_kappa with sigma_kappa = Fz(PTX1 + PTX2 dfz)exp(-PTX3 dfz) R0/Fz0
     let s = t.sigma_kappa(4000.0);
@@ -73,15 +91,26 @@ fn mf52_crlf_lowercase_bang_comments() {
     );
     // the missing coefficients are listed with their defaults
     let d = t.defaulted_keys();
-    assert!(d.iter().any(|k| k == "[SCALING_COEFFICIENTS] LMUX = 1"), "{d:?}");
-    assert!(d.iter().any(|k| k == "[LONGITUDINAL_COEFFICIENTS] PDX2 = 0"));
+    assert!(
+        d.iter().any(|k| k == "[SCALING_COEFFICIENTS] LMUX = 1"),
+        "{d:?}"
+    );
+    assert!(d
+        .iter()
+        .any(|k| k == "[LONGITUDINAL_COEFFICIENTS] PDX2 = 0"));
     // MF 6-only keys are not reported as missing from an MF 5.2 file
-    assert!(!d.iter().any(|k| k.contains("PKY4") || k.contains("NOMPRES")));
+    assert!(!d
+        .iter()
+        .any(|k| k.contains("PKY4") || k.contains("NOMPRES")));
     assert!(has(&w, WarningKind::Note, "VERTICAL_DAMPING"));
     // MF 5.2: camber shifts Fy through PHY3 (sign: Kya<0, so Fy(γ) ≈ Kya·PHY3·γ)
     let f = t.steady(4000.0, 0.0, 0.0, 0.05, 0.0).fy;
     let kya = t.steady(4000.0, 0.0, 0.0, 0.0, 0.0).kya;
-    assert!((f - kya * 0.02 * 0.05).abs() < 0.02 * f.abs(), "{f} {}", kya * 0.001);
+    assert!(
+        (f - kya * 0.02 * 0.05).abs() < 0.02 * f.abs(),
+        "{f} {}",
+        kya * 0.001
+    );
 }
 
 #[test]
@@ -90,39 +119,66 @@ fn errors_name_file_line_and_expectation() {
     // a non-number for a numeric key
     let bad = base.replace("PCX1 = 1.6", "PCX1 = one.six");
     let line = bad.lines().position(|l| l.starts_with("PCX1")).unwrap() + 1;
-    let e = TyreModel::from_tir_str(&bad, "bad.tir").unwrap_err().to_string();
+    let e = TyreModel::from_tir_str(&bad, "bad.tir")
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with(&format!("bad.tir:{line}:")), "{e}");
-    assert!(e.contains("expected a number for [LONGITUDINAL_COEFFICIENTS] PCX1"), "{e}");
+    assert!(
+        e.contains("expected a number for [LONGITUDINAL_COEFFICIENTS] PCX1"),
+        "{e}"
+    );
     // a syntax error
     let bad = base.replace("PDX2 = -0.09", "PDX2 -0.09");
     let line = bad.lines().position(|l| l.starts_with("PDX2")).unwrap() + 1;
-    let e = TyreModel::from_tir_str(&bad, "bad.tir").unwrap_err().to_string();
-    assert!(e.starts_with(&format!("bad.tir:{line}:")) && e.contains("expected `KEY = value`"), "{e}");
+    let e = TyreModel::from_tir_str(&bad, "bad.tir")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with(&format!("bad.tir:{line}:")) && e.contains("expected `KEY = value`"),
+        "{e}"
+    );
     // two values
     let bad = base.replace("PDX2 = -0.09", "PDX2 = -0.09 0.1");
-    let e = TyreModel::from_tir_str(&bad, "bad.tir").unwrap_err().to_string();
+    let e = TyreModel::from_tir_str(&bad, "bad.tir")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("expected one value"), "{e}");
     // unterminated string
     let bad = base.replace("TYRESIDE = 'LEFT'", "TYRESIDE = 'LEFT");
-    let e = TyreModel::from_tir_str(&bad, "bad.tir").unwrap_err().to_string();
+    let e = TyreModel::from_tir_str(&bad, "bad.tir")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("closing '"), "{e}");
     // required keys
     let bad = base.replace("UNLOADED_RADIUS = 0.313", "");
-    let e = TyreModel::from_tir_str(&bad, "bad.tir").unwrap_err().to_string();
-    assert!(e.contains("bad.tir") && e.contains("UNLOADED_RADIUS"), "{e}");
+    let e = TyreModel::from_tir_str(&bad, "bad.tir")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("bad.tir") && e.contains("UNLOADED_RADIUS"),
+        "{e}"
+    );
     let bad = base.replace("FNOMIN = 4500", "");
-    let e = TyreModel::from_tir_str(&bad, "bad.tir").unwrap_err().to_string();
+    let e = TyreModel::from_tir_str(&bad, "bad.tir")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("FNOMIN"), "{e}");
     // unsupported FITTYP
     let bad = base.replace("FITTYP = 61", "FITTYP = 3");
-    let e = TyreModel::from_tir_str(&bad, "bad.tir").unwrap_err().to_string();
+    let e = TyreModel::from_tir_str(&bad, "bad.tir")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("FITTYP") && e.starts_with("bad.tir:"), "{e}");
     // non-SI units
     let bad = base.replace("LENGTH\t= 'meter'", "LENGTH\t= 'mm'");
-    let e = TyreModel::from_tir_str(&bad, "bad.tir").unwrap_err().to_string();
+    let e = TyreModel::from_tir_str(&bad, "bad.tir")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("LENGTH"), "{e}");
     // a file that does not exist
-    let e = TyreModel::from_tir_file("/nonexistent/x.tir").unwrap_err().to_string();
+    let e = TyreModel::from_tir_file("/nonexistent/x.tir")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("/nonexistent/x.tir"), "{e}");
 }
 
@@ -130,10 +186,16 @@ fn errors_name_file_line_and_expectation() {
 fn keys_are_looked_up_by_section() {
     let base = std::fs::read_to_string(data("mf61_full.tir")).unwrap();
     // FNOMIN moved to [MODEL]: used, with a note naming both sections
-    let moved = base.replace("FNOMIN = 4500\n", "").replace("[MODEL]\n", "[MODEL]\nFNOMIN = 4500\n");
+    let moved = base
+        .replace("FNOMIN = 4500\n", "")
+        .replace("[MODEL]\n", "[MODEL]\nFNOMIN = 4500\n");
     let (t, w) = TyreModel::from_tir_str(&moved, "moved.tir").unwrap();
     assert_eq!(t.nominal_load(), 4500.0);
-    assert!(has(&w, WarningKind::Note, "FNOMIN expected in [VERTICAL], found in [MODEL]"));
+    assert!(has(
+        &w,
+        WarningKind::Note,
+        "FNOMIN expected in [VERTICAL], found in [MODEL]"
+    ));
     // same key in two sections: the right section wins
     let two = base.replace("[MODEL]\n", "[MODEL]\nMASS = 99\n");
     let (t, _) = TyreModel::from_tir_str(&two, "two.tir").unwrap();
@@ -157,18 +219,28 @@ fn minimal_file_defaults_and_derived_structure() {
         assert!(x.is_finite());
     }
     assert_eq!(o.fx, 0.0);
-    assert!(t.defaulted_keys().iter().any(|k| k == "[SCALING_COEFFICIENTS] LFZO = 1"));
-    assert!(t.defaulted_keys().iter().any(|k| k == "[LATERAL_COEFFICIENTS] PKY4 = 2"));
+    assert!(t
+        .defaulted_keys()
+        .iter()
+        .any(|k| k == "[SCALING_COEFFICIENTS] LFZO = 1"));
+    assert!(t
+        .defaulted_keys()
+        .iter()
+        .any(|k| k == "[LATERAL_COEFFICIENTS] PKY4 = 2"));
     let lin = t.standstill_stiffness(4000.0);
     assert!(lin.kx.is_finite() && lin.ky > 0.0);
 }
 
 #[test]
 fn fittyp_6_is_decided_by_the_coefficients() {
-    let mf61 = std::fs::read_to_string(data("mf61_full.tir")).unwrap().replace("FITTYP = 61", "FITTYP = 6");
+    let mf61 = std::fs::read_to_string(data("mf61_full.tir"))
+        .unwrap()
+        .replace("FITTYP = 61", "FITTYP = 6");
     let (t, _) = TyreModel::from_tir_str(&mf61, "a.tir").unwrap();
     assert_eq!(t.version(), MfVersion::Mf61);
-    let mf52 = std::fs::read_to_string(data("mf52_crlf.tir")).unwrap().replace("fittyp = 5 ", "fittyp = 6 ");
+    let mf52 = std::fs::read_to_string(data("mf52_crlf.tir"))
+        .unwrap()
+        .replace("fittyp = 5 ", "fittyp = 6 ");
     let (t, w) = TyreModel::from_tir_str(&mf52, "b.tir").unwrap();
     assert_eq!(t.version(), MfVersion::Mf52);
     assert!(has(&w, WarningKind::Note, "MF 5.2 equations used"));

@@ -2,11 +2,16 @@
 use carvib_tyre::*;
 
 fn ours() -> TyreModel {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tyres/205_55R16.tir");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenes/tyres/205_55R16.tir"
+    );
     TyreModel::from_tir_file(p).unwrap().0
 }
 fn fixture(n: &str) -> TyreModel {
-    TyreModel::from_tir_file(format!("{}/tests/data/{n}.tir", env!("CARGO_MANIFEST_DIR"))).unwrap().0
+    TyreModel::from_tir_file(format!("{}/tests/data/{n}.tir", env!("CARGO_MANIFEST_DIR")))
+        .unwrap()
+        .0
 }
 
 #[test]
@@ -58,11 +63,13 @@ fn slip_stiffnesses_from_pkx_pky() {
         let fz: f64 = fz;
         // Kya = PKY1·Fz0·sin(2·atan(Fz/(PKY2·Fz0))), PKY1 = −19, PKY2 = 1.6 (PKY4 = 2)
         let kya = -19.0 * f0 * (2.0 * (fz / (1.6 * f0)).atan()).sin();
-        let num = (t.steady(fz, 0.0, h, 0.0, 0.0).fy - t.steady(fz, 0.0, -h, 0.0, 0.0).fy) / (2.0 * h);
+        let num =
+            (t.steady(fz, 0.0, h, 0.0, 0.0).fy - t.steady(fz, 0.0, -h, 0.0, 0.0).fy) / (2.0 * h);
         assert!((num - kya).abs() < 1e-4 * kya.abs(), "{num} {kya}");
         // Kxk = Fz·PKX1·exp(PKX3·dfz), PKX1 = 21, PKX3 = −0.25
         let kxk = fz * 21.0 * (-0.25 * (fz - f0) / f0).exp();
-        let num = (t.steady(fz, h, 0.0, 0.0, 0.0).fx - t.steady(fz, -h, 0.0, 0.0, 0.0).fx) / (2.0 * h);
+        let num =
+            (t.steady(fz, h, 0.0, 0.0, 0.0).fx - t.steady(fz, -h, 0.0, 0.0, 0.0).fx) / (2.0 * h);
         assert!((num - kxk).abs() < 1e-4 * kxk, "{num} {kxk}");
     }
     // cornering stiffness at FNOMIN: 15-20 Fz per rad
@@ -85,7 +92,13 @@ fn combined_slip_reduces_forces() {
     assert!(c.fy.abs() < fy_pure.abs());
     for i in 0..30 {
         for j in 0..30 {
-            let o = t.steady(fz, -0.5 + i as f64 / 29.0, -0.4 + 0.8 * j as f64 / 29.0, 0.0, 0.0);
+            let o = t.steady(
+                fz,
+                -0.5 + i as f64 / 29.0,
+                -0.4 + 0.8 * j as f64 / 29.0,
+                0.0,
+                0.0,
+            );
             assert!(o.fx.hypot(o.fy) < 1.15 * 1.1 * fz);
         }
     }
@@ -122,7 +135,9 @@ fn vertical_model() {
         assert!((t.vertical_spring_force(r, 0.0, 0.0) - fz).abs() < 1e-6);
         // numerical derivative = analytic stiffness
         let h = 1e-7;
-        let num = (t.vertical_spring_force(r + h, 0.0, 0.0) - t.vertical_spring_force(r - h, 0.0, 0.0)) / (2.0 * h);
+        let num = (t.vertical_spring_force(r + h, 0.0, 0.0)
+            - t.vertical_spring_force(r - h, 0.0, 0.0))
+            / (2.0 * h);
         assert!((num - t.vertical_stiffness_at(r)).abs() < 1e-3 * num);
     }
     // bottoming: below RIM_RADIUS + BOTTOM_OFFST the stiffness jumps by BOTTOM_STIFF
@@ -130,7 +145,7 @@ fn vertical_model() {
     let k_before = t.vertical_stiffness_at(rb - 1e-4);
     let k_after = t.vertical_stiffness_at(rb + 1e-4);
     assert!((k_after - k_before - 2.0e6).abs() < 500.0); // + the Q_FZ2 slope over 0.2 mm
-    // effective rolling radius between loaded and unloaded radius
+                                                         // effective rolling radius between loaded and unloaded radius
     let re = t.effective_rolling_radius(rho, 0.0);
     assert!(re < t.unloaded_radius() && re > t.loaded_radius(rho));
     // damping adds, but never pulls
@@ -168,11 +183,27 @@ fn model_is_send_sync_clone_and_road_closures_work() {
     // a road bump given as a closure: 5 mm at the wheel, rising at 0.1 m/s
     let bump = |_x: f64, _y: f64, _t: f64| (0.005, 0.1);
     let c = Vector3::new(0.0, 0.0, t.unloaded_radius() - t.static_deflection(3000.0));
-    let kin = WheelKinematics::on_road(c, Vector3::zeros(), -Vector3::y(), Vector3::zeros(), &bump, 0.0);
+    let kin = WheelKinematics::on_road(
+        c,
+        Vector3::zeros(),
+        -Vector3::y(),
+        Vector3::zeros(),
+        &bump,
+        0.0,
+    );
     let o = t.contact(&ContactState::default(), &kin);
     let rho = t.static_deflection(3000.0) + 0.005;
     assert!((o.deflection - rho).abs() < 1e-12);
-    assert!((o.fz - (t.vertical_spring_force(rho, 0.0, 0.0) + 0.1 * t.vertical_damping())).abs() < 1e-9);
-    let flat = WheelKinematics::on_road(c, Vector3::zeros(), -Vector3::y(), Vector3::zeros(), &FlatRoad, 0.0);
+    assert!(
+        (o.fz - (t.vertical_spring_force(rho, 0.0, 0.0) + 0.1 * t.vertical_damping())).abs() < 1e-9
+    );
+    let flat = WheelKinematics::on_road(
+        c,
+        Vector3::zeros(),
+        -Vector3::y(),
+        Vector3::zeros(),
+        &FlatRoad,
+        0.0,
+    );
     assert!((t.contact(&ContactState::default(), &flat).fz - 3000.0).abs() < 1e-6);
 }

@@ -3,7 +3,10 @@ use carvib_tyre::*;
 use nalgebra::Vector3;
 
 fn tyre() -> TyreModel {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/tyres/205_55R16.tir");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenes/tyres/205_55R16.tir"
+    );
     TyreModel::from_tir_file(p).unwrap().0
 }
 
@@ -21,7 +24,9 @@ fn at_rest(t: &TyreModel, fz: f64) -> WheelKinematics {
 }
 
 fn finite(o: &ContactOutput) -> bool {
-    o.force.iter().chain(o.moment.iter()).all(|x| x.is_finite()) && o.kappa.is_finite() && o.alpha.is_finite()
+    o.force.iter().chain(o.moment.iter()).all(|x| x.is_finite())
+        && o.kappa.is_finite()
+        && o.alpha.is_finite()
 }
 
 #[test]
@@ -73,7 +78,11 @@ fn lateral_step_gives_carcass_stiffness_and_no_drift() {
     let dy = 0.002;
     for i in 0..10_010 {
         let moving = i < 10;
-        kin.velocity = if moving { Vector3::new(0.0, dy / 0.01, 0.0) } else { Vector3::zeros() };
+        kin.velocity = if moving {
+            Vector3::new(0.0, dy / 0.01, 0.0)
+        } else {
+            Vector3::zeros()
+        };
         let o = t.contact(&st, &kin);
         assert!(finite(&o));
         t.advance(&mut st, &kin, dt);
@@ -82,7 +91,12 @@ fn lateral_step_gives_carcass_stiffness_and_no_drift() {
             let o = t.contact(&st, &kin);
             let ky = t.standstill_stiffness(fz).ky;
             // force on the wheel: back to the left (world −y) = −ky·Δy, within 0.5 %
-            assert!((o.force.y + ky * dy).abs() < 0.005 * ky * dy, "{} vs {}", o.force.y, -ky * dy);
+            assert!(
+                (o.force.y + ky * dy).abs() < 0.005 * ky * dy,
+                "{} vs {}",
+                o.force.y,
+                -ky * dy
+            );
             assert!(o.force.x.abs() < 1e-9);
         }
     }
@@ -110,7 +124,12 @@ fn longitudinal_step_gives_carcass_stiffness() {
     kin.velocity = Vector3::zeros();
     let o = t.contact(&st, &kin);
     let kx = t.standstill_stiffness(fz).kx;
-    assert!((o.force.x + kx * 1e-3).abs() < 0.005 * kx * 1e-3, "{} {}", o.force.x, -kx * 1e-3);
+    assert!(
+        (o.force.x + kx * 1e-3).abs() < 0.005 * kx * 1e-3,
+        "{} {}",
+        o.force.x,
+        -kx * 1e-3
+    );
 }
 
 #[test]
@@ -166,8 +185,15 @@ fn sliding_at_standstill_saturates_and_does_not_wind_up() {
         fmax = fmax.max(o.force.y.abs());
     }
     let mu_fz = t.steady(fz, 0.0, 0.0, 0.0, 0.0).muy * fz;
-    assert!(fmax <= mu_fz * 1.0001 && fmax > 0.9 * mu_fz, "{fmax} {mu_fz}");
-    assert!(st.v.abs() < 0.5 * t.sigma_alpha(fz, 0.0), "state bounded: {}", st.v);
+    assert!(
+        fmax <= mu_fz * 1.0001 && fmax > 0.9 * mu_fz,
+        "{fmax} {mu_fz}"
+    );
+    assert!(
+        st.v.abs() < 0.5 * t.sigma_alpha(fz, 0.0),
+        "state bounded: {}",
+        st.v
+    );
     // reverse: the force changes sign after a few mm, not after 0.5 m
     kin.velocity = Vector3::new(0.0, -0.5, 0.0);
     let mut travelled = 0.0;
@@ -224,7 +250,7 @@ fn rolling_converges_to_steady_magic_formula() {
     // forward = −x; ISO α = atan(Vcy/|Vcx|): velocity component to the left (world −y)
     kin.velocity = Vector3::new(-v, -v * a.tan(), 0.0);
     let omega = v * (1.0 + kappa) / re; // κ = −Vsx/|Vx| = (ΩRe − V)/V
-    // Ω·spin_axis > 0 for forward rolling; Re changes with the spin speed (QV1 = 0 here)
+                                        // Ω·spin_axis > 0 for forward rolling; Re changes with the spin speed (QV1 = 0 here)
     kin.angular_velocity = Vector3::new(0.0, -1.0, 0.0) * omega;
     let mut st = ContactState::default();
     for _ in 0..2000 {
@@ -237,7 +263,7 @@ fn rolling_converges_to_steady_magic_formula() {
     assert!((o.fx - s.fx).abs() < 1e-3 * s.fx.abs(), "{} {}", o.fx, s.fx);
     assert!((o.fy - s.fy).abs() < 1e-3 * s.fy.abs(), "{} {}", o.fy, s.fy);
     assert!(o.fx > 0.0 && o.fy < 0.0); // driving force forward; side force opposes sliding
-    // world: forward force along −x; side force to the right (+y world) opposes the drift
+                                       // world: forward force along −x; side force to the right (+y world) opposes the drift
     assert!(o.force.x < 0.0 && o.force.y > 0.0);
 }
 
@@ -286,7 +312,11 @@ fn aligning_moment_builds_up_smoothly_with_speed() {
         let v = i as f64 * 0.05; // 0 .. 2 m/s
         let mut kin = at_rest(&t, fz);
         kin.velocity = Vector3::new(-v, 0.0, 0.0);
-        kin.angular_velocity = Vector3::new(0.0, -v / t.effective_rolling_radius(t.static_deflection(fz), 0.0), 0.0);
+        kin.angular_velocity = Vector3::new(
+            0.0,
+            -v / t.effective_rolling_radius(t.static_deflection(fz), 0.0),
+            0.0,
+        );
         let o = t.contact(&ContactState { u: 0.0, v: -0.004 }, &kin);
         assert!(finite(&o));
         assert!(o.mz.abs() >= last - 1e-9, "monotone build-up");
