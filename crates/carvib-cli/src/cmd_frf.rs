@@ -172,7 +172,7 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
         grid.last().copied().unwrap_or(0.0),
     );
     let total = set.channels[oi].values();
-    let mut md = format!("# Modal contributions at `{}` ({fname} friction)\n\nPer mode: its term of the modal superposition (state-space residue), peak over {lo}–{hi} Hz, and its share of |H| at the mode's damped frequency (nearest line).\n\n| mode | label | f [Hz] | zeta [%] | max abs contribution | abs(H) at f | share at f [%] |\n|---|---|---|---|---|---|---|\n", rows[oi].name);
+    let mut md = format!("# Modal contributions at `{}` ({fname} friction)\n\nPer mode: its term of the modal superposition (state-space residue), peak over {lo}–{hi} Hz, and its share of |H| at the mode's undamped natural frequency (nearest line).\n\n| mode | label | f [Hz] | zeta [%] | max abs contribution | abs(H) at f | share at f [%] |\n|---|---|---|---|---|---|---|\n", rows[oi].name);
     let mut series = vec![carvib_plot::Series::new(
         &format!("total {}", rows[oi].name),
         grid.clone(),
