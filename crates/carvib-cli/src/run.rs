@@ -466,113 +466,109 @@ fn simulate(
     };
     let mut writer = RecordingWriter::create(path, &setup, overwrite)?;
 
-    let mut sim = Simulation::new(mech.clone()).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut inputs = Inputs::default();
-    if matches!(sc.rig, Rig::Hydropuls(_)) {
-        inputs.road = vec![(0.0, 0.0); model.tyres.len()];
+    // Phase-continuous stepped sine: each step continues the phase of the previous one,
+    // so the posts' displacement and velocity stay continuous and a new step does not
+    // kick the lightly damped rigid-body modes.
+    let mut phases = Vec::with_capacity(steps.len());
+    let mut phi = 0.0;
+    for st in &steps {
+        phases.push(phi);
+        phi = (phi
+            + 2.0 * std::f64::consts::PI * st.frequency_hz * (st.measure_end_s - st.start_s))
+            % (2.0 * std::f64::consts::PI);
     }
-    let mut stuck_count = vec![0usize; friction_names.len()];
-    let mut samples = 0usize;
-    let mut values = vec![0.0; setup.scalars.len()];
-    let mut max_rot: f64 = 0.0;
+    let ctx = BlockContext {
+        sc,
+        mech: &mech,
+        noise: &noise,
+        steps: &steps,
+        phases: &phases,
+        n_sensors,
+        n_values: setup.scalars.len(),
+        decim,
+        pose_every,
+        frame_bodies: &frame_bodies,
+    };
+    // Independent blocks on both cores: the stepped sine splits into two halves of its
+    // steps; the second starts from the design position at rest and settles within its
+    // first step like any step. The first block streams to the file; the second is held
+    // in memory (one half of the run) and appended when the first is done.
+    let split = if steps.len() >= 8
+        && std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+            > 1
+    {
+        Some((steps[steps.len() / 2].start_s / dt).round() as usize)
+    } else {
+        None
+    };
     let started = Instant::now();
-    let mut last_print = Instant::now();
-    let mut step_idx = 0usize;
-    for k in 0..nsteps {
-        let t = k as f64 * dt;
-        // Inputs held over [t, t + dt).
-        let mut excitation = Vec::new();
-        match &sc.rig {
-            Rig::Shaker(s) => {
-                let f = noise[k];
-                inputs.point_forces = vec![(s.body, s.point, s.axis.into_inner() * f)];
-                excitation.push(f);
-            }
-            Rig::Hydropuls(h) => {
-                while step_idx + 1 < steps.len() && t >= steps[step_idx + 1].start_s {
-                    step_idx += 1;
-                }
-                let st = steps[step_idx];
-                let w = 2.0 * std::f64::consts::PI * st.frequency_hz;
-                // Evaluate at mid-step: the held road value is then second-order accurate.
-                let tm = t + 0.5 * dt - st.start_s;
-                let (z, zd, zdd) = (
-                    h.amplitude * (w * tm).sin(),
-                    h.amplitude * w * (w * tm).cos(),
-                    -h.amplitude * w * w * (w * tm).sin(),
-                );
-                inputs.road[h.left] = (z, zd);
-                inputs.road[h.right] = (-z, -zd);
-                excitation.extend_from_slice(&[z, zdd, -z, -zdd, zdd]);
-            }
-            Rig::None => unreachable!(),
-        }
-        sim.step(&inputs);
-        if (k + 1) % decim == 0 {
-            let acc = sim.sensor_accelerations();
-            values[..n_sensors].copy_from_slice(&acc);
-            let mut i = n_sensors;
-            for e in &excitation {
-                values[i] = *e;
-                i += 1;
-            }
-            for (fi, f) in sim.friction_states().iter().enumerate() {
-                values[i] = if f.stuck { 1.0 } else { 0.0 };
-                values[i + 1] = f.velocity;
-                values[i + 2] = f.force;
-                i += 3;
-                if f.stuck {
-                    stuck_count[fi] += 1;
-                }
-            }
-            samples += 1;
-            // Sample time: the end of the step; the excitation is the value held over it.
-            let t_ns = ((k + 1) as f64 * dt * 1e9).round() as u64;
-            writer.write_scalars(t_ns, &values)?;
-            if !values.iter().all(|v| v.is_finite()) {
-                bail!("the simulation diverged at t = {:.4} s (non-finite sensor values); the recording was not finished", (k + 1) as f64 * dt);
-            }
-        }
-        if (k + 1) % pose_every == 0 {
-            let states = sim.body_states();
-            let poses: Vec<FramePose> = frame_bodies
-                .iter()
-                .map(|&b| {
-                    let st = &states[b];
-                    let cog = model.bodies[b].cog;
-                    let p = cog + sc.magnification * (st.position - cog);
-                    let rv = st.rotation.scaled_axis();
-                    max_rot = max_rot.max(rv.norm().to_degrees());
-                    let r = nalgebra::UnitQuaternion::from_scaled_axis(rv * sc.magnification);
-                    FramePose {
-                        translation: [p.x, p.y, p.z],
-                        rotation: [r.i, r.j, r.k, r.w],
-                    }
+    let (first, second) = std::thread::scope(
+        |scope| -> anyhow::Result<(BlockStats, Option<BlockStats>)> {
+            let handle = split.map(|k0| {
+                let ctx = &ctx;
+                scope.spawn(move || {
+                    let mut buf: Vec<Sample> = Vec::new();
+                    let st = run_block(
+                        ctx,
+                        k0,
+                        nsteps,
+                        &mut |smp| {
+                            buf.push(smp);
+                            Ok(())
+                        },
+                        None,
+                    )?;
+                    Ok::<_, anyhow::Error>((st, buf))
                 })
-                .collect();
-            writer.write_frames((((k + 1) as f64) * dt * 1e9).round() as u64, &poses)?;
-        }
-        if !quiet && last_print.elapsed().as_secs_f64() > 0.5 {
-            last_print = Instant::now();
-            let frac = (k + 1) as f64 / nsteps as f64;
-            let el = started.elapsed().as_secs_f64();
-            eprint!(
-                "\r  simulating {:5.1} % ({:.1}/{:.1} s simulated, {:.0} s left)   ",
-                100.0 * frac,
-                (k + 1) as f64 * dt,
-                duration,
-                el / frac - el
-            );
-            let _ = std::io::stderr().flush();
-        }
-    }
+            });
+            let k_end = split.unwrap_or(nsteps);
+            let progress = if quiet {
+                None
+            } else {
+                Some((started, nsteps, duration))
+            };
+            let st1 = run_block(
+                &ctx,
+                0,
+                k_end,
+                &mut |smp| write_sample(&mut writer, smp),
+                progress,
+            )?;
+            let st2 = match handle {
+                Some(h) => {
+                    let (st2, buf) = h
+                        .join()
+                        .map_err(|_| anyhow::anyhow!("simulation thread panicked"))??;
+                    for smp in buf {
+                        write_sample(&mut writer, smp)?;
+                    }
+                    Some(st2)
+                }
+                None => None,
+            };
+            Ok((st1, st2))
+        },
+    )?;
     if !quiet {
         eprintln!(
-            "\r  simulated {duration:.1} s in {:.1} s{:30}",
+            "\r  simulated {duration:.1} s in {:.1} s ({} thread{}){:30}",
             started.elapsed().as_secs_f64(),
+            if split.is_some() { 2 } else { 1 },
+            if split.is_some() { "s" } else { "" },
             ""
         );
     }
+    let mut total = first;
+    if let Some(s2) = second {
+        total.samples += s2.samples;
+        total.max_rot = total.max_rot.max(s2.max_rot);
+        for (a, b) in total.stuck.iter_mut().zip(&s2.stuck) {
+            *a += b;
+        }
+    }
+    let (stuck_count, samples, max_rot) = (total.stuck, total.samples, total.max_rot);
     writer.finish()?;
     Ok(RunStats {
         duration,
@@ -633,4 +629,163 @@ fn report_markdown(
         );
     }
     s
+}
+
+/// Read-only inputs of a simulation block.
+struct BlockContext<'a> {
+    sc: &'a Scenario,
+    mech: &'a Arc<Mechanism>,
+    noise: &'a [f64],
+    steps: &'a [Step],
+    phases: &'a [f64],
+    n_sensors: usize,
+    n_values: usize,
+    decim: usize,
+    pose_every: usize,
+    frame_bodies: &'a [usize],
+}
+
+enum Sample {
+    Scalars(u64, Vec<f64>),
+    Frames(u64, Vec<FramePose>),
+}
+
+#[derive(Default)]
+struct BlockStats {
+    stuck: Vec<usize>,
+    samples: usize,
+    max_rot: f64,
+}
+
+fn write_sample(w: &mut RecordingWriter, s: Sample) -> anyhow::Result<()> {
+    match s {
+        Sample::Scalars(t, v) => w.write_scalars(t, &v)?,
+        Sample::Frames(t, p) => w.write_frames(t, &p)?,
+    }
+    Ok(())
+}
+
+/// Simulates steps [k0, k1) from the design position at rest, handing every output
+/// sample to `sink` in time order.
+fn run_block(
+    c: &BlockContext,
+    k0: usize,
+    k1: usize,
+    sink: &mut dyn FnMut(Sample) -> anyhow::Result<()>,
+    progress: Option<(Instant, usize, f64)>,
+) -> anyhow::Result<BlockStats> {
+    let sc = c.sc;
+    let model = &c.mech.model;
+    let dt = model.simulation.dt;
+    let mut sim = Simulation::new(c.mech.clone()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut inputs = Inputs::default();
+    if matches!(sc.rig, Rig::Hydropuls(_)) {
+        inputs.road = vec![(0.0, 0.0); model.tyres.len()];
+    }
+    let nf = sim.friction_states().len();
+    let mut stats = BlockStats {
+        stuck: vec![0; nf],
+        ..Default::default()
+    };
+    let mut values = vec![0.0; c.n_values];
+    let mut last_print = Instant::now();
+    let mut step_idx = 0usize;
+    let mut excitation = Vec::new();
+    for k in k0..k1 {
+        let t = k as f64 * dt;
+        // Inputs held over [t, t + dt).
+        excitation.clear();
+        match &sc.rig {
+            Rig::Shaker(s) => {
+                let f = c.noise[k];
+                inputs.point_forces = vec![(s.body, s.point, s.axis.into_inner() * f)];
+                excitation.push(f);
+            }
+            Rig::Hydropuls(h) => {
+                while step_idx + 1 < c.steps.len() && t >= c.steps[step_idx + 1].start_s - 1e-12 {
+                    step_idx += 1;
+                }
+                let st = c.steps[step_idx];
+                let w = 2.0 * std::f64::consts::PI * st.frequency_hz;
+                // Mid-step value: the held road input is then second-order accurate.
+                let arg = w * (t + 0.5 * dt - st.start_s) + c.phases[step_idx];
+                let (z, zd, zdd) = (
+                    h.amplitude * arg.sin(),
+                    h.amplitude * w * arg.cos(),
+                    -h.amplitude * w * w * arg.sin(),
+                );
+                inputs.road[h.left] = (z, zd);
+                inputs.road[h.right] = (-z, -zd);
+                excitation.extend_from_slice(&[z, zdd, -z, -zdd, zdd]);
+            }
+            Rig::None => unreachable!(),
+        }
+        sim.step(&inputs);
+        if (k + 1) % c.decim == 0 {
+            let acc = sim.sensor_accelerations();
+            values[..c.n_sensors].copy_from_slice(&acc);
+            let mut i = c.n_sensors;
+            for e in &excitation {
+                values[i] = *e;
+                i += 1;
+            }
+            for (fi, f) in sim.friction_states().iter().enumerate() {
+                values[i] = if f.stuck { 1.0 } else { 0.0 };
+                values[i + 1] = f.velocity;
+                values[i + 2] = f.force;
+                i += 3;
+                if f.stuck {
+                    stats.stuck[fi] += 1;
+                }
+            }
+            stats.samples += 1;
+            if !values.iter().all(|v| v.is_finite()) {
+                bail!("the simulation diverged at t = {:.4} s (non-finite sensor values); the recording was not finished", (k + 1) as f64 * dt);
+            }
+            // Sample time: the end of the step; the excitation is the value held over it.
+            sink(Sample::Scalars(
+                ((k + 1) as f64 * dt * 1e9).round() as u64,
+                values.clone(),
+            ))?;
+        }
+        if (k + 1) % c.pose_every == 0 {
+            let states = sim.body_states();
+            let poses: Vec<FramePose> = c
+                .frame_bodies
+                .iter()
+                .map(|&b| {
+                    let st = &states[b];
+                    let cog = model.bodies[b].cog;
+                    let p = cog + sc.magnification * (st.position - cog);
+                    let rv = st.rotation.scaled_axis();
+                    stats.max_rot = stats.max_rot.max(rv.norm().to_degrees());
+                    let r = nalgebra::UnitQuaternion::from_scaled_axis(rv * sc.magnification);
+                    FramePose {
+                        translation: [p.x, p.y, p.z],
+                        rotation: [r.i, r.j, r.k, r.w],
+                    }
+                })
+                .collect();
+            sink(Sample::Frames(
+                (((k + 1) as f64) * dt * 1e9).round() as u64,
+                poses,
+            ))?;
+        }
+        if let Some((started, nsteps, duration)) = progress {
+            if last_print.elapsed().as_secs_f64() > 0.5 {
+                last_print = Instant::now();
+                let frac = (k + 1) as f64 / nsteps as f64;
+                let el = started.elapsed().as_secs_f64();
+                eprint!(
+                    "\r  simulating {:5.1} % ({:.1}/{:.1} s simulated, {:.0} s left)   ",
+                    100.0 * frac,
+                    (k + 1) as f64 * dt,
+                    duration,
+                    (el / frac - el).max(0.0)
+                );
+                let _ = std::io::stderr().flush();
+            }
+        }
+    }
+    Ok(stats)
 }

@@ -448,8 +448,6 @@ impl Simulation {
             let o = t.model.contact(&self.tyre_states[ti], &kin);
             wrench[t.wheel].0 += o.force;
             wrench[t.wheel].1 += o.moment;
-            // Transient states advance with the same kinematics (explicit in the forces).
-            t.model.advance(&mut self.tyre_states[ti], &kin, self.dt);
         }
         for (b, p, f) in &inputs.point_forces {
             let st = &states[*b];
@@ -509,8 +507,18 @@ impl Simulation {
                 Vector3::new(a[3], a[4], a[5]),
             );
         }
-        // Friction bookkeeping.
         let states = self.body_states();
+        // Tyre transient states advance with the velocity Rapier moved the wheel with
+        // over this step (v at the end of the step: symplectic Euler), so the tread
+        // deflection stays the integral of the slip velocity; advancing with the old
+        // velocity would lag it by Δv·dt each step — an artificial carcass damping of
+        // order k·dt, as large as the physical one.
+        for (ti, t) in self.mech.tyres.iter().enumerate() {
+            let (dh, dhd) = inputs.road.get(ti).copied().unwrap_or((0.0, 0.0));
+            let kin = t.kinematics(&states[t.wheel], (t.road_height + dh, dhd));
+            t.model.advance(&mut self.tyre_states[ti], &kin, self.dt);
+        }
+        // Friction bookkeeping.
         for (k, &d) in self.friction_dofs.iter().enumerate() {
             let f = self.mech.dofs[d].friction.unwrap();
             let vel = qd[self.dof_index[d]];
