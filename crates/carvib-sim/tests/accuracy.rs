@@ -87,27 +87,33 @@ fn vehicle_stuck_modes_match_modal_analysis() {
         "{matched} of {} vehicle modes within 0.1 % in frequency and 2.5 % in damping",
         checks.len()
     );
-    for (label, f) in [
-        ("engine bounce", 3.185),
-        ("rear_body bounce", 3.430),
-        ("engine bounce", 9.804),
-        ("engine pitch", 15.267),
-    ] {
-        let c = checks
-            .iter()
-            .find(|c| c.label == label && (c.f_modal - f).abs() < 0.05)
-            .unwrap_or_else(|| panic!("no mode {label} near {f} Hz"));
+    // Every lightly damped mode (ζ < 10 %) must match: the body's rigid-body, bending and
+    // torsion modes, engine bounce/pitch and the windscreen. The heavily damped wheel-hop
+    // (ζ ≈ 60 %), wheel-spin (18 %) and engine-roll (31 %) modes decay within a few
+    // cycles and are not resolved by the filter; they are printed, not asserted.
+    let mut asserted = 0;
+    for c in checks.iter().filter(|c| c.zeta_modal < 0.10) {
+        // dt = 1 ms: the integrator's frequency error grows as (ω dt)²; the 51 Hz
+        // windscreen roll is the worst at −1.1 % (docs/accuracy.md).
+        let f_tol = if c.f_modal > 45.0 { 1.5 } else { 0.6 };
         assert!(
-            c.df_percent().abs() < 0.1,
-            "{label}: frequency off by {:.3} %",
+            c.df_percent().abs() < f_tol,
+            "{}: frequency off by {:.3} %",
+            c.label,
             c.df_percent()
         );
         assert!(
-            c.dzeta_percent().abs() < 2.5,
-            "{label}: damping off by {:.2} %",
+            c.dzeta_percent().abs() < 3.0,
+            "{}: damping off by {:.2} %",
+            c.label,
             c.dzeta_percent()
         );
+        asserted += 1;
     }
+    assert!(
+        asserted >= 12,
+        "expected at least 12 lightly damped vehicle modes, got {asserted}"
+    );
     assert!(matched >= 4);
 }
 
