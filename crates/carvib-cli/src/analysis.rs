@@ -219,9 +219,29 @@ pub fn compute_recording_frf(rec: &Recording, ov: &Overrides) -> Result<FrfSet> 
             let x = &input.values[..n_all];
             let ys: Vec<&[f64]> = outs.iter().map(|c| &c.values[..n_all]).collect();
             let r = stepped_sine_frf(x, &ys, fs, &steps, &SteppedSineOptions::default()).context("stepped-sine FRF")?;
-            let unsteady = r.steps.iter().filter(|s| !s.steady).count();
+            // Steadiness is judged on the channels that respond at that step: a point on a
+            // node line (the windscreen top centre under out-of-phase input) has almost
+            // no response, and its relative drift is noise.
+            let tol = SteppedSineOptions::default().steady_tolerance;
+            let mut unsteady = 0;
+            let mut worst: Option<(f64, f64, String)> = None;
+            for (k, q) in r.steps.iter().enumerate() {
+                let mags: Vec<f64> = r.frf.channels.iter().map(|c| c.re[k].hypot(c.im[k])).collect();
+                let top = mags.iter().cloned().fold(0.0, f64::max);
+                let mut bad = q.input_drift > tol;
+                for (ci, d) in q.drift.iter().enumerate() {
+                    if mags[ci] >= 0.02 * top && *d > tol {
+                        bad = true;
+                        if worst.as_ref().is_none_or(|w| *d > w.1) {
+                            worst = Some((q.frequency_hz, *d, outs[ci].topic.clone()));
+                        }
+                    }
+                }
+                unsteady += bad as usize;
+            }
             if unsteady > 0 {
-                eprintln!("warning: {unsteady} of {} steps not steady (amplitude drift > 1 % within the measure window)", r.steps.len());
+                let w = worst.map(|(f, d, n)| format!("; worst {n} at {f:.1} Hz: {:.1} %", 100.0 * d)).unwrap_or_default();
+                eprintln!("warning: {unsteady} of {} steps not steady (amplitude drift > {:.0} % within the measure window on a responding channel){w}", r.steps.len(), 100.0 * tol);
             }
             Ok(r.frf.with_labels(&name_refs, &units).with_input(in_name, &in_unit))
         }
