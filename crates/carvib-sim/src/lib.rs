@@ -146,7 +146,10 @@ impl Simulation {
         world.integration_parameters.dt = dt;
         world.integration_parameters.num_solver_iterations = substeps;
         // Several PGS sweeps so the (up to four, coupled) friction constraints converge.
-        world.integration_parameters.num_internal_pgs_iterations = 4;
+        world.integration_parameters.num_internal_pgs_iterations = std::env::var("CARVIB_PGS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(4);
 
         let ground = world.insert_body(RigidBodyBuilder::fixed());
         let mut link_body = Vec::new();
@@ -519,12 +522,17 @@ impl Simulation {
             t.model.advance(&mut self.tyre_states[ti], &kin, self.dt);
         }
         // Friction bookkeeping.
+        let q = if self.friction_dofs.is_empty() {
+            Vec::new()
+        } else {
+            self.generalized_position()
+        };
         for (k, &d) in self.friction_dofs.iter().enumerate() {
             let f = self.mech.dofs[d].friction.unwrap();
             let vel = qd[self.dof_index[d]];
             self.friction[k].velocity = vel;
             self.friction[k].stuck = vel.abs() < f.stick_velocity;
-            self.friction[k].force = self.friction_force_estimate(d, &states, &qdd, &qd);
+            self.friction[k].force = self.friction_force_estimate(d, &q, &qd);
         }
         self.prev_qd = qd;
         let t3 = Instant::now();
@@ -537,13 +545,7 @@ impl Simulation {
     /// Friction force on a translational friction DOF from the Newton equation of the
     /// DOF's parent body (the strut) along the DOF axis: m a = F_parent_joint − F_slider −
     /// m g. Returns 0 where the parent is not a single-DOF translational link.
-    fn friction_force_estimate(
-        &self,
-        d: usize,
-        states: &[BodyState],
-        qdd: &DVector<f64>,
-        qd: &DVector<f64>,
-    ) -> f64 {
+    fn friction_force_estimate(&self, d: usize, q: &[f64], qd: &DVector<f64>) -> f64 {
         let mech = &self.mech;
         let dof = &mech.dofs[d];
         let link = &mech.links[dof.link];
@@ -561,13 +563,12 @@ impl Simulation {
         let pd = &mech.dofs[pl.dofs[0]];
         let axis = dof.axis;
         let m = mech.model.bodies[pb].mass;
-        let q = self.generalized_position();
         let f_parent =
             -pd.stiffness * (q[pl.dofs[0]] - pd.rest) - pd.damping * qd[self.dof_index[pl.dofs[0]]];
         let f_slider = -dof.stiffness * (q[d] - dof.rest) - dof.damping * qd[self.dof_index[d]];
         let a = self.accel[pb].0.dot(&axis);
         let g = mech.model.gravity.dot(&axis);
-        let _ = (states, qdd);
+
         // Strut: m a = f_parent (from the body side) − f_slider (reaction of the hub side)
         //        + m g − F_friction (on the strut, reaction of the friction on the hub).
         f_parent - f_slider + m * g - m * a
