@@ -499,19 +499,26 @@ fn simulate(
             .unwrap_or(1)
             > 1
     {
-        Some((steps[steps.len() / 2].start_s / dt).round() as usize)
+        // The second block starts one step early (a warm-up step whose output is
+        // discarded) so its start from rest has died out before its first recorded step.
+        let mid = steps.len() / 2;
+        Some((
+            (steps[mid - 1].start_s / dt).round() as usize,
+            (steps[mid].start_s / dt).round() as usize,
+        ))
     } else {
         None
     };
     let started = Instant::now();
     let (first, second) = std::thread::scope(
         |scope| -> anyhow::Result<(BlockStats, Option<BlockStats>)> {
-            let handle = split.map(|k0| {
+            let handle = split.map(|(k_warm, k0)| {
                 let ctx = &ctx;
                 scope.spawn(move || {
                     let mut buf: Vec<Sample> = Vec::new();
                     let st = run_block(
                         ctx,
+                        k_warm,
                         k0,
                         nsteps,
                         &mut |smp| {
@@ -523,7 +530,7 @@ fn simulate(
                     Ok::<_, anyhow::Error>((st, buf))
                 })
             });
-            let k_end = split.unwrap_or(nsteps);
+            let k_end = split.map(|s| s.1).unwrap_or(nsteps);
             let progress = if quiet {
                 None
             } else {
@@ -531,6 +538,7 @@ fn simulate(
             };
             let st1 = run_block(
                 &ctx,
+                0,
                 0,
                 k_end,
                 &mut |smp| write_sample(&mut writer, smp),
@@ -665,10 +673,11 @@ fn write_sample(w: &mut RecordingWriter, s: Sample) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Simulates steps [k0, k1) from the design position at rest, handing every output
-/// sample to `sink` in time order.
+/// Simulates steps [k_start, k1) from the design position at rest, handing every output
+/// sample from step k0 on to `sink` in time order (steps before k0 are a warm-up).
 fn run_block(
     c: &BlockContext,
+    k_start: usize,
     k0: usize,
     k1: usize,
     sink: &mut dyn FnMut(Sample) -> anyhow::Result<()>,
@@ -691,8 +700,9 @@ fn run_block(
     let mut last_print = Instant::now();
     let mut step_idx = 0usize;
     let mut excitation = Vec::new();
-    for k in k0..k1 {
+    for k in k_start..k1 {
         let t = k as f64 * dt;
+        let emit = k >= k0;
         // Inputs held over [t, t + dt).
         excitation.clear();
         match &sc.rig {
@@ -721,7 +731,7 @@ fn run_block(
             Rig::None => unreachable!(),
         }
         sim.step(&inputs);
-        if (k + 1) % c.decim == 0 {
+        if emit && (k + 1) % c.decim == 0 {
             let acc = sim.sensor_accelerations();
             values[..c.n_sensors].copy_from_slice(&acc);
             let mut i = c.n_sensors;
@@ -748,7 +758,7 @@ fn run_block(
                 values.clone(),
             ))?;
         }
-        if (k + 1) % c.pose_every == 0 {
+        if emit && (k + 1) % c.pose_every == 0 {
             let states = sim.body_states();
             let poses: Vec<FramePose> = c
                 .frame_bodies

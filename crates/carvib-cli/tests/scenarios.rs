@@ -47,7 +47,8 @@ fn stuck_fraction(rec: &carvib_record::Recording, topic: &str) -> f64 {
     c.values.iter().sum::<f64>() / c.values.len() as f64
 }
 
-/// A short hydropuls scenario (two frequencies) on the real vehicle model.
+/// A short hydropuls scenario (nine frequencies: enough to run on two threads) on the
+/// real vehicle model.
 fn short_hydropuls(dir: &Path) -> PathBuf {
     let p = dir.join("hydropuls_short.toml");
     std::fs::write(
@@ -60,11 +61,11 @@ right = "fr"
 amplitude = 1.0e-3
 start = 8.0
 stop = 12.0
-step = 4.0
-settle_time = 0.3
-settle_cycles = 3.0
-measure_cycles = 4.0
-measure_time = 0.2
+step = 0.5
+settle_time = 0.2
+settle_cycles = 2.0
+measure_cycles = 3.0
+measure_time = 0.1
 [analysis]
 friction = "sliding"
 "#,
