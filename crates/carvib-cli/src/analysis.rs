@@ -197,7 +197,27 @@ pub fn compute_recording_frf(rec: &Recording, ov: &Overrides) -> Result<FrfSet> 
             let estimator = parse_estimator(ov.estimator.as_deref().unwrap_or(m.get("estimator").map(|s| s.as_str()).unwrap_or("H1")))?;
             let overlap = m.get("overlap").and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.5);
             let opts = WelchOptions { resolution_hz: res, overlap, window, estimator, ..Default::default() };
-            let set = welch_frf(x, &ys, fs, &opts).context("Welch FRF")?.with_labels(&name_refs, &units).with_input(in_name, &in_unit);
+            let set = match m.get("blocks") {
+                None => welch_frf(x, &ys, fs, &opts).context("Welch FRF")?,
+                // Independent records (simulated in parallel): Welch per record, spectra
+                // averaged over all segments of all records.
+                Some(b) => {
+                    let blocks: Vec<[f64; 2]> = serde_json::from_str(b).context("metadata `blocks`: expected [[start, end], ...]")?;
+                    let mut total: Option<carvib_signal::CrossSpectra> = None;
+                    for [a, b] in blocks {
+                        let i0 = input.times.iter().position(|&t| t - t0 >= a + settle - 1e-9).unwrap_or(n_all).min(n_all);
+                        let i1 = input.times.iter().position(|&t| t - t0 >= b - 1e-9).unwrap_or(n_all).min(n_all);
+                        let ys: Vec<&[f64]> = outs.iter().map(|c| &c.values[i0..i1]).collect();
+                        let cs = carvib_signal::cross_spectra(&input.values[i0..i1], &ys, fs, &opts).with_context(|| format!("Welch FRF of the record {a}..{b} s"))?;
+                        total = Some(match total {
+                            None => cs,
+                            Some(t) => merge_spectra(t, cs),
+                        });
+                    }
+                    total.ok_or_else(|| anyhow!("metadata `blocks` is empty"))?.to_frf_set(opts.estimator)
+                }
+            };
+            let set = set.with_labels(&name_refs, &units).with_input(in_name, &in_unit);
             if let Some(want) = m.get("averages").and_then(|s| s.parse::<usize>().ok()) {
                 if set.averages < want {
                     eprintln!("warning: only {} Welch averages (scenario asks for ≥ {want}); the recording is too short for {res} Hz", set.averages);
@@ -522,4 +542,29 @@ pub fn compare(
     std::fs::write(&paths[4], md)?;
     std::fs::write(&paths[5], serde_json::to_string_pretty(&rows)?)?;
     Ok((paths, rows))
+}
+
+/// Averages the spectra of two independent records, weighted by their segment counts.
+fn merge_spectra(
+    a: carvib_signal::CrossSpectra,
+    b: carvib_signal::CrossSpectra,
+) -> carvib_signal::CrossSpectra {
+    let (na, nb) = (a.averages as f64, b.averages as f64);
+    let w = |x: f64, y: f64| (na * x + nb * y) / (na + nb);
+    let mut out = a.clone();
+    out.gxx = a.gxx.iter().zip(&b.gxx).map(|(x, y)| w(*x, *y)).collect();
+    for o in 0..out.gyy.len() {
+        out.gyy[o] = a.gyy[o]
+            .iter()
+            .zip(&b.gyy[o])
+            .map(|(x, y)| w(*x, *y))
+            .collect();
+        out.gxy[o] = a.gxy[o]
+            .iter()
+            .zip(&b.gxy[o])
+            .map(|(x, y)| (x * na + y * nb) / (na + nb))
+            .collect();
+    }
+    out.averages = a.averages + b.averages;
+    out
 }

@@ -208,13 +208,31 @@ fn simulate(
     let decim = (1.0 / (dt * model.simulation.sample_rate)).round() as usize;
     let pose_every = ((fs_sim / POSE_RATE_HZ).round() as usize).max(1);
     // Excitation.
+    let two_cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        > 1;
+    // A broadband run on two cores: two independent records (each from rest, each with
+    // its own settling), half of the Welch averages each; the analysis averages their
+    // spectra. `shaker_blocks` holds the sample index where the second record starts.
+    let mut shaker_split: Option<usize> = None;
     let (duration, steps) = match &sc.rig {
-        Rig::Shaker(_) => (
-            duration
-                .or(sc.duration_s)
-                .unwrap_or_else(|| broadband_duration(sc)),
-            Vec::new(),
-        ),
+        Rig::Shaker(_) => match duration.or(sc.duration_s) {
+            Some(d) => (d, Vec::new()),
+            None if two_cores && sc.analysis.averages >= 2 => {
+                let n = sc.analysis.averages;
+                let seg = 1.0 / sc.analysis.resolution_hz;
+                let len = |na: usize| {
+                    sc.settle_s
+                        + seg * (1.0 + (na as f64 - 1.0) * (1.0 - sc.analysis.overlap))
+                        + 0.01
+                };
+                let (da, db) = (len(n.div_ceil(2)), len(n / 2));
+                shaker_split = Some((da / dt).round() as usize);
+                (da + db, Vec::new())
+            }
+            None => (broadband_duration(sc), Vec::new()),
+        },
         Rig::Hydropuls(h) => {
             let steps = stepped_schedule(h, 0.0);
             (steps.last().map(|s| s.measure_end_s).unwrap_or(0.0), steps)
@@ -435,6 +453,14 @@ fn simulate(
     if !steps.is_empty() {
         an.insert("steps".to_string(), serde_json::to_string(&steps)?);
     }
+    if let Some(k) = shaker_split {
+        // Independent records [start, end) in seconds from the first sample's time base.
+        let t_split = k as f64 * dt;
+        an.insert(
+            "blocks".to_string(),
+            serde_json::to_string(&[[0.0, t_split], [t_split, duration]])?,
+        );
+    }
     metadata.insert("carvib.analysis".to_string(), an);
     let mut attachments: Vec<Attachment> = model
         .source_texts
@@ -493,12 +519,9 @@ fn simulate(
     // steps; the second starts from the design position at rest and settles within its
     // first step like any step. The first block streams to the file; the second is held
     // in memory (one half of the run) and appended when the first is done.
-    let split = if steps.len() >= 8
-        && std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-            > 1
-    {
+    let split = if let Some(k) = shaker_split {
+        Some((k, k))
+    } else if steps.len() >= 8 && two_cores {
         // The second block starts one step early (a warm-up step whose output is
         // discarded) so its start from rest has died out before its first recorded step.
         let mid = steps.len() / 2;
