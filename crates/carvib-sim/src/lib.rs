@@ -304,8 +304,12 @@ impl Simulation {
             .unwrap();
         mb.damping_mut().fill(0.0);
         for (d, dof) in self.mech.dofs.iter().enumerate() {
+            // Half of the damping implicit (inside Rapier), half explicit (added in `step`
+            // as a joint force from the start-of-step velocity): the damper is then
+            // trapezoidal (second order); fully implicit damping lowers the frequencies by
+            // about ζ·ω·h/2 (first order in h, 1 % for the 51 Hz windscreen at 1 ms).
             mb.damping_mut()[self.dof_index[d]] = if comp {
-                dof.damping - dof.stiffness * h
+                0.5 * dof.damping - dof.stiffness * h
             } else {
                 dof.damping
             };
@@ -458,8 +462,70 @@ impl Simulation {
             wrench[*b].0 += f;
             wrench[*b].1 += arm.cross(f);
         }
-        for (bi, (f, m)) in wrench.iter().enumerate() {
-            let rb = &mut self.world.bodies[self.link_body[self.mech.body_link[bi]]];
+        // Per-link wrenches: the model bodies' plus the explicit half of the joint dampers
+        // (equal and opposite on child and parent link, at the joint, so they act on that
+        // DOF only).
+        let mut link_wrench = vec![(Vector3::zeros(), Vector3::zeros()); self.link_body.len()];
+        for (bi, w) in wrench.iter().enumerate() {
+            link_wrench[self.mech.body_link[bi]] = *w;
+        }
+        if self.compensation {
+            let qd_now: Vec<f64> = {
+                let mb = self
+                    .world
+                    .multibody_joints
+                    .get_multibody(self.multibody)
+                    .unwrap();
+                let g = mb.generalized_velocity();
+                self.dof_index.iter().map(|&i| g[i]).collect()
+            };
+            for (d, dof) in self.mech.dofs.iter().enumerate() {
+                if dof.damping == 0.0 || dof.joint.is_none() {
+                    continue;
+                }
+                let tau = -0.5 * dof.damping * qd_now[d];
+                let li = dof.link;
+                let parent = self.mech.links[li].parent;
+                let (a_w, p_w) = match parent {
+                    Some(p) => {
+                        let pose = self.world.bodies[self.link_body[p]].position();
+                        let r = UnitQuaternion::from_quaternion(Quaternion::new(
+                            pose.rotation.w,
+                            pose.rotation.x,
+                            pose.rotation.y,
+                            pose.rotation.z,
+                        ));
+                        (
+                            r * dof.axis,
+                            nv(pose.translation) + r * (dof.anchor - self.mech.links[p].origin),
+                        )
+                    }
+                    None => (dof.axis, dof.anchor),
+                };
+                let x_child = nv(self.world.bodies[self.link_body[li]].position().translation);
+                match dof.kind {
+                    DofKind::Rotation => {
+                        link_wrench[li].1 += tau * a_w;
+                        if let Some(p) = parent {
+                            link_wrench[p].1 -= tau * a_w;
+                        }
+                    }
+                    DofKind::Translation => {
+                        let f = tau * a_w;
+                        link_wrench[li].0 += f;
+                        link_wrench[li].1 += (p_w - x_child).cross(&f);
+                        if let Some(p) = parent {
+                            let x_p =
+                                nv(self.world.bodies[self.link_body[p]].position().translation);
+                            link_wrench[p].0 -= f;
+                            link_wrench[p].1 -= (p_w - x_p).cross(&f);
+                        }
+                    }
+                }
+            }
+        }
+        for (li, (f, m)) in link_wrench.iter().enumerate() {
+            let rb = &mut self.world.bodies[self.link_body[li]];
             rb.reset_forces(false);
             rb.reset_torques(false);
             rb.add_force(v(f), false);

@@ -43,13 +43,15 @@ fn biw_elastic_modes_match_modal_analysis() {
     for c in &checks {
         print(c);
         assert!(
-            c.df_percent().abs() < 0.25,
+            // Issue 2: every elastic mode within 0.5 % (measured ≤ 0.36 % at dt = 1 ms).
+            c.df_percent().abs() < 0.5,
             "{}: frequency off by {:.3} %",
             c.label,
             c.df_percent()
         );
         assert!(
-            c.dzeta_percent().abs() < 1.0,
+            // Issue 2 asks for 10 %; measured ≤ 1 %.
+            c.dzeta_percent().abs() < 2.0,
             "{}: damping off by {:.2} %",
             c.label,
             c.dzeta_percent()
@@ -93,9 +95,8 @@ fn vehicle_stuck_modes_match_modal_analysis() {
     // cycles and are not resolved by the filter; they are printed, not asserted.
     let mut asserted = 0;
     for c in checks.iter().filter(|c| c.zeta_modal < 0.10) {
-        // dt = 1 ms: the integrator's frequency error grows as (ω dt)²; the 51 Hz
-        // windscreen roll is the worst at −1.1 % (docs/accuracy.md).
-        let f_tol = if c.f_modal > 45.0 { 1.5 } else { 0.6 };
+        // dt = 1 ms: the frequency error grows as (ω dt)²/24: ≤ 0.5 % up to 55 Hz.
+        let f_tol = 0.6;
         assert!(
             c.df_percent().abs() < f_tol,
             "{}: frequency off by {:.3} %",

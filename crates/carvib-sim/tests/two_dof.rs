@@ -156,13 +156,13 @@ fn simulated_free_response_matches_analytic_modes() {
         let zeta = BETA * w[i] / 2.0;
         let df = (c.f_sim / f - 1.0) * 100.0;
         let dz = (c.zeta_sim / zeta - 1.0) * 100.0;
-        // The scheme itself: symplectic Euler with the damper implicit in the velocity,
-        // v' = v + h(−ω²q − 2ζω v'), q' = q + h v', per classical mode:
-        // (1 + a) z² − (2 + a − b) z + 1 = 0, a = 2ζωh, b = (ωh)².
+        // The scheme itself: symplectic Euler with a trapezoidal damper (half implicit in
+        // Rapier, half explicit in carvib), v' = v + h(−ω²q − ζω(v + v')), q' = q + h v',
+        // per classical mode: (1 + α) z² − (2 − b) z + (1 − α) = 0, α = ζωh, b = (ωh)².
         let h = 5.0e-4;
-        let (a, b) = (2.0 * zeta * w[i] * h, (w[i] * h).powi(2));
-        let disc = Complex::new((2.0 + a - b).powi(2) - 4.0 * (1.0 + a), 0.0).sqrt();
-        let z = (Complex::new(2.0 + a - b, 0.0) + disc) / (2.0 * (1.0 + a));
+        let (al, b) = (zeta * w[i] * h, (w[i] * h).powi(2));
+        let disc = Complex::new((2.0 - b).powi(2) - 4.0 * (1.0 + al) * (1.0 - al), 0.0).sqrt();
+        let z = (Complex::new(2.0 - b, 0.0) + disc) / (2.0 * (1.0 + al));
         let lam = z.ln() / h;
         let (f_map, zeta_map) = (
             lam.norm() / (2.0 * std::f64::consts::PI),
