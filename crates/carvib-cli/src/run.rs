@@ -42,8 +42,8 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
-/// Rate of the 3D poses in the recording [Hz].
-const POSE_RATE_HZ: f64 = 50.0;
+/// Rate of the 3D poses in the recording [Hz]: ~7 poses per cycle at 30 Hz.
+const POSE_RATE_HZ: f64 = 200.0;
 
 /// One measured step of a stepped sine.
 #[derive(serde::Serialize, Clone, Copy)]
@@ -357,6 +357,10 @@ fn simulate(
                 frame: b.name.clone(),
                 kind: shape_kind(s),
                 offset: [0.0; 3],
+                rotation: {
+                    let q = nalgebra::UnitQuaternion::from_scaled_axis(b.shape_rotation);
+                    [q.i, q.j, q.k, q.w]
+                },
                 color: match s {
                     Shape::Box(_) if b.name.contains("engine") => colors[1],
                     Shape::Box(_) => colors[0],
@@ -781,7 +785,8 @@ fn run_block(
                 values.clone(),
             ))?;
         }
-        if emit && (k + 1) % c.pose_every == 0 {
+        // Poses from the first recorded sample on (the 3D view shows the car at once).
+        if emit && ((k + 1) % c.pose_every == 0 || k == k0) {
             let states = sim.body_states();
             let poses: Vec<FramePose> = c
                 .frame_bodies

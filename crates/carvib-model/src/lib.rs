@@ -67,6 +67,8 @@ pub struct Body {
     pub massless: bool,
     /// Drawing only (3D view).
     pub shape: Option<Shape>,
+    /// Orientation of the drawing in the body frame (rotation vector [rad]).
+    pub shape_rotation: Vector3<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

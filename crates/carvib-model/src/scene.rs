@@ -55,6 +55,8 @@ struct RawShape {
     plate: Option<[f64; 3]>,
     /// [diameter, width]
     cylinder: Option<[f64; 2]>,
+    /// Orientation of the drawing in the body frame: a rotation vector [rad].
+    rotation: Option<[f64; 3]>,
 }
 
 #[derive(Deserialize, Clone)]
@@ -479,8 +481,15 @@ fn build_model(
                 (Some(v), None, None) => Shape::Box(v),
                 (None, Some(v), None) => Shape::Plate(v),
                 (None, None, Some([d, w])) => Shape::Cylinder { diameter: d, width: w },
-                _ => return Err(ctx.err(&format!("{key}.shape"), "expected exactly one of box = [lx, ly, lz], plate = [lx, ly, lz], cylinder = [diameter, width]")),
+                _ => return Err(ctx.err(&format!("{key}.shape"), "expected exactly one of box = [lx, ly, lz], plate = [lx, ly, lz], cylinder = [diameter, width] (and optionally rotation = [rx, ry, rz])")),
             }),
+        };
+        let shape_rotation = match b.shape.as_ref().and_then(|s| s.rotation) {
+            Some(r) => {
+                finite(ctx, &format!("{key}.shape.rotation"), &r)?;
+                vec3(r)
+            }
+            None => Vector3::zeros(),
         };
         bodies.push(Body {
             name: name.clone(),
@@ -489,6 +498,7 @@ fn build_model(
             cog: vec3(b.cog),
             massless: b.massless,
             shape,
+            shape_rotation,
         });
     }
     let body_idx = |key: &str, name: &str, allow_ground: bool| -> Result<Attach, ModelError> {

@@ -64,6 +64,7 @@ fn setup(seconds: f64, rate: f64) -> RecordingSetup {
                 size: [1.364, 1.781, 0.69],
             },
             offset: [0.0; 3],
+            rotation: [0.0, 0.0, 0.0, 1.0],
             color: grey,
         })
         .collect();
@@ -73,6 +74,7 @@ fn setup(seconds: f64, rate: f64) -> RecordingSetup {
             size: [0.65, 0.45, 0.45],
         },
         offset: [0.0; 3],
+        rotation: [0.0, 0.0, 0.0, 1.0],
         color: [0.8, 0.3, 0.2, 1.0],
     });
     shapes.push(Shape {
@@ -81,6 +83,7 @@ fn setup(seconds: f64, rate: f64) -> RecordingSetup {
             size: [0.05, 1.3, 0.6],
         },
         offset: [0.0; 3],
+        rotation: [0.0, 0.0, 0.0, 1.0],
         color: [0.3, 0.6, 0.9, 0.6],
     });
     for (id, _) in WHEELS {
@@ -91,6 +94,7 @@ fn setup(seconds: f64, rate: f64) -> RecordingSetup {
                 width: 0.205,
             },
             offset: [0.0; 3],
+            rotation: [0.0, 0.0, 0.0, 1.0],
             color: [0.1, 0.1, 0.1, 1.0],
         });
     }

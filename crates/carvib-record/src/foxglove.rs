@@ -136,15 +136,18 @@ pub fn scene_update(t_ns: u64, shapes: &[Shape]) -> Vec<u8> {
                 let position = json!({"x": s.offset[0], "y": s.offset[1], "z": s.offset[2]});
                 match s.kind {
                     ShapeKind::Cuboid { size } => cubes.push(json!({
-                        "pose": {"position": position, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                        "pose": {"position": position, "orientation": {"x": s.rotation[0], "y": s.rotation[1], "z": s.rotation[2], "w": s.rotation[3]}},
                         "size": {"x": size[0], "y": size[1], "z": size[2]},
                         "color": color})),
-                    ShapeKind::Cylinder { diameter, width } => cylinders.push(json!({
+                    ShapeKind::Cylinder { diameter, width } => {
+                        let q = quat_mul(s.rotation, Z_TO_Y);
+                        cylinders.push(json!({
                         "pose": {"position": position,
-                                 "orientation": {"x": Z_TO_Y[0], "y": Z_TO_Y[1], "z": Z_TO_Y[2], "w": Z_TO_Y[3]}},
+                                 "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}},
                         "size": {"x": diameter, "y": diameter, "z": width},
                         "bottom_scale": 1.0, "top_scale": 1.0,
-                        "color": color})),
+                        "color": color}))
+                    }
                 }
             }
             json!({"timestamp": ts, "frame_id": frame, "id": frame,
@@ -154,4 +157,16 @@ pub fn scene_update(t_ns: u64, shapes: &[Shape]) -> Vec<u8> {
         })
         .collect();
     serde_json::to_vec(&json!({"deletions": [], "entities": entities})).expect("json")
+}
+
+/// Hamilton product a·b of quaternions [x, y, z, w].
+fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    let [ax, ay, az, aw] = a;
+    let [bx, by, bz, bw] = b;
+    [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
 }

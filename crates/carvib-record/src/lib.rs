@@ -46,6 +46,8 @@ pub struct Shape {
     pub kind: ShapeKind,
     /// Shape centre in the frame [m].
     pub offset: [f64; 3],
+    /// Orientation of the shape in the frame, unit quaternion [x, y, z, w].
+    pub rotation: [f64; 4],
     /// RGBA 0..1.
     pub color: [f64; 4],
 }

@@ -39,6 +39,7 @@ fn setup() -> RecordingSetup {
                     size: [1.364, 1.781, 0.69],
                 },
                 offset: [0.0, 0.0, 0.1],
+                rotation: [0.0, 0.0, 0.0, 1.0],
                 color: [0.5, 0.5, 0.5, 1.0],
             },
             Shape {
@@ -48,6 +49,7 @@ fn setup() -> RecordingSetup {
                     width: 0.205,
                 },
                 offset: [0.0; 3],
+                rotation: [0.0, 0.0, 0.0, 1.0],
                 color: [0.1, 0.1, 0.1, 1.0],
             },
         ],
