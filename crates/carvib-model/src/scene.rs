@@ -318,9 +318,23 @@ impl Ctx {
             .map(|p| p.split('[').next().unwrap_or(p))
             .collect::<Vec<_>>()
             .join(".");
-        for (i, l) in self.text.lines().enumerate() {
+        let lines: Vec<&str> = self.text.lines().collect();
+        for (i, l) in lines.iter().enumerate() {
             let t = l.trim();
             if t == format!("[{head}]") || t.starts_with(&format!("[{head}]")) {
+                // The key's own line inside the table, when it is written there.
+                if let Some(sub) = parts.get(2).map(|p| p.split('[').next().unwrap_or(p)) {
+                    for (j, l2) in lines.iter().enumerate().skip(i + 1) {
+                        let t2 = l2.trim_start();
+                        if t2.starts_with('[') {
+                            break;
+                        }
+                        if t2.starts_with(&format!("{sub} ")) || t2.starts_with(&format!("{sub}="))
+                        {
+                            return Some(j + 1);
+                        }
+                    }
+                }
                 return Some(i + 1);
             }
         }
