@@ -105,36 +105,7 @@ impl Mechanism {
         qd: &[f64],
         road: &[(f64, f64)],
     ) -> DVector<f64> {
-        let n = self.dofs.len();
-        let kin = self.kinematics(q);
-        let states = self.body_states(&kin, qd);
-        let mut wrench = vec![(Vector3::zeros(), Vector3::zeros()); self.model.bodies.len()];
-        for (bi, b) in self.model.bodies.iter().enumerate() {
-            wrench[bi].0 += b.mass * self.model.gravity;
-        }
-        for s in &self.springs {
-            s.add_wrenches(&self.model, &states, &mut wrench);
-        }
-        for (ti, t) in self.tyres.iter().enumerate() {
-            let (dh, dhd) = road.get(ti).copied().unwrap_or((0.0, 0.0));
-            let st = t.standstill_state(&self.model, &states);
-            let (f, m) = t.wrench(&states[t.wheel], &st, (t.road_height + dh, dhd));
-            wrench[t.wheel].0 += f;
-            wrench[t.wheel].1 += m;
-        }
-        let mut qf = DVector::zeros(n);
-        for (bi, b) in self.model.bodies.iter().enumerate() {
-            let (f, m) = wrench[bi];
-            if f == Vector3::zeros() && m == Vector3::zeros() {
-                continue;
-            }
-            let (jv, jw) = self.jacobians(&kin, self.body_link[bi], &b.cog);
-            qf += jv.transpose() * f + jw.transpose() * m;
-        }
-        for (d, dof) in self.dofs.iter().enumerate() {
-            qf[d] += -dof.stiffness * (q[d] - dof.rest) - dof.damping * qd[d];
-        }
-        qf
+        self.generalized_forces_on_road(q, qd, true, road)
     }
 
     /// Road input on the kept DOFs: `(∂Q/∂h, ∂Q/∂ḣ)` for the road under `tyres` moving by

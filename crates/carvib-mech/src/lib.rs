@@ -354,6 +354,18 @@ impl Mechanism {
     /// Generalised forces at (q, qd) from gravity, joint springs/dampers, springs and tyres
     /// (friction excluded). `tyre_states` are the tyres' transient states.
     pub fn generalized_forces(&self, q: &[f64], qd: &[f64], include_gravity: bool) -> DVector<f64> {
+        self.generalized_forces_on_road(q, qd, include_gravity, &[])
+    }
+
+    /// [`Self::generalized_forces`] with the road under tyre `i` displaced by `road[i].0`
+    /// [m] and moving at `road[i].1` [m/s] (missing entries: level, at rest).
+    pub(crate) fn generalized_forces_on_road(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        include_gravity: bool,
+        road: &[(f64, f64)],
+    ) -> DVector<f64> {
         let n = self.dofs.len();
         let kin = self.kinematics(q);
         let states = self.body_states(&kin, qd);
@@ -366,9 +378,10 @@ impl Mechanism {
         for s in &self.springs {
             s.add_wrenches(&self.model, &states, &mut wrench);
         }
-        for t in &self.tyres {
+        for (ti, t) in self.tyres.iter().enumerate() {
             let st = t.standstill_state(&self.model, &states);
-            let (f, m) = t.wrench(&states[t.wheel], &st, (t.road_height, 0.0));
+            let (dh, dhd) = road.get(ti).copied().unwrap_or((0.0, 0.0));
+            let (f, m) = t.wrench(&states[t.wheel], &st, (t.road_height + dh, dhd));
             wrench[t.wheel].0 += f;
             wrench[t.wheel].1 += m;
         }
