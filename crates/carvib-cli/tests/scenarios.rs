@@ -232,3 +232,96 @@ fn modes_json_lists_sorted_modes_for_both_models() {
         assert!(modes.iter().all(|m| m["damping_ratio"].is_number()));
     }
 }
+
+#[test]
+fn frf_export_and_linear_commands_work_on_a_run() {
+    let d = tmpdir("frf");
+    let out = d.join("run");
+    run_ok(&[
+        "run",
+        scenes().join("biw_shaker.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "6",
+        "-q",
+    ]);
+    // The run wrote the FRF files itself.
+    for f in [
+        "frf.json",
+        "frf.csv",
+        "resonances.json",
+        "resonances.md",
+        "bode.svg",
+        "imag.svg",
+        "coherence.svg",
+        "report.md",
+    ] {
+        assert!(out.join(f).is_file(), "run output {f} missing");
+    }
+    // `carvib frf` on the recording, with an override.
+    let frf_dir = d.join("frf");
+    run_ok(&[
+        "frf",
+        out.join("recording.mcap").to_str().unwrap(),
+        "--out",
+        frf_dir.to_str().unwrap(),
+        "--window",
+        "hamming",
+    ]);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(frf_dir.join("frf.json")).unwrap()).unwrap();
+    let ch = v["channels"].as_array().unwrap();
+    assert_eq!(ch.len(), 4, "four BiW accelerometers");
+    for c in ch {
+        let n = c["frequency_hz"].as_array().unwrap().len();
+        assert!(n > 10);
+        assert_eq!(c["re"].as_array().unwrap().len(), n);
+        assert_eq!(c["im"].as_array().unwrap().len(), n);
+        assert_eq!(c["coherence"].as_array().unwrap().len(), n);
+        assert!(c["name"].is_string());
+    }
+    // Existing outputs are not overwritten silently.
+    let e = run_err(&[
+        "frf",
+        out.join("recording.mcap").to_str().unwrap(),
+        "--out",
+        frf_dir.to_str().unwrap(),
+    ]);
+    assert!(e.contains("--overwrite"), "{e}");
+    // WAV export with its sidecar.
+    let wav = d.join("accel.wav");
+    run_ok(&[
+        "export",
+        "wav",
+        out.join("recording.mcap").to_str().unwrap(),
+        "--out",
+        wav.to_str().unwrap(),
+    ]);
+    assert!(wav.is_file());
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(carvib_record::sidecar_path(&wav)).unwrap())
+            .unwrap();
+    assert!(
+        side.to_string().contains("front_right"),
+        "sidecar names the channels: {side}"
+    );
+    // Linear FRFs of the shaker and a hydropuls scenario.
+    for sc in ["shaker.toml", "hydropuls_front.toml"] {
+        let lin = d.join(format!("lin_{sc}"));
+        run_ok(&[
+            "frf",
+            "--linear",
+            scenes().join(sc).to_str().unwrap(),
+            "--out",
+            lin.to_str().unwrap(),
+        ]);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(lin.join("frf.json")).unwrap()).unwrap();
+        assert!(!v["channels"].as_array().unwrap().is_empty(), "{sc}");
+        assert!(
+            lin.join("bode.svg").is_file() && lin.join("imag.svg").is_file(),
+            "{sc}: plots"
+        );
+    }
+}
