@@ -30,12 +30,29 @@ pub fn run(a: ModesArgs) -> anyhow::Result<()> {
     };
     let lin = mech.linearize(friction);
     let modes = mech.modes(&lin);
+    // Static equilibrium as derived (the design position under gravity).
+    let residual = mech.static_residual().amax();
+    let tyres: Vec<serde_json::Value> = mech
+        .tyres
+        .iter()
+        .map(|t| {
+            serde_json::json!({
+                "name": t.name,
+                "fz_n": t.static_load.0,
+                "fx_n": t.static_load.1,
+                "fy_n": t.static_load.2,
+                "deflection_m": t.model.static_deflection(t.static_load.0),
+                "road_height_m": t.road_height,
+            })
+        })
+        .collect();
     if a.json {
         let out = serde_json::json!({
             "model": model.name,
             "scene": a.scene.display().to_string(),
             "friction": friction,
             "dofs": lin.kept.len(),
+            "statics": { "residual_generalized_force": residual, "tyres": tyres },
             "modes": modes,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -51,6 +68,18 @@ pub fn run(a: ModesArgs) -> anyhow::Result<()> {
             FrictionMode::Sliding => "sliding",
         }
     );
+    println!(
+        "static equilibrium at the design position: residual generalised force {residual:.2e}"
+    );
+    for t in &mech.tyres {
+        println!(
+            "  tyre {:<4} Fz {:8.1} N  deflection {:6.2} mm  road at z = {:+.4} m",
+            t.name,
+            t.static_load.0,
+            1e3 * t.model.static_deflection(t.static_load.0),
+            t.road_height
+        );
+    }
     println!(
         "{:>4} {:>10} {:>9}  {:<28} energy",
         "mode", "f [Hz]", "zeta [%]", "label"

@@ -35,6 +35,11 @@ mod cmd_tyre;
 mod run;
 
 fn main() {
+    // Behave like a Unix tool when the output pipe closes (`carvib modes ... | head`).
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => run::run(a),
