@@ -325,3 +325,52 @@ fn frf_export_and_linear_commands_work_on_a_run() {
         );
     }
 }
+
+#[test]
+fn two_core_shaker_run_is_reproducible_and_records_two_blocks() {
+    let d = tmpdir("two_core");
+    let sc = d.join("shaker_short.toml");
+    std::fs::write(
+        &sc,
+        format!(
+            "model = \"{}\"\n[scenario]\nsettle = 0.5\n[shaker]\nbody = \"front_body\"\nat = [-0.823, 0.8905, 0.52]\naxis = \"z\"\nrms = 49.0\nband = [0.0, 100.0]\n[analysis]\nresolution = 1.0\naverages = 4\n",
+            scenes().join("vehicle.toml").display()
+        ),
+    )
+    .unwrap();
+    let (a, b) = (d.join("a"), d.join("b"));
+    for o in [&a, &b] {
+        run_ok(&[
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            o.to_str().unwrap(),
+            "-q",
+        ]);
+    }
+    let ra = carvib_record::read_recording(&a.join("recording.mcap"), None).unwrap();
+    let rb = carvib_record::read_recording(&b.join("recording.mcap"), None).unwrap();
+    for (x, y) in ra.channels.iter().zip(&rb.channels) {
+        assert_eq!(x.values, y.values, "{} differs between runs", x.topic);
+    }
+    assert_eq!(
+        std::fs::read(a.join("frf.json")).unwrap(),
+        std::fs::read(b.join("frf.json")).unwrap()
+    );
+    if std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        > 1
+    {
+        let blocks = &ra.metadata["carvib.analysis"]["blocks"];
+        let v: Vec<[f64; 2]> = serde_json::from_str(blocks).unwrap();
+        assert_eq!(v.len(), 2, "two independent records");
+        let frf: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(a.join("frf.json")).unwrap()).unwrap();
+        assert_eq!(
+            frf["averages"].as_u64(),
+            Some(4),
+            "averages of both records together"
+        );
+    }
+}
