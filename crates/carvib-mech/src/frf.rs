@@ -393,25 +393,7 @@ impl ModalContribution {
 
 /// Left eigenvector of `a` (wᵀ a = λ wᵀ) by inverse iteration on aᵀ.
 fn left_eigenvector(a: &DMatrix<f64>, lam: C64) -> DVector<C64> {
-    let n = a.nrows();
-    let shift = lam + C64::new(1e-9 * (1.0 + lam.norm()), 1e-9 * (1.0 + lam.norm()));
-    let mut m: DMatrix<C64> = a.transpose().map(|x| C64::new(x, 0.0));
-    for i in 0..n {
-        m[(i, i)] -= shift;
-    }
-    let lu = m.lu();
-    let mut x = DVector::from_fn(n, |i, _| {
-        C64::new(1.0 + 0.13 * (i as f64).cos(), 0.07 * (i as f64).sin())
-    });
-    for _ in 0..4 {
-        if let Some(y) = lu.solve(&x) {
-            let nrm = y.norm();
-            if nrm > 0.0 && nrm.is_finite() {
-                x = y / C64::new(nrm, 0.0);
-            }
-        }
-    }
-    x
+    crate::linear::inverse_iteration(&a.transpose().map(|x| C64::new(x, 0.0)), lam)
 }
 
 /// Modal superposition of the FRF at one output: per mode of [`Mechanism::modes`] its term
