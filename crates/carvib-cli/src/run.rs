@@ -103,6 +103,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             sc.analysis.resolution_hz = need * 1.0001;
         }
     }
+    if a.duration.is_some() && matches!(sc.rig, Rig::Hydropuls(_)) {
+        bail!("--duration applies to broadband (shaker) runs; a stepped sine's length follows its [hydropuls] schedule (start, stop, step, settle/measure times)");
+    }
     if matches!(sc.rig, Rig::None) {
         bail!(
             "{}: no rig: a scenario needs a [shaker] or a [hydropuls] section",
