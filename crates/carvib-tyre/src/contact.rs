@@ -313,7 +313,10 @@ impl TyreModel {
         // wind-up at standstill). The limit opens as 1/w towards VXLOW, so it is continuous
         // in speed and the rolling tyre keeps the full (post-peak) Magic Formula.
         let w = self.low_speed_weight(g.vcx);
-        if w > 0.0 {
+        // Transient slips below 0.1 % lie below any tyre's peak-force slip: skip the Magic
+        // Formula evaluation the limit needs (a vibration run sits there every step).
+        let small = u.abs() < 1e-3 * sk && v.abs() < 1e-3 * sa;
+        if w > 0.0 && !small {
             let o = self.steady(fz, 0.0, 0.0, g.gamma, 0.0);
             let klim = peak_slip(o.bx.abs(), o.cx, o.ex).unwrap_or(1.0).min(1.0) / w;
             let alim = peak_slip(o.by.abs(), o.cy, o.ey).unwrap_or(1.0).min(1.0) / w;
