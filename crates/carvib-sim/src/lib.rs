@@ -88,8 +88,11 @@ pub struct FrictionState {
 pub struct Simulation {
     mech: Arc<Mechanism>,
     world: PhysicsWorld,
-    /// Rapier body of each mechanism link.
+    /// Rapier body of each mechanism link (a merged link: its child's body).
     link_body: Vec<RigidBodyHandle>,
+    /// Per mechanism link: `Some(child link)` when the link has no Rapier body of its own
+    /// because its DOF was merged with its child's into one 2-DOF Rapier joint.
+    merged_into: Vec<Option<usize>>,
     multibody: MultibodyIndex,
     /// Multibody link id of each mechanism link.
     link_id: Vec<usize>,
@@ -152,8 +155,14 @@ impl Simulation {
             .unwrap_or(4);
 
         let ground = world.insert_body(RigidBodyBuilder::fixed());
+        let merged_into = mergeable_links(&mech);
         let mut link_body = Vec::new();
-        for l in &mech.links {
+        for (li, l) in mech.links.iter().enumerate() {
+            if merged_into[li].is_some() {
+                // Placeholder, replaced by the child's body below.
+                link_body.push(ground);
+                continue;
+            }
             let (mass, inertia) = match l.body {
                 Some(b) => (model.bodies[b].mass, model.bodies[b].inertia),
                 None => (0.0, Vector3::zeros()),
@@ -165,25 +174,57 @@ impl Simulation {
                 .can_sleep(false);
             link_body.push(world.insert_body(rb));
         }
+        for (li, m) in merged_into.iter().enumerate() {
+            if let Some(c) = m {
+                link_body[li] = link_body[*c];
+            }
+        }
         let mut first_handle = None;
         for (li, l) in mech.links.iter().enumerate() {
-            if mech.free_root && li == 0 {
+            if (mech.free_root && li == 0) || merged_into[li].is_some() {
                 continue;
             }
             let d = &mech.dofs[l.dofs[0]];
-            let parent_origin = l
-                .parent
+            // A merged parent: this joint also carries the parent's translation.
+            let merged_parent = l.parent.filter(|&p| merged_into[p] == Some(li));
+            let rapier_parent = match merged_parent {
+                Some(p) => mech.links[p].parent,
+                None => l.parent,
+            };
+            let parent_origin = rapier_parent
                 .map(|p| mech.links[p].origin)
                 .unwrap_or(Vector3::zeros());
-            let parent_body = l.parent.map(|p| link_body[p]).unwrap_or(ground);
-            // Joint frame: its local x axis is the DOF axis.
-            let rot = Rotation::from_rotation_arc(Vector::X, v(&d.axis.normalize()));
+            let parent_body = rapier_parent.map(|p| link_body[p]).unwrap_or(ground);
+            let mut springs: Vec<(usize, f64, f64)> = Vec::new();
+            let (mask, rot) = match merged_parent {
+                None => {
+                    // Joint frame: its local x axis is the DOF axis.
+                    let rot = Rotation::from_rotation_arc(Vector::X, v(&d.axis.normalize()));
+                    let (mask, axis) = match d.kind {
+                        DofKind::Rotation => (JointAxesMask::LOCKED_REVOLUTE_AXES, 3),
+                        DofKind::Translation => (JointAxesMask::LOCKED_PRISMATIC_AXES, 0),
+                    };
+                    springs.push((axis, d.stiffness, d.rest));
+                    (mask, rot)
+                }
+                Some(p) => {
+                    // Translation along the frame's z, then rotation about its x.
+                    let dt_ = &mech.dofs[mech.links[p].dofs[0]];
+                    let (x, z) = (d.axis.normalize(), dt_.axis.normalize());
+                    let y = z.cross(&x);
+                    let m = rapier3d_f64::math::Matrix::from_cols(v(&x), v(&y), v(&z));
+                    let rot = Rotation::from_mat3(&m);
+                    springs.push((2, dt_.stiffness, dt_.rest));
+                    springs.push((3, d.stiffness, d.rest));
+                    let mask = JointAxesMask::LIN_X
+                        | JointAxesMask::LIN_Y
+                        | JointAxesMask::ANG_Y
+                        | JointAxesMask::ANG_Z;
+                    (mask, rot)
+                }
+            };
             let f1 = Pose::from_parts(v(&(d.anchor - parent_origin)), rot);
             let f2 = Pose::from_parts(v(&(d.anchor - l.origin)), rot);
-            let (mask, spring_axis) = match d.kind {
-                DofKind::Rotation => (JointAxesMask::LOCKED_REVOLUTE_AXES, 3),
-                DofKind::Translation => (JointAxesMask::LOCKED_PRISMATIC_AXES, 0),
-            };
             let joint: GenericJoint = GenericJointBuilder::new(mask)
                 .local_frame1(f1)
                 .local_frame2(f2)
@@ -192,13 +233,12 @@ impl Simulation {
                 .multibody_joints
                 .insert(parent_body, link_body[li], joint, true)
                 .ok_or_else(|| SimError(format!("Rapier refused joint `{}` (a loop?)", d.name)))?;
-            // `insert` takes a GenericJoint: set the spring on the stored joint.
-            if d.stiffness > 0.0 {
-                let (mb, lid) = world.multibody_joints.get_mut(handle).unwrap();
-                mb.link_mut(lid)
-                    .unwrap()
-                    .joint
-                    .set_spring(spring_axis, d.stiffness, d.rest);
+            // `insert` takes a GenericJoint: set the springs on the stored joint.
+            let (mb, lid) = world.multibody_joints.get_mut(handle).unwrap();
+            for (axis, k, rest) in springs {
+                if k > 0.0 {
+                    mb.link_mut(lid).unwrap().joint.set_spring(axis, k, rest);
+                }
             }
             first_handle.get_or_insert(handle);
         }
@@ -229,8 +269,14 @@ impl Simulation {
         let mut dof_index = vec![0; mech.dofs.len()];
         for (li, l) in mech.links.iter().enumerate() {
             let link = mb.link(link_id[li]).unwrap();
+            // A merged joint's DOFs: the parent's translation first, then the rotation.
+            let offset = match merged_into[li] {
+                Some(_) => 0,
+                None if l.parent.is_some_and(|p| merged_into[p] == Some(li)) => 1,
+                None => 0,
+            };
             for (k, &d) in l.dofs.iter().enumerate() {
-                dof_index[d] = link.assembly_id() + k;
+                dof_index[d] = link.assembly_id() + offset + k;
             }
         }
         if mb.ndofs() != mech.dofs.len() {
@@ -256,6 +302,7 @@ impl Simulation {
             mech,
             world,
             link_body,
+            merged_into,
             multibody,
             link_id,
             dof_index,
@@ -397,6 +444,8 @@ impl Simulation {
                 q[3] = rv.x;
                 q[4] = rv.y;
                 q[5] = rv.z;
+            } else if self.merged_into[li].is_some() {
+                q[l.dofs[0]] = c[2]; // translation along the merged joint frame's z
             } else {
                 let d = l.dofs[0];
                 q[d] = match self.mech.dofs[d].kind {
@@ -419,12 +468,13 @@ impl Simulation {
         self.mech
             .body_link
             .iter()
-            .map(|&li| {
+            .enumerate()
+            .map(|(bi, &li)| {
                 let rb = &self.world.bodies[self.link_body[li]];
                 let p = rb.position();
                 let j = mb.body_jacobian(self.link_id[li]);
                 let vel = j * qd;
-                BodyState {
+                let mut st = BodyState {
                     position: nv(p.translation),
                     rotation: UnitQuaternion::from_quaternion(Quaternion::new(
                         p.rotation.w,
@@ -434,9 +484,35 @@ impl Simulation {
                     )),
                     linvel: Vector3::new(vel[0], vel[1], vel[2]),
                     angvel: Vector3::new(vel[3], vel[4], vel[5]),
+                };
+                if let Some(c) = self.merged_into[li] {
+                    // A body on a merged link (a hub): the child's motion without the
+                    // child's rotation about the joint axis.
+                    let dc = self.mech.links[c].dofs[0];
+                    let a = self.mech.dofs[dc].axis;
+                    let (q_rot, qd_rot) = (self.joint_angle(c), qd[self.dof_index[dc]]);
+                    let r =
+                        st.rotation * (self.mech.model.bodies[bi].cog - self.mech.links[c].origin);
+                    let a_w = st.rotation * a;
+                    st.position += r;
+                    st.linvel += st.angvel.cross(&r);
+                    st.angvel -= qd_rot * a_w;
+                    st.rotation *=
+                        UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(a), -q_rot);
                 }
+                st
             })
             .collect()
+    }
+
+    /// Angle of the rotational DOF of a (merged or plain) 1-DOF link.
+    fn joint_angle(&self, li: usize) -> f64 {
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .unwrap();
+        mb.link(self.link_id[li]).unwrap().joint().coords()[3]
     }
 
     /// Advances one step with `inputs` held over it.
@@ -467,7 +543,13 @@ impl Simulation {
         // DOF only).
         let mut link_wrench = vec![(Vector3::zeros(), Vector3::zeros()); self.link_body.len()];
         for (bi, w) in wrench.iter().enumerate() {
-            link_wrench[self.mech.body_link[bi]] = *w;
+            let li = self.mech.body_link[bi];
+            link_wrench[li] = *w;
+            if self.merged_into[li].is_some() {
+                // Wrenches of a merged link are kept about its Rapier body's CoM.
+                let x = nv(self.world.bodies[self.link_body[li]].position().translation);
+                link_wrench[li].1 += (states[bi].position - x).cross(&w.0);
+            }
         }
         if self.compensation {
             let qd_now: Vec<f64> = {
@@ -524,7 +606,31 @@ impl Simulation {
                 }
             }
         }
+        // A merged link has no body: its force goes to the child (about the child's CoM,
+        // on the joint axis), its torque about the axis to its parent, the rest to the child.
+        for li in 0..link_wrench.len() {
+            if let Some(c) = self.merged_into[li] {
+                let (f, m) = std::mem::take(&mut link_wrench[li]);
+                let pose = self.world.bodies[self.link_body[c]].position();
+                let r = UnitQuaternion::from_quaternion(Quaternion::new(
+                    pose.rotation.w,
+                    pose.rotation.x,
+                    pose.rotation.y,
+                    pose.rotation.z,
+                ));
+                let a_w = r * self.mech.dofs[self.mech.links[c].dofs[0]].axis;
+                let m_axis = m.dot(&a_w) * a_w;
+                link_wrench[c].0 += f;
+                link_wrench[c].1 += m - m_axis;
+                if let Some(p) = self.mech.links[li].parent {
+                    link_wrench[p].1 += m_axis;
+                }
+            }
+        }
         for (li, (f, m)) in link_wrench.iter().enumerate() {
+            if self.merged_into[li].is_some() {
+                continue;
+            }
             let rb = &mut self.world.bodies[self.link_body[li]];
             rb.reset_forces(false);
             rb.reset_torques(false);
@@ -571,10 +677,26 @@ impl Simulation {
         for (bi, &li) in self.mech.body_link.iter().enumerate() {
             let j = mb.body_jacobian(self.link_id[li]);
             let a = j * &qdd;
-            self.accel[bi] = (
+            let (mut lin, mut ang) = (
                 Vector3::new(a[0], a[1], a[2]),
                 Vector3::new(a[3], a[4], a[5]),
             );
+            if let Some(c) = self.merged_into[li] {
+                // The merged child's acceleration, moved to this body's CoG (on the joint
+                // axis), without the child's angular acceleration about the axis.
+                let dc = self.mech.links[c].dofs[0];
+                let pose = self.world.bodies[self.link_body[c]].position();
+                let rc = UnitQuaternion::from_quaternion(Quaternion::new(
+                    pose.rotation.w,
+                    pose.rotation.x,
+                    pose.rotation.y,
+                    pose.rotation.z,
+                ));
+                let r = rc * (self.mech.model.bodies[bi].cog - self.mech.links[c].origin);
+                lin += ang.cross(&r);
+                ang -= qdd[self.dof_index[dc]] * (rc * self.mech.dofs[dc].axis);
+            }
+            self.accel[bi] = (lin, ang);
         }
         let states = self.body_states();
         // Tyre transient states advance with the velocity Rapier moved the wheel with
@@ -689,4 +811,46 @@ impl Simulation {
     pub fn tyre_states(&self) -> &[ContactState] {
         &self.tyre_states
     }
+}
+
+/// Links whose single translational DOF can share one Rapier joint with their child's
+/// single rotational DOF (Rapier joints take one linear plus one angular free axis): a
+/// link without mass, with exactly one child, orthogonal axes, and its frame origin, the
+/// child's origin and the child's joint anchor on the rotation axis. Each merge removes a
+/// Rapier link: Rapier's multibody cost grows with links × DOF².
+fn mergeable_links(mech: &Mechanism) -> Vec<Option<usize>> {
+    let n = mech.links.len();
+    let mut out = vec![None; n];
+    for li in 0..n {
+        let l = &mech.links[li];
+        if (mech.free_root && li == 0) || l.dofs.len() != 1 {
+            continue;
+        }
+        let massless = l.body.is_none_or(|b| mech.model.bodies[b].mass == 0.0);
+        let dl = &mech.dofs[l.dofs[0]];
+        if !massless || dl.kind != DofKind::Translation {
+            continue;
+        }
+        let children: Vec<usize> = (0..n)
+            .filter(|&c| mech.links[c].parent == Some(li))
+            .collect();
+        let [c] = children[..] else { continue };
+        let lc = &mech.links[c];
+        if lc.dofs.len() != 1 || out.iter().any(|m| *m == Some(c)) {
+            continue;
+        }
+        let dc = &mech.dofs[lc.dofs[0]];
+        if dc.kind != DofKind::Rotation || dc.axis.dot(&dl.axis).abs() > 1e-9 {
+            continue;
+        }
+        let on_axis = |p: &Vector3<f64>| {
+            let r = p - dc.anchor;
+            (r - r.dot(&dc.axis) * dc.axis).norm() < 1e-9
+        };
+        let body_cog_ok = l.body.is_none_or(|b| on_axis(&mech.model.bodies[b].cog));
+        if on_axis(&l.origin) && on_axis(&lc.origin) && body_cog_ok {
+            out[li] = Some(c);
+        }
+    }
+    out
 }
