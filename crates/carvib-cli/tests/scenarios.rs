@@ -374,3 +374,77 @@ fn two_core_shaker_run_is_reproducible_and_records_two_blocks() {
         );
     }
 }
+
+#[test]
+fn time_domain_frf_agrees_with_the_linear_frf_on_the_biw() {
+    // A short BiW shaker test (0.25 Hz, 4 averages) against `carvib frf --linear`.
+    let d = tmpdir("tvl");
+    let sc = d.join("biw_short.toml");
+    std::fs::write(
+        &sc,
+        format!(
+            "model = \"{}\"\n[scenario]\nsettle = 1.0\n[shaker]\nbody = \"front\"\nat = [0.033, 0.6, 0.146]\naxis = \"z\"\nrms = 49.0\nband = [0.0, 100.0]\n[analysis]\nresolution = 0.25\naverages = 4\nband = [5.0, 100.0]\n",
+            scenes().join("biw.toml").display()
+        ),
+    )
+    .unwrap();
+    let run = d.join("run");
+    run_ok(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "-q",
+    ]);
+    let lin = d.join("lin");
+    run_ok(&[
+        "frf",
+        "--linear",
+        sc.to_str().unwrap(),
+        "--out",
+        lin.to_str().unwrap(),
+        "--compare",
+        run.join("frf.json").to_str().unwrap(),
+    ]);
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(lin.join("compare.json")).unwrap()).unwrap();
+    let near = |f: f64| -> Vec<&serde_json::Value> {
+        rows.as_array()
+            .unwrap()
+            .iter()
+            .filter(|r| (r["f_linear_hz"].as_f64().unwrap_or(0.0) - f).abs() < 0.6)
+            .collect()
+    };
+    // First torsion, ζ 0.32 %: its half-power band (0.2 Hz) is below one 0.25 Hz bin, so
+    // only its frequency is comparable here.
+    let torsion = near(30.5);
+    assert!(
+        !torsion.is_empty(),
+        "the 30.5 Hz torsion peak is in both FRFs: {rows}"
+    );
+    for r in torsion {
+        let df = r["df_hz"].as_f64().unwrap();
+        assert!(
+            df.abs() <= 0.3,
+            "{}: torsion peak {df:+.3} Hz from the linear FRF",
+            r["channel"]
+        );
+    }
+    // Second torsion, ζ 1 % (half-power band ~4 bins): frequency and height.
+    let second = near(46.2);
+    assert!(!second.is_empty(), "the 46 Hz peak is in both FRFs: {rows}");
+    for r in second {
+        let df = r["df_hz"].as_f64().unwrap();
+        let dm = r["dmag_percent"].as_f64().unwrap();
+        assert!(
+            df.abs() <= 0.3,
+            "{}: 46 Hz peak {df:+.3} Hz from the linear FRF",
+            r["channel"]
+        );
+        assert!(
+            dm.abs() < 15.0,
+            "{}: 46 Hz peak magnitude {dm:+.1} % off",
+            r["channel"]
+        );
+    }
+}
