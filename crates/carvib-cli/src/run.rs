@@ -181,6 +181,7 @@ fn write_new(path: &Path, data: &[u8], overwrite: bool) -> anyhow::Result<()> {
 
 pub struct RunStats {
     pub duration: f64,
+    /// Solver steps taken.
     pub steps: usize,
     /// Per friction DOF: name and fraction of samples stuck.
     pub stuck_fraction: Vec<(String, f64)>,
@@ -640,7 +641,7 @@ fn report_markdown(
         sc.seed
     );
     let m = &sc.model.simulation;
-    s += &format!("Simulated {:.1} s at dt = {} s ({} substep), {} Hz output: {:.1} s wall ({:.3} s per simulated s); FRFs in {:.2} s.\n\n", stats.duration, m.dt, m.substeps, m.sample_rate, t_sim, t_sim / stats.duration, t_frf);
+    s += &format!("Simulated {:.1} s ({} steps) at dt = {} s ({} substep), {} Hz output: {:.1} s wall ({:.3} s per simulated s); FRFs in {:.2} s.\n\n", stats.duration, stats.steps, m.dt, m.substeps, m.sample_rate, t_sim, t_sim / stats.duration, t_frf);
     s += &format!(
         "Largest body rotation from the design position: {:.4} deg.\n\n",
         stats.max_rotation_deg

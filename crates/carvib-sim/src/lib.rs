@@ -836,7 +836,7 @@ fn mergeable_links(mech: &Mechanism) -> Vec<Option<usize>> {
             .collect();
         let [c] = children[..] else { continue };
         let lc = &mech.links[c];
-        if lc.dofs.len() != 1 || out.iter().any(|m| *m == Some(c)) {
+        if lc.dofs.len() != 1 || out.contains(&Some(c)) {
             continue;
         }
         let dc = &mech.dofs[lc.dofs[0]];
