@@ -81,8 +81,8 @@ pub fn run(a: ModesArgs) -> anyhow::Result<()> {
         );
     }
     println!(
-        "{:>4} {:>10} {:>9}  {:<28} energy",
-        "mode", "f [Hz]", "zeta [%]", "label"
+        "{:>4} {:>10} {:>9}  {:<24} {:<44} strain energy",
+        "mode", "f [Hz]", "zeta [%]", "label", "kinetic energy"
     );
     for (i, m) in modes.iter().enumerate() {
         let e: Vec<String> = m
@@ -92,13 +92,21 @@ pub fn run(a: ModesArgs) -> anyhow::Result<()> {
             .filter(|e| e.share > 0.05)
             .map(|e| format!("{} {:.0}%", e.body, 100.0 * e.share))
             .collect();
+        let se: Vec<String> = m
+            .strain_energy
+            .iter()
+            .take(2)
+            .filter(|e| e.share > 0.05)
+            .map(|e| format!("{} {:.0}%", e.element, 100.0 * e.share))
+            .collect();
         println!(
-            "{:>4} {:>10.3} {:>9.3}  {:<28} {}{}",
+            "{:>4} {:>10.3} {:>9.3}  {:<24} {:<44} {}{}",
             i + 1,
             m.frequency_hz,
             100.0 * m.damping_ratio,
             m.label,
             e.join(", "),
+            se.join(", "),
             if m.overdamped { " (overdamped)" } else { "" }
         );
         if a.shapes {

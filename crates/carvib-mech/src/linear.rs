@@ -60,6 +60,11 @@ pub struct Mode {
     pub sensors: Vec<SensorShape>,
     /// Share of kinetic energy per body (sums to 1), largest first.
     pub energy: Vec<EnergyShare>,
+    /// Share of strain energy per elastic element (joint DOF springs, loop springs; the
+    /// rest — tyres, gravity and preload stiffness — as "tyres and geometric"), largest
+    /// first: names a mode by what deforms, e.g. "D rot x" = torsion at joint D. A share
+    /// can exceed 1 where gravity's geometric stiffness is negative.
+    pub strain_energy: Vec<StrainShare>,
     /// Shape in the kept generalised coordinates (real parts, same normalisation).
     #[serde(skip)]
     pub dof_shape: Vec<C64>,
@@ -72,6 +77,12 @@ pub struct SensorShape {
     pub name: String,
     pub re: f64,
     pub im: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct StrainShare {
+    pub element: String,
+    pub share: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -148,6 +159,7 @@ impl Mechanism {
         let body_m: Vec<DMatrix<f64>> = (0..self.model.bodies.len())
             .map(|b| self.body_mass_matrix(lin, b))
             .collect();
+        let elements = self.elastic_elements(lin);
         let mut modes = Vec::new();
         let scale = eig.iter().map(|l| l.norm()).fold(0.0, f64::max).max(1.0);
         for lam in eig.iter() {
@@ -203,6 +215,7 @@ impl Mechanism {
                 .collect();
             energy.sort_by(|a, b| b.share.partial_cmp(&a.share).unwrap());
             let label = self.mode_label(&phi, lin, &energy);
+            let strain_energy = strain_shares(lin, &elements, &phi);
             let w = lam.norm();
             modes.push(Mode {
                 frequency_hz: w / (2.0 * std::f64::consts::PI),
@@ -224,12 +237,63 @@ impl Mechanism {
                     })
                     .collect(),
                 energy,
+                strain_energy,
                 dof_shape: phi,
                 eigenvalue: *lam,
             });
         }
         modes.sort_by(|a, b| a.frequency_hz.partial_cmp(&b.frequency_hz).unwrap());
         modes
+    }
+
+    /// Elastic elements as (name, stiffness, row G with coordinate = G·q) on the kept DOFs.
+    fn elastic_elements(&self, lin: &Linearization) -> Vec<(String, f64, DVector<f64>)> {
+        let axis_name = |a: &Vector3<f64>| {
+            for (i, n) in ["x", "y", "z"].iter().enumerate() {
+                if a[i].abs() > 1.0 - 1e-9 {
+                    return n.to_string();
+                }
+            }
+            format!("[{:.2}, {:.2}, {:.2}]", a.x, a.y, a.z)
+        };
+        let mut out = Vec::new();
+        for (c, &d) in lin.kept.iter().enumerate() {
+            let dof = &self.dofs[d];
+            if dof.stiffness > 0.0 {
+                let j = dof
+                    .joint
+                    .map(|j| self.model.joints[j].name.as_str())
+                    .unwrap_or("root");
+                let kind = match dof.kind {
+                    carvib_model::DofKind::Rotation => "rot",
+                    carvib_model::DofKind::Translation => "trans",
+                };
+                let mut g = DVector::zeros(lin.kept.len());
+                g[c] = 1.0;
+                out.push((
+                    format!("{j} {kind} {}", axis_name(&dof.axis)),
+                    dof.stiffness,
+                    g,
+                ));
+            }
+        }
+        let n = self.ndofs();
+        let h = 1e-7;
+        for s in self.springs.iter().filter(|s| s.stiffness > 0.0) {
+            let g = DVector::from_iterator(
+                lin.kept.len(),
+                lin.kept.iter().map(|&d| {
+                    let mut q = vec![0.0; n];
+                    q[d] = h;
+                    let p = s.coordinate(&self.model, &self.kinematics(&q), &self.body_link);
+                    q[d] = -h;
+                    let m = s.coordinate(&self.model, &self.kinematics(&q), &self.body_link);
+                    (p - m) / (2.0 * h)
+                }),
+            );
+            out.push((s.name.clone(), s.stiffness, g));
+        }
+        out
     }
 
     /// Mass matrix of one body in the kept coordinates.
@@ -318,4 +382,40 @@ pub fn inverse_iteration(a: &DMatrix<C64>, lam: C64) -> DVector<C64> {
         }
     }
     x
+}
+
+/// Strain-energy shares of a mode shape (real part of the complex shape's energy).
+fn strain_shares(
+    lin: &Linearization,
+    elements: &[(String, f64, DVector<f64>)],
+    phi: &[C64],
+) -> Vec<StrainShare> {
+    let n = phi.len();
+    let mut total = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            total += (phi[i].conj() * lin.k[(i, j)] * phi[j]).re;
+        }
+    }
+    if !(total > 0.0) {
+        return Vec::new();
+    }
+    let mut shares: Vec<StrainShare> = elements
+        .iter()
+        .map(|(name, k, g)| {
+            let s: C64 = (0..n).map(|i| phi[i] * g[i]).sum();
+            StrainShare {
+                element: name.clone(),
+                share: k * s.norm_sqr() / total,
+            }
+        })
+        .collect();
+    let rest = 1.0 - shares.iter().map(|s| s.share).sum::<f64>();
+    shares.push(StrainShare {
+        element: "tyres and geometric".into(),
+        share: rest,
+    });
+    shares.retain(|s| s.share > 1e-4);
+    shares.sort_by(|a, b| b.share.partial_cmp(&a.share).unwrap());
+    shares
 }
