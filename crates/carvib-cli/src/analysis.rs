@@ -241,7 +241,8 @@ pub fn compute_recording_frf(rec: &Recording, ov: &Overrides) -> Result<FrfSet> 
             let r = stepped_sine_frf(x, &ys, fs, &steps, &SteppedSineOptions::default()).context("stepped-sine FRF")?;
             // Steadiness is judged on the channels that respond at that step: a point on a
             // node line (the windscreen top centre under out-of-phase input) has almost
-            // no response, and its relative drift is noise.
+            // no response, and its relative drift is noise: channels below 5 % of the
+            // strongest response at that step are not judged.
             let tol = SteppedSineOptions::default().steady_tolerance;
             let mut unsteady = 0;
             let mut worst: Option<(f64, f64, String)> = None;
@@ -250,7 +251,7 @@ pub fn compute_recording_frf(rec: &Recording, ov: &Overrides) -> Result<FrfSet> 
                 let top = mags.iter().cloned().fold(0.0, f64::max);
                 let mut bad = q.input_drift > tol;
                 for (ci, d) in q.drift.iter().enumerate() {
-                    if mags[ci] >= 0.02 * top && *d > tol {
+                    if mags[ci] >= 0.05 * top && *d > tol {
                         bad = true;
                         if worst.as_ref().is_none_or(|w| *d > w.1) {
                             worst = Some((q.frequency_hz, *d, outs[ci].topic.clone()));
