@@ -101,7 +101,8 @@ pub struct Simulation {
     tyre_states: Vec<ContactState>,
     friction_dofs: Vec<usize>,
     friction: Vec<FrictionState>,
-    prev_qd: DVector<f64>,
+    /// Body states at the current time (refreshed after every change of the state).
+    states: Vec<BodyState>,
     accel: Vec<(Vector3<f64>, Vector3<f64>)>,
     time: f64,
     dt: f64,
@@ -124,6 +125,9 @@ fn v(x: &Vector3<f64>) -> Vector {
 }
 fn nv(x: Vector) -> Vector3<f64> {
     Vector3::new(x.x, x.y, x.z)
+}
+fn uq(r: Rotation) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z))
 }
 
 impl Simulation {
@@ -294,7 +298,6 @@ impl Simulation {
             mbm.frictions_mut()[dof_index[d]] = mech.dofs[d].friction.unwrap().static_level;
         }
         mbm.generalized_velocity_mut().fill(0.0);
-        let n = mech.dofs.len();
         let tyre_states = mech.tyres.iter().map(|t| t.initial_state()).collect();
         let nf = friction_dofs.len();
         let nb = model.bodies.len();
@@ -315,7 +318,7 @@ impl Simulation {
                 };
                 nf
             ],
-            prev_qd: DVector::zeros(n),
+            states: Vec::new(),
             accel: vec![(Vector3::zeros(), Vector3::zeros()); nb],
             time: 0.0,
             dt,
@@ -337,6 +340,7 @@ impl Simulation {
             .get_multibody_mut(self.multibody)
             .unwrap();
         mb.generalized_velocity_mut().fill(0.0);
+        self.refresh_states();
     }
 
     /// Joint damping: physical c, minus the implicit-spring damping k·h (h = dt/substeps)
@@ -411,12 +415,13 @@ impl Simulation {
             .multibody_joints
             .get_multibody_mut(self.multibody)
             .unwrap();
-        let mut g = mb.generalized_velocity_mut();
-        for (d, &i) in self.dof_index.iter().enumerate() {
-            g[i] = qd[d];
+        {
+            let mut g = mb.generalized_velocity_mut();
+            for (d, &i) in self.dof_index.iter().enumerate() {
+                g[i] = qd[d];
+            }
         }
-        let prev: Vec<f64> = (0..self.prev_qd.len()).map(|i| g[i]).collect();
-        self.prev_qd = DVector::from_vec(prev);
+        self.refresh_states();
     }
 
     /// Generalised coordinates (mechanism DOF order; the free root's rotation as a
@@ -439,8 +444,7 @@ impl Simulation {
                 q[1] = p.translation.y - o.y;
                 q[2] = p.translation.z - o.z;
                 let r = p.rotation;
-                let rv = UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z))
-                    .scaled_axis();
+                let rv = uq(r).scaled_axis();
                 q[3] = rv.x;
                 q[4] = rv.y;
                 q[5] = rv.z;
@@ -458,7 +462,15 @@ impl Simulation {
     }
 
     /// World state of every model body, velocities from the generalised velocities.
-    pub fn body_states(&self) -> Vec<BodyState> {
+    pub fn body_states(&self) -> &[BodyState] {
+        &self.states
+    }
+
+    fn refresh_states(&mut self) {
+        self.states = self.compute_states();
+    }
+
+    fn compute_states(&self) -> Vec<BodyState> {
         let mb = self
             .world
             .multibody_joints
@@ -476,12 +488,7 @@ impl Simulation {
                 let vel = j * qd;
                 let mut st = BodyState {
                     position: nv(p.translation),
-                    rotation: UnitQuaternion::from_quaternion(Quaternion::new(
-                        p.rotation.w,
-                        p.rotation.x,
-                        p.rotation.y,
-                        p.rotation.z,
-                    )),
+                    rotation: uq(p.rotation),
                     linvel: Vector3::new(vel[0], vel[1], vel[2]),
                     angvel: Vector3::new(vel[3], vel[4], vel[5]),
                 };
@@ -519,7 +526,15 @@ impl Simulation {
     pub fn step(&mut self, inputs: &Inputs) {
         let t0 = Instant::now();
         let model = &self.mech.model;
-        let states = self.body_states();
+        // The states after the previous step are the states at the start of this one.
+        let states = std::mem::take(&mut self.states);
+        let qd_before: DVector<f64> = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .unwrap()
+            .generalized_velocity()
+            .into_owned();
         let mut wrench = vec![(Vector3::zeros(), Vector3::zeros()); model.bodies.len()];
         for s in &self.mech.springs {
             s.add_wrenches(model, &states, &mut wrench);
@@ -552,31 +567,17 @@ impl Simulation {
             }
         }
         if self.compensation {
-            let qd_now: Vec<f64> = {
-                let mb = self
-                    .world
-                    .multibody_joints
-                    .get_multibody(self.multibody)
-                    .unwrap();
-                let g = mb.generalized_velocity();
-                self.dof_index.iter().map(|&i| g[i]).collect()
-            };
             for (d, dof) in self.mech.dofs.iter().enumerate() {
                 if dof.damping == 0.0 || dof.joint.is_none() {
                     continue;
                 }
-                let tau = -0.5 * dof.damping * qd_now[d];
+                let tau = -0.5 * dof.damping * qd_before[self.dof_index[d]];
                 let li = dof.link;
                 let parent = self.mech.links[li].parent;
                 let (a_w, p_w) = match parent {
                     Some(p) => {
                         let pose = self.world.bodies[self.link_body[p]].position();
-                        let r = UnitQuaternion::from_quaternion(Quaternion::new(
-                            pose.rotation.w,
-                            pose.rotation.x,
-                            pose.rotation.y,
-                            pose.rotation.z,
-                        ));
+                        let r = uq(pose.rotation);
                         (
                             r * dof.axis,
                             nv(pose.translation) + r * (dof.anchor - self.mech.links[p].origin),
@@ -612,12 +613,7 @@ impl Simulation {
             if let Some(c) = self.merged_into[li] {
                 let (f, m) = std::mem::take(&mut link_wrench[li]);
                 let pose = self.world.bodies[self.link_body[c]].position();
-                let r = UnitQuaternion::from_quaternion(Quaternion::new(
-                    pose.rotation.w,
-                    pose.rotation.x,
-                    pose.rotation.y,
-                    pose.rotation.z,
-                ));
+                let r = uq(pose.rotation);
                 let a_w = r * self.mech.dofs[self.mech.links[c].dofs[0]].axis;
                 let m_axis = m.dot(&a_w) * a_w;
                 link_wrench[c].0 += f;
@@ -654,13 +650,7 @@ impl Simulation {
                 mb.frictions_mut()[self.dof_index[d]] = level;
             }
         }
-        let qd_before: DVector<f64> = self
-            .world
-            .multibody_joints
-            .get_multibody(self.multibody)
-            .unwrap()
-            .generalized_velocity()
-            .into_owned();
+        drop(states);
         let t1 = Instant::now();
         self.world.step();
         let t2 = Instant::now();
@@ -686,19 +676,15 @@ impl Simulation {
                 // axis), without the child's angular acceleration about the axis.
                 let dc = self.mech.links[c].dofs[0];
                 let pose = self.world.bodies[self.link_body[c]].position();
-                let rc = UnitQuaternion::from_quaternion(Quaternion::new(
-                    pose.rotation.w,
-                    pose.rotation.x,
-                    pose.rotation.y,
-                    pose.rotation.z,
-                ));
+                let rc = uq(pose.rotation);
                 let r = rc * (self.mech.model.bodies[bi].cog - self.mech.links[c].origin);
                 lin += ang.cross(&r);
                 ang -= qdd[self.dof_index[dc]] * (rc * self.mech.dofs[dc].axis);
             }
             self.accel[bi] = (lin, ang);
         }
-        let states = self.body_states();
+        self.refresh_states();
+        let states = &self.states;
         // Tyre transient states advance with the velocity Rapier moved the wheel with
         // over this step (v at the end of the step: symplectic Euler), so the tread
         // deflection stays the integral of the slip velocity; advancing with the old
@@ -722,7 +708,6 @@ impl Simulation {
             self.friction[k].stuck = vel.abs() < f.stick_velocity;
             self.friction[k].force = self.friction_force_estimate(d, &q, &qd);
         }
-        self.prev_qd = qd;
         let t3 = Instant::now();
         self.timing.steps += 1;
         self.timing.forces += t1 - t0;
@@ -780,25 +765,12 @@ impl Simulation {
 
     /// Accelerations of the model's sensors (last step).
     pub fn sensor_accelerations(&self) -> Vec<f64> {
-        let states = self.body_states();
         self.mech
             .model
             .sensors
             .iter()
-            .map(|s| self.point_acceleration(&states, s.body, &s.point, &s.axis))
+            .map(|s| self.point_acceleration(&self.states, s.body, &s.point, &s.axis))
             .collect()
-    }
-
-    /// Displacement of a body point along a world axis relative to the design position.
-    pub fn point_displacement(
-        &self,
-        states: &[BodyState],
-        body: usize,
-        point: &Vector3<f64>,
-        axis: &Vector3<f64>,
-    ) -> f64 {
-        let st = &states[body];
-        (st.point(&self.mech.model.bodies[body].cog, point) - point).dot(axis)
     }
 
     pub fn friction_states(&self) -> &[FrictionState] {
