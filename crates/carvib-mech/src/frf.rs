@@ -176,21 +176,7 @@ pub struct LinearResponse {
     pub names: Vec<String>,
 }
 
-/// State matrix A = [0 I; −M⁻¹K −M⁻¹C].
-pub fn state_matrix(lin: &Linearization) -> DMatrix<f64> {
-    let n = lin.kept.len();
-    let minv = lin
-        .m
-        .clone()
-        .try_inverse()
-        .expect("mass matrix is regular (massless links carry bodies)");
-    let mut a = DMatrix::<f64>::zeros(2 * n, 2 * n);
-    a.view_mut((0, n), (n, n))
-        .copy_from(&DMatrix::identity(n, n));
-    a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
-    a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
-    a
-}
+pub use crate::linear::state_matrix;
 
 fn state_input(lin: &Linearization, b: &DVector<f64>) -> DVector<f64> {
     let n = lin.kept.len();

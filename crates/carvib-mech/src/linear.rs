@@ -132,16 +132,7 @@ impl Mechanism {
     /// Modes sorted by frequency, rigid-body modes included.
     pub fn modes(&self, lin: &Linearization) -> Vec<Mode> {
         let n = lin.kept.len();
-        let minv = lin
-            .m
-            .clone()
-            .try_inverse()
-            .expect("mass matrix is regular (massless links carry bodies)");
-        let mut a = DMatrix::<f64>::zeros(2 * n, 2 * n);
-        a.view_mut((0, n), (n, n))
-            .copy_from(&DMatrix::identity(n, n));
-        a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
-        a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
+        let a = state_matrix(lin);
         let eig = a.clone().complex_eigenvalues();
         let ac: DMatrix<C64> = a.map(|x| C64::new(x, 0.0));
         let sensors: Vec<(String, DVector<f64>)> = self
