@@ -121,6 +121,44 @@ fn shaker_sticks_and_hydropuls_slides_from_the_friction_model_alone() {
         report.contains("time stuck"),
         "the report shows the stuck fractions"
     );
+    // The recorded friction force (from the strut's impulse balance, independent of the
+    // friction bound Rapier was given) must be the Coulomb law: opposing the sliding
+    // velocity at the 90 N sliding level (120 N on the first step of a slide, when the
+    // breakaway bound still holds), never above the 120 N breakaway level while stuck.
+    let ch = |k: &str| {
+        rec.channel(&format!("/friction/suspension_fl/{k}"))
+            .unwrap()
+            .values
+            .clone()
+    };
+    let (stuck, vel, force) = (ch("stuck"), ch("velocity"), ch("force"));
+    let mut sliding = 0;
+    for i in 0..stuck.len() {
+        if stuck[i] < 0.5 && vel[i].abs() > 1e-3 {
+            sliding += 1;
+            assert!(
+                force[i] * vel[i] < 0.0,
+                "friction force {} N does not oppose the sliding velocity {} m/s",
+                force[i],
+                vel[i]
+            );
+            assert!(
+                force[i].abs() > 89.0 && force[i].abs() < 121.0,
+                "sliding friction {} N, expected 90 N (120 N at breakaway)",
+                force[i]
+            );
+        } else if stuck[i] > 0.5 {
+            assert!(
+                force[i].abs() < 121.0,
+                "stuck friction {} N above the 120 N breakaway level",
+                force[i]
+            );
+        }
+    }
+    assert!(
+        sliding > 100,
+        "the excited strut slides ({sliding} samples)"
+    );
 }
 
 #[test]

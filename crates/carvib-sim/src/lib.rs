@@ -651,6 +651,12 @@ impl Simulation {
             }
         }
         drop(states);
+        // Positions at the start of the step: the joint springs act with them over the step.
+        let q_start = if self.friction_dofs.is_empty() {
+            Vec::new()
+        } else {
+            self.generalized_position()
+        };
         let t1 = Instant::now();
         self.world.step();
         let t2 = Instant::now();
@@ -696,17 +702,12 @@ impl Simulation {
             t.model.advance(&mut self.tyre_states[ti], &kin, self.dt);
         }
         // Friction bookkeeping.
-        let q = if self.friction_dofs.is_empty() {
-            Vec::new()
-        } else {
-            self.generalized_position()
-        };
         for (k, &d) in self.friction_dofs.iter().enumerate() {
             let f = self.mech.dofs[d].friction.unwrap();
             let vel = qd[self.dof_index[d]];
             self.friction[k].velocity = vel;
             self.friction[k].stuck = vel.abs() < f.stick_velocity;
-            self.friction[k].force = self.friction_force_estimate(d, &q, &qd);
+            self.friction[k].force = self.friction_force_estimate(d, &q_start, &qd_before, &qd);
         }
         let t3 = Instant::now();
         self.timing.steps += 1;
@@ -718,7 +719,13 @@ impl Simulation {
     /// Friction force on a translational friction DOF from the Newton equation of the
     /// DOF's parent body (the strut) along the DOF axis: m a = F_parent_joint − F_slider −
     /// m g. Returns 0 where the parent is not a single-DOF translational link.
-    fn friction_force_estimate(&self, d: usize, q: &[f64], qd: &DVector<f64>) -> f64 {
+    fn friction_force_estimate(
+        &self,
+        d: usize,
+        q: &[f64],
+        qd0: &DVector<f64>,
+        qd1: &DVector<f64>,
+    ) -> f64 {
         let mech = &self.mech;
         let dof = &mech.dofs[d];
         let link = &mech.links[dof.link];
@@ -733,12 +740,23 @@ impl Simulation {
         {
             return 0.0;
         }
-        let pd = &mech.dofs[pl.dofs[0]];
         let axis = dof.axis;
         let m = mech.model.bodies[pb].mass;
-        let f_parent =
-            -pd.stiffness * (q[pl.dofs[0]] - pd.rest) - pd.damping * qd[self.dof_index[pl.dofs[0]]];
-        let f_slider = -dof.stiffness * (q[d] - dof.rest) - dof.damping * qd[self.dof_index[d]];
+        // The joint forces exactly as the step applied them (start-of-step position, the
+        // implicit spring's k·h·v⁺, the damper split between v⁺ and vₙ), so that the
+        // impulse balance of the strut closes.
+        let h = self.dt / self.substeps as f64;
+        let joint_force = |j: usize| {
+            let dj = &mech.dofs[j];
+            let (v0, v1) = (qd0[self.dof_index[j]], qd1[self.dof_index[j]]);
+            if self.compensation {
+                -dj.stiffness * (q[j] - dj.rest) - 0.5 * dj.damping * (v0 + v1)
+            } else {
+                -dj.stiffness * (q[j] + h * v1 - dj.rest) - dj.damping * v1
+            }
+        };
+        let f_parent = joint_force(pl.dofs[0]);
+        let f_slider = joint_force(d);
         let a = self.accel[pb].0.dot(&axis);
         let g = mech.model.gravity.dot(&axis);
 
