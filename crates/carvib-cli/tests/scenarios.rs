@@ -485,4 +485,39 @@ fn time_domain_frf_agrees_with_the_linear_frf_on_the_biw() {
             r["channel"]
         );
     }
+    // Sign and frame of the accelerometers: the complex FRFs, not only their magnitudes,
+    // agree at the 46 Hz peak (phase within 20° on every channel).
+    let load = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (t, l) = (load(&run.join("frf.json")), load(&lin.join("frf.json")));
+    for (ct, cl) in t["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(l["channels"].as_array().unwrap())
+    {
+        assert_eq!(ct["name"], cl["name"]);
+        let at = |c: &serde_json::Value, f: f64| {
+            let fr = c["frequency_hz"].as_array().unwrap();
+            let i = (0..fr.len())
+                .min_by(|&a, &b| {
+                    (fr[a].as_f64().unwrap() - f)
+                        .abs()
+                        .total_cmp(&(fr[b].as_f64().unwrap() - f).abs())
+                })
+                .unwrap();
+            (c["re"][i].as_f64().unwrap(), c["im"][i].as_f64().unwrap())
+        };
+        let ((tr, ti), (lr, li)) = (at(ct, 46.2), at(cl, 46.2));
+        let dphi = (ti.atan2(tr) - li.atan2(lr) + std::f64::consts::PI)
+            .rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
+        assert!(
+            dphi.abs().to_degrees() < 20.0,
+            "{}: phase at 46 Hz differs by {:.1} deg",
+            ct["name"],
+            dphi.to_degrees()
+        );
+    }
 }
