@@ -1,8 +1,10 @@
 //! carvib-plot: FRF plots (Bode, imaginary part, real part, coherence) as SVG or PNG.
 //!
 //! The output format follows the file extension: `.svg` (plotters' SVG backend) or `.png`
-//! (bitmap backend). Text is rendered with plotters' `ttf` feature (font-kit + system fonts
-//! through fontconfig, family "sans-serif"; DejaVu Sans on the project machines).
+//! (bitmap backend). Text uses a bundled font, DejaVu Sans (`fonts/DejaVuSans.ttf`, compiled
+//! in), registered with plotters' `ab_glyph` text renderer as family [`FONT_FAMILY`]: no system
+//! fonts, fontconfig or freetype are needed to build or to draw. SVG files name the family
+//! `sans-serif` and leave the glyphs to the viewer; the layout uses DejaVu Sans' metrics.
 //!
 //! Every function takes a slice of [`Series`]: one series = one curve; several series are
 //! overlaid with a legend (e.g. time-domain vs. linear model, or several channels).
@@ -11,6 +13,26 @@ use carvib_signal::{Complex64, FrfChannel, FrfSet};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
+
+/// The font family of all text in carvib plots: plotters' "sans-serif", which
+/// [`register_fonts`] maps to the bundled DejaVu Sans.
+pub const FONT_FAMILY: &str = "sans-serif";
+
+/// DejaVu Sans 2.37 (Bitstream Vera licence + public-domain DejaVu changes: `fonts/LICENSE`).
+static DEJAVU_SANS: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
+
+/// Registers the bundled DejaVu Sans with plotters as [`FONT_FAMILY`] (all styles fall back
+/// to it). Idempotent and cheap after the first call; the plot functions of this crate call
+/// it themselves. Code that draws text with plotters directly must call it once before (with
+/// plotters' `ab_glyph` text renderer an unregistered family is a `FontUnavailable` error).
+pub fn register_fonts() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if plotters::style::register_font(FONT_FAMILY, FontStyle::Normal, DEJAVU_SANS).is_err() {
+            panic!("carvib-plot: the bundled fonts/DejaVuSans.ttf is not a valid font");
+        }
+    });
+}
 
 /// Errors of the plot functions.
 #[derive(Debug)]
@@ -197,6 +219,7 @@ fn render(path: &Path, series: &[Series], opts: &PlotOptions, kind: Kind) -> Res
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
     let size = (opts.width, opts.height);
+    register_fonts();
     match ext.as_deref() {
         Some("svg") => {
             let root = SVGBackend::new(path, size).into_drawing_area();
@@ -226,7 +249,7 @@ where
     let root = if opts.title.is_empty() {
         root
     } else {
-        root.titled(&opts.title, ("sans-serif", 26)).map_err(perr)?
+        root.titled(&opts.title, (FONT_FAMILY, 26)).map_err(perr)?
     };
     let fr = f_range(series, opts)?;
     let unit = unit_suffix(&opts.unit);
@@ -256,7 +279,7 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 16))
+        .label_font((FONT_FAMILY, 16))
         .draw()
         .map_err(perr)
 }
@@ -295,7 +318,7 @@ where
     let mut mesh = chart.configure_mesh();
     mesh.y_desc(format!("|H|{unit}"))
         .y_label_formatter(&|v| fmt_num(*v))
-        .label_style(("sans-serif", 16));
+        .label_style((FONT_FAMILY, 16));
     if with_x_label {
         mesh.x_desc("frequency [Hz]");
     }
@@ -333,7 +356,7 @@ where
         .x_desc("frequency [Hz]")
         .y_desc("phase [deg]")
         .y_labels(9)
-        .label_style(("sans-serif", 16))
+        .label_style((FONT_FAMILY, 16))
         .draw()
         .map_err(perr)?;
     for (k, s) in series.iter().enumerate() {
@@ -390,7 +413,7 @@ where
         .x_desc("frequency [Hz]")
         .y_desc(ydesc)
         .y_label_formatter(&|v| fmt_num(*v))
-        .label_style(("sans-serif", 16))
+        .label_style((FONT_FAMILY, 16))
         .draw()
         .map_err(perr)?;
     chart
@@ -434,7 +457,7 @@ where
         .configure_mesh()
         .x_desc("frequency [Hz]")
         .y_desc("coherence [-]")
-        .label_style(("sans-serif", 16))
+        .label_style((FONT_FAMILY, 16))
         .draw()
         .map_err(perr)?;
     for (k, s) in series.iter().enumerate() {
@@ -454,7 +477,7 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .position(SeriesLabelPosition::LowerRight)
-        .label_font(("sans-serif", 16))
+        .label_font((FONT_FAMILY, 16))
         .draw()
         .map_err(perr)
 }
