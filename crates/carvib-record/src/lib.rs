@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 mod foxglove;
 pub mod proto;
 mod reader;
+mod summary_order;
 mod wav;
 
 pub use wav::{export_wav, sidecar_path, WavExport};
@@ -149,9 +150,15 @@ impl RecordingWriter {
             std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "cannot create directory", e))?;
         }
         let partial = partial_path(path);
-        // A stale `.partial` from an interrupted run is replaced.
-        let file =
-            std::fs::File::create(&partial).map_err(|e| io_err(&partial, "cannot create", e))?;
+        // A stale `.partial` from an interrupted run is replaced. Readable too: `finish`
+        // puts the summary's schema and channel records in id order in place.
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&partial)
+            .map_err(|e| io_err(&partial, "cannot create", e))?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_SIZE))
@@ -284,13 +291,18 @@ impl RecordingWriter {
     }
 
     /// Write summary/index, flush, rename `<path>.partial` -> `path`. Returns the final path.
+    ///
+    /// Identical input gives a bit-identical file: the summary's schema and channel records
+    /// are put in id order (mcap 0.24 writes them in random `HashMap` order).
     pub fn finish(mut self) -> Result<PathBuf> {
         let mut m = self.mcap.take().expect("writer present until finish");
         m.finish().map_err(|e| self.mcap_err(e))?;
         let buf = m.into_inner();
-        let file = buf
+        let mut file = buf
             .into_inner()
             .map_err(|e| io_err(&self.partial, "cannot write", e.into_error()))?;
+        summary_order::sort_schemas_and_channels(&mut file)
+            .map_err(|e| io_err(&self.partial, "cannot order the summary records", e))?;
         file.sync_all()
             .map_err(|e| io_err(&self.partial, "cannot sync", e))?;
         drop(file);

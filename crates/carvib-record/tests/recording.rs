@@ -605,3 +605,114 @@ fn reads_other_writers_files() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// 16 scalar channels (as many as a real run has), `/tf` and the scene: with this many
+/// channel records a random order in the summary cannot pass by chance.
+fn write_many(path: &Path) -> PathBuf {
+    let mut setup = setup();
+    setup.scalars = (0..16)
+        .map(|i| ScalarChannel {
+            topic: format!("/accel/sensor_{i:02}"),
+            unit: "m/s^2".into(),
+            description: format!("sensor {i}"),
+        })
+        .collect();
+    let mut w = RecordingWriter::create(path, &setup, false).unwrap();
+    for k in 0..3000u64 {
+        let t = START_NS + k * 1_000_000_000 / RATE_HZ;
+        let v: Vec<f64> = (0..16).map(|c| value(c % 3, k) * (c + 1) as f64).collect();
+        w.write_scalars(t, &v).unwrap();
+        if k % 10 == 0 {
+            w.write_frames(t, &[pose(0, k), pose(1, k)]).unwrap();
+        }
+    }
+    w.finish().unwrap()
+}
+
+/// Child half of `identical_input_gives_identical_bytes`: writes `write_many` to the path given.
+#[test]
+fn child_writes_recording() {
+    let Ok(out) = std::env::var("CARVIB_RECORD_TEST_DETERMINISM_OUT") else {
+        return;
+    };
+    write_many(Path::new(&out));
+}
+
+fn first_difference(a: &[u8], b: &[u8]) -> Option<usize> {
+    a.iter()
+        .zip(b)
+        .position(|(x, y)| x != y)
+        .or((a.len() != b.len()).then_some(a.len().min(b.len())))
+}
+
+/// Records of the summary section (after DataEnd): (opcode, first u16 of the body = id).
+fn summary_records(data: &[u8]) -> Vec<(u8, u16)> {
+    let mut pos = 8; // magic
+    let mut out = Vec::new();
+    let mut in_summary = false;
+    while pos + 9 <= data.len() - 8 {
+        let op = data[pos];
+        let len = u64::from_le_bytes(data[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        let body = &data[pos + 9..pos + 9 + len];
+        if in_summary && len >= 2 {
+            out.push((op, u16::from_le_bytes([body[0], body[1]])));
+        }
+        in_summary |= op == 0x0f; // DataEnd
+        pos += 9 + len;
+    }
+    out
+}
+
+/// Identical input gives a bit-identical file, in one process (every `HashMap` gets its own
+/// random seed) and across processes; the summary lists schemas and channels by id and its CRC
+/// is right.
+#[test]
+fn identical_input_gives_identical_bytes() {
+    let dir = tmpdir("determinism");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b, c) = (dir.join("a.mcap"), dir.join("b.mcap"), dir.join("c.mcap"));
+    write_many(&a);
+    write_many(&b);
+    let st = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "child_writes_recording",
+            "--exact",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env("CARVIB_RECORD_TEST_DETERMINISM_OUT", &c)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let [a, b, c] = [&a, &b, &c].map(|p| std::fs::read(p).unwrap());
+    assert!(a.len() > 100_000);
+    assert_eq!(
+        first_difference(&a, &b),
+        None,
+        "two writes in one process differ"
+    );
+    assert_eq!(
+        first_difference(&a, &c),
+        None,
+        "a write in another process differs"
+    );
+
+    let recs = summary_records(&a);
+    let ids = |op: u8| -> Vec<u16> { recs.iter().filter(|r| r.0 == op).map(|r| r.1).collect() };
+    assert_eq!(ids(0x03), vec![1, 2, 3], "schema records in the summary");
+    assert_eq!(
+        ids(0x04),
+        (1..=18).collect::<Vec<u16>>(),
+        "channel records in the summary"
+    );
+    // Footer: summary_start, summary_offset_start, summary_crc over summary + footer fields.
+    let f = a.len() - 8 - 29;
+    assert_eq!((a[f], &a[a.len() - 8..]), (0x02, &b"\x89MCAP0\r\n"[..]));
+    let start = u64::from_le_bytes(a[f + 9..f + 17].try_into().unwrap()) as usize;
+    let crc = u32::from_le_bytes(a[f + 25..f + 29].try_into().unwrap());
+    assert_eq!(crc32fast::hash(&a[start..f + 25]), crc, "summary CRC");
+    let r = read_recording(&dir.join("a.mcap"), None).unwrap();
+    assert_eq!(r.channels.len(), 16);
+    assert!(r.channels.iter().all(|c| c.values.len() == 3000));
+    let _ = std::fs::remove_dir_all(&dir);
+}
