@@ -15,6 +15,7 @@
 pub mod excitation;
 pub mod io;
 pub mod modal;
+pub mod road;
 pub mod spectral;
 pub mod stepped;
 
@@ -31,6 +32,10 @@ pub use io::{
 pub use modal::{
     find_peaks, fit_modes, half_power_damping, mac, mac_matrix, stabilisation_diagram, FrfKind,
     ModalFitOptions, Mode, Peak, PeakKind, PeakOptions, StabilisationDiagram,
+};
+pub use road::{
+    displacement_psd, generate_road, temporal_psd, RoadClass, RoadOptions, RoadProfile, Track,
+    TrackCoupling,
 };
 pub use spectral::{
     cross_spectra, nperseg_for_resolution, welch_frf, CrossSpectra, Detrend, Estimator,
