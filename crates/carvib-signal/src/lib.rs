@@ -14,6 +14,7 @@
 
 pub mod excitation;
 pub mod io;
+pub mod iso2631;
 pub mod modal;
 pub mod road;
 pub mod spectral;
@@ -28,6 +29,10 @@ pub use excitation::{
 pub use io::{
     frf_csv_string, read_frf_json, write_frf_csv, write_frf_json, ModeRow, ResonanceRow,
     ResonanceTable,
+};
+pub use iso2631::{
+    comfort_metrics, weight_signal, weighted_rms, weighting_factor, ComfortResult, Weighting,
+    WeightingFilter,
 };
 pub use modal::{
     find_peaks, fit_modes, half_power_damping, mac, mac_matrix, stabilisation_diagram, FrfKind,
