@@ -1,21 +1,25 @@
 //! Reader for tyre property files (`.tir`) as written by MF-Tyre, ADAMS (PAC2002),
 //! MFeval, fitting tools and hand editors.
 //!
-//! Grammar accepted (line oriented, CRLF or LF):
-//! * comment lines starting with `!` or `$` (after optional blanks), blank lines;
-//! * section headers `[NAME]`, optionally followed by a comment;
-//! * assignments `KEY = value` followed by an optional `$` or `!` comment; the value is a
-//!   number (`-1.2`, `1.2e+05`, `1.2E5`, `.5`), a quoted string (`'...'` or `"..."`) or a
-//!   bare word (kept as a string);
+//! Grammar accepted (line oriented; LF, CRLF or CR line ends; blanks are spaces or tabs):
+//! * comments start with `$` or `!` anywhere outside a quoted string and run to the end of
+//!   the line (full-line and trailing comments); blank lines; trailing whitespace;
+//! * section headers `[NAME]` (any case);
+//! * assignments `KEY = value` (key in any case); the value is a number (`-1.2`, `1.2e+05`,
+//!   `1.2E5`, `.5`, `5.`, Fortran `1.0D-3`), a quoted string (`'...'` or `"..."`), a bare word
+//!   (kept as a string) or nothing (`MFSAFE3 =`, kept as an empty string: an error only
+//!   where a number is needed);
 //! * tables: a line `{col1 col2 ...}` starts a table in the current section, followed by
-//!   rows of whitespace-separated numbers (e.g. `[SHAPE]` with `{radial width}`).
+//!   rows of whitespace-separated numbers (e.g. `[SHAPE]` with `{radial width}`); rows of
+//!   numbers without a `{...}` line are a table too (`[SHAPE]` columns `radial width`).
 //!
 //! Keys are case-insensitive (stored upper case) and are addressed as (section, key).
 
 use std::collections::BTreeMap;
 use std::fmt;
 
-/// A parse error: file name, 1-based line number and what was expected.
+/// An error located in a property file: file name, 1-based line number and what was
+/// expected (syntax errors, and values of the wrong kind such as text for a number).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{file}:{line}: {message}")]
 pub struct TirError {
@@ -29,7 +33,8 @@ pub struct TirError {
 #[derive(Debug, Clone, PartialEq)]
 pub enum TirValue {
     Number(f64),
-    /// A quoted string (quotes removed) or a bare word that is not a number.
+    /// A quoted string (quotes removed), a bare word that is not a number, or `""` for an
+    /// assignment without a value.
     Text(String),
 }
 
@@ -52,9 +57,14 @@ pub struct TirEntry {
 /// A table such as `[SHAPE]` `{radial width}`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TirTable {
+    /// Column names of the `{...}` header (`radial width` for a `[SHAPE]` table without a
+    /// header line, empty for other tables without one).
     pub columns: Vec<String>,
     pub rows: Vec<Vec<f64>>,
+    /// Line of the header (or of the first row when there is no header).
     pub line: usize,
+    /// False when the rows came without a `{...}` header line.
+    pub has_header: bool,
 }
 
 /// The parsed file: entries by (SECTION, KEY), tables by section, plus non-fatal notes.
@@ -65,6 +75,10 @@ pub struct TirFile {
     pub tables: BTreeMap<String, TirTable>,
     /// Section names in order of appearance.
     pub sections: Vec<String>,
+    /// Line of each section header (first occurrence).
+    pub section_lines: BTreeMap<String, usize>,
+    /// Number of lines in the file.
+    pub lines: usize,
     /// Non-fatal findings (duplicate keys, ...), already prefixed with file:line.
     pub notes: Vec<String>,
 }
@@ -84,6 +98,12 @@ impl TirFile {
             .filter(|(_, kk)| *kk == k)
             .map(|(s, _)| s.as_str())
             .collect()
+    }
+
+    /// Does the file have a `[section]` header (case-insensitive)?
+    pub fn has_section(&self, section: &str) -> bool {
+        let s = section.to_ascii_uppercase();
+        self.sections.contains(&s)
     }
 
     /// A text value (e.g. `PROPERTY_FILE_FORMAT`), numbers rendered as text.
@@ -109,11 +129,17 @@ impl TirFile {
         let mut in_table = false;
         // Strip a UTF-8 byte-order mark some Windows editors write.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        // LF, CRLF and (old Mac) CR line ends.
+        let text = text.replace("\r\n", "\n").replace('\r', "\n");
+        let mut nlines = 0;
         for (i, raw) in text.split('\n').enumerate() {
             let lineno = i + 1;
-            let line = raw.strip_suffix('\r').unwrap_or(raw);
-            let t = line.trim();
-            if t.is_empty() || t.starts_with('!') || t.starts_with('$') {
+            if !raw.is_empty() {
+                nlines = lineno;
+            }
+            let (code, _comment) = split_comment(raw);
+            let t = code.trim();
+            if t.is_empty() {
                 continue;
             }
             if let Some(rest) = t.strip_prefix('[') {
@@ -124,7 +150,7 @@ impl TirFile {
                     ));
                 };
                 let after = rest[end + 1..].trim();
-                if !(after.is_empty() || after.starts_with('$') || after.starts_with('!')) {
+                if !after.is_empty() {
                     return Err(err(
                         lineno,
                         format!(
@@ -141,7 +167,8 @@ impl TirFile {
                 }
                 section = s.clone();
                 if !f.sections.contains(&s) {
-                    f.sections.push(s);
+                    f.sections.push(s.clone());
+                    f.section_lines.insert(s, lineno);
                 }
                 in_table = false;
                 continue;
@@ -150,16 +177,29 @@ impl TirFile {
                 let Some(end) = rest.find('}') else {
                     return Err(err(lineno, "expected `}` closing the table header".into()));
                 };
+                let after = rest[end + 1..].trim();
+                if !after.is_empty() {
+                    return Err(err(
+                        lineno,
+                        format!("expected only a comment after the table header, found `{after}`"),
+                    ));
+                }
                 let columns: Vec<String> = rest[..end]
                     .split_whitespace()
                     .map(|c| c.to_string())
                     .collect();
+                if f.tables.contains_key(&section) {
+                    f.notes.push(format!(
+                        "{name}:{lineno}: a second table in [{section}]; it replaces the first"
+                    ));
+                }
                 f.tables.insert(
                     section.clone(),
                     TirTable {
                         columns,
                         rows: Vec::new(),
                         line: lineno,
+                        has_header: true,
                     },
                 );
                 in_table = true;
@@ -191,43 +231,97 @@ impl TirFile {
                 in_table = false;
                 continue;
             }
-            if in_table {
-                // Strip a trailing comment on a table row.
-                let body = t.split(['$', '!']).next().unwrap_or("");
-                let mut row = Vec::new();
-                for tok in body.split_whitespace() {
-                    row.push(parse_number(tok).ok_or_else(|| {
-                        err(
-                            lineno,
-                            format!("expected a number in the table row, found `{tok}`"),
-                        )
-                    })?);
-                }
-                let tab = f.tables.get_mut(&section).expect("table exists");
-                if !tab.columns.is_empty() && row.len() != tab.columns.len() {
+            // A row of numbers: a table row (also without a `{...}` header line).
+            let toks: Vec<&str> = t.split_whitespace().collect();
+            let nums: Vec<Option<f64>> = toks.iter().map(|s| parse_number(s)).collect();
+            let all_numbers = nums.iter().all(|x| x.is_some());
+            if in_table || all_numbers {
+                if section.is_empty() {
                     return Err(err(
                         lineno,
-                        format!(
-                            "expected {} numbers in the table row ({}), found {}",
-                            tab.columns.len(),
-                            tab.columns.join(" "),
-                            row.len()
-                        ),
+                        format!("expected a `[SECTION]` header before the table row `{t}`"),
                     ));
                 }
+                if let Some(bad) = toks.iter().zip(&nums).find(|(_, x)| x.is_none()) {
+                    return Err(err(
+                        lineno,
+                        format!("expected a number in the table row, found `{}`", bad.0),
+                    ));
+                }
+                let row: Vec<f64> = nums.into_iter().flatten().collect();
+                let tab = f.tables.entry(section.clone()).or_insert_with(|| {
+                    let columns = if section == "SHAPE" {
+                        vec!["radial".to_string(), "width".to_string()]
+                    } else {
+                        Vec::new()
+                    };
+                    TirTable {
+                        columns,
+                        rows: Vec::new(),
+                        line: lineno,
+                        has_header: false,
+                    }
+                });
+                if !tab.has_header && tab.rows.is_empty() && section != "SHAPE" {
+                    f.notes.push(format!(
+                        "{name}:{lineno}: rows of numbers without a `{{...}}` header in [{section}]: read as a table"
+                    ));
+                }
+                let expected = if tab.columns.is_empty() {
+                    tab.rows.first().map(|r| r.len())
+                } else {
+                    Some(tab.columns.len())
+                };
+                if let Some(n) = expected {
+                    if row.len() != n {
+                        let what = if tab.columns.is_empty() {
+                            "as in the first row".to_string()
+                        } else {
+                            format!("({})", tab.columns.join(" "))
+                        };
+                        return Err(err(
+                            lineno,
+                            format!(
+                                "expected {n} numbers in the table row {what}, found {}",
+                                row.len()
+                            ),
+                        ));
+                    }
+                }
                 tab.rows.push(row);
+                in_table = true;
                 continue;
             }
             return Err(err(
                 lineno,
-                format!("expected `KEY = value`, a `[SECTION]` header, a `{{...}}` table header or a comment, found `{t}`"),
+                format!("expected `KEY = value`, a `[SECTION]` header, a `{{...}}` table header, a row of numbers or a comment, found `{t}`"),
             ));
         }
+        f.lines = nlines;
         Ok(f)
     }
 }
 
-/// Parse a number as written in .tir files (Rust float syntax plus a leading `+`, `.5`).
+/// Split a line into code and comment: the comment starts at the first `$` or `!` outside
+/// a quoted string (`'...'` or `"..."`).
+pub fn split_comment(line: &str) -> (&str, Option<&str>) {
+    let mut quote: Option<char> = None;
+    for (i, c) in line.char_indices() {
+        match quote {
+            Some(q) if c == q => quote = None,
+            Some(_) => {}
+            None => match c {
+                '\'' | '"' => quote = Some(c),
+                '$' | '!' => return (&line[..i], Some(&line[i + 1..])),
+                _ => {}
+            },
+        }
+    }
+    (line, None)
+}
+
+/// Parse a number as written in .tir files: Rust float syntax plus a leading `+`, `.5`,
+/// `5.` and Fortran double-precision exponents (`1.0D-3`, `2.5d+02`).
 pub fn parse_number(s: &str) -> Option<f64> {
     let s = s.trim();
     if s.is_empty() {
@@ -238,12 +332,28 @@ pub fn parse_number(s: &str) -> Option<f64> {
     if lower.contains("inf") || lower.contains("nan") {
         return None;
     }
-    s.parse::<f64>().ok()
+    if let Ok(x) = s.parse::<f64>() {
+        return Some(x);
+    }
+    // Fortran: mantissa, D or d, exponent (with digits on both sides of the letter).
+    let pos = s.find(['d', 'D'])?;
+    let (m, e) = (&s[..pos], &s[pos + 1..]);
+    let digits = |t: &str| t.chars().any(|c| c.is_ascii_digit());
+    let e_ok = {
+        let e = e.strip_prefix(['+', '-']).unwrap_or(e);
+        !e.is_empty() && e.chars().all(|c| c.is_ascii_digit())
+    };
+    if digits(m) && e_ok && !m.contains(['e', 'E']) {
+        format!("{m}e{e}").parse::<f64>().ok()
+    } else {
+        None
+    }
 }
 
+/// The value of `KEY = value` with the comment already removed.
 fn parse_value(s: &str) -> Result<TirValue, String> {
-    if s.is_empty() || s.starts_with('$') || s.starts_with('!') {
-        return Err("expected a value after `=`".into());
+    if s.is_empty() {
+        return Ok(TirValue::Text(String::new()));
     }
     let first = s.chars().next().unwrap();
     if first == '\'' || first == '"' {
@@ -252,15 +362,14 @@ fn parse_value(s: &str) -> Result<TirValue, String> {
             return Err(format!("expected a closing {first} for the quoted string"));
         };
         let after = rest[end + 1..].trim();
-        if !(after.is_empty() || after.starts_with('$') || after.starts_with('!')) {
+        if !after.is_empty() {
             return Err(format!(
                 "expected only a comment after the quoted string, found `{after}`"
             ));
         }
         return Ok(TirValue::Text(rest[..end].to_string()));
     }
-    let body = s.split(['$', '!']).next().unwrap_or("").trim();
-    let mut toks = body.split_whitespace();
+    let mut toks = s.split_whitespace();
     let tok = toks.next().unwrap_or("");
     if let Some(extra) = toks.next() {
         return Err(format!(
@@ -302,9 +411,45 @@ mod tests {
         assert_eq!(e.line, 2);
         let e = TirFile::parse("[A\n", "f.tir").unwrap_err();
         assert_eq!(e.line, 1);
-        let e = TirFile::parse("[A]\nX =  $ nothing\n", "f.tir").unwrap_err();
-        assert_eq!(e.line, 2);
+        let e = TirFile::parse("[SHAPE]\n1 2\n1 2 3\n", "f.tir").unwrap_err();
+        assert_eq!(e.line, 3);
+        assert!(e.message.contains("expected 2 numbers"), "{e}");
+        let e = TirFile::parse("1 2\n", "f.tir").unwrap_err();
+        assert!(e.message.contains("[SECTION]"), "{e}");
+        let e = TirFile::parse("[A]\nX = 1\nPDX1\n", "f.tir").unwrap_err();
+        assert_eq!(e.line, 3);
+        assert!(e.message.contains("found `PDX1`"), "{e}");
         let e = TirFile::parse("[SHAPE]\n{a b}\n1 2\n1 x\n", "f.tir").unwrap_err();
         assert_eq!(e.line, 4);
+    }
+
+    #[test]
+    fn layouts() {
+        // empty value, D exponents, CR-only line ends, headerless table, comments with `=`
+        let t = "[A]\rX =  $ nothing\rY = 1.5D-3 ! fortran\rZ=2d2$x\r[shape] $ c\r 1.0 0.0 $ a = b\r1.0\t0.4\r[B]\rW = \"it's\" ! q\r";
+        let f = TirFile::parse(t, "f.tir").unwrap();
+        assert_eq!(
+            f.get("A", "X").unwrap().value,
+            TirValue::Text(String::new())
+        );
+        assert_eq!(f.get("A", "Y").unwrap().value, TirValue::Number(1.5e-3));
+        assert_eq!(f.get("A", "Z").unwrap().value, TirValue::Number(200.0));
+        let shape = &f.tables["SHAPE"];
+        assert_eq!(shape.columns, ["radial", "width"]);
+        assert!(!shape.has_header);
+        assert_eq!(shape.rows, vec![vec![1.0, 0.0], vec![1.0, 0.4]]);
+        assert_eq!(f.get("B", "W").unwrap().line, 9);
+        assert_eq!(f.lines, 9);
+        assert_eq!(parse_number("1.0D-3"), Some(1.0e-3));
+        assert_eq!(parse_number("-.5d+01"), Some(-5.0));
+        assert_eq!(parse_number("5."), Some(5.0));
+        assert_eq!(parse_number("D5"), None);
+        assert_eq!(parse_number("1D"), None);
+        assert_eq!(parse_number("1e3D4"), None);
+        assert_eq!(parse_number("LEFT"), None);
+        assert_eq!(
+            split_comment("A = 'x $ y' $ c"),
+            ("A = 'x $ y' ", Some(" c"))
+        );
     }
 }
