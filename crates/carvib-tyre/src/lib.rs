@@ -4,6 +4,11 @@
 //! * [`mf`]: the Magic Formula (Pacejka, *Tire and Vehicle Dynamics*, 3rd ed., 4.3.2);
 //! * [`TyreModel`]: validated data, vertical model, carcass stiffness, contact.
 //!
+//! Building a model fails with a [`TyreError`] naming the file (and the line, where there
+//! is one) when the file does not parse, lacks required sections or coefficients
+//! ([`params::REQUIRED`], listed by name in [`MissingData`]), or has degenerate data (zero
+//! friction, slip stiffness or carcass stiffness).
+//!
 //! ## API used by the simulator
 //! ```ignore
 //! let (tyre, warnings) = TyreModel::from_tir_file("scenes/tyres/205_55R16.tir")?;
@@ -40,6 +45,8 @@ pub mod tir;
 
 pub use contact::{ContactOutput, ContactState, FlatRoad, RoadSurface, WheelKinematics};
 pub use mf::{MfInput, MfOutput};
-pub use model::{CarcassLinear, StructuralSource, TyreError, TyreModel, Warning, WarningKind};
+pub use model::{
+    CarcassLinear, MissingData, StructuralSource, TyreError, TyreModel, Warning, WarningKind,
+};
 pub use params::{Coeffs, MfVersion};
 pub use tir::{TirError, TirFile, TirValue};

@@ -3,33 +3,13 @@
 use std::path::Path;
 
 use crate::mf::{self, MfInput, MfOutput};
-use crate::params::{self, Coeffs, MfVersion};
+use crate::params::{self, Coeffs, KeyClass, MfVersion};
 use crate::tir::{TirError, TirFile};
 
 /// Keys read only for information (header, validity ranges): never reported as unknown.
-pub const INFORMATIONAL_KEYS: &[&str] = &[
-    "PROPERTY_FILE_FORMAT",
-    "TYRESIDE",
-    "FILE_TYPE",
-    "FILE_VERSION",
-    "FILE_FORMAT",
-    "USE_MODE",
-    "FZMIN",
-    "FZMAX",
-    "KPUMIN",
-    "KPUMAX",
-    "ALPMIN",
-    "ALPMAX",
-    "CAMMIN",
-    "CAMMAX",
-    "PRESMIN",
-    "PRESMAX",
-    "TYRE_NAME",
-    "MANUFACTURER",
-    "COMMENT",
-];
+pub use crate::params::INFORMATIONAL_KEYS;
 
-/// Keys used only by the MF 6.x equations.
+/// Keys used only by the MF 6.x equations (not reported as defaulted in MF 5.2 files).
 const MF6_ONLY: &[&str] = &[
     "INFLPRES",
     "NOMPRES",
@@ -81,6 +61,13 @@ const MF6_ONLY: &[&str] = &[
 ];
 /// Keys used only by the MF 5.2 / PAC2002 equations.
 const MF52_ONLY: &[&str] = &["PHY3", "QBZ4"];
+/// Coefficients the MF 5.2 equations of this crate ignore (only the MF 6.x branches or the
+/// pressure dependence use them): reported when an MF 5.2 file sets them non-zero.
+const IGNORED_BY_MF52: &[&str] = &[
+    "PKY6", "PKY7", "QSX4", "QSX5", "QSX6", "QSX7", "QSX8", "QSX9", "QSX10", "QSX11", "PPMX1",
+    "QSY5", "QSY6", "QSY7", "QSY8", "QDZ10", "QDZ11", "QBZ6", "PFZ1", "PPX1", "PPX2", "PPX3",
+    "PPX4", "PPY1", "PPY2", "PPY3", "PPY4", "PPY5", "PPZ1", "PPZ2", "PCFX3", "PCFY3",
+];
 
 fn relevant_default(
     key: &str,
@@ -98,6 +85,9 @@ fn relevant_default(
     if key == "QFZ1" && has_cz {
         return false;
     }
+    if key == "VERTICAL_STIFFNESS" && !has_cz {
+        return false; // derived from Q_FZ1 (reported as Derived)
+    }
     if matches!(key, "PTX1" | "PTX2" | "PTX3" | "LSGKP") && long == StructuralSource::Stiffness {
         return false;
     }
@@ -107,19 +97,103 @@ fn relevant_default(
     true
 }
 
-/// Why a model could not be built.
+/// Why a model could not be built. Every variant names the file; errors at a line of the
+/// file carry it (`file:line: expected ...`).
 #[derive(Debug, thiserror::Error)]
 pub enum TyreError {
+    /// The file cannot be read (the I/O error is the source).
     #[error("{path}: cannot read: {source}")]
     Io {
         path: String,
         #[source]
         source: std::io::Error,
     },
+    /// An error at a line of the file: syntax, or a value of the wrong kind or outside its
+    /// domain (text for a number, unsupported FITTYP, UNLOADED_RADIUS ≤ 0, ...).
     #[error(transparent)]
     Parse(#[from] TirError),
+    /// Required sections or coefficients are not in the file (cut or incomplete file).
+    #[error(transparent)]
+    Missing(Box<MissingData>),
+    /// The data as a whole are unusable (inconsistent or degenerate coefficients).
     #[error("{file}: {message}")]
     Invalid { file: String, message: String },
+}
+
+impl From<MissingData> for TyreError {
+    fn from(m: MissingData) -> Self {
+        TyreError::Missing(Box::new(m))
+    }
+}
+
+/// The required sections and coefficients a property file lacks.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub struct MissingData {
+    pub file: String,
+    /// The equations the file asks for, when that is known.
+    pub version: Option<MfVersion>,
+    /// `FITTYP` as written, if any.
+    pub fittyp: Option<f64>,
+    /// Required sections without a header in the file, e.g. `LATERAL_COEFFICIENTS`.
+    pub sections: Vec<String>,
+    /// Required coefficients not found: (section, key), alternatives as `KEY (or OTHER)`.
+    pub keys: Vec<(String, String)>,
+    /// Unknown keys of the file that look like misspellings of missing ones:
+    /// (line, key as written, the missing key it resembles).
+    pub misspelt: Vec<(usize, String, String)>,
+    /// Number of lines in the file.
+    pub lines: usize,
+}
+
+impl MissingData {
+    /// The missing keys as `[SECTION] KEY`.
+    pub fn key_names(&self) -> Vec<String> {
+        self.keys
+            .iter()
+            .map(|(s, k)| format!("[{s}] {k}"))
+            .collect()
+    }
+}
+
+impl std::fmt::Display for MissingData {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match (self.version, self.fittyp) {
+            (Some(v), Some(x)) => format!("{} property file (FITTYP = {x})", v.label()),
+            (Some(v), None) => format!("{} property file", v.label()),
+            (None, _) => "property file".to_string(),
+        };
+        write!(f, "{}: incomplete {what}: expected ", self.file)?;
+        let mut by_section: Vec<(String, Vec<String>)> = Vec::new();
+        for (s, k) in &self.keys {
+            match by_section.iter_mut().find(|(ss, _)| ss == s) {
+                Some((_, v)) => v.push(k.clone()),
+                None => by_section.push((s.clone(), vec![k.clone()])),
+            }
+        }
+        let list: Vec<String> = by_section
+            .iter()
+            .map(|(s, ks)| format!("[{s}] {}", ks.join(", ")))
+            .collect();
+        write!(f, "{}, not found", list.join("; "))?;
+        if !self.sections.is_empty() {
+            let secs: Vec<String> = self.sections.iter().map(|s| format!("[{s}]")).collect();
+            write!(
+                f,
+                "; section{} {} not in the file, which ends at line {} (cut short?)",
+                if secs.len() > 1 { "s" } else { "" },
+                secs.join(", "),
+                self.lines
+            )?;
+        }
+        for (line, written, meant) in &self.misspelt {
+            write!(
+                f,
+                "; {}:{line}: `{written}` is not a known key: did you mean {meant}?",
+                self.file
+            )?;
+        }
+        Ok(())
+    }
 }
 
 /// What kind of non-fatal finding a [`Warning`] is.
@@ -129,8 +203,12 @@ pub enum WarningKind {
     Defaulted,
     /// A value was derived from others (e.g. carcass stiffness from relaxation length).
     Derived,
-    /// A key this crate does not use (kept in [`TyreModel::tir`]).
+    /// A key this crate does not know (kept in [`TyreModel::tir`]); the message names the
+    /// file and line and suggests known keys of similar spelling.
     UnknownKey,
+    /// Known MF-Tyre keys this model does not evaluate (turn slip, MF-Swift, MF 6.2-only
+    /// terms, ...), one warning per topic.
+    NotEvaluated,
     /// Anything else (duplicate key, key in an unexpected section, ...).
     Note,
 }
@@ -172,6 +250,10 @@ pub enum StructuralSource {
 }
 
 /// Parsed, validated tyre property data. Immutable; cheap to clone; `Send + Sync`.
+///
+/// A model that was built has every [`params::REQUIRED`] coefficient from the file, a
+/// positive peak friction, slip stiffness and shape factor in both directions at FNOMIN, and
+/// positive, finite carcass and vertical stiffnesses from 0.1 to 2 × FNOMIN.
 #[derive(Debug, Clone)]
 pub struct TyreModel {
     name: String,
@@ -185,6 +267,130 @@ pub struct TyreModel {
     cz_nominal: f64,
     long_source: StructuralSource,
     lat_source: StructuralSource,
+}
+
+/// The line of a key (in its section, else anywhere but the header), 0 if absent.
+fn line_of(tir: &TirFile, section: &str, key: &str) -> usize {
+    let spell = [key.to_string(), key.replacen('Q', "Q_", 1)];
+    for k in &spell {
+        if let Some(e) = tir.get(section, k) {
+            return e.line;
+        }
+    }
+    for k in &spell {
+        if let Some(s) = tir
+            .sections_with(k)
+            .into_iter()
+            .find(|s| !matches!(*s, "UNITS" | "MDI_HEADER"))
+        {
+            return tir.get(s, k).map(|e| e.line).unwrap_or(0);
+        }
+    }
+    0
+}
+
+/// An error at the line of (section, key).
+fn at(tir: &TirFile, section: &str, key: &str, message: String) -> TyreError {
+    TyreError::Parse(TirError {
+        file: tir.name.clone(),
+        line: line_of(tir, section, key),
+        message,
+    })
+}
+
+/// The required sections and coefficients `tir` lacks (None when complete).
+fn missing_data(
+    tir: &TirFile,
+    version: Option<MfVersion>,
+    fittyp: Option<f64>,
+    c: &Coeffs,
+) -> Option<MissingData> {
+    let mut sections: Vec<String> = params::REQUIRED_SECTIONS
+        .iter()
+        .filter(|s| !tir.has_section(s))
+        .map(|s| s.to_string())
+        .collect();
+    let mut keys = Vec::new();
+    for (sec, alts) in params::REQUIRED {
+        if *alts == ["FITTYP"] && version.is_some() {
+            continue; // PROPERTY_FILE_FORMAT names the equations
+        }
+        if !alts.iter().any(|k| params::present(tir, sec, k)) {
+            let names: Vec<String> = alts
+                .iter()
+                .map(|k| match *k {
+                    "QFZ1" => "Q_FZ1".to_string(),
+                    k => k.to_string(),
+                })
+                .collect();
+            let name = match names.split_first() {
+                Some((first, [])) => first.clone(),
+                Some((first, rest)) => format!("{first} (or {})", rest.join(", ")),
+                None => String::new(),
+            };
+            keys.push((sec.to_string(), name));
+        }
+    }
+    // MF 6.x: the pressure-dependent coefficients need the reference pressure.
+    if version.is_some_and(|v| v.is_mf6())
+        && !params::present(tir, "OPERATING_CONDITIONS", "NOMPRES")
+    {
+        let map = coeff_map(c);
+        let used: Vec<&str> = params::PRESSURE_KEYS
+            .iter()
+            .copied()
+            .filter(|k| params::present(tir, "", k) && nonzero(&map, k))
+            .collect();
+        if !used.is_empty() {
+            keys.push((
+                "OPERATING_CONDITIONS".to_string(),
+                format!("NOMPRES (the reference pressure of {})", used.join(", ")),
+            ));
+            if !tir.has_section("OPERATING_CONDITIONS") {
+                sections.push("OPERATING_CONDITIONS".to_string());
+            }
+        }
+    }
+    if keys.is_empty() && sections.is_empty() {
+        return None;
+    }
+    // Unknown keys that look like the missing ones.
+    let mut misspelt = Vec::new();
+    for ((s, k), e) in &tir.entries {
+        if params::classify_key(k) != KeyClass::Unknown {
+            continue;
+        }
+        for (_, wanted) in &keys {
+            let first = wanted.split_whitespace().next().unwrap_or("");
+            if params::suggestions(k, s).iter().any(|x| x == first)
+                || params::edit_distance(k, first) <= 1
+            {
+                misspelt.push((e.line, k.clone(), first.to_string()));
+            }
+        }
+    }
+    misspelt.sort();
+    Some(MissingData {
+        file: tir.name.clone(),
+        version,
+        fittyp,
+        sections,
+        keys,
+        misspelt,
+        lines: tir.lines,
+    })
+}
+
+/// The coefficients by key name (the serialised fields of [`Coeffs`]).
+fn coeff_map(c: &Coeffs) -> serde_json::Value {
+    serde_json::to_value(c).unwrap_or_default()
+}
+
+/// A non-zero coefficient `key` in `map`?
+fn nonzero(map: &serde_json::Value, key: &str) -> bool {
+    map.get(key)
+        .and_then(|v| v.as_f64())
+        .is_some_and(|x| x != 0.0)
 }
 
 impl TyreModel {
@@ -215,83 +421,141 @@ impl TyreModel {
             message: m,
         };
 
-        // ---- version
+        // ---- version: PROPERTY_FILE_FORMAT, else FITTYP (MF-Tyre convention)
         let fmt = tir
             .text("MODEL", "PROPERTY_FILE_FORMAT")
             .unwrap_or_default()
             .to_ascii_uppercase();
-        let fittyp = c.FITTYP;
+        let fittyp = (!c.FITTYP.is_nan()).then_some(c.FITTYP);
         let version = if fmt.contains("PAC2002") {
-            MfVersion::Pac2002
-        } else if fmt.contains("MF_05") || fmt.contains("MF05") || fittyp == 5.0 || fittyp == 52.0 {
-            MfVersion::Mf52
-        } else if fittyp.is_nan() {
-            w.push(Warning {
-                kind: WarningKind::Defaulted,
-                message: "[MODEL] FITTYP missing: MF 6.1 equations assumed".into(),
-            });
-            MfVersion::Mf61
-        } else if [61.0, 62.0].contains(&fittyp) {
-            MfVersion::Mf61
-        } else if [6.0, 60.0].contains(&fittyp) {
-            // FITTYP = 6 is used both by MF 6.x and by older MF 5.2-style files: decide by
-            // whether any MF 6-only coefficient is present.
-            let mf6_key = [
-                "PKY4", "PKY6", "PPX1", "PPY1", "NOMPRES", "QSY7", "QDZ10", "PEY5", "QBZ6",
-            ]
-            .iter()
-            .any(|k| params::present(&tir, "", k));
-            if mf6_key {
-                MfVersion::Mf61
-            } else {
+            Some(MfVersion::Pac2002)
+        } else if fmt.contains("MF_05") || fmt.contains("MF05") {
+            Some(MfVersion::Mf52)
+        } else if let Some(x) = fittyp {
+            match MfVersion::from_fittyp(x) {
+                Some(v) => Some(v),
+                None => {
+                    return Err(at(
+                        &tir,
+                        "MODEL",
+                        "FITTYP",
+                        format!(
+                            "expected [MODEL] FITTYP = 6 or 21 (MF 5.2), 61 (MF 6.1) or 62 (MF 6.2), found {x}"
+                        ),
+                    ))
+                }
+            }
+        } else {
+            None
+        };
+
+        // ---- required sections and coefficients
+        if let Some(m) = missing_data(&tir, version, fittyp, &c) {
+            return Err(m.into());
+        }
+        let version = version.expect("checked by missing_data");
+        if let (MfVersion::Pac2002, Some(x)) = (version, fittyp) {
+            if MfVersion::from_fittyp(x) != Some(MfVersion::Mf52) {
                 w.push(Warning {
                     kind: WarningKind::Note,
                     message: format!(
-                        "FITTYP = {fittyp} without any MF 6 coefficient (PKY4, PKY6, PPX1, NOMPRES, ...): MF 5.2 equations used"
+                        "{name}:{}: FITTYP = {x} with PROPERTY_FILE_FORMAT = 'PAC2002': the PAC2002 (MF 5.2) equations are used",
+                        line_of(&tir, "MODEL", "FITTYP")
                     ),
                 });
-                MfVersion::Mf52
             }
+        }
+        // Coefficients the chosen equations do not use, but the file sets.
+        let (ignored, why): (&[&str], &str) = if version.is_mf6() {
+            (
+                MF52_ONLY,
+                "MF 5.2-only coefficients, not used by the MF 6.x equations",
+            )
         } else {
-            let line = tir.get("MODEL", "FITTYP").map(|e| e.line).unwrap_or(0);
-            return Err(TyreError::Parse(TirError {
-                file: name.into(),
-                line,
-                message: format!(
-                    "expected FITTYP 5 or 52 (MF 5.2), 6, 61 or 62 (MF 6.x), found {fittyp}"
-                ),
-            }));
+            (
+                IGNORED_BY_MF52,
+                "MF 6.x coefficients, not used by the MF 5.2 equations this file's FITTYP selects",
+            )
         };
+        let map = coeff_map(&c);
+        let set: Vec<String> = ignored
+            .iter()
+            .filter(|k| params::present(&tir, "", k) && nonzero(&map, k))
+            .map(|k| format!("{k} (line {})", line_of(&tir, "", k)))
+            .collect();
+        if !set.is_empty() {
+            w.push(Warning {
+                kind: WarningKind::Note,
+                message: format!("{name}: {}: {why}", set.join(", ")),
+            });
+        }
 
-        // ---- required values
-        let req = |v: f64, what: &str| -> Result<(), TyreError> {
-            if v.is_nan() {
-                Err(invalid(format!("expected {what}, not found")))
-            } else if !(v > 0.0) {
-                Err(invalid(format!("expected {what} > 0, found {v}")))
-            } else {
-                Ok(())
+        // ---- values that must be positive
+        for (sec, key, v) in [
+            ("DIMENSION", "UNLOADED_RADIUS", c.UNLOADED_RADIUS),
+            ("VERTICAL", "FNOMIN", c.FNOMIN),
+            ("SCALING_COEFFICIENTS", "LFZO", c.LFZO),
+            ("MODEL", "VXLOW", c.VXLOW),
+            ("MODEL", "LONGVL", c.LONGVL),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(at(
+                    &tir,
+                    sec,
+                    key,
+                    format!("expected [{sec}] {key} > 0, found {v}"),
+                ));
             }
-        };
-        req(c.UNLOADED_RADIUS, "[DIMENSION] UNLOADED_RADIUS")?;
-        req(c.FNOMIN, "[VERTICAL] FNOMIN")?;
-        if !(c.LFZO > 0.0) {
-            return Err(invalid(format!(
-                "expected [SCALING_COEFFICIENTS] LFZO > 0, found {}",
-                c.LFZO
-            )));
         }
-        if c.VXLOW <= 0.0 {
-            return Err(invalid(format!(
-                "expected [MODEL] VXLOW > 0, found {}",
-                c.VXLOW
-            )));
-        }
-        if c.LONGVL <= 0.0 {
-            return Err(invalid(format!(
-                "expected [MODEL] LONGVL > 0, found {}",
-                c.LONGVL
-            )));
+
+        // ---- the primary Magic Formula coefficients: zero makes a force channel vanish
+        for (sec, key, v, what) in [
+            (
+                "LONGITUDINAL_COEFFICIENTS",
+                "PCX1",
+                c.PCX1,
+                "shape factor Cx",
+            ),
+            (
+                "LONGITUDINAL_COEFFICIENTS",
+                "PDX1",
+                c.PDX1,
+                "peak friction mu_x at FNOMIN",
+            ),
+            (
+                "LONGITUDINAL_COEFFICIENTS",
+                "PKX1",
+                c.PKX1,
+                "slip stiffness Kxk/Fz at FNOMIN",
+            ),
+            ("LATERAL_COEFFICIENTS", "PCY1", c.PCY1, "shape factor Cy"),
+            (
+                "LATERAL_COEFFICIENTS",
+                "PDY1",
+                c.PDY1,
+                "peak friction mu_y at FNOMIN",
+            ),
+            (
+                "LATERAL_COEFFICIENTS",
+                "PKY1",
+                c.PKY1,
+                "maximum cornering stiffness / FNOMIN",
+            ),
+            (
+                "LATERAL_COEFFICIENTS",
+                "PKY2",
+                c.PKY2,
+                "load of the maximum cornering stiffness / FNOMIN",
+            ),
+        ] {
+            if !(v != 0.0 && v.is_finite()) {
+                return Err(at(
+                    &tir,
+                    sec,
+                    key,
+                    format!("expected a non-zero [{sec}] {key} ({what}), found {v}"),
+                ));
+            }
         }
 
         // ---- vertical stiffness: VERTICAL_STIFFNESS is the stiffness at FNOMIN; derive QFZ1.
@@ -302,8 +566,11 @@ impl TyreModel {
             let a = (c.VERTICAL_STIFFNESS * r0 / c.FNOMIN).powi(2) - 4.0 * c.QFZ2;
             if a <= 0.0 {
                 return Err(invalid(format!(
-                    "VERTICAL_STIFFNESS {} and Q_FZ2 {} are inconsistent ((Cz·R0/Fz0)² − 4·Q_FZ2 ≤ 0)",
-                    c.VERTICAL_STIFFNESS, c.QFZ2
+                    "VERTICAL_STIFFNESS {} (line {}) and Q_FZ2 {} (line {}) are inconsistent: expected (Cz·R0/Fz0)² − 4·Q_FZ2 > 0",
+                    c.VERTICAL_STIFFNESS,
+                    line_of(&tir, "VERTICAL", "VERTICAL_STIFFNESS"),
+                    c.QFZ2,
+                    line_of(&tir, "VERTICAL", "QFZ2")
                 )));
             }
             let q1 = a.sqrt();
@@ -317,7 +584,7 @@ impl TyreModel {
                 });
             }
             c.QFZ1 = q1;
-        } else if has_q1 && c.QFZ1 > 0.0 {
+        } else if has_q1 && c.QFZ1 > 0.0 && !has_cz {
             c.VERTICAL_STIFFNESS = c.FNOMIN / r0 * (c.QFZ1 * c.QFZ1 + 4.0 * c.QFZ2).sqrt();
             w.push(Warning {
                 kind: WarningKind::Derived,
@@ -327,8 +594,16 @@ impl TyreModel {
                 ),
             });
         } else {
-            return Err(invalid(
-                "expected [VERTICAL] VERTICAL_STIFFNESS > 0 (or Q_FZ1 > 0), not found".into(),
+            let (key, v) = if has_cz {
+                ("VERTICAL_STIFFNESS", c.VERTICAL_STIFFNESS)
+            } else {
+                ("QFZ1", c.QFZ1)
+            };
+            return Err(at(
+                &tir,
+                "VERTICAL",
+                key,
+                format!("expected [VERTICAL] VERTICAL_STIFFNESS > 0 (or Q_FZ1 > 0), found {v}"),
             ));
         }
         let cz_nominal = c.VERTICAL_STIFFNESS;
@@ -336,6 +611,15 @@ impl TyreModel {
             w.push(Warning {
                 kind: WarningKind::Note,
                 message: "no VERTICAL_DAMPING: vertical tyre damping is zero".into(),
+            });
+        }
+        if c.BOTTOM_STIFF > 0.0 && !(c.RIM_RADIUS > 0.0) {
+            w.push(Warning {
+                kind: WarningKind::Note,
+                message: format!(
+                    "{name}:{}: BOTTOM_STIFF without RIM_RADIUS: no rim bottoming",
+                    line_of(&tir, "VERTICAL", "BOTTOM_STIFF")
+                ),
             });
         }
 
@@ -412,7 +696,7 @@ impl TyreModel {
         for d in &defaulted {
             w.push(Warning {
                 kind: WarningKind::Defaulted,
-                message: d.clone(),
+                message: format!("{name}: {d} (not in the file)"),
             });
         }
         for n in notes {
@@ -421,28 +705,12 @@ impl TyreModel {
                 message: n,
             });
         }
-        for ((s, k), e) in &m.tir.entries {
-            let known = params::KNOWN_KEYS.iter().any(|(_, kk, _)| {
-                *kk == k || kk.strip_prefix('Q').map(|r| format!("Q_{r}")) == Some(k.clone())
+        w.extend(m.key_warnings());
+        if !m.tir.has_section("UNITS") {
+            w.push(Warning {
+                kind: WarningKind::Note,
+                message: format!("{name}: no [UNITS] section: SI units assumed"),
             });
-            let header = matches!(s.as_str(), "MDI_HEADER" | "UNITS")
-                || INFORMATIONAL_KEYS.contains(&k.as_str());
-            if !known && !header {
-                w.push(Warning {
-                    kind: WarningKind::UnknownKey,
-                    message: format!(
-                        "{}:{}: [{s}] {k} not used by this model (kept)",
-                        m.name, e.line
-                    ),
-                });
-            }
-        }
-        // Sanity of the friction data the simulator relies on.
-        let o = m.steady(fz0, 0.0, 0.0, 0.0, 0.0);
-        if !(o.kya.is_finite() && o.kxk.is_finite()) {
-            return Err(invalid(
-                "Magic Formula coefficients give non-finite slip stiffness".into(),
-            ));
         }
         // UNITS: only SI supported.
         for (key, ok) in [
@@ -457,12 +725,152 @@ impl TyreModel {
                 if !(u.starts_with(&ok[..3.min(ok.len())])
                     || (key == "ANGLE" && u.starts_with("rad")))
                 {
-                    return Err(invalid(format!("expected [UNITS] {key} = '{ok}', found '{u}' (only SI files are supported)")));
+                    return Err(at(
+                        &m.tir,
+                        "UNITS",
+                        key,
+                        format!("expected [UNITS] {key} = '{ok}', found '{u}' (only SI files are supported)"),
+                    ));
                 }
             }
         }
+        m.check_degenerate()?;
         m.defaulted.sort();
         Ok((m, w))
+    }
+
+    /// Unknown keys (file:line, with "did you mean"), and known keys that are not evaluated
+    /// (one warning per topic).
+    fn key_warnings(&self) -> Vec<Warning> {
+        let mut w = Vec::new();
+        let mut unused: Vec<(&'static str, Vec<(usize, String)>)> = Vec::new();
+        let mut entries: Vec<(&(String, String), &crate::tir::TirEntry)> =
+            self.tir.entries.iter().collect();
+        entries.sort_by_key(|(_, e)| e.line);
+        for ((s, k), e) in entries {
+            if matches!(s.as_str(), "MDI_HEADER" | "UNITS") {
+                continue;
+            }
+            match params::classify_key(k) {
+                KeyClass::Coefficient | KeyClass::Informational => {}
+                KeyClass::NotEvaluated(topic) => {
+                    match unused.iter_mut().find(|(t, _)| *t == topic) {
+                        Some((_, v)) => v.push((e.line, k.clone())),
+                        None => unused.push((topic, vec![(e.line, k.clone())])),
+                    }
+                }
+                KeyClass::Unknown => {
+                    let sug = params::suggestions(k, s);
+                    let hint = match sug.len() {
+                        0 => String::new(),
+                        1 => format!("; did you mean {}?", sug[0]),
+                        _ => format!("; did you mean one of {}?", sug.join(", ")),
+                    };
+                    w.push(Warning {
+                        kind: WarningKind::UnknownKey,
+                        message: format!(
+                            "{}:{}: [{s}] {k} is not a known MF-Tyre key, not used by this model (kept){hint}",
+                            self.name, e.line
+                        ),
+                    });
+                }
+            }
+        }
+        for (topic, keys) in unused {
+            let list: Vec<String> = keys.iter().map(|(l, k)| format!("{k} ({l})")).collect();
+            w.push(Warning {
+                kind: WarningKind::NotEvaluated,
+                message: format!(
+                    "{}: not evaluated by this model ({topic}), kept: {}",
+                    self.name,
+                    list.join(", ")
+                ),
+            });
+        }
+        w
+    }
+
+    /// Refuse coefficients that make the contact degenerate: no friction, no slip stiffness,
+    /// no carcass or vertical stiffness (a model with them would give 0/0 in the statics).
+    fn check_degenerate(&self) -> Result<(), TyreError> {
+        let c = &self.c;
+        let fz0 = c.FNOMIN;
+        let bad = |message: String| TyreError::Invalid {
+            file: self.name.clone(),
+            message,
+        };
+        let o = self.steady(fz0, 0.0, 0.0, 0.0, 0.0);
+        let line = |s: &str, k: &str| line_of(&self.tir, s, k);
+        let lon = "LONGITUDINAL_COEFFICIENTS";
+        let lat = "LATERAL_COEFFICIENTS";
+        let checks: [(bool, String); 6] = [
+            (
+                o.mux != 0.0 && o.mux.is_finite(),
+                format!(
+                    "expected a non-zero peak friction mu_x at FNOMIN, found {} (PDX1 = {} on line {}, LMUX = {})",
+                    o.mux, c.PDX1, line(lon, "PDX1"), c.LMUX
+                ),
+            ),
+            (
+                o.muy != 0.0 && o.muy.is_finite(),
+                format!(
+                    "expected a non-zero peak friction mu_y at FNOMIN, found {} (PDY1 = {} on line {}, LMUY = {})",
+                    o.muy, c.PDY1, line(lat, "PDY1"), c.LMUY
+                ),
+            ),
+            (
+                o.kxk > 0.0 && o.kxk.is_finite(),
+                format!(
+                    "expected a positive longitudinal slip stiffness at FNOMIN, found {} N (PKX1 = {} on line {}, LKX = {})",
+                    o.kxk, c.PKX1, line(lon, "PKX1"), c.LKX
+                ),
+            ),
+            (
+                o.kya != 0.0 && o.kya.is_finite(),
+                format!(
+                    "expected a non-zero cornering stiffness at FNOMIN, found {} N/rad (PKY1 = {} on line {}, PKY2 = {} on line {}, LKY = {})",
+                    o.kya, c.PKY1, line(lat, "PKY1"), c.PKY2, line(lat, "PKY2"), c.LKY
+                ),
+            ),
+            (
+                o.cx > 0.0 && o.cx.is_finite(),
+                format!(
+                    "expected a positive shape factor Cx, found {} (PCX1 = {} on line {}, LCX = {})",
+                    o.cx, c.PCX1, line(lon, "PCX1"), c.LCX
+                ),
+            ),
+            (
+                o.cy > 0.0 && o.cy.is_finite(),
+                format!(
+                    "expected a positive shape factor Cy, found {} (PCY1 = {} on line {}, LCY = {})",
+                    o.cy, c.PCY1, line(lat, "PCY1"), c.LCY
+                ),
+            ),
+        ];
+        for (ok, msg) in checks {
+            if !ok {
+                return Err(bad(msg));
+            }
+        }
+        for f in [0.1, 0.5, 1.0, 2.0].map(|x| x * fz0) {
+            let lin = self.standstill_stiffness(f);
+            let rho = self.static_deflection(f);
+            for (what, v) in [
+                ("longitudinal carcass stiffness kx [N/m]", lin.kx),
+                ("lateral carcass stiffness ky [N/m]", lin.ky),
+                ("vertical stiffness kz [N/m]", lin.kz),
+                ("static deflection [m]", rho),
+                ("longitudinal relaxation length [m]", self.sigma_kappa(f)),
+                ("lateral relaxation length [m]", self.sigma_alpha(f, 0.0)),
+            ] {
+                if !(v > 0.0 && v.is_finite()) {
+                    return Err(bad(format!(
+                        "expected a positive, finite {what} at Fz = {f:.0} N, found {v} (check [STRUCTURAL] and the slip stiffness coefficients)"
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The same tyre at another inflation pressure [Pa] (MF 6.1 pressure dependence).

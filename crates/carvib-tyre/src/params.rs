@@ -1,26 +1,200 @@
 //! The coefficients of an MF-Tyre / Pacejka property file, read by (section, key), with
-//! the defaults of the MF documentation (coefficients 0, scaling factors 1) where a key is
-//! missing. Missing keys are listed so the user sees what was assumed.
+//! the defaults of the MF documentation (coefficients 0, scaling factors 1) where an
+//! optional key is missing. Missing keys are listed so the user sees what was assumed; the
+//! [`REQUIRED`] ones (and [`REQUIRED_SECTIONS`]) must be in the file. Keys are classified
+//! ([`classify_key`]) so that unknown ones can be reported with [`suggestions`].
 
 use crate::tir::{TirError, TirFile, TirValue};
 
-/// Which set of Magic Formula equations the file was fitted for.
+/// Which set of Magic Formula equations the file was fitted for. `FITTYP` follows the
+/// MF-Tyre convention (as MFeval reads it): 6 and 21 = MF 5.2, 61 = MF 6.1, 62 = MF 6.2;
+/// 5 and 52 are accepted as MF 5.2 too (older MF-Tool files write 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum MfVersion {
-    /// MF 5.2 (FITTYP = 5 / 52).
+    /// MF 5.2 (FITTYP = 6 / 21, or 5 / 52; `PROPERTY_FILE_FORMAT = 'MF_05'`).
     Mf52,
     /// ADAMS PAC2002 (`PROPERTY_FILE_FORMAT = 'PAC2002'`): MF 5.2 equations.
     Pac2002,
-    /// MF 6.1 / 6.2 (FITTYP = 6 / 61 / 62); MF 6.2-only terms are kept but not evaluated.
+    /// MF 6.1 (FITTYP = 61).
     Mf61,
+    /// MF 6.2 (FITTYP = 62): evaluated with the MF 6.1 equations; the MF 6.2-only terms
+    /// (QSX12..14, Q_FCY2, Q_CAM*, ...) are kept but not evaluated.
+    Mf62,
 }
 
 impl MfVersion {
     /// MF 6.x equation set (pressure, PKY4..7, QDZ10/11, ...)?
     pub fn is_mf6(self) -> bool {
-        matches!(self, MfVersion::Mf61)
+        matches!(self, MfVersion::Mf61 | MfVersion::Mf62)
+    }
+
+    /// Human-readable name, e.g. "MF 6.1".
+    pub fn label(self) -> &'static str {
+        match self {
+            MfVersion::Mf52 => "MF 5.2",
+            MfVersion::Pac2002 => "PAC2002",
+            MfVersion::Mf61 => "MF 6.1",
+            MfVersion::Mf62 => "MF 6.2",
+        }
+    }
+
+    /// The version a `FITTYP` value stands for (MF-Tyre convention), `None` if unknown.
+    pub fn from_fittyp(fittyp: f64) -> Option<MfVersion> {
+        if [6.0, 21.0, 5.0, 52.0].contains(&fittyp) {
+            Some(MfVersion::Mf52)
+        } else if fittyp == 61.0 {
+            Some(MfVersion::Mf61)
+        } else if fittyp == 62.0 {
+            Some(MfVersion::Mf62)
+        } else {
+            None
+        }
     }
 }
+
+/// The coefficients without which the model would silently be degenerate (zero friction,
+/// zero slip stiffness, zero shape factor, no trail, no geometry): (section, key
+/// alternatives). They must be in the file, for every version; `[MODEL] FITTYP` may be
+/// replaced by `PROPERTY_FILE_FORMAT = 'PAC2002'` / `'MF_05'`. MF 6.x files that use
+/// pressure-dependent coefficients also need `[OPERATING_CONDITIONS] NOMPRES` (checked by
+/// the model).
+pub const REQUIRED: &[(&str, &[&str])] = &[
+    ("MODEL", &["FITTYP"]),
+    ("DIMENSION", &["UNLOADED_RADIUS"]),
+    ("VERTICAL", &["FNOMIN"]),
+    ("VERTICAL", &["VERTICAL_STIFFNESS", "QFZ1"]),
+    ("LONGITUDINAL_COEFFICIENTS", &["PCX1"]),
+    ("LONGITUDINAL_COEFFICIENTS", &["PDX1"]),
+    ("LONGITUDINAL_COEFFICIENTS", &["PKX1"]),
+    ("LATERAL_COEFFICIENTS", &["PCY1"]),
+    ("LATERAL_COEFFICIENTS", &["PDY1"]),
+    ("LATERAL_COEFFICIENTS", &["PKY1"]),
+    ("LATERAL_COEFFICIENTS", &["PKY2"]),
+    ("ALIGNING_COEFFICIENTS", &["QBZ1"]),
+    ("ALIGNING_COEFFICIENTS", &["QCZ1"]),
+    ("ALIGNING_COEFFICIENTS", &["QDZ1"]),
+];
+
+/// Sections every property file must have (those of the [`REQUIRED`] coefficients).
+pub const REQUIRED_SECTIONS: &[&str] = &[
+    "MODEL",
+    "DIMENSION",
+    "VERTICAL",
+    "LONGITUDINAL_COEFFICIENTS",
+    "LATERAL_COEFFICIENTS",
+    "ALIGNING_COEFFICIENTS",
+];
+
+/// MF 6.x coefficients that act only through the inflation pressure (dpi, p/NOMPRES).
+pub const PRESSURE_KEYS: &[&str] = &[
+    "PFZ1", "PPX1", "PPX2", "PPX3", "PPX4", "PPY1", "PPY2", "PPY3", "PPY4", "PPY5", "PPZ1", "PPZ2",
+    "PPMX1", "PCFX3", "PCFY3", "QSY8",
+];
+
+/// Keys read only for information (header, validity ranges): never reported as unknown.
+pub const INFORMATIONAL_KEYS: &[&str] = &[
+    "PROPERTY_FILE_FORMAT",
+    "TYRESIDE",
+    "FILE_TYPE",
+    "FILE_VERSION",
+    "FILE_FORMAT",
+    "USE_MODE",
+    "FZMIN",
+    "FZMAX",
+    "KPUMIN",
+    "KPUMAX",
+    "ALPMIN",
+    "ALPMAX",
+    "CAMMIN",
+    "CAMMAX",
+    "PRESMIN",
+    "PRESMAX",
+    "TYRE_NAME",
+    "MANUFACTURER",
+    "COMMENT",
+];
+
+/// MF-Tyre / PAC2002 / MF-Swift keys this crate knows but does not evaluate, by topic.
+pub const NOT_EVALUATED: &[(&str, &[&str])] = &[
+    (
+        "solver settings",
+        &[
+            "FUNCTION_NAME",
+            "TYPE",
+            "MFSAFE1",
+            "MFSAFE2",
+            "MFSAFE3",
+            "ROAD_INCREMENT",
+            "ROAD_DIRECTION",
+            "N_TIRE_STATES",
+            "USER_SUB_ID",
+            "HMAX_LOCAL",
+            "TIME_SWITCH_INTEG",
+        ],
+    ),
+    (
+        "belt dynamics (MF-Swift)",
+        &["BELT_MASS", "BELT_IXX", "BELT_IYY", "GRAVITY", "MBELT"],
+    ),
+    (
+        "MF 6.2 vertical terms",
+        &[
+            "Q_FCY2", "Q_CAM", "Q_CAM1", "Q_CAM2", "Q_CAM3", "Q_FYS1", "Q_FYS2", "Q_FYS3",
+        ],
+    ),
+    (
+        "structural dynamics (MF-Swift)",
+        &[
+            "YAW_STIFFNESS",
+            "FREQ_LONG",
+            "FREQ_LAT",
+            "FREQ_YAW",
+            "FREQ_WINDUP",
+            "DAMP_LONG",
+            "DAMP_LAT",
+            "DAMP_YAW",
+            "DAMP_WINDUP",
+            "DAMP_RESIDUAL",
+            "Q_BVX",
+            "Q_BVT",
+            "PCMZ1",
+        ],
+    ),
+    (
+        "contact patch and enveloping",
+        &[
+            "Q_RA1",
+            "Q_RA2",
+            "Q_RB1",
+            "Q_RB2",
+            "Q_A1",
+            "Q_A2",
+            "ELLIPS_SHIFT",
+            "ELLIPS_LENGTH",
+            "ELLIPS_HEIGHT",
+            "ELLIPS_ORDER",
+            "ELLIPS_MAX_STEP",
+            "ELLIPS_NWIDTH",
+            "ELLIPS_NLENGTH",
+            "ENV_C1",
+            "ENV_C2",
+        ],
+    ),
+    (
+        "PAC2002 camber / parking scaling",
+        &["LGAX", "LGAY", "LGAZ", "LMP"],
+    ),
+    ("MF 6.2 overturning terms", &["QSX12", "QSX13", "QSX14"]),
+    ("gyroscopic torque (PAC2002)", &["QTZ1"]),
+    (
+        "turn slip",
+        &[
+            "PDXP1", "PDXP2", "PDXP3", "PKYP1", "PDYP1", "PDYP2", "PDYP3", "PDYP4", "PHYP1",
+            "PHYP2", "PHYP3", "PHYP4", "PECP1", "PECP2", "QDTP1", "QCRP1", "QCRP2", "QBRP1",
+            "QDRP1", "QDRP2",
+        ],
+    ),
+];
 
 macro_rules! coeffs {
     ($( $sec:literal { $( $name:ident = $def:expr ),* $(,)? } )*) => {
@@ -178,4 +352,105 @@ pub(crate) fn present(f: &TirFile, section: &str, key: &str) -> bool {
                 .iter()
                 .any(|s| !matches!(*s, "UNITS" | "MDI_HEADER"))
     })
+}
+
+/// How this crate treats a key of a property file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KeyClass {
+    /// A Magic Formula / vertical / structural coefficient of [`Coeffs`].
+    Coefficient,
+    /// Header, format and validity-range keys (read for information).
+    Informational,
+    /// A known MF-Tyre key that this model does not evaluate (the topic is given).
+    NotEvaluated(&'static str),
+    /// Not an MF-Tyre key this crate knows (a misspelling, or a tool's own key).
+    Unknown,
+}
+
+/// Classify a key (upper case, any accepted spelling such as `Q_FZ2`).
+pub fn classify_key(key: &str) -> KeyClass {
+    let k = key.to_ascii_uppercase();
+    if KNOWN_KEYS
+        .iter()
+        .any(|(_, kk, _)| spellings(kk).contains(&k))
+    {
+        return KeyClass::Coefficient;
+    }
+    if INFORMATIONAL_KEYS.contains(&k.as_str()) {
+        return KeyClass::Informational;
+    }
+    for (topic, keys) in NOT_EVALUATED {
+        if keys.contains(&k.as_str()) {
+            return KeyClass::NotEvaluated(topic);
+        }
+    }
+    KeyClass::Unknown
+}
+
+/// Every key name this crate knows (all spellings), for suggestions.
+fn all_known_names() -> Vec<String> {
+    let mut v: Vec<String> = KNOWN_KEYS
+        .iter()
+        .flat_map(|(_, k, _)| spellings(k))
+        .collect();
+    v.extend(INFORMATIONAL_KEYS.iter().map(|k| k.to_string()));
+    for (_, keys) in NOT_EVALUATED {
+        v.extend(keys.iter().map(|k| k.to_string()));
+    }
+    v
+}
+
+/// Optimal-string-alignment edit distance (insertions, deletions, substitutions and
+/// transpositions of neighbours each count 1).
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().collect();
+    let b: Vec<char> = b.chars().collect();
+    let (n, m) = (a.len(), b.len());
+    let mut d = vec![vec![0usize; m + 1]; n + 1];
+    for (i, row) in d.iter_mut().enumerate() {
+        row[0] = i;
+    }
+    for (j, x) in d[0].iter_mut().enumerate() {
+        *x = j;
+    }
+    for i in 1..=n {
+        for j in 1..=m {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            let mut x = (d[i - 1][j] + 1)
+                .min(d[i][j - 1] + 1)
+                .min(d[i - 1][j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                x = x.min(d[i - 2][j - 2] + 1);
+            }
+            d[i][j] = x;
+        }
+    }
+    d[n][m]
+}
+
+/// Known keys close to `key` (edit distance 1, or 2 for keys of 6+ characters), best first,
+/// at most three; keys expected in `section` come first among equals.
+pub fn suggestions(key: &str, section: &str) -> Vec<String> {
+    let k = key.to_ascii_uppercase();
+    let max = if k.chars().count() >= 6 { 2 } else { 1 };
+    let mut c: Vec<(usize, bool, String)> = all_known_names()
+        .into_iter()
+        .filter(|n| *n != k)
+        .map(|n| {
+            let d = edit_distance(&k, &n);
+            let other_section = !KNOWN_KEYS
+                .iter()
+                .any(|(s, kk, _)| *s == section && spellings(kk).contains(&n));
+            (d, other_section, n)
+        })
+        .filter(|(d, _, _)| *d <= max)
+        .collect();
+    c.sort();
+    c.dedup_by(|a, b| a.2 == b.2);
+    let best = c.first().map(|x| (x.0, x.1));
+    c.into_iter()
+        .filter(|x| Some((x.0, x.1)) == best)
+        .take(3)
+        .map(|x| x.2)
+        .collect()
 }

@@ -69,7 +69,8 @@ fn pac2002_adams_style() {
     let sa = t.coeffs().PTY1 * (2.0 * (1.0 / t.coeffs().PTY2).atan()).sin() * 0.3135;
     assert!((t.sigma_alpha(4000.0, 0.0) - sa).abs() < 1e-12);
     // ADAMS scaling factors this model does not use are kept and reported, not fatal
-    assert!(has(&w, WarningKind::UnknownKey, "LGAX"));
+    assert!(has(&w, WarningKind::NotEvaluated, "LGAX"));
+    assert!(!has(&w, WarningKind::UnknownKey, "LGAX"));
     assert!(t.tir().get("SCALING_COEFFICIENTS", "LGAX").is_some());
     // no VERTICAL_DAMPING problem, no INERTIA: MASS not taken from [UNITS]
     assert_eq!(t.inertia().0, 0.0);
@@ -209,16 +210,47 @@ fn keys_are_looked_up_by_section() {
 
 #[test]
 fn minimal_file_defaults_and_derived_structure() {
+    // Only lateral data: before, Fx was silently zero (mu_x = 0). Now the missing required
+    // coefficients and sections are listed by name.
     let text = "[MODEL]\nFITTYP = 61\n[DIMENSION]\nUNLOADED_RADIUS = 0.3\n[VERTICAL]\nFNOMIN = 4000\nVERTICAL_STIFFNESS = 2e5\n[LATERAL_COEFFICIENTS]\nPCY1 = 1.3\nPDY1 = 1\nPKY1 = -15\nPKY2 = 1.5\n";
-    let (t, w) = TyreModel::from_tir_str(text, "min.tir").unwrap();
+    let e = TyreModel::from_tir_str(text, "min.tir").unwrap_err();
+    let TyreError::Missing(m) = &e else {
+        panic!("{e}")
+    };
+    assert_eq!(
+        m.key_names(),
+        [
+            "[LONGITUDINAL_COEFFICIENTS] PCX1",
+            "[LONGITUDINAL_COEFFICIENTS] PDX1",
+            "[LONGITUDINAL_COEFFICIENTS] PKX1",
+            "[ALIGNING_COEFFICIENTS] QBZ1",
+            "[ALIGNING_COEFFICIENTS] QCZ1",
+            "[ALIGNING_COEFFICIENTS] QDZ1"
+        ]
+    );
+    assert_eq!(
+        m.sections,
+        ["LONGITUDINAL_COEFFICIENTS", "ALIGNING_COEFFICIENTS"]
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.starts_with("min.tir: incomplete MF 6.1 property file (FITTYP = 61): expected [LONGITUDINAL_COEFFICIENTS] PCX1, PDX1, PKX1; [ALIGNING_COEFFICIENTS] QBZ1, QCZ1, QDZ1, not found"),
+        "{msg}"
+    );
+    assert!(msg.contains("ends at line 12"), "{msg}");
+
+    // The required coefficients only: loads, the rest is defaulted and listed.
+    let text = format!(
+        "{text}[LONGITUDINAL_COEFFICIENTS]\nPCX1 = 1.6\nPDX1 = 1.1\nPKX1 = 20\n[ALIGNING_COEFFICIENTS]\nQBZ1 = 10\nQCZ1 = 1.1\nQDZ1 = 0.1\n"
+    );
+    let (t, w) = TyreModel::from_tir_str(&text, "min.tir").unwrap();
     assert!(has(&w, WarningKind::Derived, "relaxation length assumed"));
     assert_eq!(t.structural_source().1, StructuralSource::Assumed);
-    // no longitudinal data at all: Fx is zero, no NaN anywhere
     let o = t.steady(4000.0, 0.1, 0.05, 0.02, 10.0);
     for x in [o.fx, o.fy, o.mz, o.mx, o.my] {
         assert!(x.is_finite());
     }
-    assert_eq!(o.fx, 0.0);
+    assert!(o.fx > 0.0 && o.mux > 1.0);
     assert!(t
         .defaulted_keys()
         .iter()
@@ -227,21 +259,123 @@ fn minimal_file_defaults_and_derived_structure() {
         .defaulted_keys()
         .iter()
         .any(|k| k == "[LATERAL_COEFFICIENTS] PKY4 = 2"));
+    // every defaulted key is also a warning naming the file
+    for d in t.defaulted_keys() {
+        assert!(
+            has(&w, WarningKind::Defaulted, &format!("min.tir: {d}")),
+            "{d}"
+        );
+    }
+    assert!(has(&w, WarningKind::Note, "no [UNITS] section"));
     let lin = t.standstill_stiffness(4000.0);
-    assert!(lin.kx.is_finite() && lin.ky > 0.0);
+    assert!(lin.kx > 0.0 && lin.ky > 0.0 && lin.kz > 0.0);
 }
 
 #[test]
-fn fittyp_6_is_decided_by_the_coefficients() {
-    let mf61 = std::fs::read_to_string(data("mf61_full.tir"))
-        .unwrap()
-        .replace("FITTYP = 61", "FITTYP = 6");
-    let (t, _) = TyreModel::from_tir_str(&mf61, "a.tir").unwrap();
-    assert_eq!(t.version(), MfVersion::Mf61);
+fn degenerate_coefficients_are_errors() {
+    let base = std::fs::read_to_string(data("mf61_full.tir")).unwrap();
+    // zero friction, zero slip stiffness, zero shape factor: named with their line
+    for (from, to, needle) in [
+        ("PDX1 = 1.15", "PDX1 = 0", "peak friction mu_x"),
+        ("PKX1 = 22.0", "PKX1 = 0", "slip stiffness"),
+        ("PKY2 = 1.7", "PKY2 = 0", "cornering stiffness"),
+        ("PCY1 = 1.35", "PCY1 = 0", "shape factor Cy"),
+    ] {
+        assert!(base.contains(from), "{from}");
+        let bad = base.replace(from, to);
+        let e = TyreModel::from_tir_str(&bad, "deg.tir")
+            .unwrap_err()
+            .to_string();
+        let key = to.split_whitespace().next().unwrap();
+        let line = bad.lines().position(|l| l.starts_with(to)).unwrap() + 1;
+        assert!(
+            e.starts_with(&format!("deg.tir:{line}: expected a non-zero ["))
+                && e.contains(&format!("] {key} ("))
+                && e.contains(needle)
+                && e.ends_with("found 0"),
+            "{e}"
+        );
+    }
+    // a scaling factor that cancels the friction: the computed values are checked too
+    let bad = base.replace("LMUX = 0.95", "LMUX = 0");
+    let e = TyreModel::from_tir_str(&bad, "deg.tir")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("deg.tir: expected a non-zero peak friction mu_x at FNOMIN, found 0")
+            && e.contains("LMUX = 0"),
+        "{e}"
+    );
+    // no structural data and a slip stiffness scaled to zero: the carcass stiffness would
+    // be 0 (0/0 in the statics): refused
+    let bad = base
+        .replace("LONGITUDINAL_STIFFNESS = 3.2e5", "")
+        .replace("LKX = 1.03", "LKX = 0");
+    let e = TyreModel::from_tir_str(&bad, "deg.tir")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("longitudinal slip stiffness"), "{e}");
+    // a non-positive value with its line
+    let bad = base.replace("FNOMIN = 4500", "FNOMIN = -4500");
+    let line = bad.lines().position(|l| l.starts_with("FNOMIN")).unwrap() + 1;
+    let e = TyreModel::from_tir_str(&bad, "neg.tir")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with(&format!("neg.tir:{line}: expected [VERTICAL] FNOMIN > 0")),
+        "{e}"
+    );
+}
+
+#[test]
+fn fittyp_follows_the_mf_tyre_convention() {
+    let mf61 = std::fs::read_to_string(data("mf61_full.tir")).unwrap();
+    let with = |x: &str| mf61.replace("FITTYP = 61", &format!("FITTYP = {x}"));
+    for (x, v) in [
+        ("61", MfVersion::Mf61),
+        ("62", MfVersion::Mf62),
+        ("6", MfVersion::Mf52),
+        ("21", MfVersion::Mf52),
+        ("5", MfVersion::Mf52),
+    ] {
+        let (t, w) = TyreModel::from_tir_str(&with(x), "a.tir").unwrap();
+        assert_eq!(t.version(), v, "FITTYP {x}");
+        // the MF 6.x coefficients of this file are not silently dropped under FITTYP 6
+        assert_eq!(
+            has(&w, WarningKind::Note, "not used by the MF 5.2 equations"),
+            v == MfVersion::Mf52,
+            "FITTYP {x}"
+        );
+    }
+    let (_, w) = TyreModel::from_tir_str(&with("6"), "a.tir").unwrap();
+    assert!(has(&w, WarningKind::Note, "PKY6 (line "), "{w:?}");
+    // MF 6.2 is evaluated with the MF 6.1 equations: identical forces
+    let (t61, _) = TyreModel::from_tir_str(&with("61"), "a.tir").unwrap();
+    let (t62, _) = TyreModel::from_tir_str(&with("62"), "a.tir").unwrap();
+    assert_eq!(
+        t61.steady(4000.0, 0.05, 0.05, 0.02, 10.0),
+        t62.steady(4000.0, 0.05, 0.05, 0.02, 10.0)
+    );
+    // unknown values are errors at the FITTYP line
+    let line = mf61.lines().position(|l| l.starts_with("FITTYP")).unwrap() + 1;
+    for x in ["60", "3", "7"] {
+        let e = TyreModel::from_tir_str(&with(x), "a.tir")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(&format!("a.tir:{line}: expected [MODEL] FITTYP = 6 or 21 (MF 5.2), 61 (MF 6.1) or 62 (MF 6.2), found {x}")),
+            "{e}"
+        );
+    }
+    // no FITTYP: the equations are unknown
+    let e = TyreModel::from_tir_str(&mf61.replace("FITTYP = 61", ""), "a.tir")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("expected [MODEL] FITTYP, not found"), "{e}");
+    // MF 5.2 file (FITTYP 5) with FITTYP 6: MF 5.2 as well
     let mf52 = std::fs::read_to_string(data("mf52_crlf.tir"))
         .unwrap()
         .replace("fittyp = 5 ", "fittyp = 6 ");
-    let (t, w) = TyreModel::from_tir_str(&mf52, "b.tir").unwrap();
+    let (t, _) = TyreModel::from_tir_str(&mf52, "b.tir").unwrap();
     assert_eq!(t.version(), MfVersion::Mf52);
-    assert!(has(&w, WarningKind::Note, "MF 5.2 equations used"));
 }
