@@ -2,7 +2,8 @@
 //!
 //! * [`tir`]: reader for `.tir` property files (MF 5.2, PAC2002, MF 6.1/6.2);
 //! * [`mf`]: the Magic Formula (Pacejka, *Tire and Vehicle Dynamics*, 3rd ed., 4.3.2);
-//! * [`TyreModel`]: validated data, vertical model, carcass stiffness, contact.
+//! * [`TyreModel`]: validated data, vertical model, carcass stiffness, contact;
+//! * [`validity`]: the file's own validity ranges and the check of an operating point.
 //!
 //! Building a model fails with a [`TyreError`] naming the file (and the line, where there
 //! is one) when the file does not parse, lacks required sections or coefficients
@@ -20,6 +21,8 @@
 //! let out = tyre.contact(&st, &kin);   // out.force / out.moment on the wheel, world axes,
 //!                                      // moment about the wheel centre
 //! tyre.advance(&mut st, &kin, dt);     // exact update, stable for any dt
+//! // inputs outside FZMIN/FZMAX, KPUMIN/KPUMAX, ... of the file (and NaN / inf):
+//! let v = tyre.check_operating_point(&OperatingPoint { fz, kappa, alpha, gamma, pressure: None });
 //! ```
 //! Conventions: SI units, world frame with z = road normal (up). `spin_axis` is the ISO
 //! wheel y axis and points to the *left* of the tyre's forward direction
@@ -42,6 +45,7 @@ pub mod mf;
 pub mod model;
 pub mod params;
 pub mod tir;
+pub mod validity;
 
 pub use contact::{ContactOutput, ContactState, FlatRoad, RoadSurface, WheelKinematics};
 pub use mf::{MfInput, MfOutput};
@@ -50,3 +54,6 @@ pub use model::{
 };
 pub use params::{Coeffs, MfVersion};
 pub use tir::{TirError, TirFile, TirValue};
+pub use validity::{
+    Limit, OperatingPoint, Quantity, RangeViolation, ValidityRange, ValidityRanges, ViolationKind,
+};

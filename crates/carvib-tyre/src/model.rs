@@ -5,6 +5,7 @@ use std::path::Path;
 use crate::mf::{self, MfInput, MfOutput};
 use crate::params::{self, Coeffs, KeyClass, MfVersion};
 use crate::tir::{TirError, TirFile};
+use crate::validity::{self, OperatingPoint, Quantity, RangeViolation, ValidityRanges};
 
 /// Keys read only for information (header, validity ranges): never reported as unknown.
 pub use crate::params::INFORMATIONAL_KEYS;
@@ -261,6 +262,7 @@ pub struct TyreModel {
     c: Coeffs,
     tir: TirFile,
     defaulted: Vec<String>,
+    ranges: ValidityRanges,
     /// Operating inflation pressure [Pa] (INFLPRES, or set with `with_pressure`).
     pressure: f64,
     /// Vertical stiffness at FNOMIN, zero camber, nominal pressure [N/m].
@@ -415,6 +417,7 @@ impl TyreModel {
         let tir = TirFile::parse(text, name)?;
         let mut notes = tir.notes.clone();
         let (mut c, defaulted) = Coeffs::read(&tir, &mut notes)?;
+        let ranges = ValidityRanges::read(&tir, &mut notes)?;
         let mut w: Vec<Warning> = Vec::new();
         let invalid = |m: String| TyreError::Invalid {
             file: name.to_string(),
@@ -653,6 +656,7 @@ impl TyreModel {
             c,
             tir,
             defaulted: Vec::new(),
+            ranges,
             pressure,
             cz_nominal,
             long_source,
@@ -873,6 +877,30 @@ impl TyreModel {
         Ok(())
     }
 
+    /// The validity ranges the file gives for its data (FZMIN/FZMAX, KPUMIN/KPUMAX,
+    /// ALPMIN/ALPMAX, CAMMIN/CAMMAX, PRESMIN/PRESMAX; absent bounds are `None`).
+    pub fn validity_ranges(&self) -> &ValidityRanges {
+        &self.ranges
+    }
+
+    /// Check an operating point against the file's validity ranges: one entry per input
+    /// outside its range, and one per NaN / infinite input (whether or not the file has a
+    /// range for it). Empty = inside every range the file gives. The pressure is checked
+    /// only for MF 6.x (`None` = the model's operating pressure, when it has one).
+    pub fn check_operating_point(&self, op: &OperatingPoint) -> Vec<RangeViolation> {
+        let mut out = Vec::new();
+        let r = &self.ranges;
+        validity::check(Quantity::Fz, op.fz, &r.fz, &self.name, &mut out);
+        validity::check(Quantity::Kappa, op.kappa, &r.kappa, &self.name, &mut out);
+        validity::check(Quantity::Alpha, op.alpha, &r.alpha, &self.name, &mut out);
+        validity::check(Quantity::Gamma, op.gamma, &r.gamma, &self.name, &mut out);
+        let p = op.pressure.unwrap_or(self.pressure);
+        if op.pressure.is_some() || (self.version.is_mf6() && p > 0.0) {
+            validity::check(Quantity::Pressure, p, &r.pressure, &self.name, &mut out);
+        }
+        out
+    }
+
     /// The same tyre at another inflation pressure [Pa] (MF 6.1 pressure dependence).
     pub fn with_pressure(mut self, pressure: f64) -> TyreModel {
         self.pressure = pressure;
@@ -1030,7 +1058,8 @@ impl TyreModel {
     }
 
     /// Static deflection ρ [m] under load fz [N] (standstill, zero camber): the inverse of
-    /// [`vertical_spring_force`](Self::vertical_spring_force). 0 for fz ≤ 0.
+    /// [`vertical_spring_force`](Self::vertical_spring_force). 0 for fz ≤ 0; at most R0
+    /// (loaded radius 0) for a load the tyre cannot carry.
     pub fn static_deflection(&self, fz: f64) -> f64 {
         self.static_deflection_cambered(fz, 0.0)
     }
@@ -1042,15 +1071,16 @@ impl TyreModel {
         }
         let r0 = self.c.UNLOADED_RADIUS;
         let f = |r: f64| self.vertical_spring_force(r, gamma, 0.0) - fz;
-        let mut hi = fz / self.cz_nominal.max(1.0);
+        // The loaded radius cannot be negative: search ρ in (0, R0].
+        let mut hi = (fz / self.cz_nominal.max(1.0)).min(r0);
         let mut n = 0;
-        while f(hi) < 0.0 && n < 60 {
-            hi *= 1.5;
+        while f(hi) < 0.0 && hi < r0 && n < 60 {
+            hi = (hi * 1.5).min(r0);
             n += 1;
-            if hi > r0 {
-                hi = r0;
-                break;
-            }
+        }
+        if !(f(hi) >= 0.0) {
+            // Even flat on the rim the tyre does not carry fz (far beyond FZMAX): R0.
+            return hi;
         }
         let mut lo = 0.0;
         // Safeguarded Newton.
