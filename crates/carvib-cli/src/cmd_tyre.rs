@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use carvib_tyre::{TyreModel, Warning, WarningKind};
+use carvib_tyre::{OperatingPoint, Quantity, RangeViolation, TyreModel, Warning, WarningKind};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -42,17 +42,74 @@ pub struct TyreArgs {
     /// Write Fx(κ), Fy(α), Mz(α) families for several loads as SVG and PNG into DIR.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
+    /// Inputs outside the validity ranges of the file (FZMIN/FZMAX, KPUMIN/KPUMAX,
+    /// ALPMIN/ALPMAX, CAMMIN/CAMMAX, PRESMIN/PRESMAX) are errors, not warnings.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+/// The command-line flag of a quantity.
+fn flag(q: Quantity) -> &'static str {
+    match q {
+        Quantity::Fz => "--fz",
+        Quantity::Kappa => "--kappa",
+        Quantity::Alpha => "--alpha",
+        Quantity::Gamma => "--gamma",
+        Quantity::Pressure => "--pressure",
+    }
+}
+
+/// A range violation phrased for the command line: which flag (or file default) it is.
+fn describe(v: &RangeViolation, a: &TyreArgs) -> String {
+    let q = v.quantity;
+    let given = match q {
+        Quantity::Fz => a.fz.is_some(),
+        Quantity::Pressure => a.pressure.is_some(),
+        _ => true,
+    };
+    let source = match (given, q) {
+        (false, Quantity::Fz) => format!("Fz = {} (FNOMIN of the file)", q.with_unit(v.value)),
+        (false, _) => format!("pressure {} (INFLPRES of the file)", q.with_unit(v.value)),
+        (true, Quantity::Alpha | Quantity::Gamma) if a.degrees => format!(
+            "{} {} deg ({})",
+            flag(q),
+            (v.value.to_degrees() * 1e6).round() / 1e6,
+            q.with_unit(v.value)
+        ),
+        (true, _) => format!("{} {}", flag(q), q.with_unit(v.value)),
+    };
+    format!(
+        "{source} is {}: outside the range of the file's data",
+        v.reason()
+    )
 }
 
 pub fn run(a: TyreArgs) -> Result<()> {
+    // NaN and infinite inputs are errors whatever the file says.
+    for (name, v) in [
+        ("--fz", a.fz),
+        ("--kappa", Some(a.kappa)),
+        ("--alpha", Some(a.alpha)),
+        ("--gamma", Some(a.gamma)),
+        ("--vx", a.vx),
+        ("--pressure", a.pressure),
+    ] {
+        if let Some(v) = v {
+            anyhow::ensure!(v.is_finite(), "{name} must be a finite number, got {v}");
+        }
+    }
+    if let Some(fz) = a.fz {
+        anyhow::ensure!(fz >= 0.0, "--fz must be >= 0 N, got {fz}");
+    }
+    if let Some(p) = a.pressure {
+        anyhow::ensure!(p > 0.0, "--pressure must be > 0 Pa, got {p}");
+    }
     let (mut tyre, warnings) = TyreModel::from_tir_file(&a.file)
         .with_context(|| format!("reading tyre property file {}", a.file.display()))?;
     if let Some(p) = a.pressure {
-        anyhow::ensure!(p > 0.0, "--pressure must be > 0 Pa, got {p}");
         tyre = tyre.with_pressure(p);
     }
     let fz = a.fz.unwrap_or(tyre.nominal_load());
-    anyhow::ensure!(fz >= 0.0 && fz.is_finite(), "--fz must be >= 0 N, got {fz}");
     let deg = if a.degrees {
         std::f64::consts::PI / 180.0
     } else {
@@ -61,6 +118,24 @@ pub fn run(a: TyreArgs) -> Result<()> {
     let alpha = a.alpha * deg;
     let gamma = a.gamma * deg;
     let vx = a.vx.unwrap_or(tyre.coeffs().LONGVL);
+    // The file's own validity ranges: warnings, or errors with --strict.
+    let violations = tyre.check_operating_point(&OperatingPoint {
+        fz,
+        kappa: a.kappa,
+        alpha,
+        gamma,
+        pressure: a.pressure,
+    });
+    let range_msgs: Vec<String> = violations.iter().map(|v| describe(v, &a)).collect();
+    if a.strict && !range_msgs.is_empty() {
+        anyhow::bail!(
+            "{} input{} outside the validity ranges of {} (--strict):\n  {}",
+            range_msgs.len(),
+            if range_msgs.len() > 1 { "s" } else { "" },
+            a.file.display(),
+            range_msgs.join("\n  ")
+        );
+    }
     let out = tyre.steady(fz, a.kappa, alpha, gamma, vx);
     let rho = tyre.static_deflection(fz);
     let lin = tyre.standstill_stiffness(fz.max(1.0));
@@ -91,6 +166,12 @@ pub fn run(a: TyreArgs) -> Result<()> {
             "structural_source": [long_src, lat_src],
             "defaulted_keys": tyre.defaulted_keys(),
             "warnings": warnings,
+            "validity_ranges": tyre.validity_ranges(),
+            "range_violations": violations
+                .iter()
+                .zip(&range_msgs)
+                .map(|(v, m)| serde_json::json!({"violation": v, "message": m}))
+                .collect::<Vec<_>>(),
             "input": {"fz": fz, "kappa": a.kappa, "alpha": alpha, "gamma": gamma, "vx": vx},
             "output": out,
             "plots": plots.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
@@ -100,7 +181,15 @@ pub fn run(a: TyreArgs) -> Result<()> {
     }
 
     println!("tyre           {}", a.file.display());
-    println!("equations      {:?}", tyre.version());
+    println!(
+        "equations      {}{}",
+        tyre.version().label(),
+        if tyre.version() == carvib_tyre::MfVersion::Mf62 {
+            " (evaluated with the MF 6.1 equations)"
+        } else {
+            ""
+        }
+    );
     println!(
         "radius         R0 {:.4} m, rim {:.4} m, width {:.3} m",
         tyre.unloaded_radius(),
@@ -150,6 +239,9 @@ pub fn run(a: TyreArgs) -> Result<()> {
         "               Fx {:.1} N  Fy {:.1} N  Mz {:.2} Nm  Mx {:.2} Nm  My {:.2} Nm",
         out.fx, out.fy, out.mz, out.mx, out.my
     );
+    for m in &range_msgs {
+        println!("warning        {m}");
+    }
     let defaulted = tyre.defaulted_keys();
     if defaulted.is_empty() {
         println!("defaulted keys none");
@@ -176,6 +268,8 @@ pub fn run(a: TyreArgs) -> Result<()> {
 /// `fx_kappa`, `fy_alpha`, `mz_alpha` .svg and .png in `dir`. Returns the files written.
 pub fn write_plots(tyre: &TyreModel, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    // Text is drawn with plotters directly: the bundled font must be registered first.
+    carvib_plot::register_fonts();
     let f0 = tyre.nominal_load();
     let loads = [0.5 * f0, f0, 1.5 * f0, 2.0 * f0];
     let n = 201;
@@ -263,7 +357,7 @@ fn draw<DB: DrawingBackend>(
     }
     let pad = 0.05 * (y1 - y0).max(1e-9);
     let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 22))
+        .caption(title, (carvib_plot::FONT_FAMILY, 22))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
