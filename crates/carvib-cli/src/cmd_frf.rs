@@ -1,12 +1,12 @@
 //! `carvib frf`: FRFs of a recording (from its `carvib.analysis` metadata), or with
 //! `--linear` the FRFs of the linearised model of a scenario; `--compare` overlays a
 //! time-domain `frf.json` on the linear FRF.
-use crate::analysis::{self, Overrides};
 use anyhow::{anyhow, bail, Context, Result};
-use carvib_mech::frf::{frequency_grid, linear_frf, modal_contributions, FrfInput};
+use carvib_mech::frf::{frequency_grid, linear_frf, modal_contributions};
 use carvib_mech::linear::FrictionMode;
 use carvib_mech::Mechanism;
-use carvib_model::Rig;
+use carvib_rig::{Method, Overrides, RigOptions};
+use carvib_signal::{PeakKind, ResonanceTable};
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -26,11 +26,11 @@ pub struct FrfArgs {
     #[arg(long)]
     pub resolution: Option<f64>,
     /// hann | hamming | rectangular (overrides the recording's).
-    #[arg(long)]
-    pub window: Option<String>,
+    #[arg(long, value_parser = parse_window)]
+    pub window: Option<carvib_model::Window>,
     /// H1 | H2 | Hv (overrides the recording's).
-    #[arg(long)]
-    pub estimator: Option<String>,
+    #[arg(long, value_parser = parse_estimator)]
+    pub estimator: Option<carvib_model::Estimator>,
     /// Linear: friction DOFs sliding (free).
     #[arg(long, conflicts_with = "stuck")]
     pub sliding: bool,
@@ -47,6 +47,19 @@ pub struct FrfArgs {
     #[arg(long)]
     pub overwrite: bool,
 }
+
+fn parse_window(s: &str) -> Result<carvib_model::Window, String> {
+    serde_json::from_value(serde_json::Value::String(s.into()))
+        .map_err(|_| format!("expected hann, hamming or rectangular, found `{s}`"))
+}
+
+fn parse_estimator(s: &str) -> Result<carvib_model::Estimator, String> {
+    serde_json::from_value(serde_json::Value::String(s.into()))
+        .map_err(|_| format!("expected H1, H2 or Hv, found `{s}`"))
+}
+
+/// Upper bound on the lines of a linear FRF (a finer grid is a typing mistake).
+const MAX_LINES: usize = 1_000_000;
 
 fn stem(p: &Path) -> String {
     p.file_stem()
@@ -67,13 +80,21 @@ pub fn run(a: FrfArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| a.input.with_file_name(format!("{}_frf", stem(&a.input))));
+    if let Some(r) = a.resolution {
+        if !(r.is_finite() && r > 0.0) {
+            bail!("--resolution: expected a resolution > 0 Hz, found {r}");
+        }
+    }
     let ov = Overrides {
         resolution_hz: a.resolution,
-        window: a.window.clone(),
-        estimator: a.estimator.clone(),
+        window: a.window,
+        estimator: a.estimator,
     };
     let t = std::time::Instant::now();
-    let r = analysis::analyse_recording_with(&rec, &out, a.overwrite, &ov)?;
+    let r = carvib_rig::analyse_recording(&rec, &out, a.overwrite, &ov)?;
+    for w in &r.warnings {
+        eprintln!("warning: {w}");
+    }
     println!(
         "{}: {} channels, {} lines ({}), {:.2} s",
         a.input.display(),
@@ -86,7 +107,7 @@ pub fn run(a: FrfArgs) -> Result<()> {
         r.frf.estimator,
         t.elapsed().as_secs_f64()
     );
-    print!("{}", analysis::summary(&r.resonances));
+    print!("{}", summary(&r.resonances));
     println!("wrote {} files to {}", r.files.len(), out.display());
     Ok(())
 }
@@ -100,26 +121,30 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
     } else if a.stuck {
         FrictionMode::Stuck
     } else {
-        sc.analysis
-            .friction
-            .parse()
-            .map_err(|e: String| anyhow!("analysis.friction: {e}"))?
+        sc.analysis.friction
     };
-    let input = FrfInput::from_rig(&sc.rig).ok_or_else(|| {
-        anyhow!(
-            "{}: no [shaker] or [hydropuls] rig: the linear FRF needs an input",
-            a.input.display()
-        )
-    })?;
-    let grid = match &sc.rig {
-        Rig::Hydropuls(h) => {
-            frequency_grid(h.start_hz, h.stop_hz, a.resolution.unwrap_or(h.step_hz))
-        }
-        _ => frequency_grid(
+    let rig = carvib_rig::build_rig(
+        &sc,
+        &RigOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )?;
+    let input = rig.linear_input()?;
+    let grid = match rig.method(&sc) {
+        Method::SteppedSine { steps } => match a.resolution {
+            None => steps.iter().map(|s| s.frequency_hz).collect(),
+            Some(r) => lines(
+                steps[0].frequency_hz,
+                steps[steps.len() - 1].frequency_hz,
+                r,
+            )?,
+        },
+        Method::Broadband { resolution_hz, .. } => lines(
             sc.analysis.band[0],
             sc.analysis.band[1],
-            a.resolution.unwrap_or(sc.analysis.resolution_hz),
-        ),
+            a.resolution.unwrap_or(resolution_hz),
+        )?,
     };
     let out = a
         .out
@@ -131,7 +156,7 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
         "modal_contributions.png",
     ]
     .map(|n| out.join(n));
-    analysis::check_writable(&extra, a.overwrite)?;
+    carvib_rig::check_writable(&extra, a.overwrite)?;
     let t = std::time::Instant::now();
     let lin = mech.linearize(friction);
     let set = linear_frf(&mech, &lin, &input, &grid);
@@ -141,8 +166,8 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
         FrictionMode::Sliding => "sliding",
     };
     let title = format!("{} — linear FRF ({fname} friction)", sc.name);
-    let files = analysis::write_frf_outputs(&set, &out, &title, a.overwrite)?;
-    let table = analysis::resonance_table(&set);
+    let files = carvib_rig::write_frf_outputs(&set, &out, &title, a.overwrite)?;
+    let table = carvib_rig::resonance_table(&set);
     println!(
         "{}: linear FRF, {} DOF ({fname}), {} channels × {} lines in {:.1} ms",
         a.input.display(),
@@ -151,7 +176,7 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
         grid.len(),
         1e3 * t_frf
     );
-    print!("{}", analysis::summary(&table));
+    print!("{}", summary(&table));
     // Modal contributions at one output.
     let rows = mech.sensor_rows(&lin);
     let oi = match &a.output {
@@ -235,7 +260,7 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
     if let Some(c) = &a.compare {
         let time =
             carvib_signal::read_frf_json(c).with_context(|| format!("reading {}", c.display()))?;
-        let (paths, rows) = analysis::compare(&time, &set, &out, a.overwrite)?;
+        let (paths, rows) = carvib_rig::compare_with_linear(&time, &set, &out, a.overwrite)?;
         n_files += paths.len();
         println!("compared with {}: {} peaks", c.display(), rows.len());
         for r in &rows {
@@ -254,4 +279,53 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
     }
     println!("wrote {n_files} files to {}", out.display());
     Ok(())
+}
+
+/// The frequency lines lo..=hi at `resolution`, bounded.
+fn lines(lo: f64, hi: f64, resolution: f64) -> Result<Vec<f64>> {
+    if !(resolution.is_finite() && resolution > 0.0) {
+        bail!("--resolution: expected a resolution > 0 Hz, found {resolution}");
+    }
+    let n = (hi - lo) / resolution;
+    if !(n < MAX_LINES as f64) {
+        bail!("--resolution {resolution} Hz over {lo}..{hi} Hz gives more than {MAX_LINES} lines");
+    }
+    Ok(frequency_grid(lo, hi, resolution))
+}
+
+/// Short resonance summary: the magnitude peaks, one line each.
+pub fn summary(table: &ResonanceTable) -> String {
+    let mut s = String::new();
+    for r in table
+        .peaks
+        .iter()
+        .filter(|r| r.peak.kind == PeakKind::Magnitude)
+    {
+        let z = r
+            .peak
+            .zeta_half_power
+            .map(|z| format!("ζ {:.2} %", 100.0 * z))
+            .unwrap_or_default();
+        writeln!(
+            s,
+            "  {:<24} {:>8.3} Hz  |H| {:.4e}  {}",
+            r.channel, r.peak.frequency_hz, r.peak.magnitude, z
+        )
+        .unwrap();
+    }
+    if !table.modes.is_empty() {
+        let fs: Vec<String> = table
+            .modes
+            .iter()
+            .map(|m| {
+                format!(
+                    "{:.2} Hz ({:.2} %)",
+                    m.frequency_hz,
+                    100.0 * m.damping_ratio
+                )
+            })
+            .collect();
+        writeln!(s, "  fitted modes: {}", fs.join(", ")).unwrap();
+    }
+    s
 }

@@ -27,7 +27,6 @@ enum Command {
     Export(cmd_export::ExportCmd),
 }
 
-mod analysis;
 mod cmd_export;
 mod cmd_frf;
 mod cmd_modes;
@@ -41,8 +40,12 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
+    // Ctrl-C: the run stops at its next check, leaves only `recording.mcap.partial`
+    // (never a file that looks finished) and says so; a second Ctrl-C kills at once.
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    install_interrupt(cancel.clone());
     let result = match cli.command {
-        Command::Run(a) => run::run(a),
+        Command::Run(a) => run::run(a, cancel),
         Command::Modes(a) => cmd_modes::run(a),
         Command::Frf(a) => cmd_frf::run(a),
         Command::Tyre(a) => cmd_tyre::run(a),
@@ -51,5 +54,28 @@ fn main() {
     if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(1);
+    }
+}
+
+static INTERRUPTED: std::sync::OnceLock<std::sync::Arc<std::sync::atomic::AtomicBool>> =
+    std::sync::OnceLock::new();
+
+extern "C" fn on_interrupt(_: libc::c_int) {
+    if let Some(f) = INTERRUPTED.get() {
+        if f.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            // Second Ctrl-C: stop now.
+            unsafe { libc::_exit(130) };
+        }
+    }
+}
+
+fn install_interrupt(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
+    let _ = INTERRUPTED.set(flag);
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(
+            libc::SIGINT,
+            on_interrupt as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        );
     }
 }

@@ -400,8 +400,10 @@ fn two_core_shaker_run_is_reproducible_and_records_two_blocks() {
         .unwrap_or(1)
         > 1
     {
-        let blocks = &ra.metadata["carvib.analysis"]["blocks"];
-        let v: Vec<[f64; 2]> = serde_json::from_str(blocks).unwrap();
+        let settings: serde_json::Value =
+            serde_json::from_str(&ra.metadata["carvib.analysis"]["settings"]).unwrap();
+        let v: Vec<[f64; 2]> =
+            serde_json::from_value(settings["method"]["records"].clone()).unwrap();
         assert_eq!(v.len(), 2, "two independent records");
         let frf: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(a.join("frf.json")).unwrap()).unwrap();

@@ -26,7 +26,7 @@
 
 use crate::linear::Linearization;
 use crate::Mechanism;
-use carvib_model::{Rig, Vector3};
+use carvib_model::Vector3;
 use carvib_signal::{FrfChannel, FrfSet};
 use nalgebra::{Complex, DMatrix, DVector};
 
@@ -46,20 +46,6 @@ pub enum FrfInput {
 }
 
 impl FrfInput {
-    /// The input of a scenario's rig (None for `Rig::None`).
-    pub fn from_rig(rig: &Rig) -> Option<FrfInput> {
-        match rig {
-            Rig::None => None,
-            Rig::Shaker(s) => Some(FrfInput::Force {
-                body: s.body,
-                point: s.point,
-                axis: s.axis.into_inner(),
-            }),
-            Rig::Hydropuls(h) => Some(FrfInput::Road {
-                tyres: vec![(h.left, 1.0), (h.right, -1.0)],
-            }),
-        }
-    }
     /// Unit of the FRF written for this input.
     pub fn unit(&self) -> &'static str {
         match self {

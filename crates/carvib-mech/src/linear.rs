@@ -12,25 +12,8 @@ use serde::Serialize;
 
 type C64 = Complex<f64>;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FrictionMode {
-    /// Friction DOFs locked (the breakaway force is never reached).
-    Stuck,
-    /// Friction DOFs free (friction force neglected: fully sliding).
-    Sliding,
-}
-
-impl std::str::FromStr for FrictionMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "stuck" => Ok(FrictionMode::Stuck),
-            "sliding" => Ok(FrictionMode::Sliding),
-            _ => Err(format!("expected \"stuck\" or \"sliding\", found \"{s}\"")),
-        }
-    }
-}
+/// Friction state of the linearisation (defined with the scenario settings).
+pub use carvib_model::FrictionMode;
 
 /// M q̈ + C q̇ + K q = B u on the kept DOFs.
 #[derive(Debug, Clone)]

@@ -9,7 +9,10 @@
 //! between the front contact points. All coordinates are in the design position, which
 //! is the static equilibrium under gravity.
 
+mod rig_section;
 mod scene;
+
+pub use rig_section::{axles, MAX_DURATION_S};
 
 pub use nalgebra::{Unit, Vector3};
 pub use scene::{load_model, load_scenario};
@@ -234,35 +237,110 @@ pub struct Shaker {
     pub band: [f64; 2],
 }
 
-/// Hydraulic posts under the tyres of one axle.
+/// Displacement posts under the tyres (four-post road rig; the hydropuls test is its
+/// stepped-sine case with two posts moving out of phase).
 #[derive(Debug, Clone)]
-pub struct Hydropuls {
-    /// Tyre indices of the excited axle: left (+a sin) and right (−a sin).
-    pub left: usize,
-    pub right: usize,
-    /// Post displacement amplitude [m].
-    pub amplitude: f64,
-    pub start_hz: f64,
-    pub stop_hz: f64,
-    pub step_hz: f64,
-    /// Settling time before measuring, at least this many seconds and cycles.
-    pub settle_s: f64,
-    pub settle_cycles: f64,
-    /// Whole cycles measured per step (at least `measure_s` long).
-    pub measure_cycles: f64,
-    pub measure_s: f64,
+pub struct FourPost {
+    pub drive: PostDrive,
 }
+
+/// What moves the posts.
+#[derive(Debug, Clone)]
+pub enum PostDrive {
+    /// Phase-continuous stepped sine: post `tyre` moves `amplitude·sin(φ(t) + phase)`;
+    /// tyres without a post stand on fixed ground.
+    SteppedSine {
+        amplitude: f64,
+        posts: Vec<SinePost>,
+        schedule: SteppedSineSchedule,
+    },
+    /// An ISO 8608 random road driven over at `speed`: left and right tracks, the rear
+    /// posts see the front ones' profile delayed by wheelbase/speed.
+    Road(RoadDrive),
+    /// Measured post displacements: times and one column per tyre (missing tyres fixed).
+    Table(PostTable),
+}
+
+/// One post of a stepped sine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SinePost {
+    pub tyre: usize,
+    /// Phase of this post [deg] (hydropuls: left 0, right 180).
+    pub phase_deg: f64,
+}
+
+/// Track coupling of a random road.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Tracks {
+    /// Left and right profiles statistically independent.
+    Independent,
+    /// Left and right coherent at long wavelengths (isotropic-surface coherence model).
+    Coherent,
+    /// Both tracks identical (pure heave/pitch input).
+    Identical,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadDrive {
+    /// ISO 8608 class, 'A' ..= 'H'.
+    pub class: char,
+    /// Vehicle speed [m/s].
+    pub speed_mps: f64,
+    pub tracks: Tracks,
+    /// Spatial band of the generated profile [cycles/m].
+    pub band_cycles_per_m: [f64; 2],
+    /// Duration of the run [s] (settling included).
+    pub duration_s: f64,
+    /// Track width for the coherence model [m] (from the tyre positions).
+    pub track_width_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PostTable {
+    pub file: PathBuf,
+    /// Sample times [s], strictly increasing, starting at 0.
+    pub times: Vec<f64>,
+    /// Per column: the tyre and its displacements [m].
+    pub columns: Vec<(usize, Vec<f64>)>,
+}
+
+/// The stepped-sine schedule of carvib-signal (one schedule for every rig).
+pub use carvib_signal::SteppedSineSchedule;
 
 #[derive(Debug, Clone)]
 pub enum Rig {
     /// No excitation (a model file on its own).
     None,
     Shaker(Shaker),
-    Hydropuls(Hydropuls),
+    FourPost(FourPost),
 }
 
+/// Friction state of the linearised model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionMode {
+    /// Friction DOFs locked (the breakaway force is never reached).
+    Stuck,
+    /// Friction DOFs free (friction force neglected: fully sliding).
+    Sliding,
+}
+
+impl std::str::FromStr for FrictionMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "stuck" => Ok(FrictionMode::Stuck),
+            "sliding" => Ok(FrictionMode::Sliding),
+            _ => Err(format!("expected \"stuck\" or \"sliding\", found \"{s}\"")),
+        }
+    }
+}
+
+pub use carvib_signal::{Estimator, Window};
+
 /// FRF settings of a scenario.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Analysis {
     /// Frequency resolution [Hz].
     pub resolution_hz: f64,
@@ -270,14 +348,12 @@ pub struct Analysis {
     pub averages: usize,
     /// Segment overlap, 0..1.
     pub overlap: f64,
-    /// "hann", "hamming" or "rectangular".
-    pub window: String,
-    /// "H1", "H2" or "Hv".
-    pub estimator: String,
+    pub window: Window,
+    pub estimator: Estimator,
     /// Band of the FRF and resonance table [Hz].
     pub band: [f64; 2],
-    /// Friction DOFs treated as "stuck" or "sliding" in the linear reference.
-    pub friction: String,
+    /// Friction DOFs treated as stuck or sliding in the linear reference.
+    pub friction: FrictionMode,
 }
 
 /// A model driven by a rig.

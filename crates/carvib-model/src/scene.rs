@@ -3,6 +3,7 @@
 //! Syntax and type errors come from `toml` with line and column; semantic errors name
 //! the dotted key (and the line of its table header when it can be found).
 
+use crate::rig_section::{build_rig, RawFourPost, RawHydropuls, RawShaker};
 use crate::*;
 use indexmap::IndexMap;
 use serde::Deserialize;
@@ -33,6 +34,7 @@ struct RawFile {
     scenario: Option<RawScenario>,
     shaker: Option<RawShaker>,
     hydropuls: Option<RawHydropuls>,
+    four_post: Option<RawFourPost>,
     analysis: Option<RawAnalysis>,
 }
 
@@ -61,7 +63,7 @@ struct RawShape {
 
 #[derive(Deserialize, Clone)]
 #[serde(untagged)]
-enum RawAxis {
+pub(crate) enum RawAxis {
     Name(String),
     Vector([f64; 3]),
 }
@@ -167,47 +169,6 @@ struct RawScenario {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawShaker {
-    body: String,
-    at: [f64; 3],
-    axis: RawAxis,
-    rms: f64,
-    band: [f64; 2],
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawHydropuls {
-    left: String,
-    right: String,
-    amplitude: f64,
-    start: f64,
-    stop: f64,
-    step: f64,
-    #[serde(default = "d_settle_time")]
-    settle_time: f64,
-    #[serde(default = "d_settle_cycles")]
-    settle_cycles: f64,
-    #[serde(default = "d_measure_cycles")]
-    measure_cycles: f64,
-    #[serde(default = "d_measure_time")]
-    measure_time: f64,
-}
-fn d_settle_time() -> f64 {
-    1.0
-}
-fn d_settle_cycles() -> f64 {
-    10.0
-}
-fn d_measure_cycles() -> f64 {
-    10.0
-}
-fn d_measure_time() -> f64 {
-    0.5
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
 struct RawAnalysis {
     resolution: Option<f64>,
     averages: Option<usize>,
@@ -287,6 +248,7 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, ModelError> {
         raw.scenario = model_raw.scenario.take();
         raw.shaker = model_raw.shaker.take();
         raw.hydropuls = model_raw.hydropuls.take();
+        raw.four_post = model_raw.four_post.take();
         raw.analysis = model_raw.analysis.take();
     }
     // Sensors may come from the scenario file: their errors must name that file.
@@ -295,13 +257,13 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, ModelError> {
 }
 
 #[derive(Clone)]
-struct Ctx {
-    file: PathBuf,
+pub(crate) struct Ctx {
+    pub(crate) file: PathBuf,
     text: String,
 }
 
 impl Ctx {
-    fn err(&self, key: &str, message: &str) -> ModelError {
+    pub(crate) fn err(&self, key: &str, message: &str) -> ModelError {
         ModelError {
             file: self.file.clone(),
             key: key.to_string(),
@@ -349,7 +311,7 @@ impl Ctx {
     }
 }
 
-fn resolve(base: &Path, rel: &str) -> PathBuf {
+pub(crate) fn resolve(base: &Path, rel: &str) -> PathBuf {
     let p = Path::new(rel);
     if p.is_absolute() {
         p.to_path_buf()
@@ -374,11 +336,11 @@ fn read_raw(path: &Path) -> Result<(RawFile, String), ModelError> {
     Ok((raw, text))
 }
 
-fn vec3(v: [f64; 3]) -> Vector3<f64> {
+pub(crate) fn vec3(v: [f64; 3]) -> Vector3<f64> {
     Vector3::new(v[0], v[1], v[2])
 }
 
-fn finite(ctx: &Ctx, key: &str, v: &[f64]) -> Result<(), ModelError> {
+pub(crate) fn finite(ctx: &Ctx, key: &str, v: &[f64]) -> Result<(), ModelError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
@@ -386,7 +348,7 @@ fn finite(ctx: &Ctx, key: &str, v: &[f64]) -> Result<(), ModelError> {
     }
 }
 
-fn axis(ctx: &Ctx, key: &str, a: &RawAxis) -> Result<Unit<Vector3<f64>>, ModelError> {
+pub(crate) fn axis(ctx: &Ctx, key: &str, a: &RawAxis) -> Result<Unit<Vector3<f64>>, ModelError> {
     let v = match a {
         RawAxis::Name(n) => match n.as_str() {
             "x" | "+x" => Vector3::x(),
@@ -409,7 +371,7 @@ fn axis(ctx: &Ctx, key: &str, a: &RawAxis) -> Result<Unit<Vector3<f64>>, ModelEr
     Ok(Unit::new_normalize(v))
 }
 
-fn nonneg(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, ModelError> {
+pub(crate) fn nonneg(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, ModelError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
@@ -417,7 +379,7 @@ fn nonneg(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, ModelError> {
     }
 }
 
-fn positive(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, ModelError> {
+pub(crate) fn positive(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, ModelError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
@@ -935,123 +897,69 @@ fn build_model(
 
 fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, ModelError> {
     let nyquist = model.simulation.sample_rate / 2.0;
-    let tyre_idx = |key: &str, name: &str| -> Result<usize, ModelError> {
-        model
-            .tyres
-            .iter()
-            .position(|t| t.name == name)
-            .ok_or_else(|| {
-                let names: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
-                ctx.err(
-                    key,
-                    &format!("unknown tyre `{name}`; the tyres are: {}", names.join(", ")),
-                )
-            })
+    let settle_s = nonneg(
+        ctx,
+        "scenario.settle",
+        raw.scenario.as_ref().and_then(|s| s.settle).unwrap_or(2.0),
+        "settling time [s]",
+    )?;
+    let duration_s = match raw.scenario.as_ref().and_then(|s| s.duration) {
+        Some(d) => Some(positive(ctx, "scenario.duration", d, "duration [s]")?),
+        None => None,
     };
-    let rig = match (&raw.shaker, &raw.hydropuls) {
-        (Some(_), Some(_)) => {
-            return Err(ctx.err(
-                "shaker",
-                "a scenario has one rig: [shaker] or [hydropuls], not both",
-            ))
-        }
-        (None, None) => Rig::None,
-        (Some(s), None) => {
-            let body = model
-                .body_index(&s.body)
-                .ok_or_else(|| ctx.err("shaker.body", &format!("unknown body `{}`", s.body)))?;
-            finite(ctx, "shaker.at", &s.at)?;
-            let point = vec3(s.at);
-            if (point - model.bodies[body].cog).norm() > MAX_REACH_M {
-                return Err(ctx.err(
-                    "shaker.at",
-                    "shaker point is not plausible for that body (more than 3 m from its CoG)",
-                ));
-            }
-            let axis = axis(ctx, "shaker.axis", &s.axis)?;
-            let rms = positive(ctx, "shaker.rms", s.rms, "force RMS [N]")?;
-            let band = s.band;
-            if !(band[0] >= 0.0 && band[1] > band[0]) {
-                return Err(ctx.err(
-                    "shaker.band",
-                    "expected [low, high] with 0 <= low < high [Hz]",
-                ));
-            }
-            if band[1] > nyquist {
-                return Err(ctx.err("shaker.band", &format!("upper band edge {} Hz is above the Nyquist frequency {} Hz of the sample rate", band[1], nyquist)));
-            }
-            Rig::Shaker(Shaker {
-                body,
-                point,
-                axis,
-                rms,
-                band,
-            })
-        }
-        (None, Some(h)) => {
-            let left = tyre_idx("hydropuls.left", &h.left)?;
-            let right = tyre_idx("hydropuls.right", &h.right)?;
-            if left == right {
-                return Err(ctx.err(
-                    "hydropuls.right",
-                    "left and right posts are under the same tyre",
-                ));
-            }
-            positive(
-                ctx,
-                "hydropuls.amplitude",
-                h.amplitude,
-                "post amplitude [m]",
-            )?;
-            if h.amplitude > 0.05 {
-                return Err(ctx.err(
-                    "hydropuls.amplitude",
-                    "more than 50 mm: expected metres (1 mm = 0.001)",
-                ));
-            }
-            positive(ctx, "hydropuls.start", h.start, "start frequency [Hz]")?;
-            positive(ctx, "hydropuls.step", h.step, "frequency step [Hz]")?;
-            if h.stop < h.start {
-                return Err(ctx.err("hydropuls.stop", "stop frequency below start"));
-            }
-            if h.stop > nyquist {
-                return Err(ctx.err(
-                    "hydropuls.stop",
-                    &format!(
-                        "{} Hz is above the Nyquist frequency {} Hz",
-                        h.stop, nyquist
-                    ),
-                ));
-            }
-            Rig::Hydropuls(Hydropuls {
-                left,
-                right,
-                amplitude: h.amplitude,
-                start_hz: h.start,
-                stop_hz: h.stop,
-                step_hz: h.step,
-                settle_s: nonneg(ctx, "hydropuls.settle_time", h.settle_time, "time [s]")?,
-                settle_cycles: nonneg(ctx, "hydropuls.settle_cycles", h.settle_cycles, "cycles")?,
-                measure_cycles: positive(
-                    ctx,
-                    "hydropuls.measure_cycles",
-                    h.measure_cycles,
-                    "cycles",
-                )?,
-                measure_s: nonneg(ctx, "hydropuls.measure_time", h.measure_time, "time [s]")?,
-            })
-        }
-    };
+    let rig = build_rig(
+        raw.shaker.as_ref(),
+        raw.hydropuls.as_ref(),
+        raw.four_post.as_ref(),
+        &model,
+        ctx,
+        duration_s,
+    )?;
     let a = raw.analysis.as_ref();
     let band_default = match &rig {
         Rig::Shaker(s) => s.band,
-        Rig::Hydropuls(h) => [h.start_hz, h.stop_hz],
-        Rig::None => [0.0, nyquist.min(100.0)],
+        Rig::FourPost(FourPost {
+            drive: PostDrive::SteppedSine { schedule, .. },
+        }) => [schedule.start_hz, schedule.stop_hz.min(nyquist)],
+        _ => [0.5, nyquist.min(100.0)],
     };
+    // Posts moving millimetres break the strut friction loose; a shaker does not.
     let friction_default = match &rig {
-        Rig::Hydropuls(_) => "sliding",
-        _ => "stuck",
+        Rig::FourPost(_) => FrictionMode::Sliding,
+        _ => FrictionMode::Stuck,
     };
+    let window = match a.and_then(|a| a.window.as_deref()) {
+        None | Some("hann") => Window::Hann,
+        Some("hamming") => Window::Hamming,
+        Some("rectangular") => Window::Rectangular,
+        Some(w) => {
+            return Err(ctx.err(
+                "analysis.window",
+                &format!("expected \"hann\", \"hamming\" or \"rectangular\", found \"{w}\""),
+            ))
+        }
+    };
+    let estimator = match a.and_then(|a| a.estimator.as_deref()) {
+        None | Some("H1") => Estimator::H1,
+        Some("H2") => Estimator::H2,
+        Some("Hv") => Estimator::Hv,
+        Some(e) => {
+            return Err(ctx.err(
+                "analysis.estimator",
+                &format!("expected \"H1\", \"H2\" or \"Hv\", found \"{e}\""),
+            ))
+        }
+    };
+    let friction = match a.and_then(|a| a.friction.as_deref()) {
+        None => friction_default,
+        Some(f) => f
+            .parse()
+            .map_err(|e: String| ctx.err("analysis.friction", &e))?,
+    };
+    let averages = a.and_then(|a| a.averages).unwrap_or(8);
+    if averages == 0 {
+        return Err(ctx.err("analysis.averages", "expected at least 1 average"));
+    }
     let analysis = Analysis {
         resolution_hz: positive(
             ctx,
@@ -1059,18 +967,12 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
             a.and_then(|a| a.resolution).unwrap_or(0.05),
             "resolution [Hz]",
         )?,
-        averages: a.and_then(|a| a.averages).unwrap_or(8).max(1),
+        averages,
         overlap: a.and_then(|a| a.overlap).unwrap_or(0.5),
-        window: a
-            .and_then(|a| a.window.clone())
-            .unwrap_or_else(|| "hann".into()),
-        estimator: a
-            .and_then(|a| a.estimator.clone())
-            .unwrap_or_else(|| "H1".into()),
+        window,
+        estimator,
         band: a.and_then(|a| a.band).unwrap_or(band_default),
-        friction: a
-            .and_then(|a| a.friction.clone())
-            .unwrap_or_else(|| friction_default.into()),
+        friction,
     };
     if !(0.0..0.95).contains(&analysis.overlap) {
         return Err(ctx.err(
@@ -1078,26 +980,12 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
             "expected a fraction 0 <= overlap < 0.95",
         ));
     }
-    if !["hann", "hamming", "rectangular"].contains(&analysis.window.as_str()) {
+    let [lo, hi] = analysis.band;
+    if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
         return Err(ctx.err(
-            "analysis.window",
-            &format!(
-                "expected \"hann\", \"hamming\" or \"rectangular\", found \"{}\"",
-                analysis.window
-            ),
+            "analysis.band",
+            &format!("expected [low, high] with 0 <= low < high [Hz], found [{lo}, {hi}]"),
         ));
-    }
-    if !["H1", "H2", "Hv"].contains(&analysis.estimator.as_str()) {
-        return Err(ctx.err(
-            "analysis.estimator",
-            &format!(
-                "expected \"H1\", \"H2\" or \"Hv\", found \"{}\"",
-                analysis.estimator
-            ),
-        ));
-    }
-    if !["stuck", "sliding"].contains(&analysis.friction.as_str()) {
-        return Err(ctx.err("analysis.friction", "expected \"stuck\" or \"sliding\""));
     }
     if analysis.band[1] > nyquist {
         return Err(ctx.err(
@@ -1109,21 +997,12 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
         ));
     }
     let sc = raw.scenario.as_ref();
-    let duration_s = match sc.and_then(|s| s.duration) {
-        Some(d) => Some(positive(ctx, "scenario.duration", d, "duration [s]")?),
-        None => None,
-    };
     Ok(Scenario {
         name: sc
             .and_then(|s| s.name.clone())
             .unwrap_or_else(|| model.name.clone()),
         seed: sc.and_then(|s| s.seed).unwrap_or(1),
-        settle_s: nonneg(
-            ctx,
-            "scenario.settle",
-            sc.and_then(|s| s.settle).unwrap_or(2.0),
-            "settling time [s]",
-        )?,
+        settle_s,
         duration_s,
         magnification: positive(
             ctx,

@@ -178,106 +178,111 @@ impl NoiseStream {
     }
 }
 
-/// A duration given in seconds or in whole cycles of the current frequency. Seconds are
-/// rounded **up** to whole cycles, so every step lasts a whole number of periods and the
-/// stepped sine stays continuous (it is 0 at each step boundary).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub enum Duration {
-    Seconds(f64),
-    Cycles(u32),
-}
-
-impl Duration {
-    fn cycles(self, f: f64) -> u32 {
-        match self {
-            Duration::Cycles(c) => c,
-            Duration::Seconds(s) => ((s * f) - 1e-9).ceil().max(0.0) as u32,
-        }
-    }
-}
-
-/// Stepped-sine schedule: frequencies start, start+step, ... ≤ stop (+1e-9·step tolerance).
-/// Each step: settle for `settle` (default 2 s, rounded up to whole cycles, minimum
-/// `min_settle_cycles` = 10), then measure for `measure` (default 1 s, rounded up to whole
-/// cycles, minimum `min_measure_cycles` = 4).
+/// A phase-continuous stepped-sine schedule (the one schedule every rig uses).
+///
+/// Frequencies `start_hz + i·step_hz` up to `stop_hz`. Each step settles for
+/// `max(settle_s, settle_cycles/f)` and then measures a whole number of cycles,
+/// `max(measure_cycles, ⌈measure_s·f⌉)`. The phase of each step continues the previous
+/// step's, so the excitation and its rate stay continuous at every step change and a new
+/// step does not kick lightly damped modes (settling then needs no whole cycles).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SteppedSineSchedule {
     pub start_hz: f64,
     pub stop_hz: f64,
     pub step_hz: f64,
-    pub settle: Duration,
-    pub measure: Duration,
-    pub min_settle_cycles: u32,
-    pub min_measure_cycles: u32,
+    /// Settling before each measurement: at least this long [s] ...
+    pub settle_s: f64,
+    /// ... and at least this many cycles.
+    pub settle_cycles: f64,
+    /// Whole cycles measured per step: at least this many ...
+    pub measure_cycles: f64,
+    /// ... and at least this long [s].
+    pub measure_s: f64,
 }
 
-/// One step of a stepped sine.
+/// One step of a [`SteppedSineSchedule`]; times in seconds from the start of the run.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SineStep {
     pub index: usize,
     pub frequency_hz: f64,
-    /// Step start (the sine restarts with phase 0 here), s.
     pub start_s: f64,
-    /// Start of the measure window (= start + settle), s.
     pub measure_start_s: f64,
-    /// End of the measure window = end of the step, s.
     pub measure_end_s: f64,
-    /// Whole cycles in the measure window.
     pub measure_cycles: u32,
+    /// Phase of the sine at `start_s` [rad] (continues the previous step's).
+    #[serde(default)]
+    pub phase_rad: f64,
+}
+
+impl SineStep {
+    /// Phase of the excitation at time `t` within this step [rad].
+    pub fn phase_at(&self, t: f64) -> f64 {
+        2.0 * PI * self.frequency_hz * (t - self.start_s) + self.phase_rad
+    }
 }
 
 impl SteppedSineSchedule {
-    /// Schedule with the defaults described on the type (settle 2 s, measure 1 s).
+    /// `start..=stop` in `step` with the defaults of a scenario's `[hydropuls]` section
+    /// (settle ≥ 1 s and ≥ 10 cycles, measure ≥ 10 cycles and ≥ 0.5 s).
     pub fn new(start_hz: f64, stop_hz: f64, step_hz: f64) -> Self {
         SteppedSineSchedule {
             start_hz,
             stop_hz,
             step_hz,
-            settle: Duration::Seconds(2.0),
-            measure: Duration::Seconds(1.0),
-            min_settle_cycles: 10,
-            min_measure_cycles: 4,
+            settle_s: 1.0,
+            settle_cycles: 10.0,
+            measure_cycles: 10.0,
+            measure_s: 0.5,
         }
     }
-    /// The frequencies of the schedule.
+
+    /// Number of steps; `None` when the settings give no valid grid.
+    pub fn len(&self) -> Option<usize> {
+        let n = (self.stop_hz - self.start_hz) / self.step_hz + 1e-9;
+        (self.step_hz > 0.0 && self.start_hz > 0.0 && n.is_finite() && n >= 0.0)
+            .then(|| n.floor() as usize + 1)
+    }
+
+    /// Step frequencies (empty for an invalid grid).
     pub fn frequencies(&self) -> Vec<f64> {
-        if !(self.step_hz > 0.0) || self.stop_hz < self.start_hz {
-            return vec![self.start_hz];
-        }
-        let n = ((self.stop_hz - self.start_hz) / self.step_hz + 1e-9).floor() as usize + 1;
-        (0..n)
+        (0..self.len().unwrap_or(0))
             .map(|i| self.start_hz + i as f64 * self.step_hz)
             .collect()
     }
-    /// All steps with their timing.
+
+    /// The steps, back to back from t = 0.
     pub fn steps(&self) -> Vec<SineStep> {
         let mut t = 0.0;
+        let mut phase = 0.0;
         self.frequencies()
             .into_iter()
             .enumerate()
             .map(|(index, f)| {
-                let sc = self.settle.cycles(f).max(self.min_settle_cycles);
-                let mc = self.measure.cycles(f).max(self.min_measure_cycles).max(1);
-                let start_s = t;
-                let measure_start_s = start_s + sc as f64 / f;
-                let measure_end_s = measure_start_s + mc as f64 / f;
-                t = measure_end_s;
-                SineStep {
+                let settle = self.settle_s.max(self.settle_cycles / f);
+                let cycles = self.measure_cycles.max((self.measure_s * f).ceil()).ceil();
+                let measure = cycles / f;
+                let step = SineStep {
                     index,
                     frequency_hz: f,
-                    start_s,
-                    measure_start_s,
-                    measure_end_s,
-                    measure_cycles: mc,
-                }
+                    start_s: t,
+                    measure_start_s: t + settle,
+                    measure_end_s: t + settle + measure,
+                    measure_cycles: cycles as u32,
+                    phase_rad: phase,
+                };
+                // (end − start, not settle + measure: the same rounding as the step's own times)
+                phase = (phase + 2.0 * PI * f * (step.measure_end_s - step.start_s)) % (2.0 * PI);
+                t += settle + measure;
+                step
             })
             .collect()
     }
-    /// Total duration, s.
+
     pub fn duration_s(&self) -> f64 {
         self.steps().last().map(|s| s.measure_end_s).unwrap_or(0.0)
     }
-    /// Index of the step active at time t (the last step after the end), from `steps`.
+
+    /// The step running at time `t` (the last one after the end; None before 0).
     pub fn step_at(steps: &[SineStep], t: f64) -> Option<&SineStep> {
         if steps.is_empty() || t < 0.0 {
             return None;
@@ -287,16 +292,16 @@ impl SteppedSineSchedule {
             .min(steps.len() - 1);
         Some(&steps[i])
     }
-    /// Value `amplitude·sin(2πf(t − step.start))` at time t (0 before the start / after the end).
+
+    /// `amplitude·sin(phase)` at time `t`; 0 after the last step.
     pub fn value_at(steps: &[SineStep], amplitude: f64, t: f64) -> f64 {
         match Self::step_at(steps, t) {
-            Some(s) if t <= s.measure_end_s => {
-                amplitude * (2.0 * PI * s.frequency_hz * (t - s.start_s)).sin()
-            }
+            Some(s) if t <= s.measure_end_s => amplitude * s.phase_at(t).sin(),
             _ => 0.0,
         }
     }
-    /// Samples at `fs` covering the whole schedule (`amplitude·sin(2πf(t − step.start))`).
+
+    /// The signal sampled at `fs` over the whole schedule.
     pub fn generate(&self, fs: f64, amplitude: f64) -> Vec<f64> {
         let steps = self.steps();
         let n = (self.duration_s() * fs).ceil() as usize;

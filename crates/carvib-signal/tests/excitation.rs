@@ -121,8 +121,8 @@ fn stepped_sine_schedule() {
     // hydropuls default: 5..30 Hz in 0.2 Hz steps = 126 steps
     let mut sch = SteppedSineSchedule::new(5.0, 30.0, 0.2);
     assert_eq!(sch.frequencies().len(), 126);
-    sch.settle = Duration::Seconds(1.0);
-    sch.measure = Duration::Cycles(10);
+    (sch.settle_s, sch.settle_cycles) = (1.0, 0.0);
+    (sch.measure_cycles, sch.measure_s) = (10.0, 0.0);
     let steps = sch.steps();
     assert_eq!(steps.len(), 126);
     assert_eq!(steps[0].start_s, 0.0);
@@ -130,11 +130,8 @@ fn stepped_sine_schedule() {
         assert!((w[1].start_s - w[0].measure_end_s).abs() < 1e-12);
     }
     for s in &steps {
-        let settle_cycles = (s.measure_start_s - s.start_s) * s.frequency_hz;
-        assert!(
-            (settle_cycles - settle_cycles.round()).abs() < 1e-6
-                && settle_cycles >= s.frequency_hz - 1e-9
-        );
+        // settling exactly the 1 s asked for (phase continuity needs no whole cycles)
+        assert!((s.measure_start_s - s.start_s - 1.0).abs() < 1e-9);
         assert!(((s.measure_end_s - s.measure_start_s) * s.frequency_hz - 10.0).abs() < 1e-9);
         assert_eq!(s.measure_cycles, 10);
     }
@@ -145,8 +142,24 @@ fn stepped_sine_schedule() {
     let st = SteppedSineSchedule::step_at(&steps, 0.5).unwrap();
     assert_eq!(st.index, 0);
     assert!(x.iter().all(|v| v.abs() <= 1e-3 + 1e-15));
-    let b = (steps[1].start_s * fs).round() as usize;
-    assert!((x[b] - x[b - 1]).abs() < 2.0 * std::f64::consts::PI * 5.2 * 1e-3 / fs * 1.01);
+    // phase-continuous: no jump at any step change (at most one sample's rise)
+    for st in &steps[1..] {
+        let b = (st.start_s * fs).round() as usize;
+        let bound = 2.0 * std::f64::consts::PI * st.frequency_hz * 1e-3 / fs * 1.01;
+        assert!(
+            (x[b] - x[b - 1]).abs() < bound,
+            "jump at {} Hz",
+            st.frequency_hz
+        );
+    }
+    // the phase carried over equals the phase reached at the end of the previous step
+    for w in steps.windows(2) {
+        let end = w[0]
+            .phase_at(w[0].measure_end_s)
+            .rem_euclid(2.0 * std::f64::consts::PI);
+        let d = (end - w[1].phase_rad).rem_euclid(2.0 * std::f64::consts::PI);
+        assert!(d.min(2.0 * std::f64::consts::PI - d) < 1e-9);
+    }
 }
 
 #[test]

@@ -35,8 +35,8 @@ fn stepped_sine_frf_matches_receptance() {
     let fs = 2000.0;
     let (fn_hz, zeta) = (10.0, 0.02);
     let mut sch = SteppedSineSchedule::new(5.0, 15.0, 0.5);
-    sch.settle = Duration::Seconds(8.0);
-    sch.measure = Duration::Cycles(20);
+    (sch.settle_s, sch.settle_cycles) = (8.0, 0.0);
+    (sch.measure_cycles, sch.measure_s) = (20.0, 0.0);
     let steps = sch.steps();
     let force = sch.generate(fs, 10.0);
     let x = simulate_sdof(&force, fs, fn_hz, zeta);
@@ -78,9 +78,8 @@ fn stepped_sine_frf_matches_receptance() {
 fn stepped_sine_flags_transients() {
     let fs = 2000.0;
     let mut sch = SteppedSineSchedule::new(8.0, 12.0, 1.0);
-    sch.settle = Duration::Cycles(2);
-    sch.min_settle_cycles = 0;
-    sch.measure = Duration::Cycles(10);
+    (sch.settle_s, sch.settle_cycles) = (0.0, 2.0);
+    (sch.measure_cycles, sch.measure_s) = (10.0, 0.0);
     let steps = sch.steps();
     let force = sch.generate(fs, 1.0);
     let x = simulate_sdof(&force, fs, 10.0, 0.005);

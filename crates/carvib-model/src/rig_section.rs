@@ -1,0 +1,561 @@
+//! The rig sections of a scenario file: `[shaker]`, `[hydropuls]` and `[four_post]`.
+//!
+//! `[hydropuls]` is the classic two-post test and is read as a four-post rig whose
+//! stepped sine moves two posts out of phase (one rig, one schedule for both).
+
+use crate::scene::{axis, finite, nonneg, positive, resolve, vec3, Ctx, RawAxis};
+use crate::*;
+use indexmap::IndexMap;
+use serde::Deserialize;
+use std::path::Path;
+
+/// Anchors farther than this from their body's CoG are rejected as implausible.
+const MAX_REACH_M: f64 = 3.0;
+/// A post stroke above this is a unit mistake (expected metres).
+const MAX_POST_STROKE_M: f64 = 0.05;
+/// Longest rig run a scenario may ask for [s] (one simulated hour).
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// Most steps in a stepped sine.
+const MAX_STEPS: usize = 10_000;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawShaker {
+    body: String,
+    at: [f64; 3],
+    axis: RawAxis,
+    rms: f64,
+    band: [f64; 2],
+}
+
+/// The stepped-sine keys of `[hydropuls]` and `[four_post.sine]` (serde cannot flatten a
+/// struct into one that denies unknown keys, so both list them and convert).
+macro_rules! schedule_of {
+    ($r:expr) => {
+        RawSchedule {
+            start: $r.start,
+            stop: $r.stop,
+            step: $r.step,
+            settle_time: $r.settle_time,
+            settle_cycles: $r.settle_cycles,
+            measure_cycles: $r.measure_cycles,
+            measure_time: $r.measure_time,
+        }
+    };
+}
+
+/// Settling and measuring of a stepped sine; defaults as documented in docs/scenarios.md.
+struct RawSchedule {
+    start: f64,
+    stop: f64,
+    step: f64,
+    settle_time: f64,
+    settle_cycles: f64,
+    measure_cycles: f64,
+    measure_time: f64,
+}
+fn d_settle_time() -> f64 {
+    1.0
+}
+fn d_settle_cycles() -> f64 {
+    10.0
+}
+fn d_measure_cycles() -> f64 {
+    10.0
+}
+fn d_measure_time() -> f64 {
+    0.5
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawHydropuls {
+    left: String,
+    right: String,
+    amplitude: f64,
+    start: f64,
+    stop: f64,
+    step: f64,
+    #[serde(default = "d_settle_time")]
+    settle_time: f64,
+    #[serde(default = "d_settle_cycles")]
+    settle_cycles: f64,
+    #[serde(default = "d_measure_cycles")]
+    measure_cycles: f64,
+    #[serde(default = "d_measure_time")]
+    measure_time: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawFourPost {
+    sine: Option<RawSine>,
+    road: Option<RawRoad>,
+    table: Option<RawTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSine {
+    amplitude: f64,
+    /// Phase per post [deg] by tyre name; tyres not listed stand on fixed ground.
+    phase: IndexMap<String, f64>,
+    start: f64,
+    stop: f64,
+    step: f64,
+    #[serde(default = "d_settle_time")]
+    settle_time: f64,
+    #[serde(default = "d_settle_cycles")]
+    settle_cycles: f64,
+    #[serde(default = "d_measure_cycles")]
+    measure_cycles: f64,
+    #[serde(default = "d_measure_time")]
+    measure_time: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRoad {
+    class: String,
+    /// km/h
+    speed: f64,
+    #[serde(default = "d_tracks")]
+    tracks: Tracks,
+    /// [cycles/m]
+    band: Option<[f64; 2]>,
+}
+fn d_tracks() -> Tracks {
+    Tracks::Independent
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTable {
+    file: String,
+}
+
+pub(crate) fn build_rig(
+    shaker: Option<&RawShaker>,
+    hydropuls: Option<&RawHydropuls>,
+    four_post: Option<&RawFourPost>,
+    model: &Model,
+    ctx: &Ctx,
+    duration_s: Option<f64>,
+) -> Result<Rig, ModelError> {
+    let n = shaker.is_some() as usize + hydropuls.is_some() as usize + four_post.is_some() as usize;
+    if n > 1 {
+        let key = if shaker.is_some() {
+            "shaker"
+        } else {
+            "hydropuls"
+        };
+        return Err(ctx.err(
+            key,
+            "a scenario has one rig: [shaker], [hydropuls] or [four_post], not several",
+        ));
+    }
+    if let Some(d) = duration_s {
+        if d > MAX_DURATION_S {
+            return Err(ctx.err(
+                "scenario.duration",
+                &format!("{d} s is longer than the limit of {MAX_DURATION_S} s per run"),
+            ));
+        }
+    }
+    let nyquist = model.simulation.sample_rate / 2.0;
+    if let Some(s) = shaker {
+        return shaker_rig(s, model, ctx, nyquist).map(Rig::Shaker);
+    }
+    if let Some(h) = hydropuls {
+        let left = tyre_index(model, ctx, "hydropuls.left", &h.left)?;
+        let right = tyre_index(model, ctx, "hydropuls.right", &h.right)?;
+        if left == right {
+            return Err(ctx.err(
+                "hydropuls.right",
+                "left and right posts are under the same tyre",
+            ));
+        }
+        let amplitude = post_amplitude(ctx, "hydropuls.amplitude", h.amplitude)?;
+        let schedule = schedule(&schedule_of!(h), ctx, "hydropuls", nyquist)?;
+        return Ok(Rig::FourPost(FourPost {
+            drive: PostDrive::SteppedSine {
+                amplitude,
+                posts: vec![
+                    SinePost {
+                        tyre: left,
+                        phase_deg: 0.0,
+                    },
+                    SinePost {
+                        tyre: right,
+                        phase_deg: 180.0,
+                    },
+                ],
+                schedule,
+            },
+        }));
+    }
+    let Some(fp) = four_post else {
+        return Ok(Rig::None);
+    };
+    let kinds =
+        fp.sine.is_some() as usize + fp.road.is_some() as usize + fp.table.is_some() as usize;
+    if kinds != 1 {
+        return Err(ctx.err(
+            "four_post",
+            "expected exactly one drive: [four_post.sine], [four_post.road] or [four_post.table]",
+        ));
+    }
+    let drive = if let Some(s) = &fp.sine {
+        let amplitude = post_amplitude(ctx, "four_post.sine.amplitude", s.amplitude)?;
+        if s.phase.is_empty() {
+            return Err(ctx.err(
+                "four_post.sine.phase",
+                "expected the phase [deg] of at least one post, e.g. { fl = 0, fr = 180 }",
+            ));
+        }
+        let mut posts = Vec::new();
+        for (name, &ph) in &s.phase {
+            let key = format!("four_post.sine.phase.{name}");
+            let tyre = tyre_index(model, ctx, &key, name)?;
+            if !ph.is_finite() {
+                return Err(ctx.err(&key, &format!("expected a phase in degrees, found {ph}")));
+            }
+            posts.push(SinePost {
+                tyre,
+                phase_deg: ph,
+            });
+        }
+        PostDrive::SteppedSine {
+            amplitude,
+            posts,
+            schedule: schedule(&schedule_of!(s), ctx, "four_post.sine", nyquist)?,
+        }
+    } else if let Some(r) = &fp.road {
+        let class = match r.class.trim().to_ascii_uppercase().as_str() {
+            c @ ("A" | "B" | "C" | "D" | "E" | "F" | "G" | "H") => c.chars().next().unwrap(),
+            _ => {
+                return Err(ctx.err(
+                    "four_post.road.class",
+                    &format!(
+                        "expected an ISO 8608 road class \"A\" to \"H\", found \"{}\"",
+                        r.class
+                    ),
+                ))
+            }
+        };
+        let speed_kmh = positive(ctx, "four_post.road.speed", r.speed, "speed [km/h]")?;
+        if speed_kmh > 400.0 {
+            return Err(ctx.err(
+                "four_post.road.speed",
+                &format!("{speed_kmh} km/h: expected a vehicle speed in km/h (at most 400)"),
+            ));
+        }
+        // ISO 8608's usual band of spatial frequencies.
+        let band = r.band.unwrap_or([0.011, 2.83]);
+        if !(band[0] > 0.0 && band[1] > band[0] && band[1].is_finite()) {
+            return Err(ctx.err(
+                "four_post.road.band",
+                "expected [low, high] with 0 < low < high [cycles/m]",
+            ));
+        }
+        let speed_mps = speed_kmh / 3.6;
+        if band[1] * speed_mps > nyquist {
+            return Err(ctx.err(
+                "four_post.road.band",
+                &format!(
+                    "{} cycles/m at {speed_kmh} km/h is {:.1} Hz, above the Nyquist frequency {nyquist} Hz",
+                    band[1],
+                    band[1] * speed_mps
+                ),
+            ));
+        }
+        let duration_s = duration_s.ok_or_else(|| {
+            ctx.err(
+                "scenario.duration",
+                "a road-profile run needs its length: [scenario] duration = ... [s]",
+            )
+        })?;
+        let (_, front, rear) = axles(model);
+        let track_width_m = match front.as_slice() {
+            [a, b, ..] => (model.bodies[model.tyres[*a].wheel].cog.y
+                - model.bodies[model.tyres[*b].wheel].cog.y)
+                .abs(),
+            _ => 0.0,
+        };
+        if rear.is_empty() || front.is_empty() {
+            return Err(ctx.err(
+                "four_post.road",
+                "a road needs tyres on a front and a rear axle",
+            ));
+        }
+        PostDrive::Road(RoadDrive {
+            class,
+            speed_mps,
+            tracks: r.tracks,
+            band_cycles_per_m: band,
+            duration_s,
+            track_width_m,
+        })
+    } else {
+        let t = fp.table.as_ref().unwrap();
+        PostDrive::Table(read_post_table(&resolve(&ctx.file, &t.file), model, ctx)?)
+    };
+    Ok(Rig::FourPost(FourPost { drive }))
+}
+
+/// Tyres by axle: (all, front axle, rear axle), sorted left to right (y ascending).
+/// The front axle is the one with the smallest wheel x (x points rearward).
+pub fn axles(model: &Model) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
+    let x = |t: usize| model.bodies[model.tyres[t].wheel].cog.x;
+    let y = |t: usize| model.bodies[model.tyres[t].wheel].cog.y;
+    let all: Vec<usize> = (0..model.tyres.len()).collect();
+    let (xmin, xmax) = all
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| {
+            (a.min(x(t)), b.max(x(t)))
+        });
+    let mid = 0.5 * (xmin + xmax);
+    let mut front: Vec<usize> = all.iter().copied().filter(|&t| x(t) <= mid).collect();
+    let mut rear: Vec<usize> = all.iter().copied().filter(|&t| x(t) > mid).collect();
+    front.sort_by(|a, b| y(*a).total_cmp(&y(*b)));
+    rear.sort_by(|a, b| y(*a).total_cmp(&y(*b)));
+    (all, front, rear)
+}
+
+fn shaker_rig(s: &RawShaker, model: &Model, ctx: &Ctx, nyquist: f64) -> Result<Shaker, ModelError> {
+    let body = model
+        .body_index(&s.body)
+        .ok_or_else(|| ctx.err("shaker.body", &format!("unknown body `{}`", s.body)))?;
+    finite(ctx, "shaker.at", &s.at)?;
+    let point = vec3(s.at);
+    if (point - model.bodies[body].cog).norm() > MAX_REACH_M {
+        return Err(ctx.err(
+            "shaker.at",
+            "shaker point is not plausible for that body (more than 3 m from its CoG)",
+        ));
+    }
+    let axis = axis(ctx, "shaker.axis", &s.axis)?;
+    let rms = positive(ctx, "shaker.rms", s.rms, "force RMS [N]")?;
+    if rms > 1e5 {
+        return Err(ctx.err(
+            "shaker.rms",
+            &format!("{rms} N RMS: more than a laboratory shaker gives (limit 1e5 N)"),
+        ));
+    }
+    let band = s.band;
+    if !(band[0] >= 0.0 && band[1] > band[0] && band[1].is_finite()) {
+        return Err(ctx.err(
+            "shaker.band",
+            "expected [low, high] with 0 <= low < high [Hz]",
+        ));
+    }
+    if band[1] > nyquist {
+        return Err(ctx.err(
+            "shaker.band",
+            &format!(
+                "upper band edge {} Hz is above the Nyquist frequency {} Hz of the sample rate",
+                band[1], nyquist
+            ),
+        ));
+    }
+    Ok(Shaker {
+        body,
+        point,
+        axis,
+        rms,
+        band,
+    })
+}
+
+fn tyre_index(model: &Model, ctx: &Ctx, key: &str, name: &str) -> Result<usize, ModelError> {
+    model
+        .tyres
+        .iter()
+        .position(|t| t.name == name)
+        .ok_or_else(|| {
+            let names: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
+            ctx.err(
+                key,
+                &format!("unknown tyre `{name}`; the tyres are: {}", names.join(", ")),
+            )
+        })
+}
+
+fn post_amplitude(ctx: &Ctx, key: &str, a: f64) -> Result<f64, ModelError> {
+    positive(ctx, key, a, "post amplitude [m]")?;
+    if a > MAX_POST_STROKE_M {
+        return Err(ctx.err(key, "more than 50 mm: expected metres (1 mm = 0.001)"));
+    }
+    Ok(a)
+}
+
+fn schedule(
+    r: &RawSchedule,
+    ctx: &Ctx,
+    section: &str,
+    nyquist: f64,
+) -> Result<SteppedSineSchedule, ModelError> {
+    let key = |k: &str| format!("{section}.{k}");
+    positive(ctx, &key("start"), r.start, "start frequency [Hz]")?;
+    positive(ctx, &key("step"), r.step, "frequency step [Hz]")?;
+    if !(r.stop >= r.start) {
+        return Err(ctx.err(&key("stop"), "stop frequency below start"));
+    }
+    if r.stop > nyquist {
+        return Err(ctx.err(
+            &key("stop"),
+            &format!(
+                "{} Hz is above the Nyquist frequency {} Hz",
+                r.stop, nyquist
+            ),
+        ));
+    }
+    let s = SteppedSineSchedule {
+        start_hz: r.start,
+        stop_hz: r.stop,
+        step_hz: r.step,
+        settle_s: nonneg(ctx, &key("settle_time"), r.settle_time, "time [s]")?,
+        settle_cycles: nonneg(ctx, &key("settle_cycles"), r.settle_cycles, "cycles")?,
+        measure_cycles: positive(ctx, &key("measure_cycles"), r.measure_cycles, "cycles")?,
+        measure_s: nonneg(ctx, &key("measure_time"), r.measure_time, "time [s]")?,
+    };
+    match s.len() {
+        Some(n) if n <= MAX_STEPS => {}
+        _ => {
+            return Err(ctx.err(
+                &key("step"),
+                &format!(
+                    "{}..{} Hz in {} Hz steps gives more than {MAX_STEPS} steps",
+                    r.start, r.stop, r.step
+                ),
+            ))
+        }
+    }
+    let d = s.duration_s();
+    if !(d <= MAX_DURATION_S) {
+        return Err(ctx.err(
+            &key("measure_time"),
+            &format!(
+                "the schedule lasts {d:.0} s, longer than the limit of {MAX_DURATION_S} s per run"
+            ),
+        ));
+    }
+    Ok(s)
+}
+
+/// Reads a CSV of post displacements: a header `time, <tyre>, <tyre>, ...` (any subset of
+/// the model's tyres, metres), then one row per sample with strictly increasing times
+/// from 0. `#` starts a comment line.
+fn read_post_table(path: &Path, model: &Model, ctx: &Ctx) -> Result<PostTable, ModelError> {
+    let file_err = |line: Option<usize>, message: String| ModelError {
+        file: path.to_path_buf(),
+        key: String::new(),
+        line,
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        ctx.err(
+            "four_post.table.file",
+            &format!("cannot read `{}`: {e}", path.display()),
+        )
+    })?;
+    let mut rows = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (hl, header) = rows.next().ok_or_else(|| {
+        file_err(
+            None,
+            "empty file: expected a header `time, fl, fr, ...`".into(),
+        )
+    })?;
+    let names: Vec<&str> = header.split(',').map(|s| s.trim()).collect();
+    if names.first().map(|s| s.to_ascii_lowercase()) != Some("time".into()) || names.len() < 2 {
+        return Err(file_err(
+            Some(hl + 1),
+            format!("expected a header `time, <tyre>, ...`, found `{header}`"),
+        ));
+    }
+    let mut columns = Vec::new();
+    for n in &names[1..] {
+        let t = model
+            .tyres
+            .iter()
+            .position(|t| t.name == *n)
+            .ok_or_else(|| {
+                let all: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
+                file_err(
+                    Some(hl + 1),
+                    format!(
+                        "unknown tyre `{n}` in the header; the tyres are: {}",
+                        all.join(", ")
+                    ),
+                )
+            })?;
+        if columns.iter().any(|(c, _): &(usize, Vec<f64>)| *c == t) {
+            return Err(file_err(Some(hl + 1), format!("tyre `{n}` appears twice")));
+        }
+        columns.push((t, Vec::new()));
+    }
+    let mut times = Vec::new();
+    for (i, line) in rows {
+        let vals: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
+        if vals.len() != names.len() {
+            return Err(file_err(
+                Some(i + 1),
+                format!("expected {} values, found {}", names.len(), vals.len()),
+            ));
+        }
+        let mut nums = Vec::with_capacity(vals.len());
+        for v in &vals {
+            let x: f64 = v
+                .parse()
+                .ok()
+                .filter(|x: &f64| x.is_finite())
+                .ok_or_else(|| {
+                    file_err(
+                        Some(i + 1),
+                        format!("expected a finite number, found `{v}`"),
+                    )
+                })?;
+            nums.push(x);
+        }
+        if let Some(&last) = times.last() {
+            if !(nums[0] > last) {
+                return Err(file_err(
+                    Some(i + 1),
+                    format!("time {} s does not increase", nums[0]),
+                ));
+            }
+        } else if nums[0].abs() > 1e-9 {
+            return Err(file_err(
+                Some(i + 1),
+                format!("the first time must be 0, found {} s", nums[0]),
+            ));
+        }
+        for (c, &x) in columns.iter_mut().zip(&nums[1..]) {
+            if x.abs() > MAX_POST_STROKE_M {
+                return Err(file_err(
+                    Some(i + 1),
+                    format!("{x} m: more than 50 mm of post travel (expected metres)"),
+                ));
+            }
+            c.1.push(x);
+        }
+        times.push(nums[0]);
+    }
+    if times.len() < 2 {
+        return Err(file_err(None, "expected at least two samples".into()));
+    }
+    if *times.last().unwrap() > MAX_DURATION_S {
+        return Err(file_err(
+            None,
+            format!("lasts longer than the limit of {MAX_DURATION_S} s per run"),
+        ));
+    }
+    Ok(PostTable {
+        file: path.to_path_buf(),
+        times,
+        columns,
+    })
+}

@@ -1,0 +1,37 @@
+//! Errors of the experiment layer; sources are kept so the CLI can print the chain.
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Model(#[from] carvib_model::ModelError),
+    #[error("cannot assemble the model: {0}")]
+    Mechanism(#[from] carvib_mech::MechError),
+    #[error("cannot start the simulation: {0}")]
+    Simulation(#[from] carvib_sim::SimError),
+    #[error(transparent)]
+    Record(#[from] carvib_record::RecordError),
+    #[error("signal processing: {0}")]
+    Signal(#[from] carvib_signal::Error),
+    #[error("plot {path}: {message}")]
+    Plot { path: PathBuf, message: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("the simulation diverged at t = {time_s:.4} s (non-finite sensor values); the recording was not finished")]
+    Diverged { time_s: f64 },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}

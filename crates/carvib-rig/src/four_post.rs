@@ -1,0 +1,413 @@
+//! The four-post rig: a displacement post under each tyre, driven by a stepped sine with
+//! a phase per post (the hydropuls test is its two-post, out-of-phase case), an ISO 8608
+//! random road at a speed, or a measured displacement table.
+use crate::analysis::Method;
+use crate::rig::split_blocks;
+use crate::{Block, Error, Result, Rig, RigOptions};
+use carvib_mech::frf::FrfInput;
+use carvib_model::{FourPost, Model, PostDrive, Scenario, Tracks};
+use carvib_record::ScalarChannel;
+use carvib_signal::road::{
+    generate_road, RoadClass, RoadOptions, RoadProfile, Track, TrackCoupling,
+};
+use carvib_signal::SineStep;
+use carvib_sim::Inputs;
+use std::f64::consts::PI;
+
+/// Spatial sample spacing of generated road profiles [m] (≥ 17 samples per wavelength at
+/// ISO 8608's shortest, 0.35 m, so linear interpolation loses < 2 % amplitude there).
+const ROAD_DX_M: f64 = 0.02;
+
+pub struct FourPostRig {
+    drive: Drive,
+    /// Driven tyres, in channel order.
+    posts: Vec<usize>,
+    /// Tyre names of the model (channel topics).
+    names: Vec<String>,
+    n_tyres: usize,
+    dt: f64,
+    duration_s: f64,
+    blocks: Vec<Block>,
+    /// Settling at the start of each block: the road/table input is faded in over it.
+    settle_s: f64,
+    level: f64,
+    description: String,
+}
+
+enum Drive {
+    Sine {
+        amplitude: f64,
+        /// Per post: (cos φ, sin φ), exact for multiples of 90° so that 180° is exactly a
+        /// sign change (the two-post hydropuls results stay bit-identical).
+        phases: Vec<(f64, f64)>,
+        steps: Vec<SineStep>,
+    },
+    /// Height of each post as a function of time.
+    Signal(Box<dyn Fn(usize, f64) -> f64 + Send + Sync>),
+}
+
+fn exact_sin_cos(deg: f64) -> (f64, f64) {
+    let q = deg / 90.0;
+    if q == q.round() {
+        match (q as i64).rem_euclid(4) {
+            0 => (0.0, 1.0),
+            1 => (1.0, 0.0),
+            2 => (0.0, -1.0),
+            _ => (-1.0, 0.0),
+        }
+    } else {
+        deg.to_radians().sin_cos()
+    }
+}
+
+impl FourPostRig {
+    pub fn new(sc: &Scenario, fp: &FourPost, opts: &RigOptions) -> Result<FourPostRig> {
+        let model = &sc.model;
+        let dt = model.simulation.dt;
+        let names: Vec<String> = model.tyres.iter().map(|t| t.name.clone()).collect();
+        let two = opts.threads > 1;
+        let (drive, posts, duration_s, split, description) = match &fp.drive {
+            PostDrive::SteppedSine {
+                amplitude,
+                posts,
+                schedule,
+            } => {
+                let steps = schedule.steps();
+                let duration = steps.last().map(|s| s.measure_end_s).unwrap_or(0.0);
+                // The second block starts one step early (a warm-up step whose output is
+                // discarded) so its start from rest has died out before its first
+                // recorded step.
+                let split = (steps.len() >= 8 && two).then(|| {
+                    let mid = steps.len() / 2;
+                    (
+                        (steps[mid - 1].start_s / dt).round() as usize,
+                        (steps[mid].start_s / dt).round() as usize,
+                    )
+                });
+                let desc = format!(
+                    "{} posts ({}), stepped sine ±{:.2} mm, {}–{} Hz in {} Hz steps",
+                    posts.len(),
+                    posts
+                        .iter()
+                        .map(|p| format!("{} {}°", names[p.tyre], p.phase_deg))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    1e3 * amplitude * opts.level,
+                    schedule.start_hz,
+                    schedule.stop_hz,
+                    schedule.step_hz
+                );
+                (
+                    Drive::Sine {
+                        amplitude: *amplitude,
+                        phases: posts.iter().map(|p| exact_sin_cos(p.phase_deg)).collect(),
+                        steps,
+                    },
+                    posts.iter().map(|p| p.tyre).collect::<Vec<_>>(),
+                    duration,
+                    split,
+                    desc,
+                )
+            }
+            PostDrive::Road(r) => {
+                let class: RoadClass = r.class.to_string().parse()?;
+                let (all, front, _) = carvib_model::axles(model);
+                let x = |t: usize| model.bodies[model.tyres[t].wheel].cog.x;
+                let x_rear = all.iter().map(|&t| x(t)).fold(f64::NEG_INFINITY, f64::max);
+                let x_front = all.iter().map(|&t| x(t)).fold(f64::INFINITY, f64::min);
+                let coupling = match r.tracks {
+                    Tracks::Independent | Tracks::Identical => TrackCoupling::Independent,
+                    Tracks::Coherent => TrackCoupling::Isotropic {
+                        track_width_m: r.track_width_m,
+                    },
+                };
+                let profile = generate_road(&RoadOptions {
+                    class,
+                    length_m: r.speed_mps * r.duration_s + (x_rear - x_front) + 1.0,
+                    dx_m: ROAD_DX_M,
+                    n_lo: r.band_cycles_per_m[0],
+                    n_hi: r.band_cycles_per_m[1],
+                    coupling,
+                    seed: sc.seed,
+                })?;
+                // Road distance under tyre t at time τ: the car drives towards −x, so a
+                // tyre further back reads the profile (x_t − x_front)/v later.
+                let front_y: Vec<f64> = front
+                    .iter()
+                    .map(|&t| model.bodies[model.tyres[t].wheel].cog.y)
+                    .collect();
+                let mid_y = front_y.iter().sum::<f64>() / front_y.len().max(1) as f64;
+                let per_tyre: Vec<(Track, f64)> = (0..model.tyres.len())
+                    .map(|t| {
+                        let left = model.bodies[model.tyres[t].wheel].cog.y < mid_y;
+                        let track = if left || r.tracks == Tracks::Identical {
+                            Track::Left
+                        } else {
+                            Track::Right
+                        };
+                        (track, x_rear - x(t))
+                    })
+                    .collect();
+                let v = r.speed_mps;
+                let desc = format!(
+                    "four posts, ISO 8608 class {} road at {:.0} km/h ({:?} tracks, {}–{} cycles/m, wheelbase delay {:.4} s), {:.0} s",
+                    r.class,
+                    3.6 * v,
+                    r.tracks,
+                    r.band_cycles_per_m[0],
+                    r.band_cycles_per_m[1],
+                    (x_rear - x_front) / v,
+                    r.duration_s
+                );
+                let profile: RoadProfile = profile;
+                let f = move |t: usize, tau: f64| {
+                    let (track, lead) = per_tyre[t];
+                    profile.height(track, v * tau + lead)
+                };
+                (
+                    Drive::Signal(Box::new(f)),
+                    all,
+                    r.duration_s,
+                    halves(r.duration_s, sc.settle_s, dt, two),
+                    desc,
+                )
+            }
+            PostDrive::Table(tab) => {
+                let times = tab.times.clone();
+                let cols = tab.columns.clone();
+                let duration = *times.last().unwrap();
+                let mut col_of = vec![None; model.tyres.len()];
+                for (i, (t, _)) in cols.iter().enumerate() {
+                    col_of[*t] = Some(i);
+                }
+                let desc = format!(
+                    "{} posts from {} ({} samples, {:.1} s)",
+                    cols.len(),
+                    tab.file.display(),
+                    times.len(),
+                    duration
+                );
+                let posts = cols.iter().map(|c| c.0).collect();
+                let f = move |t: usize, tau: f64| match col_of[t] {
+                    Some(c) => interpolate(&times, &cols[c].1, tau),
+                    None => 0.0,
+                };
+                (
+                    Drive::Signal(Box::new(f)),
+                    posts,
+                    duration,
+                    halves(duration, sc.settle_s, dt, two),
+                    desc,
+                )
+            }
+        };
+        if duration_s <= sc.settle_s && !matches!(drive, Drive::Sine { .. }) {
+            return Err(Error::Invalid(format!(
+                "the run lasts {duration_s} s, not longer than the {} s settling time (scenario.settle)",
+                sc.settle_s
+            )));
+        }
+        let n = (duration_s / dt).round() as usize;
+        Ok(FourPostRig {
+            drive,
+            posts,
+            names,
+            n_tyres: model.tyres.len(),
+            dt,
+            duration_s,
+            blocks: split_blocks(n, split),
+            settle_s: sc.settle_s,
+            level: opts.level,
+            description,
+        })
+    }
+
+    /// Displacement of the post under `tyre` at time `t` [m] for a run of one block
+    /// starting at 0 (the road and table inputs are faded in over the settling time).
+    pub fn post_displacement(&self, tyre: usize, t: f64) -> f64 {
+        self.height(tyre, t, 0.0)
+    }
+
+    fn height(&self, tyre: usize, t: f64, t_block: f64) -> f64 {
+        match &self.drive {
+            Drive::Sine { .. } => f64::NAN,
+            Drive::Signal(f) => {
+                // Raised-cosine fade-in: the car starts at rest on level posts.
+                let u = ((t - t_block) / self.settle_s).clamp(0.0, 1.0);
+                let w = if self.settle_s > 0.0 {
+                    0.5 - 0.5 * (PI * u).cos()
+                } else {
+                    1.0
+                };
+                self.level * w * f(tyre, t)
+            }
+        }
+    }
+}
+
+/// Two independent halves of a broadband run on two cores (each with its own settling),
+/// when each half still holds at least three settling times of data.
+fn halves(duration: f64, settle: f64, dt: f64, two: bool) -> Option<(usize, usize)> {
+    (two && duration / 2.0 > 4.0 * settle.max(0.5)).then(|| {
+        let k = (0.5 * duration / dt).round() as usize;
+        (k, k)
+    })
+}
+
+/// Linear interpolation in a table (held at the ends).
+fn interpolate(t: &[f64], y: &[f64], x: f64) -> f64 {
+    let i = t.partition_point(|&ti| ti <= x);
+    if i == 0 {
+        return y[0];
+    }
+    if i >= t.len() {
+        return y[y.len() - 1];
+    }
+    let a = (x - t[i - 1]) / (t[i] - t[i - 1]);
+    y[i - 1] + a * (y[i] - y[i - 1])
+}
+
+impl Rig for FourPostRig {
+    fn describe(&self, _model: &Model) -> String {
+        self.description.clone()
+    }
+    fn duration_s(&self) -> f64 {
+        self.duration_s
+    }
+    fn blocks(&self) -> &[Block] {
+        &self.blocks
+    }
+    fn excitation_channels(&self, _model: &Model) -> Vec<ScalarChannel> {
+        let mut c = Vec::new();
+        for &t in &self.posts {
+            let n = &self.names[t];
+            c.push(ScalarChannel {
+                topic: format!("/excitation/post_{n}_displacement"),
+                unit: "m".into(),
+                description: format!("post under tyre {n}"),
+            });
+            c.push(ScalarChannel {
+                topic: format!("/excitation/post_{n}_acceleration"),
+                unit: "m/s^2".into(),
+                description: format!("post under tyre {n}"),
+            });
+        }
+        if matches!(self.drive, Drive::Sine { .. }) {
+            c.push(ScalarChannel {
+                topic: "/excitation/post_acceleration".into(),
+                unit: "m/s^2".into(),
+                description: format!(
+                    "acceleration of the post under {} (FRF reference)",
+                    self.names[self.posts[0]]
+                ),
+            });
+        }
+        c
+    }
+    fn reference(&self) -> (String, String) {
+        match self.drive {
+            Drive::Sine { .. } => ("/excitation/post_acceleration".into(), "m/s^2".into()),
+            Drive::Signal(_) => (
+                format!(
+                    "/excitation/post_{}_displacement",
+                    self.names[self.posts[0]]
+                ),
+                "m".into(),
+            ),
+        }
+    }
+    fn method(&self, sc: &Scenario) -> Method {
+        match &self.drive {
+            Drive::Sine { steps, .. } => Method::SteppedSine {
+                steps: steps.clone(),
+            },
+            Drive::Signal(_) => {
+                let a = &sc.analysis;
+                Method::Broadband {
+                    resolution_hz: a.resolution_hz,
+                    averages: a.averages,
+                    overlap: a.overlap,
+                    window: a.window,
+                    estimator: a.estimator,
+                    settle_s: sc.settle_s,
+                    records: self
+                        .blocks
+                        .iter()
+                        .map(|b| [b.record_start as f64 * self.dt, b.end as f64 * self.dt])
+                        .collect(),
+                }
+            }
+        }
+    }
+    fn initial_inputs(&self, _model: &Model) -> Inputs {
+        Inputs {
+            road: vec![(0.0, 0.0); self.n_tyres],
+            ..Default::default()
+        }
+    }
+    fn inputs(&self, k: usize, block: &Block, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+        let dt = self.dt;
+        let t = k as f64 * dt;
+        match &self.drive {
+            Drive::Sine {
+                amplitude,
+                phases,
+                steps,
+            } => {
+                let i = steps
+                    .partition_point(|s| s.start_s - 1e-12 <= t)
+                    .saturating_sub(1);
+                let st = &steps[i];
+                let w = 2.0 * PI * st.frequency_hz;
+                let a = amplitude * self.level;
+                // Mid-step value: the held road input is then second-order accurate.
+                let (s, c) = st.phase_at(t + 0.5 * dt).sin_cos();
+                let mut reference = 0.0;
+                for (j, (&tyre, &(sp, cp))) in self.posts.iter().zip(phases).enumerate() {
+                    let (u, v) = (s * cp + c * sp, c * cp - s * sp);
+                    let (z, zd, zdd) = (a * u, a * w * v, -a * w * w * u);
+                    inputs.road[tyre] = (z, zd);
+                    excitation.extend_from_slice(&[z, zdd]);
+                    if j == 0 {
+                        reference = zdd;
+                    }
+                }
+                excitation.push(reference);
+            }
+            Drive::Signal(_) => {
+                let t0 = block.warm_start as f64 * dt;
+                let tm = t + 0.5 * dt;
+                for &tyre in &self.posts {
+                    let h = |x: f64| self.height(tyre, x, t0);
+                    let (z, zd) = (h(tm), (h(t + dt) - h(t)) / dt);
+                    let zdd = (h(tm + dt) - 2.0 * z + h(tm - dt)) / (dt * dt);
+                    inputs.road[tyre] = (z, zd);
+                    excitation.extend_from_slice(&[z, zdd]);
+                }
+            }
+        }
+    }
+    fn linear_input(&self) -> Result<FrfInput> {
+        match &self.drive {
+            Drive::Sine { phases, .. } => {
+                let mut tyres = Vec::new();
+                for (&t, &(s, c)) in self.posts.iter().zip(phases) {
+                    if s != 0.0 {
+                        return Err(Error::Invalid(format!(
+                            "linear FRF: the post under {} moves at a phase that is not 0° or 180° to the reference; only in-phase and out-of-phase posts have a real input vector",
+                            self.names[t]
+                        )));
+                    }
+                    tyres.push((t, c));
+                }
+                Ok(FrfInput::Road { tyres })
+            }
+            Drive::Signal(_) => Err(Error::Invalid(
+                "linear FRF of a road or table drive: its post inputs are delayed copies of each other, not one input; use the modes, or a sine drive".into(),
+            )),
+        }
+    }
+    fn ride_comfort(&self) -> bool {
+        matches!(self.drive, Drive::Signal(_))
+    }
+}

@@ -1,0 +1,41 @@
+//! carvib-rig: the experiment layer between the simulation and the command line.
+//!
+//! A [`Rig`] drives the vehicle from outside (the car does not know which rig it stands
+//! on): it owns the excitation, its schedule, the channels it records and the analysis
+//! its data implies. [`run_scenario`] is a whole test: simulate (split over cores where
+//! the rig allows independent blocks), stream the recording, compute FRFs and the
+//! resonance table, compare with the linear modes, write the report. The command line
+//! only parses arguments, calls this crate and prints.
+//!
+//! A new rig is one file here (a type implementing [`Rig`]) and one variant of
+//! `carvib_model::Rig` with its scenario section; see docs/architecture.md.
+//!
+//! ```no_run
+//! use carvib_rig::{run_scenario, RunOptions};
+//! let sc = carvib_model::load_scenario("scenes/shaker.toml".as_ref()).unwrap();
+//! let out = run_scenario(&sc, "recordings/shaker".as_ref(), &RunOptions::default(), &|_| {}).unwrap();
+//! println!("{}", out.report_path.display());
+//! ```
+
+mod analysis;
+mod error;
+mod four_post;
+mod levels;
+mod outputs;
+mod report;
+mod rig;
+mod run;
+mod setup;
+mod shaker;
+
+pub use analysis::{
+    analyse_recording, recording_frf, resonance_table, AnalysisOutput, AnalysisSettings,
+    ComfortRow, Method, Overrides, ANALYSIS_METADATA,
+};
+pub use error::{Error, Result};
+pub use four_post::FourPostRig;
+pub use levels::{run_levels, LevelRun, LevelsOutcome};
+pub use outputs::{check_writable, compare_with_linear, write_frf_outputs, CompareRow};
+pub use rig::{build_rig, Block, Rig, RigOptions};
+pub use run::{run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats};
+pub use shaker::ShakerRig;

@@ -1,0 +1,110 @@
+//! The rig abstraction: what a test rig does to the vehicle and what it records.
+use crate::analysis::Method;
+use crate::{Error, FourPostRig, Result, ShakerRig};
+use carvib_mech::frf::FrfInput;
+use carvib_model::{Model, Scenario};
+use carvib_record::ScalarChannel;
+use carvib_sim::Inputs;
+
+/// A stretch of simulation from rest at the design position: steps
+/// `[warm_start, end)`, recorded from `record_start` (earlier steps are a warm-up whose
+/// output is discarded). Blocks are independent, so they run on separate cores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Block {
+    pub warm_start: usize,
+    pub record_start: usize,
+    pub end: usize,
+}
+
+/// How a rig is built for one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigOptions {
+    /// Cores the run may use (independent blocks).
+    pub threads: usize,
+    /// Override of a broadband run's duration [s].
+    pub duration_s: Option<f64>,
+    /// Factor on the excitation amplitude (force RMS, post stroke); 1 = the scenario's.
+    pub level: f64,
+}
+
+impl Default for RigOptions {
+    fn default() -> Self {
+        RigOptions {
+            threads: std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1),
+            duration_s: None,
+            level: 1.0,
+        }
+    }
+}
+
+/// A test rig: excitation, schedule, recorded excitation channels and implied analysis.
+pub trait Rig: Send + Sync {
+    /// One line for reports, e.g. "shaker on front_body, 49 N RMS, 0–100 Hz".
+    fn describe(&self, model: &Model) -> String;
+    /// Simulated time of the whole run [s].
+    fn duration_s(&self) -> f64;
+    /// The independent blocks of the run, in recording order.
+    fn blocks(&self) -> &[Block];
+    /// Excitation channels recorded after the accelerometers, in the order
+    /// [`Rig::inputs`] pushes their values.
+    fn excitation_channels(&self, model: &Model) -> Vec<ScalarChannel>;
+    /// Topic and unit of the FRF reference (one of the excitation channels).
+    fn reference(&self) -> (String, String);
+    /// The analysis the recorded data implies.
+    fn method(&self, sc: &Scenario) -> Method;
+    /// Inputs at rest (before the first step).
+    fn initial_inputs(&self, model: &Model) -> Inputs;
+    /// Sets the inputs held over step `k` (`[k·dt, (k+1)·dt)`) of `block` and pushes the
+    /// excitation values recorded with that step.
+    fn inputs(&self, k: usize, block: &Block, inputs: &mut Inputs, excitation: &mut Vec<f64>);
+    /// The input of the linear FRF that matches this rig.
+    fn linear_input(&self) -> Result<FrfInput>;
+    /// True when the run is a ride test: ISO 2631-1 weighted accelerations are reported.
+    fn ride_comfort(&self) -> bool {
+        false
+    }
+}
+
+/// The rig a scenario describes.
+pub fn build_rig(sc: &Scenario, opts: &RigOptions) -> Result<Box<dyn Rig>> {
+    if !(opts.level.is_finite() && opts.level > 0.0) {
+        return Err(Error::Invalid(format!(
+            "excitation level: expected a factor > 0, found {}",
+            opts.level
+        )));
+    }
+    match &sc.rig {
+        carvib_model::Rig::None => Err(Error::Invalid(format!(
+            "{}: no rig: a scenario needs a [shaker], [hydropuls] or [four_post] section",
+            sc.model.source_texts[0].0.display()
+        ))),
+        carvib_model::Rig::Shaker(s) => Ok(Box::new(ShakerRig::new(sc, s, opts)?)),
+        carvib_model::Rig::FourPost(f) => Ok(Box::new(FourPostRig::new(sc, f, opts)?)),
+    }
+}
+
+/// Two independent blocks of a run of `n` steps split at step `k` (the second from rest,
+/// recorded from `k`, warmed up from `k_warm`), or one block.
+pub(crate) fn split_blocks(n: usize, split: Option<(usize, usize)>) -> Vec<Block> {
+    match split {
+        Some((k_warm, k)) => vec![
+            Block {
+                warm_start: 0,
+                record_start: 0,
+                end: k,
+            },
+            Block {
+                warm_start: k_warm,
+                record_start: k,
+                end: n,
+            },
+        ],
+        None => vec![Block {
+            warm_start: 0,
+            record_start: 0,
+            end: n,
+        }],
+    }
+}

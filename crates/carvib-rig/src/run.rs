@@ -1,0 +1,342 @@
+//! The run loop: simulate a rig's blocks (in parallel where it has several), stream the
+//! samples to the recording, then analyse and report.
+use crate::analysis::{analyse_recording, AnalysisOutput, AnalysisSettings, Overrides};
+use crate::setup::{layout, Layout};
+use crate::{build_rig, Block, Error, Result, Rig, RigOptions};
+use carvib_mech::Mechanism;
+use carvib_model::Scenario;
+use carvib_record::{FramePose, RecordingWriter};
+use carvib_sim::Simulation;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Rate of the 3D poses in the recording [Hz]: ~7 poses per cycle at 30 Hz.
+const POSE_RATE_HZ: f64 = 200.0;
+
+/// Options of one run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub rig: RigOptions,
+    /// Replace the outputs of an earlier run.
+    pub overwrite: bool,
+    /// Set to stop the run early (Ctrl-C): the recording is then not finished.
+    pub cancel: Option<Arc<AtomicBool>>,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            rig: RigOptions::default(),
+            overwrite: false,
+            cancel: None,
+        }
+    }
+}
+
+/// Progress of a run, reported about twice a second.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    /// Steps done over all blocks (warm-up steps included) and in all.
+    pub steps_done: usize,
+    pub steps_total: usize,
+    /// Wall time since the simulation started [s].
+    pub elapsed_s: f64,
+    /// Simulated time of the whole run [s].
+    pub duration_s: f64,
+}
+
+impl Progress {
+    pub fn fraction(&self) -> f64 {
+        self.steps_done as f64 / self.steps_total.max(1) as f64
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct SimulationStats {
+    pub duration_s: f64,
+    /// Solver steps taken (warm-up steps of later blocks included).
+    pub steps: usize,
+    /// Independent blocks simulated in parallel.
+    pub blocks: usize,
+    /// Per friction DOF: name and fraction of recorded samples stuck.
+    pub stuck_fraction: Vec<(String, f64)>,
+    pub max_rotation_deg: f64,
+    pub wall_s: f64,
+}
+
+/// A finished test.
+pub struct RunOutcome {
+    pub rig: String,
+    pub stats: SimulationStats,
+    pub analysis: AnalysisOutput,
+    pub recording: PathBuf,
+    pub report_path: PathBuf,
+    /// Time of the FRF analysis [s].
+    pub analysis_s: f64,
+}
+
+/// Runs a scenario end to end into `out_dir`: `recording.mcap`, the FRF files, `report.md`.
+pub fn run_scenario(
+    sc: &Scenario,
+    out_dir: &Path,
+    opts: &RunOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<RunOutcome> {
+    let rig = build_rig(sc, &opts.rig)?;
+    std::fs::create_dir_all(out_dir).map_err(crate::error::io(out_dir))?;
+    let mcap = out_dir.join("recording.mcap");
+    if mcap.exists() && !opts.overwrite {
+        return Err(Error::Invalid(format!(
+            "{}: exists (an earlier run); pass --overwrite or choose another --out",
+            mcap.display()
+        )));
+    }
+    let mech = Arc::new(Mechanism::new(&sc.model)?);
+    let stats = simulate(sc, mech.clone(), rig.as_ref(), &mcap, opts, progress)?;
+    let rec = carvib_record::read_recording(&mcap, None)?;
+    let t0 = Instant::now();
+    let analysis = analyse_recording(&rec, out_dir, opts.overwrite, &Overrides::default())?;
+    let analysis_s = t0.elapsed().as_secs_f64();
+    let lin = mech.linearize(sc.analysis.friction);
+    let modes = mech.modes(&lin);
+    let report = crate::report::markdown(sc, rig.as_ref(), &stats, &analysis, &modes, analysis_s);
+    let report_path = out_dir.join("report.md");
+    crate::outputs::check_writable(std::slice::from_ref(&report_path), opts.overwrite)?;
+    std::fs::write(&report_path, report).map_err(crate::error::io(&report_path))?;
+    Ok(RunOutcome {
+        rig: rig.describe(&sc.model),
+        stats,
+        analysis,
+        recording: mcap,
+        report_path,
+        analysis_s,
+    })
+}
+
+/// The analysis settings a rig implies for a scenario.
+fn settings(sc: &Scenario, rig: &dyn Rig, lay_outputs: Vec<String>) -> AnalysisSettings {
+    let (input, input_unit) = rig.reference();
+    AnalysisSettings {
+        method: rig.method(sc),
+        input,
+        input_unit,
+        outputs: lay_outputs,
+        band_hz: sc.analysis.band,
+        friction: sc.analysis.friction,
+        ride_comfort: rig.ride_comfort(),
+        scenario: sc.model.source_texts[0].0.display().to_string(),
+    }
+}
+
+/// Simulates the rig's blocks and writes `path` (finished only when every block is).
+pub fn simulate(
+    sc: &Scenario,
+    mech: Arc<Mechanism>,
+    rig: &dyn Rig,
+    path: &Path,
+    opts: &RunOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<SimulationStats> {
+    let outputs = mech
+        .model
+        .sensors
+        .iter()
+        .map(|s| format!("/accel/{}", s.name))
+        .collect();
+    let settings = settings(sc, rig, outputs);
+    let lay = layout(sc, &mech, rig, &settings)?;
+    let mut writer = RecordingWriter::create(path, &lay.setup, opts.overwrite)?;
+    let blocks = rig.blocks();
+    let steps_total: usize = blocks.iter().map(|b| b.end - b.warm_start).sum();
+    let done = AtomicUsize::new(0);
+    let started = Instant::now();
+    let ctx = BlockContext {
+        sc,
+        mech: &mech,
+        rig,
+        lay: &lay,
+        done: &done,
+        cancel: opts.cancel.as_deref(),
+    };
+    let report = || {
+        progress(Progress {
+            steps_done: done.load(Ordering::Relaxed),
+            steps_total,
+            elapsed_s: started.elapsed().as_secs_f64(),
+            duration_s: rig.duration_s(),
+        })
+    };
+    // The first block streams to the file; later blocks are held in memory (each a
+    // fraction of the run) and appended in order when the first is done.
+    let stats = std::thread::scope(|scope| -> Result<Vec<BlockStats>> {
+        let handles: Vec<_> = blocks[1..]
+            .iter()
+            .map(|b| {
+                let ctx = &ctx;
+                scope.spawn(move || {
+                    let mut buf = Vec::new();
+                    let st = run_block(ctx, b, &mut |s| {
+                        buf.push(s);
+                        Ok(())
+                    })?;
+                    Ok::<_, Error>((st, buf))
+                })
+            })
+            .collect();
+        let mut last = Instant::now();
+        let mut all = vec![run_block(&ctx, &blocks[0], &mut |s| {
+            if last.elapsed() > Duration::from_millis(500) {
+                last = Instant::now();
+                report();
+            }
+            write_sample(&mut writer, s)
+        })?];
+        for h in handles {
+            while !h.is_finished() {
+                std::thread::sleep(Duration::from_millis(200));
+                report();
+            }
+            let (st, buf) = h
+                .join()
+                .map_err(|_| Error::Invalid("a simulation thread panicked".into()))??;
+            for s in buf {
+                write_sample(&mut writer, s)?;
+            }
+            all.push(st);
+        }
+        Ok(all)
+    })?;
+    report();
+    writer.finish()?;
+    let samples: usize = stats.iter().map(|s| s.samples).sum();
+    Ok(SimulationStats {
+        duration_s: rig.duration_s(),
+        steps: steps_total,
+        blocks: blocks.len(),
+        stuck_fraction: lay
+            .friction_names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                let c: usize = stats.iter().map(|s| s.stuck[i]).sum();
+                (n.clone(), c as f64 / samples.max(1) as f64)
+            })
+            .collect(),
+        max_rotation_deg: stats.iter().map(|s| s.max_rot).fold(0.0, f64::max),
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Read-only inputs of a simulation block.
+struct BlockContext<'a> {
+    sc: &'a Scenario,
+    mech: &'a Arc<Mechanism>,
+    rig: &'a dyn Rig,
+    lay: &'a Layout,
+    done: &'a AtomicUsize,
+    cancel: Option<&'a AtomicBool>,
+}
+
+enum Sample {
+    Scalars(u64, Vec<f64>),
+    Frames(u64, Vec<FramePose>),
+}
+
+#[derive(Default)]
+struct BlockStats {
+    stuck: Vec<usize>,
+    samples: usize,
+    max_rot: f64,
+}
+
+fn write_sample(w: &mut RecordingWriter, s: Sample) -> Result<()> {
+    match s {
+        Sample::Scalars(t, v) => w.write_scalars(t, &v)?,
+        Sample::Frames(t, p) => w.write_frames(t, &p)?,
+    }
+    Ok(())
+}
+
+/// Simulates one block from the design position at rest, handing every output sample
+/// from `record_start` on to `sink` in time order.
+fn run_block(
+    c: &BlockContext,
+    b: &Block,
+    sink: &mut dyn FnMut(Sample) -> Result<()>,
+) -> Result<BlockStats> {
+    let model = &c.mech.model;
+    let dt = model.simulation.dt;
+    let decim = (1.0 / (dt * model.simulation.sample_rate)).round() as usize;
+    let pose_every = ((1.0 / dt / POSE_RATE_HZ).round() as usize).max(1);
+    let magnification = c.sc.magnification;
+    let mut sim = Simulation::new(c.mech.clone())?;
+    let mut inputs = c.rig.initial_inputs(model);
+    let nf = sim.friction_states().len();
+    let mut stats = BlockStats {
+        stuck: vec![0; nf],
+        ..Default::default()
+    };
+    let mut values = vec![0.0; c.lay.setup.scalars.len()];
+    let mut excitation = Vec::new();
+    let n_sensors = c.lay.n_sensors;
+    let t_ns = |k: usize| ((k + 1) as f64 * dt * 1e9).round() as u64;
+    for k in b.warm_start..b.end {
+        if k % 1024 == 0 && c.cancel.is_some_and(|f| f.load(Ordering::Relaxed)) {
+            return Err(Error::Invalid(format!(
+                "interrupted at t = {:.3} s: the recording was not finished (only its `.partial` file is left)",
+                k as f64 * dt
+            )));
+        }
+        let emit = k >= b.record_start;
+        // Inputs held over [t, t + dt).
+        excitation.clear();
+        c.rig.inputs(k, b, &mut inputs, &mut excitation);
+        sim.step(&inputs);
+        c.done.fetch_add(1, Ordering::Relaxed);
+        if emit && (k + 1) % decim == 0 {
+            values[..n_sensors].copy_from_slice(&sim.sensor_accelerations());
+            values[n_sensors..n_sensors + excitation.len()].copy_from_slice(&excitation);
+            let mut i = n_sensors + excitation.len();
+            for (fi, f) in sim.friction_states().iter().enumerate() {
+                values[i] = if f.stuck { 1.0 } else { 0.0 };
+                values[i + 1] = f.velocity;
+                values[i + 2] = f.force;
+                i += 3;
+                stats.stuck[fi] += f.stuck as usize;
+            }
+            stats.samples += 1;
+            if !values.iter().all(|v| v.is_finite()) {
+                return Err(Error::Diverged {
+                    time_s: (k + 1) as f64 * dt,
+                });
+            }
+            // Sample time: the end of the step; the excitation is the value held over it.
+            sink(Sample::Scalars(t_ns(k), values.clone()))?;
+        }
+        // Poses from the first recorded sample on (the 3D view shows the car at once).
+        if emit && ((k + 1) % pose_every == 0 || k == b.record_start) {
+            let states = sim.body_states();
+            let poses: Vec<FramePose> = c
+                .lay
+                .frame_bodies
+                .iter()
+                .map(|&bi| {
+                    let st = &states[bi];
+                    let cog = model.bodies[bi].cog;
+                    let p = cog + magnification * (st.position - cog);
+                    let rv = st.rotation.scaled_axis();
+                    stats.max_rot = stats.max_rot.max(rv.norm().to_degrees());
+                    let r = nalgebra::UnitQuaternion::from_scaled_axis(rv * magnification);
+                    FramePose {
+                        translation: [p.x, p.y, p.z],
+                        rotation: [r.i, r.j, r.k, r.w],
+                    }
+                })
+                .collect();
+            sink(Sample::Frames(t_ns(k), poses))?;
+        }
+    }
+    Ok(stats)
+}

@@ -1,0 +1,191 @@
+//! What a run records: channels, 3D frames and shapes, metadata and attachments.
+use crate::analysis::{AnalysisSettings, ANALYSIS_METADATA};
+use crate::{Error, Result, Rig};
+use carvib_mech::Mechanism;
+use carvib_model::{Scenario, Shape};
+use carvib_record::{Attachment, FrameDef, RecordingSetup, ScalarChannel, ShapeKind};
+use std::collections::BTreeMap;
+
+/// The recorded channels, in the order of a sample's values: accelerometers, the rig's
+/// excitation channels, then stuck/velocity/force of every friction DOF.
+pub(crate) struct Layout {
+    pub setup: RecordingSetup,
+    pub n_sensors: usize,
+    /// Names of the friction joints, in the simulation's friction-state order.
+    pub friction_names: Vec<String>,
+    /// Bodies with a 3D frame (the massive ones).
+    pub frame_bodies: Vec<usize>,
+}
+
+fn vec_text(v: &nalgebra::Vector3<f64>, p: usize) -> String {
+    format!("{:.p$}, {:.p$}, {:.p$}", v.x, v.y, v.z)
+}
+
+pub(crate) fn layout(
+    sc: &Scenario,
+    mech: &Mechanism,
+    rig: &dyn Rig,
+    settings: &AnalysisSettings,
+) -> Result<Layout> {
+    let model = &mech.model;
+    let mut scalars: Vec<ScalarChannel> = model
+        .sensors
+        .iter()
+        .map(|s| ScalarChannel {
+            topic: format!("/accel/{}", s.name),
+            unit: "m/s^2".into(),
+            description: format!(
+                "accelerometer on {} at ({}, {}, {}) along body-fixed ({})",
+                model.bodies[s.body].name,
+                s.point.x,
+                s.point.y,
+                s.point.z,
+                vec_text(&s.axis, 3)
+            ),
+        })
+        .collect();
+    let n_sensors = scalars.len();
+    scalars.extend(rig.excitation_channels(model));
+    let friction_names: Vec<String> = mech
+        .dofs
+        .iter()
+        .filter(|d| d.friction.is_some())
+        .map(|d| model.joints[d.joint.unwrap()].name.clone())
+        .collect();
+    for n in &friction_names {
+        for (q, unit, description) in [
+            ("stuck", "1", "1 = stuck, 0 = sliding"),
+            ("velocity", "m/s", "slider relative velocity"),
+            ("force", "N", "friction force on the hub (estimated)"),
+        ] {
+            scalars.push(ScalarChannel {
+                topic: format!("/friction/{n}/{q}"),
+                unit: unit.into(),
+                description: description.into(),
+            });
+        }
+    }
+    let frame_bodies: Vec<usize> = (0..model.bodies.len())
+        .filter(|&b| !model.bodies[b].massless)
+        .collect();
+    let frames = frame_bodies
+        .iter()
+        .map(|&b| FrameDef {
+            id: model.bodies[b].name.clone(),
+        })
+        .collect();
+    let shapes = model
+        .bodies
+        .iter()
+        .filter_map(|b| {
+            b.shape.as_ref().map(|s| carvib_record::Shape {
+                frame: b.name.clone(),
+                kind: match s {
+                    Shape::Box(v) | Shape::Plate(v) => ShapeKind::Cuboid { size: *v },
+                    Shape::Cylinder { diameter, width } => ShapeKind::Cylinder {
+                        diameter: *diameter,
+                        width: *width,
+                    },
+                },
+                offset: [0.0; 3],
+                rotation: {
+                    let q = nalgebra::UnitQuaternion::from_scaled_axis(b.shape_rotation);
+                    [q.i, q.j, q.k, q.w]
+                },
+                color: match s {
+                    Shape::Box(_) if b.name.contains("engine") => [0.8, 0.3, 0.2, 0.9],
+                    Shape::Box(_) => [0.55, 0.6, 0.7, 0.8],
+                    Shape::Plate(_) => [0.3, 0.6, 0.9, 0.5],
+                    Shape::Cylinder { .. } => [0.15, 0.15, 0.15, 1.0],
+                },
+            })
+        })
+        .collect();
+    let s = &model.simulation;
+    let mut metadata = BTreeMap::new();
+    metadata.insert(
+        "carvib".to_string(),
+        BTreeMap::from([
+            ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+            ("scenario".to_string(), sc.name.clone()),
+            ("model".to_string(), model.name.clone()),
+            ("rig".to_string(), rig.describe(model)),
+            ("seed".to_string(), sc.seed.to_string()),
+            ("dt_s".to_string(), s.dt.to_string()),
+            ("substeps".to_string(), s.substeps.to_string()),
+            ("sample_rate_hz".to_string(), s.sample_rate.to_string()),
+            ("magnification".to_string(), sc.magnification.to_string()),
+            (
+                "integrator".to_string(),
+                "rapier3d-f64 multibody, symplectic Euler (implicit spring damping compensated)"
+                    .to_string(),
+            ),
+        ]),
+    );
+    metadata.insert(
+        "carvib.sensors".to_string(),
+        model
+            .sensors
+            .iter()
+            .map(|s| {
+                (
+                    s.name.clone(),
+                    format!(
+                        "body={} point=[{}, {}, {}] axis=[{}] unit=m/s^2",
+                        model.bodies[s.body].name,
+                        s.point.x,
+                        s.point.y,
+                        s.point.z,
+                        vec_text(&s.axis, 4)
+                    ),
+                )
+            })
+            .collect(),
+    );
+    metadata.insert(
+        "carvib.scene".to_string(),
+        model
+            .source_texts
+            .iter()
+            .map(|(p, t)| (p.display().to_string(), t.clone()))
+            .collect(),
+    );
+    let json = serde_json::to_string(settings).map_err(|e| Error::Invalid(e.to_string()))?;
+    metadata.insert(
+        ANALYSIS_METADATA.to_string(),
+        BTreeMap::from([("settings".to_string(), json)]),
+    );
+    let mut attachments: Vec<Attachment> = model
+        .source_texts
+        .iter()
+        .map(|(p, t)| Attachment {
+            name: p.display().to_string(),
+            media_type: "application/toml".into(),
+            data: t.as_bytes().to_vec(),
+        })
+        .collect();
+    let mut seen = std::collections::BTreeSet::new();
+    for t in &model.tyres {
+        if seen.insert(t.property_file.clone()) {
+            let data =
+                std::fs::read(&t.property_file).map_err(crate::error::io(&t.property_file))?;
+            attachments.push(Attachment {
+                name: t.property_file.display().to_string(),
+                media_type: "text/plain".into(),
+                data,
+            });
+        }
+    }
+    Ok(Layout {
+        setup: RecordingSetup {
+            scalars,
+            frames,
+            shapes,
+            metadata,
+            attachments,
+        },
+        n_sensors,
+        friction_names,
+        frame_bodies,
+    })
+}
