@@ -132,14 +132,27 @@ fn write_overlay(
             "peaks": r.outcome.analysis.resonances.peaks.iter().filter(|p| p.peak.kind == carvib_signal::PeakKind::Magnitude).map(|p| serde_json::json!({"channel": p.channel, "frequency_hz": p.peak.frequency_hz, "magnitude": p.peak.magnitude})).collect::<Vec<_>>(),
         }));
     }
-    md += "\nFRFs of every level overlaid: `levels_bode.svg` (the first response channel per level).\n";
+    md += "\nFRFs of every level overlaid: `levels_bode.svg` (the most responsive channel, per level).\n";
     std::fs::write(&paths[0], md).map_err(crate::error::io(&paths[0]))?;
     let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Invalid(e.to_string()))?;
     std::fs::write(&paths[1], text).map_err(crate::error::io(&paths[1]))?;
+    // The channel that responds most (largest |H| at the first level).
+    let first = &runs[0].outcome.analysis.frf;
+    let ci = (0..first.channels.len())
+        .max_by(|&a, &b| {
+            let m = |i: usize| {
+                first.channels[i]
+                    .magnitude()
+                    .into_iter()
+                    .fold(0.0, f64::max)
+            };
+            m(a).total_cmp(&m(b))
+        })
+        .unwrap_or(0);
     let series: Vec<carvib_plot::Series> = runs
         .iter()
         .filter_map(|r| {
-            r.outcome.analysis.frf.channels.first().map(|c| {
+            r.outcome.analysis.frf.channels.get(ci).map(|c| {
                 carvib_plot::Series::from_channel(c).with_label(&format!("×{} {}", r.level, c.name))
             })
         })

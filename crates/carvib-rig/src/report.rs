@@ -48,6 +48,9 @@ pub(crate) fn markdown(
     }
     let coh = an.frf.channels.iter().any(|c| c.coherence.is_some());
     let _ = writeln!(s, "## Resonances\n\nPlots: `bode.svg`, `imag.svg`{}; data: `frf.json`, `frf.csv`, `resonances.json`.\n", if coh { ", `coherence.svg`" } else { "" });
+    s += "### Mode table\n\nOne row per resonance across channels: the frequency and damping (LSCF fit where it converged, else the half-power width of the peaks), the linear mode whose sensor shape matches the operational deflection shape at that frequency best (MAC), and what deforms in it (largest strain-energy share).\n\n";
+    s += &mode_table(an, modes);
+    s += "\n### Per channel\n\n";
     s += &an.resonances.to_markdown();
     let _ = writeln!(
         s,
@@ -65,6 +68,109 @@ pub(crate) fn markdown(
             100.0 * md.damping_ratio,
             md.label
         );
+    }
+    s
+}
+
+/// One row per resonance: (frequency, damping) from the fitted modes, or from magnitude
+/// peaks grouped across channels (within 3 %) when the fit found none.
+fn resonances(an: &AnalysisOutput) -> Vec<(f64, Option<f64>)> {
+    if !an.resonances.modes.is_empty() {
+        return an
+            .resonances
+            .modes
+            .iter()
+            .map(|m| (m.frequency_hz, Some(m.damping_ratio)))
+            .collect();
+    }
+    let mut peaks: Vec<(f64, Option<f64>)> = an
+        .resonances
+        .peaks
+        .iter()
+        .filter(|p| p.peak.kind == carvib_signal::PeakKind::Magnitude)
+        .map(|p| (p.peak.frequency_hz, p.peak.zeta_half_power))
+        .collect();
+    peaks.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut groups: Vec<Vec<(f64, Option<f64>)>> = Vec::new();
+    for p in peaks {
+        match groups.last_mut() {
+            Some(g) if p.0 <= g[0].0 * 1.03 => g.push(p),
+            _ => groups.push(vec![p]),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|g| {
+            let f = g.iter().map(|p| p.0).sum::<f64>() / g.len() as f64;
+            let mut z: Vec<f64> = g.iter().filter_map(|p| p.1).collect();
+            z.sort_by(f64::total_cmp);
+            (f, z.get(z.len() / 2).copied())
+        })
+        .collect()
+}
+
+pub(crate) fn mode_table(an: &AnalysisOutput, modes: &[Mode]) -> String {
+    use carvib_signal::Complex64;
+    let frf = &an.frf;
+    let mut s = String::from("| f [Hz] | ζ [%] | linear mode | f linear [Hz] | MAC | main deflection |\n|---|---|---|---|---|---|\n");
+    let Some(c0) = frf.channels.first() else {
+        return s;
+    };
+    for (f, zeta) in resonances(an) {
+        // Operational deflection shape: the FRF of every channel at the nearest line.
+        let k = c0
+            .frequency_hz
+            .iter()
+            .enumerate()
+            .min_by(|a, b| (a.1 - f).abs().total_cmp(&(b.1 - f).abs()))
+            .map(|x| x.0)
+            .unwrap_or(0);
+        let ods: Vec<Complex64> = frf
+            .channels
+            .iter()
+            .map(|c| Complex64::new(c.re[k], c.im[k]))
+            .collect();
+        let best = modes
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| !m.overdamped && (m.frequency_hz - f).abs() <= 0.25 * f)
+            .map(|(i, m)| {
+                let shape: Vec<Complex64> = frf
+                    .channels
+                    .iter()
+                    .map(|c| {
+                        m.sensors
+                            .iter()
+                            .find(|x| x.name == c.name)
+                            .map(|x| Complex64::new(x.re, x.im))
+                            .unwrap_or_default()
+                    })
+                    .collect();
+                (i, m, carvib_signal::mac(&ods, &shape))
+            })
+            .max_by(|a, b| a.2.total_cmp(&b.2));
+        let z = zeta
+            .map(|z| format!("{:.2}", 100.0 * z))
+            .unwrap_or_else(|| "–".into());
+        match best {
+            Some((i, m, mac)) => {
+                let defl = m
+                    .strain_energy
+                    .first()
+                    .map(|e| format!("{} ({:.0} %)", e.element, 100.0 * e.share))
+                    .unwrap_or_default();
+                let _ = writeln!(
+                    s,
+                    "| {f:.3} | {z} | {} {} | {:.3} | {mac:.2} | {defl} |",
+                    i + 1,
+                    m.label,
+                    m.frequency_hz
+                );
+            }
+            None => {
+                let _ = writeln!(s, "| {f:.3} | {z} | – | – | – | – |");
+            }
+        }
     }
     s
 }
