@@ -173,7 +173,7 @@ fn same_scenario_and_seed_give_the_same_recording() {
             "--out",
             o.to_str().unwrap(),
             "--duration",
-            "2",
+            "3",
             "-q",
         ]);
     }
@@ -184,6 +184,26 @@ fn same_scenario_and_seed_give_the_same_recording() {
         assert_eq!(x.topic, y.topic);
         assert_eq!(x.values, y.values, "{} differs between runs", x.topic);
     }
+    // ... and the files are byte-identical (summary records in ID order).
+    assert_eq!(
+        std::fs::read(a.join("recording.mcap")).unwrap(),
+        std::fs::read(b.join("recording.mcap")).unwrap()
+    );
+    // A duration that leaves no data after the settling time is an error, not a silently
+    // shortened settle.
+    let e = run_err(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        d.join("short").to_str().unwrap(),
+        "--duration",
+        "1.5",
+        "-q",
+    ]);
+    assert!(
+        e.contains("settling") && e.contains("scenario.settle"),
+        "{e}"
+    );
     // A different seed gives a different excitation.
     let c = d.join("c");
     run_ok(&[
@@ -192,7 +212,7 @@ fn same_scenario_and_seed_give_the_same_recording() {
         "--out",
         c.to_str().unwrap(),
         "--duration",
-        "2",
+        "3",
         "--seed",
         "7",
         "-q",
@@ -209,7 +229,7 @@ fn same_scenario_and_seed_give_the_same_recording() {
         "--out",
         a.to_str().unwrap(),
         "--duration",
-        "2",
+        "3",
         "-q",
     ]);
     assert!(e.contains("--overwrite"), "{e}");

@@ -19,9 +19,7 @@ pub mod linear;
 use carvib_model::{Attach, DofKind, DryFriction, Model};
 use carvib_tyre::TyreModel;
 use elements::{BodyState, TyreElement};
-use nalgebra::{
-    DMatrix, DVector, Isometry3, Matrix3xX, Rotation3, Translation3, UnitQuaternion, Vector3,
-};
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3xX, Translation3, UnitQuaternion, Vector3};
 
 /// One generalised coordinate.
 #[derive(Debug, Clone)]
@@ -80,22 +78,29 @@ pub struct Kinematics {
     pub anchor: Vec<Vector3<f64>>,
 }
 
-#[derive(Debug)]
-pub struct MechError(pub String);
-impl std::fmt::Display for MechError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
+/// A model that cannot be assembled: its tyre data, or its statics.
+#[derive(Debug, thiserror::Error)]
+pub enum MechError {
+    #[error("tyre `{tyre}`: {source}")]
+    Tyre {
+        tyre: String,
+        #[source]
+        source: carvib_tyre::TyreError,
+    },
+    #[error("{0}")]
+    Model(String),
 }
-impl std::error::Error for MechError {}
 
 impl Mechanism {
     /// Builds the tree, reads the tyre property files and derives the static preloads.
     pub fn new(model: &Model) -> Result<Mechanism, MechError> {
         let mut tyre_models = Vec::new();
         for t in &model.tyres {
-            let (tm, _warnings) = TyreModel::from_tir_file(&t.property_file)
-                .map_err(|e| MechError(format!("tyre `{}`: {e}", t.name)))?;
+            let (tm, _warnings) =
+                TyreModel::from_tir_file(&t.property_file).map_err(|source| MechError::Tyre {
+                    tyre: t.name.clone(),
+                    source,
+                })?;
             tyre_models.push(tm);
         }
         let mut m = Self::build(model, tyre_models);
@@ -456,10 +461,10 @@ impl Mechanism {
             let tol = 1e-9 * svd.singular_values.max();
             let delta = svd
                 .solve(&r, tol)
-                .map_err(|e| MechError(format!("statics: {e}")))?;
+                .map_err(|e| MechError::Model(format!("statics: {e}")))?;
             let unbalanced = &r - &k * &delta;
             if unbalanced.amax() > 1e-6 * scale {
-                return Err(MechError(format!(
+                return Err(MechError::Model(format!(
                     "the model cannot stand in static equilibrium: gravity acts along a direction without stiffness (residual {:.3e}); check that every DOF that carries weight has a spring",
                     unbalanced.amax()
                 )));
@@ -485,14 +490,14 @@ impl Mechanism {
                 .collect();
             for (t, (fz, fx, fy)) in self.tyres.iter_mut().zip(loads) {
                 if fz <= 0.0 {
-                    return Err(MechError(format!("tyre `{}` carries no load in the design position (lift-off): check the wheel positions", t.name)));
+                    return Err(MechError::Model(format!("tyre `{}` carries no load in the design position (lift-off): check the wheel positions", t.name)));
                 }
                 t.set_static_load(fz, fx, fy);
             }
         }
         let r = self.generalized_forces(&zero, &zero, true);
         if r.amax() > 1e-6 * scale {
-            return Err(MechError(format!(
+            return Err(MechError::Model(format!(
                 "static equilibrium not reached: residual generalised force {:.3e}",
                 r.amax()
             )));
@@ -548,6 +553,3 @@ impl Mechanism {
 pub fn rotation_vector(r: &UnitQuaternion<f64>) -> Vector3<f64> {
     r.scaled_axis()
 }
-
-#[allow(dead_code)]
-fn _unused(_: Rotation3<f64>) {}

@@ -40,6 +40,9 @@ pub struct SimOptions {
     /// Set the joint damping to c − k·h so Rapier's implicit springs do not add the
     /// numerical damping k·h (true by default; false shows Rapier's raw behaviour).
     pub spring_damping_compensation: bool,
+    /// Rapier's internal PGS sweeps per solver iteration (default 4), so the (up to four,
+    /// coupled) friction constraints converge.
+    pub pgs_iterations: usize,
 }
 
 impl Default for SimOptions {
@@ -48,6 +51,7 @@ impl Default for SimOptions {
             dt: None,
             substeps: None,
             spring_damping_compensation: true,
+            pgs_iterations: 4,
         }
     }
 }
@@ -111,14 +115,10 @@ pub struct Simulation {
     timing: StepTiming,
 }
 
-#[derive(Debug)]
+/// A model Rapier cannot assemble (the message says which part and why).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
 pub struct SimError(pub String);
-impl std::fmt::Display for SimError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-impl std::error::Error for SimError {}
 
 fn v(x: &Vector3<f64>) -> Vector {
     Vector::new(x.x, x.y, x.z)
@@ -152,11 +152,7 @@ impl Simulation {
         world.gravity = v(&model.gravity);
         world.integration_parameters.dt = dt;
         world.integration_parameters.num_solver_iterations = substeps;
-        // Several PGS sweeps so the (up to four, coupled) friction constraints converge.
-        world.integration_parameters.num_internal_pgs_iterations = std::env::var("CARVIB_PGS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(4);
+        world.integration_parameters.num_internal_pgs_iterations = opts.pgs_iterations.max(1);
 
         let ground = world.insert_body(RigidBodyBuilder::fixed());
         let merged_into = mergeable_links(&mech);
@@ -246,8 +242,9 @@ impl Simulation {
             }
             first_handle.get_or_insert(handle);
         }
-        let first = first_handle.ok_or_else(|| SimError("the model has no joints".into()))?;
-        let _ = first;
+        if first_handle.is_none() {
+            return Err(SimError("the model has no joints".into()));
+        }
         let multibody = world
             .multibody_joints
             .rigid_body_link(link_body[mech.links.len() - 1])
