@@ -31,6 +31,7 @@ fn main() {
                     dt: Some(dt),
                     substeps: Some(sub),
                     spring_damping_compensation: comp,
+                    ..Default::default()
                 };
                 for c in check_modes(&biw, FrictionMode::Stuck, opts, 10.0, 1.5) {
                     println!(

@@ -21,6 +21,7 @@ fn main() {
             dt: Some(dt),
             substeps: Some(1),
             spring_damping_compensation: true,
+            ..Default::default()
         };
         for c in check_modes(&mech, FrictionMode::Stuck, opts, 10.0, 1.5) {
             if c.zeta_modal < 0.1 {
