@@ -543,3 +543,77 @@ fn time_domain_frf_agrees_with_the_linear_frf_on_the_biw() {
         );
     }
 }
+
+#[test]
+fn level_sweep_on_the_hydropuls_breaks_the_friction_loose_with_level() {
+    let d = tmpdir("levels");
+    let sc = short_hydropuls(&d);
+    let out = d.join("lv");
+    run_ok(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--levels",
+        "0.3,1,3",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    let md = std::fs::read_to_string(out.join("levels.md")).unwrap();
+    assert!(md.contains("×0.3") && md.contains("×3"), "{md}");
+    // Sliding fraction of the excited (front) struts from each level's recording.
+    let sliding: Vec<f64> = ["0.3", "1", "3"]
+        .iter()
+        .map(|l| {
+            let rec = carvib_record::read_recording(
+                &out.join(format!("level_{l}")).join("recording.mcap"),
+                None,
+            )
+            .unwrap();
+            1.0 - stuck_fraction(&rec, "/friction/suspension_fl/stuck")
+        })
+        .collect();
+    assert!(
+        sliding[0] < sliding[1] && sliding[1] < sliding[2],
+        "sliding fractions {sliding:?} should rise with the level"
+    );
+    assert!(sliding[2] > 0.3, "{sliding:?}");
+    assert!(out.join("levels_bode.svg").exists());
+}
+
+#[test]
+fn four_post_road_run_is_reproducible() {
+    let d = tmpdir("road");
+    let p = d.join("road.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "model = \"{}\"\n[scenario]\nseed = 5\nsettle = 0.5\nduration = 6.0\n[four_post.road]\nclass = \"B\"\nspeed = 80.0\n[analysis]\nresolution = 1.0\naverages = 2\nband = [1.0, 30.0]\n",
+            scenes().join("vehicle.toml").display()
+        ),
+    )
+    .unwrap();
+    let (a, b) = (d.join("a"), d.join("b"));
+    for o in [&a, &b] {
+        run_ok(&[
+            "run",
+            p.to_str().unwrap(),
+            "--out",
+            o.to_str().unwrap(),
+            "-q",
+        ]);
+    }
+    for f in ["frf.json", "comfort.json", "recording.mcap"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    let comfort: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("comfort.json")).unwrap()).unwrap();
+    assert!(comfort
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r["rms"].as_f64().unwrap() > 0.0));
+}
