@@ -522,7 +522,6 @@ impl Simulation {
     /// Advances one step with `inputs` held over it.
     pub fn step(&mut self, inputs: &Inputs) {
         let t0 = Instant::now();
-        let model = &self.mech.model;
         // The states after the previous step are the states at the start of this one.
         let states = std::mem::take(&mut self.states);
         let qd_before: DVector<f64> = self
@@ -532,9 +531,43 @@ impl Simulation {
             .unwrap()
             .generalized_velocity()
             .into_owned();
+        let wrench = self.body_wrenches(&states, inputs);
+        let link_wrench = self.link_wrenches(&states, &wrench, &qd_before);
+        self.apply_link_wrenches(&link_wrench);
+        self.set_friction_levels();
+        drop(states);
+        // Positions at the start of the step: the joint springs act with them over the step.
+        let q_start = if self.friction_dofs.is_empty() {
+            Vec::new()
+        } else {
+            self.generalized_position()
+        };
+        let t1 = Instant::now();
+        self.world.step();
+        let t2 = Instant::now();
+        self.time += self.dt;
+        let qd = self.update_accelerations(&qd_before);
+        self.refresh_states();
+        self.advance_contacts(inputs);
+        self.update_friction(&q_start, &qd_before, &qd);
+        let t3 = Instant::now();
+        self.timing.steps += 1;
+        self.timing.forces += t1 - t0;
+        self.timing.rapier += t2 - t1;
+        self.timing.post += t3 - t2;
+    }
+
+    /// External wrenches on each model body at the start of the step: loop springs,
+    /// tyre contacts (on the road displaced by the inputs), point forces.
+    fn body_wrenches(
+        &self,
+        states: &[BodyState],
+        inputs: &Inputs,
+    ) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+        let model = &self.mech.model;
         let mut wrench = vec![(Vector3::zeros(), Vector3::zeros()); model.bodies.len()];
         for s in &self.mech.springs {
-            s.add_wrenches(model, &states, &mut wrench);
+            s.add_wrenches(model, states, &mut wrench);
         }
         for (ti, t) in self.mech.tyres.iter().enumerate() {
             let (dh, dhd) = inputs.road.get(ti).copied().unwrap_or((0.0, 0.0));
@@ -550,7 +583,18 @@ impl Simulation {
             wrench[*b].0 += f;
             wrench[*b].1 += arm.cross(f);
         }
-        // Per-link wrenches: the model bodies' plus the explicit half of the joint dampers
+        wrench
+    }
+
+    /// Per-link wrenches from the body wrenches, plus the explicit half of the joint
+    /// dampers; a merged link's share moved to its child and parent.
+    fn link_wrenches(
+        &self,
+        states: &[BodyState],
+        wrench: &[(Vector3<f64>, Vector3<f64>)],
+        qd_before: &DVector<f64>,
+    ) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+        // The model bodies' wrenches the model bodies' plus the explicit half of the joint dampers
         // (equal and opposite on child and parent link, at the joint, so they act on that
         // DOF only).
         let mut link_wrench = vec![(Vector3::zeros(), Vector3::zeros()); self.link_body.len()];
@@ -620,6 +664,10 @@ impl Simulation {
                 }
             }
         }
+        link_wrench
+    }
+
+    fn apply_link_wrenches(&mut self, link_wrench: &[(Vector3<f64>, Vector3<f64>)]) {
         for (li, (f, m)) in link_wrench.iter().enumerate() {
             if self.merged_into[li].is_some() {
                 continue;
@@ -630,7 +678,10 @@ impl Simulation {
             rb.add_force(v(f), false);
             rb.add_torque(v(m), false);
         }
-        // Stick-slip: breakaway level while stuck, sliding level while moving.
+    }
+
+    /// Stick-slip: breakaway level while stuck, sliding level while moving.
+    fn set_friction_levels(&mut self) {
         {
             let mb = self
                 .world
@@ -647,24 +698,18 @@ impl Simulation {
                 mb.frictions_mut()[self.dof_index[d]] = level;
             }
         }
-        drop(states);
-        // Positions at the start of the step: the joint springs act with them over the step.
-        let q_start = if self.friction_dofs.is_empty() {
-            Vec::new()
-        } else {
-            self.generalized_position()
-        };
-        let t1 = Instant::now();
-        self.world.step();
-        let t2 = Instant::now();
-        self.time += self.dt;
+    }
+
+    /// Body accelerations after the step from the change of the generalised velocity;
+    /// returns the new generalised velocity.
+    fn update_accelerations(&mut self, qd_before: &DVector<f64>) -> DVector<f64> {
         let mb = self
             .world
             .multibody_joints
             .get_multibody(self.multibody)
             .unwrap();
         let qd = mb.generalized_velocity().into_owned();
-        let qdd = (&qd - &qd_before) / self.dt;
+        let qdd = (&qd - qd_before) / self.dt;
         // Body accelerations (CoG linear, angular): J q̈ (+ the J̇ q̇ centripetal part is
         // added per sensor point from ω).
         for (bi, &li) in self.mech.body_link.iter().enumerate() {
@@ -686,7 +731,10 @@ impl Simulation {
             }
             self.accel[bi] = (lin, ang);
         }
-        self.refresh_states();
+        qd
+    }
+
+    fn advance_contacts(&mut self, inputs: &Inputs) {
         let states = &self.states;
         // Tyre transient states advance with the velocity Rapier moved the wheel with
         // over this step (v at the end of the step: symplectic Euler), so the tread
@@ -698,19 +746,17 @@ impl Simulation {
             let kin = t.kinematics(&states[t.wheel], (t.road_height + dh, dhd));
             t.model.advance(&mut self.tyre_states[ti], &kin, self.dt);
         }
+    }
+
+    fn update_friction(&mut self, q_start: &[f64], qd_before: &DVector<f64>, qd: &DVector<f64>) {
         // Friction bookkeeping.
         for (k, &d) in self.friction_dofs.iter().enumerate() {
             let f = self.mech.dofs[d].friction.unwrap();
             let vel = qd[self.dof_index[d]];
             self.friction[k].velocity = vel;
             self.friction[k].stuck = vel.abs() < f.stick_velocity;
-            self.friction[k].force = self.friction_force_estimate(d, &q_start, &qd_before, &qd);
+            self.friction[k].force = self.friction_force_estimate(d, q_start, qd_before, qd);
         }
-        let t3 = Instant::now();
-        self.timing.steps += 1;
-        self.timing.forces += t1 - t0;
-        self.timing.rapier += t2 - t1;
-        self.timing.post += t3 - t2;
     }
 
     /// Friction force on a translational friction DOF from the Newton equation of the
