@@ -156,137 +156,10 @@ impl Simulation {
 
         let ground = world.insert_body(RigidBodyBuilder::fixed());
         let merged_into = mergeable_links(&mech);
-        let mut link_body = Vec::new();
-        for (li, l) in mech.links.iter().enumerate() {
-            if merged_into[li].is_some() {
-                // Placeholder, replaced by the child's body below.
-                link_body.push(ground);
-                continue;
-            }
-            let (mass, inertia) = match l.body {
-                Some(b) => (model.bodies[b].mass, model.bodies[b].inertia),
-                None => (0.0, Vector3::zeros()),
-            };
-            let mp = MassProperties::new(Vector::ZERO, mass, v(&inertia));
-            let rb = RigidBodyBuilder::dynamic()
-                .translation(v(&l.origin))
-                .additional_mass_properties(mp)
-                .can_sleep(false);
-            link_body.push(world.insert_body(rb));
-        }
-        for (li, m) in merged_into.iter().enumerate() {
-            if let Some(c) = m {
-                link_body[li] = link_body[*c];
-            }
-        }
-        let mut first_handle = None;
-        for (li, l) in mech.links.iter().enumerate() {
-            if (mech.free_root && li == 0) || merged_into[li].is_some() {
-                continue;
-            }
-            let d = &mech.dofs[l.dofs[0]];
-            // A merged parent: this joint also carries the parent's translation.
-            let merged_parent = l.parent.filter(|&p| merged_into[p] == Some(li));
-            let rapier_parent = match merged_parent {
-                Some(p) => mech.links[p].parent,
-                None => l.parent,
-            };
-            let parent_origin = rapier_parent
-                .map(|p| mech.links[p].origin)
-                .unwrap_or(Vector3::zeros());
-            let parent_body = rapier_parent.map(|p| link_body[p]).unwrap_or(ground);
-            let mut springs: Vec<(usize, f64, f64)> = Vec::new();
-            let (mask, rot) = match merged_parent {
-                None => {
-                    // Joint frame: its local x axis is the DOF axis.
-                    let rot = Rotation::from_rotation_arc(Vector::X, v(&d.axis.normalize()));
-                    let (mask, axis) = match d.kind {
-                        DofKind::Rotation => (JointAxesMask::LOCKED_REVOLUTE_AXES, 3),
-                        DofKind::Translation => (JointAxesMask::LOCKED_PRISMATIC_AXES, 0),
-                    };
-                    springs.push((axis, d.stiffness, d.rest));
-                    (mask, rot)
-                }
-                Some(p) => {
-                    // Translation along the frame's z, then rotation about its x.
-                    let dt_ = &mech.dofs[mech.links[p].dofs[0]];
-                    let (x, z) = (d.axis.normalize(), dt_.axis.normalize());
-                    let y = z.cross(&x);
-                    let m = rapier3d_f64::math::Matrix::from_cols(v(&x), v(&y), v(&z));
-                    let rot = Rotation::from_mat3(&m);
-                    springs.push((2, dt_.stiffness, dt_.rest));
-                    springs.push((3, d.stiffness, d.rest));
-                    let mask = JointAxesMask::LIN_X
-                        | JointAxesMask::LIN_Y
-                        | JointAxesMask::ANG_Y
-                        | JointAxesMask::ANG_Z;
-                    (mask, rot)
-                }
-            };
-            let f1 = Pose::from_parts(v(&(d.anchor - parent_origin)), rot);
-            let f2 = Pose::from_parts(v(&(d.anchor - l.origin)), rot);
-            let joint: GenericJoint = GenericJointBuilder::new(mask)
-                .local_frame1(f1)
-                .local_frame2(f2)
-                .build();
-            let handle = world
-                .multibody_joints
-                .insert(parent_body, link_body[li], joint, true)
-                .ok_or_else(|| SimError(format!("Rapier refused joint `{}` (a loop?)", d.name)))?;
-            // `insert` takes a GenericJoint: set the springs on the stored joint.
-            let (mb, lid) = world.multibody_joints.get_mut(handle).unwrap();
-            for (axis, k, rest) in springs {
-                if k > 0.0 {
-                    mb.link_mut(lid).unwrap().joint.set_spring(axis, k, rest);
-                }
-            }
-            first_handle.get_or_insert(handle);
-        }
-        if first_handle.is_none() {
-            return Err(SimError("the model has no joints".into()));
-        }
-        let multibody = world
-            .multibody_joints
-            .rigid_body_link(link_body[mech.links.len() - 1])
-            .map(|l| l.multibody)
-            .unwrap();
-        let mut link_id = Vec::new();
-        for &b in &link_body {
-            let l = world
-                .multibody_joints
-                .rigid_body_link(b)
-                .ok_or_else(|| SimError("a link is not in the multibody".into()))?;
-            if l.multibody != multibody {
-                return Err(SimError("the model's tree is not one multibody".into()));
-            }
-            link_id.push(l.id);
-        }
-        // Rapier turns a dynamic root into a free (6-DOF) root lazily, inside `step`: take
-        // one negligible step (1e-12 s) so the DOF layout is final before mapping it.
-        world.integration_parameters.dt = 1e-12;
-        world.step();
-        world.integration_parameters.dt = dt;
-        let mb = &world.multibody_joints.get_multibody(multibody).unwrap();
-        let mut dof_index = vec![0; mech.dofs.len()];
-        for (li, l) in mech.links.iter().enumerate() {
-            let link = mb.link(link_id[li]).unwrap();
-            // A merged joint's DOFs: the parent's translation first, then the rotation.
-            let offset = match merged_into[li] {
-                Some(_) => 0,
-                None if l.parent.is_some_and(|p| merged_into[p] == Some(li)) => 1,
-                None => 0,
-            };
-            for (k, &d) in l.dofs.iter().enumerate() {
-                dof_index[d] = link.assembly_id() + offset + k;
-            }
-        }
-        if mb.ndofs() != mech.dofs.len() {
-            return Err(SimError(format!(
-                "Rapier multibody has {} DOFs, the mechanism {}",
-                mb.ndofs(),
-                mech.dofs.len()
-            )));
-        }
+        let link_body = insert_link_bodies(&mut world, &mech, ground, &merged_into);
+        insert_joints(&mut world, &mech, ground, &link_body, &merged_into)?;
+        let (multibody, link_id, dof_index) =
+            map_dofs(&mut world, &mech, &link_body, &merged_into, dt)?;
         let mbm = world.multibody_joints.get_multibody_mut(multibody).unwrap();
         let friction_dofs: Vec<usize> = (0..mech.dofs.len())
             .filter(|&d| mech.dofs[d].friction.is_some())
@@ -844,6 +717,170 @@ impl Simulation {
     pub fn tyre_states(&self) -> &[ContactState] {
         &self.tyre_states
     }
+}
+
+/// One Rapier body per mechanism link (a merged link shares its child's body).
+fn insert_link_bodies(
+    world: &mut PhysicsWorld,
+    mech: &Mechanism,
+    ground: RigidBodyHandle,
+    merged_into: &[Option<usize>],
+) -> Vec<RigidBodyHandle> {
+    let model = &mech.model;
+    let mut link_body = Vec::new();
+    for (li, l) in mech.links.iter().enumerate() {
+        if merged_into[li].is_some() {
+            // Placeholder, replaced by the child's body below.
+            link_body.push(ground);
+            continue;
+        }
+        let (mass, inertia) = match l.body {
+            Some(b) => (model.bodies[b].mass, model.bodies[b].inertia),
+            None => (0.0, Vector3::zeros()),
+        };
+        let mp = MassProperties::new(Vector::ZERO, mass, v(&inertia));
+        let rb = RigidBodyBuilder::dynamic()
+            .translation(v(&l.origin))
+            .additional_mass_properties(mp)
+            .can_sleep(false);
+        link_body.push(world.insert_body(rb));
+    }
+    for (li, m) in merged_into.iter().enumerate() {
+        if let Some(c) = m {
+            link_body[li] = link_body[*c];
+        }
+    }
+    link_body
+}
+
+/// The tree's joints as Rapier multibody joints with their springs.
+fn insert_joints(
+    world: &mut PhysicsWorld,
+    mech: &Mechanism,
+    ground: RigidBodyHandle,
+    link_body: &[RigidBodyHandle],
+    merged_into: &[Option<usize>],
+) -> Result<(), SimError> {
+    let mut first_handle = None;
+    for (li, l) in mech.links.iter().enumerate() {
+        if (mech.free_root && li == 0) || merged_into[li].is_some() {
+            continue;
+        }
+        let d = &mech.dofs[l.dofs[0]];
+        // A merged parent: this joint also carries the parent's translation.
+        let merged_parent = l.parent.filter(|&p| merged_into[p] == Some(li));
+        let rapier_parent = match merged_parent {
+            Some(p) => mech.links[p].parent,
+            None => l.parent,
+        };
+        let parent_origin = rapier_parent
+            .map(|p| mech.links[p].origin)
+            .unwrap_or(Vector3::zeros());
+        let parent_body = rapier_parent.map(|p| link_body[p]).unwrap_or(ground);
+        let mut springs: Vec<(usize, f64, f64)> = Vec::new();
+        let (mask, rot) = match merged_parent {
+            None => {
+                // Joint frame: its local x axis is the DOF axis.
+                let rot = Rotation::from_rotation_arc(Vector::X, v(&d.axis.normalize()));
+                let (mask, axis) = match d.kind {
+                    DofKind::Rotation => (JointAxesMask::LOCKED_REVOLUTE_AXES, 3),
+                    DofKind::Translation => (JointAxesMask::LOCKED_PRISMATIC_AXES, 0),
+                };
+                springs.push((axis, d.stiffness, d.rest));
+                (mask, rot)
+            }
+            Some(p) => {
+                // Translation along the frame's z, then rotation about its x.
+                let dt_ = &mech.dofs[mech.links[p].dofs[0]];
+                let (x, z) = (d.axis.normalize(), dt_.axis.normalize());
+                let y = z.cross(&x);
+                let m = rapier3d_f64::math::Matrix::from_cols(v(&x), v(&y), v(&z));
+                let rot = Rotation::from_mat3(&m);
+                springs.push((2, dt_.stiffness, dt_.rest));
+                springs.push((3, d.stiffness, d.rest));
+                let mask = JointAxesMask::LIN_X
+                    | JointAxesMask::LIN_Y
+                    | JointAxesMask::ANG_Y
+                    | JointAxesMask::ANG_Z;
+                (mask, rot)
+            }
+        };
+        let f1 = Pose::from_parts(v(&(d.anchor - parent_origin)), rot);
+        let f2 = Pose::from_parts(v(&(d.anchor - l.origin)), rot);
+        let joint: GenericJoint = GenericJointBuilder::new(mask)
+            .local_frame1(f1)
+            .local_frame2(f2)
+            .build();
+        let handle = world
+            .multibody_joints
+            .insert(parent_body, link_body[li], joint, true)
+            .ok_or_else(|| SimError(format!("Rapier refused joint `{}` (a loop?)", d.name)))?;
+        // `insert` takes a GenericJoint: set the springs on the stored joint.
+        let (mb, lid) = world.multibody_joints.get_mut(handle).unwrap();
+        for (axis, k, rest) in springs {
+            if k > 0.0 {
+                mb.link_mut(lid).unwrap().joint.set_spring(axis, k, rest);
+            }
+        }
+        first_handle.get_or_insert(handle);
+    }
+    if first_handle.is_none() {
+        return Err(SimError("the model has no joints".into()));
+    }
+    Ok(())
+}
+
+/// The multibody, each link's id in it and each mechanism DOF's generalised index.
+fn map_dofs(
+    world: &mut PhysicsWorld,
+    mech: &Mechanism,
+    link_body: &[RigidBodyHandle],
+    merged_into: &[Option<usize>],
+    dt: f64,
+) -> Result<(MultibodyIndex, Vec<usize>, Vec<usize>), SimError> {
+    let multibody = world
+        .multibody_joints
+        .rigid_body_link(link_body[mech.links.len() - 1])
+        .map(|l| l.multibody)
+        .unwrap();
+    let mut link_id = Vec::new();
+    for &b in link_body {
+        let l = world
+            .multibody_joints
+            .rigid_body_link(b)
+            .ok_or_else(|| SimError("a link is not in the multibody".into()))?;
+        if l.multibody != multibody {
+            return Err(SimError("the model's tree is not one multibody".into()));
+        }
+        link_id.push(l.id);
+    }
+    // Rapier turns a dynamic root into a free (6-DOF) root lazily, inside `step`: take
+    // one negligible step (1e-12 s) so the DOF layout is final before mapping it.
+    world.integration_parameters.dt = 1e-12;
+    world.step();
+    world.integration_parameters.dt = dt;
+    let mb = &world.multibody_joints.get_multibody(multibody).unwrap();
+    let mut dof_index = vec![0; mech.dofs.len()];
+    for (li, l) in mech.links.iter().enumerate() {
+        let link = mb.link(link_id[li]).unwrap();
+        // A merged joint's DOFs: the parent's translation first, then the rotation.
+        let offset = match merged_into[li] {
+            Some(_) => 0,
+            None if l.parent.is_some_and(|p| merged_into[p] == Some(li)) => 1,
+            None => 0,
+        };
+        for (k, &d) in l.dofs.iter().enumerate() {
+            dof_index[d] = link.assembly_id() + offset + k;
+        }
+    }
+    if mb.ndofs() != mech.dofs.len() {
+        return Err(SimError(format!(
+            "Rapier multibody has {} DOFs, the mechanism {}",
+            mb.ndofs(),
+            mech.dofs.len()
+        )));
+    }
+    Ok((multibody, link_id, dof_index))
 }
 
 /// Links whose single translational DOF can share one Rapier joint with their child's
