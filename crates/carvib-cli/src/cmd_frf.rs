@@ -1,11 +1,11 @@
 //! `carvib frf`: FRFs of a recording (from its `carvib.analysis` metadata), or with
 //! `--linear` the FRFs of the linearised model of a scenario; `--compare` overlays a
 //! time-domain `frf.json` on the linear FRF.
-use anyhow::{anyhow, bail, Context, Result};
-use carvib_mech::frf::{frequency_grid, linear_frf, modal_contributions};
+use anyhow::{bail, Context, Result};
+
 use carvib_mech::linear::FrictionMode;
-use carvib_mech::Mechanism;
-use carvib_rig::{Method, Overrides, RigOptions};
+
+use carvib_rig::Overrides;
 use carvib_signal::{PeakKind, ResonanceTable};
 use clap::Args;
 use std::fmt::Write as _;
@@ -57,9 +57,6 @@ fn parse_estimator(s: &str) -> Result<carvib_model::Estimator, String> {
     serde_json::from_value(serde_json::Value::String(s.into()))
         .map_err(|_| format!("expected H1, H2 or Hv, found `{s}`"))
 }
-
-/// Upper bound on the lines of a linear FRF (a finer grid is a typing mistake).
-const MAX_LINES: usize = 1_000_000;
 
 fn stem(p: &Path) -> String {
     p.file_stem()
@@ -114,149 +111,41 @@ pub fn run(a: FrfArgs) -> Result<()> {
 
 fn run_linear(a: &FrfArgs) -> Result<()> {
     let sc = carvib_model::load_scenario(&a.input)?;
-    let mech = Mechanism::new(&sc.model)
-        .with_context(|| format!("{}: cannot assemble the model", a.input.display()))?;
-    let friction = if a.sliding {
-        FrictionMode::Sliding
-    } else if a.stuck {
-        FrictionMode::Stuck
-    } else {
-        sc.analysis.friction
-    };
-    let rig = carvib_rig::build_rig(
-        &sc,
-        &RigOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )?;
-    let input = rig.linear_input()?;
-    let grid = match rig.method(&sc) {
-        Method::SteppedSine { steps } => match a.resolution {
-            None => steps.iter().map(|s| s.frequency_hz).collect(),
-            Some(r) => lines(
-                steps[0].frequency_hz,
-                steps[steps.len() - 1].frequency_hz,
-                r,
-            )?,
-        },
-        Method::Broadband { resolution_hz, .. } => lines(
-            sc.analysis.band[0],
-            sc.analysis.band[1],
-            a.resolution.unwrap_or(resolution_hz),
-        )?,
-    };
     let out = a
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("recordings").join(format!("{}_linear", stem(&a.input))));
-    let extra = [
-        "modal_contributions.md",
-        "modal_contributions.svg",
-        "modal_contributions.png",
-    ]
-    .map(|n| out.join(n));
-    carvib_rig::check_writable(&extra, a.overwrite)?;
-    let t = std::time::Instant::now();
-    let lin = mech.linearize(friction);
-    let set = linear_frf(&mech, &lin, &input, &grid);
-    let t_frf = t.elapsed().as_secs_f64();
-    let fname = match friction {
-        FrictionMode::Stuck => "stuck",
-        FrictionMode::Sliding => "sliding",
+    let friction = if a.sliding {
+        Some(FrictionMode::Sliding)
+    } else if a.stuck {
+        Some(FrictionMode::Stuck)
+    } else {
+        None
     };
-    let title = format!("{} — linear FRF ({fname} friction)", sc.name);
-    let files = carvib_rig::write_frf_outputs(&set, &out, &title, a.overwrite)?;
-    let table = carvib_rig::resonance_table(&set);
+    let r = carvib_rig::linear_test(
+        &sc,
+        &out,
+        &carvib_rig::LinearOptions {
+            friction,
+            resolution_hz: a.resolution,
+            output: a.output.clone(),
+            overwrite: a.overwrite,
+        },
+    )?;
     println!(
-        "{}: linear FRF, {} DOF ({fname}), {} channels × {} lines in {:.1} ms",
+        "{}: linear FRF, {} DOF ({:?} friction), {} channels × {} lines in {:.1} ms",
         a.input.display(),
-        lin.kept.len(),
-        set.channels.len(),
-        grid.len(),
-        1e3 * t_frf
+        r.dofs,
+        r.friction,
+        r.frf.channels.len(),
+        r.frf.channels[0].frequency_hz.len(),
+        1e3 * r.frf_s
     );
-    print!("{}", summary(&table));
-    // Modal contributions at one output.
-    let rows = mech.sensor_rows(&lin);
-    let oi = match &a.output {
-        Some(n) => rows
-            .iter()
-            .position(|r| &r.name == n)
-            .ok_or_else(|| anyhow!("--output: no sensor `{n}`"))?,
-        None => (0..set.channels.len())
-            .max_by(|&x, &y| {
-                let m = |i: usize| set.channels[i].magnitude().into_iter().fold(0.0, f64::max);
-                m(x).partial_cmp(&m(y)).unwrap()
-            })
-            .unwrap_or(0),
-    };
-    let mc = modal_contributions(&mech, &lin, &input, &rows[oi], &grid);
-    let (lo, hi) = (
-        grid.first().copied().unwrap_or(0.0),
-        grid.last().copied().unwrap_or(0.0),
-    );
-    let total = set.channels[oi].values();
-    let mut md = format!("# Modal contributions at `{}` ({fname} friction)\n\nPer mode: its term of the modal superposition (state-space residue), peak over {lo}–{hi} Hz, and its share of |H| at the mode's undamped natural frequency (nearest line).\n\n| mode | label | f [Hz] | zeta [%] | max abs contribution | abs(H) at f | share at f [%] |\n|---|---|---|---|---|---|---|\n", rows[oi].name);
-    let mut series = vec![carvib_plot::Series::new(
-        &format!("total {}", rows[oi].name),
-        grid.clone(),
-        total.clone(),
-    )];
-    for (i, c) in mc.iter().enumerate() {
-        let peak = c.magnitude().into_iter().fold(0.0, f64::max);
-        let k = grid
-            .iter()
-            .enumerate()
-            .min_by(|x, y| {
-                (x.1 - c.frequency_hz)
-                    .abs()
-                    .partial_cmp(&(y.1 - c.frequency_hz).abs())
-                    .unwrap()
-            })
-            .map(|x| x.0)
-            .unwrap_or(0);
-        let in_band = c.frequency_hz >= lo && c.frequency_hz <= hi;
-        let share = if in_band && total[k].norm() > 0.0 {
-            format!("{:.0}", 100.0 * c.values[k].norm() / total[k].norm())
-        } else {
-            "–".into()
-        };
-        writeln!(
-            md,
-            "| {} | {} | {:.3} | {:.2} | {:.4e} | {} | {} |",
-            i + 1,
-            c.label,
-            c.frequency_hz,
-            100.0 * c.damping_ratio,
-            peak,
-            if in_band {
-                format!("{:.4e}", total[k].norm())
-            } else {
-                "–".into()
-            },
-            share
-        )
-        .unwrap();
-        if in_band && peak > 1e-3 * total.iter().map(|v| v.norm()).fold(0.0, f64::max) {
-            series.push(carvib_plot::Series::new(
-                &format!("{} {:.1} Hz", c.label, c.frequency_hz),
-                grid.clone(),
-                c.values.clone(),
-            ));
-        }
-    }
-    std::fs::write(&extra[0], md)?;
-    let po = carvib_plot::PlotOptions {
-        title: format!("modal contributions at {}", rows[oi].name),
-        unit: set.channels[oi].unit.clone(),
-        ..Default::default()
-    };
-    for p in &extra[1..] {
-        carvib_plot::plot_magnitude(p, &series, &po)
-            .map_err(|e| anyhow!("plot {}: {e}", p.display()))?;
-    }
-    let mut n_files = files.len() + extra.len();
+    print!("{}", summary(&r.resonances));
+    println!("modal contributions at {}", r.contributions_at);
+    let set = r.frf;
+    let files = r.files;
+    let mut n_files = files.len();
     if let Some(c) = &a.compare {
         let time =
             carvib_signal::read_frf_json(c).with_context(|| format!("reading {}", c.display()))?;
@@ -279,18 +168,6 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
     }
     println!("wrote {n_files} files to {}", out.display());
     Ok(())
-}
-
-/// The frequency lines lo..=hi at `resolution`, bounded.
-fn lines(lo: f64, hi: f64, resolution: f64) -> Result<Vec<f64>> {
-    if !(resolution.is_finite() && resolution > 0.0) {
-        bail!("--resolution: expected a resolution > 0 Hz, found {resolution}");
-    }
-    let n = (hi - lo) / resolution;
-    if !(n < MAX_LINES as f64) {
-        bail!("--resolution {resolution} Hz over {lo}..{hi} Hz gives more than {MAX_LINES} lines");
-    }
-    Ok(frequency_grid(lo, hi, resolution))
 }
 
 /// Short resonance summary: the magnitude peaks, one line each.

@@ -21,6 +21,7 @@ mod analysis;
 mod error;
 mod four_post;
 mod levels;
+mod linear;
 mod outputs;
 mod report;
 mod rig;
@@ -35,6 +36,7 @@ pub use analysis::{
 pub use error::{Error, Result};
 pub use four_post::FourPostRig;
 pub use levels::{run_levels, LevelRun, LevelsOutcome};
+pub use linear::{linear_test, LinearOptions, LinearOutcome, MAX_LINES};
 pub use outputs::{check_writable, compare_with_linear, write_frf_outputs, CompareRow};
 pub use rig::{build_rig, Block, Rig, RigOptions};
 pub use run::{run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats};
