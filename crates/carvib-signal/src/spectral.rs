@@ -246,22 +246,14 @@ impl CrossSpectra {
 
 /// Welch-averaged Gxx, Gyy and Gxy of one input and any number of outputs (all the same
 /// length as the input). One real-FFT plan is reused; the input spectrum is computed once
-/// per segment.
+/// per segment. [`WelchAccumulator`] gives the same numbers from samples pushed one by one.
 pub fn cross_spectra(
     input: &[f64],
     outputs: &[&[f64]],
     fs: f64,
     opts: &WelchOptions,
 ) -> Result<CrossSpectra> {
-    if !(fs > 0.0) {
-        return Err(Error::Invalid(format!("fs must be > 0, got {fs}")));
-    }
-    if !(0.0..1.0).contains(&opts.overlap) {
-        return Err(Error::Invalid(format!(
-            "overlap must be in [0, 1), got {}",
-            opts.overlap
-        )));
-    }
+    let nperseg = check_options(fs, opts)?;
     for (i, o) in outputs.iter().enumerate() {
         if o.len() != input.len() {
             return Err(Error::Invalid(format!(
@@ -270,6 +262,33 @@ pub fn cross_spectra(
                 input.len()
             )));
         }
+    }
+    if input.len() < nperseg {
+        return Err(too_short(input.len(), nperseg, fs));
+    }
+    let mut sums = SegmentSums::new(fs, nperseg, outputs.len(), opts);
+    let step = sums.step();
+    let nseg = (input.len() - sums.noverlap) / step;
+    for k in 0..nseg {
+        let a = k * step;
+        sums.add(
+            &input[a..a + nperseg],
+            outputs.iter().map(|y| &y[a..a + nperseg]),
+        )?;
+    }
+    Ok(sums.finish())
+}
+
+/// Validates `fs` and the options; returns nperseg.
+fn check_options(fs: f64, opts: &WelchOptions) -> Result<usize> {
+    if !(fs > 0.0) {
+        return Err(Error::Invalid(format!("fs must be > 0, got {fs}")));
+    }
+    if !(0.0..1.0).contains(&opts.overlap) {
+        return Err(Error::Invalid(format!(
+            "overlap must be in [0, 1), got {}",
+            opts.overlap
+        )));
     }
     let nperseg = match opts.nperseg {
         Some(n) => n,
@@ -283,97 +302,268 @@ pub fn cross_spectra(
     if nperseg < 2 {
         return Err(Error::Invalid("nperseg must be ≥ 2".into()));
     }
-    if input.len() < nperseg {
-        return Err(Error::TooShort(format!(
-            "{} samples < one segment of {nperseg} (df = {} Hz)",
-            input.len(),
-            fs / nperseg as f64
-        )));
+    Ok(nperseg)
+}
+
+fn too_short(n: usize, nperseg: usize, fs: f64) -> Error {
+    Error::TooShort(format!(
+        "{n} samples < one segment of {nperseg} (df = {} Hz)",
+        fs / nperseg as f64
+    ))
+}
+
+/// The running sums of the Welch estimate over whole segments: the one place where a
+/// segment is detrended, windowed, transformed and added (so [`cross_spectra`] and
+/// [`WelchAccumulator`] give bit-identical numbers).
+struct SegmentSums {
+    fs: f64,
+    nperseg: usize,
+    noverlap: usize,
+    window: Window,
+    detrend: Detrend,
+    win: Vec<f64>,
+    wsum2: f64,
+    fft: std::sync::Arc<dyn realfft::RealToComplex<f64>>,
+    buf: Vec<f64>,
+    xspec: Vec<Complex64>,
+    yspec: Vec<Complex64>,
+    scratch: Vec<Complex64>,
+    gxx: Vec<f64>,
+    gyy: Vec<Vec<f64>>,
+    gxy: Vec<Vec<Complex64>>,
+    nseg: usize,
+}
+
+impl SegmentSums {
+    fn new(fs: f64, nperseg: usize, n_outputs: usize, opts: &WelchOptions) -> Self {
+        let noverlap = ((opts.overlap * nperseg as f64).floor() as usize).min(nperseg - 1);
+        let nf = nperseg / 2 + 1;
+        let win = opts.window.coefficients(nperseg);
+        let wsum2: f64 = win.iter().map(|w| w * w).sum();
+        let mut planner = RealFftPlanner::<f64>::new();
+        let fft = planner.plan_fft_forward(nperseg);
+        SegmentSums {
+            fs,
+            nperseg,
+            noverlap,
+            window: opts.window,
+            detrend: opts.detrend,
+            win,
+            wsum2,
+            buf: fft.make_input_vec(),
+            xspec: fft.make_output_vec(),
+            yspec: fft.make_output_vec(),
+            scratch: fft.make_scratch_vec(),
+            fft,
+            gxx: vec![0.0; nf],
+            gyy: vec![vec![0.0; nf]; n_outputs],
+            gxy: vec![vec![Complex64::new(0.0, 0.0); nf]; n_outputs],
+            nseg: 0,
+        }
     }
-    let noverlap = ((opts.overlap * nperseg as f64).floor() as usize).min(nperseg - 1);
-    let step = nperseg - noverlap;
-    let nseg = (input.len() - noverlap) / step;
-    let nf = nperseg / 2 + 1;
-    let win = opts.window.coefficients(nperseg);
-    let wsum2: f64 = win.iter().map(|w| w * w).sum();
 
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fft = planner.plan_fft_forward(nperseg);
-    let mut buf = fft.make_input_vec();
-    let mut xspec = fft.make_output_vec();
-    let mut yspec = fft.make_output_vec();
-    let mut scratch = fft.make_scratch_vec();
+    /// Samples from one segment start to the next.
+    fn step(&self) -> usize {
+        self.nperseg - self.noverlap
+    }
 
-    let mut gxx = vec![0.0; nf];
-    let mut gyy = vec![vec![0.0; nf]; outputs.len()];
-    let mut gxy = vec![vec![Complex64::new(0.0, 0.0); nf]; outputs.len()];
-
-    let load = |seg: &[f64], buf: &mut [f64]| {
-        let mean = match opts.detrend {
+    fn load(&mut self, seg: &[f64]) {
+        let mean = match self.detrend {
             Detrend::None => 0.0,
             Detrend::Constant => seg.iter().sum::<f64>() / seg.len() as f64,
         };
-        for ((b, s), w) in buf.iter_mut().zip(seg).zip(&win) {
+        for ((b, s), w) in self.buf.iter_mut().zip(seg).zip(&self.win) {
             *b = (s - mean) * w;
         }
-    };
+    }
 
-    for k in 0..nseg {
-        let a = k * step;
-        load(&input[a..a + nperseg], &mut buf);
-        fft.process_with_scratch(&mut buf, &mut xspec, &mut scratch)
+    /// Adds one segment (`nperseg` samples of the input and of every output).
+    fn add<'a>(&mut self, x: &[f64], ys: impl Iterator<Item = &'a [f64]>) -> Result<()> {
+        self.load(x);
+        self.fft
+            .process_with_scratch(&mut self.buf, &mut self.xspec, &mut self.scratch)
             .map_err(|e| Error::Numerical(e.to_string()))?;
-        for (g, x) in gxx.iter_mut().zip(&xspec) {
+        for (g, x) in self.gxx.iter_mut().zip(&self.xspec) {
             *g += x.norm_sqr();
         }
-        for (o, y) in outputs.iter().enumerate() {
-            load(&y[a..a + nperseg], &mut buf);
-            fft.process_with_scratch(&mut buf, &mut yspec, &mut scratch)
+        for (o, y) in ys.enumerate() {
+            self.load(y);
+            self.fft
+                .process_with_scratch(&mut self.buf, &mut self.yspec, &mut self.scratch)
                 .map_err(|e| Error::Numerical(e.to_string()))?;
-            let gy = &mut gyy[o];
-            let gc = &mut gxy[o];
-            for i in 0..nf {
-                let x = xspec[i];
-                let y = yspec[i];
+            let gy = &mut self.gyy[o];
+            let gc = &mut self.gxy[o];
+            for i in 0..self.xspec.len() {
+                let x = self.xspec[i];
+                let y = self.yspec[i];
                 gy[i] += y.norm_sqr();
                 gc[i] += x.conj() * y;
             }
         }
+        self.nseg += 1;
+        Ok(())
     }
-    // One-sided density scaling: 1/(fs·Σw²)/nseg, doubled except at DC and (even N) Nyquist.
-    let base = 1.0 / (fs * wsum2 * nseg as f64);
-    let scale: Vec<f64> = (0..nf)
-        .map(|i| {
-            let edge = i == 0 || (nperseg % 2 == 0 && i == nf - 1);
-            if edge {
-                base
-            } else {
-                2.0 * base
+
+    /// The densities: one-sided scaling 1/(fs·Σw²)/nseg, doubled except at DC and (even N)
+    /// Nyquist.
+    fn finish(self) -> CrossSpectra {
+        let SegmentSums {
+            fs,
+            nperseg,
+            noverlap,
+            window,
+            detrend,
+            wsum2,
+            mut gxx,
+            mut gyy,
+            mut gxy,
+            nseg,
+            ..
+        } = self;
+        let nf = nperseg / 2 + 1;
+        let base = 1.0 / (fs * wsum2 * nseg as f64);
+        let scale: Vec<f64> = (0..nf)
+            .map(|i| {
+                let edge = i == 0 || (nperseg % 2 == 0 && i == nf - 1);
+                if edge {
+                    base
+                } else {
+                    2.0 * base
+                }
+            })
+            .collect();
+        for (g, s) in gxx.iter_mut().zip(&scale) {
+            *g *= s;
+        }
+        for o in 0..gyy.len() {
+            for i in 0..nf {
+                gyy[o][i] *= scale[i];
+                gxy[o][i] *= scale[i];
             }
-        })
-        .collect();
-    for (g, s) in gxx.iter_mut().zip(&scale) {
-        *g *= s;
-    }
-    for o in 0..outputs.len() {
-        for i in 0..nf {
-            gyy[o][i] *= scale[i];
-            gxy[o][i] *= scale[i];
+        }
+        let frequency_hz = (0..nf).map(|i| i as f64 * fs / nperseg as f64).collect();
+        CrossSpectra {
+            frequency_hz,
+            gxx,
+            gyy,
+            gxy,
+            fs,
+            nperseg,
+            noverlap,
+            averages: nseg,
+            window,
+            detrend,
         }
     }
-    let frequency_hz = (0..nf).map(|i| i as f64 * fs / nperseg as f64).collect();
-    Ok(CrossSpectra {
-        frequency_hz,
-        gxx,
-        gyy,
-        gxy,
-        fs,
-        nperseg,
-        noverlap,
-        averages: nseg,
-        window: opts.window,
-        detrend: opts.detrend,
-    })
+}
+
+/// Streaming Welch cross spectra: push the samples of one input and `n_outputs` outputs
+/// as they come; every segment is transformed and added as soon as it is complete, so the
+/// memory is one segment per channel plus the spectra, whatever the length of the data.
+/// [`WelchAccumulator::finish`] gives bit-identical numbers to [`cross_spectra`] on the
+/// same samples (same segments, same order of operations).
+///
+/// ```
+/// use carvib_signal::spectral::WelchAccumulator;
+/// use carvib_signal::{cross_spectra, WelchOptions};
+/// let x: Vec<f64> = (0..5000).map(|i| (i as f64 * 0.37).sin() + (i as f64 * 0.011).cos()).collect();
+/// let y: Vec<f64> = x.iter().map(|v| 2.0 * v).collect();
+/// let opts = WelchOptions { nperseg: Some(512), ..Default::default() };
+/// let mut acc = WelchAccumulator::new(1, 1000.0, &opts).unwrap();
+/// for (a, b) in x.iter().zip(&y) {
+///     acc.push(*a, &[*b]).unwrap();
+/// }
+/// assert_eq!(acc.finish().unwrap(), cross_spectra(&x, &[&y], 1000.0, &opts).unwrap());
+/// ```
+pub struct WelchAccumulator {
+    sums: SegmentSums,
+    /// The current (incomplete) segment: input, then each output.
+    bufs: Vec<Vec<f64>>,
+    samples: usize,
+}
+
+impl WelchAccumulator {
+    /// Same options and errors as [`cross_spectra`] (a record shorter than one segment is
+    /// reported by [`WelchAccumulator::finish`]).
+    pub fn new(n_outputs: usize, fs: f64, opts: &WelchOptions) -> Result<Self> {
+        let nperseg = check_options(fs, opts)?;
+        Ok(WelchAccumulator {
+            sums: SegmentSums::new(fs, nperseg, n_outputs, opts),
+            bufs: vec![Vec::with_capacity(nperseg); n_outputs + 1],
+            samples: 0,
+        })
+    }
+
+    /// One sample of the input and of every output (in the order of the outputs).
+    pub fn push(&mut self, input: f64, outputs: &[f64]) -> Result<()> {
+        if outputs.len() + 1 != self.bufs.len() {
+            return Err(Error::Invalid(format!(
+                "{} output samples for {} outputs",
+                outputs.len(),
+                self.bufs.len() - 1
+            )));
+        }
+        self.bufs[0].push(input);
+        for (b, &y) in self.bufs[1..].iter_mut().zip(outputs) {
+            b.push(y);
+        }
+        self.samples += 1;
+        if self.bufs[0].len() == self.sums.nperseg {
+            let (x, ys) = self.bufs.split_first().expect("one input buffer");
+            self.sums.add(x, ys.iter().map(|y| y.as_slice()))?;
+            let step = self.sums.step();
+            for b in &mut self.bufs {
+                b.drain(..step);
+            }
+        }
+        Ok(())
+    }
+
+    /// Pushes slices (input and outputs of equal length), sample by sample.
+    pub fn push_slices(&mut self, input: &[f64], outputs: &[&[f64]]) -> Result<()> {
+        if let Some((i, o)) = outputs
+            .iter()
+            .enumerate()
+            .find(|(_, o)| o.len() != input.len())
+        {
+            return Err(Error::Invalid(format!(
+                "output {i} has {} samples, input has {}",
+                o.len(),
+                input.len()
+            )));
+        }
+        let mut row = vec![0.0; outputs.len()];
+        for (k, &x) in input.iter().enumerate() {
+            for (r, o) in row.iter_mut().zip(outputs) {
+                *r = o[k];
+            }
+            self.push(x, &row)?;
+        }
+        Ok(())
+    }
+
+    /// Samples pushed so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Segments complete so far.
+    pub fn segments(&self) -> usize {
+        self.sums.nseg
+    }
+
+    /// Segment length [samples].
+    pub fn nperseg(&self) -> usize {
+        self.sums.nperseg
+    }
+
+    /// The averaged spectra; the incomplete tail is dropped (as [`cross_spectra`] does).
+    pub fn finish(self) -> Result<CrossSpectra> {
+        if self.sums.nseg == 0 {
+            return Err(too_short(self.samples, self.sums.nperseg, self.sums.fs));
+        }
+        Ok(self.sums.finish())
+    }
 }
 
 /// FRFs (estimator per `opts.estimator`, default H1) with coherence, Gxx and Gyy of every
