@@ -341,11 +341,8 @@ pub fn linear_frf(
     }
 }
 
-/// Uniform grid lo, lo+df, … ≤ hi (+1e-9 slack).
-pub fn frequency_grid(lo: f64, hi: f64, df: f64) -> Vec<f64> {
-    let n = ((hi - lo) / df + 1e-9).floor() as usize;
-    (0..=n).map(|i| lo + i as f64 * df).collect()
-}
+/// The one frequency-grid formula of the project (carvib-signal).
+pub use carvib_signal::frequency_grid;
 
 /// One mode's share of an FRF.
 #[derive(Debug, Clone)]

@@ -178,6 +178,13 @@ impl NoiseStream {
     }
 }
 
+/// Uniform grid lo, lo+df, … ≤ hi (+1e-9 slack): frequency lines of linear FRFs and the
+/// steps of a stepped sine.
+pub fn frequency_grid(lo: f64, hi: f64, df: f64) -> Vec<f64> {
+    let n = ((hi - lo) / df + 1e-9).floor() as usize;
+    (0..=n).map(|i| lo + i as f64 * df).collect()
+}
+
 /// A phase-continuous stepped-sine schedule (the one schedule every rig uses).
 ///
 /// Frequencies `start_hz + i·step_hz` up to `stop_hz`. Each step settles for
@@ -245,9 +252,10 @@ impl SteppedSineSchedule {
 
     /// Step frequencies (empty for an invalid grid).
     pub fn frequencies(&self) -> Vec<f64> {
-        (0..self.len().unwrap_or(0))
-            .map(|i| self.start_hz + i as f64 * self.step_hz)
-            .collect()
+        match self.len() {
+            Some(_) => frequency_grid(self.start_hz, self.stop_hz, self.step_hz),
+            None => Vec::new(),
+        }
     }
 
     /// The steps, back to back from t = 0.

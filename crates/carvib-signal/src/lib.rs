@@ -23,8 +23,8 @@ pub mod stepped;
 pub use rustfft::num_complex::Complex64;
 
 pub use excitation::{
-    band_limited_noise, swept_sine, NoiseOptions, NoiseStream, SineStep, SteppedSineSchedule,
-    SweepKind,
+    band_limited_noise, frequency_grid, swept_sine, NoiseOptions, NoiseStream, SineStep,
+    SteppedSineSchedule, SweepKind,
 };
 pub use io::{
     frf_csv_string, read_frf_json, write_frf_csv, write_frf_json, ModeRow, ResonanceRow,
