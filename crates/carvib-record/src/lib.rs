@@ -12,6 +12,7 @@ mod reader;
 mod summary_order;
 mod wav;
 
+pub use reader::{ScalarRows, ScalarSample, ScalarStream, StreamChannel};
 pub use wav::{export_wav, sidecar_path, WavExport};
 
 /// A scalar time series written as its own topic (e.g. `/accel/body_front_right`).
@@ -464,4 +465,11 @@ impl Recording {
 /// file for a non-MCAP, truncated or unfinished (`.partial`) file.
 pub fn read_recording(path: &Path, topics: Option<&[&str]>) -> Result<Recording> {
     reader::read(path, topics)
+}
+
+/// Streams scalar channels (all, or only `topics`, in that order) sample by sample in time
+/// order, one chunk in memory at a time; [`ScalarStream::rows`] aligns them by index.
+/// Same channels, times, values and errors as [`read_recording`], in constant memory.
+pub fn stream_recording(path: &Path, topics: Option<&[&str]>) -> Result<ScalarStream> {
+    ScalarStream::open(path, topics)
 }
