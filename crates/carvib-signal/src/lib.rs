@@ -16,6 +16,7 @@ pub mod excitation;
 pub mod io;
 pub mod iso2631;
 pub mod modal;
+pub mod multisine;
 pub mod road;
 pub mod spectral;
 pub mod stepped;
@@ -146,6 +147,20 @@ pub struct FrfChannel {
         deserialize_with = "de_opt_f64s"
     )]
     pub gyy: Option<Vec<f64>>,
+    /// Multisine BLA: variance of the FRF due to noise (spread over periods).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_opt_f64s"
+    )]
+    pub noise_variance: Option<Vec<f64>>,
+    /// Multisine BLA: total variance (spread over realisations: noise + nonlinear distortion).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_opt_f64s"
+    )]
+    pub total_variance: Option<Vec<f64>>,
 }
 
 impl FrfChannel {
@@ -159,6 +174,8 @@ impl FrfChannel {
             im: h.iter().map(|c| c.im).collect(),
             coherence: None,
             gyy: None,
+            noise_variance: None,
+            total_variance: None,
         }
     }
     /// Complex FRF values.

@@ -1,0 +1,298 @@
+//! Periodic random-phase multisines and their FRF estimation: the best linear approximation
+//! (BLA) of a possibly nonlinear system with separate noise and nonlinear-distortion
+//! variances (Pintelon & Schoukens, *System Identification: A Frequency Domain Approach*,
+//! 2nd ed., Wiley 2012, ch. 3–4: the "robust" method with M realisations × P periods).
+//!
+//! A multisine with period T = 1/resolution excites only the DFT lines k·(1/T) inside the
+//! band; the DFT of a whole steady period has no leakage, so no window is needed and one
+//! period of a linear noise-free system gives its exact FRF on those lines.
+
+use crate::{Complex64, Error, FrfChannel, FrfSet, Result};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use realfft::RealFftPlanner;
+use std::f64::consts::PI;
+
+/// Phases of the excited lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phases {
+    /// Independent uniform phases per line and realisation (the robust method's choice).
+    Random,
+    /// Schroeder phases φ_k = −k(k−1)π/K: a low crest factor, one deterministic signal.
+    Schroeder,
+}
+
+/// A multisine: band, line spacing (1/period), RMS, phases, realisations × periods.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MultisineOptions {
+    pub f_lo_hz: f64,
+    pub f_hi_hz: f64,
+    /// Line spacing = 1/period [Hz]; fs/resolution must be a whole number of samples.
+    pub resolution_hz: f64,
+    /// RMS of each realisation (flat amplitude spectrum).
+    pub rms: f64,
+    pub phases: Phases,
+    /// Realisations M (independent random phases) and periods P per realisation.
+    pub realisations: usize,
+    pub periods: usize,
+    pub seed: u64,
+}
+
+/// Samples per period at `fs`, or an error if `fs/resolution` is not a whole number.
+pub fn period_samples(fs: f64, resolution_hz: f64) -> Result<usize> {
+    if !(fs > 0.0 && resolution_hz > 0.0 && fs.is_finite() && resolution_hz.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "fs {fs} Hz and resolution {resolution_hz} Hz must be finite and > 0"
+        )));
+    }
+    let n = fs / resolution_hz;
+    if (n - n.round()).abs() > 1e-6 * n || n.round() < 4.0 || n > 1e8 {
+        return Err(Error::Invalid(format!(
+            "fs/resolution = {n}: expected a whole number of samples per period (4 .. 1e8)"
+        )));
+    }
+    Ok(n.round() as usize)
+}
+
+/// Excited DFT lines k (of an `n`-sample period at `fs`) inside the band; DC excluded.
+pub fn excited_lines(o: &MultisineOptions, fs: f64, n: usize) -> Vec<usize> {
+    let df = fs / n as f64;
+    (1..n.div_ceil(2))
+        .filter(|&k| {
+            let f = k as f64 * df;
+            f >= o.f_lo_hz - 1e-9 && f <= o.f_hi_hz + 1e-9
+        })
+        .collect()
+}
+
+/// One period of realisation `m` sampled at `fs` (RMS exactly `o.rms`).
+pub fn multisine_period(o: &MultisineOptions, fs: f64, m: usize) -> Result<Vec<f64>> {
+    if !(o.f_hi_hz > o.f_lo_hz && o.f_lo_hz >= 0.0 && o.f_hi_hz <= fs / 2.0) {
+        return Err(Error::Invalid(format!(
+            "band [{}, {}] Hz must satisfy 0 ≤ lo < hi ≤ fs/2 = {}",
+            o.f_lo_hz,
+            o.f_hi_hz,
+            fs / 2.0
+        )));
+    }
+    if !(o.rms > 0.0 && o.rms.is_finite()) {
+        return Err(Error::Invalid(format!("rms must be > 0, found {}", o.rms)));
+    }
+    let n = period_samples(fs, o.resolution_hz)?;
+    let lines = excited_lines(o, fs, n);
+    if lines.is_empty() {
+        return Err(Error::Invalid("no DFT line inside the band".into()));
+    }
+    // One generator per realisation, so realisation m does not depend on M.
+    let mut rng = StdRng::seed_from_u64(o.seed ^ (m as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let kk = lines.len() as f64;
+    let mut planner = RealFftPlanner::<f64>::new();
+    let ifft = planner.plan_fft_inverse(n);
+    let mut spec = ifft.make_input_vec();
+    for (i, &k) in lines.iter().enumerate() {
+        let phi = match o.phases {
+            Phases::Random => rng.random::<f64>() * 2.0 * PI,
+            Phases::Schroeder => {
+                let j = (i + 1) as f64;
+                -j * (j - 1.0) * PI / kk
+            }
+        };
+        spec[k] = Complex64::from_polar(1.0, phi);
+    }
+    let mut out = ifft.make_output_vec();
+    ifft.process(&mut spec, &mut out)
+        .map_err(|e| Error::Numerical(e.to_string()))?;
+    let rms = (out.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    out.iter_mut().for_each(|v| *v *= o.rms / rms);
+    Ok(out)
+}
+
+/// Crest factor max|x| / rms.
+pub fn crest_factor(x: &[f64]) -> f64 {
+    let rms = (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt();
+    let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if rms > 0.0 {
+        peak / rms
+    } else {
+        0.0
+    }
+}
+
+/// First steady period of a record of whole periods: the first period p whose difference
+/// to the next one, ‖y_{p+1} − y_p‖ / ‖y_{p+1}‖, is below `tolerance` on every signal
+/// (the transient of the start has died out). `None` if no period is steady.
+pub fn first_steady_period(signals: &[&[f64]], n: usize, tolerance: f64) -> Option<usize> {
+    let periods = signals.iter().map(|s| s.len() / n).min()?;
+    (0..periods.saturating_sub(1)).find(|&p| {
+        signals.iter().all(|s| {
+            let (a, b) = (&s[p * n..(p + 1) * n], &s[(p + 1) * n..(p + 2) * n]);
+            let d: f64 = a.iter().zip(b).map(|(x, y)| (y - x).powi(2)).sum();
+            let e: f64 = b.iter().map(|y| y * y).sum();
+            e == 0.0 || (d / e).sqrt() < tolerance
+        })
+    })
+}
+
+/// The BLA of one output with its variances, per excited line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlaChannel {
+    pub bla: Vec<Complex64>,
+    /// Variance of the BLA due to noise (from the spread over periods), σ²_n / (M·P).
+    pub noise_variance: Vec<f64>,
+    /// Total variance of the BLA (spread over realisations): noise + nonlinear distortion.
+    pub total_variance: Vec<f64>,
+}
+
+impl BlaChannel {
+    /// Variance of the nonlinear (stochastic) distortions of the BLA, total − noise
+    /// (≥ 0), per line.
+    pub fn distortion_variance(&self) -> Vec<f64> {
+        self.total_variance
+            .iter()
+            .zip(&self.noise_variance)
+            .map(|(t, n)| (t - n).max(0.0))
+            .collect()
+    }
+}
+
+/// Robust BLA from M realisations of P steady periods each: `input[m]` and
+/// `outputs[m][o]` hold whole periods of `n` samples (transients already removed).
+/// Per realisation, Ĝ_m(k) = mean_p Y / mean_p X; BLA = mean_m Ĝ_m; the total variance
+/// is var_m(Ĝ_m)/M, the noise variance mean_m(var_p(Y_p/X_p)/P)/M (Pintelon & Schoukens,
+/// eqs. 4-35..4-38). Needs M ≥ 2 for the total variance and P ≥ 2 for the noise variance
+/// (otherwise those are NaN).
+pub fn robust_bla(
+    input: &[&[f64]],
+    outputs: &[Vec<&[f64]>],
+    n: usize,
+    lines: &[usize],
+) -> Result<Vec<BlaChannel>> {
+    let m_count = input.len();
+    if m_count == 0 || outputs.len() != m_count {
+        return Err(Error::Invalid(
+            "one input and one output set per realisation".into(),
+        ));
+    }
+    let n_out = outputs[0].len();
+    let mut planner = RealFftPlanner::<f64>::new();
+    let fft = planner.plan_fft_forward(n);
+    let mut buf = fft.make_input_vec();
+    let mut spec = fft.make_output_vec();
+    let mut dft = |x: &[f64]| -> Result<Vec<Complex64>> {
+        buf.copy_from_slice(x);
+        fft.process(&mut buf, &mut spec)
+            .map_err(|e| Error::Numerical(e.to_string()))?;
+        Ok(lines.iter().map(|&k| spec[k]).collect())
+    };
+    // g[o][m][line], noise[o][m][line]
+    let mut g = vec![vec![Vec::new(); m_count]; n_out];
+    let mut noise = vec![vec![Vec::new(); m_count]; n_out];
+    for m in 0..m_count {
+        let p_count = input[m].len() / n;
+        if p_count == 0 {
+            return Err(Error::TooShort(format!(
+                "realisation {m}: fewer than one period of {n} samples"
+            )));
+        }
+        let xs: Vec<Vec<Complex64>> = (0..p_count)
+            .map(|p| dft(&input[m][p * n..(p + 1) * n]))
+            .collect::<Result<_>>()?;
+        let x_mean: Vec<Complex64> = (0..lines.len())
+            .map(|l| xs.iter().map(|x| x[l]).sum::<Complex64>() / p_count as f64)
+            .collect();
+        for (o, y_sig) in outputs[m].iter().enumerate() {
+            if y_sig.len() / n < p_count {
+                return Err(Error::Invalid(format!(
+                    "realisation {m}, output {o}: shorter than the input"
+                )));
+            }
+            let ys: Vec<Vec<Complex64>> = (0..p_count)
+                .map(|p| dft(&y_sig[p * n..(p + 1) * n]))
+                .collect::<Result<_>>()?;
+            let mut gm = Vec::with_capacity(lines.len());
+            let mut vm = Vec::with_capacity(lines.len());
+            for l in 0..lines.len() {
+                let y_mean = ys.iter().map(|y| y[l]).sum::<Complex64>() / p_count as f64;
+                gm.push(y_mean / x_mean[l]);
+                // Noise: spread of the per-period FRFs, variance of their mean.
+                let per: Vec<Complex64> = (0..p_count).map(|p| ys[p][l] / xs[p][l]).collect();
+                let mean = per.iter().sum::<Complex64>() / p_count as f64;
+                let var = if p_count > 1 {
+                    per.iter().map(|h| (h - mean).norm_sqr()).sum::<f64>()
+                        / ((p_count - 1) * p_count) as f64
+                } else {
+                    f64::NAN
+                };
+                vm.push(var);
+            }
+            g[o][m] = gm;
+            noise[o][m] = vm;
+        }
+    }
+    let mf = m_count as f64;
+    Ok((0..n_out)
+        .map(|o| {
+            let bla: Vec<Complex64> = (0..lines.len())
+                .map(|l| g[o].iter().map(|gm| gm[l]).sum::<Complex64>() / mf)
+                .collect();
+            let total_variance = (0..lines.len())
+                .map(|l| {
+                    if m_count > 1 {
+                        g[o].iter()
+                            .map(|gm| (gm[l] - bla[l]).norm_sqr())
+                            .sum::<f64>()
+                            / ((m_count - 1) * m_count) as f64
+                    } else {
+                        f64::NAN
+                    }
+                })
+                .collect();
+            let noise_variance = (0..lines.len())
+                .map(|l| noise[o].iter().map(|v| v[l]).sum::<f64>() / (mf * mf))
+                .collect();
+            BlaChannel {
+                bla,
+                noise_variance,
+                total_variance,
+            }
+        })
+        .collect())
+}
+
+/// The BLA as an [`FrfSet`] (estimator "multisine BLA"; the variances in each channel).
+pub fn bla_frf_set(
+    channels: &[BlaChannel],
+    names: &[&str],
+    unit: &str,
+    lines: &[usize],
+    fs: f64,
+    n: usize,
+    realisations: usize,
+) -> FrfSet {
+    let df = fs / n as f64;
+    let f: Vec<f64> = lines.iter().map(|&k| k as f64 * df).collect();
+    FrfSet {
+        channels: channels
+            .iter()
+            .zip(names)
+            .map(|(c, name)| {
+                let mut ch = FrfChannel::from_complex(name, unit, f.clone(), &c.bla);
+                ch.noise_variance = Some(c.noise_variance.clone());
+                ch.total_variance = Some(c.total_variance.clone());
+                ch
+            })
+            .collect(),
+        estimator: "multisine BLA".into(),
+        resolution_hz: df,
+        averages: realisations,
+        sample_rate_hz: Some(fs),
+        nperseg: Some(n),
+        noverlap: None,
+        window: None,
+        detrend: None,
+        input_name: None,
+        input_unit: None,
+        gxx: None,
+    }
+}
