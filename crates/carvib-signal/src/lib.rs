@@ -20,6 +20,7 @@ pub mod multisine;
 pub mod road;
 pub mod spectral;
 pub mod stepped;
+pub mod uff;
 
 pub use rustfft::num_complex::Complex64;
 
