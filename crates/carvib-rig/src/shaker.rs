@@ -5,12 +5,24 @@ use crate::{Block, Error, Result, Rig, RigOptions};
 use carvib_mech::frf::FrfInput;
 use carvib_model::{Model, Scenario, Shaker};
 use carvib_record::ScalarChannel;
+use carvib_signal::NoiseOptions;
 use carvib_sim::Inputs;
+use std::sync::Mutex;
+
+/// Runs of up to this many steps (131 s at the BiW's 0.5 ms, 262 s at the vehicle's 1 ms)
+/// get the whole run's force precomputed, exactly as carvib always made it
+/// (`band_limited_noise` over all steps, 8 bytes per step: at most 2 MiB); every shipped
+/// scenario is such a run, so its results do not change. Longer runs generate the force
+/// chunk by chunk as the simulation goes ([`ChunkedNoise`]), in constant memory.
+pub const EXACT_NOISE_MAX_STEPS: usize = 1 << 18;
+
+/// Chunk length of [`ChunkedNoise`] [steps]: 16.4 s at 0.5 ms (lines 0.061 Hz apart).
+const NOISE_CHUNK: usize = 1 << 15;
 
 pub struct ShakerRig {
     shaker: Shaker,
     /// Force per step [N] (level applied).
-    force: Vec<f64>,
+    force: Force,
     duration_s: f64,
     blocks: Vec<Block>,
     /// Records `[start, end)` [s] of the analysis (one per block).
@@ -73,19 +85,27 @@ impl ShakerRig {
             )));
         }
         let n = (duration_s / dt).round() as usize;
-        let mut force = carvib_signal::band_limited_noise(
-            n.max(2),
-            1.0 / dt,
-            &carvib_signal::NoiseOptions {
-                f_lo_hz: shaker.band[0],
-                f_hi_hz: shaker.band[1],
-                rms: shaker.rms,
-                seed: sc.seed,
-            },
-        )?;
-        if opts.level != 1.0 {
-            force.iter_mut().for_each(|f| *f *= opts.level);
-        }
+        let noise = NoiseOptions {
+            f_lo_hz: shaker.band[0],
+            f_hi_hz: shaker.band[1],
+            rms: shaker.rms,
+            seed: sc.seed,
+        };
+        let blocks = split_blocks(n, split);
+        let force = if n <= EXACT_NOISE_MAX_STEPS {
+            let mut force = carvib_signal::band_limited_noise(n.max(2), 1.0 / dt, &noise)?;
+            if opts.level != 1.0 {
+                force.iter_mut().for_each(|f| *f *= opts.level);
+            }
+            Force::Whole(force)
+        } else {
+            Force::Chunked(ChunkedNoise::new(
+                noise,
+                1.0 / dt,
+                opts.level,
+                blocks.len(),
+            )?)
+        };
         let records = match split {
             Some((k, _)) => vec![[0.0, k as f64 * dt], [k as f64 * dt, duration_s]],
             None => vec![[0.0, duration_s]],
@@ -94,7 +114,7 @@ impl ShakerRig {
             shaker: shaker.clone(),
             force,
             duration_s,
-            blocks: split_blocks(n, split),
+            blocks,
             records,
             resolution_hz,
         })
@@ -115,7 +135,10 @@ impl Rig for ShakerRig {
             s.point.x,
             s.point.y,
             s.point.z,
-            (self.force.iter().map(|f| f * f).sum::<f64>() / self.force.len() as f64).sqrt(),
+            match &self.force {
+                Force::Whole(f) => (f.iter().map(|f| f * f).sum::<f64>() / f.len() as f64).sqrt(),
+                Force::Chunked(c) => c.rms(),
+            },
             s.band[0],
             s.band[1]
         )
@@ -154,8 +177,14 @@ impl Rig for ShakerRig {
     fn initial_inputs(&self, _model: &Model) -> Inputs {
         Inputs::default()
     }
-    fn inputs(&self, k: usize, _block: &Block, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
-        let f = self.force[k];
+    fn inputs(&self, k: usize, block: &Block, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+        let f = match &self.force {
+            Force::Whole(f) => f[k],
+            Force::Chunked(c) => {
+                let b = self.blocks.iter().position(|b| b == block).unwrap_or(0);
+                c.at(b, k)
+            }
+        };
         let s = &self.shaker;
         inputs.point_forces = vec![(s.body, s.point, s.axis.into_inner() * f)];
         excitation.push(f);
@@ -166,5 +195,175 @@ impl Rig for ShakerRig {
             point: self.shaker.point,
             axis: self.shaker.axis.into_inner(),
         })
+    }
+}
+
+/// The shaker force of a run.
+enum Force {
+    /// Every step's force, precomputed (runs of up to [`EXACT_NOISE_MAX_STEPS`] steps).
+    Whole(Vec<f64>),
+    /// Generated as the blocks run (longer runs).
+    Chunked(ChunkedNoise),
+}
+
+/// Band-limited white noise of any length in constant memory: chunks of
+/// [`NOISE_CHUNK`] = B steps, each exactly `band_limited_noise` (flat complex Gaussian
+/// spectrum on the band's DFT lines, zero elsewhere, RMS exactly `rms`), overlapping by
+/// half and cross-faded with the window w(i) = sin(π(i + ½)/B). Since
+/// w(i)² + w(i + B/2)² = 1 and the chunks are independent, the variance is the same at
+/// every step (RMS `rms` in expectation); the spectrum is the chunks' smoothed by the
+/// window (flat within 0.3 % between the lines, edges ~1.5 lines = 0.09 Hz wide at 0.5 ms).
+///
+/// Chunk j (j = 0, 1, ...) covers steps [(j − 1)·B/2, (j + 1)·B/2) and is seeded with the
+/// (j + 1)-th output of SplitMix64 started at the scenario's seed, so step k's force does
+/// not depend on which block asks for it, nor in which order. Each block keeps the half
+/// chunk it is in and the next chunk.
+struct ChunkedNoise {
+    opts: NoiseOptions,
+    fs: f64,
+    level: f64,
+    window: Vec<f64>,
+    /// Per block.
+    hops: Vec<Mutex<Hop>>,
+}
+
+struct Hop {
+    /// Index m of the half chunk held: steps [m·B/2, (m + 1)·B/2).
+    m: Option<usize>,
+    /// Its force (level applied).
+    force: Vec<f64>,
+    /// Chunk m + 1 (it starts at step m·B/2).
+    next: Vec<f64>,
+}
+
+fn splitmix64(seed: u64, j: u64) -> u64 {
+    let mut z = seed.wrapping_add((j + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl ChunkedNoise {
+    fn new(opts: NoiseOptions, fs: f64, level: f64, blocks: usize) -> Result<ChunkedNoise> {
+        let b = NOISE_CHUNK;
+        let window = (0..b)
+            .map(|i| (std::f64::consts::PI * (i as f64 + 0.5) / b as f64).sin())
+            .collect();
+        let c = ChunkedNoise {
+            opts,
+            fs,
+            level,
+            window,
+            hops: (0..blocks)
+                .map(|_| {
+                    Mutex::new(Hop {
+                        m: None,
+                        force: Vec::new(),
+                        next: Vec::new(),
+                    })
+                })
+                .collect(),
+        };
+        // The band and length checks of every chunk are those of the first.
+        c.chunk(0)?;
+        Ok(c)
+    }
+
+    fn chunk(&self, j: usize) -> Result<Vec<f64>> {
+        let o = NoiseOptions {
+            seed: splitmix64(self.opts.seed, j as u64),
+            ..self.opts.clone()
+        };
+        Ok(carvib_signal::band_limited_noise(NOISE_CHUNK, self.fs, &o)?)
+    }
+
+    /// Expected RMS [N].
+    fn rms(&self) -> f64 {
+        self.opts.rms * self.level
+    }
+
+    /// The force of step `k` for block `b`.
+    fn at(&self, b: usize, k: usize) -> f64 {
+        let h = NOISE_CHUNK / 2;
+        let m = k / h;
+        let mut hop = self.hops[b].lock().unwrap_or_else(|e| e.into_inner());
+        if hop.m != Some(m) {
+            // Chunks are checked in `new`: generating one cannot fail afterwards.
+            let gen = |j| {
+                self.chunk(j)
+                    .expect("noise chunk (checked when the rig was built)")
+            };
+            let cur = if hop.m.is_some_and(|p| p + 1 == m) {
+                std::mem::take(&mut hop.next)
+            } else {
+                gen(m)
+            };
+            let next = gen(m + 1);
+            let w = &self.window;
+            hop.force = (0..h)
+                .map(|r| self.level * (w[h + r] * cur[h + r] + w[r] * next[r]))
+                .collect();
+            hop.next = next;
+            hop.m = Some(m);
+        }
+        hop.force[k - m * h]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunked_noise_is_band_limited_white_noise_independent_of_blocks() {
+        let opts = NoiseOptions {
+            f_lo_hz: 0.0,
+            f_hi_hz: 100.0,
+            rms: 49.0,
+            seed: 1,
+        };
+        let fs = 2000.0;
+        let c = ChunkedNoise::new(opts, fs, 1.0, 2).unwrap();
+        let n = 40 * NOISE_CHUNK / 2;
+        let x: Vec<f64> = (0..n).map(|k| c.at(0, k)).collect();
+        // Another block, starting anywhere, sees the same force.
+        for k in (n / 3..n / 3 + 3 * NOISE_CHUNK).chain([5, 0, n - 1]) {
+            assert_eq!(c.at(1, k), x[k], "step {k}");
+        }
+        let rms = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+        assert!((rms / 49.0 - 1.0).abs() < 0.01, "rms {rms}");
+        let w = carvib_signal::WelchOptions {
+            resolution_hz: 0.5,
+            ..Default::default()
+        };
+        let g = carvib_signal::cross_spectra(&x, &[], fs, &w).unwrap();
+        let band = |lo: f64, hi: f64| {
+            let v: Vec<f64> = g
+                .frequency_hz
+                .iter()
+                .zip(&g.gxx)
+                .filter(|(f, _)| **f >= lo && **f <= hi)
+                .map(|(_, g)| *g)
+                .collect();
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        // Flat: 49² N² over 100 Hz, in every 10 Hz band within 5 %.
+        let flat = 49.0 * 49.0 / 100.0;
+        for lo in (0..9).map(|i| 2.0 + 10.0 * i as f64) {
+            let p = band(lo, lo + 10.0);
+            assert!((p / flat - 1.0).abs() < 0.05, "{lo} Hz: {p} vs {flat}");
+        }
+        assert!(band(102.0, 1000.0) < 1e-5 * flat, "out of band");
+    }
+
+    #[test]
+    fn chunked_noise_checks_the_band() {
+        let opts = NoiseOptions {
+            f_lo_hz: 10.0,
+            f_hi_hz: 10.009, // between two lines of a chunk (0.061 Hz apart)
+            rms: 1.0,
+            seed: 1,
+        };
+        assert!(ChunkedNoise::new(opts, 2000.0, 1.0, 1).is_err());
     }
 }
