@@ -25,8 +25,11 @@ enum Command {
     /// Export a recording (WAV).
     #[command(subcommand)]
     Export(cmd_export::ExportCmd),
+    /// Test–model correlation: measured FRFs (UFF 58/58b, CSV) against the model; mode pairs, MAC, tables, overlays.
+    Compare(cmd_compare::CompareArgs),
 }
 
+mod cmd_compare;
 mod cmd_export;
 mod cmd_frf;
 mod cmd_modes;
@@ -50,6 +53,7 @@ fn main() {
         Command::Frf(a) => cmd_frf::run(a),
         Command::Tyre(a) => cmd_tyre::run(a),
         Command::Export(c) => cmd_export::run(c),
+        Command::Compare(a) => cmd_compare::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -18,6 +18,7 @@
 //! ```
 
 mod analysis;
+mod correlation;
 mod error;
 mod four_post;
 mod levels;
@@ -32,6 +33,10 @@ mod shaker;
 pub use analysis::{
     analyse_recording, recording_frf, resonance_table, AnalysisOutput, AnalysisSettings,
     ComfortRow, Method, Overrides, ANALYSIS_METADATA,
+};
+pub use correlation::{
+    correlate, frf_to_uff, model_frf, read_measured, write_correlation, ChannelMap, Correlation,
+    CorrelationOptions, Measured,
 };
 pub use error::{Error, Result};
 pub use four_post::FourPostRig;
