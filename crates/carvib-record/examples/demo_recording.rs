@@ -126,6 +126,7 @@ fn setup(seconds: f64, rate: f64) -> RecordingSetup {
         shapes,
         metadata,
         attachments,
+        ..Default::default()
     }
 }
 

@@ -61,6 +61,10 @@ pub fn scene_update_schema() -> Vec<u8> {
         "properties": {"pose": pose_schema(), "size": vec3_schema("foxglove.Vector3"),
                        "bottom_scale": {"type": "number"}, "top_scale": {"type": "number"},
                        "color": color_schema()}});
+    let text = json!({"title": "foxglove.TextPrimitive", "type": "object",
+        "properties": {"pose": pose_schema(), "billboard": {"type": "boolean"},
+                       "font_size": {"type": "number"}, "scale_invariant": {"type": "boolean"},
+                       "color": color_schema(), "text": {"type": "string"}}});
     // Arrays carvib leaves empty: items typed loosely (Foxglove's schema parser needs `items`).
     let empty = json!({"type": "array", "items": {"type": "object", "properties": {}}});
     let s = json!({
@@ -81,7 +85,7 @@ pub fn scene_update_schema() -> Vec<u8> {
                     "metadata": {"type": "array", "items": {"title": "foxglove.KeyValuePair", "type": "object",
                         "properties": {"key": {"type": "string"}, "value": {"type": "string"}}}},
                     "arrows": empty.clone(), "spheres": empty.clone(), "lines": empty.clone(),
-                    "triangles": empty.clone(), "texts": empty.clone(), "models": empty.clone(),
+                    "triangles": empty.clone(), "texts": {"type": "array", "items": text}, "models": empty.clone(),
                     "cubes": {"type": "array", "items": cube},
                     "cylinders": {"type": "array", "items": cylinder}}}}}
     });
@@ -117,8 +121,9 @@ const Z_TO_Y: [f64; 4] = [
     std::f64::consts::FRAC_1_SQRT_2,
 ];
 
-/// One entity per frame that has shapes (entity id = frame id), frame-locked, infinite lifetime.
-pub fn scene_update(t_ns: u64, shapes: &[Shape]) -> Vec<u8> {
+/// One entity per frame that has shapes (entity id = frame id), frame-locked, infinite
+/// lifetime, each carrying `metadata` as key/value pairs.
+pub fn scene_update(t_ns: u64, shapes: &[Shape], metadata: &[(String, String)]) -> Vec<u8> {
     let mut frames: Vec<&str> = Vec::new();
     for s in shapes {
         if !frames.contains(&s.frame.as_str()) {
@@ -129,16 +134,20 @@ pub fn scene_update(t_ns: u64, shapes: &[Shape]) -> Vec<u8> {
     let entities: Vec<Value> = frames
         .iter()
         .map(|frame| {
-            let (mut cubes, mut cylinders) = (Vec::new(), Vec::new());
+            let (mut cubes, mut cylinders, mut texts) = (Vec::new(), Vec::new(), Vec::new());
             for s in shapes.iter().filter(|s| s.frame == *frame) {
                 let [r, g, b, a] = s.color;
                 let color = json!({"r": r, "g": g, "b": b, "a": a});
                 let position = json!({"x": s.offset[0], "y": s.offset[1], "z": s.offset[2]});
-                match s.kind {
+                match &s.kind {
                     ShapeKind::Cuboid { size } => cubes.push(json!({
                         "pose": {"position": position, "orientation": {"x": s.rotation[0], "y": s.rotation[1], "z": s.rotation[2], "w": s.rotation[3]}},
                         "size": {"x": size[0], "y": size[1], "z": size[2]},
                         "color": color})),
+                    ShapeKind::Text { text, font_size } => texts.push(json!({
+                        "pose": {"position": position, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                        "billboard": true, "font_size": font_size, "scale_invariant": true,
+                        "color": color, "text": text})),
                     ShapeKind::Cylinder { diameter, width } => {
                         let q = quat_mul(s.rotation, Z_TO_Y);
                         cylinders.push(json!({
@@ -150,10 +159,14 @@ pub fn scene_update(t_ns: u64, shapes: &[Shape]) -> Vec<u8> {
                     }
                 }
             }
+            let metadata: Vec<Value> = metadata
+                .iter()
+                .map(|(k, v)| json!({"key": k, "value": v}))
+                .collect();
             json!({"timestamp": ts, "frame_id": frame, "id": frame,
-                   "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+                   "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": metadata,
                    "arrows": [], "cubes": cubes, "spheres": [], "cylinders": cylinders,
-                   "lines": [], "triangles": [], "texts": [], "models": []})
+                   "lines": [], "triangles": [], "texts": texts, "models": []})
         })
         .collect();
     serde_json::to_vec(&json!({"deletions": [], "entities": entities})).expect("json")

@@ -6,12 +6,14 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+mod clock;
 mod foxglove;
 pub mod proto;
 mod reader;
 mod summary_order;
 mod wav;
 
+pub use clock::{format_rfc3339, now_ns, parse_time};
 pub use reader::{ScalarRows, ScalarSample, ScalarStream, StreamChannel};
 pub use wav::{export_wav, sidecar_path, WavExport};
 
@@ -39,6 +41,8 @@ pub enum ShapeKind {
     Cuboid { size: [f64; 3] },
     /// Cylinder whose axis is the frame's local y axis (wheels), diameter and width [m].
     Cylinder { diameter: f64, width: f64 },
+    /// A text label at the shape's offset, facing the viewer, `font_size` in screen pixels.
+    Text { text: String, font_size: f64 },
 }
 
 #[derive(Debug, Clone)]
@@ -67,9 +71,17 @@ pub struct RecordingSetup {
     pub scalars: Vec<ScalarChannel>,
     pub frames: Vec<FrameDef>,
     pub shapes: Vec<Shape>,
+    /// Key/value pairs written into every entity of the scene (Foxglove shows them in the
+    /// entity's details and in a Raw Messages panel), e.g. the 3D view's magnification.
+    pub scene_metadata: Vec<(String, String)>,
     /// MCAP metadata records: name -> key/value map.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     pub attachments: Vec<Attachment>,
+    /// Added to every time the runner passes (simulation time) to give the log time:
+    /// the run's wall-clock start in ns since the Unix epoch, so that Foxglove's clock shows
+    /// when the test ran; 0 = log time is simulation time. When not 0 it is recorded in the
+    /// metadata record [`TIME_METADATA`] and [`Recording::log_time_offset_ns`] returns it.
+    pub log_time_offset_ns: u64,
 }
 
 /// Pose of a frame in `world`: translation [m] and unit quaternion [x, y, z, w].
@@ -97,8 +109,13 @@ pub type Result<T> = std::result::Result<T, RecordError>;
 pub const TF_TOPIC: &str = "/tf";
 /// Topic of the `foxglove.SceneUpdate` that draws the vehicle.
 pub const SCENE_TOPIC: &str = "/vehicle/scene";
-/// The scene is re-published every this many ns of log time (so a seek anywhere finds one close by).
-pub const SCENE_REPUBLISH_NS: u64 = 10_000_000_000;
+/// The scene is re-published every this many ns of log time: a viewer that missed the first
+/// one (Foxglove playing on after a panel subscribed late, a reader starting mid-file
+/// without back-fill) has the vehicle within a second.
+pub const SCENE_REPUBLISH_NS: u64 = 1_000_000_000;
+/// Metadata record of the time base (written when the log time offset is not 0):
+/// `log_time_offset_ns` (log time − simulation time), `start_time` (RFC 3339, UTC).
+pub const TIME_METADATA: &str = "carvib.time";
 /// Target uncompressed chunk size [bytes]: bounds the writer's memory and the seek granularity.
 pub const CHUNK_SIZE: u64 = 1 << 20;
 
@@ -125,6 +142,8 @@ pub struct RecordingWriter {
     tf_id: Option<u16>,
     scene_id: Option<u16>,
     shapes: Vec<Shape>,
+    scene_metadata: Vec<(String, String)>,
+    offset: u64,
     last_t: Option<u64>,
     last_scalar_t: Option<u64>,
     last_frame_t: Option<u64>,
@@ -176,6 +195,8 @@ impl RecordingWriter {
             tf_id: None,
             scene_id: None,
             shapes: setup.shapes.clone(),
+            scene_metadata: setup.scene_metadata.clone(),
+            offset: setup.log_time_offset_ns,
             last_t: None,
             last_scalar_t: None,
             last_frame_t: None,
@@ -185,8 +206,28 @@ impl RecordingWriter {
         let mut m = opts
             .create(std::io::BufWriter::with_capacity(1 << 16, file))
             .map_err(|e| w.mcap_err(e))?;
+        let mut metadata = setup.metadata.clone();
+        if setup.log_time_offset_ns != 0 {
+            metadata.insert(
+                TIME_METADATA.to_string(),
+                BTreeMap::from([
+                    (
+                        "log_time_offset_ns".to_string(),
+                        setup.log_time_offset_ns.to_string(),
+                    ),
+                    (
+                        "start_time".to_string(),
+                        format_rfc3339(setup.log_time_offset_ns),
+                    ),
+                    (
+                        "note".to_string(),
+                        "simulation time = log time - log_time_offset_ns".to_string(),
+                    ),
+                ]),
+            );
+        }
         (|| -> mcap::McapResult<()> {
-            for (name, map) in &setup.metadata {
+            for (name, map) in &metadata {
                 m.write_metadata(&mcap::records::Metadata {
                     name: name.clone(),
                     metadata: map.clone(),
@@ -194,8 +235,8 @@ impl RecordingWriter {
             }
             for a in &setup.attachments {
                 m.attach(&mcap::Attachment {
-                    log_time: 0,
-                    create_time: 0,
+                    log_time: setup.log_time_offset_ns,
+                    create_time: setup.log_time_offset_ns,
                     name: a.name.clone(),
                     media_type: a.media_type.clone(),
                     data: std::borrow::Cow::Borrowed(&a.data),
@@ -239,7 +280,8 @@ impl RecordingWriter {
         Ok(w)
     }
 
-    /// One sample of every scalar channel, in the order of `setup.scalars`; `t_ns` monotonic.
+    /// One sample of every scalar channel, in the order of `setup.scalars`; `t_ns`
+    /// (simulation time; the log time is `t_ns + setup.log_time_offset_ns`) monotonic.
     pub fn write_scalars(&mut self, t_ns: u64, values: &[f64]) -> Result<()> {
         if values.len() != self.scalar_ids.len() {
             return Err(RecordError::Usage(format!(
@@ -284,7 +326,7 @@ impl RecordingWriter {
         }
         self.check_time(t_ns, self.last_frame_t, "write_frames")?;
         self.maybe_scene(t_ns)?;
-        let data = foxglove::frame_transforms(t_ns, &self.frames, poses);
+        let data = foxglove::frame_transforms(self.log_time(t_ns)?, &self.frames, poses);
         self.write_msg(tf_id, t_ns, &data)?;
         self.last_frame_t = Some(t_ns);
         self.last_t = Some(t_ns);
@@ -353,18 +395,28 @@ impl RecordingWriter {
         if self.next_scene_t.is_some_and(|n| t_ns < n) {
             return Ok(());
         }
-        let data = foxglove::scene_update(t_ns, &self.shapes);
+        let data = foxglove::scene_update(self.log_time(t_ns)?, &self.shapes, &self.scene_metadata);
         self.write_msg(id, t_ns, &data)?;
         self.next_scene_t = Some(t_ns.saturating_add(SCENE_REPUBLISH_NS));
         Ok(())
     }
 
+    fn log_time(&self, t_ns: u64) -> Result<u64> {
+        t_ns.checked_add(self.offset).ok_or_else(|| {
+            RecordError::Usage(format!(
+                "time {t_ns} ns plus the log time offset {} ns overflows",
+                self.offset
+            ))
+        })
+    }
+
     fn write_msg(&mut self, channel_id: u16, t_ns: u64, data: &[u8]) -> Result<()> {
+        let log_time = self.log_time(t_ns)?;
         let header = mcap::records::MessageHeader {
             channel_id,
             sequence: self.seq,
-            log_time: t_ns,
-            publish_time: t_ns,
+            log_time,
+            publish_time: log_time,
         };
         self.seq = self.seq.wrapping_add(1);
         let m = self.mcap.as_mut().expect("writer present until finish");
@@ -418,6 +470,11 @@ fn validate_setup(setup: &RecordingSetup) -> Result<()> {
             )));
         }
     }
+    if setup.metadata.contains_key(TIME_METADATA) {
+        return Err(RecordError::Usage(format!(
+            "metadata record `{TIME_METADATA}` is reserved (set `log_time_offset_ns`)"
+        )));
+    }
     for s in &setup.shapes {
         if !frames.contains(s.frame.as_str()) {
             return Err(RecordError::Usage(format!(
@@ -441,7 +498,9 @@ pub(crate) fn io_err(path: &Path, what: &str, e: std::io::Error) -> RecordError 
 pub struct Channel {
     pub topic: String,
     pub unit: String,
-    /// Seconds from the first message of the recording.
+    /// Seconds from the first message of the recording (log times minus the first log time,
+    /// subtracted in integer ns before the conversion to f64: the same values whether the
+    /// log times start at 0 or at a wall-clock time ~1.7e18 ns).
     pub times: Vec<f64>,
     pub values: Vec<f64>,
 }
@@ -456,6 +515,21 @@ impl Recording {
     pub fn channel(&self, topic: &str) -> Option<&Channel> {
         self.channels.iter().find(|c| c.topic == topic)
     }
+
+    /// Log time minus simulation time [ns] (the run's wall-clock start; metadata record
+    /// [`TIME_METADATA`]); 0 for recordings without it (log time = simulation time).
+    pub fn log_time_offset_ns(&self) -> u64 {
+        log_time_offset_ns(&self.metadata)
+    }
+}
+
+/// [`Recording::log_time_offset_ns`] from a recording's metadata records.
+pub fn log_time_offset_ns(metadata: &BTreeMap<String, BTreeMap<String, String>>) -> u64 {
+    metadata
+        .get(TIME_METADATA)
+        .and_then(|m| m.get("log_time_offset_ns"))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
 }
 
 /// Read scalar channels (all, or only `topics`, in that order) and metadata.

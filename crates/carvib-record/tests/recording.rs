@@ -74,6 +74,7 @@ fn setup() -> RecordingSetup {
             media_type: "application/toml".into(),
             data: b"a = 1\n".to_vec(),
         }],
+        ..Default::default()
     }
 }
 
@@ -99,11 +100,17 @@ fn pose(i: usize, k: u64) -> FramePose {
 
 const RATE_HZ: u64 = 1000;
 const START_NS: u64 = 5_000_000_000; // log times need not start at 0
+/// A wall-clock start, 2026-12-17T09:33:20.123456789Z: not a multiple of 256 ns, so an f64
+/// of the log time could not hold it.
+const OFFSET_NS: u64 = 1_797_500_000_123_456_789;
 
 /// Writes `n` samples at 1 kHz and poses every 10th sample. Returns the final path.
 fn write(path: &Path, n: u64) -> PathBuf {
-    let setup = setup();
-    let mut w = RecordingWriter::create(path, &setup, false).unwrap();
+    write_setup(path, n, &setup())
+}
+
+fn write_setup(path: &Path, n: u64, setup: &RecordingSetup) -> PathBuf {
+    let mut w = RecordingWriter::create(path, setup, false).unwrap();
     for k in 0..n {
         let t = START_NS + k * 1_000_000_000 / RATE_HZ;
         let v: Vec<f64> = (0..4).map(|c| value(c, k)).collect();
@@ -119,7 +126,7 @@ fn write(path: &Path, n: u64) -> PathBuf {
 fn round_trip() {
     let dir = tmpdir("roundtrip");
     let path = dir.join("sub/rec.mcap"); // parent created
-    let n = 25_000; // 25 s: the scene is re-published at +10 s and +20 s
+    let n = 25_000; // 25 s: the scene is re-published every second
     assert_eq!(write(&path, n), path);
     assert!(!partial_path(&path).exists());
 
@@ -450,12 +457,25 @@ fn run_python(script: &str, file: &Path, expected: &Path, modules: &[&str]) {
 #[test]
 fn python_mcap_reader_agrees() {
     let dir = tmpdir("python");
-    let n = 21_000u64; // scene at +0, +10 s, +20 s
-    let path = write(&dir.join("rec.mcap"), n);
-    let setup = setup();
+    let n = 21_000u64; // scene at +0, +1 s, ..., +20 s
+    let mut setup = setup();
+    setup.log_time_offset_ns = OFFSET_NS; // log times at a wall-clock start
+    let path = write_setup(&dir.join("rec.mcap"), n, &setup);
     let times: Vec<u64> = (0..n)
-        .map(|k| START_NS + k * 1_000_000_000 / RATE_HZ)
+        .map(|k| OFFSET_NS + START_NS + k * 1_000_000_000 / RATE_HZ)
         .collect();
+    let mut metadata = setup.metadata.clone();
+    metadata.insert(
+        TIME_METADATA.to_string(),
+        BTreeMap::from([
+            ("log_time_offset_ns".into(), OFFSET_NS.to_string()),
+            ("start_time".into(), "2026-12-17T09:33:20.123456789Z".into()),
+            (
+                "note".into(),
+                "simulation time = log time - log_time_offset_ns".into(),
+            ),
+        ]),
+    );
     let scalars: Vec<serde_json::Value> = setup
         .scalars
         .iter()
@@ -478,8 +498,8 @@ fn python_mcap_reader_agrees() {
         "first_poses": p0,
         "shapes": [{"frame": "middle_body", "kind": "cube", "size": [1.364, 1.781, 0.69]},
                    {"frame": "wheel_fr", "kind": "cylinder", "size": [0.632, 0.632, 0.205]}],
-        "scene_times_ns": [START_NS, START_NS + 10_000_000_000, START_NS + 20_000_000_000],
-        "metadata": setup.metadata,
+        "scene_times_ns": (0..=20).map(|i| OFFSET_NS + START_NS + i * SCENE_REPUBLISH_NS).collect::<Vec<_>>(),
+        "metadata": metadata,
         "attachments": {"scene.toml": "application/toml"},
     });
     let exp_path = dir.join("expected.json");
@@ -714,5 +734,129 @@ fn identical_input_gives_identical_bytes() {
     let r = read_recording(&dir.join("a.mcap"), None).unwrap();
     assert_eq!(r.channels.len(), 16);
     assert!(r.channels.iter().all(|c| c.values.len() == 3000));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Log times at a wall-clock start (~1.8e18 ns): the log times are offset exactly, the
+/// offset is in the metadata, and the times read back are bit-identical to those of the
+/// same samples written with log time = simulation time (integer subtraction first).
+#[test]
+fn wall_clock_offset_keeps_times_exact() {
+    let dir = tmpdir("offset");
+    let n = 3_000;
+    let plain = write(&dir.join("plain.mcap"), n);
+    let mut s = setup();
+    s.log_time_offset_ns = OFFSET_NS;
+    let offset = write_setup(&dir.join("offset.mcap"), n, &s);
+    let (a, b) = (
+        read_recording(&plain, None).unwrap(),
+        read_recording(&offset, None).unwrap(),
+    );
+    assert_eq!(a.log_time_offset_ns(), 0);
+    assert_eq!(b.log_time_offset_ns(), OFFSET_NS);
+    let tm = &b.metadata[TIME_METADATA];
+    assert_eq!(tm["start_time"], "2026-12-17T09:33:20.123456789Z");
+    assert_eq!(parse_time(&tm["start_time"]).unwrap(), OFFSET_NS);
+    for (ca, cb) in a.channels.iter().zip(&b.channels) {
+        assert_eq!(ca.values, cb.values);
+        let same = ca
+            .times
+            .iter()
+            .zip(&cb.times)
+            .all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same, "{}: times differ", ca.topic);
+        assert_eq!(ca.times[1], 0.001);
+    }
+    // The streaming reader agrees.
+    let st = stream_recording(&offset, None).unwrap();
+    let mut k = 0usize;
+    for smp in st {
+        let smp = smp.unwrap();
+        let ch = &a.channels[smp.channel];
+        let i = k / a.channels.len();
+        assert_eq!(smp.time_s.to_bits(), ch.times[i].to_bits());
+        k += 1;
+    }
+    assert_eq!(k, n as usize * a.channels.len());
+    // Raw records: log time = offset + simulation time, /tf and scene stamps the same.
+    let data = std::fs::read(&offset).unwrap();
+    let mut first_tf = None;
+    let mut scenes = Vec::new();
+    for m in mcap::MessageStream::new(&data).unwrap() {
+        let m = m.unwrap();
+        assert!(m.log_time >= OFFSET_NS + START_NS);
+        assert_eq!(m.publish_time, m.log_time);
+        match m.channel.topic.as_str() {
+            TF_TOPIC if first_tf.is_none() => first_tf = Some(m),
+            SCENE_TOPIC => scenes.push(m),
+            _ => {}
+        }
+    }
+    let tf = first_tf.unwrap();
+    assert_eq!(tf.log_time, OFFSET_NS + START_NS);
+    let v: serde_json::Value = serde_json::from_slice(&tf.data).unwrap();
+    let ts = &v["transforms"][0]["timestamp"];
+    assert_eq!(
+        ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap(),
+        tf.log_time
+    );
+    // 3 s of samples: a scene at +0, +1 s, +2 s.
+    let st: Vec<u64> = scenes.iter().map(|m| m.log_time).collect();
+    assert_eq!(
+        st,
+        (0..3)
+            .map(|i| OFFSET_NS + START_NS + i * SCENE_REPUBLISH_NS)
+            .collect::<Vec<_>>()
+    );
+    let v: serde_json::Value = serde_json::from_slice(&scenes[1].data).unwrap();
+    let ts = &v["entities"][0]["timestamp"];
+    assert_eq!(
+        ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap(),
+        scenes[1].log_time
+    );
+    // The time base cannot be set through the metadata, nor overflow.
+    let mut bad = setup();
+    bad.metadata.insert(TIME_METADATA.into(), BTreeMap::new());
+    assert!(RecordingWriter::create(&dir.join("bad.mcap"), &bad, false).is_err());
+    let mut big = setup();
+    big.log_time_offset_ns = u64::MAX - 10;
+    let mut w = RecordingWriter::create(&dir.join("big.mcap"), &big, false).unwrap();
+    assert!(w.write_scalars(100, &[0.0; 4]).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Scene metadata and text labels are written into every entity.
+#[test]
+fn scene_metadata_and_text() {
+    let dir = tmpdir("scene_meta");
+    let mut s = setup();
+    s.scene_metadata = vec![("magnification".into(), "200".into())];
+    s.shapes.push(Shape {
+        frame: "middle_body".into(),
+        kind: ShapeKind::Text {
+            text: "motion ×200".into(),
+            font_size: 14.0,
+        },
+        offset: [0.0, 0.0, 1.5],
+        rotation: [0.0, 0.0, 0.0, 1.0],
+        color: [0.5, 0.1, 0.6, 1.0],
+    });
+    let path = write_setup(&dir.join("rec.mcap"), 10, &s);
+    let data = std::fs::read(&path).unwrap();
+    let scene = mcap::MessageStream::new(&data)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .find(|m| m.channel.topic == SCENE_TOPIC)
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&scene.data).unwrap();
+    for e in v["entities"].as_array().unwrap() {
+        assert_eq!(
+            e["metadata"],
+            serde_json::json!([{"key": "magnification", "value": "200"}])
+        );
+    }
+    let texts = &v["entities"][0]["texts"];
+    assert_eq!(texts[0]["text"], "motion ×200");
+    assert_eq!(texts[0]["billboard"], true);
     let _ = std::fs::remove_dir_all(&dir);
 }
