@@ -1,12 +1,19 @@
 //! FRFs of a recording, from the analysis settings the run wrote into it.
+//!
+//! The broadband analysis and the ride-comfort values stream the samples (from a file
+//! with [`carvib_record::ScalarStream`], or from a [`Recording`] in memory — the same
+//! code and numbers either way), so their memory does not grow with the recording; the
+//! stepped-sine analysis reads its input and output channels whole.
 use crate::{Error, Result};
 use carvib_model::{Estimator, FrictionMode, Window};
 use carvib_record::Recording;
+use carvib_signal::spectral::WelchAccumulator;
 use carvib_signal::{
-    fit_modes, stepped_sine_frf, welch_frf, FrfKind, FrfSet, ModalFitOptions, PeakOptions,
-    ResonanceTable, SineStep, SteppedSineOptions, WelchOptions,
+    fit_modes, stepped_sine_frf, FrfKind, FrfSet, ModalFitOptions, PeakOptions, ResonanceTable,
+    SineStep, SteppedSineOptions, WelchOptions,
 };
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Name of the MCAP metadata record with the analysis settings (key `settings`: JSON).
@@ -55,7 +62,14 @@ pub struct AnalysisSettings {
 
 impl AnalysisSettings {
     pub fn from_recording(rec: &Recording) -> Result<AnalysisSettings> {
-        let m = rec.metadata.get(ANALYSIS_METADATA).ok_or_else(|| {
+        Self::from_metadata(&rec.metadata)
+    }
+
+    /// From a recording's metadata records (e.g. [`carvib_record::ScalarStream::metadata`]).
+    pub fn from_metadata(
+        metadata: &BTreeMap<String, BTreeMap<String, String>>,
+    ) -> Result<AnalysisSettings> {
+        let m = metadata.get(ANALYSIS_METADATA).ok_or_else(|| {
             Error::Invalid(format!(
                 "the recording has no `{ANALYSIS_METADATA}` metadata record (not written by `carvib run`?)"
             ))
@@ -107,11 +121,45 @@ pub fn analyse_recording(
     overwrite: bool,
     ov: &Overrides,
 ) -> Result<AnalysisOutput> {
-    let settings = AnalysisSettings::from_recording(rec)?;
+    analyse(Source::Memory(rec), out_dir, overwrite, ov)
+}
+
+/// [`analyse_recording`] of the recording at `path`, read as it is analysed: the broadband
+/// FRFs and ride-comfort values stream the samples (constant memory), the stepped-sine
+/// analysis reads only its channels. The same numbers as [`analyse_recording`].
+pub fn analyse_recording_file(
+    path: &Path,
+    out_dir: &Path,
+    overwrite: bool,
+    ov: &Overrides,
+) -> Result<AnalysisOutput> {
+    analyse(Source::File(path), out_dir, overwrite, ov)
+}
+
+/// Where the samples come from.
+#[derive(Clone, Copy)]
+pub(crate) enum Source<'a> {
+    Memory(&'a Recording),
+    File(&'a Path),
+}
+
+impl Source<'_> {
+    fn settings(self) -> Result<AnalysisSettings> {
+        match self {
+            Source::Memory(rec) => AnalysisSettings::from_recording(rec),
+            Source::File(path) => AnalysisSettings::from_metadata(
+                carvib_record::stream_recording(path, Some(&[]))?.metadata(),
+            ),
+        }
+    }
+}
+
+fn analyse(src: Source, out_dir: &Path, overwrite: bool, ov: &Overrides) -> Result<AnalysisOutput> {
+    let settings = src.settings()?;
     let mut warnings = Vec::new();
-    let frf = recording_frf(rec, &settings, ov, &mut warnings)?;
+    let frf = frf_of(src, &settings, ov, &mut warnings)?;
     let comfort = if settings.ride_comfort {
-        crate::outputs::ride_comfort(rec, &settings)?
+        crate::outputs::ride_comfort(src, &settings)?
     } else {
         Vec::new()
     };
@@ -135,11 +183,6 @@ pub fn analyse_recording(
     })
 }
 
-fn channel<'a>(rec: &'a Recording, topic: &str, role: &str) -> Result<&'a carvib_record::Channel> {
-    rec.channel(topic)
-        .ok_or_else(|| Error::Invalid(format!("the recording has no channel `{topic}` ({role})")))
-}
-
 /// FRF unit for a response in m/s² against an input in `in_unit`.
 fn frf_unit(in_unit: &str) -> String {
     match in_unit {
@@ -155,29 +198,177 @@ pub fn recording_frf(
     ov: &Overrides,
     warnings: &mut Vec<String>,
 ) -> Result<FrfSet> {
+    frf_of(Source::Memory(rec), s, ov, warnings)
+}
+
+/// [`recording_frf`] of the recording at `path`: a broadband analysis streams the samples
+/// (constant memory), a stepped-sine one reads its channels whole.
+pub fn recording_frf_file(
+    path: &Path,
+    s: &AnalysisSettings,
+    ov: &Overrides,
+    warnings: &mut Vec<String>,
+) -> Result<FrfSet> {
+    frf_of(Source::File(path), s, ov, warnings)
+}
+
+/// The channels of the FRF: each topic once (input first), with what is known of them
+/// before their samples are read.
+struct FrfChannels {
+    topics: Vec<String>,
+    /// Index in `topics` of the input and of each output.
+    input: usize,
+    outputs: Vec<usize>,
+    /// Per topic: samples, first and last time [s].
+    samples: Vec<usize>,
+    first: Vec<Option<f64>>,
+    last: Vec<Option<f64>>,
+}
+
+impl FrfChannels {
+    fn new(src: Source, s: &AnalysisSettings) -> Result<FrfChannels> {
+        let available: Vec<String> = match src {
+            Source::Memory(rec) => rec.channels.iter().map(|c| c.topic.clone()).collect(),
+            Source::File(p) => carvib_record::stream_recording(p, Some(&[]))?
+                .topics()
+                .to_vec(),
+        };
+        let check = |t: &str, role: &str| {
+            if available.iter().any(|a| a == t) {
+                Ok(())
+            } else {
+                Err(Error::Invalid(format!(
+                    "the recording has no channel `{t}` ({role})"
+                )))
+            }
+        };
+        check(&s.input, "analysis input")?;
+        let mut topics = vec![s.input.clone()];
+        let mut outputs = Vec::with_capacity(s.outputs.len());
+        for t in &s.outputs {
+            check(t, "analysis output")?;
+            outputs.push(match topics.iter().position(|u| u == t) {
+                Some(i) => i,
+                None => {
+                    topics.push(t.clone());
+                    topics.len() - 1
+                }
+            });
+        }
+        let (samples, first, last) = match src {
+            Source::Memory(rec) => {
+                let cs: Vec<&carvib_record::Channel> = topics
+                    .iter()
+                    .map(|t| rec.channel(t).expect("checked"))
+                    .collect();
+                (
+                    cs.iter().map(|c| c.values.len()).collect(),
+                    cs.iter().map(|c| c.times.first().copied()).collect(),
+                    cs.iter().map(|c| c.times.last().copied()).collect(),
+                )
+            }
+            Source::File(p) => {
+                let refs: Vec<&str> = topics.iter().map(|t| t.as_str()).collect();
+                let st = carvib_record::stream_recording(p, Some(&refs))?;
+                let cs = st.channels();
+                (
+                    cs.iter().map(|c| c.samples).collect(),
+                    cs.iter().map(|c| c.first_time_s).collect(),
+                    cs.iter().map(|c| c.last_time_s).collect(),
+                )
+            }
+        };
+        Ok(FrfChannels {
+            topics,
+            input: 0,
+            outputs,
+            samples,
+            first,
+            last,
+        })
+    }
+
+    /// Rows of samples: the i-th sample of every topic, up to the shortest.
+    fn rows<'a>(&self, src: Source<'a>) -> Result<Rows<'a>> {
+        Ok(match src {
+            Source::Memory(rec) => Rows::Memory {
+                channels: self
+                    .topics
+                    .iter()
+                    .map(|t| rec.channel(t).expect("checked"))
+                    .collect(),
+                next: 0,
+                n: self.samples.iter().copied().min().unwrap_or(0),
+            },
+            Source::File(p) => {
+                let refs: Vec<&str> = self.topics.iter().map(|t| t.as_str()).collect();
+                Rows::File(carvib_record::stream_recording(p, Some(&refs))?.rows())
+            }
+        })
+    }
+}
+
+/// Samples of the FRF channels row by row (see [`FrfChannels::rows`]).
+enum Rows<'a> {
+    Memory {
+        channels: Vec<&'a carvib_record::Channel>,
+        next: usize,
+        n: usize,
+    },
+    File(carvib_record::ScalarRows),
+}
+
+impl Rows<'_> {
+    fn next_row(&mut self, t: &mut [f64], v: &mut [f64]) -> Result<bool> {
+        match self {
+            Rows::Memory { channels, next, n } => {
+                if *next >= *n {
+                    return Ok(false);
+                }
+                for (i, c) in channels.iter().enumerate() {
+                    t[i] = c.times[*next];
+                    v[i] = c.values[*next];
+                }
+                *next += 1;
+                Ok(true)
+            }
+            Rows::File(r) => Ok(r.next_row(t, v)?),
+        }
+    }
+}
+
+/// One record of a broadband analysis: the rows whose input time t (from the first input
+/// sample) has `t ≥ from` and not `t ≥ to`. The times never decrease, so this is the
+/// index range `[index_at(a), index_at(b))` of the whole-signal analysis it replaces,
+/// where index_at(a) is the first index with t ≥ a − 1e-9.
+struct RecordAcc {
+    from: f64,
+    to: Option<f64>,
+    acc: WelchAccumulator,
+}
+
+fn frf_of(
+    src: Source,
+    s: &AnalysisSettings,
+    ov: &Overrides,
+    warnings: &mut Vec<String>,
+) -> Result<FrfSet> {
     if s.outputs.is_empty() {
         return Err(Error::Invalid(
             "the analysis settings list no outputs".into(),
         ));
     }
-    let input = channel(rec, &s.input, "analysis input")?;
-    let outs: Vec<&carvib_record::Channel> = s
-        .outputs
-        .iter()
-        .map(|t| channel(rec, t, "analysis output"))
-        .collect::<Result<_>>()?;
-    if input.times.len() < 2 {
+    let ch = FrfChannels::new(src, s)?;
+    let n_in = ch.samples[ch.input];
+    if n_in < 2 {
         return Err(Error::Invalid(format!(
             "channel `{}` has fewer than 2 samples",
             s.input
         )));
     }
-    let n_all = outs
-        .iter()
-        .map(|c| c.values.len())
-        .fold(input.values.len(), usize::min);
-    let t0 = input.times[0];
-    let fs = (input.times.len() - 1) as f64 / (input.times[input.times.len() - 1] - t0);
+    let t0 = ch.first[ch.input].expect("samples");
+    let t_last = ch.last[ch.input].expect("samples");
+    let fs = (n_in - 1) as f64 / (t_last - t0);
     let fs = (fs * 1e6).round() / 1e6;
     let names: Vec<String> = s
         .outputs
@@ -188,14 +379,6 @@ pub fn recording_frf(
     let unit = frf_unit(&s.input_unit);
     let units = vec![unit.as_str(); names.len()];
     let in_name = s.input.rsplit('/').next().unwrap_or(&s.input);
-    let index_at = |t: f64| {
-        input
-            .times
-            .iter()
-            .position(|&ti| ti - t0 >= t - 1e-9)
-            .unwrap_or(n_all)
-            .min(n_all)
-    };
     let set = match &s.method {
         Method::Broadband {
             resolution_hz,
@@ -214,23 +397,51 @@ pub fn recording_frf(
                 estimator: ov.estimator.unwrap_or(*estimator),
                 ..Default::default()
             };
-            let set = if records.len() <= 1 {
-                let i0 = index_at(*settle_s - 1e-12 + 1e-9);
-                let ys: Vec<&[f64]> = outs.iter().map(|c| &c.values[i0..n_all]).collect();
-                welch_frf(&input.values[i0..n_all], &ys, fs, &opts)?
+            let n_out = s.outputs.len();
+            // One record: from the settling time to the end; several (independent
+            // blocks): each from its start plus the settling time to its end.
+            let mut recs: Vec<RecordAcc> = if records.len() <= 1 {
+                vec![RecordAcc {
+                    from: (*settle_s - 1e-12 + 1e-9) - 1e-9,
+                    to: None,
+                    acc: WelchAccumulator::new(n_out, fs, &opts)?,
+                }]
             } else {
-                let mut total: Option<carvib_signal::CrossSpectra> = None;
-                for &[a, b] in records {
-                    let (i0, i1) = (index_at(a + settle_s), index_at(b));
-                    let ys: Vec<&[f64]> = outs.iter().map(|c| &c.values[i0..i1]).collect();
-                    let cs = carvib_signal::cross_spectra(&input.values[i0..i1], &ys, fs, &opts)?;
-                    total = Some(match total {
-                        None => cs,
-                        Some(t) => merge_spectra(t, cs),
-                    });
-                }
-                total.unwrap().to_frf_set(opts.estimator)
+                records
+                    .iter()
+                    .map(|&[a, b]| {
+                        Ok(RecordAcc {
+                            from: (a + settle_s) - 1e-9,
+                            to: Some(b - 1e-9),
+                            acc: WelchAccumulator::new(n_out, fs, &opts)?,
+                        })
+                    })
+                    .collect::<Result<_>>()?
             };
+            let mut rows = ch.rows(src)?;
+            let (mut t, mut v) = (vec![0.0; ch.topics.len()], vec![0.0; ch.topics.len()]);
+            let mut ys = vec![0.0; n_out];
+            while rows.next_row(&mut t, &mut v)? {
+                let rel = t[ch.input] - t0;
+                for (y, &k) in ys.iter_mut().zip(&ch.outputs) {
+                    *y = v[k];
+                }
+                for r in &mut recs {
+                    if rel >= r.from && !r.to.is_some_and(|to| rel >= to) {
+                        r.acc.push(v[ch.input], &ys)?;
+                    }
+                }
+            }
+            // Spectra of independent records: averaged, weighted by their segments.
+            let mut total: Option<carvib_signal::CrossSpectra> = None;
+            for r in recs {
+                let cs = r.acc.finish()?;
+                total = Some(match total {
+                    None => cs,
+                    Some(t) => merge_spectra(t, cs),
+                });
+            }
+            let set = total.expect("one record").to_frf_set(opts.estimator);
             if set.averages < *averages {
                 warnings.push(format!(
                     "only {} Welch averages (the scenario asks for ≥ {averages}); the recording is too short for {res} Hz",
@@ -240,6 +451,24 @@ pub fn recording_frf(
             restrict_band(set, s.band_hz[0], s.band_hz[1])?
         }
         Method::SteppedSine { steps } => {
+            // Sine fits over each step's window: the input and outputs are read whole
+            // (only these channels), ~16 bytes per sample and channel.
+            let owned;
+            let rec = match src {
+                Source::Memory(rec) => rec,
+                Source::File(p) => {
+                    let refs: Vec<&str> = ch.topics.iter().map(|t| t.as_str()).collect();
+                    owned = carvib_record::read_recording(p, Some(&refs))?;
+                    &owned
+                }
+            };
+            let n_all = ch.samples.iter().copied().min().unwrap_or(0);
+            let input = rec.channel(&s.input).expect("checked");
+            let outs: Vec<&carvib_record::Channel> = s
+                .outputs
+                .iter()
+                .map(|t| rec.channel(t).expect("checked"))
+                .collect();
             let steps: Vec<SineStep> = steps
                 .iter()
                 .map(|st| SineStep {
@@ -407,4 +636,195 @@ fn merge_spectra(
     }
     out.averages = a.averages + b.averages;
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use carvib_record::{RecordingSetup, RecordingWriter, ScalarChannel};
+
+    /// A recording with the layout of a broadband run: a force and three accelerations at
+    /// 1 kHz from 5 s log time (sample times need not start at 0), settings and sensors.
+    fn write(name: &str, records: Vec<[f64; 2]>, n: usize) -> (PathBuf, AnalysisSettings) {
+        let dir =
+            std::env::temp_dir().join(format!("carvib-rig-stream-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let settings = AnalysisSettings {
+            method: Method::Broadband {
+                resolution_hz: 1.0,
+                averages: 4,
+                overlap: 0.5,
+                window: Window::Hann,
+                estimator: Estimator::H1,
+                settle_s: 2.0,
+                records,
+            },
+            input: "/excitation/force".into(),
+            input_unit: "N".into(),
+            outputs: vec!["/accel/a".into(), "/accel/b".into(), "/accel/c".into()],
+            band_hz: [1.0, 200.0],
+            friction: FrictionMode::Stuck,
+            ride_comfort: true,
+            scenario: "test.toml".into(),
+        };
+        let ch = |t: &str| ScalarChannel {
+            topic: t.into(),
+            unit: "m/s^2".into(),
+            description: String::new(),
+        };
+        let setup = RecordingSetup {
+            scalars: vec![
+                ch("/excitation/force"),
+                ch("/accel/a"),
+                ch("/accel/b"),
+                ch("/accel/c"),
+            ],
+            metadata: BTreeMap::from([
+                (
+                    ANALYSIS_METADATA.to_string(),
+                    BTreeMap::from([(
+                        "settings".to_string(),
+                        serde_json::to_string(&settings).unwrap(),
+                    )]),
+                ),
+                (
+                    "carvib.sensors".to_string(),
+                    BTreeMap::from([
+                        ("a".to_string(), "body=x axis=[0, 0, 1]".to_string()),
+                        ("b".to_string(), "body=x axis=[1, 0, 0.2]".to_string()),
+                    ]),
+                ),
+            ]),
+            ..Default::default()
+        };
+        let path = dir.join("recording.mcap");
+        let mut w = RecordingWriter::create(&path, &setup, false).unwrap();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let (mut a, mut b) = (0.0, 0.0);
+        for k in 0..n {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let x = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            a = 0.95 * a + x;
+            b = 0.5 * b - 0.3 * x;
+            let v = [x, a, b, a - 2.0 * b + 0.01 * x * x];
+            w.write_scalars(5_000_000_000 + k as u64 * 1_000_000, &v)
+                .unwrap();
+        }
+        (w.finish().unwrap(), settings)
+    }
+
+    /// The whole-signal analysis this module had before it streamed (index ranges of
+    /// the input times, Welch over slices, weighting over slices): the reference.
+    fn reference(rec: &Recording, s: &AnalysisSettings) -> (FrfSet, Vec<(f64, f64, f64)>) {
+        let Method::Broadband {
+            settle_s, records, ..
+        } = &s.method
+        else {
+            unreachable!()
+        };
+        let input = rec.channel(&s.input).unwrap();
+        let outs: Vec<&carvib_record::Channel> =
+            s.outputs.iter().map(|t| rec.channel(t).unwrap()).collect();
+        let n_all = outs
+            .iter()
+            .map(|c| c.values.len())
+            .fold(input.values.len(), usize::min);
+        let t0 = input.times[0];
+        let fs = (input.times.len() - 1) as f64 / (input.times[input.times.len() - 1] - t0);
+        let fs = (fs * 1e6).round() / 1e6;
+        let index_at = |t: f64| {
+            input
+                .times
+                .iter()
+                .position(|&ti| ti - t0 >= t - 1e-9)
+                .unwrap_or(n_all)
+                .min(n_all)
+        };
+        let opts = WelchOptions {
+            resolution_hz: 1.0,
+            ..Default::default()
+        };
+        let set = if records.len() <= 1 {
+            let i0 = index_at(*settle_s - 1e-12 + 1e-9);
+            let ys: Vec<&[f64]> = outs.iter().map(|c| &c.values[i0..n_all]).collect();
+            carvib_signal::welch_frf(&input.values[i0..n_all], &ys, fs, &opts).unwrap()
+        } else {
+            let mut total: Option<carvib_signal::CrossSpectra> = None;
+            for &[a, b] in records {
+                let (i0, i1) = (index_at(a + settle_s), index_at(b));
+                let ys: Vec<&[f64]> = outs.iter().map(|c| &c.values[i0..i1]).collect();
+                let cs =
+                    carvib_signal::cross_spectra(&input.values[i0..i1], &ys, fs, &opts).unwrap();
+                total = Some(match total {
+                    None => cs,
+                    Some(t) => merge_spectra(t, cs),
+                });
+            }
+            total.unwrap().to_frf_set(opts.estimator)
+        };
+        let set = restrict_band(set, s.band_hz[0], s.band_hz[1]).unwrap();
+        let comfort = outs
+            .iter()
+            .map(|c| {
+                let w = if c.topic == "/accel/b" {
+                    carvib_signal::Weighting::Wd
+                } else {
+                    carvib_signal::Weighting::Wk
+                };
+                let t0 = c.times[0];
+                let i = |t: f64| {
+                    c.times
+                        .iter()
+                        .position(|&ti| ti - t0 >= t - 1e-9)
+                        .unwrap_or(c.times.len())
+                };
+                let mut aw = Vec::new();
+                for [a, b] in records {
+                    let (i0, i1, is) = (i(*a), i(*b), i(a + settle_s));
+                    let y = carvib_signal::weight_signal(&c.values[i0..i1], fs, w).unwrap();
+                    aw.extend_from_slice(&y[(is - i0).min(y.len())..]);
+                }
+                let m = carvib_signal::comfort_metrics(&aw, fs, w).unwrap();
+                (m.rms, m.crest_factor, m.vdv)
+            })
+            .collect();
+        (set, comfort)
+    }
+
+    #[test]
+    fn streamed_analysis_gives_the_numbers_of_the_whole_signal_analysis() {
+        for (name, records) in [
+            ("two", vec![[0.0, 15.0], [15.0, 30.0]]),
+            ("one", vec![[0.0, 30.0]]),
+        ] {
+            let (path, s) = write(name, records, 30_000);
+            let rec = carvib_record::read_recording(&path, None).unwrap();
+            let (want, want_comfort) = reference(&rec, &s);
+            let ov = Overrides::default();
+            let from_file = recording_frf_file(&path, &s, &ov, &mut Vec::new()).unwrap();
+            let from_memory = recording_frf(&rec, &s, &ov, &mut Vec::new()).unwrap();
+            let want = want
+                .with_labels(&["a", "b", "c"], &["m/s^2/N"; 3])
+                .with_input("force", "N");
+            assert_eq!(from_file, want, "{name}: file");
+            assert_eq!(from_memory, want, "{name}: memory");
+            for src in [Source::File(&path), Source::Memory(&rec)] {
+                let rows = crate::outputs::ride_comfort(src, &s).unwrap();
+                let got: Vec<(f64, f64, f64)> = rows
+                    .iter()
+                    .map(|r| (r.rms, r.crest_factor, r.vdv))
+                    .collect();
+                assert_eq!(got, want_comfort, "{name}: comfort");
+                let w: Vec<&str> = rows.iter().map(|r| r.weighting.as_str()).collect();
+                assert_eq!(w, ["Wk", "Wd", "Wk"]);
+            }
+            // The whole analysis (files too) from the file: settings read from it.
+            let out = path.parent().unwrap().join("out");
+            let a = analyse_recording_file(&path, &out, false, &ov).unwrap();
+            assert_eq!(a.frf, want);
+            assert_eq!(a.comfort.len(), 3);
+        }
+    }
 }

@@ -31,8 +31,9 @@ mod setup;
 mod shaker;
 
 pub use analysis::{
-    analyse_recording, recording_frf, resonance_table, AnalysisOutput, AnalysisSettings,
-    ComfortRow, Method, Overrides, ANALYSIS_METADATA,
+    analyse_recording, analyse_recording_file, recording_frf, recording_frf_file,
+    resonance_table, AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides,
+    ANALYSIS_METADATA,
 };
 pub use correlation::{
     correlate, frf_to_uff, model_frf, read_measured, write_correlation, ChannelMap, Correlation,

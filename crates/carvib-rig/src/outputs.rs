@@ -1,12 +1,13 @@
 //! Files written for any FRF set (JSON, CSV, resonance table, Bode / Im / coherence
 //! plots), the time-domain vs linear comparison, and ride-comfort results.
-use crate::analysis::{resonance_table, AnalysisSettings, ComfortRow, Method};
+use crate::analysis::{resonance_table, AnalysisSettings, ComfortRow, Method, Source};
 use crate::{Error, Result};
 use carvib_plot::{plot_bode, plot_coherence, plot_imag, series_from_set, PlotOptions};
-use carvib_record::Recording;
 use carvib_signal::{
     find_peaks, write_frf_csv, write_frf_json, FrfSet, PeakKind, PeakOptions, Weighting,
+    WeightingFilter,
 };
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -239,66 +240,209 @@ pub fn compare_with_linear(
 
 /// ISO 2631-1 weighted accelerations at every response channel: Wk for sensors measuring
 /// mostly vertically, Wd for horizontal ones; the settling time of each record is skipped.
-pub(crate) fn ride_comfort(rec: &Recording, s: &AnalysisSettings) -> Result<Vec<ComfortRow>> {
+/// The samples are streamed (from the file, or from memory): each record is filtered from
+/// its start (the filter settles with the car) and evaluated after the settling time,
+/// sample by sample — the numbers of `weight_signal` and `comfort_metrics` on the
+/// concatenated records, without holding them.
+pub(crate) fn ride_comfort(src: Source, s: &AnalysisSettings) -> Result<Vec<ComfortRow>> {
     let (settle, records) = match &s.method {
         Method::Broadband {
             settle_s, records, ..
         } => (*settle_s, records.clone()),
         Method::SteppedSine { .. } => return Ok(Vec::new()),
     };
-    let axes = sensor_axes(rec);
-    let mut rows = Vec::new();
-    for topic in &s.outputs {
-        let Some(c) = rec.channel(topic) else {
-            continue;
-        };
-        if c.times.len() < 2 {
-            continue;
+    // Channels with at least 2 samples, in the order of the outputs (each once):
+    // topic, samples, first and last time.
+    let mut chans: Vec<(String, usize, f64, f64)> = Vec::new();
+    let metadata;
+    let mut stream = None;
+    match src {
+        Source::Memory(rec) => {
+            metadata = rec.metadata.clone();
+            for topic in &s.outputs {
+                if let Some(c) = rec.channel(topic) {
+                    if c.times.len() >= 2 && !chans.iter().any(|x| &x.0 == topic) {
+                        chans.push((
+                            topic.clone(),
+                            c.times.len(),
+                            c.times[0],
+                            *c.times.last().unwrap(),
+                        ));
+                    }
+                }
+            }
         }
-        let name = topic.rsplit('/').next().unwrap_or(topic);
-        let vertical = axes
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, z)| *z)
-            .unwrap_or(true);
-        let w = if vertical {
-            Weighting::Wk
-        } else {
-            Weighting::Wd
-        };
-        let t0 = c.times[0];
-        let fs =
-            ((c.times.len() - 1) as f64 / (c.times[c.times.len() - 1] - t0) * 1e6).round() / 1e6;
-        // Filter each record from its start (the filter settles with the car), then
-        // evaluate after the settling time.
-        let mut aw = Vec::new();
-        for [a, b] in &records {
-            let i = |t: f64| {
-                c.times
-                    .iter()
-                    .position(|&ti| ti - t0 >= t - 1e-9)
-                    .unwrap_or(c.times.len())
-            };
-            let (i0, i1, is) = (i(*a), i(*b), i(a + settle));
-            let y = carvib_signal::weight_signal(&c.values[i0..i1], fs, w)?;
-            aw.extend_from_slice(&y[(is - i0).min(y.len())..]);
+        Source::File(path) => {
+            let all = carvib_record::stream_recording(path, Some(&[]))?;
+            metadata = all.metadata().clone();
+            let mut want: Vec<&str> = Vec::new();
+            for topic in &s.outputs {
+                if all.topics().contains(topic) && !want.contains(&topic.as_str()) {
+                    want.push(topic);
+                }
+            }
+            let st = carvib_record::stream_recording(path, Some(&want))?;
+            for c in st.channels() {
+                if let (true, Some(a), Some(b)) = (c.samples >= 2, c.first_time_s, c.last_time_s) {
+                    chans.push((c.topic.clone(), c.samples, a, b));
+                }
+            }
+            stream = Some(st);
         }
-        let m = carvib_signal::comfort_metrics(&aw, fs, w)?;
-        rows.push(ComfortRow {
-            channel: name.to_string(),
-            weighting: if vertical { "Wk" } else { "Wd" }.into(),
-            rms: m.rms,
-            crest_factor: m.crest_factor,
-            vdv: m.vdv,
-        });
     }
-    Ok(rows)
+    let axes = sensor_axes(&metadata);
+    let mut accs = chans
+        .iter()
+        .map(|(topic, n, t0, t1)| {
+            let name = topic.rsplit('/').next().unwrap_or(topic);
+            let vertical = axes
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, z)| *z)
+                .unwrap_or(true);
+            let w = if vertical {
+                Weighting::Wk
+            } else {
+                Weighting::Wd
+            };
+            let fs = ((n - 1) as f64 / (t1 - t0) * 1e6).round() / 1e6;
+            ComfortAcc::new(w, fs, *t0, &records, settle)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    match (src, stream) {
+        (Source::Memory(rec), _) => {
+            for ((topic, ..), acc) in chans.iter().zip(&mut accs) {
+                let c = rec.channel(topic).expect("listed");
+                for (&t, &v) in c.times.iter().zip(&c.values) {
+                    acc.push(t, v);
+                }
+            }
+        }
+        (Source::File(_), Some(st)) => {
+            // The stream's channels are `want`; those with fewer than 2 samples have no
+            // accumulator.
+            let index: Vec<Option<usize>> = st
+                .channels()
+                .iter()
+                .map(|c| chans.iter().position(|x| x.0 == c.topic))
+                .collect();
+            for x in st {
+                let x = x?;
+                if let Some(i) = index[x.channel] {
+                    accs[i].push(x.time_s, x.value);
+                }
+            }
+        }
+        (Source::File(_), None) => unreachable!("a file source opens a stream"),
+    }
+    chans
+        .iter()
+        .zip(accs)
+        .map(|((topic, ..), acc)| {
+            let vertical = acc.weighting == Weighting::Wk;
+            let m = acc.finish()?;
+            Ok(ComfortRow {
+                channel: topic.rsplit('/').next().unwrap_or(topic).to_string(),
+                weighting: if vertical { "Wk" } else { "Wd" }.into(),
+                rms: m.rms,
+                crest_factor: m.crest_factor,
+                vdv: m.vdv,
+            })
+        })
+        .collect()
+}
+
+/// Weighted comfort metrics of one channel, fed sample by sample in time order.
+struct ComfortAcc {
+    weighting: Weighting,
+    fs: f64,
+    t0: f64,
+    /// Per record: filtered from t ≥ `from`, evaluated from t ≥ `eval`, up to (not) t ≥ `to`
+    /// (t from the channel's first sample; thresholds as `index of the first t ≥ x − 1e-9`).
+    records: Vec<(f64, f64, f64, WeightingFilter)>,
+    /// Evaluated samples, Σa_w², Σa_w⁴, max |a_w|, the first non-finite one.
+    n: usize,
+    sum2: f64,
+    sum4: f64,
+    peak: f64,
+    non_finite: Option<usize>,
+}
+
+impl ComfortAcc {
+    fn new(w: Weighting, fs: f64, t0: f64, records: &[[f64; 2]], settle: f64) -> Result<Self> {
+        Ok(ComfortAcc {
+            weighting: w,
+            fs,
+            t0,
+            records: records
+                .iter()
+                .map(|&[a, b]| {
+                    Ok((
+                        a - 1e-9,
+                        (a + settle) - 1e-9,
+                        b - 1e-9,
+                        WeightingFilter::new(w, fs)?,
+                    ))
+                })
+                .collect::<Result<_>>()?,
+            n: 0,
+            sum2: 0.0,
+            sum4: 0.0,
+            peak: 0.0,
+            non_finite: None,
+        })
+    }
+
+    fn push(&mut self, t: f64, v: f64) {
+        let rel = t - self.t0;
+        for (from, eval, to, f) in &mut self.records {
+            if rel >= *from && !(rel >= *to) {
+                let y = f.process_sample(v);
+                if rel >= *eval {
+                    if !y.is_finite() && self.non_finite.is_none() {
+                        self.non_finite = Some(self.n);
+                    }
+                    self.n += 1;
+                    self.sum2 += y * y;
+                    self.sum4 += y.powi(4);
+                    self.peak = self.peak.max(y.abs());
+                }
+            }
+        }
+    }
+
+    /// `comfort_metrics` of the evaluated samples (same checks, same numbers).
+    fn finish(self) -> Result<carvib_signal::ComfortResult> {
+        if !(self.fs > 0.0 && self.fs.is_finite()) {
+            return Err(carvib_signal::Error::Invalid(format!(
+                "fs_hz must be finite and > 0, got {}",
+                self.fs
+            ))
+            .into());
+        }
+        if self.n == 0 {
+            return Err(carvib_signal::Error::TooShort("no samples to evaluate".into()).into());
+        }
+        if let Some(i) = self.non_finite {
+            return Err(carvib_signal::Error::Invalid(format!("sample {i} is not finite")).into());
+        }
+        let n = self.n as f64;
+        let rms = (self.sum2 / n).sqrt();
+        Ok(carvib_signal::ComfortResult {
+            weighting: self.weighting,
+            rms,
+            peak: self.peak,
+            crest_factor: if rms > 0.0 { self.peak / rms } else { 0.0 },
+            vdv: (self.sum4 / self.fs).powf(0.25),
+            duration_s: n / self.fs,
+        })
+    }
 }
 
 /// Per sensor name: whether its axis is mostly vertical (from the recording's sensor
 /// metadata `axis=[x, y, z]`).
-fn sensor_axes(rec: &Recording) -> Vec<(String, bool)> {
-    let Some(m) = rec.metadata.get("carvib.sensors") else {
+fn sensor_axes(metadata: &BTreeMap<String, BTreeMap<String, String>>) -> Vec<(String, bool)> {
+    let Some(m) = metadata.get("carvib.sensors") else {
         return Vec::new();
     };
     m.iter()

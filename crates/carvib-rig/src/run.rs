@@ -1,6 +1,6 @@
 //! The run loop: simulate a rig's blocks (in parallel where it has several), stream the
 //! samples to the recording, then analyse and report.
-use crate::analysis::{analyse_recording, AnalysisOutput, AnalysisSettings, Overrides};
+use crate::analysis::{analyse_recording_file, AnalysisOutput, AnalysisSettings, Overrides};
 use crate::setup::{layout, Layout};
 use crate::{build_rig, Block, Error, Result, Rig, RigOptions};
 use carvib_mech::Mechanism;
@@ -95,9 +95,9 @@ pub fn run_scenario(
     }
     let mech = Arc::new(Mechanism::new(&sc.model)?);
     let stats = simulate(sc, mech.clone(), rig.as_ref(), &mcap, opts, progress)?;
-    let rec = carvib_record::read_recording(&mcap, None)?;
     let t0 = Instant::now();
-    let analysis = analyse_recording(&rec, out_dir, opts.overwrite, &Overrides::default())?;
+    // Streams the recording: the memory does not grow with its length.
+    let analysis = analyse_recording_file(&mcap, out_dir, opts.overwrite, &Overrides::default())?;
     let analysis_s = t0.elapsed().as_secs_f64();
     let lin = mech.linearize(sc.analysis.friction);
     let modes = mech.modes(&lin);
