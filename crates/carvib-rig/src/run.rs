@@ -168,20 +168,25 @@ pub fn simulate(
             duration_s: rig.duration_s(),
         })
     };
-    // The first block streams to the file; later blocks are held in memory (each a
-    // fraction of the run) and appended in order when the first is done.
+    // The first block streams to the file; later blocks spill to a temporary file next to
+    // the recording (removed when done, also on an error) and are appended in order when
+    // the blocks before them are written: the memory does not grow with the run.
+    let spills = blocks[1..]
+        .iter()
+        .enumerate()
+        .map(|(i, _)| Spill::create(path, i + 1, lay.setup.scalars.len(), lay.setup.frames.len()))
+        .collect::<Result<Vec<_>>>()?;
     let stats = std::thread::scope(|scope| -> Result<Vec<BlockStats>> {
         let handles: Vec<_> = blocks[1..]
             .iter()
-            .map(|b| {
+            .zip(&spills)
+            .map(|(b, spill)| {
                 let ctx = &ctx;
                 scope.spawn(move || {
-                    let mut buf = Vec::new();
-                    let st = run_block(ctx, b, &mut |s| {
-                        buf.push(s);
-                        Ok(())
-                    })?;
-                    Ok::<_, Error>((st, buf))
+                    let mut w = spill.writer()?;
+                    let st = run_block(ctx, b, &mut |s| w.write(s))?;
+                    w.finish()?;
+                    Ok::<_, Error>(st)
                 })
             })
             .collect();
@@ -193,21 +198,20 @@ pub fn simulate(
             }
             write_sample(&mut writer, s)
         })?];
-        for h in handles {
+        for (h, spill) in handles.into_iter().zip(&spills) {
             while !h.is_finished() {
                 std::thread::sleep(Duration::from_millis(200));
                 report();
             }
-            let (st, buf) = h
+            let st = h
                 .join()
                 .map_err(|_| Error::Invalid("a simulation thread panicked".into()))??;
-            for s in buf {
-                write_sample(&mut writer, s)?;
-            }
+            spill.replay(&mut |s| write_sample(&mut writer, s))?;
             all.push(st);
         }
         Ok(all)
     })?;
+    drop(spills);
     report();
     writer.finish()?;
     let samples: usize = stats.iter().map(|s| s.samples).sum();
@@ -239,9 +243,10 @@ struct BlockContext<'a> {
     cancel: Option<&'a AtomicBool>,
 }
 
-enum Sample {
-    Scalars(u64, Vec<f64>),
-    Frames(u64, Vec<FramePose>),
+/// One output of a block: the scalar channels or the frame poses at a time [ns].
+enum Sample<'a> {
+    Scalars(u64, &'a [f64]),
+    Frames(u64, &'a [FramePose]),
 }
 
 #[derive(Default)]
@@ -253,10 +258,158 @@ struct BlockStats {
 
 fn write_sample(w: &mut RecordingWriter, s: Sample) -> Result<()> {
     match s {
-        Sample::Scalars(t, v) => w.write_scalars(t, &v)?,
-        Sample::Frames(t, p) => w.write_frames(t, &p)?,
+        Sample::Scalars(t, v) => w.write_scalars(t, v)?,
+        Sample::Frames(t, p) => w.write_frames(t, p)?,
     }
     Ok(())
+}
+
+/// The samples of one block on disk until the blocks before it are in the recording:
+/// `<recording>.block<i>.spill` next to the recording, raw little-endian — per sample a
+/// u64 tag (0: scalars, 1: frames), the u64 time [ns], then the scalar values or per frame
+/// translation and rotation (7 f64). Written once, read back once in order, and removed
+/// when dropped (after the run, on an error, on Ctrl-C, on a panic).
+struct Spill {
+    path: PathBuf,
+    file: std::fs::File,
+    n_scalars: usize,
+    n_frames: usize,
+}
+
+const SPILL_SCALARS: u64 = 0;
+const SPILL_FRAMES: u64 = 1;
+
+impl Spill {
+    fn create(recording: &Path, block: usize, n_scalars: usize, n_frames: usize) -> Result<Spill> {
+        let mut name = recording.file_name().unwrap_or_default().to_owned();
+        name.push(format!(".block{block}.spill"));
+        let path = recording.with_file_name(name);
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&path)
+            .map_err(crate::error::io(&path))?;
+        Ok(Spill {
+            path,
+            file,
+            n_scalars,
+            n_frames,
+        })
+    }
+
+    fn writer(&self) -> Result<SpillWriter<'_>> {
+        let f = self
+            .file
+            .try_clone()
+            .map_err(crate::error::io(&self.path))?;
+        Ok(SpillWriter {
+            spill: self,
+            out: std::io::BufWriter::with_capacity(1 << 16, f),
+        })
+    }
+
+    /// Hands the samples back in the order they were written.
+    fn replay(&self, sink: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
+        use std::io::{Read, Seek};
+        let err = crate::error::io(&self.path);
+        let mut f = &self.file;
+        if let Err(e) = f.seek(std::io::SeekFrom::Start(0)) {
+            return Err(err(e));
+        }
+        let mut r = std::io::BufReader::with_capacity(1 << 16, f);
+        let mut head = [0u8; 16];
+        let mut bytes = vec![0u8; 8 * self.n_scalars.max(7 * self.n_frames)];
+        let mut values = vec![0.0; self.n_scalars];
+        let mut poses = vec![
+            FramePose {
+                translation: [0.0; 3],
+                rotation: [0.0; 4]
+            };
+            self.n_frames
+        ];
+        let f64_at =
+            |b: &[u8], i: usize| f64::from_le_bytes(b[8 * i..8 * i + 8].try_into().unwrap());
+        loop {
+            // End of the file at a sample boundary: done.
+            match r.read(&mut head[..1]) {
+                Ok(0) => return Ok(()),
+                Ok(_) => {}
+                Err(e) => return Err(crate::error::io(&self.path)(e)),
+            }
+            r.read_exact(&mut head[1..])
+                .map_err(crate::error::io(&self.path))?;
+            let tag = u64::from_le_bytes(head[..8].try_into().unwrap());
+            let t = u64::from_le_bytes(head[8..].try_into().unwrap());
+            match tag {
+                SPILL_SCALARS => {
+                    let b = &mut bytes[..8 * self.n_scalars];
+                    r.read_exact(b).map_err(crate::error::io(&self.path))?;
+                    for (i, v) in values.iter_mut().enumerate() {
+                        *v = f64_at(b, i);
+                    }
+                    sink(Sample::Scalars(t, &values))?;
+                }
+                SPILL_FRAMES => {
+                    let b = &mut bytes[..56 * self.n_frames];
+                    r.read_exact(b).map_err(crate::error::io(&self.path))?;
+                    for (i, p) in poses.iter_mut().enumerate() {
+                        p.translation = std::array::from_fn(|j| f64_at(b, 7 * i + j));
+                        p.rotation = std::array::from_fn(|j| f64_at(b, 7 * i + 3 + j));
+                    }
+                    sink(Sample::Frames(t, &poses))?;
+                }
+                _ => {
+                    return Err(Error::Invalid(format!(
+                        "{}: damaged block spill file (tag {tag})",
+                        self.path.display()
+                    )))
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Spill {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+struct SpillWriter<'a> {
+    spill: &'a Spill,
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl SpillWriter<'_> {
+    fn write(&mut self, s: Sample) -> Result<()> {
+        use std::io::Write;
+        let mut put = |b: &[u8]| self.out.write_all(b);
+        let r = match s {
+            Sample::Scalars(t, v) => (|| {
+                put(&SPILL_SCALARS.to_le_bytes())?;
+                put(&t.to_le_bytes())?;
+                v.iter().try_for_each(|x| put(&x.to_le_bytes()))
+            })(),
+            Sample::Frames(t, p) => (|| {
+                put(&SPILL_FRAMES.to_le_bytes())?;
+                put(&t.to_le_bytes())?;
+                p.iter().try_for_each(|f| {
+                    f.translation
+                        .iter()
+                        .chain(&f.rotation)
+                        .try_for_each(|x| put(&x.to_le_bytes()))
+                })
+            })(),
+        };
+        r.map_err(crate::error::io(&self.spill.path))
+    }
+
+    fn finish(mut self) -> Result<()> {
+        use std::io::Write;
+        self.out.flush().map_err(crate::error::io(&self.spill.path))
+    }
 }
 
 /// Simulates one block from the design position at rest, handing every output sample
@@ -313,7 +466,7 @@ fn run_block(
                 });
             }
             // Sample time: the end of the step; the excitation is the value held over it.
-            sink(Sample::Scalars(t_ns(k), values.clone()))?;
+            sink(Sample::Scalars(t_ns(k), &values))?;
         }
         // Poses from the first recorded sample on (the 3D view shows the car at once).
         if emit && ((k + 1) % pose_every == 0 || k == b.record_start) {
@@ -335,8 +488,68 @@ fn run_block(
                     }
                 })
                 .collect();
-            sink(Sample::Frames(t_ns(k), poses))?;
+            sink(Sample::Frames(t_ns(k), &poses))?;
         }
     }
     Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spill_gives_back_what_was_written_and_is_removed() {
+        let dir = std::env::temp_dir().join(format!("carvib-rig-spill-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rec = dir.join("recording.mcap");
+        let spill = Spill::create(&rec, 1, 3, 2).unwrap();
+        let path = dir.join("recording.mcap.block1.spill");
+        assert!(path.exists());
+        let pose = |a: f64| FramePose {
+            translation: [a, -a, 1e-300 * a],
+            rotation: [0.0, a.sin(), 0.0, a.cos()],
+        };
+        let mut want = Vec::new();
+        let mut w = spill.writer().unwrap();
+        for k in 0..1000u64 {
+            let v = [k as f64 * 0.1, f64::MIN_POSITIVE, -(k as f64).sqrt()];
+            w.write(Sample::Scalars(k * 1000, &v)).unwrap();
+            want.push(format!("s{k}{v:?}"));
+            if k % 7 == 0 {
+                let p = [pose(k as f64), pose(-(k as f64))];
+                w.write(Sample::Frames(k * 1000, &p)).unwrap();
+                want.push(format!("f{k}{:?}", p.map(|p| (p.translation, p.rotation))));
+            }
+        }
+        w.finish().unwrap();
+        let mut got = Vec::new();
+        spill
+            .replay(&mut |s| {
+                got.push(match s {
+                    Sample::Scalars(t, v) => format!("s{}{v:?}", t / 1000),
+                    Sample::Frames(t, p) => format!(
+                        "f{}{:?}",
+                        t / 1000,
+                        [
+                            (p[0].translation, p[0].rotation),
+                            (p[1].translation, p[1].rotation)
+                        ]
+                    ),
+                });
+                Ok(())
+            })
+            .unwrap();
+        assert_eq!(got, want);
+        drop(spill);
+        assert!(!path.exists(), "removed when dropped");
+        // Also when the block fails before it is replayed.
+        let spill = Spill::create(&rec, 2, 1, 0).unwrap();
+        let mut w = spill.writer().unwrap();
+        w.write(Sample::Scalars(1, &[1.0])).unwrap();
+        drop(w);
+        drop(spill);
+        assert!(!dir.join("recording.mcap.block2.spill").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
