@@ -780,6 +780,10 @@ fn fit(set: &FrfSet, lo: f64, hi: f64) -> Vec<Mode> {
             f_lo_hz: (a / 1.25).max(lo),
             f_hi_hz: (b * 1.25).min(hi),
             frf_kind: kind_of(&c0.unit),
+            // measured data: damping scatters more between orders than frequency
+            damping_tolerance: 0.2,
+            min_stable: 4,
+            max_order: 40,
             ..Default::default()
         };
         let lines = c0

@@ -333,9 +333,8 @@ pub fn read_uff(path: impl AsRef<Path>) -> Result<UffFile> {
 pub fn parse_uff(b: &[u8]) -> Result<UffFile> {
     let mut out = UffFile::default();
     let mut ls = Lines { b, pos: 0, line: 1 };
-    loop {
-        // Find the opening delimiter (blank lines between datasets are tolerated).
-        let Some((n, s)) = ls.next_line() else { break };
+    // Find the opening delimiter (blank lines between datasets are tolerated).
+    while let Some((n, s)) = ls.next_line() {
         if s.trim().is_empty() {
             continue;
         }
