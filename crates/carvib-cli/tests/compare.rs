@@ -445,3 +445,59 @@ fn export_uff_round_trips_through_compare() {
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn csv_measurement_by_name() {
+    let d = tmp("csv");
+    let lin = d.join("lin");
+    let (ok, s) = carvib(&[
+        "frf",
+        "--linear",
+        "scenes/shaker.toml",
+        "--out",
+        lin.to_str().unwrap(),
+    ]);
+    assert!(ok, "{s}");
+    // carvib's own frf.csv layout, in g: keep only _mag/_phase_deg columns of two channels
+    let set = read_frf_json(lin.join("frf.json")).unwrap();
+    let mut csv = String::from("# unit: g/N\nfrequency_hz");
+    let chans: Vec<_> = set.channels.iter().collect();
+    for c in &chans {
+        csv.push_str(&format!(",{0}_mag,{0}_phase_deg", c.name));
+    }
+    csv.push('\n');
+    for k in 0..chans[0].frequency_hz.len() {
+        csv.push_str(&format!("{}", chans[0].frequency_hz[k]));
+        for c in &chans {
+            let h = Complex64::new(c.re[k], c.im[k]) / 9.80665;
+            csv.push_str(&format!(",{:e},{}", h.norm(), h.arg().to_degrees()));
+        }
+        csv.push('\n');
+    }
+    let p = d.join("measured.csv");
+    std::fs::write(&p, csv).unwrap();
+    let out = d.join("cmp");
+    let (ok, s) = carvib(&[
+        "compare",
+        p.to_str().unwrap(),
+        "scenes/shaker.toml",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{s}");
+    let c = compare_json(&out);
+    assert!(c["pairs"].as_array().unwrap().len() >= 10, "{s}");
+    for p in c["pairs"].as_array().unwrap() {
+        assert!(
+            f(p, "mac") > 0.999 && f(p, "df_percent").abs() < 1e-3,
+            "{p}"
+        );
+    }
+    for a in c["amplitudes"].as_array().unwrap() {
+        assert!(
+            (f(a, "model_percent_of_test") - 100.0).abs() < 0.01 || f(a, "test_abs_imag") < 1e-9,
+            "{a}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
