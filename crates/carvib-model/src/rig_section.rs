@@ -3,7 +3,7 @@
 //! `[hydropuls]` is the classic two-post test and is read as a four-post rig whose
 //! stepped sine moves two posts out of phase (one rig, one schedule for both).
 
-use crate::scene::{axis, finite, nonneg, positive, resolve, vec3, Ctx, RawAxis};
+use crate::scene::{axis, finite, num, positive, ranged, resolve, vec3, Ctx, RawAxis};
 use crate::*;
 use indexmap::IndexMap;
 use serde::Deserialize;
@@ -17,6 +17,22 @@ const MAX_POST_STROKE_M: f64 = 0.05;
 pub const MAX_DURATION_S: f64 = 3600.0;
 /// Most steps in a stepped sine.
 const MAX_STEPS: usize = 10_000;
+/// Post stroke below this is lost in the rounding of positions of order 1 m [m].
+const MIN_POST_STROKE_M: f64 = 1e-6;
+/// Shaker force RMS [N]: from what still stands out of the rounding to a large shaker.
+const MIN_SHAKER_RMS_N: f64 = 1e-2;
+const MAX_SHAKER_RMS_N: f64 = 1e5;
+/// Lowest stepped-sine frequency [Hz] (below, settling cycles take minutes per step).
+const MIN_SINE_HZ: f64 = 0.1;
+/// Settling / measuring cycles per step.
+const MAX_CYCLES: f64 = 1e5;
+/// Vehicle speed on a road [km/h].
+const MIN_SPEED_KMH: f64 = 1.0;
+const MAX_SPEED_KMH: f64 = 400.0;
+/// Spatial band of a road profile [cycles/m]: wavelengths from 1 km to 0.1 m (ISO 8608
+/// classifies 0.011–2.83 cycles/m).
+const MIN_ROAD_CYCLES_PER_M: f64 = 1e-3;
+const MAX_ROAD_CYCLES_PER_M: f64 = 10.0;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -172,7 +188,7 @@ pub(crate) fn build_rig(
         if left == right {
             return Err(ctx.err(
                 "hydropuls.right",
-                "left and right posts are under the same tyre",
+                "left and right posts are under the same tyre (`hydropuls.left`)",
             ));
         }
         let amplitude = post_amplitude(ctx, "hydropuls.amplitude", h.amplitude)?;
@@ -217,9 +233,7 @@ pub(crate) fn build_rig(
         for (name, &ph) in &s.phase {
             let key = format!("four_post.sine.phase.{name}");
             let tyre = tyre_index(model, ctx, &key, name)?;
-            if !ph.is_finite() {
-                return Err(ctx.err(&key, &format!("expected a phase in degrees, found {ph}")));
-            }
+            ranged(ctx, &key, ph, "phase [deg]", -360.0, false, 360.0)?;
             posts.push(SinePost {
                 tyre,
                 phase_deg: ph,
@@ -243,19 +257,36 @@ pub(crate) fn build_rig(
                 ))
             }
         };
-        let speed_kmh = positive(ctx, "four_post.road.speed", r.speed, "speed [km/h]")?;
-        if speed_kmh > 400.0 {
-            return Err(ctx.err(
-                "four_post.road.speed",
-                &format!("{speed_kmh} km/h: expected a vehicle speed in km/h (at most 400)"),
-            ));
-        }
+        let speed_kmh = ranged(
+            ctx,
+            "four_post.road.speed",
+            r.speed,
+            "vehicle speed [km/h]",
+            MIN_SPEED_KMH,
+            false,
+            MAX_SPEED_KMH,
+        )?;
         // ISO 8608's usual band of spatial frequencies.
         let band = r.band.unwrap_or([0.011, 2.83]);
-        if !(band[0] > 0.0 && band[1] > band[0] && band[1].is_finite()) {
+        for (k, x) in band.iter().enumerate() {
+            ranged(
+                ctx,
+                &format!("four_post.road.band[{k}]"),
+                *x,
+                "spatial frequency [cycles/m]",
+                MIN_ROAD_CYCLES_PER_M,
+                false,
+                MAX_ROAD_CYCLES_PER_M,
+            )?;
+        }
+        if !(band[1] > band[0]) {
             return Err(ctx.err(
                 "four_post.road.band",
-                "expected [low, high] with 0 < low < high [cycles/m]",
+                &format!(
+                    "expected [low, high] with low < high [cycles/m], found [{}, {}]",
+                    num(band[0]),
+                    num(band[1])
+                ),
             ));
         }
         let speed_mps = speed_kmh / 3.6;
@@ -275,6 +306,20 @@ pub(crate) fn build_rig(
                 "a road-profile run needs its length: [scenario] duration = ... [s]",
             )
         })?;
+        // The profile's lines are 1/length apart: the band must hold some of them.
+        let spacing = 1.0 / (speed_mps * duration_s);
+        if band[1] - band[0] < 2.0 * spacing {
+            return Err(ctx.err(
+                "four_post.road.band",
+                &format!(
+                    "{}..{} cycles/m is narrower than two lines of the profile ({} cycles/m apart over `four_post.road.speed` × `scenario.duration` = {} m)",
+                    num(band[0]),
+                    num(band[1]),
+                    num(spacing),
+                    num(speed_mps * duration_s)
+                ),
+            ));
+        }
         let (_, front, rear) = axles(model);
         let track_width_m = match front.as_slice() {
             [a, b, ..] => (model.bodies[model.tyres[*a].wheel].cog.y
@@ -328,33 +373,44 @@ fn shaker_rig(s: &RawShaker, model: &Model, ctx: &Ctx, nyquist: f64) -> Result<S
         .ok_or_else(|| ctx.err("shaker.body", &format!("unknown body `{}`", s.body)))?;
     finite(ctx, "shaker.at", &s.at)?;
     let point = vec3(s.at);
-    if (point - model.bodies[body].cog).norm() > MAX_REACH_M {
+    let cog = model.bodies[body].cog;
+    if !((point - cog).norm() <= MAX_REACH_M) {
         return Err(ctx.err(
             "shaker.at",
-            "shaker point is not plausible for that body (more than 3 m from its CoG)",
+            &format!(
+                "shaker point is not plausible for `{}`: more than {MAX_REACH_M} m from its CoG (`bodies.{}.cog` = [{}, {}, {}])",
+                s.body, s.body, cog.x, cog.y, cog.z
+            ),
         ));
     }
     let axis = axis(ctx, "shaker.axis", &s.axis)?;
-    let rms = positive(ctx, "shaker.rms", s.rms, "force RMS [N]")?;
-    if rms > 1e5 {
-        return Err(ctx.err(
-            "shaker.rms",
-            &format!("{rms} N RMS: more than a laboratory shaker gives (limit 1e5 N)"),
-        ));
-    }
+    let rms = ranged(
+        ctx,
+        "shaker.rms",
+        s.rms,
+        "force RMS [N] (a laboratory shaker)",
+        MIN_SHAKER_RMS_N,
+        false,
+        MAX_SHAKER_RMS_N,
+    )?;
     let band = s.band;
     if !(band[0] >= 0.0 && band[1] > band[0] && band[1].is_finite()) {
         return Err(ctx.err(
             "shaker.band",
-            "expected [low, high] with 0 <= low < high [Hz]",
+            &format!(
+                "expected [low, high] with 0 <= low < high [Hz], found [{}, {}]",
+                num(band[0]),
+                num(band[1])
+            ),
         ));
     }
     if band[1] > nyquist {
         return Err(ctx.err(
             "shaker.band",
             &format!(
-                "upper band edge {} Hz is above the Nyquist frequency {} Hz of the sample rate",
-                band[1], nyquist
+                "upper band edge {} Hz is above the Nyquist frequency {} Hz (half of `simulation.sample_rate`)",
+                num(band[1]),
+                num(nyquist)
             ),
         ));
     }
@@ -386,7 +442,15 @@ fn post_amplitude(ctx: &Ctx, key: &str, a: f64) -> Result<f64, ModelError> {
     if a > MAX_POST_STROKE_M {
         return Err(ctx.err(key, "more than 50 mm: expected metres (1 mm = 0.001)"));
     }
-    Ok(a)
+    ranged(
+        ctx,
+        key,
+        a,
+        "post amplitude [m]",
+        MIN_POST_STROKE_M,
+        false,
+        MAX_POST_STROKE_M,
+    )
 }
 
 fn schedule(
@@ -396,17 +460,40 @@ fn schedule(
     nyquist: f64,
 ) -> Result<SteppedSineSchedule, ModelError> {
     let key = |k: &str| format!("{section}.{k}");
-    positive(ctx, &key("start"), r.start, "start frequency [Hz]")?;
+    ranged(
+        ctx,
+        &key("start"),
+        r.start,
+        "start frequency [Hz]",
+        MIN_SINE_HZ,
+        false,
+        nyquist,
+    )?;
     positive(ctx, &key("step"), r.step, "frequency step [Hz]")?;
+    if !r.stop.is_finite() {
+        return Err(ctx.err(
+            &key("stop"),
+            &format!("expected a finite stop frequency [Hz], found {}", r.stop),
+        ));
+    }
     if !(r.stop >= r.start) {
-        return Err(ctx.err(&key("stop"), "stop frequency below start"));
+        return Err(ctx.err(
+            &key("stop"),
+            &format!(
+                "stop frequency {} Hz below the start `{}` = {} Hz",
+                num(r.stop),
+                key("start"),
+                num(r.start)
+            ),
+        ));
     }
     if r.stop > nyquist {
         return Err(ctx.err(
             &key("stop"),
             &format!(
-                "{} Hz is above the Nyquist frequency {} Hz",
-                r.stop, nyquist
+                "{} Hz is above the Nyquist frequency {} Hz (half of `simulation.sample_rate`)",
+                num(r.stop),
+                num(nyquist)
             ),
         ));
     }
@@ -414,19 +501,55 @@ fn schedule(
         start_hz: r.start,
         stop_hz: r.stop,
         step_hz: r.step,
-        settle_s: nonneg(ctx, &key("settle_time"), r.settle_time, "time [s]")?,
-        settle_cycles: nonneg(ctx, &key("settle_cycles"), r.settle_cycles, "cycles")?,
-        measure_cycles: positive(ctx, &key("measure_cycles"), r.measure_cycles, "cycles")?,
-        measure_s: nonneg(ctx, &key("measure_time"), r.measure_time, "time [s]")?,
+        settle_s: ranged(
+            ctx,
+            &key("settle_time"),
+            r.settle_time,
+            "time [s]",
+            0.0,
+            false,
+            MAX_DURATION_S,
+        )?,
+        settle_cycles: ranged(
+            ctx,
+            &key("settle_cycles"),
+            r.settle_cycles,
+            "number of cycles",
+            0.0,
+            false,
+            MAX_CYCLES,
+        )?,
+        measure_cycles: ranged(
+            ctx,
+            &key("measure_cycles"),
+            r.measure_cycles,
+            "number of cycles",
+            1.0,
+            false,
+            MAX_CYCLES,
+        )?,
+        measure_s: ranged(
+            ctx,
+            &key("measure_time"),
+            r.measure_time,
+            "time [s]",
+            0.0,
+            false,
+            MAX_DURATION_S,
+        )?,
     };
-    match s.len() {
+    // Counted in f64 first: a tiny step must not overflow the count (`len` would).
+    let count = (r.stop - r.start) / r.step;
+    match (count < MAX_STEPS as f64).then(|| s.len()).flatten() {
         Some(n) if n <= MAX_STEPS => {}
         _ => {
             return Err(ctx.err(
                 &key("step"),
                 &format!(
                     "{}..{} Hz in {} Hz steps gives more than {MAX_STEPS} steps",
-                    r.start, r.stop, r.step
+                    num(r.start),
+                    num(r.stop),
+                    num(r.step)
                 ),
             ))
         }
@@ -434,9 +557,11 @@ fn schedule(
     let d = s.duration_s();
     if !(d <= MAX_DURATION_S) {
         return Err(ctx.err(
-            &key("measure_time"),
+            section,
             &format!(
-                "the schedule lasts {d:.0} s, longer than the limit of {MAX_DURATION_S} s per run"
+                "the schedule lasts {} s, longer than the limit of {MAX_DURATION_S} s per run: {} steps (`start`, `stop`, `step`), each settling `settle_time` / `settle_cycles` and measuring `measure_cycles` / `measure_time`",
+                num(d.round()),
+                s.len().unwrap_or(0)
             ),
         ));
     }

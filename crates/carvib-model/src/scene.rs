@@ -14,6 +14,51 @@ use std::path::{Path, PathBuf};
 /// lands metres away).
 const MAX_REACH_M: f64 = 3.0;
 
+/// Ranges of the numeric inputs (docs/model.md, "What is validated"). Outside them a value
+/// is a unit or typing mistake, or would make the mechanics ill-conditioned (the statics'
+/// pseudo-inverse keeps 9 decades of stiffness), or a run too large to allocate.
+pub(crate) mod limits {
+    /// |gravity| [m/s²] (about 10 g).
+    pub const MAX_GRAVITY: f64 = 100.0;
+    /// Body mass [kg]: a gram to 100 t.
+    pub const MIN_MASS: f64 = 1e-3;
+    pub const MAX_MASS: f64 = 1e5;
+    /// Principal moments of inertia [kg m²].
+    pub const MIN_INERTIA: f64 = 1e-6;
+    pub const MAX_INERTIA: f64 = 1e5;
+    /// |CoG coordinate| [m] from the origin.
+    pub const MAX_COG_M: f64 = 20.0;
+    /// Edge, diameter or width of a drawing shape [m].
+    pub const MAX_SHAPE_M: f64 = 20.0;
+    /// Joint DOF and spring stiffness [N/m or Nm/rad]; the shipped models go to 1.8e6.
+    pub const MAX_STIFFNESS: f64 = 1e10;
+    /// Joint DOF and spring damping [Ns/m or Nms/rad].
+    pub const MAX_DAMPING: f64 = 1e7;
+    /// Breakaway and sliding friction levels [N or Nm].
+    pub const MAX_FRICTION: f64 = 1e5;
+    /// Stick velocity of dry friction [m/s or rad/s].
+    pub const MIN_STICK_VELOCITY: f64 = 1e-8;
+    pub const MAX_STICK_VELOCITY: f64 = 0.1;
+    /// Time step [s].
+    pub const MIN_DT: f64 = 1e-6;
+    pub const MAX_DT: f64 = 1e-2;
+    /// Solver iterations per step.
+    pub const MAX_SUBSTEPS: usize = 100;
+    /// Sensor output rate [Hz] (at most 1/dt).
+    pub const MIN_SAMPLE_RATE: f64 = 1.0;
+    /// Time steps of one run (duration / dt): 10^7 steps are ~20 min of wall time and
+    /// 80 MB per excitation channel.
+    pub const MAX_STEPS: f64 = 1e7;
+    /// FRF lines in the analysis band (band width / resolution).
+    pub const MAX_LINES: f64 = 1e6;
+    /// Welch averages.
+    pub const MAX_AVERAGES: usize = 10_000;
+    /// 3D view magnification of displacements.
+    pub const MIN_MAGNIFICATION: f64 = 1e-3;
+    pub const MAX_MAGNIFICATION: f64 = 1e6;
+}
+use limits::*;
+
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawFile {
@@ -202,6 +247,19 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, ModelError> {
                     "a scenario that names a model file must not define bodies or joints itself",
                 ));
             }
+            // Model keys a scenario cannot override: say so instead of ignoring them.
+            for (key, present) in [
+                ("springs", !raw.springs.is_empty()),
+                ("tyres", !raw.tyres.is_empty()),
+                ("gravity", raw.gravity.is_some()),
+            ] {
+                if present {
+                    return Err(ctx.err(
+                        key,
+                        &format!("`{key}` belongs in the model file `{rel}`: a scenario may only replace [sensors] and override [simulation]"),
+                    ));
+                }
+            }
             let mpath = resolve(path, rel);
             if !mpath.exists() {
                 return Err(ctx.err(
@@ -231,12 +289,29 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, ModelError> {
     };
     let scenario_only = raw.model.is_some();
     let mut raw = raw;
+    // Which file each overridable value comes from: its errors name that file.
+    let mut src = Sources {
+        sensors: &model_ctx,
+        dt: &model_ctx,
+        substeps: &model_ctx,
+        sample_rate: &model_ctx,
+    };
     if scenario_only {
         if let Some(s) = raw.sensors.take() {
             model_raw.sensors = Some(s);
+            src.sensors = &ctx;
         }
         let mut sim = model_raw.simulation.clone().unwrap_or_default();
         if let Some(o) = raw.simulation.take() {
+            if o.dt.is_some() {
+                src.dt = &ctx;
+            }
+            if o.substeps.is_some() {
+                src.substeps = &ctx;
+            }
+            if o.sample_rate.is_some() {
+                src.sample_rate = &ctx;
+            }
             sim.dt = o.dt.or(sim.dt);
             sim.substeps = o.substeps.or(sim.substeps);
             sim.sample_rate = o.sample_rate.or(sim.sample_rate);
@@ -251,9 +326,16 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, ModelError> {
         raw.four_post = model_raw.four_post.take();
         raw.analysis = model_raw.analysis.take();
     }
-    // Sensors may come from the scenario file: their errors must name that file.
-    let model = build_model(&model_raw, &model_ctx, texts)?;
-    build_scenario(&raw, model, &ctx)
+    let model = build_model(&model_raw, &model_ctx, &src, texts)?;
+    build_scenario(&raw, model, &ctx, src.dt)
+}
+
+/// The file each value that a scenario may override was read from.
+struct Sources<'a> {
+    sensors: &'a Ctx,
+    dt: &'a Ctx,
+    substeps: &'a Ctx,
+    sample_rate: &'a Ctx,
 }
 
 #[derive(Clone)]
@@ -271,43 +353,75 @@ impl Ctx {
             message: message.to_string(),
         }
     }
-    /// Line of the table header `[a.b]` (or `a = `) of the first two key parts.
+    /// Line of a dotted key: the line of the key inside the longest table header `[a.b]`
+    /// that prefixes it (the k-th `{ ... }` line of a multi-line array for `key[k]`), else
+    /// the header's line, else a top-level `a = ...` line.
     fn line_of(&self, key: &str) -> Option<usize> {
         let parts: Vec<&str> = key.split('.').collect();
-        let head: String = parts
-            .iter()
-            .take(2)
-            .map(|p| p.split('[').next().unwrap_or(p))
-            .collect::<Vec<_>>()
-            .join(".");
+        let bare = |p: &str| p.split('[').next().unwrap_or(p).to_string();
+        let index = |p: &str| -> Option<usize> {
+            let i = p.find('[')?;
+            p[i + 1..].trim_end_matches(']').parse().ok()
+        };
         let lines: Vec<&str> = self.text.lines().collect();
-        for (i, l) in lines.iter().enumerate() {
+        let header = |l: &str| -> Option<String> {
             let t = l.trim();
-            if t == format!("[{head}]") || t.starts_with(&format!("[{head}]")) {
-                // The key's own line inside the table, when it is written there.
-                if let Some(sub) = parts.get(2).map(|p| p.split('[').next().unwrap_or(p)) {
-                    for (j, l2) in lines.iter().enumerate().skip(i + 1) {
-                        let t2 = l2.trim_start();
-                        if t2.starts_with('[') {
-                            break;
-                        }
-                        if t2.starts_with(&format!("{sub} ")) || t2.starts_with(&format!("{sub}="))
-                        {
-                            return Some(j + 1);
+            let t = t.strip_prefix('[')?;
+            if t.starts_with('[') {
+                return None;
+            }
+            Some(t[..t.find(']')?].trim().to_string())
+        };
+        let is_key = |l: &str, k: &str| {
+            let t = l.trim_start();
+            t.strip_prefix(k)
+                .is_some_and(|r| r.trim_start().starts_with('='))
+        };
+        // The line of `sub` (or of its k-th element) in the table starting after line `from`.
+        let in_table = |from: usize, sub: &str| -> Option<usize> {
+            let name = bare(sub);
+            for (j, l) in lines.iter().enumerate().skip(from) {
+                if header(l).is_some() {
+                    return None;
+                }
+                if is_key(l, &name) {
+                    if let Some(k) = index(sub) {
+                        let rest = l.split_once('=').map(|x| x.1.trim()).unwrap_or("");
+                        if rest == "[" || rest.starts_with("[ #") || rest.starts_with("[#") {
+                            let mut n = 0;
+                            for (m, l2) in lines.iter().enumerate().skip(j + 1) {
+                                let t2 = l2.trim_start();
+                                if t2.starts_with(']') || header(l2).is_some() {
+                                    break;
+                                }
+                                if t2.starts_with('{') {
+                                    if n == k {
+                                        return Some(m + 1);
+                                    }
+                                    n += 1;
+                                }
+                            }
                         }
                     }
+                    return Some(j + 1);
                 }
-                return Some(i + 1);
+            }
+            None
+        };
+        let names: Vec<String> = parts.iter().map(|p| bare(p)).collect();
+        for n in (1..=parts.len()).rev() {
+            let head = names[..n].join(".");
+            if let Some(i) = lines
+                .iter()
+                .position(|l| header(l).as_deref() == Some(&head))
+            {
+                return parts
+                    .get(n)
+                    .and_then(|sub| in_table(i + 1, sub))
+                    .or(Some(i + 1));
             }
         }
-        let first = parts.first()?.split('[').next()?;
-        self.text
-            .lines()
-            .position(|l| {
-                l.trim_start().starts_with(&format!("{first} "))
-                    || l.trim_start().starts_with(&format!("{first}="))
-            })
-            .map(|i| i + 1)
+        in_table(0, parts.first()?)
     }
 }
 
@@ -361,7 +475,12 @@ pub(crate) fn axis(ctx: &Ctx, key: &str, a: &RawAxis) -> Result<Unit<Vector3<f64
         },
         RawAxis::Vector(v) => {
             finite(ctx, key, v)?;
-            vec3(*v)
+            // Scaled by the largest component first: [1e300, 0, 1] must not overflow.
+            let big = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            if !(big > 0.0) {
+                return Err(ctx.err(key, "axis vector has zero length"));
+            }
+            vec3(*v) / big
         }
     };
     let n = v.norm();
@@ -369,14 +488,6 @@ pub(crate) fn axis(ctx: &Ctx, key: &str, a: &RawAxis) -> Result<Unit<Vector3<f64
         return Err(ctx.err(key, "axis vector has zero length"));
     }
     Ok(Unit::new_normalize(v))
-}
-
-pub(crate) fn nonneg(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, ModelError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(ctx.err(key, &format!("expected a {what} >= 0, found {v}")))
-    }
 }
 
 pub(crate) fn positive(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, ModelError> {
@@ -387,9 +498,65 @@ pub(crate) fn positive(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, 
     }
 }
 
+/// A number for messages: `1e-6`, `1e10`, `0.05`, `3600`.
+pub(crate) fn num(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && (x.abs() >= 1e6 || x.abs() < 1e-3) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// `v` finite and in `[min, max]` (`(min, max]` when `open_min`): below the range says what
+/// was expected, above it says the value is not plausible and gives the limit.
+pub(crate) fn ranged(
+    ctx: &Ctx,
+    key: &str,
+    v: f64,
+    what: &str,
+    min: f64,
+    open_min: bool,
+    max: f64,
+) -> Result<f64, ModelError> {
+    if !v.is_finite() {
+        return Err(ctx.err(key, &format!("expected a finite {what}, found {v}")));
+    }
+    if v < min || (open_min && v == min) {
+        let op = if open_min { ">" } else { ">=" };
+        let msg = if min > 0.0 && v <= 0.0 {
+            format!(
+                "expected a {what} > 0 (at least {}), found {}",
+                num(min),
+                num(v)
+            )
+        } else if min > 0.0 {
+            format!(
+                "{} is below the plausible range of a {what}: expected {op} {}",
+                num(v),
+                num(min)
+            )
+        } else {
+            format!("expected a {what} {op} {}, found {}", num(min), num(v))
+        };
+        return Err(ctx.err(key, &msg));
+    }
+    if v > max {
+        return Err(ctx.err(
+            key,
+            &format!(
+                "{} is not a plausible {what}: the limit is {} (a unit or typing mistake?)",
+                num(v),
+                num(max)
+            ),
+        ));
+    }
+    Ok(v)
+}
+
 fn build_model(
     raw: &RawFile,
     ctx: &Ctx,
+    src: &Sources,
     source_texts: Vec<(PathBuf, String)>,
 ) -> Result<Model, ModelError> {
     if raw.bodies.is_empty() {
@@ -404,12 +571,20 @@ fn build_model(
         if name == "ground" {
             return Err(ctx.err(&key, "`ground` is reserved for the fixed world"));
         }
-        finite(ctx, &format!("{key}.cog"), &b.cog)?;
-        if b.cog.iter().any(|c| c.abs() > 20.0) {
-            return Err(ctx.err(
-                &format!("{key}.cog"),
-                "CoG more than 20 m from the origin: expected metres",
-            ));
+        for (k, c) in b.cog.iter().enumerate() {
+            let ck = format!("{key}.cog[{k}]");
+            if !c.is_finite() {
+                return Err(ctx.err(&ck, &format!("expected a finite coordinate [m], found {c}")));
+            }
+            if c.abs() > MAX_COG_M {
+                return Err(ctx.err(
+                    &ck,
+                    &format!(
+                        "CoG {} m from the origin: expected metres (limit {MAX_COG_M} m)",
+                        num(*c)
+                    ),
+                ));
+            }
         }
         let (mass, inertia) = if b.massless {
             if b.mass.unwrap_or(0.0) != 0.0
@@ -428,7 +603,15 @@ fn build_model(
                     "missing: expected the mass [kg] (or `massless = true` for a kinematic link)",
                 )
             })?;
-            let m = positive(ctx, &format!("{key}.mass"), m, "mass [kg]")?;
+            let m = ranged(
+                ctx,
+                &format!("{key}.mass"),
+                m,
+                "mass [kg]",
+                MIN_MASS,
+                false,
+                MAX_MASS,
+            )?;
             let i = b.inertia.ok_or_else(|| {
                 ctx.err(
                     &format!("{key}.inertia"),
@@ -436,12 +619,20 @@ fn build_model(
                 )
             })?;
             for (k, v) in i.iter().enumerate() {
-                positive(
+                ranged(
                     ctx,
                     &format!("{key}.inertia[{k}]"),
                     *v,
                     "principal moment of inertia [kg m^2]",
+                    MIN_INERTIA,
+                    false,
+                    MAX_INERTIA,
                 )?;
+                // A radius of gyration beyond the reach of a body's points is a slip.
+                let r = (v / m).sqrt();
+                if r > MAX_REACH_M {
+                    return Err(ctx.err(&format!("{key}.inertia[{k}]"), &format!("{} kg m^2 on a body of {} kg (`{key}.mass`) is a radius of gyration of {r:.1} m: not plausible (limit {MAX_REACH_M} m)", num(*v), num(m))));
+                }
             }
             // Principal moments of any real body satisfy the triangle inequality.
             let (a, bb, c) = (i[0], i[1], i[2]);
@@ -451,6 +642,26 @@ fn build_model(
             }
             (m, vec3(i))
         };
+        if let Some(s) = &b.shape {
+            let sizes = [
+                ("box", s.cuboid.map(|v| v.to_vec())),
+                ("plate", s.plate.map(|v| v.to_vec())),
+                ("cylinder", s.cylinder.map(|v| v.to_vec())),
+            ];
+            for (n, v) in sizes {
+                for (k, x) in v.iter().flatten().enumerate() {
+                    ranged(
+                        ctx,
+                        &format!("{key}.shape.{n}[{k}]"),
+                        *x,
+                        "shape size [m]",
+                        0.0,
+                        true,
+                        MAX_SHAPE_M,
+                    )?;
+                }
+            }
+        }
         let shape = match &b.shape {
             None => None,
             Some(s) => Some(match (s.cuboid, s.plate, s.cylinder) {
@@ -462,7 +673,17 @@ fn build_model(
         };
         let shape_rotation = match b.shape.as_ref().and_then(|s| s.rotation) {
             Some(r) => {
-                finite(ctx, &format!("{key}.shape.rotation"), &r)?;
+                for (k, x) in r.iter().enumerate() {
+                    ranged(
+                        ctx,
+                        &format!("{key}.shape.rotation[{k}]"),
+                        *x,
+                        "rotation-vector component [rad]",
+                        -2.0 * std::f64::consts::PI,
+                        false,
+                        2.0 * std::f64::consts::PI,
+                    )?;
+                }
                 vec3(r)
             }
             None => Vector3::zeros(),
@@ -477,38 +698,53 @@ fn build_model(
             shape_rotation,
         });
     }
-    let body_idx = |key: &str, name: &str, allow_ground: bool| -> Result<Attach, ModelError> {
-        if name == "ground" {
-            return if allow_ground {
-                Ok(Attach::Ground)
-            } else {
-                Err(ctx.err(key, "expected a body, found `ground`"))
-            };
-        }
-        bodies
-            .iter()
-            .position(|b| b.name == name)
-            .map(Attach::Body)
-            .ok_or_else(|| {
-                let names: Vec<&str> = bodies.iter().map(|b| b.name.as_str()).collect();
-                ctx.err(
-                    key,
-                    &format!(
-                        "unknown body `{name}`; the bodies are: {}",
-                        names.join(", ")
-                    ),
-                )
-            })
-    };
-    let reach = |key: &str, p: Vector3<f64>, a: Attach, what: &str| -> Result<(), ModelError> {
+    let body_idx_in =
+        |ctx: &Ctx, key: &str, name: &str, allow_ground: bool| -> Result<Attach, ModelError> {
+            if name == "ground" {
+                return if allow_ground {
+                    Ok(Attach::Ground)
+                } else {
+                    Err(ctx.err(key, "expected a body, found `ground`"))
+                };
+            }
+            bodies
+                .iter()
+                .position(|b| b.name == name)
+                .map(Attach::Body)
+                .ok_or_else(|| {
+                    let names: Vec<&str> = bodies.iter().map(|b| b.name.as_str()).collect();
+                    ctx.err(
+                        key,
+                        &format!(
+                            "unknown body `{name}`; the bodies are: {}",
+                            names.join(", ")
+                        ),
+                    )
+                })
+        };
+    let body_idx =
+        |key: &str, name: &str, allow_ground: bool| body_idx_in(ctx, key, name, allow_ground);
+    let reach_in = |ctx: &Ctx,
+                    key: &str,
+                    p: Vector3<f64>,
+                    a: Attach,
+                    what: &str|
+     -> Result<(), ModelError> {
         if let Attach::Body(i) = a {
             let d = (p - bodies[i].cog).norm();
-            if d > MAX_REACH_M {
-                return Err(ctx.err(key, &format!("{what} at {:?} is {d:.2} m from the CoG of `{}`: not plausible (limit {MAX_REACH_M} m); check the coordinates", [p.x, p.y, p.z], bodies[i].name)));
+            if !(d <= MAX_REACH_M) {
+                let c = bodies[i].cog;
+                let dist = if d.is_finite() {
+                    format!("{} m", num((d * 100.0).round() / 100.0))
+                } else {
+                    "beyond 1e300 m".to_string()
+                };
+                return Err(ctx.err(key, &format!("{what} at [{}, {}, {}] is {dist} from the CoG of `{}` (`bodies.{}.cog` = [{}, {}, {}]): not plausible (limit {MAX_REACH_M} m); check the coordinates", num(p.x), num(p.y), num(p.z), bodies[i].name, bodies[i].name, c.x, c.y, c.z)));
             }
         }
         Ok(())
     };
+    let reach = |key: &str, p: Vector3<f64>, a: Attach, what: &str| reach_in(ctx, key, p, a, what);
 
     let mut joints = Vec::new();
     for (name, j) in &raw.joints {
@@ -561,40 +797,60 @@ fn build_model(
                 ),
                 ax,
             )?;
-            let stiffness = nonneg(
+            let stiffness = ranged(
                 ctx,
                 &format!("{dk}.stiffness"),
                 d.stiffness,
                 "stiffness [N/m or Nm/rad]",
+                0.0,
+                false,
+                MAX_STIFFNESS,
             )?;
-            let damping = nonneg(
+            let damping = ranged(
                 ctx,
                 &format!("{dk}.damping"),
                 d.damping,
                 "damping [Ns/m or Nms/rad]",
+                0.0,
+                false,
+                MAX_DAMPING,
             )?;
             let friction = match &d.friction {
                 None => None,
                 Some(f) => {
                     let fk = format!("{dk}.friction");
-                    let s = nonneg(
+                    let s = ranged(
                         ctx,
                         &format!("{fk}.static"),
                         f.static_level,
-                        "breakaway force",
+                        "breakaway force [N or Nm]",
+                        0.0,
+                        false,
+                        MAX_FRICTION,
                     )?;
-                    let kn = nonneg(ctx, &format!("{fk}.kinetic"), f.kinetic, "sliding force")?;
+                    let kn = ranged(
+                        ctx,
+                        &format!("{fk}.kinetic"),
+                        f.kinetic,
+                        "sliding force [N or Nm]",
+                        0.0,
+                        false,
+                        MAX_FRICTION,
+                    )?;
                     if kn > s {
                         return Err(ctx.err(
                             &fk,
-                            &format!("kinetic level {kn} exceeds the static (breakaway) level {s}"),
+                            &format!("kinetic level {} exceeds the static (breakaway) level {} (`{fk}.kinetic` > `{fk}.static`)", num(kn), num(s)),
                         ));
                     }
-                    let v = positive(
+                    let v = ranged(
                         ctx,
                         &format!("{fk}.stick_velocity"),
                         f.stick_velocity.unwrap_or(1e-4),
-                        "stick velocity",
+                        "stick velocity [m/s or rad/s]",
+                        MIN_STICK_VELOCITY,
+                        false,
+                        MAX_STICK_VELOCITY,
                     )?;
                     Some(DryFriction {
                         static_level: s,
@@ -619,7 +875,7 @@ fn build_model(
                 {
                     return Err(ctx.err(
                         &format!("{key}.dofs"),
-                        &format!("DOFs {a} and {b} have the same kind and parallel axes"),
+                        &format!("DOFs {a} and {b} have the same kind and parallel axes (`{key}.dofs[{a}].{t}` ∥ `{key}.dofs[{b}].{t}`)", t = match dofs[a].kind { DofKind::Rotation => "rot", DofKind::Translation => "trans" }),
                     ));
                 }
             }
@@ -783,8 +1039,24 @@ fn build_model(
                 )
             }
         };
-        let stiffness = nonneg(ctx, &format!("{key}.stiffness"), k, "stiffness")?;
-        let damping = nonneg(ctx, &format!("{key}.damping"), c, "damping")?;
+        let stiffness = ranged(
+            ctx,
+            &format!("{key}.stiffness"),
+            k,
+            "stiffness [N/m or Nm/rad]",
+            0.0,
+            false,
+            MAX_STIFFNESS,
+        )?;
+        let damping = ranged(
+            ctx,
+            &format!("{key}.damping"),
+            c,
+            "damping [Ns/m or Nms/rad]",
+            0.0,
+            false,
+            MAX_DAMPING,
+        )?;
         springs.push(Spring {
             name: name.clone(),
             stiffness,
@@ -800,6 +1072,15 @@ fn build_model(
             Attach::Body(w) => w,
             Attach::Ground => unreachable!(),
         };
+        if let Some(other) = tyres.iter().find(|o: &&Tyre| o.wheel == wheel) {
+            return Err(ctx.err(
+                &format!("{key}.wheel"),
+                &format!(
+                    "tyres `{}` and `{name}` are on the same wheel `{}`: one tyre per wheel",
+                    other.name, t.wheel
+                ),
+            ));
+        }
         let property_file = resolve(&ctx.file, &t.property_file);
         if !property_file.is_file() {
             return Err(ctx.err(
@@ -809,6 +1090,19 @@ fn build_model(
                     property_file.display()
                 ),
             ));
+        }
+        // The tyre law takes the wheel's CoG as its centre: the wheel must spin about it.
+        if let Some(j) = joints.iter().find(|j| j.child == wheel) {
+            let c = bodies[wheel].cog;
+            for (k, d) in j.dofs.iter().enumerate() {
+                let off = (c - j.anchor).cross(&d.axis).norm();
+                if d.kind == DofKind::Rotation && d.axis.y.abs() > 0.99 && !(off <= 5e-3) {
+                    return Err(ctx.err(
+                        &format!("joints.{}.at", j.name),
+                        &format!("the spin axis of `{}` (`joints.{}.dofs[{k}]`) through [{}, {}, {}] misses its CoG (`bodies.{}.cog` = [{}, {}, {}]) by {} m: the wheel of tyre `{name}` must spin about its centre (limit 5 mm)", t.wheel, j.name, j.anchor.x, j.anchor.y, j.anchor.z, t.wheel, c.x, c.y, c.z, num((off * 1e4).round() / 1e4)),
+                    ));
+                }
+            }
         }
         tyres.push(Tyre {
             name: name.clone(),
@@ -821,14 +1115,21 @@ fn build_model(
     if let Some(ss) = &raw.sensors {
         for (name, s) in ss {
             let key = format!("sensors.{name}");
-            let body = match body_idx(&format!("{key}.body"), &s.body, false)? {
+            let sctx = src.sensors;
+            let body = match body_idx_in(sctx, &format!("{key}.body"), &s.body, false)? {
                 Attach::Body(b) => b,
                 Attach::Ground => unreachable!(),
             };
-            finite(ctx, &format!("{key}.at"), &s.at)?;
+            finite(sctx, &format!("{key}.at"), &s.at)?;
             let point = vec3(s.at);
-            reach(&format!("{key}.at"), point, Attach::Body(body), "sensor")?;
-            let axis = axis(ctx, &format!("{key}.axis"), &s.axis)?;
+            reach_in(
+                sctx,
+                &format!("{key}.at"),
+                point,
+                Attach::Body(body),
+                "sensor",
+            )?;
+            let axis = axis(sctx, &format!("{key}.axis"), &s.axis)?;
             sensors.push(Sensor {
                 name: name.clone(),
                 body,
@@ -839,32 +1140,52 @@ fn build_model(
     }
 
     let sim = raw.simulation.clone().unwrap_or_default();
-    let dt = positive(
-        ctx,
+    let dt = sim.dt.unwrap_or(5e-4);
+    if dt.is_finite() && dt > MAX_DT {
+        return Err(src.dt.err("simulation.dt", &format!("{} s is too coarse for vibration up to 100 Hz: expected <= {MAX_DT} s (seconds, not milliseconds?)", num(dt))));
+    }
+    let dt = ranged(
+        src.dt,
         "simulation.dt",
-        sim.dt.unwrap_or(5e-4),
+        dt,
         "time step [s]",
+        MIN_DT,
+        false,
+        MAX_DT,
     )?;
-    if dt > 0.01 {
-        return Err(ctx.err("simulation.dt", &format!("{dt} s is too coarse for vibration up to 100 Hz: expected <= 0.01 s (seconds, not milliseconds?)")));
-    }
     let substeps = sim.substeps.unwrap_or(1);
-    if substeps == 0 {
-        return Err(ctx.err("simulation.substeps", "expected >= 1"));
+    if !(1..=MAX_SUBSTEPS).contains(&substeps) {
+        return Err(src.substeps.err(
+            "simulation.substeps",
+            &format!("expected 1 to {MAX_SUBSTEPS} solver iterations per step, found {substeps}"),
+        ));
     }
-    let sample_rate = positive(
-        ctx,
+    let sample_rate = ranged(
+        src.sample_rate,
         "simulation.sample_rate",
         sim.sample_rate.unwrap_or(1000.0),
         "sample rate [Hz]",
+        MIN_SAMPLE_RATE,
+        false,
+        f64::INFINITY,
     )?;
     let ratio = 1.0 / (dt * sample_rate);
     if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
-        return Err(ctx.err(
+        let from = if std::ptr::eq(src.dt, src.sample_rate) {
+            String::new()
+        } else {
+            format!(
+                " (`simulation.dt` = {} s from {})",
+                num(dt),
+                src.dt.file.display()
+            )
+        };
+        return Err(src.sample_rate.err(
             "simulation.sample_rate",
             &format!(
-                "{sample_rate} Hz must be 1/dt = {} Hz divided by a whole number",
-                1.0 / dt
+                "{} Hz must be 1/dt = {} Hz divided by a whole number{from}",
+                num(sample_rate),
+                num(1.0 / dt)
             ),
         ));
     }
@@ -872,6 +1193,33 @@ fn build_model(
         .gravity
         .map(vec3)
         .unwrap_or(Vector3::new(0.0, 0.0, -9.81));
+    for k in 0..3 {
+        if !gravity[k].is_finite() {
+            return Err(ctx.err(
+                &format!("gravity[{k}]"),
+                &format!(
+                    "expected a finite acceleration [m/s^2], found {}",
+                    gravity[k]
+                ),
+            ));
+        }
+    }
+    let g = gravity.amax() * (gravity / gravity.amax().max(1e-300)).norm();
+    if g > MAX_GRAVITY {
+        return Err(ctx.err(
+            "gravity",
+            &format!(
+                "|gravity| = {} m/s^2 is not plausible: the limit is {MAX_GRAVITY} m/s^2",
+                num(g)
+            ),
+        ));
+    }
+    if !tyres.is_empty() && !(gravity.z < -1e-3 * g.max(1.0)) {
+        return Err(ctx.err(
+            "gravity",
+            &format!("the tyres need gravity pressing them on the road: expected a downward (negative z) component, found [{}, {}, {}] m/s^2", num(gravity.x), num(gravity.y), num(gravity.z)),
+        ));
+    }
     Ok(Model {
         name: raw.name.clone().unwrap_or_else(|| {
             ctx.file
@@ -895,16 +1243,45 @@ fn build_model(
     })
 }
 
-fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, ModelError> {
+fn build_scenario(
+    raw: &RawFile,
+    model: Model,
+    ctx: &Ctx,
+    dt_ctx: &Ctx,
+) -> Result<Scenario, ModelError> {
     let nyquist = model.simulation.sample_rate / 2.0;
-    let settle_s = nonneg(
+    let settle_s = ranged(
         ctx,
         "scenario.settle",
         raw.scenario.as_ref().and_then(|s| s.settle).unwrap_or(2.0),
         "settling time [s]",
+        0.0,
+        false,
+        MAX_DURATION_S,
     )?;
     let duration_s = match raw.scenario.as_ref().and_then(|s| s.duration) {
-        Some(d) => Some(positive(ctx, "scenario.duration", d, "duration [s]")?),
+        Some(d) => {
+            let d = ranged(
+                ctx,
+                "scenario.duration",
+                d,
+                "duration [s]",
+                0.0,
+                true,
+                MAX_DURATION_S,
+            )?;
+            if d <= settle_s {
+                return Err(ctx.err(
+                    "scenario.duration",
+                    &format!(
+                        "{} s: expected more than the {} s settling time (`scenario.settle`)",
+                        num(d),
+                        num(settle_s)
+                    ),
+                ));
+            }
+            Some(d)
+        }
         None => None,
     };
     let rig = build_rig(
@@ -957,44 +1334,174 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
             .map_err(|e: String| ctx.err("analysis.friction", &e))?,
     };
     let averages = a.and_then(|a| a.averages).unwrap_or(8);
-    if averages == 0 {
-        return Err(ctx.err("analysis.averages", "expected at least 1 average"));
-    }
-    let analysis = Analysis {
-        resolution_hz: positive(
-            ctx,
-            "analysis.resolution",
-            a.and_then(|a| a.resolution).unwrap_or(0.05),
-            "resolution [Hz]",
-        )?,
-        averages,
-        overlap: a.and_then(|a| a.overlap).unwrap_or(0.5),
-        window,
-        estimator,
-        band: a.and_then(|a| a.band).unwrap_or(band_default),
-        friction,
-    };
-    if !(0.0..0.95).contains(&analysis.overlap) {
+    if !(1..=MAX_AVERAGES).contains(&averages) {
         return Err(ctx.err(
-            "analysis.overlap",
-            "expected a fraction 0 <= overlap < 0.95",
+            "analysis.averages",
+            &format!("expected 1 to {MAX_AVERAGES} Welch averages, found {averages}"),
         ));
     }
-    let [lo, hi] = analysis.band;
+    let overlap = a.and_then(|a| a.overlap).unwrap_or(0.5);
+    if !(0.0..0.95).contains(&overlap) {
+        return Err(ctx.err(
+            "analysis.overlap",
+            &format!(
+                "expected a fraction 0 <= overlap < 0.95, found {}",
+                num(overlap)
+            ),
+        ));
+    }
+    let band = a.and_then(|a| a.band).unwrap_or(band_default);
+    let [lo, hi] = band;
     if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
         return Err(ctx.err(
             "analysis.band",
-            &format!("expected [low, high] with 0 <= low < high [Hz], found [{lo}, {hi}]"),
+            &format!(
+                "expected [low, high] with 0 <= low < high [Hz], found [{}, {}]",
+                num(lo),
+                num(hi)
+            ),
         ));
     }
-    if analysis.band[1] > nyquist {
+    if hi > nyquist {
         return Err(ctx.err(
             "analysis.band",
             &format!(
-                "upper edge {} Hz is above the Nyquist frequency {} Hz",
-                analysis.band[1], nyquist
+                "upper edge {} Hz is above the Nyquist frequency {} Hz (half of `simulation.sample_rate`)",
+                num(hi),
+                num(nyquist)
             ),
         ));
+    }
+    let resolution_hz = ranged(
+        ctx,
+        "analysis.resolution",
+        a.and_then(|a| a.resolution).unwrap_or(0.05),
+        "resolution [Hz]",
+        0.0,
+        true,
+        f64::INFINITY,
+    )?;
+    if resolution_hz > hi - lo {
+        return Err(ctx.err(
+            "analysis.resolution",
+            &format!(
+                "{} Hz is coarser than the analysis band {}..{} Hz (`analysis.band`): no FRF lines",
+                num(resolution_hz),
+                num(lo),
+                num(hi)
+            ),
+        ));
+    }
+    let lines = (hi - lo) / resolution_hz;
+    if !(lines <= MAX_LINES) {
+        return Err(ctx.err(
+            "analysis.resolution",
+            &format!(
+                "{} Hz over the band {}..{} Hz (`analysis.band`) gives {} FRF lines, more than the limit of {}",
+                num(resolution_hz),
+                num(lo),
+                num(hi),
+                num(lines.ceil()),
+                num(MAX_LINES)
+            ),
+        ));
+    }
+    if 1.0 / resolution_hz > MAX_DURATION_S {
+        return Err(ctx.err(
+            "analysis.resolution",
+            &format!(
+                "{} Hz needs segments of {} s, longer than the limit of {MAX_DURATION_S} s per run",
+                num(resolution_hz),
+                num(1.0 / resolution_hz)
+            ),
+        ));
+    }
+    if let Rig::Shaker(s) = &rig {
+        if s.band[1] - s.band[0] < resolution_hz {
+            return Err(ctx.err(
+                "shaker.band",
+                &format!(
+                    "the excitation band {}..{} Hz is narrower than the analysis resolution {} Hz (`analysis.resolution`)",
+                    num(s.band[0]),
+                    num(s.band[1]),
+                    num(resolution_hz)
+                ),
+            ));
+        }
+    }
+    let analysis = Analysis {
+        resolution_hz,
+        averages,
+        overlap,
+        window,
+        estimator,
+        band,
+        friction,
+    };
+    // The length of the run, bounded before anything is allocated for it.
+    let run_s = match &rig {
+        Rig::None => None,
+        Rig::Shaker(_) => Some(match duration_s {
+            Some(d) => d,
+            None => shaker_duration(settle_s, &analysis),
+        }),
+        Rig::FourPost(FourPost { drive }) => Some(match drive {
+            PostDrive::SteppedSine { schedule, .. } => schedule.duration_s(),
+            PostDrive::Road(r) => r.duration_s,
+            PostDrive::Table(t) => *t.times.last().unwrap_or(&0.0),
+        }),
+    };
+    if let Some(run_s) = run_s {
+        if matches!(rig, Rig::Shaker(_)) && !(run_s <= MAX_DURATION_S) {
+            return Err(ctx.err(
+                "analysis.resolution",
+                &format!(
+                    "the analysis needs {} s of simulation (`scenario.settle` {} s, then `analysis.averages` = {averages} segments of 1/`analysis.resolution` = {} s at `analysis.overlap` {}), longer than the limit of {MAX_DURATION_S} s per run",
+                    num(run_s.round()),
+                    num(settle_s),
+                    num(1.0 / resolution_hz),
+                    num(overlap)
+                ),
+            ));
+        }
+        let steps = run_s / model.simulation.dt;
+        if !(steps <= MAX_STEPS) {
+            return Err(dt_ctx.err(
+                "simulation.dt",
+                &format!(
+                    "{} s steps over the run's {} s are {} steps, more than the limit of {} per run (a larger dt or a shorter run)",
+                    num(model.simulation.dt),
+                    num(run_s),
+                    num(steps.ceil()),
+                    num(MAX_STEPS)
+                ),
+            ));
+        }
+    }
+    // Broadband runs of a given length: one Welch segment must fit after the settling.
+    let given = match &rig {
+        Rig::Shaker(_) => duration_s,
+        Rig::FourPost(FourPost {
+            drive: PostDrive::Road(r),
+        }) => Some(r.duration_s),
+        Rig::FourPost(FourPost {
+            drive: PostDrive::Table(t),
+        }) => t.times.last().copied(),
+        _ => None,
+    };
+    if let Some(d) = given {
+        let seg = 1.0 / resolution_hz;
+        if seg > d - settle_s && !matches!(rig, Rig::Shaker(_)) {
+            return Err(ctx.err(
+                "analysis.resolution",
+                &format!(
+                    "{} Hz needs segments of {} s, longer than the {} s recorded after the settling (`scenario.duration` − `scenario.settle`)",
+                    num(resolution_hz),
+                    num(seg),
+                    num(d - settle_s)
+                ),
+            ));
+        }
     }
     let sc = raw.scenario.as_ref();
     Ok(Scenario {
@@ -1004,14 +1511,32 @@ fn build_scenario(raw: &RawFile, model: Model, ctx: &Ctx) -> Result<Scenario, Mo
         seed: sc.and_then(|s| s.seed).unwrap_or(1),
         settle_s,
         duration_s,
-        magnification: positive(
+        magnification: ranged(
             ctx,
             "scenario.magnification",
             sc.and_then(|s| s.magnification).unwrap_or(2000.0),
             "magnification",
+            MIN_MAGNIFICATION,
+            false,
+            MAX_MAGNIFICATION,
         )?,
         model,
         rig,
         analysis,
     })
+}
+
+/// Simulated time of a shaker run whose length follows from the analysis: the longer of
+/// one record with all the averages and two records (two cores) with half each, each
+/// record the settling plus its segments at the overlap plus 10 ms (as carvib-rig's
+/// shaker builds it).
+fn shaker_duration(settle_s: f64, a: &Analysis) -> f64 {
+    let record =
+        |n: usize| settle_s + (1.0 + (n as f64 - 1.0) * (1.0 - a.overlap)) / a.resolution_hz + 0.01;
+    let one = record(a.averages);
+    if a.averages >= 2 {
+        one.max(record(a.averages.div_ceil(2)) + record(a.averages / 2))
+    } else {
+        one
+    }
 }
