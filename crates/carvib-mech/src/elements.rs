@@ -159,6 +159,9 @@ pub struct TyreElement {
     re: f64,
 }
 
+/// Iterations of [`TyreElement::set_static_load`]'s carcass pre-deflection.
+pub const STATIC_LOAD_ITERATIONS: usize = 50;
+
 /// The wheel's spin axis in the design position: the ISO wheel y axis points to the left
 /// of forward (−x in carvib axes), i.e. along −y.
 pub const DESIGN_SPIN_AXIS: Vector3<f64> = Vector3::new(0.0, -1.0, 0.0);
@@ -180,17 +183,104 @@ impl TyreElement {
         }
     }
 
-    /// Sets the preload so the tyre carries (fz, fx, fy) in the design position.
-    pub fn set_static_load(&mut self, fz: f64, fx: f64, fy: f64) {
+    /// Sets the preload so the tyre carries (fz, fx, fy) in the design position. Fails,
+    /// naming the tyre, when the tyre law gives no finite deflection or stiffness there.
+    /// With `exact_carcass`, the pre-deflection is corrected until the nonlinear contact
+    /// law carries (fx, fy); otherwise it is the linear (standstill stiffness) one.
+    pub fn set_static_load(
+        &mut self,
+        fz: f64,
+        fx: f64,
+        fy: f64,
+        exact_carcass: bool,
+    ) -> Result<(), crate::MechError> {
         let rho = self.model.static_deflection(fz);
         let rl = self.model.unloaded_radius() - rho;
-        self.road_height = self.cog.z - rl;
         let lin = self.model.standstill_stiffness(fz);
-        self.u0 = fx / lin.kx;
-        self.v0 = fy / lin.ky;
+        let (mut u0, mut v0) = (fx / lin.kx, fy / lin.ky);
+        let re = self.model.effective_rolling_radius(rho, 0.0);
+        let bad = |x: &[f64]| !x.iter().all(|x| x.is_finite());
+        if bad(&[rho, rl, u0, v0, re]) {
+            return Err(crate::MechError::Model(format!(
+                "tyre `{}` ({}): the static loads Fz {fz:.4e} N, Fx {fx:.4e} N, Fy {fy:.4e} N give a non-finite deflection {rho:e} m or carcass pre-deflection ({u0:e}, {v0:e}) m",
+                self.name,
+                self.model.name()
+            )));
+        }
+        self.road_height = self.cog.z - rl;
         self.r = Vector3::new(0.0, 0.0, -rl);
-        self.re = self.model.effective_rolling_radius(rho, 0.0);
+        self.re = re;
         self.static_load = (fz, fx, fy);
+        // The carcass law is linear only for small loads: correct the pre-deflection until
+        // the contact carries (fx, fy) (chord iteration on the standstill stiffness).
+        let design = BodyState {
+            position: self.cog,
+            rotation: UnitQuaternion::identity(),
+            linvel: Vector3::zeros(),
+            angvel: Vector3::zeros(),
+        };
+        let tol = 1e-12 * fz.abs().max(1.0);
+        let mut converged = !exact_carcass;
+        for _ in 0..if exact_carcass {
+            STATIC_LOAD_ITERATIONS
+        } else {
+            0
+        } {
+            let st = ContactState { u: u0, v: v0 };
+            let o = self.contact(&design, &st, (self.road_height, 0.0));
+            let (ex, ey) = (fx - o.fx, fy - o.fy);
+            if bad(&[ex, ey]) {
+                break;
+            }
+            if ex.abs() <= tol && ey.abs() <= tol {
+                converged = true;
+                break;
+            }
+            u0 += ex / lin.kx;
+            v0 += ey / lin.ky;
+        }
+        if !converged {
+            return Err(crate::MechError::Model(format!(
+                "tyre `{}` ({}): no carcass deflection carries the static loads Fx {fx:.4e} N, Fy {fy:.4e} N at Fz {fz:.4e} N within {STATIC_LOAD_ITERATIONS} iterations (beyond the tyre's grip?): check `gravity` and the wheel positions",
+                self.name,
+                self.model.name()
+            )));
+        }
+        self.u0 = u0;
+        self.v0 = v0;
+        Ok(())
+    }
+
+    /// Highest static load the tyre data cover [N]: the file's FZMAX, else 3 × FNOMIN.
+    pub fn max_static_load(&self) -> f64 {
+        self.model
+            .validity_ranges()
+            .fz
+            .max
+            .map(|l| l.value)
+            .unwrap_or(3.0 * self.model.nominal_load())
+    }
+
+    /// A static load `fz` beyond the tyre data (FZMAX) is an error naming the masses and
+    /// gravity: the Magic Formula extrapolates without bound, and a statics far outside
+    /// its data fails with misleading symptoms.
+    pub fn check_static_load(&self, fz: f64, how: &str) -> Result<(), crate::MechError> {
+        let max = self.max_static_load();
+        if fz.is_finite() && fz <= max {
+            return Ok(());
+        }
+        let how = if how.is_empty() {
+            String::new()
+        } else {
+            format!(" {how}")
+        };
+        Err(crate::MechError::Model(format!(
+            "tyre `{}` would carry {:.4e} N{how} in the design position, beyond the {:.4e} N its data cover (FZMAX, or 3 × FNOMIN, of {}): check the masses (`bodies.<name>.mass`) and `gravity`",
+            self.name,
+            fz,
+            max,
+            self.model.name()
+        )))
     }
 
     /// Wheel kinematics for the tyre crate.

@@ -78,10 +78,24 @@ pub struct Kinematics {
     pub anchor: Vec<Vector3<f64>>,
 }
 
+/// Newton iterations of the statics (it converges in 2–4 for the shipped models).
+pub const MAX_NEWTON_ITERATIONS: usize = 20;
+
+/// Largest gravity sag (translation [m], rotation [rad]) the statics accepts between the
+/// design position and the unloaded elements (a soft suspension sags 0.1–0.2 m).
+pub const MAX_SAG_M: f64 = 0.25;
+pub const MAX_SAG_RAD: f64 = 0.1;
+
+/// Iterations of nalgebra's SVD (statics) and Schur (modes) per matrix dimension: they
+/// converge in a few per dimension; without a bound a NaN makes them loop forever.
+pub const MAX_ITERATIONS_PER_DIM: usize = 200;
+
 /// A model that cannot be assembled: its tyre data, or its statics.
 #[derive(Debug, thiserror::Error)]
 pub enum MechError {
-    #[error("tyre `{tyre}`: {source}")]
+    /// The tyre's error is the source (not repeated in this message: error chains print
+    /// it once).
+    #[error("tyre `{tyre}`")]
     Tyre {
         tyre: String,
         #[source]
@@ -94,6 +108,7 @@ pub enum MechError {
 impl Mechanism {
     /// Builds the tree, reads the tyre property files and derives the static preloads.
     pub fn new(model: &Model) -> Result<Mechanism, MechError> {
+        check_finite_inputs(model)?;
         let mut tyre_models = Vec::new();
         for t in &model.tyres {
             let (tm, _warnings) =
@@ -105,7 +120,125 @@ impl Mechanism {
         }
         let mut m = Self::build(model, tyre_models);
         m.derive_preloads()?;
+        m.check_matrices()?;
         Ok(m)
+    }
+
+    /// The mass, stiffness and damping matrices at the equilibrium are finite and M is
+    /// positive definite, so the linearisation and the modes get matrices they can handle.
+    fn check_matrices(&self) -> Result<(), MechError> {
+        let zero = vec![0.0; self.ndofs()];
+        let m = self.mass_matrix(&zero);
+        self.finite_matrix(&m, "mass matrix")?;
+        if m.clone().cholesky().is_none() {
+            return Err(MechError::Model(
+                "the mass matrix is not positive definite: a DOF moves no mass (check massless bodies and their children)".into(),
+            ));
+        }
+        self.finite_matrix(&self.tangent_stiffness(), "tangent stiffness")?;
+        self.finite_matrix(&self.damping_matrix(), "damping matrix")?;
+        Ok(())
+    }
+
+    /// Names the first DOF whose row or column of `a` holds a NaN or infinity.
+    fn finite_matrix(&self, a: &DMatrix<f64>, what: &str) -> Result<(), MechError> {
+        for j in 0..a.ncols() {
+            for i in 0..a.nrows() {
+                if !a[(i, j)].is_finite() {
+                    return Err(MechError::Model(format!(
+                        "statics: the {what} became non-finite ({} at DOFs `{}` / `{}`): check the values of the elements acting there",
+                        a[(i, j)],
+                        self.dof_key(i),
+                        self.dof_key(j)
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `joints.D.dofs[1]` (or `root.<body>.tx` for the free root) of generalised coordinate `d`.
+    pub fn dof_key(&self, d: usize) -> String {
+        let dof = &self.dofs[d];
+        match dof.joint {
+            Some(j) => {
+                let k = self.dofs[..d]
+                    .iter()
+                    .filter(|x| x.joint == dof.joint)
+                    .count();
+                format!("joints.{}.dofs[{k}]", self.model.joints[j].name)
+            }
+            None => dof.name.clone(),
+        }
+    }
+
+    /// The weights that load DOFs `dofs` most (generalised gravity force), as keys, and
+    /// where to look: the load comes from where the CoGs sit relative to the supports.
+    fn weight_hint(&self, dofs: &[usize]) -> String {
+        let kin = self.kinematics(&vec![0.0; self.ndofs()]);
+        let mut load: Vec<(f64, usize)> = self
+            .model
+            .bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.mass > 0.0)
+            .map(|(bi, b)| {
+                let (jv, _) = self.jacobians(&kin, self.body_link[bi], &b.cog);
+                let f = b.mass * self.model.gravity;
+                let q: f64 = dofs.iter().map(|&d| (jv.column(d).dot(&f)).abs()).sum();
+                (q, bi)
+            })
+            .collect();
+        load.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let top = load.first().map(|l| l.0).unwrap_or(0.0);
+        let names: Vec<String> = load
+            .iter()
+            .take(2)
+            .filter(|l| l.0 > 1e-3 * top && l.0 > 0.0)
+            .map(|l| {
+                let n = &self.model.bodies[l.1].name;
+                format!("`{n}` (`bodies.{n}.mass` at `bodies.{n}.cog`)")
+            })
+            .collect();
+        let mut out = String::new();
+        if !names.is_empty() {
+            out += &format!("; the largest weights on them: {}", names.join(", "));
+        }
+        out += "; check where `bodies.<name>.cog` puts the weights relative to the supports";
+        if !self.tyres.is_empty() {
+            out += " (the tyres, at their wheels' `cog`)";
+        }
+        out
+    }
+
+    /// Why DOF `d` cannot carry an unbalanced static load: its keys and what to change.
+    fn unloaded_hint(&self, d: usize) -> String {
+        let dof = &self.dofs[d];
+        let key = self.dof_key(d);
+        let Some(j) = dof.joint else {
+            let what = match dof.kind {
+                DofKind::Translation => "translation",
+                DofKind::Rotation => "rotation",
+            };
+            let a = ["x", "y", "z"][d % 3];
+            return format!(
+                "`{key}` (the free root's {what} along {a}: nothing holds it against `gravity` = [{}, {}, {}])",
+                self.model.gravity.x, self.model.gravity.y, self.model.gravity.z
+            );
+        };
+        let joint = &self.model.joints[j];
+        let stiff = if dof.stiffness > 0.0 {
+            format!("`{key}.stiffness` = {:e}", dof.stiffness)
+        } else {
+            format!("no stiffness (`{key}.stiffness`)")
+        };
+        match dof.kind {
+            DofKind::Translation => format!("`{key}`: {stiff}"),
+            DofKind::Rotation => format!(
+                "`{key}`: {stiff}, and the weight has a moment about its axis through `joints.{}.at` = [{}, {}, {}]",
+                joint.name, joint.anchor.x, joint.anchor.y, joint.anchor.z
+            ),
+        }
     }
 
     fn build(model: &Model, tyre_models: Vec<TyreModel>) -> Mechanism {
@@ -432,6 +565,27 @@ impl Mechanism {
     /// element carries k·(its share of Δ). Tyre vertical loads then set the tyre
     /// deflections through the (nonlinear) MF vertical law; iterated for its stiffness.
     fn derive_preloads(&mut self) -> Result<(), MechError> {
+        if let Ok(None) = self.preload_newton(false) {
+            return Ok(());
+        }
+        // The linear carcass inversion fails where the tyres carry horizontal loads large
+        // enough for the Magic Formula's curvature (a tilted gravity, a wheel off its
+        // bearing axis): it stagnates, or leaves a net force along the free rolling
+        // direction. Again with the exact inversion, whose error is the one reported. (Not
+        // first: the shipped models converge with the linear one, and their results stay
+        // bit-identical.)
+        match self.preload_newton(true)? {
+            None => Ok(()),
+            Some((r, sag)) => Err(with_sag(self.not_converged_error(&r), &sag)),
+        }
+    }
+
+    /// One Newton solution of the preloads from scratch; `Some(residual, first sag)` when
+    /// it did not converge in [`MAX_NEWTON_ITERATIONS`].
+    fn preload_newton(
+        &mut self,
+        exact_carcass: bool,
+    ) -> Result<Option<(DVector<f64>, String)>, MechError> {
         let n = self.ndofs();
         for d in &mut self.dofs {
             d.rest = 0.0;
@@ -440,34 +594,61 @@ impl Mechanism {
             s.rest = 0.0;
         }
         // First guess: the weight shared equally by the tyres.
-        let share =
-            self.model.total_mass() * self.model.gravity.norm() / self.tyres.len().max(1) as f64;
+        let weight = self.model.total_mass() * self.model.gravity.norm();
+        let share = weight / self.tyres.len().max(1) as f64;
+        if let Some(t) = self.tyres.first() {
+            t.check_static_load(share, "on average")?;
+        }
         for t in &mut self.tyres {
-            t.set_static_load(share, 0.0, 0.0);
+            t.set_static_load(share, 0.0, 0.0, exact_carcass)?;
         }
         let zero = vec![0.0; n];
-        let scale = (self.model.total_mass() * self.model.gravity.norm()).max(1.0);
+        let scale = weight.max(1.0);
+        // The largest sag of the first step: where a later failure comes from.
+        let mut first_sag = String::new();
         // Newton on the preloads: shifting every element's unloaded state by the sag -Δ
         // changes the forces at q = 0 into those the old preloads gave at q = +Δ.
-        for _iter in 0..20 {
+        for iter in 0..MAX_NEWTON_ITERATIONS {
             let r = self.generalized_forces(&zero, &zero, true);
+            if let Some(d) = r.iter().position(|x| !x.is_finite()) {
+                return Err(MechError::Model(format!(
+                    "statics: the generalised force on `{}` at the design position became non-finite ({}): check the values of the elements acting there",
+                    self.dof_key(d),
+                    r[d]
+                )));
+            }
             if r.amax() < 1e-10 * scale {
-                break;
+                return Ok(None);
             }
             let k = self.tangent_stiffness();
+            // A NaN makes the SVD below loop forever: stop here and say where.
+            self.finite_matrix(&k, "tangent stiffness")?;
             // Pseudo-inverse: zero-stiffness directions (a car rolling on free wheel
             // bearings) carry no gravity load and are left alone.
-            let svd = k.clone().svd(true, true);
+            let svd = nalgebra::SVD::try_new(
+                k.clone(),
+                true,
+                true,
+                f64::EPSILON,
+                MAX_ITERATIONS_PER_DIM * n.max(1),
+            )
+            .ok_or_else(|| {
+                MechError::Model(format!(
+                    "statics: the SVD of the {n} x {n} tangent stiffness did not converge in {} iterations",
+                    MAX_ITERATIONS_PER_DIM * n.max(1)
+                ))
+            })?;
             let tol = 1e-9 * svd.singular_values.max();
             let delta = svd
                 .solve(&r, tol)
                 .map_err(|e| MechError::Model(format!("statics: {e}")))?;
             let unbalanced = &r - &k * &delta;
             if unbalanced.amax() > 1e-6 * scale {
-                return Err(MechError::Model(format!(
-                    "the model cannot stand in static equilibrium: gravity acts along a direction without stiffness (residual {:.3e}); check that every DOF that carries weight has a spring",
-                    unbalanced.amax()
-                )));
+                return Err(self.unbalanced_error(&unbalanced));
+            }
+            self.check_sag(&delta)?;
+            if iter == 0 {
+                first_sag = self.largest_sag(&delta);
             }
             let dq: Vec<f64> = delta.iter().copied().collect();
             let kin0 = self.kinematics(&zero);
@@ -489,20 +670,137 @@ impl Mechanism {
                 .map(|t| t.loads_at(&self.model, &states_d))
                 .collect();
             for (t, (fz, fx, fy)) in self.tyres.iter_mut().zip(loads) {
-                if fz <= 0.0 {
-                    return Err(MechError::Model(format!("tyre `{}` carries no load in the design position (lift-off): check the wheel positions", t.name)));
+                if !(fz > 0.0) {
+                    let w = &self.model.bodies[t.wheel].name;
+                    let e = MechError::Model(format!("tyre `{}` carries no load in the design position (lift-off, Fz = {fz:.4e} N): check the wheel position `bodies.{w}.cog` and how the mass is distributed", t.name));
+                    return Err(with_sag(e, &first_sag));
                 }
-                t.set_static_load(fz, fx, fy);
+                t.check_static_load(fz, "")
+                    .and_then(|_| t.set_static_load(fz, fx, fy, exact_carcass))
+                    .map_err(|e| with_sag(e, &first_sag))?;
             }
         }
         let r = self.generalized_forces(&zero, &zero, true);
-        if r.amax() > 1e-6 * scale {
-            return Err(MechError::Model(format!(
-                "static equilibrium not reached: residual generalised force {:.3e}",
-                r.amax()
-            )));
+        Ok((!(r.amax() <= 1e-6 * scale)).then_some((r, first_sag)))
+    }
+
+    /// The DOF with the largest sag relative to its limit, described with its keys.
+    fn largest_sag(&self, delta: &DVector<f64>) -> String {
+        let rel = |d: usize| {
+            delta[d].abs()
+                / match self.dofs[d].kind {
+                    DofKind::Translation => MAX_SAG_M,
+                    DofKind::Rotation => MAX_SAG_RAD,
+                }
+        };
+        let Some(d) = (0..delta.len()).max_by(|a, b| rel(*a).total_cmp(&rel(*b))) else {
+            return String::new();
+        };
+        let unit = match self.dofs[d].kind {
+            DofKind::Translation => "m",
+            DofKind::Rotation => "rad",
+        };
+        format!("{:.3e} {unit} along {}", delta[d], self.unloaded_hint(d))
+    }
+
+    /// The preload method moves the unloaded states by the gravity sag of the linearised
+    /// structure: a sag beyond [`MAX_SAG_M`] / [`MAX_SAG_RAD`] means that a DOF carrying
+    /// weight has (almost) no stiffness, and the design position is not an equilibrium
+    /// the method can reach.
+    fn check_sag(&self, delta: &DVector<f64>) -> Result<(), MechError> {
+        let limit = |d: usize| match self.dofs[d].kind {
+            DofKind::Translation => MAX_SAG_M,
+            DofKind::Rotation => MAX_SAG_RAD,
+        };
+        let mut big: Vec<usize> = (0..delta.len())
+            .filter(|&d| !(delta[d].abs() <= limit(d)))
+            .collect();
+        if big.is_empty() {
+            return Ok(());
         }
-        Ok(())
+        big.sort_by(|a, b| (delta[*b].abs() / limit(*b)).total_cmp(&(delta[*a].abs() / limit(*a))));
+        big.truncate(3);
+        let what: Vec<String> = big
+            .iter()
+            .map(|&d| {
+                let unit = match self.dofs[d].kind {
+                    DofKind::Translation => "m",
+                    DofKind::Rotation => "rad",
+                };
+                format!("by {:.3e} {unit} along {}", delta[d], self.unloaded_hint(d))
+            })
+            .collect();
+        Err(MechError::Model(format!(
+            "the design position is far from the static equilibrium (limits {MAX_SAG_M} m, {MAX_SAG_RAD} rad): gravity would sag the structure {}{}. A DOF that carries weight has too little stiffness",
+            what.join("; "),
+            self.weight_hint(&big)
+        )))
+    }
+
+    /// Names the DOFs with the largest residual after the Newton iterations, DOFs without
+    /// stiffness first.
+    fn not_converged_error(&self, r: &DVector<f64>) -> MechError {
+        let top = r.amax();
+        let mut idx: Vec<usize> = (0..r.len()).filter(|&d| r[d].abs() > 1e-2 * top).collect();
+        idx.sort_by(|a, b| {
+            let soft = |d: usize| self.dofs[d].stiffness > 1e-6;
+            soft(*a)
+                .cmp(&soft(*b))
+                .then(r[*b].abs().total_cmp(&r[*a].abs()))
+        });
+        idx.truncate(3);
+        let dofs: Vec<String> = idx
+            .iter()
+            .map(|&d| format!("{:.3e} on {}", r[d], self.unloaded_hint(d)))
+            .collect();
+        MechError::Model(format!(
+            "static equilibrium not reached in {MAX_NEWTON_ITERATIONS} Newton iterations: residual generalised force {}{}",
+            dofs.join("; "),
+            self.weight_hint(&idx)
+        ))
+    }
+
+    /// The statics' error when gravity loads directions without stiffness: names the DOFs
+    /// that carry the unbalanced load and the springs without stiffness.
+    fn unbalanced_error(&self, unbalanced: &DVector<f64>) -> MechError {
+        let top = unbalanced.amax();
+        let mut idx: Vec<usize> = (0..unbalanced.len())
+            .filter(|&d| unbalanced[d].abs() > 1e-3 * top)
+            .collect();
+        idx.sort_by(|a, b| unbalanced[*b].abs().total_cmp(&unbalanced[*a].abs()));
+        idx.truncate(3);
+        let dofs: Vec<String> = idx.iter().map(|&d| self.unloaded_hint(d)).collect();
+        let soft: Vec<String> = self
+            .springs
+            .iter()
+            .filter(|s| !(s.stiffness > 1e-6))
+            .map(|s| format!("`springs.{}.stiffness` = {:e}", s.name, s.stiffness))
+            .collect();
+        // The other DOFs without stiffness: one of them may be what was meant to carry it.
+        let free: Vec<String> = (0..self.ndofs())
+            .filter(|d| !idx.contains(d) && self.dofs[*d].joint.is_some())
+            .filter(|&d| !(self.dofs[d].stiffness > 1e-6))
+            .map(|d| {
+                format!(
+                    "`{}.stiffness` = {:e}",
+                    self.dof_key(d),
+                    self.dofs[d].stiffness
+                )
+            })
+            .collect();
+        let mut msg = format!(
+            "the model cannot stand in static equilibrium: gravity acts along a direction without stiffness (unbalanced generalised force {top:.3e}) on {}",
+            dofs.join("; ")
+        );
+        if !soft.is_empty() {
+            msg += &format!("; springs without stiffness: {}", soft.join(", "));
+        }
+        if !free.is_empty() {
+            msg += &format!("; the other DOFs without stiffness: {}", free.join(", "));
+        }
+        msg += &self.weight_hint(&idx);
+        msg += ". Every DOF that carries weight needs a spring";
+        MechError::Model(msg)
     }
 
     /// Tangent stiffness -dQ/dq at the design position (gravity and preloads included),
@@ -549,7 +847,202 @@ impl Mechanism {
     }
 }
 
+/// Appends where the statics' first step went to an error of a later step.
+fn with_sag(e: MechError, sag: &str) -> MechError {
+    match e {
+        MechError::Model(m) if !sag.is_empty() => MechError::Model(format!(
+            "{m} (the first Newton step sagged the structure by {sag})"
+        )),
+        e => e,
+    }
+}
+
+/// Every number the mechanics use is finite (a model from `carvib_model` is validated; one
+/// built or changed in code may not be): names the first that is not.
+fn check_finite_inputs(model: &Model) -> Result<(), MechError> {
+    let mut bad: Option<String> = None;
+    let mut check = |key: String, v: &[f64]| {
+        if bad.is_none() && v.iter().any(|x| !x.is_finite()) {
+            bad = Some(format!("`{key}` = {v:?}"));
+        }
+    };
+    check("gravity".into(), model.gravity.as_slice());
+    for b in &model.bodies {
+        let k = format!("bodies.{}", b.name);
+        check(format!("{k}.mass"), &[b.mass]);
+        check(format!("{k}.inertia"), b.inertia.as_slice());
+        check(format!("{k}.cog"), b.cog.as_slice());
+    }
+    for j in &model.joints {
+        let k = format!("joints.{}", j.name);
+        check(format!("{k}.at"), j.anchor.as_slice());
+        for (i, d) in j.dofs.iter().enumerate() {
+            check(format!("{k}.dofs[{i}].stiffness"), &[d.stiffness]);
+            check(format!("{k}.dofs[{i}].damping"), &[d.damping]);
+            check(format!("{k}.dofs[{i}] axis"), d.axis.as_slice());
+            if let Some(f) = &d.friction {
+                let v = [f.static_level, f.kinetic_level, f.stick_velocity];
+                check(format!("{k}.dofs[{i}].friction"), &v);
+            }
+        }
+    }
+    for sp in &model.springs {
+        let k = format!("springs.{}", sp.name);
+        check(format!("{k}.stiffness"), &[sp.stiffness]);
+        check(format!("{k}.damping"), &[sp.damping]);
+        for t in &sp.terms {
+            check(format!("{k} point"), t.point.as_slice());
+            check(format!("{k}.axis"), t.axis.as_slice());
+            check(format!("{k} coefficient"), &[t.coefficient]);
+        }
+    }
+    match bad {
+        None => Ok(()),
+        Some(b) => Err(MechError::Model(format!(
+            "the model holds a non-finite number: {b}"
+        ))),
+    }
+}
+
 /// Rotation vector of a rotation (log map).
 pub fn rotation_vector(r: &UnitQuaternion<f64>) -> Vector3<f64> {
     r.scaled_axis()
+}
+
+#[cfg(test)]
+mod tests {
+    //! The statics and the modes end with an error, never a hang: non-finite values are
+    //! caught before nalgebra's SVD / Schur iterations (which loop forever on a NaN), the
+    //! iterations are bounded, and the messages name the keys to change.
+    use super::*;
+    use std::time::Duration;
+
+    fn scene(name: &str) -> Model {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenes")
+            .join(name);
+        carvib_model::load_model(&p).unwrap()
+    }
+
+    /// Runs `f` on a thread and fails the test if it takes longer than 60 s (a hang).
+    fn within<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = tx.send(f());
+        });
+        rx.recv_timeout(Duration::from_secs(60))
+            .unwrap_or_else(|_| panic!("{what}: no answer within 60 s (hang)"))
+    }
+
+    fn assemble_err(what: &str, m: Model) -> String {
+        within(what, move || Mechanism::new(&m).map(|_| ()))
+            .expect_err(what)
+            .to_string()
+    }
+
+    #[test]
+    fn non_finite_gravity_or_stiffness_is_an_error_not_a_hang() {
+        for file in ["biw.toml", "vehicle.toml"] {
+            let mut m = scene(file);
+            m.gravity.z = f64::NAN;
+            let e = assemble_err(file, m);
+            assert!(e.contains("non-finite"), "{file}: {e}");
+            let mut m = scene(file);
+            m.joints[0].dofs[0].stiffness = f64::NAN;
+            let e = assemble_err(file, m);
+            assert!(
+                e.contains("non-finite") && e.contains("joints."),
+                "{file}: {e}"
+            );
+            let mut m = scene(file);
+            m.gravity.x = f64::INFINITY;
+            let e = assemble_err(file, m);
+            assert!(
+                e.contains("non-finite") || e.contains("FZMAX"),
+                "{file}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_non_finite_tangent_stiffness_stops_the_statics_before_the_svd() {
+        // The inputs are checked first; a NaN arising inside (here: set after assembly)
+        // must still stop the Newton before nalgebra's SVD, which would never return.
+        let mut mech = Mechanism::new(&scene("vehicle.toml")).unwrap();
+        let d = mech.dofs.iter().position(|d| d.stiffness > 0.0).unwrap();
+        mech.dofs[d].stiffness = f64::NAN;
+        let e = within("statics", move || mech.derive_preloads())
+            .expect_err("NaN stiffness")
+            .to_string();
+        assert!(e.contains("non-finite") && e.contains("joints."), "{e}");
+    }
+
+    #[test]
+    fn a_weight_without_stiffness_names_the_dof_and_its_keys() {
+        // BiW: the air springs' z spring carries the whole weight.
+        let mut m = scene("biw.toml");
+        m.joints[0].dofs[0].stiffness = 0.0;
+        let e = assemble_err("biw z", m);
+        assert!(
+            e.contains("`joints.air_springs.dofs[0]`")
+                && e.contains("joints.air_springs.dofs[0].stiffness"),
+            "{e}"
+        );
+        // BiW: without the bending stiffness of joint A the front body's weight has a
+        // moment about A's y axis that nothing holds (gravity's geometric stiffness aside).
+        let mut m = scene("biw.toml");
+        let a = m.joints.iter().position(|j| j.name == "A").unwrap();
+        m.joints[a].dofs[1].stiffness = 0.0;
+        let e = assemble_err("biw A", m);
+        assert!(
+            e.contains("joints.A.dofs[1].stiffness") && e.contains("joints.A.at"),
+            "{e}"
+        );
+        // Vehicle: the front body's bending at D (was "tyre fr carries no load").
+        let mut m = scene("vehicle.toml");
+        let d = m.joints.iter().position(|j| j.name == "D").unwrap();
+        m.joints[d].dofs[1].stiffness = 0.0;
+        let e = assemble_err("vehicle D", m);
+        assert!(e.contains("joints.D.dofs[1].stiffness"), "{e}");
+        assert!(!e.contains("lift-off"), "{e}");
+    }
+
+    #[test]
+    fn a_load_beyond_the_tyre_data_names_masses_and_gravity() {
+        // Was "gravity acts along a direction without stiffness" / "lift-off".
+        let mut m = scene("vehicle.toml");
+        let e = m.body_index("engine").unwrap();
+        m.bodies[e].mass = 9e4;
+        let err = assemble_err("heavy engine", m);
+        assert!(
+            err.contains("FZMAX") && err.contains("mass") && err.contains("gravity"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn horizontal_tyre_loads_converge_with_the_exact_carcass_inversion() {
+        // A lateral gravity component: the tyres carry ~390 N each sideways, where the
+        // linear carcass inversion stagnated at a residual of 2.8 N.
+        let mut m = scene("vehicle.toml");
+        m.gravity.y = -1.0;
+        let mech = within("tilted", move || Mechanism::new(&m)).unwrap();
+        let weight = mech.model.total_mass() * mech.model.gravity.norm();
+        assert!(mech.static_residual().amax() < 1e-9 * weight);
+        let fy: f64 = mech.tyres.iter().map(|t| t.static_load.2).sum();
+        assert!(
+            (fy.abs() - mech.model.total_mass()).abs() < 1e-3 * mech.model.total_mass(),
+            "lateral tyre loads {fy} N"
+        );
+    }
+
+    #[test]
+    fn modes_of_non_finite_matrices_are_an_error_not_a_hang() {
+        let mech = Mechanism::new(&scene("biw.toml")).unwrap();
+        let mut lin = mech.linearize(crate::linear::FrictionMode::Stuck);
+        lin.k[(0, 0)] = f64::NAN;
+        let e = within("modes", move || mech.try_modes(&lin).map(|m| m.len()))
+            .expect_err("NaN stiffness");
+        assert!(e.to_string().contains("not finite"), "{e}");
+    }
 }

@@ -5,7 +5,7 @@
 //! the tyre law are linearised exactly as the simulator evaluates them. Dry-friction DOFs
 //! are either stuck (removed: the DOF is locked) or sliding (kept, friction ignored).
 
-use crate::Mechanism;
+use crate::{MechError, Mechanism};
 use carvib_model::Vector3;
 use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;
@@ -113,10 +113,44 @@ impl Mechanism {
     }
 
     /// Modes sorted by frequency, rigid-body modes included.
+    ///
+    /// Panics where [`Self::try_modes`] fails, which a mechanism from [`Mechanism::new`]
+    /// (finite matrices, positive definite mass matrix) does not do in practice.
     pub fn modes(&self, lin: &Linearization) -> Vec<Mode> {
+        self.try_modes(lin)
+            .unwrap_or_else(|e| panic!("modal analysis: {e}"))
+    }
+
+    /// [`Self::modes`], with an error instead of a hang or a panic when the matrices are
+    /// not finite, the mass matrix is singular, or the eigenvalue (Schur) iteration or an
+    /// inverse iteration does not converge within its bound.
+    pub fn try_modes(&self, lin: &Linearization) -> Result<Vec<Mode>, MechError> {
         let n = lin.kept.len();
+        for (what, m) in [("mass", &lin.m), ("stiffness", &lin.k), ("damping", &lin.c)] {
+            if m.iter().any(|x| !x.is_finite()) {
+                return Err(MechError::Model(format!(
+                    "modes: the linearised {what} matrix is not finite"
+                )));
+            }
+        }
+        if lin.m.clone().cholesky().is_none() {
+            return Err(MechError::Model(
+                "modes: the mass matrix is not positive definite".into(),
+            ));
+        }
         let a = state_matrix(lin);
-        let eig = a.clone().complex_eigenvalues();
+        let max_niter = crate::MAX_ITERATIONS_PER_DIM * a.nrows().max(1);
+        let eig = nalgebra::linalg::Schur::try_new(a.clone(), f64::EPSILON, max_niter)
+            .ok_or_else(|| {
+                MechError::Model(format!(
+                    "modes: the eigenvalue (Schur) iteration of the {0} x {0} state matrix did not converge in {max_niter} iterations",
+                    a.nrows()
+                ))
+            })?
+            .complex_eigenvalues();
+        if eig.iter().any(|l| !(l.re.is_finite() && l.im.is_finite())) {
+            return Err(MechError::Model("modes: non-finite eigenvalues".into()));
+        }
         let ac: DMatrix<C64> = a.map(|x| C64::new(x, 0.0));
         let sensors: Vec<(String, DVector<f64>)> = self
             .model
@@ -141,7 +175,11 @@ impl Mechanism {
                 continue; // one of each conjugate pair
             }
             let overdamped = lam.im.abs() <= 1e-9 * scale;
-            let x = inverse_iteration(&ac, *lam);
+            let x = try_inverse_iteration(&ac, *lam).ok_or_else(|| {
+                MechError::Model(format!(
+                    "modes: the inverse iteration for the eigenvalue {lam} found no finite eigenvector in {INVERSE_ITERATIONS} iterations"
+                ))
+            })?;
             let mut phi: Vec<C64> = (0..n).map(|i| x[i]).collect();
             // Normalise: largest generalised displacement... by sensors when there are any.
             let sens_vals: Vec<C64> = sensors
@@ -163,12 +201,20 @@ impl Mechanism {
             let big = sens_vals
                 .iter()
                 .copied()
-                .max_by(|a, b| a.norm().partial_cmp(&b.norm()).unwrap())
+                .max_by(|a, b| {
+                    a.norm()
+                        .partial_cmp(&b.norm())
+                        .unwrap_or(std::cmp::Ordering::Equal)
+                })
                 .filter(|v| v.norm() > 1e-300);
             let pivot = big.unwrap_or_else(|| {
                 phi.iter()
                     .copied()
-                    .max_by(|a, b| a.norm().partial_cmp(&b.norm()).unwrap())
+                    .max_by(|a, b| {
+                        a.norm()
+                            .partial_cmp(&b.norm())
+                            .unwrap_or(std::cmp::Ordering::Equal)
+                    })
                     .unwrap()
             });
             let unit = C64::new(1.0, 0.0) / pivot;
@@ -187,7 +233,11 @@ impl Mechanism {
                     share: e / total,
                 })
                 .collect();
-            energy.sort_by(|a, b| b.share.partial_cmp(&a.share).unwrap());
+            energy.sort_by(|a, b| {
+                b.share
+                    .partial_cmp(&a.share)
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            });
             let label = self.mode_label(&phi, lin, &energy);
             let strain_energy = strain_shares(lin, &elements, &phi);
             let w = lam.norm();
@@ -216,8 +266,12 @@ impl Mechanism {
                 eigenvalue: *lam,
             });
         }
-        modes.sort_by(|a, b| a.frequency_hz.partial_cmp(&b.frequency_hz).unwrap());
-        modes
+        modes.sort_by(|a, b| {
+            a.frequency_hz
+                .partial_cmp(&b.frequency_hz)
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        Ok(modes)
     }
 
     /// Elastic elements as (name, stiffness, row G with coordinate = G·q) on the kept DOFs.
@@ -317,7 +371,7 @@ impl Mechanism {
         let (imax, _) = e
             .iter()
             .enumerate()
-            .max_by(|a, b| a.1.partial_cmp(b.1).unwrap())
+            .max_by(|a, b| a.1.partial_cmp(b.1).unwrap_or(std::cmp::Ordering::Equal))
             .unwrap();
         format!("{} {}", top.body, names[imax])
     }
@@ -335,8 +389,23 @@ pub fn state_matrix(lin: &Linearization) -> DMatrix<f64> {
     a
 }
 
+/// Iterations of [`inverse_iteration`] (from a shift this close, 1–2 suffice).
+pub const INVERSE_ITERATIONS: usize = 4;
+
+/// [`inverse_iteration`], or `None` when no iteration gave a finite vector (singular or
+/// non-finite shifted matrix).
+pub fn try_inverse_iteration(a: &DMatrix<C64>, lam: C64) -> Option<DVector<C64>> {
+    let (x, solved) = inverse_iteration_counted(a, lam);
+    (solved > 0 && x.iter().all(|v| v.re.is_finite() && v.im.is_finite())).then_some(x)
+}
+
 /// Eigenvector of `a` for eigenvalue `lam` by inverse iteration.
 pub fn inverse_iteration(a: &DMatrix<C64>, lam: C64) -> DVector<C64> {
+    inverse_iteration_counted(a, lam).0
+}
+
+/// The vector after [`INVERSE_ITERATIONS`] iterations and how many of them succeeded.
+fn inverse_iteration_counted(a: &DMatrix<C64>, lam: C64) -> (DVector<C64>, usize) {
     let n = a.nrows();
     let shift = lam + C64::new(1e-9 * (1.0 + lam.norm()), 1e-9 * (1.0 + lam.norm()));
     let mut m = a.clone();
@@ -347,15 +416,17 @@ pub fn inverse_iteration(a: &DMatrix<C64>, lam: C64) -> DVector<C64> {
     let mut x = DVector::from_fn(n, |i, _| {
         C64::new(1.0 + 0.1 * (i as f64).sin(), 0.05 * (i as f64).cos())
     });
-    for _ in 0..4 {
+    let mut solved = 0;
+    for _ in 0..INVERSE_ITERATIONS {
         if let Some(y) = lu.solve(&x) {
             let nrm = y.norm();
             if nrm > 0.0 && nrm.is_finite() {
                 x = y / C64::new(nrm, 0.0);
+                solved += 1;
             }
         }
     }
-    x
+    (x, solved)
 }
 
 /// Strain-energy shares of a mode shape (real part of the complex shape's energy).
@@ -390,6 +461,10 @@ fn strain_shares(
         share: rest,
     });
     shares.retain(|s| s.share > 1e-4);
-    shares.sort_by(|a, b| b.share.partial_cmp(&a.share).unwrap());
+    shares.sort_by(|a, b| {
+        b.share
+            .partial_cmp(&a.share)
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
     shares
 }
