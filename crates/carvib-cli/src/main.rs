@@ -18,6 +18,7 @@ enum Command {
     Run(run::RunArgs),
     /// Linear modal analysis of a model about its static equilibrium.
     Modes(cmd_modes::ModesArgs),
+    Check(cmd_check::CheckArgs),
     /// FRFs from a recording, or (--linear) from the linearised model of a scenario.
     Frf(cmd_frf::FrfArgs),
     /// Tyre property file: key data, forces, plots.
@@ -29,6 +30,7 @@ enum Command {
     Compare(cmd_compare::CompareArgs),
 }
 
+mod cmd_check;
 mod cmd_compare;
 mod cmd_export;
 mod cmd_frf;
@@ -50,6 +52,7 @@ fn main() {
     let result = match cli.command {
         Command::Run(a) => run::run(a, cancel),
         Command::Modes(a) => cmd_modes::run(a),
+        Command::Check(a) => cmd_check::run(a),
         Command::Frf(a) => cmd_frf::run(a),
         Command::Tyre(a) => cmd_tyre::run(a),
         Command::Export(c) => cmd_export::run(c),
