@@ -629,7 +629,8 @@ impl Mechanism {
                 k.clone(),
                 true,
                 true,
-                f64::EPSILON,
+                // nalgebra's `svd()` tolerance: the same decomposition, bounded.
+                5.0 * f64::EPSILON,
                 MAX_ITERATIONS_PER_DIM * n.max(1),
             )
             .ok_or_else(|| {

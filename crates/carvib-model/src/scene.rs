@@ -475,12 +475,14 @@ pub(crate) fn axis(ctx: &Ctx, key: &str, a: &RawAxis) -> Result<Unit<Vector3<f64
         },
         RawAxis::Vector(v) => {
             finite(ctx, key, v)?;
-            // Scaled by the largest component first: [1e300, 0, 1] must not overflow.
-            let big = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            if !(big > 0.0) {
-                return Err(ctx.err(key, "axis vector has zero length"));
+            let v = vec3(*v);
+            // Whose norm overflows ([1e300, 0, 1e300]): scaled by the largest component
+            // first (only then, so that ordinary axes keep their bits).
+            if v.norm().is_finite() {
+                v
+            } else {
+                v / v.amax()
             }
-            vec3(*v) / big
         }
     };
     let n = v.norm();
