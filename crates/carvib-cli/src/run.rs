@@ -23,9 +23,14 @@ pub struct RunArgs {
     /// Override the seed of the random excitation.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Magnification of displacements in the 3D view (default from the scenario).
+    /// Magnification of displacements in the 3D view (default: chosen from the linear
+    /// model so that the largest rotation is a few degrees).
     #[arg(long)]
     pub magnification: Option<f64>,
+    /// Start time of the recording's clock, RFC 3339 (2026-12-17T09:30:00Z) or Unix
+    /// seconds (default: now). Fix it for byte-identical recordings of identical runs.
+    #[arg(long, value_name = "TIME")]
+    pub start_time: Option<String>,
     /// Run the test at several excitation levels (factors on the scenario's force RMS or
     /// post stroke, e.g. `0.5,1,3`) and overlay the FRFs and stick fractions.
     #[arg(long, value_delimiter = ',')]
@@ -61,8 +66,11 @@ pub fn run(a: RunArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         if !(m.is_finite() && m > 0.0) {
             bail!("--magnification: expected a factor > 0, found {m}");
         }
-        sc.magnification = m;
     }
+    let start_time_ns = match &a.start_time {
+        Some(t) => Some(carvib_record::parse_time(t).context("--start-time")?),
+        None => None,
+    };
     if a.duration.is_some() && !matches!(sc.rig, carvib_model::Rig::Shaker(_)) {
         bail!("--duration applies to shaker runs; a four-post run's length follows its schedule, road duration or table");
     }
@@ -82,6 +90,8 @@ pub fn run(a: RunArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         },
         overwrite: a.overwrite,
         cancel: Some(cancel),
+        start_time_ns,
+        magnification: a.magnification,
     };
     if let Some(levels) = &a.levels {
         let quiet = a.quiet;
@@ -152,6 +162,10 @@ pub fn run(a: RunArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         );
     }
     println!("  recording {}", r.recording.display());
+    println!(
+        "  foxglove  {} (layout for this recording)",
+        out.join(carvib_rig::LAYOUT_FILE).display()
+    );
     println!("  report    {}", r.report_path.display());
     Ok(())
 }

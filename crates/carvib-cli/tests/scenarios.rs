@@ -174,6 +174,8 @@ fn same_scenario_and_seed_give_the_same_recording() {
             o.to_str().unwrap(),
             "--duration",
             "3",
+            "--start-time",
+            "2026-12-17T09:30:00Z",
             "-q",
         ]);
     }
@@ -599,6 +601,8 @@ fn four_post_road_run_is_reproducible() {
             p.to_str().unwrap(),
             "--out",
             o.to_str().unwrap(),
+            "--start-time",
+            "1797500000",
             "-q",
         ]);
     }

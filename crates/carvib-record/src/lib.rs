@@ -547,3 +547,51 @@ pub fn read_recording(path: &Path, topics: Option<&[&str]>) -> Result<Recording>
 pub fn stream_recording(path: &Path, topics: Option<&[&str]>) -> Result<ScalarStream> {
     ScalarStream::open(path, topics)
 }
+
+/// One `/tf` message read back: log time [ns] and the pose of every frame in it.
+#[derive(Debug, Clone)]
+pub struct FramesAt {
+    pub log_time_ns: u64,
+    pub poses: Vec<(String, FramePose)>,
+}
+
+/// The `/tf` messages of a recording, in file order (for checks and tools: the file is read
+/// into memory whole; recordings have a few hundred poses per second).
+pub fn read_frames(path: &Path) -> Result<Vec<FramesAt>> {
+    let data = std::fs::read(path).map_err(|e| io_err(path, "cannot read", e))?;
+    let bad = |m: String| RecordError::Format {
+        path: path.to_owned(),
+        message: m,
+    };
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(&data).map_err(|e| bad(e.to_string()))? {
+        let m = m.map_err(|e| bad(e.to_string()))?;
+        if m.channel.topic != TF_TOPIC {
+            continue;
+        }
+        let v: serde_json::Value =
+            serde_json::from_slice(&m.data).map_err(|e| bad(format!("/tf: {e}")))?;
+        let f = |t: &serde_json::Value, k: &str| t[k].as_f64().unwrap_or(f64::NAN);
+        let poses = v["transforms"]
+            .as_array()
+            .map(|a| a.as_slice())
+            .unwrap_or_default()
+            .iter()
+            .map(|t| {
+                let (p, q) = (&t["translation"], &t["rotation"]);
+                (
+                    t["child_frame_id"].as_str().unwrap_or_default().to_string(),
+                    FramePose {
+                        translation: [f(p, "x"), f(p, "y"), f(p, "z")],
+                        rotation: [f(q, "x"), f(q, "y"), f(q, "z"), f(q, "w")],
+                    },
+                )
+            })
+            .collect();
+        out.push(FramesAt {
+            log_time_ns: m.log_time,
+            poses,
+        });
+    }
+    Ok(out)
+}

@@ -29,11 +29,11 @@ mod rig;
 mod run;
 mod setup;
 mod shaker;
+mod view;
 
 pub use analysis::{
-    analyse_recording, analyse_recording_file, recording_frf, recording_frf_file,
-    resonance_table, AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides,
-    ANALYSIS_METADATA,
+    analyse_recording, analyse_recording_file, recording_frf, recording_frf_file, resonance_table,
+    AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides, ANALYSIS_METADATA,
 };
 pub use correlation::{
     correlate, frf_to_uff, model_frf, read_measured, write_correlation, ChannelMap, Correlation,
@@ -47,3 +47,8 @@ pub use outputs::{check_writable, compare_with_linear, write_frf_outputs, Compar
 pub use rig::{build_rig, Block, Rig, RigOptions};
 pub use run::{run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats};
 pub use shaker::ShakerRig;
+pub use view::{
+    choose_magnification, foxglove_layout, linear_peak_motion, nice_factor, recording_frames,
+    view_pose, write_layout, Magnification, MagnificationSource, ViewKind, LAYOUT_FILE,
+    TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
+};

@@ -23,6 +23,11 @@ pub struct RunOptions {
     pub overwrite: bool,
     /// Set to stop the run early (Ctrl-C): the recording is then not finished.
     pub cancel: Option<Arc<AtomicBool>>,
+    /// Wall-clock start of the run [ns since the Unix epoch], the recording's log time at
+    /// simulation time 0; `None` = now. Fix it for byte-identical recordings.
+    pub start_time_ns: Option<u64>,
+    /// Magnification of the 3D view; `None` = chosen from the linear model (crate::view).
+    pub magnification: Option<f64>,
 }
 
 impl Default for RunOptions {
@@ -31,6 +36,8 @@ impl Default for RunOptions {
             rig: RigOptions::default(),
             overwrite: false,
             cancel: None,
+            start_time_ns: None,
+            magnification: None,
         }
     }
 }
@@ -95,6 +102,21 @@ pub fn run_scenario(
     }
     let mech = Arc::new(Mechanism::new(&sc.model)?);
     let stats = simulate(sc, mech.clone(), rig.as_ref(), &mcap, opts, progress)?;
+    {
+        // The view layout needs the channels' topics and units only: no samples are read.
+        let st = carvib_record::stream_recording(&mcap, None)?;
+        let channels = st.channels().iter().map(|c| carvib_record::Channel {
+            topic: c.topic.clone(),
+            unit: c.unit.clone(),
+            times: Vec::new(),
+            values: Vec::new(),
+        });
+        let rec = carvib_record::Recording {
+            channels: channels.collect(),
+            metadata: st.metadata().clone(),
+        };
+        crate::view::write_layout(sc, &rec, out_dir, opts.overwrite)?;
+    }
     let t0 = Instant::now();
     // Streams the recording: the memory does not grow with its length.
     let analysis = analyse_recording_file(&mcap, out_dir, opts.overwrite, &Overrides::default())?;
@@ -146,14 +168,13 @@ pub fn simulate(
         .map(|s| format!("/accel/{}", s.name))
         .collect();
     let settings = settings(sc, rig, outputs);
-    let lay = layout(sc, &mech, rig, &settings)?;
+    let lay = layout(sc, &mech, rig, &settings, opts)?;
     let mut writer = RecordingWriter::create(path, &lay.setup, opts.overwrite)?;
     let blocks = rig.blocks();
     let steps_total: usize = blocks.iter().map(|b| b.end - b.warm_start).sum();
     let done = AtomicUsize::new(0);
     let started = Instant::now();
     let ctx = BlockContext {
-        sc,
         mech: &mech,
         rig,
         lay: &lay,
@@ -235,7 +256,6 @@ pub fn simulate(
 
 /// Read-only inputs of a simulation block.
 struct BlockContext<'a> {
-    sc: &'a Scenario,
     mech: &'a Arc<Mechanism>,
     rig: &'a dyn Rig,
     lay: &'a Layout,
@@ -423,7 +443,6 @@ fn run_block(
     let dt = model.simulation.dt;
     let decim = (1.0 / (dt * model.simulation.sample_rate)).round() as usize;
     let pose_every = ((1.0 / dt / POSE_RATE_HZ).round() as usize).max(1);
-    let magnification = c.sc.magnification;
     let mut sim = Simulation::new(c.mech.clone())?;
     let mut inputs = c.rig.initial_inputs(model);
     let nf = sim.friction_states().len();
@@ -471,23 +490,7 @@ fn run_block(
         // Poses from the first recorded sample on (the 3D view shows the car at once).
         if emit && ((k + 1) % pose_every == 0 || k == b.record_start) {
             let states = sim.body_states();
-            let poses: Vec<FramePose> = c
-                .lay
-                .frame_bodies
-                .iter()
-                .map(|&bi| {
-                    let st = &states[bi];
-                    let cog = model.bodies[bi].cog;
-                    let p = cog + magnification * (st.position - cog);
-                    let rv = st.rotation.scaled_axis();
-                    stats.max_rot = stats.max_rot.max(rv.norm().to_degrees());
-                    let r = nalgebra::UnitQuaternion::from_scaled_axis(rv * magnification);
-                    FramePose {
-                        translation: [p.x, p.y, p.z],
-                        rotation: [r.i, r.j, r.k, r.w],
-                    }
-                })
-                .collect();
+            let poses = crate::view::frame_poses(c.lay, model, states, &mut stats.max_rot);
             sink(Sample::Frames(t_ns(k), &poses))?;
         }
     }

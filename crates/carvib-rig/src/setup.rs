@@ -1,9 +1,10 @@
 //! What a run records: channels, 3D frames and shapes, metadata and attachments.
 use crate::analysis::{AnalysisSettings, ANALYSIS_METADATA};
-use crate::{Error, Result, Rig};
+use crate::view::{Magnification, VIEW_FRAME};
+use crate::{Error, Result, Rig, RunOptions};
 use carvib_mech::Mechanism;
 use carvib_model::{Scenario, Shape};
-use carvib_record::{Attachment, FrameDef, RecordingSetup, ScalarChannel, ShapeKind};
+use carvib_record::{Attachment, FrameDef, FramePose, RecordingSetup, ScalarChannel, ShapeKind};
 use std::collections::BTreeMap;
 
 /// The recorded channels, in the order of a sample's values: accelerometers, the rig's
@@ -13,8 +14,12 @@ pub(crate) struct Layout {
     pub n_sensors: usize,
     /// Names of the friction joints, in the simulation's friction-state order.
     pub friction_names: Vec<String>,
-    /// Bodies with a 3D frame (the massive ones).
+    /// Bodies with a 3D frame (the massive ones); the frames are these, then `view`.
     pub frame_bodies: Vec<usize>,
+    /// Magnification of the body motion in the 3D view.
+    pub magnification: Magnification,
+    /// Pose of the world-aligned camera frame [`VIEW_FRAME`] (constant).
+    pub view_pose: FramePose,
 }
 
 fn vec_text(v: &nalgebra::Vector3<f64>, p: usize) -> String {
@@ -26,8 +31,12 @@ pub(crate) fn layout(
     mech: &Mechanism,
     rig: &dyn Rig,
     settings: &AnalysisSettings,
+    opts: &RunOptions,
 ) -> Result<Layout> {
     let model = &mech.model;
+    let magnification = crate::view::choose_magnification(sc, mech, rig, opts.magnification)?;
+    let view_pose = crate::view::view_pose(model);
+    let start_ns = opts.start_time_ns.unwrap_or_else(carvib_record::now_ns);
     let mut scalars: Vec<ScalarChannel> = model
         .sensors
         .iter()
@@ -73,8 +82,11 @@ pub(crate) fn layout(
         .map(|&b| FrameDef {
             id: model.bodies[b].name.clone(),
         })
+        .chain([FrameDef {
+            id: VIEW_FRAME.to_string(),
+        }])
         .collect();
-    let shapes = model
+    let mut shapes: Vec<carvib_record::Shape> = model
         .bodies
         .iter()
         .filter_map(|b| {
@@ -101,6 +113,34 @@ pub(crate) fn layout(
             })
         })
         .collect();
+    let mag_text = format!("{}", magnification.factor);
+    if !shapes.is_empty() {
+        // Above the roof, so that nobody reads the picture as the true motion.
+        let top = model
+            .bodies
+            .iter()
+            .filter(|b| b.shape.is_some())
+            .map(|b| b.cog.z)
+            .fold(0.0, f64::max);
+        shapes.push(carvib_record::Shape {
+            frame: VIEW_FRAME.to_string(),
+            kind: ShapeKind::Text {
+                text: format!("motion ×{mag_text} (plots: true values)"),
+                font_size: 14.0,
+            },
+            offset: [0.0, 0.0, top - view_pose.translation[2] + 1.0],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            color: [0.55, 0.1, 0.6, 1.0],
+        });
+    }
+    let scene_metadata = vec![
+        ("magnification".to_string(), mag_text.clone()),
+        (
+            "shows".to_string(),
+            format!("displacements and rotations about the design position ×{mag_text}; the plots show the true values"),
+        ),
+        ("chosen".to_string(), magnification.describe()),
+    ];
     let s = &model.simulation;
     let mut metadata = BTreeMap::new();
     metadata.insert(
@@ -114,7 +154,8 @@ pub(crate) fn layout(
             ("dt_s".to_string(), s.dt.to_string()),
             ("substeps".to_string(), s.substeps.to_string()),
             ("sample_rate_hz".to_string(), s.sample_rate.to_string()),
-            ("magnification".to_string(), sc.magnification.to_string()),
+            ("magnification".to_string(), mag_text.clone()),
+            ("magnification_source".to_string(), magnification.describe()),
             (
                 "integrator".to_string(),
                 "rapier3d-f64 multibody, symplectic Euler (implicit spring damping compensated)"
@@ -181,11 +222,15 @@ pub(crate) fn layout(
             scalars,
             frames,
             shapes,
+            scene_metadata,
             metadata,
             attachments,
+            log_time_offset_ns: start_ns,
         },
         n_sensors,
         friction_names,
         frame_bodies,
+        magnification,
+        view_pose,
     })
 }

@@ -1,0 +1,242 @@
+//! The 3D view of a run: magnification chosen from the linear model (and what the recording
+//! then shows), the world-aligned camera frame, the wall-clock time base, the Foxglove layout
+//! written next to the recording — and, where Chromium and the Foxglove harness are
+//! installed, fresh opens and seeks of the recording in Foxglove Studio 1.48 with that
+//! layout, each screenshot checked for the car's pixels.
+use carvib_rig::{
+    nice_factor, run_scenario, view_pose, RigOptions, RunOptions, LAYOUT_FILE,
+    TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
+};
+use std::path::{Path, PathBuf};
+
+/// 2026-12-17T09:33:20.5Z
+const START_NS: u64 = 1_797_500_000_500_000_000;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.toml"))
+}
+
+fn run(name: &str, magnification: Option<f64>) -> (carvib_model::Scenario, PathBuf) {
+    let sc = carvib_model::load_scenario(&data(name)).unwrap();
+    let out = std::env::temp_dir().join(format!(
+        "carvib-view-{}-{name}-{}",
+        std::process::id(),
+        magnification.is_some()
+    ));
+    let _ = std::fs::remove_dir_all(&out);
+    let opts = RunOptions {
+        rig: RigOptions {
+            threads: 2,
+            ..Default::default()
+        },
+        start_time_ns: Some(START_NS),
+        magnification,
+        ..Default::default()
+    };
+    run_scenario(&sc, &out, &opts, &|_| {}).unwrap();
+    (sc, out)
+}
+
+fn angle_deg(q: [f64; 4]) -> f64 {
+    2.0 * q[3].abs().min(1.0).acos().to_degrees()
+}
+
+#[test]
+fn nice_factors() {
+    for (raw, want) in [
+        (0.3, 1.0),
+        (1.0, 1.0),
+        (84.2, 80.0),
+        (117.0, 100.0),
+        (199.99, 100.0),
+        (200.0, 200.0),
+        (9.99e4, 9e4),
+        (f64::INFINITY, 1.0),
+        (f64::NAN, 1.0),
+    ] {
+        assert_eq!(nice_factor(raw), want, "{raw}");
+    }
+}
+
+/// What one recording shows: the largest displayed rotation of a drawn body (wheels left
+/// out: their spin about the axle does not show on a cylinder; frames without a shape, the
+/// struts, are not drawn) and CoG displacement, the view frame, the time base.
+fn check_recording(sc: &carvib_model::Scenario, out: &Path) -> (f64, f64, f64) {
+    let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
+    let m: f64 = rec.metadata["carvib"]["magnification"].parse().unwrap();
+    assert_eq!(rec.log_time_offset_ns(), START_NS);
+    assert_eq!(
+        rec.metadata["carvib.time"]["start_time"],
+        "2026-12-17T09:33:20.500Z"
+    );
+    let frames = carvib_record::read_frames(&out.join("recording.mcap")).unwrap();
+    let vp = view_pose(&sc.model);
+    let design: Vec<[f64; 3]> = frames[0]
+        .poses
+        .iter()
+        .map(|(id, _)| {
+            sc.model
+                .bodies
+                .iter()
+                .find(|b| &b.name == id)
+                .map(|b| [b.cog.x, b.cog.y, b.cog.z])
+                .unwrap_or(vp.translation)
+        })
+        .collect();
+    let dt_ns = (sc.model.simulation.dt * 1e9).round() as u64;
+    assert_eq!(frames[0].log_time_ns, START_NS + dt_ns, "first pose at dt");
+    let (mut rot, mut disp) = (0.0f64, 0.0f64);
+    for f in &frames {
+        let (id, v) = f.poses.last().unwrap();
+        assert_eq!(id, VIEW_FRAME);
+        assert_eq!(v.rotation, [0.0, 0.0, 0.0, 1.0], "the view frame is level");
+        assert_eq!(v.translation, vp.translation, "the view frame stands still");
+        for ((id, p), d) in f.poses.iter().zip(&design) {
+            let drawn = sc
+                .model
+                .bodies
+                .iter()
+                .any(|b| &b.name == id && b.shape.is_some());
+            if id.starts_with("wheel") || !drawn {
+                continue;
+            }
+            rot = rot.max(angle_deg(p.rotation));
+            let dd = (0..3)
+                .map(|i| (p.translation[i] - d[i]).powi(2))
+                .sum::<f64>();
+            disp = disp.max(dd.sqrt());
+        }
+    }
+    // The view frame is on the ground under the car.
+    assert!(vp.translation[2].abs() < 0.05, "{:?}", vp.translation);
+    (m, rot, disp)
+}
+
+/// The layout names only recorded topics, follows the view frame and puts units in labels.
+fn check_layout(out: &Path, rec_topics: &[String], must: &[&str]) {
+    let text = std::fs::read_to_string(out.join(LAYOUT_FILE)).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let cfg = v["configById"].as_object().unwrap();
+    let three = &cfg["3D!carvib"];
+    assert_eq!(three["followTf"], VIEW_FRAME);
+    assert_eq!(three["topics"]["/vehicle/scene"]["visible"], true);
+    let mut named = Vec::new();
+    for (id, p) in cfg {
+        if !id.starts_with("Plot!") {
+            continue;
+        }
+        assert_ne!(
+            p["legendDisplay"], "floating",
+            "{id}: legend over the traces"
+        );
+        let title = p["foxglovePanelTitle"].as_str().unwrap();
+        assert!(title.contains('['), "{id}: title without unit: {title}");
+        for s in p["paths"].as_array().unwrap() {
+            let path = s["value"].as_str().unwrap();
+            let topic = path.strip_suffix(".value").unwrap();
+            assert!(
+                rec_topics.iter().any(|t| t == topic),
+                "{id}: {topic} is not recorded"
+            );
+            assert!(
+                s["label"].as_str().unwrap().contains('['),
+                "{path}: no unit"
+            );
+            named.push(topic.to_string());
+        }
+    }
+    for m in must {
+        assert!(named.iter().any(|t| t == m), "layout lacks {m}");
+    }
+}
+
+#[test]
+fn shaker_view_magnification_camera_frame_layout() {
+    let (sc, out) = run("shaker_short", None);
+    let (m, rot, disp) = check_recording(&sc, &out);
+    // Chosen from the linear prediction: the displayed motion is readable (the larger of
+    // rotation / target and displacement / target between 0.4 and 1.6: the rounding of the
+    // factor down to one digit makes it smaller than 1, friction and the other
+    // nonlinearities of the run larger — up to 1.45 on the short hydropuls run).
+    let fill = (rot / TARGET_ROTATION_DEG).max(disp / TARGET_DISPLACEMENT_M);
+    assert!((0.4..1.6).contains(&fill), "×{m}: {rot}°, {disp} m");
+    assert!(m > 10.0 && m < 2000.0, "×{m}");
+    let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
+    let topics: Vec<String> = rec.channels.iter().map(|c| c.topic.clone()).collect();
+    check_layout(
+        &out,
+        &topics,
+        &["/accel/body_front_right", "/excitation/shaker_force"],
+    );
+    foxglove_check(&out, "shaker");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn hydropuls_view_and_given_magnification() {
+    let (sc, out) = run("hydropuls_short", None);
+    let (m, rot, disp) = check_recording(&sc, &out);
+    let fill = (rot / TARGET_ROTATION_DEG).max(disp / TARGET_DISPLACEMENT_M);
+    assert!((0.4..1.6).contains(&fill), "×{m}: {rot}°, {disp} m");
+    let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
+    let topics: Vec<String> = rec.channels.iter().map(|c| c.topic.clone()).collect();
+    let posts: Vec<&str> = topics
+        .iter()
+        .filter(|t| t.ends_with("_displacement"))
+        .map(|t| t.as_str())
+        .collect();
+    assert!(!posts.is_empty());
+    check_layout(&out, &topics, &posts);
+    // --magnification overrides; the poses scale with it.
+    let (_, out2) = run("hydropuls_short", Some(2.0 * m));
+    let (m2, rot2, _) = check_recording(&sc, &out2);
+    assert_eq!(m2, 2.0 * m);
+    assert!((rot2 / rot - 2.0).abs() < 0.02, "{rot} -> {rot2}");
+    for d in [out, out2] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
+/// Fresh opens and seeks in Foxglove Studio 1.48 (headless Chromium): the car is drawn in
+/// every screenshot. Runs where `/usr/bin/chromium` and the harness of
+/// shared/tools/foxglove-render/ (`/tmp/fxharness`, installed by its render.sh) exist;
+/// otherwise says so and returns.
+fn foxglove_check(out: &Path, name: &str) {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/view/foxglove_check.sh");
+    let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/tools/foxglove-render");
+    let needs = [
+        PathBuf::from("/usr/bin/chromium"),
+        PathBuf::from("/tmp/fxharness/studio-base/assets/index.js"),
+        PathBuf::from("/tmp/fxharness/node_modules/puppeteer-core"),
+        tool.join("index.html"),
+    ];
+    if let Some(missing) = needs.iter().find(|p| !p.exists()) {
+        eprintln!(
+            "foxglove check of {name} skipped: {} missing (run shared/tools/foxglove-render/render.sh once)",
+            missing.display()
+        );
+        return;
+    }
+    let shots = out.join("foxglove");
+    // Two fresh opens (the first with three seeks) and one open at a time (a deep link).
+    let at = carvib_record::format_rfc3339(START_NS + 1_500_000_000);
+    let o = std::process::Command::new("bash")
+        .arg(&script)
+        .arg(out.join("recording.mcap"))
+        .arg(out.join(LAYOUT_FILE))
+        .arg(&shots)
+        .args(["2", "0.7,0.2,0.95", &at])
+        .env("FOXGLOVE_RENDER", &tool)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    eprintln!("{text}{}", String::from_utf8_lossy(&o.stderr));
+    let results: Vec<serde_json::Value> = text
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    assert_eq!(results.len(), 6, "{name}: expected 6 screenshots");
+    for r in &results {
+        assert_eq!(r["car"], true, "{name}: no car in {r}");
+    }
+}
