@@ -5,13 +5,14 @@ use std::path::PathBuf;
 pub enum Error {
     #[error(transparent)]
     Model(#[from] carvib_model::ModelError),
-    #[error("cannot assemble the model: {0}")]
+    // The inner error is the source: printed once by a `{:#}` chain.
+    #[error("cannot assemble the model")]
     Mechanism(#[from] carvib_mech::MechError),
-    #[error("cannot start the simulation: {0}")]
+    #[error("cannot start the simulation")]
     Simulation(#[from] carvib_sim::SimError),
     #[error(transparent)]
     Record(#[from] carvib_record::RecordError),
-    #[error("signal processing: {0}")]
+    #[error("signal processing")]
     Signal(#[from] carvib_signal::Error),
     #[error("plot {path}: {message}")]
     Plot { path: PathBuf, message: String },
