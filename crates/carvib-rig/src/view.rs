@@ -374,7 +374,7 @@ pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[St
         .collect();
     let (body, other): (Vec<_>, Vec<_>) = accel
         .iter()
-        .partition(|(t, _)| short(t).starts_with("body_"));
+        .partition(|(t, _)| short(t).starts_with("body_") || short(t).starts_with("floor_"));
     let excitation: Vec<&(String, String)> = topics
         .iter()
         .filter(|(t, _)| t.starts_with("/excitation/"))
