@@ -3,14 +3,15 @@
 //! The broadband analysis and the ride-comfort values stream the samples (from a file
 //! with [`carvib_record::ScalarStream`], or from a [`Recording`] in memory — the same
 //! code and numbers either way), so their memory does not grow with the recording; the
-//! stepped-sine analysis reads its input and output channels whole.
+//! stepped-sine analysis holds one step's measure window at a time.
 use crate::{Error, Result};
 use carvib_model::{Estimator, FrictionMode, Window};
 use carvib_record::Recording;
 use carvib_signal::spectral::WelchAccumulator;
 use carvib_signal::{
-    fit_modes, stepped_sine_frf, FrfKind, FrfSet, ModalFitOptions, PeakOptions, ResonanceTable,
-    SineStep, SteppedSineOptions, WelchOptions,
+    fit_modes, Complex64, FrfChannel, FrfKind, FrfSet, ModalFitOptions, PeakOptions,
+    ResonanceTable, SineFit, SineStep, StepQuality, SteppedSineOptions, SteppedSineResult,
+    WelchOptions,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -451,24 +452,7 @@ fn frf_of(
             restrict_band(set, s.band_hz[0], s.band_hz[1])?
         }
         Method::SteppedSine { steps } => {
-            // Sine fits over each step's window: the input and outputs are read whole
-            // (only these channels), ~16 bytes per sample and channel.
-            let owned;
-            let rec = match src {
-                Source::Memory(rec) => rec,
-                Source::File(p) => {
-                    let refs: Vec<&str> = ch.topics.iter().map(|t| t.as_str()).collect();
-                    owned = carvib_record::read_recording(p, Some(&refs))?;
-                    &owned
-                }
-            };
             let n_all = ch.samples.iter().copied().min().unwrap_or(0);
-            let input = rec.channel(&s.input).expect("checked");
-            let outs: Vec<&carvib_record::Channel> = s
-                .outputs
-                .iter()
-                .map(|t| rec.channel(t).expect("checked"))
-                .collect();
             let steps: Vec<SineStep> = steps
                 .iter()
                 .map(|st| SineStep {
@@ -480,10 +464,9 @@ fn frf_of(
                     ..*st
                 })
                 .collect();
-            let x = &input.values[..n_all];
-            let ys: Vec<&[f64]> = outs.iter().map(|c| &c.values[..n_all]).collect();
             let opts = SteppedSineOptions::default();
-            let r = stepped_sine_frf(x, &ys, fs, &steps, &opts)?;
+            let mut rows = ch.rows(src)?;
+            let r = stepped_sine_rows(&mut rows, &ch, n_all, fs, &steps, &opts)?;
             if let Some(w) = unsteady_steps(&r, &s.outputs, opts.steady_tolerance) {
                 warnings.push(w);
             }
@@ -493,6 +476,238 @@ fn frf_of(
     Ok(set
         .with_labels(&name_refs, &units)
         .with_input(in_name, &s.input_unit))
+}
+
+/// Sample index range `[i0, i1)` of the time window `[t0, t1)` [s] in a signal of `n`
+/// samples at `fs` (as `carvib_signal::sine_fit` takes it).
+fn window(fs: f64, n: usize, t0: f64, t1: f64) -> (usize, usize) {
+    let i0 = ((t0 * fs) - 1e-9).ceil().max(0.0) as usize;
+    let i1 = (((t1 * fs) - 1e-9).ceil().max(0.0) as usize).min(n);
+    (i0, i1)
+}
+
+/// `carvib_signal::sine_fit(y, fs, f_hz, t_start, t_end)` of a signal of `n` samples of
+/// which `win` holds those from index `first` on (covering the window): the same index
+/// range, times t = i/fs of the absolute index, normal equations, solve and residual —
+/// the same numbers.
+fn sine_fit_window(
+    win: &[f64],
+    first: usize,
+    n: usize,
+    fs: f64,
+    f_hz: f64,
+    t_start: f64,
+    t_end: f64,
+) -> Result<SineFit> {
+    let (i0, i1) = window(fs, n, t_start, t_end);
+    if i1 < i0 + 3 {
+        return Err(carvib_signal::Error::TooShort(format!(
+            "window [{t_start}, {t_end}) s holds fewer than 3 samples of the {n}-sample signal"
+        ))
+        .into());
+    }
+    let w = 2.0 * std::f64::consts::PI * f_hz;
+    let mut m = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for i in i0..i1 {
+        let v = win[i - first];
+        let t = i as f64 / fs;
+        let (s, c) = (w * t).sin_cos();
+        let basis = [c, s, 1.0];
+        for p in 0..3 {
+            r[p] += basis[p] * v;
+            for q in 0..3 {
+                m[p][q] += basis[p] * basis[q];
+            }
+        }
+    }
+    let mm = nalgebra::Matrix3::from_fn(|p, q| m[p][q]);
+    let sol = mm
+        .lu()
+        .solve(&nalgebra::Vector3::new(r[0], r[1], r[2]))
+        .ok_or_else(|| carvib_signal::Error::Numerical("singular sine-fit matrix".into()))?;
+    let (a, b, c0) = (sol[0], sol[1], sol[2]);
+    let mut ss = 0.0;
+    for i in i0..i1 {
+        let t = i as f64 / fs;
+        let e = win[i - first] - (a * (w * t).cos() + b * (w * t).sin() + c0);
+        ss += e * e;
+    }
+    let k = i1 - i0;
+    Ok(SineFit {
+        amplitude: Complex64::new(a, -b),
+        offset: c0,
+        residual_rms: (ss / k as f64).sqrt(),
+        samples: k,
+    })
+}
+
+/// One step's measure window being collected: samples of every topic from index `first`.
+struct StepWindow {
+    step: usize,
+    first: usize,
+    end: usize,
+    samples: Vec<Vec<f64>>,
+}
+
+/// `carvib_signal::stepped_sine_frf` on rows read once: each step's measure window is
+/// collected (only it, so the memory is one window, not the recording) and fitted when
+/// complete, with the fits of `stepped_sine_frf` (see [`sine_fit_window`]); the result,
+/// and the first error in step order, are those of the whole-signal function.
+fn stepped_sine_rows(
+    rows: &mut Rows,
+    ch: &FrfChannels,
+    n: usize,
+    fs: f64,
+    steps: &[SineStep],
+    opts: &SteppedSineOptions,
+) -> Result<SteppedSineResult> {
+    if steps.is_empty() {
+        return Err(carvib_signal::Error::Invalid("no steps".into()).into());
+    }
+    let windows: Vec<(usize, usize)> = steps
+        .iter()
+        .map(|s| window(fs, n, s.measure_start_s, s.measure_end_s))
+        .collect();
+    let mut order: Vec<usize> = (0..steps.len()).collect();
+    order.sort_by_key(|&k| windows[k].0);
+    let mut done: Vec<Option<Result<(Vec<Complex64>, StepQuality)>>> =
+        (0..steps.len()).map(|_| None).collect();
+    let fit_step = |w: &StepWindow| -> Result<(Vec<Complex64>, StepQuality)> {
+        let s = &steps[w.step];
+        let fit =
+            |y: &[f64], a: f64, b: f64| sine_fit_window(y, w.first, n, fs, s.frequency_hz, a, b);
+        let drift_of = |y: &[f64], a: Complex64| -> Result<f64> {
+            let mid = 0.5 * (s.measure_start_s + s.measure_end_s);
+            let a1 = fit(y, s.measure_start_s, mid)?.amplitude;
+            let a2 = fit(y, mid, s.measure_end_s)?.amplitude;
+            Ok(if a.norm() > 0.0 {
+                (a2 - a1).norm() / a.norm()
+            } else {
+                0.0
+            })
+        };
+        let x = &w.samples[ch.input];
+        let fx = fit(x, s.measure_start_s, s.measure_end_s)?;
+        if fx.amplitude.norm() == 0.0 {
+            return Err(carvib_signal::Error::Numerical(format!(
+                "zero input amplitude at {} Hz",
+                s.frequency_hz
+            ))
+            .into());
+        }
+        let input_drift = drift_of(x, fx.amplitude)?;
+        let mut h = Vec::with_capacity(ch.outputs.len());
+        let mut drift = Vec::new();
+        let mut distortion = Vec::new();
+        let mut steady = input_drift <= opts.steady_tolerance;
+        for &o in &ch.outputs {
+            let y = &w.samples[o];
+            let fy = fit(y, s.measure_start_s, s.measure_end_s)?;
+            h.push(fy.amplitude / fx.amplitude);
+            let d = drift_of(y, fy.amplitude)?;
+            steady &= d <= opts.steady_tolerance;
+            drift.push(d);
+            let amp = fy.amplitude.norm() / 2f64.sqrt();
+            distortion.push(if amp > 0.0 {
+                fy.residual_rms / amp
+            } else {
+                f64::INFINITY
+            });
+        }
+        let q = StepQuality {
+            frequency_hz: s.frequency_hz,
+            input_re: fx.amplitude.re,
+            input_im: fx.amplitude.im,
+            input_drift,
+            drift,
+            distortion,
+            steady,
+        };
+        Ok((h, q))
+    };
+    let nt = ch.topics.len();
+    let (mut t, mut v) = (vec![0.0; nt], vec![0.0; nt]);
+    let mut active: Vec<StepWindow> = Vec::new();
+    let mut next = 0;
+    let mut i = 0;
+    loop {
+        // Windows starting here (or before: empty ones) open; complete ones are fitted.
+        while next < order.len() && windows[order[next]].0 <= i {
+            let k = order[next];
+            active.push(StepWindow {
+                step: k,
+                first: windows[k].0,
+                end: windows[k].1,
+                samples: vec![Vec::with_capacity(windows[k].1.saturating_sub(windows[k].0)); nt],
+            });
+            next += 1;
+        }
+        let more = i < n && rows.next_row(&mut t, &mut v)?;
+        if more {
+            for w in &mut active {
+                if i < w.end {
+                    for (b, &x) in w.samples.iter_mut().zip(&v) {
+                        b.push(x);
+                    }
+                }
+            }
+            i += 1;
+        }
+        let mut k = 0;
+        while k < active.len() {
+            if active[k].end <= i || !more {
+                let w = active.swap_remove(k);
+                done[w.step] = Some(fit_step(&w));
+            } else {
+                k += 1;
+            }
+        }
+        if !more && next >= order.len() {
+            break;
+        }
+        if !more {
+            // Windows that start after the last sample: fitted empty (too short).
+            i = usize::MAX;
+        }
+    }
+    let mut h = vec![Vec::with_capacity(steps.len()); ch.outputs.len()];
+    let mut quality = Vec::with_capacity(steps.len());
+    for d in done {
+        let (hk, q) = d.expect("every step fitted")?;
+        for (o, x) in hk.into_iter().enumerate() {
+            h[o].push(x);
+        }
+        quality.push(q);
+    }
+    let freqs: Vec<f64> = steps.iter().map(|s| s.frequency_hz).collect();
+    let resolution_hz = if freqs.len() > 1 {
+        (freqs[freqs.len() - 1] - freqs[0]) / (freqs.len() - 1) as f64
+    } else {
+        0.0
+    };
+    let channels = h
+        .iter()
+        .enumerate()
+        .map(|(o, v)| FrfChannel::from_complex(&format!("ch{o}"), "", freqs.clone(), v))
+        .collect();
+    Ok(SteppedSineResult {
+        frf: FrfSet {
+            channels,
+            estimator: "stepped_sine".into(),
+            resolution_hz,
+            averages: 1,
+            sample_rate_hz: Some(fs),
+            nperseg: None,
+            noverlap: None,
+            window: None,
+            detrend: None,
+            input_name: None,
+            input_unit: None,
+            gxx: None,
+        },
+        steps: quality,
+    })
 }
 
 /// Steadiness is judged on the channels that respond at that step: a point on a node line
@@ -791,6 +1006,112 @@ mod tests {
             })
             .collect();
         (set, comfort)
+    }
+
+    #[test]
+    fn streamed_stepped_sine_is_stepped_sine_frf_on_the_whole_signals() {
+        let dir =
+            std::env::temp_dir().join(format!("carvib-rig-stream-{}-stepped", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut sched = carvib_signal::SteppedSineSchedule::new(5.0, 9.0, 0.5);
+        sched.settle_s = 0.3;
+        sched.measure_s = 0.2;
+        let steps = sched.steps();
+        let fs = 1000.0;
+        let settings = AnalysisSettings {
+            method: Method::SteppedSine {
+                steps: steps.clone(),
+            },
+            input: "/excitation/post".into(),
+            input_unit: "m/s^2".into(),
+            outputs: vec!["/accel/a".into(), "/accel/b".into()],
+            band_hz: [1.0, 100.0],
+            friction: FrictionMode::Stuck,
+            ride_comfort: false,
+            scenario: "stepped.toml".into(),
+        };
+        let ch = |t: &str| ScalarChannel {
+            topic: t.into(),
+            unit: "m/s^2".into(),
+            description: String::new(),
+        };
+        let setup = RecordingSetup {
+            scalars: vec![ch("/excitation/post"), ch("/accel/a"), ch("/accel/b")],
+            metadata: BTreeMap::from([(
+                ANALYSIS_METADATA.to_string(),
+                BTreeMap::from([(
+                    "settings".to_string(),
+                    serde_json::to_string(&settings).unwrap(),
+                )]),
+            )]),
+            ..Default::default()
+        };
+        let path = dir.join("recording.mcap");
+        let mut w = RecordingWriter::create(&path, &setup, false).unwrap();
+        let n = (sched.duration_s() * fs) as usize + 50;
+        let (mut a, mut b) = (0.0, 0.0);
+        for k in 0..n {
+            let t = k as f64 / fs;
+            let x = carvib_signal::SteppedSineSchedule::value_at(&steps, 2.0, t);
+            a = 0.9 * a + 0.1 * x + 1e-4 * (k as f64 * 1.7).sin();
+            b = 0.7 * b - 0.3 * x + 0.02 * a * a;
+            w.write_scalars(k as u64 * 1_000_000 + 1_000_000, &[x, a, b])
+                .unwrap();
+        }
+        let path = w.finish().unwrap();
+        let rec = carvib_record::read_recording(&path, None).unwrap();
+        // The whole-signal analysis (the code this module had): the reference.
+        let input = rec.channel("/excitation/post").unwrap();
+        let t0 = input.times[0];
+        let rel: Vec<SineStep> = steps
+            .iter()
+            .map(|st| SineStep {
+                start_s: st.measure_start_s - t0,
+                measure_start_s: st.measure_start_s - t0,
+                measure_end_s: st.measure_end_s - t0,
+                measure_cycles: ((st.measure_end_s - st.measure_start_s) * st.frequency_hz).round()
+                    as u32,
+                ..*st
+            })
+            .collect();
+        let ys: Vec<&[f64]> = ["/accel/a", "/accel/b"]
+            .iter()
+            .map(|t| rec.channel(t).unwrap().values.as_slice())
+            .collect();
+        let opts = SteppedSineOptions::default();
+        let fs_rec = (((input.times.len() - 1) as f64 / (input.times.last().unwrap() - t0)) * 1e6)
+            .round()
+            / 1e6;
+        let want =
+            carvib_signal::stepped_sine_frf(&input.values, &ys, fs_rec, &rel, &opts).unwrap();
+        let mut want_w = Vec::new();
+        if let Some(w) = unsteady_steps(&want, &settings.outputs, opts.steady_tolerance) {
+            want_w.push(w);
+        }
+        let want = want
+            .frf
+            .with_labels(&["a", "b"], &["1"; 2])
+            .with_input("post", "m/s^2");
+        let ov = Overrides::default();
+        for src in [Source::File(&path), Source::Memory(&rec)] {
+            let mut warnings = Vec::new();
+            let got = frf_of(src, &settings, &ov, &mut warnings).unwrap();
+            assert_eq!(got, want);
+            assert_eq!(warnings, want_w);
+        }
+        // A step whose window lies beyond the data: the error of the whole-signal fit.
+        let mut late = settings.clone();
+        let mut st = steps.clone();
+        st.push(SineStep {
+            measure_start_s: 1e3,
+            measure_end_s: 1e3 + 1.0,
+            ..steps[0]
+        });
+        late.method = Method::SteppedSine { steps: st };
+        let e = frf_of(Source::File(&path), &late, &ov, &mut Vec::new())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fewer than 3 samples"), "{e}");
     }
 
     #[test]
