@@ -12,7 +12,7 @@ pub enum Error {
     Simulation(#[from] carvib_sim::SimError),
     #[error(transparent)]
     Record(#[from] carvib_record::RecordError),
-    #[error("signal processing")]
+    #[error(transparent)]
     Signal(#[from] carvib_signal::Error),
     #[error("plot {path}: {message}")]
     Plot { path: PathBuf, message: String },
