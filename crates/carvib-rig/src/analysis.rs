@@ -303,7 +303,9 @@ impl FrfChannels {
             },
             Source::File(p) => {
                 let refs: Vec<&str> = self.topics.iter().map(|t| t.as_str()).collect();
-                Rows::File(carvib_record::stream_recording(p, Some(&refs))?.rows())
+                Rows::File(Box::new(
+                    carvib_record::stream_recording(p, Some(&refs))?.rows(),
+                ))
             }
         })
     }
@@ -316,7 +318,7 @@ enum Rows<'a> {
         next: usize,
         n: usize,
     },
-    File(carvib_record::ScalarRows),
+    File(Box<carvib_record::ScalarRows>),
 }
 
 impl Rows<'_> {
@@ -542,6 +544,9 @@ fn sine_fit_window(
     })
 }
 
+/// A fitted step: H of every output and the step's quality.
+type StepFit = (Vec<Complex64>, StepQuality);
+
 /// One step's measure window being collected: samples of every topic from index `first`.
 struct StepWindow {
     step: usize,
@@ -571,9 +576,8 @@ fn stepped_sine_rows(
         .collect();
     let mut order: Vec<usize> = (0..steps.len()).collect();
     order.sort_by_key(|&k| windows[k].0);
-    let mut done: Vec<Option<Result<(Vec<Complex64>, StepQuality)>>> =
-        (0..steps.len()).map(|_| None).collect();
-    let fit_step = |w: &StepWindow| -> Result<(Vec<Complex64>, StepQuality)> {
+    let mut done: Vec<Option<Result<StepFit>>> = (0..steps.len()).map(|_| None).collect();
+    let fit_step = |w: &StepWindow| -> Result<StepFit> {
         let s = &steps[w.step];
         let fit =
             |y: &[f64], a: f64, b: f64| sine_fit_window(y, w.first, n, fs, s.frequency_hz, a, b);

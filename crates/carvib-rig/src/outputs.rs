@@ -396,7 +396,7 @@ impl ComfortAcc {
     fn push(&mut self, t: f64, v: f64) {
         let rel = t - self.t0;
         for (from, eval, to, f) in &mut self.records {
-            if rel >= *from && !(rel >= *to) {
+            if rel >= *from && rel < *to {
                 let y = f.process_sample(v);
                 if rel >= *eval {
                     if !y.is_finite() && self.non_finite.is_none() {
