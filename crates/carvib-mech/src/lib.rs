@@ -111,8 +111,8 @@ impl Mechanism {
         check_finite_inputs(model)?;
         let mut tyre_models = Vec::new();
         for t in &model.tyres {
-            let (tm, _warnings) =
-                TyreModel::from_tir_file(&t.property_file).map_err(|source| MechError::Tyre {
+            let (tm, _warnings) = TyreModel::from_tir_file_with(&t.property_file, &t.tir_overrides)
+                .map_err(|source| MechError::Tyre {
                     tyre: t.name.clone(),
                     source,
                 })?;

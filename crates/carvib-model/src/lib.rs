@@ -9,13 +9,15 @@
 //! between the front contact points. All coordinates are in the design position, which
 //! is the static equilibrium under gravity.
 
+pub mod params;
 mod rig_section;
 mod scene;
 
 pub use rig_section::{axles, MAX_DURATION_S};
 
 pub use nalgebra::{Unit, Vector3};
-pub use scene::{load_model, load_scenario};
+pub use params::{Param, SceneParams};
+pub use scene::{load_model, load_scenario, load_scenario_with};
 use std::path::PathBuf;
 
 /// An error in a scene file: names the file, the key and what was expected.
@@ -163,6 +165,8 @@ pub struct Tyre {
     pub wheel: usize,
     /// Resolved path of the `.tir` property file.
     pub property_file: PathBuf,
+    /// Numeric property-file keys replaced by the scene (`[tyres.<name>.tir]`).
+    pub tir_overrides: Vec<(String, f64)>,
 }
 
 /// An accelerometer: measures the acceleration of a body point along a body-fixed axis

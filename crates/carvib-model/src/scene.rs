@@ -184,6 +184,9 @@ enum RawSpring {
 struct RawTyre {
     wheel: String,
     property_file: String,
+    /// Numeric keys of the property file replaced for this tyre (`VERTICAL_STIFFNESS = ...`).
+    #[serde(default)]
+    tir: IndexMap<String, f64>,
 }
 
 #[derive(Deserialize)]
@@ -232,6 +235,20 @@ pub fn load_model(path: &Path) -> Result<Model, ModelError> {
 /// Reads a scenario file: `model = "..."` plus rig and analysis; a plain model file is a
 /// scenario without a rig.
 pub fn load_scenario(path: &Path) -> Result<Scenario, ModelError> {
+    load_scenario_with(path, &[])
+}
+
+/// As [`load_scenario`], with the text of some files given instead of read from disk (a
+/// parameter study's edited copy of the model file): `texts` holds (path, text) pairs, the
+/// paths as the scenario resolves them (`model = "..."` joined to the scenario's folder).
+pub fn load_scenario_with(
+    path: &Path,
+    texts: &[(PathBuf, String)],
+) -> Result<Scenario, ModelError> {
+    let read_raw = |p: &Path| match texts.iter().find(|(q, _)| q == p) {
+        Some((_, t)) => parse_raw(p, t.clone()),
+        None => read_raw(p),
+    };
     let (raw, text) = read_raw(path)?;
     let mut texts = vec![(path.to_path_buf(), text.clone())];
     let ctx = Ctx {
@@ -441,6 +458,10 @@ fn read_raw(path: &Path) -> Result<(RawFile, String), ModelError> {
         line: None,
         message: format!("cannot read: {e}"),
     })?;
+    parse_raw(path, text)
+}
+
+fn parse_raw(path: &Path, text: String) -> Result<(RawFile, String), ModelError> {
     let raw: RawFile = toml::from_str(&text).map_err(|e| ModelError {
         file: path.to_path_buf(),
         key: String::new(),
@@ -1106,10 +1127,16 @@ fn build_model(
                 }
             }
         }
+        for (k, v) in &t.tir {
+            if !v.is_finite() {
+                return Err(ctx.err(&format!("{key}.tir.{k}"), "expected a finite number"));
+            }
+        }
         tyres.push(Tyre {
             name: name.clone(),
             wheel,
             property_file,
+            tir_overrides: t.tir.iter().map(|(k, v)| (k.clone(), *v)).collect(),
         });
     }
 

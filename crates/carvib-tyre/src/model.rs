@@ -4,7 +4,7 @@ use std::path::Path;
 
 use crate::mf::{self, MfInput, MfOutput};
 use crate::params::{self, Coeffs, KeyClass, MfVersion};
-use crate::tir::{TirError, TirFile};
+use crate::tir::{TirError, TirFile, TirValue};
 use crate::validity::{self, OperatingPoint, Quantity, RangeViolation, ValidityRanges};
 
 /// Keys read only for information (header, validity ranges): never reported as unknown.
@@ -103,12 +103,9 @@ fn relevant_default(
 #[derive(Debug, thiserror::Error)]
 pub enum TyreError {
     /// The file cannot be read (the I/O error is the source).
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// (The OS error is part of the message, not a `source`: printed once.)
+    #[error("{path}: cannot read: {error}")]
+    Io { path: String, error: std::io::Error },
     /// An error at a line of the file: syntax, or a value of the wrong kind or outside its
     /// domain (text for a number, unsupported FITTYP, UNLOADED_RADIUS ≤ 0, ...).
     #[error(transparent)]
@@ -399,22 +396,64 @@ impl TyreModel {
     /// Read and validate a `.tir` file. The warnings list defaulted keys, derived values,
     /// unknown keys and other notes.
     pub fn from_tir_file(path: impl AsRef<Path>) -> Result<(TyreModel, Vec<Warning>), TyreError> {
+        Self::from_tir_file_with(path, &[])
+    }
+
+    /// As [`TyreModel::from_tir_file`], with some numeric keys of the file replaced (a scene's
+    /// `[tyres.<name>.tir]` overrides, e.g. `VERTICAL_STIFFNESS`): each key must occur in
+    /// exactly one section of the file, so an override cannot silently miss.
+    pub fn from_tir_file_with(
+        path: impl AsRef<Path>,
+        overrides: &[(String, f64)],
+    ) -> Result<(TyreModel, Vec<Warning>), TyreError> {
         let path = path.as_ref();
         let bytes = std::fs::read(path).map_err(|e| TyreError::Io {
             path: path.display().to_string(),
-            source: e,
+            error: e,
         })?;
         // Property files are ASCII in practice; tolerate Latin-1 comments.
         let text = match String::from_utf8(bytes) {
             Ok(s) => s,
             Err(e) => e.into_bytes().iter().map(|&b| b as char).collect(),
         };
-        Self::from_tir_str(&text, &path.display().to_string())
+        let name = path.display().to_string();
+        let mut tir = TirFile::parse(&text, &name)?;
+        for (key, value) in overrides {
+            let sections: Vec<String> = tir
+                .sections_with(key)
+                .into_iter()
+                .map(str::to_string)
+                .collect();
+            let [section] = sections.as_slice() else {
+                return Err(TyreError::Invalid {
+                    file: name,
+                    message: format!(
+                        "override {key} = {value}: expected the key in exactly one section of the file, found it in {}",
+                        if sections.is_empty() { "none".to_string() } else { sections.join(", ") }
+                    ),
+                });
+            };
+            let k = (section.clone(), key.to_ascii_uppercase());
+            let entry = tir.entries.get_mut(&k).expect("key found above");
+            if !matches!(entry.value, TirValue::Number(_)) || !value.is_finite() {
+                return Err(TyreError::Invalid {
+                    file: name,
+                    message: format!(
+                        "override {key} = {value}: expected a finite number for a numeric key"
+                    ),
+                });
+            }
+            entry.value = TirValue::Number(*value);
+        }
+        Self::from_tir(tir, &name)
     }
 
     /// Parse and validate property-file text; `name` appears in error messages.
     pub fn from_tir_str(text: &str, name: &str) -> Result<(TyreModel, Vec<Warning>), TyreError> {
-        let tir = TirFile::parse(text, name)?;
+        Self::from_tir(TirFile::parse(text, name)?, name)
+    }
+
+    fn from_tir(tir: TirFile, name: &str) -> Result<(TyreModel, Vec<Warning>), TyreError> {
         let mut notes = tir.notes.clone();
         let (mut c, defaulted) = Coeffs::read(&tir, &mut notes)?;
         let ranges = ValidityRanges::read(&tir, &mut notes)?;
