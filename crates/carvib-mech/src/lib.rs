@@ -15,6 +15,7 @@
 pub mod elements;
 pub mod frf;
 pub mod linear;
+pub mod tracking;
 
 use carvib_model::{Attach, DofKind, DryFriction, Model};
 use carvib_tyre::TyreModel;

@@ -158,21 +158,19 @@ impl SceneParams {
         })
     }
 
-    /// Near keys for an error message.
+    /// The nearest keys (edit distance, wildcards as literal text) for an error message.
     fn suggest(&self, sel: &str) -> String {
-        let head = sel.split('.').next().unwrap_or("");
-        let mut near: Vec<&str> = self
+        let mut near: Vec<(usize, &str)> = self
             .leaves
             .iter()
-            .map(|l| l.key.as_str())
-            .filter(|k| k.starts_with(head))
-            .take(4)
+            .map(|l| (edit_distance(sel, &l.key), l.key.as_str()))
             .collect();
-        near.dedup();
+        near.sort();
+        let near: Vec<&str> = near.iter().take(3).map(|n| n.1).collect();
         if near.is_empty() {
             String::new()
         } else {
-            format!(" (keys look like: {})", near.join(", "))
+            format!(" (nearest keys: {})", near.join(", "))
         }
     }
 
@@ -417,6 +415,23 @@ pub fn glob_match(pattern: &str, key: &str) -> bool {
         }
     }
     rec(pattern.as_bytes(), key.as_bytes())
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for j in 0..b.len() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != b[j]))
+                .min(row[j] + 1)
+                .min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }
 
 fn line_of(text: &str, byte: usize) -> usize {
