@@ -1,9 +1,8 @@
-//! `carvib compare <measured> <simulated>`: test–model correlation (docs/correlation.md).
+//! `carvib compare <measured> <simulated>`: test–model correlation (docs/validation.md).
 //! Measured: UFF 58/58b (+151/164) or CSV; simulated: frf.json, recording (.mcap) or
-//! scenario (.toml, linear FRFs on the measured lines). Writes compare.json/.md, mac.svg and
-//! overlay plots per channel. `carvib compare --export-uff F <frf.json|recording.mcap|scenario>`
-//! writes carvib's FRFs as UFF 58 instead.
-use anyhow::{bail, Context, Result};
+//! scenario (.toml, linear FRFs on the measured lines). Writes compare.json/.md, mac.svg/.png and
+//! overlay plots per channel. `carvib export uff` writes carvib's FRFs as UFF 58.
+use anyhow::Result;
 use carvib_rig::{correlate, read_measured, write_correlation, ChannelMap, CorrelationOptions};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -11,10 +10,9 @@ use std::path::{Path, PathBuf};
 #[derive(Args)]
 pub struct CompareArgs {
     /// Measured FRFs: UFF (dataset 58/58b) or CSV (frequency_hz,<name>_re,<name>_im,...).
-    /// With --export-uff: the carvib FRFs to export (frf.json, .mcap or scenario .toml).
     pub measured: PathBuf,
     /// Model FRFs: frf.json, a recording (.mcap) or a scenario (.toml, linear FRFs).
-    pub simulated: Option<PathBuf>,
+    pub simulated: PathBuf,
     /// TOML map: file node + direction (or name) → carvib sensor, sign, units.
     #[arg(long)]
     pub map: Option<PathBuf>,
@@ -30,13 +28,6 @@ pub struct CompareArgs {
     /// Largest |Δf|/f for a mode pair.
     #[arg(long, default_value_t = 0.25)]
     pub max_df: f64,
-    /// Write the FRFs of <measured> (a carvib frf.json / recording / scenario) as UFF 58 to
-    /// this file instead of comparing.
-    #[arg(long)]
-    pub export_uff: Option<PathBuf>,
-    /// With --export-uff: binary 58b instead of ASCII.
-    #[arg(long)]
-    pub binary: bool,
     /// Replace existing output files.
     #[arg(long)]
     pub overwrite: bool,
@@ -60,47 +51,8 @@ fn stem(p: &Path) -> String {
         .unwrap_or_else(|| "measured".into())
 }
 
-fn export(a: &CompareArgs, out: &Path) -> Result<()> {
-    if a.simulated.is_some() {
-        bail!("--export-uff takes one input (the carvib FRFs), not two");
-    }
-    if out.exists() && !a.overwrite {
-        bail!("{} exists (use --overwrite)", out.display());
-    }
-    // a scenario: its linear FRFs on the analysis lines
-    let lines: Vec<f64> = match carvib_model::load_scenario(&a.measured) {
-        Ok(sc) if a.measured.extension().is_some_and(|e| e == "toml") => {
-            carvib_signal::frequency_grid(
-                sc.analysis.band[0],
-                sc.analysis.band[1],
-                sc.analysis.resolution_hz,
-            )
-        }
-        _ => Vec::new(),
-    };
-    let (set, what) = carvib_rig::model_frf(&a.measured, &lines)?;
-    let recs = carvib_rig::frf_to_uff(&set, a.binary)?;
-    carvib_signal::uff::write_uff58(out, &recs)
-        .with_context(|| format!("writing {}", out.display()))?;
-    println!(
-        "wrote {} ({} FRFs of {what} as UFF 58{}; node = channel number, +Z, reference node 0)",
-        out.display(),
-        recs.len(),
-        if a.binary { "b" } else { "" }
-    );
-    for r in &recs {
-        println!("  node {:3} {}  {}", r.rsp_node, r.rsp_label(), r.id[0]);
-    }
-    Ok(())
-}
-
 pub fn run(a: CompareArgs) -> Result<()> {
-    if let Some(out) = &a.export_uff {
-        return export(&a, out);
-    }
-    let Some(sim) = &a.simulated else {
-        bail!("give the model side: a frf.json, a recording (.mcap) or a scenario (.toml)");
-    };
+    let sim = &a.simulated;
     let map = match &a.map {
         Some(p) => Some(ChannelMap::load(p)?),
         None => None,
@@ -112,7 +64,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
         .first()
         .map(|c| c.frequency_hz.clone())
         .unwrap_or_default();
-    let (model, what) = carvib_rig::model_frf(sim, &lines)?;
+    let model = carvib_rig::model_side(sim, &lines)?;
     let o = CorrelationOptions {
         band_hz: a.band,
         min_mac: a.min_mac,
@@ -132,7 +84,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
     for o in &c.channel_origin {
         println!("  {o}");
     }
-    println!("model: {what}");
+    println!("model: {}", model.what);
     println!(
         "{} shared channels, {:.2}-{:.2} Hz, unit {}; {} test modes, {} model modes fitted",
         c.channels.len(),

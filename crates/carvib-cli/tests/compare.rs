@@ -181,7 +181,9 @@ fn perturbed_model_pairs_every_lightly_damped_mode() {
             && f(m, "frequency_hz") > 0.6
             && f(m, "frequency_hz") < 99.0
     };
+    let analysis = c["analysis_modes"].as_array().unwrap();
     let mut n = 0;
+    let mut unobservable = 0;
     for m in nominal.iter().filter(light) {
         // the same mode of the perturbed model: the best MAC of the modal-analysis shapes
         let p = pert
@@ -197,18 +199,33 @@ fn perturbed_model_pairs_every_lightly_damped_mode() {
             .iter()
             .find(|q| (f(q, "f_model_hz") - fm).abs() <= 0.005 * fm)
         else {
-            // KNOWN LIMITATION: the second rear-body lateral mode (3.25 Hz in the perturbed
-            // model) lies 0.15 and 0.09 Hz from two bounce modes of 3.6-3.7 % damping, 2-3
-            // lines at 0.05 Hz, and is barely seen by vertical sensors: the LSCF fit of the
-            // noisy "measurement" does not find it. Every other mode must be paired.
+            // Allowed only for a mode the report itself declares unobservable by this test
+            // set-up (its term of the modal superposition is < 10 % of |H| at its frequency
+            // on every channel): in this set-up the second rear-body lateral mode at 3.24 Hz,
+            // 2 % at best, between two bounce modes of 3.6 % damping. No fit of noisy data
+            // can find it; the report must say so rather than pair it with a neighbour.
+            let a = analysis
+                .iter()
+                .find(|a| (f(a, "frequency_hz") - fm).abs() < 1e-6 * fm)
+                .expect("every lightly damped mode is in the analysis table");
             assert!(
-                (fm - 3.239).abs() < 0.01,
-                "nominal mode {fm:.3} Hz ({}) not paired",
+                a["pair"].is_null() && f(a, "observability") < 0.10,
+                "nominal mode {fm:.3} Hz ({}) not paired although observable: {a}",
                 m["label"]
             );
+            assert!(
+                c["notes"].as_array().unwrap().iter().any(|n| n
+                    .as_str()
+                    .unwrap()
+                    .contains(&format!("{fm:.3} Hz"))
+                    && n.as_str().unwrap().contains("not observable")),
+                "the report names the unobservable mode {fm:.3} Hz"
+            );
+            unobservable += 1;
             eprintln!(
-                "{fm:8.3} Hz {:>22}: NOT PAIRED (known: masked by the bounce modes)",
-                m["label"].as_str().unwrap()
+                "{fm:8.3} Hz {:>22}: not paired, reported not observable ({:.1} %)",
+                m["label"].as_str().unwrap(),
+                100.0 * f(a, "observability")
             );
             continue;
         };
@@ -231,9 +248,14 @@ fn perturbed_model_pairs_every_lightly_damped_mode() {
         n += 1;
     }
     assert!(n >= 9, "{n} lightly damped modes checked");
+    assert!(
+        unobservable <= 1,
+        "{unobservable} lightly damped modes unobservable"
+    );
     for name in [
         "compare.md",
         "mac.svg",
+        "mac.png",
         "overlay_hub_fr_bode.svg",
         "overlay_hub_fr_bode.png",
         "overlay_hub_fr_imag.svg",
@@ -253,7 +275,9 @@ fn perturbed_model_pairs_every_lightly_damped_mode() {
         out.to_str().unwrap(),
     ]);
     assert!(!ok && s.contains("overwrite"), "{s}");
-    let _ = std::fs::remove_dir_all(&d);
+    if std::env::var_os("CARVIB_KEEP_TMP").is_none() {
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }
 
 #[test]
@@ -383,9 +407,10 @@ fn export_uff_round_trips_through_compare() {
     for binary in [false, true] {
         let uff = d.join(if binary { "b.uff" } else { "a.uff" });
         let mut args = vec![
-            "compare",
+            "export",
+            "uff",
             json.to_str().unwrap(),
-            "--export-uff",
+            "--out",
             uff.to_str().unwrap(),
         ];
         if binary {

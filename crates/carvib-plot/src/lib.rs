@@ -506,3 +506,223 @@ pub fn plot_real(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) 
 pub fn plot_coherence(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) -> Result<()> {
     render(path.as_ref(), series, opts, Kind::Coherence)
 }
+
+/// A labelled matrix drawn as coloured cells with the value printed in each (MAC matrices,
+/// sensitivity tables). `values[i][j]`: row i, column j; NaN cells stay blank.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Heatmap {
+    pub title: String,
+    pub row_labels: Vec<String>,
+    pub col_labels: Vec<String>,
+    /// Axis captions (e.g. "test mode", "model mode").
+    pub row_caption: String,
+    pub col_caption: String,
+    pub values: Vec<Vec<f64>>,
+    /// Colour scale: `[lo, hi]`; with `lo < 0 < hi` a diverging red–white–blue scale
+    /// (signed sensitivities), else white → dark blue.
+    pub range: [f64; 2],
+    /// Digits printed in the cells.
+    pub decimals: usize,
+}
+
+/// Draws a [`Heatmap`] to `.svg` or `.png` (the extension decides), sized to its cells.
+pub fn plot_heatmap(path: impl AsRef<Path>, h: &Heatmap) -> Result<()> {
+    let path = path.as_ref();
+    let (nr, nc) = (h.row_labels.len(), h.col_labels.len());
+    if nr == 0 || nc == 0 || h.values.len() != nr || h.values.iter().any(|r| r.len() != nc) {
+        return Err(PlotError(format!(
+            "heat map {}: {} row and {} column labels for a {}-row matrix",
+            h.title,
+            nr,
+            nc,
+            h.values.len()
+        )));
+    }
+    if !(h.range[0] < h.range[1]) {
+        return Err(PlotError(format!(
+            "heat map {}: empty colour range",
+            h.title
+        )));
+    }
+    let cell = 52i32;
+    let left = 12
+        + 7 * h
+            .row_labels
+            .iter()
+            .map(|s| s.chars().count())
+            .max()
+            .unwrap_or(4) as i32;
+    let top = 40
+        + (6.0
+            * h.col_labels
+                .iter()
+                .map(|s| s.chars().count())
+                .max()
+                .unwrap_or(4) as f64) as i32;
+    let size = (
+        (left + cell * nc as i32 + 20).max(360) as u32,
+        (top + cell * nr as i32 + 30) as u32,
+    );
+    register_fonts();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("svg") => draw_heatmap(
+            SVGBackend::new(path, size).into_drawing_area(),
+            h,
+            left,
+            top,
+            cell,
+        ),
+        Some("png") => draw_heatmap(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            h,
+            left,
+            top,
+            cell,
+        ),
+        _ => Err(PlotError(format!(
+            "unsupported file extension of {} (use .svg or .png)",
+            path.display()
+        ))),
+    }
+}
+
+fn heat_color(h: &Heatmap, v: f64) -> RGBColor {
+    let [lo, hi] = h.range;
+    let mix = |a: (f64, f64, f64), b: (f64, f64, f64), t: f64| {
+        let t = t.clamp(0.0, 1.0);
+        RGBColor(
+            (a.0 + (b.0 - a.0) * t).round() as u8,
+            (a.1 + (b.1 - a.1) * t).round() as u8,
+            (a.2 + (b.2 - a.2) * t).round() as u8,
+        )
+    };
+    let white = (255.0, 255.0, 255.0);
+    let blue = (8.0, 48.0, 107.0);
+    let red = (165.0, 15.0, 21.0);
+    if lo < 0.0 && hi > 0.0 {
+        if v >= 0.0 {
+            mix(white, blue, v / hi)
+        } else {
+            mix(white, red, v / lo)
+        }
+    } else {
+        mix(white, blue, (v - lo) / (hi - lo))
+    }
+}
+
+fn draw_heatmap<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    h: &Heatmap,
+    left: i32,
+    top: i32,
+    cell: i32,
+) -> Result<()> {
+    root.fill(&WHITE).map_err(perr)?;
+    let font = |s: f64| (FONT_FAMILY, s).into_font();
+    root.draw(&Text::new(h.title.clone(), (10, 8), font(16.0)))
+        .map_err(perr)?;
+    let small = font(11.0);
+    let (nr, nc) = (h.row_labels.len() as i32, h.col_labels.len() as i32);
+    for (j, l) in h.col_labels.iter().enumerate() {
+        let x = left + cell * j as i32 + cell / 2;
+        let style = small
+            .clone()
+            .transform(FontTransform::Rotate270)
+            .color(&BLACK);
+        root.draw(&Text::new(l.clone(), (x - 6, top - 6), style))
+            .map_err(perr)?;
+    }
+    if !h.col_caption.is_empty() {
+        root.draw(&Text::new(h.col_caption.clone(), (left, 26), small.clone()))
+            .map_err(perr)?;
+    }
+    if !h.row_caption.is_empty() {
+        root.draw(&Text::new(
+            h.row_caption.clone(),
+            (8, top + cell * nr + 8),
+            small.clone(),
+        ))
+        .map_err(perr)?;
+    }
+    for (i, l) in h.row_labels.iter().enumerate() {
+        let y = top + cell * i as i32 + cell / 2 - 6;
+        root.draw(&Text::new(l.clone(), (8, y), small.clone()))
+            .map_err(perr)?;
+        for j in 0..nc as usize {
+            let v = h.values[i][j];
+            let (x0, y0) = (left + cell * j as i32, top + cell * i as i32);
+            let fill = if v.is_finite() {
+                heat_color(h, v)
+            } else {
+                WHITE
+            };
+            root.draw(&Rectangle::new(
+                [(x0, y0), (x0 + cell, y0 + cell)],
+                fill.filled(),
+            ))
+            .map_err(perr)?;
+            root.draw(&Rectangle::new(
+                [(x0, y0), (x0 + cell, y0 + cell)],
+                RGBColor(136, 136, 136).stroke_width(1),
+            ))
+            .map_err(perr)?;
+            if v.is_finite() {
+                let dark = fill.0 as u32 + fill.1 as u32 + fill.2 as u32 <= 3 * 128;
+                let txt = format!("{v:.*}", h.decimals);
+                let style = small.clone().color(if dark { &WHITE } else { &BLACK });
+                let w = 6 * txt.chars().count() as i32;
+                root.draw(&Text::new(
+                    txt,
+                    (x0 + (cell - w) / 2, y0 + cell / 2 - 6),
+                    style,
+                ))
+                .map_err(perr)?;
+            }
+        }
+    }
+    root.present().map_err(perr)
+}
+
+#[cfg(test)]
+mod heatmap_tests {
+    use super::*;
+
+    #[test]
+    fn heatmap_svg_and_png() {
+        let d = std::env::temp_dir().join(format!("carvib_heatmap_{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let h = Heatmap {
+            title: "MAC".into(),
+            row_labels: vec!["test 2.56 Hz".into(), "test 3.10 Hz".into()],
+            col_labels: vec!["2.59 Hz".into(), "3.19 Hz".into(), "3.43 Hz".into()],
+            row_caption: "test".into(),
+            col_caption: "model".into(),
+            values: vec![vec![1.0, 0.1, f64::NAN], vec![0.05, 0.99, 0.3]],
+            range: [0.0, 1.0],
+            decimals: 2,
+        };
+        plot_heatmap(d.join("h.svg"), &h).unwrap();
+        plot_heatmap(d.join("h.png"), &h).unwrap();
+        let svg = std::fs::read_to_string(d.join("h.svg")).unwrap();
+        assert!(svg.contains("0.99") && svg.contains("3.43 Hz"));
+        let png = std::fs::read(d.join("h.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        // Diverging scale: negative red, positive blue.
+        let s = Heatmap {
+            range: [-1.0, 1.0],
+            ..h.clone()
+        };
+        assert!(heat_color(&s, -1.0).0 > heat_color(&s, -1.0).2);
+        assert!(heat_color(&s, 1.0).2 > heat_color(&s, 1.0).0);
+        let bad = Heatmap {
+            values: vec![vec![1.0]],
+            ..h
+        };
+        assert!(plot_heatmap(d.join("x.svg"), &bad).is_err());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

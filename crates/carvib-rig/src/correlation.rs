@@ -390,26 +390,74 @@ fn empty_set() -> FrfSet {
     }
 }
 
+/// A mode of the model's own modal analysis (the model side is a scenario) and how well
+/// the test set-up sees it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AnalysisMode {
+    pub label: String,
+    pub frequency_hz: f64,
+    pub damping_ratio: f64,
+    /// Per model channel: the mode's term of the modal superposition at its own frequency
+    /// as a share of |H| there (0–1). A mode below [`OBSERVABLE_SHARE`] on every compared
+    /// channel is drowned by its neighbours for this excitation and these sensors: no fit
+    /// of a real measurement can be expected to find it.
+    pub share: Vec<f64>,
+    /// Filled by [`correlate`]: the largest share over the compared channels, where, and the
+    /// validation-table row (0-based) the mode ended up in.
+    pub observability: f64,
+    pub best_channel: String,
+    pub pair: Option<usize>,
+}
+
+/// Smallest share of |H| at its frequency (on the best channel) for a model mode to count as
+/// observable by the test set-up (a pre-test criterion; see docs/validation.md).
+pub const OBSERVABLE_SHARE: f64 = 0.10;
+
+/// Poles with more damping are discarded by the modal fit (non-physical or unresolvable).
+pub const MAX_FIT_DAMPING: f64 = 0.2;
+
+/// The model side of a comparison.
+#[derive(Debug, Clone)]
+pub struct ModelSide {
+    pub frf: FrfSet,
+    /// What it is, in words.
+    pub what: String,
+    /// The modal analysis when the model side is a scenario (empty otherwise), oscillating
+    /// modes in the band.
+    pub analysis: Vec<AnalysisMode>,
+}
+
+/// [`model_side`] without the modal analysis.
+pub fn model_frf(path: &Path, lines: &[f64]) -> Result<(FrfSet, String)> {
+    let m = model_side(path, lines)?;
+    Ok((m.frf, m.what))
+}
+
 /// The model side: a `frf.json`, a recording (`.mcap`, FRFs as its analysis settings say) or
 /// a scenario (`.toml`: linear FRFs of the model on `lines`, friction as the scenario's
-/// analysis says). Returns the set and a description.
-pub fn model_frf(path: &Path, lines: &[f64]) -> Result<(FrfSet, String)> {
+/// analysis says, and its modal analysis with each mode's observability).
+pub fn model_side(path: &Path, lines: &[f64]) -> Result<ModelSide> {
+    let plain = |(frf, what): (FrfSet, String)| ModelSide {
+        frf,
+        what,
+        analysis: Vec::new(),
+    };
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
     match ext.as_str() {
-        "json" => Ok((
+        "json" => Ok(plain((
             carvib_signal::read_frf_json(path)
                 .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?,
             format!("FRF file {}", path.display()),
-        )),
+        ))),
         "mcap" => {
             let rec = carvib_record::read_recording(path, None)?;
             let s = crate::AnalysisSettings::from_recording(&rec)?;
             let mut w = Vec::new();
             let set = crate::recording_frf(&rec, &s, &crate::Overrides::default(), &mut w)?;
-            Ok((set, format!("recording {}", path.display())))
+            Ok(plain((set, format!("recording {}", path.display()))))
         }
         "toml" => {
             let sc = carvib_model::load_scenario(path)?;
@@ -430,20 +478,77 @@ pub fn model_frf(path: &Path, lines: &[f64]) -> Result<(FrfSet, String)> {
             }
             let lin = mech.linearize(sc.analysis.friction);
             let set = carvib_mech::frf::linear_frf(&mech, &lin, &input, &grid);
-            Ok((
-                set,
-                format!(
+            let analysis = observability(&mech, &lin, &input, &set, &grid);
+            Ok(ModelSide {
+                frf: set,
+                what: format!(
                     "linear FRFs of {} ({:?} friction) on the measured lines",
                     path.display(),
                     sc.analysis.friction
                 ),
-            ))
+                analysis,
+            })
         }
         _ => Err(Error::Invalid(format!(
             "{}: the model side must be a frf.json, a recording (.mcap) or a scenario (.toml)",
             path.display()
         ))),
     }
+}
+
+/// The oscillating modes inside the lines' range with their share of |H| per channel.
+fn observability(
+    mech: &carvib_mech::Mechanism,
+    lin: &carvib_mech::linear::Linearization,
+    input: &carvib_mech::frf::FrfInput,
+    set: &FrfSet,
+    grid: &[f64],
+) -> Vec<AnalysisMode> {
+    let rows = mech.sensor_rows(lin);
+    let (lo, hi) = (grid[0], grid[grid.len() - 1]);
+    let modes = mech.modes(lin);
+    let keep: Vec<usize> = (0..modes.len())
+        .filter(|&i| {
+            let m = &modes[i];
+            !m.overdamped && m.frequency_hz >= lo && m.frequency_hz <= hi
+        })
+        .collect();
+    let mut out: Vec<AnalysisMode> = keep
+        .iter()
+        .map(|&i| AnalysisMode {
+            label: modes[i].label.clone(),
+            frequency_hz: modes[i].frequency_hz,
+            damping_ratio: modes[i].damping_ratio,
+            share: Vec::new(),
+            observability: 0.0,
+            best_channel: String::new(),
+            pair: None,
+        })
+        .collect();
+    for c in &set.channels {
+        let Some(row) = rows.iter().find(|r| r.name == c.name) else {
+            for a in &mut out {
+                a.share.push(0.0);
+            }
+            continue;
+        };
+        // each mode's term at its own frequency, and |H| there
+        let at: Vec<f64> = keep.iter().map(|&i| modes[i].frequency_hz).collect();
+        let h =
+            carvib_mech::frf::linear_frf_values(mech, lin, input, std::slice::from_ref(row), &at)
+                .remove(0);
+        let mc = carvib_mech::frf::modal_contributions(mech, lin, input, row, &at);
+        for (k, &i) in keep.iter().enumerate() {
+            let term = mc[i].values[k].norm();
+            let total = h[k].norm();
+            out[k].share.push(if total > 0.0 {
+                (term / total).min(1.0)
+            } else {
+                0.0
+            });
+        }
+    }
+    out
 }
 
 /// A measured CSV: header `frequency_hz,<name>_re,<name>_im,...` (carvib's frf.csv) or
@@ -739,6 +844,8 @@ pub struct Correlation {
     pub channel_origin: Vec<String>,
     pub test_modes: Vec<FittedMode>,
     pub model_modes: Vec<FittedMode>,
+    /// The model's modal analysis (model side a scenario), with observability and pairing.
+    pub analysis_modes: Vec<AnalysisMode>,
     /// MAC[test][model].
     pub mac: Vec<Vec<f64>>,
     pub pairs: Vec<ModePair>,
@@ -784,6 +891,7 @@ fn fit(set: &FrfSet, lo: f64, hi: f64) -> Vec<Mode> {
             damping_tolerance: 0.2,
             min_stable: 4,
             max_order: 40,
+            max_damping: MAX_FIT_DAMPING,
             ..Default::default()
         };
         let lines = c0
@@ -815,9 +923,10 @@ fn nearest(f: &[f64], t: f64) -> usize {
 /// fits of both, MAC pairing, tables.
 pub fn correlate(
     measured: &Measured,
-    model: &FrfSet,
+    side: &ModelSide,
     o: &CorrelationOptions,
 ) -> Result<Correlation> {
+    let model = &side.frf;
     let mut notes = measured.notes.clone();
     let Some(m0) = model.channels.first() else {
         return Err(Error::Invalid("the model FRF has no channels".into()));
@@ -954,6 +1063,64 @@ pub fn correlate(
         }
     }
     pairs.sort_by(|a, b| a.f_test_hz.total_cmp(&b.f_test_hz));
+    // The model's modal analysis: observability on the compared channels, and the pair
+    // each mode is in (the fitted model mode within 1 % of it, the closest).
+    let mut analysis: Vec<AnalysisMode> = Vec::new();
+    for a in &side.analysis {
+        if a.frequency_hz < flo || a.frequency_hz > fhi {
+            continue;
+        }
+        let mut a = a.clone();
+        let (mut best, mut at) = (0.0, String::new());
+        for n in &names {
+            if let Some(k) = model.channels.iter().position(|c| &c.name == n) {
+                let v = a.share.get(k).copied().unwrap_or(0.0);
+                if v > best {
+                    best = v;
+                    at = n.clone();
+                }
+            }
+        }
+        a.observability = best;
+        a.best_channel = at;
+        a.pair = pairs
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| (p.f_model_hz - a.frequency_hz).abs() <= 0.01 * a.frequency_hz)
+            .min_by(|x, y| {
+                (x.1.f_model_hz - a.frequency_hz)
+                    .abs()
+                    .total_cmp(&(y.1.f_model_hz - a.frequency_hz).abs())
+            })
+            .map(|(k, _)| k);
+        if a.pair.is_none() && a.observability < OBSERVABLE_SHARE {
+            notes.push(format!(
+                "model mode {:.3} Hz ({}) is not observable by this test set-up: its share of |H| at its frequency is {:.1} % at best ({}), below {:.0} %; not expected in the test",
+                a.frequency_hz,
+                a.label,
+                100.0 * a.observability,
+                if a.best_channel.is_empty() { "-" } else { &a.best_channel },
+                100.0 * OBSERVABLE_SHARE
+            ));
+        } else if a.pair.is_none() && a.damping_ratio > MAX_FIT_DAMPING {
+            notes.push(format!(
+                "model mode {:.3} Hz ({}) is heavily damped (ζ {:.0} %): beyond the modal fit's limit of {:.0} %, not paired",
+                a.frequency_hz,
+                a.label,
+                100.0 * a.damping_ratio,
+                100.0 * MAX_FIT_DAMPING
+            ));
+        } else if a.pair.is_none() {
+            notes.push(format!(
+                "model mode {:.3} Hz ({}, observability {:.0} % at {}) is NOT PAIRED with a test mode",
+                a.frequency_hz,
+                a.label,
+                100.0 * a.observability,
+                a.best_channel
+            ));
+        }
+        analysis.push(a);
+    }
     let mut amplitudes = Vec::new();
     for (p, pr) in pairs.iter().enumerate() {
         let kt = nearest(&lines, pr.f_test_hz);
@@ -989,6 +1156,7 @@ pub fn correlate(
         channel_origin: origin,
         unpaired_test: (0..tm.len()).filter(|&i| ut[i]).collect(),
         unpaired_model: (0..mm.len()).filter(|&j| um[j]).collect(),
+        analysis_modes: analysis,
         test_modes: tm.iter().map(fitted).collect(),
         model_modes: mm.iter().map(fitted).collect(),
         mac: macm,
@@ -1048,6 +1216,30 @@ impl Correlation {
                 }
             );
         }
+        if !self.analysis_modes.is_empty() {
+            let _ = write!(
+                s,
+                "\n## Modes of the model's modal analysis\n\nObservability: the mode's share of |H| at its own frequency on the best compared channel (below {:.0} %: drowned by its neighbours for this excitation and these sensors).\n\n| f [Hz] | ζ [%] | label | observability [%] | best channel | validation row |\n|---:|---:|---|---:|---|---|\n",
+                100.0 * OBSERVABLE_SHARE
+            );
+            for a in &self.analysis_modes {
+                let row = match a.pair {
+                    Some(k) => format!("{}", k + 1),
+                    None if a.observability < OBSERVABLE_SHARE => "not observable".into(),
+                    None if a.damping_ratio > MAX_FIT_DAMPING => "heavily damped".into(),
+                    None => "**NOT PAIRED**".into(),
+                };
+                let _ = writeln!(
+                    s,
+                    "| {:.3} | {:.2} | {} | {:.1} | {} | {row} |",
+                    a.frequency_hz,
+                    100.0 * a.damping_ratio,
+                    a.label,
+                    100.0 * a.observability,
+                    a.best_channel
+                );
+            }
+        }
         s.push_str(
             "\n## Relative amplitude (model |Im H| at its peak, % of the test)\n\n| channel |",
         );
@@ -1102,62 +1294,32 @@ impl Correlation {
         s
     }
 
-    /// MAC matrix heat map as SVG (test modes down, model modes across).
-    pub fn mac_svg(&self) -> String {
-        let (nt, nm) = (self.test_modes.len(), self.model_modes.len());
-        let cell = 48.0;
-        let (x0, y0) = (110.0, 70.0);
-        let w = x0 + cell * nm as f64 + 30.0;
-        let h = y0 + cell * nt as f64 + 40.0;
-        let mut s = format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{x0}\" y=\"18\" font-size=\"14\">MAC: test (rows) vs model (columns)</text>\n"
-        );
-        for (j, m) in self.model_modes.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{:.1}</text>",
-                x0 + cell * (j as f64 + 0.5),
-                y0 - 8.0,
-                m.frequency_hz
-            );
+    /// The MAC matrix as a heat map (test modes down, model modes across).
+    pub fn mac_heatmap(&self, title: &str) -> carvib_plot::Heatmap {
+        carvib_plot::Heatmap {
+            title: format!("MAC — {title}"),
+            row_labels: self
+                .test_modes
+                .iter()
+                .enumerate()
+                .map(|(k, m)| format!("{} · {:.2} Hz", k + 1, m.frequency_hz))
+                .collect(),
+            col_labels: self
+                .model_modes
+                .iter()
+                .enumerate()
+                .map(|(k, m)| format!("{} · {:.2} Hz", k + 1, m.frequency_hz))
+                .collect(),
+            row_caption: "rows: test modes".into(),
+            col_caption: "columns: model modes".into(),
+            values: self.mac.clone(),
+            range: [0.0, 1.0],
+            decimals: 2,
         }
-        let _ = writeln!(
-            s,
-            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">model [Hz]</text>",
-            x0 + cell * nm as f64 / 2.0,
-            y0 - 26.0
-        );
-        for (i, m) in self.test_modes.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">test {:.1} Hz</text>",
-                x0 - 6.0,
-                y0 + cell * (i as f64 + 0.5) + 4.0,
-                m.frequency_hz
-            );
-            for j in 0..nm {
-                let v = self.mac[i][j].clamp(0.0, 1.0);
-                // white (0) → dark blue (1)
-                let c = |a: f64, b: f64| (a + (b - a) * v).round() as u8;
-                let (r, g, b) = (c(255.0, 8.0), c(255.0, 48.0), c(255.0, 107.0));
-                let _ = writeln!(
-                    s,
-                    "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{cell}\" height=\"{cell}\" fill=\"rgb({r},{g},{b})\" stroke=\"#888\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"{}\">{:.2}</text>",
-                    x0 + cell * j as f64,
-                    y0 + cell * i as f64,
-                    x0 + cell * (j as f64 + 0.5),
-                    y0 + cell * (i as f64 + 0.5) + 4.0,
-                    if v > 0.5 { "white" } else { "black" },
-                    self.mac[i][j]
-                );
-            }
-        }
-        s.push_str("</svg>\n");
-        s
     }
 }
 
-/// Writes compare.json, compare.md, mac.svg and per channel `overlay_<channel>_bode.svg/.png`
+/// Writes compare.json, compare.md, mac.svg/.png and per channel `overlay_<channel>_bode.svg/.png`
 /// and `overlay_<channel>_imag.svg` into `out_dir`; refuses existing files unless `overwrite`.
 pub fn write_correlation(
     c: &Correlation,
@@ -1165,7 +1327,7 @@ pub fn write_correlation(
     title: &str,
     overwrite: bool,
 ) -> Result<Vec<PathBuf>> {
-    let mut paths: Vec<PathBuf> = ["compare.json", "compare.md", "mac.svg"]
+    let mut paths: Vec<PathBuf> = ["compare.json", "compare.md", "mac.svg", "mac.png"]
         .iter()
         .map(|n| out_dir.join(n))
         .collect();
@@ -1180,8 +1342,16 @@ pub fn write_correlation(
         .map_err(|e| Error::Invalid(format!("compare.json: {e}")))?;
     std::fs::write(&paths[0], json).map_err(crate::error::io(&paths[0]))?;
     std::fs::write(&paths[1], c.to_markdown(title)).map_err(crate::error::io(&paths[1]))?;
-    std::fs::write(&paths[2], c.mac_svg()).map_err(crate::error::io(&paths[2]))?;
-    let mut k = 3;
+    if !c.test_modes.is_empty() && !c.model_modes.is_empty() {
+        let h = c.mac_heatmap(title);
+        for p in &paths[2..4] {
+            carvib_plot::plot_heatmap(p, &h).map_err(|e| Error::Plot {
+                path: p.clone(),
+                message: e.to_string(),
+            })?;
+        }
+    }
+    let mut k = 4;
     for (ci, ch) in c.channels.iter().enumerate() {
         let series = vec![
             carvib_plot::Series::from_channel(&c.test.channels[ci]).with_label("test"),

@@ -36,8 +36,8 @@ pub use analysis::{
     AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides, ANALYSIS_METADATA,
 };
 pub use correlation::{
-    correlate, frf_to_uff, model_frf, read_measured, write_correlation, ChannelMap, Correlation,
-    CorrelationOptions, Measured,
+    correlate, frf_to_uff, model_frf, model_side, read_measured, write_correlation, AnalysisMode,
+    ChannelMap, Correlation, CorrelationOptions, Measured, ModelSide, OBSERVABLE_SHARE,
 };
 pub use error::{Error, Result};
 pub use four_post::FourPostRig;
