@@ -74,7 +74,13 @@ pub fn run(a: CompareArgs) -> Result<()> {
     let out = a.out.clone().unwrap_or_else(|| {
         PathBuf::from("recordings").join(format!("compare_{}", stem(&a.measured)))
     });
-    let title = format!("{} vs {}", a.measured.display(), sim.display());
+    // File names, not paths: the title heads every plot.
+    let name = |p: &Path| {
+        p.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| p.display().to_string())
+    };
+    let title = format!("{} vs {}", name(&a.measured), name(sim));
     let files = write_correlation(&c, &out, &title, a.overwrite)?;
     println!(
         "measured: {} ({} channels)",

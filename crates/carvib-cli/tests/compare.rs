@@ -259,6 +259,7 @@ fn perturbed_model_pairs_every_lightly_damped_mode() {
         "overlay_hub_fr_bode.svg",
         "overlay_hub_fr_bode.png",
         "overlay_hub_fr_imag.svg",
+        "overlay_hub_fr_imag.png",
     ] {
         assert!(out.join(name).exists(), "{name}");
     }

@@ -4,7 +4,7 @@
 //! sides are fitted with the same LSCF modal fit; modes are paired by MAC of the shapes at
 //! the shared channels (one to one, best MAC first, within a frequency window); the validation
 //! table, the relative amplitude table (model |Im H| at each paired peak in % of the test),
-//! FRAC per channel, overlay plots and a MAC matrix heat map are written (docs/correlation.md).
+//! FRAC per channel, overlay plots and a MAC matrix heat map are written (docs/validation.md).
 use crate::{Error, Result};
 use carvib_signal::uff::{parse_dir, Uff58, UffFile};
 use carvib_signal::{
@@ -120,7 +120,7 @@ pub fn convert_units(mut set: FrfSet, target: &str) -> Result<FrfSet> {
     Ok(set)
 }
 
-/// The map file: measured node/direction → carvib sensor (TOML, docs/correlation.md).
+/// The map file: measured node/direction → carvib sensor (TOML, docs/validation.md).
 #[derive(Debug, Clone, Default, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChannelMap {
@@ -1320,7 +1320,7 @@ impl Correlation {
 }
 
 /// Writes compare.json, compare.md, mac.svg/.png and per channel `overlay_<channel>_bode.svg/.png`
-/// and `overlay_<channel>_imag.svg` into `out_dir`; refuses existing files unless `overwrite`.
+/// and `overlay_<channel>_imag.svg/.png` into `out_dir`; refuses existing files unless `overwrite`.
 pub fn write_correlation(
     c: &Correlation,
     out_dir: &Path,
@@ -1332,7 +1332,7 @@ pub fn write_correlation(
         .map(|n| out_dir.join(n))
         .collect();
     for ch in &c.channels {
-        for suf in ["bode.svg", "bode.png", "imag.svg"] {
+        for suf in ["bode.svg", "bode.png", "imag.svg", "imag.png"] {
             paths.push(out_dir.join(format!("overlay_{ch}_{suf}")));
         }
     }
@@ -1362,7 +1362,7 @@ pub fn write_correlation(
             unit: c.unit.clone(),
             ..Default::default()
         };
-        for (i, p) in paths[k..k + 3].iter().enumerate() {
+        for (i, p) in paths[k..k + 4].iter().enumerate() {
             let r = if i < 2 {
                 carvib_plot::plot_bode(p, &series, &o)
             } else {
@@ -1373,7 +1373,7 @@ pub fn write_correlation(
                 message: e.to_string(),
             })?;
         }
-        k += 3;
+        k += 4;
     }
     Ok(paths)
 }
