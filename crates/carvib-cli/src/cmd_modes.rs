@@ -29,7 +29,9 @@ pub fn run(a: ModesArgs) -> anyhow::Result<()> {
         FrictionMode::Stuck
     };
     let lin = mech.linearize(friction);
-    let modes = mech.modes(&lin);
+    let modes = mech
+        .try_modes(&lin)
+        .with_context(|| format!("{}: modal analysis", a.scene.display()))?;
     // Static equilibrium as derived (the design position under gravity).
     let residual = mech.static_residual().amax();
     let tyres: Vec<serde_json::Value> = mech

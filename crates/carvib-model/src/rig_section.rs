@@ -541,6 +541,17 @@ fn schedule(
     // Counted in f64 first: a tiny step must not overflow the count (`len` would).
     let count = (r.stop - r.start) / r.step;
     match (count < MAX_STEPS as f64).then(|| s.len()).flatten() {
+        Some(n) if n < 2 => {
+            return Err(ctx.err(
+                &key("stop"),
+                &format!(
+                    "a stepped sine needs at least two steps for an FRF: start {} Hz, stop {} Hz, step {} Hz give {n}",
+                    num(r.start),
+                    num(r.stop),
+                    num(r.step)
+                ),
+            ))
+        }
         Some(n) if n <= MAX_STEPS => {}
         _ => {
             return Err(ctx.err(

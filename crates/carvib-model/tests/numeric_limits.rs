@@ -243,6 +243,19 @@ fn sizes_derived_from_the_inputs_are_bounded_before_anything_is_allocated() {
     );
     let e = scenario_err(&sc);
     assert!(located(&e, "sc_start.toml", "hydropuls.start"), "{e}");
+    // One step is no FRF: said in the stepped sine's own keys, not as a band error.
+    let sc = scenario(
+        "sc_one.toml",
+        &m,
+        &sine
+            .replace("stop = 30.0", "stop = 5.0")
+            .replace("step = 1e-300", "step = 0.2"),
+    );
+    let e = scenario_err(&sc);
+    assert!(
+        located(&e, "sc_one.toml", "hydropuls.stop") && e.contains("at least two steps"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -506,7 +506,9 @@ fn observability(
 ) -> Vec<AnalysisMode> {
     let rows = mech.sensor_rows(lin);
     let (lo, hi) = (grid[0], grid[grid.len() - 1]);
-    let modes = mech.modes(lin);
+    let Ok(modes) = mech.try_modes(lin) else {
+        return Vec::new(); // no modal analysis: the comparison goes on without it
+    };
     let keep: Vec<usize> = (0..modes.len())
         .filter(|&i| {
             let m = &modes[i];

@@ -122,7 +122,7 @@ pub fn run_scenario(
     let analysis = analyse_recording_file(&mcap, out_dir, opts.overwrite, &Overrides::default())?;
     let analysis_s = t0.elapsed().as_secs_f64();
     let lin = mech.linearize(sc.analysis.friction);
-    let modes = mech.modes(&lin);
+    let modes = mech.try_modes(&lin)?;
     let report = crate::report::markdown(sc, rig.as_ref(), &stats, &analysis, &modes, analysis_s);
     let report_path = out_dir.join("report.md");
     crate::outputs::check_writable(std::slice::from_ref(&report_path), opts.overwrite)?;
