@@ -104,8 +104,8 @@ pub fn run(a: TyreArgs) -> Result<()> {
     if let Some(p) = a.pressure {
         anyhow::ensure!(p > 0.0, "--pressure must be > 0 Pa, got {p}");
     }
-    let (mut tyre, warnings) = TyreModel::from_tir_file(&a.file)
-        .with_context(|| format!("reading tyre property file {}", a.file.display()))?;
+    let (mut tyre, warnings) =
+        TyreModel::from_tir_file(&a.file).context("reading the tyre property file")?; // the error names the file
     if let Some(p) = a.pressure {
         tyre = tyre.with_pressure(p);
     }

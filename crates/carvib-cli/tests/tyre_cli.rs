@@ -163,8 +163,9 @@ fn missing_file_is_an_error() {
     assert_eq!(r.code, 1);
     assert!(
         r.stderr
-            .starts_with("error: reading tyre property file /nonexistent/x.tir")
-            && r.stderr.contains("cannot read"),
+            .starts_with("error: reading the tyre property file: /nonexistent/x.tir: cannot read")
+            // the OS error once
+            && r.stderr.matches("os error").count() == 1,
         "{}",
         r.stderr
     );
