@@ -76,6 +76,9 @@ pub struct Inputs {
     /// Road displacement under each tyre relative to the design position and its rate
     /// [m, m/s]; empty = level ground.
     pub road: Vec<(f64, f64)>,
+    /// Pure torques on bodies: (body, torque in world) [Nm] — drive and brake torques on
+    /// wheels, with their reactions on the body that carries the drive.
+    pub body_torques: Vec<(usize, Vector3<f64>)>,
 }
 
 /// State of one dry-friction DOF after a step.
@@ -449,6 +452,9 @@ impl Simulation {
             let o = t.model.contact(&self.tyre_states[ti], &kin);
             wrench[t.wheel].0 += o.force;
             wrench[t.wheel].1 += o.moment;
+        }
+        for (b, m) in &inputs.body_torques {
+            wrench[*b].1 += m;
         }
         for (b, p, f) in &inputs.point_forces {
             let st = &states[*b];

@@ -243,7 +243,7 @@ fn static_deflection_under_gravity() {
     let b_cog = sim.mechanism().model.bodies[1].cog;
     let inputs = Inputs {
         point_forces: vec![(1, b_cog, nalgebra::Vector3::new(0.0, 0.0, -f))],
-        road: vec![],
+        ..Default::default()
     };
     for _ in 0..4000 {
         sim.step(&inputs);
