@@ -252,8 +252,8 @@ pub struct RoadProfile {
     pub left: Vec<f64>,
     /// Right track heights in m.
     pub right: Vec<f64>,
-    /// The options the profile was generated with.
-    pub options: RoadOptions,
+    /// The options the profile was generated with (`None`: an obstacle or measured profile).
+    pub options: Option<RoadOptions>,
 }
 
 impl RoadProfile {
@@ -319,6 +319,145 @@ impl RoadProfile {
         }
         let i = (u.floor() as usize).min(z.len() - 2);
         (z[i + 1] - z[i]) / self.dx_m
+    }
+}
+
+/// A discrete obstacle on a flat road, across both tracks unless one is given.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Obstacle {
+    /// A rectangular bar (the cleat of tyre and ride tests): sharp edges.
+    Cleat { height_m: f64, length_m: f64 },
+    /// A smooth (1 − cos) bump over its length.
+    Bump { height_m: f64, length_m: f64 },
+    /// A rectangular hole.
+    Pothole { depth_m: f64, length_m: f64 },
+}
+
+impl Obstacle {
+    /// Height at `u` m from the obstacle's start (0 outside it).
+    pub fn height(&self, u: f64) -> f64 {
+        match *self {
+            Obstacle::Cleat { height_m, length_m } => {
+                if (0.0..length_m).contains(&u) {
+                    height_m
+                } else {
+                    0.0
+                }
+            }
+            Obstacle::Bump { height_m, length_m } => {
+                if (0.0..=length_m).contains(&u) {
+                    0.5 * height_m * (1.0 - (2.0 * std::f64::consts::PI * u / length_m).cos())
+                } else {
+                    0.0
+                }
+            }
+            Obstacle::Pothole { depth_m, length_m } => {
+                if (0.0..length_m).contains(&u) {
+                    -depth_m
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    fn length(&self) -> f64 {
+        match *self {
+            Obstacle::Cleat { length_m, .. }
+            | Obstacle::Bump { length_m, .. }
+            | Obstacle::Pothole { length_m, .. } => length_m,
+        }
+    }
+}
+
+impl RoadProfile {
+    /// A profile from measured or constructed tracks (heights at x_i = i·dx).
+    pub fn from_tracks(dx_m: f64, left: Vec<f64>, right: Vec<f64>) -> Result<RoadProfile> {
+        if !(dx_m.is_finite() && dx_m > 0.0) {
+            return Err(Error::Invalid(format!(
+                "dx {dx_m} m: expected a finite spacing > 0"
+            )));
+        }
+        if left.len() != right.len() || left.len() < 2 {
+            return Err(Error::Invalid(format!(
+                "left and right tracks need the same number of samples (≥ 2): {} and {}",
+                left.len(),
+                right.len()
+            )));
+        }
+        if let Some(i) = left.iter().chain(&right).position(|z| !z.is_finite()) {
+            return Err(Error::Invalid(format!("height sample {i} is not finite")));
+        }
+        Ok(RoadProfile {
+            dx_m,
+            left,
+            right,
+            options: None,
+        })
+    }
+
+    /// A flat road `length_m` long with `obstacle` starting at `at_m` on the given tracks
+    /// (both when `track` is `None`), sampled at `dx_m` — finer than the obstacle's edges
+    /// need (a few mm for a cleat).
+    pub fn with_obstacle(
+        obstacle: Obstacle,
+        at_m: f64,
+        track: Option<Track>,
+        length_m: f64,
+        dx_m: f64,
+    ) -> Result<RoadProfile> {
+        let l = obstacle.length();
+        if !(l.is_finite() && l > 0.0 && at_m.is_finite() && at_m >= 0.0 && at_m + l <= length_m) {
+            return Err(Error::Invalid(format!(
+                "obstacle of {l} m at {at_m} m must lie on the {length_m} m road"
+            )));
+        }
+        let n = (length_m / dx_m).ceil() as usize + 1;
+        if !(dx_m > 0.0) || n > MAX_ROAD_SAMPLES {
+            return Err(Error::Invalid(format!(
+                "{length_m} m at {dx_m} m spacing: expected at most {MAX_ROAD_SAMPLES} samples"
+            )));
+        }
+        let z: Vec<f64> = (0..n)
+            .map(|i| obstacle.height(i as f64 * dx_m - at_m))
+            .collect();
+        let flat = vec![0.0; n];
+        let (left, right) = match track {
+            None => (z.clone(), z),
+            Some(Track::Left) => (z, flat),
+            Some(Track::Right) => (flat, z),
+        };
+        RoadProfile::from_tracks(dx_m, left, right)
+    }
+
+    /// The **effective road** under a tyre whose contact patch is `length_m` long (basic
+    /// enveloping): each track averaged over a centred window of that length, so a sharp
+    /// cleat becomes a ramp over about one footprint — what a point follower lacks. (MF-Swift
+    /// uses elliptical cams for this; the moving average is its first-order form and keeps
+    /// the profile's long-wavelength content exactly.) Ends are averaged over the part of the
+    /// window inside the profile.
+    pub fn enveloped(&self, length_m: f64) -> RoadProfile {
+        let w = (length_m / self.dx_m).round() as usize / 2;
+        let smooth = |z: &[f64]| -> Vec<f64> {
+            let n = z.len();
+            let mut c = vec![0.0; n + 1];
+            for i in 0..n {
+                c[i + 1] = c[i] + z[i];
+            }
+            (0..n)
+                .map(|i| {
+                    let (a, b) = (i.saturating_sub(w), (i + w + 1).min(n));
+                    (c[b] - c[a]) / (b - a) as f64
+                })
+                .collect()
+        };
+        RoadProfile {
+            dx_m: self.dx_m,
+            left: smooth(&self.left),
+            right: smooth(&self.right),
+            options: self.options.clone(),
+        }
     }
 }
 
@@ -415,7 +554,7 @@ pub fn generate_road(opts: &RoadOptions) -> Result<RoadProfile> {
         dx_m,
         left,
         right,
-        options: opts.clone(),
+        options: Some(opts.clone()),
     })
 }
 
@@ -424,4 +563,62 @@ pub fn generate_road(opts: &RoadOptions) -> Result<RoadProfile> {
 /// approximate the integral by a sum).
 pub fn band_variance(class: RoadClass, n_lo: f64, n_hi: f64) -> f64 {
     class.gd_n0() * N0 * N0 * (1.0 / n_lo - 1.0 / n_hi)
+}
+
+#[cfg(test)]
+mod obstacle_tests {
+    use super::*;
+
+    #[test]
+    fn cleat_enveloping_keeps_the_area_and_bounds_the_slope() {
+        let c = Obstacle::Cleat {
+            height_m: 0.02,
+            length_m: 0.05,
+        };
+        let p = RoadProfile::with_obstacle(c, 5.0, None, 10.0, 0.002).unwrap();
+        assert!((p.height(Track::Left, 5.02) - 0.02).abs() < 1e-12);
+        assert_eq!(p.height(Track::Right, 4.99), 0.0);
+        let e = p.enveloped(0.15);
+        // The moving average keeps the area (height × length) and spreads it over the
+        // footprint: peak 0.02·0.05/0.15 = 6.7 mm, slope at most 0.02/0.15.
+        let area = |z: &[f64]| z.iter().sum::<f64>() * 0.002;
+        assert!((area(&e.left) - area(&p.left)).abs() < 1e-9);
+        let peak = e.left.iter().cloned().fold(0.0, f64::max);
+        assert!((peak - 0.02 * 0.05 / 0.15).abs() < 3e-4, "{peak}");
+        let max_slope = (0..e.len() - 1)
+            .map(|i| e.slope(Track::Left, i as f64 * 0.002 + 1e-4).abs())
+            .fold(0.0, f64::max);
+        assert!(max_slope <= 0.02 / 0.15 * 1.05, "{max_slope}");
+        // A long wave passes the enveloping almost unchanged (1 m wavelength, 0.15 m window:
+        // sinc(0.15) = 0.963).
+        let n = 5001;
+        let z: Vec<f64> = (0..n)
+            .map(|i| (2.0 * PI * i as f64 * 0.002).sin())
+            .collect();
+        let w = RoadProfile::from_tracks(0.002, z.clone(), z)
+            .unwrap()
+            .enveloped(0.15);
+        let amp = w.left[1000..4000].iter().cloned().fold(0.0, f64::max);
+        let want = (PI * 0.15).sin() / (PI * 0.15);
+        assert!((amp - want).abs() < 0.01, "{amp} vs {want}");
+        assert!(RoadProfile::with_obstacle(c, 9.99, None, 10.0, 0.002).is_err());
+        assert!(RoadProfile::from_tracks(0.0, vec![0.0; 2], vec![0.0; 2]).is_err());
+    }
+
+    #[test]
+    fn bump_and_pothole_shapes() {
+        let b = Obstacle::Bump {
+            height_m: 0.05,
+            length_m: 1.0,
+        };
+        assert!((b.height(0.5) - 0.05).abs() < 1e-12);
+        assert!(b.height(0.0).abs() < 1e-12 && b.height(1.0).abs() < 1e-12);
+        let h = Obstacle::Pothole {
+            depth_m: 0.04,
+            length_m: 0.3,
+        };
+        let p = RoadProfile::with_obstacle(h, 2.0, Some(Track::Right), 5.0, 0.01).unwrap();
+        assert_eq!(p.height(Track::Right, 2.1), -0.04);
+        assert_eq!(p.height(Track::Left, 2.1), 0.0);
+    }
 }

@@ -24,14 +24,12 @@ fn kappa_for(tyre: &TyreModel, fz: f64, fx: f64, vx: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-#[test]
-fn steady_driving_slips_match_the_tyre_and_the_car_runs_straight() {
+/// The vehicle rolling at `v` [m/s] (forward is −x) with its wheels spinning at v/Re.
+fn rolling(v: f64) -> (Arc<Mechanism>, Simulation) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let model = carvib_model::load_model(&root.join("scenes/vehicle.toml")).unwrap();
     let mech = Arc::new(Mechanism::new(&model).unwrap());
     let mut sim = Simulation::new(mech.clone()).unwrap();
-    let v = 80.0 / 3.6;
-    // Start rolling: the body at -v along x (forward is -x), the wheels spinning at v/Re.
     let mut qd = vec![0.0; mech.ndofs()];
     for (d, q) in qd.iter_mut().enumerate() {
         let key = mech.dof_key(d);
@@ -50,12 +48,51 @@ fn steady_driving_slips_match_the_tyre_and_the_car_runs_straight() {
         }
     }
     sim.set_generalized_velocity(&qd);
+    (mech, sim)
+}
+
+/// A PI speed controller driving the rear wheels (reaction on the rear body).
+struct RearDrive {
+    v: f64,
+    integral: f64,
+    torque: f64,
+}
+
+impl RearDrive {
+    const KP: f64 = 2000.0; // [Nm/(m/s)]
+    const KI: f64 = 4000.0; // [Nm/m]
+    fn set(&mut self, mech: &Mechanism, sim: &Simulation, inputs: &mut Inputs) {
+        let model = &mech.model;
+        let st = sim.body_states();
+        let e = self.v + st[model.root()].linvel.x;
+        self.integral += e * sim.dt();
+        self.torque = Self::KP * e + Self::KI * self.integral;
+        let rear = model.body_index("rear_body").unwrap();
+        inputs.body_torques.clear();
+        for t in mech.tyres.iter().filter(|t| t.name.starts_with('r')) {
+            let axis = st[t.wheel].rotation * Vector3::new(0.0, -1.0, 0.0);
+            inputs
+                .body_torques
+                .push((t.wheel, 0.5 * self.torque * axis));
+            inputs.body_torques.push((rear, -0.5 * self.torque * axis));
+        }
+    }
+}
+
+#[test]
+fn steady_driving_slips_match_the_tyre_and_the_car_runs_straight() {
+    let v = 80.0 / 3.6;
+    let (mech, mut sim) = rolling(v);
+    let model = &mech.model;
     let body = model.root();
-    let rear = model.body_index("rear_body").unwrap();
     let driven = ["rr", "rl"];
-    let (kp, ki) = (2000.0, 4000.0); // [Nm/(m/s)], [Nm/m]
+    let mut drive = RearDrive {
+        v,
+        integral: 0.0,
+        torque: 0.0,
+    };
     let (dt, settle, measure) = (sim.dt(), 6.0, 4.0);
-    let (mut integral, mut n) = (0.0, 0.0);
+    let mut n = 0.0;
     let mut inputs = Inputs {
         road: vec![(0.0, 0.0); 4],
         ..Default::default()
@@ -66,27 +103,14 @@ fn steady_driving_slips_match_the_tyre_and_the_car_runs_straight() {
     let (mut max_y, mut max_yaw) = (0.0f64, 0.0f64);
     let steps = ((settle + measure) / dt).round() as usize;
     for k in 0..steps {
-        let st = sim.body_states();
-        let e = v + st[body].linvel.x;
-        integral += e * dt;
-        let torque = kp * e + ki * integral;
-        inputs.body_torques.clear();
-        for t in mech
-            .tyres
-            .iter()
-            .filter(|t| driven.contains(&t.name.as_str()))
-        {
-            let axis = st[t.wheel].rotation * Vector3::new(0.0, -1.0, 0.0);
-            inputs.body_torques.push((t.wheel, 0.5 * torque * axis));
-            inputs.body_torques.push((rear, -0.5 * torque * axis));
-        }
+        drive.set(&mech, &sim, &mut inputs);
         sim.step(&inputs);
         let st = sim.body_states();
         max_y = max_y.max(st[body].position.y.abs());
         max_yaw = max_yaw.max(st[body].rotation.scaled_axis().z.abs());
         if k as f64 * dt >= settle {
             n += 1.0;
-            torque_mean += torque;
+            torque_mean += drive.torque;
             for (ti, t) in mech.tyres.iter().enumerate() {
                 let kin = t.kinematics(&st[t.wheel], (t.road_height, 0.0));
                 let o = t.model.contact(&sim.tyre_states()[ti], &kin);
@@ -161,5 +185,111 @@ fn steady_driving_slips_match_the_tyre_and_the_car_runs_straight() {
     assert!(
         max_y < 1e-3 && max_yaw < 1e-4,
         "drift {max_y} m, yaw {max_yaw} rad"
+    );
+}
+
+/// 20 km/h over a 20 mm × 20 mm cleat across both tracks, on the effective (enveloped) road
+/// under each tyre: the wheel-centre forces rise and ring down, nothing blows up, and the
+/// car is back at steady rolling afterwards.
+#[test]
+fn cleat_at_20_kmh_gives_a_bounded_decaying_response() {
+    use carvib_signal::road::{Obstacle, RoadProfile, Track};
+    let v = 20.0 / 3.6;
+    let (mech, mut sim) = rolling(v);
+    let model = &mech.model;
+    let at = 6.0; // cleat 6 m ahead of the front axle (x = 0 at the front contact points)
+    let road = RoadProfile::with_obstacle(
+        Obstacle::Cleat {
+            height_m: 0.02,
+            length_m: 0.02,
+        },
+        at,
+        None,
+        30.0,
+        0.002,
+    )
+    .unwrap();
+    // Footprint length 2a ≈ 2√(R0·ρ) at the static deflection.
+    let t0 = &mech.tyres[0];
+    let foot =
+        2.0 * (t0.model.unloaded_radius() * t0.model.static_deflection(t0.static_load.0)).sqrt();
+    let road = road.enveloped(foot);
+    let mut drive = RearDrive {
+        v,
+        integral: 0.0,
+        torque: 0.0,
+    };
+    let mut inputs = Inputs {
+        road: vec![(0.0, 0.0); 4],
+        ..Default::default()
+    };
+    let dt = sim.dt();
+    let steps = (5.0 / dt) as usize; // front at the cleat after ~1.1 s, rear ~1.6 s later
+    let (mut fz, mut fx) = (vec![Vec::new(); 4], vec![Vec::new(); 4]);
+    for _ in 0..steps {
+        drive.set(&mech, &sim, &mut inputs);
+        let st = sim.body_states();
+        for (ti, t) in mech.tyres.iter().enumerate() {
+            // Distance travelled by this wheel's contact point from the road's start.
+            let s = -st[t.wheel].position.x;
+            let track = if t.name.ends_with('l') {
+                Track::Left
+            } else {
+                Track::Right
+            };
+            let vx = -st[t.wheel].linvel.x;
+            inputs.road[ti] = (road.height(track, s), road.slope(track, s) * vx);
+        }
+        sim.step(&inputs);
+        let st = sim.body_states();
+        for (ti, t) in mech.tyres.iter().enumerate() {
+            let kin = t.kinematics(
+                &st[t.wheel],
+                (t.road_height + inputs.road[ti].0, inputs.road[ti].1),
+            );
+            let o = t.model.contact(&sim.tyre_states()[ti], &kin);
+            fz[ti].push(o.fz);
+            fx[ti].push(o.fx);
+        }
+    }
+    let k_at = |t: f64| (t / dt) as usize;
+    for (ti, t) in mech.tyres.iter().enumerate() {
+        let f0 = t.static_load.0;
+        let z = &fz[ti];
+        assert!(
+            z.iter().chain(&fx[ti]).all(|x| x.is_finite()),
+            "{}: not finite",
+            t.name
+        );
+        let peak = z.iter().cloned().fold(0.0, f64::max);
+        let low = z[k_at(0.5)..].iter().cloned().fold(f64::INFINITY, f64::min);
+        let xpk = fx[ti].iter().map(|x| x.abs()).fold(0.0, f64::max);
+        // before the cleat: steady; the hit: a clear rise; bounded (< 3 × static)
+        let before = z[k_at(0.5)..k_at(0.9)]
+            .iter()
+            .map(|x| (x - f0).abs())
+            .fold(0.0, f64::max);
+        eprintln!("{}: Fz static {f0:.0} N, peak {peak:.0} N, min {low:.0} N, |Fx| peak {xpk:.0} N; before the cleat ±{before:.0} N", t.name);
+        assert!(
+            peak > f0 + 300.0,
+            "{}: the cleat is felt (peak {peak} N)",
+            t.name
+        );
+        assert!(peak < 3.0 * f0, "{}: bounded (peak {peak} N)", t.name);
+        // ringing has died out 1.5 s after the rear wheels' hit
+        let tail = z[k_at(4.5)..]
+            .iter()
+            .map(|x| (x - f0).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            tail < 0.05 * f0,
+            "{}: still ringing ±{tail} N at the end",
+            t.name
+        );
+    }
+    let speed = -sim.body_states()[model.root()].linvel.x;
+    assert!(
+        (speed - v).abs() < 0.02 * v,
+        "speed after the cleat {speed}"
     );
 }
