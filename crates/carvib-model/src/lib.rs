@@ -235,7 +235,20 @@ pub struct Shaker {
     pub rms: f64,
     /// Excitation band [Hz].
     pub band: [f64; 2],
+    /// White noise (default) or a periodic multisine (`[shaker.multisine]`).
+    pub excitation: ShakerExcitation,
 }
+
+/// What the shaker drives.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ShakerExcitation {
+    /// Band-limited Gaussian white noise of `rms` in `band` (Welch H1).
+    Noise,
+    /// Periodic multisine, M realisations × P periods (robust BLA).
+    Multisine(MultisineSpec),
+}
+
+pub use rig_section::{AdaptiveSettle, MultisineSpec};
 
 /// Displacement posts under the tyres (four-post road rig; the hydropuls test is its
 /// stepped-sine case with two posts moving out of phase).
@@ -253,6 +266,14 @@ pub enum PostDrive {
         amplitude: f64,
         posts: Vec<SinePost>,
         schedule: SteppedSineSchedule,
+        /// Data-driven settling per step (`adaptive = {..}`); `None` = the fixed schedule.
+        adaptive: Option<AdaptiveSettle>,
+    },
+    /// Periodic multisine displacement of the posts (`[four_post.multisine]`): every post
+    /// moves the same multisine (RMS `spec.rms` [m]) shifted by its phase.
+    Multisine {
+        posts: Vec<SinePost>,
+        spec: MultisineSpec,
     },
     /// An ISO 8608 random road driven over at `speed`: left and right tracks, the rear
     /// posts see the front ones' profile delayed by wheelbase/speed.

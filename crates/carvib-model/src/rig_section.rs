@@ -42,6 +42,66 @@ pub(crate) struct RawShaker {
     axis: RawAxis,
     rms: f64,
     band: [f64; 2],
+    /// "noise" (default) or "multisine" (then `[shaker.multisine]`).
+    excitation: Option<String>,
+    multisine: Option<RawMultisine>,
+}
+
+/// `[shaker.multisine]` / `[four_post.multisine]`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawMultisine {
+    band: Option<[f64; 2]>,
+    resolution: f64,
+    rms: Option<f64>,
+    phases: Option<String>,
+    realisations: Option<usize>,
+    periods: Option<usize>,
+    transient_tolerance: Option<f64>,
+    max_transient_periods: Option<usize>,
+    /// Four-post only: phase per post [deg] by tyre name.
+    phase: Option<IndexMap<String, f64>>,
+}
+
+/// `adaptive = { tolerance, min_settle, max_settle, block_periods }` of a stepped sine.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawAdaptive {
+    tolerance: Option<f64>,
+    min_settle: Option<f64>,
+    max_settle: Option<f64>,
+    block_periods: Option<u32>,
+}
+
+/// A periodic multisine excitation: flat amplitude spectrum on the DFT lines of the period
+/// 1/`resolution_hz` inside `band`, `rms` (force [N] or post displacement [m]), random or
+/// Schroeder phases, `realisations` × (`periods` steady + the measured transient).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MultisineSpec {
+    pub band: [f64; 2],
+    pub resolution_hz: f64,
+    pub rms: f64,
+    pub phases: carvib_signal::multisine::Phases,
+    pub realisations: usize,
+    pub periods: usize,
+    /// A period is steady when its difference to the next one, relative to the next one's
+    /// norm, is below this at every sensor.
+    pub transient_tolerance: f64,
+    /// At most this many periods are simulated (and discarded) as transient.
+    pub max_transient_periods: usize,
+}
+
+/// Data-driven settling of a stepped sine: after `min_settle_s`, consecutive blocks of
+/// `block_periods` whole periods are fitted; the step is settled when the harmonic
+/// amplitudes of the responding sensors change by less than `tolerance` (relative) from
+/// one block to the next, at the latest after `max_settle_s`. Then the schedule's measure
+/// window (whole periods) is measured.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AdaptiveSettle {
+    pub tolerance: f64,
+    pub min_settle_s: f64,
+    pub max_settle_s: f64,
+    pub block_periods: u32,
 }
 
 /// The stepped-sine keys of `[hydropuls]` and `[four_post.sine]` (serde cannot flatten a
@@ -100,11 +160,13 @@ pub(crate) struct RawHydropuls {
     measure_cycles: f64,
     #[serde(default = "d_measure_time")]
     measure_time: f64,
+    adaptive: Option<RawAdaptive>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawFourPost {
+    multisine: Option<RawMultisine>,
     sine: Option<RawSine>,
     road: Option<RawRoad>,
     table: Option<RawTable>,
@@ -127,6 +189,7 @@ struct RawSine {
     measure_cycles: f64,
     #[serde(default = "d_measure_time")]
     measure_time: f64,
+    adaptive: Option<RawAdaptive>,
 }
 
 #[derive(Deserialize)]
@@ -180,7 +243,49 @@ pub(crate) fn build_rig(
     }
     let nyquist = model.simulation.sample_rate / 2.0;
     if let Some(s) = shaker {
-        return shaker_rig(s, model, ctx, nyquist).map(Rig::Shaker);
+        let mut sh = shaker_rig(s, model, ctx, nyquist)?;
+        match s.excitation.as_deref() {
+            None | Some("noise") => {
+                if s.multisine.is_some() {
+                    return Err(ctx.err(
+                        "shaker.multisine",
+                        "a [shaker.multisine] table needs `shaker.excitation = \"multisine\"`",
+                    ));
+                }
+            }
+            Some("multisine") => {
+                let m = s.multisine.as_ref().ok_or_else(|| {
+                    ctx.err(
+                        "shaker.excitation",
+                        "\"multisine\" needs a [shaker.multisine] table (band, resolution, rms, ...)",
+                    )
+                })?;
+                if m.phase.is_some() {
+                    return Err(ctx.err(
+                        "shaker.multisine.phase",
+                        "per-post phases belong to [four_post.multisine]",
+                    ));
+                }
+                let spec = multisine_spec(m, model, ctx, "shaker.multisine", sh.band, sh.rms)?;
+                ranged(
+                    ctx,
+                    "shaker.multisine.rms",
+                    spec.rms,
+                    "force RMS [N] (a laboratory shaker)",
+                    MIN_SHAKER_RMS_N,
+                    false,
+                    MAX_SHAKER_RMS_N,
+                )?;
+                sh.excitation = ShakerExcitation::Multisine(spec);
+            }
+            Some(e) => {
+                return Err(ctx.err(
+                    "shaker.excitation",
+                    &format!("expected \"noise\" or \"multisine\", found \"{e}\""),
+                ))
+            }
+        }
+        return Ok(Rig::Shaker(sh));
     }
     if let Some(h) = hydropuls {
         let left = tyre_index(model, ctx, "hydropuls.left", &h.left)?;
@@ -193,6 +298,7 @@ pub(crate) fn build_rig(
         }
         let amplitude = post_amplitude(ctx, "hydropuls.amplitude", h.amplitude)?;
         let schedule = schedule(&schedule_of!(h), ctx, "hydropuls", nyquist)?;
+        let adaptive = adaptive(h.adaptive.as_ref(), ctx, "hydropuls.adaptive")?;
         return Ok(Rig::FourPost(FourPost {
             drive: PostDrive::SteppedSine {
                 amplitude,
@@ -207,21 +313,56 @@ pub(crate) fn build_rig(
                     },
                 ],
                 schedule,
+                adaptive,
             },
         }));
     }
     let Some(fp) = four_post else {
         return Ok(Rig::None);
     };
-    let kinds =
-        fp.sine.is_some() as usize + fp.road.is_some() as usize + fp.table.is_some() as usize;
+    let kinds = fp.sine.is_some() as usize
+        + fp.road.is_some() as usize
+        + fp.table.is_some() as usize
+        + fp.multisine.is_some() as usize;
     if kinds != 1 {
         return Err(ctx.err(
             "four_post",
-            "expected exactly one drive: [four_post.sine], [four_post.road] or [four_post.table]",
+            "expected exactly one drive: [four_post.sine], [four_post.multisine], [four_post.road] or [four_post.table]",
         ));
     }
-    let drive = if let Some(s) = &fp.sine {
+    let drive = if let Some(m) = &fp.multisine {
+        let phase = m.phase.as_ref().filter(|p| !p.is_empty()).ok_or_else(|| {
+            ctx.err(
+                "four_post.multisine.phase",
+                "expected the phase [deg] of at least one post, e.g. { fl = 0, fr = 180 }",
+            )
+        })?;
+        let mut posts = Vec::new();
+        for (name, &ph) in phase {
+            let key = format!("four_post.multisine.phase.{name}");
+            let tyre = tyre_index(model, ctx, &key, name)?;
+            ranged(ctx, &key, ph, "phase [deg]", -360.0, false, 360.0)?;
+            posts.push(SinePost {
+                tyre,
+                phase_deg: ph,
+            });
+        }
+        let rms = m.rms.ok_or_else(|| {
+            ctx.err(
+                "four_post.multisine.rms",
+                "expected the RMS post displacement [m], e.g. rms = 0.7e-3",
+            )
+        })?;
+        let band = m.band.ok_or_else(|| {
+            ctx.err(
+                "four_post.multisine.band",
+                "expected the excited band [lo, hi] [Hz]",
+            )
+        })?;
+        let spec = multisine_spec(m, model, ctx, "four_post.multisine", band, rms)?;
+        post_amplitude(ctx, "four_post.multisine.rms", spec.rms)?;
+        PostDrive::Multisine { posts, spec }
+    } else if let Some(s) = &fp.sine {
         let amplitude = post_amplitude(ctx, "four_post.sine.amplitude", s.amplitude)?;
         if s.phase.is_empty() {
             return Err(ctx.err(
@@ -243,6 +384,7 @@ pub(crate) fn build_rig(
             amplitude,
             posts,
             schedule: schedule(&schedule_of!(s), ctx, "four_post.sine", nyquist)?,
+            adaptive: adaptive(s.adaptive.as_ref(), ctx, "four_post.sine.adaptive")?,
         }
     } else if let Some(r) = &fp.road {
         let class = match r.class.trim().to_ascii_uppercase().as_str() {
@@ -420,7 +562,158 @@ fn shaker_rig(s: &RawShaker, model: &Model, ctx: &Ctx, nyquist: f64) -> Result<S
         axis,
         rms,
         band,
+        excitation: ShakerExcitation::Noise,
     })
+}
+
+/// Most realisations × periods of a multisine (each realisation is a run from rest).
+const MAX_MULTISINE_PERIODS: usize = 10_000;
+
+fn multisine_spec(
+    m: &RawMultisine,
+    model: &Model,
+    ctx: &Ctx,
+    section: &str,
+    band_default: [f64; 2],
+    rms_default: f64,
+) -> Result<MultisineSpec, ModelError> {
+    let key = |k: &str| format!("{section}.{k}");
+    let nyquist = model.simulation.sample_rate / 2.0;
+    let band = m.band.unwrap_or(band_default);
+    if !(band[0] >= 0.0 && band[1] > band[0] && band[1] <= nyquist) {
+        return Err(ctx.err(
+            &key("band"),
+            &format!(
+                "expected [low, high] with 0 <= low < high <= {} Hz (Nyquist), found [{}, {}]",
+                num(nyquist),
+                num(band[0]),
+                num(band[1])
+            ),
+        ));
+    }
+    let resolution_hz = positive(ctx, &key("resolution"), m.resolution, "line spacing [Hz]")?;
+    for (what, rate) in [
+        ("1/`simulation.dt`", 1.0 / model.simulation.dt),
+        ("`simulation.sample_rate`", model.simulation.sample_rate),
+    ] {
+        if carvib_signal::multisine::period_samples(rate, resolution_hz).is_err() {
+            return Err(ctx.err(
+                &key("resolution"),
+                &format!(
+                    "the period 1/{} s must be a whole number of samples at {what} = {} Hz",
+                    num(resolution_hz),
+                    num(rate)
+                ),
+            ));
+        }
+    }
+    if band[1] - band[0] < resolution_hz {
+        return Err(ctx.err(
+            &key("band"),
+            "narrower than one line spacing (`resolution`): no excited line",
+        ));
+    }
+    let rms = positive(ctx, &key("rms"), m.rms.unwrap_or(rms_default), "RMS")?;
+    let phases = match m.phases.as_deref() {
+        None | Some("random") => carvib_signal::multisine::Phases::Random,
+        Some("schroeder") => carvib_signal::multisine::Phases::Schroeder,
+        Some(p) => {
+            return Err(ctx.err(
+                &key("phases"),
+                &format!("expected \"random\" or \"schroeder\", found \"{p}\""),
+            ))
+        }
+    };
+    let realisations = m.realisations.unwrap_or(2);
+    let periods = m.periods.unwrap_or(2);
+    let max_transient_periods = m.max_transient_periods.unwrap_or(10);
+    if realisations == 0 || periods == 0 {
+        return Err(ctx.err(
+            &key("realisations"),
+            "expected at least one realisation and one period",
+        ));
+    }
+    if phases == carvib_signal::multisine::Phases::Schroeder && realisations > 1 {
+        return Err(ctx.err(
+            &key("realisations"),
+            "Schroeder phases give one deterministic signal: realisations = 1",
+        ));
+    }
+    let total = realisations * (periods + max_transient_periods + 1);
+    if total > MAX_MULTISINE_PERIODS || total as f64 / resolution_hz > MAX_DURATION_S {
+        return Err(ctx.err(
+            section,
+            &format!(
+                "{realisations} realisations × ({periods} + {max_transient_periods} transient + 1) periods of {} s: longer than the limit of {MAX_DURATION_S} s per run",
+                num(1.0 / resolution_hz)
+            ),
+        ));
+    }
+    let transient_tolerance = ranged(
+        ctx,
+        &key("transient_tolerance"),
+        m.transient_tolerance.unwrap_or(0.01),
+        "relative period-to-period difference",
+        0.0,
+        true,
+        1.0,
+    )?;
+    Ok(MultisineSpec {
+        band,
+        resolution_hz,
+        rms,
+        phases,
+        realisations,
+        periods,
+        transient_tolerance,
+        max_transient_periods,
+    })
+}
+
+fn adaptive(
+    a: Option<&RawAdaptive>,
+    ctx: &Ctx,
+    section: &str,
+) -> Result<Option<AdaptiveSettle>, ModelError> {
+    let Some(a) = a else { return Ok(None) };
+    let key = |k: &str| format!("{section}.{k}");
+    let tolerance = ranged(
+        ctx,
+        &key("tolerance"),
+        a.tolerance.unwrap_or(0.002),
+        "relative amplitude change",
+        0.0,
+        true,
+        0.5,
+    )?;
+    let min_settle_s = ranged(
+        ctx,
+        &key("min_settle"),
+        a.min_settle.unwrap_or(0.1),
+        "time [s]",
+        0.0,
+        false,
+        MAX_DURATION_S,
+    )?;
+    let max_settle_s = ranged(
+        ctx,
+        &key("max_settle"),
+        a.max_settle.unwrap_or(5.0),
+        "time [s]",
+        min_settle_s,
+        false,
+        MAX_DURATION_S,
+    )?;
+    let block_periods = a.block_periods.unwrap_or(4);
+    if !(1..=10_000).contains(&block_periods) {
+        return Err(ctx.err(&key("block_periods"), "expected 1 to 10000 whole periods"));
+    }
+    Ok(Some(AdaptiveSettle {
+        tolerance,
+        min_settle_s,
+        max_settle_s,
+        block_periods,
+    }))
 }
 
 fn tyre_index(model: &Model, ctx: &Ctx, key: &str, name: &str) -> Result<usize, ModelError> {

@@ -1296,6 +1296,13 @@ fn build_scenario(
     )?;
     let a = raw.analysis.as_ref();
     let band_default = match &rig {
+        Rig::Shaker(Shaker {
+            excitation: ShakerExcitation::Multisine(m),
+            ..
+        }) => m.band,
+        Rig::FourPost(FourPost {
+            drive: PostDrive::Multisine { spec, .. },
+        }) => spec.band,
         Rig::Shaker(s) => s.band,
         Rig::FourPost(FourPost {
             drive: PostDrive::SteppedSine { schedule, .. },
@@ -1443,11 +1450,16 @@ fn build_scenario(
     // The length of the run, bounded before anything is allocated for it.
     let run_s = match &rig {
         Rig::None => None,
+        Rig::Shaker(Shaker {
+            excitation: ShakerExcitation::Multisine(m),
+            ..
+        }) => Some(multisine_duration(m)),
         Rig::Shaker(_) => Some(match duration_s {
             Some(d) => d,
             None => shaker_duration(settle_s, &analysis),
         }),
         Rig::FourPost(FourPost { drive }) => Some(match drive {
+            PostDrive::Multisine { spec, .. } => multisine_duration(spec),
             PostDrive::SteppedSine { schedule, .. } => schedule.duration_s(),
             PostDrive::Road(r) => r.duration_s,
             PostDrive::Table(t) => *t.times.last().unwrap_or(&0.0),
@@ -1532,6 +1544,11 @@ fn build_scenario(
 /// one record with all the averages and two records (two cores) with half each, each
 /// record the settling plus its segments at the overlap plus 10 ms (as carvib-rig's
 /// shaker builds it).
+/// Longest simulated time of a multisine run: every realisation at its transient bound.
+fn multisine_duration(m: &MultisineSpec) -> f64 {
+    (m.realisations * (m.periods + m.max_transient_periods + 1)) as f64 / m.resolution_hz
+}
+
 fn shaker_duration(settle_s: f64, a: &Analysis) -> f64 {
     let record =
         |n: usize| settle_s + (1.0 + (n as f64 - 1.0) * (1.0 - a.overlap)) / a.resolution_hz + 0.01;

@@ -333,6 +333,21 @@ impl RecordingWriter {
         Ok(())
     }
 
+    /// Writes a metadata record after the messages (e.g. what a run actually did). A
+    /// record with the name of an earlier one replaces it for the readers (the reader
+    /// keeps the last record of a name).
+    pub fn write_metadata(&mut self, name: &str, map: &BTreeMap<String, String>) -> Result<()> {
+        let r = self
+            .mcap
+            .as_mut()
+            .expect("writer present until finish")
+            .write_metadata(&mcap::records::Metadata {
+                name: name.to_string(),
+                metadata: map.clone(),
+            });
+        r.map_err(|e| self.mcap_err(e))
+    }
+
     /// Write summary/index, flush, rename `<path>.partial` -> `path`. Returns the final path.
     ///
     /// Identical input gives a bit-identical file: the summary's schema and channel records

@@ -38,7 +38,43 @@ pub enum Method {
         records: Vec<[f64; 2]>,
     },
     /// Sine fits over each step's measure window.
-    SteppedSine { steps: Vec<SineStep> },
+    SteppedSine {
+        steps: Vec<SineStep>,
+        /// Per step, what an adaptive schedule used (empty for the fixed schedule).
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        adaptive: Vec<AdaptiveStep>,
+    },
+    /// Periodic multisine, robust BLA (carvib_signal::multisine::robust_bla): each record
+    /// is one realisation from rest; its transient periods are found by the measured
+    /// criterion (`first_steady_period` on the responses) and `periods` steady ones used.
+    Multisine {
+        /// Period 1/resolution [s].
+        period_s: f64,
+        /// Excited band [Hz].
+        band_hz: [f64; 2],
+        periods: usize,
+        transient_tolerance: f64,
+        /// Realisations `[start, end)` [s] in the recording.
+        records: Vec<[f64; 2]>,
+        /// Crest factor of each realisation's excitation.
+        crest_factors: Vec<f64>,
+    },
+}
+
+/// What one step of an adaptive stepped sine used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveStep {
+    /// Settling time (from the step's start to its measure window) [s].
+    pub settle_s: f64,
+    /// Measure window [s] (whole periods).
+    pub measure_s: f64,
+    /// Settling blocks fitted.
+    pub blocks: usize,
+    /// The amplitudes changed by less than the tolerance (else the maximum settling time
+    /// ended the settling).
+    pub converged: bool,
+    /// Last relative change between consecutive blocks (largest over responding sensors).
+    pub change: f64,
 }
 
 /// Everything the offline analysis needs, written by the run, read back by `carvib frf`.
@@ -453,7 +489,29 @@ fn frf_of(
             }
             restrict_band(set, s.band_hz[0], s.band_hz[1])?
         }
-        Method::SteppedSine { steps } => {
+        Method::Multisine {
+            period_s,
+            band_hz,
+            periods,
+            transient_tolerance,
+            records,
+            ..
+        } => {
+            let set = multisine_frf(
+                src,
+                &ch,
+                t0,
+                fs,
+                *period_s,
+                *band_hz,
+                *periods,
+                *transient_tolerance,
+                records,
+                warnings,
+            )?;
+            restrict_band(set, s.band_hz[0], s.band_hz[1])?
+        }
+        Method::SteppedSine { steps, .. } => {
             let n_all = ch.samples.iter().copied().min().unwrap_or(0);
             let steps: Vec<SineStep> = steps
                 .iter()
@@ -478,6 +536,95 @@ fn frf_of(
     Ok(set
         .with_labels(&name_refs, &units)
         .with_input(in_name, &s.input_unit))
+}
+
+/// The robust BLA of a multisine recording (channels read whole: one realisation is a few
+/// periods).
+#[allow(clippy::too_many_arguments)]
+fn multisine_frf(
+    src: Source,
+    ch: &FrfChannels,
+    t0: f64,
+    fs: f64,
+    period_s: f64,
+    band: [f64; 2],
+    periods: usize,
+    tol: f64,
+    records: &[[f64; 2]],
+    warnings: &mut Vec<String>,
+) -> Result<FrfSet> {
+    use carvib_signal::multisine as ms;
+    let n = ms::period_samples(fs, 1.0 / period_s)?;
+    let mut rows = ch.rows(src)?;
+    let nt = ch.topics.len();
+    let (mut t, mut v) = (vec![0.0; nt], vec![0.0; nt]);
+    // Per record: the samples of every topic.
+    let mut data: Vec<Vec<Vec<f64>>> = vec![vec![Vec::new(); nt]; records.len()];
+    while rows.next_row(&mut t, &mut v)? {
+        let rel = t[ch.input] - t0;
+        if let Some(r) = records
+            .iter()
+            .position(|&[a, b]| rel >= a - 1e-9 && rel < b - 1e-9)
+        {
+            for (d, &x) in data[r].iter_mut().zip(&v) {
+                d.push(x);
+            }
+        }
+    }
+    let mut used: Vec<(usize, usize)> = Vec::new();
+    for (r, d) in data.iter().enumerate() {
+        let avail = d[ch.input].len() / n;
+        let outs: Vec<&[f64]> = ch.outputs.iter().map(|&o| d[o].as_slice()).collect();
+        let steady = ms::first_steady_period(&outs, n, tol);
+        let p0 = match steady {
+            Some(p) if p + periods <= avail => p,
+            _ => {
+                if avail < periods.max(1) {
+                    return Err(Error::Invalid(format!(
+                        "multisine realisation {r}: {avail} whole periods recorded, {periods} needed"
+                    )));
+                }
+                warnings.push(format!(
+                    "multisine realisation {r}: no steady period within the {avail} recorded (period-to-period difference ≥ {tol}); the last {periods} used"
+                ));
+                avail - periods
+            }
+        };
+        used.push((p0, p0 + periods));
+    }
+    let inputs: Vec<&[f64]> = data
+        .iter()
+        .zip(&used)
+        .map(|(d, &(a, b))| &d[ch.input][a * n..b * n])
+        .collect();
+    let outputs: Vec<Vec<&[f64]>> = data
+        .iter()
+        .zip(&used)
+        .map(|(d, &(a, b))| ch.outputs.iter().map(|&o| &d[o][a * n..b * n]).collect())
+        .collect();
+    let o = ms::MultisineOptions {
+        f_lo_hz: band[0],
+        f_hi_hz: band[1],
+        resolution_hz: 1.0 / period_s,
+        rms: 1.0,
+        phases: ms::Phases::Random,
+        realisations: records.len(),
+        periods,
+        seed: 0,
+    };
+    let lines = ms::excited_lines(&o, fs, n);
+    let bla = ms::robust_bla(&inputs, &outputs, n, &lines)?;
+    let names: Vec<String> = (0..ch.outputs.len()).map(|i| format!("ch{i}")).collect();
+    let refs: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
+    Ok(ms::bla_frf_set(
+        &bla,
+        &refs,
+        "",
+        &lines,
+        fs,
+        n,
+        records.len(),
+    ))
 }
 
 /// Sample index range `[i0, i1)` of the time window `[t0, t1)` [s] in a signal of `n`
@@ -791,6 +938,12 @@ pub fn restrict_band(mut set: FrfSet, lo: f64, hi: f64) -> Result<FrfSet> {
         if let Some(v) = c.gyy.as_mut() {
             pick(v);
         }
+        if let Some(v) = c.noise_variance.as_mut() {
+            pick(v);
+        }
+        if let Some(v) = c.total_variance.as_mut() {
+            pick(v);
+        }
     }
     if let Some(v) = set.gxx.as_mut() {
         pick(v);
@@ -1025,6 +1178,7 @@ mod tests {
         let settings = AnalysisSettings {
             method: Method::SteppedSine {
                 steps: steps.clone(),
+                adaptive: Vec::new(),
             },
             input: "/excitation/post".into(),
             input_unit: "m/s^2".into(),
@@ -1111,7 +1265,10 @@ mod tests {
             measure_end_s: 1e3 + 1.0,
             ..steps[0]
         });
-        late.method = Method::SteppedSine { steps: st };
+        late.method = Method::SteppedSine {
+            steps: st,
+            adaptive: Vec::new(),
+        };
         let e = frf_of(Source::File(&path), &late, &ov, &mut Vec::new())
             .unwrap_err()
             .to_string();

@@ -2,10 +2,12 @@
 //! a phase per post (the hydropuls test is its two-post, out-of-phase case), an ISO 8608
 //! random road at a speed, or a measured displacement table.
 use crate::analysis::Method;
+use crate::driven::{AdaptiveSine, MultisinePlan, SteadyWatch};
 use crate::rig::split_blocks;
 use crate::{Block, Error, Result, Rig, RigOptions};
+use crate::{BlockDriver, BlockRun};
 use carvib_mech::frf::FrfInput;
-use carvib_model::{FourPost, Model, PostDrive, Scenario, Tracks};
+use carvib_model::{AdaptiveSettle, FourPost, Model, PostDrive, Scenario, Tracks};
 use carvib_record::ScalarChannel;
 use carvib_signal::road::{
     generate_road, RoadClass, RoadOptions, RoadProfile, Track, TrackCoupling,
@@ -32,6 +34,51 @@ pub struct FourPostRig {
     settle_s: f64,
     level: f64,
     description: String,
+    n_sensors: usize,
+}
+
+/// Blocks of an adaptive stepped sine: split where the fixed schedule splits, each long
+/// enough for every step at its longest (the driver ends it when its last step is
+/// measured).
+fn adaptive_blocks(
+    steps: &[SineStep],
+    a: &AdaptiveSettle,
+    dt: f64,
+    split: Option<(usize, usize)>,
+) -> Vec<Block> {
+    let longest = |r: std::ops::Range<usize>| -> f64 {
+        steps[r]
+            .iter()
+            .map(|s| {
+                a.max_settle_s
+                    + (a.block_periods as f64 + s.measure_cycles as f64 + 1.0) / s.frequency_hz
+            })
+            .sum()
+    };
+    let steps_of = |t: f64| (t / dt).ceil() as usize + 1;
+    match split {
+        Some((k_warm, _)) => {
+            let mid = steps.len() / 2;
+            let e0 = steps_of(longest(0..mid));
+            vec![
+                Block {
+                    warm_start: 0,
+                    record_start: 0,
+                    end: e0,
+                },
+                Block {
+                    warm_start: k_warm,
+                    record_start: k_warm,
+                    end: k_warm + steps_of(longest(mid - 1..steps.len())),
+                },
+            ]
+        }
+        None => vec![Block {
+            warm_start: 0,
+            record_start: 0,
+            end: steps_of(longest(0..steps.len())),
+        }],
+    }
 }
 
 enum Drive {
@@ -41,6 +88,16 @@ enum Drive {
         /// sign change (the two-post hydropuls results stay bit-identical).
         phases: Vec<(f64, f64)>,
         steps: Vec<SineStep>,
+        /// Data-driven settling (the fixed `steps` give the frequencies, measure cycles
+        /// and the split of the blocks).
+        adaptive: Option<AdaptiveSettle>,
+    },
+    /// The posts move one multisine (per realisation), each with its sign (0° or 180°):
+    /// per realisation the displacement, velocity and acceleration at mid-step.
+    Multisine {
+        plan: MultisinePlan,
+        signs: Vec<f64>,
+        zs: Vec<[Vec<f64>; 3]>,
     },
     /// Height of each post as a function of time.
     Signal(Box<dyn Fn(usize, f64) -> f64 + Send + Sync>),
@@ -67,10 +124,62 @@ impl FourPostRig {
         let names: Vec<String> = model.tyres.iter().map(|t| t.name.clone()).collect();
         let two = opts.threads > 1;
         let (drive, posts, duration_s, split, description) = match &fp.drive {
+            PostDrive::Multisine { posts, spec } => {
+                let mut signs = Vec::new();
+                for p in posts {
+                    let (s, c) = exact_sin_cos(p.phase_deg);
+                    if s != 0.0 {
+                        return Err(Error::Invalid(format!(
+                            "four_post.multisine: the post under {} has phase {}°; a multisine drive takes 0° or 180° (in or out of phase)",
+                            names[p.tyre], p.phase_deg
+                        )));
+                    }
+                    signs.push(c);
+                }
+                let plan = MultisinePlan::new(
+                    spec,
+                    dt,
+                    model.simulation.sample_rate,
+                    sc.seed,
+                    opts.level,
+                )?;
+                let zs = plan
+                    .signals
+                    .iter()
+                    .map(|x| carvib_signal::multisine::periodic_derivatives(x, 1.0 / dt, 0.5 * dt))
+                    .collect::<std::result::Result<Vec<_>, _>>()?;
+                let desc = format!(
+                    "{} posts ({}), multisine {:.3} mm RMS, {}–{} Hz at {} Hz, {:?} phases, {} realisations × {} periods (+ transient, tolerance {}), crest factor {:.2}",
+                    posts.len(),
+                    posts
+                        .iter()
+                        .map(|p| format!("{} {}°", names[p.tyre], p.phase_deg))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    1e3 * spec.rms * opts.level,
+                    spec.band[0],
+                    spec.band[1],
+                    spec.resolution_hz,
+                    spec.phases,
+                    spec.realisations,
+                    spec.periods,
+                    spec.transient_tolerance,
+                    plan.crest.iter().cloned().fold(0.0, f64::max)
+                );
+                let duration = plan.duration_s();
+                (
+                    Drive::Multisine { plan, signs, zs },
+                    posts.iter().map(|p| p.tyre).collect::<Vec<_>>(),
+                    duration,
+                    None,
+                    desc,
+                )
+            }
             PostDrive::SteppedSine {
                 amplitude,
                 posts,
                 schedule,
+                adaptive,
             } => {
                 let steps = schedule.steps();
                 let duration = steps.last().map(|s| s.measure_end_s).unwrap_or(0.0);
@@ -102,6 +211,7 @@ impl FourPostRig {
                         amplitude: *amplitude,
                         phases: posts.iter().map(|p| exact_sin_cos(p.phase_deg)).collect(),
                         steps,
+                        adaptive: *adaptive,
                     },
                     posts.iter().map(|p| p.tyre).collect::<Vec<_>>(),
                     duration,
@@ -201,13 +311,22 @@ impl FourPostRig {
                 )
             }
         };
-        if duration_s <= sc.settle_s && !matches!(drive, Drive::Sine { .. }) {
+        if duration_s <= sc.settle_s && matches!(drive, Drive::Signal(_)) {
             return Err(Error::Invalid(format!(
                 "the run lasts {duration_s} s, not longer than the {} s settling time (scenario.settle)",
                 sc.settle_s
             )));
         }
         let n = (duration_s / dt).round() as usize;
+        let blocks = match &drive {
+            Drive::Multisine { plan, .. } => plan.blocks(),
+            Drive::Sine {
+                steps,
+                adaptive: Some(a),
+                ..
+            } => adaptive_blocks(steps, a, dt, split),
+            _ => split_blocks(n, split),
+        };
         Ok(FourPostRig {
             drive,
             posts,
@@ -215,7 +334,8 @@ impl FourPostRig {
             n_tyres: model.tyres.len(),
             dt,
             duration_s,
-            blocks: split_blocks(n, split),
+            blocks,
+            n_sensors: model.sensors.len(),
             settle_s: sc.settle_s,
             level: opts.level,
             description,
@@ -230,7 +350,7 @@ impl FourPostRig {
 
     fn height(&self, tyre: usize, t: f64, t_block: f64) -> f64 {
         match &self.drive {
-            Drive::Sine { .. } => f64::NAN,
+            Drive::Sine { .. } | Drive::Multisine { .. } => f64::NAN,
             Drive::Signal(f) => {
                 // Raised-cosine fade-in: the car starts at rest on level posts.
                 let u = ((t - t_block) / self.settle_s).clamp(0.0, 1.0);
@@ -242,6 +362,108 @@ impl FourPostRig {
                 self.level * w * f(tyre, t)
             }
         }
+    }
+}
+
+impl FourPostRig {
+    /// The posts' sine inputs at phase `phase` of a sine of `f_hz`.
+    fn sine_inputs(&self, phase: f64, f_hz: f64, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+        let Drive::Sine {
+            amplitude, phases, ..
+        } = &self.drive
+        else {
+            return;
+        };
+        let w = 2.0 * PI * f_hz;
+        let a = amplitude * self.level;
+        let (s, c) = phase.sin_cos();
+        let mut reference = 0.0;
+        for (j, (&tyre, &(sp, cp))) in self.posts.iter().zip(phases).enumerate() {
+            let (u, v) = (s * cp + c * sp, c * cp - s * sp);
+            let (z, zd, zdd) = (a * u, a * w * v, -a * w * w * u);
+            inputs.road[tyre] = (z, zd);
+            excitation.extend_from_slice(&[z, zdd]);
+            if j == 0 {
+                reference = zdd;
+            }
+        }
+        excitation.push(reference);
+    }
+
+    fn signs(&self) -> Vec<f64> {
+        match &self.drive {
+            Drive::Multisine { signs, .. } => signs.clone(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Realisation `m`'s post inputs at step `k` of its block starting at `k0`.
+    fn multisine_inputs(
+        &self,
+        m: usize,
+        k0: usize,
+        k: usize,
+        inputs: &mut Inputs,
+        excitation: &mut Vec<f64>,
+    ) {
+        let Drive::Multisine { plan, signs, zs } = &self.drive else {
+            return;
+        };
+        let i = (k - k0) % plan.n_steps;
+        let [z, zd, zdd] = &zs[m];
+        let mut reference = 0.0;
+        for (j, (&tyre, &sg)) in self.posts.iter().zip(signs).enumerate() {
+            inputs.road[tyre] = (sg * z[i], sg * zd[i]);
+            excitation.extend_from_slice(&[sg * z[i], sg * zdd[i]]);
+            if j == 0 {
+                reference = sg * zdd[i];
+            }
+        }
+        excitation.push(reference);
+    }
+}
+
+struct PostMultisineDriver<'a> {
+    rig: &'a FourPostRig,
+    m: usize,
+    k0: usize,
+    watch: SteadyWatch,
+}
+
+impl BlockDriver for PostMultisineDriver<'_> {
+    fn inputs(&mut self, k: usize, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+        self.rig
+            .multisine_inputs(self.m, self.k0, k, inputs, excitation);
+    }
+    fn recording(&self, _k: usize) -> bool {
+        true
+    }
+    fn observe(&mut self, _k: usize, sensors: &[f64]) -> bool {
+        self.watch.push(sensors)
+    }
+    fn report(&self) -> serde_json::Value {
+        self.watch.report()
+    }
+}
+
+struct AdaptiveDriver<'a> {
+    rig: &'a FourPostRig,
+    sine: AdaptiveSine,
+}
+
+impl BlockDriver for AdaptiveDriver<'_> {
+    fn inputs(&mut self, k: usize, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+        let (phase, f) = self.sine.phase(k);
+        self.rig.sine_inputs(phase, f, inputs, excitation);
+    }
+    fn recording(&self, _k: usize) -> bool {
+        self.sine.recording()
+    }
+    fn observe(&mut self, k: usize, sensors: &[f64]) -> bool {
+        self.sine.observe(k, sensors)
+    }
+    fn report(&self) -> serde_json::Value {
+        self.sine.report()
     }
 }
 
@@ -292,7 +514,7 @@ impl Rig for FourPostRig {
                 description: format!("post under tyre {n}"),
             });
         }
-        if matches!(self.drive, Drive::Sine { .. }) {
+        if !matches!(self.drive, Drive::Signal(_)) {
             c.push(ScalarChannel {
                 topic: "/excitation/post_acceleration".into(),
                 unit: "m/s^2".into(),
@@ -306,7 +528,9 @@ impl Rig for FourPostRig {
     }
     fn reference(&self) -> (String, String) {
         match self.drive {
-            Drive::Sine { .. } => ("/excitation/post_acceleration".into(), "m/s^2".into()),
+            Drive::Sine { .. } | Drive::Multisine { .. } => {
+                ("/excitation/post_acceleration".into(), "m/s^2".into())
+            }
             Drive::Signal(_) => (
                 format!(
                     "/excitation/post_{}_displacement",
@@ -320,7 +544,9 @@ impl Rig for FourPostRig {
         match &self.drive {
             Drive::Sine { steps, .. } => Method::SteppedSine {
                 steps: steps.clone(),
+                adaptive: Vec::new(),
             },
+            Drive::Multisine { plan, .. } => plan.planned_method(),
             Drive::Signal(_) => {
                 let a = &sc.analysis;
                 Method::Broadband {
@@ -349,30 +575,22 @@ impl Rig for FourPostRig {
         let dt = self.dt;
         let t = k as f64 * dt;
         match &self.drive {
-            Drive::Sine {
-                amplitude,
-                phases,
-                steps,
-            } => {
+            Drive::Sine { steps, .. } => {
                 let i = steps
                     .partition_point(|s| s.start_s - 1e-12 <= t)
                     .saturating_sub(1);
                 let st = &steps[i];
-                let w = 2.0 * PI * st.frequency_hz;
-                let a = amplitude * self.level;
                 // Mid-step value: the held road input is then second-order accurate.
-                let (s, c) = st.phase_at(t + 0.5 * dt).sin_cos();
-                let mut reference = 0.0;
-                for (j, (&tyre, &(sp, cp))) in self.posts.iter().zip(phases).enumerate() {
-                    let (u, v) = (s * cp + c * sp, c * cp - s * sp);
-                    let (z, zd, zdd) = (a * u, a * w * v, -a * w * w * u);
-                    inputs.road[tyre] = (z, zd);
-                    excitation.extend_from_slice(&[z, zdd]);
-                    if j == 0 {
-                        reference = zdd;
-                    }
-                }
-                excitation.push(reference);
+                self.sine_inputs(
+                    st.phase_at(t + 0.5 * dt),
+                    st.frequency_hz,
+                    inputs,
+                    excitation,
+                );
+            }
+            Drive::Multisine { .. } => {
+                let m = self.blocks.iter().position(|b| b == block).unwrap_or(0);
+                self.multisine_inputs(m, block.warm_start, k, inputs, excitation);
             }
             Drive::Signal(_) => {
                 let t0 = block.warm_start as f64 * dt;
@@ -387,8 +605,83 @@ impl Rig for FourPostRig {
             }
         }
     }
+    fn driver(&self, b: usize) -> Option<Box<dyn BlockDriver + '_>> {
+        match &self.drive {
+            Drive::Multisine { plan, .. } => Some(Box::new(PostMultisineDriver {
+                rig: self,
+                m: b,
+                k0: self.blocks[b].warm_start,
+                watch: plan.watch(self.n_sensors),
+            })),
+            Drive::Sine {
+                steps,
+                adaptive: Some(a),
+                ..
+            } => {
+                let freqs = steps.iter().map(|s| s.frequency_hz).collect();
+                let cycles = steps.iter().map(|s| s.measure_cycles).collect();
+                let (first, end, record_from) = match (self.blocks.len(), b) {
+                    (1, _) => (0, steps.len(), 0),
+                    (_, 0) => (0, steps.len() / 2, 0),
+                    _ => (steps.len() / 2 - 1, steps.len(), steps.len() / 2),
+                };
+                let start_s = self.blocks[b].warm_start as f64 * self.dt;
+                Some(Box::new(AdaptiveDriver {
+                    rig: self,
+                    sine: AdaptiveSine::new(
+                        freqs,
+                        cycles,
+                        *a,
+                        self.dt,
+                        first,
+                        end,
+                        record_from,
+                        start_s,
+                        steps[first].phase_rad,
+                        self.n_sensors,
+                    ),
+                }))
+            }
+            _ => None,
+        }
+    }
+    fn method_after(&self, sc: &Scenario, runs: &[BlockRun]) -> Method {
+        match &self.drive {
+            Drive::Multisine { plan, .. } => plan.method_after(runs),
+            Drive::Sine {
+                adaptive: Some(_), ..
+            } => {
+                let mut steps = Vec::new();
+                let mut adaptive = Vec::new();
+                let mut next = 0;
+                for r in runs {
+                    let done: Vec<(SineStep, crate::analysis::AdaptiveStep)> =
+                        serde_json::from_value(r.report.clone()).unwrap_or_default();
+                    let sh = r.shift as f64 * self.dt;
+                    for (st, q) in done {
+                        if st.index < next {
+                            continue; // the warm-up step of a later block
+                        }
+                        next = st.index + 1;
+                        steps.push(SineStep {
+                            start_s: st.start_s + sh,
+                            measure_start_s: st.measure_start_s + sh,
+                            measure_end_s: st.measure_end_s + sh,
+                            ..st
+                        });
+                        adaptive.push(q);
+                    }
+                }
+                Method::SteppedSine { steps, adaptive }
+            }
+            _ => self.method(sc),
+        }
+    }
     fn linear_input(&self) -> Result<FrfInput> {
         match &self.drive {
+            Drive::Multisine { .. } => Ok(FrfInput::Road {
+                tyres: self.posts.iter().copied().zip(self.signs()).collect(),
+            }),
             Drive::Sine { phases, .. } => {
                 let mut tyres = Vec::new();
                 for (&t, &(s, c)) in self.posts.iter().zip(phases) {

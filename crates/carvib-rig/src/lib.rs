@@ -19,6 +19,7 @@
 
 mod analysis;
 mod correlation;
+mod driven;
 mod error;
 mod four_post;
 mod levels;
@@ -33,7 +34,8 @@ mod view;
 
 pub use analysis::{
     analyse_recording, analyse_recording_file, recording_frf, recording_frf_file, resonance_table,
-    AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides, ANALYSIS_METADATA,
+    AdaptiveStep, AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides,
+    ANALYSIS_METADATA,
 };
 pub use correlation::{
     correlate, frf_to_uff, model_frf, read_measured, write_correlation, ChannelMap, Correlation,
@@ -44,7 +46,7 @@ pub use four_post::FourPostRig;
 pub use levels::{run_levels, LevelRun, LevelsOutcome};
 pub use linear::{linear_test, LinearOptions, LinearOutcome, MAX_LINES};
 pub use outputs::{check_writable, compare_with_linear, write_frf_outputs, CompareRow};
-pub use rig::{build_rig, Block, Rig, RigOptions};
+pub use rig::{build_rig, Block, BlockDriver, BlockRun, Rig, RigOptions};
 pub use run::{run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats};
 pub use shaker::ShakerRig;
 pub use view::{

@@ -67,7 +67,21 @@ pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<L
     )?;
     let input = rig.linear_input()?;
     let grid = match rig.method(&sc) {
-        Method::SteppedSine { steps } => match o.resolution_hz {
+        Method::Multisine {
+            period_s, band_hz, ..
+        } => match o.resolution_hz {
+            // The excited lines inside the analysis band (those the BLA has).
+            None => {
+                let df = 1.0 / period_s;
+                let lo = band_hz[0].max(sc.analysis.band[0]);
+                let hi = band_hz[1].min(sc.analysis.band[1]);
+                let k0 = ((lo / df) - 1e-9).ceil().max(1.0) as usize;
+                let k1 = ((hi / df) + 1e-9).floor() as usize;
+                (k0..=k1).map(|k| k as f64 * df).collect()
+            }
+            Some(r) => lines(sc.analysis.band[0], sc.analysis.band[1], r)?,
+        },
+        Method::SteppedSine { steps, .. } => match o.resolution_hz {
             None => steps.iter().map(|s| s.frequency_hz).collect(),
             Some(r) => lines(
                 steps[0].frequency_hz,

@@ -66,16 +66,22 @@ pub fn write_frf_outputs(
         "imag.svg",
         "imag.png",
     ];
-    let stale: &[&str] = if has_coh {
+    let has_var = frf.channels.iter().any(|c| c.total_variance.is_some());
+    let mut stale: Vec<&str> = Vec::new();
+    if has_coh {
         names.extend(["coherence.svg", "coherence.png"]);
-        &[]
     } else {
-        &["coherence.svg", "coherence.png"]
-    };
+        stale.extend(["coherence.svg", "coherence.png"]);
+    }
+    if has_var {
+        names.extend(["bla.svg", "bla.png"]);
+    } else {
+        stale.extend(["bla.svg", "bla.png"]);
+    }
     let paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
     check_writable(&paths, overwrite)?;
     std::fs::create_dir_all(out_dir).map_err(crate::error::io(out_dir))?;
-    for s in stale {
+    for s in &stale {
         let p = out_dir.join(s);
         if p.exists() {
             std::fs::remove_file(&p).map_err(crate::error::io(&p))?;
@@ -103,12 +109,59 @@ pub fn write_frf_outputs(
             plot_bode(p, &series, &o)
         } else if name.starts_with("imag") {
             plot_imag(p, &series, &o)
+        } else if name.starts_with("bla") {
+            plot_bla(p, frf, title)
         } else {
             plot_coherence(p, &series, &o)
         };
         r.map_err(plot_err(p))?;
     }
     Ok(paths)
+}
+
+/// |BLA| of the most responsive channel with its standard deviations: noise (from the
+/// spread over periods) and total = noise + nonlinear distortion (over realisations).
+fn plot_bla(path: &Path, frf: &FrfSet, title: &str) -> carvib_plot::Result<()> {
+    use carvib_plot::Series;
+    use carvib_signal::Complex64;
+    let peak = |c: &carvib_signal::FrfChannel| c.magnitude().into_iter().fold(0.0, f64::max);
+    let c = frf
+        .channels
+        .iter()
+        .max_by(|a, b| peak(a).total_cmp(&peak(b)))
+        .expect("channels");
+    let sd = |v: &Option<Vec<f64>>| -> Vec<Complex64> {
+        v.as_deref()
+            .unwrap_or(&[])
+            .iter()
+            .map(|x| {
+                Complex64::new(
+                    if x.is_finite() {
+                        x.max(0.0).sqrt()
+                    } else {
+                        0.0
+                    },
+                    0.0,
+                )
+            })
+            .collect()
+    };
+    let f = c.frequency_hz.clone();
+    let series = [
+        Series::new(&format!("BLA {}", c.name), f.clone(), c.values()),
+        Series::new("σ noise", f.clone(), sd(&c.noise_variance)),
+        Series::new(
+            "σ total (noise + nonlinear distortion)",
+            f,
+            sd(&c.total_variance),
+        ),
+    ];
+    let o = plot_opts(
+        &format!("{title} — best linear approximation and its standard deviations"),
+        &c.unit,
+        None,
+    );
+    carvib_plot::plot_magnitude(path, &series, &o)
 }
 
 /// One row of the time-domain vs linear comparison.
@@ -249,7 +302,7 @@ pub(crate) fn ride_comfort(src: Source, s: &AnalysisSettings) -> Result<Vec<Comf
         Method::Broadband {
             settle_s, records, ..
         } => (*settle_s, records.clone()),
-        Method::SteppedSine { .. } => return Ok(Vec::new()),
+        Method::SteppedSine { .. } | Method::Multisine { .. } => return Ok(Vec::new()),
     };
     // Channels with at least 2 samples, in the order of the outputs (each once):
     // topic, samples, first and last time.

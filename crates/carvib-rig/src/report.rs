@@ -34,6 +34,7 @@ pub(crate) fn markdown(
     for w in &an.warnings {
         let _ = writeln!(s, "> Note: {w}\n");
     }
+    s += &schedule_markdown(stats);
     if !stats.stuck_fraction.is_empty() {
         s += "## Suspension friction\n\n| strut | time stuck |\n|---|---|\n";
         for (n, f) in &stats.stuck_fraction {
@@ -171,6 +172,61 @@ pub(crate) fn mode_table(an: &AnalysisOutput, modes: &[Mode]) -> String {
                 let _ = writeln!(s, "| {f:.3} | {z} | – | – | – | – |");
             }
         }
+    }
+    s
+}
+
+/// What a data-driven excitation did (multisine transients, adaptive settling).
+fn schedule_markdown(stats: &SimulationStats) -> String {
+    let mut s = String::new();
+    if stats.block_reports.is_empty() {
+        return s;
+    }
+    let mut steps: Vec<(carvib_signal::SineStep, crate::AdaptiveStep)> = Vec::new();
+    let mut seen = 0;
+    for r in &stats.block_reports {
+        if r.get("periods_simulated").is_some() {
+            if s.is_empty() {
+                s += "## Multisine realisations\n\n| realisation | periods simulated | first steady period |\n|---|---|---|\n";
+            }
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} |",
+                seen, r["periods_simulated"], r["first_steady_period"]
+            );
+            seen += 1;
+        } else if let Ok(v) =
+            serde_json::from_value::<Vec<(carvib_signal::SineStep, crate::AdaptiveStep)>>(r.clone())
+        {
+            for (st, q) in v {
+                if steps.last().is_none_or(|(l, _)| st.index > l.index) {
+                    steps.push((st, q));
+                }
+            }
+        }
+    }
+    if !s.is_empty() {
+        s += "\n";
+    }
+    if !steps.is_empty() {
+        let settle: f64 = steps.iter().map(|(_, q)| q.settle_s).sum();
+        let measure: f64 = steps.iter().map(|(_, q)| q.measure_s).sum();
+        let unconverged: Vec<String> = steps
+            .iter()
+            .filter(|(_, q)| !q.converged)
+            .map(|(st, _)| format!("{:.1} Hz", st.frequency_hz))
+            .collect();
+        let _ = writeln!(
+            s,
+            "## Adaptive settling\n\n{} steps: {:.1} s settling, {:.1} s measuring (recorded steps; per step in `schedule.json`). {} step{} reached the maximum settling time{}{}.\n",
+            steps.len(),
+            settle,
+            measure,
+            unconverged.len(),
+            if unconverged.len() == 1 { "" } else { "s" },
+            if unconverged.is_empty() { "" } else { ": " },
+            unconverged.join(", ")
+        );
     }
     s
 }

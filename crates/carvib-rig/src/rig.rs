@@ -65,6 +65,43 @@ pub trait Rig: Send + Sync {
     fn ride_comfort(&self) -> bool {
         false
     }
+    /// A per-block driver when the excitation reacts to the simulated responses (adaptive
+    /// stepped sine, multisine stopped once steady): it then sets the inputs instead of
+    /// [`Rig::inputs`], decides which steps are recorded and when the block ends.
+    fn driver(&self, _block_index: usize) -> Option<Box<dyn BlockDriver + '_>> {
+        None
+    }
+    /// The analysis method after a run with drivers: what the blocks actually did
+    /// (`runs` in block order, their recorded steps already moved so that the blocks follow
+    /// each other without gaps in the recording).
+    fn method_after(&self, sc: &Scenario, _runs: &[BlockRun]) -> Method {
+        self.method(sc)
+    }
+}
+
+/// What a block with a [`BlockDriver`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlockRun {
+    /// First recorded step (before the shift) and one past the last simulated step.
+    pub first_recorded: usize,
+    pub end: usize,
+    /// Steps added to this block's step indices (and times) in the recording.
+    pub shift: i64,
+    /// The driver's account of the block (rig-specific JSON).
+    pub report: serde_json::Value,
+}
+
+/// The per-block state of an excitation that depends on the responses.
+pub trait BlockDriver: Send {
+    /// Sets the inputs held over step `k` and pushes the excitation values of that step.
+    fn inputs(&mut self, k: usize, inputs: &mut Inputs, excitation: &mut Vec<f64>);
+    /// Whether step `k` is recorded (false during a warm-up).
+    fn recording(&self, k: usize) -> bool;
+    /// Called at every sample (decimated step) after step `k` with the sensor
+    /// accelerations; returns false to end the block after this step.
+    fn observe(&mut self, k: usize, sensors: &[f64]) -> bool;
+    /// The driver's account of the block, at its end.
+    fn report(&self) -> serde_json::Value;
 }
 
 /// The rig a scenario describes.

@@ -2,7 +2,7 @@
 //! samples to the recording, then analyse and report.
 use crate::analysis::{analyse_recording_file, AnalysisOutput, AnalysisSettings, Overrides};
 use crate::setup::{layout, Layout};
-use crate::{build_rig, Block, Error, Result, Rig, RigOptions};
+use crate::{build_rig, Block, BlockRun, Error, Result, Rig, RigOptions};
 use carvib_mech::Mechanism;
 use carvib_model::Scenario;
 use carvib_record::{FramePose, RecordingWriter};
@@ -71,6 +71,8 @@ pub struct SimulationStats {
     pub stuck_fraction: Vec<(String, f64)>,
     pub max_rotation_deg: f64,
     pub wall_s: f64,
+    /// Per block, what its driver did (data-driven excitations; empty otherwise).
+    pub block_reports: Vec<serde_json::Value>,
 }
 
 /// A finished test.
@@ -124,6 +126,14 @@ pub fn run_scenario(
     let lin = mech.linearize(sc.analysis.friction);
     let modes = mech.modes(&lin);
     let report = crate::report::markdown(sc, rig.as_ref(), &stats, &analysis, &modes, analysis_s);
+    if !stats.block_reports.is_empty() {
+        // What the data-driven excitation did, per block (adaptive steps, multisine periods).
+        let p = out_dir.join("schedule.json");
+        crate::outputs::check_writable(std::slice::from_ref(&p), opts.overwrite)?;
+        let json = serde_json::to_string_pretty(&stats.block_reports)
+            .map_err(|e| Error::Invalid(e.to_string()))?;
+        std::fs::write(&p, json).map_err(crate::error::io(&p))?;
+    }
     let report_path = out_dir.join("report.md");
     crate::outputs::check_writable(std::slice::from_ref(&report_path), opts.overwrite)?;
     std::fs::write(&report_path, report).map_err(crate::error::io(&report_path))?;
@@ -201,44 +211,85 @@ pub fn simulate(
         let handles: Vec<_> = blocks[1..]
             .iter()
             .zip(&spills)
-            .map(|(b, spill)| {
+            .enumerate()
+            .map(|(i, (b, spill))| {
                 let ctx = &ctx;
                 scope.spawn(move || {
                     let mut w = spill.writer()?;
-                    let st = run_block(ctx, b, &mut |s| w.write(s))?;
+                    let st = run_block(ctx, i + 1, b, &mut |s| w.write(s))?;
                     w.finish()?;
                     Ok::<_, Error>(st)
                 })
             })
             .collect();
         let mut last = Instant::now();
-        let mut all = vec![run_block(&ctx, &blocks[0], &mut |s| {
+        let mut all = vec![run_block(&ctx, 0, &blocks[0], &mut |s| {
             if last.elapsed() > Duration::from_millis(500) {
                 last = Instant::now();
                 report();
             }
             write_sample(&mut writer, s)
         })?];
+        // With drivers, a block may end early (or start recording late): each later block
+        // is moved in time to follow the one before without a gap, by whole steps.
+        let mut next_start = all[0].end as i64;
         for (h, spill) in handles.into_iter().zip(&spills) {
             while !h.is_finished() {
                 std::thread::sleep(Duration::from_millis(200));
                 report();
             }
-            let st = h
+            let mut st = h
                 .join()
                 .map_err(|_| Error::Invalid("a simulation thread panicked".into()))??;
-            spill.replay(&mut |s| write_sample(&mut writer, s))?;
+            if st.driven {
+                st.shift = next_start - st.first_recorded as i64;
+            }
+            let shift_ns = st.shift * (dt_of(sc) * 1e9).round() as i64;
+            spill.replay(&mut |s| {
+                let s = match s {
+                    Sample::Scalars(t, v) => Sample::Scalars(t.saturating_add_signed(shift_ns), v),
+                    Sample::Frames(t, p) => Sample::Frames(t.saturating_add_signed(shift_ns), p),
+                };
+                write_sample(&mut writer, s)
+            })?;
+            next_start = st.end as i64 + st.shift;
             all.push(st);
         }
         Ok(all)
     })?;
     drop(spills);
     report();
+    let driven = stats.iter().any(|s| s.driven);
+    if driven {
+        // What the drivers did: the analysis settings are written again (the reader keeps
+        // the last record of a name).
+        let runs: Vec<BlockRun> = stats
+            .iter()
+            .map(|s| BlockRun {
+                first_recorded: s.first_recorded,
+                end: s.end,
+                shift: s.shift,
+                report: s.report.clone(),
+            })
+            .collect();
+        let mut done = settings.clone();
+        done.method = rig.method_after(sc, &runs);
+        let json = serde_json::to_string(&done).map_err(|e| Error::Invalid(e.to_string()))?;
+        writer.write_metadata(
+            crate::ANALYSIS_METADATA,
+            &std::collections::BTreeMap::from([("settings".to_string(), json)]),
+        )?;
+    }
     writer.finish()?;
+    let simulated_steps: usize = stats.iter().map(|s| s.end - s.warm_start).sum();
     let samples: usize = stats.iter().map(|s| s.samples).sum();
     Ok(SimulationStats {
-        duration_s: rig.duration_s(),
-        steps: steps_total,
+        duration_s: if driven {
+            simulated_steps as f64 * dt_of(sc)
+        } else {
+            rig.duration_s()
+        },
+        steps: if driven { simulated_steps } else { steps_total },
         blocks: blocks.len(),
         stuck_fraction: lay
             .friction_names
@@ -250,6 +301,11 @@ pub fn simulate(
             })
             .collect(),
         max_rotation_deg: stats.iter().map(|s| s.max_rot).fold(0.0, f64::max),
+        block_reports: if driven {
+            stats.iter().map(|s| s.report.clone()).collect()
+        } else {
+            Vec::new()
+        },
         wall_s: started.elapsed().as_secs_f64(),
     })
 }
@@ -274,6 +330,18 @@ struct BlockStats {
     stuck: Vec<usize>,
     samples: usize,
     max_rot: f64,
+    /// Steps simulated: `[warm_start, end)`; the first recorded one.
+    warm_start: usize,
+    end: usize,
+    first_recorded: usize,
+    /// The block had a driver (its end and recording were data-driven).
+    driven: bool,
+    shift: i64,
+    report: serde_json::Value,
+}
+
+fn dt_of(sc: &Scenario) -> f64 {
+    sc.model.simulation.dt
 }
 
 fn write_sample(w: &mut RecordingWriter, s: Sample) -> Result<()> {
@@ -436,9 +504,11 @@ impl SpillWriter<'_> {
 /// from `record_start` on to `sink` in time order.
 fn run_block(
     c: &BlockContext,
+    index: usize,
     b: &Block,
     sink: &mut dyn FnMut(Sample) -> Result<()>,
 ) -> Result<BlockStats> {
+    let mut driver = c.rig.driver(index);
     let model = &c.mech.model;
     let dt = model.simulation.dt;
     let decim = (1.0 / (dt * model.simulation.sample_rate)).round() as usize;
@@ -448,8 +518,13 @@ fn run_block(
     let nf = sim.friction_states().len();
     let mut stats = BlockStats {
         stuck: vec![0; nf],
+        warm_start: b.warm_start,
+        end: b.end,
+        first_recorded: b.record_start,
+        driven: driver.is_some(),
         ..Default::default()
     };
+    let mut first_recorded = None;
     let mut values = vec![0.0; c.lay.setup.scalars.len()];
     let mut excitation = Vec::new();
     let n_sensors = c.lay.n_sensors;
@@ -461,14 +536,37 @@ fn run_block(
                 k as f64 * dt
             )));
         }
-        let emit = k >= b.record_start;
         // Inputs held over [t, t + dt).
         excitation.clear();
-        c.rig.inputs(k, b, &mut inputs, &mut excitation);
+        let emit = match driver.as_mut() {
+            Some(d) => {
+                d.inputs(k, &mut inputs, &mut excitation);
+                d.recording(k)
+            }
+            None => {
+                c.rig.inputs(k, b, &mut inputs, &mut excitation);
+                k >= b.record_start
+            }
+        };
+        if emit && first_recorded.is_none() {
+            first_recorded = Some(k);
+        }
         sim.step(&inputs);
         c.done.fetch_add(1, Ordering::Relaxed);
-        if emit && (k + 1) % decim == 0 {
-            values[..n_sensors].copy_from_slice(&sim.sensor_accelerations());
+        let mut go_on = true;
+        let sample = (k + 1) % decim == 0;
+        let acc = if sample && (emit || driver.is_some()) {
+            sim.sensor_accelerations()
+        } else {
+            Vec::new()
+        };
+        if let Some(d) = driver.as_mut() {
+            if sample {
+                go_on = d.observe(k, &acc);
+            }
+        }
+        if emit && sample {
+            values[..n_sensors].copy_from_slice(&acc);
             values[n_sensors..n_sensors + excitation.len()].copy_from_slice(&excitation);
             let mut i = n_sensors + excitation.len();
             for (fi, f) in sim.friction_states().iter().enumerate() {
@@ -488,11 +586,19 @@ fn run_block(
             sink(Sample::Scalars(t_ns(k), &values))?;
         }
         // Poses from the first recorded sample on (the 3D view shows the car at once).
-        if emit && ((k + 1) % pose_every == 0 || k == b.record_start) {
+        if emit && ((k + 1) % pose_every == 0 || first_recorded == Some(k)) {
             let states = sim.body_states();
             let poses = crate::view::frame_poses(c.lay, model, states, &mut stats.max_rot);
             sink(Sample::Frames(t_ns(k), &poses))?;
         }
+        if !go_on {
+            stats.end = k + 1;
+            break;
+        }
+    }
+    if let Some(d) = driver {
+        stats.report = d.report();
+        stats.first_recorded = first_recorded.unwrap_or(stats.end);
     }
     Ok(stats)
 }

@@ -1,9 +1,11 @@
 //! The shaker: band-limited white-noise force on a body point (modal laboratory).
 use crate::analysis::Method;
+use crate::driven::{MultisinePlan, SteadyWatch};
 use crate::rig::split_blocks;
 use crate::{Block, Error, Result, Rig, RigOptions};
+use crate::{BlockDriver, BlockRun};
 use carvib_mech::frf::FrfInput;
-use carvib_model::{Model, Scenario, Shaker};
+use carvib_model::{Model, Scenario, Shaker, ShakerExcitation};
 use carvib_record::ScalarChannel;
 use carvib_signal::NoiseOptions;
 use carvib_sim::Inputs;
@@ -29,6 +31,9 @@ pub struct ShakerRig {
     records: Vec<[f64; 2]>,
     /// Resolution the analysis uses (coarsened for a shortened run).
     resolution_hz: f64,
+    /// A multisine run (`shaker.excitation = "multisine"`): the force is then this.
+    multisine: Option<MultisinePlan>,
+    n_sensors: usize,
 }
 
 /// Length of one record of a broadband run: settling plus `averages` segments
@@ -41,6 +46,25 @@ pub fn record_length(sc: &Scenario, resolution_hz: f64, averages: usize) -> f64 
 impl ShakerRig {
     pub fn new(sc: &Scenario, shaker: &Shaker, opts: &RigOptions) -> Result<ShakerRig> {
         let dt = sc.model.simulation.dt;
+        if let ShakerExcitation::Multisine(spec) = &shaker.excitation {
+            let plan = MultisinePlan::new(
+                spec,
+                dt,
+                sc.model.simulation.sample_rate,
+                sc.seed,
+                opts.level,
+            )?;
+            return Ok(ShakerRig {
+                shaker: shaker.clone(),
+                force: Force::Whole(Vec::new()),
+                duration_s: plan.duration_s(),
+                blocks: plan.blocks(),
+                records: Vec::new(),
+                resolution_hz: spec.resolution_hz,
+                multisine: Some(plan),
+                n_sensors: sc.model.sensors.len(),
+            });
+        }
         let a = &sc.analysis;
         let mut resolution_hz = a.resolution_hz;
         // On two cores: two independent records (each from rest, each with its own
@@ -117,6 +141,8 @@ impl ShakerRig {
             blocks,
             records,
             resolution_hz,
+            multisine: None,
+            n_sensors: sc.model.sensors.len(),
         })
     }
 
@@ -129,6 +155,31 @@ impl ShakerRig {
 impl Rig for ShakerRig {
     fn describe(&self, model: &Model) -> String {
         let s = &self.shaker;
+        if let Some(p) = &self.multisine {
+            let m = &p.spec;
+            return format!(
+                "shaker on {} at ({}, {}, {}) m, multisine {:.1} N RMS {}–{} Hz at {} Hz ({} s period), {:?} phases, {} realisations × {} steady periods (transient: period-to-period difference < {}, at most {} periods), crest factor {}",
+                model.bodies[s.body].name,
+                s.point.x,
+                s.point.y,
+                s.point.z,
+                (p.signals[0].iter().map(|f| f * f).sum::<f64>() / p.signals[0].len() as f64).sqrt(),
+                m.band[0],
+                m.band[1],
+                m.resolution_hz,
+                1.0 / m.resolution_hz,
+                m.phases,
+                m.realisations,
+                m.periods,
+                m.transient_tolerance,
+                m.max_transient_periods,
+                p.crest
+                    .iter()
+                    .map(|c| format!("{c:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
         format!(
             "shaker on {} at ({}, {}, {}) m, {:.1} N RMS white noise {}–{} Hz",
             model.bodies[s.body].name,
@@ -163,6 +214,9 @@ impl Rig for ShakerRig {
         ("/excitation/shaker_force".into(), "N".into())
     }
     fn method(&self, sc: &Scenario) -> Method {
+        if let Some(p) = &self.multisine {
+            return p.planned_method();
+        }
         let a = &sc.analysis;
         Method::Broadband {
             resolution_hz: self.resolution_hz,
@@ -177,7 +231,31 @@ impl Rig for ShakerRig {
     fn initial_inputs(&self, _model: &Model) -> Inputs {
         Inputs::default()
     }
+    fn driver(&self, b: usize) -> Option<Box<dyn BlockDriver + '_>> {
+        let p = self.multisine.as_ref()?;
+        Some(Box::new(ShakerMultisineDriver {
+            rig: self,
+            plan: p,
+            m: b,
+            k0: self.blocks[b].warm_start,
+            watch: p.watch(self.n_sensors),
+        }))
+    }
+    fn method_after(&self, sc: &Scenario, runs: &[BlockRun]) -> Method {
+        match &self.multisine {
+            Some(p) => p.method_after(runs),
+            None => self.method(sc),
+        }
+    }
     fn inputs(&self, k: usize, block: &Block, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+        if let Some(p) = &self.multisine {
+            let m = self.blocks.iter().position(|b| b == block).unwrap_or(0);
+            let f = p.value(m, block.warm_start, k);
+            let s = &self.shaker;
+            inputs.point_forces = vec![(s.body, s.point, s.axis.into_inner() * f)];
+            excitation.push(f);
+            return;
+        }
         let f = match &self.force {
             Force::Whole(f) => f[k],
             Force::Chunked(c) => {
@@ -195,6 +273,32 @@ impl Rig for ShakerRig {
             point: self.shaker.point,
             axis: self.shaker.axis.into_inner(),
         })
+    }
+}
+
+struct ShakerMultisineDriver<'a> {
+    rig: &'a ShakerRig,
+    plan: &'a MultisinePlan,
+    m: usize,
+    k0: usize,
+    watch: SteadyWatch,
+}
+
+impl BlockDriver for ShakerMultisineDriver<'_> {
+    fn inputs(&mut self, k: usize, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+        let f = self.plan.value(self.m, self.k0, k);
+        let s = &self.rig.shaker;
+        inputs.point_forces = vec![(s.body, s.point, s.axis.into_inner() * f)];
+        excitation.push(f);
+    }
+    fn recording(&self, _k: usize) -> bool {
+        true
+    }
+    fn observe(&mut self, _k: usize, sensors: &[f64]) -> bool {
+        self.watch.push(sensors)
+    }
+    fn report(&self) -> serde_json::Value {
+        self.watch.report()
     }
 }
 

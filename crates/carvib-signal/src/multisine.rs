@@ -296,3 +296,63 @@ pub fn bla_frf_set(
         gxx: None,
     }
 }
+
+/// Value, first and second time derivative of the periodic band-limited signal whose
+/// samples over one period are `x` (at `fs`), evaluated at `t_i + shift_s` for every
+/// sample i: the DFT of the period times e^{iω·shift}, (iω)·…, (iω)²·… (exact for a
+/// multisine, whose lines are those of the DFT). Used to drive a displacement post with a
+/// multisine at mid-step with consistent velocity and acceleration.
+pub fn periodic_derivatives(x: &[f64], fs: f64, shift_s: f64) -> Result<[Vec<f64>; 3]> {
+    let n = x.len();
+    if n < 4 {
+        return Err(Error::Invalid("a period needs at least 4 samples".into()));
+    }
+    let mut planner = RealFftPlanner::<f64>::new();
+    let fft = planner.plan_fft_forward(n);
+    let ifft = planner.plan_fft_inverse(n);
+    let mut buf = x.to_vec();
+    let mut spec = fft.make_output_vec();
+    fft.process(&mut buf, &mut spec)
+        .map_err(|e| Error::Numerical(e.to_string()))?;
+    let half = spec.len();
+    let mut out: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+    for (p, o) in out.iter_mut().enumerate() {
+        let mut s: Vec<Complex64> = (0..half)
+            .map(|k| {
+                let w = 2.0 * PI * k as f64 * fs / n as f64;
+                // The Nyquist line (even n) of a multisine is never excited: drop it so
+                // the result stays real.
+                if n % 2 == 0 && k == half - 1 {
+                    return Complex64::new(0.0, 0.0);
+                }
+                let iw = Complex64::new(0.0, w);
+                spec[k] * Complex64::from_polar(1.0, w * shift_s) * iw.powu(p as u32) / n as f64
+            })
+            .collect();
+        s[0].im = 0.0;
+        let mut y = ifft.make_output_vec();
+        ifft.process(&mut s, &mut y)
+            .map_err(|e| Error::Numerical(e.to_string()))?;
+        *o = y;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod derivative_tests {
+    use super::*;
+
+    #[test]
+    fn periodic_derivatives_of_a_sine() {
+        let (fs, n) = (100.0, 200);
+        let w = 2.0 * PI * 1.5;
+        let x: Vec<f64> = (0..n).map(|i| (w * i as f64 / fs).sin()).collect();
+        let [z, zd, zdd] = periodic_derivatives(&x, fs, 0.003).unwrap();
+        for i in 0..n {
+            let t = i as f64 / fs + 0.003;
+            assert!((z[i] - (w * t).sin()).abs() < 1e-12);
+            assert!((zd[i] - w * (w * t).cos()).abs() < 1e-10);
+            assert!((zdd[i] + w * w * (w * t).sin()).abs() < 1e-9);
+        }
+    }
+}
