@@ -71,6 +71,7 @@ pub(crate) struct RawAdaptive {
     min_settle: Option<f64>,
     max_settle: Option<f64>,
     block_periods: Option<u32>,
+    measure_after: Option<bool>,
 }
 
 /// A periodic multisine excitation: flat amplitude spectrum on the DFT lines of the period
@@ -92,16 +93,18 @@ pub struct MultisineSpec {
 }
 
 /// Data-driven settling of a stepped sine: after `min_settle_s`, consecutive blocks of
-/// `block_periods` whole periods are fitted; the step is settled when the harmonic
-/// amplitudes of the responding sensors change by less than `tolerance` (relative) from
-/// one block to the next, at the latest after `max_settle_s`. Then the schedule's measure
-/// window (whole periods) is measured.
+/// `block_periods` whole periods (0: half the schedule's measure cycles) are fitted; the
+/// step is settled when the harmonic amplitudes of the responding sensors change by less
+/// than `tolerance` (relative) from one block to the next, at the latest after
+/// `max_settle_s`. The two agreeing blocks are then the measurement (whole periods), or,
+/// with `measure_after`, the schedule's measure window that follows.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AdaptiveSettle {
     pub tolerance: f64,
     pub min_settle_s: f64,
     pub max_settle_s: f64,
     pub block_periods: u32,
+    pub measure_after: bool,
 }
 
 /// The stepped-sine keys of `[hydropuls]` and `[four_post.sine]` (serde cannot flatten a
@@ -689,7 +692,7 @@ fn adaptive(
     let min_settle_s = ranged(
         ctx,
         &key("min_settle"),
-        a.min_settle.unwrap_or(0.1),
+        a.min_settle.unwrap_or(0.0),
         "time [s]",
         0.0,
         false,
@@ -704,15 +707,19 @@ fn adaptive(
         false,
         MAX_DURATION_S,
     )?;
-    let block_periods = a.block_periods.unwrap_or(4);
-    if !(1..=10_000).contains(&block_periods) {
-        return Err(ctx.err(&key("block_periods"), "expected 1 to 10000 whole periods"));
+    let block_periods = a.block_periods.unwrap_or(0);
+    if block_periods > 10_000 {
+        return Err(ctx.err(
+            &key("block_periods"),
+            "expected 0 (half the measure window) to 10000 whole periods",
+        ));
     }
     Ok(Some(AdaptiveSettle {
         tolerance,
         min_settle_s,
         max_settle_s,
         block_periods,
+        measure_after: a.measure_after.unwrap_or(false),
     }))
 }
 

@@ -335,26 +335,16 @@ impl AdaptiveSine {
         if c.measure_start_s.is_finite() {
             if t >= c.measure_end_s - 1e-9 {
                 // This sample is past the measure window: the step is done.
-                self.done.push((
-                    c,
-                    AdaptiveStep {
-                        settle_s: c.measure_start_s - c.start_s,
-                        measure_s: c.measure_end_s - c.measure_start_s,
-                        blocks: self.block,
-                        converged: self.converged,
-                        change: self.last_change,
-                    },
-                ));
-                if self.step + 1 >= self.end_step {
-                    self.finished = true;
-                    return false;
-                }
-                // Make the next step current now, so its samples are seen from here on.
-                self.phase(((c.measure_end_s / self.dt) - 1e-9).ceil() as usize);
+                return self.step_done(t);
             }
             return true;
         }
-        let b_len = self.settle.block_periods as f64 / f;
+        // Block length: `block_periods`, or (0) half the step's measure window.
+        let b_periods = match self.settle.block_periods {
+            0 => c.measure_cycles.div_ceil(2),
+            b => b,
+        };
+        let b_len = b_periods as f64 / f;
         let t_b = c.start_s + self.settle.min_settle_s;
         if t < t_b - 1e-9 {
             return true;
@@ -366,22 +356,34 @@ impl AdaptiveSine {
             let amps: Vec<Complex64> = self.sums.iter().map(|s| s.amplitude()).collect();
             let top = amps.iter().map(|a| a.norm()).fold(0.0, f64::max);
             if let Some(prev) = &self.prev {
-                self.last_change = amps
-                    .iter()
-                    .zip(prev)
-                    .filter(|(a, _)| a.norm() >= 0.05 * top && top > 0.0)
-                    .map(|(a, p)| (a - p).norm() / a.norm())
-                    .fold(0.0, f64::max);
+                // Largest change of a sensor's harmonic amplitude, relative to the largest
+                // amplitude (a sensor near a node line or an antiresonance has a tiny
+                // amplitude whose relative change is noise).
+                self.last_change = if top > 0.0 {
+                    amps.iter()
+                        .zip(prev)
+                        .map(|(a, p)| (a - p).norm() / top)
+                        .fold(0.0, f64::max)
+                } else {
+                    0.0
+                };
             }
             self.block += 1;
             self.converged = self.last_change < self.settle.tolerance;
             let settled_for = end_of_block - c.start_s;
             if self.converged || settled_for >= self.settle.max_settle_s - 1e-9 {
-                let ms = end_of_block;
                 let cur = &mut self.current;
-                cur.measure_start_s = ms;
-                cur.measure_end_s = ms + cur.measure_cycles as f64 / f;
-                return true;
+                if self.settle.measure_after || self.block < 2 {
+                    // Measure the schedule's whole periods from here.
+                    cur.measure_start_s = end_of_block;
+                    cur.measure_end_s = end_of_block + cur.measure_cycles as f64 / f;
+                    return true;
+                }
+                // The two blocks that agree are the measurement (whole periods).
+                cur.measure_start_s = end_of_block - 2.0 * b_len;
+                cur.measure_end_s = end_of_block;
+                cur.measure_cycles = 2 * b_periods;
+                return self.step_done(t);
             }
             self.prev = Some(amps);
             self.sums.iter_mut().for_each(|s| *s = Sums::default());
@@ -389,6 +391,29 @@ impl AdaptiveSine {
         for (s, &y) in self.sums.iter_mut().zip(sensors) {
             s.add(w, t, y);
         }
+        true
+    }
+
+    /// The current step's measurement is complete (at sample time `t`): record it and go
+    /// on to the next step (false after the block's last step).
+    fn step_done(&mut self, _t: f64) -> bool {
+        let c = self.current;
+        self.done.push((
+            c,
+            AdaptiveStep {
+                settle_s: c.measure_start_s - c.start_s,
+                measure_s: c.measure_end_s - c.measure_start_s,
+                blocks: self.block,
+                converged: self.converged,
+                change: self.last_change,
+            },
+        ));
+        if self.step + 1 >= self.end_step {
+            self.finished = true;
+            return false;
+        }
+        // The next step is current from the next simulation step on.
+        self.phase(((c.measure_end_s / self.dt) - 1e-9).ceil() as usize);
         true
     }
 

@@ -51,7 +51,8 @@ fn adaptive_blocks(
             .iter()
             .map(|s| {
                 a.max_settle_s
-                    + (a.block_periods as f64 + s.measure_cycles as f64 + 1.0) / s.frequency_hz
+                    + (a.block_periods as f64 + 2.0 * s.measure_cycles as f64 + 2.0)
+                        / s.frequency_hz
             })
             .sum()
     };

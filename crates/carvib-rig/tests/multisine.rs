@@ -112,5 +112,44 @@ fn linear_multisine_bla_is_the_linear_frf_with_no_distortion() {
             "{}: σ_total {t_max} vs peak {peak}",
             c.name
         );
+        // Over the realisations the BLA varies as much as over the periods (no
+        // distortion): the median ratio of the variances is of order 1 (2 realisations).
+        let mut ratio: Vec<f64> = tv.iter().zip(nv).map(|(t, n)| t / n).collect();
+        ratio.sort_by(f64::total_cmp);
+        let med = ratio[ratio.len() / 2];
+        println!("{}: median σ²_total/σ²_noise {med:.2}", c.name);
+        assert!(med < 5.0, "{}: {med}", c.name);
+    }
+}
+
+#[test]
+fn sliding_friction_shows_as_nonlinear_distortion_above_the_noise() {
+    let sc = carvib_model::load_scenario(&data("hydropuls_multisine.toml")).unwrap();
+    let r = run(&sc, "hydropuls");
+    let bla = &r.analysis.frf;
+    println!(
+        "simulated {:.1} s; {:?}; warnings {:?}",
+        r.stats.duration_s, r.stats.block_reports, r.analysis.warnings
+    );
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    for c in &bla.channels {
+        let h = c.magnitude();
+        let tv = c.total_variance.as_ref().unwrap();
+        let nv = c.noise_variance.as_ref().unwrap();
+        let ratio = median(tv.iter().zip(nv).map(|(t, n)| t / n).collect());
+        let rel = median(tv.iter().zip(&h).map(|(t, h)| t.sqrt() / h).collect());
+        println!(
+            "{}: median σ²_total/σ²_noise {ratio:.1}, median σ_total/|BLA| {rel:.3}",
+            c.name
+        );
+        if c.name.starts_with("body_front") {
+            // The struts under the excited axle stick and slip: the BLA varies from one
+            // random-phase realisation to the next far more than from period to period.
+            assert!(ratio > 10.0, "{}: {ratio}", c.name);
+            assert!(rel > 0.01, "{}: {rel}", c.name);
+        }
     }
 }
