@@ -46,7 +46,8 @@ pub enum Method {
     },
     /// Periodic multisine, robust BLA (carvib_signal::multisine::robust_bla): each record
     /// is one realisation from rest; its transient periods are found by the measured
-    /// criterion (`first_steady_period` on the responses) and `periods` steady ones used.
+    /// criterion (`first_steady_period` on the responses) and all whole periods from the
+    /// first steady one on are used (at least `periods`).
     Multisine {
         /// Period 1/resolution [s].
         period_s: f64,
@@ -590,7 +591,9 @@ fn multisine_frf(
                 avail - periods
             }
         };
-        used.push((p0, p0 + periods));
+        // Every whole steady period recorded (at least `periods`; a realisation stopped
+        // by its driver has max(periods, 2)).
+        used.push((p0, avail));
     }
     let inputs: Vec<&[f64]> = data
         .iter()
