@@ -1,0 +1,535 @@
+//! The update file (`update.toml`, docs/updating.md): scene, parameters, targets, weights.
+//!
+//! ```toml
+//! scene = "vehicle.toml"          # scene or scenario, relative to this file
+//! friction = "stuck"              # default: the scenario's analysis.friction (scene: stuck)
+//! min_mac = 0.8                   # a target mode matches a model mode only above this MAC
+//! frequency_window = 0.3          # ... and within ±30 % of its frequency (start model)
+//!
+//! [[parameter]]
+//! select = "joints.top_mount_*.dofs[0].stiffness"   # a wildcard ties the four corners
+//! bounds = [3.0e5, 1.2e6]         # default [p0/4, 4·p0]
+//! prior = 6.0e5                   # default the file value
+//! prior_weight = 0.0              # residual per % away from the prior
+//!
+//! [[parameter]]
+//! select = ["joints.D.dofs[0].stiffness", "joints.E.dofs[0].stiffness"]  # tied by a list
+//!
+//! [modes]                         # measured modes (inline and/or file = "modes.csv")
+//! weight_frequency = 1.0          # residual per % of frequency
+//! weight_damping = 1.0            # per % point of damping ratio
+//! weight_shape = 1.0              # per % of 1 − MAC
+//! [[modes.target]]
+//! frequency = 12.3                # Hz
+//! damping = 0.021                 # ratio (optional)
+//! shape = { body_front_right = 1.0, body_front_left = -0.93 }   # optional
+//!
+//! [[frf]]                         # measured FRFs, as `carvib compare` reads them
+//! file = "measured.uff"
+//! map = "map.toml"                # optional
+//! band = [2.0, 60.0]
+//! weight = 1.0                    # residual per dB RMS of the log-magnitude difference
+//! ```
+
+use crate::{Error, Result};
+use carvib_model::FrictionMode;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// The update file, read and checked for form (the keys against the scene are checked by
+/// [`crate::update()`], with this file's line).
+#[derive(Debug, Clone)]
+pub struct UpdateSpec {
+    pub file: PathBuf,
+    pub text: String,
+    /// The scene or scenario (resolved against the update file's folder).
+    pub scene: PathBuf,
+    pub friction: Option<FrictionMode>,
+    pub min_mac: f64,
+    /// A target pairs only with a start-model mode within this fraction of its frequency.
+    pub frequency_window: f64,
+    pub max_evaluations: usize,
+    pub parameters: Vec<ParamSpec>,
+    pub modes: Vec<ModeTarget>,
+    pub weight_frequency: f64,
+    pub weight_damping: f64,
+    pub weight_shape: f64,
+    pub frfs: Vec<FrfTargetSpec>,
+}
+
+#[derive(Debug, Clone)]
+pub struct ParamSpec {
+    pub selectors: Vec<String>,
+    pub name: Option<String>,
+    pub bounds: Option<(f64, f64)>,
+    pub prior: Option<f64>,
+    pub prior_weight: f64,
+    /// Line in the update file.
+    pub line: usize,
+}
+
+#[derive(Debug, Clone)]
+pub struct ModeTarget {
+    pub name: Option<String>,
+    pub frequency_hz: f64,
+    pub damping_ratio: Option<f64>,
+    /// Shape at named sensors (real values).
+    pub shape: Vec<(String, f64)>,
+    /// 1-based mode number of the start model to pair with (else by shape, else frequency).
+    pub model_mode: Option<usize>,
+    pub weight: f64,
+    /// Where it was given: `update.toml:37` or `modes.csv:4`.
+    pub origin: String,
+}
+
+#[derive(Debug, Clone)]
+pub struct FrfTargetSpec {
+    pub file: PathBuf,
+    pub map: Option<PathBuf>,
+    pub band: (f64, f64),
+    pub weight: f64,
+    pub line: usize,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpec {
+    scene: Spanned<String>,
+    #[serde(default)]
+    friction: Option<FrictionMode>,
+    #[serde(default)]
+    min_mac: Option<Spanned<f64>>,
+    #[serde(default)]
+    frequency_window: Option<Spanned<f64>>,
+    #[serde(default)]
+    max_evaluations: Option<Spanned<i64>>,
+    #[serde(default)]
+    parameter: Vec<Spanned<RawParam>>,
+    #[serde(default)]
+    modes: Option<RawModes>,
+    #[serde(default)]
+    frf: Vec<Spanned<RawFrf>>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum OneOrMany {
+    One(String),
+    Many(Vec<String>),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawParam {
+    select: OneOrMany,
+    #[serde(default)]
+    name: Option<String>,
+    #[serde(default)]
+    bounds: Option<[f64; 2]>,
+    #[serde(default)]
+    prior: Option<f64>,
+    #[serde(default)]
+    prior_weight: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModes {
+    #[serde(default)]
+    file: Option<Spanned<String>>,
+    #[serde(default)]
+    weight_frequency: Option<f64>,
+    #[serde(default)]
+    weight_damping: Option<f64>,
+    #[serde(default)]
+    weight_shape: Option<f64>,
+    #[serde(default)]
+    target: Vec<Spanned<RawTarget>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTarget {
+    #[serde(default)]
+    name: Option<String>,
+    frequency: f64,
+    #[serde(default)]
+    damping: Option<f64>,
+    #[serde(default)]
+    shape: Option<toml::Table>,
+    #[serde(default)]
+    model_mode: Option<i64>,
+    #[serde(default)]
+    weight: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFrf {
+    file: String,
+    #[serde(default)]
+    map: Option<String>,
+    band: [f64; 2],
+    #[serde(default)]
+    weight: Option<f64>,
+}
+
+fn line_of(text: &str, byte: usize) -> usize {
+    text[..byte.min(text.len())].matches('\n').count() + 1
+}
+
+/// `file:line: `key`: message`.
+pub fn spec_error(file: &Path, line: usize, key: &str, msg: impl std::fmt::Display) -> Error {
+    Error::Invalid(format!("{}:{line}: `{key}`: {msg}", file.display()))
+}
+
+impl UpdateSpec {
+    pub fn load(file: &Path) -> Result<UpdateSpec> {
+        let text = std::fs::read_to_string(file).map_err(|e| Error::Io {
+            path: file.to_path_buf(),
+            source: e,
+        })?;
+        Self::parse(file, &text)
+    }
+
+    /// Parses the text of an update file (`file` names it and anchors relative paths).
+    pub fn parse(file: &Path, text: &str) -> Result<UpdateSpec> {
+        let raw: RawSpec =
+            toml::from_str(text).map_err(|e| Error::Invalid(format!("{}: {e}", file.display())))?;
+        let dir = file.parent().unwrap_or(Path::new("."));
+        let rel = |s: &str| dir.join(s);
+        let bad = |span: std::ops::Range<usize>, key: &str, msg: String| {
+            spec_error(file, line_of(text, span.start), key, msg)
+        };
+        let min_mac = match &raw.min_mac {
+            Some(m) => {
+                let v = *m.get_ref();
+                if !(0.0..1.0).contains(&v) {
+                    return Err(bad(
+                        m.span(),
+                        "min_mac",
+                        format!("{v}: expected 0 ≤ min_mac < 1"),
+                    ));
+                }
+                v
+            }
+            None => 0.8,
+        };
+        let frequency_window = match &raw.frequency_window {
+            Some(m) => {
+                let v = *m.get_ref();
+                if !(v > 0.0 && v <= 10.0) {
+                    return Err(bad(
+                        m.span(),
+                        "frequency_window",
+                        format!("{v}: expected 0 < window ≤ 10 (a fraction: 0.3 = ±30 %)"),
+                    ));
+                }
+                v
+            }
+            None => 0.3,
+        };
+        let max_evaluations = match &raw.max_evaluations {
+            Some(m) => {
+                let v = *m.get_ref();
+                if !(1..=100_000).contains(&v) {
+                    return Err(bad(
+                        m.span(),
+                        "max_evaluations",
+                        format!("{v}: expected 1 … 100000"),
+                    ));
+                }
+                v as usize
+            }
+            None => 0,
+        };
+        let mut parameters = Vec::new();
+        for (i, p) in raw.parameter.iter().enumerate() {
+            let span = p.span();
+            let key = |k: &str| format!("parameter[{i}].{k}");
+            let p = p.get_ref();
+            let selectors = match &p.select {
+                OneOrMany::One(s) => vec![s.clone()],
+                OneOrMany::Many(v) => v.clone(),
+            };
+            if selectors.is_empty() {
+                return Err(bad(span, &key("select"), "no selector".into()));
+            }
+            let bounds = match p.bounds {
+                Some([lo, hi]) => {
+                    if !(lo > 0.0 && hi > lo && hi.is_finite()) {
+                        return Err(bad(
+                            span,
+                            &key("bounds"),
+                            format!(
+                                "[{lo}, {hi}]: expected 0 < low < high (parameters are positive)"
+                            ),
+                        ));
+                    }
+                    Some((lo, hi))
+                }
+                None => None,
+            };
+            if let Some(pr) = p.prior {
+                if !(pr > 0.0 && pr.is_finite()) {
+                    return Err(bad(
+                        span,
+                        &key("prior"),
+                        format!("{pr}: expected a positive value"),
+                    ));
+                }
+            }
+            let prior_weight = p.prior_weight.unwrap_or(0.0);
+            if !(prior_weight >= 0.0 && prior_weight.is_finite()) {
+                return Err(bad(
+                    span,
+                    &key("prior_weight"),
+                    format!("{prior_weight}: expected ≥ 0"),
+                ));
+            }
+            parameters.push(ParamSpec {
+                selectors,
+                name: p.name.clone(),
+                bounds,
+                prior: p.prior,
+                prior_weight,
+                line: line_of(text, span.start),
+            });
+        }
+        if parameters.is_empty() {
+            return Err(spec_error(
+                file,
+                1,
+                "parameter",
+                "no [[parameter]] to adjust",
+            ));
+        }
+        let mut modes = Vec::new();
+        let (mut wf, mut wd, mut ws) = (1.0, 1.0, 1.0);
+        if let Some(m) = &raw.modes {
+            wf = m.weight_frequency.unwrap_or(1.0);
+            wd = m.weight_damping.unwrap_or(1.0);
+            ws = m.weight_shape.unwrap_or(1.0);
+            for (k, w) in [
+                ("weight_frequency", wf),
+                ("weight_damping", wd),
+                ("weight_shape", ws),
+            ] {
+                if !(w >= 0.0 && w.is_finite()) {
+                    return Err(spec_error(
+                        file,
+                        1,
+                        &format!("modes.{k}"),
+                        format!("{w}: expected ≥ 0"),
+                    ));
+                }
+            }
+            for (i, t) in m.target.iter().enumerate() {
+                let span = t.span();
+                let key = |k: &str| format!("modes.target[{i}].{k}");
+                let t = t.get_ref();
+                let origin = format!("{}:{}", file.display(), line_of(text, span.start));
+                let mut shape = Vec::new();
+                if let Some(s) = &t.shape {
+                    for (name, v) in s {
+                        let v = match v {
+                            toml::Value::Float(f) => *f,
+                            toml::Value::Integer(i) => *i as f64,
+                            _ => {
+                                return Err(bad(
+                                    span,
+                                    &key(&format!("shape.{name}")),
+                                    "expected a number".into(),
+                                ))
+                            }
+                        };
+                        shape.push((name.clone(), v));
+                    }
+                }
+                let model_mode = match t.model_mode {
+                    Some(n) if n < 1 => {
+                        return Err(bad(
+                            span,
+                            &key("model_mode"),
+                            format!("{n}: modes are numbered from 1"),
+                        ))
+                    }
+                    n => n.map(|n| n as usize),
+                };
+                modes.push(check_target(
+                    ModeTarget {
+                        name: t.name.clone(),
+                        frequency_hz: t.frequency,
+                        damping_ratio: t.damping,
+                        shape,
+                        model_mode,
+                        weight: t.weight.unwrap_or(1.0),
+                        origin,
+                    },
+                    |k, msg| bad(span.clone(), &key(k), msg),
+                )?);
+            }
+            if let Some(f) = &m.file {
+                let path = rel(f.get_ref());
+                let csv = std::fs::read_to_string(&path)
+                    .map_err(|e| bad(f.span(), "modes.file", format!("{}: {e}", path.display())))?;
+                modes.extend(read_mode_csv(&path, &csv)?);
+            }
+        }
+        let mut frfs = Vec::new();
+        for (i, f) in raw.frf.iter().enumerate() {
+            let span = f.span();
+            let g = f.get_ref();
+            let [lo, hi] = g.band;
+            if !(lo >= 0.0 && hi > lo && hi.is_finite()) {
+                return Err(bad(
+                    span,
+                    &format!("frf[{i}].band"),
+                    format!("[{lo}, {hi}]: expected 0 ≤ low < high"),
+                ));
+            }
+            let weight = g.weight.unwrap_or(1.0);
+            if !(weight >= 0.0 && weight.is_finite()) {
+                return Err(bad(
+                    span,
+                    &format!("frf[{i}].weight"),
+                    format!("{weight}: expected ≥ 0"),
+                ));
+            }
+            frfs.push(FrfTargetSpec {
+                file: rel(&g.file),
+                map: g.map.as_deref().map(rel),
+                band: (lo, hi),
+                weight,
+                line: line_of(text, span.start),
+            });
+        }
+        if modes.is_empty() && frfs.is_empty() {
+            return Err(spec_error(
+                file,
+                1,
+                "modes",
+                "no targets: give [[modes.target]], modes.file or [[frf]]",
+            ));
+        }
+        Ok(UpdateSpec {
+            file: file.to_path_buf(),
+            text: text.to_string(),
+            scene: rel(raw.scene.get_ref()),
+            friction: raw.friction,
+            min_mac,
+            frequency_window,
+            max_evaluations,
+            parameters,
+            modes,
+            weight_frequency: wf,
+            weight_damping: wd,
+            weight_shape: ws,
+            frfs,
+        })
+    }
+}
+
+fn check_target(t: ModeTarget, bad: impl Fn(&str, String) -> Error) -> Result<ModeTarget> {
+    if !(t.frequency_hz > 0.0 && t.frequency_hz.is_finite()) {
+        return Err(bad(
+            "frequency",
+            format!("{}: expected a frequency > 0 Hz", t.frequency_hz),
+        ));
+    }
+    if let Some(z) = t.damping_ratio {
+        if !(0.0..1.0).contains(&z) {
+            return Err(bad(
+                "damping",
+                format!("{z}: expected a damping ratio 0 ≤ ζ < 1 (not in %)"),
+            ));
+        }
+    }
+    if !(t.weight >= 0.0 && t.weight.is_finite()) {
+        return Err(bad("weight", format!("{}: expected ≥ 0", t.weight)));
+    }
+    if t.shape.iter().any(|(_, v)| !v.is_finite()) {
+        return Err(bad("shape", "values must be finite".into()));
+    }
+    if !t.shape.is_empty() && t.shape.iter().all(|(_, v)| *v == 0.0) {
+        return Err(bad("shape", "all values are zero".into()));
+    }
+    Ok(t)
+}
+
+/// A mode table as CSV: a header with `frequency_hz`, optionally `damping_ratio`, `weight`,
+/// `model_mode`, `name`, and any other column is the shape at the sensor of that name;
+/// empty cells are absent values, `#` starts a comment line.
+pub fn read_mode_csv(path: &Path, text: &str) -> Result<Vec<ModeTarget>> {
+    let mut header: Option<Vec<String>> = None;
+    let mut out = Vec::new();
+    for (i, l) in text.lines().enumerate() {
+        let line = i + 1;
+        let t = l.trim();
+        if t.is_empty() || t.starts_with('#') {
+            continue;
+        }
+        let cells: Vec<&str> = t.split(',').map(str::trim).collect();
+        let Some(h) = &header else {
+            if !cells.contains(&"frequency_hz") {
+                return Err(spec_error(
+                    path,
+                    line,
+                    "frequency_hz",
+                    "the header needs a `frequency_hz` column",
+                ));
+            }
+            header = Some(cells.iter().map(|s| s.to_string()).collect());
+            continue;
+        };
+        if cells.len() != h.len() {
+            return Err(spec_error(
+                path,
+                line,
+                "",
+                format!("{} cells, the header has {}", cells.len(), h.len()),
+            ));
+        }
+        let mut tgt = ModeTarget {
+            name: None,
+            frequency_hz: f64::NAN,
+            damping_ratio: None,
+            shape: Vec::new(),
+            model_mode: None,
+            weight: 1.0,
+            origin: format!("{}:{line}", path.display()),
+        };
+        for (col, cell) in h.iter().zip(&cells) {
+            if cell.is_empty() {
+                continue;
+            }
+            if col == "name" {
+                tgt.name = Some(cell.to_string());
+                continue;
+            }
+            let v: f64 = cell
+                .parse()
+                .map_err(|_| spec_error(path, line, col, format!("`{cell}` is not a number")))?;
+            match col.as_str() {
+                "frequency_hz" => tgt.frequency_hz = v,
+                "damping_ratio" => tgt.damping_ratio = Some(v),
+                "weight" => tgt.weight = v,
+                "model_mode" => {
+                    if v < 1.0 || v.fract() != 0.0 {
+                        return Err(spec_error(
+                            path,
+                            line,
+                            col,
+                            format!("{v}: a mode number from 1"),
+                        ));
+                    }
+                    tgt.model_mode = Some(v as usize)
+                }
+                s => tgt.shape.push((s.to_string(), v)),
+            }
+        }
+        out.push(check_target(tgt, |k, m| spec_error(path, line, k, m))?);
+    }
+    Ok(out)
+}
