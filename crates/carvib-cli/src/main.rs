@@ -28,6 +28,10 @@ enum Command {
     Export(cmd_export::ExportCmd),
     /// Test–model correlation: measured FRFs (UFF 58/58b, CSV) against the model; mode pairs, MAC, tables, overlays.
     Compare(cmd_compare::CompareArgs),
+    /// Sensitivities of every mode's frequency and damping to the scene's parameters.
+    Sensitivity(cmd_sensitivity::SensitivityArgs),
+    /// Model updating: fit scene parameters to measured modes or FRFs (update.toml).
+    Update(cmd_update::UpdateArgs),
 }
 
 mod cmd_check;
@@ -35,7 +39,9 @@ mod cmd_compare;
 mod cmd_export;
 mod cmd_frf;
 mod cmd_modes;
+mod cmd_sensitivity;
 mod cmd_tyre;
+mod cmd_update;
 mod run;
 
 fn main() {
@@ -57,6 +63,8 @@ fn main() {
         Command::Tyre(a) => cmd_tyre::run(a),
         Command::Export(c) => cmd_export::run(c),
         Command::Compare(a) => cmd_compare::run(a),
+        Command::Sensitivity(a) => cmd_sensitivity::run(a),
+        Command::Update(a) => cmd_update::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -36,8 +36,8 @@ pub use analysis::{
     AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides, ANALYSIS_METADATA,
 };
 pub use correlation::{
-    correlate, frf_to_uff, model_frf, read_measured, write_correlation, ChannelMap, Correlation,
-    CorrelationOptions, Measured,
+    convert_units, correlate, frf_to_uff, model_frf, read_measured, write_correlation, ChannelMap,
+    Correlation, CorrelationOptions, Measured,
 };
 pub use error::{Error, Result};
 pub use four_post::FourPostRig;

@@ -17,6 +17,7 @@ use carvib_mech::{MechError, Mechanism};
 use carvib_model::{FrictionMode, ModelError, Param, SceneParams};
 
 pub mod plots;
+pub mod report;
 pub mod sensitivity;
 pub mod spec;
 pub mod update;

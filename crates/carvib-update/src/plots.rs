@@ -69,8 +69,13 @@ pub fn sensitivity_heatmap(path: &Path, s: &Sensitivity, min_abs: f64) -> Result
     let cell = 22u32;
     let left = 330u32;
     let top = 60u32;
-    let bottom = 360u32;
-    let w = left + cell * cols.len() as u32 + 40;
+    let longest = cols
+        .iter()
+        .map(|&j| s.params[j].selector.chars().count())
+        .max()
+        .unwrap_or(10);
+    let bottom = 30 + 7 * longest as u32;
+    let w = (left + cell * cols.len() as u32 + 40).max(820);
     let h = top + cell * rows as u32 + bottom;
     fn draw<DB: DrawingBackend>(
         root: &DrawingArea<DB, Shift>,
@@ -84,7 +89,7 @@ pub fn sensitivity_heatmap(path: &Path, s: &Sensitivity, min_abs: f64) -> Result
         let font = (carvib_plot::FONT_FAMILY, 13).into_font();
         root.draw(&Text::new(
             format!(
-                "{}: (p/f)·∂f/∂p ({} of {} parameters, |value| ≥ {min_abs} somewhere; blue −, red +, full colour ±1)",
+                "{}: (p/f)·∂f/∂p ({} of {} parameters, |value| ≥ {min_abs} somewhere; blue −, red +, full colour ±0.5 = √k)",
                 s.model,
                 cols.len(),
                 s.params.len()
@@ -104,7 +109,7 @@ pub fn sensitivity_heatmap(path: &Path, s: &Sensitivity, min_abs: f64) -> Result
             for (c, &j) in cols.iter().enumerate() {
                 let x = (left + cell * c as u32) as i32;
                 let colour = match m.frequency[j] {
-                    Some(v) => diverging(v),
+                    Some(v) => diverging(2.0 * v),
                     None => RGBColor(200, 200, 200),
                 };
                 root.draw(&Rectangle::new(

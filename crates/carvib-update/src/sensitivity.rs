@@ -25,6 +25,9 @@ use serde::Serialize;
 
 type C64 = Complex<f64>;
 
+/// Modes below this frequency are rigid-body modes: no sensitivities (`None`).
+pub const RIGID_HZ: f64 = 0.1;
+
 /// How the derivatives are obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -181,6 +184,13 @@ pub fn sensitivity(
             }
         }
     }
+    // Rigid-body modes (f ≈ 0): a normalised frequency sensitivity has no meaning.
+    for (i, m) in nominal.modes.iter().enumerate() {
+        if m.frequency_hz < RIGID_HZ {
+            df[i].iter_mut().for_each(|v| *v = None);
+            dz[i].iter_mut().for_each(|v| *v = None);
+        }
+    }
     let modes = nominal
         .modes
         .iter()
@@ -247,6 +257,13 @@ impl Sensitivity {
                 100.0 * m.damping_ratio,
                 m.label
             );
+            if m.frequency_hz < RIGID_HZ {
+                let _ = writeln!(
+                    s,
+                    "  rigid-body mode (below {RIGID_HZ} Hz): no normalised sensitivities"
+                );
+                continue;
+            }
             let mut shown = 0;
             for j in m.ranked() {
                 if shown >= top {

@@ -29,6 +29,8 @@
 //! map = "map.toml"                # optional
 //! band = [2.0, 60.0]
 //! weight = 1.0                    # residual per dB RMS of the log-magnitude difference
+//!
+//! frf_smoothing = [0.1, 0.03, 0.0] # FRF fit stages: log magnitudes smoothed over σ in ln f
 //! ```
 
 use crate::{Error, Result};
@@ -56,6 +58,8 @@ pub struct UpdateSpec {
     pub weight_damping: f64,
     pub weight_shape: f64,
     pub frfs: Vec<FrfTargetSpec>,
+    /// Continuation of FRF fits: log-magnitude smoothing (σ in ln f) per stage, the last 0.
+    pub frf_smoothing: Vec<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -110,6 +114,8 @@ struct RawSpec {
     modes: Option<RawModes>,
     #[serde(default)]
     frf: Vec<Spanned<RawFrf>>,
+    #[serde(default)]
+    frf_smoothing: Option<Spanned<Vec<f64>>>,
 }
 
 #[derive(Deserialize)]
@@ -405,6 +411,19 @@ impl UpdateSpec {
                 line: line_of(text, span.start),
             });
         }
+        let frf_smoothing = match &raw.frf_smoothing {
+            Some(v) => {
+                let l = v.get_ref();
+                if l.is_empty()
+                    || l.iter().any(|s| !(0.0..=1.0).contains(s))
+                    || *l.last().unwrap() != 0.0
+                {
+                    return Err(bad(v.span(), "frf_smoothing", format!("{l:?}: expected σ values in ln f between 0 and 1, the last 0 (e.g. [0.1, 0.03, 0.0])")));
+                }
+                l.clone()
+            }
+            None => vec![0.1, 0.03, 0.0],
+        };
         if modes.is_empty() && frfs.is_empty() {
             return Err(spec_error(
                 file,
@@ -427,6 +446,7 @@ impl UpdateSpec {
             weight_damping: wd,
             weight_shape: ws,
             frfs,
+            frf_smoothing,
         })
     }
 }

@@ -71,7 +71,41 @@ struct FrfChan {
     name: String,
     sensor: usize,
     lines: Vec<f64>,
+    /// Measured dB as read, and as compared (smoothed in the current stage).
+    db_raw: Vec<f64>,
     db: Vec<f64>,
+    /// Smoothing weights per line (empty: none).
+    kernel: Vec<Vec<(usize, f64)>>,
+}
+
+/// Gaussian smoothing in ln f with standard deviation `sigma` (0: none), weights per line.
+fn kernel(lines: &[f64], sigma: f64) -> Vec<Vec<(usize, f64)>> {
+    if sigma <= 0.0 {
+        return Vec::new();
+    }
+    let lf: Vec<f64> = lines.iter().map(|f| f.ln()).collect();
+    lf.iter()
+        .map(|&a| {
+            let w: Vec<(usize, f64)> = lf
+                .iter()
+                .enumerate()
+                .filter(|(_, &b)| (b - a).abs() <= 3.0 * sigma)
+                .map(|(k, &b)| (k, (-0.5 * ((b - a) / sigma).powi(2)).exp()))
+                .collect();
+            let sum: f64 = w.iter().map(|v| v.1).sum();
+            w.into_iter().map(|(k, v)| (k, v / sum)).collect()
+        })
+        .collect()
+}
+
+fn smooth(kernel: &[Vec<(usize, f64)>], v: &[f64]) -> Vec<f64> {
+    if kernel.is_empty() {
+        return v.to_vec();
+    }
+    kernel
+        .iter()
+        .map(|w| w.iter().map(|&(k, c)| c * v[k]).sum())
+        .collect()
 }
 
 struct Fit {
@@ -116,6 +150,14 @@ impl Point {
 }
 
 impl Fit {
+    /// The FRF residuals of the next stage compare log magnitudes smoothed over `sigma` in
+    /// ln f (both sides).
+    fn set_smoothing(&mut self, sigma: f64) {
+        for c in &mut self.frf {
+            c.kernel = kernel(&c.lines, sigma);
+            c.db = smooth(&c.kernel, &c.db_raw);
+        }
+    }
     fn x_of_u(&self, u: &[f64]) -> Vec<f64> {
         u.iter()
             .enumerate()
@@ -190,18 +232,37 @@ impl Fit {
         let mut frf_db = Vec::with_capacity(self.frf.len());
         if !self.frf.is_empty() {
             let rows = mech.sensor_rows(&lin);
-            for c in &self.frf {
-                let out = [rows[c.sensor].clone()];
-                let h = linear_frf_values(&mech, &lin, &self.frf_inputs[c.target], &out, &c.lines);
-                let db: Vec<f64> = h[0]
-                    .iter()
-                    .map(|v| 20.0 * v.norm().max(1e-300).log10())
-                    .collect();
-                let s = self.frf_norm[c.target];
-                for (a, b) in db.iter().zip(&c.db) {
-                    r.push(s * (a - b));
+            // Channels of one target on the same lines share one evaluation (one Hessenberg
+            // reduction of the state matrix).
+            let mut i = 0;
+            while i < self.frf.len() {
+                let c0 = &self.frf[i];
+                let mut k = i + 1;
+                while k < self.frf.len()
+                    && self.frf[k].target == c0.target
+                    && self.frf[k].lines == c0.lines
+                {
+                    k += 1;
                 }
-                frf_db.push(db);
+                let out: Vec<_> = self.frf[i..k]
+                    .iter()
+                    .map(|c| rows[c.sensor].clone())
+                    .collect();
+                let h =
+                    linear_frf_values(&mech, &lin, &self.frf_inputs[c0.target], &out, &c0.lines);
+                for (c, h) in self.frf[i..k].iter().zip(&h) {
+                    let db: Vec<f64> = h
+                        .iter()
+                        .map(|v| 20.0 * v.norm().max(1e-300).log10())
+                        .collect();
+                    let s = self.frf_norm[c.target];
+                    let sm = smooth(&c.kernel, &db);
+                    for (a, b) in sm.iter().zip(&c.db) {
+                        r.push(s * (a - b));
+                    }
+                    frf_db.push(db);
+                }
+                i = k;
             }
         }
         Ok(Point {
@@ -224,19 +285,50 @@ impl Fit {
     fn jacobian_x(&self, p: &Point, with_priors: bool) -> Result<(DMatrix<f64>, usize)> {
         let reference = self.tracked_modes(p);
         let n = p.x.len();
-        let mut j = DMatrix::zeros(0, n);
-        for c in 0..n {
-            let mut xp = p.x.clone();
-            xp[c] += STEP;
-            let a = self.eval(&xp, &reference, with_priors)?;
-            xp[c] = p.x[c] - STEP;
-            let b = self.eval(&xp, &reference, with_priors)?;
-            let m = a.r.len();
-            if c == 0 {
-                j = DMatrix::zeros(m, n);
+        // The 2n evaluations are independent: spread over the available cores (at most 2
+        // threads: the machine is usually shared, and two halve the wall time).
+        let evals: Vec<(usize, f64)> = (0..n).flat_map(|c| [(c, STEP), (c, -STEP)]).collect();
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |v| v.get())
+            .clamp(1, 2);
+        let chunk = evals.len().div_ceil(threads);
+        let results: Vec<Result<Vec<(usize, f64, Vec<f64>)>>> = std::thread::scope(|sc| {
+            let handles: Vec<_> = evals
+                .chunks(chunk)
+                .map(|part| {
+                    let reference = &reference;
+                    sc.spawn(move || {
+                        part.iter()
+                            .map(|&(c, h)| {
+                                let mut xp = p.x.clone();
+                                xp[c] += h;
+                                Ok((c, h, self.eval(&xp, reference, with_priors)?.r))
+                            })
+                            .collect::<Result<Vec<_>>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("a Jacobian thread panicked"))
+                .collect()
+        });
+        let mut plus: Vec<Vec<f64>> = vec![Vec::new(); n];
+        let mut minus: Vec<Vec<f64>> = vec![Vec::new(); n];
+        for r in results {
+            for (c, h, v) in r? {
+                if h > 0.0 {
+                    plus[c] = v;
+                } else {
+                    minus[c] = v;
+                }
             }
+        }
+        let m = plus.first().map_or(0, Vec::len);
+        let mut j = DMatrix::zeros(m, n);
+        for c in 0..n {
             for i in 0..m {
-                j[(i, c)] = (a.r[i] - b.r[i]) / (2.0 * STEP);
+                j[(i, c)] = (plus[c][i] - minus[c][i]) / (2.0 * STEP);
             }
         }
         Ok((j, 2 * n))
@@ -261,7 +353,6 @@ struct Problem<'a> {
     reference: Vec<Option<Mode>>,
     history: RefCell<Vec<HistoryEntry>>,
     evaluations: usize,
-    jacobians: usize,
     error: Option<Error>,
 }
 
@@ -643,7 +734,9 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
                 name: c.name.clone(),
                 sensor,
                 lines,
+                db_raw: db.clone(),
                 db,
+                kernel: Vec::new(),
             });
         }
         if count == 0 {
@@ -656,7 +749,7 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
         frf_inputs.push(f.input.clone());
     }
 
-    let fit = Fit {
+    let mut fit = Fit {
         ev,
         lo,
         hi,
@@ -695,34 +788,53 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
     }
 
     JAC_CALLS.with(|c| c.set(0));
-    let u0 = fit.u_of_x(&x0);
-    let mut prob = Problem {
-        fit: &fit,
-        u: na34::DVector::from_vec(u0.clone()),
-        cur: None,
-        reference: start_ref.clone(),
-        history: RefCell::new(Vec::new()),
-        evaluations: 0,
-        jacobians: 0,
-        error: None,
+    let mut u = fit.u_of_x(&x0);
+    let mut reference = start_ref.clone();
+    let mut history = Vec::new();
+    let mut trial_evaluations = 0;
+    let mut termination = Vec::new();
+    // FRF targets: a continuation over smoothed log magnitudes (wide first: a peak the
+    // start model puts 10 % off is still "seen" by the residual), ending unsmoothed.
+    let stages: Vec<f64> = if fit.frf.is_empty() {
+        vec![0.0]
+    } else {
+        spec.frf_smoothing.clone()
     };
-    prob.set(&u0);
-    let mut lm = LevenbergMarquardt::new();
-    if spec.max_evaluations > 0 {
-        lm = lm.with_patience(spec.max_evaluations.div_ceil(n + 1).max(1));
-    }
-    let (prob, report) = lm.minimize(prob);
-    if let Some(e) = prob.error {
-        return Err(e);
+    for &sigma in &stages {
+        fit.set_smoothing(sigma);
+        let mut prob = Problem {
+            fit: &fit,
+            u: na34::DVector::from_vec(u.clone()),
+            cur: None,
+            reference: reference.clone(),
+            history: RefCell::new(std::mem::take(&mut history)),
+            evaluations: trial_evaluations,
+            error: None,
+        };
+        prob.set(&u);
+        let mut lm = LevenbergMarquardt::new();
+        if spec.max_evaluations > 0 {
+            lm = lm.with_patience(spec.max_evaluations.div_ceil(n + 1).max(1));
+        }
+        let (prob, report) = lm.minimize(prob);
+        if let Some(e) = prob.error {
+            return Err(e);
+        }
+        u = prob.u.iter().copied().collect();
+        reference = prob.reference;
+        history = prob.history.into_inner();
+        trial_evaluations = prob.evaluations;
+        termination.push(if stages.len() > 1 {
+            format!("{:?} (smoothing {sigma})", report.termination)
+        } else {
+            format!("{:?}", report.termination)
+        });
     }
     let jac_calls = JAC_CALLS.with(|c| c.get());
-    let u: Vec<f64> = prob.u.iter().copied().collect();
     let x = fit.x_of_u(&u);
-    let end = fit.eval(&x, &prob.reference, true)?;
+    let end = fit.eval(&x, &reference, true)?;
     let (jt, _) = fit.jacobian_x(&end, false)?;
-    let history = prob.history.into_inner();
-    let evaluations = prob.evaluations + jac_calls * 2 * n + 1;
-    let _ = prob.jacobians;
+    let evaluations = trial_evaluations + jac_calls * 2 * n + 1;
 
     // Identifiability from the targets' Jacobian (no priors).
     let svd = jt.clone().svd(false, true);
@@ -805,7 +917,7 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
     // Standard deviations from the scatter of the residuals (targets only).
     let m_rows = jt.nrows();
     let rt: Vec<f64> = {
-        let e = fit.eval(&x, &prob.reference, false)?;
+        let e = fit.eval(&x, &reference, false)?;
         e.r
     };
     let s2 = if m_rows > n {
@@ -912,7 +1024,7 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
         cost_after: end.cost(),
         iterations: jac_calls,
         evaluations,
-        termination: format!("{:?}", report.termination),
+        termination: termination.join(", "),
         history,
         singular_values: sv,
         correlation: corr,

@@ -4,6 +4,9 @@ use carvib_model::{FrictionMode, SceneParams};
 use carvib_update::{select_tied, update, Evaluator, UpdateSpec};
 use std::path::{Path, PathBuf};
 
+mod common;
+use common::{vehicle_params, VEHICLE_TRUTH};
+
 fn scenes() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes")
 }
@@ -160,25 +163,6 @@ fn biw_body_joints_recovered_from_modes() {
     assert_eq!(changed, 4);
 }
 
-pub fn vehicle_params() -> Vec<Vec<String>> {
-    vec![
-        sel(&["joints.top_mount_*.dofs[0].stiffness"]),
-        sel(&[
-            "joints.engine_mount_right.dofs[0].stiffness",
-            "springs.engine_mount_left_z.stiffness",
-        ]),
-        sel(&[
-            "joints.engine_mount_right.dofs[2].stiffness",
-            "springs.engine_mount_left_rot_y.stiffness",
-        ]),
-        sel(&["joints.D.dofs[0].stiffness", "joints.E.dofs[0].stiffness"]),
-        sel(&["joints.F.dofs[1].stiffness"]),
-        sel(&["springs.anti_roll_bar_*.stiffness"]),
-    ]
-}
-
-pub const VEHICLE_TRUTH: [f64; 6] = [1.2, 0.85, 1.15, 0.8, 1.2, 0.8];
-
 #[test]
 fn vehicle_six_parameters_recovered_from_modes() {
     let scene = scenes().join("vehicle.toml");
@@ -210,5 +194,127 @@ fn vehicle_six_parameters_recovered_from_modes() {
         r.mode_targets.iter().all(|t| t.used),
         "{:?}",
         r.mode_targets
+    );
+}
+
+#[test]
+fn a_pair_that_only_the_sum_reaches_is_reported_not_split_silently() {
+    // The engine's right (tree joint) and left (loop spring) z mounts sit symmetrically:
+    // every mode frequency depends on them only through their sum at the start point.
+    let scene = scenes().join("vehicle.toml");
+    let params = vec![
+        sel(&["joints.engine_mount_right.dofs[0].stiffness"]),
+        sel(&["springs.engine_mount_left_z.stiffness"]),
+    ];
+    let text = format!(
+        "scene = \"{}\"\n{}[modes]\n{}",
+        scene.display(),
+        params_toml(&params),
+        mode_targets(&scene, &params, &[0.85, 0.85], (2.0, 60.0), true, true)
+    );
+    let r = run(&tmp("pair"), &text);
+    assert_eq!(r.unidentifiable.len(), 1, "{:?}", r.unidentifiable);
+    let u = &r.unidentifiable[0];
+    assert_eq!(u.direction.len(), 2);
+    assert!(
+        u.direction[0].1 * u.direction[1].1 < 0.0,
+        "{:?}",
+        u.direction
+    );
+    assert!(u.message.contains("cannot tell apart"), "{}", u.message);
+    assert!(r.warnings.iter().any(|w| w.contains("cannot tell apart")));
+    assert!(r.to_markdown().contains("**Not identifiable:**"));
+    assert!(r.correlation[0][1] < -0.99, "{:?}", r.correlation);
+}
+
+#[test]
+fn an_untrackable_target_is_reported_and_bounds_hold() {
+    let scene = scenes().join("biw.toml");
+    let params = vec![
+        sel(&["joints.A.dofs[0].stiffness"]),
+        sel(&["joints.A.dofs[1].stiffness"]),
+        sel(&["joints.B.dofs[0].stiffness"]),
+        sel(&["joints.B.dofs[1].stiffness"]),
+    ];
+    let truth = [1.2, 0.8, 0.85, 1.15];
+    let mut p = params_toml(&params);
+    // A.dofs[0] may not rise above +10 %: it ends at that bound.
+    p = p.replacen(
+        "select = [\"joints.A.dofs[0].stiffness\"]\n",
+        "select = [\"joints.A.dofs[0].stiffness\"]\nbounds = [1.0e6, 1.94117e6]\n",
+        1,
+    );
+    let text = format!(
+        "scene = \"{}\"\nmin_mac = 0.6\n{p}[modes]\n{}[[modes.target]]\nname = \"odd\"\nfrequency = 40.0\nshape = {{ front_right = 1.0, front_left = 0.05, rear_right = -0.05, rear_left = 0.0 }}\n",
+        scene.display(),
+        mode_targets(&scene, &params, &truth, (5.0, 200.0), true, false)
+    );
+    let r = run(&tmp("odd"), &text);
+    let odd = r.mode_targets.iter().find(|t| t.name == "odd").unwrap();
+    assert!(
+        !odd.used && odd.pairing.starts_with("not tracked"),
+        "{}",
+        odd.pairing
+    );
+    assert!(odd.after.is_none() && odd.before.is_none());
+    assert!(r
+        .warnings
+        .iter()
+        .any(|w| w.contains("odd") && w.contains("not tracked")));
+    let a = &r.parameters[0];
+    assert!(a.at_bound, "{a:?}");
+    assert!(a.updated <= 1.94117e6 * (1.0 + 1e-12), "{}", a.updated);
+    assert!(r
+        .history
+        .iter()
+        .all(|h| h.values[0] <= 1.94117e6 * (1.0 + 1e-12) && h.values[0] >= 1.0e6 * (1.0 - 1e-12)));
+    assert!(r.warnings.iter().any(|w| w.contains("ended at a bound")));
+}
+
+#[test]
+fn bad_update_files_name_file_line_and_key() {
+    let dir = tmp("bad");
+    let scene = scenes().join("biw.toml");
+    let f = dir.join("update.toml");
+    let check = |text: &str, want: &[&str]| {
+        std::fs::write(&f, text).unwrap();
+        let e = match UpdateSpec::load(&f).and_then(|s| update(&s, vec![])) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("accepted:\n{text}"),
+        };
+        for w in want {
+            assert!(e.contains(w), "`{w}` not in: {e}");
+        }
+    };
+    let head = format!("scene = \"{}\"\n", scene.display());
+    // unknown key: the TOML reader's line and the key
+    check(
+        &format!("{head}[[parameter]]\nselect = \"joints.A.dofs[0].stiffness\"\nbound = [1, 2]\n[[modes.target]]\nfrequency = 30.0\n"),
+        &["update.toml", "line 4", "bound"],
+    );
+    // a selector that matches nothing: file:line: `key`, with the nearest keys
+    check(
+        &format!("{head}\n[[parameter]]\nselect = \"joints.A.dofs[0].stifness\"\n[modes]\n[[modes.target]]\nfrequency = 30.0\n"),
+        &["update.toml:3: `parameter[0].select`", "nearest keys: joints.A.dofs[0].stiffness"],
+    );
+    // bounds not around the start value
+    check(
+        &format!("{head}[[parameter]]\nselect = \"joints.A.dofs[0].stiffness\"\nbounds = [2.0e6, 3.0e6]\n[[modes.target]]\nfrequency = 30.0\n"),
+        &["update.toml:2: `parameter[0].bounds`", "does not contain the start value"],
+    );
+    // damping in % instead of a ratio
+    check(
+        &format!("{head}[[parameter]]\nselect = \"joints.A.dofs[0].stiffness\"\n[modes]\n[[modes.target]]\nfrequency = 30.0\ndamping = 1.2\n"),
+        &["update.toml:5: `modes.target[0].damping`", "not in %"],
+    );
+    // a shape at a sensor the model does not have
+    check(
+        &format!("{head}[[parameter]]\nselect = \"joints.A.dofs[0].stiffness\"\n[[modes.target]]\nfrequency = 30.0\nshape = {{ nose = 1.0 }}\n"),
+        &["update.toml:4", "`nose`", "no such sensor"],
+    );
+    // no targets
+    check(
+        &format!("{head}[[parameter]]\nselect = \"joints.A.dofs[0].stiffness\"\n"),
+        &["update.toml:1: `modes`", "no targets"],
     );
 }

@@ -1,0 +1,80 @@
+//! `carvib sensitivity <scene>`: normalised sensitivities of every mode's frequency and
+//! damping ratio to the scene's parameters (docs/updating.md).
+use anyhow::{Context, Result};
+use carvib_mech::linear::FrictionMode;
+use carvib_update::{sensitivity, Method, SensitivityOptions};
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct SensitivityArgs {
+    /// Model or scenario file (TOML).
+    pub scene: PathBuf,
+    /// Parameters by the scene's dotted keys; a wildcard ties its matches to one value
+    /// (`joints.top_mount_*.dofs[0].stiffness`). Default: every non-zero stiffness,
+    /// damping, mass, inertia and tyre vertical stiffness/damping.
+    #[arg(long, num_args = 1..)]
+    pub params: Vec<String>,
+    /// Treat dry-friction DOFs as sliding (free) instead of stuck, as `carvib modes`.
+    #[arg(long)]
+    pub sliding: bool,
+    /// Eigenvalue derivatives of the state matrix instead of central differences of the
+    /// modal analysis.
+    #[arg(long)]
+    pub analytic: bool,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the heat map (modes × parameters) as sensitivity.svg and .png into DIR.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Parameters listed per mode in the table.
+    #[arg(long, default_value_t = 6)]
+    pub top: usize,
+    /// Smallest |(p/f)·∂f/∂p| listed in the table and shown in the heat map.
+    #[arg(long, default_value_t = 0.01)]
+    pub min: f64,
+}
+
+pub fn run(a: SensitivityArgs) -> Result<()> {
+    let sp = carvib_model::SceneParams::open(&a.scene)?;
+    let params = if a.params.is_empty() {
+        sp.physical_parameters()
+    } else {
+        a.params
+            .iter()
+            .map(|s| carvib_update::select_tied(&sp, std::slice::from_ref(s)))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    let opts = SensitivityOptions {
+        friction: if a.sliding {
+            FrictionMode::Sliding
+        } else {
+            FrictionMode::Stuck
+        },
+        method: if a.analytic {
+            Method::Analytic
+        } else {
+            Method::Differences
+        },
+        ..Default::default()
+    };
+    let s = sensitivity(&sp, &params, &opts)
+        .with_context(|| format!("{}: sensitivities", a.scene.display()))?;
+    if let Some(dir) = &a.plot {
+        std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+        for ext in ["svg", "png"] {
+            let p = dir.join(format!("sensitivity.{ext}"));
+            carvib_update::plots::sensitivity_heatmap(&p, &s, a.min)?;
+            if !a.json {
+                eprintln!("wrote {}", p.display());
+            }
+        }
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&s)?);
+    } else {
+        print!("{}", s.table(a.top, a.min));
+    }
+    Ok(())
+}

@@ -1,0 +1,242 @@
+//! The outputs of an update: the updated scene (a copy with only the adjusted numbers
+//! changed, each with a comment giving the old value), `report.md`, `update.json` and the
+//! residual-history plot.
+
+use crate::update::UpdateResult;
+use crate::{Error, Result};
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |e| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    }
+}
+
+fn pct(a: f64, b: f64) -> f64 {
+    100.0 * (a / b - 1.0)
+}
+
+impl UpdateResult {
+    /// The report as Markdown (plots referenced by their file names in the same folder).
+    pub fn to_markdown(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "# Model update: {}\n", self.update_file);
+        let _ = writeln!(
+            s,
+            "Scene `{}` (model file `{}`), {:?} friction. {} iterations, {} model evaluations, {:.2} s; {}. Cost ½Σr² {:.4e} → {:.4e}.\n",
+            self.scene,
+            self.model_file,
+            self.friction,
+            self.iterations,
+            self.evaluations,
+            self.wall_s,
+            self.termination,
+            self.cost_before,
+            self.cost_after
+        );
+        if !self.warnings.is_empty() {
+            let _ = writeln!(s, "## Warnings\n");
+            for w in &self.warnings {
+                let _ = writeln!(s, "* {w}");
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s, "## Parameters\n");
+        let _ = writeln!(
+            s,
+            "| # | parameter | keys | start | updated | change | bounds | σ |\n|---|---|---|---|---|---|---|---|"
+        );
+        for (i, p) in self.parameters.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {:.6e} | {:.6e} | {:+.2} %{} | {:.3e} … {:.3e} | {} |",
+                i + 1,
+                p.name,
+                p.param.keys.len(),
+                p.start,
+                p.updated,
+                p.change_percent,
+                if p.at_bound { " (at bound)" } else { "" },
+                p.bounds.0,
+                p.bounds.1,
+                p.std_percent.map_or("–".into(), |v| format!("{v:.2} %"))
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nσ: standard deviation of ln p from the scatter of the residuals at the solution (a fit to exact synthetic data has σ → 0)."
+        );
+        if !self.mode_targets.is_empty() {
+            let _ = writeln!(s, "\n## Mode targets\n");
+            let _ = writeln!(
+                s,
+                "| target | f [Hz] | ζ [%] | pairing | before: mode, f, Δf, MAC | after: mode, f, Δf, ζ [%], MAC |\n|---|---|---|---|---|---|"
+            );
+            for t in &self.mode_targets {
+                let mac = |m: Option<f64>| m.map_or("–".into(), |m| format!("{m:.3}"));
+                let before = t.before.as_ref().map_or("–".into(), |b| {
+                    format!(
+                        "{} {:.3} Hz {:+.2} % {}",
+                        b.number,
+                        b.frequency_hz,
+                        pct(b.frequency_hz, t.frequency_hz),
+                        mac(b.mac)
+                    )
+                });
+                let after = t.after.as_ref().map_or("–".into(), |b| {
+                    format!(
+                        "{} {:.3} Hz {:+.3} % {:.2} {}",
+                        b.number,
+                        b.frequency_hz,
+                        pct(b.frequency_hz, t.frequency_hz),
+                        100.0 * b.damping_ratio,
+                        mac(b.mac)
+                    )
+                });
+                let _ = writeln!(
+                    s,
+                    "| {}{} | {:.3} | {} | {} | {} | {} |",
+                    if t.name.is_empty() { "" } else { &t.name },
+                    if t.name.is_empty() {
+                        t.origin.clone()
+                    } else {
+                        format!(" ({})", t.origin)
+                    },
+                    t.frequency_hz,
+                    t.damping_ratio
+                        .map_or("–".into(), |z| format!("{:.2}", 100.0 * z)),
+                    t.pairing,
+                    before,
+                    after
+                );
+            }
+        }
+        if !self.frf_channels.is_empty() {
+            let _ = writeln!(s, "\n## FRF targets\n");
+            let _ = writeln!(
+                s,
+                "| file | channel | lines | RMS dB difference before | after |\n|---|---|---|---|---|"
+            );
+            for c in &self.frf_channels {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {:.3} | {:.3} |",
+                    c.target, c.channel, c.lines, c.rms_db_before, c.rms_db_after
+                );
+            }
+        }
+        let _ = writeln!(
+            s,
+            "\n## Residual history\n\n![residual history](residual_history.svg)\n"
+        );
+        let _ = writeln!(s, "## Identifiability\n");
+        let smax = self.singular_values.first().copied().unwrap_or(0.0);
+        let _ = writeln!(
+            s,
+            "Singular values of the weighted Jacobian ∂r/∂ln p at the solution (targets only, no priors): {}.\n",
+            self.singular_values
+                .iter()
+                .map(|v| format!("{v:.3e} ({:.1e})", v / smax.max(1e-300)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        if self.unidentifiable.is_empty() && self.correlated_pairs.is_empty() {
+            let _ = writeln!(
+                s,
+                "Every parameter is determined by the targets (smallest singular value ≥ {:.0e} of the largest, no |ρ| > {}).\n",
+                crate::update::SINGULAR_RATIO,
+                crate::update::CORRELATION_FLAG
+            );
+        }
+        for u in &self.unidentifiable {
+            let _ = writeln!(s, "* **Not identifiable:** {}", u.message);
+        }
+        for &(i, j, c) in &self.correlated_pairs {
+            let _ = writeln!(
+                s,
+                "* {} and {}: correlation {c:+.3}",
+                self.parameters[i].name, self.parameters[j].name
+            );
+        }
+        let _ = writeln!(s, "\nParameter correlation matrix:\n");
+        let n = self.parameters.len();
+        let _ = write!(s, "| |");
+        for j in 0..n {
+            let _ = write!(s, " {} |", j + 1);
+        }
+        let _ = write!(s, "\n|---|");
+        for _ in 0..n {
+            let _ = write!(s, "---|");
+        }
+        let _ = writeln!(s);
+        for i in 0..n {
+            let _ = write!(s, "| {} |", i + 1);
+            for j in 0..n {
+                let _ = write!(s, " {:+.2} |", self.correlation[i][j]);
+            }
+            let _ = writeln!(s);
+        }
+        s
+    }
+
+    /// Writes the updated scene (the model file under its own name, a scenario that names it
+    /// and the tyre property files it refers to by relative paths, so the folder is a scene
+    /// of its own), `report.md`, `update.json` and `residual_history.svg` into `dir`.
+    pub fn write(&self, dir: &Path, scene_file: &Path) -> Result<Vec<PathBuf>> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let mut out = Vec::new();
+        let model_file = Path::new(&self.model_file);
+        let name = model_file
+            .file_name()
+            .ok_or_else(|| Error::Invalid(format!("{}: no file name", self.model_file)))?;
+        let p = dir.join(name);
+        std::fs::write(&p, &self.updated_text).map_err(io(&p))?;
+        out.push(p);
+        let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => a == b,
+        };
+        if !same(scene_file, model_file) {
+            if let Some(n) = scene_file.file_name() {
+                let q = dir.join(n);
+                std::fs::copy(scene_file, &q).map_err(io(&q))?;
+                out.push(q);
+            }
+        }
+        // Tyre property files by relative path.
+        if let Ok(v) = self.updated_text.parse::<toml::Table>() {
+            if let Some(toml::Value::Table(tyres)) = v.get("tyres") {
+                let base = model_file.parent().unwrap_or(Path::new("."));
+                for t in tyres.values() {
+                    if let Some(toml::Value::String(pf)) = t.get("property_file") {
+                        let rel = Path::new(pf);
+                        if rel.is_relative() && !pf.contains("..") {
+                            let q = dir.join(rel);
+                            if let Some(par) = q.parent() {
+                                std::fs::create_dir_all(par).map_err(io(par))?;
+                            }
+                            std::fs::copy(base.join(rel), &q).map_err(io(&q))?;
+                            if !out.contains(&q) {
+                                out.push(q);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let r = dir.join("report.md");
+        std::fs::write(&r, self.to_markdown()).map_err(io(&r))?;
+        out.push(r);
+        let j = dir.join("update.json");
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| Error::Invalid(format!("update.json: {e}")))?;
+        std::fs::write(&j, text).map_err(io(&j))?;
+        out.push(j);
+        let h = dir.join("residual_history.svg");
+        crate::plots::residual_history(&h, &self.history, "Model update: residual history")?;
+        out.push(h);
+        Ok(out)
+    }
+}
