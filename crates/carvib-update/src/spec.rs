@@ -29,9 +29,10 @@
 //! map = "map.toml"                # optional
 //! band = [2.0, 60.0]
 //! weight = 1.0                    # residual per dB RMS of the log-magnitude difference
-//!
-//! frf_smoothing = [0.1, 0.03, 0.0] # FRF fit stages: log magnitudes smoothed over σ in ln f
 //! ```
+//!
+//! and, at the top, `frf_smoothing = [0.1, 0.03, 0.0]`: the stages of an FRF fit, log
+//! magnitudes smoothed over σ in ln f, the last unsmoothed.
 
 use crate::{Error, Result};
 use carvib_model::FrictionMode;

@@ -1010,7 +1010,11 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
             rms_db_after: rms(&end.frf_db[i], &c.db),
         })
         .collect();
-    let pairs: Vec<(&Param, f64)> = params.iter().zip(values.iter().copied()).collect();
+    // The scene gets 6 significant digits (far finer than any σ of a real test).
+    let pairs: Vec<(&Param, f64)> = params
+        .iter()
+        .zip(values.iter().map(|&v| round_significant(v, 6)))
+        .collect();
     let updated_text = scene.text_with(&pairs, true)?;
     Ok(UpdateResult {
         update_file: spec.file.display().to_string(),
@@ -1034,4 +1038,18 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
         wall_s: t0.elapsed().as_secs_f64(),
         updated_text,
     })
+}
+
+/// `v` rounded to `digits` significant digits.
+pub fn round_significant(v: f64, digits: i32) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let e = v.abs().log10().floor() as i32;
+    let scale = 10f64.powi(digits - 1 - e);
+    let r = (v * scale).round() / scale;
+    // print-exact: go through the decimal text
+    format!("{r:.*e}", (digits - 1) as usize)
+        .parse()
+        .unwrap_or(r)
 }
