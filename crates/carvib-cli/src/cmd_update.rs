@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use carvib_update::{update, FrfTarget, UpdateSpec};
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct UpdateArgs {
@@ -12,11 +12,16 @@ pub struct UpdateArgs {
     /// Output directory (default: recordings/update_<file stem>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Then run the updated scenario's time-domain test (`carvib run`, into OUT/verify/) and
+    /// plot its FRFs against the FRF targets.
+    #[arg(long)]
+    pub verify: bool,
 }
 
 pub fn run(a: UpdateArgs) -> Result<()> {
     let spec = UpdateSpec::load(&a.file)?;
     let frfs = read_frf_targets(&spec)?;
+    let targets = frfs.clone();
     let r = update(&spec, frfs)?;
     let out = a.out.clone().unwrap_or_else(|| {
         let stem = a
@@ -50,6 +55,93 @@ pub fn run(a: UpdateArgs) -> Result<()> {
     }
     for f in files {
         println!("wrote {}", f.display());
+    }
+    if a.verify {
+        verify(&spec, &out, &targets)?;
+    }
+    Ok(())
+}
+
+/// The updated scenario (the copy in `out`) through its time-domain test, and its FRFs
+/// against the FRF targets: Bode overlays and the RMS dB difference per channel.
+fn verify(spec: &UpdateSpec, out: &Path, targets: &[FrfTarget]) -> Result<()> {
+    let name = spec
+        .scene
+        .file_name()
+        .context("the scene has no file name")?;
+    let scenario = out.join(name);
+    let sc = carvib_model::load_scenario(&scenario)?;
+    let dir = out.join("verify");
+    println!(
+        "verify: carvib run {} -> {}",
+        scenario.display(),
+        dir.display()
+    );
+    let o = carvib_rig::run_scenario(
+        &sc,
+        &dir,
+        &carvib_rig::RunOptions {
+            overwrite: true,
+            ..Default::default()
+        },
+        &|_| {},
+    )?;
+    let sim = &o.analysis.frf;
+    if targets.is_empty() {
+        println!(
+            "verify: no FRF targets; the run's report is {}",
+            o.report_path.display()
+        );
+        return Ok(());
+    }
+    for t in targets {
+        for c in &t.measured.channels {
+            let Some(s) = sim.channels.iter().find(|s| s.name == c.name) else {
+                println!("verify: {} is not a channel of the run", c.name);
+                continue;
+            };
+            // RMS dB difference on the target's lines in band (run interpolated linearly).
+            let mut sq = 0.0;
+            let mut k = 0;
+            for (i, &f) in c.frequency_hz.iter().enumerate() {
+                if f < t.band.0 || f > t.band.1 {
+                    continue;
+                }
+                let j = s.frequency_hz.partition_point(|&x| x < f);
+                if j == 0 || j >= s.frequency_hz.len() {
+                    continue;
+                }
+                let w = (f - s.frequency_hz[j - 1]) / (s.frequency_hz[j] - s.frequency_hz[j - 1]);
+                let m = |q: usize| s.re[q].hypot(s.im[q]);
+                let ms = m(j - 1) * (1.0 - w) + m(j) * w;
+                let mt = c.re[i].hypot(c.im[i]);
+                if ms > 0.0 && mt > 0.0 {
+                    sq += (20.0 * (ms / mt).log10()).powi(2);
+                    k += 1;
+                }
+            }
+            let p = dir.join(format!("verify_{}.png", c.name));
+            carvib_plot::plot_bode(
+                &p,
+                &[
+                    carvib_plot::Series::from_channel(c).with_label("target"),
+                    carvib_plot::Series::from_channel(s)
+                        .with_label("updated model, time domain (carvib run)"),
+                ],
+                &carvib_plot::PlotOptions {
+                    title: format!("{}: target against the updated model", c.name),
+                    unit: c.unit.clone(),
+                    f_range_hz: Some(t.band),
+                    ..Default::default()
+                },
+            )?;
+            println!(
+                "verify: {:<24} RMS difference {:.2} dB on {k} lines; wrote {}",
+                c.name,
+                (sq / k.max(1) as f64).sqrt(),
+                p.display()
+            );
+        }
     }
     Ok(())
 }
