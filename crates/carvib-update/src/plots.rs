@@ -172,31 +172,56 @@ pub fn residual_history(path: &Path, history: &[HistoryEntry], title: &str) -> R
             .label_style((carvib_plot::FONT_FAMILY, 13))
             .draw()
             .map_err(perr)?;
-        chart
-            .draw_series(
-                history.iter().map(|h| {
-                    Circle::new((h.evaluation as f64, h.cost.max(1e-30)), 3, BLUE.filled())
-                }),
-            )
-            .map_err(perr)?
-            .label("trial point")
-            .legend(|(x, y)| Circle::new((x, y), 3, BLUE.filled()));
+        let stages = history.iter().map(|h| h.stage).max().unwrap_or(0) + 1;
+        let colours = [BLUE, GREEN, MAGENTA, CYAN, BLACK];
+        for st in 0..stages {
+            let c = colours[st % colours.len()];
+            let label = if stages == 1 {
+                "trial point".to_string()
+            } else if st + 1 == stages {
+                format!("trial point, stage {} (unsmoothed)", st + 1)
+            } else {
+                format!("trial point, stage {} (smoothed FRFs)", st + 1)
+            };
+            chart
+                .draw_series(
+                    history.iter().filter(|h| h.stage == st).map(|h| {
+                        Circle::new((h.evaluation as f64, h.cost.max(1e-30)), 3, c.filled())
+                    }),
+                )
+                .map_err(perr)?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x, y), 3, c.filled()));
+        }
+        // Best so far within each stage (the stages' costs are of different residuals).
         let mut best = f64::MAX;
-        let line: Vec<(f64, f64)> = history
-            .iter()
-            .map(|h| {
-                if h.lost_modes == 0 {
-                    best = best.min(h.cost.max(1e-30));
+        let mut stage = usize::MAX;
+        let mut segs: Vec<Vec<(f64, f64)>> = Vec::new();
+        for h in history {
+            if h.stage != stage {
+                stage = h.stage;
+                best = f64::MAX;
+                segs.push(Vec::new());
+            }
+            if h.lost_modes == 0 {
+                best = best.min(h.cost.max(1e-30));
+            }
+            if best < f64::MAX {
+                if let Some(s) = segs.last_mut() {
+                    s.push((h.evaluation as f64, best));
                 }
-                (h.evaluation as f64, best)
-            })
-            .filter(|p| p.1 < f64::MAX)
-            .collect();
-        chart
-            .draw_series(LineSeries::new(line, RED.stroke_width(2)))
-            .map_err(perr)?
-            .label("best so far")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+            }
+        }
+        for (k, seg) in segs.into_iter().enumerate() {
+            let series = chart
+                .draw_series(LineSeries::new(seg, RED.stroke_width(2)))
+                .map_err(perr)?;
+            if k == 0 {
+                series.label("best so far (per stage)").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2))
+                });
+            }
+        }
         chart
             .configure_series_labels()
             .label_font((carvib_plot::FONT_FAMILY, 13))

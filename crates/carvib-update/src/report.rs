@@ -183,7 +183,7 @@ impl UpdateResult {
 
     /// Writes the updated scene (the model file under its own name, a scenario that names it
     /// and the tyre property files it refers to by relative paths, so the folder is a scene
-    /// of its own), `report.md`, `update.json` and `residual_history.svg` into `dir`.
+    /// of its own), `report.md`, `update.json` and `residual_history.svg` / `.png` into `dir`.
     pub fn write(&self, dir: &Path, scene_file: &Path) -> Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let mut out = Vec::new();
@@ -234,9 +234,11 @@ impl UpdateResult {
             .map_err(|e| Error::Invalid(format!("update.json: {e}")))?;
         std::fs::write(&j, text).map_err(io(&j))?;
         out.push(j);
-        let h = dir.join("residual_history.svg");
-        crate::plots::residual_history(&h, &self.history, "Model update: residual history")?;
-        out.push(h);
+        for ext in ["svg", "png"] {
+            let h = dir.join(format!("residual_history.{ext}"));
+            crate::plots::residual_history(&h, &self.history, "Model update: residual history")?;
+            out.push(h);
+        }
         Ok(out)
     }
 }

@@ -347,6 +347,7 @@ fn shape_mac(p: &Paired, m: &Mode) -> f64 {
 }
 
 struct Problem<'a> {
+    stage: usize,
     fit: &'a Fit,
     u: na34::DVector<f64>,
     cur: Option<Point>,
@@ -370,6 +371,7 @@ impl Problem<'_> {
                     evaluation: self.evaluations,
                     cost: p.cost(),
                     lost_modes: lost,
+                    stage: self.stage,
                     values: self.fit.ev.values(&x),
                 });
                 self.cur = Some(p);
@@ -424,6 +426,8 @@ pub struct HistoryEntry {
     pub cost: f64,
     /// Target modes lost at this point (the step was rejected).
     pub lost_modes: usize,
+    /// Stage of the FRF continuation (0 for a fit without FRF targets).
+    pub stage: usize,
     pub values: Vec<f64>,
 }
 
@@ -800,9 +804,11 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
     } else {
         spec.frf_smoothing.clone()
     };
-    for &sigma in &stages {
+    for (stage, &sigma) in stages.iter().enumerate() {
+        let last = stage + 1 == stages.len();
         fit.set_smoothing(sigma);
         let mut prob = Problem {
+            stage,
             fit: &fit,
             u: na34::DVector::from_vec(u.clone()),
             cur: None,
@@ -813,6 +819,14 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
         };
         prob.set(&u);
         let mut lm = LevenbergMarquardt::new();
+        lm = if last {
+            // Relative step 1e-6 in the (scaled) variables: parameters to ~1e-6, far below
+            // any σ; MINPACK's default (~1e-8) spends a dozen rejected steps on the last digits.
+            lm.with_xtol(1e-6)
+        } else {
+            // A smoothed stage only has to bring the start near.
+            lm.with_ftol(1e-4).with_xtol(1e-4)
+        };
         if spec.max_evaluations > 0 {
             lm = lm.with_patience(spec.max_evaluations.div_ceil(n + 1).max(1));
         }
