@@ -318,3 +318,37 @@ fn bad_update_files_name_file_line_and_key() {
         &["update.toml:1: `modes`", "no targets"],
     );
 }
+
+#[test]
+fn a_prior_holds_the_split_the_data_cannot_make() {
+    // The symmetric engine mounts again, against the frequencies only (the shapes pair the
+    // modes, `weight_shape = 0`): the data fix their sum (truth 0.85 + 0.85), a prior on the
+    // right one (0.9·p0) decides the split and the left one takes the rest.
+    let scene = scenes().join("vehicle.toml");
+    let params = vec![
+        vec!["joints.engine_mount_right.dofs[0].stiffness".to_string()],
+        vec!["springs.engine_mount_left_z.stiffness".to_string()],
+    ];
+    let p = params_toml(&params).replacen(
+        "stiffness\"]\n",
+        "stiffness\"]\nprior = 306000.0\nprior_weight = 0.1\n",
+        1,
+    );
+    let text = format!(
+        "scene = \"{}\"\n{p}[modes]\nweight_shape = 0.0\n{}",
+        scene.display(),
+        mode_targets(&scene, &params, &[0.85, 0.85], (2.0, 60.0), true, true)
+    );
+    let r = run(&tmp("prior"), &text);
+    let (a, b) = (
+        r.parameters[0].updated / 340000.0,
+        r.parameters[1].updated / 340000.0,
+    );
+    eprintln!("right {a:.4}, left {b:.4}; {:?}", r.singular_values);
+    // Near the prior (the data see the split only at second order: asymmetric mounts
+    // couple engine bounce and roll), the sum where the data put it, the pair flagged.
+    assert!(a > 0.88 && a < 0.9, "{a}");
+    assert!((a + b - 1.7).abs() < 0.01, "{a} + {b}");
+    assert!(r.correlated_pairs.len() == 1 && r.correlated_pairs[0].2 < -0.95);
+    assert!(r.warnings.iter().any(|w| w.contains("strongly correlated")));
+}
