@@ -38,8 +38,8 @@ pub use analysis::{
     ANALYSIS_METADATA,
 };
 pub use correlation::{
-    correlate, frf_to_uff, model_frf, model_side, read_measured, write_correlation, AnalysisMode,
-    ChannelMap, Correlation, CorrelationOptions, Measured, ModelSide, OBSERVABLE_SHARE,
+    convert_units, correlate, frf_to_uff, model_frf, model_side, read_measured, write_correlation,
+    AnalysisMode, ChannelMap, Correlation, CorrelationOptions, Measured, ModelSide, OBSERVABLE_SHARE,
 };
 pub use error::{Error, Result};
 pub use four_post::FourPostRig;
