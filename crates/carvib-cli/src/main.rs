@@ -28,6 +28,8 @@ enum Command {
     Export(cmd_export::ExportCmd),
     /// Test–model correlation: measured FRFs (UFF 58/58b, CSV) against the model; mode pairs, MAC, tables, overlays.
     Compare(cmd_compare::CompareArgs),
+    /// Parameter study (DOE / Monte Carlo) over a scene's keys; `study collect` merges shards.
+    Study(cmd_study::StudyArgs),
 }
 
 mod cmd_check;
@@ -35,6 +37,7 @@ mod cmd_compare;
 mod cmd_export;
 mod cmd_frf;
 mod cmd_modes;
+mod cmd_study;
 mod cmd_tyre;
 mod run;
 
@@ -57,6 +60,7 @@ fn main() {
         Command::Tyre(a) => cmd_tyre::run(a),
         Command::Export(c) => cmd_export::run(c),
         Command::Compare(a) => cmd_compare::run(a),
+        Command::Study(a) => cmd_study::run(a, cancel),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

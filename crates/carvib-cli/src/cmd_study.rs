@@ -1,0 +1,285 @@
+//! `carvib study`: parameter studies (DOE, Monte Carlo) over a scene's keys, on all
+//! cores or as one shard of a Slurm / Kubernetes job array; `carvib study collect` merges
+//! the shards. docs/studies.md.
+use anyhow::{bail, Context};
+use carvib_study::{collect, run_shard, Prepared, ShardOptions, Study, StudyProgress};
+use clap::{Args, Subcommand};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct StudyArgs {
+    #[command(subcommand)]
+    pub cmd: Option<StudyCmd>,
+    #[command(flatten)]
+    pub run: RunStudyArgs,
+}
+
+#[derive(Subcommand)]
+pub enum StudyCmd {
+    /// Merge the shards in DIR into results.csv, summary, sensitivities and plots.
+    Collect {
+        dir: PathBuf,
+        /// The study file (default: the one named in the shards' headers).
+        #[arg(long)]
+        study: Option<PathBuf>,
+    },
+}
+
+#[derive(Args)]
+pub struct RunStudyArgs {
+    /// The study file (TOML): scene, parameters, design, analysis.
+    pub study: Option<PathBuf>,
+    /// Output folder (default: studies/<study file name>). Samples already in it are
+    /// skipped (resume).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Samples evaluated at once (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Run only shard K of N (0-based), e.g. 2/4. Default: from SLURM_ARRAY_TASK_ID /
+    /// SLURM_ARRAY_TASK_COUNT, or Kubernetes' JOB_COMPLETION_INDEX with CARVIB_SHARDS;
+    /// else the whole study, collected at the end.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// No progress line.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
+    let (k, n) = s
+        .split_once('/')
+        .with_context(|| format!("--shard {s}: expected K/N, e.g. 0/4"))?;
+    let (k, n): (usize, usize) = (
+        k.trim()
+            .parse()
+            .with_context(|| format!("--shard {s}: K is not a number"))?,
+        n.trim()
+            .parse()
+            .with_context(|| format!("--shard {s}: N is not a number"))?,
+    );
+    if n == 0 || k >= n {
+        bail!("--shard {s}: expected 0 <= K < N");
+    }
+    Ok((k, n))
+}
+
+/// The shard from the job array's environment, if any.
+fn shard_from_env() -> anyhow::Result<Option<(usize, usize)>> {
+    let var = |n: &str| std::env::var(n).ok().filter(|v| !v.is_empty());
+    let num = |n: &str, v: &str| -> anyhow::Result<usize> {
+        v.trim()
+            .parse()
+            .with_context(|| format!("{n}={v}: not a number"))
+    };
+    if let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
+        let min = match var("SLURM_ARRAY_TASK_MIN") {
+            Some(m) => num("SLURM_ARRAY_TASK_MIN", &m)?,
+            None => 0,
+        };
+        let (id, n) = (
+            num("SLURM_ARRAY_TASK_ID", &id)?,
+            num("SLURM_ARRAY_TASK_COUNT", &count)?,
+        );
+        let k = id.checked_sub(min).filter(|k| *k < n).with_context(|| {
+            format!("SLURM_ARRAY_TASK_ID={id} with TASK_MIN={min}, COUNT={n}: use a contiguous array such as --array=0-{}", n.saturating_sub(1))
+        })?;
+        return Ok(Some((k, n)));
+    }
+    if let Some(idx) = var("JOB_COMPLETION_INDEX") {
+        let k = num("JOB_COMPLETION_INDEX", &idx)?;
+        let n = var("CARVIB_SHARDS").with_context(|| {
+            "JOB_COMPLETION_INDEX is set (a Kubernetes Indexed Job) but CARVIB_SHARDS is not: set it to the Job's completions, or pass --shard K/N"
+        })?;
+        let n = num("CARVIB_SHARDS", &n)?;
+        if k >= n {
+            bail!("JOB_COMPLETION_INDEX={k} is not below CARVIB_SHARDS={n}");
+        }
+        return Ok(Some((k, n)));
+    }
+    Ok(None)
+}
+
+fn is_tty() -> bool {
+    #[cfg(unix)]
+    unsafe {
+        libc::isatty(2) == 1
+    }
+    #[cfg(not(unix))]
+    false
+}
+
+fn fmt_s(s: f64) -> String {
+    if s >= 3600.0 {
+        format!("{:.1} h", s / 3600.0)
+    } else if s >= 60.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{s:.1} s")
+    }
+}
+
+pub fn run(a: StudyArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
+    if let Some(StudyCmd::Collect { dir, study }) = a.cmd {
+        return run_collect(&dir, study.as_deref());
+    }
+    let r = a.run;
+    let Some(file) = r.study else {
+        bail!("expected a study file: carvib study <study.toml> [--out DIR] [--jobs N] [--shard K/N], or carvib study collect DIR");
+    };
+    let study = Study::open(&file)?;
+    let out = r
+        .out
+        .unwrap_or_else(|| PathBuf::from("studies").join(file.file_stem().unwrap_or_default()));
+    let mut p = Prepared::new(study)?;
+    p.cancel = Some(cancel.clone());
+    let (shard, sharded) = match &r.shard {
+        Some(s) => (parse_shard(s)?, true),
+        None => match shard_from_env()? {
+            Some(s) => (s, true),
+            None => ((0, 1), false),
+        },
+    };
+    let jobs = r.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+            .div_ceil(p.study.threads_per_sample)
+            .max(1)
+    });
+    if jobs == 0 {
+        bail!("--jobs 0: expected at least 1");
+    }
+    let total = p.study.total_samples();
+    if !r.quiet {
+        eprintln!(
+            "study `{}`: {} samples ({:?}), {} parameters, {} result columns; shard {}/{}, {} jobs, into {} (hash {})",
+            p.study.name,
+            total,
+            p.study.design,
+            p.param_columns.len(),
+            p.result_columns.len(),
+            shard.0,
+            shard.1,
+            jobs,
+            out.display(),
+            p.hash
+        );
+    }
+    let tty = is_tty();
+    let last = Mutex::new((Instant::now(), 0usize));
+    let quiet = r.quiet;
+    let show = |pr: &StudyProgress| {
+        if quiet {
+            return;
+        }
+        let mut l = last.lock().unwrap();
+        let done = pr.shard_done == pr.shard_total;
+        // A tty: a line redrawn twice a second; a log: about every 10 %.
+        let due = if tty {
+            l.0.elapsed().as_secs_f64() > 0.5
+        } else {
+            pr.shard_done * 10 / pr.shard_total.max(1) > l.1
+        };
+        if !(due || done) {
+            return;
+        }
+        *l = (Instant::now(), pr.shard_done * 10 / pr.shard_total.max(1));
+        let eta = pr.eta_s.map(fmt_s).unwrap_or_else(|| "–".into());
+        let msg = format!(
+            "study: {}/{} samples done (this shard {}/{}), {} failed, {} elapsed, ETA {}",
+            pr.done,
+            pr.total,
+            pr.shard_done,
+            pr.shard_total,
+            pr.failed,
+            fmt_s(pr.elapsed_s),
+            eta
+        );
+        if tty {
+            eprint!("\r{msg}\x1b[K");
+            if done {
+                eprintln!();
+            }
+        } else {
+            eprintln!("{msg}");
+        }
+    };
+    let o = run_shard(
+        &p,
+        &ShardOptions {
+            out: out.clone(),
+            jobs,
+            shard: shard.0,
+            shards: shard.1,
+            cancel: Some(cancel),
+        },
+        &show,
+    );
+    if tty && !quiet {
+        eprintln!();
+    }
+    let o = o?;
+    if !quiet {
+        eprintln!(
+            "shard {}/{}: {} samples evaluated ({} failed), {} already done, {} ({:.1} samples/s) -> {}",
+            shard.0,
+            shard.1,
+            o.evaluated,
+            o.failed,
+            o.skipped,
+            fmt_s(o.wall_s),
+            o.evaluated as f64 / o.wall_s.max(1e-9),
+            o.file.display()
+        );
+    }
+    if sharded && shard.1 > 1 {
+        if !quiet {
+            eprintln!(
+                "when every shard is done: carvib study collect {}",
+                out.display()
+            );
+        }
+        return Ok(());
+    }
+    let c = collect(&p, &out)?;
+    print_collected(&c, &out);
+    Ok(())
+}
+
+fn print_collected(c: &carvib_study::Collected, out: &Path) {
+    println!("{}", c.summary_md);
+    println!(
+        "{} samples ({} failed); files in {}:",
+        c.rows.len(),
+        c.failed,
+        out.display()
+    );
+    for f in &c.files {
+        println!("  {}", f.display());
+    }
+}
+
+fn run_collect(dir: &Path, study: Option<&Path>) -> anyhow::Result<()> {
+    let file = match study {
+        Some(f) => f.to_path_buf(),
+        None => {
+            let hs = carvib_study::store::shard_headers(dir).map_err(anyhow::Error::msg)?;
+            let Some((_, h)) = hs.first() else {
+                bail!(
+                    "{}: no shards (shard-K-of-N.json) of a study",
+                    dir.display()
+                );
+            };
+            PathBuf::from(&h.study_file)
+        }
+    };
+    let p = Prepared::new(Study::open(&file)?)?;
+    let c = collect(&p, dir)?;
+    print_collected(&c, dir);
+    Ok(())
+}

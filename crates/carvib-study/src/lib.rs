@@ -1,0 +1,617 @@
+//! Parameter studies over a carvib model (`carvib study`): a design of experiments or a
+//! Monte Carlo sample over the scene's own dotted keys, evaluated per sample (linear modes
+//! tracked by MAC, linear FRFs, or a time-domain run), on all cores, in shards (Slurm or
+//! Kubernetes job arrays), resumable, merged by [`collect`] into one results table with
+//! summary statistics, sensitivities and plots. See docs/studies.md.
+//!
+//! ```no_run
+//! let study = carvib_study::Study::open("scenes/study_modes.toml".as_ref())?;
+//! let p = carvib_study::Prepared::new(study)?;
+//! let out = std::path::Path::new("studies/modes");
+//! carvib_study::run_shard(&p, &carvib_study::ShardOptions::local(out), &|_| {})?;
+//! let c = carvib_study::collect(&p, out)?;
+//! println!("{}", c.summary_md);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! Reproducibility: sample i's design point depends only on (seed, i) (see [`design`]),
+//! its evaluation only on its parameter values, and the files are written with the rows
+//! sorted and the numbers in shortest round-trip form, so `--jobs`, shards and resumes
+//! give byte-identical results.
+
+pub mod design;
+pub mod eval;
+pub mod plots;
+pub mod spec;
+pub mod stats;
+pub mod store;
+
+pub use design::{Design, DesignKind, Dist};
+pub use eval::{Prepared, Reference, SampleResult};
+pub use spec::{AnalysisKind, Study, StudyError};
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+use store::{Row, ShardHeader};
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{0}")]
+    Study(#[from] StudyError),
+    #[error("{0}")]
+    Other(String),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+fn other(s: impl Into<String>) -> Error {
+    Error::Other(s.into())
+}
+
+/// Where and how a shard runs.
+#[derive(Debug, Clone)]
+pub struct ShardOptions {
+    pub out: PathBuf,
+    /// Samples evaluated at once (threads).
+    pub jobs: usize,
+    /// This shard (0-based) of `shards`: samples i with i mod shards == shard.
+    pub shard: usize,
+    pub shards: usize,
+    pub cancel: Option<Arc<AtomicBool>>,
+}
+
+impl ShardOptions {
+    /// The whole study on all cores.
+    pub fn local(out: &Path) -> ShardOptions {
+        ShardOptions {
+            out: out.to_path_buf(),
+            jobs: std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1),
+            shard: 0,
+            shards: 1,
+            cancel: None,
+        }
+    }
+}
+
+/// Progress of the whole study.
+#[derive(Debug, Clone, Copy)]
+pub struct StudyProgress {
+    /// Samples done in the output folder (this run's and earlier ones') and in all.
+    pub done: usize,
+    pub total: usize,
+    /// This shard's samples done and in all.
+    pub shard_done: usize,
+    pub shard_total: usize,
+    pub failed: usize,
+    pub elapsed_s: f64,
+    /// Until this shard is done, from this run's rate.
+    pub eta_s: Option<f64>,
+}
+
+#[derive(Debug, Clone)]
+pub struct ShardOutcome {
+    pub file: PathBuf,
+    pub evaluated: usize,
+    /// Samples of this shard found done in the folder.
+    pub skipped: usize,
+    pub failed: usize,
+    pub wall_s: f64,
+}
+
+fn header(p: &Prepared, shard: usize, shards: usize) -> ShardHeader {
+    let file = std::path::absolute(&p.study.file).unwrap_or_else(|_| p.study.file.clone());
+    ShardHeader {
+        study_hash: p.hash.clone(),
+        study_name: p.study.name.clone(),
+        study_file: file.display().to_string(),
+        samples: p.study.total_samples(),
+        shard,
+        shards,
+        columns: columns(p),
+        carvib_version: env!("CARGO_PKG_VERSION").to_string(),
+    }
+}
+
+/// Every value column: the parameters, then the results.
+pub fn columns(p: &Prepared) -> Vec<String> {
+    p.param_columns
+        .iter()
+        .chain(&p.result_columns)
+        .cloned()
+        .collect()
+}
+
+/// The headers in `dir` must all be of this study.
+fn check_folder(p: &Prepared, dir: &Path) -> Result<Vec<(PathBuf, ShardHeader)>> {
+    let hs = store::shard_headers(dir).map_err(other)?;
+    for (path, h) in &hs {
+        if h.study_hash != p.hash || h.samples != p.study.total_samples() {
+            return Err(other(format!(
+                "{}: a shard of another study (hash {}, {} samples; this study: hash {}, {} samples): the study file, its scene or a tyre file changed — use another output folder, or remove the old shards",
+                path.display(),
+                h.study_hash,
+                h.samples,
+                p.hash,
+                p.study.total_samples()
+            )));
+        }
+    }
+    Ok(hs)
+}
+
+/// Every row in `dir` (all shard files), by sample index; a sample in two files must have
+/// the same row in both.
+fn rows_in(p: &Prepared, dir: &Path) -> Result<BTreeMap<usize, Row>> {
+    let cols = columns(p);
+    let mut out: BTreeMap<usize, Row> = BTreeMap::new();
+    for (path, _) in check_folder(p, dir)? {
+        let csv = path.with_extension("csv");
+        for r in store::read_rows(&csv, &cols).map_err(other)? {
+            if r.index >= p.study.total_samples() {
+                return Err(other(format!(
+                    "{}: sample {} is beyond the study's {} samples",
+                    csv.display(),
+                    r.index,
+                    p.study.total_samples()
+                )));
+            }
+            if let Some(old) = out.get(&r.index) {
+                if store::row_line(old) != store::row_line(&r) {
+                    return Err(other(format!(
+                        "{}: sample {} differs from the same sample in another shard (not the same program or machine?)",
+                        csv.display(),
+                        r.index
+                    )));
+                }
+            }
+            out.insert(r.index, r);
+        }
+    }
+    Ok(out)
+}
+
+fn envelopes_in(dir: &Path) -> Result<BTreeMap<usize, Vec<f64>>> {
+    let mut out = BTreeMap::new();
+    for (path, _) in store::shard_headers(dir).map_err(other)? {
+        let name = path
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .replace("shard-", "envelope-");
+        let env = path.with_file_name(name).with_extension("csv");
+        out.extend(store::read_envelope(&env).map_err(other)?);
+    }
+    Ok(out)
+}
+
+/// Runs this shard's samples that are not yet in `o.out` (resume), `o.jobs` at a time,
+/// appending each row to `shard-K-of-N.csv` as it finishes; the file is sorted at the end.
+pub fn run_shard(
+    p: &Prepared,
+    o: &ShardOptions,
+    progress: &(dyn Fn(&StudyProgress) + Sync),
+) -> Result<ShardOutcome> {
+    if o.shards == 0 || o.shard >= o.shards {
+        return Err(other(format!(
+            "shard {}/{}: expected K/N with 0 <= K < N",
+            o.shard, o.shards
+        )));
+    }
+    let started = Instant::now();
+    std::fs::create_dir_all(&o.out).map_err(|e| other(format!("{}: {e}", o.out.display())))?;
+    let cols = columns(p);
+    let stem = store::shard_stem(o.shard, o.shards);
+    let csv = o.out.join(format!("{stem}.csv"));
+    let json = o.out.join(format!("{stem}.json"));
+    let env_path = o
+        .out
+        .join(format!("{}.csv", stem.replace("shard-", "envelope-")));
+    let done_all = rows_in(p, &o.out)?;
+    // This shard's own earlier rows: rewritten clean (a line cut by a kill is dropped).
+    let mut mine: Vec<Row> = store::read_rows(&csv, &cols)
+        .map_err(other)?
+        .into_iter()
+        .filter(|r| r.index % o.shards == o.shard)
+        .collect();
+    mine.sort_by_key(|r| r.index);
+    mine.dedup_by_key(|r| r.index);
+    let h = serde_json::to_string_pretty(&header(p, o.shard, o.shards)).unwrap() + "\n";
+    store::write_atomic(&json, h.as_bytes()).map_err(other)?;
+    store::write_rows(&csv, &cols, &mine).map_err(other)?;
+    let with_envelope = matches!(p.reference, Reference::Frf { .. });
+    let rewrite_envelope = || -> Result<()> {
+        if !with_envelope {
+            return Ok(());
+        }
+        let envs = store::read_envelope(&env_path).map_err(other)?;
+        let mut s = String::new();
+        for (i, m) in &envs {
+            s.push_str(&store::envelope_line(*i, m));
+        }
+        store::write_atomic(&env_path, s.as_bytes()).map_err(other)
+    };
+    rewrite_envelope()?;
+    let total = p.study.total_samples();
+    let share: Vec<usize> = (o.shard..total).step_by(o.shards).collect();
+    let todo: Vec<usize> = share
+        .iter()
+        .copied()
+        .filter(|i| !done_all.contains_key(i))
+        .collect();
+    let skipped = share.len() - todo.len();
+    let done_before = done_all.len();
+    let mut file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&csv)
+        .map_err(|e| other(format!("{}: {e}", csv.display())))?;
+    let mut env_file = if with_envelope {
+        Some(
+            std::fs::OpenOptions::new()
+                .append(true)
+                .open(&env_path)
+                .map_err(|e| other(format!("{}: {e}", env_path.display())))?,
+        )
+    } else {
+        None
+    };
+    let next = AtomicUsize::new(0);
+    let jobs = o.jobs.max(1).min(todo.len().max(1));
+    let cancelled = || o.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed));
+    let mut evaluated = 0;
+    let mut failed = 0;
+    let mut new_rows: Vec<Row> = Vec::new();
+    let t_run = Instant::now();
+    let mut write_err: Option<String> = None;
+    std::thread::scope(|s| {
+        let (tx, rx) = std::sync::mpsc::channel::<SampleResult>();
+        for _ in 0..jobs {
+            let tx = tx.clone();
+            let (todo, next) = (&todo, &next);
+            let cancelled = &cancelled;
+            s.spawn(move || loop {
+                if cancelled() {
+                    break;
+                }
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&i) = todo.get(k) else { break };
+                let dir = p.run_dir(&o.out, i);
+                let r =
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| p.evaluate(i, &dir)))
+                        .unwrap_or_else(|e| {
+                            let msg = e
+                                .downcast_ref::<String>()
+                                .cloned()
+                                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                                .unwrap_or_default();
+                            SampleResult {
+                                index: i,
+                                params: p.values(i),
+                                results: vec![f64::NAN; p.result_columns.len()],
+                                status: format!("error: panic: {msg}"),
+                                envelope: None,
+                            }
+                        });
+                if tx.send(r).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        for r in rx {
+            if r.status != "ok" {
+                failed += 1;
+            }
+            let row = Row {
+                index: r.index,
+                status: r.status,
+                values: r.params.iter().chain(&r.results).copied().collect(),
+            };
+            let mut res = file.write_all(store::row_line(&row).as_bytes());
+            if let (Some(m), Some(f)) = (&r.envelope, env_file.as_mut()) {
+                res = res.and_then(|_| f.write_all(store::envelope_line(r.index, m).as_bytes()));
+            }
+            if let Err(e) = res {
+                write_err.get_or_insert(format!("{}: {e}", csv.display()));
+                if let Some(c) = &o.cancel {
+                    c.store(true, Ordering::Relaxed);
+                }
+            }
+            new_rows.push(row);
+            evaluated += 1;
+            let el = t_run.elapsed().as_secs_f64();
+            let left = todo.len() - evaluated;
+            progress(&StudyProgress {
+                done: done_before + evaluated,
+                total,
+                shard_done: skipped + evaluated,
+                shard_total: share.len(),
+                failed,
+                elapsed_s: started.elapsed().as_secs_f64(),
+                eta_s: (evaluated > 0).then(|| el / evaluated as f64 * left as f64),
+            });
+        }
+    });
+    if let Some(e) = write_err {
+        return Err(other(e));
+    }
+    mine.extend(new_rows);
+    store::write_rows(&csv, &cols, &mine).map_err(other)?;
+    rewrite_envelope()?;
+    if cancelled() && evaluated < todo.len() {
+        return Err(other(format!(
+            "interrupted after {} of this shard's {} samples ({} kept in {}): run the same command again to resume",
+            skipped + evaluated,
+            share.len(),
+            mine.len(),
+            csv.display()
+        )));
+    }
+    Ok(ShardOutcome {
+        file: csv,
+        evaluated,
+        skipped,
+        failed,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The merged study.
+pub struct Collected {
+    pub rows: Vec<Row>,
+    pub stats: Vec<stats::ColumnStats>,
+    /// Spearman rank correlation of each result (rows) with each parameter (columns).
+    pub rank_correlation: Vec<Vec<f64>>,
+    /// Per result: Sobol indices (Saltelli designs only).
+    pub sobol: Option<Vec<stats::SobolIndices>>,
+    pub nominal: Option<Vec<f64>>,
+    pub failed: usize,
+    pub files: Vec<PathBuf>,
+    pub summary_md: String,
+}
+
+/// The samples present in `dir` (every shard) and the study's total.
+pub fn status(p: &Prepared, dir: &Path) -> Result<(usize, usize)> {
+    Ok((rows_in(p, dir)?.len(), p.study.total_samples()))
+}
+
+/// Merges every shard in `dir` into `results.csv` (rows sorted by sample), `summary.md` /
+/// `summary.json`, `sensitivity.csv` and the plots. Refuses shards of another study and an
+/// incomplete study (naming what is missing).
+pub fn collect(p: &Prepared, dir: &Path) -> Result<Collected> {
+    let hs = check_folder(p, dir)?;
+    if hs.is_empty() {
+        return Err(other(format!(
+            "{}: no shards (shard-K-of-N.json / .csv) of a study",
+            dir.display()
+        )));
+    }
+    let rows = rows_in(p, dir)?;
+    let total = p.study.total_samples();
+    if rows.len() < total {
+        let missing: Vec<usize> = (0..total).filter(|i| !rows.contains_key(i)).collect();
+        let list: Vec<String> = missing.iter().take(10).map(|i| i.to_string()).collect();
+        let shards: Vec<String> = hs
+            .iter()
+            .map(|(_, h)| format!("{}/{}", h.shard, h.shards))
+            .collect();
+        return Err(other(format!(
+            "{}: {} of {} samples missing (first: {}{}); shards present: {} — run the missing shards (or the study without --shard, which resumes) and collect again",
+            dir.display(),
+            missing.len(),
+            total,
+            list.join(", "),
+            if missing.len() > 10 { ", …" } else { "" },
+            shards.join(", ")
+        )));
+    }
+    let rows: Vec<Row> = rows.into_values().collect();
+    let cols = columns(p);
+    let mut files = Vec::new();
+    let results = dir.join("results.csv");
+    store::write_rows(&results, &cols, &rows).map_err(other)?;
+    files.push(results);
+    let np = p.param_columns.len();
+    let ok: Vec<&Row> = rows.iter().filter(|r| r.status == "ok").collect();
+    let failed = rows.len() - ok.len();
+    let col = |j: usize| -> Vec<f64> { ok.iter().map(|r| r.values[j]).collect() };
+    let st: Vec<stats::ColumnStats> = cols
+        .iter()
+        .enumerate()
+        .map(|(j, c)| stats::column_stats(c, &col(j)))
+        .collect();
+    let rank: Vec<Vec<f64>> = (np..cols.len())
+        .map(|j| {
+            let y = col(j);
+            (0..np).map(|k| stats::spearman(&col(k), &y)).collect()
+        })
+        .collect();
+    let sobol = (p.study.design == DesignKind::Saltelli).then(|| {
+        (np..cols.len())
+            .map(|j| {
+                // Every row in order (failed samples are NaN and drop their block).
+                let y: Vec<f64> = rows
+                    .iter()
+                    .map(|r| {
+                        if r.status == "ok" {
+                            r.values[j]
+                        } else {
+                            f64::NAN
+                        }
+                    })
+                    .collect();
+                stats::sobol_indices(&y, np)
+            })
+            .collect::<Vec<_>>()
+    });
+    let nominal = match p.study.analysis {
+        AnalysisKind::Run => None,
+        _ => p.nominal_results(&dir.join("runs").join("nominal")).ok(),
+    };
+    // sensitivity.csv: one row per (result, parameter).
+    let mut sens = String::from("result,parameter,spearman");
+    if sobol.is_some() {
+        sens.push_str(",sobol_first,sobol_total");
+    }
+    sens.push('\n');
+    for (ri, rc) in p.result_columns.iter().enumerate() {
+        for (k, pc) in p.param_columns.iter().enumerate() {
+            let _ = write!(sens, "{rc},{pc},{}", store::num(rank[ri][k]));
+            if let Some(s) = &sobol {
+                let _ = write!(
+                    sens,
+                    ",{},{}",
+                    store::num(s[ri].first[k]),
+                    store::num(s[ri].total[k])
+                );
+            }
+            sens.push('\n');
+        }
+    }
+    let sens_path = dir.join("sensitivity.csv");
+    store::write_atomic(&sens_path, sens.as_bytes()).map_err(other)?;
+    files.push(sens_path);
+    let summary_md = summary_markdown(
+        p,
+        &st,
+        &rank,
+        sobol.as_deref(),
+        nominal.as_deref(),
+        failed,
+        &rows,
+    );
+    let md_path = dir.join("summary.md");
+    store::write_atomic(&md_path, summary_md.as_bytes()).map_err(other)?;
+    files.push(md_path);
+    let json = serde_json::json!({
+        "study": p.study.name,
+        "study_hash": p.hash,
+        "samples": total,
+        "failed": failed,
+        "design": format!("{:?}", p.study.design),
+        "parameters": p.study.params.iter().zip(&p.nominal).map(|(q, n)| serde_json::json!({
+            "name": q.name, "keys": q.keys, "nominal": n, "distribution": q.dist.describe(), "absolute": q.absolute,
+        })).collect::<Vec<_>>(),
+        "statistics": st,
+        "nominal": nominal.as_ref().map(|v| p.result_columns.iter().zip(v).map(|(c, x)| (c.clone(), *x)).collect::<BTreeMap<_, _>>()),
+        "rank_correlation": p.result_columns.iter().zip(&rank).map(|(c, r)| (c.clone(), p.param_columns.iter().cloned().zip(r.iter().copied()).collect::<BTreeMap<_, _>>())).collect::<BTreeMap<_, _>>(),
+        "sobol": sobol.as_ref().map(|s| p.result_columns.iter().cloned().zip(s.iter().cloned()).collect::<BTreeMap<_, _>>()),
+    });
+    let jp = dir.join("summary.json");
+    store::write_atomic(
+        &jp,
+        (serde_json::to_string_pretty(&json).unwrap() + "\n").as_bytes(),
+    )
+    .map_err(other)?;
+    files.push(jp);
+    let envelopes = envelopes_in(dir)?;
+    if p.study.plots {
+        files.extend(
+            plots::write_plots(p, dir, &rows, &rank, nominal.as_deref(), &envelopes)
+                .map_err(other)?,
+        );
+    }
+    Ok(Collected {
+        rows,
+        stats: st,
+        rank_correlation: rank,
+        sobol,
+        nominal,
+        failed,
+        files,
+        summary_md,
+    })
+}
+
+fn summary_markdown(
+    p: &Prepared,
+    st: &[stats::ColumnStats],
+    rank: &[Vec<f64>],
+    sobol: Option<&[stats::SobolIndices]>,
+    nominal: Option<&[f64]>,
+    failed: usize,
+    rows: &[Row],
+) -> String {
+    let np = p.param_columns.len();
+    let mut s = format!(
+        "# Study: {}\n\nDesign {:?}, {} samples, seed {}, analysis {:?}; study hash {}.\n\n",
+        p.study.name,
+        p.study.design,
+        p.study.total_samples(),
+        p.study.seed,
+        p.study.analysis,
+        p.hash
+    );
+    if failed > 0 {
+        let first = rows.iter().find(|r| r.status != "ok").unwrap();
+        let _ = writeln!(
+            s,
+            "**{failed} samples failed** (their results are NaN; first: sample {}: {}).\n",
+            first.index, first.status
+        );
+    }
+    s.push_str(
+        "## Parameters\n\n| parameter | keys | nominal | distribution |\n|---|---|---|---|\n",
+    );
+    for (q, n) in p.study.params.iter().zip(&p.nominal) {
+        let _ = writeln!(
+            s,
+            "| {} | `{}` | {} | {}{} |",
+            q.name,
+            q.keys.join("`, `"),
+            n,
+            q.dist.describe(),
+            if q.absolute { "" } else { " × nominal" }
+        );
+    }
+    s.push_str("\n## Results\n\n| column | nominal | mean | std | p5 | p50 | p95 | min | max | n |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    for (j, c) in st.iter().enumerate() {
+        let nom = if j < np {
+            p.nominal[j]
+        } else {
+            nominal.map_or(f64::NAN, |v| v[j - np])
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {:.6} | {:.6} | {:.6} | {:.6} | {:.6} | {:.6} | {:.6} | {:.6} | {} |",
+            c.column, nom, c.mean, c.std, c.p5, c.p50, c.p95, c.min, c.max, c.n
+        );
+    }
+    s.push_str("\n## Sensitivity: Spearman rank correlation\n\n| result |");
+    for c in &p.param_columns {
+        let _ = write!(s, " {c} |");
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|".repeat(np));
+    s.push('\n');
+    for (r, c) in rank.iter().zip(&p.result_columns) {
+        let _ = write!(s, "| {c} |");
+        for v in r {
+            let _ = write!(s, " {v:+.3} |");
+        }
+        s.push('\n');
+    }
+    if let Some(sob) = sobol {
+        s.push_str("\n## Sobol indices (first order / total)\n\n| result |");
+        for c in &p.param_columns {
+            let _ = write!(s, " {c} |");
+        }
+        s.push_str("\n|---|");
+        s.push_str(&"---|".repeat(np));
+        s.push('\n');
+        for (x, c) in sob.iter().zip(&p.result_columns) {
+            let _ = write!(s, "| {c} |");
+            for k in 0..np {
+                let _ = write!(s, " {:.3} / {:.3} |", x.first[k], x.total[k]);
+            }
+            s.push('\n');
+        }
+    }
+    s
+}

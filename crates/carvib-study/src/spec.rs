@@ -1,0 +1,654 @@
+//! The study file: scene, parameters and their distributions, design, analysis, results.
+//!
+//! Read with serde (unknown keys are refused, with toml's line and column) and then
+//! validated; semantic errors name the file, the line of the table and the dotted key.
+
+use crate::design::{DesignKind, Dist};
+use carvib_model::FrictionMode;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// An error in a study file (or in what it refers to): file, line, key, what was expected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyError {
+    pub file: PathBuf,
+    pub line: Option<usize>,
+    /// Dotted key in the study file (`parameter[2].std`); empty for whole-file errors.
+    pub key: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for StudyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(l) = self.line {
+            write!(f, ":{l}")?;
+        }
+        if !self.key.is_empty() {
+            write!(f, ": `{}`", self.key)?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+impl std::error::Error for StudyError {}
+
+/// What each sample computes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnalysisKind {
+    /// Linear modes: frequency, damping and MAC of the nominal modes tracked by MAC.
+    Modes,
+    /// Linear FRFs on the rig's lines: peak magnitude and frequency per channel.
+    Frf,
+    /// A time-domain run of the scenario (`carvib_rig::run_scenario`): FRF peaks, strut
+    /// stick fractions, ISO 2631 weighted RMS (four-post road rig).
+    Run,
+}
+
+/// Which nominal modes are kept.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModeSelect {
+    /// Every oscillating mode of the nominal model with its frequency in the band.
+    Band([f64; 2]),
+    /// Mode numbers (1-based, in the nominal model's frequency order) and labels.
+    List(Vec<ModeRef>),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModeRef {
+    Number(usize),
+    Label(String),
+}
+
+/// One parameter of the study: a value shared by every scene key its selectors match.
+#[derive(Debug, Clone)]
+pub struct ParamSpec {
+    /// Column name in the results.
+    pub name: String,
+    /// Selectors of the scene (`carvib_model::SceneParams::select`): all tied to one value.
+    pub keys: Vec<String>,
+    pub dist: Dist,
+    /// The distribution is of the value itself; otherwise (default) of a factor on the
+    /// nominal value.
+    pub absolute: bool,
+    pub line: usize,
+}
+
+/// A validated study.
+#[derive(Debug, Clone)]
+pub struct Study {
+    pub file: PathBuf,
+    /// The study file's text (hashed into every shard).
+    pub text: String,
+    pub name: String,
+    /// The scene or scenario the parameters live in.
+    pub scene: PathBuf,
+    pub seed: u64,
+    pub design: DesignKind,
+    /// Sample count asked for (for Saltelli: base samples N; the design has N (d + 2)).
+    pub samples: usize,
+    pub params: Vec<ParamSpec>,
+    pub analysis: AnalysisKind,
+    pub friction: Option<FrictionMode>,
+    pub min_mac: f64,
+    pub modes: ModeSelect,
+    /// FRF channels kept (empty = all).
+    pub channels: Vec<String>,
+    /// Linear FRF line spacing [Hz] (default: the rig's lines).
+    pub resolution_hz: Option<f64>,
+    /// Time-domain runs: simulated duration [s] (broadband rigs), threads per sample,
+    /// whether each sample's run directory is kept.
+    pub duration_s: Option<f64>,
+    pub threads_per_sample: usize,
+    pub keep_runs: bool,
+    /// Results shown in the plots (scatter matrix, histograms, tornado); default: the first
+    /// few result columns.
+    pub key_results: Vec<String>,
+    /// Channel of the FRF envelope plot (default: the first kept channel).
+    pub envelope_channel: Option<String>,
+    pub plots: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileStudy {
+    study: Spanned<StudySection>,
+    design: Spanned<DesignSection>,
+    #[serde(default)]
+    parameter: Vec<Spanned<ParamSection>>,
+    #[serde(default)]
+    analysis: Option<Spanned<AnalysisSection>>,
+    #[serde(default)]
+    results: Option<Spanned<ResultsSection>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StudySection {
+    name: Option<String>,
+    scene: String,
+    #[serde(default)]
+    seed: u64,
+    analysis: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DesignSection {
+    kind: String,
+    samples: Option<usize>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ParamSection {
+    name: Option<String>,
+    key: Option<String>,
+    keys: Option<Vec<String>>,
+    distribution: Option<String>,
+    #[serde(default)]
+    absolute: bool,
+    mean: Option<f64>,
+    std: Option<f64>,
+    median: Option<f64>,
+    sigma: Option<f64>,
+    min: Option<f64>,
+    max: Option<f64>,
+    levels: Option<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AnalysisSection {
+    friction: Option<String>,
+    min_mac: Option<f64>,
+    modes: Option<Vec<toml::Value>>,
+    band: Option<[f64; 2]>,
+    channels: Option<Vec<String>>,
+    resolution: Option<f64>,
+    duration: Option<f64>,
+    threads_per_sample: Option<usize>,
+    keep_runs: Option<bool>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ResultsSection {
+    key: Option<Vec<String>>,
+    envelope_channel: Option<String>,
+    plots: Option<bool>,
+}
+
+/// Largest sample count of a study (a larger one is a typing mistake).
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+fn line_of(text: &str, byte: usize) -> usize {
+    text[..byte.min(text.len())].matches('\n').count() + 1
+}
+
+impl Study {
+    /// Reads and validates a study file (the scene it names is checked when the study is
+    /// prepared: [`crate::Prepared::new`]).
+    pub fn open(file: &Path) -> Result<Study, StudyError> {
+        let text = std::fs::read_to_string(file).map_err(|e| StudyError {
+            file: file.to_path_buf(),
+            line: None,
+            key: String::new(),
+            message: format!("cannot read the study file: {e}"),
+        })?;
+        Study::parse(file, &text)
+    }
+
+    /// [`Study::open`] of a text (`file` names it in errors and resolves the scene path).
+    pub fn parse(file: &Path, text: &str) -> Result<Study, StudyError> {
+        let fail = |line: Option<usize>, key: &str, message: String| StudyError {
+            file: file.to_path_buf(),
+            line,
+            key: key.to_string(),
+            message,
+        };
+        let f: FileStudy = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start));
+            fail(
+                line,
+                "",
+                format!("invalid study file: {}", e.message().trim_end()),
+            )
+        })?;
+        let sline = line_of(text, f.study.span().start);
+        let st = f.study.into_inner();
+        let analysis = match st.analysis.as_str() {
+            "modes" => AnalysisKind::Modes,
+            "frf" => AnalysisKind::Frf,
+            "run" => AnalysisKind::Run,
+            o => {
+                return Err(fail(
+                    Some(sline),
+                    "study.analysis",
+                    format!("expected \"modes\", \"frf\" or \"run\", found \"{o}\""),
+                ))
+            }
+        };
+        let scene = carvib_model_resolve(file, &st.scene);
+        let dline = line_of(text, f.design.span().start);
+        let ds = f.design.into_inner();
+        let design = match ds.kind.as_str() {
+            "monte-carlo" => DesignKind::MonteCarlo,
+            "latin-hypercube" => DesignKind::LatinHypercube,
+            "sobol" => DesignKind::Sobol,
+            "saltelli" => DesignKind::Saltelli,
+            "full-factorial" => DesignKind::FullFactorial,
+            o => return Err(fail(
+                Some(dline),
+                "design.kind",
+                format!("expected \"monte-carlo\", \"latin-hypercube\", \"sobol\", \"saltelli\" or \"full-factorial\", found \"{o}\""),
+            )),
+        };
+        if f.parameter.is_empty() {
+            return Err(fail(
+                None,
+                "parameter",
+                "no parameters: add [[parameter]] tables with `key` and a distribution".into(),
+            ));
+        }
+        let mut params = Vec::new();
+        for (i, p) in f.parameter.into_iter().enumerate() {
+            let line = line_of(text, p.span().start);
+            params.push(param(file, i, line, p.into_inner())?);
+        }
+        for (i, p) in params.iter().enumerate() {
+            if params[..i].iter().any(|q| q.name == p.name) {
+                return Err(fail(
+                    Some(p.line),
+                    &format!("parameter[{i}].name"),
+                    format!("`{}` names two parameters", p.name),
+                ));
+            }
+        }
+        let samples = match design {
+            DesignKind::FullFactorial => {
+                if ds.samples.is_some() {
+                    return Err(fail(
+                        Some(dline),
+                        "design.samples",
+                        "a full factorial design has one sample per combination of the levels: remove `samples`".into(),
+                    ));
+                }
+                let mut n: usize = 1;
+                for (i, p) in params.iter().enumerate() {
+                    let Dist::Levels(l) = &p.dist else {
+                        return Err(fail(
+                            Some(p.line),
+                            &format!("parameter[{i}].levels"),
+                            "a full factorial design needs `levels = [...]` for every parameter"
+                                .into(),
+                        ));
+                    };
+                    n = n.saturating_mul(l.len());
+                }
+                n
+            }
+            _ => ds.samples.ok_or_else(|| {
+                fail(
+                    Some(dline),
+                    "design.samples",
+                    "expected the number of samples".into(),
+                )
+            })?,
+        };
+        if samples == 0 || samples > MAX_SAMPLES {
+            return Err(fail(
+                Some(dline),
+                "design.samples",
+                format!("expected 1..={MAX_SAMPLES} samples, found {samples}"),
+            ));
+        }
+        if matches!(design, DesignKind::Sobol | DesignKind::Saltelli) {
+            let dims = params.len() * if design == DesignKind::Saltelli { 2 } else { 1 };
+            if samples > 1 << 16 || dims > 256 {
+                return Err(fail(
+                    Some(dline),
+                    "design.samples",
+                    format!("the Sobol sequence (sobol_burley) has at most 65536 points in 256 dimensions; this design needs {samples} points in {dims}"),
+                ));
+            }
+        }
+        let (aline, a) = match f.analysis {
+            Some(a) => (Some(line_of(text, a.span().start)), a.into_inner()),
+            None => (
+                None,
+                AnalysisSection {
+                    friction: None,
+                    min_mac: None,
+                    modes: None,
+                    band: None,
+                    channels: None,
+                    resolution: None,
+                    duration: None,
+                    threads_per_sample: None,
+                    keep_runs: None,
+                },
+            ),
+        };
+        let friction = match a.friction.as_deref() {
+            None => None,
+            Some("stuck") => Some(FrictionMode::Stuck),
+            Some("sliding") => Some(FrictionMode::Sliding),
+            Some(o) => {
+                return Err(fail(
+                    aline,
+                    "analysis.friction",
+                    format!("expected \"stuck\" or \"sliding\", found \"{o}\""),
+                ))
+            }
+        };
+        let min_mac = a.min_mac.unwrap_or(0.7);
+        if !(0.0..=1.0).contains(&min_mac) {
+            return Err(fail(
+                aline,
+                "analysis.min_mac",
+                format!("expected a MAC in 0..=1, found {min_mac}"),
+            ));
+        }
+        let modes = match (a.modes, a.band) {
+            (Some(_), Some(_)) => {
+                return Err(fail(
+                    aline,
+                    "analysis.band",
+                    "give either `modes` (numbers or labels) or `band`, not both".into(),
+                ))
+            }
+            (Some(list), None) => {
+                let mut out = Vec::new();
+                for (i, v) in list.iter().enumerate() {
+                    match v {
+                        toml::Value::Integer(n) if *n >= 1 => {
+                            out.push(ModeRef::Number(*n as usize))
+                        }
+                        toml::Value::String(s) => out.push(ModeRef::Label(s.clone())),
+                        o => {
+                            return Err(fail(
+                                aline,
+                                &format!("analysis.modes[{i}]"),
+                                format!(
+                                    "expected a mode number (1-based) or a mode label, found {o}"
+                                ),
+                            ))
+                        }
+                    }
+                }
+                ModeSelect::List(out)
+            }
+            (None, band) => {
+                let b = band.unwrap_or([0.5, 200.0]);
+                if !(b[0].is_finite() && b[1].is_finite() && b[0] < b[1]) {
+                    return Err(fail(
+                        aline,
+                        "analysis.band",
+                        format!("expected [low, high] in Hz, found {b:?}"),
+                    ));
+                }
+                ModeSelect::Band(b)
+            }
+        };
+        if let Some(r) = a.resolution {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(fail(
+                    aline,
+                    "analysis.resolution",
+                    format!("expected a line spacing > 0 Hz, found {r}"),
+                ));
+            }
+        }
+        if let Some(d) = a.duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(fail(
+                    aline,
+                    "analysis.duration",
+                    format!("expected a duration > 0 s, found {d}"),
+                ));
+            }
+        }
+        let threads_per_sample = a.threads_per_sample.unwrap_or(1);
+        if threads_per_sample == 0 {
+            return Err(fail(
+                aline,
+                "analysis.threads_per_sample",
+                "expected at least 1".into(),
+            ));
+        }
+        let (rline, r) = match f.results {
+            Some(r) => (Some(line_of(text, r.span().start)), r.into_inner()),
+            None => (
+                None,
+                ResultsSection {
+                    key: None,
+                    envelope_channel: None,
+                    plots: None,
+                },
+            ),
+        };
+        let _ = rline;
+        Ok(Study {
+            file: file.to_path_buf(),
+            text: text.to_string(),
+            name: st.name.unwrap_or_else(|| {
+                file.file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+            }),
+            scene,
+            seed: st.seed,
+            design,
+            samples,
+            params,
+            analysis,
+            friction,
+            min_mac,
+            modes,
+            channels: a.channels.unwrap_or_default(),
+            resolution_hz: a.resolution,
+            duration_s: a.duration,
+            threads_per_sample,
+            keep_runs: a.keep_runs.unwrap_or(false),
+            key_results: r.key.unwrap_or_default(),
+            envelope_channel: r.envelope_channel,
+            plots: r.plots.unwrap_or(true),
+        })
+    }
+
+    /// The samples of the design (Saltelli: N (d + 2)).
+    pub fn total_samples(&self) -> usize {
+        match self.design {
+            DesignKind::Saltelli => self.samples * (self.params.len() + 2),
+            _ => self.samples,
+        }
+    }
+}
+
+/// A path in the study file, relative to the study file's folder.
+fn carvib_model_resolve(file: &Path, p: &str) -> PathBuf {
+    let p = Path::new(p);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        file.parent().unwrap_or(Path::new(".")).join(p)
+    }
+}
+
+fn param(file: &Path, i: usize, line: usize, p: ParamSection) -> Result<ParamSpec, StudyError> {
+    let fail = |key: &str, message: String| StudyError {
+        file: file.to_path_buf(),
+        line: Some(line),
+        key: format!(
+            "parameter[{i}]{}{key}",
+            if key.is_empty() { "" } else { "." }
+        ),
+        message,
+    };
+    let keys = match (p.key, p.keys) {
+        (Some(k), None) => vec![k],
+        (None, Some(ks)) if !ks.is_empty() => ks,
+        (Some(_), Some(_)) => {
+            return Err(fail(
+                "keys",
+                "give `key` (one selector) or `keys` (several, tied), not both".into(),
+            ))
+        }
+        _ => return Err(fail(
+            "key",
+            "expected the scene key to vary, e.g. `key = \"joints.top_mount_*.dofs[0].stiffness\"`"
+                .into(),
+        )),
+    };
+    let name = p.name.unwrap_or_else(|| keys[0].clone());
+    if name.is_empty() || name.contains([',', '"', '\n']) {
+        return Err(fail(
+            "name",
+            format!("`{name}`: a column name needs at least one character and no comma, quote or newline"),
+        ));
+    }
+    let finite = |k: &str, v: Option<f64>| -> Result<Option<f64>, StudyError> {
+        match v {
+            Some(x) if !x.is_finite() => {
+                Err(fail(k, format!("expected a finite number, found {x}")))
+            }
+            o => Ok(o),
+        }
+    };
+    let (mean, std, median, sigma, min, max) = (
+        finite("mean", p.mean)?,
+        finite("std", p.std)?,
+        finite("median", p.median)?,
+        finite("sigma", p.sigma)?,
+        finite("min", p.min)?,
+        finite("max", p.max)?,
+    );
+    let dname = p.distribution.clone().unwrap_or_else(|| {
+        if p.levels.is_some() {
+            "levels".into()
+        } else {
+            String::new()
+        }
+    });
+    let unused = |names: &[(&str, bool)]| -> Result<(), StudyError> {
+        for (n, given) in names {
+            if *given {
+                return Err(fail(
+                    n,
+                    format!("`{n}` does not apply to distribution \"{dname}\""),
+                ));
+            }
+        }
+        Ok(())
+    };
+    let bounds = |lo: Option<f64>, hi: Option<f64>| -> Result<(f64, f64), StudyError> {
+        let (lo, hi) = (lo.unwrap_or(f64::NEG_INFINITY), hi.unwrap_or(f64::INFINITY));
+        if lo >= hi {
+            return Err(fail(
+                "max",
+                format!("expected min < max, found {lo} and {hi}"),
+            ));
+        }
+        Ok((lo, hi))
+    };
+    let dist = match dname.as_str() {
+        "uniform" => {
+            unused(&[
+                ("mean", mean.is_some()),
+                ("std", std.is_some()),
+                ("median", median.is_some()),
+                ("sigma", sigma.is_some()),
+                ("levels", p.levels.is_some()),
+            ])?;
+            let (Some(lo), Some(hi)) = (min, max) else {
+                return Err(fail("min", "a uniform distribution needs `min` and `max`".into()));
+            };
+            let (lo, hi) = bounds(Some(lo), Some(hi))?;
+            Dist::Uniform { lo, hi }
+        }
+        "normal" => {
+            unused(&[
+                ("median", median.is_some()),
+                ("sigma", sigma.is_some()),
+                ("levels", p.levels.is_some()),
+            ])?;
+            let mean = mean.unwrap_or(if p.absolute { f64::NAN } else { 1.0 });
+            if !mean.is_finite() {
+                return Err(fail("mean", "an absolute normal distribution needs `mean`".into()));
+            }
+            let Some(std) = std.filter(|s| *s > 0.0) else {
+                return Err(fail("std", "a normal distribution needs `std` > 0".into()));
+            };
+            let (lo, hi) = bounds(min, max)?;
+            let d = Dist::Normal { mean, std, lo, hi };
+            if d.truncated_mass() < 1e-6 {
+                return Err(fail("min", format!("the truncation [{lo}, {hi}] keeps almost nothing of N({mean}, {std}²)")));
+            }
+            d
+        }
+        "log-normal" => {
+            unused(&[
+                ("mean", mean.is_some()),
+                ("std", std.is_some()),
+                ("levels", p.levels.is_some()),
+            ])?;
+            let median = median.unwrap_or(if p.absolute { f64::NAN } else { 1.0 });
+            if !(median > 0.0) {
+                return Err(fail("median", "a log-normal distribution needs `median` > 0 (absolute: give it)".into()));
+            }
+            let Some(sigma) = sigma.filter(|s| *s > 0.0) else {
+                return Err(fail("sigma", "a log-normal distribution needs `sigma` > 0 (the std of ln x)".into()));
+            };
+            let (lo, hi) = bounds(min, max)?;
+            if hi <= 0.0 {
+                return Err(fail("max", "a log-normal value is positive: expected max > 0".into()));
+            }
+            let d = Dist::LogNormal {
+                mu: median.ln(),
+                sigma,
+                lo: if lo > 0.0 { lo.ln() } else { f64::NEG_INFINITY },
+                hi: hi.ln(),
+            };
+            if d.truncated_mass() < 1e-6 {
+                return Err(fail("min", format!("the truncation [{lo}, {hi}] keeps almost nothing of the distribution")));
+            }
+            d
+        }
+        "levels" => {
+            unused(&[
+                ("mean", mean.is_some()),
+                ("std", std.is_some()),
+                ("median", median.is_some()),
+                ("sigma", sigma.is_some()),
+                ("min", min.is_some()),
+                ("max", max.is_some()),
+            ])?;
+            let l = p.levels.unwrap_or_default();
+            if l.is_empty() || l.iter().any(|x| !x.is_finite()) {
+                return Err(fail("levels", "expected a list of finite values".into()));
+            }
+            Dist::Levels(l)
+        }
+        "" => {
+            return Err(fail(
+                "distribution",
+                "expected `distribution = \"uniform\" | \"normal\" | \"log-normal\"` or `levels = [...]`".into(),
+            ))
+        }
+        o => {
+            return Err(fail(
+                "distribution",
+                format!("expected \"uniform\", \"normal\", \"log-normal\" or \"levels\", found \"{o}\""),
+            ))
+        }
+    };
+    Ok(ParamSpec {
+        name,
+        keys,
+        dist,
+        absolute: p.absolute,
+        line,
+    })
+}
