@@ -112,7 +112,7 @@ impl Prepared {
                 };
                 let q = scene
                     .select(sel)
-                    .map_err(|e| fail(Some(p.line), &key, e.to_string()))?;
+                    .map_err(|e| fail(Some(p.key_lines[k]), &key, e.to_string()))?;
                 if let Some(first) = ps.first() {
                     let first: &Param = first;
                     if (q.nominal - first.nominal).abs() > 1e-12 * first.nominal.abs() {

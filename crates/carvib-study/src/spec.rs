@@ -72,7 +72,9 @@ pub struct ParamSpec {
     /// The distribution is of the value itself; otherwise (default) of a factor on the
     /// nominal value.
     pub absolute: bool,
+    /// Line of the `[[parameter]]` table and of each selector.
     pub line: usize,
+    pub key_lines: Vec<usize>,
 }
 
 /// A validated study.
@@ -144,9 +146,9 @@ struct DesignSection {
 #[serde(deny_unknown_fields)]
 struct ParamSection {
     name: Option<String>,
-    key: Option<String>,
-    keys: Option<Vec<String>>,
-    distribution: Option<String>,
+    key: Option<Spanned<String>>,
+    keys: Option<Spanned<Vec<String>>>,
+    distribution: Option<Spanned<String>>,
     #[serde(default)]
     absolute: bool,
     mean: Option<f64>,
@@ -255,7 +257,7 @@ impl Study {
         let mut params = Vec::new();
         for (i, p) in f.parameter.into_iter().enumerate() {
             let line = line_of(text, p.span().start);
-            params.push(param(file, i, line, p.into_inner())?);
+            params.push(param(file, text, i, line, p.into_inner())?);
         }
         for (i, p) in params.iter().enumerate() {
             if params[..i].iter().any(|q| q.name == p.name) {
@@ -477,7 +479,13 @@ fn carvib_model_resolve(file: &Path, p: &str) -> PathBuf {
     }
 }
 
-fn param(file: &Path, i: usize, line: usize, p: ParamSection) -> Result<ParamSpec, StudyError> {
+fn param(
+    file: &Path,
+    text: &str,
+    i: usize,
+    line: usize,
+    p: ParamSection,
+) -> Result<ParamSpec, StudyError> {
     let fail = |key: &str, message: String| StudyError {
         file: file.to_path_buf(),
         line: Some(line),
@@ -487,9 +495,21 @@ fn param(file: &Path, i: usize, line: usize, p: ParamSection) -> Result<ParamSpe
         ),
         message,
     };
-    let keys = match (p.key, p.keys) {
-        (Some(k), None) => vec![k],
-        (None, Some(ks)) if !ks.is_empty() => ks,
+    let dist_line = p
+        .distribution
+        .as_ref()
+        .map_or(line, |d| line_of(text, d.span().start));
+    let (keys, key_lines) = match (p.key, p.keys) {
+        (Some(k), None) => {
+            let l = line_of(text, k.span().start);
+            (vec![k.into_inner()], vec![l])
+        }
+        (None, Some(ks)) if !ks.get_ref().is_empty() => {
+            let l = line_of(text, ks.span().start);
+            let ks = ks.into_inner();
+            let n = ks.len();
+            (ks, vec![l; n])
+        }
         (Some(_), Some(_)) => {
             return Err(fail(
                 "keys",
@@ -525,7 +545,7 @@ fn param(file: &Path, i: usize, line: usize, p: ParamSection) -> Result<ParamSpe
         finite("min", p.min)?,
         finite("max", p.max)?,
     );
-    let dname = p.distribution.clone().unwrap_or_else(|| {
+    let dname = p.distribution.map(|d| d.into_inner()).unwrap_or_else(|| {
         if p.levels.is_some() {
             "levels".into()
         } else {
@@ -638,10 +658,13 @@ fn param(file: &Path, i: usize, line: usize, p: ParamSection) -> Result<ParamSpe
             ))
         }
         o => {
-            return Err(fail(
-                "distribution",
-                format!("expected \"uniform\", \"normal\", \"log-normal\" or \"levels\", found \"{o}\""),
-            ))
+            return Err(StudyError {
+                line: Some(dist_line),
+                ..fail(
+                    "distribution",
+                    format!("expected \"uniform\", \"normal\", \"log-normal\" or \"levels\", found \"{o}\""),
+                )
+            })
         }
     };
     Ok(ParamSpec {
@@ -650,5 +673,6 @@ fn param(file: &Path, i: usize, line: usize, p: ParamSection) -> Result<ParamSpe
         dist,
         absolute: p.absolute,
         line,
+        key_lines,
     })
 }
