@@ -560,6 +560,10 @@ impl Prepared {
                 }
                 if !self.study.keep_runs {
                     let _ = std::fs::remove_dir_all(run_dir);
+                    // `runs/` itself, once empty.
+                    if let Some(parent) = run_dir.parent() {
+                        let _ = std::fs::remove_dir(parent);
+                    }
                 }
                 Ok((out, None))
             }
