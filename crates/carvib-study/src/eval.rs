@@ -355,6 +355,18 @@ impl Prepared {
                 v
             }
         };
+        for (k, c) in study.key_results.iter().enumerate() {
+            if !result_columns.contains(c) {
+                return Err(fail(
+                    None,
+                    &format!("results.key[{k}]"),
+                    format!(
+                        "`{c}` is not a result column (columns: {})",
+                        result_columns.join(", ")
+                    ),
+                ));
+            }
+        }
         let param_columns: Vec<String> = study.params.iter().map(|p| p.name.clone()).collect();
         for c in &result_columns {
             if param_columns.contains(c) {

@@ -110,6 +110,8 @@ pub struct Study {
     /// Channel of the FRF envelope plot (default: the first kept channel).
     pub envelope_channel: Option<String>,
     pub plots: bool,
+    /// "svg" (default) or "png".
+    pub plot_format: String,
 }
 
 #[derive(Deserialize)]
@@ -180,6 +182,7 @@ struct ResultsSection {
     key: Option<Vec<String>>,
     envelope_channel: Option<String>,
     plots: Option<bool>,
+    plot_format: Option<String>,
 }
 
 /// Largest sample count of a study (a larger one is a typing mistake).
@@ -428,10 +431,18 @@ impl Study {
                     key: None,
                     envelope_channel: None,
                     plots: None,
+                    plot_format: None,
                 },
             ),
         };
-        let _ = rline;
+        let plot_format = r.plot_format.clone().unwrap_or_else(|| "svg".into());
+        if plot_format != "svg" && plot_format != "png" {
+            return Err(fail(
+                rline,
+                "results.plot_format",
+                format!("expected \"svg\" or \"png\", found \"{plot_format}\""),
+            ));
+        }
         Ok(Study {
             file: file.to_path_buf(),
             text: text.to_string(),
@@ -457,6 +468,7 @@ impl Study {
             key_results: r.key.unwrap_or_default(),
             envelope_channel: r.envelope_channel,
             plots: r.plots.unwrap_or(true),
+            plot_format,
         })
     }
 

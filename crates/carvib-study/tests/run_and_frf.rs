@@ -140,6 +140,15 @@ resolution = 0.25
         nominal[1]
     );
     assert!(s.std > 0.0, "the peak moves with the torsion stiffness");
+    for f in [
+        "plots/frf_envelope.svg",
+        "plots/scatter_matrix.svg",
+        "plots/tornado_front_right.peak.svg",
+        "plots/hist_front_right.peak_hz.svg",
+    ] {
+        let t = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(t.starts_with("<svg") && t.len() > 1000, "{f}");
+    }
     let env = std::fs::read_to_string(out.join("envelope-0-of-1.csv")).unwrap();
     assert_eq!(env.lines().count(), 16);
     for (line, r) in env.lines().zip(&c.rows) {
