@@ -67,6 +67,41 @@ pub struct Prepared {
     pub hash: String,
     /// Set to stop time-domain samples early.
     pub cancel: Option<Arc<AtomicBool>>,
+    /// The scenario file's text with `[scenario] duration` set (`analysis.duration`).
+    scenario_text: Option<(PathBuf, String)>,
+}
+
+/// `text` (a scenario file) with `[scenario] duration = d`: the literal replaced, or the key
+/// added after the `[scenario]` header (or a new table at the end).
+fn with_duration(file: &Path, text: &str, d: f64) -> Result<String, String> {
+    use toml::de::{DeTable, DeValue};
+    let doc = DeTable::parse(text).map_err(|e| format!("{}: {e}", file.display()))?;
+    let lit = format!("{d:?}");
+    if let Some(sc) = doc.get_ref().get("scenario") {
+        if let DeValue::Table(t) = sc.get_ref() {
+            if let Some(v) = t.get("duration") {
+                let r = v.span();
+                return Ok(format!("{}{lit}{}", &text[..r.start], &text[r.end..]));
+            }
+        }
+        let header = text
+            .lines()
+            .scan(0usize, |pos, l| {
+                let start = *pos;
+                *pos += l.len() + 1;
+                Some((start, l))
+            })
+            .find(|(_, l)| l.trim_start().starts_with("[scenario]"))
+            .map(|(start, l)| start + l.len());
+        return match header {
+            Some(at) => Ok(format!("{}\nduration = {lit}{}", &text[..at], &text[at..])),
+            None => Err(format!(
+                "{}: `scenario` is not a [scenario] table: set its duration by hand",
+                file.display()
+            )),
+        };
+    }
+    Ok(format!("{text}\n[scenario]\nduration = {lit}\n"))
 }
 
 fn fnv1a(h: &mut u64, bytes: &[u8]) {
@@ -146,8 +181,30 @@ impl Prepared {
                 }
             }
         }
-        let sc = scene
-            .scenario_with(&[])
+        let scenario_text = match (study.analysis == AnalysisKind::Run, study.duration_s) {
+            (true, Some(d)) => {
+                if scene.file == scene.model_file {
+                    return Err(fail(
+                        None,
+                        "analysis.duration",
+                        "a time-domain study needs a scenario (with a rig), not a model file"
+                            .into(),
+                    ));
+                }
+                let t = std::fs::read_to_string(&scene.file).map_err(|e| {
+                    fail(
+                        None,
+                        "study.scene",
+                        format!("{}: {e}", scene.file.display()),
+                    )
+                })?;
+                let t = with_duration(&scene.file, &t, d)
+                    .map_err(|e| fail(None, "analysis.duration", e))?;
+                Some((scene.file.clone(), t))
+            }
+            _ => None,
+        };
+        let sc = scenario(&scene, scenario_text.as_ref(), &[])
             .map_err(|e| fail(None, "study.scene", e.to_string()))?;
         let mech = Mechanism::new(&sc.model).map_err(|e| {
             fail(
@@ -401,6 +458,7 @@ impl Prepared {
             result_columns,
             hash: format!("{h:016x}"),
             cancel: None,
+            scenario_text,
         })
     }
 
@@ -456,7 +514,8 @@ impl Prepared {
             .zip(values)
             .flat_map(|(ps, &v)| ps.iter().map(move |p| (p, v)))
             .collect();
-        let sc = self.scene.scenario_with(&set).map_err(|e| e.to_string())?;
+        let sc =
+            scenario(&self.scene, self.scenario_text.as_ref(), &set).map_err(|e| e.to_string())?;
         match &self.reference {
             Reference::Modes {
                 friction,
@@ -515,7 +574,7 @@ impl Prepared {
                 let opts = carvib_rig::RunOptions {
                     rig: carvib_rig::RigOptions {
                         threads: self.study.threads_per_sample,
-                        duration_s: self.study.duration_s,
+                        duration_s: None, // in the scenario text (every rig)
                         level: 1.0,
                     },
                     overwrite: true,
@@ -594,6 +653,24 @@ impl Prepared {
     }
 }
 
+/// The scenario with the parameters set (and the scenario text replaced, if given).
+fn scenario(
+    scene: &SceneParams,
+    scenario_text: Option<&(PathBuf, String)>,
+    set: &[(&Param, f64)],
+) -> Result<carvib_model::Scenario, carvib_model::ModelError> {
+    match scenario_text {
+        None => scene.scenario_with(set),
+        Some(st) => carvib_model::load_scenario_with(
+            &scene.file,
+            &[
+                (scene.model_file.clone(), scene.text_with(set, false)?),
+                st.clone(),
+            ],
+        ),
+    }
+}
+
 /// Largest magnitude and its frequency (the first line on ties; NaN for no lines).
 pub fn peak(f: &[f64], mag: &[f64]) -> (f64, f64) {
     let mut best = (f64::NAN, f64::NAN);
@@ -628,4 +705,29 @@ fn channels(
         .filter(|s| study.channels.contains(s))
         .cloned()
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenario_duration_is_replaced_or_added() {
+        let f = Path::new("s.toml");
+        let t = "model = \"m.toml\"\n\n[scenario]\nname = \"x\"\nduration = 60.0  # s\n";
+        assert_eq!(
+            with_duration(f, t, 12.0).unwrap(),
+            "model = \"m.toml\"\n\n[scenario]\nname = \"x\"\nduration = 12.0  # s\n"
+        );
+        let t = "model = \"m.toml\"\n[scenario]\nseed = 1\n";
+        assert_eq!(
+            with_duration(f, t, 4.0).unwrap(),
+            "model = \"m.toml\"\n[scenario]\nduration = 4.0\nseed = 1\n"
+        );
+        let t = "model = \"m.toml\"\n";
+        assert_eq!(
+            with_duration(f, t, 4.5).unwrap(),
+            "model = \"m.toml\"\n\n[scenario]\nduration = 4.5\n"
+        );
+    }
 }

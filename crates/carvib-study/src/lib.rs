@@ -298,6 +298,11 @@ pub fn run_shard(
                                 envelope: None,
                             }
                         });
+                // A sample stopped by the cancel flag is not a result: it is not written,
+                // so a resumed run evaluates it again.
+                if cancelled() && r.status != "ok" {
+                    break;
+                }
                 if tx.send(r).is_err() {
                     break;
                 }
