@@ -299,7 +299,8 @@ fn every_numeric_input_is_validated_or_accepted_without_hang_or_panic() {
         .unwrap()
         .filter_map(|e| {
             let n = e.unwrap().file_name().to_string_lossy().into_owned();
-            n.ends_with(".toml").then_some(n)
+            // Study files (`study_*.toml`) are not scenes: tests/study.rs covers them.
+            (n.ends_with(".toml") && !n.starts_with("study_")).then_some(n)
         })
         .collect();
     listed.sort();

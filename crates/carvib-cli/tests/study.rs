@@ -329,3 +329,117 @@ fn slurm_job_array_matches_the_local_run() {
     );
     let _ = std::fs::remove_dir_all(d);
 }
+
+/// Every number of the shipped study files, replaced by NaN, ±inf, 0, −1, a huge value and
+/// a non-integer: `carvib study` either runs or stops with a one-line error — no panic,
+/// no hang.
+#[test]
+fn every_numeric_input_of_the_study_files_is_validated() {
+    use toml::{Table, Value};
+    fn leaves(v: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+        match v {
+            Value::Integer(_) | Value::Float(_) => out.push(path.clone()),
+            Value::Table(t) => {
+                for (k, x) in t {
+                    path.push(k.clone());
+                    leaves(x, path, out);
+                    path.pop();
+                }
+            }
+            Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    path.push(format!("#{i}"));
+                    leaves(x, path, out);
+                    path.pop();
+                }
+            }
+            _ => {}
+        }
+    }
+    fn leaf_mut<'a>(v: &'a mut Value, path: &[String]) -> &'a mut Value {
+        path.iter().fold(v, |v, k| match k.strip_prefix('#') {
+            Some(i) => &mut v.as_array_mut().unwrap()[i.parse::<usize>().unwrap()],
+            None => v.as_table_mut().unwrap().get_mut(k).unwrap(),
+        })
+    }
+    let d = tmp("numeric");
+    let mut runs = 0;
+    for (file, fast) in [
+        ("study_modes.toml", "samples = 4"),
+        ("study_ride.toml", "samples = 1"),
+    ] {
+        let text = std::fs::read_to_string(root().join("scenes").join(file)).unwrap();
+        let mut t: Table = text.parse().unwrap();
+        let scene = t["study"]["scene"].as_str().unwrap().to_string();
+        let scene = root().join("scenes").join(scene).canonicalize().unwrap();
+        t["study"]
+            .as_table_mut()
+            .unwrap()
+            .insert("scene".into(), Value::String(scene.display().to_string()));
+        let samples: Table = fast.parse().unwrap();
+        t["design"]
+            .as_table_mut()
+            .unwrap()
+            .insert("samples".into(), samples["samples"].clone());
+        let ride = file.contains("ride");
+        if ride {
+            // Short runs: the number replacements below check the study's validation, not
+            // the simulation.
+            t["analysis"]
+                .as_table_mut()
+                .unwrap()
+                .insert("duration".into(), Value::Float(6.5));
+        }
+        let mut ls = Vec::new();
+        leaves(&Value::Table(t.clone()), &mut Vec::new(), &mut ls);
+        for path in ls {
+            // A time-domain sample per case is slow in a debug build: only the values that
+            // must be refused before any sample runs.
+            let values: &[f64] = if ride {
+                &[f64::NAN, f64::INFINITY, -1.0]
+            } else {
+                &[
+                    f64::NAN,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    -1.0,
+                    0.0,
+                    1e300,
+                    0.5,
+                ]
+            };
+            for &x in values {
+                let mut v = Value::Table(t.clone());
+                let old = leaf_mut(&mut v, &path).clone();
+                let new = match old {
+                    Value::Integer(_) if x.is_finite() && x == x.trunc() && x.abs() < 1e18 => {
+                        Value::Integer(x as i64)
+                    }
+                    _ => Value::Float(x),
+                };
+                *leaf_mut(&mut v, &path) = new;
+                let f = d.join(file);
+                std::fs::write(&f, toml::to_string(&v).unwrap()).unwrap();
+                let out = d.join(format!("out-{runs}"));
+                let o = Command::new("timeout")
+                    .args(["120", bin(), "study", f.to_str().unwrap(), "--out"])
+                    .arg(&out)
+                    .args(["-q", "--jobs", "2"])
+                    .output()
+                    .unwrap();
+                let e = stderr(&o);
+                let code = o.status.code();
+                assert!(
+                    code == Some(0)
+                        || (code == Some(1) && e.starts_with("error: ") && !e.contains("panicked")),
+                    "{file}: {} = {x}: exit {code:?}: {e}",
+                    path.join(".")
+                );
+                let _ = std::fs::remove_dir_all(&out);
+                runs += 1;
+            }
+        }
+    }
+    assert!(runs > 100, "{runs}");
+    let _ = std::fs::remove_dir_all(d);
+}
