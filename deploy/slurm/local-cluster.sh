@@ -10,6 +10,7 @@
 # that was already running is left alone.
 set -euo pipefail
 STATE=/run/carvib-local-cluster
+started() { grep -qxF "$1" "$STATE/started" 2>/dev/null || echo "$1" >>"$STATE/started"; }
 case "${1:-}" in
 up)
   export DEBIAN_FRONTEND=noninteractive
@@ -18,12 +19,16 @@ up)
     apt-get install -y -q slurm-wlm munge >/dev/null
   fi
   mkdir -p "$STATE"
+  touch "$STATE/started"
   [ -s /etc/munge/munge.key ] || /usr/sbin/mungekey --create --force
   install -d -o munge -g munge -m 0755 /run/munge
   if ! { [ -f /run/munge/munged.pid ] && kill -0 "$(cat /run/munge/munged.pid)" 2>/dev/null; }; then
-    su -s /bin/sh munge -c /usr/sbin/munged
-    echo /run/munge/munged.pid >>"$STATE/started"
+    # --force: start over a socket left by a daemon that was killed (CI ends what a
+    # session left running).
+    su -s /bin/sh munge -c '/usr/sbin/munged --force'
+    started /run/munge/munged.pid
   fi
+  for _ in $(seq 20); do munge -n 2>/dev/null | unmunge >/dev/null 2>&1 && break; sleep 0.25; done
   munge -n | unmunge >/dev/null
   if [ "$(sinfo -h -o %T 2>/dev/null | head -1)" = idle ]; then
     echo "slurm: a cluster is already up"; exit 0
@@ -57,9 +62,9 @@ NodeName=$H CPUs=$(nproc) RealMemory=$MEM State=UNKNOWN
 PartitionName=debug Nodes=ALL Default=YES MaxTime=INFINITE State=UP
 CONF
   /usr/sbin/slurmctld || { tail -3 /var/log/slurm/slurmctld.log >&2; exit 1; }
-  echo /run/slurm/slurmctld.pid >>"$STATE/started"
+  started /run/slurm/slurmctld.pid
   /usr/sbin/slurmd || { tail -3 /var/log/slurm/slurmd.log >&2; exit 1; }
-  echo /run/slurm/slurmd.pid >>"$STATE/started"
+  started /run/slurm/slurmd.pid
   for _ in $(seq 60); do
     if [ "$(sinfo -h -o %T 2>/dev/null | head -1)" = idle ]; then echo "slurm: one-node cluster up ($H)"; exit 0; fi
     sleep 0.5
