@@ -484,7 +484,11 @@ impl Prepared {
     /// Evaluates sample `i` (`run_dir`: where a time-domain sample runs).
     pub fn evaluate(&self, i: usize, run_dir: &Path) -> SampleResult {
         let values = self.values(i);
-        match self.evaluate_values(&values, run_dir) {
+        let seed = self
+            .study
+            .vary_seed
+            .then(|| crate::design::sample_seed(self.study.seed, i as u64));
+        match self.evaluate_seeded(&values, run_dir, seed) {
             Ok((results, envelope)) => SampleResult {
                 index: i,
                 params: values,
@@ -508,14 +512,28 @@ impl Prepared {
         values: &[f64],
         run_dir: &Path,
     ) -> Result<(Vec<f64>, Option<Vec<f64>>), String> {
+        self.evaluate_seeded(values, run_dir, None)
+    }
+
+    /// [`Self::evaluate_values`] with the scenario's seed replaced (time-domain runs with
+    /// `analysis.vary_seed`: the sample's derived seed).
+    pub fn evaluate_seeded(
+        &self,
+        values: &[f64],
+        run_dir: &Path,
+        seed: Option<u64>,
+    ) -> Result<(Vec<f64>, Option<Vec<f64>>), String> {
         let set: Vec<(&Param, f64)> = self
             .selected
             .iter()
             .zip(values)
             .flat_map(|(ps, &v)| ps.iter().map(move |p| (p, v)))
             .collect();
-        let sc =
+        let mut sc =
             scenario(&self.scene, self.scenario_text.as_ref(), &set).map_err(|e| e.to_string())?;
+        if let Some(s) = seed {
+            sc.seed = s;
+        }
         match &self.reference {
             Reference::Modes {
                 friction,

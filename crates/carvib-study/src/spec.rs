@@ -104,6 +104,9 @@ pub struct Study {
     pub duration_s: Option<f64>,
     pub threads_per_sample: usize,
     pub keep_runs: bool,
+    /// Time-domain runs: each sample's random signals (noise, road) from its derived seed
+    /// instead of the scenario's seed (default: the scenario's, common random numbers).
+    pub vary_seed: bool,
     /// Results shown in the plots (scatter matrix, histograms, tornado); default: the first
     /// few result columns.
     pub key_results: Vec<String>,
@@ -174,6 +177,7 @@ struct AnalysisSection {
     duration: Option<f64>,
     threads_per_sample: Option<usize>,
     keep_runs: Option<bool>,
+    vary_seed: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -333,6 +337,7 @@ impl Study {
                     duration: None,
                     threads_per_sample: None,
                     keep_runs: None,
+                    vary_seed: None,
                 },
             ),
         };
@@ -415,6 +420,13 @@ impl Study {
                 ));
             }
         }
+        if a.vary_seed == Some(true) && analysis != AnalysisKind::Run {
+            return Err(fail(
+                aline,
+                "analysis.vary_seed",
+                "applies to time-domain studies (analysis = \"run\"): the linear analyses have no random signals".into(),
+            ));
+        }
         let threads_per_sample = a.threads_per_sample.unwrap_or(1);
         if threads_per_sample == 0 {
             return Err(fail(
@@ -465,6 +477,7 @@ impl Study {
             duration_s: a.duration,
             threads_per_sample,
             keep_runs: a.keep_runs.unwrap_or(false),
+            vary_seed: a.vary_seed.unwrap_or(false),
             key_results: r.key.unwrap_or_default(),
             envelope_channel: r.envelope_channel,
             plots: r.plots.unwrap_or(true),

@@ -97,6 +97,17 @@ channels = ["front_left", "rear_right"]
         std::fs::read(a.join("results.csv")).unwrap(),
         std::fs::read(b.join("results.csv")).unwrap()
     );
+    // Another noise realisation (a sample's derived seed, `vary_seed`) moves the FRF
+    // estimate a little, not the linear system's peak by much.
+    let v = p.values(0);
+    let own = p.evaluate_values(&v, &d.join("s0")).unwrap().0;
+    let other = p.evaluate_seeded(&v, &d.join("s1"), Some(12345)).unwrap().0;
+    assert_eq!(own, c.rows[0].values[1..].to_vec());
+    assert_ne!(own, other);
+    assert!(
+        (own[0] - other[0]).abs() < 0.5 * own[0],
+        "{own:?} {other:?}"
+    );
     let _ = std::fs::remove_dir_all(d);
 }
 
