@@ -32,6 +32,8 @@ enum Command {
     Sensitivity(cmd_sensitivity::SensitivityArgs),
     /// Model updating: fit scene parameters to measured modes or FRFs (update.toml).
     Update(cmd_update::UpdateArgs),
+    /// Parameter study (DOE / Monte Carlo) over a scene's keys; `study collect` merges shards.
+    Study(cmd_study::StudyArgs),
 }
 
 mod cmd_check;
@@ -40,6 +42,7 @@ mod cmd_export;
 mod cmd_frf;
 mod cmd_modes;
 mod cmd_sensitivity;
+mod cmd_study;
 mod cmd_tyre;
 mod cmd_update;
 mod run;
@@ -65,6 +68,7 @@ fn main() {
         Command::Compare(a) => cmd_compare::run(a),
         Command::Sensitivity(a) => cmd_sensitivity::run(a),
         Command::Update(a) => cmd_update::run(a),
+        Command::Study(a) => cmd_study::run(a, cancel),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
