@@ -39,12 +39,13 @@ pub use analysis::{
 };
 pub use correlation::{
     convert_units, correlate, frf_to_uff, model_frf, model_side, read_measured, write_correlation,
-    AnalysisMode, ChannelMap, Correlation, CorrelationOptions, Measured, ModelSide, OBSERVABLE_SHARE,
+    AnalysisMode, ChannelMap, Correlation, CorrelationOptions, Measured, ModelSide,
+    OBSERVABLE_SHARE,
 };
 pub use error::{Error, Result};
 pub use four_post::FourPostRig;
 pub use levels::{run_levels, LevelRun, LevelsOutcome};
-pub use linear::{linear_test, LinearOptions, LinearOutcome, MAX_LINES};
+pub use linear::{linear_lines, linear_test, LinearOptions, LinearOutcome, MAX_LINES};
 pub use outputs::{check_writable, compare_with_linear, write_frf_outputs, CompareRow};
 pub use rig::{build_rig, Block, BlockDriver, BlockRun, Rig, RigOptions};
 pub use run::{run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats};

@@ -53,6 +53,47 @@ fn lines(lo: f64, hi: f64, resolution: f64) -> Result<Vec<f64>> {
     Ok(frequency_grid(lo, hi, resolution))
 }
 
+/// The lines of a scenario's linear FRF: the rig's own (stepped-sine steps, multisine
+/// excited lines in the analysis band, the broadband analysis grid), or the analysis band
+/// at `resolution_hz` when one is given.
+pub fn linear_lines(
+    sc: &Scenario,
+    rig: &dyn crate::Rig,
+    resolution_hz: Option<f64>,
+) -> Result<Vec<f64>> {
+    Ok(match rig.method(sc) {
+        Method::Multisine {
+            period_s, band_hz, ..
+        } => match resolution_hz {
+            // The excited lines inside the analysis band (those the BLA has).
+            None => {
+                let df = 1.0 / period_s;
+                let lo = band_hz[0].max(sc.analysis.band[0]);
+                let hi = band_hz[1].min(sc.analysis.band[1]);
+                let k0 = ((lo / df) - 1e-9).ceil().max(1.0) as usize;
+                let k1 = ((hi / df) + 1e-9).floor() as usize;
+                (k0..=k1).map(|k| k as f64 * df).collect()
+            }
+            Some(r) => lines(sc.analysis.band[0], sc.analysis.band[1], r)?,
+        },
+        Method::SteppedSine { steps, .. } => match resolution_hz {
+            None => steps.iter().map(|s| s.frequency_hz).collect(),
+            Some(r) => lines(
+                steps[0].frequency_hz,
+                steps[steps.len() - 1].frequency_hz,
+                r,
+            )?,
+        },
+        Method::Broadband {
+            resolution_hz: r0, ..
+        } => lines(
+            sc.analysis.band[0],
+            sc.analysis.band[1],
+            resolution_hz.unwrap_or(r0),
+        )?,
+    })
+}
+
 /// Linear FRFs of `sc` into `out_dir` (the same files as a run's, plus modal contributions).
 pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<LinearOutcome> {
     let mech = Mechanism::new(&sc.model)?;
@@ -66,35 +107,7 @@ pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<L
         },
     )?;
     let input = rig.linear_input()?;
-    let grid = match rig.method(&sc) {
-        Method::Multisine {
-            period_s, band_hz, ..
-        } => match o.resolution_hz {
-            // The excited lines inside the analysis band (those the BLA has).
-            None => {
-                let df = 1.0 / period_s;
-                let lo = band_hz[0].max(sc.analysis.band[0]);
-                let hi = band_hz[1].min(sc.analysis.band[1]);
-                let k0 = ((lo / df) - 1e-9).ceil().max(1.0) as usize;
-                let k1 = ((hi / df) + 1e-9).floor() as usize;
-                (k0..=k1).map(|k| k as f64 * df).collect()
-            }
-            Some(r) => lines(sc.analysis.band[0], sc.analysis.band[1], r)?,
-        },
-        Method::SteppedSine { steps, .. } => match o.resolution_hz {
-            None => steps.iter().map(|s| s.frequency_hz).collect(),
-            Some(r) => lines(
-                steps[0].frequency_hz,
-                steps[steps.len() - 1].frequency_hz,
-                r,
-            )?,
-        },
-        Method::Broadband { resolution_hz, .. } => lines(
-            sc.analysis.band[0],
-            sc.analysis.band[1],
-            o.resolution_hz.unwrap_or(resolution_hz),
-        )?,
-    };
+    let grid = linear_lines(sc, rig.as_ref(), o.resolution_hz)?;
     let extra = [
         "modal_contributions.md",
         "modal_contributions.svg",

@@ -3,7 +3,7 @@
 
 use crate::design::Design;
 use crate::spec::{AnalysisKind, ModeRef, ModeSelect, Study, StudyError};
-use carvib_mech::frf::{frequency_grid, linear_frf_values, FrfInput};
+use carvib_mech::frf::{linear_frf_values, FrfInput};
 use carvib_mech::linear::{FrictionMode, Mode};
 use carvib_mech::tracking::track_modes;
 use carvib_mech::Mechanism;
@@ -302,21 +302,8 @@ impl Prepared {
                 let input = rig.linear_input().map_err(|e| {
                     fail(None, "study.scene", format!("the rig's linear input: {e}"))
                 })?;
-                let grid = match rig.method(&sc) {
-                    carvib_rig::Method::SteppedSine { steps } => match study.resolution_hz {
-                        None => steps.iter().map(|s| s.frequency_hz).collect(),
-                        Some(r) => frequency_grid(
-                            steps[0].frequency_hz,
-                            steps[steps.len() - 1].frequency_hz,
-                            r,
-                        ),
-                    },
-                    carvib_rig::Method::Broadband { resolution_hz, .. } => frequency_grid(
-                        sc.analysis.band[0],
-                        sc.analysis.band[1],
-                        study.resolution_hz.unwrap_or(resolution_hz),
-                    ),
-                };
+                let grid = carvib_rig::linear_lines(&sc, rig.as_ref(), study.resolution_hz)
+                    .map_err(|e| fail(None, "analysis.resolution", e.to_string()))?;
                 if grid.len() > carvib_rig::MAX_LINES {
                     return Err(fail(
                         None,
