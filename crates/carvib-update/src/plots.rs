@@ -147,6 +147,15 @@ pub fn residual_history(path: &Path, history: &[HistoryEntry], title: &str) -> R
     if history.is_empty() {
         return Err(Error::Invalid("no history".into()));
     }
+    let history: Vec<HistoryEntry> = history
+        .iter()
+        .filter(|h| h.lost_modes != usize::MAX)
+        .cloned()
+        .collect();
+    let history = &history[..];
+    if history.is_empty() {
+        return Err(Error::Invalid("no evaluated trial point".into()));
+    }
     let pos: Vec<f64> = history.iter().map(|h| h.cost.max(1e-30)).collect();
     let ymax = pos.iter().copied().fold(f64::MIN, f64::max) * 3.0;
     let ymin = pos.iter().copied().fold(f64::MAX, f64::min) / 3.0;
@@ -156,7 +165,7 @@ pub fn residual_history(path: &Path, history: &[HistoryEntry], title: &str) -> R
         title: &str,
         (ymin, ymax): (f64, f64),
     ) -> Result<()> {
-        let n = history.len();
+        let n = history.iter().map(|h| h.evaluation).max().unwrap_or(1);
         root.fill(&WHITE).map_err(perr)?;
         let mut chart = ChartBuilder::on(root)
             .caption(title, (carvib_plot::FONT_FAMILY, 18))

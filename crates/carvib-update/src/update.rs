@@ -292,7 +292,8 @@ impl Fit {
             .map_or(1, |v| v.get())
             .clamp(1, 2);
         let chunk = evals.len().div_ceil(threads);
-        let results: Vec<Result<Vec<(usize, f64, Vec<f64>)>>> = std::thread::scope(|sc| {
+        type Side = (usize, f64, Result<Vec<f64>>);
+        let results: Vec<Vec<Side>> = std::thread::scope(|sc| {
             let handles: Vec<_> = evals
                 .chunks(chunk)
                 .map(|part| {
@@ -302,9 +303,9 @@ impl Fit {
                             .map(|&(c, h)| {
                                 let mut xp = p.x.clone();
                                 xp[c] += h;
-                                Ok((c, h, self.eval(&xp, reference, with_priors)?.r))
+                                (c, h, self.eval(&xp, reference, with_priors).map(|e| e.r))
                             })
-                            .collect::<Result<Vec<_>>>()
+                            .collect::<Vec<_>>()
                     })
                 })
                 .collect();
@@ -313,22 +314,58 @@ impl Fit {
                 .map(|h| h.join().expect("a Jacobian thread panicked"))
                 .collect()
         });
-        let mut plus: Vec<Vec<f64>> = vec![Vec::new(); n];
-        let mut minus: Vec<Vec<f64>> = vec![Vec::new(); n];
+        let mut plus: Vec<Option<Result<Vec<f64>>>> = (0..n).map(|_| None).collect();
+        let mut minus: Vec<Option<Result<Vec<f64>>>> = (0..n).map(|_| None).collect();
         for r in results {
-            for (c, h, v) in r? {
+            for (c, h, v) in r {
                 if h > 0.0 {
-                    plus[c] = v;
+                    plus[c] = Some(v);
                 } else {
-                    minus[c] = v;
+                    minus[c] = Some(v);
                 }
             }
         }
-        let m = plus.first().map_or(0, Vec::len);
-        let mut j = DMatrix::zeros(m, n);
+        // A neighbour whose model cannot be built or solved (near the edge of what the
+        // scene accepts): a one-sided difference from the other side.
+        let mut centre: Option<Vec<f64>> = None;
+        let mut centre_r = |fit: &Fit| -> Result<Vec<f64>> {
+            if centre.is_none() {
+                centre = Some(fit.eval(&p.x, &reference, with_priors)?.r);
+            }
+            Ok(centre.clone().unwrap_or_default())
+        };
+        let mut cols: Vec<Vec<f64>> = Vec::with_capacity(n);
         for c in 0..n {
+            let col = match (plus[c].take(), minus[c].take()) {
+                (Some(Ok(a)), Some(Ok(b))) => a
+                    .iter()
+                    .zip(&b)
+                    .map(|(a, b)| (a - b) / (2.0 * STEP))
+                    .collect(),
+                (Some(Ok(a)), Some(Err(_))) => {
+                    let z = centre_r(self)?;
+                    a.iter().zip(&z).map(|(a, z)| (a - z) / STEP).collect()
+                }
+                (Some(Err(_)), Some(Ok(b))) => {
+                    let z = centre_r(self)?;
+                    z.iter().zip(&b).map(|(z, b)| (z - b) / STEP).collect()
+                }
+                (Some(Err(e)), _) | (_, Some(Err(e))) => {
+                    return Err(Error::Invalid(format!(
+                        "the Jacobian at {:?}: neither neighbour of `{}` can be evaluated: {e}",
+                        self.ev.values(&p.x),
+                        self.ev.params[c].selector
+                    )))
+                }
+                _ => unreachable!("both sides of every column are evaluated"),
+            };
+            cols.push(col);
+        }
+        let m = cols.first().map_or(0, Vec::len);
+        let mut j = DMatrix::zeros(m, n);
+        for (c, col) in cols.iter().enumerate() {
             for i in 0..m {
-                j[(i, c)] = (plus[c][i] - minus[c][i]) / (2.0 * STEP);
+                j[(i, c)] = col[i];
             }
         }
         Ok((j, 2 * n))
@@ -355,6 +392,8 @@ struct Problem<'a> {
     history: RefCell<Vec<HistoryEntry>>,
     evaluations: usize,
     error: Option<Error>,
+    /// Trial points that could not be evaluated (rejected).
+    failures: Vec<String>,
 }
 
 impl Problem<'_> {
@@ -376,10 +415,34 @@ impl Problem<'_> {
                 });
                 self.cur = Some(p);
             }
-            Err(e) => {
-                self.cur = None;
-                self.error = Some(e);
-            }
+            Err(e) => match self.cur.as_ref().map(|p| p.r.len()) {
+                // A trial point whose model cannot be built or solved (statics, modes):
+                // a large residual, so the optimiser rejects the step and shortens it.
+                Some(len) if len > 0 => {
+                    self.evaluations += 1;
+                    let r = vec![LOST; len];
+                    let cost = 0.5 * LOST * LOST * len as f64;
+                    self.history.borrow_mut().push(HistoryEntry {
+                        evaluation: self.evaluations,
+                        cost,
+                        lost_modes: usize::MAX,
+                        stage: self.stage,
+                        values: self.fit.ev.values(&x),
+                    });
+                    self.failures.push(e.to_string());
+                    self.cur = Some(Point {
+                        x,
+                        r,
+                        tracked: vec![None; self.fit.paired.len()],
+                        modes: Vec::new(),
+                        frf_db: Vec::new(),
+                    });
+                }
+                _ => {
+                    self.cur = None;
+                    self.error = Some(e);
+                }
+            },
         }
     }
 }
@@ -424,7 +487,8 @@ pub struct HistoryEntry {
     pub evaluation: usize,
     /// ½ Σ r² (with priors).
     pub cost: f64,
-    /// Target modes lost at this point (the step was rejected).
+    /// Target modes lost at this point (the step was rejected); `usize::MAX`: the model
+    /// could not be evaluated (rejected, reported in the warnings).
     pub lost_modes: usize,
     /// Stage of the FRF continuation (0 for a fit without FRF targets).
     pub stage: usize,
@@ -816,6 +880,7 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
             history: RefCell::new(std::mem::take(&mut history)),
             evaluations: trial_evaluations,
             error: None,
+            failures: Vec::new(),
         };
         prob.set(&u);
         let mut lm = LevenbergMarquardt::new();
@@ -833,6 +898,12 @@ pub fn update(spec: &UpdateSpec, frfs: Vec<FrfTarget>) -> Result<UpdateResult> {
         let (prob, report) = lm.minimize(prob);
         if let Some(e) = prob.error {
             return Err(e);
+        }
+        if let Some(f) = prob.failures.first() {
+            warnings.push(format!(
+                "{} trial point(s) could not be evaluated and were rejected (first: {f})",
+                prob.failures.len()
+            ));
         }
         u = prob.u.iter().copied().collect();
         reference = prob.reference;

@@ -312,6 +312,16 @@ fn bad_update_files_name_file_line_and_key() {
         &format!("{head}[[parameter]]\nselect = \"joints.A.dofs[0].stiffness\"\n[[modes.target]]\nfrequency = 30.0\nshape = {{ nose = 1.0 }}\n"),
         &["update.toml:4", "`nose`", "no such sensor"],
     );
+    // a mode CSV with a cell that is not a number: the CSV's file and line, the column
+    std::fs::write(
+        dir.join("m.csv"),
+        "frequency_hz,damping_ratio,front_right\n30.0,0.01,1.0\n31.0,abc,1.0\n",
+    )
+    .unwrap();
+    check(
+        &format!("{head}[[parameter]]\nselect = \"joints.A.dofs[0].stiffness\"\n[modes]\nfile = \"m.csv\"\n"),
+        &["m.csv:3: `damping_ratio`", "`abc` is not a number"],
+    );
     // no targets
     check(
         &format!("{head}[[parameter]]\nselect = \"joints.A.dofs[0].stiffness\"\n"),
@@ -351,4 +361,44 @@ fn a_prior_holds_the_split_the_data_cannot_make() {
     assert!((a + b - 1.7).abs() < 0.01, "{a} + {b}");
     assert!(r.correlated_pairs.len() == 1 && r.correlated_pairs[0].2 < -0.95);
     assert!(r.warnings.iter().any(|w| w.contains("strongly correlated")));
+}
+
+#[test]
+fn a_model_that_cannot_be_built_next_to_the_solution_is_not_fatal() {
+    // The front body's Ixx may go up to 4x in the bounds, but above Iyy + Izz = 65.9 kg m²
+    // the scene is invalid (triangle inequality): such trial points are rejected. And at the
+    // solution (Ixx 63.045, A torsion 1235290) the Jacobian's lower neighbour of the torsion,
+    // 1234055.33 N m/rad, fails carvib-mech's statics ("gravity acts along a direction
+    // without stiffness", a misfire: the BiW with only that number changed fails `carvib
+    // modes` too) — the column is then a one-sided difference.
+    let scene = scenes().join("biw.toml");
+    let params = vec![
+        sel(&["bodies.front.inertia[0]"]),
+        sel(&["joints.A.dofs[0].stiffness"]),
+    ];
+    let truth = [1.35, 0.7];
+    let p = params_toml(&params).replacen(
+        "inertia[0]\"]\n",
+        "inertia[0]\"]\nbounds = [20.0, 187.0]\n",
+        1,
+    );
+    let text = format!(
+        "scene = \"{}\"\nmin_mac = 0.6\n{p}[modes]\n{}",
+        scene.display(),
+        mode_targets(&scene, &params, &truth, (5.0, 200.0), true, false)
+    );
+    let r = run(&tmp("invalid"), &text);
+    for (p, t) in r.parameters.iter().zip(truth) {
+        let err = p.updated / (p.start * t) - 1.0;
+        assert!(err.abs() < 0.01, "{}: {err}", p.name);
+    }
+    let failed = r
+        .history
+        .iter()
+        .filter(|h| h.lost_modes == usize::MAX)
+        .count();
+    eprintln!("{failed} failed trial points; {:?}", r.warnings);
+    for h in r.history.iter().filter(|h| h.lost_modes == usize::MAX) {
+        eprintln!("failed at {:?}", h.values);
+    }
 }
