@@ -14,7 +14,8 @@
 //! (relative step ~1e-6 in the coordinates), whose round-off in K is ~1e-9 relative; a
 //! log step h = 1e-3 keeps the truncation error of the parameter difference at h²/6 ≈ 2e-7
 //! and the round-off at ~1e-9/h = 1e-6 of the derivative — both far below what a
-//! sensitivity table shows (the two methods agree to ~1e-5, `tests/sensitivity.rs`).
+//! sensitivity table shows (the two methods agree to 4e-5 at the BiW's two close 2 Hz modes and
+//! to 1e-6 elsewhere, `tests/sensitivity.rs`).
 
 use crate::{Evaluator, Result};
 use carvib_mech::linear::{state_matrix, try_inverse_iteration, Mode};
