@@ -641,10 +641,25 @@ impl Mechanism {
                 ))
             })?;
             let tol = 1e-9 * svd.singular_values.max();
-            let delta = svd
-                .solve(&r, tol)
-                .map_err(|e| MechError::Model(format!("statics: {e}")))?;
-            let unbalanced = &r - &k * &delta;
+            let solve = |rhs: &DVector<f64>| {
+                svd.solve(rhs, tol)
+                    .map_err(|e| MechError::Model(format!("statics: {e}")))
+            };
+            let mut delta = solve(&r)?;
+            let mut unbalanced = &r - &k * &delta;
+            // Iterative refinement where the check below would fail: nalgebra's SVD can
+            // reproduce K only to ~1e-5 relative (seen: a BiW tangent stiffness of
+            // condition 66), which alone left a spurious "unbalanced" residual of 2e-6 of
+            // the weight. Components in the null space (free directions) are not changed by
+            // the refinement, so the check still finds gravity acting along them. (Only
+            // then: models that pass today keep their statics to the last bit.)
+            for _ in 0..3 {
+                if unbalanced.amax() <= 1e-6 * scale {
+                    break;
+                }
+                delta += solve(&unbalanced)?;
+                unbalanced = &r - &k * &delta;
+            }
             if unbalanced.amax() > 1e-6 * scale {
                 return Err(self.unbalanced_error(&unbalanced));
             }
