@@ -28,6 +28,9 @@ pub struct SensitivityArgs {
     /// Write the heat map (modes × parameters) as sensitivity.svg and .png into DIR.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Replace existing plots in the --plot directory.
+    #[arg(long)]
+    pub overwrite: bool,
     /// Parameters listed per mode in the table.
     #[arg(long, default_value_t = 6)]
     pub top: usize,
@@ -62,6 +65,12 @@ pub fn run(a: SensitivityArgs) -> Result<()> {
     let s = sensitivity(&sp, &params, &opts)
         .with_context(|| format!("{}: sensitivities", a.scene.display()))?;
     if let Some(dir) = &a.plot {
+        for ext in ["svg", "png"] {
+            let p = dir.join(format!("sensitivity.{ext}"));
+            if p.exists() && !a.overwrite {
+                anyhow::bail!("{} exists (use --overwrite)", p.display());
+            }
+        }
         std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
         for ext in ["svg", "png"] {
             let p = dir.join(format!("sensitivity.{ext}"));

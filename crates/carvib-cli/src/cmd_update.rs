@@ -16,13 +16,12 @@ pub struct UpdateArgs {
     /// plot its FRFs against the FRF targets.
     #[arg(long)]
     pub verify: bool,
+    /// Write into an output directory that already has files (they are replaced).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 pub fn run(a: UpdateArgs) -> Result<()> {
-    let spec = UpdateSpec::load(&a.file)?;
-    let frfs = read_frf_targets(&spec)?;
-    let targets = frfs.clone();
-    let r = update(&spec, frfs)?;
     let out = a.out.clone().unwrap_or_else(|| {
         let stem = a
             .file
@@ -31,6 +30,17 @@ pub fn run(a: UpdateArgs) -> Result<()> {
             .unwrap_or_else(|| "update".into());
         PathBuf::from("recordings").join(format!("update_{stem}"))
     });
+    let spec = UpdateSpec::load(&a.file)?;
+    // Refused before the fit: the folder gets an updated scene, a report and a verify run.
+    if !a.overwrite && std::fs::read_dir(&out).is_ok_and(|mut d| d.next().is_some()) {
+        anyhow::bail!(
+            "{} exists and is not empty (use --overwrite, or another --out)",
+            out.display()
+        );
+    }
+    let frfs = read_frf_targets(&spec)?;
+    let targets = frfs.clone();
+    let r = update(&spec, frfs)?;
     let files = r.write(&out, &spec.scene)?;
     println!(
         "{} iterations, {} model evaluations, {:.2} s ({}); cost {:.4e} -> {:.4e}",

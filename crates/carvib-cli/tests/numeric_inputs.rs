@@ -278,7 +278,7 @@ fn run_all(cases: Vec<Case>, root: &Path) -> (Vec<String>, usize) {
 }
 
 /// The scene files and, for model files, the scenario that checks them.
-const FILES: [(&str, &str); 7] = [
+const FILES: [(&str, &str); 11] = [
     ("vehicle.toml", "shaker.toml"),
     ("biw.toml", "biw_shaker.toml"),
     ("shaker.toml", "shaker.toml"),
@@ -286,6 +286,19 @@ const FILES: [(&str, &str); 7] = [
     ("hydropuls_rear.toml", "hydropuls_rear.toml"),
     ("four_post_iso8608.toml", "four_post_iso8608.toml"),
     ("biw_shaker.toml", "biw_shaker.toml"),
+    ("shaker_multisine.toml", "shaker_multisine.toml"),
+    (
+        "hydropuls_front_adaptive.toml",
+        "hydropuls_front_adaptive.toml",
+    ),
+    (
+        "hydropuls_rear_adaptive.toml",
+        "hydropuls_rear_adaptive.toml",
+    ),
+    (
+        "hydropuls_front_multisine.toml",
+        "hydropuls_front_multisine.toml",
+    ),
 ];
 
 fn read_table(p: &Path) -> Table {

@@ -110,6 +110,14 @@ fn check_update(file: &str, tol: f64) {
         .unwrap()
         .contains("## Identifiability"));
     assert!(dir.join("residual_history.svg").exists());
+    // A second update into the same folder is refused unless told to overwrite.
+    let (ok, again) = carvib(&[
+        "update",
+        &format!("scenes/{file}"),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!ok && again.contains("--overwrite"), "{again}");
 }
 
 #[test]
