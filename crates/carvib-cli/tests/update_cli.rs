@@ -146,7 +146,7 @@ fn a_bad_update_file_names_line_and_key() {
         "update",
         f.to_str().unwrap(),
         "--out",
-        dir.to_str().unwrap(),
+        dir.join("out").to_str().unwrap(),
     ]);
     assert!(!ok);
     assert!(out.contains("u.toml:2: `parameter[0].select`"), "{out}");

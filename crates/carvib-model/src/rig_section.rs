@@ -630,11 +630,11 @@ fn multisine_spec(
     let realisations = m.realisations.unwrap_or(2);
     let periods = m.periods.unwrap_or(2);
     let max_transient_periods = m.max_transient_periods.unwrap_or(10);
-    if realisations == 0 || periods == 0 {
-        return Err(ctx.err(
-            &key("realisations"),
-            "expected at least one realisation and one period",
-        ));
+    if periods == 0 {
+        return Err(ctx.err(&key("periods"), "expected at least one period"));
+    }
+    if realisations == 0 {
+        return Err(ctx.err(&key("realisations"), "expected at least one realisation"));
     }
     if phases == carvib_signal::multisine::Phases::Schroeder && realisations > 1 {
         return Err(ctx.err(
