@@ -54,6 +54,8 @@ pub(crate) struct RawMultisine {
     band: Option<[f64; 2]>,
     resolution: f64,
     rms: Option<f64>,
+    /// Shaped amplitude spectrum: `[[f, a], ...]` relative amplitudes (default flat).
+    amplitude: Option<Vec<[f64; 2]>>,
     phases: Option<String>,
     realisations: Option<usize>,
     periods: Option<usize>,
@@ -82,6 +84,9 @@ pub struct MultisineSpec {
     pub band: [f64; 2],
     pub resolution_hz: f64,
     pub rms: f64,
+    /// Relative amplitude per line: breakpoints `[f, a]`, linear between (empty: flat).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub amplitude: Vec<[f64; 2]>,
     pub phases: carvib_signal::multisine::Phases,
     pub realisations: usize,
     pub periods: usize,
@@ -627,6 +632,21 @@ fn multisine_spec(
             ))
         }
     };
+    let amplitude = m.amplitude.clone().unwrap_or_default();
+    for (i, p) in amplitude.iter().enumerate() {
+        if !(p[0].is_finite() && p[1] > 0.0 && p[1].is_finite())
+            || (i > 0 && !(p[0] > amplitude[i - 1][0]))
+        {
+            return Err(ctx.err(
+                &key("amplitude"),
+                &format!(
+                    "expected [frequency Hz, relative amplitude > 0] pairs with increasing frequencies, found [{}, {}] at {i}",
+                    num(p[0]),
+                    num(p[1])
+                ),
+            ));
+        }
+    }
     let realisations = m.realisations.unwrap_or(2);
     let periods = m.periods.unwrap_or(2);
     let max_transient_periods = m.max_transient_periods.unwrap_or(10);
@@ -665,6 +685,7 @@ fn multisine_spec(
         band,
         resolution_hz,
         rms,
+        amplitude,
         phases,
         realisations,
         periods,

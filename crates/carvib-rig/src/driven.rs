@@ -45,7 +45,7 @@ impl MultisinePlan {
         let mut signals = Vec::new();
         let mut crest = Vec::new();
         for m in 0..spec.realisations {
-            let mut x = ms::multisine_period(&o, fs, m)?;
+            let mut x = ms::multisine_period_shaped(&o, fs, m, &spec.amplitude)?;
             x.iter_mut().for_each(|v| *v *= level);
             crest.push(ms::crest_factor(&x));
             signals.push(x);

@@ -68,6 +68,47 @@ pub fn excited_lines(o: &MultisineOptions, fs: f64, n: usize) -> Vec<usize> {
 
 /// One period of realisation `m` sampled at `fs` (RMS exactly `o.rms`).
 pub fn multisine_period(o: &MultisineOptions, fs: f64, m: usize) -> Result<Vec<f64>> {
+    multisine_period_shaped(o, fs, m, &[])
+}
+
+/// Relative amplitude at `f` of a shape given as breakpoints `[f, a]` (increasing f,
+/// a > 0), linear between them, held beyond the ends; 1 for an empty shape.
+pub fn shape_at(shape: &[[f64; 2]], f: f64) -> f64 {
+    match shape {
+        [] => 1.0,
+        [p] => p[1],
+        _ => {
+            let i = shape.partition_point(|p| p[0] <= f);
+            if i == 0 {
+                return shape[0][1];
+            }
+            if i >= shape.len() {
+                return shape[shape.len() - 1][1];
+            }
+            let (a, b) = (shape[i - 1], shape[i]);
+            a[1] + (b[1] - a[1]) * (f - a[0]) / (b[0] - a[0])
+        }
+    }
+}
+
+/// [`multisine_period`] with a shaped amplitude spectrum: line k has the relative
+/// amplitude `shape_at(shape, f_k)` (the phases are those of the flat multisine of the
+/// same seed and realisation); RMS exactly `o.rms`.
+pub fn multisine_period_shaped(
+    o: &MultisineOptions,
+    fs: f64,
+    m: usize,
+    shape: &[[f64; 2]],
+) -> Result<Vec<f64>> {
+    if shape
+        .iter()
+        .any(|p| !(p[1] > 0.0 && p[1].is_finite() && p[0].is_finite()))
+        || shape.windows(2).any(|w| !(w[1][0] > w[0][0]))
+    {
+        return Err(Error::Invalid(
+            "amplitude shape: expected [f, a] pairs with increasing f and a > 0".into(),
+        ));
+    }
     if !(o.f_hi_hz > o.f_lo_hz && o.f_lo_hz >= 0.0 && o.f_hi_hz <= fs / 2.0) {
         return Err(Error::Invalid(format!(
             "band [{}, {}] Hz must satisfy 0 ≤ lo < hi ≤ fs/2 = {}",
@@ -98,7 +139,7 @@ pub fn multisine_period(o: &MultisineOptions, fs: f64, m: usize) -> Result<Vec<f
                 -j * (j - 1.0) * PI / kk
             }
         };
-        spec[k] = Complex64::from_polar(1.0, phi);
+        spec[k] = Complex64::from_polar(shape_at(shape, k as f64 * fs / n as f64), phi);
     }
     let mut out = ifft.make_output_vec();
     ifft.process(&mut spec, &mut out)
@@ -341,6 +382,35 @@ pub fn periodic_derivatives(x: &[f64], fs: f64, shift_s: f64) -> Result<[Vec<f64
 #[cfg(test)]
 mod derivative_tests {
     use super::*;
+
+    #[test]
+    fn shaped_multisine_has_the_shape_on_its_lines() {
+        let o = MultisineOptions {
+            f_lo_hz: 1.0,
+            f_hi_hz: 40.0,
+            resolution_hz: 1.0,
+            rms: 2.0,
+            phases: Phases::Random,
+            realisations: 1,
+            periods: 1,
+            seed: 4,
+        };
+        let shape = [[0.0, 1.0], [20.0, 1.0], [40.0, 0.25]];
+        let x = multisine_period_shaped(&o, 200.0, 0, &shape).unwrap();
+        let rms = (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt();
+        assert!((rms - 2.0).abs() < 1e-12);
+        let mut planner = RealFftPlanner::<f64>::new();
+        let fft = planner.plan_fft_forward(x.len());
+        let (mut b, mut sp) = (x.clone(), fft.make_output_vec());
+        fft.process(&mut b, &mut sp).unwrap();
+        let a10 = sp[10].norm();
+        for k in 1..=40 {
+            let want = shape_at(&shape, k as f64);
+            assert!((sp[k].norm() / a10 - want).abs() < 1e-9, "line {k}");
+        }
+        assert!(sp[41].norm() < 1e-9 * a10);
+        assert!(multisine_period_shaped(&o, 200.0, 0, &[[5.0, 1.0], [4.0, 1.0]]).is_err());
+    }
 
     #[test]
     fn periodic_derivatives_of_a_sine() {
