@@ -586,9 +586,9 @@ fn multisine_frf(
                     )));
                 }
                 warnings.push(format!(
-                    "multisine realisation {r}: no steady period within the {avail} recorded (period-to-period difference ≥ {tol}); the last {periods} used"
+                    "multisine realisation {r}: no steady period within the {avail} recorded (period-to-period difference ≥ {tol}); the last {} used", periods.max(2).min(avail)
                 ));
-                avail - periods
+                avail - periods.max(2).min(avail)
             }
         };
         // Every whole steady period recorded (at least `periods`; a realisation stopped
@@ -619,15 +619,23 @@ fn multisine_frf(
     let bla = ms::robust_bla(&inputs, &outputs, n, &lines)?;
     let names: Vec<String> = (0..ch.outputs.len()).map(|i| format!("ch{i}")).collect();
     let refs: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
-    Ok(ms::bla_frf_set(
-        &bla,
-        &refs,
-        "",
-        &lines,
-        fs,
-        n,
-        records.len(),
-    ))
+    let mut set = ms::bla_frf_set(&bla, &refs, "", &lines, fs, n, records.len());
+    if records.len() < 2 {
+        // One realisation (e.g. Schroeder phases): no spread over realisations.
+        set.channels
+            .iter_mut()
+            .for_each(|c| c.total_variance = None);
+    }
+    for c in &mut set.channels {
+        // One steady period in a realisation: no spread over periods (NaN is not JSON).
+        if c.noise_variance
+            .as_ref()
+            .is_some_and(|v| v.iter().any(|x| x.is_nan()))
+        {
+            c.noise_variance = None;
+        }
+    }
+    Ok(set)
 }
 
 /// Sample index range `[i0, i1)` of the time window `[t0, t1)` [s] in a signal of `n`

@@ -66,7 +66,10 @@ pub fn write_frf_outputs(
         "imag.svg",
         "imag.png",
     ];
-    let has_var = frf.channels.iter().any(|c| c.total_variance.is_some());
+    let has_var = frf
+        .channels
+        .iter()
+        .any(|c| c.total_variance.is_some() || c.noise_variance.is_some());
     let mut stale: Vec<&str> = Vec::new();
     if has_coh {
         names.extend(["coherence.svg", "coherence.png"]);
@@ -147,15 +150,21 @@ fn plot_bla(path: &Path, frf: &FrfSet, title: &str) -> carvib_plot::Result<()> {
             .collect()
     };
     let f = c.frequency_hz.clone();
-    let series = [
-        Series::new(&format!("BLA {}", c.name), f.clone(), c.values()),
-        Series::new("σ noise", f.clone(), sd(&c.noise_variance)),
-        Series::new(
+    let mut series = vec![Series::new(
+        &format!("BLA {}", c.name),
+        f.clone(),
+        c.values(),
+    )];
+    if c.noise_variance.is_some() {
+        series.push(Series::new("σ noise", f.clone(), sd(&c.noise_variance)));
+    }
+    if c.total_variance.is_some() {
+        series.push(Series::new(
             "σ total (noise + nonlinear distortion)",
             f,
             sd(&c.total_variance),
-        ),
-    ];
+        ));
+    }
     let o = plot_opts(
         &format!("{title} — best linear approximation and its standard deviations"),
         &c.unit,

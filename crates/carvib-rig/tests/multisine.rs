@@ -153,3 +153,24 @@ fn sliding_friction_shows_as_nonlinear_distortion_above_the_noise() {
         }
     }
 }
+
+#[test]
+fn one_schroeder_realisation_gives_the_bla_with_its_noise_variance_only() {
+    let mut sc = carvib_model::load_scenario(&data("biw_multisine.toml")).unwrap();
+    let carvib_model::Rig::Shaker(s) = &mut sc.rig else {
+        panic!("shaker scenario")
+    };
+    let carvib_model::ShakerExcitation::Multisine(m) = &mut s.excitation else {
+        panic!("multisine shaker")
+    };
+    m.phases = carvib_signal::multisine::Phases::Schroeder;
+    m.realisations = 1;
+    let r = run(&sc, "schroeder");
+    let bla = &r.analysis.frf;
+    assert!(bla.channels.iter().all(|c| c.total_variance.is_none()));
+    assert!(bla.channels.iter().all(|c| c.noise_variance.is_some()));
+    assert!(r.analysis.files.iter().any(|p| p.ends_with("bla.png")));
+    let f = bla.channels[0].frequency_hz.clone();
+    let warped = peak_error(bla, &linear(&sc, FrictionMode::Stuck, &f, true));
+    assert!(warped < 0.01, "{warped}");
+}
