@@ -37,6 +37,29 @@ pub struct FourPostRig {
     n_sensors: usize,
 }
 
+/// The first step of the second block on two cores: half the steps for the fixed
+/// schedule (as always); for the adaptive one the step that halves the sum of the steps'
+/// shortest adaptive durations (two blocks of half the measure window), so that the two
+/// blocks take about the same time (the adaptive steps are shortest at high frequencies).
+fn split_step(steps: &[SineStep], adaptive: bool) -> usize {
+    if !adaptive {
+        return steps.len() / 2;
+    }
+    let d: Vec<f64> = steps
+        .iter()
+        .map(|s| (2 * s.measure_cycles.div_ceil(2)) as f64 / s.frequency_hz)
+        .collect();
+    let total: f64 = d.iter().sum();
+    let mut acc = 0.0;
+    for (i, x) in d.iter().enumerate() {
+        acc += x;
+        if acc >= 0.5 * total {
+            return (i + 1).clamp(2, steps.len() - 1);
+        }
+    }
+    steps.len() / 2
+}
+
 /// Blocks of an adaptive stepped sine: split where the fixed schedule splits, each long
 /// enough for every step at its longest (the driver ends it when its last step is
 /// measured).
@@ -59,7 +82,7 @@ fn adaptive_blocks(
     let steps_of = |t: f64| (t / dt).ceil() as usize + 1;
     match split {
         Some((k_warm, _)) => {
-            let mid = steps.len() / 2;
+            let mid = split_step(steps, true);
             let e0 = steps_of(longest(0..mid));
             vec![
                 Block {
@@ -188,7 +211,7 @@ impl FourPostRig {
                 // discarded) so its start from rest has died out before its first
                 // recorded step.
                 let split = (steps.len() >= 8 && two).then(|| {
-                    let mid = steps.len() / 2;
+                    let mid = split_step(&steps, adaptive.is_some());
                     (
                         (steps[mid - 1].start_s / dt).round() as usize,
                         (steps[mid].start_s / dt).round() as usize,
@@ -623,8 +646,11 @@ impl Rig for FourPostRig {
                 let cycles = steps.iter().map(|s| s.measure_cycles).collect();
                 let (first, end, record_from) = match (self.blocks.len(), b) {
                     (1, _) => (0, steps.len(), 0),
-                    (_, 0) => (0, steps.len() / 2, 0),
-                    _ => (steps.len() / 2 - 1, steps.len(), steps.len() / 2),
+                    (_, 0) => (0, split_step(steps, true), 0),
+                    _ => {
+                        let mid = split_step(steps, true);
+                        (mid - 1, steps.len(), mid)
+                    }
                 };
                 let start_s = self.blocks[b].warm_start as f64 * self.dt;
                 Some(Box::new(AdaptiveDriver {
