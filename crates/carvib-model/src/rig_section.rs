@@ -704,7 +704,7 @@ fn adaptive(
     let tolerance = ranged(
         ctx,
         &key("tolerance"),
-        a.tolerance.unwrap_or(0.002),
+        a.tolerance.unwrap_or(0.01),
         "relative amplitude change",
         0.0,
         true,
