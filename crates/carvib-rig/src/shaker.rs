@@ -47,6 +47,11 @@ impl ShakerRig {
     pub fn new(sc: &Scenario, shaker: &Shaker, opts: &RigOptions) -> Result<ShakerRig> {
         let dt = sc.model.simulation.dt;
         if let ShakerExcitation::Multisine(spec) = &shaker.excitation {
+            if let Some(d) = opts.duration_s {
+                return Err(Error::Invalid(format!(
+                    "a duration override ({d} s) does not apply to a multisine run: its length follows the realisations and periods (`shaker.multisine`)"
+                )));
+            }
             let plan = MultisinePlan::new(
                 spec,
                 dt,

@@ -120,3 +120,20 @@ fn hydropuls_is_the_four_post_stepped_sine_at_0_and_180_degrees() {
         assert!(l.0.abs() <= 1e-3 + 1e-15);
     }
 }
+
+#[test]
+fn a_duration_override_is_refused_not_ignored() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    for f in [
+        "scenes/hydropuls_front.toml",
+        "scenes/shaker_multisine.toml",
+    ] {
+        let sc = carvib_model::load_scenario(&root.join(f)).unwrap();
+        let o = carvib_rig::RigOptions {
+            duration_s: Some(10.0),
+            ..Default::default()
+        };
+        let e = carvib_rig::build_rig(&sc, &o).err().expect(f);
+        assert!(e.to_string().contains("duration override"), "{f}: {e}");
+    }
+}
