@@ -593,6 +593,8 @@ fn run_block(
         }
         if !go_on {
             stats.end = k + 1;
+            // The steps planned but not needed count as done: progress ends at 100 %.
+            c.done.fetch_add(b.end - stats.end, Ordering::Relaxed);
             break;
         }
     }
