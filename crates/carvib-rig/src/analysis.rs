@@ -9,9 +9,8 @@ use carvib_model::{Estimator, FrictionMode, Window};
 use carvib_record::Recording;
 use carvib_signal::spectral::WelchAccumulator;
 use carvib_signal::{
-    fit_modes, Complex64, FrfChannel, FrfKind, FrfSet, ModalFitOptions, PeakOptions,
-    ResonanceTable, SineFit, SineStep, StepQuality, SteppedSineOptions, SteppedSineResult,
-    WelchOptions,
+    fit_modes, Complex64, FrfKind, FrfSet, ModalFitOptions, PeakOptions, ResonanceTable, SineFit,
+    SineStep, StepQuality, SteppedSineOptions, SteppedSineResult, WelchOptions,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -658,13 +657,12 @@ fn sine_fit_window(
     f_hz: f64,
     t_start: f64,
     t_end: f64,
-) -> Result<SineFit> {
+) -> carvib_signal::Result<SineFit> {
     let (i0, i1) = window(fs, n, t_start, t_end);
     if i1 < i0 + 3 {
         return Err(carvib_signal::Error::TooShort(format!(
             "window [{t_start}, {t_end}) s holds fewer than 3 samples of the {n}-sample signal"
-        ))
-        .into());
+        )));
     }
     let w = 2.0 * std::f64::consts::PI * f_hz;
     let mut m = [[0.0f64; 3]; 3];
@@ -737,56 +735,18 @@ fn stepped_sine_rows(
     let mut done: Vec<Option<Result<StepFit>>> = (0..steps.len()).map(|_| None).collect();
     let fit_step = |w: &StepWindow| -> Result<StepFit> {
         let s = &steps[w.step];
-        let fit =
-            |y: &[f64], a: f64, b: f64| sine_fit_window(y, w.first, n, fs, s.frequency_hz, a, b);
-        let drift_of = |y: &[f64], a: Complex64| -> Result<f64> {
-            let mid = 0.5 * (s.measure_start_s + s.measure_end_s);
-            let a1 = fit(y, s.measure_start_s, mid)?.amplitude;
-            let a2 = fit(y, mid, s.measure_end_s)?.amplitude;
-            Ok(if a.norm() > 0.0 {
-                (a2 - a1).norm() / a.norm()
-            } else {
-                0.0
-            })
-        };
-        let x = &w.samples[ch.input];
-        let fx = fit(x, s.measure_start_s, s.measure_end_s)?;
-        if fx.amplitude.norm() == 0.0 {
-            return Err(carvib_signal::Error::Numerical(format!(
-                "zero input amplitude at {} Hz",
-                s.frequency_hz
-            ))
-            .into());
-        }
-        let input_drift = drift_of(x, fx.amplitude)?;
-        let mut h = Vec::with_capacity(ch.outputs.len());
-        let mut drift = Vec::new();
-        let mut distortion = Vec::new();
-        let mut steady = input_drift <= opts.steady_tolerance;
-        for &o in &ch.outputs {
-            let y = &w.samples[o];
-            let fy = fit(y, s.measure_start_s, s.measure_end_s)?;
-            h.push(fy.amplitude / fx.amplitude);
-            let d = drift_of(y, fy.amplitude)?;
-            steady &= d <= opts.steady_tolerance;
-            drift.push(d);
-            let amp = fy.amplitude.norm() / 2f64.sqrt();
-            distortion.push(if amp > 0.0 {
-                fy.residual_rms / amp
-            } else {
-                f64::INFINITY
-            });
-        }
-        let q = StepQuality {
-            frequency_hz: s.frequency_hz,
-            input_re: fx.amplitude.re,
-            input_im: fx.amplitude.im,
-            input_drift,
-            drift,
-            distortion,
-            steady,
-        };
-        Ok((h, q))
+        let outputs: Vec<&[f64]> = ch
+            .outputs
+            .iter()
+            .map(|&o| w.samples[o].as_slice())
+            .collect();
+        Ok(carvib_signal::stepped::fit_step(
+            s,
+            w.samples[ch.input].as_slice(),
+            &outputs,
+            |y: &&[f64], a, b| sine_fit_window(y, w.first, n, fs, s.frequency_hz, a, b),
+            opts.steady_tolerance,
+        )?)
     };
     let nt = ch.topics.len();
     let (mut t, mut v) = (vec![0.0; nt], vec![0.0; nt]);
@@ -833,43 +793,11 @@ fn stepped_sine_rows(
             i = usize::MAX;
         }
     }
-    let mut h = vec![Vec::with_capacity(steps.len()); ch.outputs.len()];
-    let mut quality = Vec::with_capacity(steps.len());
-    for d in done {
-        let (hk, q) = d.expect("every step fitted")?;
-        for (o, x) in hk.into_iter().enumerate() {
-            h[o].push(x);
-        }
-        quality.push(q);
-    }
-    let freqs: Vec<f64> = steps.iter().map(|s| s.frequency_hz).collect();
-    let resolution_hz = if freqs.len() > 1 {
-        (freqs[freqs.len() - 1] - freqs[0]) / (freqs.len() - 1) as f64
-    } else {
-        0.0
-    };
-    let channels = h
-        .iter()
-        .enumerate()
-        .map(|(o, v)| FrfChannel::from_complex(&format!("ch{o}"), "", freqs.clone(), v))
-        .collect();
-    Ok(SteppedSineResult {
-        frf: FrfSet {
-            channels,
-            estimator: "stepped_sine".into(),
-            resolution_hz,
-            averages: 1,
-            sample_rate_hz: Some(fs),
-            nperseg: None,
-            noverlap: None,
-            window: None,
-            detrend: None,
-            input_name: None,
-            input_unit: None,
-            gxx: None,
-        },
-        steps: quality,
-    })
+    let fits = done
+        .into_iter()
+        .map(|d| d.expect("every step fitted"))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(carvib_signal::stepped::stepped_sine_result(steps, fs, fits))
 }
 
 /// Steadiness is judged on the channels that respond at that step: a point on a node line

@@ -138,50 +138,70 @@ pub fn stepped_sine_frf(
     if steps.is_empty() {
         return Err(Error::Invalid("no steps".into()));
     }
-    let drift_of = |y: &[f64], s: &SineStep, a: Complex64| -> Result<f64> {
+    let fits = steps
+        .iter()
+        .map(|s| {
+            fit_step(
+                s,
+                input,
+                outputs,
+                |y: &&[f64], a, b| sine_fit(y, fs, s.frequency_hz, a, b),
+                opts.steady_tolerance,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(stepped_sine_result(steps, fs, fits))
+}
+
+/// One step's sine fits: H = A_y/A_x of every output over the measure window, and the
+/// step's quality (drift between the window's halves, distortion, steadiness). `fit(y, a, b)`
+/// fits the step's frequency to signal `y` over `[a, b)` [s] — the whole-signal
+/// [`sine_fit`], or a fit over a collected window that gives the same numbers.
+pub fn fit_step<S>(
+    s: &SineStep,
+    input: S,
+    outputs: &[S],
+    fit: impl Fn(&S, f64, f64) -> Result<SineFit>,
+    steady_tolerance: f64,
+) -> Result<(Vec<Complex64>, StepQuality)> {
+    let drift_of = |y: &S, a: Complex64| -> Result<f64> {
         let mid = 0.5 * (s.measure_start_s + s.measure_end_s);
-        let a1 = sine_fit(y, fs, s.frequency_hz, s.measure_start_s, mid)?.amplitude;
-        let a2 = sine_fit(y, fs, s.frequency_hz, mid, s.measure_end_s)?.amplitude;
+        let a1 = fit(y, s.measure_start_s, mid)?.amplitude;
+        let a2 = fit(y, mid, s.measure_end_s)?.amplitude;
         Ok(if a.norm() > 0.0 {
             (a2 - a1).norm() / a.norm()
         } else {
             0.0
         })
     };
-    let mut h = vec![Vec::with_capacity(steps.len()); outputs.len()];
-    let mut quality = Vec::with_capacity(steps.len());
-    for s in steps {
-        let fx = sine_fit(
-            input,
-            fs,
-            s.frequency_hz,
-            s.measure_start_s,
-            s.measure_end_s,
-        )?;
-        if fx.amplitude.norm() == 0.0 {
-            return Err(Error::Numerical(format!(
-                "zero input amplitude at {} Hz",
-                s.frequency_hz
-            )));
-        }
-        let input_drift = drift_of(input, s, fx.amplitude)?;
-        let mut drift = Vec::new();
-        let mut distortion = Vec::new();
-        let mut steady = input_drift <= opts.steady_tolerance;
-        for (o, y) in outputs.iter().enumerate() {
-            let fy = sine_fit(y, fs, s.frequency_hz, s.measure_start_s, s.measure_end_s)?;
-            h[o].push(fy.amplitude / fx.amplitude);
-            let d = drift_of(y, s, fy.amplitude)?;
-            steady &= d <= opts.steady_tolerance;
-            drift.push(d);
-            let amp = fy.amplitude.norm() / 2f64.sqrt();
-            distortion.push(if amp > 0.0 {
-                fy.residual_rms / amp
-            } else {
-                f64::INFINITY
-            });
-        }
-        quality.push(StepQuality {
+    let fx = fit(&input, s.measure_start_s, s.measure_end_s)?;
+    if fx.amplitude.norm() == 0.0 {
+        return Err(Error::Numerical(format!(
+            "zero input amplitude at {} Hz",
+            s.frequency_hz
+        )));
+    }
+    let input_drift = drift_of(&input, fx.amplitude)?;
+    let mut h = Vec::with_capacity(outputs.len());
+    let mut drift = Vec::new();
+    let mut distortion = Vec::new();
+    let mut steady = input_drift <= steady_tolerance;
+    for y in outputs {
+        let fy = fit(y, s.measure_start_s, s.measure_end_s)?;
+        h.push(fy.amplitude / fx.amplitude);
+        let d = drift_of(y, fy.amplitude)?;
+        steady &= d <= steady_tolerance;
+        drift.push(d);
+        let amp = fy.amplitude.norm() / 2f64.sqrt();
+        distortion.push(if amp > 0.0 {
+            fy.residual_rms / amp
+        } else {
+            f64::INFINITY
+        });
+    }
+    Ok((
+        h,
+        StepQuality {
             frequency_hz: s.frequency_hz,
             input_re: fx.amplitude.re,
             input_im: fx.amplitude.im,
@@ -189,7 +209,24 @@ pub fn stepped_sine_frf(
             drift,
             distortion,
             steady,
-        });
+        },
+    ))
+}
+
+/// The FRF set and step qualities of fitted steps (in step order).
+pub fn stepped_sine_result(
+    steps: &[SineStep],
+    fs: f64,
+    fits: Vec<(Vec<Complex64>, StepQuality)>,
+) -> SteppedSineResult {
+    let n_out = fits.first().map_or(0, |f| f.0.len());
+    let mut h = vec![Vec::with_capacity(steps.len()); n_out];
+    let mut quality = Vec::with_capacity(steps.len());
+    for (hk, q) in fits {
+        for (o, x) in hk.into_iter().enumerate() {
+            h[o].push(x);
+        }
+        quality.push(q);
     }
     let freqs: Vec<f64> = steps.iter().map(|s| s.frequency_hz).collect();
     let resolution_hz = if freqs.len() > 1 {
@@ -202,7 +239,7 @@ pub fn stepped_sine_frf(
         .enumerate()
         .map(|(o, v)| FrfChannel::from_complex(&format!("ch{o}"), "", freqs.clone(), v))
         .collect();
-    Ok(SteppedSineResult {
+    SteppedSineResult {
         frf: FrfSet {
             channels,
             estimator: "stepped_sine".into(),
@@ -218,5 +255,5 @@ pub fn stepped_sine_frf(
             gxx: None,
         },
         steps: quality,
-    })
+    }
 }
