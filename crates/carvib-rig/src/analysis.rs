@@ -8,9 +8,10 @@ use crate::{Error, Result};
 use carvib_model::{Estimator, FrictionMode, Window};
 use carvib_record::Recording;
 use carvib_signal::spectral::WelchAccumulator;
+use carvib_signal::stepped::{sine_fit_part, sine_window};
 use carvib_signal::{
-    fit_modes, Complex64, FrfKind, FrfSet, ModalFitOptions, PeakOptions, ResonanceTable, SineFit,
-    SineStep, StepQuality, SteppedSineOptions, SteppedSineResult, WelchOptions,
+    fit_modes, Complex64, FrfKind, FrfSet, ModalFitOptions, PeakOptions, ResonanceTable, SineStep,
+    StepQuality, SteppedSineOptions, SteppedSineResult, WelchOptions,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -637,69 +638,6 @@ fn multisine_frf(
     Ok(set)
 }
 
-/// Sample index range `[i0, i1)` of the time window `[t0, t1)` [s] in a signal of `n`
-/// samples at `fs` (as `carvib_signal::sine_fit` takes it).
-fn window(fs: f64, n: usize, t0: f64, t1: f64) -> (usize, usize) {
-    let i0 = ((t0 * fs) - 1e-9).ceil().max(0.0) as usize;
-    let i1 = (((t1 * fs) - 1e-9).ceil().max(0.0) as usize).min(n);
-    (i0, i1)
-}
-
-/// `carvib_signal::sine_fit(y, fs, f_hz, t_start, t_end)` of a signal of `n` samples of
-/// which `win` holds those from index `first` on (covering the window): the same index
-/// range, times t = i/fs of the absolute index, normal equations, solve and residual —
-/// the same numbers.
-fn sine_fit_window(
-    win: &[f64],
-    first: usize,
-    n: usize,
-    fs: f64,
-    f_hz: f64,
-    t_start: f64,
-    t_end: f64,
-) -> carvib_signal::Result<SineFit> {
-    let (i0, i1) = window(fs, n, t_start, t_end);
-    if i1 < i0 + 3 {
-        return Err(carvib_signal::Error::TooShort(format!(
-            "window [{t_start}, {t_end}) s holds fewer than 3 samples of the {n}-sample signal"
-        )));
-    }
-    let w = 2.0 * std::f64::consts::PI * f_hz;
-    let mut m = [[0.0f64; 3]; 3];
-    let mut r = [0.0f64; 3];
-    for i in i0..i1 {
-        let v = win[i - first];
-        let t = i as f64 / fs;
-        let (s, c) = (w * t).sin_cos();
-        let basis = [c, s, 1.0];
-        for p in 0..3 {
-            r[p] += basis[p] * v;
-            for q in 0..3 {
-                m[p][q] += basis[p] * basis[q];
-            }
-        }
-    }
-    let mm = nalgebra::Matrix3::from_fn(|p, q| m[p][q]);
-    let sol = mm
-        .lu()
-        .solve(&nalgebra::Vector3::new(r[0], r[1], r[2]))
-        .ok_or_else(|| carvib_signal::Error::Numerical("singular sine-fit matrix".into()))?;
-    let (a, b, c0) = (sol[0], sol[1], sol[2]);
-    let mut ss = 0.0;
-    for i in i0..i1 {
-        let t = i as f64 / fs;
-        let e = win[i - first] - (a * (w * t).cos() + b * (w * t).sin() + c0);
-        ss += e * e;
-    }
-    let k = i1 - i0;
-    Ok(SineFit {
-        amplitude: Complex64::new(a, -b),
-        offset: c0,
-        residual_rms: (ss / k as f64).sqrt(),
-        samples: k,
-    })
-}
-
 /// A fitted step: H of every output and the step's quality.
 type StepFit = (Vec<Complex64>, StepQuality);
 
@@ -713,7 +651,7 @@ struct StepWindow {
 
 /// `carvib_signal::stepped_sine_frf` on rows read once: each step's measure window is
 /// collected (only it, so the memory is one window, not the recording) and fitted when
-/// complete, with the fits of `stepped_sine_frf` (see [`sine_fit_window`]); the result,
+/// complete, with the fits of `stepped_sine_frf` (`carvib_signal::stepped::sine_fit_part`); the result,
 /// and the first error in step order, are those of the whole-signal function.
 fn stepped_sine_rows(
     rows: &mut Rows,
@@ -728,7 +666,7 @@ fn stepped_sine_rows(
     }
     let windows: Vec<(usize, usize)> = steps
         .iter()
-        .map(|s| window(fs, n, s.measure_start_s, s.measure_end_s))
+        .map(|s| sine_window(fs, n, s.measure_start_s, s.measure_end_s))
         .collect();
     let mut order: Vec<usize> = (0..steps.len()).collect();
     order.sort_by_key(|&k| windows[k].0);
@@ -744,7 +682,7 @@ fn stepped_sine_rows(
             s,
             w.samples[ch.input].as_slice(),
             &outputs,
-            |y: &&[f64], a, b| sine_fit_window(y, w.first, n, fs, s.frequency_hz, a, b),
+            |y: &&[f64], a, b| sine_fit_part(y, w.first, n, fs, s.frequency_hz, a, b),
             opts.steady_tolerance,
         )?)
     };

@@ -20,19 +20,41 @@ pub struct SineFit {
 
 /// Sine fit at frequency `f_hz` over `[t_start, t_end)` of `y` sampled at `fs` (sample i at i/fs).
 pub fn sine_fit(y: &[f64], fs: f64, f_hz: f64, t_start: f64, t_end: f64) -> Result<SineFit> {
-    let i0 = ((t_start * fs) - 1e-9).ceil().max(0.0) as usize;
-    let i1 = (((t_end * fs) - 1e-9).ceil().max(0.0) as usize).min(y.len());
+    sine_fit_part(y, 0, y.len(), fs, f_hz, t_start, t_end)
+}
+
+/// Sample index range `[i0, i1)` of the time window `[t0, t1)` [s] in a signal of `n`
+/// samples at `fs`: the samples [`sine_fit`] uses.
+pub fn sine_window(fs: f64, n: usize, t0: f64, t1: f64) -> (usize, usize) {
+    let i0 = ((t0 * fs) - 1e-9).ceil().max(0.0) as usize;
+    let i1 = (((t1 * fs) - 1e-9).ceil().max(0.0) as usize).min(n);
+    (i0, i1)
+}
+
+/// [`sine_fit`] of a signal of `n` samples of which `part` holds those from index `first`
+/// on (covering the window [`sine_window`] gives): the same samples, times and arithmetic,
+/// so a streaming analysis that keeps one window gets the whole-signal numbers.
+pub fn sine_fit_part(
+    part: &[f64],
+    first: usize,
+    n: usize,
+    fs: f64,
+    f_hz: f64,
+    t_start: f64,
+    t_end: f64,
+) -> Result<SineFit> {
+    let (i0, i1) = sine_window(fs, n, t_start, t_end);
     if i1 < i0 + 3 {
         return Err(Error::TooShort(format!(
-            "window [{t_start}, {t_end}) s holds fewer than 3 samples of the {}-sample signal",
-            y.len()
+            "window [{t_start}, {t_end}) s holds fewer than 3 samples of the {n}-sample signal"
         )));
     }
     let w = 2.0 * PI * f_hz;
     // normal equations of [cos sin 1]
     let mut m = [[0.0f64; 3]; 3];
     let mut r = [0.0f64; 3];
-    for (i, &v) in y.iter().enumerate().take(i1).skip(i0) {
+    for i in i0..i1 {
+        let v = part[i - first];
         let t = i as f64 / fs;
         let (s, c) = (w * t).sin_cos();
         let basis = [c, s, 1.0];
@@ -50,17 +72,17 @@ pub fn sine_fit(y: &[f64], fs: f64, f_hz: f64, t_start: f64, t_end: f64) -> Resu
         .ok_or_else(|| Error::Numerical("singular sine-fit matrix".into()))?;
     let (a, b, c0) = (sol[0], sol[1], sol[2]);
     let mut ss = 0.0;
-    for (i, &v) in y.iter().enumerate().take(i1).skip(i0) {
+    for i in i0..i1 {
         let t = i as f64 / fs;
-        let e = v - (a * (w * t).cos() + b * (w * t).sin() + c0);
+        let e = part[i - first] - (a * (w * t).cos() + b * (w * t).sin() + c0);
         ss += e * e;
     }
-    let n = i1 - i0;
+    let k = i1 - i0;
     Ok(SineFit {
         amplitude: Complex64::new(a, -b),
         offset: c0,
-        residual_rms: (ss / n as f64).sqrt(),
-        samples: n,
+        residual_rms: (ss / k as f64).sqrt(),
+        samples: k,
     })
 }
 
