@@ -283,8 +283,18 @@ impl TyreElement {
         )))
     }
 
-    /// Wheel kinematics for the tyre crate.
+    /// Wheel kinematics for the tyre crate on level road at height and rate `road`.
     pub fn kinematics(&self, wheel: &BodyState, road: (f64, f64)) -> WheelKinematics {
+        self.kinematics_sloped(wheel, road, 0.0)
+    }
+
+    /// Wheel kinematics on a road plane rising by `slope` (dh/ds) ahead of the wheel.
+    pub fn kinematics_sloped(
+        &self,
+        wheel: &BodyState,
+        road: (f64, f64),
+        slope: f64,
+    ) -> WheelKinematics {
         WheelKinematics {
             centre: wheel.position,
             velocity: wheel.linvel,
@@ -292,6 +302,7 @@ impl TyreElement {
             angular_velocity: wheel.angvel,
             road_height: road.0,
             road_height_rate: road.1,
+            road_slope: slope,
         }
     }
 

@@ -21,7 +21,7 @@
 use carvib_mech::elements::BodyState;
 use carvib_mech::Mechanism;
 use carvib_model::{DofKind, Model};
-use carvib_tyre::ContactState;
+use carvib_tyre::{ContactOutput, ContactState};
 use nalgebra::{DVector, Quaternion, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::*;
 use std::sync::Arc;
@@ -76,6 +76,9 @@ pub struct Inputs {
     /// Road displacement under each tyre relative to the design position and its rate
     /// [m, m/s]; empty = level ground.
     pub road: Vec<(f64, f64)>,
+    /// Forward slope dh/ds of the effective road under each tyre (a vehicle driving over
+    /// a profile; the contact normal tilts with it); empty = level.
+    pub road_slope: Vec<f64>,
     /// Pure torques on bodies: (body, torque in world) [Nm] — drive and brake torques on
     /// wheels, with their reactions on the body that carries the drive.
     pub body_torques: Vec<(usize, Vector3<f64>)>,
@@ -106,6 +109,8 @@ pub struct Simulation {
     /// Rapier generalised DOF index of each mechanism DOF.
     dof_index: Vec<usize>,
     tyre_states: Vec<ContactState>,
+    /// Tyre forces applied over the last step (from the state at its start).
+    tyre_outputs: Vec<ContactOutput>,
     friction_dofs: Vec<usize>,
     friction: Vec<FrictionState>,
     /// Body states at the current time (refreshed after every change of the state).
@@ -183,6 +188,7 @@ impl Simulation {
             link_id,
             dof_index,
             tyre_states,
+            tyre_outputs: Vec::new(),
             friction_dofs,
             friction: vec![
                 FrictionState {
@@ -436,7 +442,7 @@ impl Simulation {
     /// External wrenches on each model body at the start of the step: loop springs,
     /// tyre contacts (on the road displaced by the inputs), point forces.
     fn body_wrenches(
-        &self,
+        &mut self,
         states: &[BodyState],
         inputs: &Inputs,
     ) -> Vec<(Vector3<f64>, Vector3<f64>)> {
@@ -445,13 +451,13 @@ impl Simulation {
         for s in &self.mech.springs {
             s.add_wrenches(model, states, &mut wrench);
         }
+        self.tyre_outputs.clear();
         for (ti, t) in self.mech.tyres.iter().enumerate() {
-            let (dh, dhd) = inputs.road.get(ti).copied().unwrap_or((0.0, 0.0));
-            let road = (t.road_height + dh, dhd);
-            let kin = t.kinematics(&states[t.wheel], road);
+            let kin = self.tyre_kinematics(ti, states, inputs);
             let o = t.model.contact(&self.tyre_states[ti], &kin);
             wrench[t.wheel].0 += o.force;
             wrench[t.wheel].1 += o.moment;
+            self.tyre_outputs.push(o);
         }
         for (b, m) in &inputs.body_torques {
             wrench[*b].1 += m;
@@ -621,10 +627,22 @@ impl Simulation {
         // velocity would lag it by Δv·dt each step — an artificial carcass damping of
         // order k·dt, as large as the physical one.
         for (ti, t) in self.mech.tyres.iter().enumerate() {
-            let (dh, dhd) = inputs.road.get(ti).copied().unwrap_or((0.0, 0.0));
-            let kin = t.kinematics(&states[t.wheel], (t.road_height + dh, dhd));
+            let kin = self.tyre_kinematics(ti, states, inputs);
             t.model.advance(&mut self.tyre_states[ti], &kin, self.dt);
         }
+    }
+
+    /// Kinematics of tyre `ti` on the road the inputs displace (height, rate, slope).
+    fn tyre_kinematics(
+        &self,
+        ti: usize,
+        states: &[BodyState],
+        inputs: &Inputs,
+    ) -> carvib_tyre::WheelKinematics {
+        let t = &self.mech.tyres[ti];
+        let (dh, dhd) = inputs.road.get(ti).copied().unwrap_or((0.0, 0.0));
+        let slope = inputs.road_slope.get(ti).copied().unwrap_or(0.0);
+        t.kinematics_sloped(&states[t.wheel], (t.road_height + dh, dhd), slope)
     }
 
     fn update_friction(&mut self, q_start: &[f64], qd_before: &DVector<f64>, qd: &DVector<f64>) {
@@ -720,6 +738,11 @@ impl Simulation {
     pub fn friction_dofs(&self) -> &[usize] {
         &self.friction_dofs
     }
+    /// The tyre forces applied over the last step (empty before the first), per tyre.
+    pub fn tyre_outputs(&self) -> &[ContactOutput] {
+        &self.tyre_outputs
+    }
+
     pub fn tyre_states(&self) -> &[ContactState] {
         &self.tyre_states
     }

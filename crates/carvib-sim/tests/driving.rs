@@ -221,6 +221,7 @@ fn cleat_at_20_kmh_gives_a_bounded_decaying_response() {
     };
     let mut inputs = Inputs {
         road: vec![(0.0, 0.0); 4],
+        road_slope: vec![0.0; 4],
         ..Default::default()
     };
     let dt = sim.dt();
@@ -238,18 +239,15 @@ fn cleat_at_20_kmh_gives_a_bounded_decaying_response() {
                 Track::Right
             };
             let vx = -st[t.wheel].linvel.x;
-            inputs.road[ti] = (road.height(track, s), road.slope(track, s) * vx);
+            let slope = road.slope(track, s);
+            inputs.road[ti] = (road.height(track, s), slope * vx);
+            inputs.road_slope[ti] = slope;
         }
         sim.step(&inputs);
-        let st = sim.body_states();
-        for (ti, t) in mech.tyres.iter().enumerate() {
-            let kin = t.kinematics(
-                &st[t.wheel],
-                (t.road_height + inputs.road[ti].0, inputs.road[ti].1),
-            );
-            let o = t.model.contact(&sim.tyre_states()[ti], &kin);
+        for (ti, o) in sim.tyre_outputs().iter().enumerate() {
             fz[ti].push(o.fz);
-            fx[ti].push(o.fx);
+            // World x force on the wheel (rearward +): the tilted normal's share included.
+            fx[ti].push(o.force.x);
         }
     }
     let k_at = |t: f64| (t / dt) as usize;
@@ -264,18 +262,28 @@ fn cleat_at_20_kmh_gives_a_bounded_decaying_response() {
         let peak = z.iter().cloned().fold(0.0, f64::max);
         let low = z[k_at(0.5)..].iter().cloned().fold(f64::INFINITY, f64::min);
         let xpk = fx[ti].iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let rpk = fx[ti].iter().cloned().fold(0.0, f64::max);
         // before the cleat: steady; the hit: a clear rise; bounded (< 3 × static)
         let before = z[k_at(0.5)..k_at(0.9)]
             .iter()
             .map(|x| (x - f0).abs())
             .fold(0.0, f64::max);
-        eprintln!("{}: Fz static {f0:.0} N, peak {peak:.0} N, min {low:.0} N, |Fx| peak {xpk:.0} N; before the cleat ±{before:.0} N", t.name);
+        eprintln!("{}: Fz static {f0:.0} N, peak {peak:.0} N, min {low:.0} N, |Fx| peak {xpk:.0} N (rearward {rpk:.0} N, footprint {foot:.3} m); before the cleat ±{before:.0} N", t.name);
         assert!(
             peak > f0 + 300.0,
             "{}: the cleat is felt (peak {peak} N)",
             t.name
         );
         assert!(peak < 3.0 * f0, "{}: bounded (peak {peak} N)", t.name);
+        // The cleat's rising edge pushes the wheel back: at least the static load times the
+        // enveloped edge's mean slope over the footprint, h/(2a), as a lower bound of the
+        // rearward force (the load rises over the edge too).
+        let rear_peak = fx[ti].iter().cloned().fold(0.0, f64::max);
+        assert!(
+            rear_peak > 0.8 * f0 * 0.02 / foot,
+            "{}: rearward force at the cleat {rear_peak} N",
+            t.name
+        );
         // ringing has died out 1.5 s after the rear wheels' hit
         let tail = z[k_at(4.5)..]
             .iter()

@@ -63,6 +63,11 @@ pub struct WheelKinematics {
     /// Road height under the wheel [m] and its rate [m/s].
     pub road_height: f64,
     pub road_height_rate: f64,
+    /// Forward slope dh/ds of the effective road plane under the wheel (along its
+    /// heading; > 0 rising ahead), 0 on level ground. The contact normal tilts with it
+    /// (MF basic enveloping's effective plane, Pacejka 3rd ed. ch. 10.1): on the rising
+    /// edge of an obstacle the vertical load pushes the wheel back.
+    pub road_slope: f64,
 }
 
 impl WheelKinematics {
@@ -83,6 +88,7 @@ impl WheelKinematics {
             angular_velocity,
             road_height: h,
             road_height_rate: hd,
+            road_slope: 0.0,
         }
     }
 }
@@ -166,8 +172,15 @@ struct Geo {
 
 impl TyreModel {
     fn geo(&self, kin: &WheelKinematics) -> Geo {
-        let n = Vector3::z();
         let s = kin.spin_axis.try_normalize(1e-12).unwrap_or(Vector3::y());
+        // Normal of the effective road plane: z on level ground, tilted back by the forward
+        // slope (the plane passes through the road point below the wheel centre).
+        let n = match s.cross(&Vector3::z()).try_normalize(1e-6) {
+            Some(x0) if kin.road_slope != 0.0 && kin.road_slope.is_finite() => {
+                (Vector3::z() - kin.road_slope * x0).normalize()
+            }
+            _ => Vector3::z(),
+        };
         let xf = s.cross(&n);
         let mut g = Geo {
             ok: false,
@@ -192,10 +205,13 @@ impl TyreModel {
         let z_c = x_fwd.cross(&s); // radial "up" in the wheel plane
         let cosg = z_c.dot(&n).max(1e-6);
         let gamma = s.dot(&n).clamp(-1.0, 1.0).asin();
+        // Height above the road point below the centre; its distance to the plane is h·n_z.
         let h = kin.centre.z - kin.road_height;
-        let rl = h / cosg;
+        let rl = h * n.z / cosg;
         let rho = self.unloaded_radius() - rl;
-        let rho_rate = -(kin.velocity.dot(&n) - kin.road_height_rate) / cosg;
+        // The road's vertical rate already carries the slope (ḣ = slope·Vx): only vertical
+        // velocities here, or the climb would be counted twice.
+        let rho_rate = -(kin.velocity.z - kin.road_height_rate) * n.z / cosg;
         let cp = kin.centre - rl.max(0.0) * z_c;
         let r = cp - kin.centre;
         let omega = kin.angular_velocity.dot(&s);

@@ -17,7 +17,7 @@
 //! let lin = tyre.standstill_stiffness(fz_static);        // kx, ky, kz, cx, cy, cz
 //! let mut st = ContactState::default();
 //! let kin = WheelKinematics { centre, velocity, spin_axis, angular_velocity,
-//!                             road_height, road_height_rate };
+//!                             road_height, road_height_rate, road_slope };
 //! let out = tyre.contact(&st, &kin);   // out.force / out.moment on the wheel, world axes,
 //!                                      // moment about the wheel centre
 //! tyre.advance(&mut st, &kin, dt);     // exact update, stable for any dt

@@ -166,6 +166,7 @@ fn deflection_with_camber_uses_the_wheel_plane() {
         angular_velocity: Vector3::zeros(),
         road_height: 0.0,
         road_height_rate: 0.0,
+        road_slope: 0.0,
     };
     let o = t.contact(&ContactState::default(), &kin);
     assert!((o.deflection - (t.unloaded_radius() - h / g.cos())).abs() < 1e-12);

@@ -20,6 +20,7 @@ fn at_rest(t: &TyreModel, fz: f64) -> WheelKinematics {
         angular_velocity: Vector3::zeros(),
         road_height: 0.0,
         road_height_rate: 0.0,
+        road_slope: 0.0,
     }
 }
 
@@ -345,4 +346,51 @@ fn rolling_beyond_the_peak_keeps_the_sliding_branch() {
     let s = t.steady(o.fz, 0.0, a, 0.0, v);
     assert!((o.fy - s.fy).abs() < 1e-6 * s.fy.abs());
     assert!(s.fy.abs() < 0.99 * s.muy * o.fz);
+}
+
+/// On the effective road plane of a slope (an obstacle's edge under the tyre), the wheel
+/// whose centre is R0 − ρ from the plane (measured along the plane's normal) carries the
+/// level-ground load for ρ, along the plane's normal: tilted back by atan(slope), so a
+/// rising edge pushes the wheel rearward with Fz·sin β. Geometry only: checked against
+/// the plane through the road point below the centre, not against the code's formulas.
+#[test]
+fn a_sloped_road_plane_tilts_the_load_back_by_the_slope_angle() {
+    let t = tyre();
+    let fz = 3500.0;
+    let rho = t.static_deflection(fz);
+    for slope in [0.05f64, 0.13, -0.1] {
+        let beta = slope.atan();
+        let mut kin = at_rest(&t, fz);
+        // The plane rises towards −x (forward) and passes through (x_c, ·, h) below the
+        // centre: the centre is h_c·cos β from it, h_c the vertical height above that point.
+        kin.road_slope = slope;
+        kin.centre.z = (t.unloaded_radius() - rho) / beta.cos();
+        let o = t.contact(&ContactState::default(), &kin);
+        assert!(o.in_contact, "slope {slope}");
+        let level = t.contact(&ContactState::default(), &at_rest(&t, fz));
+        assert!(
+            (o.fz - level.fz).abs() < 1e-6 * fz,
+            "{} vs {}",
+            o.fz,
+            level.fz
+        );
+        // Forward is −x: a rising road (slope > 0) pushes the wheel rearward (+x).
+        let f = o.force;
+        assert!(
+            (f.x - fz * beta.sin()).abs() < 1e-6 * fz,
+            "slope {slope}: Fx_world {} vs {}",
+            f.x,
+            fz * beta.sin()
+        );
+        assert!((f.z - fz * beta.cos()).abs() < 1e-6 * fz);
+        // No slip state, no spin: no tangential force in the plane.
+        assert!(o.fx.abs() < 1e-9 && o.fy.abs() < 1e-9);
+        // The contact point lies on the plane, below the centre along the wheel plane.
+        let p = o.contact_point;
+        let on_plane = (p.z - kin.road_height) + slope * (p.x - kin.centre.x);
+        assert!(
+            on_plane.abs() < 1e-9,
+            "contact point off the plane by {on_plane}"
+        );
+    }
 }
