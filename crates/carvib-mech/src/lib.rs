@@ -158,6 +158,53 @@ impl Mechanism {
         Ok(())
     }
 
+    /// Generalised velocity of the car rolling forward (−x) at `speed` [m/s] in its
+    /// design position: every body translating with the root, every wheel spinning at
+    /// speed / effective rolling radius (at its static load and that speed) about its
+    /// bearing — the state of steady rolling, bar the small slips the drive builds up.
+    pub fn rolling_velocity(&self, speed: f64) -> Result<Vec<f64>, MechError> {
+        let mut qd = vec![0.0; self.dofs.len()];
+        let x = self.links[self.body_link[self.model.root()]]
+            .dofs
+            .iter()
+            .copied()
+            .find(|&d| {
+                self.free_root
+                    && self.dofs[d].kind == carvib_model::DofKind::Translation
+                    && self.dofs[d].axis.dot(&Vector3::x()) > 0.999
+            })
+            .ok_or_else(|| {
+                MechError::Model(format!(
+                    "the root body `{}` is not free to move along x: the car cannot drive",
+                    self.model.bodies[self.model.root()].name
+                ))
+            })?;
+        qd[x] = -speed;
+        for t in &self.tyres {
+            let spin = self.links[self.body_link[t.wheel]]
+                .dofs
+                .iter()
+                .copied()
+                .find(|&d| {
+                    self.dofs[d].kind == carvib_model::DofKind::Rotation
+                        && self.dofs[d].axis.dot(&elements::DESIGN_SPIN_AXIS).abs() > 0.999
+                })
+                .ok_or_else(|| {
+                    MechError::Model(format!(
+                        "tyre `{}`: its wheel `{}` has no rotation DOF about the spin axis (a bearing): it cannot roll",
+                        t.name, self.model.bodies[t.wheel].name
+                    ))
+                })?;
+            let rho = t.model.static_deflection(t.static_load.0);
+            let re = t
+                .model
+                .effective_rolling_radius(rho, speed / t.model.unloaded_radius());
+            // Forward rolling spins positively about the ISO y axis (DESIGN_SPIN_AXIS).
+            qd[spin] = speed / re / self.dofs[spin].axis.dot(&elements::DESIGN_SPIN_AXIS);
+        }
+        Ok(qd)
+    }
+
     /// `joints.D.dofs[1]` (or `root.<body>.tx` for the free root) of generalised coordinate `d`.
     pub fn dof_key(&self, d: usize) -> String {
         let dof = &self.dofs[d];

@@ -461,7 +461,13 @@ struct PostMultisineDriver<'a> {
 }
 
 impl BlockDriver for PostMultisineDriver<'_> {
-    fn inputs(&mut self, k: usize, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+    fn inputs(
+        &mut self,
+        k: usize,
+        _sim: &carvib_sim::Simulation,
+        inputs: &mut Inputs,
+        excitation: &mut Vec<f64>,
+    ) {
         self.rig
             .multisine_inputs(self.m, self.k0, k, inputs, excitation);
     }
@@ -482,7 +488,13 @@ struct AdaptiveDriver<'a> {
 }
 
 impl BlockDriver for AdaptiveDriver<'_> {
-    fn inputs(&mut self, k: usize, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+    fn inputs(
+        &mut self,
+        k: usize,
+        _sim: &carvib_sim::Simulation,
+        inputs: &mut Inputs,
+        excitation: &mut Vec<f64>,
+    ) {
         let (phase, f) = self.sine.phase(k);
         self.rig.sine_inputs(phase, f, inputs, excitation);
     }

@@ -19,6 +19,8 @@
 
 mod analysis;
 mod correlation;
+mod drive;
+mod drive_outputs;
 mod driven;
 mod error;
 mod four_post;
@@ -43,6 +45,7 @@ pub use correlation::{
     OBSERVABLE_SHARE,
 };
 pub use error::{Error, Result};
+pub use drive::DriveRig;
 pub use four_post::FourPostRig;
 pub use levels::{run_levels, LevelRun, LevelsOutcome};
 pub use linear::{linear_lines, linear_test, LinearOptions, LinearOutcome, MAX_LINES};

@@ -1,10 +1,11 @@
 //! The rig abstraction: what a test rig does to the vehicle and what it records.
 use crate::analysis::Method;
-use crate::{Error, FourPostRig, Result, ShakerRig};
+use crate::{DriveRig, Error, FourPostRig, Result, ShakerRig};
 use carvib_mech::frf::FrfInput;
 use carvib_model::{Model, Scenario};
-use carvib_record::ScalarChannel;
-use carvib_sim::Inputs;
+use carvib_record::{ScalarChannel, Shape};
+use carvib_sim::{Inputs, Simulation};
+use std::path::{Path, PathBuf};
 
 /// A stretch of simulation from rest at the design position: steps
 /// `[warm_start, end)`, recorded from `record_start` (earlier steps are a warm-up whose
@@ -77,6 +78,31 @@ pub trait Rig: Send + Sync {
     fn method_after(&self, sc: &Scenario, _runs: &[BlockRun]) -> Method {
         self.method(sc)
     }
+    /// Generalised velocity every block starts with (`None`: at rest). A drive starts
+    /// rolling at its speed.
+    fn initial_velocity(&self) -> Option<Vec<f64>> {
+        None
+    }
+    /// Speed of the travelling frame the 3D view follows [m/s] (forward, −x); 0 for a
+    /// car standing on a rig. The magnification applies to the motion relative to it.
+    fn travel_speed(&self) -> f64 {
+        0.0
+    }
+    /// Extra shapes of the 3D view fixed in the world (a road), drawn at `magnification`
+    /// on the ground at height `ground_z`.
+    fn scene_shapes(&self, _magnification: f64, _ground_z: f64) -> Vec<Shape> {
+        Vec::new()
+    }
+    /// Rig-specific results from the finished recording, written into `out_dir`: the
+    /// files and a markdown section for the report.
+    fn write_outputs(
+        &self,
+        _recording: &Path,
+        _out_dir: &Path,
+        _overwrite: bool,
+    ) -> Result<(Vec<PathBuf>, String)> {
+        Ok((Vec::new(), String::new()))
+    }
 }
 
 /// What a block with a [`BlockDriver`] did.
@@ -93,8 +119,9 @@ pub struct BlockRun {
 
 /// The per-block state of an excitation that depends on the responses.
 pub trait BlockDriver: Send {
-    /// Sets the inputs held over step `k` and pushes the excitation values of that step.
-    fn inputs(&mut self, k: usize, inputs: &mut Inputs, excitation: &mut Vec<f64>);
+    /// Sets the inputs held over step `k` (the simulation `sim` at its start) and pushes
+    /// the excitation values of that step.
+    fn inputs(&mut self, k: usize, sim: &Simulation, inputs: &mut Inputs, excitation: &mut Vec<f64>);
     /// Whether step `k` is recorded (false during a warm-up).
     fn recording(&self, k: usize) -> bool;
     /// Called at every sample (decimated step) after step `k` with the sensor
@@ -114,11 +141,12 @@ pub fn build_rig(sc: &Scenario, opts: &RigOptions) -> Result<Box<dyn Rig>> {
     }
     match &sc.rig {
         carvib_model::Rig::None => Err(Error::Invalid(format!(
-            "{}: no rig: a scenario needs a [shaker], [hydropuls] or [four_post] section",
+            "{}: no rig: a scenario needs a [shaker], [hydropuls], [four_post] or [drive] section",
             sc.model.source_texts[0].0.display()
         ))),
         carvib_model::Rig::Shaker(s) => Ok(Box::new(ShakerRig::new(sc, s, opts)?)),
         carvib_model::Rig::FourPost(f) => Ok(Box::new(FourPostRig::new(sc, f, opts)?)),
+        carvib_model::Rig::Drive(d) => Ok(Box::new(DriveRig::new(sc, d, opts)?)),
     }
 }
 

@@ -134,6 +134,8 @@ pub fn run_scenario(
             .map_err(|e| Error::Invalid(e.to_string()))?;
         std::fs::write(&p, json).map_err(crate::error::io(&p))?;
     }
+    let (_, rig_section) = rig.write_outputs(&mcap, out_dir, opts.overwrite)?;
+    let report = report + &rig_section;
     let report_path = out_dir.join("report.md");
     crate::outputs::check_writable(std::slice::from_ref(&report_path), opts.overwrite)?;
     std::fs::write(&report_path, report).map_err(crate::error::io(&report_path))?;
@@ -514,6 +516,9 @@ fn run_block(
     let decim = (1.0 / (dt * model.simulation.sample_rate)).round() as usize;
     let pose_every = ((1.0 / dt / POSE_RATE_HZ).round() as usize).max(1);
     let mut sim = Simulation::new(c.mech.clone())?;
+    if let Some(qd) = c.rig.initial_velocity() {
+        sim.set_generalized_velocity(&qd);
+    }
     let mut inputs = c.rig.initial_inputs(model);
     let nf = sim.friction_states().len();
     let mut stats = BlockStats {
@@ -540,7 +545,7 @@ fn run_block(
         excitation.clear();
         let emit = match driver.as_mut() {
             Some(d) => {
-                d.inputs(k, &mut inputs, &mut excitation);
+                d.inputs(k, &sim, &mut inputs, &mut excitation);
                 d.recording(k)
             }
             None => {
@@ -588,7 +593,11 @@ fn run_block(
         // Poses from the first recorded sample on (the 3D view shows the car at once).
         if emit && ((k + 1) % pose_every == 0 || first_recorded == Some(k)) {
             let states = sim.body_states();
-            let poses = crate::view::frame_poses(c.lay, model, states, &mut stats.max_rot);
+            // The travelling frame at the sample time: the view magnifies the motion
+            // relative to it.
+            let travel = -c.rig.travel_speed() * (k + 1) as f64 * dt;
+            let poses =
+                crate::view::frame_poses(c.lay, model, states, travel, &mut stats.max_rot);
             sink(Sample::Frames(t_ns(k), &poses))?;
         }
         if !go_on {

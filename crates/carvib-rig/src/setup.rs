@@ -133,6 +133,7 @@ pub(crate) fn layout(
             color: [0.55, 0.1, 0.6, 1.0],
         });
     }
+    shapes.extend(rig.scene_shapes(magnification.factor, view_pose.translation[2]));
     let scene_metadata = vec![
         ("magnification".to_string(), mag_text.clone()),
         (

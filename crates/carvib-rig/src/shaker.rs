@@ -290,7 +290,13 @@ struct ShakerMultisineDriver<'a> {
 }
 
 impl BlockDriver for ShakerMultisineDriver<'_> {
-    fn inputs(&mut self, k: usize, inputs: &mut Inputs, excitation: &mut Vec<f64>) {
+    fn inputs(
+        &mut self,
+        k: usize,
+        _sim: &carvib_sim::Simulation,
+        inputs: &mut Inputs,
+        excitation: &mut Vec<f64>,
+    ) {
         let f = self.plan.value(self.m, self.k0, k);
         let s = &self.rig.shaker;
         inputs.point_forces = vec![(s.body, s.point, s.axis.into_inner() * f)];

@@ -292,32 +292,54 @@ pub fn view_pose(model: &Model) -> FramePose {
 }
 
 /// The poses written with one `/tf` message: every body frame of the layout (its motion
-/// about the design position magnified), then [`VIEW_FRAME`]. `max_rot` is raised to the
-/// largest true rotation [deg].
+/// about the design position magnified), then [`VIEW_FRAME`]. On a drive the motion is
+/// taken relative to the travelling frame (the design position moved by `travel_x` along
+/// x, not magnified), and a wheel's spin about its bearing is shown as it is: only its
+/// other rotations are magnified. `max_rot` is raised to the largest true rotation [deg]
+/// (the wheels' spin not counted).
 pub(crate) fn frame_poses(
     lay: &Layout,
     model: &Model,
     states: &[BodyState],
+    travel_x: f64,
     max_rot: &mut f64,
 ) -> Vec<FramePose> {
     let m = lay.magnification.factor;
+    let shift = Vector3::new(travel_x, 0.0, 0.0);
     let mut poses: Vec<FramePose> = lay
         .frame_bodies
         .iter()
         .map(|&bi| {
             let st = &states[bi];
-            let cog = model.bodies[bi].cog;
+            let cog = model.bodies[bi].cog + shift;
             let p = cog + m * (st.position - cog);
-            let rv = st.rotation.scaled_axis();
-            *max_rot = max_rot.max(rv.norm().to_degrees());
-            let r = UnitQuaternion::from_scaled_axis(rv * m);
+            let spins = travel_x != 0.0 && model.tyres.iter().any(|t| t.wheel == bi);
+            let r = if spins {
+                // Swing-twist split about the spin axis: the twist (rolling) as it is.
+                let q = st.rotation;
+                let a = carvib_mech::elements::DESIGN_SPIN_AXIS;
+                let proj = a * q.imag().dot(&a);
+                let twist = UnitQuaternion::new_normalize(nalgebra::Quaternion::from_parts(
+                    q.scalar(),
+                    proj,
+                ));
+                let swing = (q * twist.inverse()).scaled_axis();
+                *max_rot = max_rot.max(swing.norm().to_degrees());
+                UnitQuaternion::from_scaled_axis(swing * m) * twist
+            } else {
+                let rv = st.rotation.scaled_axis();
+                *max_rot = max_rot.max(rv.norm().to_degrees());
+                UnitQuaternion::from_scaled_axis(rv * m)
+            };
             FramePose {
                 translation: [p.x, p.y, p.z],
                 rotation: [r.i, r.j, r.k, r.w],
             }
         })
         .collect();
-    poses.push(lay.view_pose);
+    let mut view = lay.view_pose;
+    view.translation[0] += travel_x;
+    poses.push(view);
     poses
 }
 
@@ -330,6 +352,8 @@ pub enum ViewKind {
     SteppedSine,
     /// Four-post road or displacement table.
     Road,
+    /// Driving over a road (the 3D view travels with the car).
+    Drive,
 }
 
 impl ViewKind {
@@ -339,6 +363,7 @@ impl ViewKind {
                 PostDrive::SteppedSine { .. } => ViewKind::SteppedSine,
                 _ => ViewKind::Road,
             },
+            carvib_model::Rig::Drive(_) => ViewKind::Drive,
             _ => ViewKind::Shaker,
         }
     }
@@ -377,13 +402,20 @@ pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[St
         .partition(|(t, _)| short(t).starts_with("body_") || short(t).starts_with("floor_"));
     let excitation: Vec<&(String, String)> = topics
         .iter()
-        .filter(|(t, _)| t.starts_with("/excitation/"))
         .filter(|(t, _)| match kind {
-            ViewKind::Shaker => true,
+            ViewKind::Shaker => t.starts_with("/excitation/"),
             // Post heights: the input a viewer reads (the accelerations are its second derivative).
-            ViewKind::SteppedSine | ViewKind::Road => t.ends_with("_displacement"),
+            ViewKind::SteppedSine | ViewKind::Road => {
+                t.starts_with("/excitation/") && t.ends_with("_displacement")
+            }
+            ViewKind::Drive => t.starts_with("/tyre/") && t.ends_with("/road_height"),
         })
         .collect();
+    let loads: Vec<&(String, String)> = topics
+        .iter()
+        .filter(|(t, _)| kind == ViewKind::Drive && t.starts_with("/tyre/") && t.ends_with("/fz"))
+        .collect();
+    let tyre = |t: &str| t.trim_start_matches("/tyre/").split('/').next().unwrap_or(t).to_string();
     let stuck: Vec<&(String, String)> = topics
         .iter()
         .filter(|(t, _)| t.starts_with("/friction/") && t.ends_with("/stuck"))
@@ -403,10 +435,11 @@ pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[St
         ViewKind::Shaker => "Shaker force [N]".to_string(),
         ViewKind::SteppedSine => "Post displacement, stepped sine [m]".to_string(),
         ViewKind::Road => "Post displacement, road [m]".to_string(),
+        ViewKind::Drive => "Effective road height under the tyres [m]".to_string(),
     };
     let mut plots: Vec<(String, String, Vec<Value>)> = Vec::new();
     let (body_title, other_title) = match kind {
-        ViewKind::Road => (
+        ViewKind::Road | ViewKind::Drive => (
             "Body floor and corners [m/s²]",
             "Other accelerometers [m/s²]",
         ),
@@ -425,12 +458,20 @@ pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[St
     if !excitation.is_empty() {
         let label: Box<dyn Fn(&str) -> String> = match kind {
             ViewKind::Shaker => Box::new(short),
+            ViewKind::Drive => Box::new(tyre),
             _ => Box::new(post),
         };
         plots.push((
             "Plot!excitation".into(),
             exc_title,
             series(&excitation, &label),
+        ));
+    }
+    if !loads.is_empty() {
+        plots.push((
+            "Plot!loads".into(),
+            "Tyre vertical loads Fz [N]".into(),
+            series(&loads, &tyre),
         ));
     }
     if !stuck.is_empty() && kind != ViewKind::Shaker {

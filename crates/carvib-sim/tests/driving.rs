@@ -30,23 +30,7 @@ fn rolling(v: f64) -> (Arc<Mechanism>, Simulation) {
     let model = carvib_model::load_model(&root.join("scenes/vehicle.toml")).unwrap();
     let mech = Arc::new(Mechanism::new(&model).unwrap());
     let mut sim = Simulation::new(mech.clone()).unwrap();
-    let mut qd = vec![0.0; mech.ndofs()];
-    for (d, q) in qd.iter_mut().enumerate() {
-        let key = mech.dof_key(d);
-        if key.ends_with(".tx") {
-            *q = -v;
-        } else if let Some(t) = mech
-            .tyres
-            .iter()
-            .find(|t| key == format!("joints.bearing_{}.dofs[0]", t.name))
-        {
-            let rho = t.model.static_deflection(t.static_load.0);
-            // +y joint axis, forward rolling spins about -y.
-            *q = -v
-                / t.model
-                    .effective_rolling_radius(rho, v / t.model.unloaded_radius());
-        }
-    }
+    let qd = mech.rolling_velocity(v).unwrap();
     sim.set_generalized_velocity(&qd);
     (mech, sim)
 }

@@ -1,0 +1,573 @@
+//! The drive rig: the car rolls at a constant speed over a road on its MF-Tyre contacts.
+//!
+//! It starts rolling at the speed (every body translating, the wheels spinning at
+//! speed / effective rolling radius) and a PI controller holds the speed with a drive
+//! torque on the driven axle's wheels, its reaction on the body that carries that axle.
+//! No steering DOF is modelled: the wheels stay straight, and a symmetric car on a level
+//! road runs straight (checked, crates/carvib-sim/tests/driving.rs).
+//!
+//! Road: the profile is sampled under each wheel centre at its distance travelled and
+//! filtered by the tyre's footprint (MF basic enveloping: the moving average over the
+//! contact length 2a = 2√(R0·ρ) gives the effective height, its gradient the effective
+//! forward slope, which tilts the contact normal — carvib_tyre::WheelKinematics).
+//! Distance s = 0 is the front axle's start position, growing forwards (the car drives
+//! towards −x); a random road is the four-post rig's profile, read so that the same seed
+//! gives both rigs the same road under the same tyre at the same time.
+use crate::analysis::Method;
+use crate::rig::split_blocks;
+use crate::{Block, BlockDriver, Error, Result, Rig, RigOptions};
+use carvib_mech::frf::FrfInput;
+use carvib_mech::Mechanism;
+use carvib_model::{Axle, DriveRoad, DriveTest, Model, Scenario, Tracks};
+use carvib_record::{ScalarChannel, Shape, ShapeKind};
+use carvib_signal::road::{generate_road, RoadOptions, RoadProfile, Track, TrackCoupling};
+use carvib_sim::{Inputs, Simulation};
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Spacing of a generated random profile [m] (as the four-post rig: the same road).
+const ROAD_DX_M: f64 = 0.02;
+/// Spacing of an obstacle's profile [m]: a few samples over a cleat's edge.
+const OBSTACLE_DX_M: f64 = 0.002;
+/// Recorded channels per tyre (after the two vehicle channels).
+const PER_TYRE: [(&str, &str, &str); 6] = [
+    ("road_height", "m", "effective road height under the tyre (enveloped)"),
+    ("fz", "N", "tyre vertical load"),
+    ("fx", "N", "tyre longitudinal force Fx (contact axes, forward +)"),
+    ("kappa", "1", "longitudinal slip κ (transient)"),
+    (
+        "wheel_force_longitudinal",
+        "N",
+        "road force on the wheel centre, forward + (the tilted normal's share included)",
+    ),
+    ("wheel_force_vertical", "N", "road force on the wheel centre, up +"),
+];
+/// Vehicle channels: speed, drive torque, lateral position and yaw of the root body.
+const VEHICLE: [(&str, &str, &str); 4] = [
+    ("speed", "m/s", "forward speed of the root body"),
+    ("drive_torque", "Nm", "drive torque over the driven axle (PI controller)"),
+    ("lateral_position", "m", "root body y position (drift)"),
+    ("yaw", "rad", "root body yaw angle (heading drift)"),
+];
+
+/// What a tyre reads of the road.
+struct TyreRoad {
+    /// The effective road of this tyre (enveloped over its footprint); `None`: level.
+    profile: Option<Arc<RoadProfile>>,
+    track: Track,
+    /// Road distance of the tyre's design position (front axle 0, rear −wheelbase), plus
+    /// the profile's own offset (a random road starts under the rear axle).
+    s0: f64,
+    /// Wheel centre x in the design position.
+    x0: f64,
+}
+
+pub struct DriveRig {
+    test: DriveTest,
+    mech: Arc<Mechanism>,
+    names: Vec<String>,
+    roads: Vec<TyreRoad>,
+    /// Driven tyres and the body that takes the drive torque's reaction.
+    driven: Vec<usize>,
+    carrier: usize,
+    dt: f64,
+    settle_s: f64,
+    blocks: Vec<Block>,
+    level: f64,
+    description: String,
+    /// Footprint length per tyre [m] (the enveloping window).
+    footprints: Vec<f64>,
+    n_sensors: usize,
+}
+
+/// The lowest common ancestor body of `bodies` in the model tree (the body an axle's
+/// suspensions hang from).
+fn common_ancestor(model: &Model, bodies: &[usize]) -> usize {
+    let chain = |mut b: usize| {
+        let mut c = vec![b];
+        while let Some(j) = model.parent_joint(b) {
+            match model.joints[j].parent {
+                carvib_model::Attach::Body(p) => {
+                    c.push(p);
+                    b = p;
+                }
+                carvib_model::Attach::Ground => break,
+            }
+        }
+        c
+    };
+    let chains: Vec<Vec<usize>> = bodies.iter().map(|&b| chain(b)).collect();
+    chains[0]
+        .iter()
+        .copied()
+        .find(|b| chains.iter().all(|c| c.contains(b)))
+        .unwrap_or_else(|| model.root())
+}
+
+impl DriveRig {
+    pub fn new(sc: &Scenario, d: &DriveTest, opts: &RigOptions) -> Result<DriveRig> {
+        if let Some(x) = opts.duration_s {
+            return Err(Error::Invalid(format!(
+                "a duration override ({x} s) applies to broadband shaker runs only: a drive lasts `scenario.duration`"
+            )));
+        }
+        let model = &sc.model;
+        let mech = Arc::new(Mechanism::new(model)?);
+        // Fails early (naming the wheel) when a wheel cannot spin.
+        mech.rolling_velocity(d.speed_mps)?;
+        let dt = model.simulation.dt;
+        let (all, front, rear) = carvib_model::axles(model);
+        let x = |t: usize| model.bodies[model.tyres[t].wheel].cog.x;
+        let x_front = front.iter().map(|&t| x(t)).fold(f64::INFINITY, f64::min);
+        let x_rear = rear.iter().map(|&t| x(t)).fold(f64::NEG_INFINITY, f64::max);
+        let wheelbase = x_rear - x_front;
+        let driven = match d.driven_axle {
+            Axle::Front => front.clone(),
+            Axle::Rear => rear.clone(),
+        };
+        let wheels: Vec<usize> = driven.iter().map(|&t| model.tyres[t].wheel).collect();
+        let carrier = common_ancestor(model, &wheels);
+        let mid_y = front
+            .iter()
+            .map(|&t| model.bodies[model.tyres[t].wheel].cog.y)
+            .sum::<f64>()
+            / front.len().max(1) as f64;
+        // Footprint 2a = 2√(R0·ρ) at the static load.
+        let footprints: Vec<f64> = mech
+            .tyres
+            .iter()
+            .map(|t| {
+                2.0 * (t.model.unloaded_radius() * t.model.static_deflection(t.static_load.0))
+                    .sqrt()
+            })
+            .collect();
+        let run_m = d.speed_mps * d.duration_s;
+        let (profile, offset, what, split): (Option<RoadProfile>, f64, String, bool) = match &d
+            .road
+        {
+            DriveRoad::Flat => (None, 0.0, "flat road".into(), true),
+            DriveRoad::Random(r) => {
+                let class = r.class.to_string().parse()?;
+                let coupling = match r.tracks {
+                    Tracks::Independent | Tracks::Identical => TrackCoupling::Independent,
+                    Tracks::Coherent => TrackCoupling::Isotropic {
+                        track_width_m: r.track_width_m,
+                    },
+                };
+                // The four-post rig's road: same length, spacing and seed, distance 0
+                // under the rear axle's start.
+                let p = generate_road(&RoadOptions {
+                    class,
+                    length_m: run_m + wheelbase + 1.0,
+                    dx_m: ROAD_DX_M,
+                    n_lo: r.band_cycles_per_m[0],
+                    n_hi: r.band_cycles_per_m[1],
+                    coupling,
+                    seed: sc.seed,
+                })?;
+                let p = if r.tracks == Tracks::Identical {
+                    RoadProfile::from_tracks(p.dx_m, p.left.clone(), p.left)?
+                } else {
+                    p
+                };
+                (
+                    Some(p),
+                    wheelbase,
+                    format!(
+                        "ISO 8608 class {} road ({:?} tracks, {}–{} cycles/m)",
+                        r.class, r.tracks, r.band_cycles_per_m[0], r.band_cycles_per_m[1]
+                    ),
+                    true,
+                )
+            }
+            DriveRoad::Obstacle {
+                obstacle,
+                at_m,
+                track,
+            } => {
+                let reach_s = at_m / d.speed_mps;
+                if reach_s < sc.settle_s {
+                    return Err(Error::Invalid(format!(
+                        "drive.road.at: the front axle reaches the obstacle {at_m} m ahead after {reach_s:.2} s, within the {} s settling time (`scenario.settle`): place it at least {:.1} m ahead",
+                        sc.settle_s,
+                        sc.settle_s * d.speed_mps
+                    )));
+                }
+                let p = RoadProfile::with_obstacle(
+                    *obstacle,
+                    *at_m,
+                    *track,
+                    run_m + 1.0,
+                    OBSTACLE_DX_M,
+                )?;
+                (
+                    Some(p),
+                    0.0,
+                    format!(
+                        "{obstacle:?} {at_m} m ahead{}",
+                        match track {
+                            None => " across both tracks".to_string(),
+                            Some(t) => format!(", {t:?} track"),
+                        }
+                    ),
+                    false,
+                )
+            }
+            DriveRoad::Table(t) => (
+                Some(RoadProfile::from_tracks(
+                    t.dx_m,
+                    t.left.clone(),
+                    t.right.clone(),
+                )?),
+                0.0,
+                format!("measured profile {}", t.file.display()),
+                true,
+            ),
+        };
+        // One enveloped profile per footprint length (tyres of an axle share theirs).
+        let mut enveloped: Vec<(f64, Arc<RoadProfile>)> = Vec::new();
+        let roads = all
+            .iter()
+            .map(|&t| {
+                let profile = profile.as_ref().map(|p| {
+                    let f = footprints[t];
+                    match enveloped.iter().find(|(l, _)| (l - f).abs() < 1e-9) {
+                        Some((_, e)) => e.clone(),
+                        None => {
+                            let e = Arc::new(p.enveloped(f));
+                            enveloped.push((f, e.clone()));
+                            e
+                        }
+                    }
+                });
+                let left = model.bodies[model.tyres[t].wheel].cog.y < mid_y;
+                TyreRoad {
+                    profile,
+                    track: if left { Track::Left } else { Track::Right },
+                    s0: offset + (x_front - x(t)),
+                    x0: x(t),
+                }
+            })
+            .collect();
+        let n = (d.duration_s / dt).round() as usize;
+        let two = opts.threads > 1 && split;
+        let halves = (two && d.duration_s / 2.0 > 4.0 * sc.settle_s.max(0.5)).then(|| {
+            let k = n / 2;
+            (k, k)
+        });
+        let names: Vec<String> = model.tyres.iter().map(|t| t.name.clone()).collect();
+        let description = format!(
+            "driving at {:.0} km/h, {} drive (PI {} Nm/(m/s), {} Nm/m), {what}, {:.0} s",
+            3.6 * d.speed_mps,
+            match d.driven_axle {
+                Axle::Front => "front",
+                Axle::Rear => "rear",
+            },
+            d.kp,
+            d.ki,
+            d.duration_s
+        );
+        Ok(DriveRig {
+            test: d.clone(),
+            mech,
+            names,
+            roads,
+            driven,
+            carrier,
+            dt,
+            settle_s: sc.settle_s,
+            blocks: split_blocks(n, halves),
+            level: opts.level,
+            description,
+            footprints,
+            n_sensors: model.sensors.len(),
+        })
+    }
+
+    /// Road height and slope under tyre `t` at road distance `s`, faded in over the
+    /// settling time from the block start (`u` = time since it): (h, ḣ, slope).
+    fn road_at(&self, t: usize, s: f64, vx: f64, u: f64) -> (f64, f64, f64) {
+        let r = &self.roads[t];
+        let Some(p) = &r.profile else {
+            return (0.0, 0.0, 0.0);
+        };
+        let (w, wd) = if self.settle_s > 0.0 && u < self.settle_s {
+            let a = PI * u.max(0.0) / self.settle_s;
+            (0.5 - 0.5 * a.cos(), 0.5 * PI / self.settle_s * a.sin())
+        } else {
+            (1.0, 0.0)
+        };
+        let (h, slope) = (p.height(r.track, s), p.slope(r.track, s));
+        let g = self.level;
+        (g * w * h, g * (w * slope * vx + wd * h), g * w * slope)
+    }
+
+    /// Whether the analysis has an FRF reference (a road that excites all the time).
+    fn broadband(&self) -> bool {
+        matches!(self.test.road, DriveRoad::Random(_) | DriveRoad::Table(_))
+    }
+}
+
+impl Rig for DriveRig {
+    fn describe(&self, _model: &Model) -> String {
+        self.description.clone()
+    }
+    fn duration_s(&self) -> f64 {
+        self.test.duration_s
+    }
+    fn blocks(&self) -> &[Block] {
+        &self.blocks
+    }
+    fn excitation_channels(&self, _model: &Model) -> Vec<ScalarChannel> {
+        let mut c: Vec<ScalarChannel> = VEHICLE
+            .iter()
+            .map(|(n, u, d)| ScalarChannel {
+                topic: format!("/drive/{n}"),
+                unit: (*u).into(),
+                description: (*d).into(),
+            })
+            .collect();
+        for name in &self.names {
+            for (n, u, d) in PER_TYRE {
+                c.push(ScalarChannel {
+                    topic: format!("/tyre/{name}/{n}"),
+                    unit: u.into(),
+                    description: d.into(),
+                });
+            }
+        }
+        c
+    }
+    fn reference(&self) -> (String, String) {
+        // The road under the first front tyre (as the four-post road: one track of
+        // several delayed, partly coherent inputs).
+        let (_, front, _) = carvib_model::axles(&self.mech.model);
+        (
+            format!("/tyre/{}/road_height", self.names[front[0]]),
+            "m".into(),
+        )
+    }
+    fn method(&self, sc: &Scenario) -> Method {
+        let records = self
+            .blocks
+            .iter()
+            .map(|b| [b.record_start as f64 * self.dt, b.end as f64 * self.dt])
+            .collect();
+        let a = &sc.analysis;
+        if self.broadband() {
+            Method::Broadband {
+                resolution_hz: a.resolution_hz,
+                averages: a.averages,
+                overlap: a.overlap,
+                window: a.window,
+                estimator: a.estimator,
+                settle_s: sc.settle_s,
+                records,
+            }
+        } else {
+            Method::Response {
+                resolution_hz: a.resolution_hz,
+                overlap: a.overlap,
+                window: a.window,
+                settle_s: sc.settle_s,
+                records,
+            }
+        }
+    }
+    fn initial_inputs(&self, _model: &Model) -> Inputs {
+        let n = self.names.len();
+        Inputs {
+            road: vec![(0.0, 0.0); n],
+            road_slope: vec![0.0; n],
+            ..Default::default()
+        }
+    }
+    /// The road inputs at the nominal travel (the blocks run with their drivers; this is
+    /// what the linear prediction of the 3D view's motion sees). No excitation values.
+    fn inputs(&self, k: usize, b: &Block, inputs: &mut Inputs, _excitation: &mut Vec<f64>) {
+        let v = self.test.speed_mps;
+        let u = (k - b.warm_start) as f64 * self.dt;
+        for ti in 0..self.roads.len() {
+            let s = self.roads[ti].s0 + v * (k as f64 + 0.5) * self.dt;
+            let (h, hd, slope) = self.road_at(ti, s, v, u);
+            inputs.road[ti] = (h, hd);
+            inputs.road_slope[ti] = slope;
+        }
+    }
+    fn initial_velocity(&self) -> Option<Vec<f64>> {
+        self.mech.rolling_velocity(self.test.speed_mps).ok()
+    }
+    fn travel_speed(&self) -> f64 {
+        self.test.speed_mps
+    }
+    fn driver(&self, b: usize) -> Option<Box<dyn BlockDriver + '_>> {
+        let k0 = self.blocks[b].warm_start;
+        Some(Box::new(SpeedController {
+            rig: self,
+            k0,
+            s_start: self.test.speed_mps * k0 as f64 * self.dt,
+            integral: 0.0,
+        }))
+    }
+    fn linear_input(&self) -> Result<FrfInput> {
+        Err(Error::Invalid(
+            "linear FRF of a drive: its tyre inputs are delayed copies of the road, not one input; use the modes, or a four-post sine drive".into(),
+        ))
+    }
+    fn ride_comfort(&self) -> bool {
+        true
+    }
+    fn scene_shapes(&self, magnification: f64, ground_z: f64) -> Vec<Shape> {
+        road_shapes(self, magnification, ground_z)
+    }
+    fn write_outputs(
+        &self,
+        recording: &Path,
+        out_dir: &Path,
+        overwrite: bool,
+    ) -> Result<(Vec<PathBuf>, String)> {
+        crate::drive_outputs::write(self, recording, out_dir, overwrite)
+    }
+}
+
+impl DriveRig {
+    pub(crate) fn test(&self) -> &DriveTest {
+        &self.test
+    }
+    pub(crate) fn tyre_names(&self) -> &[String] {
+        &self.names
+    }
+    pub(crate) fn settle_s(&self) -> f64 {
+        self.settle_s
+    }
+    pub(crate) fn footprints(&self) -> &[f64] {
+        &self.footprints
+    }
+    pub(crate) fn driven_tyres(&self) -> &[usize] {
+        &self.driven
+    }
+    pub(crate) fn n_sensors(&self) -> usize {
+        self.n_sensors
+    }
+    pub(crate) fn mechanism(&self) -> &Mechanism {
+        &self.mech
+    }
+}
+
+/// The per-block speed controller: sets the drive torques and the road under each tyre
+/// from the state at the start of every step, and records what it applies.
+struct SpeedController<'a> {
+    rig: &'a DriveRig,
+    k0: usize,
+    /// Road distance travelled before this block (a later block starts further on).
+    s_start: f64,
+    integral: f64,
+}
+
+impl BlockDriver for SpeedController<'_> {
+    fn inputs(&mut self, k: usize, sim: &Simulation, inputs: &mut Inputs, ex: &mut Vec<f64>) {
+        let rig = self.rig;
+        let mech = &rig.mech;
+        let model = &mech.model;
+        let st = sim.body_states();
+        let root = &st[model.root()];
+        let speed = -root.linvel.x;
+        let e = rig.test.speed_mps - speed;
+        self.integral += e * rig.dt;
+        let torque = rig.test.kp * e + rig.test.ki * self.integral;
+        inputs.body_torques.clear();
+        let share = torque / rig.driven.len() as f64;
+        for &t in &rig.driven {
+            let wheel = mech.tyres[t].wheel;
+            // Positive drive torque spins the wheel forwards (about its ISO y axis).
+            let axis = st[wheel].rotation * carvib_mech::elements::DESIGN_SPIN_AXIS;
+            inputs.body_torques.push((wheel, share * axis));
+            inputs.body_torques.push((rig.carrier, -share * axis));
+        }
+        let u = (k - self.k0) as f64 * rig.dt;
+        ex.extend_from_slice(&[
+            speed,
+            torque,
+            root.position.y,
+            root.rotation.scaled_axis().z,
+        ]);
+        for (ti, t) in mech.tyres.iter().enumerate() {
+            let w = &st[t.wheel];
+            let r = &rig.roads[ti];
+            let s = self.s_start + r.s0 + (r.x0 - w.position.x);
+            let (h, hd, slope) = rig.road_at(ti, s, -w.linvel.x, u);
+            inputs.road[ti] = (h, hd);
+            inputs.road_slope[ti] = slope;
+            // The contact forces of this step (what the simulation applies over it).
+            let kin = t.kinematics_sloped(w, (t.road_height + h, hd), slope);
+            let o = t.model.contact(&sim.tyre_states()[ti], &kin);
+            ex.extend_from_slice(&[h, o.fz, o.fx, o.kappa, -o.force.x, o.force.z]);
+        }
+    }
+    fn recording(&self, k: usize) -> bool {
+        k >= self.rig.blocks.iter().find(|b| b.warm_start == self.k0).map_or(0, |b| b.record_start)
+    }
+    fn observe(&mut self, _k: usize, _sensors: &[f64]) -> bool {
+        true
+    }
+    fn report(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+}
+
+/// The road drawn in the 3D view: each track as a strip of tiles at the magnified
+/// effective height (every 0.25 m, or coarser on long roads), with a white distance
+/// marker every 10 m so that the travel shows.
+fn road_shapes(rig: &DriveRig, magnification: f64, ground_z: f64) -> Vec<Shape> {
+    let d = &rig.test;
+    let model = &rig.mech.model;
+    let (_, front, _) = carvib_model::axles(model);
+    let len = d.speed_mps * d.duration_s + 10.0;
+    let step = (len / 1500.0).max(0.25);
+    let x_front = rig.roads[front[0]].x0;
+    let mut shapes = Vec::new();
+    let mut push = |x: f64, y: f64, z: f64, size: [f64; 3], color: [f64; 4]| {
+        shapes.push(Shape {
+            frame: "world".into(),
+            kind: ShapeKind::Cuboid { size },
+            offset: [x, y, z],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            color,
+        })
+    };
+    for &t in &front {
+        let y = model.bodies[model.tyres[t].wheel].cog.y;
+        let r = &rig.roads[t];
+        let mut s = -5.0;
+        while s < len {
+            // Height at the tile's middle (the front tyre's road; the rear one reads the
+            // same profile later).
+            let h = r
+                .profile
+                .as_ref()
+                .map_or(0.0, |p| p.height(r.track, s + 0.5 * step + r.s0));
+            let z = ground_z + magnification * rig.level * h - 0.01;
+            push(
+                x_front - s - 0.5 * step,
+                y,
+                z,
+                [step * 0.98, 0.3, 0.02],
+                [0.35, 0.35, 0.38, 1.0],
+            );
+            s += step;
+        }
+    }
+    let width = front
+        .iter()
+        .map(|&t| model.bodies[model.tyres[t].wheel].cog.y.abs())
+        .fold(0.0, f64::max)
+        * 2.0
+        + 0.6;
+    let mut s = 0.0;
+    while s < len {
+        push(x_front - s, 0.0, ground_z - 0.015, [0.1, width, 0.01], [0.95, 0.95, 0.95, 1.0]);
+        s += 10.0;
+    }
+    shapes
+}
