@@ -395,107 +395,164 @@ pub(crate) fn build_rig(
             adaptive: adaptive(s.adaptive.as_ref(), ctx, "four_post.sine.adaptive")?,
         }
     } else if let Some(r) = &fp.road {
-        let class = match r.class.trim().to_ascii_uppercase().as_str() {
-            c @ ("A" | "B" | "C" | "D" | "E" | "F" | "G" | "H") => c.chars().next().unwrap(),
-            _ => {
-                return Err(ctx.err(
-                    "four_post.road.class",
-                    &format!(
-                        "expected an ISO 8608 road class \"A\" to \"H\", found \"{}\"",
-                        r.class
-                    ),
-                ))
-            }
-        };
-        let speed_kmh = ranged(
+        let road = iso8608_road(
+            &RoadKeys {
+                section: "four_post.road",
+                class: &r.class,
+                speed_key: "four_post.road.speed",
+                speed_kmh: r.speed,
+                band: r.band,
+                duration_s,
+                no_duration: "a road-profile run needs its length: [scenario] duration = ... [s]",
+            },
+            model,
             ctx,
-            "four_post.road.speed",
-            r.speed,
-            "vehicle speed [km/h]",
-            MIN_SPEED_KMH,
-            false,
-            MAX_SPEED_KMH,
+            nyquist,
         )?;
-        // ISO 8608's usual band of spatial frequencies.
-        let band = r.band.unwrap_or([0.011, 2.83]);
-        for (k, x) in band.iter().enumerate() {
-            ranged(
-                ctx,
-                &format!("four_post.road.band[{k}]"),
-                *x,
-                "spatial frequency [cycles/m]",
-                MIN_ROAD_CYCLES_PER_M,
-                false,
-                MAX_ROAD_CYCLES_PER_M,
-            )?;
-        }
-        if !(band[1] > band[0]) {
-            return Err(ctx.err(
-                "four_post.road.band",
-                &format!(
-                    "expected [low, high] with low < high [cycles/m], found [{}, {}]",
-                    num(band[0]),
-                    num(band[1])
-                ),
-            ));
-        }
-        let speed_mps = speed_kmh / 3.6;
-        if band[1] * speed_mps > nyquist {
-            return Err(ctx.err(
-                "four_post.road.band",
-                &format!(
-                    "{} cycles/m at {speed_kmh} km/h is {:.1} Hz, above the Nyquist frequency {nyquist} Hz",
-                    band[1],
-                    band[1] * speed_mps
-                ),
-            ));
-        }
-        let duration_s = duration_s.ok_or_else(|| {
-            ctx.err(
-                "scenario.duration",
-                "a road-profile run needs its length: [scenario] duration = ... [s]",
-            )
-        })?;
-        // The profile's lines are 1/length apart: the band must hold some of them.
-        let spacing = 1.0 / (speed_mps * duration_s);
-        if band[1] - band[0] < 2.0 * spacing {
-            return Err(ctx.err(
-                "four_post.road.band",
-                &format!(
-                    "{}..{} cycles/m is narrower than two lines of the profile ({} cycles/m apart over `four_post.road.speed` × `scenario.duration` = {} m)",
-                    num(band[0]),
-                    num(band[1]),
-                    num(spacing),
-                    num(speed_mps * duration_s)
-                ),
-            ));
-        }
-        let (_, front, rear) = axles(model);
-        let track_width_m = match front.as_slice() {
-            [a, b, ..] => (model.bodies[model.tyres[*a].wheel].cog.y
-                - model.bodies[model.tyres[*b].wheel].cog.y)
-                .abs(),
-            _ => 0.0,
-        };
-        if rear.is_empty() || front.is_empty() {
-            return Err(ctx.err(
-                "four_post.road",
-                "a road needs tyres on a front and a rear axle",
-            ));
-        }
         PostDrive::Road(RoadDrive {
-            class,
-            speed_mps,
+            class: road.class,
+            speed_mps: road.speed_mps,
             tracks: r.tracks,
-            band_cycles_per_m: band,
-            duration_s,
-            track_width_m,
+            band_cycles_per_m: road.band,
+            duration_s: road.duration_s,
+            track_width_m: road.track_width_m,
         })
     } else {
         let t = fp.table.as_ref().unwrap();
         PostDrive::Table(read_post_table(&resolve(&ctx.file, &t.file), model, ctx)?)
     };
     Ok(Rig::FourPost(FourPost { drive }))
+}
+
+/// The ISO 8608 keys of a road section (`[four_post.road]`, `[drive.road]`), each error
+/// naming its own key.
+struct RoadKeys<'a> {
+    /// Table of `class` and `band`, e.g. "four_post.road".
+    section: &'a str,
+    class: &'a str,
+    speed_key: &'a str,
+    /// [km/h]
+    speed_kmh: f64,
+    /// [cycles/m]; `None`: ISO 8608's usual band.
+    band: Option<[f64; 2]>,
+    duration_s: Option<f64>,
+    /// The message on `scenario.duration` when it is missing.
+    no_duration: &'a str,
+}
+
+/// A validated ISO 8608 road.
+struct Iso8608 {
+    class: char,
+    speed_mps: f64,
+    band: [f64; 2],
+    duration_s: f64,
+    track_width_m: f64,
+}
+
+/// A vehicle speed on a road [km/h], in range.
+fn road_speed_kmh(ctx: &Ctx, key: &str, v: f64) -> Result<f64, ModelError> {
+    ranged(
+        ctx,
+        key,
+        v,
+        "vehicle speed [km/h]",
+        MIN_SPEED_KMH,
+        false,
+        MAX_SPEED_KMH,
+    )
+}
+
+/// Class letter, speed, band (range, order, Nyquist at the speed, at least two lines of
+/// the profile over speed × duration) and the track width of an ISO 8608 road.
+fn iso8608_road(
+    r: &RoadKeys,
+    model: &Model,
+    ctx: &Ctx,
+    nyquist: f64,
+) -> Result<Iso8608, ModelError> {
+    let key = |k: &str| format!("{}.{k}", r.section);
+    let class = match r.class.trim().to_ascii_uppercase().as_str() {
+        c @ ("A" | "B" | "C" | "D" | "E" | "F" | "G" | "H") => c.chars().next().unwrap(),
+        _ => {
+            return Err(ctx.err(
+                &key("class"),
+                &format!(
+                    "expected an ISO 8608 road class \"A\" to \"H\", found \"{}\"",
+                    r.class
+                ),
+            ))
+        }
+    };
+    let speed_kmh = road_speed_kmh(ctx, r.speed_key, r.speed_kmh)?;
+    // ISO 8608's usual band of spatial frequencies.
+    let band = r.band.unwrap_or([0.011, 2.83]);
+    for (k, x) in band.iter().enumerate() {
+        ranged(
+            ctx,
+            &key(&format!("band[{k}]")),
+            *x,
+            "spatial frequency [cycles/m]",
+            MIN_ROAD_CYCLES_PER_M,
+            false,
+            MAX_ROAD_CYCLES_PER_M,
+        )?;
+    }
+    if !(band[1] > band[0]) {
+        return Err(ctx.err(
+            &key("band"),
+            &format!(
+                "expected [low, high] with low < high [cycles/m], found [{}, {}]",
+                num(band[0]),
+                num(band[1])
+            ),
+        ));
+    }
+    let speed_mps = speed_kmh / 3.6;
+    if band[1] * speed_mps > nyquist {
+        return Err(ctx.err(
+            &key("band"),
+            &format!(
+                "{} cycles/m at {speed_kmh} km/h is {:.1} Hz, above the Nyquist frequency {nyquist} Hz",
+                band[1],
+                band[1] * speed_mps
+            ),
+        ));
+    }
+    let duration_s = r
+        .duration_s
+        .ok_or_else(|| ctx.err("scenario.duration", r.no_duration))?;
+    // The profile's lines are 1/length apart: the band must hold some of them.
+    let spacing = 1.0 / (speed_mps * duration_s);
+    if band[1] - band[0] < 2.0 * spacing {
+        return Err(ctx.err(
+            &key("band"),
+            &format!(
+                "{}..{} cycles/m is narrower than two lines of the profile ({} cycles/m apart over `{}` × `scenario.duration` = {} m)",
+                num(band[0]),
+                num(band[1]),
+                num(spacing),
+                r.speed_key,
+                num(speed_mps * duration_s)
+            ),
+        ));
+    }
+    let (_, front, rear) = axles(model);
+    let track_width_m = match front.as_slice() {
+        [a, b, ..] => (model.bodies[model.tyres[*a].wheel].cog.y
+            - model.bodies[model.tyres[*b].wheel].cog.y)
+            .abs(),
+        _ => 0.0,
+    };
+    if rear.is_empty() || front.is_empty() {
+        return Err(ctx.err(r.section, "a road needs tyres on a front and a rear axle"));
+    }
+    Ok(Iso8608 {
+        class,
+        speed_mps,
+        band,
+        duration_s,
+        track_width_m,
+    })
 }
 
 /// Tyres by axle: (all, front axle, rear axle), sorted left to right (y ascending).
@@ -900,65 +957,49 @@ fn schedule(
     Ok(s)
 }
 
-/// Reads a CSV of post displacements: a header `time, <tyre>, <tyre>, ...` (any subset of
-/// the model's tyres, metres), then one row per sample with strictly increasing times
-/// from 0. `#` starts a comment line.
-fn read_post_table(path: &Path, model: &Model, ctx: &Ctx) -> Result<PostTable, ModelError> {
-    let file_err = |line: Option<usize>, message: String| ModelError {
+/// An error inside a data file: names the file and the 1-based line.
+fn file_err(path: &Path, line: Option<usize>, message: String) -> ModelError {
+    ModelError {
         file: path.to_path_buf(),
         key: String::new(),
         line,
         message,
-    };
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        ctx.err(
-            "four_post.table.file",
-            &format!("cannot read `{}`: {e}", path.display()),
-        )
-    })?;
+    }
+}
+
+/// Reads a CSV of numbers (`file_key`: the scenario key naming the file). Blank lines and
+/// lines starting with `#` are skipped; the first other line is the header, checked by
+/// `header` (1-based line, text, trimmed comma-separated names), which gives the table's
+/// state; then each row must hold as many finite numbers as the header has names, with
+/// the first column (`first`: its name and unit) strictly increasing from 0 (within 1e-9),
+/// and is checked by `row` (state, line, numbers). Returns the state and the first column.
+fn read_table<T>(
+    path: &Path,
+    ctx: &Ctx,
+    file_key: &str,
+    first: (&str, &str),
+    empty: &str,
+    header: impl FnOnce(usize, &str, &[&str]) -> Result<T, ModelError>,
+    mut row: impl FnMut(&mut T, usize, &[f64]) -> Result<(), ModelError>,
+) -> Result<(T, Vec<f64>), ModelError> {
+    let (name, unit) = first;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ctx.err(file_key, &format!("cannot read `{}`: {e}", path.display())))?;
     let mut rows = text
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let (hl, header) = rows.next().ok_or_else(|| {
-        file_err(
-            None,
-            "empty file: expected a header `time, fl, fr, ...`".into(),
-        )
-    })?;
-    let names: Vec<&str> = header.split(',').map(|s| s.trim()).collect();
-    if names.first().map(|s| s.to_ascii_lowercase()) != Some("time".into()) || names.len() < 2 {
-        return Err(file_err(
-            Some(hl + 1),
-            format!("expected a header `time, <tyre>, ...`, found `{header}`"),
-        ));
-    }
-    let mut columns = Vec::new();
-    for n in &names[1..] {
-        let t = model
-            .tyres
-            .iter()
-            .position(|t| t.name == *n)
-            .ok_or_else(|| {
-                let all: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
-                file_err(
-                    Some(hl + 1),
-                    format!(
-                        "unknown tyre `{n}` in the header; the tyres are: {}",
-                        all.join(", ")
-                    ),
-                )
-            })?;
-        if columns.iter().any(|(c, _): &(usize, Vec<f64>)| *c == t) {
-            return Err(file_err(Some(hl + 1), format!("tyre `{n}` appears twice")));
-        }
-        columns.push((t, Vec::new()));
-    }
-    let mut times = Vec::new();
+    let (hl, head) = rows
+        .next()
+        .ok_or_else(|| file_err(path, None, format!("empty file: expected a header {empty}")))?;
+    let names: Vec<&str> = head.split(',').map(|s| s.trim()).collect();
+    let mut state = header(hl + 1, head, &names)?;
+    let mut firsts = Vec::new();
     for (i, line) in rows {
         let vals: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         if vals.len() != names.len() {
             return Err(file_err(
+                path,
                 Some(i + 1),
                 format!("expected {} values, found {}", names.len(), vals.len()),
             ));
@@ -971,41 +1012,102 @@ fn read_post_table(path: &Path, model: &Model, ctx: &Ctx) -> Result<PostTable, M
                 .filter(|x: &f64| x.is_finite())
                 .ok_or_else(|| {
                     file_err(
+                        path,
                         Some(i + 1),
                         format!("expected a finite number, found `{v}`"),
                     )
                 })?;
             nums.push(x);
         }
-        if let Some(&last) = times.last() {
+        if let Some(&last) = firsts.last() {
             if !(nums[0] > last) {
                 return Err(file_err(
+                    path,
                     Some(i + 1),
-                    format!("time {} s does not increase", nums[0]),
+                    format!("{name} {} {unit} does not increase", nums[0]),
                 ));
             }
         } else if nums[0].abs() > 1e-9 {
             return Err(file_err(
+                path,
                 Some(i + 1),
-                format!("the first time must be 0, found {} s", nums[0]),
+                format!("the first {name} must be 0, found {} {unit}", nums[0]),
             ));
         }
-        for (c, &x) in columns.iter_mut().zip(&nums[1..]) {
-            if x.abs() > MAX_POST_STROKE_M {
+        row(&mut state, i + 1, &nums)?;
+        firsts.push(nums[0]);
+    }
+    Ok((state, firsts))
+}
+
+/// Reads a CSV of post displacements: a header `time, <tyre>, <tyre>, ...` (any subset of
+/// the model's tyres, metres), then one row per sample with strictly increasing times
+/// from 0. `#` starts a comment line.
+fn read_post_table(path: &Path, model: &Model, ctx: &Ctx) -> Result<PostTable, ModelError> {
+    let (columns, times) = read_table(
+        path,
+        ctx,
+        "four_post.table.file",
+        ("time", "s"),
+        "`time, fl, fr, ...`",
+        |hl, header, names| {
+            if names.first().map(|s| s.to_ascii_lowercase()) != Some("time".into())
+                || names.len() < 2
+            {
                 return Err(file_err(
-                    Some(i + 1),
-                    format!("{x} m: more than 50 mm of post travel (expected metres)"),
+                    path,
+                    Some(hl),
+                    format!("expected a header `time, <tyre>, ...`, found `{header}`"),
                 ));
             }
-            c.1.push(x);
-        }
-        times.push(nums[0]);
-    }
+            let mut columns: Vec<(usize, Vec<f64>)> = Vec::new();
+            for n in &names[1..] {
+                let t = model
+                    .tyres
+                    .iter()
+                    .position(|t| t.name == *n)
+                    .ok_or_else(|| {
+                        let all: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
+                        file_err(
+                            path,
+                            Some(hl),
+                            format!(
+                                "unknown tyre `{n}` in the header; the tyres are: {}",
+                                all.join(", ")
+                            ),
+                        )
+                    })?;
+                if columns.iter().any(|(c, _)| *c == t) {
+                    return Err(file_err(
+                        path,
+                        Some(hl),
+                        format!("tyre `{n}` appears twice"),
+                    ));
+                }
+                columns.push((t, Vec::new()));
+            }
+            Ok(columns)
+        },
+        |columns, line, nums| {
+            for (c, &x) in columns.iter_mut().zip(&nums[1..]) {
+                if x.abs() > MAX_POST_STROKE_M {
+                    return Err(file_err(
+                        path,
+                        Some(line),
+                        format!("{x} m: more than 50 mm of post travel (expected metres)"),
+                    ));
+                }
+                c.1.push(x);
+            }
+            Ok(())
+        },
+    )?;
     if times.len() < 2 {
-        return Err(file_err(None, "expected at least two samples".into()));
+        return Err(file_err(path, None, "expected at least two samples".into()));
     }
     if *times.last().unwrap() > MAX_DURATION_S {
         return Err(file_err(
+            path,
             None,
             format!("lasts longer than the limit of {MAX_DURATION_S} s per run"),
         ));
