@@ -339,6 +339,71 @@ pub enum Rig {
     None,
     Shaker(Shaker),
     FourPost(FourPost),
+    Drive(DriveTest),
+}
+
+/// The car driven at a constant speed over a road (`[drive]`): it starts rolling at the
+/// speed and a PI speed controller applies drive torque at the driven axle's wheels.
+/// No steering DOF is modelled: the wheels stay straight.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveTest {
+    /// Vehicle speed [m/s] (`drive.speed`, given in km/h).
+    pub speed_mps: f64,
+    pub driven_axle: Axle,
+    /// PI speed controller: total drive torque over the driven axle per speed error
+    /// [Nm/(m/s)] and per integrated speed error [Nm/m].
+    pub kp: f64,
+    pub ki: f64,
+    /// Simulated time [s] (`scenario.duration`, required), settling included.
+    pub duration_s: f64,
+    pub road: DriveRoad,
+}
+
+/// An axle of the car (`drive.driven_axle`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axle {
+    Front,
+    Rear,
+}
+
+/// The road of a drive (`[drive.road]`, `kind = ...`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum DriveRoad {
+    Flat,
+    /// ISO 8608 random profile per track (the four-post rig's generator and options).
+    Random(RandomRoad),
+    /// One obstacle on a flat road; its start `at_m` ahead of the front axle's start
+    /// position; across both tracks (`track` None) or one.
+    Obstacle {
+        obstacle: carvib_signal::road::Obstacle,
+        at_m: f64,
+        track: Option<carvib_signal::road::Track>,
+    },
+    /// A measured profile.
+    Table(RoadTable),
+}
+
+/// An ISO 8608 random road under a drive (`kind = "iso8608"`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RandomRoad {
+    /// ISO 8608 class 'A'..='H'.
+    pub class: char,
+    pub tracks: Tracks,
+    pub band_cycles_per_m: [f64; 2],
+    /// Track width for the coherence model [m] (from the tyre positions).
+    pub track_width_m: f64,
+}
+
+/// A measured road profile (`kind = "table"`), resampled onto a uniform grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadTable {
+    pub file: PathBuf,
+    /// Uniform spacing of the resampled profile [m]; left and right heights at i·dx_m from
+    /// the profile's start (distance 0 = the front axle's start position) [m].
+    pub dx_m: f64,
+    pub left: Vec<f64>,
+    pub right: Vec<f64>,
 }
 
 /// Friction state of the linearised model.

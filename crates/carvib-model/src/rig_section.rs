@@ -1,4 +1,5 @@
-//! The rig sections of a scenario file: `[shaker]`, `[hydropuls]` and `[four_post]`.
+//! The rig sections of a scenario file: `[shaker]`, `[hydropuls]`, `[four_post]` and
+//! `[drive]`.
 //!
 //! `[hydropuls]` is the classic two-post test and is read as a four-post rig whose
 //! stepped sine moves two posts out of phase (one rig, one schedule for both).
@@ -33,6 +34,22 @@ const MAX_SPEED_KMH: f64 = 400.0;
 /// classifies 0.011–2.83 cycles/m).
 const MIN_ROAD_CYCLES_PER_M: f64 = 1e-3;
 const MAX_ROAD_CYCLES_PER_M: f64 = 10.0;
+/// Largest PI gain of the drive's speed controller [Nm/(m/s)] or [Nm/m].
+const MAX_DRIVE_GAIN: f64 = 1e6;
+/// Obstacle height or depth [m]: (0.5 mm, 0.2 m]; above is a unit mistake (metres).
+const MIN_OBSTACLE_HEIGHT_M: f64 = 5e-4;
+const MAX_OBSTACLE_HEIGHT_M: f64 = 0.2;
+/// Obstacle length along the road [m]: (1 mm, 20 m].
+const MIN_OBSTACLE_LENGTH_M: f64 = 1e-3;
+const MAX_OBSTACLE_LENGTH_M: f64 = 20.0;
+/// Height of a measured road profile [m].
+const MAX_ROAD_HEIGHT_M: f64 = 0.5;
+/// Spacing of a resampled road profile [m] and its most samples per track.
+const MIN_ROAD_DX_M: f64 = 1e-3;
+const MAX_ROAD_DX_M: f64 = 0.05;
+const MAX_ROAD_TABLE_SAMPLES: usize = 2_000_000;
+/// The kinds of `[drive.road]`.
+const ROAD_KINDS: [&str; 6] = ["flat", "iso8608", "cleat", "bump", "pothole", "table"];
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -221,24 +238,64 @@ struct RawTable {
     file: String,
 }
 
+/// `[drive]`: the car driven at a constant speed over a road.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawDrive {
+    /// km/h
+    speed: f64,
+    driven_axle: Option<String>,
+    controller: Option<RawController>,
+    road: Option<RawDriveRoad>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawController {
+    kp: Option<f64>,
+    ki: Option<f64>,
+}
+
+/// `[drive.road]`: the keys of every kind, each checked against `kind`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDriveRoad {
+    kind: Option<String>,
+    class: Option<String>,
+    tracks: Option<Tracks>,
+    band: Option<[f64; 2]>,
+    height: Option<f64>,
+    depth: Option<f64>,
+    length: Option<f64>,
+    at: Option<f64>,
+    track: Option<String>,
+    file: Option<String>,
+}
+
 pub(crate) fn build_rig(
     shaker: Option<&RawShaker>,
     hydropuls: Option<&RawHydropuls>,
     four_post: Option<&RawFourPost>,
+    drive: Option<&RawDrive>,
     model: &Model,
     ctx: &Ctx,
     duration_s: Option<f64>,
 ) -> Result<Rig, ModelError> {
-    let n = shaker.is_some() as usize + hydropuls.is_some() as usize + four_post.is_some() as usize;
+    let n = shaker.is_some() as usize
+        + hydropuls.is_some() as usize
+        + four_post.is_some() as usize
+        + drive.is_some() as usize;
     if n > 1 {
         let key = if shaker.is_some() {
             "shaker"
-        } else {
+        } else if hydropuls.is_some() {
             "hydropuls"
+        } else {
+            "four_post"
         };
         return Err(ctx.err(
             key,
-            "a scenario has one rig: [shaker], [hydropuls] or [four_post], not several",
+            "a scenario has one rig: [shaker], [hydropuls], [four_post] or [drive], not several",
         ));
     }
     if let Some(d) = duration_s {
@@ -324,6 +381,9 @@ pub(crate) fn build_rig(
                 adaptive,
             },
         }));
+    }
+    if let Some(d) = drive {
+        return Ok(Rig::Drive(drive_test(d, model, ctx, duration_s, nyquist)?));
     }
     let Some(fp) = four_post else {
         return Ok(Rig::None);
@@ -552,6 +612,369 @@ fn iso8608_road(
         band,
         duration_s,
         track_width_m,
+    })
+}
+
+/// `[drive]` and `[drive.road]`.
+fn drive_test(
+    d: &RawDrive,
+    model: &Model,
+    ctx: &Ctx,
+    duration_s: Option<f64>,
+    nyquist: f64,
+) -> Result<DriveTest, ModelError> {
+    let speed_kmh = road_speed_kmh(ctx, "drive.speed", d.speed)?;
+    let speed_mps = speed_kmh / 3.6;
+    let driven_axle = match d.driven_axle.as_deref() {
+        None | Some("rear") => Axle::Rear,
+        Some("front") => Axle::Front,
+        Some(a) => {
+            return Err(ctx.err(
+                "drive.driven_axle",
+                &format!("expected \"front\" or \"rear\", found \"{a}\""),
+            ))
+        }
+    };
+    let c = d.controller.as_ref();
+    let kp = ranged(
+        ctx,
+        "drive.controller.kp",
+        c.and_then(|c| c.kp).unwrap_or(2000.0),
+        "proportional gain [Nm/(m/s)]",
+        0.0,
+        true,
+        MAX_DRIVE_GAIN,
+    )?;
+    let ki = ranged(
+        ctx,
+        "drive.controller.ki",
+        c.and_then(|c| c.ki).unwrap_or(4000.0),
+        "integral gain [Nm/m]",
+        0.0,
+        false,
+        MAX_DRIVE_GAIN,
+    )?;
+    let duration_s = duration_s.ok_or_else(|| {
+        ctx.err(
+            "scenario.duration",
+            "a drive needs its length: [scenario] duration = ... [s]",
+        )
+    })?;
+    let (all, front, rear) = axles(model);
+    if front.is_empty() || rear.is_empty() {
+        return Err(ctx.err("drive", "a drive needs tyres on a front and a rear axle"));
+    }
+    let x = |t: usize| model.bodies[model.tyres[t].wheel].cog.x;
+    let wheelbase_m = all.iter().map(|&t| x(t)).fold(f64::NEG_INFINITY, f64::max)
+        - all.iter().map(|&t| x(t)).fold(f64::INFINITY, f64::min);
+    let drive = Drive {
+        speed_kmh,
+        speed_mps,
+        duration_s,
+        wheelbase_m,
+    };
+    let road = match &d.road {
+        None => DriveRoad::Flat,
+        Some(r) => drive_road(r, &drive, model, ctx, nyquist)?,
+    };
+    Ok(DriveTest {
+        speed_mps,
+        driven_axle,
+        kp,
+        ki,
+        duration_s,
+        road,
+    })
+}
+
+/// What a drive's road is checked against.
+struct Drive {
+    speed_kmh: f64,
+    speed_mps: f64,
+    duration_s: f64,
+    /// x distance between the front and the rear axle [m].
+    wheelbase_m: f64,
+}
+
+/// `"a"`, `"a" or "b"`, `"a", "b" or "c"`.
+fn or_list(kinds: &[&str]) -> String {
+    let q: Vec<String> = kinds.iter().map(|k| format!("\"{k}\"")).collect();
+    match q.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
+
+fn drive_road(
+    r: &RawDriveRoad,
+    d: &Drive,
+    model: &Model,
+    ctx: &Ctx,
+    nyquist: f64,
+) -> Result<DriveRoad, ModelError> {
+    let kinds = or_list(&ROAD_KINDS);
+    let kind = r.kind.as_deref().ok_or_else(|| {
+        ctx.err(
+            "drive.road.kind",
+            &format!("expected the kind of road: kind = {kinds}"),
+        )
+    })?;
+    if !ROAD_KINDS.contains(&kind) {
+        return Err(ctx.err(
+            "drive.road.kind",
+            &format!("expected {kinds}, found \"{kind}\""),
+        ));
+    }
+    const OBSTACLES: &[&str] = &["cleat", "bump", "pothole"];
+    let keys: [(&str, bool, &[&str]); 9] = [
+        ("class", r.class.is_some(), &["iso8608"]),
+        ("tracks", r.tracks.is_some(), &["iso8608"]),
+        ("band", r.band.is_some(), &["iso8608"]),
+        ("height", r.height.is_some(), &["cleat", "bump"]),
+        ("depth", r.depth.is_some(), &["pothole"]),
+        ("length", r.length.is_some(), OBSTACLES),
+        ("at", r.at.is_some(), OBSTACLES),
+        ("track", r.track.is_some(), OBSTACLES),
+        ("file", r.file.is_some(), &["table"]),
+    ];
+    for (key, given, of) in keys {
+        if given && !of.contains(&kind) {
+            return Err(ctx.err(
+                &format!("drive.road.{key}"),
+                &format!("belongs to kind = {}, not \"{kind}\"", or_list(of)),
+            ));
+        }
+    }
+    let needed = |key: &str, v: Option<f64>, what: &str| {
+        v.ok_or_else(|| {
+            ctx.err(
+                &format!("drive.road.{key}"),
+                &format!("a {kind} needs its {what}: {key} = ... [m]"),
+            )
+        })
+    };
+    Ok(match kind {
+        "flat" => DriveRoad::Flat,
+        "iso8608" => {
+            let class = r.class.as_deref().ok_or_else(|| {
+                ctx.err(
+                    "drive.road.class",
+                    "expected an ISO 8608 road class \"A\" to \"H\", e.g. class = \"B\"",
+                )
+            })?;
+            let road = iso8608_road(
+                &RoadKeys {
+                    section: "drive.road",
+                    class,
+                    speed_key: "drive.speed",
+                    speed_kmh: d.speed_kmh,
+                    band: r.band,
+                    duration_s: Some(d.duration_s),
+                    no_duration: "",
+                },
+                model,
+                ctx,
+                nyquist,
+            )?;
+            DriveRoad::Random(RandomRoad {
+                class: road.class,
+                tracks: r.tracks.unwrap_or(Tracks::Independent),
+                band_cycles_per_m: road.band,
+                track_width_m: road.track_width_m,
+            })
+        }
+        "table" => {
+            let file = r.file.as_deref().ok_or_else(|| {
+                ctx.err(
+                    "drive.road.file",
+                    "a table road needs its profile: file = \"profile.csv\"",
+                )
+            })?;
+            DriveRoad::Table(read_road_table(&resolve(&ctx.file, file), d, ctx)?)
+        }
+        _ => {
+            let (hkey, hv, hwhat) = if kind == "pothole" {
+                ("depth", r.depth, "depth")
+            } else {
+                ("height", r.height, "height")
+            };
+            let height_key = format!("drive.road.{hkey}");
+            let h = ranged(
+                ctx,
+                &height_key,
+                needed(hkey, hv, hwhat)?,
+                &format!("{kind} {hwhat} [m] (expected metres, 1 mm = 0.001)"),
+                MIN_OBSTACLE_HEIGHT_M,
+                true,
+                MAX_OBSTACLE_HEIGHT_M,
+            )?;
+            let length_m = ranged(
+                ctx,
+                "drive.road.length",
+                needed("length", r.length, "length along the road")?,
+                &format!("{kind} length [m]"),
+                MIN_OBSTACLE_LENGTH_M,
+                true,
+                MAX_OBSTACLE_LENGTH_M,
+            )?;
+            let at_m = ranged(
+                ctx,
+                "drive.road.at",
+                needed("at", r.at, "start ahead of the front axle")?,
+                "distance ahead of the front axle [m]",
+                0.0,
+                false,
+                f64::MAX,
+            )?;
+            let track = match r.track.as_deref() {
+                None | Some("both") => None,
+                Some("left") => Some(carvib_signal::road::Track::Left),
+                Some("right") => Some(carvib_signal::road::Track::Right),
+                Some(t) => {
+                    return Err(ctx.err(
+                        "drive.road.track",
+                        &format!("expected \"both\", \"left\" or \"right\", found \"{t}\""),
+                    ))
+                }
+            };
+            let passed = at_m + length_m + d.wheelbase_m;
+            if !(passed <= d.speed_mps * d.duration_s) {
+                return Err(ctx.err(
+                    "scenario.duration",
+                    &format!(
+                        "{} s at {} km/h drives {} m, but the rear axle passes the end of the {kind} only after `drive.road.at` + `drive.road.length` + wheelbase = {} + {} + {} = {} m: expected a duration of at least {} s",
+                        num(d.duration_s),
+                        num(d.speed_kmh),
+                        num(d.speed_mps * d.duration_s),
+                        num(at_m),
+                        num(length_m),
+                        num(d.wheelbase_m),
+                        num(passed),
+                        num(passed / d.speed_mps)
+                    ),
+                ));
+            }
+            use carvib_signal::road::Obstacle;
+            let obstacle = match kind {
+                "cleat" => Obstacle::Cleat {
+                    height_m: h,
+                    length_m,
+                },
+                "bump" => Obstacle::Bump {
+                    height_m: h,
+                    length_m,
+                },
+                _ => Obstacle::Pothole {
+                    depth_m: h,
+                    length_m,
+                },
+            };
+            DriveRoad::Obstacle {
+                obstacle,
+                at_m,
+                track,
+            }
+        }
+    })
+}
+
+/// Reads a measured road profile: a header `distance, left, right` (case-insensitive),
+/// then rows of distance and left and right heights [m], distances strictly increasing
+/// from 0, |height| <= 0.5 m, at least two rows; resampled linearly onto a uniform grid
+/// whose spacing is the file's smallest spacing clamped to [1 mm, 50 mm]. The profile
+/// must cover the drive: speed × duration + wheelbase.
+fn read_road_table(path: &Path, d: &Drive, ctx: &Ctx) -> Result<RoadTable, ModelError> {
+    let ((left, right), x) = read_table(
+        path,
+        ctx,
+        "drive.road.file",
+        ("distance", "m"),
+        "`distance, left, right`",
+        |hl, header, names| {
+            let lower: Vec<String> = names.iter().map(|n| n.to_ascii_lowercase()).collect();
+            if lower != ["distance", "left", "right"] {
+                return Err(file_err(
+                    path,
+                    Some(hl),
+                    format!("expected a header `distance, left, right`, found `{header}`"),
+                ));
+            }
+            Ok((Vec::new(), Vec::new()))
+        },
+        |(left, right): &mut (Vec<f64>, Vec<f64>), line, nums| {
+            for &z in &nums[1..] {
+                if z.abs() > MAX_ROAD_HEIGHT_M {
+                    return Err(file_err(
+                        path,
+                        Some(line),
+                        format!("height {z} m: more than {MAX_ROAD_HEIGHT_M} m (expected metres)"),
+                    ));
+                }
+            }
+            left.push(nums[1]);
+            right.push(nums[2]);
+            Ok(())
+        },
+    )?;
+    if x.len() < 2 {
+        return Err(file_err(
+            path,
+            None,
+            format!("expected at least two rows, found {}", x.len()),
+        ));
+    }
+    let length_m = x[x.len() - 1];
+    let needed_m = d.speed_mps * d.duration_s + d.wheelbase_m;
+    if length_m < needed_m {
+        return Err(ctx.err(
+            "drive.road.file",
+            &format!(
+                "the profile `{}` is {} m long; the drive needs {} m (`drive.speed` × `scenario.duration` + wheelbase = {} m/s × {} s + {} m)",
+                path.display(),
+                num(length_m),
+                num(needed_m),
+                num(d.speed_mps),
+                num(d.duration_s),
+                num(d.wheelbase_m)
+            ),
+        ));
+    }
+    let dx_m = x
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min)
+        .clamp(MIN_ROAD_DX_M, MAX_ROAD_DX_M);
+    let count = (length_m / dx_m + 1e-9).floor() + 1.0;
+    if !(count <= MAX_ROAD_TABLE_SAMPLES as f64) {
+        return Err(ctx.err(
+            "drive.road.file",
+            &format!(
+                "the profile `{}` of {} m at {} m spacing (its smallest) gives {} samples, more than the limit of {MAX_ROAD_TABLE_SAMPLES}",
+                path.display(),
+                num(length_m),
+                num(dx_m),
+                num(count)
+            ),
+        ));
+    }
+    let n = count as usize;
+    let (mut l, mut r) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let mut k = 0;
+    for i in 0..n {
+        let xi = (i as f64 * dx_m).min(length_m);
+        while k + 2 < x.len() && x[k + 1] < xi {
+            k += 1;
+        }
+        let w = ((xi - x[k]) / (x[k + 1] - x[k])).clamp(0.0, 1.0);
+        l.push(left[k] + w * (left[k + 1] - left[k]));
+        r.push(right[k] + w * (right[k + 1] - right[k]));
+    }
+    Ok(RoadTable {
+        file: path.to_path_buf(),
+        dx_m,
+        left: l,
+        right: r,
     })
 }
 

@@ -3,7 +3,7 @@
 //! Syntax and type errors come from `toml` with line and column; semantic errors name
 //! the dotted key (and the line of its table header when it can be found).
 
-use crate::rig_section::{build_rig, RawFourPost, RawHydropuls, RawShaker};
+use crate::rig_section::{build_rig, RawDrive, RawFourPost, RawHydropuls, RawShaker};
 use crate::*;
 use indexmap::IndexMap;
 use serde::Deserialize;
@@ -80,6 +80,7 @@ struct RawFile {
     shaker: Option<RawShaker>,
     hydropuls: Option<RawHydropuls>,
     four_post: Option<RawFourPost>,
+    drive: Option<RawDrive>,
     analysis: Option<RawAnalysis>,
 }
 
@@ -341,6 +342,7 @@ pub fn load_scenario_with(
         raw.shaker = model_raw.shaker.take();
         raw.hydropuls = model_raw.hydropuls.take();
         raw.four_post = model_raw.four_post.take();
+        raw.drive = model_raw.drive.take();
         raw.analysis = model_raw.analysis.take();
     }
     let model = build_model(&model_raw, &model_ctx, &src, texts)?;
@@ -1317,6 +1319,7 @@ fn build_scenario(
         raw.shaker.as_ref(),
         raw.hydropuls.as_ref(),
         raw.four_post.as_ref(),
+        raw.drive.as_ref(),
         &model,
         ctx,
         duration_s,
@@ -1334,11 +1337,12 @@ fn build_scenario(
         Rig::FourPost(FourPost {
             drive: PostDrive::SteppedSine { schedule, .. },
         }) => [schedule.start_hz, schedule.stop_hz.min(nyquist)],
+        // Broadband road runs (four-post road or table, drive) and no rig.
         _ => [0.5, nyquist.min(100.0)],
     };
-    // Posts moving millimetres break the strut friction loose; a shaker does not.
+    // Posts or a road moving millimetres break the strut friction loose; a shaker does not.
     let friction_default = match &rig {
-        Rig::FourPost(_) => FrictionMode::Sliding,
+        Rig::FourPost(_) | Rig::Drive(_) => FrictionMode::Sliding,
         _ => FrictionMode::Stuck,
     };
     let window = match a.and_then(|a| a.window.as_deref()) {
@@ -1491,6 +1495,7 @@ fn build_scenario(
             PostDrive::Road(r) => r.duration_s,
             PostDrive::Table(t) => *t.times.last().unwrap_or(&0.0),
         }),
+        Rig::Drive(d) => Some(d.duration_s),
     };
     if let Some(run_s) = run_s {
         if matches!(rig, Rig::Shaker(_)) && !(run_s <= MAX_DURATION_S) {
@@ -1528,6 +1533,7 @@ fn build_scenario(
         Rig::FourPost(FourPost {
             drive: PostDrive::Table(t),
         }) => t.times.last().copied(),
+        Rig::Drive(d) => Some(d.duration_s),
         _ => None,
     };
     if let Some(d) = given {

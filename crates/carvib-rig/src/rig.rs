@@ -114,11 +114,12 @@ pub fn build_rig(sc: &Scenario, opts: &RigOptions) -> Result<Box<dyn Rig>> {
     }
     match &sc.rig {
         carvib_model::Rig::None => Err(Error::Invalid(format!(
-            "{}: no rig: a scenario needs a [shaker], [hydropuls] or [four_post] section",
+            "{}: no rig: a scenario needs a [shaker], [hydropuls], [four_post] or [drive] section",
             sc.model.source_texts[0].0.display()
         ))),
         carvib_model::Rig::Shaker(s) => Ok(Box::new(ShakerRig::new(sc, s, opts)?)),
         carvib_model::Rig::FourPost(f) => Ok(Box::new(FourPostRig::new(sc, f, opts)?)),
+        carvib_model::Rig::Drive(_) => Err(Error::Invalid("the drive rig is not built yet".into())),
     }
 }
 

@@ -328,7 +328,7 @@ pub enum ViewKind {
     Shaker,
     /// Four-post (or hydropuls) stepped sine.
     SteppedSine,
-    /// Four-post road or displacement table.
+    /// Four-post road or displacement table, or a drive over a road.
     Road,
 }
 
@@ -339,6 +339,7 @@ impl ViewKind {
                 PostDrive::SteppedSine { .. } => ViewKind::SteppedSine,
                 _ => ViewKind::Road,
             },
+            carvib_model::Rig::Drive(_) => ViewKind::Road,
             _ => ViewKind::Shaker,
         }
     }
