@@ -26,7 +26,8 @@ pub struct ModelError {
     pub file: PathBuf,
     /// Dotted key path, e.g. `joints.D.dofs[1].stiffness`; empty for whole-file errors.
     pub key: String,
-    /// Line of the key's table in the file, where it could be found.
+    /// Line of the key's table in the file, where it could be found (for errors inside a
+    /// data file with an empty `key`: the line in that file).
     pub line: Option<usize>,
     pub message: String,
 }
@@ -34,7 +35,11 @@ pub struct ModelError {
 impl std::fmt::Display for ModelError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if self.key.is_empty() {
-            write!(f, "{}: {}", self.file.display(), self.message)
+            match self.line {
+                // A line of a data file (a CSV table).
+                Some(l) => write!(f, "{}:{}: {}", self.file.display(), l, self.message),
+                None => write!(f, "{}: {}", self.file.display(), self.message),
+            }
         } else {
             match self.line {
                 Some(l) => write!(
