@@ -1,4 +1,5 @@
-//! The rig sections of a scenario file: `[shaker]`, `[hydropuls]` and `[four_post]`.
+//! The rig sections of a scenario file: `[shaker]`, `[hydropuls]`, `[four_post]` and
+//! `[drive]`.
 //!
 //! `[hydropuls]` is the classic two-post test and is read as a four-post rig whose
 //! stepped sine moves two posts out of phase (one rig, one schedule for both).
@@ -33,6 +34,22 @@ const MAX_SPEED_KMH: f64 = 400.0;
 /// classifies 0.011–2.83 cycles/m).
 const MIN_ROAD_CYCLES_PER_M: f64 = 1e-3;
 const MAX_ROAD_CYCLES_PER_M: f64 = 10.0;
+/// Largest PI gain of the drive's speed controller [Nm/(m/s)] or [Nm/m].
+const MAX_DRIVE_GAIN: f64 = 1e6;
+/// Obstacle height or depth [m]: (0.5 mm, 0.2 m]; above is a unit mistake (metres).
+const MIN_OBSTACLE_HEIGHT_M: f64 = 5e-4;
+const MAX_OBSTACLE_HEIGHT_M: f64 = 0.2;
+/// Obstacle length along the road [m]: (1 mm, 20 m].
+const MIN_OBSTACLE_LENGTH_M: f64 = 1e-3;
+const MAX_OBSTACLE_LENGTH_M: f64 = 20.0;
+/// Height of a measured road profile [m].
+const MAX_ROAD_HEIGHT_M: f64 = 0.5;
+/// Spacing of a resampled road profile [m] and its most samples per track.
+const MIN_ROAD_DX_M: f64 = 1e-3;
+const MAX_ROAD_DX_M: f64 = 0.05;
+const MAX_ROAD_TABLE_SAMPLES: usize = 2_000_000;
+/// The kinds of `[drive.road]`.
+const ROAD_KINDS: [&str; 6] = ["flat", "iso8608", "cleat", "bump", "pothole", "table"];
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -221,24 +238,64 @@ struct RawTable {
     file: String,
 }
 
+/// `[drive]`: the car driven at a constant speed over a road.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawDrive {
+    /// km/h
+    speed: f64,
+    driven_axle: Option<String>,
+    controller: Option<RawController>,
+    road: Option<RawDriveRoad>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawController {
+    kp: Option<f64>,
+    ki: Option<f64>,
+}
+
+/// `[drive.road]`: the keys of every kind, each checked against `kind`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDriveRoad {
+    kind: Option<String>,
+    class: Option<String>,
+    tracks: Option<Tracks>,
+    band: Option<[f64; 2]>,
+    height: Option<f64>,
+    depth: Option<f64>,
+    length: Option<f64>,
+    at: Option<f64>,
+    track: Option<String>,
+    file: Option<String>,
+}
+
 pub(crate) fn build_rig(
     shaker: Option<&RawShaker>,
     hydropuls: Option<&RawHydropuls>,
     four_post: Option<&RawFourPost>,
+    drive: Option<&RawDrive>,
     model: &Model,
     ctx: &Ctx,
     duration_s: Option<f64>,
 ) -> Result<Rig, ModelError> {
-    let n = shaker.is_some() as usize + hydropuls.is_some() as usize + four_post.is_some() as usize;
+    let n = shaker.is_some() as usize
+        + hydropuls.is_some() as usize
+        + four_post.is_some() as usize
+        + drive.is_some() as usize;
     if n > 1 {
         let key = if shaker.is_some() {
             "shaker"
-        } else {
+        } else if hydropuls.is_some() {
             "hydropuls"
+        } else {
+            "four_post"
         };
         return Err(ctx.err(
             key,
-            "a scenario has one rig: [shaker], [hydropuls] or [four_post], not several",
+            "a scenario has one rig: [shaker], [hydropuls], [four_post] or [drive], not several",
         ));
     }
     if let Some(d) = duration_s {
@@ -325,6 +382,9 @@ pub(crate) fn build_rig(
             },
         }));
     }
+    if let Some(d) = drive {
+        return Ok(Rig::Drive(drive_test(d, model, ctx, duration_s, nyquist)?));
+    }
     let Some(fp) = four_post else {
         return Ok(Rig::None);
     };
@@ -395,107 +455,527 @@ pub(crate) fn build_rig(
             adaptive: adaptive(s.adaptive.as_ref(), ctx, "four_post.sine.adaptive")?,
         }
     } else if let Some(r) = &fp.road {
-        let class = match r.class.trim().to_ascii_uppercase().as_str() {
-            c @ ("A" | "B" | "C" | "D" | "E" | "F" | "G" | "H") => c.chars().next().unwrap(),
-            _ => {
-                return Err(ctx.err(
-                    "four_post.road.class",
-                    &format!(
-                        "expected an ISO 8608 road class \"A\" to \"H\", found \"{}\"",
-                        r.class
-                    ),
-                ))
-            }
-        };
-        let speed_kmh = ranged(
+        let road = iso8608_road(
+            &RoadKeys {
+                section: "four_post.road",
+                class: &r.class,
+                speed_key: "four_post.road.speed",
+                speed_kmh: r.speed,
+                band: r.band,
+                duration_s,
+                no_duration: "a road-profile run needs its length: [scenario] duration = ... [s]",
+            },
+            model,
             ctx,
-            "four_post.road.speed",
-            r.speed,
-            "vehicle speed [km/h]",
-            MIN_SPEED_KMH,
-            false,
-            MAX_SPEED_KMH,
+            nyquist,
         )?;
-        // ISO 8608's usual band of spatial frequencies.
-        let band = r.band.unwrap_or([0.011, 2.83]);
-        for (k, x) in band.iter().enumerate() {
-            ranged(
-                ctx,
-                &format!("four_post.road.band[{k}]"),
-                *x,
-                "spatial frequency [cycles/m]",
-                MIN_ROAD_CYCLES_PER_M,
-                false,
-                MAX_ROAD_CYCLES_PER_M,
-            )?;
-        }
-        if !(band[1] > band[0]) {
-            return Err(ctx.err(
-                "four_post.road.band",
-                &format!(
-                    "expected [low, high] with low < high [cycles/m], found [{}, {}]",
-                    num(band[0]),
-                    num(band[1])
-                ),
-            ));
-        }
-        let speed_mps = speed_kmh / 3.6;
-        if band[1] * speed_mps > nyquist {
-            return Err(ctx.err(
-                "four_post.road.band",
-                &format!(
-                    "{} cycles/m at {speed_kmh} km/h is {:.1} Hz, above the Nyquist frequency {nyquist} Hz",
-                    band[1],
-                    band[1] * speed_mps
-                ),
-            ));
-        }
-        let duration_s = duration_s.ok_or_else(|| {
-            ctx.err(
-                "scenario.duration",
-                "a road-profile run needs its length: [scenario] duration = ... [s]",
-            )
-        })?;
-        // The profile's lines are 1/length apart: the band must hold some of them.
-        let spacing = 1.0 / (speed_mps * duration_s);
-        if band[1] - band[0] < 2.0 * spacing {
-            return Err(ctx.err(
-                "four_post.road.band",
-                &format!(
-                    "{}..{} cycles/m is narrower than two lines of the profile ({} cycles/m apart over `four_post.road.speed` × `scenario.duration` = {} m)",
-                    num(band[0]),
-                    num(band[1]),
-                    num(spacing),
-                    num(speed_mps * duration_s)
-                ),
-            ));
-        }
-        let (_, front, rear) = axles(model);
-        let track_width_m = match front.as_slice() {
-            [a, b, ..] => (model.bodies[model.tyres[*a].wheel].cog.y
-                - model.bodies[model.tyres[*b].wheel].cog.y)
-                .abs(),
-            _ => 0.0,
-        };
-        if rear.is_empty() || front.is_empty() {
-            return Err(ctx.err(
-                "four_post.road",
-                "a road needs tyres on a front and a rear axle",
-            ));
-        }
         PostDrive::Road(RoadDrive {
-            class,
-            speed_mps,
+            class: road.class,
+            speed_mps: road.speed_mps,
             tracks: r.tracks,
-            band_cycles_per_m: band,
-            duration_s,
-            track_width_m,
+            band_cycles_per_m: road.band,
+            duration_s: road.duration_s,
+            track_width_m: road.track_width_m,
         })
     } else {
         let t = fp.table.as_ref().unwrap();
         PostDrive::Table(read_post_table(&resolve(&ctx.file, &t.file), model, ctx)?)
     };
     Ok(Rig::FourPost(FourPost { drive }))
+}
+
+/// The ISO 8608 keys of a road section (`[four_post.road]`, `[drive.road]`), each error
+/// naming its own key.
+struct RoadKeys<'a> {
+    /// Table of `class` and `band`, e.g. "four_post.road".
+    section: &'a str,
+    class: &'a str,
+    speed_key: &'a str,
+    /// [km/h]
+    speed_kmh: f64,
+    /// [cycles/m]; `None`: ISO 8608's usual band.
+    band: Option<[f64; 2]>,
+    duration_s: Option<f64>,
+    /// The message on `scenario.duration` when it is missing.
+    no_duration: &'a str,
+}
+
+/// A validated ISO 8608 road.
+struct Iso8608 {
+    class: char,
+    speed_mps: f64,
+    band: [f64; 2],
+    duration_s: f64,
+    track_width_m: f64,
+}
+
+/// A vehicle speed on a road [km/h], in range.
+fn road_speed_kmh(ctx: &Ctx, key: &str, v: f64) -> Result<f64, ModelError> {
+    ranged(
+        ctx,
+        key,
+        v,
+        "vehicle speed [km/h]",
+        MIN_SPEED_KMH,
+        false,
+        MAX_SPEED_KMH,
+    )
+}
+
+/// Class letter, speed, band (range, order, Nyquist at the speed, at least two lines of
+/// the profile over speed × duration) and the track width of an ISO 8608 road.
+fn iso8608_road(
+    r: &RoadKeys,
+    model: &Model,
+    ctx: &Ctx,
+    nyquist: f64,
+) -> Result<Iso8608, ModelError> {
+    let key = |k: &str| format!("{}.{k}", r.section);
+    let class = match r.class.trim().to_ascii_uppercase().as_str() {
+        c @ ("A" | "B" | "C" | "D" | "E" | "F" | "G" | "H") => c.chars().next().unwrap(),
+        _ => {
+            return Err(ctx.err(
+                &key("class"),
+                &format!(
+                    "expected an ISO 8608 road class \"A\" to \"H\", found \"{}\"",
+                    r.class
+                ),
+            ))
+        }
+    };
+    let speed_kmh = road_speed_kmh(ctx, r.speed_key, r.speed_kmh)?;
+    // ISO 8608's usual band of spatial frequencies.
+    let band = r.band.unwrap_or([0.011, 2.83]);
+    for (k, x) in band.iter().enumerate() {
+        ranged(
+            ctx,
+            &key(&format!("band[{k}]")),
+            *x,
+            "spatial frequency [cycles/m]",
+            MIN_ROAD_CYCLES_PER_M,
+            false,
+            MAX_ROAD_CYCLES_PER_M,
+        )?;
+    }
+    if !(band[1] > band[0]) {
+        return Err(ctx.err(
+            &key("band"),
+            &format!(
+                "expected [low, high] with low < high [cycles/m], found [{}, {}]",
+                num(band[0]),
+                num(band[1])
+            ),
+        ));
+    }
+    let speed_mps = speed_kmh / 3.6;
+    if band[1] * speed_mps > nyquist {
+        return Err(ctx.err(
+            &key("band"),
+            &format!(
+                "{} cycles/m at {speed_kmh} km/h is {:.1} Hz, above the Nyquist frequency {nyquist} Hz",
+                band[1],
+                band[1] * speed_mps
+            ),
+        ));
+    }
+    let duration_s = r
+        .duration_s
+        .ok_or_else(|| ctx.err("scenario.duration", r.no_duration))?;
+    // The profile's lines are 1/length apart: the band must hold some of them.
+    let spacing = 1.0 / (speed_mps * duration_s);
+    if band[1] - band[0] < 2.0 * spacing {
+        return Err(ctx.err(
+            &key("band"),
+            &format!(
+                "{}..{} cycles/m is narrower than two lines of the profile ({} cycles/m apart over `{}` × `scenario.duration` = {} m)",
+                num(band[0]),
+                num(band[1]),
+                num(spacing),
+                r.speed_key,
+                num(speed_mps * duration_s)
+            ),
+        ));
+    }
+    let (_, front, rear) = axles(model);
+    let track_width_m = match front.as_slice() {
+        [a, b, ..] => (model.bodies[model.tyres[*a].wheel].cog.y
+            - model.bodies[model.tyres[*b].wheel].cog.y)
+            .abs(),
+        _ => 0.0,
+    };
+    if rear.is_empty() || front.is_empty() {
+        return Err(ctx.err(r.section, "a road needs tyres on a front and a rear axle"));
+    }
+    Ok(Iso8608 {
+        class,
+        speed_mps,
+        band,
+        duration_s,
+        track_width_m,
+    })
+}
+
+/// `[drive]` and `[drive.road]`.
+fn drive_test(
+    d: &RawDrive,
+    model: &Model,
+    ctx: &Ctx,
+    duration_s: Option<f64>,
+    nyquist: f64,
+) -> Result<DriveTest, ModelError> {
+    let speed_kmh = road_speed_kmh(ctx, "drive.speed", d.speed)?;
+    let speed_mps = speed_kmh / 3.6;
+    let driven_axle = match d.driven_axle.as_deref() {
+        None | Some("rear") => Axle::Rear,
+        Some("front") => Axle::Front,
+        Some(a) => {
+            return Err(ctx.err(
+                "drive.driven_axle",
+                &format!("expected \"front\" or \"rear\", found \"{a}\""),
+            ))
+        }
+    };
+    let c = d.controller.as_ref();
+    let kp = ranged(
+        ctx,
+        "drive.controller.kp",
+        c.and_then(|c| c.kp).unwrap_or(2000.0),
+        "proportional gain [Nm/(m/s)]",
+        0.0,
+        true,
+        MAX_DRIVE_GAIN,
+    )?;
+    let ki = ranged(
+        ctx,
+        "drive.controller.ki",
+        c.and_then(|c| c.ki).unwrap_or(4000.0),
+        "integral gain [Nm/m]",
+        0.0,
+        false,
+        MAX_DRIVE_GAIN,
+    )?;
+    let duration_s = duration_s.ok_or_else(|| {
+        ctx.err(
+            "scenario.duration",
+            "a drive needs its length: [scenario] duration = ... [s]",
+        )
+    })?;
+    let (all, front, rear) = axles(model);
+    if front.is_empty() || rear.is_empty() {
+        return Err(ctx.err("drive", "a drive needs tyres on a front and a rear axle"));
+    }
+    let x = |t: usize| model.bodies[model.tyres[t].wheel].cog.x;
+    let wheelbase_m = all.iter().map(|&t| x(t)).fold(f64::NEG_INFINITY, f64::max)
+        - all.iter().map(|&t| x(t)).fold(f64::INFINITY, f64::min);
+    let drive = Drive {
+        speed_kmh,
+        speed_mps,
+        duration_s,
+        wheelbase_m,
+    };
+    let road = match &d.road {
+        None => DriveRoad::Flat,
+        Some(r) => drive_road(r, &drive, model, ctx, nyquist)?,
+    };
+    Ok(DriveTest {
+        speed_mps,
+        driven_axle,
+        kp,
+        ki,
+        duration_s,
+        road,
+    })
+}
+
+/// What a drive's road is checked against.
+struct Drive {
+    speed_kmh: f64,
+    speed_mps: f64,
+    duration_s: f64,
+    /// x distance between the front and the rear axle [m].
+    wheelbase_m: f64,
+}
+
+/// `"a"`, `"a" or "b"`, `"a", "b" or "c"`.
+fn or_list(kinds: &[&str]) -> String {
+    let q: Vec<String> = kinds.iter().map(|k| format!("\"{k}\"")).collect();
+    match q.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
+
+fn drive_road(
+    r: &RawDriveRoad,
+    d: &Drive,
+    model: &Model,
+    ctx: &Ctx,
+    nyquist: f64,
+) -> Result<DriveRoad, ModelError> {
+    let kinds = or_list(&ROAD_KINDS);
+    let kind = r.kind.as_deref().ok_or_else(|| {
+        ctx.err(
+            "drive.road.kind",
+            &format!("expected the kind of road: kind = {kinds}"),
+        )
+    })?;
+    if !ROAD_KINDS.contains(&kind) {
+        return Err(ctx.err(
+            "drive.road.kind",
+            &format!("expected {kinds}, found \"{kind}\""),
+        ));
+    }
+    const OBSTACLES: &[&str] = &["cleat", "bump", "pothole"];
+    let keys: [(&str, bool, &[&str]); 9] = [
+        ("class", r.class.is_some(), &["iso8608"]),
+        ("tracks", r.tracks.is_some(), &["iso8608"]),
+        ("band", r.band.is_some(), &["iso8608"]),
+        ("height", r.height.is_some(), &["cleat", "bump"]),
+        ("depth", r.depth.is_some(), &["pothole"]),
+        ("length", r.length.is_some(), OBSTACLES),
+        ("at", r.at.is_some(), OBSTACLES),
+        ("track", r.track.is_some(), OBSTACLES),
+        ("file", r.file.is_some(), &["table"]),
+    ];
+    for (key, given, of) in keys {
+        if given && !of.contains(&kind) {
+            return Err(ctx.err(
+                &format!("drive.road.{key}"),
+                &format!("belongs to kind = {}, not \"{kind}\"", or_list(of)),
+            ));
+        }
+    }
+    let needed = |key: &str, v: Option<f64>, what: &str| {
+        v.ok_or_else(|| {
+            ctx.err(
+                &format!("drive.road.{key}"),
+                &format!("a {kind} needs its {what}: {key} = ... [m]"),
+            )
+        })
+    };
+    Ok(match kind {
+        "flat" => DriveRoad::Flat,
+        "iso8608" => {
+            let class = r.class.as_deref().ok_or_else(|| {
+                ctx.err(
+                    "drive.road.class",
+                    "expected an ISO 8608 road class \"A\" to \"H\", e.g. class = \"B\"",
+                )
+            })?;
+            let road = iso8608_road(
+                &RoadKeys {
+                    section: "drive.road",
+                    class,
+                    speed_key: "drive.speed",
+                    speed_kmh: d.speed_kmh,
+                    band: r.band,
+                    duration_s: Some(d.duration_s),
+                    no_duration: "",
+                },
+                model,
+                ctx,
+                nyquist,
+            )?;
+            DriveRoad::Random(RandomRoad {
+                class: road.class,
+                tracks: r.tracks.unwrap_or(Tracks::Independent),
+                band_cycles_per_m: road.band,
+                track_width_m: road.track_width_m,
+            })
+        }
+        "table" => {
+            let file = r.file.as_deref().ok_or_else(|| {
+                ctx.err(
+                    "drive.road.file",
+                    "a table road needs its profile: file = \"profile.csv\"",
+                )
+            })?;
+            DriveRoad::Table(read_road_table(&resolve(&ctx.file, file), d, ctx)?)
+        }
+        _ => {
+            let (hkey, hv, hwhat) = if kind == "pothole" {
+                ("depth", r.depth, "depth")
+            } else {
+                ("height", r.height, "height")
+            };
+            let height_key = format!("drive.road.{hkey}");
+            let h = ranged(
+                ctx,
+                &height_key,
+                needed(hkey, hv, hwhat)?,
+                &format!("{kind} {hwhat} [m] (expected metres, 1 mm = 0.001)"),
+                MIN_OBSTACLE_HEIGHT_M,
+                true,
+                MAX_OBSTACLE_HEIGHT_M,
+            )?;
+            let length_m = ranged(
+                ctx,
+                "drive.road.length",
+                needed("length", r.length, "length along the road")?,
+                &format!("{kind} length [m]"),
+                MIN_OBSTACLE_LENGTH_M,
+                true,
+                MAX_OBSTACLE_LENGTH_M,
+            )?;
+            let at_m = ranged(
+                ctx,
+                "drive.road.at",
+                needed("at", r.at, "start ahead of the front axle")?,
+                "distance ahead of the front axle [m]",
+                0.0,
+                false,
+                f64::MAX,
+            )?;
+            let track = match r.track.as_deref() {
+                None | Some("both") => None,
+                Some("left") => Some(carvib_signal::road::Track::Left),
+                Some("right") => Some(carvib_signal::road::Track::Right),
+                Some(t) => {
+                    return Err(ctx.err(
+                        "drive.road.track",
+                        &format!("expected \"both\", \"left\" or \"right\", found \"{t}\""),
+                    ))
+                }
+            };
+            let passed = at_m + length_m + d.wheelbase_m;
+            if !(passed <= d.speed_mps * d.duration_s) {
+                return Err(ctx.err(
+                    "scenario.duration",
+                    &format!(
+                        "{} s at {} km/h drives {} m, but the rear axle passes the end of the {kind} only after `drive.road.at` + `drive.road.length` + wheelbase = {} + {} + {} = {} m: expected a duration of at least {} s",
+                        num(d.duration_s),
+                        num(d.speed_kmh),
+                        num(d.speed_mps * d.duration_s),
+                        num(at_m),
+                        num(length_m),
+                        num(d.wheelbase_m),
+                        num(passed),
+                        num(passed / d.speed_mps)
+                    ),
+                ));
+            }
+            use carvib_signal::road::Obstacle;
+            let obstacle = match kind {
+                "cleat" => Obstacle::Cleat {
+                    height_m: h,
+                    length_m,
+                },
+                "bump" => Obstacle::Bump {
+                    height_m: h,
+                    length_m,
+                },
+                _ => Obstacle::Pothole {
+                    depth_m: h,
+                    length_m,
+                },
+            };
+            DriveRoad::Obstacle {
+                obstacle,
+                at_m,
+                track,
+            }
+        }
+    })
+}
+
+/// Reads a measured road profile: a header `distance, left, right` (case-insensitive),
+/// then rows of distance and left and right heights [m], distances strictly increasing
+/// from 0, |height| <= 0.5 m, at least two rows; resampled linearly onto a uniform grid
+/// whose spacing is the file's smallest spacing clamped to [1 mm, 50 mm]. The profile
+/// must cover the drive: speed × duration + wheelbase.
+fn read_road_table(path: &Path, d: &Drive, ctx: &Ctx) -> Result<RoadTable, ModelError> {
+    let ((left, right), x) = read_table(
+        path,
+        ctx,
+        "drive.road.file",
+        ("distance", "m"),
+        "`distance, left, right`",
+        |hl, header, names| {
+            let lower: Vec<String> = names.iter().map(|n| n.to_ascii_lowercase()).collect();
+            if lower != ["distance", "left", "right"] {
+                return Err(file_err(
+                    path,
+                    Some(hl),
+                    format!("expected a header `distance, left, right`, found `{header}`"),
+                ));
+            }
+            Ok((Vec::new(), Vec::new()))
+        },
+        |(left, right): &mut (Vec<f64>, Vec<f64>), line, nums| {
+            for &z in &nums[1..] {
+                if z.abs() > MAX_ROAD_HEIGHT_M {
+                    return Err(file_err(
+                        path,
+                        Some(line),
+                        format!("height {z} m: more than {MAX_ROAD_HEIGHT_M} m (expected metres)"),
+                    ));
+                }
+            }
+            left.push(nums[1]);
+            right.push(nums[2]);
+            Ok(())
+        },
+    )?;
+    if x.len() < 2 {
+        return Err(file_err(
+            path,
+            None,
+            format!("expected at least two rows, found {}", x.len()),
+        ));
+    }
+    let length_m = x[x.len() - 1];
+    let needed_m = d.speed_mps * d.duration_s + d.wheelbase_m;
+    if length_m < needed_m {
+        return Err(ctx.err(
+            "drive.road.file",
+            &format!(
+                "the profile `{}` is {} m long; the drive needs {} m (`drive.speed` × `scenario.duration` + wheelbase = {} m/s × {} s + {} m)",
+                path.display(),
+                num(length_m),
+                num(needed_m),
+                num(d.speed_mps),
+                num(d.duration_s),
+                num(d.wheelbase_m)
+            ),
+        ));
+    }
+    let dx_m = x
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min)
+        .clamp(MIN_ROAD_DX_M, MAX_ROAD_DX_M);
+    let count = (length_m / dx_m + 1e-9).floor() + 1.0;
+    if !(count <= MAX_ROAD_TABLE_SAMPLES as f64) {
+        return Err(ctx.err(
+            "drive.road.file",
+            &format!(
+                "the profile `{}` of {} m at {} m spacing (its smallest) gives {} samples, more than the limit of {MAX_ROAD_TABLE_SAMPLES}",
+                path.display(),
+                num(length_m),
+                num(dx_m),
+                num(count)
+            ),
+        ));
+    }
+    let n = count as usize;
+    let (mut l, mut r) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let mut k = 0;
+    for i in 0..n {
+        let xi = (i as f64 * dx_m).min(length_m);
+        while k + 2 < x.len() && x[k + 1] < xi {
+            k += 1;
+        }
+        let w = ((xi - x[k]) / (x[k + 1] - x[k])).clamp(0.0, 1.0);
+        l.push(left[k] + w * (left[k + 1] - left[k]));
+        r.push(right[k] + w * (right[k + 1] - right[k]));
+    }
+    Ok(RoadTable {
+        file: path.to_path_buf(),
+        dx_m,
+        left: l,
+        right: r,
+    })
 }
 
 /// Tyres by axle: (all, front axle, rear axle), sorted left to right (y ascending).
@@ -900,65 +1380,49 @@ fn schedule(
     Ok(s)
 }
 
-/// Reads a CSV of post displacements: a header `time, <tyre>, <tyre>, ...` (any subset of
-/// the model's tyres, metres), then one row per sample with strictly increasing times
-/// from 0. `#` starts a comment line.
-fn read_post_table(path: &Path, model: &Model, ctx: &Ctx) -> Result<PostTable, ModelError> {
-    let file_err = |line: Option<usize>, message: String| ModelError {
+/// An error inside a data file: names the file and the 1-based line.
+fn file_err(path: &Path, line: Option<usize>, message: String) -> ModelError {
+    ModelError {
         file: path.to_path_buf(),
         key: String::new(),
         line,
         message,
-    };
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        ctx.err(
-            "four_post.table.file",
-            &format!("cannot read `{}`: {e}", path.display()),
-        )
-    })?;
+    }
+}
+
+/// Reads a CSV of numbers (`file_key`: the scenario key naming the file). Blank lines and
+/// lines starting with `#` are skipped; the first other line is the header, checked by
+/// `header` (1-based line, text, trimmed comma-separated names), which gives the table's
+/// state; then each row must hold as many finite numbers as the header has names, with
+/// the first column (`first`: its name and unit) strictly increasing from 0 (within 1e-9),
+/// and is checked by `row` (state, line, numbers). Returns the state and the first column.
+fn read_table<T>(
+    path: &Path,
+    ctx: &Ctx,
+    file_key: &str,
+    first: (&str, &str),
+    empty: &str,
+    header: impl FnOnce(usize, &str, &[&str]) -> Result<T, ModelError>,
+    mut row: impl FnMut(&mut T, usize, &[f64]) -> Result<(), ModelError>,
+) -> Result<(T, Vec<f64>), ModelError> {
+    let (name, unit) = first;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ctx.err(file_key, &format!("cannot read `{}`: {e}", path.display())))?;
     let mut rows = text
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let (hl, header) = rows.next().ok_or_else(|| {
-        file_err(
-            None,
-            "empty file: expected a header `time, fl, fr, ...`".into(),
-        )
-    })?;
-    let names: Vec<&str> = header.split(',').map(|s| s.trim()).collect();
-    if names.first().map(|s| s.to_ascii_lowercase()) != Some("time".into()) || names.len() < 2 {
-        return Err(file_err(
-            Some(hl + 1),
-            format!("expected a header `time, <tyre>, ...`, found `{header}`"),
-        ));
-    }
-    let mut columns = Vec::new();
-    for n in &names[1..] {
-        let t = model
-            .tyres
-            .iter()
-            .position(|t| t.name == *n)
-            .ok_or_else(|| {
-                let all: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
-                file_err(
-                    Some(hl + 1),
-                    format!(
-                        "unknown tyre `{n}` in the header; the tyres are: {}",
-                        all.join(", ")
-                    ),
-                )
-            })?;
-        if columns.iter().any(|(c, _): &(usize, Vec<f64>)| *c == t) {
-            return Err(file_err(Some(hl + 1), format!("tyre `{n}` appears twice")));
-        }
-        columns.push((t, Vec::new()));
-    }
-    let mut times = Vec::new();
+    let (hl, head) = rows
+        .next()
+        .ok_or_else(|| file_err(path, None, format!("empty file: expected a header {empty}")))?;
+    let names: Vec<&str> = head.split(',').map(|s| s.trim()).collect();
+    let mut state = header(hl + 1, head, &names)?;
+    let mut firsts = Vec::new();
     for (i, line) in rows {
         let vals: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         if vals.len() != names.len() {
             return Err(file_err(
+                path,
                 Some(i + 1),
                 format!("expected {} values, found {}", names.len(), vals.len()),
             ));
@@ -971,41 +1435,102 @@ fn read_post_table(path: &Path, model: &Model, ctx: &Ctx) -> Result<PostTable, M
                 .filter(|x: &f64| x.is_finite())
                 .ok_or_else(|| {
                     file_err(
+                        path,
                         Some(i + 1),
                         format!("expected a finite number, found `{v}`"),
                     )
                 })?;
             nums.push(x);
         }
-        if let Some(&last) = times.last() {
+        if let Some(&last) = firsts.last() {
             if !(nums[0] > last) {
                 return Err(file_err(
+                    path,
                     Some(i + 1),
-                    format!("time {} s does not increase", nums[0]),
+                    format!("{name} {} {unit} does not increase", nums[0]),
                 ));
             }
         } else if nums[0].abs() > 1e-9 {
             return Err(file_err(
+                path,
                 Some(i + 1),
-                format!("the first time must be 0, found {} s", nums[0]),
+                format!("the first {name} must be 0, found {} {unit}", nums[0]),
             ));
         }
-        for (c, &x) in columns.iter_mut().zip(&nums[1..]) {
-            if x.abs() > MAX_POST_STROKE_M {
+        row(&mut state, i + 1, &nums)?;
+        firsts.push(nums[0]);
+    }
+    Ok((state, firsts))
+}
+
+/// Reads a CSV of post displacements: a header `time, <tyre>, <tyre>, ...` (any subset of
+/// the model's tyres, metres), then one row per sample with strictly increasing times
+/// from 0. `#` starts a comment line.
+fn read_post_table(path: &Path, model: &Model, ctx: &Ctx) -> Result<PostTable, ModelError> {
+    let (columns, times) = read_table(
+        path,
+        ctx,
+        "four_post.table.file",
+        ("time", "s"),
+        "`time, fl, fr, ...`",
+        |hl, header, names| {
+            if names.first().map(|s| s.to_ascii_lowercase()) != Some("time".into())
+                || names.len() < 2
+            {
                 return Err(file_err(
-                    Some(i + 1),
-                    format!("{x} m: more than 50 mm of post travel (expected metres)"),
+                    path,
+                    Some(hl),
+                    format!("expected a header `time, <tyre>, ...`, found `{header}`"),
                 ));
             }
-            c.1.push(x);
-        }
-        times.push(nums[0]);
-    }
+            let mut columns: Vec<(usize, Vec<f64>)> = Vec::new();
+            for n in &names[1..] {
+                let t = model
+                    .tyres
+                    .iter()
+                    .position(|t| t.name == *n)
+                    .ok_or_else(|| {
+                        let all: Vec<&str> = model.tyres.iter().map(|t| t.name.as_str()).collect();
+                        file_err(
+                            path,
+                            Some(hl),
+                            format!(
+                                "unknown tyre `{n}` in the header; the tyres are: {}",
+                                all.join(", ")
+                            ),
+                        )
+                    })?;
+                if columns.iter().any(|(c, _)| *c == t) {
+                    return Err(file_err(
+                        path,
+                        Some(hl),
+                        format!("tyre `{n}` appears twice"),
+                    ));
+                }
+                columns.push((t, Vec::new()));
+            }
+            Ok(columns)
+        },
+        |columns, line, nums| {
+            for (c, &x) in columns.iter_mut().zip(&nums[1..]) {
+                if x.abs() > MAX_POST_STROKE_M {
+                    return Err(file_err(
+                        path,
+                        Some(line),
+                        format!("{x} m: more than 50 mm of post travel (expected metres)"),
+                    ));
+                }
+                c.1.push(x);
+            }
+            Ok(())
+        },
+    )?;
     if times.len() < 2 {
-        return Err(file_err(None, "expected at least two samples".into()));
+        return Err(file_err(path, None, "expected at least two samples".into()));
     }
     if *times.last().unwrap() > MAX_DURATION_S {
         return Err(file_err(
+            path,
             None,
             format!("lasts longer than the limit of {MAX_DURATION_S} s per run"),
         ));
