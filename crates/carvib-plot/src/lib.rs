@@ -14,6 +14,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
+mod time;
+pub use time::{plot_time, TimePanel};
+
 /// The font family of all text in carvib plots: plotters' "sans-serif", which
 /// [`register_fonts`] maps to the bundled DejaVu Sans.
 pub const FONT_FAMILY: &str = "sans-serif";

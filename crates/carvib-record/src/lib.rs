@@ -491,7 +491,8 @@ fn validate_setup(setup: &RecordingSetup) -> Result<()> {
         )));
     }
     for s in &setup.shapes {
-        if !frames.contains(s.frame.as_str()) {
+        // `world`, the parent of every frame, holds shapes fixed in space (a road).
+        if s.frame != "world" && !frames.contains(s.frame.as_str()) {
             return Err(RecordError::Usage(format!(
                 "shape on unknown frame `{}`",
                 s.frame

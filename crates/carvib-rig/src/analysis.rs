@@ -44,6 +44,16 @@ pub enum Method {
         #[serde(default, skip_serializing_if = "Vec::is_empty")]
         adaptive: Vec<AdaptiveStep>,
     },
+    /// Responses only, no FRF: a drive over a level road or an obstacle has no input to
+    /// refer FRFs to. Welch PSDs of the responses (`psd.csv`) and the ISO 2631-1 ride
+    /// comfort over the records (each from its start plus `settle_s`).
+    Response {
+        resolution_hz: f64,
+        overlap: f64,
+        window: Window,
+        settle_s: f64,
+        records: Vec<[f64; 2]>,
+    },
     /// Periodic multisine, robust BLA (carvib_signal::multisine::robust_bla): each record
     /// is one realisation from rest; its transient periods are found by the measured
     /// criterion (`first_steady_period` on the responses) and all whole periods from the
@@ -195,6 +205,25 @@ impl Source<'_> {
 fn analyse(src: Source, out_dir: &Path, overwrite: bool, ov: &Overrides) -> Result<AnalysisOutput> {
     let settings = src.settings()?;
     let mut warnings = Vec::new();
+    if let Some(spectra) = response_settings(&settings) {
+        // The response PSDs through the broadband path (the first response as its
+        // reference, whose FRFs are not kept), then ride comfort.
+        let psd = frf_of(src, &spectra, ov, &mut warnings)?;
+        let comfort = crate::outputs::ride_comfort(src, &settings)?;
+        let files = crate::outputs::write_comfort(&comfort, &psd, out_dir, overwrite)?;
+        let frf = FrfSet {
+            channels: Vec::new(),
+            ..psd
+        };
+        let resonances = resonance_table(&frf);
+        return Ok(AnalysisOutput {
+            frf,
+            files,
+            resonances,
+            warnings,
+            comfort,
+        });
+    }
     let frf = frf_of(src, &settings, ov, &mut warnings)?;
     let comfort = if settings.ride_comfort {
         crate::outputs::ride_comfort(src, &settings)?
@@ -218,6 +247,34 @@ fn analyse(src: Source, out_dir: &Path, overwrite: bool, ov: &Overrides) -> Resu
         resonances,
         warnings,
         comfort,
+    })
+}
+
+/// The broadband settings that give a response-only analysis its PSDs.
+fn response_settings(s: &AnalysisSettings) -> Option<AnalysisSettings> {
+    let Method::Response {
+        resolution_hz,
+        overlap,
+        window,
+        settle_s,
+        records,
+    } = &s.method
+    else {
+        return None;
+    };
+    Some(AnalysisSettings {
+        method: Method::Broadband {
+            resolution_hz: *resolution_hz,
+            averages: 1,
+            overlap: *overlap,
+            window: *window,
+            estimator: Estimator::H1,
+            settle_s: *settle_s,
+            records: records.clone(),
+        },
+        input: s.outputs.first()?.clone(),
+        input_unit: "m/s^2".into(),
+        ..s.clone()
     })
 }
 
@@ -489,6 +546,11 @@ fn frf_of(
                 ));
             }
             restrict_band(set, s.band_hz[0], s.band_hz[1])?
+        }
+        Method::Response { .. } => {
+            return Err(Error::Invalid(
+                "a response-only recording (a drive over a level road or an obstacle) has no FRF: its results are the PSDs and ride comfort (`carvib frf` writes those)".into(),
+            ))
         }
         Method::Multisine {
             period_s,

@@ -30,26 +30,65 @@ use std::sync::Arc;
 const ROAD_DX_M: f64 = 0.02;
 /// Spacing of an obstacle's profile [m]: a few samples over a cleat's edge.
 const OBSTACLE_DX_M: f64 = 0.002;
-/// Recorded channels per tyre (after the two vehicle channels).
-const PER_TYRE: [(&str, &str, &str); 6] = [
-    ("road_height", "m", "effective road height under the tyre (enveloped)"),
+/// Recorded channels per tyre (after the vehicle channels).
+pub(crate) const PER_TYRE: [(&str, &str, &str); 8] = [
+    (
+        "road_height",
+        "m",
+        "effective road height under the tyre (enveloped)",
+    ),
     ("fz", "N", "tyre vertical load"),
-    ("fx", "N", "tyre longitudinal force Fx (contact axes, forward +)"),
+    (
+        "fx",
+        "N",
+        "tyre longitudinal force Fx (contact axes, forward +)",
+    ),
     ("kappa", "1", "longitudinal slip κ (transient)"),
     (
         "wheel_force_longitudinal",
         "N",
         "road force on the wheel centre, forward + (the tilted normal's share included)",
     ),
-    ("wheel_force_vertical", "N", "road force on the wheel centre, up +"),
+    (
+        "wheel_force_vertical",
+        "N",
+        "road force on the wheel centre, up +",
+    ),
+    ("my", "Nm", "rolling resistance moment My (contact axes)"),
+    (
+        "loaded_radius",
+        "m",
+        "wheel centre height above the effective road",
+    ),
 ];
 /// Vehicle channels: speed, drive torque, lateral position and yaw of the root body.
-const VEHICLE: [(&str, &str, &str); 4] = [
+pub(crate) const VEHICLE: [(&str, &str, &str); 4] = [
     ("speed", "m/s", "forward speed of the root body"),
-    ("drive_torque", "Nm", "drive torque over the driven axle (PI controller)"),
+    (
+        "drive_torque",
+        "Nm",
+        "drive torque over the driven axle (PI controller)",
+    ),
     ("lateral_position", "m", "root body y position (drift)"),
     ("yaw", "rad", "root body yaw angle (heading drift)"),
 ];
+
+/// "20 mm × 20 mm cleat".
+pub(crate) fn obstacle_name(o: &carvib_signal::road::Obstacle) -> String {
+    use carvib_signal::road::Obstacle;
+    let mm = |x: f64| format!("{:.0} mm", 1e3 * x);
+    match *o {
+        Obstacle::Cleat { height_m, length_m } => {
+            format!("{} high, {} long cleat", mm(height_m), mm(length_m))
+        }
+        Obstacle::Bump { height_m, length_m } => {
+            format!("{} high, {} long bump", mm(height_m), mm(length_m))
+        }
+        Obstacle::Pothole { depth_m, length_m } => {
+            format!("{} deep, {} long pothole", mm(depth_m), mm(length_m))
+        }
+    }
+}
 
 /// What a tyre reads of the road.
 struct TyreRoad {
@@ -78,7 +117,6 @@ pub struct DriveRig {
     description: String,
     /// Footprint length per tyre [m] (the enveloping window).
     footprints: Vec<f64>,
-    n_sensors: usize,
 }
 
 /// The lowest common ancestor body of `bodies` in the model tree (the body an axle's
@@ -143,8 +181,7 @@ impl DriveRig {
             })
             .collect();
         let run_m = d.speed_mps * d.duration_s;
-        let (profile, offset, what, split): (Option<RoadProfile>, f64, String, bool) = match &d
-            .road
+        let (profile, offset, what, split): (Option<RoadProfile>, f64, String, bool) = match &d.road
         {
             DriveRoad::Flat => (None, 0.0, "flat road".into(), true),
             DriveRoad::Random(r) => {
@@ -205,7 +242,8 @@ impl DriveRig {
                     Some(p),
                     0.0,
                     format!(
-                        "{obstacle:?} {at_m} m ahead{}",
+                        "{} {at_m} m ahead{}",
+                        obstacle_name(obstacle),
                         match track {
                             None => " across both tracks".to_string(),
                             Some(t) => format!(", {t:?} track"),
@@ -281,7 +319,6 @@ impl DriveRig {
             level: opts.level,
             description,
             footprints,
-            n_sensors: model.sensors.len(),
         })
     }
 
@@ -447,9 +484,6 @@ impl DriveRig {
     pub(crate) fn driven_tyres(&self) -> &[usize] {
         &self.driven
     }
-    pub(crate) fn n_sensors(&self) -> usize {
-        self.n_sensors
-    }
     pub(crate) fn mechanism(&self) -> &Mechanism {
         &self.mech
     }
@@ -502,11 +536,25 @@ impl BlockDriver for SpeedController<'_> {
             // The contact forces of this step (what the simulation applies over it).
             let kin = t.kinematics_sloped(w, (t.road_height + h, hd), slope);
             let o = t.model.contact(&sim.tyre_states()[ti], &kin);
-            ex.extend_from_slice(&[h, o.fz, o.fx, o.kappa, -o.force.x, o.force.z]);
+            ex.extend_from_slice(&[
+                h,
+                o.fz,
+                o.fx,
+                o.kappa,
+                -o.force.x,
+                o.force.z,
+                o.my,
+                kin.centre.z - kin.road_height,
+            ]);
         }
     }
     fn recording(&self, k: usize) -> bool {
-        k >= self.rig.blocks.iter().find(|b| b.warm_start == self.k0).map_or(0, |b| b.record_start)
+        k >= self
+            .rig
+            .blocks
+            .iter()
+            .find(|b| b.warm_start == self.k0)
+            .map_or(0, |b| b.record_start)
     }
     fn observe(&mut self, _k: usize, _sensors: &[f64]) -> bool {
         true
@@ -566,7 +614,13 @@ fn road_shapes(rig: &DriveRig, magnification: f64, ground_z: f64) -> Vec<Shape> 
         + 0.6;
     let mut s = 0.0;
     while s < len {
-        push(x_front - s, 0.0, ground_z - 0.015, [0.1, width, 0.01], [0.95, 0.95, 0.95, 1.0]);
+        push(
+            x_front - s,
+            0.0,
+            ground_z - 0.015,
+            [0.1, width, 0.01],
+            [0.95, 0.95, 0.95, 1.0],
+        );
         s += 10.0;
     }
     shapes

@@ -44,8 +44,8 @@ pub use correlation::{
     AnalysisMode, ChannelMap, Correlation, CorrelationOptions, Measured, ModelSide,
     OBSERVABLE_SHARE,
 };
-pub use error::{Error, Result};
 pub use drive::DriveRig;
+pub use error::{Error, Result};
 pub use four_post::FourPostRig;
 pub use levels::{run_levels, LevelRun, LevelsOutcome};
 pub use linear::{linear_lines, linear_test, LinearOptions, LinearOutcome, MAX_LINES};

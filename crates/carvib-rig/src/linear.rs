@@ -86,6 +86,9 @@ pub fn linear_lines(
         },
         Method::Broadband {
             resolution_hz: r0, ..
+        }
+        | Method::Response {
+            resolution_hz: r0, ..
         } => lines(
             sc.analysis.band[0],
             sc.analysis.band[1],

@@ -310,6 +310,9 @@ pub(crate) fn ride_comfort(src: Source, s: &AnalysisSettings) -> Result<Vec<Comf
     let (settle, records) = match &s.method {
         Method::Broadband {
             settle_s, records, ..
+        }
+        | Method::Response {
+            settle_s, records, ..
         } => (*settle_s, records.clone()),
         Method::SteppedSine { .. } | Method::Multisine { .. } => return Ok(Vec::new()),
     };

@@ -47,12 +47,24 @@ pub(crate) fn markdown(
         s += &crate::outputs::comfort_markdown(&an.comfort);
         s += "\nAcceleration PSDs: `psd.csv`.\n\n";
     }
+    if an.frf.channels.is_empty() {
+        // A response-only test (a drive over a level road or an obstacle): no FRF.
+        s += "No FRFs: the excitation of this test is no steady input to refer them to (a level road or a single obstacle); its results are the response PSDs, the ride comfort and the rig's own section below.\n\n";
+        return s + &linear_modes_section(sc, modes);
+    }
     let coh = an.frf.channels.iter().any(|c| c.coherence.is_some());
     let _ = writeln!(s, "## Resonances\n\nPlots: `bode.svg`, `imag.svg`{}; data: `frf.json`, `frf.csv`, `resonances.json`.\n", if coh { ", `coherence.svg`" } else { "" });
     s += "### Mode table\n\nOne row per resonance across channels: the frequency and damping (LSCF fit where it converged, else the half-power width of the peaks), the linear mode whose sensor shape matches the operational deflection shape at that frequency best (MAC), and what deforms in it (largest strain-energy share).\n\n";
     s += &mode_table(an, modes);
     s += "\n### Per channel\n\n";
     s += &an.resonances.to_markdown();
+    s += &linear_modes_section(sc, modes);
+    s
+}
+
+/// The linear modes in the analysis band.
+fn linear_modes_section(sc: &Scenario, modes: &[Mode]) -> String {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "\n## Linear modes ({:?} friction), `carvib modes`\n\n| mode | f [Hz] | ζ [%] | label |\n|---|---|---|---|",

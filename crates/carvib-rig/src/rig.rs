@@ -121,7 +121,13 @@ pub struct BlockRun {
 pub trait BlockDriver: Send {
     /// Sets the inputs held over step `k` (the simulation `sim` at its start) and pushes
     /// the excitation values of that step.
-    fn inputs(&mut self, k: usize, sim: &Simulation, inputs: &mut Inputs, excitation: &mut Vec<f64>);
+    fn inputs(
+        &mut self,
+        k: usize,
+        sim: &Simulation,
+        inputs: &mut Inputs,
+        excitation: &mut Vec<f64>,
+    );
     /// Whether step `k` is recorded (false during a warm-up).
     fn recording(&self, k: usize) -> bool;
     /// Called at every sample (decimated step) after step `k` with the sensor

@@ -126,7 +126,7 @@ pub fn run_scenario(
     let lin = mech.linearize(sc.analysis.friction);
     let modes = mech.try_modes(&lin)?;
     let report = crate::report::markdown(sc, rig.as_ref(), &stats, &analysis, &modes, analysis_s);
-    if !stats.block_reports.is_empty() {
+    if stats.block_reports.iter().any(|r| !r.is_null()) {
         // What the data-driven excitation did, per block (adaptive steps, multisine periods).
         let p = out_dir.join("schedule.json");
         crate::outputs::check_writable(std::slice::from_ref(&p), opts.overwrite)?;
@@ -596,8 +596,7 @@ fn run_block(
             // The travelling frame at the sample time: the view magnifies the motion
             // relative to it.
             let travel = -c.rig.travel_speed() * (k + 1) as f64 * dt;
-            let poses =
-                crate::view::frame_poses(c.lay, model, states, travel, &mut stats.max_rot);
+            let poses = crate::view::frame_poses(c.lay, model, states, travel, &mut stats.max_rot);
             sink(Sample::Frames(t_ns(k), &poses))?;
         }
         if !go_on {

@@ -415,7 +415,13 @@ pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[St
         .iter()
         .filter(|(t, _)| kind == ViewKind::Drive && t.starts_with("/tyre/") && t.ends_with("/fz"))
         .collect();
-    let tyre = |t: &str| t.trim_start_matches("/tyre/").split('/').next().unwrap_or(t).to_string();
+    let tyre = |t: &str| {
+        t.trim_start_matches("/tyre/")
+            .split('/')
+            .next()
+            .unwrap_or(t)
+            .to_string()
+    };
     let stuck: Vec<&(String, String)> = topics
         .iter()
         .filter(|(t, _)| t.starts_with("/friction/") && t.ends_with("/stuck"))

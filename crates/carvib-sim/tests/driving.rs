@@ -10,18 +10,10 @@ use carvib_tyre::TyreModel;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
-/// κ with tyre.steady(fz, κ).fx = fx, by bisection on ±2 % slip (Fx(κ) is monotonic there).
+/// κ with tyre.steady(fz, κ).fx = fx within ±2 % slip.
 fn kappa_for(tyre: &TyreModel, fz: f64, fx: f64, vx: f64) -> f64 {
-    let (mut lo, mut hi) = (-0.02, 0.02);
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if tyre.steady(fz, mid, 0.0, 0.0, vx).fx < fx {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
+    tyre.slip_for_fx(fz, fx, vx, 0.02)
+        .expect("within ±2 % slip")
 }
 
 /// The vehicle rolling at `v` [m/s] (forward is −x) with its wheels spinning at v/Re.

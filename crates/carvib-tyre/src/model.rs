@@ -1011,6 +1011,26 @@ impl TyreModel {
         self.steady_dir(fz, kappa, alpha, gamma, vx, None)
     }
 
+    /// The longitudinal slip κ at which the steady Magic Formula gives `fx` at load `fz`
+    /// and speed `vx` (no side slip or camber), within ±`kappa_max` (bisection: Fx(κ) is
+    /// monotonic below the peak); `None` when `fx` is not reached there.
+    pub fn slip_for_fx(&self, fz: f64, fx: f64, vx: f64, kappa_max: f64) -> Option<f64> {
+        let f = |k: f64| self.steady(fz, k, 0.0, 0.0, vx).fx;
+        let (mut lo, mut hi) = (-kappa_max, kappa_max);
+        if !(f(lo) <= fx && fx <= f(hi)) {
+            return None;
+        }
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) < fx {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(0.5 * (lo + hi))
+    }
+
     pub(crate) fn steady_dir(
         &self,
         fz: f64,

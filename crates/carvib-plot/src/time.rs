@@ -1,0 +1,114 @@
+//! Time histories: stacked panels sharing one time axis (e.g. wheel-centre forces at a
+//! cleat), to `.svg` or `.png` (the extension decides).
+use crate::{color, perr, register_fonts, PlotError, Result, FONT_FAMILY};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One panel: its y-axis label (with unit) and its curves (label, (t, y) points).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimePanel {
+    pub y_label: String,
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+/// Draws `panels` stacked over the time range of their data, titled `title`.
+pub fn plot_time(path: impl AsRef<Path>, title: &str, panels: &[TimePanel]) -> Result<()> {
+    let path = path.as_ref();
+    let pts = || {
+        panels
+            .iter()
+            .flat_map(|p| p.series.iter().flat_map(|s| s.1.iter()))
+    };
+    let (t0, t1) = pts().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+        (a.min(p.0), b.max(p.0))
+    });
+    if panels.is_empty() || !(t1 > t0) || pts().any(|p| !(p.0.is_finite() && p.1.is_finite())) {
+        return Err(PlotError(format!(
+            "{}: no finite time data to plot",
+            path.display()
+        )));
+    }
+    let size = (1200, 380 * panels.len() as u32 + 60);
+    register_fonts();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("svg") => draw(
+            SVGBackend::new(path, size).into_drawing_area(),
+            title,
+            panels,
+            (t0, t1),
+        ),
+        Some("png") => draw(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            title,
+            panels,
+            (t0, t1),
+        ),
+        _ => Err(PlotError(format!(
+            "unsupported file extension of {} (use .svg or .png)",
+            path.display()
+        ))),
+    }
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[TimePanel],
+    (t0, t1): (f64, f64),
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(perr)?;
+    let root = root.titled(title, (FONT_FAMILY, 26)).map_err(perr)?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (i, (area, p)) in areas.iter().zip(panels).enumerate() {
+        let (lo, hi) = p
+            .series
+            .iter()
+            .flat_map(|s| s.1.iter())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+                (a.min(q.1), b.max(q.1))
+            });
+        let pad = 0.05 * (hi - lo).max(1e-12 * hi.abs().max(1.0));
+        let last = i + 1 == panels.len();
+        let mut chart = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(if last { 50 } else { 30 })
+            .y_label_area_size(90)
+            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
+            .map_err(perr)?;
+        let mut mesh = chart.configure_mesh();
+        mesh.y_desc(p.y_label.as_str())
+            .label_style((FONT_FAMILY, 16));
+        if last {
+            mesh.x_desc("time [s]");
+        }
+        mesh.draw().map_err(perr)?;
+        for (k, (label, xy)) in p.series.iter().enumerate() {
+            let c = color(k);
+            chart
+                .draw_series(LineSeries::new(xy.iter().copied(), c.stroke_width(2)))
+                .map_err(perr)?
+                .label(label.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FONT_FAMILY, 16))
+            .draw()
+            .map_err(perr)?;
+    }
+    root.present().map_err(perr)?;
+    Ok(())
+}
