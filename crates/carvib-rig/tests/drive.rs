@@ -1,0 +1,193 @@
+//! The drive rig end to end (carvib_rig::run_scenario): steady rolling on a level road
+//! against the tyre's own Magic Formula and without heading drift, the cross-check with
+//! the four-post rig on the same ISO 8608 road, the cleat test, reproducibility, and the
+//! errors of a drive that cannot be run. Numbers and their reasons: docs/driving.md.
+use carvib_rig::{run_scenario, RunOptions};
+use std::path::{Path, PathBuf};
+
+fn scenes() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .canonicalize()
+        .unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("carvib-drive-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A shipped scenario with its text edited (`(from, to)` replacements, each must apply),
+/// written next to a copy of nothing: the model path is made absolute.
+fn scenario(file: &str, edits: &[(&str, &str)], dir: &Path) -> carvib_model::Scenario {
+    let mut text = std::fs::read_to_string(scenes().join(file)).unwrap();
+    text = text.replace(
+        "model = \"vehicle.toml\"",
+        &format!("model = \"{}\"", scenes().join("vehicle.toml").display()),
+    );
+    for (a, b) in edits {
+        assert!(text.contains(a), "{file}: `{a}` not found");
+        text = text.replacen(a, b, 1);
+    }
+    let p = dir.join(file);
+    std::fs::write(&p, text).unwrap();
+    carvib_model::load_scenario(&p).unwrap()
+}
+
+fn run(sc: &carvib_model::Scenario, out: &Path) -> serde_json::Value {
+    let opts = RunOptions {
+        start_time_ns: Some(1_700_000_000_000_000_000),
+        ..Default::default()
+    };
+    run_scenario(sc, out, &opts, &|_| {}).unwrap();
+    let p = out.join("drive.json");
+    if p.exists() {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+/// Band sums of one PSD column of `psd.csv` over [lo, hi) Hz.
+fn psd_band(dir: &Path, column: &str, lo: f64, hi: f64) -> f64 {
+    let text = std::fs::read_to_string(dir.join("psd.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let c = header
+        .iter()
+        .position(|h| h.starts_with(column))
+        .unwrap_or_else(|| panic!("no column {column} in {header:?}"));
+    lines
+        .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect::<Vec<_>>())
+        .filter(|r| r[0] >= lo && r[0] < hi)
+        .map(|r| r[c])
+        .sum()
+}
+
+/// 80 km/h on a level road for 60 s: the driven wheels' slip is the one at which the
+/// tyre's own steady Fx(κ) balances the free-rolling wheels' rolling resistance (their
+/// moment balance My/R_l), within 2 %; the free-rolling wheels run at that resistance
+/// only; the car holds its speed and runs straight (|y| < 1 mm, |yaw| < 1e-4 rad).
+#[test]
+fn steady_driving_on_a_level_road_matches_the_tyre_and_runs_straight() {
+    let dir = tmp("flat");
+    let sc = scenario(
+        "drive_cleat.toml",
+        &[
+            ("speed = 20.0", "speed = 80.0"),
+            ("duration = 6.0", "duration = 60.0"),
+            ("kind = \"cleat\"", "kind = \"flat\""),
+            ("height = 0.02 ", "# "),
+            ("length = 0.02 ", "# "),
+            ("at = 16.0 ", "# "),
+            ("track = \"both\"", "# both"),
+        ],
+        &dir,
+    );
+    let j = run(&sc, &dir.join("out"));
+    let v = 80.0 / 3.6;
+    assert!((j["speed_mean_mps"].as_f64().unwrap() - v).abs() < 0.002 * v);
+    for t in j["tyres"].as_array().unwrap() {
+        let (k, kmf) = (t["kappa"].as_f64().unwrap(), t["kappa_mf"].as_f64().unwrap());
+        eprintln!(
+            "{}: driven {} κ {k:+.4e}, κ MF {kmf:+.4e}, Fx {} N (required {})",
+            t["tyre"], t["driven"], t["fx_n"], t["fx_required_n"]
+        );
+        assert!((k - kmf).abs() <= 0.02 * kmf.abs(), "{}: κ {k} vs {kmf}", t["tyre"]);
+        let driven = t["driven"].as_bool().unwrap();
+        assert_eq!(driven, t["tyre"].as_str().unwrap().starts_with('r'));
+        // Free-rolling wheels brake (rolling resistance), driven ones push.
+        assert_eq!(k > 0.0, driven);
+    }
+    let (y, yaw) = (
+        j["max_lateral_m"].as_f64().unwrap(),
+        j["max_yaw_rad"].as_f64().unwrap(),
+    );
+    eprintln!("drift over 60 s: |y| {y:.2e} m, |yaw| {yaw:.2e} rad");
+    assert!(y < 1e-3 && yaw < 1e-4, "drift {y} m, {yaw} rad");
+    // A level road has no FRF reference: the report says so and no FRF files exist.
+    assert!(!dir.join("out/frf.json").exists());
+    assert!(dir.join("out/psd.csv").exists() && dir.join("out/comfort.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The same ISO 8608 profile (identical tracks: heave and pitch) driven at 80 km/h and
+/// played into the four-post rig, rear delayed by wheelbase/speed: the vertical body PSDs
+/// agree within 15 % band by band from 1 to 14 Hz and 16 to 20 Hz. Between 14 and 16 Hz
+/// the lightly damped engine pitch mode (15.3 Hz, ζ 0.65 % on the standing car) is
+/// damped by the rolling tyres' longitudinal slip (carcass kx in series with Kκ/V, whose
+/// loss peaks at ωσκ/V = 1 — 83 km/h at 15 Hz): the drive has less there, never more.
+#[test]
+fn the_drive_and_the_four_post_rig_agree_on_the_same_road() {
+    let dir = tmp("cross");
+    let drive = scenario(
+        "drive_iso8608.toml",
+        &[
+            ("tracks = \"independent\"", "tracks = \"identical\""),
+            ("duration = 60.0", "duration = 40.0"),
+        ],
+        &dir,
+    );
+    let posts = scenario(
+        "four_post_iso8608.toml",
+        &[
+            ("tracks = \"independent\"", "tracks = \"identical\""),
+            ("duration = 60.0", "duration = 40.0"),
+        ],
+        &dir,
+    );
+    let (dd, dp) = (dir.join("drive"), dir.join("posts"));
+    run(&drive, &dd);
+    run(&posts, &dp);
+    for ch in ["floor_driver_z", "floor_rear_seat_z", "body_front_left", "body_rear_left"] {
+        for (lo, hi) in [(1.0, 2.0), (2.0, 4.0), (4.0, 8.0), (8.0, 14.0), (16.0, 20.0)] {
+            let r = psd_band(&dd, ch, lo, hi) / psd_band(&dp, ch, lo, hi);
+            eprintln!("{ch} {lo}-{hi} Hz: drive/four-post {r:.3}");
+            assert!((r - 1.0).abs() < 0.15, "{ch} {lo}-{hi} Hz: ratio {r}");
+        }
+        let r = psd_band(&dd, ch, 14.0, 16.0) / psd_band(&dp, ch, 14.0, 16.0);
+        eprintln!("{ch} 14-16 Hz (engine pitch): {r:.3}");
+        assert!(r < 1.0, "{ch}: the rolling tyres add damping at 15 Hz ({r})");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// 20 km/h over a 20 mm cleat: the wheel centre is hit (vertical force up by more than
+/// 25 % of the static load, and pushed back by at least the static load times the
+/// enveloped edge slope h/footprint), the response is bounded (< 3 × static) and has
+/// rung down at the end; the run is reproducible to the byte.
+#[test]
+fn the_cleat_test_is_bounded_and_reproducible() {
+    let dir = tmp("cleat");
+    let sc = scenario("drive_cleat.toml", &[], &dir);
+    let j = run(&sc, &dir.join("a"));
+    for o in j["obstacle"].as_array().unwrap() {
+        let f0 = o["fz_before_n"].as_f64().unwrap();
+        let fmax = o["fz_max_n"].as_f64().unwrap();
+        let back = -o["fx_min_n"].as_f64().unwrap();
+        eprintln!("{}: Fz {f0:.0} → {fmax:.0} N, pushed back {back:.0} N", o["tyre"]);
+        assert!(fmax > 1.25 * f0 && fmax < 3.0 * f0, "{}: Fz max {fmax}", o["tyre"]);
+        assert!(back > f0 * 0.02 / 0.155, "{}: pushed back {back} N", o["tyre"]);
+        assert!(o["fz_tail_n"].as_f64().unwrap() < 0.05 * f0);
+    }
+    assert!(dir.join("a/obstacle.svg").exists());
+    run(&sc, &dir.join("b"));
+    let bytes = |p: &str| std::fs::read(dir.join(p).join("recording.mcap")).unwrap();
+    assert!(bytes("a") == bytes("b"), "same scenario, same recording");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An obstacle the car reaches during the settling time is refused, naming the key.
+#[test]
+fn an_obstacle_inside_the_settling_time_is_refused() {
+    let dir = tmp("early");
+    let sc = scenario("drive_cleat.toml", &[("at = 16.0 ", "at = 2.0 ")], &dir);
+    let e = match run_scenario(&sc, &dir.join("o"), &RunOptions::default(), &|_| {}) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("accepted"),
+    };
+    assert!(e.contains("drive.road.at") && e.contains("settling"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
