@@ -60,7 +60,11 @@ fn psd_band(dir: &Path, column: &str, lo: f64, hi: f64) -> f64 {
         .position(|h| h.starts_with(column))
         .unwrap_or_else(|| panic!("no column {column} in {header:?}"));
     lines
-        .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect::<Vec<_>>())
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse::<f64>().unwrap())
+                .collect::<Vec<_>>()
+        })
         .filter(|r| r[0] >= lo && r[0] < hi)
         .map(|r| r[c])
         .sum()
@@ -90,12 +94,19 @@ fn steady_driving_on_a_level_road_matches_the_tyre_and_runs_straight() {
     let v = 80.0 / 3.6;
     assert!((j["speed_mean_mps"].as_f64().unwrap() - v).abs() < 0.002 * v);
     for t in j["tyres"].as_array().unwrap() {
-        let (k, kmf) = (t["kappa"].as_f64().unwrap(), t["kappa_mf"].as_f64().unwrap());
+        let (k, kmf) = (
+            t["kappa"].as_f64().unwrap(),
+            t["kappa_mf"].as_f64().unwrap(),
+        );
         eprintln!(
             "{}: driven {} κ {k:+.4e}, κ MF {kmf:+.4e}, Fx {} N (required {})",
             t["tyre"], t["driven"], t["fx_n"], t["fx_required_n"]
         );
-        assert!((k - kmf).abs() <= 0.02 * kmf.abs(), "{}: κ {k} vs {kmf}", t["tyre"]);
+        assert!(
+            (k - kmf).abs() <= 0.02 * kmf.abs(),
+            "{}: κ {k} vs {kmf}",
+            t["tyre"]
+        );
         let driven = t["driven"].as_bool().unwrap();
         assert_eq!(driven, t["tyre"].as_str().unwrap().starts_with('r'));
         // Free-rolling wheels brake (rolling resistance), driven ones push.
@@ -141,15 +152,29 @@ fn the_drive_and_the_four_post_rig_agree_on_the_same_road() {
     let (dd, dp) = (dir.join("drive"), dir.join("posts"));
     run(&drive, &dd);
     run(&posts, &dp);
-    for ch in ["floor_driver_z", "floor_rear_seat_z", "body_front_left", "body_rear_left"] {
-        for (lo, hi) in [(1.0, 2.0), (2.0, 4.0), (4.0, 8.0), (8.0, 14.0), (16.0, 20.0)] {
+    for ch in [
+        "floor_driver_z",
+        "floor_rear_seat_z",
+        "body_front_left",
+        "body_rear_left",
+    ] {
+        for (lo, hi) in [
+            (1.0, 2.0),
+            (2.0, 4.0),
+            (4.0, 8.0),
+            (8.0, 14.0),
+            (16.0, 20.0),
+        ] {
             let r = psd_band(&dd, ch, lo, hi) / psd_band(&dp, ch, lo, hi);
             eprintln!("{ch} {lo}-{hi} Hz: drive/four-post {r:.3}");
             assert!((r - 1.0).abs() < 0.15, "{ch} {lo}-{hi} Hz: ratio {r}");
         }
         let r = psd_band(&dd, ch, 14.0, 16.0) / psd_band(&dp, ch, 14.0, 16.0);
         eprintln!("{ch} 14-16 Hz (engine pitch): {r:.3}");
-        assert!(r < 1.0, "{ch}: the rolling tyres add damping at 15 Hz ({r})");
+        assert!(
+            r < 1.0,
+            "{ch}: the rolling tyres add damping at 15 Hz ({r})"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -167,9 +192,20 @@ fn the_cleat_test_is_bounded_and_reproducible() {
         let f0 = o["fz_before_n"].as_f64().unwrap();
         let fmax = o["fz_max_n"].as_f64().unwrap();
         let back = -o["fx_min_n"].as_f64().unwrap();
-        eprintln!("{}: Fz {f0:.0} → {fmax:.0} N, pushed back {back:.0} N", o["tyre"]);
-        assert!(fmax > 1.25 * f0 && fmax < 3.0 * f0, "{}: Fz max {fmax}", o["tyre"]);
-        assert!(back > f0 * 0.02 / 0.155, "{}: pushed back {back} N", o["tyre"]);
+        eprintln!(
+            "{}: Fz {f0:.0} → {fmax:.0} N, pushed back {back:.0} N",
+            o["tyre"]
+        );
+        assert!(
+            fmax > 1.25 * f0 && fmax < 3.0 * f0,
+            "{}: Fz max {fmax}",
+            o["tyre"]
+        );
+        assert!(
+            back > f0 * 0.02 / 0.155,
+            "{}: pushed back {back} N",
+            o["tyre"]
+        );
         assert!(o["fz_tail_n"].as_f64().unwrap() < 0.05 * f0);
     }
     assert!(dir.join("a/obstacle.svg").exists());
