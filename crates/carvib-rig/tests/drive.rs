@@ -227,3 +227,95 @@ fn an_obstacle_inside_the_settling_time_is_refused() {
     assert!(e.contains("drive.road.at") && e.contains("settling"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A measured profile (CSV: distance from the front axle's start, left, right) holding
+/// the random road's own samples gives the tyres the same road as the random road at the
+/// same times — the distance bookkeeping of both road kinds (the random road starts under
+/// the rear axle, the table under the front one) and the table's resampling agree.
+#[test]
+fn a_measured_profile_of_the_random_road_is_the_same_road() {
+    use carvib_signal::road::{generate_road, RoadOptions, Track, TrackCoupling};
+    let dir = tmp("table");
+    let random = scenario(
+        "drive_iso8608.toml",
+        &[("duration = 60.0", "duration = 10.0")],
+        &dir,
+    );
+    // The rig's profile: the same options (crates/carvib-rig/src/drive.rs).
+    let (v, wheelbase) = (80.0 / 3.6, 2.495);
+    let p = generate_road(&RoadOptions {
+        class: "B".parse().unwrap(),
+        length_m: v * 10.0 + wheelbase + 1.0,
+        dx_m: 0.02,
+        n_lo: 0.011,
+        n_hi: 2.83,
+        coupling: TrackCoupling::Independent,
+        seed: 1,
+    })
+    .unwrap();
+    // Sampled finer than the profile (its knots are 0.02 m apart, the wheelbase is not a
+    // multiple of that): the table's linear interpolation then differs from the profile's
+    // by the curvature over 2.5 mm only.
+    let dx = 0.0025;
+    let mut csv =
+        String::from("# the random road from under the front axle on\ndistance, left, right\n");
+    let n = ((p.end_m() - wheelbase) / dx) as usize;
+    for i in 0..n {
+        let d = i as f64 * dx;
+        let (l, r) = (
+            p.height(Track::Left, d + wheelbase),
+            p.height(Track::Right, d + wheelbase),
+        );
+        csv += &format!("{d}, {l:e}, {r:e}\n");
+    }
+    std::fs::write(dir.join("profile.csv"), csv).unwrap();
+    let table = scenario(
+        "drive_iso8608.toml",
+        &[
+            ("duration = 60.0", "duration = 9.0"),
+            (
+                "kind = \"iso8608\"",
+                "kind = \"table\"\nfile = \"profile.csv\"",
+            ),
+            ("class = \"B\"", "# B"),
+            ("tracks = \"independent\"", "# independent"),
+            ("band = [0.011, 2.83]", "# band"),
+        ],
+        &dir,
+    );
+    let one = |sc: &carvib_model::Scenario, out: &str| {
+        let o = RunOptions {
+            rig: carvib_rig::RigOptions {
+                threads: 1,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        run_scenario(sc, &dir.join(out), &o, &|_| {}).unwrap();
+        carvib_record::read_recording(
+            &dir.join(out).join("recording.mcap"),
+            Some(&["/tyre/fl/road_height", "/tyre/rr/road_height"]),
+        )
+        .unwrap()
+    };
+    let (a, b) = (one(&random, "random"), one(&table, "table"));
+    for c in 0..2 {
+        let (x, y) = (&a.channels[c].values, &b.channels[c].values);
+        let n = y.len().min(x.len());
+        let (mut worst, mut size) = (0.0f64, 0.0f64);
+        for k in 2000..n {
+            worst = worst.max((x[k] - y[k]).abs());
+            size = size.max(x[k].abs());
+        }
+        eprintln!(
+            "{}: largest difference {worst:.2e} m of {size:.2e} m",
+            a.channels[c].topic
+        );
+        assert!(
+            size > 1e-3 && worst < 5e-3 * size,
+            "{}: {worst} m",
+            a.channels[c].topic
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

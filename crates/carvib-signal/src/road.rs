@@ -438,7 +438,12 @@ impl RoadProfile {
     /// the profile's long-wavelength content exactly.) Ends are averaged over the part of the
     /// window inside the profile.
     pub fn enveloped(&self, length_m: f64) -> RoadProfile {
-        let w = (length_m / self.dx_m).round() as usize / 2;
+        // A window of exactly `length_m` (in samples: 1 + 2m whole ones and a fraction f
+        // of the next one on each side), whatever the spacing: rounding it to whole
+        // samples made it up to one spacing longer (0.18 m instead of 0.151 m at 0.02 m).
+        let samples = (length_m / self.dx_m).max(1.0);
+        let m = ((samples - 1.0) / 2.0).floor() as usize;
+        let f = (samples - 1.0 - 2.0 * m as f64) / 2.0;
         let smooth = |z: &[f64]| -> Vec<f64> {
             let n = z.len();
             let mut c = vec![0.0; n + 1];
@@ -447,8 +452,17 @@ impl RoadProfile {
             }
             (0..n)
                 .map(|i| {
-                    let (a, b) = (i.saturating_sub(w), (i + w + 1).min(n));
-                    (c[b] - c[a]) / (b - a) as f64
+                    let (a, b) = (i.saturating_sub(m), (i + m + 1).min(n));
+                    let (mut sum, mut weight) = (c[b] - c[a], (b - a) as f64);
+                    if f > 0.0 && i > m {
+                        sum += f * z[i - m - 1];
+                        weight += f;
+                    }
+                    if f > 0.0 && i + m + 1 < n {
+                        sum += f * z[i + m + 1];
+                        weight += f;
+                    }
+                    sum / weight
                 })
                 .collect()
         };
