@@ -20,14 +20,12 @@ use carvib_mech::frf::FrfInput;
 use carvib_mech::Mechanism;
 use carvib_model::{Axle, DriveRoad, DriveTest, Model, Scenario, Tracks};
 use carvib_record::{ScalarChannel, Shape, ShapeKind};
-use carvib_signal::road::{generate_road, RoadOptions, RoadProfile, Track, TrackCoupling};
+use carvib_signal::road::{RoadProfile, Track};
 use carvib_sim::{Inputs, Simulation};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// Spacing of a generated random profile [m] (as the four-post rig: the same road).
-const ROAD_DX_M: f64 = 0.02;
 /// Spacing of an obstacle's profile [m]: a few samples over a cleat's edge.
 const OBSTACLE_DX_M: f64 = 0.002;
 /// Recorded channels per tyre (after the vehicle channels).
@@ -185,24 +183,16 @@ impl DriveRig {
         {
             DriveRoad::Flat => (None, 0.0, "flat road".into(), true),
             DriveRoad::Random(r) => {
-                let class = r.class.to_string().parse()?;
-                let coupling = match r.tracks {
-                    Tracks::Independent | Tracks::Identical => TrackCoupling::Independent,
-                    Tracks::Coherent => TrackCoupling::Isotropic {
-                        track_width_m: r.track_width_m,
-                    },
-                };
                 // The four-post rig's road: same length, spacing and seed, distance 0
                 // under the rear axle's start.
-                let p = generate_road(&RoadOptions {
-                    class,
-                    length_m: run_m + wheelbase + 1.0,
-                    dx_m: ROAD_DX_M,
-                    n_lo: r.band_cycles_per_m[0],
-                    n_hi: r.band_cycles_per_m[1],
-                    coupling,
-                    seed: sc.seed,
-                })?;
+                let p = crate::four_post::iso8608_profile(
+                    r.class.to_string().parse()?,
+                    r.tracks,
+                    r.band_cycles_per_m,
+                    r.track_width_m,
+                    run_m + wheelbase + 1.0,
+                    sc.seed,
+                )?;
                 let p = if r.tracks == Tracks::Identical {
                     RoadProfile::from_tracks(p.dx_m, p.left.clone(), p.left)?
                 } else {

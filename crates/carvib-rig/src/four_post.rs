@@ -37,6 +37,32 @@ pub struct FourPostRig {
     n_sensors: usize,
 }
 
+/// The ISO 8608 profile of a road test (the four-post rig's and the drive's: the same
+/// options give both the same road): spacing [`ROAD_DX_M`], `length_m` long; identical
+/// tracks are generated independent and read from one track by the rig.
+pub(crate) fn iso8608_profile(
+    class: RoadClass,
+    tracks: Tracks,
+    band_cycles_per_m: [f64; 2],
+    track_width_m: f64,
+    length_m: f64,
+    seed: u64,
+) -> Result<RoadProfile> {
+    let coupling = match tracks {
+        Tracks::Independent | Tracks::Identical => TrackCoupling::Independent,
+        Tracks::Coherent => TrackCoupling::Isotropic { track_width_m },
+    };
+    Ok(generate_road(&RoadOptions {
+        class,
+        length_m,
+        dx_m: ROAD_DX_M,
+        n_lo: band_cycles_per_m[0],
+        n_hi: band_cycles_per_m[1],
+        coupling,
+        seed,
+    })?)
+}
+
 /// The first step of the second block on two cores: half the steps for the fixed
 /// schedule (as always); for the adaptive one the step that halves the sum of the steps'
 /// shortest adaptive durations (two blocks of half the measure window), so that the two
@@ -255,21 +281,14 @@ impl FourPostRig {
                 let x = |t: usize| model.bodies[model.tyres[t].wheel].cog.x;
                 let x_rear = all.iter().map(|&t| x(t)).fold(f64::NEG_INFINITY, f64::max);
                 let x_front = all.iter().map(|&t| x(t)).fold(f64::INFINITY, f64::min);
-                let coupling = match r.tracks {
-                    Tracks::Independent | Tracks::Identical => TrackCoupling::Independent,
-                    Tracks::Coherent => TrackCoupling::Isotropic {
-                        track_width_m: r.track_width_m,
-                    },
-                };
-                let profile = generate_road(&RoadOptions {
+                let profile = iso8608_profile(
                     class,
-                    length_m: r.speed_mps * r.duration_s + (x_rear - x_front) + 1.0,
-                    dx_m: ROAD_DX_M,
-                    n_lo: r.band_cycles_per_m[0],
-                    n_hi: r.band_cycles_per_m[1],
-                    coupling,
-                    seed: sc.seed,
-                })?;
+                    r.tracks,
+                    r.band_cycles_per_m,
+                    r.track_width_m,
+                    r.speed_mps * r.duration_s + (x_rear - x_front) + 1.0,
+                    sc.seed,
+                )?;
                 // Road distance under tyre t at time τ: the car drives towards −x, so a
                 // tyre further back reads the profile (x_t − x_front)/v later.
                 let front_y: Vec<f64> = front
