@@ -92,6 +92,16 @@ pub fn run(a: FrfArgs) -> Result<()> {
     for w in &r.warnings {
         eprintln!("warning: {w}");
     }
+    if r.frf.channels.is_empty() {
+        // A drive over a level road or an obstacle: no input to refer FRFs to.
+        println!(
+            "{}: response-only recording (no FRF): acceleration PSDs and ride comfort, {:.2} s",
+            a.input.display(),
+            t.elapsed().as_secs_f64()
+        );
+        println!("wrote {} files to {}", r.files.len(), out.display());
+        return Ok(());
+    }
     println!(
         "{}: {} channels, {} lines ({}), {:.2} s",
         a.input.display(),

@@ -145,11 +145,16 @@ pub fn run(a: RunArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     println!(
-        "{}: simulated {:.1} s in {:.1} s wall ({:.3} s/s), FRFs in {:.2} s",
+        "{}: simulated {:.1} s in {:.1} s wall ({:.3} s/s), {} in {:.2} s",
         sc.name,
         st.duration_s,
         st.wall_s,
         st.wall_s / st.duration_s,
+        if r.analysis.frf.channels.is_empty() {
+            "PSDs (response only, no FRF)"
+        } else {
+            "FRFs"
+        },
         r.analysis_s
     );
     for (name, frac) in &st.stuck_fraction {

@@ -621,3 +621,51 @@ fn four_post_road_run_is_reproducible() {
         .iter()
         .all(|r| r["rms"].as_f64().unwrap() > 0.0));
 }
+
+/// The shipped cleat drive through the binary: it runs, says it is response-only, writes
+/// the drive's own results and the recording opens with the tyre channels; `carvib frf`
+/// on that recording writes the PSDs again and says there is no FRF; a second run into
+/// the same folder is refused without `--overwrite`.
+#[test]
+fn the_cleat_drive_runs_end_to_end() {
+    let dir = tmpdir("drive-cleat");
+    let out = dir.join("cleat");
+    let scene = scenes().join("drive_cleat.toml");
+    let o = out.to_str().unwrap();
+    let s = run_ok(&["run", scene.to_str().unwrap(), "--out", o]);
+    assert!(s.contains("response only, no FRF"), "{s}");
+    for f in [
+        "recording.mcap",
+        "report.md",
+        "drive.json",
+        "obstacle.svg",
+        "psd.csv",
+        "comfort.md",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    assert!(!out.join("frf.json").exists());
+    let rec = carvib_record::read_recording(
+        &out.join("recording.mcap"),
+        Some(&["/tyre/fl/fz", "/drive/speed"]),
+    )
+    .unwrap();
+    let v = &rec.channel("/drive/speed").unwrap().values;
+    assert!(v.iter().all(|x| (x - 20.0 / 3.6).abs() < 0.1), "speed held");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("## Driving") && report.contains("No FRFs"),
+        "{report}"
+    );
+    let f = run_ok(&[
+        "frf",
+        out.join("recording.mcap").to_str().unwrap(),
+        "--out",
+        dir.join("frf").to_str().unwrap(),
+    ]);
+    assert!(f.contains("response-only recording (no FRF)"), "{f}");
+    assert!(dir.join("frf/psd.csv").exists());
+    let e = run_err(&["run", scene.to_str().unwrap(), "--out", o]);
+    assert!(e.contains("--overwrite"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

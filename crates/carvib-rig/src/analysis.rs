@@ -210,6 +210,7 @@ fn analyse(src: Source, out_dir: &Path, overwrite: bool, ov: &Overrides) -> Resu
         // reference, whose FRFs are not kept), then ride comfort.
         let psd = frf_of(src, &spectra, ov, &mut warnings)?;
         let comfort = crate::outputs::ride_comfort(src, &settings)?;
+        std::fs::create_dir_all(out_dir).map_err(crate::error::io(out_dir))?;
         let files = crate::outputs::write_comfort(&comfort, &psd, out_dir, overwrite)?;
         let frf = FrfSet {
             channels: Vec::new(),

@@ -16,11 +16,11 @@ pub enum Error {
     Signal(#[from] carvib_signal::Error),
     #[error("plot {path}: {message}")]
     Plot { path: PathBuf, message: String },
-    #[error("{path}: {source}")]
+    // The OS cause in the message and not as a source: a `{:#}` chain prints it once.
+    #[error("{path}: {cause}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("the simulation diverged at t = {time_s:.4} s (non-finite sensor values); the recording was not finished")]
     Diverged { time_s: f64 },
@@ -31,8 +31,8 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::Io {
+    move |cause| Error::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     }
 }

@@ -70,6 +70,42 @@ fn psd_band(dir: &Path, column: &str, lo: f64, hi: f64) -> f64 {
         .sum()
 }
 
+/// The floor driver z PSDs of both runs on one log axis, 0.5–25 Hz.
+fn psd_plot(drive: &Path, posts: &Path, to: &Path) {
+    let read = |d: &Path| -> (Vec<f64>, Vec<carvib_signal::Complex64>) {
+        let text = std::fs::read_to_string(d.join("psd.csv")).unwrap();
+        let mut lines = text.lines();
+        let h: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let c = h
+            .iter()
+            .position(|x| x.starts_with("floor_driver_z"))
+            .unwrap();
+        lines
+            .map(|l| {
+                l.split(',')
+                    .map(|x| x.parse::<f64>().unwrap())
+                    .collect::<Vec<_>>()
+            })
+            .filter(|r| r[0] >= 0.5 && r[0] <= 25.0)
+            .map(|r| (r[0], carvib_signal::Complex64::new(r[c], 0.0)))
+            .unzip()
+    };
+    let (f1, v1) = read(drive);
+    let (f2, v2) = read(posts);
+    let series = [
+        carvib_plot::Series::new("drive, 80 km/h", f1, v1),
+        carvib_plot::Series::new("four-post rig, same road", f2, v2),
+    ];
+    let opts = carvib_plot::PlotOptions {
+        title: "Floor (driver) vertical acceleration PSD, ISO 8608 class B, identical tracks"
+            .into(),
+        unit: "(m/s²)²/Hz".into(),
+        mag_decades: 3.0,
+        ..Default::default()
+    };
+    carvib_plot::plot_magnitude(to, &series, &opts).unwrap();
+}
+
 /// 80 km/h on a level road for 60 s: the driven wheels' slip is the one at which the
 /// tyre's own steady Fx(κ) balances the free-rolling wheels' rolling resistance (their
 /// moment balance My/R_l), within 2 %; the free-rolling wheels run at that resistance
@@ -152,6 +188,10 @@ fn the_drive_and_the_four_post_rig_agree_on_the_same_road() {
     let (dd, dp) = (dir.join("drive"), dir.join("posts"));
     run(&drive, &dd);
     run(&posts, &dp);
+    if let Ok(to) = std::env::var("CARVIB_WRITE_DOC_PLOTS") {
+        // docs/img/drive_vs_four_post_psd.png: CARVIB_WRITE_DOC_PLOTS=docs/img
+        psd_plot(&dd, &dp, &Path::new(&to).join("drive_vs_four_post_psd.png"));
+    }
     for ch in [
         "floor_driver_z",
         "floor_rear_seat_z",

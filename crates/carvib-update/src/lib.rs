@@ -35,10 +35,11 @@ pub enum Error {
     Mech(#[from] MechError),
     #[error("{0}")]
     Invalid(String),
-    #[error("{path}: {source}")]
+    // The OS cause in the message, not as a source: a `{:#}` chain prints it once.
+    #[error("{path}: {cause}")]
     Io {
         path: std::path::PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
     move |e| Error::Io {
         path: path.to_path_buf(),
-        source: e,
+        cause: e,
     }
 }
 

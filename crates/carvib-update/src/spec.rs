@@ -195,7 +195,7 @@ impl UpdateSpec {
     pub fn load(file: &Path) -> Result<UpdateSpec> {
         let text = std::fs::read_to_string(file).map_err(|e| Error::Io {
             path: file.to_path_buf(),
-            source: e,
+            cause: e,
         })?;
         Self::parse(file, &text)
     }
