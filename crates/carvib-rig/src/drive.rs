@@ -143,11 +143,7 @@ fn common_ancestor(model: &Model, bodies: &[usize]) -> usize {
 
 impl DriveRig {
     pub fn new(sc: &Scenario, d: &DriveTest, opts: &RigOptions) -> Result<DriveRig> {
-        if let Some(x) = opts.duration_s {
-            return Err(Error::Invalid(format!(
-                "a duration override ({x} s) applies to broadband shaker runs only: a drive lasts `scenario.duration`"
-            )));
-        }
+        crate::rig::no_duration_override(opts, "a drive lasts `scenario.duration`")?;
         let model = &sc.model;
         let mech = Arc::new(Mechanism::new(model)?);
         // Fails early (naming the wheel) when a wheel cannot spin.

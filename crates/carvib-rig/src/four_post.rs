@@ -169,12 +169,10 @@ fn exact_sin_cos(deg: f64) -> (f64, f64) {
 
 impl FourPostRig {
     pub fn new(sc: &Scenario, fp: &FourPost, opts: &RigOptions) -> Result<FourPostRig> {
-        if let Some(d) = opts.duration_s {
-            // Said, not ignored: the length follows the schedule, road duration or table.
-            return Err(Error::Invalid(format!(
-                "a duration override ({d} s) applies to broadband shaker runs only: a four-post run's length follows its schedule, road duration (`four_post.road.duration`) or table"
-            )));
-        }
+        crate::rig::no_duration_override(
+            opts,
+            "a four-post run's length follows its schedule, road duration (`four_post.road.duration`) or table",
+        )?;
         let model = &sc.model;
         let dt = model.simulation.dt;
         let names: Vec<String> = model.tyres.iter().map(|t| t.name.clone()).collect();

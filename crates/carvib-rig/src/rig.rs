@@ -156,6 +156,17 @@ pub fn build_rig(sc: &Scenario, opts: &RigOptions) -> Result<Box<dyn Rig>> {
     }
 }
 
+/// Refuses a duration override for a rig whose run length follows from its own settings
+/// (`length`: where it comes from) — said, not ignored.
+pub(crate) fn no_duration_override(opts: &RigOptions, length: &str) -> Result<()> {
+    match opts.duration_s {
+        Some(d) => Err(Error::Invalid(format!(
+            "a duration override ({d} s) applies to broadband shaker runs only: {length}"
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// Two independent blocks of a run of `n` steps split at step `k` (the second from rest,
 /// recorded from `k`, warmed up from `k_warm`), or one block.
 pub(crate) fn split_blocks(n: usize, split: Option<(usize, usize)>) -> Vec<Block> {
