@@ -54,6 +54,28 @@ fn perr<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError(e.to_string())
 }
 
+/// Draws `$draw` (a closure of the drawing area, pasted once per backend so that each
+/// gets its own type) on the SVG or the bitmap backend, as `$path`'s extension says.
+macro_rules! on_backend {
+    ($path:expr, $size:expr, $draw:expr) => {{
+        let path: &std::path::Path = $path;
+        crate::register_fonts();
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("svg") => ($draw)(SVGBackend::new(path, $size).into_drawing_area()),
+            Some("png") => ($draw)(BitMapBackend::new(path, $size).into_drawing_area()),
+            _ => Err(PlotError(format!(
+                "unsupported file extension of {} (use .svg or .png)",
+                path.display()
+            ))),
+        }
+    }};
+}
+pub(crate) use on_backend;
+
 /// One curve: complex FRF values (and optionally coherence) over frequency.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
@@ -217,26 +239,9 @@ fn render(path: &Path, series: &[Series], opts: &PlotOptions, kind: Kind) -> Res
             )));
         }
     }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase());
-    let size = (opts.width, opts.height);
-    register_fonts();
-    match ext.as_deref() {
-        Some("svg") => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
-            draw(root, series, opts, kind)
-        }
-        Some("png") => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
-            draw(root, series, opts, kind)
-        }
-        _ => Err(PlotError(format!(
-            "unsupported file extension of {} (use .svg or .png)",
-            path.display()
-        ))),
-    }
+    on_backend!(path, (opts.width, opts.height), |root| draw(
+        root, series, opts, kind
+    ))
 }
 
 fn draw<DB: DrawingBackend>(
@@ -271,7 +276,7 @@ where
     Ok(())
 }
 
-fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
 ) -> Result<()>
 where
@@ -566,31 +571,7 @@ pub fn plot_heatmap(path: impl AsRef<Path>, h: &Heatmap) -> Result<()> {
         (left + cell * nc as i32 + 20).max(360) as u32,
         (top + cell * nr as i32 + 30) as u32,
     );
-    register_fonts();
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase());
-    match ext.as_deref() {
-        Some("svg") => draw_heatmap(
-            SVGBackend::new(path, size).into_drawing_area(),
-            h,
-            left,
-            top,
-            cell,
-        ),
-        Some("png") => draw_heatmap(
-            BitMapBackend::new(path, size).into_drawing_area(),
-            h,
-            left,
-            top,
-            cell,
-        ),
-        _ => Err(PlotError(format!(
-            "unsupported file extension of {} (use .svg or .png)",
-            path.display()
-        ))),
-    }
+    on_backend!(path, size, |root| draw_heatmap(root, h, left, top, cell))
 }
 
 fn heat_color(h: &Heatmap, v: f64) -> RGBColor {

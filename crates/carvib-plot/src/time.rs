@@ -1,6 +1,6 @@
 //! Time histories: stacked panels sharing one time axis (e.g. wheel-centre forces at a
 //! cleat), to `.svg` or `.png` (the extension decides).
-use crate::{color, perr, register_fonts, PlotError, Result, FONT_FAMILY};
+use crate::{color, legend, on_backend, perr, PlotError, Result, FONT_FAMILY};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -30,29 +30,7 @@ pub fn plot_time(path: impl AsRef<Path>, title: &str, panels: &[TimePanel]) -> R
         )));
     }
     let size = (1200, 380 * panels.len() as u32 + 60);
-    register_fonts();
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase());
-    match ext.as_deref() {
-        Some("svg") => draw(
-            SVGBackend::new(path, size).into_drawing_area(),
-            title,
-            panels,
-            (t0, t1),
-        ),
-        Some("png") => draw(
-            BitMapBackend::new(path, size).into_drawing_area(),
-            title,
-            panels,
-            (t0, t1),
-        ),
-        _ => Err(PlotError(format!(
-            "unsupported file extension of {} (use .svg or .png)",
-            path.display()
-        ))),
-    }
+    on_backend!(path, size, |root| draw(root, title, panels, (t0, t1)))
 }
 
 fn draw<DB: DrawingBackend>(
@@ -100,14 +78,7 @@ where
                     PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT_FAMILY, 16))
-            .draw()
-            .map_err(perr)?;
+        legend(&mut chart)?;
     }
     root.present().map_err(perr)?;
     Ok(())
