@@ -117,11 +117,11 @@ pub struct DriveRig {
     footprints: Vec<f64>,
 }
 
-/// The lowest common ancestor body of `bodies` in the model tree (the body an axle's
-/// suspensions hang from).
+/// The lowest common proper ancestor body of `bodies` in the model tree (the body an
+/// axle's suspensions hang from; for one wheel, the body its bearing is on).
 fn common_ancestor(model: &Model, bodies: &[usize]) -> usize {
     let chain = |mut b: usize| {
-        let mut c = vec![b];
+        let mut c = Vec::new();
         while let Some(j) = model.parent_joint(b) {
             match model.joints[j].parent {
                 carvib_model::Attach::Body(p) => {
@@ -610,4 +610,30 @@ fn road_shapes(rig: &DriveRig, magnification: f64, ground_z: f64) -> Vec<Shape> 
         s += 10.0;
     }
     shapes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The drive reaction goes to the body an axle hangs from: the rear body for the rear
+    /// wheels, the front body for the front ones; a single wheel's to its own parent.
+    #[test]
+    fn drive_reactions_act_on_the_axle_carrier() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+        let m = carvib_model::load_model(&root.join("vehicle.toml")).unwrap();
+        let wheel = |n: &str| m.tyres.iter().find(|t| t.name == n).unwrap().wheel;
+        let name = |b: usize| m.bodies[b].name.clone();
+        assert_eq!(
+            name(common_ancestor(&m, &[wheel("rl"), wheel("rr")])),
+            "rear_body"
+        );
+        assert_eq!(
+            name(common_ancestor(&m, &[wheel("fl"), wheel("fr")])),
+            "front_body"
+        );
+        let one = common_ancestor(&m, &[wheel("fl")]);
+        let j = m.parent_joint(wheel("fl")).unwrap();
+        assert_eq!(m.joints[j].parent, carvib_model::Attach::Body(one));
+    }
 }
