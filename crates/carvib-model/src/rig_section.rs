@@ -4,7 +4,7 @@
 //! `[hydropuls]` is the classic two-post test and is read as a four-post rig whose
 //! stepped sine moves two posts out of phase (one rig, one schedule for both).
 
-use crate::scene::{axis, finite, num, positive, ranged, resolve, vec3, Ctx, RawAxis};
+use crate::scene::{approx, axis, finite, num, positive, ranged, resolve, vec3, Ctx, RawAxis};
 use crate::*;
 use indexmap::IndexMap;
 use serde::Deserialize;
@@ -592,7 +592,7 @@ fn iso8608_road(
                 num(band[1]),
                 num(spacing),
                 r.speed_key,
-                num(speed_mps * duration_s)
+                approx(speed_mps * duration_s)
             ),
         ));
     }
@@ -846,12 +846,12 @@ fn drive_road(
                         "{} s at {} km/h drives {} m, but the rear axle passes the end of the {kind} only after `drive.road.at` + `drive.road.length` + wheelbase = {} + {} + {} = {} m: expected a duration of at least {} s",
                         num(d.duration_s),
                         num(d.speed_kmh),
-                        num(d.speed_mps * d.duration_s),
+                        approx(d.speed_mps * d.duration_s),
                         num(at_m),
                         num(length_m),
-                        num(d.wheelbase_m),
-                        num(passed),
-                        num(passed / d.speed_mps)
+                        approx(d.wheelbase_m),
+                        approx(passed),
+                        approx((passed / d.speed_mps * 100.0).ceil() / 100.0)
                     ),
                 ));
             }
@@ -933,10 +933,10 @@ fn read_road_table(path: &Path, d: &Drive, ctx: &Ctx) -> Result<RoadTable, Model
                 "the profile `{}` is {} m long; the drive needs {} m (`drive.speed` × `scenario.duration` + wheelbase = {} m/s × {} s + {} m)",
                 path.display(),
                 num(length_m),
-                num(needed_m),
-                num(d.speed_mps),
+                approx(needed_m),
+                approx(d.speed_mps),
                 num(d.duration_s),
-                num(d.wheelbase_m)
+                approx(d.wheelbase_m)
             ),
         ));
     }

@@ -524,6 +524,21 @@ pub(crate) fn positive(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, 
 }
 
 /// A number for messages: `1e-6`, `1e10`, `0.05`, `3600`.
+/// A derived number (a product, a sum) for a message: 6 significant digits, so that
+/// 162.51500000000001 reads 162.515 (`num` keeps what the user typed exactly).
+pub(crate) fn approx(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let digits = (5 - x.abs().log10().floor() as i32).clamp(0, 12) as usize;
+    let t = format!("{x:.digits$}");
+    if t.contains('.') {
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        t
+    }
+}
+
 pub(crate) fn num(x: f64) -> String {
     if x != 0.0 && x.is_finite() && (x.abs() >= 1e6 || x.abs() < 1e-3) {
         format!("{x:e}")

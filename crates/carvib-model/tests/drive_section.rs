@@ -345,7 +345,11 @@ fn a_drive_needs_a_duration_long_enough_for_its_obstacle() {
         "expected a duration of at least",
     );
     let found = number_after(&e.message, "at least ");
-    assert!((found - need).abs() < 1e-9, "{found} vs {need}: {e}");
+    // Rounded up to 0.01 s in the message: enough, and at most 0.01 s more.
+    assert!(
+        found >= need - 1e-9 && found < need + 0.01 + 1e-9,
+        "{found} vs {need}: {e}"
+    );
     // Just long enough: accepted.
     drive_of(
         "long_enough.toml",
