@@ -106,48 +106,59 @@ fn psd_plot(drive: &Path, posts: &Path, to: &Path) {
     carvib_plot::plot_magnitude(to, &series, &opts).unwrap();
 }
 
-/// 80 km/h on a level road for 60 s: the driven wheels' slip is the one at which the
-/// tyre's own steady Fx(κ) balances the free-rolling wheels' rolling resistance (their
-/// moment balance My/R_l), within 2 %; the free-rolling wheels run at that resistance
-/// only; the car holds its speed and runs straight (|y| < 1 mm, |yaw| < 1e-4 rad).
-#[test]
-fn steady_driving_on_a_level_road_matches_the_tyre_and_runs_straight() {
-    let dir = tmp("flat");
+/// The steady-rolling checks of a level-road drive at 80 km/h with `axle` driven for
+/// `seconds`: the driven wheels' slip is the one at which the tyre's own steady Fx(κ)
+/// balances the free-rolling wheels' rolling resistance (their moment balance My/R_l),
+/// within 2 %; the free-rolling wheels run at that resistance only; the speed is held.
+fn level_drive(axle: &str, seconds: f64, dir: &Path) -> serde_json::Value {
+    let duration = format!("duration = {seconds}");
+    let driven = format!("driven_axle = \"{axle}\"");
     let sc = scenario(
         "drive_cleat.toml",
         &[
             ("speed = 20.0", "speed = 80.0"),
-            ("duration = 6.0", "duration = 60.0"),
+            ("driven_axle = \"rear\"", &driven),
+            ("duration = 6.0", &duration),
             ("kind = \"cleat\"", "kind = \"flat\""),
             ("height = 0.02 ", "# "),
             ("length = 0.02 ", "# "),
             ("at = 16.0 ", "# "),
             ("track = \"both\"", "# both"),
         ],
-        &dir,
+        dir,
     );
-    let j = run(&sc, &dir.join("out"));
+    let j = run(&sc, &dir.join(axle));
     let v = 80.0 / 3.6;
     assert!((j["speed_mean_mps"].as_f64().unwrap() - v).abs() < 0.002 * v);
+    let prefix = if axle == "rear" { 'r' } else { 'f' };
     for t in j["tyres"].as_array().unwrap() {
         let (k, kmf) = (
             t["kappa"].as_f64().unwrap(),
             t["kappa_mf"].as_f64().unwrap(),
         );
         eprintln!(
-            "{}: driven {} κ {k:+.4e}, κ MF {kmf:+.4e}, Fx {} N (required {})",
+            "{axle} drive, {}: driven {} κ {k:+.4e}, κ MF {kmf:+.4e}, Fx {} N (required {})",
             t["tyre"], t["driven"], t["fx_n"], t["fx_required_n"]
         );
         assert!(
             (k - kmf).abs() <= 0.02 * kmf.abs(),
-            "{}: κ {k} vs {kmf}",
+            "{axle} drive, {}: κ {k} vs {kmf}",
             t["tyre"]
         );
         let driven = t["driven"].as_bool().unwrap();
-        assert_eq!(driven, t["tyre"].as_str().unwrap().starts_with('r'));
+        assert_eq!(driven, t["tyre"].as_str().unwrap().starts_with(prefix));
         // Free-rolling wheels brake (rolling resistance), driven ones push.
         assert_eq!(k > 0.0, driven);
     }
+    j
+}
+
+/// Rear drive for 60 s on a level road: the steady slips as [`level_drive`] says, and the
+/// car runs straight (|y| < 1 mm, |yaw| < 1e-4 rad); front drive the same for 20 s.
+#[test]
+fn steady_driving_on_a_level_road_matches_the_tyre_and_runs_straight() {
+    let dir = tmp("flat");
+    let j = level_drive("rear", 60.0, &dir);
     let (y, yaw) = (
         j["max_lateral_m"].as_f64().unwrap(),
         j["max_yaw_rad"].as_f64().unwrap(),
@@ -155,8 +166,9 @@ fn steady_driving_on_a_level_road_matches_the_tyre_and_runs_straight() {
     eprintln!("drift over 60 s: |y| {y:.2e} m, |yaw| {yaw:.2e} rad");
     assert!(y < 1e-3 && yaw < 1e-4, "drift {y} m, {yaw} rad");
     // A level road has no FRF reference: the report says so and no FRF files exist.
-    assert!(!dir.join("out/frf.json").exists());
-    assert!(dir.join("out/psd.csv").exists() && dir.join("out/comfort.json").exists());
+    assert!(!dir.join("rear/frf.json").exists());
+    assert!(dir.join("rear/psd.csv").exists() && dir.join("rear/comfort.json").exists());
+    level_drive("front", 20.0, &dir);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
