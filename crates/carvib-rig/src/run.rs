@@ -593,9 +593,10 @@ fn run_block(
         // Poses from the first recorded sample on (the 3D view shows the car at once).
         if emit && ((k + 1) % pose_every == 0 || first_recorded == Some(k)) {
             let states = sim.body_states();
-            // The travelling frame at the sample time: the view magnifies the motion
-            // relative to it.
-            let travel = -c.rig.travel_speed() * (k + 1) as f64 * dt;
+            // The travelling frame at the sample time (the view magnifies the motion
+            // relative to it) and where this block's run started along the road.
+            let v = c.rig.travel_speed();
+            let travel = (-v * (k + 1) as f64 * dt, -v * b.warm_start as f64 * dt);
             let poses = crate::view::frame_poses(c.lay, model, states, travel, &mut stats.max_rot);
             sink(Sample::Frames(t_ns(k), &poses))?;
         }

@@ -294,25 +294,27 @@ pub fn view_pose(model: &Model) -> FramePose {
 /// The poses written with one `/tf` message: every body frame of the layout (its motion
 /// about the design position magnified), then [`VIEW_FRAME`]. On a drive the motion is
 /// taken relative to the travelling frame (the design position moved by `travel_x` along
-/// x, not magnified), and a wheel's spin about its bearing is shown as it is: only its
-/// other rotations are magnified. `max_rot` is raised to the largest true rotation [deg]
-/// (the wheels' spin not counted).
+/// x since the run's start, not magnified; a block that started `block_x` along the road
+/// from the design position has its positions moved by that), and a wheel's spin about
+/// its bearing is shown as it is: only its other rotations are magnified. `max_rot` is
+/// raised to the largest true rotation [deg] (the wheels' spin not counted).
 pub(crate) fn frame_poses(
     lay: &Layout,
     model: &Model,
     states: &[BodyState],
-    travel_x: f64,
+    (travel_x, block_x): (f64, f64),
     max_rot: &mut f64,
 ) -> Vec<FramePose> {
     let m = lay.magnification.factor;
     let shift = Vector3::new(travel_x, 0.0, 0.0);
+    let block = Vector3::new(block_x, 0.0, 0.0);
     let mut poses: Vec<FramePose> = lay
         .frame_bodies
         .iter()
         .map(|&bi| {
             let st = &states[bi];
             let cog = model.bodies[bi].cog + shift;
-            let p = cog + m * (st.position - cog);
+            let p = cog + m * (st.position + block - cog);
             let spins = travel_x != 0.0 && model.tyres.iter().any(|t| t.wheel == bi);
             let r = if spins {
                 // Swing-twist split about the spin axis: the twist (rolling) as it is.
