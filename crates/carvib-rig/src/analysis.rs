@@ -72,6 +72,27 @@ pub enum Method {
     },
 }
 
+impl Method {
+    /// Welch analysis of `records` [s] at `resolution_hz` with the scenario's averages,
+    /// overlap, window, estimator and settling time.
+    pub(crate) fn broadband(
+        sc: &carvib_model::Scenario,
+        resolution_hz: f64,
+        records: Vec<[f64; 2]>,
+    ) -> Method {
+        let a = &sc.analysis;
+        Method::Broadband {
+            resolution_hz,
+            averages: a.averages,
+            overlap: a.overlap,
+            window: a.window,
+            estimator: a.estimator,
+            settle_s: sc.settle_s,
+            records,
+        }
+    }
+}
+
 /// What one step of an adaptive stepped sine used.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AdaptiveStep {

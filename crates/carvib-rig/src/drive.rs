@@ -372,22 +372,10 @@ impl Rig for DriveRig {
         )
     }
     fn method(&self, sc: &Scenario) -> Method {
-        let records = self
-            .blocks
-            .iter()
-            .map(|b| [b.record_start as f64 * self.dt, b.end as f64 * self.dt])
-            .collect();
+        let records = crate::rig::records_of(&self.blocks, self.dt);
         let a = &sc.analysis;
         if self.broadband() {
-            Method::Broadband {
-                resolution_hz: a.resolution_hz,
-                averages: a.averages,
-                overlap: a.overlap,
-                window: a.window,
-                estimator: a.estimator,
-                settle_s: sc.settle_s,
-                records,
-            }
+            Method::broadband(sc, a.resolution_hz, records)
         } else {
             Method::Response {
                 resolution_hz: a.resolution_hz,

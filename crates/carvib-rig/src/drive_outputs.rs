@@ -127,10 +127,7 @@ fn summarise(rig: &DriveRig, recording: &Path) -> Result<(DriveSummary, Traces)>
     let settle = rig.settle_s();
     // Recorded blocks: [start, end) [s]; the steady window starts a settling time into each.
     let dt = rig.mechanism().model.simulation.dt;
-    let records: Vec<[f64; 2]> = crate::Rig::blocks(rig)
-        .iter()
-        .map(|b| [b.record_start as f64 * dt, b.end as f64 * dt])
-        .collect();
+    let records = crate::rig::records_of(crate::Rig::blocks(rig), dt);
     let wheelbase = {
         let m = &rig.mechanism().model;
         let (_, f, r) = carvib_model::axles(m);

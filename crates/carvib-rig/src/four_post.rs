@@ -606,22 +606,11 @@ impl Rig for FourPostRig {
                 adaptive: Vec::new(),
             },
             Drive::Multisine { plan, .. } => plan.planned_method(),
-            Drive::Signal(_) => {
-                let a = &sc.analysis;
-                Method::Broadband {
-                    resolution_hz: a.resolution_hz,
-                    averages: a.averages,
-                    overlap: a.overlap,
-                    window: a.window,
-                    estimator: a.estimator,
-                    settle_s: sc.settle_s,
-                    records: self
-                        .blocks
-                        .iter()
-                        .map(|b| [b.record_start as f64 * self.dt, b.end as f64 * self.dt])
-                        .collect(),
-                }
-            }
+            Drive::Signal(_) => Method::broadband(
+                sc,
+                sc.analysis.resolution_hz,
+                crate::rig::records_of(&self.blocks, self.dt),
+            ),
         }
     }
     fn initial_inputs(&self, _model: &Model) -> Inputs {

@@ -156,6 +156,14 @@ pub fn build_rig(sc: &Scenario, opts: &RigOptions) -> Result<Box<dyn Rig>> {
     }
 }
 
+/// The recorded spans `[record_start, end)` of `blocks` [s].
+pub(crate) fn records_of(blocks: &[Block], dt: f64) -> Vec<[f64; 2]> {
+    blocks
+        .iter()
+        .map(|b| [b.record_start as f64 * dt, b.end as f64 * dt])
+        .collect()
+}
+
 /// Refuses a duration override for a rig whose run length follows from its own settings
 /// (`length`: where it comes from) — said, not ignored.
 pub(crate) fn no_duration_override(opts: &RigOptions, length: &str) -> Result<()> {

@@ -222,16 +222,7 @@ impl Rig for ShakerRig {
         if let Some(p) = &self.multisine {
             return p.planned_method();
         }
-        let a = &sc.analysis;
-        Method::Broadband {
-            resolution_hz: self.resolution_hz,
-            averages: a.averages,
-            overlap: a.overlap,
-            window: a.window,
-            estimator: a.estimator,
-            settle_s: sc.settle_s,
-            records: self.records.clone(),
-        }
+        Method::broadband(sc, self.resolution_hz, self.records.clone())
     }
     fn initial_inputs(&self, _model: &Model) -> Inputs {
         Inputs::default()
