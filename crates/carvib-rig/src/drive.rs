@@ -351,14 +351,16 @@ impl Rig for DriveRig {
                 description: (*d).into(),
             })
             .collect();
+        // The road heights (set before each step), then the tyres' forces (what the
+        // simulation applied over the step, read after it).
+        let channel = |name: &str, (n, u, d): (&str, &str, &str)| ScalarChannel {
+            topic: format!("/tyre/{name}/{n}"),
+            unit: u.into(),
+            description: d.into(),
+        };
+        c.extend(self.names.iter().map(|name| channel(name, PER_TYRE[0])));
         for name in &self.names {
-            for (n, u, d) in PER_TYRE {
-                c.push(ScalarChannel {
-                    topic: format!("/tyre/{name}/{n}"),
-                    unit: u.into(),
-                    description: d.into(),
-                });
-            }
+            c.extend(PER_TYRE[1..].iter().map(|&q| channel(name, q)));
         }
         c
     }
@@ -507,18 +509,21 @@ impl BlockDriver for SpeedController<'_> {
             let (h, hd, slope) = rig.road_at(ti, s, -w.linvel.x, u);
             inputs.road[ti] = (h, hd);
             inputs.road_slope[ti] = slope;
-            // The contact forces of this step (what the simulation applies over it).
-            let kin = t.kinematics_sloped(w, (t.road_height + h, hd), slope);
-            let o = t.model.contact(&sim.tyre_states()[ti], &kin);
+            ex.push(h);
+        }
+    }
+    fn after_step(&mut self, sim: &Simulation, ex: &mut Vec<f64>) {
+        // The contact forces the simulation applied over the step (computed once, there).
+        for (o, t) in sim.tyre_outputs().iter().zip(&self.rig.mech.tyres) {
             ex.extend_from_slice(&[
-                h,
                 o.fz,
                 o.fx,
                 o.kappa,
                 -o.force.x,
                 o.force.z,
                 o.my,
-                kin.centre.z - kin.road_height,
+                // Centre to contact point along the wheel plane: the lever of Fx.
+                t.model.unloaded_radius() - o.deflection,
             ]);
         }
     }

@@ -128,6 +128,9 @@ pub trait BlockDriver: Send {
         inputs: &mut Inputs,
         excitation: &mut Vec<f64>,
     );
+    /// Pushes the excitation values known only after the step (what the simulation
+    /// applied over it, e.g. the tyre forces), after those of [`BlockDriver::inputs`].
+    fn after_step(&mut self, _sim: &Simulation, _excitation: &mut Vec<f64>) {}
     /// Whether step `k` is recorded (false during a warm-up).
     fn recording(&self, k: usize) -> bool;
     /// Called at every sample (decimated step) after step `k` with the sensor

@@ -557,6 +557,9 @@ fn run_block(
             first_recorded = Some(k);
         }
         sim.step(&inputs);
+        if let Some(d) = driver.as_mut() {
+            d.after_step(&sim, &mut excitation);
+        }
         c.done.fetch_add(1, Ordering::Relaxed);
         let mut go_on = true;
         let sample = (k + 1) % decim == 0;
