@@ -261,6 +261,25 @@ fn the_cleat_test_is_bounded_and_reproducible() {
         assert!(o["fz_tail_n"].as_f64().unwrap() < 0.05 * f0);
     }
     assert!(dir.join("a/obstacle.svg").exists());
+    // The sign of the slope's push, independent of the extremes above (both edges give
+    // one of each): the first clear change of the front wheel's longitudinal force when it
+    // reaches the cleat's rising edge is rearward.
+    let rec = carvib_record::read_recording(
+        &dir.join("a/recording.mcap"),
+        Some(&["/tyre/fl/wheel_force_longitudinal"]),
+    )
+    .unwrap();
+    let x = &rec.channels[0].values;
+    let before = x[2000];
+    let first = x[2000..]
+        .iter()
+        .find(|f| (*f - before).abs() > 100.0)
+        .expect("the cleat is felt");
+    eprintln!(
+        "front wheel: first change at the cleat {:+.0} N",
+        first - before
+    );
+    assert!(first < &before, "the rising edge pushes the wheel back");
     run(&sc, &dir.join("b"));
     let bytes = |p: &str| std::fs::read(dir.join(p).join("recording.mcap")).unwrap();
     assert!(bytes("a") == bytes("b"), "same scenario, same recording");
