@@ -199,7 +199,10 @@ impl TyreElement {
         if fz.is_finite() {
             self.model
                 .check_load(fz)
-                .map_err(|m| crate::MechError::Model(format!("tyre `{}`: {m}", self.name)))?;
+                .map_err(|m| crate::MechError::TyreLoad {
+                    tyre: self.name.clone(),
+                    why: format!("tyre `{}`: {m}", self.name),
+                })?;
         }
         let rho = self.model.static_deflection(fz);
         let rl = self.model.unloaded_radius() - rho;
@@ -208,11 +211,11 @@ impl TyreElement {
         let re = self.model.effective_rolling_radius(rho, 0.0);
         let bad = |x: &[f64]| !x.iter().all(|x| x.is_finite());
         if bad(&[rho, rl, u0, v0, re]) {
-            return Err(crate::MechError::Model(format!(
+            return Err(crate::MechError::TyreLoad { tyre: self.name.clone(), why: format!(
                 "tyre `{}` ({}): the static loads Fz {fz:.4e} N, Fx {fx:.4e} N, Fy {fy:.4e} N give a non-finite deflection {rho:e} m or carcass pre-deflection ({u0:e}, {v0:e}) m",
                 self.name,
                 self.model.name()
-            )));
+            ) });
         }
         self.road_height = self.cog.z - rl;
         self.r = Vector3::new(0.0, 0.0, -rl);
@@ -247,11 +250,11 @@ impl TyreElement {
             v0 += ey / lin.ky;
         }
         if !converged {
-            return Err(crate::MechError::Model(format!(
+            return Err(crate::MechError::TyreLoad { tyre: self.name.clone(), why: format!(
                 "tyre `{}` ({}): no carcass deflection carries the static loads Fx {fx:.4e} N, Fy {fy:.4e} N at Fz {fz:.4e} N within {STATIC_LOAD_ITERATIONS} iterations (beyond the tyre's grip?): check `gravity` and the wheel positions",
                 self.name,
                 self.model.name()
-            )));
+            ) });
         }
         self.u0 = u0;
         self.v0 = v0;
@@ -281,13 +284,13 @@ impl TyreElement {
         } else {
             format!(" {how}")
         };
-        Err(crate::MechError::Model(format!(
+        Err(crate::MechError::TyreLoad { tyre: self.name.clone(), why: format!(
             "tyre `{}` would carry {:.4e} N{how} in the design position, beyond the {:.4e} N its data cover (FZMAX, or 3 × FNOMIN, of {}): check the masses (`bodies.<name>.mass`) and `gravity`",
             self.name,
             fz,
             max,
             self.model.name()
-        )))
+        ) })
     }
 
     /// Wheel kinematics for the tyre crate on level road at height and rate `road`.

@@ -103,8 +103,25 @@ pub enum MechError {
         #[source]
         source: carvib_tyre::TyreError,
     },
-    #[error("{0}")]
-    Model(String),
+    /// A tyre cannot carry its static load: lift-off, a load beyond its data, no carcass
+    /// deflection that carries it (`why` names the tyre and the loads).
+    #[error("{why}")]
+    TyreLoad { tyre: String, why: String },
+    /// The statics failed: the design position is not an equilibrium that Newton's method
+    /// reaches (non-finite forces or matrices, unbalanced gravity, too much sag, no
+    /// convergence); `why` names the DOFs and the springs to check.
+    #[error("{why}")]
+    Statics { why: String },
+    /// The linearised system has no modes: non-finite or singular matrices, or an
+    /// eigenvalue iteration that does not converge.
+    #[error("{why}")]
+    Modes { why: String },
+    /// The model cannot drive: the root is not free along x, or a wheel cannot spin.
+    #[error("{why}")]
+    CannotDrive { why: String },
+    /// A number of the model (built or changed in code) is not finite: `what` is its key and value.
+    #[error("the model holds a non-finite number: {what}")]
+    NonFinite { what: String },
 }
 
 impl Mechanism {
@@ -133,9 +150,7 @@ impl Mechanism {
         let m = self.mass_matrix(&zero);
         self.finite_matrix(&m, "mass matrix")?;
         if m.clone().cholesky().is_none() {
-            return Err(MechError::Model(
-                "the mass matrix is not positive definite: a DOF moves no mass (check massless bodies and their children)".into(),
-            ));
+            return Err(MechError::Statics { why: "the mass matrix is not positive definite: a DOF moves no mass (check massless bodies and their children)".into(), });
         }
         self.finite_matrix(&self.tangent_stiffness(), "tangent stiffness")?;
         self.finite_matrix(&self.damping_matrix(), "damping matrix")?;
@@ -147,12 +162,12 @@ impl Mechanism {
         for j in 0..a.ncols() {
             for i in 0..a.nrows() {
                 if !a[(i, j)].is_finite() {
-                    return Err(MechError::Model(format!(
+                    return Err(MechError::Statics { why: format!(
                         "statics: the {what} became non-finite ({} at DOFs `{}` / `{}`): check the values of the elements acting there",
                         a[(i, j)],
                         self.dof_key(i),
                         self.dof_key(j)
-                    )));
+                    ) });
                 }
             }
         }
@@ -174,11 +189,11 @@ impl Mechanism {
                     && self.dofs[d].kind == carvib_model::DofKind::Translation
                     && self.dofs[d].axis.dot(&Vector3::x()) > 0.999
             })
-            .ok_or_else(|| {
-                MechError::Model(format!(
+            .ok_or_else(|| MechError::CannotDrive {
+                why: format!(
                     "the root body `{}` is not free to move along x: the car cannot drive",
                     self.model.bodies[self.model.root()].name
-                ))
+                ),
             })?;
         qd[x] = -speed;
         for t in &self.tyres {
@@ -191,10 +206,10 @@ impl Mechanism {
                         && self.dofs[d].axis.dot(&elements::DESIGN_SPIN_AXIS).abs() > 0.999
                 })
                 .ok_or_else(|| {
-                    MechError::Model(format!(
+                    MechError::CannotDrive { why: format!(
                         "tyre `{}`: its wheel `{}` has no rotation DOF about the spin axis (a bearing): it cannot roll",
                         t.name, self.model.bodies[t.wheel].name
-                    ))
+                    ) }
                 })?;
             let rho = t.model.static_deflection(t.static_load.0);
             let re = t
@@ -660,11 +675,11 @@ impl Mechanism {
         for iter in 0..MAX_NEWTON_ITERATIONS {
             let r = self.generalized_forces(&zero, &zero, true);
             if let Some(d) = r.iter().position(|x| !x.is_finite()) {
-                return Err(MechError::Model(format!(
+                return Err(MechError::Statics { why: format!(
                     "statics: the generalised force on `{}` at the design position became non-finite ({}): check the values of the elements acting there",
                     self.dof_key(d),
                     r[d]
-                )));
+                ) });
             }
             if r.amax() < 1e-10 * scale {
                 return Ok(None);
@@ -683,15 +698,16 @@ impl Mechanism {
                 MAX_ITERATIONS_PER_DIM * n.max(1),
             )
             .ok_or_else(|| {
-                MechError::Model(format!(
+                MechError::Statics { why: format!(
                     "statics: the SVD of the {n} x {n} tangent stiffness did not converge in {} iterations",
                     MAX_ITERATIONS_PER_DIM * n.max(1)
-                ))
+                ) }
             })?;
             let tol = 1e-9 * svd.singular_values.max();
             let solve = |rhs: &DVector<f64>| {
-                svd.solve(rhs, tol)
-                    .map_err(|e| MechError::Model(format!("statics: {e}")))
+                svd.solve(rhs, tol).map_err(|e| MechError::Statics {
+                    why: format!("statics: {e}"),
+                })
             };
             let mut delta = solve(&r)?;
             let mut unbalanced = &r - &k * &delta;
@@ -737,7 +753,7 @@ impl Mechanism {
             for (t, (fz, fx, fy)) in self.tyres.iter_mut().zip(loads) {
                 if !(fz > 0.0) {
                     let w = &self.model.bodies[t.wheel].name;
-                    let e = MechError::Model(format!("tyre `{}` carries no load in the design position (lift-off, Fz = {fz:.4e} N): check the wheel position `bodies.{w}.cog` and how the mass is distributed", t.name));
+                    let e = MechError::TyreLoad { tyre: t.name.clone(), why: format!("tyre `{}` carries no load in the design position (lift-off, Fz = {fz:.4e} N): check the wheel position `bodies.{w}.cog` and how the mass is distributed", t.name) };
                     return Err(with_sag(e, &first_sag));
                 }
                 t.check_static_load(fz, "")
@@ -795,11 +811,11 @@ impl Mechanism {
                 format!("by {:.3e} {unit} along {}", delta[d], self.unloaded_hint(d))
             })
             .collect();
-        Err(MechError::Model(format!(
+        Err(MechError::Statics { why: format!(
             "the design position is far from the static equilibrium (limits {MAX_SAG_M} m, {MAX_SAG_RAD} rad): gravity would sag the structure {}{}. A DOF that carries weight has too little stiffness",
             what.join("; "),
             self.weight_hint(&big)
-        )))
+        ) })
     }
 
     /// Names the DOFs with the largest residual after the Newton iterations, DOFs without
@@ -818,11 +834,11 @@ impl Mechanism {
             .iter()
             .map(|&d| format!("{:.3e} on {}", r[d], self.unloaded_hint(d)))
             .collect();
-        MechError::Model(format!(
+        MechError::Statics { why: format!(
             "static equilibrium not reached in {MAX_NEWTON_ITERATIONS} Newton iterations: residual generalised force {}{}",
             dofs.join("; "),
             self.weight_hint(&idx)
-        ))
+        ) }
     }
 
     /// The statics' error when gravity loads directions without stiffness: names the DOFs
@@ -865,7 +881,7 @@ impl Mechanism {
         }
         msg += &self.weight_hint(&idx);
         msg += ". Every DOF that carries weight needs a spring";
-        MechError::Model(msg)
+        MechError::Statics { why: msg }
     }
 
     /// Tangent stiffness -dQ/dq at the design position (gravity and preloads included),
@@ -915,9 +931,14 @@ impl Mechanism {
 /// Appends where the statics' first step went to an error of a later step.
 fn with_sag(e: MechError, sag: &str) -> MechError {
     match e {
-        MechError::Model(m) if !sag.is_empty() => MechError::Model(format!(
-            "{m} (the first Newton step sagged the structure by {sag})"
-        )),
+        _ if sag.is_empty() => e,
+        MechError::Statics { why } => MechError::Statics {
+            why: format!("{why} (the first Newton step sagged the structure by {sag})"),
+        },
+        MechError::TyreLoad { tyre, why } => MechError::TyreLoad {
+            tyre,
+            why: format!("{why} (the first Newton step sagged the structure by {sag})"),
+        },
         e => e,
     }
 }
@@ -963,9 +984,7 @@ fn check_finite_inputs(model: &Model) -> Result<(), MechError> {
     }
     match bad {
         None => Ok(()),
-        Some(b) => Err(MechError::Model(format!(
-            "the model holds a non-finite number: {b}"
-        ))),
+        Some(what) => Err(MechError::NonFinite { what }),
     }
 }
 

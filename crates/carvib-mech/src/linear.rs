@@ -128,28 +128,30 @@ impl Mechanism {
         let n = lin.kept.len();
         for (what, m) in [("mass", &lin.m), ("stiffness", &lin.k), ("damping", &lin.c)] {
             if m.iter().any(|x| !x.is_finite()) {
-                return Err(MechError::Model(format!(
-                    "modes: the linearised {what} matrix is not finite"
-                )));
+                return Err(MechError::Modes {
+                    why: format!("modes: the linearised {what} matrix is not finite"),
+                });
             }
         }
         if lin.m.clone().cholesky().is_none() {
-            return Err(MechError::Model(
-                "modes: the mass matrix is not positive definite".into(),
-            ));
+            return Err(MechError::Modes {
+                why: "modes: the mass matrix is not positive definite".into(),
+            });
         }
         let a = state_matrix(lin);
         let max_niter = crate::MAX_ITERATIONS_PER_DIM * a.nrows().max(1);
         let eig = nalgebra::linalg::Schur::try_new(a.clone(), f64::EPSILON, max_niter)
             .ok_or_else(|| {
-                MechError::Model(format!(
+                MechError::Modes { why: format!(
                     "modes: the eigenvalue (Schur) iteration of the {0} x {0} state matrix did not converge in {max_niter} iterations",
                     a.nrows()
-                ))
+                ) }
             })?
             .complex_eigenvalues();
         if eig.iter().any(|l| !(l.re.is_finite() && l.im.is_finite())) {
-            return Err(MechError::Model("modes: non-finite eigenvalues".into()));
+            return Err(MechError::Modes {
+                why: "modes: non-finite eigenvalues".into(),
+            });
         }
         let ac: DMatrix<C64> = a.map(|x| C64::new(x, 0.0));
         let sensors: Vec<(String, DVector<f64>)> = self
@@ -176,9 +178,9 @@ impl Mechanism {
             }
             let overdamped = lam.im.abs() <= 1e-9 * scale;
             let x = try_inverse_iteration(&ac, *lam).ok_or_else(|| {
-                MechError::Model(format!(
+                MechError::Modes { why: format!(
                     "modes: the inverse iteration for the eigenvalue {lam} found no finite eigenvector in {INVERSE_ITERATIONS} iterations"
-                ))
+                ) }
             })?;
             let mut phi: Vec<C64> = (0..n).map(|i| x[i]).collect();
             // Normalise: largest generalised displacement... by sensors when there are any.

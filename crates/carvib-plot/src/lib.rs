@@ -42,20 +42,50 @@ pub fn register_fonts() {
 }
 
 /// Errors of the plot functions.
-#[derive(Debug)]
-pub struct PlotError(pub String);
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// plotters failed to draw or to write the file (its message).
+    #[error("plot error: {0}")]
+    Drawing(String),
+    /// The path's extension is not a format this crate writes.
+    #[error("plot error: unsupported file extension of {} (use .svg or .png)", path.display())]
+    Extension { path: std::path::PathBuf },
+    /// Nothing to draw (`plot` names the plot, empty when it has no title).
+    #[error("plot error: {}{why}", if plot.is_empty() { String::new() } else { format!("{plot}: ") })]
+    NoData { plot: String, why: &'static str },
+    /// A series whose frequency and value lengths differ.
+    #[error("plot error: series {series}: frequency and value lengths differ ({frequencies} and {values})")]
+    Length {
+        series: String,
+        frequencies: usize,
+        values: usize,
+    },
+    /// A frequency range that is empty, not finite, or not positive on a log axis.
+    #[error("plot error: {plot}: frequency range {lo}..{hi} Hz")]
+    Range { plot: String, lo: f64, hi: f64 },
+    /// A heat map whose labels do not match its matrix.
+    #[error("plot error: heat map {plot}: {row_labels} row and {column_labels} column labels for a {rows}-row matrix (each row as long as the column labels)")]
+    Labels {
+        plot: String,
+        row_labels: usize,
+        column_labels: usize,
+        rows: usize,
+    },
+}
 
-impl std::fmt::Display for PlotError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "plot error: {}", self.0)
+impl PlotError {
+    fn no_data(plot: &str, why: &'static str) -> PlotError {
+        PlotError::NoData {
+            plot: plot.to_string(),
+            why,
+        }
     }
 }
-impl std::error::Error for PlotError {}
 
 pub type Result<T> = std::result::Result<T, PlotError>;
 
 fn perr<E: std::fmt::Display>(e: E) -> PlotError {
-    PlotError(e.to_string())
+    PlotError::Drawing(e.to_string())
 }
 
 /// Draws `$draw` (a closure of the drawing area, pasted once per backend so that each
@@ -71,10 +101,9 @@ macro_rules! on_backend {
         match ext.as_deref() {
             Some("svg") => ($draw)(SVGBackend::new(path, $size).into_drawing_area()),
             Some("png") => ($draw)(BitMapBackend::new(path, $size).into_drawing_area()),
-            _ => Err(PlotError(format!(
-                "unsupported file extension of {} (use .svg or .png)",
-                path.display()
-            ))),
+            _ => Err(PlotError::Extension {
+                path: path.to_path_buf(),
+            }),
         }
     }};
 }
@@ -194,7 +223,7 @@ fn f_range(series: &[Series], opts: &PlotOptions) -> Result<(f64, f64)> {
         .cloned()
         .fold(f64::NEG_INFINITY, f64::max);
     if !(lo.is_finite() && hi.is_finite()) || hi <= lo {
-        return Err(PlotError("no data to plot".into()));
+        return Err(PlotError::no_data("", "no data to plot"));
     }
     Ok((lo, hi))
 }
@@ -233,14 +262,15 @@ enum Kind {
 
 fn render(path: &Path, series: &[Series], opts: &PlotOptions, kind: Kind) -> Result<()> {
     if series.is_empty() {
-        return Err(PlotError("no series".into()));
+        return Err(PlotError::no_data("", "no series"));
     }
     for s in series {
         if s.frequency_hz.len() != s.values.len() {
-            return Err(PlotError(format!(
-                "series {}: frequency and value lengths differ",
-                s.label
-            )));
+            return Err(PlotError::Length {
+                series: s.label.clone(),
+                frequencies: s.frequency_hz.len(),
+                values: s.values.len(),
+            });
         }
     }
     on_backend!(path, (opts.width, opts.height), |root| draw(
@@ -313,7 +343,7 @@ where
         .collect();
     let max = mags.iter().cloned().fold(0.0, f64::max);
     if !(max > 0.0) {
-        return Err(PlotError("all magnitudes are zero".into()));
+        return Err(PlotError::no_data("", "all magnitudes are zero"));
     }
     let floor = max * 10f64.powf(-opts.mag_decades);
     let min = mags
@@ -457,7 +487,7 @@ where
     DB::ErrorType: 'static,
 {
     if series.iter().all(|s| s.coherence.is_none()) {
-        return Err(PlotError("no series has coherence".into()));
+        return Err(PlotError::no_data("", "no series has coherence"));
     }
     let mut chart = ChartBuilder::on(area)
         .margin(12)
@@ -542,19 +572,18 @@ pub fn plot_heatmap(path: impl AsRef<Path>, h: &Heatmap) -> Result<()> {
     let path = path.as_ref();
     let (nr, nc) = (h.row_labels.len(), h.col_labels.len());
     if nr == 0 || nc == 0 || h.values.len() != nr || h.values.iter().any(|r| r.len() != nc) {
-        return Err(PlotError(format!(
-            "heat map {}: {} row and {} column labels for a {}-row matrix",
-            h.title,
-            nr,
-            nc,
-            h.values.len()
-        )));
+        return Err(PlotError::Labels {
+            plot: h.title.clone(),
+            row_labels: nr,
+            column_labels: nc,
+            rows: h.values.len(),
+        });
     }
     if !(h.range[0] < h.range[1]) {
-        return Err(PlotError(format!(
-            "heat map {}: empty colour range",
-            h.title
-        )));
+        return Err(PlotError::no_data(
+            &format!("heat map {}", h.title),
+            "empty colour range",
+        ));
     }
     let cell = 52i32;
     let left = 12

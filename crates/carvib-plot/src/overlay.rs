@@ -1,6 +1,7 @@
 //! Test-vs-model overlay plots of `carvib compare`: magnitude + phase or the imaginary part,
 //! on a logarithmic or linear frequency axis, with vertical markers at the paired modes.
 use crate::{on_backend, perr, PlotError, Result, Series, FONT_FAMILY};
+use carvib_signal::Complex64;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -81,17 +82,19 @@ pub fn plot_overlay(
         .cloned()
         .fold(f64::NEG_INFINITY, f64::max);
     if !(lo.is_finite() && hi.is_finite() && hi > lo) {
-        return Err(PlotError(format!(
-            "{}: no frequency range to plot",
-            o.title
-        )));
+        return Err(PlotError::Range {
+            plot: o.title.clone(),
+            lo,
+            hi,
+        });
     }
     for s in series {
         if s.frequency_hz.len() != s.values.len() {
-            return Err(PlotError(format!(
-                "series {}: frequency and value lengths differ",
-                s.label
-            )));
+            return Err(PlotError::Length {
+                series: s.label.clone(),
+                frequencies: s.frequency_hz.len(),
+                values: s.values.len(),
+            });
         }
     }
     on_backend!(path, (o.width, o.height), |root| {
@@ -109,6 +112,81 @@ fn color(i: usize) -> RGBColor {
         RGBColor(214, 39, 40),
         RGBColor(44, 160, 44),
     ][i % 3]
+}
+
+/// The points of `s` inside the frequency band.
+fn in_band<'s>(
+    s: &'s Series,
+    inside: &'s impl Fn(f64) -> bool,
+) -> impl Iterator<Item = (f64, Complex64)> + 's {
+    s.frequency_hz
+        .iter()
+        .zip(&s.values)
+        .filter(|(f, _)| inside(**f))
+        .map(|(&f, &v)| (f, v))
+}
+
+/// Vertical mode markers from `y.0` to `y.1`, labelled at `label_y`.
+fn draw_markers<'a, DB: DrawingBackend + 'a, CT: CoordTranslate<From = (f64, f64)>>(
+    c: &mut ChartContext<'a, DB, CT>,
+    o: &OverlayOptions,
+    inside: impl Fn(f64) -> bool,
+    y: (f64, f64),
+    label_y: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (f, l) in o.markers.iter().filter(|(f, _)| inside(*f)) {
+        c.draw_series(LineSeries::new(
+            vec![(*f, y.0), (*f, y.1)],
+            BLACK.mix(0.3).stroke_width(1),
+        ))
+        .map_err(perr)?;
+        c.draw_series(std::iter::once(Text::new(
+            l.clone(),
+            (*f, label_y),
+            (FONT_FAMILY, 13).into_font(),
+        )))
+        .map_err(perr)?;
+    }
+    Ok(())
+}
+
+/// One labelled curve per series, `value` of each point inside the band, and the legend.
+fn draw_curves<'a, DB: DrawingBackend + 'a, CT: CoordTranslate<From = (f64, f64)>>(
+    c: &mut ChartContext<'a, DB, CT>,
+    series: &[Series],
+    inside: &impl Fn(f64) -> bool,
+    value: impl Fn(Complex64) -> f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (k, s) in series.iter().enumerate() {
+        let col = color(k);
+        c.draw_series(LineSeries::new(
+            in_band(s, inside).map(|(f, v)| (f, value(v))),
+            col.stroke_width(2),
+        ))
+        .map_err(perr)?
+        .label(s.label.clone())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+    }
+    crate::legend(c)
+}
+
+/// The finite values `value` of all points inside the band.
+fn values_in_band(
+    series: &[Series],
+    inside: &impl Fn(f64) -> bool,
+    value: impl Fn(Complex64) -> f64,
+) -> Vec<f64> {
+    series
+        .iter()
+        .flat_map(|s| in_band(s, inside).map(|(_, v)| value(v)))
+        .filter(|v| v.is_finite())
+        .collect()
 }
 
 fn draw<DB: DrawingBackend, X, F>(
@@ -136,180 +214,136 @@ where
     } else {
         format!(" [{}]", o.unit)
     };
-    let inside = |f: f64| f >= fr.0 && f <= fr.1;
     match kind {
-        OverlayKind::Bode => {
-            let (top, bottom) = root.split_vertically((o.height as f64 * 0.6) as u32);
-            let mags: Vec<f64> = series
-                .iter()
-                .flat_map(|s| {
-                    s.frequency_hz
-                        .iter()
-                        .zip(&s.values)
-                        .filter(|(f, _)| inside(**f))
-                        .map(|(_, c)| c.norm())
-                })
-                .filter(|m| m.is_finite() && *m > 0.0)
-                .collect();
-            let max = mags.iter().cloned().fold(0.0, f64::max);
-            if !(max > 0.0) {
-                return Err(PlotError(format!("{}: all magnitudes are zero", o.title)));
-            }
-            let min = mags
-                .iter()
-                .cloned()
-                .fold(f64::INFINITY, f64::min)
-                .max(max * 1e-5);
-            let mut c = ChartBuilder::on(&top)
-                .margin(12)
-                .x_label_area_size(30)
-                .y_label_area_size(90)
-                .build_cartesian_2d(x(), (min * 0.8..max * 1.25).log_scale())
-                .map_err(perr)?;
-            c.configure_mesh()
-                .y_desc(format!("|H|{unit}"))
-                .y_label_formatter(&|v| tick_label(*v, max))
-                .label_style((FONT_FAMILY, 16))
-                .draw()
-                .map_err(perr)?;
-            for (&(f, ref l), k) in o.markers.iter().zip(0..) {
-                if !inside(f) {
-                    continue;
-                }
-                let _ = k;
-                c.draw_series(LineSeries::new(
-                    vec![(f, min * 0.8), (f, max * 1.25)],
-                    BLACK.mix(0.3).stroke_width(1),
-                ))
-                .map_err(perr)?;
-                c.draw_series(std::iter::once(Text::new(
-                    l.clone(),
-                    (f, max * 1.1),
-                    (FONT_FAMILY, 13).into_font(),
-                )))
-                .map_err(perr)?;
-            }
-            for (k, s) in series.iter().enumerate() {
-                let col = color(k);
-                c.draw_series(LineSeries::new(
-                    s.frequency_hz
-                        .iter()
-                        .zip(&s.values)
-                        .filter(|(f, _)| inside(**f))
-                        .map(|(&f, v)| (f, v.norm().max(min * 0.8))),
-                    col.stroke_width(2),
-                ))
-                .map_err(perr)?
-                .label(s.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
-                });
-            }
-            crate::legend(&mut c)?;
-            let mut p = ChartBuilder::on(&bottom)
-                .margin(12)
-                .x_label_area_size(50)
-                .y_label_area_size(90)
-                .build_cartesian_2d(x(), -180.0..180.0)
-                .map_err(perr)?;
-            p.configure_mesh()
-                .x_desc("frequency [Hz]")
-                .y_desc("phase [deg]")
-                .y_labels(9)
-                .y_label_formatter(&|v| tick_label(*v, 360.0))
-                .label_style((FONT_FAMILY, 16))
-                .draw()
-                .map_err(perr)?;
-            for (k, s) in series.iter().enumerate() {
-                let col = color(k);
-                let mut seg: Vec<(f64, f64)> = Vec::new();
-                let mut segs = Vec::new();
-                for (&f, v) in s
-                    .frequency_hz
-                    .iter()
-                    .zip(&s.values)
-                    .filter(|(f, _)| inside(**f))
-                {
-                    let ph = v.im.atan2(v.re).to_degrees();
-                    if seg.last().is_some_and(|&(_, q)| (ph - q).abs() > 180.0) {
-                        segs.push(std::mem::take(&mut seg));
-                    }
-                    seg.push((f, ph));
-                }
-                segs.push(seg);
-                for sg in segs {
-                    p.draw_series(LineSeries::new(sg, col.stroke_width(2)))
-                        .map_err(perr)?;
-                }
-            }
-        }
-        OverlayKind::Imag => {
-            let vals: Vec<f64> = series
-                .iter()
-                .flat_map(|s| {
-                    s.frequency_hz
-                        .iter()
-                        .zip(&s.values)
-                        .filter(|(f, _)| inside(**f))
-                        .map(|(_, c)| c.im)
-                })
-                .filter(|v| v.is_finite())
-                .collect();
-            let lo = vals.iter().cloned().fold(0.0, f64::min);
-            let hi = vals.iter().cloned().fold(0.0, f64::max);
-            let span = (hi - lo).max(1e-300);
-            let pad = 0.08 * span;
-            let mut c = ChartBuilder::on(&root)
-                .margin(12)
-                .x_label_area_size(50)
-                .y_label_area_size(90)
-                .build_cartesian_2d(x(), (lo - pad)..(hi + pad))
-                .map_err(perr)?;
-            c.configure_mesh()
-                .x_desc("frequency [Hz]")
-                .y_desc(format!("Im(H){unit}"))
-                .y_label_formatter(&|v| tick_label(*v, span))
-                .label_style((FONT_FAMILY, 16))
-                .draw()
-                .map_err(perr)?;
-            c.draw_series(LineSeries::new(
-                vec![(fr.0, 0.0), (fr.1, 0.0)],
-                BLACK.mix(0.5),
-            ))
-            .map_err(perr)?;
-            for (f, l) in o.markers.iter().filter(|(f, _)| inside(*f)) {
-                c.draw_series(LineSeries::new(
-                    vec![(*f, lo - pad), (*f, hi + pad)],
-                    BLACK.mix(0.3).stroke_width(1),
-                ))
-                .map_err(perr)?;
-                c.draw_series(std::iter::once(Text::new(
-                    l.clone(),
-                    (*f, hi + 0.5 * pad),
-                    (FONT_FAMILY, 13).into_font(),
-                )))
-                .map_err(perr)?;
-            }
-            for (k, s) in series.iter().enumerate() {
-                let col = color(k);
-                c.draw_series(LineSeries::new(
-                    s.frequency_hz
-                        .iter()
-                        .zip(&s.values)
-                        .filter(|(f, _)| inside(**f))
-                        .map(|(&f, v)| (f, v.im)),
-                    col.stroke_width(2),
-                ))
-                .map_err(perr)?
-                .label(s.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
-                });
-            }
-            crate::legend(&mut c)?;
-        }
+        OverlayKind::Bode => draw_bode(&root, series, o, fr, &unit, x)?,
+        OverlayKind::Imag => draw_imag(&root, series, o, fr, &unit, x)?,
     }
     root.present().map_err(perr)
+}
+
+/// |H| on a log axis over the phase.
+fn draw_bode<DB: DrawingBackend, X, F>(
+    root: &DrawingArea<DB, Shift>,
+    series: &[Series],
+    o: &OverlayOptions,
+    fr: (f64, f64),
+    unit: &str,
+    x: F,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+    F: Fn() -> X,
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+{
+    let inside = |f: f64| f >= fr.0 && f <= fr.1;
+    let (top, bottom) = root.split_vertically((o.height as f64 * 0.6) as u32);
+    let mags: Vec<f64> = values_in_band(series, &inside, |c| c.norm())
+        .into_iter()
+        .filter(|m| *m > 0.0)
+        .collect();
+    let max = mags.iter().cloned().fold(0.0, f64::max);
+    if !(max > 0.0) {
+        return Err(PlotError::NoData {
+            plot: o.title.clone(),
+            why: "all magnitudes are zero",
+        });
+    }
+    let min = mags
+        .iter()
+        .cloned()
+        .fold(f64::INFINITY, f64::min)
+        .max(max * 1e-5);
+    let mut c = ChartBuilder::on(&top)
+        .margin(12)
+        .x_label_area_size(30)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x(), (min * 0.8..max * 1.25).log_scale())
+        .map_err(perr)?;
+    c.configure_mesh()
+        .y_desc(format!("|H|{unit}"))
+        .y_label_formatter(&|v| tick_label(*v, max))
+        .label_style((FONT_FAMILY, 16))
+        .draw()
+        .map_err(perr)?;
+    draw_markers(&mut c, o, inside, (min * 0.8, max * 1.25), max * 1.1)?;
+    draw_curves(&mut c, series, &inside, |v| v.norm().max(min * 0.8))?;
+    let mut p = ChartBuilder::on(&bottom)
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x(), -180.0..180.0)
+        .map_err(perr)?;
+    p.configure_mesh()
+        .x_desc("frequency [Hz]")
+        .y_desc("phase [deg]")
+        .y_labels(9)
+        .y_label_formatter(&|v| tick_label(*v, 360.0))
+        .label_style((FONT_FAMILY, 16))
+        .draw()
+        .map_err(perr)?;
+    for (k, s) in series.iter().enumerate() {
+        let col = color(k);
+        // A jump of more than 180° is a wrap: the curve is broken there, not joined.
+        let mut seg: Vec<(f64, f64)> = Vec::new();
+        let mut segs = Vec::new();
+        for (f, v) in in_band(s, &inside) {
+            let ph = v.im.atan2(v.re).to_degrees();
+            if seg.last().is_some_and(|&(_, q)| (ph - q).abs() > 180.0) {
+                segs.push(std::mem::take(&mut seg));
+            }
+            seg.push((f, ph));
+        }
+        segs.push(seg);
+        for sg in segs {
+            p.draw_series(LineSeries::new(sg, col.stroke_width(2)))
+                .map_err(perr)?;
+        }
+    }
+    Ok(())
+}
+
+/// Im(H) on a linear axis with the zero line.
+fn draw_imag<DB: DrawingBackend, X, F>(
+    root: &DrawingArea<DB, Shift>,
+    series: &[Series],
+    o: &OverlayOptions,
+    fr: (f64, f64),
+    unit: &str,
+    x: F,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+    F: Fn() -> X,
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+{
+    let inside = |f: f64| f >= fr.0 && f <= fr.1;
+    let vals = values_in_band(series, &inside, |c| c.im);
+    let lo = vals.iter().cloned().fold(0.0, f64::min);
+    let hi = vals.iter().cloned().fold(0.0, f64::max);
+    let span = (hi - lo).max(1e-300);
+    let pad = 0.08 * span;
+    let mut c = ChartBuilder::on(root)
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x(), (lo - pad)..(hi + pad))
+        .map_err(perr)?;
+    c.configure_mesh()
+        .x_desc("frequency [Hz]")
+        .y_desc(format!("Im(H){unit}"))
+        .y_label_formatter(&|v| tick_label(*v, span))
+        .label_style((FONT_FAMILY, 16))
+        .draw()
+        .map_err(perr)?;
+    c.draw_series(LineSeries::new(
+        vec![(fr.0, 0.0), (fr.1, 0.0)],
+        BLACK.mix(0.5),
+    ))
+    .map_err(perr)?;
+    draw_markers(&mut c, o, inside, (lo - pad, hi + pad), hi + 0.5 * pad)?;
+    draw_curves(&mut c, series, &inside, |v| v.im)
 }
 
 #[cfg(test)]

@@ -47,16 +47,17 @@ pub fn plot_stabilisation(path: impl AsRef<Path>, p: &StabilisationPlot) -> Resu
     let path = path.as_ref();
     let (lo, hi) = p.f_range_hz;
     if !(lo.is_finite() && hi.is_finite() && lo < hi) || (p.log_frequency && lo <= 0.0) {
-        return Err(PlotError(format!(
-            "stabilisation diagram {}: frequency range {lo}..{hi} Hz",
-            p.title
-        )));
+        return Err(PlotError::Range {
+            plot: format!("stabilisation diagram {}", p.title),
+            lo,
+            hi,
+        });
     }
     if p.poles.is_empty() {
-        return Err(PlotError(format!(
-            "stabilisation diagram {}: no poles",
-            p.title
-        )));
+        return Err(PlotError::NoData {
+            plot: format!("stabilisation diagram {}", p.title),
+            why: "no poles",
+        });
     }
     on_backend!(path, (p.width, p.height), |root| {
         if p.log_frequency {

@@ -24,10 +24,10 @@ pub fn plot_time(path: impl AsRef<Path>, title: &str, panels: &[TimePanel]) -> R
         (a.min(p.0), b.max(p.0))
     });
     if panels.is_empty() || !(t1 > t0) || pts().any(|p| !(p.0.is_finite() && p.1.is_finite())) {
-        return Err(PlotError(format!(
-            "{}: no finite time data to plot",
-            path.display()
-        )));
+        return Err(PlotError::NoData {
+            plot: path.display().to_string(),
+            why: "no finite time data to plot",
+        });
     }
     let size = (1200, 380 * panels.len() as u32 + 60);
     on_backend!(path, size, |root| draw(root, title, panels, (t0, t1)))

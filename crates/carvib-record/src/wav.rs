@@ -63,131 +63,13 @@ pub fn export_wav(
         Some((set, name, side_name))
     };
     let rec = read_recording(recording, None)?;
-    let chans: Vec<_> = rec
-        .channels
-        .iter()
-        .filter(|c| c.topic.starts_with(topics_prefix))
-        .collect();
-    if chans.is_empty() {
-        let avail: Vec<&str> = rec.channels.iter().map(|c| c.topic.as_str()).collect();
-        return Err(RecordError::Usage(format!(
-            "{}: no channel starts with `{topics_prefix}`; it has: {}",
-            recording.display(),
-            avail.join(", ")
-        )));
-    }
+    let chans = wav_channels(&rec, recording, topics_prefix)?;
+    let (sample_rate, rate_exact) = sample_rate(recording, &chans)?;
+    let scales = channel_scales(recording, &chans)?;
     let n = chans[0].values.len();
-    if let Some(c) = chans
-        .iter()
-        .find(|c| c.values.len() != n || c.times != chans[0].times)
-    {
-        return Err(RecordError::Usage(format!(
-            "{}: `{}` is not sampled at the same times as `{}`; cannot interleave them into one WAV",
-            recording.display(),
-            c.topic,
-            chans[0].topic
-        )));
-    }
-    if n < 2 {
-        return Err(RecordError::Usage(format!(
-            "{}: fewer than 2 samples; no sample rate",
-            recording.display()
-        )));
-    }
     let t = &chans[0].times;
-    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
-    // Uniform sampling, to the ns rounding of the timestamps.
-    if let Some(k) = t
-        .windows(2)
-        .position(|w| ((w[1] - w[0]) - dt).abs() > 1e-3 * dt + 2e-9)
-        .filter(|_| dt > 0.0)
-    {
-        return Err(RecordError::Usage(format!(
-            "{}: `{}` is not uniformly sampled (a step of {:.6} s at t = {:.6} s against {:.6} s on average: a gap); a WAV needs a constant sample rate",
-            recording.display(),
-            chans[0].topic,
-            t[k + 1] - t[k],
-            t[k],
-            dt
-        )));
-    }
-    if !(dt > 0.0) {
-        return Err(RecordError::Usage(format!(
-            "{}: `{}` has no increasing sample times",
-            recording.display(),
-            chans[0].topic
-        )));
-    }
-    let rate_exact = 1.0 / dt;
-    let sample_rate = rate_exact.round();
-    if !(1.0..=u32::MAX as f64).contains(&sample_rate)
-        || (rate_exact - sample_rate).abs() > 1e-3 * sample_rate
-    {
-        return Err(RecordError::Usage(format!(
-            "{}: sample rate {rate_exact:.4} Hz is not a whole number of Hz (WAV needs one)",
-            recording.display()
-        )));
-    }
-    let sample_rate = sample_rate as u32;
-    let mut scales = Vec::with_capacity(chans.len());
-    for c in &chans {
-        if let Some(k) = c.values.iter().position(|v| !v.is_finite()) {
-            return Err(RecordError::Usage(format!(
-                "{}: `{}` has a non-finite value ({}) at t = {:.6} s",
-                recording.display(),
-                c.topic,
-                c.values[k],
-                c.times[k]
-            )));
-        }
-        let (kp, peak) = c.values.iter().enumerate().fold((0, 0.0f64), |m, (i, v)| {
-            if v.abs() > m.1 {
-                (i, v.abs())
-            } else {
-                m
-            }
-        });
-        let scale = if peak > 0.0 { peak } else { 1.0 };
-        // Below f32's smallest normal number, a sample is flushed or loses its digits.
-        if let Some(k) = c
-            .values
-            .iter()
-            .position(|v| *v != 0.0 && (v / scale).abs() < f32::MIN_POSITIVE as f64)
-        {
-            return Err(RecordError::Usage(format!(
-                "{}: `{}` spans more than 32-bit floats can hold: its peak {peak:e} at t = {:.6} s (a wild sample?) would turn {:e} at t = {:.6} s into 0; leave the channel out with --prefix",
-                recording.display(),
-                c.topic,
-                c.times[kp],
-                c.values[k],
-                c.times[k]
-            )));
-        }
-        scales.push(scale);
-    }
-
-    let spec = hound::WavSpec {
-        channels: u16::try_from(chans.len())
-            .map_err(|_| RecordError::Usage("too many channels for a WAV".into()))?,
-        sample_rate,
-        bits_per_sample: 32,
-        sample_format: hound::SampleFormat::Float,
-    };
     let needed = 44 + 4 * (n * chans.len()) as u64;
-    let herr = |e: hound::Error| RecordError::Usage(format!("WAV encoding failed: {e}"));
-    // Encoded in memory (the recording is in memory already, as f64): a device or FIFO
-    // target cannot seek back to patch the header.
-    let mut bytes = std::io::Cursor::new(Vec::with_capacity(needed as usize));
-    {
-        let mut w = hound::WavWriter::new(&mut bytes, spec).map_err(herr)?;
-        for i in 0..n {
-            for (c, s) in chans.iter().zip(&scales) {
-                w.write_sample((c.values[i] / s) as f32).map_err(herr)?;
-            }
-        }
-        w.finalize().map_err(herr)?;
-    }
-    let bytes = bytes.into_inner();
+    let bytes = encode(&chans, &scales, sample_rate, needed)?;
     let topics: Vec<String> = chans.iter().map(|c| c.topic.clone()).collect();
     let Some((set, name, side_name)) = set else {
         std::fs::OpenOptions::new()
@@ -246,4 +128,158 @@ pub fn export_wav(
         frames: n,
         scales,
     })
+}
+
+/// The channels under `prefix`, all sampled at the same times (they are interleaved).
+fn wav_channels<'r>(
+    rec: &'r crate::Recording,
+    recording: &Path,
+    topics_prefix: &str,
+) -> Result<Vec<&'r crate::Channel>> {
+    let chans: Vec<_> = rec
+        .channels
+        .iter()
+        .filter(|c| c.topic.starts_with(topics_prefix))
+        .collect();
+    if chans.is_empty() {
+        let avail: Vec<&str> = rec.channels.iter().map(|c| c.topic.as_str()).collect();
+        return Err(RecordError::Usage(format!(
+            "{}: no channel starts with `{topics_prefix}`; it has: {}",
+            recording.display(),
+            avail.join(", ")
+        )));
+    }
+    let n = chans[0].values.len();
+    if let Some(c) = chans
+        .iter()
+        .find(|c| c.values.len() != n || c.times != chans[0].times)
+    {
+        return Err(RecordError::Usage(format!(
+            "{}: `{}` is not sampled at the same times as `{}`; cannot interleave them into one WAV",
+            recording.display(),
+            c.topic,
+            chans[0].topic
+        )));
+    }
+    Ok(chans)
+}
+
+/// The sample rate (whole Hz, as WAV needs, and as measured) of uniformly sampled times.
+fn sample_rate(recording: &Path, chans: &[&crate::Channel]) -> Result<(u32, f64)> {
+    let n = chans[0].values.len();
+    if n < 2 {
+        return Err(RecordError::Usage(format!(
+            "{}: fewer than 2 samples; no sample rate",
+            recording.display()
+        )));
+    }
+    let t = &chans[0].times;
+    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
+    // Uniform sampling, to the ns rounding of the timestamps.
+    if let Some(k) = t
+        .windows(2)
+        .position(|w| ((w[1] - w[0]) - dt).abs() > 1e-3 * dt + 2e-9)
+        .filter(|_| dt > 0.0)
+    {
+        return Err(RecordError::Usage(format!(
+            "{}: `{}` is not uniformly sampled (a step of {:.6} s at t = {:.6} s against {:.6} s on average: a gap); a WAV needs a constant sample rate",
+            recording.display(),
+            chans[0].topic,
+            t[k + 1] - t[k],
+            t[k],
+            dt
+        )));
+    }
+    if !(dt > 0.0) {
+        return Err(RecordError::Usage(format!(
+            "{}: `{}` has no increasing sample times",
+            recording.display(),
+            chans[0].topic
+        )));
+    }
+    let rate_exact = 1.0 / dt;
+    let sample_rate = rate_exact.round();
+    if !(1.0..=u32::MAX as f64).contains(&sample_rate)
+        || (rate_exact - sample_rate).abs() > 1e-3 * sample_rate
+    {
+        return Err(RecordError::Usage(format!(
+            "{}: sample rate {rate_exact:.4} Hz is not a whole number of Hz (WAV needs one)",
+            recording.display()
+        )));
+    }
+    let sample_rate = sample_rate as u32;
+    Ok((sample_rate, rate_exact))
+}
+
+/// Per channel, its peak |value| (1 for an all-zero channel), refusing non-finite values
+/// and channels whose small samples would vanish in 32-bit floats.
+fn channel_scales(recording: &Path, chans: &[&crate::Channel]) -> Result<Vec<f64>> {
+    let mut scales = Vec::with_capacity(chans.len());
+    for c in chans {
+        if let Some(k) = c.values.iter().position(|v| !v.is_finite()) {
+            return Err(RecordError::Usage(format!(
+                "{}: `{}` has a non-finite value ({}) at t = {:.6} s",
+                recording.display(),
+                c.topic,
+                c.values[k],
+                c.times[k]
+            )));
+        }
+        let (kp, peak) = c.values.iter().enumerate().fold((0, 0.0f64), |m, (i, v)| {
+            if v.abs() > m.1 {
+                (i, v.abs())
+            } else {
+                m
+            }
+        });
+        let scale = if peak > 0.0 { peak } else { 1.0 };
+        // Below f32's smallest normal number, a sample is flushed or loses its digits.
+        if let Some(k) = c
+            .values
+            .iter()
+            .position(|v| *v != 0.0 && (v / scale).abs() < f32::MIN_POSITIVE as f64)
+        {
+            return Err(RecordError::Usage(format!(
+                "{}: `{}` spans more than 32-bit floats can hold: its peak {peak:e} at t = {:.6} s (a wild sample?) would turn {:e} at t = {:.6} s into 0; leave the channel out with --prefix",
+                recording.display(),
+                c.topic,
+                c.times[kp],
+                c.values[k],
+                c.times[k]
+            )));
+        }
+        scales.push(scale);
+    }
+    Ok(scales)
+}
+
+/// The WAV file's bytes: interleaved 32-bit float samples, each channel over its scale.
+fn encode(
+    chans: &[&crate::Channel],
+    scales: &[f64],
+    sample_rate: u32,
+    needed: u64,
+) -> Result<Vec<u8>> {
+    let n = chans[0].values.len();
+    let spec = hound::WavSpec {
+        channels: u16::try_from(chans.len())
+            .map_err(|_| RecordError::Usage("too many channels for a WAV".into()))?,
+        sample_rate,
+        bits_per_sample: 32,
+        sample_format: hound::SampleFormat::Float,
+    };
+    let herr = |e: hound::Error| RecordError::Usage(format!("WAV encoding failed: {e}"));
+    // Encoded in memory (the recording is in memory already, as f64): a device or FIFO
+    // target cannot seek back to patch the header.
+    let mut bytes = std::io::Cursor::new(Vec::with_capacity(needed as usize));
+    {
+        let mut w = hound::WavWriter::new(&mut bytes, spec).map_err(herr)?;
+        for i in 0..n {
+            for (c, s) in chans.iter().zip(scales) {
+                w.write_sample((c.values[i] / s) as f32).map_err(herr)?;
+            }
+        }
+        w.finalize().map_err(herr)?;
+    }
+    Ok(bytes.into_inner())
 }

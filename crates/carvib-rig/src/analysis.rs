@@ -827,7 +827,7 @@ fn stepped_sine_rows(
     opts: &SteppedSineOptions,
 ) -> Result<SteppedSineResult> {
     if steps.is_empty() {
-        return Err(carvib_signal::Error::Invalid("no steps".into()).into());
+        return Err(carvib_signal::Error::Nothing("steps").into());
     }
     let windows: Vec<(usize, usize)> = steps
         .iter()

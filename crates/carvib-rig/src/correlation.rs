@@ -1377,9 +1377,7 @@ fn fit(set: &FrfSet, lo: f64, hi: f64, side: &str) -> Result<(Vec<Mode>, Vec<Fit
                     }
                 }
             }
-            Err(carvib_signal::Error::Invalid(m)) => {
-                return Err(Error::Invalid(format!("{side} FRFs: {m}")))
-            }
+            Err(e) if e.is_bad_input() => return Err(Error::Invalid(format!("{side} FRFs: {e}"))),
             Err(e) => {
                 band.not_fitted = Some(format!(
                     "fit of {:.2}–{:.2} Hz failed: {e}",

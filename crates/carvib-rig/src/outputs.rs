@@ -503,17 +503,21 @@ impl ComfortAcc {
     /// `comfort_metrics` of the evaluated samples (same checks, same numbers).
     fn finish(self) -> Result<carvib_signal::ComfortResult> {
         if !(self.fs > 0.0 && self.fs.is_finite()) {
-            return Err(carvib_signal::Error::Invalid(format!(
-                "fs_hz must be finite and > 0, got {}",
-                self.fs
-            ))
+            return Err(carvib_signal::Error::Parameter {
+                what: "fs_hz",
+                value: self.fs,
+                expected: "finite and > 0".into(),
+            }
             .into());
         }
         if self.n == 0 {
             return Err(carvib_signal::Error::TooShort("no samples to evaluate".into()).into());
         }
         if let Some(i) = self.non_finite {
-            return Err(carvib_signal::Error::Invalid(format!("sample {i} is not finite")).into());
+            return Err(carvib_signal::Error::NotFinite {
+                what: format!("sample {i}"),
+            }
+            .into());
         }
         let n = self.n as f64;
         let rms = (self.sum2 / n).sqrt();

@@ -65,9 +65,14 @@ pub fn band_limited_noise(n: usize, fs: f64, opts: &NoiseOptions) -> Result<Vec<
         }
     }
     if !any {
-        return Err(Error::Invalid(
-            "no DFT bin inside the band; use more samples".into(),
-        ));
+        return Err(Error::NoLineInBand {
+            what: "DFT",
+            lo: opts.f_lo_hz,
+            hi: opts.f_hi_hz,
+            spacing: df,
+            unit: "Hz",
+            remedy: "use more samples",
+        });
     }
     let mut out = ifft.make_output_vec();
     ifft.process(&mut spec, &mut out)
@@ -80,18 +85,18 @@ pub fn band_limited_noise(n: usize, fs: f64, opts: &NoiseOptions) -> Result<Vec<
 
 fn check_band(fs: f64, opts: &NoiseOptions) -> Result<()> {
     if !(fs > 0.0) {
-        return Err(Error::Invalid("fs must be > 0".into()));
+        return Err(Error::parameter("fs (Hz)", fs, "> 0"));
     }
     if !(opts.f_lo_hz >= 0.0 && opts.f_hi_hz > opts.f_lo_hz && opts.f_hi_hz <= fs / 2.0) {
-        return Err(Error::Invalid(format!(
-            "band [{}, {}] Hz must satisfy 0 ≤ lo < hi ≤ fs/2 = {}",
-            opts.f_lo_hz,
-            opts.f_hi_hz,
-            fs / 2.0
-        )));
+        return Err(Error::Band {
+            lo: opts.f_lo_hz,
+            hi: opts.f_hi_hz,
+            max: fs / 2.0,
+            unit: "Hz",
+        });
     }
     if !(opts.rms >= 0.0) {
-        return Err(Error::Invalid("rms must be ≥ 0".into()));
+        return Err(Error::parameter("rms", opts.rms, "≥ 0"));
     }
     Ok(())
 }
@@ -338,8 +343,15 @@ pub fn swept_sine(
     amplitude: f64,
     kind: SweepKind,
 ) -> Result<Vec<f64>> {
-    if !(f0 > 0.0 && f1 > 0.0 && t_s > 0.0 && fs > 0.0) {
-        return Err(Error::Invalid("f0, f1, duration and fs must be > 0".into()));
+    for (what, value) in [
+        ("f0 (Hz)", f0),
+        ("f1 (Hz)", f1),
+        ("duration (s)", t_s),
+        ("fs (Hz)", fs),
+    ] {
+        if !(value > 0.0) {
+            return Err(Error::parameter(what, value, "> 0"));
+        }
     }
     let n = (t_s * fs).round() as usize;
     let k = (f1 / f0).ln();

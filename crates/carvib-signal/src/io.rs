@@ -17,11 +17,16 @@ pub fn read_frf_json(path: impl AsRef<Path>) -> Result<FrfSet> {
     let f = std::io::BufReader::new(std::fs::File::open(path)?);
     let set: FrfSet = serde_json::from_reader(f)?;
     for c in &set.channels {
-        if c.re.len() != c.frequency_hz.len() || c.im.len() != c.frequency_hz.len() {
-            return Err(Error::Invalid(format!(
-                "channel {}: re/im/frequency_hz lengths differ",
-                c.name
-            )));
+        let n = c.frequency_hz.len();
+        if let Some((part, found)) = [("re", c.re.len()), ("im", c.im.len())]
+            .into_iter()
+            .find(|&(_, len)| len != n)
+        {
+            return Err(Error::Length {
+                what: format!("channel {}: {part} values (one per frequency)", c.name),
+                found,
+                expected: n,
+            });
         }
     }
     Ok(set)
@@ -38,10 +43,10 @@ pub fn frf_csv_string(set: &FrfSet) -> Result<String> {
     };
     for c in &set.channels {
         if c.frequency_hz != first.frequency_hz {
-            return Err(Error::Invalid(format!(
-                "channel {} has a different frequency axis",
-                c.name
-            )));
+            return Err(Error::Malformed {
+                what: format!("channel {}: frequency axis", c.name),
+                expected: "the frequency axis of the first channel",
+            });
         }
         let n = &c.name;
         write!(s, ",{n}_re,{n}_im,{n}_mag,{n}_phase_deg,{n}_coh").unwrap();

@@ -275,10 +275,11 @@ impl WeightingFilter {
     /// Filter for `weighting` at sample rate `fs_hz` (finite, ≥ [`MIN_SAMPLE_RATE_HZ`]).
     pub fn new(weighting: Weighting, fs_hz: f64) -> Result<Self> {
         if !(fs_hz >= MIN_SAMPLE_RATE_HZ && fs_hz.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "fs_hz must be finite and ≥ {MIN_SAMPLE_RATE_HZ} Hz (2 × the 100 Hz band \
-                 limit), got {fs_hz}"
-            )));
+            return Err(Error::parameter(
+                "fs_hz",
+                fs_hz,
+                format!("finite and ≥ {MIN_SAMPLE_RATE_HZ} Hz (2 × the 100 Hz band limit)"),
+            ));
         }
         let sections = weighting
             .analog_sections()
@@ -350,15 +351,15 @@ pub struct ComfortResult {
 /// Metrics of an already weighted signal `aw` (e.g. after discarding a settling time).
 pub fn comfort_metrics(aw: &[f64], fs_hz: f64, weighting: Weighting) -> Result<ComfortResult> {
     if !(fs_hz > 0.0 && fs_hz.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "fs_hz must be finite and > 0, got {fs_hz}"
-        )));
+        return Err(Error::parameter("fs_hz", fs_hz, "finite and > 0"));
     }
     if aw.is_empty() {
         return Err(Error::TooShort("no samples to evaluate".into()));
     }
     if let Some(i) = aw.iter().position(|v| !v.is_finite()) {
-        return Err(Error::Invalid(format!("sample {i} is not finite")));
+        return Err(Error::NotFinite {
+            what: format!("sample {i}"),
+        });
     }
     let n = aw.len() as f64;
     let rms = (aw.iter().map(|v| v * v).sum::<f64>() / n).sqrt();

@@ -55,11 +55,71 @@ pub use stepped::{
     sine_fit, stepped_sine_frf, SineFit, StepQuality, SteppedSineOptions, SteppedSineResult,
 };
 
-/// Errors of this crate.
+/// Errors of this crate. Each variant is one kind of problem and carries what was wrong
+/// (the quantity, the value, what was expected), so a caller can match on it.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("invalid argument: {0}")]
-    Invalid(String),
+    /// A parameter outside the values it can take (`fs = 0: expected finite and > 0`).
+    #[error("{what} = {value}: expected {expected}")]
+    Parameter {
+        what: &'static str,
+        value: f64,
+        expected: String,
+    },
+    /// A frequency band that is empty, negative or above `max` (usually fs/2).
+    #[error("band [{lo}, {hi}] {unit} must satisfy 0 ≤ lo < hi ≤ {max}")]
+    Band {
+        lo: f64,
+        hi: f64,
+        max: f64,
+        unit: &'static str,
+    },
+    /// No line of the record's frequency spacing falls inside the band.
+    #[error("no {what} line inside [{lo}, {hi}] {unit} with spacing {spacing} {unit}; {remedy}")]
+    NoLineInBand {
+        what: &'static str,
+        lo: f64,
+        hi: f64,
+        spacing: f64,
+        unit: &'static str,
+        remedy: &'static str,
+    },
+    /// Arrays that must have the same length do not.
+    #[error("{what}: {found} values, expected {expected}")]
+    Length {
+        what: String,
+        found: usize,
+        expected: usize,
+    },
+    /// A value of the input data is NaN or infinite (`what` names which one).
+    #[error("{what} is not finite")]
+    NotFinite { what: String },
+    /// A request over a size limit that guards memory.
+    #[error("{what} needs {needed:.3e} samples, more than the limit of {limit}")]
+    TooLarge {
+        what: String,
+        needed: f64,
+        limit: usize,
+    },
+    /// A name that is not one of the known ones.
+    #[error("unknown {what} {found:?}: expected one of {expected}")]
+    UnknownName {
+        what: &'static str,
+        found: String,
+        expected: &'static str,
+    },
+    /// Input data of the wrong shape (`what` names the item).
+    #[error("{what}: expected {expected}")]
+    Malformed {
+        what: String,
+        expected: &'static str,
+    },
+    /// Nothing to work on (`no steps`, `no FRFs`).
+    #[error("no {0}")]
+    Nothing(&'static str),
+    /// A UFF file that does not read as a UFF (the message names the file and line).
+    #[error("{0}")]
+    Uff(String),
     #[error("signal too short: {0}")]
     TooShort(String),
     /// (The cause is in the message, not a `source`: printed once in an error chain.)
@@ -69,6 +129,36 @@ pub enum Error {
     Json(serde_json::Error),
     #[error("numerical failure: {0}")]
     Numerical(String),
+}
+
+impl Error {
+    /// The caller's input is wrong (as opposed to data too short for the request, a
+    /// numerical failure or an I/O problem): a fit over such input is a usage error,
+    /// not a band that could not be fitted.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            Error::Parameter { .. }
+                | Error::Band { .. }
+                | Error::NoLineInBand { .. }
+                | Error::Length { .. }
+                | Error::NotFinite { .. }
+                | Error::TooLarge { .. }
+                | Error::UnknownName { .. }
+                | Error::Malformed { .. }
+                | Error::Nothing(_)
+                | Error::Uff(_)
+        )
+    }
+
+    /// `what = value: expected …`.
+    pub(crate) fn parameter(what: &'static str, value: f64, expected: impl Into<String>) -> Self {
+        Error::Parameter {
+            what,
+            value,
+            expected: expected.into(),
+        }
+    }
 }
 
 impl From<std::io::Error> for Error {

@@ -201,16 +201,21 @@ pub fn fit_local(
     opts: &LocalFitOptions,
 ) -> Result<LocalFit> {
     if start.is_empty() || frfs.is_empty() {
-        return Err(Error::Invalid("local fit: no start pole or no FRF".into()));
+        return Err(Error::Nothing(if start.is_empty() {
+            "start pole for the local fit"
+        } else {
+            "FRF for the local fit"
+        }));
     }
     if let Some(l) = start
         .iter()
         .chain(fixed)
         .find(|l| !(l.re < 0.0 && l.im > 0.0 && l.re.is_finite() && l.im.is_finite()))
     {
-        return Err(Error::Invalid(format!(
-            "local fit: pole {l} is not a stable pole of the upper half plane"
-        )));
+        return Err(Error::Malformed {
+            what: format!("local fit: pole {l}"),
+            expected: "a stable pole of the upper half plane (re < 0 < im)",
+        });
     }
     fit_in_band(frequency_hz, frfs, start, fixed, opts, opts.band_of(start))
 }
@@ -312,10 +317,9 @@ fn fit_in_band(
     for (c, f) in frfs.iter().enumerate() {
         let v: Vec<Complex64> = idx.iter().map(|&i| f[i]).collect();
         if v.iter().any(|z| !z.re.is_finite() || !z.im.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "local fit: FRF {} is not finite in {lo:.2}–{hi:.2} Hz",
-                c + 1
-            )));
+            return Err(Error::NotFinite {
+                what: format!("local fit: FRF {} in {lo:.2}–{hi:.2} Hz", c + 1),
+            });
         }
         let peak = v.iter().map(|z| z.norm()).fold(0.0, f64::max);
         // 1/|H|, bounded at 1e6/peak so that a zero line does not take all the weight

@@ -508,41 +508,40 @@ fn stabilisation(
     opts: &ModalFitOptions,
 ) -> Result<(Vec<usize>, Vec<f64>, StabilisationDiagram)> {
     if frfs.is_empty() {
-        return Err(Error::Invalid("no FRFs".into()));
+        return Err(Error::Nothing("FRFs"));
     }
     if !(opts.f_lo_hz.is_finite() && opts.f_hi_hz.is_finite() && opts.f_lo_hz < opts.f_hi_hz) {
-        return Err(Error::Invalid(format!(
-            "modal fit band {}..{} Hz (expected finite lo < hi)",
-            opts.f_lo_hz, opts.f_hi_hz
-        )));
+        return Err(Error::Malformed {
+            what: format!("modal fit band {}..{} Hz", opts.f_lo_hz, opts.f_hi_hz),
+            expected: "finite lo < hi",
+        });
     }
     if let Some(k) = frequency_hz.iter().position(|f| !f.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "modal fit: frequency line {} is {} (expected a finite value)",
-            k + 1,
-            frequency_hz[k]
-        )));
+        return Err(Error::NotFinite {
+            what: format!("modal fit: frequency line {} ({})", k + 1, frequency_hz[k]),
+        });
     }
     for (c, f) in frfs.iter().enumerate() {
         if f.len() < frequency_hz.len() {
-            return Err(Error::Invalid(format!(
-                "modal fit: FRF {} has {} values for {} lines",
-                c + 1,
-                f.len(),
-                frequency_hz.len()
-            )));
+            return Err(Error::Length {
+                what: format!("modal fit: FRF {} (one value per frequency line)", c + 1),
+                found: f.len(),
+                expected: frequency_hz.len(),
+            });
         }
         if let Some(k) = f
             .iter()
             .position(|v| !v.re.is_finite() || !v.im.is_finite())
         {
-            return Err(Error::Invalid(format!(
-                "modal fit: FRF {} is not finite at line {} ({} Hz): {}",
-                c + 1,
-                k + 1,
-                frequency_hz.get(k).copied().unwrap_or(f64::NAN),
-                f[k]
-            )));
+            return Err(Error::NotFinite {
+                what: format!(
+                    "modal fit: FRF {} at line {} ({} Hz, value {})",
+                    c + 1,
+                    k + 1,
+                    frequency_hz.get(k).copied().unwrap_or(f64::NAN),
+                    f[k]
+                ),
+            });
         }
     }
     let idx: Vec<usize> = (0..frequency_hz.len())

@@ -41,16 +41,23 @@ pub struct MultisineOptions {
 
 /// Samples per period at `fs`, or an error if `fs/resolution` is not a whole number.
 pub fn period_samples(fs: f64, resolution_hz: f64) -> Result<usize> {
-    if !(fs > 0.0 && resolution_hz > 0.0 && fs.is_finite() && resolution_hz.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "fs {fs} Hz and resolution {resolution_hz} Hz must be finite and > 0"
-        )));
+    if !(fs > 0.0 && fs.is_finite()) {
+        return Err(Error::parameter("fs (Hz)", fs, "finite and > 0"));
+    }
+    if !(resolution_hz > 0.0 && resolution_hz.is_finite()) {
+        return Err(Error::parameter(
+            "resolution (Hz)",
+            resolution_hz,
+            "finite and > 0",
+        ));
     }
     let n = fs / resolution_hz;
     if (n - n.round()).abs() > 1e-6 * n || n.round() < 4.0 || n > 1e8 {
-        return Err(Error::Invalid(format!(
-            "fs/resolution = {n}: expected a whole number of samples per period (4 .. 1e8)"
-        )));
+        return Err(Error::parameter(
+            "fs/resolution",
+            n,
+            "a whole number of samples per period (4 .. 1e8)",
+        ));
     }
     Ok(n.round() as usize)
 }
@@ -105,25 +112,33 @@ pub fn multisine_period_shaped(
         .any(|p| !(p[1] > 0.0 && p[1].is_finite() && p[0].is_finite()))
         || shape.windows(2).any(|w| !(w[1][0] > w[0][0]))
     {
-        return Err(Error::Invalid(
-            "amplitude shape: expected [f, a] pairs with increasing f and a > 0".into(),
-        ));
+        return Err(Error::Malformed {
+            what: "amplitude shape".into(),
+            expected: "[f, a] pairs with increasing f and a > 0",
+        });
     }
     if !(o.f_hi_hz > o.f_lo_hz && o.f_lo_hz >= 0.0 && o.f_hi_hz <= fs / 2.0) {
-        return Err(Error::Invalid(format!(
-            "band [{}, {}] Hz must satisfy 0 ≤ lo < hi ≤ fs/2 = {}",
-            o.f_lo_hz,
-            o.f_hi_hz,
-            fs / 2.0
-        )));
+        return Err(Error::Band {
+            lo: o.f_lo_hz,
+            hi: o.f_hi_hz,
+            max: fs / 2.0,
+            unit: "Hz",
+        });
     }
     if !(o.rms > 0.0 && o.rms.is_finite()) {
-        return Err(Error::Invalid(format!("rms must be > 0, found {}", o.rms)));
+        return Err(Error::parameter("rms", o.rms, "finite and > 0"));
     }
     let n = period_samples(fs, o.resolution_hz)?;
     let lines = excited_lines(o, fs, n);
     if lines.is_empty() {
-        return Err(Error::Invalid("no DFT line inside the band".into()));
+        return Err(Error::NoLineInBand {
+            what: "DFT",
+            lo: o.f_lo_hz,
+            hi: o.f_hi_hz,
+            spacing: fs / n as f64,
+            unit: "Hz",
+            remedy: "use a finer resolution",
+        });
     }
     // One generator per realisation, so realisation m does not depend on M.
     let mut rng = StdRng::seed_from_u64(o.seed ^ (m as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -210,10 +225,15 @@ pub fn robust_bla(
     lines: &[usize],
 ) -> Result<Vec<BlaChannel>> {
     let m_count = input.len();
-    if m_count == 0 || outputs.len() != m_count {
-        return Err(Error::Invalid(
-            "one input and one output set per realisation".into(),
-        ));
+    if m_count == 0 {
+        return Err(Error::Nothing("realisations"));
+    }
+    if outputs.len() != m_count {
+        return Err(Error::Length {
+            what: "output sets (one per realisation)".into(),
+            found: outputs.len(),
+            expected: m_count,
+        });
     }
     let n_out = outputs[0].len();
     let mut planner = RealFftPlanner::<f64>::new();
@@ -244,9 +264,11 @@ pub fn robust_bla(
             .collect();
         for (o, y_sig) in outputs[m].iter().enumerate() {
             if y_sig.len() / n < p_count {
-                return Err(Error::Invalid(format!(
-                    "realisation {m}, output {o}: shorter than the input"
-                )));
+                return Err(Error::Length {
+                    what: format!("realisation {m}, output {o}: samples (at least the input's)"),
+                    found: y_sig.len(),
+                    expected: input[m].len(),
+                });
             }
             let ys: Vec<Vec<Complex64>> = (0..p_count)
                 .map(|p| dft(&y_sig[p * n..(p + 1) * n]))
@@ -346,7 +368,9 @@ pub fn bla_frf_set(
 pub fn periodic_derivatives(x: &[f64], fs: f64, shift_s: f64) -> Result<[Vec<f64>; 3]> {
     let n = x.len();
     if n < 4 {
-        return Err(Error::Invalid("a period needs at least 4 samples".into()));
+        return Err(Error::TooShort(format!(
+            "a period needs at least 4 samples, found {n}"
+        )));
     }
     let mut planner = RealFftPlanner::<f64>::new();
     let fft = planner.plan_fft_forward(n);

@@ -78,9 +78,11 @@ impl FromStr for RoadClass {
                 return Ok(*k);
             }
         }
-        Err(Error::Invalid(format!(
-            "unknown ISO 8608 road class {s:?}: expected one of A, B, C, D, E, F, G, H"
-        )))
+        Err(Error::UnknownName {
+            what: "ISO 8608 road class",
+            found: s.to_string(),
+            expected: "A, B, C, D, E, F, G, H",
+        })
     }
 }
 
@@ -103,14 +105,10 @@ pub fn temporal_frequency(n: f64, speed_mps: f64) -> f64 {
 /// G(f)·df = Gd(n)·dn.) Error if the speed is not finite and > 0 or f is not finite and > 0.
 pub fn temporal_psd(class: RoadClass, f_hz: f64, speed_mps: f64) -> Result<f64> {
     if !(speed_mps > 0.0 && speed_mps.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "speed_mps must be finite and > 0, got {speed_mps}"
-        )));
+        return Err(Error::parameter("speed_mps", speed_mps, "finite and > 0"));
     }
     if !(f_hz > 0.0 && f_hz.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "f_hz must be finite and > 0, got {f_hz}"
-        )));
+        return Err(Error::parameter("f_hz", f_hz, "finite and > 0"));
     }
     Ok(displacement_psd(class, f_hz / speed_mps) / speed_mps)
 }
@@ -156,9 +154,11 @@ impl TrackCoupling {
     fn validate(&self) -> Result<()> {
         if let TrackCoupling::Isotropic { track_width_m } = *self {
             if !(track_width_m > 0.0 && track_width_m.is_finite()) {
-                return Err(Error::Invalid(format!(
-                    "track_width_m must be finite and > 0, got {track_width_m}"
-                )));
+                return Err(Error::parameter(
+                    "track_width_m",
+                    track_width_m,
+                    "finite and > 0",
+                ));
             }
         }
         Ok(())
@@ -375,19 +375,25 @@ impl RoadProfile {
     /// A profile from measured or constructed tracks (heights at x_i = i·dx).
     pub fn from_tracks(dx_m: f64, left: Vec<f64>, right: Vec<f64>) -> Result<RoadProfile> {
         if !(dx_m.is_finite() && dx_m > 0.0) {
-            return Err(Error::Invalid(format!(
-                "dx {dx_m} m: expected a finite spacing > 0"
+            return Err(Error::parameter("dx (m)", dx_m, "a finite spacing > 0"));
+        }
+        if left.len() < 2 {
+            return Err(Error::TooShort(format!(
+                "a track needs ≥ 2 samples, the left one has {}",
+                left.len()
             )));
         }
-        if left.len() != right.len() || left.len() < 2 {
-            return Err(Error::Invalid(format!(
-                "left and right tracks need the same number of samples (≥ 2): {} and {}",
-                left.len(),
-                right.len()
-            )));
+        if left.len() != right.len() {
+            return Err(Error::Length {
+                what: "right track: samples (as many as the left track)".into(),
+                found: right.len(),
+                expected: left.len(),
+            });
         }
         if let Some(i) = left.iter().chain(&right).position(|z| !z.is_finite()) {
-            return Err(Error::Invalid(format!("height sample {i} is not finite")));
+            return Err(Error::NotFinite {
+                what: format!("height sample {i}"),
+            });
         }
         Ok(RoadProfile {
             dx_m,
@@ -409,15 +415,22 @@ impl RoadProfile {
     ) -> Result<RoadProfile> {
         let l = obstacle.length();
         if !(l.is_finite() && l > 0.0 && at_m.is_finite() && at_m >= 0.0 && at_m + l <= length_m) {
-            return Err(Error::Invalid(format!(
-                "obstacle of {l} m at {at_m} m must lie on the {length_m} m road"
-            )));
+            return Err(Error::parameter(
+                "obstacle position (m)",
+                at_m,
+                format!("an obstacle of {l} m (> 0) lying on the {length_m} m road"),
+            ));
+        }
+        if !(dx_m > 0.0) {
+            return Err(Error::parameter("dx (m)", dx_m, "> 0"));
         }
         let n = (length_m / dx_m).ceil() as usize + 1;
-        if !(dx_m > 0.0) || n > MAX_ROAD_SAMPLES {
-            return Err(Error::Invalid(format!(
-                "{length_m} m at {dx_m} m spacing: expected at most {MAX_ROAD_SAMPLES} samples"
-            )));
+        if n > MAX_ROAD_SAMPLES {
+            return Err(Error::TooLarge {
+                what: format!("a road of {length_m} m at {dx_m} m spacing"),
+                needed: length_m / dx_m,
+                limit: MAX_ROAD_SAMPLES,
+            });
         }
         let z: Vec<f64> = (0..n)
             .map(|i| obstacle.height(i as f64 * dx_m - at_m))
@@ -516,18 +529,24 @@ impl RoadProfile {
             order: c,
             shift_m: ls,
         } = *cam;
-        let ok = [a, b, c, ls].iter().all(|x| x.is_finite() && *x > 0.0);
-        if !ok {
-            return Err(Error::Invalid(format!(
-                "tandem cam: expected finite half length, half height, order and shift > 0, got {a}, {b}, {c}, {ls}"
-            )));
+        for (what, value) in [
+            ("tandem cam half length (m)", a),
+            ("tandem cam half height (m)", b),
+            ("tandem cam order", c),
+            ("tandem cam shift (m)", ls),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(Error::parameter(what, value, "finite and > 0"));
+            }
         }
         let dx = self.dx_m;
         let m = (a / dx).floor() as usize;
         if m > MAX_ROAD_SAMPLES {
-            return Err(Error::Invalid(format!(
-                "tandem cam: half length {a} m is more than {MAX_ROAD_SAMPLES} samples of {dx} m"
-            )));
+            return Err(Error::TooLarge {
+                what: format!("tandem cam half length {a} m at {dx} m spacing"),
+                needed: a / dx,
+                limit: MAX_ROAD_SAMPLES,
+            });
         }
         // The cam contour below its centre, relative to its lowest point (≤ 0 off centre).
         let kernel: Vec<f64> = (0..=m)
@@ -594,7 +613,7 @@ impl RoadProfile {
 /// The random numbers are drawn for every bin (band-independent sequence) from
 /// `StdRng::seed_from_u64(seed)` (ChaCha12 in rand 0.9): same options → same profile.
 ///
-/// Errors (`Error::Invalid`, naming the argument): non-finite or non-positive length/dx,
+/// Errors (`Error::Parameter` naming the argument, `TooLarge`, `NoLineInBand`): non-finite or non-positive length/dx,
 /// n_lo ≤ 0, n_hi ≤ n_lo, n_hi > 1/(2dx), more than [`MAX_ROAD_SAMPLES`] samples, no DFT
 /// bin inside the band (profile too short for the band), invalid track width.
 pub fn generate_road(opts: &RoadOptions) -> Result<RoadProfile> {
@@ -606,34 +625,34 @@ pub fn generate_road(opts: &RoadOptions) -> Result<RoadProfile> {
         ..
     } = *opts;
     if !(length_m > 0.0 && length_m.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "length_m must be finite and > 0, got {length_m}"
-        )));
+        return Err(Error::parameter("length_m", length_m, "finite and > 0"));
     }
     if !(dx_m > 0.0 && dx_m.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "dx_m must be finite and > 0, got {dx_m}"
-        )));
+        return Err(Error::parameter("dx_m", dx_m, "finite and > 0"));
     }
     let nyq = 0.5 / dx_m;
     if !(n_lo > 0.0 && n_lo.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "n_lo must be finite and > 0 cycles/m, got {n_lo}"
-        )));
+        return Err(Error::parameter("n_lo", n_lo, "finite and > 0 cycles/m"));
     }
     if !(n_hi > n_lo && n_hi <= nyq) {
-        return Err(Error::Invalid(format!(
-            "n_hi must satisfy n_lo = {n_lo} < n_hi ≤ 1/(2·dx) = {nyq} cycles/m, got {n_hi}"
-        )));
+        return Err(Error::parameter(
+            "n_hi",
+            n_hi,
+            format!("n_lo = {n_lo} < n_hi ≤ 1/(2·dx) = {nyq} cycles/m"),
+        ));
     }
     opts.coupling.validate()?;
     // Compare in f64 before converting: a huge length must not overflow usize.
     let steps = (length_m / dx_m - 1e-9).ceil();
     if !(steps + 1.0 <= MAX_ROAD_SAMPLES as f64) {
-        return Err(Error::Invalid(format!(
-            "length_m / dx_m = {length_m} / {dx_m} needs {steps} + 1 samples per track, over the \
-             limit MAX_ROAD_SAMPLES = {MAX_ROAD_SAMPLES}; shorten length_m or increase dx_m"
-        )));
+        return Err(Error::TooLarge {
+            what: format!(
+                "a track of length_m / dx_m = {length_m} / {dx_m} (MAX_ROAD_SAMPLES; shorten \
+                 length_m or increase dx_m)"
+            ),
+            needed: steps + 1.0,
+            limit: MAX_ROAD_SAMPLES,
+        });
     }
     let n = (steps as usize).max(1) + 1;
     let dn = 1.0 / (n as f64 * dx_m);
@@ -661,10 +680,14 @@ pub fn generate_road(opts: &RoadOptions) -> Result<RoadProfile> {
         bins += 1;
     }
     if bins == 0 {
-        return Err(Error::Invalid(format!(
-            "no spatial-frequency line inside [n_lo, n_hi] = [{n_lo}, {n_hi}] cycles/m with \
-             spacing 1/(N·dx) = {dn} cycles/m; increase length_m"
-        )));
+        return Err(Error::NoLineInBand {
+            what: "spatial-frequency",
+            lo: n_lo,
+            hi: n_hi,
+            spacing: dn,
+            unit: "cycles/m",
+            remedy: "increase length_m",
+        });
     }
     let mut left = ifft.make_output_vec();
     let mut right = ifft.make_output_vec();

@@ -260,11 +260,11 @@ pub fn cross_spectra(
     let nperseg = check_options(fs, opts)?;
     for (i, o) in outputs.iter().enumerate() {
         if o.len() != input.len() {
-            return Err(Error::Invalid(format!(
-                "output {i} has {} samples, input has {}",
-                o.len(),
-                input.len()
-            )));
+            return Err(Error::Length {
+                what: format!("output {i}: samples (as many as the input)"),
+                found: o.len(),
+                expected: input.len(),
+            });
         }
     }
     if input.len() < nperseg {
@@ -286,38 +286,41 @@ pub fn cross_spectra(
 /// Validates `fs` and the options; returns nperseg.
 fn check_options(fs: f64, opts: &WelchOptions) -> Result<usize> {
     if !(fs > 0.0) {
-        return Err(Error::Invalid(format!("fs must be > 0, got {fs}")));
+        return Err(Error::parameter("fs (Hz)", fs, "> 0"));
     }
     if !(0.0..1.0).contains(&opts.overlap) {
-        return Err(Error::Invalid(format!(
-            "overlap must be in [0, 1), got {}",
-            opts.overlap
-        )));
+        return Err(Error::parameter("overlap", opts.overlap, "in [0, 1)"));
     }
     let nperseg = match opts.nperseg {
         Some(n) => n,
         None => {
             if !(opts.resolution_hz > 0.0) {
-                return Err(Error::Invalid("resolution_hz must be > 0".into()));
+                return Err(Error::parameter("resolution_hz", opts.resolution_hz, "> 0"));
             }
             // Bounded before the cast and before anything one segment long is allocated.
             let n = fs / opts.resolution_hz;
             if !(n <= MAX_SEGMENT as f64) {
-                return Err(Error::Invalid(format!(
-                    "resolution {} Hz at {fs} Hz sampling needs segments of {n:.3e} samples, more than the limit of {MAX_SEGMENT} (a coarser resolution)",
-                    opts.resolution_hz
-                )));
+                return Err(Error::TooLarge {
+                    what: format!(
+                        "a segment at resolution {} Hz and {fs} Hz sampling (use a coarser resolution)",
+                        opts.resolution_hz
+                    ),
+                    needed: n,
+                    limit: MAX_SEGMENT,
+                });
             }
             nperseg_for_resolution(fs, opts.resolution_hz, opts.segment_rule)
         }
     };
     if nperseg < 2 {
-        return Err(Error::Invalid("nperseg must be ≥ 2".into()));
+        return Err(Error::parameter("nperseg", nperseg as f64, "≥ 2"));
     }
     if nperseg > MAX_SEGMENT {
-        return Err(Error::Invalid(format!(
-            "a segment of {nperseg} samples is more than the limit of {MAX_SEGMENT}"
-        )));
+        return Err(Error::TooLarge {
+            what: "a segment (nperseg)".into(),
+            needed: nperseg as f64,
+            limit: MAX_SEGMENT,
+        });
     }
     Ok(nperseg)
 }
@@ -514,11 +517,11 @@ impl WelchAccumulator {
     /// One sample of the input and of every output (in the order of the outputs).
     pub fn push(&mut self, input: f64, outputs: &[f64]) -> Result<()> {
         if outputs.len() + 1 != self.bufs.len() {
-            return Err(Error::Invalid(format!(
-                "{} output samples for {} outputs",
-                outputs.len(),
-                self.bufs.len() - 1
-            )));
+            return Err(Error::Length {
+                what: "output samples (one per output)".into(),
+                found: outputs.len(),
+                expected: self.bufs.len() - 1,
+            });
         }
         self.bufs[0].push(input);
         for (b, &y) in self.bufs[1..].iter_mut().zip(outputs) {
@@ -543,11 +546,11 @@ impl WelchAccumulator {
             .enumerate()
             .find(|(_, o)| o.len() != input.len())
         {
-            return Err(Error::Invalid(format!(
-                "output {i} has {} samples, input has {}",
-                o.len(),
-                input.len()
-            )));
+            return Err(Error::Length {
+                what: format!("output {i}: samples (as many as the input)"),
+                found: o.len(),
+                expected: input.len(),
+            });
         }
         let mut row = vec![0.0; outputs.len()];
         for (k, &x) in input.iter().enumerate() {

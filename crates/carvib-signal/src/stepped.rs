@@ -150,15 +150,15 @@ pub fn stepped_sine_frf(
 ) -> Result<SteppedSineResult> {
     for (i, o) in outputs.iter().enumerate() {
         if o.len() != input.len() {
-            return Err(Error::Invalid(format!(
-                "output {i} length {} ≠ input length {}",
-                o.len(),
-                input.len()
-            )));
+            return Err(Error::Length {
+                what: format!("output {i}: samples (as many as the input)"),
+                found: o.len(),
+                expected: input.len(),
+            });
         }
     }
     if steps.is_empty() {
-        return Err(Error::Invalid("no steps".into()));
+        return Err(Error::Nothing("steps"));
     }
     let fits = steps
         .iter()

@@ -213,7 +213,7 @@ pub struct UffFile {
 }
 
 fn err(line: usize, msg: impl std::fmt::Display) -> Error {
-    Error::Invalid(format!("UFF line {line}: {msg}"))
+    Error::Uff(format!("UFF line {line}: {msg}"))
 }
 
 /// Lines of a byte buffer with their start offsets (end excludes `\n` and `\r`). A line that
@@ -366,10 +366,10 @@ fn layout(ord: i32, even: bool) -> (usize, &'static [usize]) {
 /// Reads a UFF file (see the module documentation).
 pub fn read_uff(path: impl AsRef<Path>) -> Result<UffFile> {
     let p = path.as_ref();
-    let b = std::fs::read(p)
-        .map_err(|e| Error::Invalid(format!("cannot read {}: {e}", p.display())))?;
+    let b =
+        std::fs::read(p).map_err(|e| Error::Uff(format!("cannot read {}: {e}", p.display())))?;
     parse_uff(&b).map_err(|e| match e {
-        Error::Invalid(m) => Error::Invalid(format!("{}: {m}", p.display())),
+        Error::Uff(m) => Error::Uff(format!("{}: {m}", p.display())),
         e => e,
     })
 }
@@ -378,7 +378,7 @@ pub fn read_uff(path: impl AsRef<Path>) -> Result<UffFile> {
 pub fn parse_uff(b: &[u8]) -> Result<UffFile> {
     let mut out = UffFile::default();
     if b.iter().all(|c| c.is_ascii_whitespace()) {
-        return Err(Error::Invalid(if b.is_empty() {
+        return Err(Error::Uff(if b.is_empty() {
             "the file is empty (0 bytes)".into()
         } else {
             format!("the file holds only blank lines ({} bytes)", b.len())
@@ -764,8 +764,8 @@ fn read58(ls: &mut Lines, start: usize, bin: Option<BinHeader>) -> Result<Uff58>
                 }
                 let v = parse_real(n, &f, &format!("value at columns {}-{}", a + 1, a + w))
                     .map_err(|e| match e {
-                        Error::Invalid(m) => {
-                            Error::Invalid(format!("{m} (expected fields of width {widths:?})"))
+                        Error::Uff(m) => {
+                            Error::Uff(format!("{m} (expected fields of width {widths:?})"))
                         }
                         e => e,
                     })?;
@@ -869,13 +869,13 @@ pub fn uff58_bytes(records: &[Uff58]) -> Result<Vec<u8>> {
     let mut out: Vec<u8> = Vec::new();
     for (i, r) in records.iter().enumerate() {
         if ![2, 4, 5, 6].contains(&r.ord_data_type) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Uff(format!(
                 "UFF record {i}: ordinate data type {}",
                 r.ord_data_type
             )));
         }
         if r.x.len() != r.data.len() || r.x.is_empty() {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Uff(format!(
                 "UFF record {i}: {} abscissa values for {} ordinates",
                 r.x.len(),
                 r.data.len()
@@ -886,7 +886,7 @@ pub fn uff58_bytes(records: &[Uff58]) -> Result<Vec<u8>> {
                 .iter()
                 .any(|c| !c.re.is_finite() || !c.im.is_finite())
         {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Uff(format!(
                 "UFF record {i} ({}): non-finite values cannot be written",
                 r.id[0].trim()
             )));
@@ -1020,7 +1020,7 @@ pub fn uff55_bytes(nodes: &[UffNode], shapes: &[Uff55]) -> Result<Vec<u8>> {
         s.push_str("    -1\n  2411\n");
         for n in nodes {
             if n.xyz.iter().any(|v| !v.is_finite()) {
-                return Err(Error::Invalid(format!(
+                return Err(Error::Uff(format!(
                     "UFF 2411: node {} has non-finite coordinates",
                     n.label
                 )));
@@ -1040,7 +1040,7 @@ pub fn uff55_bytes(nodes: &[UffNode], shapes: &[Uff55]) -> Result<Vec<u8>> {
                 .iter()
                 .all(|(_, v)| v.iter().all(|c| c.re.is_finite() && c.im.is_finite()));
         if !finite {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Uff(format!(
                 "UFF 55 mode {} ({}): non-finite values cannot be written",
                 m.mode,
                 m.id[0].trim()

@@ -431,8 +431,11 @@ fn road_validation() {
     ];
     for (o, needle) in cases {
         match generate_road(&o) {
-            Err(Error::Invalid(m)) => assert!(m.contains(needle), "{m:?} should name {needle}"),
-            other => panic!("{o:?}: expected Invalid naming {needle}, got {other:?}"),
+            Err(e) if e.is_bad_input() => {
+                let m = e.to_string();
+                assert!(m.contains(needle), "{m:?} should name {needle}")
+            }
+            other => panic!("{o:?}: expected a bad-input error naming {needle}, got {other:?}"),
         }
     }
     let big = generate_road(&RoadOptions {
@@ -636,11 +639,11 @@ fn comfort_errors_and_serde() {
     ));
     assert!(matches!(
         comfort_metrics(&[1.0], 0.0, Weighting::Wk),
-        Err(Error::Invalid(_))
+        Err(Error::Parameter { what: "fs_hz", .. })
     ));
     assert!(matches!(
         comfort_metrics(&[1.0, f64::NAN], 500.0, Weighting::Wk),
-        Err(Error::Invalid(_))
+        Err(Error::NotFinite { .. })
     ));
     assert!(WeightingFilter::new(Weighting::Wk, MIN_SAMPLE_RATE_HZ - 1.0).is_err());
     assert!(WeightingFilter::new(Weighting::Wk, f64::NAN).is_err());

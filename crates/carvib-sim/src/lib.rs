@@ -129,10 +129,25 @@ pub struct Simulation {
     timing: StepTiming,
 }
 
-/// A model Rapier cannot assemble (the message says which part and why).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct SimError(pub String);
+/// A model Rapier cannot assemble, or options it cannot run with.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The time step must be > 0 and the substep count ≥ 1.
+    #[error("invalid time step {dt} s / substeps {substeps}")]
+    TimeStep { dt: f64, substeps: usize },
+    /// Rapier would not insert this joint into the multibody (it would close a loop).
+    #[error("Rapier refused joint `{joint}` (a loop?)")]
+    JointRefused { joint: String },
+    /// A model without joints has nothing to simulate.
+    #[error("the model has no joints")]
+    NoJoints,
+    /// The links do not form one tree under the ground (`link` is the first outside it).
+    #[error("the model's tree is not one multibody (link {link} is outside it)")]
+    NotOneTree { link: usize },
+    /// Rapier's generalised coordinates do not match the mechanism's DOFs.
+    #[error("Rapier multibody has {rapier} DOFs, the mechanism {mechanism}")]
+    DofCount { rapier: usize, mechanism: usize },
+}
 
 fn v(x: &Vector3<f64>) -> Vector {
     Vector::new(x.x, x.y, x.z)
@@ -158,9 +173,7 @@ impl Simulation {
         let dt = opts.dt.unwrap_or(model.simulation.dt);
         let substeps = opts.substeps.unwrap_or(model.simulation.substeps);
         if !(dt > 0.0) || substeps == 0 {
-            return Err(SimError(format!(
-                "invalid time step {dt} s / substeps {substeps}"
-            )));
+            return Err(SimError::TimeStep { dt, substeps });
         }
         let mut world = PhysicsWorld::new();
         world.gravity = v(&model.gravity);
@@ -886,7 +899,9 @@ fn insert_joints(
         let handle = world
             .multibody_joints
             .insert(parent_body, link_body[li], joint, true)
-            .ok_or_else(|| SimError(format!("Rapier refused joint `{}` (a loop?)", d.name)))?;
+            .ok_or_else(|| SimError::JointRefused {
+                joint: d.name.clone(),
+            })?;
         // `insert` takes a GenericJoint: set the springs on the stored joint.
         let (mb, lid) = world.multibody_joints.get_mut(handle).unwrap();
         for (axis, k, rest) in springs {
@@ -897,7 +912,7 @@ fn insert_joints(
         first_handle.get_or_insert(handle);
     }
     if first_handle.is_none() {
-        return Err(SimError("the model has no joints".into()));
+        return Err(SimError::NoJoints);
     }
     Ok(())
 }
@@ -916,14 +931,12 @@ fn map_dofs(
         .map(|l| l.multibody)
         .unwrap();
     let mut link_id = Vec::new();
-    for &b in link_body {
+    for (i, &b) in link_body.iter().enumerate() {
         let l = world
             .multibody_joints
             .rigid_body_link(b)
-            .ok_or_else(|| SimError("a link is not in the multibody".into()))?;
-        if l.multibody != multibody {
-            return Err(SimError("the model's tree is not one multibody".into()));
-        }
+            .filter(|l| l.multibody == multibody)
+            .ok_or(SimError::NotOneTree { link: i })?;
         link_id.push(l.id);
     }
     // Rapier turns a dynamic root into a free (6-DOF) root lazily, inside `step`: take
@@ -946,11 +959,10 @@ fn map_dofs(
         }
     }
     if mb.ndofs() != mech.dofs.len() {
-        return Err(SimError(format!(
-            "Rapier multibody has {} DOFs, the mechanism {}",
-            mb.ndofs(),
-            mech.dofs.len()
-        )));
+        return Err(SimError::DofCount {
+            rapier: mb.ndofs(),
+            mechanism: mech.dofs.len(),
+        });
     }
     Ok((multibody, link_id, dof_index))
 }

@@ -24,11 +24,7 @@ impl LoadCurve {
     /// deflections strictly increasing from ≥ 0, forces non-decreasing and ≥ 0. A curve that
     /// does not start at (0, 0) gets that point prepended (no force without deflection).
     pub fn from_table(t: &TirTable, section: &str, file: &str) -> Result<LoadCurve, TirError> {
-        let err = |line: usize, message: String| TirError {
-            file: file.to_string(),
-            line,
-            message,
-        };
+        let err = |line: usize, message: String| TirError::new(file, line, message);
         let cols: Vec<String> = t.columns.iter().map(|c| c.to_ascii_lowercase()).collect();
         let (ix, iy) = match (
             cols.iter()
@@ -241,7 +237,7 @@ mod tests {
             "f.tir",
         )
         .unwrap_err();
-        assert_eq!(e.line, 13, "{e}");
+        assert_eq!(e.at.line, Some(13), "{e}");
         assert!(e.message.contains("increasing"), "{e}");
     }
 }

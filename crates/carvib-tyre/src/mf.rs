@@ -95,47 +95,107 @@ fn mf_cos(b: f64, c: f64, e: f64, x: f64) -> f64 {
     (c * (bx - e * (bx - bx.atan())).atan()).cos()
 }
 
-/// Evaluate the Magic Formula. `cos_alpha` replaces cos'α = Vcx/|Vc| (the caller passes the
-/// cosine of the (transient) slip angle so the moments stay defined at standstill).
-pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
-    let fz = inp.fz.max(0.0);
-    if fz <= 0.0 {
-        return MfOutput::default();
-    }
-    let mf6 = ver.is_mf6();
-    let r0 = c.UNLOADED_RADIUS;
-    let fz0p = c.FNOMIN * c.LFZO; // Fz0' (4.E1)
-    let dfz = (fz - fz0p) / fz0p; // (4.E2a)
-    let p = inp.pressure.unwrap_or(c.INFLPRES);
-    let dpi = if mf6 && c.NOMPRES > 0.0 && p > 0.0 {
-        (p - c.NOMPRES) / c.NOMPRES // (4.E2b)
-    } else {
-        0.0
-    };
-    let kappa = inp.kappa;
-    let alpha_s = inp.alpha.tan(); // α* (4.E3), forward rolling
-    let gamma = inp.gamma;
-    let gs = if mf6 { gamma.sin() } else { gamma }; // γ* (4.E4)
-    let cos_a = inp.alpha.cos();
-    let sv = inp
-        .direction
-        .unwrap_or(if inp.vx < 0.0 { -1.0 } else { 1.0 }); // sgn(Vcx), forward at standstill
-                                                           // Composite friction scaling (4.E7/4.E8), no speed decay (LMUV) at the contact speeds here.
-    let amu = 10.0;
-    let lmux_s = c.LMUX;
-    let lmuy_s = c.LMUY;
-    let lmux_p = if mf6 {
-        amu * lmux_s / (1.0 + (amu - 1.0) * lmux_s)
-    } else {
-        lmux_s
-    };
-    let lmuy_p = if mf6 {
-        amu * lmuy_s / (1.0 + (amu - 1.0) * lmuy_s)
-    } else {
-        lmuy_s
-    };
+/// The operating point in the Magic Formula's normalised quantities, shared by every
+/// force and moment (4.E1 - 4.E8).
+struct Point {
+    mf6: bool,
+    fz: f64,
+    r0: f64,
+    /// Fz0' (4.E1).
+    fz0p: f64,
+    /// dfz (4.E2a).
+    dfz: f64,
+    /// Inflation pressure used [Pa].
+    p: f64,
+    /// dpi (4.E2b), 0 for MF 5.2.
+    dpi: f64,
+    kappa: f64,
+    /// α* (4.E3), forward rolling.
+    alpha_s: f64,
+    gamma: f64,
+    /// γ* (4.E4).
+    gs: f64,
+    cos_a: f64,
+    /// sgn(Vcx), forward at standstill.
+    sv: f64,
+    lmux_s: f64,
+    lmuy_s: f64,
+    lmux_p: f64,
+    lmuy_p: f64,
+}
 
-    // ---------------- pure longitudinal slip (4.E9 - 4.E18)
+impl Point {
+    fn new(c: &Coeffs, ver: MfVersion, inp: &MfInput, fz: f64) -> Point {
+        let mf6 = ver.is_mf6();
+        let r0 = c.UNLOADED_RADIUS;
+        let fz0p = c.FNOMIN * c.LFZO; // Fz0' (4.E1)
+        let dfz = (fz - fz0p) / fz0p; // (4.E2a)
+        let p = inp.pressure.unwrap_or(c.INFLPRES);
+        let dpi = if mf6 && c.NOMPRES > 0.0 && p > 0.0 {
+            (p - c.NOMPRES) / c.NOMPRES // (4.E2b)
+        } else {
+            0.0
+        };
+        let gamma = inp.gamma;
+        // Composite friction scaling (4.E7/4.E8), no speed decay (LMUV) at the contact
+        // speeds here.
+        let amu = 10.0;
+        let lmux_s = c.LMUX;
+        let lmuy_s = c.LMUY;
+        let lmux_p = if mf6 {
+            amu * lmux_s / (1.0 + (amu - 1.0) * lmux_s)
+        } else {
+            lmux_s
+        };
+        let lmuy_p = if mf6 {
+            amu * lmuy_s / (1.0 + (amu - 1.0) * lmuy_s)
+        } else {
+            lmuy_s
+        };
+        Point {
+            mf6,
+            fz,
+            r0,
+            fz0p,
+            dfz,
+            p,
+            dpi,
+            kappa: inp.kappa,
+            alpha_s: inp.alpha.tan(),
+            gamma,
+            gs: if mf6 { gamma.sin() } else { gamma }, // γ* (4.E4)
+            cos_a: inp.alpha.cos(),
+            sv: inp
+                .direction
+                .unwrap_or(if inp.vx < 0.0 { -1.0 } else { 1.0 }),
+            lmux_s,
+            lmuy_s,
+            lmux_p,
+            lmuy_p,
+        }
+    }
+}
+
+/// Pure longitudinal slip (4.E9 - 4.E18).
+struct PureLongitudinal {
+    cx: f64,
+    mux: f64,
+    kxk: f64,
+    bx: f64,
+    fx0: f64,
+}
+
+fn pure_longitudinal(c: &Coeffs, q: &Point) -> PureLongitudinal {
+    let Point {
+        fz,
+        dfz,
+        dpi,
+        kappa,
+        gamma,
+        lmux_s,
+        lmux_p,
+        ..
+    } = *q;
     let cx = c.PCX1 * c.LCX;
     let mux = (c.PDX1 + c.PDX2 * dfz)
         * (1.0 + c.PPX3 * dpi + c.PPX4 * dpi * dpi)
@@ -154,8 +214,42 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
     let ex =
         ((c.PEX1 + c.PEX2 * dfz + c.PEX3 * dfz * dfz) * (1.0 - c.PEX4 * sgn(kx)) * c.LEX).min(1.0);
     let fx0 = dx * mf_sin(bx, cx, ex, kx) + svx;
+    PureLongitudinal {
+        cx,
+        mux,
+        kxk,
+        bx,
+        fx0,
+    }
+}
 
-    // ---------------- pure lateral slip (4.E19 - 4.E30)
+/// Pure lateral slip (4.E19 - 4.E30).
+struct PureLateral {
+    cy: f64,
+    muy: f64,
+    kya: f64,
+    /// Kyα + ε (sign kept), the denominator of the shifts.
+    kya_p: f64,
+    by: f64,
+    svy: f64,
+    shy: f64,
+    fy0: f64,
+}
+
+fn pure_lateral(c: &Coeffs, q: &Point) -> PureLateral {
+    let Point {
+        mf6,
+        fz,
+        fz0p,
+        dfz,
+        dpi,
+        alpha_s,
+        gamma,
+        gs,
+        lmuy_s,
+        lmuy_p,
+        ..
+    } = *q;
     let cy = c.PCY1 * c.LCY;
     let muy = (c.PDY1 + c.PDY2 * dfz)
         * (1.0 + c.PPY3 * dpi + c.PPY4 * dpi * dpi)
@@ -185,8 +279,48 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
         * c.LEY)
         .min(1.0);
     let fy0 = dy * mf_sin(by, cy, ey, ay) + svy;
+    PureLateral {
+        cy,
+        muy,
+        kya,
+        kya_p,
+        by,
+        svy,
+        shy,
+        fy0,
+    }
+}
 
-    // ---------------- pure aligning moment (4.E31 - 4.E49)
+/// Pneumatic trail and residual moment factors (4.E31 - 4.E49): the slip angles they are
+/// evaluated at and their B, C, D, E.
+struct Trail {
+    at: f64,
+    ar: f64,
+    bt: f64,
+    ct: f64,
+    dt: f64,
+    et: f64,
+    br: f64,
+    dr: f64,
+}
+
+fn trail(c: &Coeffs, q: &Point, lat: &PureLateral) -> Trail {
+    let Point {
+        mf6,
+        fz,
+        r0,
+        fz0p,
+        dfz,
+        dpi,
+        alpha_s,
+        gamma,
+        gs,
+        cos_a,
+        sv,
+        lmuy_s,
+        ..
+    } = *q;
+    let (shy, svy, kya_p, by, cy) = (lat.shy, lat.svy, lat.kya_p, lat.by, lat.cy);
     let sht = c.QHZ1 + c.QHZ2 * dfz + (c.QHZ3 + c.QHZ4 * dfz) * gs;
     let at = alpha_s + sht;
     let shf = shy + svy / kya_p;
@@ -225,18 +359,55 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
             * sv
             * cos_a
     };
-    let t0 = dt * mf_cos(bt, ct, et, at) * cos_a;
-    let mzr0 = dr * (br * ar).atan().cos() * cos_a;
-    let mz0 = -t0 * fy0 + mzr0;
+    Trail {
+        at,
+        ar,
+        bt,
+        ct,
+        dt,
+        et,
+        br,
+        dr,
+    }
+}
 
-    // ---------------- combined slip (4.E50 - 4.E78)
+/// Combined slip (4.E50 - 4.E78): (Fx, Fy, F'y = Fy − SVyk, trail t, Mz).
+fn combined(
+    c: &Coeffs,
+    q: &Point,
+    lon: &PureLongitudinal,
+    lat: &PureLateral,
+    tr: &Trail,
+) -> (f64, f64, f64, f64) {
+    let Point {
+        fz,
+        r0,
+        fz0p,
+        dfz,
+        kappa,
+        alpha_s,
+        gs,
+        cos_a,
+        ..
+    } = *q;
+    let (muy, fy0, kya_p) = (lat.muy, lat.fy0, lat.kya_p);
+    let Trail {
+        at,
+        ar,
+        bt,
+        ct,
+        dt,
+        et,
+        br,
+        dr,
+    } = *tr;
     let bxa = (c.RBX1 + c.RBX3 * gs * gs) * (c.RBX2 * kappa).atan().cos() * c.LXAL;
     let cxa = c.RCX1;
     let exa = (c.REX1 + c.REX2 * dfz).min(1.0);
     let shxa = c.RHX1;
     let a_s = alpha_s + shxa;
     let gxa = mf_cos(bxa, cxa, exa, a_s) / mf_cos(bxa, cxa, exa, shxa);
-    let fx = gxa * fx0;
+    let fx = gxa * lon.fx0;
 
     let dvyk = muy * fz * (c.RVY1 + c.RVY2 * dfz + c.RVY3 * gs) * (c.RVY4 * alpha_s).atan().cos();
     let svyk = dvyk * (c.RVY5 * (c.RVY6 * kappa).atan()).sin() * c.LVYKA;
@@ -249,16 +420,28 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
     let fy_p = gyk * fy0; // F'y = Fy − SVyk (4.E74)
     let fy = fy_p + svyk;
 
-    let kr = kxk / kya_p;
+    let kr = lon.kxk / kya_p;
     let at_eq = (at * at + kr * kr * kappa * kappa).sqrt() * sgn(at);
     let ar_eq = (ar * ar + kr * kr * kappa * kappa).sqrt() * sgn(ar);
     let s = r0 * (c.SSZ1 + c.SSZ2 * (fy / fz0p) + (c.SSZ3 + c.SSZ4 * dfz) * gs) * c.LS;
     let t = dt * mf_cos(bt, ct, et, at_eq) * cos_a;
     let mzr = dr * (br * ar_eq).atan().cos() * cos_a;
     let mz = -t * fy_p + mzr + s * fx;
+    (fx, fy, t, mz)
+}
 
-    // ---------------- overturning and rolling resistance moments
-    let mx = if mf6 {
+/// Overturning moment Mx at lateral force `fy`.
+fn overturning(c: &Coeffs, ver: MfVersion, q: &Point, fy: f64) -> f64 {
+    let Point {
+        mf6,
+        fz,
+        r0,
+        fz0p,
+        dpi,
+        gamma,
+        ..
+    } = *q;
+    if mf6 {
         r0 * fz
             * c.LMX
             * (c.QSX1 * c.LVMX - c.QSX2 * gamma * (1.0 + c.PPMX1 * dpi)
@@ -276,11 +459,24 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
             }
     } else {
         r0 * fz * (c.QSX1 * c.LVMX - c.QSX2 * gamma + c.QSX3 * fy / fz0p) * c.LMX
-    };
-    let vr = inp.vx / c.LONGVL;
+    }
+}
+
+/// Rolling resistance moment My at forward speed `vx` and longitudinal force `fx`.
+fn rolling_resistance(c: &Coeffs, q: &Point, vx: f64, fx: f64) -> f64 {
+    let Point {
+        mf6,
+        fz,
+        r0,
+        fz0p,
+        p,
+        gamma,
+        ..
+    } = *q;
+    let vr = vx / c.LONGVL;
     // Rolling resistance vanishes smoothly at standstill (tanh over VXLOW).
-    let roll_sign = (inp.vx / c.VXLOW.max(1e-3)).tanh();
-    let my = if mf6 {
+    let roll_sign = (vx / c.VXLOW.max(1e-3)).tanh();
+    if mf6 {
         let pr = if c.NOMPRES > 0.0 && p > 0.0 {
             p / c.NOMPRES
         } else {
@@ -302,8 +498,30 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
                 + c.QSY2 * fx / fz0p
                 + c.QSY3 * vr.abs() * roll_sign
                 + c.QSY4 * vr.powi(4) * roll_sign)
-    };
+    }
+}
 
+/// Evaluate the Magic Formula. `cos_alpha` replaces cos'α = Vcx/|Vc| (the caller passes the
+/// cosine of the (transient) slip angle so the moments stay defined at standstill).
+/// Phases: the normalised operating point, pure longitudinal and lateral slip, the trail
+/// factors, combined slip, then the overturning and rolling-resistance moments.
+pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
+    let fz = inp.fz.max(0.0);
+    if fz <= 0.0 {
+        return MfOutput::default();
+    }
+    let q = Point::new(c, ver, inp, fz);
+    let lon = pure_longitudinal(c, &q);
+    let lat = pure_lateral(c, &q);
+    let tr = trail(c, &q, &lat);
+    // Pure aligning moment (4.E31 - 4.E49).
+    let t0 = tr.dt * mf_cos(tr.bt, tr.ct, tr.et, tr.at) * q.cos_a;
+    let mzr0 = tr.dr * (tr.br * tr.ar).atan().cos() * q.cos_a;
+    let mz0 = -t0 * lat.fy0 + mzr0;
+    let (fx, fy, t, mz) = combined(c, &q, &lon, &lat, &tr);
+    let mx = overturning(c, ver, &q, fy);
+    let my = rolling_resistance(c, &q, inp.vx, fx);
+    let (dfz, gs) = (q.dfz, q.gs);
     MfOutput {
         fx,
         fy,
@@ -311,19 +529,19 @@ pub fn evaluate(c: &Coeffs, ver: MfVersion, inp: &MfInput) -> MfOutput {
         mx,
         my,
         mz,
-        fx0,
-        fy0,
+        fx0: lon.fx0,
+        fy0: lat.fy0,
         mz0,
-        kxk,
-        kya,
-        mux,
-        muy,
+        kxk: lon.kxk,
+        kya: lat.kya,
+        mux: lon.mux,
+        muy: lat.muy,
         trail: t,
-        bx,
-        cx,
+        bx: lon.bx,
+        cx: lon.cx,
         ex: ((c.PEX1 + c.PEX2 * dfz + c.PEX3 * dfz * dfz) * (1.0 - c.PEX4) * c.LEX).min(1.0),
-        by,
-        cy,
+        by: lat.by,
+        cy: lat.cy,
         ey: ((c.PEY1 + c.PEY2 * dfz) * (1.0 + c.PEY5 * gs * gs - (c.PEY3 + c.PEY4 * gs)) * c.LEY)
             .min(1.0),
     }

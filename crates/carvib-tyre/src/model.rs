@@ -1,5 +1,6 @@
 //! `TyreModel`: validated property data, vertical model, carcass (structural) model.
 
+use carvib_input::Location;
 use std::path::Path;
 
 use crate::curve::LoadCurve;
@@ -113,10 +114,10 @@ fn relevant_default(
 /// file carry it (`file:line: expected ...`).
 #[derive(Debug, thiserror::Error)]
 pub enum TyreError {
-    /// The file cannot be read (the I/O error is the source).
+    /// The file cannot be read.
     /// (The OS error is part of the message, not a `source`: printed once.)
-    #[error("{path}: cannot read: {error}")]
-    Io { path: String, error: std::io::Error },
+    #[error("{at}: cannot read: {error}")]
+    Io { at: Location, error: std::io::Error },
     /// An error at a line of the file: syntax, or a value of the wrong kind or outside its
     /// domain (text for a number, unsupported FITTYP, UNLOADED_RADIUS ≤ 0, ...).
     #[error(transparent)]
@@ -124,9 +125,19 @@ pub enum TyreError {
     /// Required sections or coefficients are not in the file (cut or incomplete file).
     #[error(transparent)]
     Missing(Box<MissingData>),
-    /// The data as a whole are unusable (inconsistent or degenerate coefficients).
-    #[error("{file}: {message}")]
-    Invalid { file: String, message: String },
+    /// A numeric override of a key (a scene's `[tyres.<name>.tir]`) that cannot apply:
+    /// the key is in no section or in several, or the value or the key is not numeric.
+    #[error("{at}: override {key} = {value}: expected {expected}")]
+    Override {
+        at: Location,
+        key: String,
+        value: f64,
+        expected: String,
+    },
+    /// Coefficients each readable but together unusable (inconsistent or degenerate: no
+    /// friction, no slip stiffness, no vertical stiffness); `why` names them and their lines.
+    #[error("{at}: {why}")]
+    Degenerate { at: Location, why: String },
 }
 
 impl From<MissingData> for TyreError {
@@ -330,11 +341,11 @@ fn line_of(tir: &TirFile, section: &str, key: &str) -> usize {
 
 /// An error at the line of (section, key).
 fn at(tir: &TirFile, section: &str, key: &str, message: String) -> TyreError {
-    TyreError::Parse(TirError {
-        file: tir.name.clone(),
-        line: line_of(tir, section, key),
+    TyreError::Parse(TirError::new(
+        &tir.name,
+        line_of(tir, section, key),
         message,
-    })
+    ))
 }
 
 /// The required sections and coefficients `tir` lacks (None when complete).
@@ -526,6 +537,324 @@ fn format_note(
     }
 }
 
+/// The equations the file asks for (PROPERTY_FILE_FORMAT, else FITTYP), once the
+/// required sections and coefficients are known to be there: (version, FITTYP as
+/// written, PROPERTY_FILE_FORMAT upper case).
+fn equations(tir: &TirFile, c: &Coeffs) -> Result<(MfVersion, Option<f64>, String), TyreError> {
+    let fmt = tir
+        .text("MODEL", "PROPERTY_FILE_FORMAT")
+        .unwrap_or_default()
+        .to_ascii_uppercase();
+    let fittyp = (!c.FITTYP.is_nan()).then_some(c.FITTYP);
+    let version = if fmt.contains("PAC2002") {
+        Some(MfVersion::Pac2002)
+    } else if fmt.contains("MF_05") || fmt.contains("MF05") {
+        Some(MfVersion::Mf52)
+    } else if let Some(x) = fittyp {
+        match MfVersion::from_fittyp(x) {
+            Some(v) => Some(v),
+            None => {
+                return Err(at(
+                    tir,
+                    "MODEL",
+                    "FITTYP",
+                    format!(
+                        "expected [MODEL] FITTYP = 6 or 21 (MF 5.2), 61 (MF 6.1) or 62 (MF 6.2), found {x}"
+                    ),
+                ))
+            }
+        }
+    } else {
+        None
+    };
+
+    // ---- required sections and coefficients
+    if let Some(m) = missing_data(tir, version, fittyp, c) {
+        return Err(m.into());
+    }
+    let version = version.expect("checked by missing_data");
+    Ok((version, fittyp, fmt))
+}
+
+/// Notes on the file's format and on coefficients the chosen equations do not use.
+fn version_notes(
+    tir: &TirFile,
+    name: &str,
+    fmt: &str,
+    fittyp: Option<f64>,
+    version: MfVersion,
+    c: &Coeffs,
+) -> Vec<Warning> {
+    let mut w = Vec::new();
+    if let (MfVersion::Pac2002, Some(x)) = (version, fittyp) {
+        if MfVersion::from_fittyp(x) != Some(MfVersion::Mf52) {
+            w.push(Warning {
+                kind: WarningKind::Note,
+                message: format!(
+                    "{name}:{}: FITTYP = {x} with PROPERTY_FILE_FORMAT = 'PAC2002': the PAC2002 (MF 5.2) equations are used",
+                    line_of(tir, "MODEL", "FITTYP")
+                ),
+            });
+        }
+    }
+    if let Some(n) = format_note(tir, fmt, fittyp, Some(version)) {
+        w.push(Warning {
+            kind: WarningKind::Note,
+            message: n,
+        });
+    }
+    if let Some(n) = empty_values_note(tir) {
+        w.push(Warning {
+            kind: WarningKind::Note,
+            message: n,
+        });
+    }
+    // Coefficients the chosen equations do not use, but the file sets.
+    let mut unused: Vec<(&[&str], &str)> = Vec::new();
+    if version.is_mf6() {
+        unused.push((
+            MF52_ONLY,
+            "MF 5.2-only coefficients, not used by the MF 6.x equations",
+        ));
+    } else {
+        unused.push((
+            IGNORED_BY_MF52,
+            "MF 6.x coefficients, not used by the MF 5.2 equations this file's FITTYP selects",
+        ));
+    }
+    if version != MfVersion::Mf62 {
+        unused.push((
+            MF62_ONLY,
+            "MF 6.2 coefficients, not used by the equations this file's FITTYP selects",
+        ));
+    }
+    let map = coeff_map(c);
+    for (ignored, why) in unused {
+        let set: Vec<String> = ignored
+            .iter()
+            .filter(|k| params::present(tir, "", k) && nonzero(&map, k))
+            .map(|k| format!("{k} (line {})", line_of(tir, "", k)))
+            .collect();
+        if !set.is_empty() {
+            w.push(Warning {
+                kind: WarningKind::Note,
+                message: format!("{name}: {}: {why}", set.join(", ")),
+            });
+        }
+    }
+
+    w
+}
+
+/// Values that must be positive, and the primary Magic Formula coefficients, whose zero
+/// makes a force channel vanish.
+fn check_required(tir: &TirFile, c: &Coeffs) -> Result<(), TyreError> {
+    // ---- values that must be positive
+    for (sec, key, v) in [
+        ("DIMENSION", "UNLOADED_RADIUS", c.UNLOADED_RADIUS),
+        ("VERTICAL", "FNOMIN", c.FNOMIN),
+        ("SCALING_COEFFICIENTS", "LFZO", c.LFZO),
+        ("MODEL", "VXLOW", c.VXLOW),
+        ("MODEL", "LONGVL", c.LONGVL),
+    ] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(at(
+                tir,
+                sec,
+                key,
+                format!("expected [{sec}] {key} > 0, found {v}"),
+            ));
+        }
+    }
+
+    // ---- the primary Magic Formula coefficients: zero makes a force channel vanish
+    for (sec, key, v, what) in [
+        (
+            "LONGITUDINAL_COEFFICIENTS",
+            "PCX1",
+            c.PCX1,
+            "shape factor Cx",
+        ),
+        (
+            "LONGITUDINAL_COEFFICIENTS",
+            "PDX1",
+            c.PDX1,
+            "peak friction mu_x at FNOMIN",
+        ),
+        (
+            "LONGITUDINAL_COEFFICIENTS",
+            "PKX1",
+            c.PKX1,
+            "slip stiffness Kxk/Fz at FNOMIN",
+        ),
+        ("LATERAL_COEFFICIENTS", "PCY1", c.PCY1, "shape factor Cy"),
+        (
+            "LATERAL_COEFFICIENTS",
+            "PDY1",
+            c.PDY1,
+            "peak friction mu_y at FNOMIN",
+        ),
+        (
+            "LATERAL_COEFFICIENTS",
+            "PKY1",
+            c.PKY1,
+            "maximum cornering stiffness / FNOMIN",
+        ),
+        (
+            "LATERAL_COEFFICIENTS",
+            "PKY2",
+            c.PKY2,
+            "load of the maximum cornering stiffness / FNOMIN",
+        ),
+    ] {
+        if !(v != 0.0 && v.is_finite()) {
+            return Err(at(
+                tir,
+                sec,
+                key,
+                format!("expected a non-zero [{sec}] {key} ({what}), found {v}"),
+            ));
+        }
+    }
+
+    Ok(())
+}
+
+/// VERTICAL_STIFFNESS is the stiffness at FNOMIN: derives Q_FZ1 from it (or it from
+/// Q_FZ1); notes on vertical damping and rim bottoming.
+fn vertical_stiffness(
+    tir: &TirFile,
+    name: &str,
+    c: &mut Coeffs,
+) -> Result<Vec<Warning>, TyreError> {
+    let mut w = Vec::new();
+    let invalid = |why: String| TyreError::Degenerate {
+        at: Location::file(name),
+        why,
+    };
+    let r0 = c.UNLOADED_RADIUS;
+    let has_cz = params::present(tir, "VERTICAL", "VERTICAL_STIFFNESS");
+    let has_q1 = params::present(tir, "VERTICAL", "QFZ1");
+    if has_cz && c.VERTICAL_STIFFNESS > 0.0 {
+        let a = (c.VERTICAL_STIFFNESS * r0 / c.FNOMIN).powi(2) - 4.0 * c.QFZ2;
+        if a <= 0.0 {
+            return Err(invalid(format!(
+                "VERTICAL_STIFFNESS {} (line {}), UNLOADED_RADIUS {} (line {}), FNOMIN {} (line {}) and Q_FZ2 {} (line {}) are inconsistent: expected (Cz·R0/Fz0)² − 4·Q_FZ2 > 0{}",
+                c.VERTICAL_STIFFNESS,
+                line_of(tir, "VERTICAL", "VERTICAL_STIFFNESS"),
+                c.UNLOADED_RADIUS,
+                line_of(tir, "DIMENSION", "UNLOADED_RADIUS"),
+                c.FNOMIN,
+                line_of(tir, "VERTICAL", "FNOMIN"),
+                c.QFZ2,
+                line_of(tir, "VERTICAL", "QFZ2"),
+                duplicate_hint(tir, &[("VERTICAL", "FNOMIN"), ("VERTICAL", "VERTICAL_STIFFNESS"), ("VERTICAL", "QFZ2"), ("DIMENSION", "UNLOADED_RADIUS")])
+            )));
+        }
+        let q1 = a.sqrt();
+        if has_q1 && (c.QFZ1 - q1).abs() > 0.01 * q1 {
+            w.push(Warning {
+                kind: WarningKind::Note,
+                message: format!(
+                    "Q_FZ1 = {} differs from the value {q1:.4} implied by VERTICAL_STIFFNESS; VERTICAL_STIFFNESS used",
+                    c.QFZ1
+                ),
+            });
+        }
+        c.QFZ1 = q1;
+    } else if has_q1 && c.QFZ1 > 0.0 && !has_cz {
+        c.VERTICAL_STIFFNESS = c.FNOMIN / r0 * (c.QFZ1 * c.QFZ1 + 4.0 * c.QFZ2).sqrt();
+        w.push(Warning {
+            kind: WarningKind::Derived,
+            message: format!(
+                "VERTICAL_STIFFNESS = {:.1} N/m derived from Q_FZ1/Q_FZ2",
+                c.VERTICAL_STIFFNESS
+            ),
+        });
+    } else {
+        let (key, v) = if has_cz {
+            ("VERTICAL_STIFFNESS", c.VERTICAL_STIFFNESS)
+        } else {
+            ("QFZ1", c.QFZ1)
+        };
+        return Err(at(
+            &tir,
+            "VERTICAL",
+            key,
+            format!("expected [VERTICAL] VERTICAL_STIFFNESS > 0 (or Q_FZ1 > 0), found {v}"),
+        ));
+    }
+    if !params::present(tir, "VERTICAL", "VERTICAL_DAMPING") {
+        w.push(Warning {
+            kind: WarningKind::Note,
+            message: "no VERTICAL_DAMPING: vertical tyre damping is zero".into(),
+        });
+    }
+    if c.BOTTOM_STIFF > 0.0 && !(c.RIM_RADIUS > 0.0) {
+        w.push(Warning {
+            kind: WarningKind::Note,
+            message: format!(
+                "{name}:{}: BOTTOM_STIFF without RIM_RADIUS: no rim bottoming",
+                line_of(tir, "VERTICAL", "BOTTOM_STIFF")
+            ),
+        });
+    }
+
+    Ok(w)
+}
+
+/// The tabulated vertical curves (PAC2002 / ADAMS files): deflection–load and bottoming.
+#[allow(clippy::type_complexity)]
+fn load_curves(
+    tir: &TirFile,
+    name: &str,
+    c: &Coeffs,
+) -> Result<(Option<LoadCurve>, Option<LoadCurve>, Vec<Warning>), TyreError> {
+    let mut w = Vec::new();
+    let curve = |sec: &str| -> Result<Option<LoadCurve>, TyreError> {
+        match tir.tables.get(sec) {
+            Some(t) => Ok(Some(LoadCurve::from_table(t, sec, name)?)),
+            None => Ok(None),
+        }
+    };
+    let deflection_curve = curve("DEFLECTION_LOAD_CURVE")?;
+    let bottoming_curve = curve("BOTTOMING_CURVE")?;
+    if let Some(b) = &bottoming_curve {
+        if !(c.BOTTOMING_RADIUS > 0.0 || c.RIM_RADIUS > 0.0) {
+            w.push(Warning {
+                kind: WarningKind::Note,
+                message: format!(
+                    "{name}:{}: [BOTTOMING_CURVE] without BOTTOMING_RADIUS or RIM_RADIUS: where the rim hits is unknown, the curve is not used",
+                    b.line
+                ),
+            });
+        }
+    }
+
+    Ok((deflection_curve, bottoming_curve, w))
+}
+
+/// Where the longitudinal and lateral carcass stiffness come from.
+fn structural_sources(c: &Coeffs) -> (StructuralSource, StructuralSource) {
+    let (long_source, lat_source);
+    if c.LONGITUDINAL_STIFFNESS > 0.0 {
+        long_source = StructuralSource::Stiffness;
+    } else if c.PTX1 > 0.0 {
+        long_source = StructuralSource::RelaxationLength;
+    } else {
+        long_source = StructuralSource::Assumed;
+    }
+    if c.LATERAL_STIFFNESS > 0.0 {
+        lat_source = StructuralSource::Stiffness;
+    } else if c.PTY1 > 0.0 && c.PTY2 > 0.0 {
+        lat_source = StructuralSource::RelaxationLength;
+    } else {
+        lat_source = StructuralSource::Assumed;
+    }
+
+    (long_source, lat_source)
+}
+
 impl TyreModel {
     /// Read and validate a `.tir` file. The warnings list defaulted keys, derived values,
     /// unknown keys and other notes.
@@ -542,7 +871,7 @@ impl TyreModel {
     ) -> Result<(TyreModel, Vec<Warning>), TyreError> {
         let path = path.as_ref();
         let bytes = std::fs::read(path).map_err(|e| TyreError::Io {
-            path: path.display().to_string(),
+            at: Location::file(path),
             error: e,
         })?;
         // ASCII in practice; UTF-16 from Windows tools, Latin-1 comments tolerated.
@@ -556,22 +885,28 @@ impl TyreModel {
                 .map(str::to_string)
                 .collect();
             let [section] = sections.as_slice() else {
-                return Err(TyreError::Invalid {
-                    file: name,
-                    message: format!(
-                        "override {key} = {value}: expected the key in exactly one section of the file, found it in {}",
-                        if sections.is_empty() { "none".to_string() } else { sections.join(", ") }
+                return Err(TyreError::Override {
+                    at: Location::file(&name),
+                    key: key.clone(),
+                    value: *value,
+                    expected: format!(
+                        "the key in exactly one section of the file, found it in {}",
+                        if sections.is_empty() {
+                            "none".to_string()
+                        } else {
+                            sections.join(", ")
+                        }
                     ),
                 });
             };
             let k = (section.clone(), key.to_ascii_uppercase());
             let entry = tir.entries.get_mut(&k).expect("key found above");
             if !matches!(entry.value, TirValue::Number(_)) || !value.is_finite() {
-                return Err(TyreError::Invalid {
-                    file: name,
-                    message: format!(
-                        "override {key} = {value}: expected a finite number for a numeric key"
-                    ),
+                return Err(TyreError::Override {
+                    at: Location::file(&name),
+                    key: key.clone(),
+                    value: *value,
+                    expected: "a finite number for a numeric key".into(),
                 });
             }
             entry.value = TirValue::Number(*value);
@@ -584,289 +919,28 @@ impl TyreModel {
         Self::from_tir(TirFile::parse(text, name)?, name)
     }
 
+    /// Reads a parsed file in phases: which equations, the notes on the file, the
+    /// required values, the vertical stiffness and curves, the carcass stiffness sources;
+    /// then the model's own checks (units, degenerate coefficients, load band). Warnings keep
+    /// the order of the phases.
     fn from_tir(tir: TirFile, name: &str) -> Result<(TyreModel, Vec<Warning>), TyreError> {
         let mut notes = tir.notes.clone();
         let (mut c, defaulted) = Coeffs::read(&tir, &mut notes)?;
         let ranges = ValidityRanges::read(&tir, &mut notes)?;
-        let mut w: Vec<Warning> = Vec::new();
-        let invalid = |m: String| TyreError::Invalid {
-            file: name.to_string(),
-            message: m,
-        };
-
-        // ---- version: PROPERTY_FILE_FORMAT, else FITTYP (MF-Tyre convention)
-        let fmt = tir
-            .text("MODEL", "PROPERTY_FILE_FORMAT")
-            .unwrap_or_default()
-            .to_ascii_uppercase();
-        let fittyp = (!c.FITTYP.is_nan()).then_some(c.FITTYP);
-        let version = if fmt.contains("PAC2002") {
-            Some(MfVersion::Pac2002)
-        } else if fmt.contains("MF_05") || fmt.contains("MF05") {
-            Some(MfVersion::Mf52)
-        } else if let Some(x) = fittyp {
-            match MfVersion::from_fittyp(x) {
-                Some(v) => Some(v),
-                None => {
-                    return Err(at(
-                        &tir,
-                        "MODEL",
-                        "FITTYP",
-                        format!(
-                            "expected [MODEL] FITTYP = 6 or 21 (MF 5.2), 61 (MF 6.1) or 62 (MF 6.2), found {x}"
-                        ),
-                    ))
-                }
-            }
-        } else {
-            None
-        };
-
-        // ---- required sections and coefficients
-        if let Some(m) = missing_data(&tir, version, fittyp, &c) {
-            return Err(m.into());
-        }
-        let version = version.expect("checked by missing_data");
-        if let (MfVersion::Pac2002, Some(x)) = (version, fittyp) {
-            if MfVersion::from_fittyp(x) != Some(MfVersion::Mf52) {
-                w.push(Warning {
-                    kind: WarningKind::Note,
-                    message: format!(
-                        "{name}:{}: FITTYP = {x} with PROPERTY_FILE_FORMAT = 'PAC2002': the PAC2002 (MF 5.2) equations are used",
-                        line_of(&tir, "MODEL", "FITTYP")
-                    ),
-                });
-            }
-        }
-        if let Some(n) = format_note(&tir, &fmt, fittyp, Some(version)) {
-            w.push(Warning {
-                kind: WarningKind::Note,
-                message: n,
-            });
-        }
-        if let Some(n) = empty_values_note(&tir) {
-            w.push(Warning {
-                kind: WarningKind::Note,
-                message: n,
-            });
-        }
-        // Coefficients the chosen equations do not use, but the file sets.
-        let mut unused: Vec<(&[&str], &str)> = Vec::new();
-        if version.is_mf6() {
-            unused.push((
-                MF52_ONLY,
-                "MF 5.2-only coefficients, not used by the MF 6.x equations",
-            ));
-        } else {
-            unused.push((
-                IGNORED_BY_MF52,
-                "MF 6.x coefficients, not used by the MF 5.2 equations this file's FITTYP selects",
-            ));
-        }
-        if version != MfVersion::Mf62 {
-            unused.push((
-                MF62_ONLY,
-                "MF 6.2 coefficients, not used by the equations this file's FITTYP selects",
-            ));
-        }
-        let map = coeff_map(&c);
-        for (ignored, why) in unused {
-            let set: Vec<String> = ignored
-                .iter()
-                .filter(|k| params::present(&tir, "", k) && nonzero(&map, k))
-                .map(|k| format!("{k} (line {})", line_of(&tir, "", k)))
-                .collect();
-            if !set.is_empty() {
-                w.push(Warning {
-                    kind: WarningKind::Note,
-                    message: format!("{name}: {}: {why}", set.join(", ")),
-                });
-            }
-        }
-
-        // ---- values that must be positive
-        for (sec, key, v) in [
-            ("DIMENSION", "UNLOADED_RADIUS", c.UNLOADED_RADIUS),
-            ("VERTICAL", "FNOMIN", c.FNOMIN),
-            ("SCALING_COEFFICIENTS", "LFZO", c.LFZO),
-            ("MODEL", "VXLOW", c.VXLOW),
-            ("MODEL", "LONGVL", c.LONGVL),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(at(
-                    &tir,
-                    sec,
-                    key,
-                    format!("expected [{sec}] {key} > 0, found {v}"),
-                ));
-            }
-        }
-
-        // ---- the primary Magic Formula coefficients: zero makes a force channel vanish
-        for (sec, key, v, what) in [
-            (
-                "LONGITUDINAL_COEFFICIENTS",
-                "PCX1",
-                c.PCX1,
-                "shape factor Cx",
-            ),
-            (
-                "LONGITUDINAL_COEFFICIENTS",
-                "PDX1",
-                c.PDX1,
-                "peak friction mu_x at FNOMIN",
-            ),
-            (
-                "LONGITUDINAL_COEFFICIENTS",
-                "PKX1",
-                c.PKX1,
-                "slip stiffness Kxk/Fz at FNOMIN",
-            ),
-            ("LATERAL_COEFFICIENTS", "PCY1", c.PCY1, "shape factor Cy"),
-            (
-                "LATERAL_COEFFICIENTS",
-                "PDY1",
-                c.PDY1,
-                "peak friction mu_y at FNOMIN",
-            ),
-            (
-                "LATERAL_COEFFICIENTS",
-                "PKY1",
-                c.PKY1,
-                "maximum cornering stiffness / FNOMIN",
-            ),
-            (
-                "LATERAL_COEFFICIENTS",
-                "PKY2",
-                c.PKY2,
-                "load of the maximum cornering stiffness / FNOMIN",
-            ),
-        ] {
-            if !(v != 0.0 && v.is_finite()) {
-                return Err(at(
-                    &tir,
-                    sec,
-                    key,
-                    format!("expected a non-zero [{sec}] {key} ({what}), found {v}"),
-                ));
-            }
-        }
-
-        // ---- vertical stiffness: VERTICAL_STIFFNESS is the stiffness at FNOMIN; derive QFZ1.
-        let r0 = c.UNLOADED_RADIUS;
-        let has_cz = params::present(&tir, "VERTICAL", "VERTICAL_STIFFNESS");
-        let has_q1 = params::present(&tir, "VERTICAL", "QFZ1");
-        if has_cz && c.VERTICAL_STIFFNESS > 0.0 {
-            let a = (c.VERTICAL_STIFFNESS * r0 / c.FNOMIN).powi(2) - 4.0 * c.QFZ2;
-            if a <= 0.0 {
-                return Err(invalid(format!(
-                    "VERTICAL_STIFFNESS {} (line {}), UNLOADED_RADIUS {} (line {}), FNOMIN {} (line {}) and Q_FZ2 {} (line {}) are inconsistent: expected (Cz·R0/Fz0)² − 4·Q_FZ2 > 0{}",
-                    c.VERTICAL_STIFFNESS,
-                    line_of(&tir, "VERTICAL", "VERTICAL_STIFFNESS"),
-                    c.UNLOADED_RADIUS,
-                    line_of(&tir, "DIMENSION", "UNLOADED_RADIUS"),
-                    c.FNOMIN,
-                    line_of(&tir, "VERTICAL", "FNOMIN"),
-                    c.QFZ2,
-                    line_of(&tir, "VERTICAL", "QFZ2"),
-                    duplicate_hint(&tir, &[("VERTICAL", "FNOMIN"), ("VERTICAL", "VERTICAL_STIFFNESS"), ("VERTICAL", "QFZ2"), ("DIMENSION", "UNLOADED_RADIUS")])
-                )));
-            }
-            let q1 = a.sqrt();
-            if has_q1 && (c.QFZ1 - q1).abs() > 0.01 * q1 {
-                w.push(Warning {
-                    kind: WarningKind::Note,
-                    message: format!(
-                        "Q_FZ1 = {} differs from the value {q1:.4} implied by VERTICAL_STIFFNESS; VERTICAL_STIFFNESS used",
-                        c.QFZ1
-                    ),
-                });
-            }
-            c.QFZ1 = q1;
-        } else if has_q1 && c.QFZ1 > 0.0 && !has_cz {
-            c.VERTICAL_STIFFNESS = c.FNOMIN / r0 * (c.QFZ1 * c.QFZ1 + 4.0 * c.QFZ2).sqrt();
-            w.push(Warning {
-                kind: WarningKind::Derived,
-                message: format!(
-                    "VERTICAL_STIFFNESS = {:.1} N/m derived from Q_FZ1/Q_FZ2",
-                    c.VERTICAL_STIFFNESS
-                ),
-            });
-        } else {
-            let (key, v) = if has_cz {
-                ("VERTICAL_STIFFNESS", c.VERTICAL_STIFFNESS)
-            } else {
-                ("QFZ1", c.QFZ1)
-            };
-            return Err(at(
-                &tir,
-                "VERTICAL",
-                key,
-                format!("expected [VERTICAL] VERTICAL_STIFFNESS > 0 (or Q_FZ1 > 0), found {v}"),
-            ));
-        }
+        let (version, fittyp, fmt) = equations(&tir, &c)?;
+        let mut w = version_notes(&tir, name, &fmt, fittyp, version, &c);
+        check_required(&tir, &c)?;
+        w.extend(vertical_stiffness(&tir, name, &mut c)?);
         let cz_nominal = c.VERTICAL_STIFFNESS;
-        if !params::present(&tir, "VERTICAL", "VERTICAL_DAMPING") {
-            w.push(Warning {
-                kind: WarningKind::Note,
-                message: "no VERTICAL_DAMPING: vertical tyre damping is zero".into(),
-            });
-        }
-        if c.BOTTOM_STIFF > 0.0 && !(c.RIM_RADIUS > 0.0) {
-            w.push(Warning {
-                kind: WarningKind::Note,
-                message: format!(
-                    "{name}:{}: BOTTOM_STIFF without RIM_RADIUS: no rim bottoming",
-                    line_of(&tir, "VERTICAL", "BOTTOM_STIFF")
-                ),
-            });
-        }
-
-        // ---- tabulated vertical curves (PAC2002 / ADAMS files)
-        let curve = |sec: &str| -> Result<Option<LoadCurve>, TyreError> {
-            match tir.tables.get(sec) {
-                Some(t) => Ok(Some(LoadCurve::from_table(t, sec, name)?)),
-                None => Ok(None),
-            }
-        };
-        let deflection_curve = curve("DEFLECTION_LOAD_CURVE")?;
-        let bottoming_curve = curve("BOTTOMING_CURVE")?;
-        if let Some(b) = &bottoming_curve {
-            if !(c.BOTTOMING_RADIUS > 0.0 || c.RIM_RADIUS > 0.0) {
-                w.push(Warning {
-                    kind: WarningKind::Note,
-                    message: format!(
-                        "{name}:{}: [BOTTOMING_CURVE] without BOTTOMING_RADIUS or RIM_RADIUS: where the rim hits is unknown, the curve is not used",
-                        b.line
-                    ),
-                });
-            }
-        }
-
-        // ---- pressure
+        let (deflection_curve, bottoming_curve, curve_notes) = load_curves(&tir, name, &c)?;
+        w.extend(curve_notes);
         let pressure = if c.INFLPRES > 0.0 {
             c.INFLPRES
         } else {
             c.NOMPRES
         };
-
-        // ---- structural stiffness
-        let (long_source, lat_source);
-        if c.LONGITUDINAL_STIFFNESS > 0.0 {
-            long_source = StructuralSource::Stiffness;
-        } else if c.PTX1 > 0.0 {
-            long_source = StructuralSource::RelaxationLength;
-        } else {
-            long_source = StructuralSource::Assumed;
-        }
-        if c.LATERAL_STIFFNESS > 0.0 {
-            lat_source = StructuralSource::Stiffness;
-        } else if c.PTY1 > 0.0 && c.PTY2 > 0.0 {
-            lat_source = StructuralSource::RelaxationLength;
-        } else {
-            lat_source = StructuralSource::Assumed;
-        }
-
+        let (long_source, lat_source) = structural_sources(&c);
+        let has_cz = params::present(&tir, "VERTICAL", "VERTICAL_STIFFNESS");
         let mut m = TyreModel {
             name: name.to_string(),
             version,
@@ -883,6 +957,21 @@ impl TyreModel {
             deflection_curve,
             bottoming_curve,
         };
+        w.extend(m.structural_warnings());
+        w.extend(m.file_warnings(defaulted, notes, has_cz));
+        m.check_units()?;
+        m.check_degenerate()?;
+        w.extend(m.find_load_band());
+        w.extend(m.curve_use_notes());
+        m.defaulted.sort();
+        Ok((m, w))
+    }
+
+    /// How the carcass stiffness was found (file, relaxation length, assumed), with the
+    /// derived values.
+    fn structural_warnings(&self) -> Vec<Warning> {
+        let (m, long_source, lat_source) = (self, self.long_source, self.lat_source);
+        let mut w = Vec::new();
         let fz0 = m.c.FNOMIN;
         for (src, dir, key) in [
             (long_source, "longitudinal", "LONGITUDINAL_STIFFNESS"),
@@ -909,7 +998,21 @@ impl TyreModel {
                 }),
             }
         }
-        // Report only the defaults that matter for this file's equations.
+        w
+    }
+
+    /// The defaults that matter for this file's equations (kept in `defaulted`), the
+    /// reader's notes, unknown and unevaluated keys, and a missing `[UNITS]`.
+    fn file_warnings(
+        &mut self,
+        defaulted: Vec<String>,
+        notes: Vec<String>,
+        has_cz: bool,
+    ) -> Vec<Warning> {
+        let (name, version) = (self.name.clone(), self.version);
+        let (long_source, lat_source) = (self.long_source, self.lat_source);
+        let m = self;
+        let mut w = Vec::new();
         let defaulted: Vec<String> = defaulted
             .into_iter()
             .filter(|d| {
@@ -937,7 +1040,12 @@ impl TyreModel {
                 message: format!("{name}: no [UNITS] section: SI units assumed"),
             });
         }
-        // UNITS: only SI supported.
+        w
+    }
+
+    /// Only SI files are supported: a `[UNITS]` entry naming another unit is an error.
+    fn check_units(&self) -> Result<(), TyreError> {
+        let m = self;
         for (key, ok) in [
             ("LENGTH", "meter"),
             ("FORCE", "newton"),
@@ -959,8 +1067,13 @@ impl TyreModel {
                 }
             }
         }
-        m.check_degenerate()?;
-        w.extend(m.find_load_band());
+        Ok(())
+    }
+
+    /// Notes on the tabulated curves the model uses (deflection–load, bottoming).
+    fn curve_use_notes(&self) -> Vec<Warning> {
+        let (m, name) = (self, &self.name);
+        let mut w = Vec::new();
         if let Some(dc) = &m.deflection_curve {
             let fz0 = m.c.FNOMIN;
             let rho = m.static_deflection(fz0);
@@ -994,8 +1107,7 @@ impl TyreModel {
                 });
             }
         }
-        m.defaulted.sort();
-        Ok((m, w))
+        w
     }
 
     /// Unknown keys (file:line, with "did you mean"), and known keys that are not evaluated
@@ -1054,9 +1166,9 @@ impl TyreModel {
     fn check_degenerate(&self) -> Result<(), TyreError> {
         let c = &self.c;
         let fz0 = c.FNOMIN;
-        let bad = |message: String| TyreError::Invalid {
-            file: self.name.clone(),
-            message,
+        let bad = |why: String| TyreError::Degenerate {
+            at: Location::file(&self.name),
+            why,
         };
         let o = self.steady(fz0, 0.0, 0.0, 0.0, 0.0);
         let line = |s: &str, k: &str| line_of(&self.tir, s, k);

@@ -380,11 +380,11 @@ fn lookup(
                 }
                 Ok(*x)
             }
-            TirValue::Text(t) => Err(TirError {
-                file: f.name.clone(),
-                line: e.line,
-                message: format!("expected a number for [{s}] {n}, found `{t}`"),
-            }),
+            TirValue::Text(t) => Err(TirError::new(
+                &f.name,
+                e.line,
+                format!("expected a number for [{s}] {n}, found `{t}`"),
+            )),
         },
         None => {
             if !default.is_nan() {

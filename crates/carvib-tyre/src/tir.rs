@@ -15,18 +15,28 @@
 //!
 //! Keys are case-insensitive (stored upper case) and are addressed as (section, key).
 
+use carvib_input::Location;
 use std::collections::BTreeMap;
 use std::fmt;
 
-/// An error located in a property file: file name, 1-based line number and what was
-/// expected (syntax errors, and values of the wrong kind such as text for a number).
+/// An error located in a property file: the file and 1-based line (none when the error
+/// concerns the file as a whole), and what was expected (syntax errors, and values of the
+/// wrong kind such as text for a number).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{file}:{line}: {message}")]
+#[error("{at}: {message}")]
 pub struct TirError {
-    pub file: String,
-    /// 1-based line number (0 when the error concerns the file as a whole).
-    pub line: usize,
+    pub at: Location,
     pub message: String,
+}
+
+impl TirError {
+    /// An error at `line` of `file` (`line` 0: the file as a whole).
+    pub fn new(file: &str, line: usize, message: String) -> TirError {
+        TirError {
+            at: Location::file(file).at_line((line > 0).then_some(line)),
+            message,
+        }
+    }
 }
 
 /// A value on the right-hand side of `KEY = value`.
@@ -126,19 +136,18 @@ impl TirFile {
         Some(lines)
     }
 
-    /// Parse the text of a property file; `name` is used in error messages.
+    /// Parse the text of a property file; `name` is used in error messages. Line by line:
+    /// a section header, a table header, an assignment or a table row (see the module doc).
     pub fn parse(text: &str, name: &str) -> Result<TirFile, TirError> {
-        let mut f = TirFile {
-            name: name.to_string(),
-            ..Default::default()
+        let mut r = Reader {
+            name,
+            f: TirFile {
+                name: name.to_string(),
+                ..Default::default()
+            },
+            section: String::new(),
+            in_table: false,
         };
-        let err = |line: usize, message: String| TirError {
-            file: name.to_string(),
-            line,
-            message,
-        };
-        let mut section = String::new();
-        let mut in_table = false;
         // Strip a UTF-8 byte-order mark some Windows editors write.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         // LF, CRLF and (old Mac) CR line ends.
@@ -155,163 +164,204 @@ impl TirFile {
                 continue;
             }
             if let Some(rest) = t.strip_prefix('[') {
-                let Some(end) = rest.find(']') else {
-                    return Err(err(
-                        lineno,
-                        format!("expected `]` closing the section header `{t}`"),
-                    ));
-                };
-                let after = rest[end + 1..].trim();
-                if !after.is_empty() {
-                    return Err(err(
-                        lineno,
-                        format!(
-                            "expected only a comment after the section header, found `{after}`"
-                        ),
-                    ));
-                }
-                let s = rest[..end].trim().to_ascii_uppercase();
-                if s.is_empty() {
-                    return Err(err(
-                        lineno,
-                        "expected a section name between `[` and `]`".into(),
-                    ));
-                }
-                section = s.clone();
-                if !f.sections.contains(&s) {
-                    f.sections.push(s.clone());
-                    f.section_lines.insert(s, lineno);
-                }
-                in_table = false;
-                continue;
+                r.section_header(t, rest, lineno)?;
+            } else if let Some(rest) = t.strip_prefix('{') {
+                r.table_header(rest, lineno)?;
+            } else if let Some(eq) = t.find('=') {
+                r.assignment(t, eq, lineno)?;
+            } else if !r.table_row(t, lineno)? {
+                return Err(TirError::new(
+                    name,
+                    lineno,
+                    format!("expected `KEY = value`, a `[SECTION]` header, a `{{...}}` table header, a row of numbers or a comment, found `{t}`"),
+                ));
             }
-            if let Some(rest) = t.strip_prefix('{') {
-                let Some(end) = rest.find('}') else {
-                    return Err(err(lineno, "expected `}` closing the table header".into()));
-                };
-                let after = rest[end + 1..].trim();
-                if !after.is_empty() {
-                    return Err(err(
-                        lineno,
-                        format!("expected only a comment after the table header, found `{after}`"),
-                    ));
-                }
-                let columns: Vec<String> = rest[..end]
-                    .split_whitespace()
-                    .map(|c| c.to_string())
-                    .collect();
-                if f.tables.contains_key(&section) {
-                    f.notes.push(format!(
-                        "{name}:{lineno}: a second table in [{section}]; it replaces the first"
-                    ));
-                }
-                f.tables.insert(
-                    section.clone(),
-                    TirTable {
-                        columns,
-                        rows: Vec::new(),
-                        line: lineno,
-                        has_header: true,
-                    },
-                );
-                in_table = true;
-                continue;
-            }
-            if let Some(eq) = t.find('=') {
-                let key = t[..eq].trim();
-                if key.is_empty() || key.contains(char::is_whitespace) {
-                    return Err(err(
-                        lineno,
-                        format!("expected a single key name before `=`, found `{key}`"),
-                    ));
-                }
-                let value = parse_value(t[eq + 1..].trim()).map_err(|m| err(lineno, m))?;
-                let k = (section.clone(), key.to_ascii_uppercase());
-                if let Some(prev) = f.entries.get(&k).cloned() {
-                    f.notes.push(format!(
-                        "{name}:{lineno}: [{}] {} given again (first on line {}); the later value is used",
-                        section, k.1, prev.line
-                    ));
-                    f.earlier.entry(k.clone()).or_default().push(prev);
-                }
-                f.entries.insert(
-                    k,
-                    TirEntry {
-                        value,
-                        line: lineno,
-                    },
-                );
-                in_table = false;
-                continue;
-            }
-            // A row of numbers: a table row (also without a `{...}` header line).
-            let toks: Vec<&str> = t.split_whitespace().collect();
-            let nums: Vec<Option<f64>> = toks.iter().map(|s| parse_number(s)).collect();
-            let all_numbers = nums.iter().all(|x| x.is_some());
-            if in_table || all_numbers {
-                if section.is_empty() {
-                    return Err(err(
-                        lineno,
-                        format!("expected a `[SECTION]` header before the table row `{t}`"),
-                    ));
-                }
-                if let Some(bad) = toks.iter().zip(&nums).find(|(_, x)| x.is_none()) {
-                    return Err(err(
-                        lineno,
-                        format!("expected a number in the table row, found `{}`", bad.0),
-                    ));
-                }
-                let row: Vec<f64> = nums.into_iter().flatten().collect();
-                let tab = f.tables.entry(section.clone()).or_insert_with(|| {
-                    let columns = if section == "SHAPE" {
-                        vec!["radial".to_string(), "width".to_string()]
-                    } else {
-                        Vec::new()
-                    };
-                    TirTable {
-                        columns,
-                        rows: Vec::new(),
-                        line: lineno,
-                        has_header: false,
-                    }
-                });
-                if !tab.has_header && tab.rows.is_empty() && section != "SHAPE" {
-                    f.notes.push(format!(
-                        "{name}:{lineno}: rows of numbers without a `{{...}}` header in [{section}]: read as a table"
-                    ));
-                }
-                let expected = if tab.columns.is_empty() {
-                    tab.rows.first().map(|r| r.len())
-                } else {
-                    Some(tab.columns.len())
-                };
-                if let Some(n) = expected {
-                    if row.len() != n {
-                        let what = if tab.columns.is_empty() {
-                            "as in the first row".to_string()
-                        } else {
-                            format!("({})", tab.columns.join(" "))
-                        };
-                        return Err(err(
-                            lineno,
-                            format!(
-                                "expected {n} numbers in the table row {what}, found {}",
-                                row.len()
-                            ),
-                        ));
-                    }
-                }
-                tab.rows.push(row);
-                in_table = true;
-                continue;
-            }
+        }
+        r.f.lines = nlines;
+        Ok(r.f)
+    }
+}
+
+/// The state of [`TirFile::parse`] between lines.
+struct Reader<'a> {
+    name: &'a str,
+    f: TirFile,
+    /// The current section (upper case; empty before the first header).
+    section: String,
+    /// The previous line was a table header or row.
+    in_table: bool,
+}
+
+impl Reader<'_> {
+    /// `[NAME]`: `rest` is the line after the `[`.
+    fn section_header(&mut self, t: &str, rest: &str, lineno: usize) -> Result<(), TirError> {
+        let name = self.name;
+        let err = |line: usize, message: String| TirError::new(name, line, message);
+        let Some(end) = rest.find(']') else {
             return Err(err(
                 lineno,
-                format!("expected `KEY = value`, a `[SECTION]` header, a `{{...}}` table header, a row of numbers or a comment, found `{t}`"),
+                format!("expected `]` closing the section header `{t}`"),
+            ));
+        };
+        let after = rest[end + 1..].trim();
+        if !after.is_empty() {
+            return Err(err(
+                lineno,
+                format!("expected only a comment after the section header, found `{after}`"),
             ));
         }
-        f.lines = nlines;
-        Ok(f)
+        let s = rest[..end].trim().to_ascii_uppercase();
+        if s.is_empty() {
+            return Err(err(
+                lineno,
+                "expected a section name between `[` and `]`".into(),
+            ));
+        }
+        self.section = s.clone();
+        if !self.f.sections.contains(&s) {
+            self.f.sections.push(s.clone());
+            self.f.section_lines.insert(s, lineno);
+        }
+        self.in_table = false;
+        Ok(())
+    }
+
+    /// `{col1 col2 ...}`: starts a table in the current section.
+    fn table_header(&mut self, rest: &str, lineno: usize) -> Result<(), TirError> {
+        let name = self.name;
+        let err = |line: usize, message: String| TirError::new(name, line, message);
+        let section = &self.section;
+        let Some(end) = rest.find('}') else {
+            return Err(err(lineno, "expected `}` closing the table header".into()));
+        };
+        let after = rest[end + 1..].trim();
+        if !after.is_empty() {
+            return Err(err(
+                lineno,
+                format!("expected only a comment after the table header, found `{after}`"),
+            ));
+        }
+        let columns: Vec<String> = rest[..end]
+            .split_whitespace()
+            .map(|c| c.to_string())
+            .collect();
+        if self.f.tables.contains_key(section) {
+            self.f.notes.push(format!(
+                "{name}:{lineno}: a second table in [{section}]; it replaces the first"
+            ));
+        }
+        self.f.tables.insert(
+            section.clone(),
+            TirTable {
+                columns,
+                rows: Vec::new(),
+                line: lineno,
+                has_header: true,
+            },
+        );
+        self.in_table = true;
+        Ok(())
+    }
+
+    /// `KEY = value` (`eq` is the position of the `=`); a repeated key keeps the later value.
+    fn assignment(&mut self, t: &str, eq: usize, lineno: usize) -> Result<(), TirError> {
+        let name = self.name;
+        let err = |line: usize, message: String| TirError::new(name, line, message);
+        let section = &self.section;
+        let key = t[..eq].trim();
+        if key.is_empty() || key.contains(char::is_whitespace) {
+            return Err(err(
+                lineno,
+                format!("expected a single key name before `=`, found `{key}`"),
+            ));
+        }
+        let value = parse_value(t[eq + 1..].trim()).map_err(|m| err(lineno, m))?;
+        let k = (section.clone(), key.to_ascii_uppercase());
+        if let Some(prev) = self.f.entries.get(&k).cloned() {
+            self.f.notes.push(format!(
+                "{name}:{lineno}: [{}] {} given again (first on line {}); the later value is used",
+                section, k.1, prev.line
+            ));
+            self.f.earlier.entry(k.clone()).or_default().push(prev);
+        }
+        self.f.entries.insert(
+            k,
+            TirEntry {
+                value,
+                line: lineno,
+            },
+        );
+        self.in_table = false;
+        Ok(())
+    }
+
+    /// A row of numbers (in a table, or starting one without a header line); `false` when
+    /// the line is not a table row at all.
+    fn table_row(&mut self, t: &str, lineno: usize) -> Result<bool, TirError> {
+        let name = self.name;
+        let err = |line: usize, message: String| TirError::new(name, line, message);
+        let toks: Vec<&str> = t.split_whitespace().collect();
+        let nums: Vec<Option<f64>> = toks.iter().map(|s| parse_number(s)).collect();
+        let all_numbers = nums.iter().all(|x| x.is_some());
+        if !(self.in_table || all_numbers) {
+            return Ok(false);
+        }
+        let section = &self.section;
+        if section.is_empty() {
+            return Err(err(
+                lineno,
+                format!("expected a `[SECTION]` header before the table row `{t}`"),
+            ));
+        }
+        if let Some(bad) = toks.iter().zip(&nums).find(|(_, x)| x.is_none()) {
+            return Err(err(
+                lineno,
+                format!("expected a number in the table row, found `{}`", bad.0),
+            ));
+        }
+        let row: Vec<f64> = nums.into_iter().flatten().collect();
+        let tab = self.f.tables.entry(section.clone()).or_insert_with(|| {
+            let columns = if section == "SHAPE" {
+                vec!["radial".to_string(), "width".to_string()]
+            } else {
+                Vec::new()
+            };
+            TirTable {
+                columns,
+                rows: Vec::new(),
+                line: lineno,
+                has_header: false,
+            }
+        });
+        if !tab.has_header && tab.rows.is_empty() && section != "SHAPE" {
+            self.f.notes.push(format!(
+                "{name}:{lineno}: rows of numbers without a `{{...}}` header in [{section}]: read as a table"
+            ));
+        }
+        let expected = if tab.columns.is_empty() {
+            tab.rows.first().map(|r| r.len())
+        } else {
+            Some(tab.columns.len())
+        };
+        if let Some(n) = expected {
+            if row.len() != n {
+                let what = if tab.columns.is_empty() {
+                    "as in the first row".to_string()
+                } else {
+                    format!("({})", tab.columns.join(" "))
+                };
+                return Err(err(
+                    lineno,
+                    format!(
+                        "expected {n} numbers in the table row {what}, found {}",
+                        row.len()
+                    ),
+                ));
+            }
+        }
+        tab.rows.push(row);
+        self.in_table = true;
+        Ok(true)
     }
 }
 
@@ -465,22 +515,22 @@ mod tests {
     #[test]
     fn errors_name_line() {
         let e = TirFile::parse("[A]\nX = 1\nY 2\n", "f.tir").unwrap_err();
-        assert_eq!(e.line, 3);
+        assert_eq!(e.at.line, Some(3));
         assert!(e.to_string().starts_with("f.tir:3:"), "{e}");
         let e = TirFile::parse("[A]\nX = 'abc\n", "f.tir").unwrap_err();
-        assert_eq!(e.line, 2);
+        assert_eq!(e.at.line, Some(2));
         let e = TirFile::parse("[A\n", "f.tir").unwrap_err();
-        assert_eq!(e.line, 1);
+        assert_eq!(e.at.line, Some(1));
         let e = TirFile::parse("[SHAPE]\n1 2\n1 2 3\n", "f.tir").unwrap_err();
-        assert_eq!(e.line, 3);
+        assert_eq!(e.at.line, Some(3));
         assert!(e.message.contains("expected 2 numbers"), "{e}");
         let e = TirFile::parse("1 2\n", "f.tir").unwrap_err();
         assert!(e.message.contains("[SECTION]"), "{e}");
         let e = TirFile::parse("[A]\nX = 1\nPDX1\n", "f.tir").unwrap_err();
-        assert_eq!(e.line, 3);
+        assert_eq!(e.at.line, Some(3));
         assert!(e.message.contains("found `PDX1`"), "{e}");
         let e = TirFile::parse("[SHAPE]\n{a b}\n1 2\n1 x\n", "f.tir").unwrap_err();
-        assert_eq!(e.line, 4);
+        assert_eq!(e.at.line, Some(4));
     }
 
     #[test]

@@ -150,11 +150,11 @@ impl ValidityRanges {
                             key,
                             line: e.line,
                         })),
-                        TirValue::Text(t) => Err(TirError {
-                            file: f.name.clone(),
-                            line: e.line,
-                            message: format!("expected a number for {key}, found `{t}`"),
-                        }),
+                        TirValue::Text(t) => Err(TirError::new(
+                            &f.name,
+                            e.line,
+                            format!("expected a number for {key}, found `{t}`"),
+                        )),
                     },
                 }
             };

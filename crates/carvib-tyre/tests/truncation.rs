@@ -100,7 +100,7 @@ fn check_error(e: &TyreError, cut: &str, name: &str, what: &str) {
         // a cut inside a line can leave `KEY =` or half a quoted string: located errors
         TyreError::Parse(p) => {
             assert!(
-                p.line > 0 && p.message.starts_with("expected"),
+                p.at.line.is_some() && p.message.starts_with("expected"),
                 "{what}: {msg}"
             );
         }
