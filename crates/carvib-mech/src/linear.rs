@@ -126,18 +126,7 @@ impl Mechanism {
     /// inverse iteration does not converge within its bound.
     pub fn try_modes(&self, lin: &Linearization) -> Result<Vec<Mode>, MechError> {
         let n = lin.kept.len();
-        for (what, m) in [("mass", &lin.m), ("stiffness", &lin.k), ("damping", &lin.c)] {
-            if m.iter().any(|x| !x.is_finite()) {
-                return Err(MechError::Modes {
-                    why: format!("modes: the linearised {what} matrix is not finite"),
-                });
-            }
-        }
-        if lin.m.clone().cholesky().is_none() {
-            return Err(MechError::Modes {
-                why: "modes: the mass matrix is not positive definite".into(),
-            });
-        }
+        check_matrices(lin)?;
         let a = state_matrix(lin);
         let max_niter = crate::MAX_ITERATIONS_PER_DIM * a.nrows().max(1);
         let eig = nalgebra::linalg::Schur::try_new(a.clone(), f64::EPSILON, max_niter)
@@ -469,4 +458,22 @@ fn strain_shares(
             .unwrap_or(std::cmp::Ordering::Equal)
     });
     shares
+}
+
+/// The linearised matrices are finite and the mass matrix is positive definite (else no
+/// modes can be computed).
+fn check_matrices(lin: &Linearization) -> Result<(), MechError> {
+    for (what, m) in [("mass", &lin.m), ("stiffness", &lin.k), ("damping", &lin.c)] {
+        if m.iter().any(|x| !x.is_finite()) {
+            return Err(MechError::Modes {
+                why: format!("modes: the linearised {what} matrix is not finite"),
+            });
+        }
+    }
+    if lin.m.clone().cholesky().is_none() {
+        return Err(MechError::Modes {
+            why: "modes: the mass matrix is not positive definite".into(),
+        });
+    }
+    Ok(())
 }

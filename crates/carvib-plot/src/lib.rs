@@ -310,7 +310,10 @@ where
     Ok(())
 }
 
-pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+/// The legend of every carvib plot: series labels upper right, 16 px, on translucent
+/// white with a black border. Plots drawn with plotters outside this crate call it too,
+/// so all legends look alike.
+pub fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
 ) -> Result<()>
 where

@@ -126,13 +126,7 @@ where
             .map_err(perr)?
             .label("nominal")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .label_font((FONT_FAMILY, 14))
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.85))
-            .draw()
-            .map_err(perr)?;
+        carvib_plot::legend(&mut chart).map_err(perr)?;
     }
     root.present().map_err(perr)
 }
@@ -446,14 +440,7 @@ where
                 .map_err(perr)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT_FAMILY, 13))
-        .border_style(BLACK)
-        .background_style(WHITE.mix(0.85))
-        .draw()
-        .map_err(perr)?;
+    carvib_plot::legend(&mut chart).map_err(perr)?;
     root.present().map_err(perr)
 }
 
@@ -522,13 +509,7 @@ where
             )
             .map_err(perr)?;
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT_FAMILY, 13))
-        .border_style(BLACK)
-        .background_style(WHITE.mix(0.85))
-        .draw()
-        .map_err(perr)?;
+    carvib_plot::legend(&mut chart).map_err(perr)?;
     root.present().map_err(perr)
 }
 
