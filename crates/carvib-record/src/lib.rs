@@ -122,6 +122,11 @@ pub enum RecordError {
     Format { path: PathBuf, message: String },
     #[error("{0}")]
     Usage(String),
+    /// A recording that cannot be exported as a WAV file (`path` names the recording, or
+    /// the output that would replace it): no matching channel, non-uniform sampling, a
+    /// rate that is not whole Hz, non-finite values, a range 32-bit floats cannot hold.
+    #[error("{}: {why}", path.display())]
+    Wav { path: PathBuf, why: String },
     #[error("no space left on {path} ({})", output::space_note(*needed_mb, *free_mb))]
     NoSpace {
         path: PathBuf,

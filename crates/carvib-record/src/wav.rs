@@ -47,10 +47,10 @@ pub fn export_wav(
 ) -> Result<WavExport> {
     let special = output::is_special(out);
     if out == recording {
-        return Err(RecordError::Usage(format!(
-            "{}: the WAV output would replace the recording",
-            out.display()
-        )));
+        return Err(RecordError::Wav {
+            path: out.to_path_buf(),
+            why: "the WAV output would replace the recording".into(),
+        });
     }
     // Refused before reading anything: existing outputs, a locked or read-only folder.
     let set = if special {
@@ -69,7 +69,7 @@ pub fn export_wav(
     let n = chans[0].values.len();
     let t = &chans[0].times;
     let needed = 44 + 4 * (n * chans.len()) as u64;
-    let bytes = encode(&chans, &scales, sample_rate, needed)?;
+    let bytes = encode(recording, &chans, &scales, sample_rate, needed)?;
     let topics: Vec<String> = chans.iter().map(|c| c.topic.clone()).collect();
     let Some((set, name, side_name)) = set else {
         std::fs::OpenOptions::new()
@@ -143,23 +143,27 @@ fn wav_channels<'r>(
         .collect();
     if chans.is_empty() {
         let avail: Vec<&str> = rec.channels.iter().map(|c| c.topic.as_str()).collect();
-        return Err(RecordError::Usage(format!(
-            "{}: no channel starts with `{topics_prefix}`; it has: {}",
-            recording.display(),
-            avail.join(", ")
-        )));
+        return Err(RecordError::Wav {
+            path: recording.to_path_buf(),
+            why: format!(
+                "no channel starts with `{topics_prefix}`; it has: {}",
+                avail.join(", ")
+            ),
+        });
     }
     let n = chans[0].values.len();
     if let Some(c) = chans
         .iter()
         .find(|c| c.values.len() != n || c.times != chans[0].times)
     {
-        return Err(RecordError::Usage(format!(
-            "{}: `{}` is not sampled at the same times as `{}`; cannot interleave them into one WAV",
-            recording.display(),
-            c.topic,
+        return Err(RecordError::Wav {
+            path: recording.to_path_buf(),
+            why: format!(
+            "`{}` is not sampled at the same times as `{}`; cannot interleave them into one WAV",
+                        c.topic,
             chans[0].topic
-        )));
+        ),
+        });
     }
     Ok(chans)
 }
@@ -168,10 +172,10 @@ fn wav_channels<'r>(
 fn sample_rate(recording: &Path, chans: &[&crate::Channel]) -> Result<(u32, f64)> {
     let n = chans[0].values.len();
     if n < 2 {
-        return Err(RecordError::Usage(format!(
-            "{}: fewer than 2 samples; no sample rate",
-            recording.display()
-        )));
+        return Err(RecordError::Wav {
+            path: recording.to_path_buf(),
+            why: "fewer than 2 samples; no sample rate".into(),
+        });
     }
     let t = &chans[0].times;
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
@@ -181,31 +185,33 @@ fn sample_rate(recording: &Path, chans: &[&crate::Channel]) -> Result<(u32, f64)
         .position(|w| ((w[1] - w[0]) - dt).abs() > 1e-3 * dt + 2e-9)
         .filter(|_| dt > 0.0)
     {
-        return Err(RecordError::Usage(format!(
-            "{}: `{}` is not uniformly sampled (a step of {:.6} s at t = {:.6} s against {:.6} s on average: a gap); a WAV needs a constant sample rate",
-            recording.display(),
-            chans[0].topic,
+        return Err(RecordError::Wav {
+            path: recording.to_path_buf(),
+            why: format!(
+            "`{}` is not uniformly sampled (a step of {:.6} s at t = {:.6} s against {:.6} s on average: a gap); a WAV needs a constant sample rate",
+                        chans[0].topic,
             t[k + 1] - t[k],
             t[k],
             dt
-        )));
+        ) });
     }
     if !(dt > 0.0) {
-        return Err(RecordError::Usage(format!(
-            "{}: `{}` has no increasing sample times",
-            recording.display(),
-            chans[0].topic
-        )));
+        return Err(RecordError::Wav {
+            path: recording.to_path_buf(),
+            why: format!("`{}` has no increasing sample times", chans[0].topic),
+        });
     }
     let rate_exact = 1.0 / dt;
     let sample_rate = rate_exact.round();
     if !(1.0..=u32::MAX as f64).contains(&sample_rate)
         || (rate_exact - sample_rate).abs() > 1e-3 * sample_rate
     {
-        return Err(RecordError::Usage(format!(
-            "{}: sample rate {rate_exact:.4} Hz is not a whole number of Hz (WAV needs one)",
-            recording.display()
-        )));
+        return Err(RecordError::Wav {
+            path: recording.to_path_buf(),
+            why: format!(
+                "sample rate {rate_exact:.4} Hz is not a whole number of Hz (WAV needs one)",
+            ),
+        });
     }
     let sample_rate = sample_rate as u32;
     Ok((sample_rate, rate_exact))
@@ -217,13 +223,13 @@ fn channel_scales(recording: &Path, chans: &[&crate::Channel]) -> Result<Vec<f64
     let mut scales = Vec::with_capacity(chans.len());
     for c in chans {
         if let Some(k) = c.values.iter().position(|v| !v.is_finite()) {
-            return Err(RecordError::Usage(format!(
-                "{}: `{}` has a non-finite value ({}) at t = {:.6} s",
-                recording.display(),
-                c.topic,
-                c.values[k],
-                c.times[k]
-            )));
+            return Err(RecordError::Wav {
+                path: recording.to_path_buf(),
+                why: format!(
+                    "`{}` has a non-finite value ({}) at t = {:.6} s",
+                    c.topic, c.values[k], c.times[k]
+                ),
+            });
         }
         let (kp, peak) = c.values.iter().enumerate().fold((0, 0.0f64), |m, (i, v)| {
             if v.abs() > m.1 {
@@ -239,14 +245,15 @@ fn channel_scales(recording: &Path, chans: &[&crate::Channel]) -> Result<Vec<f64
             .iter()
             .position(|v| *v != 0.0 && (v / scale).abs() < f32::MIN_POSITIVE as f64)
         {
-            return Err(RecordError::Usage(format!(
-                "{}: `{}` spans more than 32-bit floats can hold: its peak {peak:e} at t = {:.6} s (a wild sample?) would turn {:e} at t = {:.6} s into 0; leave the channel out with --prefix",
-                recording.display(),
-                c.topic,
+            return Err(RecordError::Wav {
+                path: recording.to_path_buf(),
+                why: format!(
+                "`{}` spans more than 32-bit floats can hold: its peak {peak:e} at t = {:.6} s (a wild sample?) would turn {:e} at t = {:.6} s into 0; leave the channel out with --prefix",
+                                c.topic,
                 c.times[kp],
                 c.values[k],
                 c.times[k]
-            )));
+            ) });
         }
         scales.push(scale);
     }
@@ -255,6 +262,7 @@ fn channel_scales(recording: &Path, chans: &[&crate::Channel]) -> Result<Vec<f64
 
 /// The WAV file's bytes: interleaved 32-bit float samples, each channel over its scale.
 fn encode(
+    recording: &Path,
     chans: &[&crate::Channel],
     scales: &[f64],
     sample_rate: u32,
@@ -262,13 +270,18 @@ fn encode(
 ) -> Result<Vec<u8>> {
     let n = chans[0].values.len();
     let spec = hound::WavSpec {
-        channels: u16::try_from(chans.len())
-            .map_err(|_| RecordError::Usage("too many channels for a WAV".into()))?,
+        channels: u16::try_from(chans.len()).map_err(|_| RecordError::Wav {
+            path: recording.to_path_buf(),
+            why: "too many channels for a WAV".into(),
+        })?,
         sample_rate,
         bits_per_sample: 32,
         sample_format: hound::SampleFormat::Float,
     };
-    let herr = |e: hound::Error| RecordError::Usage(format!("WAV encoding failed: {e}"));
+    let herr = |e: hound::Error| RecordError::Wav {
+        path: recording.to_path_buf(),
+        why: format!("WAV encoding failed: {e}"),
+    };
     // Encoded in memory (the recording is in memory already, as f64): a device or FIFO
     // target cannot seek back to patch the header.
     let mut bytes = std::io::Cursor::new(Vec::with_capacity(needed as usize));
