@@ -101,7 +101,7 @@ pub enum MechError {
     Tyre {
         tyre: String,
         #[source]
-        source: carvib_tyre::TyreError,
+        source: Box<carvib_tyre::TyreError>,
     },
     /// A tyre cannot carry its static load: lift-off, a load beyond its data, no carcass
     /// deflection that carries it (`why` names the tyre and the loads).
@@ -133,7 +133,7 @@ impl Mechanism {
             let (tm, _warnings) = TyreModel::from_tir_file_with(&t.property_file, &t.tir_overrides)
                 .map_err(|source| MechError::Tyre {
                     tyre: t.name.clone(),
-                    source,
+                    source: Box::new(source),
                 })?;
             tyre_models.push(tm);
         }

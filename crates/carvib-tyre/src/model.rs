@@ -778,7 +778,7 @@ fn vertical_stiffness(
             ("QFZ1", c.QFZ1)
         };
         return Err(at(
-            &tir,
+            tir,
             "VERTICAL",
             key,
             format!("expected [VERTICAL] VERTICAL_STIFFNESS > 0 (or Q_FZ1 > 0), found {v}"),
