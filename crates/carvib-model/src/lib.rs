@@ -9,11 +9,13 @@
 //! between the front contact points. All coordinates are in the design position, which
 //! is the static equilibrium under gravity.
 
+mod error;
 mod exact;
 pub mod params;
 mod rig_section;
 mod scene;
 
+pub use error::{Location, ModelError};
 pub use rig_section::{axles, MAX_DURATION_S};
 
 pub use nalgebra::{Unit, Vector3};
@@ -45,49 +47,6 @@ pub fn read_text(path: &std::path::Path, limit: u64) -> std::io::Result<String> 
     Ok(text)
 }
 use std::path::PathBuf;
-
-/// An error in a scene file: names the file, the key and what was expected.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ModelError {
-    pub file: PathBuf,
-    /// Dotted key path, e.g. `joints.D.dofs[1].stiffness`; empty for whole-file errors.
-    pub key: String,
-    /// Line of the key's table in the file, where it could be found (for errors inside a
-    /// data file with an empty `key`: the line in that file).
-    pub line: Option<usize>,
-    pub message: String,
-}
-
-impl std::fmt::Display for ModelError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if self.key.is_empty() {
-            match self.line {
-                // A line of a data file (a CSV table).
-                Some(l) => write!(f, "{}:{}: {}", self.file.display(), l, self.message),
-                None => write!(f, "{}: {}", self.file.display(), self.message),
-            }
-        } else {
-            match self.line {
-                Some(l) => write!(
-                    f,
-                    "{}:{}: `{}`: {}",
-                    self.file.display(),
-                    l,
-                    self.key,
-                    self.message
-                ),
-                None => write!(
-                    f,
-                    "{}: `{}`: {}",
-                    self.file.display(),
-                    self.key,
-                    self.message
-                ),
-            }
-        }
-    }
-}
-impl std::error::Error for ModelError {}
 
 /// A rigid body. Its frame sits at the CoG with axes parallel to the world axes in the
 /// design position; `inertia` holds the principal moments about those axes.

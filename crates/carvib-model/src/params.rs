@@ -348,12 +348,10 @@ impl SceneParams {
 }
 
 fn err(file: &Path, key: &str, line: Option<usize>, message: String) -> ModelError {
-    ModelError {
-        file: file.to_path_buf(),
-        key: key.to_string(),
-        line,
+    ModelError::rule(
+        crate::Location::file(file).at_line(line).at_key(key),
         message,
-    }
+    )
 }
 
 /// `joints.D.dofs[0].stiffness` -> `stiffness` (for the old-value comments).
@@ -638,9 +636,9 @@ mod tests {
         let sp = vehicle();
         // D has torsion 1.7647e6 and bending 1.38e6: a tie over both must fail.
         let e = sp.select("joints.D.dofs[*].stiffness").unwrap_err();
-        assert!(e.message.contains("differ"), "{e}");
+        assert!(e.message().contains("differ"), "{e}");
         let e = sp.select("joints.Q.dofs[0].stiffness").unwrap_err();
-        assert!(e.message.contains("no numeric value"), "{e}");
+        assert!(e.message().contains("no numeric value"), "{e}");
     }
 
     #[test]

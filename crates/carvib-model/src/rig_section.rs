@@ -1494,11 +1494,9 @@ fn schedule(
 
 /// An error inside a data file: names the file and the 1-based line.
 fn file_err(path: &Path, line: Option<usize>, message: String) -> ModelError {
-    ModelError {
-        file: path.to_path_buf(),
-        key: String::new(),
-        line,
-        message,
+    ModelError::Table {
+        at: crate::Location::file(path).at_line(line),
+        why: message,
     }
 }
 

@@ -301,12 +301,10 @@ pub fn load_scenario_with(
             }
             let (m, mtext) = read_raw(&mpath)?;
             if m.model.is_some() {
-                return Err(ModelError {
-                    file: mpath,
-                    key: "model".into(),
-                    line: None,
-                    message: "a model file cannot itself point to another model".into(),
-                });
+                return Err(ModelError::rule(
+                    Location::file(&mpath).at_key("model"),
+                    "a model file cannot itself point to another model",
+                ));
             }
             texts.push((mpath.clone(), mtext.clone()));
             (
@@ -378,13 +376,15 @@ pub(crate) struct Ctx {
 }
 
 impl Ctx {
+    /// A broken rule of the scene format at `key`.
     pub(crate) fn err(&self, key: &str, message: &str) -> ModelError {
-        ModelError {
-            file: self.file.clone(),
-            key: key.to_string(),
-            line: self.line_of(key),
-            message: message.to_string(),
-        }
+        ModelError::rule(self.at(key), message)
+    }
+    /// The place of `key` in this file (with its line, where it can be found).
+    pub(crate) fn at(&self, key: &str) -> Location {
+        Location::file(&self.file)
+            .at_line(self.line_of(key))
+            .at_key(key)
     }
     /// Line of a dotted key: the line of the key inside the longest table header `[a.b]`
     /// that prefixes it (the k-th `{ ... }` line of a multi-line array for `key[k]`), else
@@ -468,21 +468,17 @@ pub(crate) fn resolve(base: &Path, rel: &str) -> PathBuf {
 }
 
 fn read_raw(path: &Path) -> Result<(RawFile, String), ModelError> {
-    let text = crate::read_text(path, crate::MAX_SCENE_BYTES).map_err(|e| ModelError {
-        file: path.to_path_buf(),
-        key: String::new(),
-        line: None,
-        message: format!("cannot read: {e}"),
+    let text = crate::read_text(path, crate::MAX_SCENE_BYTES).map_err(|e| ModelError::Read {
+        at: Location::file(path),
+        why: e.to_string(),
     })?;
     parse_raw(path, text)
 }
 
 fn parse_raw(path: &Path, text: String) -> Result<(RawFile, String), ModelError> {
-    let raw: RawFile = toml::from_str(&text).map_err(|e| ModelError {
-        file: path.to_path_buf(),
-        key: String::new(),
-        line: None,
-        message: format!("invalid scene file:\n{e}"),
+    let raw: RawFile = toml::from_str(&text).map_err(|e| ModelError::Syntax {
+        at: Location::file(path),
+        why: e.to_string(),
     })?;
     Ok((raw, text))
 }
@@ -495,7 +491,7 @@ pub(crate) fn finite(ctx: &Ctx, key: &str, v: &[f64]) -> Result<(), ModelError> 
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
-        Err(ctx.err(key, "expected finite numbers"))
+        Err(ModelError::NotFinite { at: ctx.at(key) })
     }
 }
 
@@ -508,7 +504,12 @@ pub(crate) fn axis(ctx: &Ctx, key: &str, a: &RawAxis) -> Result<Unit<Vector3<f64
             "-x" => -Vector3::x(),
             "-y" => -Vector3::y(),
             "-z" => -Vector3::z(),
-            _ => return Err(ctx.err(key, &format!("expected an axis \"x\", \"y\", \"z\" (optionally signed) or a vector [ax, ay, az], found \"{n}\""))),
+            _ => {
+                return Err(ModelError::BadAxis {
+                    at: ctx.at(key),
+                    found: n.clone(),
+                })
+            }
         },
         RawAxis::Vector(v) => {
             finite(ctx, key, v)?;
@@ -524,7 +525,7 @@ pub(crate) fn axis(ctx: &Ctx, key: &str, a: &RawAxis) -> Result<Unit<Vector3<f64
     };
     let n = v.norm();
     if n < 1e-9 {
-        return Err(ctx.err(key, "axis vector has zero length"));
+        return Err(ModelError::ZeroAxis { at: ctx.at(key) });
     }
     Ok(Unit::new_normalize(v))
 }
@@ -533,7 +534,11 @@ pub(crate) fn positive(ctx: &Ctx, key: &str, v: f64, what: &str) -> Result<f64, 
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(ctx.err(key, &format!("expected a {what} > 0, found {v}")))
+        Err(ModelError::NotPositive {
+            at: ctx.at(key),
+            what: what.to_string(),
+            value: v,
+        })
     }
 }
 
@@ -574,36 +579,21 @@ pub(crate) fn ranged(
     max: f64,
 ) -> Result<f64, ModelError> {
     if !v.is_finite() {
-        return Err(ctx.err(key, &format!("expected a finite {what}, found {v}")));
+        return Err(ModelError::NotFiniteValue {
+            at: ctx.at(key),
+            what: what.to_string(),
+            value: v,
+        });
     }
-    if v < min || (open_min && v == min) {
-        let op = if open_min { ">" } else { ">=" };
-        let msg = if min > 0.0 && v <= 0.0 {
-            format!(
-                "expected a {what} > 0 (at least {}), found {}",
-                num(min),
-                num(v)
-            )
-        } else if min > 0.0 {
-            format!(
-                "{} is below the plausible range of a {what}: expected {op} {}",
-                num(v),
-                num(min)
-            )
-        } else {
-            format!("expected a {what} {op} {}, found {}", num(min), num(v))
-        };
-        return Err(ctx.err(key, &msg));
-    }
-    if v > max {
-        return Err(ctx.err(
-            key,
-            &format!(
-                "{} is not a plausible {what}: the limit is {} (a unit or typing mistake?)",
-                num(v),
-                num(max)
-            ),
-        ));
+    if v < min || (open_min && v == min) || v > max {
+        return Err(ModelError::OutOfRange {
+            at: ctx.at(key),
+            what: what.to_string(),
+            value: v,
+            min,
+            open_min,
+            max,
+        });
     }
     Ok(v)
 }

@@ -59,7 +59,7 @@ fn drive_of(name: &str, text: &str) -> DriveTest {
 fn err_of(name: &str, text: &str) -> ModelError {
     let p = write(name, text);
     let e = load_scenario(&p).expect_err("must fail");
-    assert_eq!(e.file, p, "error must name the scenario file: {e}");
+    assert_eq!(e.file(), p, "error must name the scenario file: {e}");
     e
 }
 
@@ -73,9 +73,9 @@ fn line(text: &str, start: &str) -> usize {
 
 /// The error names `key` at the line starting with `at`, and says `says`.
 fn check(e: &ModelError, text: &str, key: &str, at: &str, says: &str) {
-    assert_eq!(e.key, key, "{e}");
-    assert_eq!(e.line, Some(line(text, at)), "{e}");
-    assert!(e.message.contains(says), "`{says}` not in: {e}");
+    assert_eq!(e.key(), key, "{e}");
+    assert_eq!(e.line(), Some(line(text, at)), "{e}");
+    assert!(e.message().contains(says), "`{says}` not in: {e}");
     let s = e.to_string();
     assert!(s.contains(&format!(":{}: `{key}`", line(text, at))), "{s}");
 }
@@ -358,7 +358,7 @@ fn a_drive_needs_a_duration_long_enough_for_its_obstacle() {
         "duration",
         "expected a duration of at least",
     );
-    let found = number_after(&e.message, "at least ");
+    let found = number_after(&e.message(), "at least ");
     // Rounded up to 0.01 s in the message: enough, and at most 0.01 s more.
     assert!(
         found >= need - 1e-9 && found < need + 0.01 + 1e-9,
@@ -394,7 +394,7 @@ fn a_drive_needs_a_duration_long_enough_for_its_obstacle() {
         "[four_post.road]\nclass = \"B\"\nspeed = 80\n\n[drive]\nspeed = 80\n",
     );
     let e = err_of("two_rigs.toml", &text);
-    assert!(e.message.contains("[drive], not several"), "{e}");
+    assert!(e.message().contains("[drive], not several"), "{e}");
 }
 
 #[test]
@@ -425,9 +425,9 @@ fn four_post_road_errors_keep_their_keys() {
     );
     let text = scenario("", "[four_post.road]\nclass = \"B\"\nspeed = 80\n");
     let e = err_of("fp_no_duration.toml", &text);
-    assert_eq!(e.key, "scenario.duration");
+    assert_eq!(e.key(), "scenario.duration");
     assert!(
-        e.message.contains("a road-profile run needs its length"),
+        e.message().contains("a road-profile run needs its length"),
         "{e}"
     );
 }
@@ -519,9 +519,9 @@ fn profile_errors_name_the_csv_and_its_line() {
         let (csv_path, text) = table_scenario(name, csv);
         let p = write(&format!("{name}.toml"), &text);
         let e = load_scenario(&p).expect_err("must fail");
-        assert_eq!(e.file, csv_path, "{e}");
-        assert_eq!(e.line, line, "{e}");
-        assert!(e.message.contains(says), "`{says}` not in: {e}");
+        assert_eq!(e.file(), csv_path, "{e}");
+        assert_eq!(e.line(), line, "{e}");
+        assert!(e.message().contains(says), "`{says}` not in: {e}");
         if let Some(l) = line {
             assert!(e.to_string().contains(&format!("{name}.csv:{l}:")), "{e}");
         }
@@ -530,7 +530,7 @@ fn profile_errors_name_the_csv_and_its_line() {
     let (_, text) = table_scenario("short", "distance, left, right\n0, 0, 0\n30, 0, 0\n");
     let e = err_of("short_profile.toml", &text);
     check(&e, &text, "drive.road.file", "file", "is 30 m long");
-    let needed = number_after(&e.message, "needs ");
+    let needed = number_after(&e.message(), "needs ");
     assert!((needed - (30.0 + WHEELBASE_M)).abs() < 1e-9, "{e}");
     // A missing file names the key.
     let text = scenario(
@@ -577,7 +577,7 @@ fn enveloping_key() {
         "expected \"basic\"",
     );
     assert!(
-        e.message.contains("\"cam\"") && e.message.contains("found \"swift\""),
+        e.message().contains("\"cam\"") && e.message().contains("found \"swift\""),
         "{e}"
     );
 }
@@ -613,7 +613,7 @@ fn tyre_model_key() {
         "expected \"point\"",
     );
     assert!(
-        e.message.contains("\"rigid_ring\"") && e.message.contains("found \"swift\""),
+        e.message().contains("\"rigid_ring\"") && e.message().contains("found \"swift\""),
         "{e}"
     );
 }

@@ -40,14 +40,14 @@ impl Location {
 /// `source()`, so the enums are matched here).
 fn locate(e: &(dyn StdError + 'static), loc: &mut Location) {
     if let Some(m) = e.downcast_ref::<carvib_model::ModelError>() {
-        loc.at(&m.file, m.line, &m.key);
+        loc.at(m.file(), m.line(), m.key());
     } else if let Some(s) = e.downcast_ref::<carvib_study::StudyError>() {
-        loc.at(&s.file, s.line, &s.key);
+        loc.at(s.file(), s.line(), s.key());
     } else if let Some(r) = e.downcast_ref::<carvib_record::RecordError>() {
         record(r, loc);
     } else if let Some(r) = e.downcast_ref::<carvib_rig::Error>() {
         match r {
-            carvib_rig::Error::Model(m) => loc.at(&m.file, m.line, &m.key),
+            carvib_rig::Error::Model(m) => loc.at(m.file(), m.line(), m.key()),
             carvib_rig::Error::Record(r) => record(r, loc),
             carvib_rig::Error::Io { path, .. } | carvib_rig::Error::Plot { path, .. } => {
                 loc.path(path)
@@ -58,8 +58,20 @@ fn locate(e: &(dyn StdError + 'static), loc: &mut Location) {
         e.downcast_ref::<carvib_update::Error>()
     {
         loc.path(path);
-    } else if let Some(carvib_study::Error::Study(s)) = e.downcast_ref::<carvib_study::Error>() {
-        loc.at(&s.file, s.line, &s.key);
+    } else if let Some(s) = e.downcast_ref::<carvib_study::Error>() {
+        use carvib_study::Error as S;
+        match s {
+            S::Study(s) => loc.at(s.file(), s.line(), s.key()),
+            S::Corrupt { at, .. } => loc.at(&at.file, at.line, at.key_str()),
+            S::Record(r) => record(r, loc),
+            S::Io { path, .. }
+            | S::ForeignShard { path, .. }
+            | S::SampleBeyond { path, .. }
+            | S::SampleDiffers { path, .. } => loc.path(path),
+            S::NoShards { dir } | S::SamplesMissing { dir, .. } => loc.path(dir),
+            S::Interrupted { file, .. } => loc.path(file),
+            _ => {}
+        }
     }
 }
 

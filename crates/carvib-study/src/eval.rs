@@ -128,14 +128,13 @@ pub fn column_stem(s: &str) -> String {
 impl Prepared {
     /// Opens the scene, selects the parameters and computes the nominal reference.
     pub fn new(study: Study) -> Result<Prepared, StudyError> {
-        let fail = |line: Option<usize>, key: &str, message: String| StudyError {
-            file: study.file.clone(),
-            line,
-            key: key.to_string(),
-            message,
+        let fail = |line: Option<usize>, key: &str, message: String| {
+            StudyError::rule(crate::spec::at(&study.file, line, key), message)
         };
-        let scene = SceneParams::open(&study.scene)
-            .map_err(|e| fail(None, "study.scene", format!("the scene does not load: {e}")))?;
+        let scene = SceneParams::open(&study.scene).map_err(|model| StudyError::Scene {
+            at: crate::spec::at(&study.file, None, "study.scene"),
+            model,
+        })?;
         let mut selected = Vec::new();
         let mut nominal = Vec::new();
         for (i, p) in study.params.iter().enumerate() {

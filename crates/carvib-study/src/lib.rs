@@ -39,18 +39,108 @@ use std::sync::Arc;
 use std::time::Instant;
 use store::{Row, ShardHeader};
 
+/// What can go wrong in a study beyond its file: the output folder, its shard files, the
+/// run itself.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     #[error("{0}")]
     Study(#[from] StudyError),
-    #[error("{0}")]
-    Other(String),
+    /// A file or folder of the output could not be read or written.
+    #[error("{}: {why}", path.display())]
+    Io { path: PathBuf, why: String },
+    /// A line of a shard, results or envelope file that is not what this program writes
+    /// (`at.line` where known).
+    #[error("{at}: {why}")]
+    Corrupt {
+        at: carvib_input::Location,
+        why: String,
+    },
+    /// A shard in the output folder was written for another study: its hash (of what
+    /// defines the samples) or its sample count differs.
+    #[error("{}: {}", path.display(), foreign_text(found_hash, *found_samples, hash, *samples, *extensible))]
+    ForeignShard {
+        path: PathBuf,
+        found_hash: String,
+        found_samples: usize,
+        hash: String,
+        samples: usize,
+        /// The design may grow (then only fewer samples than before is refused).
+        extensible: bool,
+    },
+    /// A row of a shard file with a sample index the study does not have.
+    #[error("{}: sample {sample} is beyond the study's {samples} samples", path.display())]
+    SampleBeyond {
+        path: PathBuf,
+        sample: usize,
+        samples: usize,
+    },
+    /// A sample found in two shard files with different rows.
+    #[error("{}: sample {sample} differs from the same sample in another shard (not the same program or machine?)", path.display())]
+    SampleDiffers { path: PathBuf, sample: usize },
+    /// `collect` on a folder without shard files.
+    #[error("{}: no shards (shard-K-of-N.json / .csv) of a study", dir.display())]
+    NoShards { dir: PathBuf },
+    /// `collect` before every sample is done.
+    #[error("{}: {} of {total} samples missing (first: {}{}); shards present: {} — run the missing shards (or the study without --shard, which resumes) and collect again",
+        dir.display(), missing.len(), first_of(missing), if missing.len() > 10 { ", …" } else { "" }, shards.join(", "))]
+    SamplesMissing {
+        dir: PathBuf,
+        /// The missing sample indices.
+        missing: Vec<usize>,
+        total: usize,
+        /// The shards present, as `K/N`.
+        shards: Vec<String>,
+    },
+    /// A shard `K/N` with K >= N or N = 0.
+    #[error("shard {shard}/{shards}: expected K/N with 0 <= K < N")]
+    BadShard { shard: usize, shards: usize },
+    /// The run was cancelled; `kept` samples are in `file` and a rerun resumes.
+    #[error("interrupted after {done} of this shard's {of} samples ({kept} kept in {}): run the same command again to resume", file.display())]
+    Interrupted {
+        done: usize,
+        of: usize,
+        kept: usize,
+        file: PathBuf,
+    },
+    /// A plot could not be drawn.
+    #[error("plot: {why}")]
+    Plot { why: String },
+    /// The output folder's lock (another run writes this shard).
+    #[error(transparent)]
+    Record(#[from] carvib_record::RecordError),
+}
+
+/// The message of [`Error::ForeignShard`].
+fn foreign_text(
+    found_hash: &str,
+    found_samples: usize,
+    hash: &str,
+    samples: usize,
+    extensible: bool,
+) -> String {
+    format!(
+        "a shard of another study (hash {found_hash}, {found_samples} samples; this study: hash {hash}, {samples} samples): what defines the samples changed (parameters, design, seed, analysis, the scene or a tyre file{}) — use another output folder, or remove the old shards",
+        if extensible {
+            "; or fewer samples than before: only more are kept"
+        } else {
+            "; or the sample count, which a Latin hypercube's strata and a full factorial depend on"
+        }
+    )
+}
+
+/// The first ten of `v`, comma-separated.
+fn first_of(v: &[usize]) -> String {
+    let list: Vec<String> = v.iter().take(10).map(|i| i.to_string()).collect();
+    list.join(", ")
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
 
-fn other(s: impl Into<String>) -> Error {
-    Error::Other(s.into())
+fn io(path: &Path, e: std::io::Error) -> Error {
+    Error::Io {
+        path: path.to_path_buf(),
+        why: e.to_string(),
+    }
 }
 
 /// Where and how a shard runs.
@@ -130,7 +220,7 @@ pub fn columns(p: &Prepared) -> Vec<String> {
 
 /// The headers in `dir` must all be of this study.
 fn check_folder(p: &Prepared, dir: &Path) -> Result<Vec<(PathBuf, ShardHeader)>> {
-    let hs = store::shard_headers(dir).map_err(other)?;
+    let hs = store::shard_headers(dir)?;
     let total = p.study.total_samples();
     for (path, h) in &hs {
         // An extensible design may grow: the samples of the smaller study are the first
@@ -141,19 +231,14 @@ fn check_folder(p: &Prepared, dir: &Path) -> Result<Vec<(PathBuf, ShardHeader)>>
             h.samples == total
         };
         if h.study_hash != p.hash || !samples_ok {
-            return Err(other(format!(
-                "{}: a shard of another study (hash {}, {} samples; this study: hash {}, {} samples): what defines the samples changed (parameters, design, seed, analysis, the scene or a tyre file{}) — use another output folder, or remove the old shards",
-                path.display(),
-                h.study_hash,
-                h.samples,
-                p.hash,
-                total,
-                if p.study.extensible() {
-                    "; or fewer samples than before: only more are kept"
-                } else {
-                    "; or the sample count, which a Latin hypercube's strata and a full factorial depend on"
-                }
-            )));
+            return Err(Error::ForeignShard {
+                path: path.clone(),
+                found_hash: h.study_hash.clone(),
+                found_samples: h.samples,
+                hash: p.hash.clone(),
+                samples: total,
+                extensible: p.study.extensible(),
+            });
         }
     }
     Ok(hs)
@@ -166,22 +251,20 @@ fn rows_in(p: &Prepared, dir: &Path) -> Result<BTreeMap<usize, Row>> {
     let mut out: BTreeMap<usize, Row> = BTreeMap::new();
     for (path, _) in check_folder(p, dir)? {
         let csv = path.with_extension("csv");
-        for r in store::read_rows(&csv, &cols).map_err(other)? {
+        for r in store::read_rows(&csv, &cols)? {
             if r.index >= p.study.total_samples() {
-                return Err(other(format!(
-                    "{}: sample {} is beyond the study's {} samples",
-                    csv.display(),
-                    r.index,
-                    p.study.total_samples()
-                )));
+                return Err(Error::SampleBeyond {
+                    path: csv.clone(),
+                    sample: r.index,
+                    samples: p.study.total_samples(),
+                });
             }
             if let Some(old) = out.get(&r.index) {
                 if store::row_line(old) != store::row_line(&r) {
-                    return Err(other(format!(
-                        "{}: sample {} differs from the same sample in another shard (not the same program or machine?)",
-                        csv.display(),
-                        r.index
-                    )));
+                    return Err(Error::SampleDiffers {
+                        path: csv.clone(),
+                        sample: r.index,
+                    });
                 }
             }
             out.insert(r.index, r);
@@ -192,14 +275,14 @@ fn rows_in(p: &Prepared, dir: &Path) -> Result<BTreeMap<usize, Row>> {
 
 fn envelopes_in(dir: &Path) -> Result<BTreeMap<usize, Vec<f64>>> {
     let mut out = BTreeMap::new();
-    for (path, _) in store::shard_headers(dir).map_err(other)? {
+    for (path, _) in store::shard_headers(dir)? {
         let name = path
             .file_name()
             .unwrap()
             .to_string_lossy()
             .replace("shard-", "envelope-");
         let env = path.with_file_name(name).with_extension("csv");
-        out.extend(store::read_envelope(&env).map_err(other)?);
+        out.extend(store::read_envelope(&env)?);
     }
     Ok(out)
 }
@@ -212,13 +295,13 @@ pub fn run_shard(
     progress: &(dyn Fn(&StudyProgress) + Sync),
 ) -> Result<ShardOutcome> {
     if o.shards == 0 || o.shard >= o.shards {
-        return Err(other(format!(
-            "shard {}/{}: expected K/N with 0 <= K < N",
-            o.shard, o.shards
-        )));
+        return Err(Error::BadShard {
+            shard: o.shard,
+            shards: o.shards,
+        });
     }
     let started = Instant::now();
-    std::fs::create_dir_all(&o.out).map_err(|e| other(format!("{}: {e}", o.out.display())))?;
+    std::fs::create_dir_all(&o.out).map_err(|e| io(&o.out, e))?;
     let cols = columns(p);
     let stem = store::shard_stem(o.shard, o.shards);
     // A shard is its own unit (resumable row by row, beside the other shards): one writer
@@ -227,8 +310,7 @@ pub fn run_shard(
         &o.out,
         &format!(".{stem}.carvib.lock"),
         &format!("shard {}/{} of this study", o.shard, o.shards),
-    )
-    .map_err(|e| other(e.to_string()))?;
+    )?;
     let csv = o.out.join(format!("{stem}.csv"));
     let json = o.out.join(format!("{stem}.json"));
     let env_path = o
@@ -236,27 +318,26 @@ pub fn run_shard(
         .join(format!("{}.csv", stem.replace("shard-", "envelope-")));
     let done_all = rows_in(p, &o.out)?;
     // This shard's own earlier rows: rewritten clean (a line cut by a kill is dropped).
-    let mut mine: Vec<Row> = store::read_rows(&csv, &cols)
-        .map_err(other)?
+    let mut mine: Vec<Row> = store::read_rows(&csv, &cols)?
         .into_iter()
         .filter(|r| r.index % o.shards == o.shard)
         .collect();
     mine.sort_by_key(|r| r.index);
     mine.dedup_by_key(|r| r.index);
     let h = serde_json::to_string_pretty(&header(p, o.shard, o.shards)).unwrap() + "\n";
-    store::write_atomic(&json, h.as_bytes()).map_err(other)?;
-    store::write_rows(&csv, &cols, &mine).map_err(other)?;
+    store::write_atomic(&json, h.as_bytes())?;
+    store::write_rows(&csv, &cols, &mine)?;
     let with_envelope = matches!(p.reference, Reference::Frf { .. });
     let rewrite_envelope = || -> Result<()> {
         if !with_envelope {
             return Ok(());
         }
-        let envs = store::read_envelope(&env_path).map_err(other)?;
+        let envs = store::read_envelope(&env_path)?;
         let mut s = String::new();
         for (i, m) in &envs {
             s.push_str(&store::envelope_line(*i, m));
         }
-        store::write_atomic(&env_path, s.as_bytes()).map_err(other)
+        store::write_atomic(&env_path, s.as_bytes())
     };
     rewrite_envelope()?;
     let total = p.study.total_samples();
@@ -271,13 +352,13 @@ pub fn run_shard(
     let mut file = std::fs::OpenOptions::new()
         .append(true)
         .open(&csv)
-        .map_err(|e| other(format!("{}: {e}", csv.display())))?;
+        .map_err(|e| io(&csv, e))?;
     let mut env_file = if with_envelope {
         Some(
             std::fs::OpenOptions::new()
                 .append(true)
                 .open(&env_path)
-                .map_err(|e| other(format!("{}: {e}", env_path.display())))?,
+                .map_err(|e| io(&env_path, e))?,
         )
     } else {
         None
@@ -289,7 +370,7 @@ pub fn run_shard(
     let mut failed = 0;
     let mut new_rows: Vec<Row> = Vec::new();
     let t_run = Instant::now();
-    let mut write_err: Option<String> = None;
+    let mut write_err: Option<Error> = None;
     std::thread::scope(|s| {
         let (tx, rx) = std::sync::mpsc::channel::<SampleResult>();
         for _ in 0..jobs {
@@ -344,7 +425,7 @@ pub fn run_shard(
                 res = res.and_then(|_| f.write_all(store::envelope_line(r.index, m).as_bytes()));
             }
             if let Err(e) = res {
-                write_err.get_or_insert(format!("{}: {e}", csv.display()));
+                write_err.get_or_insert(io(&csv, e));
                 if let Some(c) = &o.cancel {
                     c.store(true, Ordering::Relaxed);
                 }
@@ -365,19 +446,18 @@ pub fn run_shard(
         }
     });
     if let Some(e) = write_err {
-        return Err(other(e));
+        return Err(e);
     }
     mine.extend(new_rows);
-    store::write_rows(&csv, &cols, &mine).map_err(other)?;
+    store::write_rows(&csv, &cols, &mine)?;
     rewrite_envelope()?;
     if cancelled() && evaluated < todo.len() {
-        return Err(other(format!(
-            "interrupted after {} of this shard's {} samples ({} kept in {}): run the same command again to resume",
-            skipped + evaluated,
-            share.len(),
-            mine.len(),
-            csv.display()
-        )));
+        return Err(Error::Interrupted {
+            done: skipped + evaluated,
+            of: share.len(),
+            kept: mine.len(),
+            file: csv,
+        });
     }
     Ok(ShardOutcome {
         file: csv,
@@ -430,35 +510,30 @@ pub fn collect(p: &Prepared, dir: &Path) -> Result<Collected> {
 pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
     let hs = check_folder(p, dir)?;
     if hs.is_empty() {
-        return Err(other(format!(
-            "{}: no shards (shard-K-of-N.json / .csv) of a study",
-            dir.display()
-        )));
+        return Err(Error::NoShards {
+            dir: dir.to_path_buf(),
+        });
     }
     let rows = rows_in(p, dir)?;
     let total = p.study.total_samples();
     if rows.len() < total {
         let missing: Vec<usize> = (0..total).filter(|i| !rows.contains_key(i)).collect();
-        let list: Vec<String> = missing.iter().take(10).map(|i| i.to_string()).collect();
         let shards: Vec<String> = hs
             .iter()
             .map(|(_, h)| format!("{}/{}", h.shard, h.shards))
             .collect();
-        return Err(other(format!(
-            "{}: {} of {} samples missing (first: {}{}); shards present: {} — run the missing shards (or the study without --shard, which resumes) and collect again",
-            dir.display(),
-            missing.len(),
+        return Err(Error::SamplesMissing {
+            dir: dir.to_path_buf(),
+            missing,
             total,
-            list.join(", "),
-            if missing.len() > 10 { ", …" } else { "" },
-            shards.join(", ")
-        )));
+            shards,
+        });
     }
     let rows: Vec<Row> = rows.into_values().collect();
     let cols = columns(p);
     let mut files = Vec::new();
     let results = out.join("results.csv");
-    store::write_rows(&results, &cols, &rows).map_err(other)?;
+    store::write_rows(&results, &cols, &rows)?;
     files.push(results);
     let np = p.param_columns.len();
     let ok: Vec<&Row> = rows.iter().filter(|r| r.status == "ok").collect();
@@ -563,7 +638,7 @@ pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
         }
     }
     let sens_path = out.join("sensitivity.csv");
-    store::write_atomic(&sens_path, sens.as_bytes()).map_err(other)?;
+    store::write_atomic(&sens_path, sens.as_bytes())?;
     files.push(sens_path);
     let summary_md = summary_markdown(
         p,
@@ -576,7 +651,7 @@ pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
         &rows,
     );
     let md_path = out.join("summary.md");
-    store::write_atomic(&md_path, summary_md.as_bytes()).map_err(other)?;
+    store::write_atomic(&md_path, summary_md.as_bytes())?;
     files.push(md_path);
     let json = serde_json::json!({
         "study": p.study.name,
@@ -597,21 +672,24 @@ pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
     store::write_atomic(
         &jp,
         (serde_json::to_string_pretty(&json).unwrap() + "\n").as_bytes(),
-    )
-    .map_err(other)?;
+    )?;
     files.push(jp);
     let envelopes = envelopes_in(dir)?;
     if p.study.plots {
-        files.extend(
-            plots::write_plots(p, out, &rows, &rank, nominal.as_deref(), &envelopes)
-                .map_err(other)?,
-        );
+        files.extend(plots::write_plots(
+            p,
+            out,
+            &rows,
+            &rank,
+            nominal.as_deref(),
+            &envelopes,
+        )?);
         if let Some(sob) = &sobol {
             let conv: Vec<plots::SobolConvergence> = sobol_y
                 .iter()
                 .map(|y| stats::sobol_convergence(y, np))
                 .collect();
-            files.extend(plots::write_sobol_plots(p, out, &rows, sob, &conv).map_err(other)?);
+            files.extend(plots::write_sobol_plots(p, out, &rows, sob, &conv)?);
         }
     }
     Ok(Collected {

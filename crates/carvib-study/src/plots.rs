@@ -5,6 +5,7 @@
 use crate::eval::{Prepared, Reference};
 use crate::stats::{column_stats, percentile};
 use crate::store::Row;
+use crate::{Error, StudyError};
 use carvib_plot::{Series, FONT_FAMILY};
 use carvib_signal::Complex64;
 use plotters::coord::Shift;
@@ -24,8 +25,8 @@ macro_rules! draw_to {
     }};
 }
 
-fn perr<E: std::fmt::Display>(e: E) -> String {
-    format!("plot: {e}")
+fn perr<E: std::fmt::Display>(e: E) -> Error {
+    Error::Plot { why: e.to_string() }
 }
 
 /// The key results: the study's `results.key`, else the first four result columns that
@@ -51,14 +52,17 @@ pub fn key_results(p: &Prepared, rows: &[Row]) -> Vec<usize> {
 }
 
 /// Checks the key results named in the study exist (an error names the columns).
-pub fn check_key_results(p: &Prepared) -> Result<(), String> {
+pub fn check_key_results(p: &Prepared) -> Result<(), Error> {
     for k in &p.study.key_results {
         if !p.result_columns.contains(k) {
-            return Err(format!(
-                "{}: `results.key`: `{k}` is not a result column (columns: {})",
-                p.study.file.display(),
-                p.result_columns.join(", ")
-            ));
+            return Err(StudyError::rule(
+                crate::spec::at(&p.study.file, None, "results.key"),
+                format!(
+                    "`{k}` is not a result column (columns: {})",
+                    p.result_columns.join(", ")
+                ),
+            )
+            .into());
         }
     }
     Ok(())
@@ -87,7 +91,7 @@ fn histogram<DB: DrawingBackend>(
     name: &str,
     v: &[f64],
     nominal: Option<f64>,
-) -> Result<(), String>
+) -> Result<(), Error>
 where
     DB::ErrorType: 'static,
 {
@@ -141,7 +145,7 @@ fn scatter_matrix<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     names: &[String],
     cols: &[Vec<f64>],
-) -> Result<(), String>
+) -> Result<(), Error>
 where
     DB::ErrorType: 'static,
 {
@@ -199,7 +203,7 @@ fn tornado<DB: DrawingBackend>(
     result: &str,
     params: &[String],
     rho: &[f64],
-) -> Result<(), String>
+) -> Result<(), Error>
 where
     DB::ErrorType: 'static,
 {
@@ -265,11 +269,14 @@ pub fn write_plots(
     rank: &[Vec<f64>],
     nominal: Option<&[f64]>,
     envelopes: &BTreeMap<usize, Vec<f64>>,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, Error> {
     carvib_plot::register_fonts();
     check_key_results(p)?;
     let dir = dir.join("plots");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
+        path: dir.clone(),
+        why: e.to_string(),
+    })?;
     let np = p.param_columns.len();
     let ok: Vec<&Row> = rows.iter().filter(|r| r.status == "ok").collect();
     let keys = key_results(p, rows);
@@ -361,7 +368,7 @@ fn sobol_bars<DB: DrawingBackend>(
     result: &str,
     params: &[String],
     s: &crate::stats::SobolIndices,
-) -> Result<(), String>
+) -> Result<(), Error>
 where
     DB::ErrorType: 'static,
 {
@@ -462,7 +469,7 @@ fn sobol_convergence_plot<DB: DrawingBackend>(
     result: &str,
     params: &[String],
     conv: &SobolConvergence,
-) -> Result<(), String>
+) -> Result<(), Error>
 where
     DB::ErrorType: 'static,
 {
@@ -540,10 +547,13 @@ pub fn write_sobol_plots(
     rows: &[Row],
     sobol: &[crate::stats::SobolIndices],
     convergence: &[SobolConvergence],
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, Error> {
     carvib_plot::register_fonts();
     let dir = dir.join("plots");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
+        path: dir.clone(),
+        why: e.to_string(),
+    })?;
     let ext = &p.study.plot_format;
     let mut files = Vec::new();
     for r in key_results(p, rows) {

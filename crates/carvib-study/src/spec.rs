@@ -4,35 +4,82 @@
 //! validated; semantic errors name the file, the line of the table and the dotted key.
 
 use crate::design::{DesignKind, Dist};
-use carvib_model::FrictionMode;
+use carvib_input::Location;
+use carvib_model::{FrictionMode, ModelError};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
-/// An error in a study file (or in what it refers to): file, line, key, what was expected.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StudyError {
-    pub file: PathBuf,
-    pub line: Option<usize>,
-    /// Dotted key in the study file (`parameter[2].std`); empty for whole-file errors.
-    pub key: String,
-    pub message: String,
+/// An error in a study file (or in what it refers to), at a [`Location`]: file, line of
+/// the table, dotted key (`parameter[2].std`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StudyError {
+    /// The study file could not be read.
+    #[error("{at}: cannot read the study file: {why}")]
+    Read { at: Location, why: String },
+    /// Not TOML, or a key or a type the study format does not have (toml's message; the
+    /// line where toml knows it).
+    #[error("{at}: invalid study file: {why}")]
+    Syntax { at: Location, why: String },
+    /// The scene the study names (`study.scene`) does not load; `model` says where in the
+    /// scene.
+    #[error("{at}: the scene does not load: {model}")]
+    Scene { at: Location, model: ModelError },
+    /// A rule of the study format that the file breaks, in a sentence that names what was
+    /// expected and what was found.
+    #[error("{at}: {rule}")]
+    Rule { at: Location, rule: String },
 }
 
-impl std::fmt::Display for StudyError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.file.display())?;
-        if let Some(l) = self.line {
-            write!(f, ":{l}")?;
+impl StudyError {
+    /// A broken rule of the study format at `at`.
+    pub fn rule(at: Location, rule: impl Into<String>) -> Self {
+        StudyError::Rule {
+            at,
+            rule: rule.into(),
         }
-        if !self.key.is_empty() {
-            write!(f, ": `{}`", self.key)?;
+    }
+
+    /// Where the error is.
+    pub fn location(&self) -> &Location {
+        match self {
+            StudyError::Read { at, .. }
+            | StudyError::Syntax { at, .. }
+            | StudyError::Scene { at, .. }
+            | StudyError::Rule { at, .. } => at,
         }
-        write!(f, ": {}", self.message)
+    }
+
+    /// The study file.
+    pub fn file(&self) -> &Path {
+        &self.location().file
+    }
+
+    /// The 1-based line of the key's table, where known.
+    pub fn line(&self) -> Option<usize> {
+        self.location().line
+    }
+
+    /// The dotted key in the study file; `""` for whole-file errors.
+    pub fn key(&self) -> &str {
+        self.location().key_str()
+    }
+
+    /// What is wrong, without the location (the text after `file:line: `key`: `).
+    pub fn message(&self) -> String {
+        let full = self.to_string();
+        let at = self.location().to_string();
+        full.strip_prefix(&at)
+            .and_then(|s| s.strip_prefix(": "))
+            .map(str::to_string)
+            .unwrap_or(full)
     }
 }
 
-impl std::error::Error for StudyError {}
+/// The place of `key` at `line` of the study file `file`.
+pub(crate) fn at(file: &Path, line: Option<usize>, key: &str) -> Location {
+    Location::file(file).at_line(line).at_key(key)
+}
 
 /// What each sample computes.
 #[derive(Debug, Clone, PartialEq)]
@@ -224,30 +271,24 @@ impl Study {
     /// Reads and validates a study file (the scene it names is checked when the study is
     /// prepared: [`crate::Prepared::new`]).
     pub fn open(file: &Path) -> Result<Study, StudyError> {
-        let text = std::fs::read_to_string(file).map_err(|e| StudyError {
-            file: file.to_path_buf(),
-            line: None,
-            key: String::new(),
-            message: format!("cannot read the study file: {e}"),
+        let text = std::fs::read_to_string(file).map_err(|e| StudyError::Read {
+            at: Location::file(file),
+            why: e.to_string(),
         })?;
         Study::parse(file, &text)
     }
 
     /// [`Study::open`] of a text (`file` names it in errors and resolves the scene path).
     pub fn parse(file: &Path, text: &str) -> Result<Study, StudyError> {
-        let fail = |line: Option<usize>, key: &str, message: String| StudyError {
-            file: file.to_path_buf(),
-            line,
-            key: key.to_string(),
-            message,
+        let fail = |line: Option<usize>, key: &str, message: String| {
+            StudyError::rule(at(file, line, key), message)
         };
         let f: FileStudy = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| line_of(text, s.start));
-            fail(
-                line,
-                "",
-                format!("invalid study file: {}", e.message().trim_end()),
-            )
+            StudyError::Syntax {
+                at: at(file, line, ""),
+                why: e.message().trim_end().to_string(),
+            }
         })?;
         let sline = line_of(text, f.study.span().start);
         let st = f.study.into_inner();
@@ -728,15 +769,14 @@ fn param(
     line: usize,
     p: ParamSection,
 ) -> Result<ParamSpec, StudyError> {
-    let fail = |key: &str, message: String| StudyError {
-        file: file.to_path_buf(),
-        line: Some(line),
-        key: format!(
+    let key_of = |key: &str| {
+        format!(
             "parameter[{i}]{}{key}",
             if key.is_empty() { "" } else { "." }
-        ),
-        message,
+        )
     };
+    let fail =
+        |key: &str, message: String| StudyError::rule(at(file, Some(line), &key_of(key)), message);
     let dist_line = p
         .distribution
         .as_ref()
@@ -934,13 +974,10 @@ fn param(
             ))
         }
         o => {
-            return Err(StudyError {
-                line: Some(dist_line),
-                ..fail(
-                    "distribution",
-                    format!("expected \"uniform\", \"normal\", \"log-normal\", \"triangular\", \"beta\", \"empirical\" or \"levels\", found \"{o}\""),
-                )
-            })
+            return Err(StudyError::rule(
+                at(file, Some(dist_line), &key_of("distribution")),
+                format!("expected \"uniform\", \"normal\", \"log-normal\", \"triangular\", \"beta\", \"empirical\" or \"levels\", found \"{o}\""),
+            ))
         }
     };
     Ok(ParamSpec {

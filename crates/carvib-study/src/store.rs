@@ -5,10 +5,28 @@
 //! Numbers are written in Rust's shortest round-trip exponent form (`{:e}`): the text is
 //! a function of the value alone, so shards merged in any order give the same bytes.
 
+use crate::Error;
+use carvib_input::Location;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// A read or write of `path` failed.
+fn io(path: &Path, e: std::io::Error) -> Error {
+    Error::Io {
+        path: path.to_path_buf(),
+        why: e.to_string(),
+    }
+}
+
+/// Line `line` (1-based) of `path` is not what this program writes.
+fn corrupt(path: &Path, line: Option<usize>, why: impl Into<String>) -> Error {
+    Error::Corrupt {
+        at: Location::file(path).at_line(line),
+        why: why.into(),
+    }
+}
 
 /// The header of a shard.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,11 +91,11 @@ pub fn header_line(columns: &[String]) -> String {
 
 /// The rows of a results CSV; a last line without its newline (a shard still writing, or
 /// killed mid-line) is not a row. Errors name the file and line.
-pub fn read_rows(path: &Path, columns: &[String]) -> Result<Vec<Row>, String> {
+pub fn read_rows(path: &Path, columns: &[String]) -> Result<Vec<Row>, Error> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(format!("{}: {e}", path.display())),
+        Err(e) => return Err(io(path, e)),
     };
     let mut rows = Vec::new();
     let complete = match text.rfind('\n') {
@@ -87,14 +105,15 @@ pub fn read_rows(path: &Path, columns: &[String]) -> Result<Vec<Row>, String> {
     for (ln, line) in complete.lines().enumerate() {
         if ln == 0 {
             if line != header_line(columns).trim_end() {
-                return Err(format!(
-                    "{}:1: the columns differ from the study's (another study in this folder?)",
-                    path.display()
+                return Err(corrupt(
+                    path,
+                    Some(1),
+                    "the columns differ from the study's (another study in this folder?)",
                 ));
             }
             continue;
         }
-        let bad = |m: &str| format!("{}:{}: {m}", path.display(), ln + 1);
+        let bad = |m: &str| corrupt(path, Some(ln + 1), m);
         let mut it = line.split(',');
         let index: usize = it
             .next()
@@ -127,7 +146,7 @@ pub fn read_rows(path: &Path, columns: &[String]) -> Result<Vec<Row>, String> {
 }
 
 /// Writes `rows` (sorted by index) as a CSV, atomically (temporary file, rename).
-pub fn write_rows(path: &Path, columns: &[String], rows: &[Row]) -> Result<(), String> {
+pub fn write_rows(path: &Path, columns: &[String], rows: &[Row]) -> Result<(), Error> {
     let mut sorted: Vec<&Row> = rows.iter().collect();
     sorted.sort_by_key(|r| r.index);
     let mut s = header_line(columns);
@@ -139,15 +158,15 @@ pub fn write_rows(path: &Path, columns: &[String], rows: &[Row]) -> Result<(), S
 
 /// `bytes` written beside `path` and renamed over it: the old file or the new one, never
 /// a cut one; a failed write (a full disk) removes its temporary file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp"));
     let r = std::fs::write(&tmp, bytes)
-        .map_err(|e| format!("{}: {e}", tmp.display()))
-        .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display())));
+        .map_err(|e| io(&tmp, e))
+        .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| io(path, e)));
     if r.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -164,11 +183,11 @@ pub fn envelope_line(index: usize, mag: &[f64]) -> String {
     s
 }
 
-pub fn read_envelope(path: &Path) -> Result<BTreeMap<usize, Vec<f64>>, String> {
+pub fn read_envelope(path: &Path) -> Result<BTreeMap<usize, Vec<f64>>, Error> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(BTreeMap::new()),
-        Err(e) => return Err(format!("{}: {e}", path.display())),
+        Err(e) => return Err(io(path, e)),
     };
     let complete = match text.rfind('\n') {
         Some(i) => &text[..=i],
@@ -176,7 +195,7 @@ pub fn read_envelope(path: &Path) -> Result<BTreeMap<usize, Vec<f64>>, String> {
     };
     let mut out = BTreeMap::new();
     for (ln, line) in complete.lines().enumerate() {
-        let bad = || format!("{}:{}: not an envelope row", path.display(), ln + 1);
+        let bad = || corrupt(path, Some(ln + 1), "not an envelope row");
         let mut it = line.split(',');
         let i: usize = it.next().and_then(|s| s.parse().ok()).ok_or_else(bad)?;
         let v: Vec<f64> = it
@@ -188,12 +207,12 @@ pub fn read_envelope(path: &Path) -> Result<BTreeMap<usize, Vec<f64>>, String> {
 }
 
 /// The shard headers in `dir` (sorted by file name).
-pub fn shard_headers(dir: &Path) -> Result<Vec<(PathBuf, ShardHeader)>, String> {
+pub fn shard_headers(dir: &Path) -> Result<Vec<(PathBuf, ShardHeader)>, Error> {
     let mut out = Vec::new();
     let rd = match std::fs::read_dir(dir) {
         Ok(r) => r,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
-        Err(e) => return Err(format!("{}: {e}", dir.display())),
+        Err(e) => return Err(io(dir, e)),
     };
     let mut names: Vec<PathBuf> = rd
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -207,9 +226,9 @@ pub fn shard_headers(dir: &Path) -> Result<Vec<(PathBuf, ShardHeader)>, String> 
         .collect();
     names.sort();
     for p in names {
-        let t = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+        let t = std::fs::read_to_string(&p).map_err(|e| io(&p, e))?;
         let h: ShardHeader = serde_json::from_str(&t)
-            .map_err(|e| format!("{}: not a shard header: {e}", p.display()))?;
+            .map_err(|e| corrupt(&p, None, format!("not a shard header: {e}")))?;
         out.push((p, h));
     }
     Ok(out)
