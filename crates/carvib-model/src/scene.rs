@@ -610,330 +610,390 @@ fn build_model(
             "the model has no bodies (expected [bodies.<name>] tables)",
         ));
     }
-    let mut bodies = Vec::new();
-    for (name, b) in &raw.bodies {
-        let key = format!("bodies.{name}");
-        if name == "ground" {
-            return Err(ctx.err(&key, "`ground` is reserved for the fixed world"));
+    let bodies = raw
+        .bodies
+        .iter()
+        .map(|(name, b)| body(ctx, name, b))
+        .collect::<Result<Vec<_>, _>>()?;
+    let joints = raw
+        .joints
+        .iter()
+        .map(|(name, j)| joint(ctx, &bodies, name, j))
+        .collect::<Result<Vec<_>, _>>()?;
+    check_tree(ctx, &bodies, &joints)?;
+    let springs = raw
+        .springs
+        .iter()
+        .map(|(name, s)| spring(ctx, &bodies, name, s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let tyres = tyres(ctx, &bodies, &joints, &raw.tyres)?;
+    let sensors = sensors(raw, src, &bodies)?;
+    let simulation = sim_settings(raw, src)?;
+    let gravity = gravity(raw, ctx, !tyres.is_empty())?;
+    Ok(Model {
+        name: raw.name.clone().unwrap_or_else(|| {
+            ctx.file
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        }),
+        source: ctx.file.clone(),
+        source_texts,
+        gravity,
+        bodies,
+        joints,
+        springs,
+        tyres,
+        sensors,
+        simulation,
+    })
+}
+
+/// One `[bodies.<name>]` table: mass and inertia (plausible, a real rigid body), CoG,
+/// drawing.
+fn body(ctx: &Ctx, name: &str, b: &RawBody) -> Result<Body, ModelError> {
+    let key = format!("bodies.{name}");
+    if name == "ground" {
+        return Err(ctx.err(&key, "`ground` is reserved for the fixed world"));
+    }
+    for (k, c) in b.cog.iter().enumerate() {
+        let ck = format!("{key}.cog[{k}]");
+        if !c.is_finite() {
+            return Err(ctx.err(&ck, &format!("expected a finite coordinate [m], found {c}")));
         }
-        for (k, c) in b.cog.iter().enumerate() {
-            let ck = format!("{key}.cog[{k}]");
-            if !c.is_finite() {
-                return Err(ctx.err(&ck, &format!("expected a finite coordinate [m], found {c}")));
-            }
-            if c.abs() > MAX_COG_M {
-                return Err(ctx.err(
-                    &ck,
-                    &format!(
-                        "CoG {} m from the origin: expected metres (limit {MAX_COG_M} m)",
-                        num(*c)
-                    ),
-                ));
-            }
+        if c.abs() > MAX_COG_M {
+            return Err(ctx.err(
+                &ck,
+                &format!(
+                    "CoG {} m from the origin: expected metres (limit {MAX_COG_M} m)",
+                    num(*c)
+                ),
+            ));
         }
-        let (mass, inertia) = if b.massless {
-            if b.mass.unwrap_or(0.0) != 0.0
-                || b.inertia.is_some_and(|i| i.iter().any(|&x| x != 0.0))
-            {
-                return Err(ctx.err(
-                    &key,
-                    "a body declared `massless = true` must not have mass or inertia",
-                ));
-            }
-            (0.0, Vector3::zeros())
-        } else {
-            let m = b.mass.ok_or_else(|| {
-                ctx.err(
-                    &format!("{key}.mass"),
-                    "missing: expected the mass [kg] (or `massless = true` for a kinematic link)",
-                )
-            })?;
-            let m = ranged(
-                ctx,
+    }
+    let (mass, inertia) = if b.massless {
+        if b.mass.unwrap_or(0.0) != 0.0 || b.inertia.is_some_and(|i| i.iter().any(|&x| x != 0.0)) {
+            return Err(ctx.err(
+                &key,
+                "a body declared `massless = true` must not have mass or inertia",
+            ));
+        }
+        (0.0, Vector3::zeros())
+    } else {
+        let m = b.mass.ok_or_else(|| {
+            ctx.err(
                 &format!("{key}.mass"),
-                m,
-                "mass [kg]",
-                MIN_MASS,
+                "missing: expected the mass [kg] (or `massless = true` for a kinematic link)",
+            )
+        })?;
+        let m = ranged(
+            ctx,
+            &format!("{key}.mass"),
+            m,
+            "mass [kg]",
+            MIN_MASS,
+            false,
+            MAX_MASS,
+        )?;
+        let i = b.inertia.ok_or_else(|| {
+            ctx.err(
+                &format!("{key}.inertia"),
+                "missing: expected [Ixx, Iyy, Izz] about the CoG [kg m^2]",
+            )
+        })?;
+        for (k, v) in i.iter().enumerate() {
+            ranged(
+                ctx,
+                &format!("{key}.inertia[{k}]"),
+                *v,
+                "principal moment of inertia [kg m^2]",
+                MIN_INERTIA,
                 false,
-                MAX_MASS,
+                MAX_INERTIA,
             )?;
-            let i = b.inertia.ok_or_else(|| {
-                ctx.err(
-                    &format!("{key}.inertia"),
-                    "missing: expected [Ixx, Iyy, Izz] about the CoG [kg m^2]",
-                )
-            })?;
-            for (k, v) in i.iter().enumerate() {
+            // A radius of gyration beyond the reach of a body's points is a slip.
+            let r = (v / m).sqrt();
+            if r > MAX_REACH_M {
+                return Err(ctx.err(&format!("{key}.inertia[{k}]"), &format!("{} kg m^2 on a body of {} kg (`{key}.mass`) is a radius of gyration of {r:.1} m: not plausible (limit {MAX_REACH_M} m)", num(*v), num(m))));
+            }
+        }
+        // Principal moments of any real body satisfy the triangle inequality.
+        let (a, bb, c) = (i[0], i[1], i[2]);
+        let tol = 1e-9 * (a + bb + c);
+        if a + bb < c - tol || bb + c < a - tol || a + c < bb - tol {
+            return Err(ctx.err(&format!("{key}.inertia"), &format!("[{a}, {bb}, {c}] violates the triangle inequality (Ixx+Iyy >= Izz, ...): no rigid body has these moments")));
+        }
+        (m, vec3(i))
+    };
+    if let Some(s) = &b.shape {
+        let sizes = [
+            ("box", s.cuboid.map(|v| v.to_vec())),
+            ("plate", s.plate.map(|v| v.to_vec())),
+            ("cylinder", s.cylinder.map(|v| v.to_vec())),
+        ];
+        for (n, v) in sizes {
+            for (k, x) in v.iter().flatten().enumerate() {
                 ranged(
                     ctx,
-                    &format!("{key}.inertia[{k}]"),
-                    *v,
-                    "principal moment of inertia [kg m^2]",
-                    MIN_INERTIA,
-                    false,
-                    MAX_INERTIA,
+                    &format!("{key}.shape.{n}[{k}]"),
+                    *x,
+                    "shape size [m]",
+                    0.0,
+                    true,
+                    MAX_SHAPE_M,
                 )?;
-                // A radius of gyration beyond the reach of a body's points is a slip.
-                let r = (v / m).sqrt();
-                if r > MAX_REACH_M {
-                    return Err(ctx.err(&format!("{key}.inertia[{k}]"), &format!("{} kg m^2 on a body of {} kg (`{key}.mass`) is a radius of gyration of {r:.1} m: not plausible (limit {MAX_REACH_M} m)", num(*v), num(m))));
-                }
-            }
-            // Principal moments of any real body satisfy the triangle inequality.
-            let (a, bb, c) = (i[0], i[1], i[2]);
-            let tol = 1e-9 * (a + bb + c);
-            if a + bb < c - tol || bb + c < a - tol || a + c < bb - tol {
-                return Err(ctx.err(&format!("{key}.inertia"), &format!("[{a}, {bb}, {c}] violates the triangle inequality (Ixx+Iyy >= Izz, ...): no rigid body has these moments")));
-            }
-            (m, vec3(i))
-        };
-        if let Some(s) = &b.shape {
-            let sizes = [
-                ("box", s.cuboid.map(|v| v.to_vec())),
-                ("plate", s.plate.map(|v| v.to_vec())),
-                ("cylinder", s.cylinder.map(|v| v.to_vec())),
-            ];
-            for (n, v) in sizes {
-                for (k, x) in v.iter().flatten().enumerate() {
-                    ranged(
-                        ctx,
-                        &format!("{key}.shape.{n}[{k}]"),
-                        *x,
-                        "shape size [m]",
-                        0.0,
-                        true,
-                        MAX_SHAPE_M,
-                    )?;
-                }
             }
         }
-        let shape = match &b.shape {
-            None => None,
-            Some(s) => Some(match (s.cuboid, s.plate, s.cylinder) {
-                (Some(v), None, None) => Shape::Box(v),
-                (None, Some(v), None) => Shape::Plate(v),
-                (None, None, Some([d, w])) => Shape::Cylinder { diameter: d, width: w },
-                _ => return Err(ctx.err(&format!("{key}.shape"), "expected exactly one of box = [lx, ly, lz], plate = [lx, ly, lz], cylinder = [diameter, width] (and optionally rotation = [rx, ry, rz])")),
-            }),
-        };
-        let shape_rotation = match b.shape.as_ref().and_then(|s| s.rotation) {
-            Some(r) => {
-                for (k, x) in r.iter().enumerate() {
-                    ranged(
-                        ctx,
-                        &format!("{key}.shape.rotation[{k}]"),
-                        *x,
-                        "rotation-vector component [rad]",
-                        -2.0 * std::f64::consts::PI,
-                        false,
-                        2.0 * std::f64::consts::PI,
-                    )?;
-                }
-                vec3(r)
-            }
-            None => Vector3::zeros(),
-        };
-        bodies.push(Body {
-            name: name.clone(),
-            mass,
-            inertia,
-            cog: vec3(b.cog),
-            massless: b.massless,
-            shape,
-            shape_rotation,
-        });
     }
-    let body_idx_in =
-        |ctx: &Ctx, key: &str, name: &str, allow_ground: bool| -> Result<Attach, ModelError> {
-            if name == "ground" {
-                return if allow_ground {
-                    Ok(Attach::Ground)
-                } else {
-                    Err(ctx.err(key, "expected a body, found `ground`"))
-                };
+    let shape = match &b.shape {
+        None => None,
+        Some(s) => Some(match (s.cuboid, s.plate, s.cylinder) {
+            (Some(v), None, None) => Shape::Box(v),
+            (None, Some(v), None) => Shape::Plate(v),
+            (None, None, Some([d, w])) => Shape::Cylinder { diameter: d, width: w },
+            _ => return Err(ctx.err(&format!("{key}.shape"), "expected exactly one of box = [lx, ly, lz], plate = [lx, ly, lz], cylinder = [diameter, width] (and optionally rotation = [rx, ry, rz])")),
+        }),
+    };
+    let shape_rotation = match b.shape.as_ref().and_then(|s| s.rotation) {
+        Some(r) => {
+            for (k, x) in r.iter().enumerate() {
+                ranged(
+                    ctx,
+                    &format!("{key}.shape.rotation[{k}]"),
+                    *x,
+                    "rotation-vector component [rad]",
+                    -2.0 * std::f64::consts::PI,
+                    false,
+                    2.0 * std::f64::consts::PI,
+                )?;
             }
-            bodies
-                .iter()
-                .position(|b| b.name == name)
-                .map(Attach::Body)
-                .ok_or_else(|| {
-                    let names: Vec<&str> = bodies.iter().map(|b| b.name.as_str()).collect();
-                    ctx.err(
-                        key,
-                        &format!(
-                            "unknown body `{name}`; the bodies are: {}",
-                            names.join(", ")
-                        ),
-                    )
-                })
-        };
-    let body_idx =
-        |key: &str, name: &str, allow_ground: bool| body_idx_in(ctx, key, name, allow_ground);
-    let reach_in = |ctx: &Ctx,
-                    key: &str,
-                    p: Vector3<f64>,
-                    a: Attach,
-                    what: &str|
-     -> Result<(), ModelError> {
+            vec3(r)
+        }
+        None => Vector3::zeros(),
+    };
+    Ok(Body {
+        name: name.to_string(),
+        mass,
+        inertia,
+        cog: vec3(b.cog),
+        massless: b.massless,
+        shape,
+        shape_rotation,
+    })
+}
+
+/// The model's bodies, for the sections that name them.
+struct Bodies<'a>(&'a [Body]);
+
+impl Bodies<'_> {
+    /// The body (or, where `allow_ground`, the ground) called `name`.
+    fn attach(
+        &self,
+        ctx: &Ctx,
+        key: &str,
+        name: &str,
+        allow_ground: bool,
+    ) -> Result<Attach, ModelError> {
+        if name == "ground" {
+            return if allow_ground {
+                Ok(Attach::Ground)
+            } else {
+                Err(ctx.err(key, "expected a body, found `ground`"))
+            };
+        }
+        self.0
+            .iter()
+            .position(|b| b.name == name)
+            .map(Attach::Body)
+            .ok_or_else(|| {
+                let names: Vec<&str> = self.0.iter().map(|b| b.name.as_str()).collect();
+                ctx.err(
+                    key,
+                    &format!(
+                        "unknown body `{name}`; the bodies are: {}",
+                        names.join(", ")
+                    ),
+                )
+            })
+    }
+
+    /// A point `p` of the body `a` must lie within [`MAX_REACH_M`] of its CoG.
+    fn reach(
+        &self,
+        ctx: &Ctx,
+        key: &str,
+        p: Vector3<f64>,
+        a: Attach,
+        what: &str,
+    ) -> Result<(), ModelError> {
         if let Attach::Body(i) = a {
-            let d = (p - bodies[i].cog).norm();
+            let d = (p - self.0[i].cog).norm();
             if !(d <= MAX_REACH_M) {
-                let c = bodies[i].cog;
+                let c = self.0[i].cog;
                 let dist = if d.is_finite() {
                     format!("{} m", num((d * 100.0).round() / 100.0))
                 } else {
                     "beyond 1e300 m".to_string()
                 };
-                return Err(ctx.err(key, &format!("{what} at [{}, {}, {}] is {dist} from the CoG of `{}` (`bodies.{}.cog` = [{}, {}, {}]): not plausible (limit {MAX_REACH_M} m); check the coordinates", num(p.x), num(p.y), num(p.z), bodies[i].name, bodies[i].name, c.x, c.y, c.z)));
+                return Err(ctx.err(key, &format!("{what} at [{}, {}, {}] is {dist} from the CoG of `{}` (`bodies.{}.cog` = [{}, {}, {}]): not plausible (limit {MAX_REACH_M} m); check the coordinates", num(p.x), num(p.y), num(p.z), self.0[i].name, self.0[i].name, c.x, c.y, c.z)));
             }
         }
         Ok(())
-    };
-    let reach = |key: &str, p: Vector3<f64>, a: Attach, what: &str| reach_in(ctx, key, p, a, what);
+    }
+}
 
-    let mut joints = Vec::new();
-    for (name, j) in &raw.joints {
-        let key = format!("joints.{name}");
-        let parent = body_idx(&format!("{key}.parent"), &j.parent, true)?;
-        let child = match body_idx(&format!("{key}.child"), &j.child, false)? {
-            Attach::Body(c) => c,
-            Attach::Ground => unreachable!(),
-        };
-        if parent == Attach::Body(child) {
-            return Err(ctx.err(&key, "parent and child are the same body"));
-        }
-        finite(ctx, &format!("{key}.at"), &j.at)?;
-        let anchor = vec3(j.at);
-        reach(&format!("{key}.at"), anchor, parent, "joint location")?;
-        reach(
-            &format!("{key}.at"),
-            anchor,
-            Attach::Body(child),
-            "joint location",
-        )?;
-        if j.dofs.is_empty() {
-            return Err(ctx.err(
-                &format!("{key}.dofs"),
-                "a joint needs at least one DOF ({ rot = \"x\", ... } or { trans = \"z\", ... })",
-            ));
-        }
-        let mut dofs = Vec::new();
-        for (k, d) in j.dofs.iter().enumerate() {
-            let dk = format!("{key}.dofs[{k}]");
-            let (kind, ax) = match (&d.rot, &d.trans) {
-                (Some(a), None) => (DofKind::Rotation, a),
-                (None, Some(a)) => (DofKind::Translation, a),
-                _ => {
-                    return Err(ctx.err(
-                        &dk,
-                        "expected exactly one of `rot = <axis>` or `trans = <axis>`",
-                    ))
-                }
-            };
-            let axis = axis(
-                ctx,
-                &format!(
-                    "{dk}.{}",
-                    if kind == DofKind::Rotation {
-                        "rot"
-                    } else {
-                        "trans"
-                    }
-                ),
-                ax,
-            )?;
-            let stiffness = ranged(
-                ctx,
-                &format!("{dk}.stiffness"),
-                d.stiffness,
-                "stiffness [N/m or Nm/rad]",
-                0.0,
-                false,
-                MAX_STIFFNESS,
-            )?;
-            let damping = ranged(
-                ctx,
-                &format!("{dk}.damping"),
-                d.damping,
-                "damping [Ns/m or Nms/rad]",
-                0.0,
-                false,
-                MAX_DAMPING,
-            )?;
-            let friction = match &d.friction {
-                None => None,
-                Some(f) => {
-                    let fk = format!("{dk}.friction");
-                    let s = ranged(
-                        ctx,
-                        &format!("{fk}.static"),
-                        f.static_level,
-                        "breakaway force [N or Nm]",
-                        0.0,
-                        false,
-                        MAX_FRICTION,
-                    )?;
-                    let kn = ranged(
-                        ctx,
-                        &format!("{fk}.kinetic"),
-                        f.kinetic,
-                        "sliding force [N or Nm]",
-                        0.0,
-                        false,
-                        MAX_FRICTION,
-                    )?;
-                    if kn > s {
-                        return Err(ctx.err(
-                            &fk,
-                            &format!("kinetic level {} exceeds the static (breakaway) level {} (`{fk}.kinetic` > `{fk}.static`)", num(kn), num(s)),
-                        ));
-                    }
-                    let v = ranged(
-                        ctx,
-                        &format!("{fk}.stick_velocity"),
-                        f.stick_velocity.unwrap_or(1e-4),
-                        "stick velocity [m/s or rad/s]",
-                        MIN_STICK_VELOCITY,
-                        false,
-                        MAX_STICK_VELOCITY,
-                    )?;
-                    Some(DryFriction {
-                        static_level: s,
-                        kinetic_level: kn,
-                        stick_velocity: v,
-                    })
-                }
-            };
-            dofs.push(JointDof {
-                kind,
-                axis,
-                stiffness,
-                damping,
-                friction,
-            });
-        }
-        // Two DOFs of the same kind about parallel axes at one point are degenerate.
-        for a in 0..dofs.len() {
-            for b in a + 1..dofs.len() {
-                if dofs[a].kind == dofs[b].kind
-                    && dofs[a].axis.dot(&dofs[b].axis).abs() > 1.0 - 1e-6
-                {
-                    return Err(ctx.err(
-                        &format!("{key}.dofs"),
-                        &format!("DOFs {a} and {b} have the same kind and parallel axes (`{key}.dofs[{a}].{t}` ∥ `{key}.dofs[{b}].{t}`)", t = match dofs[a].kind { DofKind::Rotation => "rot", DofKind::Translation => "trans" }),
-                    ));
-                }
+/// One `[joints.<name>]` table: parent, child, anchor and its DOFs.
+fn joint(ctx: &Ctx, bodies: &[Body], name: &str, j: &RawJoint) -> Result<Joint, ModelError> {
+    let refs = Bodies(bodies);
+    let key = format!("joints.{name}");
+    let parent = refs.attach(ctx, &format!("{key}.parent"), &j.parent, true)?;
+    let child = match refs.attach(ctx, &format!("{key}.child"), &j.child, false)? {
+        Attach::Body(c) => c,
+        Attach::Ground => unreachable!(),
+    };
+    if parent == Attach::Body(child) {
+        return Err(ctx.err(&key, "parent and child are the same body"));
+    }
+    finite(ctx, &format!("{key}.at"), &j.at)?;
+    let anchor = vec3(j.at);
+    refs.reach(ctx, &format!("{key}.at"), anchor, parent, "joint location")?;
+    refs.reach(
+        ctx,
+        &format!("{key}.at"),
+        anchor,
+        Attach::Body(child),
+        "joint location",
+    )?;
+    if j.dofs.is_empty() {
+        return Err(ctx.err(
+            &format!("{key}.dofs"),
+            "a joint needs at least one DOF ({ rot = \"x\", ... } or { trans = \"z\", ... })",
+        ));
+    }
+    let dofs = j
+        .dofs
+        .iter()
+        .enumerate()
+        .map(|(k, d)| joint_dof(ctx, &format!("{key}.dofs[{k}]"), d))
+        .collect::<Result<Vec<_>, _>>()?;
+    // Two DOFs of the same kind about parallel axes at one point are degenerate.
+    for a in 0..dofs.len() {
+        for b in a + 1..dofs.len() {
+            if dofs[a].kind == dofs[b].kind && dofs[a].axis.dot(&dofs[b].axis).abs() > 1.0 - 1e-6 {
+                return Err(ctx.err(
+                    &format!("{key}.dofs"),
+                    &format!("DOFs {a} and {b} have the same kind and parallel axes (`{key}.dofs[{a}].{t}` ∥ `{key}.dofs[{b}].{t}`)", t = match dofs[a].kind { DofKind::Rotation => "rot", DofKind::Translation => "trans" }),
+                ));
             }
         }
-        joints.push(Joint {
-            name: name.clone(),
-            parent,
-            child,
-            anchor,
-            dofs,
-        });
     }
-    // Tree: each body is the child of at most one joint; exactly one root; no cycles.
+    Ok(Joint {
+        name: name.to_string(),
+        parent,
+        child,
+        anchor,
+        dofs,
+    })
+}
+
+/// One DOF `{ rot | trans = <axis>, stiffness, damping, friction }` of a joint (`dk`: its key).
+fn joint_dof(ctx: &Ctx, dk: &str, d: &RawDof) -> Result<JointDof, ModelError> {
+    let (kind, ax) = match (&d.rot, &d.trans) {
+        (Some(a), None) => (DofKind::Rotation, a),
+        (None, Some(a)) => (DofKind::Translation, a),
+        _ => {
+            return Err(ctx.err(
+                &dk,
+                "expected exactly one of `rot = <axis>` or `trans = <axis>`",
+            ))
+        }
+    };
+    let axis = axis(
+        ctx,
+        &format!(
+            "{dk}.{}",
+            if kind == DofKind::Rotation {
+                "rot"
+            } else {
+                "trans"
+            }
+        ),
+        ax,
+    )?;
+    let stiffness = ranged(
+        ctx,
+        &format!("{dk}.stiffness"),
+        d.stiffness,
+        "stiffness [N/m or Nm/rad]",
+        0.0,
+        false,
+        MAX_STIFFNESS,
+    )?;
+    let damping = ranged(
+        ctx,
+        &format!("{dk}.damping"),
+        d.damping,
+        "damping [Ns/m or Nms/rad]",
+        0.0,
+        false,
+        MAX_DAMPING,
+    )?;
+    let friction = match &d.friction {
+        None => None,
+        Some(f) => {
+            let fk = format!("{dk}.friction");
+            let s = ranged(
+                ctx,
+                &format!("{fk}.static"),
+                f.static_level,
+                "breakaway force [N or Nm]",
+                0.0,
+                false,
+                MAX_FRICTION,
+            )?;
+            let kn = ranged(
+                ctx,
+                &format!("{fk}.kinetic"),
+                f.kinetic,
+                "sliding force [N or Nm]",
+                0.0,
+                false,
+                MAX_FRICTION,
+            )?;
+            if kn > s {
+                return Err(ctx.err(
+                    &fk,
+                    &format!("kinetic level {} exceeds the static (breakaway) level {} (`{fk}.kinetic` > `{fk}.static`)", num(kn), num(s)),
+                ));
+            }
+            let v = ranged(
+                ctx,
+                &format!("{fk}.stick_velocity"),
+                f.stick_velocity.unwrap_or(1e-4),
+                "stick velocity [m/s or rad/s]",
+                MIN_STICK_VELOCITY,
+                false,
+                MAX_STICK_VELOCITY,
+            )?;
+            Some(DryFriction {
+                static_level: s,
+                kinetic_level: kn,
+                stick_velocity: v,
+            })
+        }
+    };
+    Ok(JointDof {
+        kind,
+        axis,
+        stiffness,
+        damping,
+        friction,
+    })
+}
+
+/// The joints form a tree: each body the child of at most one joint, one root (the only
+/// body that may be joined to `ground`), no cycles, massless links carrying mass.
+fn check_tree(ctx: &Ctx, bodies: &[Body], joints: &[Joint]) -> Result<(), ModelError> {
     for (bi, b) in bodies.iter().enumerate() {
         let n = joints.iter().filter(|j| j.child == bi).count();
         if n > 1 {
@@ -994,126 +1054,136 @@ fn build_model(
             ));
         }
     }
+    Ok(())
+}
 
-    let mut springs = Vec::new();
-    for (name, s) in &raw.springs {
-        let key = format!("springs.{name}");
-        let t =
-            |a: Attach, kind: DofKind, point: Vector3<f64>, axis: Unit<Vector3<f64>>, c: f64| {
-                Term {
-                    attach: a,
-                    kind,
-                    point,
-                    axis,
-                    coefficient: c,
-                }
-            };
-        let (k, c, terms) = match s {
-            RawSpring::Translation {
-                body_a,
-                body_b,
-                at,
-                axis: ax,
-                stiffness,
-                damping,
-            } => {
-                let a = body_idx(&format!("{key}.body_a"), body_a, true)?;
-                let b = body_idx(&format!("{key}.body_b"), body_b, true)?;
-                finite(ctx, &format!("{key}.at"), at)?;
-                let p = vec3(*at);
-                reach(&format!("{key}.at"), p, a, "spring point")?;
-                reach(&format!("{key}.at"), p, b, "spring point")?;
-                let ax = axis(ctx, &format!("{key}.axis"), ax)?;
-                (
-                    *stiffness,
-                    *damping,
-                    vec![
-                        t(b, DofKind::Translation, p, ax, 1.0),
-                        t(a, DofKind::Translation, p, ax, -1.0),
-                    ],
-                )
-            }
-            RawSpring::Rotation {
-                body_a,
-                body_b,
-                axis: ax,
-                stiffness,
-                damping,
-            } => {
-                let a = body_idx(&format!("{key}.body_a"), body_a, true)?;
-                let b = body_idx(&format!("{key}.body_b"), body_b, true)?;
-                let ax = axis(ctx, &format!("{key}.axis"), ax)?;
-                let z = Vector3::zeros();
-                (
-                    *stiffness,
-                    *damping,
-                    vec![
-                        t(b, DofKind::Rotation, z, ax, 1.0),
-                        t(a, DofKind::Rotation, z, ax, -1.0),
-                    ],
-                )
-            }
-            RawSpring::AntiRollBar {
-                body,
-                left,
-                right,
-                at_left,
-                at_right,
-                axis: ax,
-                stiffness,
-                damping,
-            } => {
-                let bd = body_idx(&format!("{key}.body"), body, false)?;
-                let l = body_idx(&format!("{key}.left"), left, false)?;
-                let r = body_idx(&format!("{key}.right"), right, false)?;
-                finite(ctx, &format!("{key}.at_left"), at_left)?;
-                finite(ctx, &format!("{key}.at_right"), at_right)?;
-                let (pl, pr) = (vec3(*at_left), vec3(*at_right));
-                reach(&format!("{key}.at_left"), pl, l, "bar end")?;
-                reach(&format!("{key}.at_right"), pr, r, "bar end")?;
-                let ax = axis(ctx, &format!("{key}.axis"), ax)?;
-                (
-                    *stiffness,
-                    *damping,
-                    vec![
-                        t(l, DofKind::Translation, pl, ax, 1.0),
-                        t(bd, DofKind::Translation, pl, ax, -1.0),
-                        t(r, DofKind::Translation, pr, ax, -1.0),
-                        t(bd, DofKind::Translation, pr, ax, 1.0),
-                    ],
-                )
-            }
+/// One `[springs.<name>]` element that closes a loop: its terms, stiffness and damping.
+fn spring(ctx: &Ctx, bodies: &[Body], name: &str, s: &RawSpring) -> Result<Spring, ModelError> {
+    let refs = Bodies(bodies);
+    let key = format!("springs.{name}");
+    let t =
+        |a: Attach, kind: DofKind, point: Vector3<f64>, axis: Unit<Vector3<f64>>, c: f64| Term {
+            attach: a,
+            kind,
+            point,
+            axis,
+            coefficient: c,
         };
-        let stiffness = ranged(
-            ctx,
-            &format!("{key}.stiffness"),
-            k,
-            "stiffness [N/m or Nm/rad]",
-            0.0,
-            false,
-            MAX_STIFFNESS,
-        )?;
-        let damping = ranged(
-            ctx,
-            &format!("{key}.damping"),
-            c,
-            "damping [Ns/m or Nms/rad]",
-            0.0,
-            false,
-            MAX_DAMPING,
-        )?;
-        springs.push(Spring {
-            name: name.clone(),
+    let (k, c, terms) = match s {
+        RawSpring::Translation {
+            body_a,
+            body_b,
+            at,
+            axis: ax,
             stiffness,
             damping,
-            terms,
-        });
-    }
+        } => {
+            let a = refs.attach(ctx, &format!("{key}.body_a"), body_a, true)?;
+            let b = refs.attach(ctx, &format!("{key}.body_b"), body_b, true)?;
+            finite(ctx, &format!("{key}.at"), at)?;
+            let p = vec3(*at);
+            refs.reach(ctx, &format!("{key}.at"), p, a, "spring point")?;
+            refs.reach(ctx, &format!("{key}.at"), p, b, "spring point")?;
+            let ax = axis(ctx, &format!("{key}.axis"), ax)?;
+            (
+                *stiffness,
+                *damping,
+                vec![
+                    t(b, DofKind::Translation, p, ax, 1.0),
+                    t(a, DofKind::Translation, p, ax, -1.0),
+                ],
+            )
+        }
+        RawSpring::Rotation {
+            body_a,
+            body_b,
+            axis: ax,
+            stiffness,
+            damping,
+        } => {
+            let a = refs.attach(ctx, &format!("{key}.body_a"), body_a, true)?;
+            let b = refs.attach(ctx, &format!("{key}.body_b"), body_b, true)?;
+            let ax = axis(ctx, &format!("{key}.axis"), ax)?;
+            let z = Vector3::zeros();
+            (
+                *stiffness,
+                *damping,
+                vec![
+                    t(b, DofKind::Rotation, z, ax, 1.0),
+                    t(a, DofKind::Rotation, z, ax, -1.0),
+                ],
+            )
+        }
+        RawSpring::AntiRollBar {
+            body,
+            left,
+            right,
+            at_left,
+            at_right,
+            axis: ax,
+            stiffness,
+            damping,
+        } => {
+            let bd = refs.attach(ctx, &format!("{key}.body"), body, false)?;
+            let l = refs.attach(ctx, &format!("{key}.left"), left, false)?;
+            let r = refs.attach(ctx, &format!("{key}.right"), right, false)?;
+            finite(ctx, &format!("{key}.at_left"), at_left)?;
+            finite(ctx, &format!("{key}.at_right"), at_right)?;
+            let (pl, pr) = (vec3(*at_left), vec3(*at_right));
+            refs.reach(ctx, &format!("{key}.at_left"), pl, l, "bar end")?;
+            refs.reach(ctx, &format!("{key}.at_right"), pr, r, "bar end")?;
+            let ax = axis(ctx, &format!("{key}.axis"), ax)?;
+            (
+                *stiffness,
+                *damping,
+                vec![
+                    t(l, DofKind::Translation, pl, ax, 1.0),
+                    t(bd, DofKind::Translation, pl, ax, -1.0),
+                    t(r, DofKind::Translation, pr, ax, -1.0),
+                    t(bd, DofKind::Translation, pr, ax, 1.0),
+                ],
+            )
+        }
+    };
+    let stiffness = ranged(
+        ctx,
+        &format!("{key}.stiffness"),
+        k,
+        "stiffness [N/m or Nm/rad]",
+        0.0,
+        false,
+        MAX_STIFFNESS,
+    )?;
+    let damping = ranged(
+        ctx,
+        &format!("{key}.damping"),
+        c,
+        "damping [Ns/m or Nms/rad]",
+        0.0,
+        false,
+        MAX_DAMPING,
+    )?;
+    Ok(Spring {
+        name: name.to_string(),
+        stiffness,
+        damping,
+        terms,
+    })
+}
 
+/// The `[tyres.<name>]` tables: one tyre per wheel, an existing property file, a wheel that
+/// spins about its CoG.
+fn tyres(
+    ctx: &Ctx,
+    bodies: &[Body],
+    joints: &[Joint],
+    raw_tyres: &IndexMap<String, RawTyre>,
+) -> Result<Vec<Tyre>, ModelError> {
+    let refs = Bodies(bodies);
     let mut tyres = Vec::new();
-    for (name, t) in &raw.tyres {
+    for (name, t) in raw_tyres {
         let key = format!("tyres.{name}");
-        let wheel = match body_idx(&format!("{key}.wheel"), &t.wheel, false)? {
+        let wheel = match refs.attach(ctx, &format!("{key}.wheel"), &t.wheel, false)? {
             Attach::Body(w) => w,
             Attach::Ground => unreachable!(),
         };
@@ -1161,19 +1231,24 @@ fn build_model(
             tir_overrides: t.tir.iter().map(|(k, v)| (k.clone(), *v)).collect(),
         });
     }
+    Ok(tyres)
+}
 
+/// The `[sensors.<name>]` tables (from the scenario where it replaces them).
+fn sensors(raw: &RawFile, src: &Sources, bodies: &[Body]) -> Result<Vec<Sensor>, ModelError> {
+    let refs = Bodies(bodies);
     let mut sensors = Vec::new();
     if let Some(ss) = &raw.sensors {
         for (name, s) in ss {
             let key = format!("sensors.{name}");
             let sctx = src.sensors;
-            let body = match body_idx_in(sctx, &format!("{key}.body"), &s.body, false)? {
+            let body = match refs.attach(sctx, &format!("{key}.body"), &s.body, false)? {
                 Attach::Body(b) => b,
                 Attach::Ground => unreachable!(),
             };
             finite(sctx, &format!("{key}.at"), &s.at)?;
             let point = vec3(s.at);
-            reach_in(
+            refs.reach(
                 sctx,
                 &format!("{key}.at"),
                 point,
@@ -1189,7 +1264,12 @@ fn build_model(
             });
         }
     }
+    Ok(sensors)
+}
 
+/// `[simulation]`: time step, solver iterations, sample rate (a whole divisor of 1/dt); each
+/// value's errors name the file it came from.
+fn sim_settings(raw: &RawFile, src: &Sources) -> Result<SimSettings, ModelError> {
     let sim = raw.simulation.clone().unwrap_or_default();
     let dt = sim.dt.unwrap_or(5e-4);
     if dt.is_finite() && dt > MAX_DT {
@@ -1240,6 +1320,15 @@ fn build_model(
             ),
         ));
     }
+    Ok(SimSettings {
+        dt,
+        substeps,
+        sample_rate,
+    })
+}
+
+/// `gravity`: finite, plausible, and pressing the tyres (if any) on the road.
+fn gravity(raw: &RawFile, ctx: &Ctx, has_tyres: bool) -> Result<Vector3<f64>, ModelError> {
     let gravity = raw
         .gravity
         .map(vec3)
@@ -1265,33 +1354,13 @@ fn build_model(
             ),
         ));
     }
-    if !tyres.is_empty() && !(gravity.z < -1e-3 * g.max(1.0)) {
+    if has_tyres && !(gravity.z < -1e-3 * g.max(1.0)) {
         return Err(ctx.err(
             "gravity",
             &format!("the tyres need gravity pressing them on the road: expected a downward (negative z) component, found [{}, {}, {}] m/s^2", num(gravity.x), num(gravity.y), num(gravity.z)),
         ));
     }
-    Ok(Model {
-        name: raw.name.clone().unwrap_or_else(|| {
-            ctx.file
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        }),
-        source: ctx.file.clone(),
-        source_texts,
-        gravity,
-        bodies,
-        joints,
-        springs,
-        tyres,
-        sensors,
-        simulation: SimSettings {
-            dt,
-            substeps,
-            sample_rate,
-        },
-    })
+    Ok(gravity)
 }
 
 fn build_scenario(
@@ -1301,6 +1370,51 @@ fn build_scenario(
     dt_ctx: &Ctx,
 ) -> Result<Scenario, ModelError> {
     let nyquist = model.simulation.sample_rate / 2.0;
+    let (settle_s, duration_s) = scenario_times(raw, ctx)?;
+    let rig = build_rig(
+        raw.shaker.as_ref(),
+        raw.hydropuls.as_ref(),
+        raw.four_post.as_ref(),
+        raw.drive.as_ref(),
+        &model,
+        ctx,
+        duration_s,
+    )?;
+    let analysis = analysis(raw.analysis.as_ref(), ctx, &rig, nyquist)?;
+    check_run_length(
+        ctx,
+        dt_ctx,
+        &rig,
+        model.simulation.dt,
+        settle_s,
+        duration_s,
+        &analysis,
+    )?;
+    let sc = raw.scenario.as_ref();
+    Ok(Scenario {
+        name: sc
+            .and_then(|s| s.name.clone())
+            .unwrap_or_else(|| model.name.clone()),
+        seed: sc.and_then(|s| s.seed).unwrap_or(1),
+        settle_s,
+        duration_s,
+        magnification: ranged(
+            ctx,
+            "scenario.magnification",
+            sc.and_then(|s| s.magnification).unwrap_or(2000.0),
+            "magnification",
+            MIN_MAGNIFICATION,
+            false,
+            MAX_MAGNIFICATION,
+        )?,
+        model,
+        rig,
+        analysis,
+    })
+}
+
+/// `scenario.settle` and `scenario.duration` (longer than the settling, where given).
+fn scenario_times(raw: &RawFile, ctx: &Ctx) -> Result<(f64, Option<f64>), ModelError> {
     let settle_s = ranged(
         ctx,
         "scenario.settle",
@@ -1335,36 +1449,18 @@ fn build_scenario(
         }
         None => None,
     };
-    let rig = build_rig(
-        raw.shaker.as_ref(),
-        raw.hydropuls.as_ref(),
-        raw.four_post.as_ref(),
-        raw.drive.as_ref(),
-        &model,
-        ctx,
-        duration_s,
-    )?;
-    let a = raw.analysis.as_ref();
-    let band_default = match &rig {
-        Rig::Shaker(Shaker {
-            excitation: ShakerExcitation::Multisine(m),
-            ..
-        }) => m.band,
-        Rig::FourPost(FourPost {
-            drive: PostDrive::Multisine { spec, .. },
-        }) => spec.band,
-        Rig::Shaker(s) => s.band,
-        Rig::FourPost(FourPost {
-            drive: PostDrive::SteppedSine { schedule, .. },
-        }) => [schedule.start_hz, schedule.stop_hz.min(nyquist)],
-        // Broadband road runs (four-post road or table, drive) and no rig.
-        _ => [0.5, nyquist.min(100.0)],
-    };
-    // Posts or a road moving millimetres break the strut friction loose; a shaker does not.
-    let friction_default = match &rig {
-        Rig::FourPost(_) | Rig::Drive(_) => FrictionMode::Sliding,
-        _ => FrictionMode::Stuck,
-    };
+    Ok((settle_s, duration_s))
+}
+
+/// `[analysis]`: window, estimator, friction, Welch averages and overlap, band and
+/// resolution, checked against the rig and the sample rate.
+fn analysis(
+    a: Option<&RawAnalysis>,
+    ctx: &Ctx,
+    rig: &Rig,
+    nyquist: f64,
+) -> Result<Analysis, ModelError> {
+    let (band_default, friction_default) = analysis_defaults(rig, nyquist);
     let window = match a.and_then(|a| a.window.as_deref()) {
         None | Some("hann") => Window::Hann,
         Some("hamming") => Window::Hamming,
@@ -1441,6 +1537,51 @@ fn build_scenario(
         true,
         f64::INFINITY,
     )?;
+    check_resolution(ctx, rig, resolution_hz, band)?;
+    Ok(Analysis {
+        resolution_hz,
+        averages,
+        overlap,
+        window,
+        estimator,
+        band,
+        friction,
+    })
+}
+
+/// The analysis band and strut friction a rig implies where `[analysis]` does not say.
+fn analysis_defaults(rig: &Rig, nyquist: f64) -> ([f64; 2], FrictionMode) {
+    let band_default = match rig {
+        Rig::Shaker(Shaker {
+            excitation: ShakerExcitation::Multisine(m),
+            ..
+        }) => m.band,
+        Rig::FourPost(FourPost {
+            drive: PostDrive::Multisine { spec, .. },
+        }) => spec.band,
+        Rig::Shaker(s) => s.band,
+        Rig::FourPost(FourPost {
+            drive: PostDrive::SteppedSine { schedule, .. },
+        }) => [schedule.start_hz, schedule.stop_hz.min(nyquist)],
+        // Broadband road runs (four-post road or table, drive) and no rig.
+        _ => [0.5, nyquist.min(100.0)],
+    };
+    // Posts or a road moving millimetres break the strut friction loose; a shaker does not.
+    let friction_default = match rig {
+        Rig::FourPost(_) | Rig::Drive(_) => FrictionMode::Sliding,
+        _ => FrictionMode::Stuck,
+    };
+    (band_default, friction_default)
+}
+
+/// `analysis.resolution` gives FRF lines in the band, not too many, segments within a run's
+/// limit, and is finer than a shaker's excitation band.
+fn check_resolution(
+    ctx: &Ctx,
+    rig: &Rig,
+    resolution_hz: f64,
+    [lo, hi]: [f64; 2],
+) -> Result<(), ModelError> {
     if resolution_hz > hi - lo {
         return Err(ctx.err(
             "analysis.resolution",
@@ -1476,7 +1617,7 @@ fn build_scenario(
             ),
         ));
     }
-    if let Rig::Shaker(s) = &rig {
+    if let Rig::Shaker(s) = rig {
         if s.band[1] - s.band[0] < resolution_hz {
             return Err(ctx.err(
                 "shaker.band",
@@ -1489,17 +1630,28 @@ fn build_scenario(
             ));
         }
     }
-    let analysis = Analysis {
+    Ok(())
+}
+
+/// The run's length per rig kind, bounded before anything is allocated for it (steps,
+/// record length), and room for one Welch segment after the settling in a broadband run.
+fn check_run_length(
+    ctx: &Ctx,
+    dt_ctx: &Ctx,
+    rig: &Rig,
+    dt: f64,
+    settle_s: f64,
+    duration_s: Option<f64>,
+    analysis: &Analysis,
+) -> Result<(), ModelError> {
+    let Analysis {
         resolution_hz,
         averages,
         overlap,
-        window,
-        estimator,
-        band,
-        friction,
-    };
+        ..
+    } = *analysis;
     // The length of the run, bounded before anything is allocated for it.
-    let run_s = match &rig {
+    let run_s = match rig {
         Rig::None => None,
         Rig::Shaker(Shaker {
             excitation: ShakerExcitation::Multisine(m),
@@ -1507,7 +1659,7 @@ fn build_scenario(
         }) => Some(multisine_duration(m)),
         Rig::Shaker(_) => Some(match duration_s {
             Some(d) => d,
-            None => shaker_duration(settle_s, &analysis),
+            None => shaker_duration(settle_s, analysis),
         }),
         Rig::FourPost(FourPost { drive }) => Some(match drive {
             PostDrive::Multisine { spec, .. } => multisine_duration(spec),
@@ -1530,13 +1682,13 @@ fn build_scenario(
                 ),
             ));
         }
-        let steps = run_s / model.simulation.dt;
+        let steps = run_s / dt;
         if !(steps <= MAX_STEPS) {
             return Err(dt_ctx.err(
                 "simulation.dt",
                 &format!(
                     "{} s steps over the run's {} s are {} steps, more than the limit of {} per run (a larger dt or a shorter run)",
-                    num(model.simulation.dt),
+                    num(dt),
                     num(run_s),
                     num(steps.ceil()),
                     num(MAX_STEPS)
@@ -1545,7 +1697,7 @@ fn build_scenario(
         }
     }
     // Broadband runs of a given length: one Welch segment must fit after the settling.
-    let given = match &rig {
+    let given = match rig {
         Rig::Shaker(_) => duration_s,
         Rig::FourPost(FourPost {
             drive: PostDrive::Road(r),
@@ -1570,27 +1722,7 @@ fn build_scenario(
             ));
         }
     }
-    let sc = raw.scenario.as_ref();
-    Ok(Scenario {
-        name: sc
-            .and_then(|s| s.name.clone())
-            .unwrap_or_else(|| model.name.clone()),
-        seed: sc.and_then(|s| s.seed).unwrap_or(1),
-        settle_s,
-        duration_s,
-        magnification: ranged(
-            ctx,
-            "scenario.magnification",
-            sc.and_then(|s| s.magnification).unwrap_or(2000.0),
-            "magnification",
-            MIN_MAGNIFICATION,
-            false,
-            MAX_MAGNIFICATION,
-        )?,
-        model,
-        rig,
-        analysis,
-    })
+    Ok(())
 }
 
 /// Simulated time of a shaker run whose length follows from the analysis: the longer of
