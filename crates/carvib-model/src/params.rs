@@ -354,6 +354,41 @@ fn err(file: &Path, key: &str, line: Option<usize>, message: String) -> ModelErr
     )
 }
 
+/// `text` (a scenario file) with `[scenario] duration = d`: the literal replaced, or the key
+/// added after the `[scenario]` header (or a new table at the end).
+/// (A time-domain study's `analysis.duration` sets it in the scenario it runs.)
+pub fn scenario_with_duration(file: &Path, text: &str, d: f64) -> Result<String, ModelError> {
+    use toml::de::{DeTable, DeValue};
+    let doc = DeTable::parse(text)
+        .map_err(|e| ModelError::rule(crate::Location::file(file), e.to_string()))?;
+    let lit = format!("{d:?}");
+    if let Some(sc) = doc.get_ref().get("scenario") {
+        if let DeValue::Table(t) = sc.get_ref() {
+            if let Some(v) = t.get("duration") {
+                let r = v.span();
+                return Ok(format!("{}{lit}{}", &text[..r.start], &text[r.end..]));
+            }
+        }
+        let header = text
+            .lines()
+            .scan(0usize, |pos, l| {
+                let start = *pos;
+                *pos += l.len() + 1;
+                Some((start, l))
+            })
+            .find(|(_, l)| l.trim_start().starts_with("[scenario]"))
+            .map(|(start, l)| start + l.len());
+        return match header {
+            Some(at) => Ok(format!("{}\nduration = {lit}{}", &text[..at], &text[at..])),
+            None => Err(ModelError::rule(
+                crate::Location::file(file),
+                "`scenario` is not a [scenario] table: set its duration by hand",
+            )),
+        };
+    }
+    Ok(format!("{text}\n[scenario]\nduration = {lit}\n"))
+}
+
 /// `joints.D.dofs[0].stiffness` -> `stiffness` (for the old-value comments).
 fn short_key(key: &str) -> &str {
     key.rsplit('.').next().unwrap_or(key)
@@ -577,6 +612,26 @@ fn tir_value(tir: &str, key: &str) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn scenario_duration_is_replaced_or_added() {
+        let f = Path::new("s.toml");
+        let t = "model = \"m.toml\"\n\n[scenario]\nname = \"x\"\nduration = 60.0  # s\n";
+        assert_eq!(
+            scenario_with_duration(f, t, 12.0).unwrap(),
+            "model = \"m.toml\"\n\n[scenario]\nname = \"x\"\nduration = 12.0  # s\n"
+        );
+        let t = "model = \"m.toml\"\n[scenario]\nseed = 1\n";
+        assert_eq!(
+            scenario_with_duration(f, t, 4.0).unwrap(),
+            "model = \"m.toml\"\n[scenario]\nduration = 4.0\nseed = 1\n"
+        );
+        let t = "model = \"m.toml\"\n";
+        assert_eq!(
+            scenario_with_duration(f, t, 4.5).unwrap(),
+            "model = \"m.toml\"\n\n[scenario]\nduration = 4.5\n"
+        );
+    }
 
     fn vehicle() -> SceneParams {
         SceneParams::open(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/vehicle.toml"))

@@ -72,39 +72,6 @@ pub struct Prepared {
     scenario_text: Option<(PathBuf, String)>,
 }
 
-/// `text` (a scenario file) with `[scenario] duration = d`: the literal replaced, or the key
-/// added after the `[scenario]` header (or a new table at the end).
-fn with_duration(file: &Path, text: &str, d: f64) -> Result<String, String> {
-    use toml::de::{DeTable, DeValue};
-    let doc = DeTable::parse(text).map_err(|e| format!("{}: {e}", file.display()))?;
-    let lit = format!("{d:?}");
-    if let Some(sc) = doc.get_ref().get("scenario") {
-        if let DeValue::Table(t) = sc.get_ref() {
-            if let Some(v) = t.get("duration") {
-                let r = v.span();
-                return Ok(format!("{}{lit}{}", &text[..r.start], &text[r.end..]));
-            }
-        }
-        let header = text
-            .lines()
-            .scan(0usize, |pos, l| {
-                let start = *pos;
-                *pos += l.len() + 1;
-                Some((start, l))
-            })
-            .find(|(_, l)| l.trim_start().starts_with("[scenario]"))
-            .map(|(start, l)| start + l.len());
-        return match header {
-            Some(at) => Ok(format!("{}\nduration = {lit}{}", &text[..at], &text[at..])),
-            None => Err(format!(
-                "{}: `scenario` is not a [scenario] table: set its duration by hand",
-                file.display()
-            )),
-        };
-    }
-    Ok(format!("{text}\n[scenario]\nduration = {lit}\n"))
-}
-
 fn fnv1a(h: &mut u64, bytes: &[u8]) {
     for b in bytes {
         *h ^= *b as u64;
@@ -135,75 +102,8 @@ impl Prepared {
             at: crate::spec::at(&study.file, None, "study.scene"),
             model,
         })?;
-        let mut selected = Vec::new();
-        let mut nominal = Vec::new();
-        for (i, p) in study.params.iter().enumerate() {
-            let mut ps = Vec::new();
-            for (k, sel) in p.keys.iter().enumerate() {
-                let key = if p.keys.len() == 1 {
-                    format!("parameter[{i}].key")
-                } else {
-                    format!("parameter[{i}].keys[{k}]")
-                };
-                let q = scene
-                    .select(sel)
-                    .map_err(|e| fail(Some(p.key_lines[k]), &key, e.to_string()))?;
-                if let Some(first) = ps.first() {
-                    let first: &Param = first;
-                    if (q.nominal - first.nominal).abs() > 1e-12 * first.nominal.abs() {
-                        return Err(fail(
-                            Some(p.line),
-                            &key,
-                            format!(
-                                "`{sel}` is {} in the scene but `{}` is {}: tied keys need one nominal value",
-                                q.nominal, first.selector, first.nominal
-                            ),
-                        ));
-                    }
-                }
-                ps.push(q);
-            }
-            nominal.push(ps[0].nominal);
-            selected.push(ps);
-        }
-        for (i, a) in selected.iter().enumerate() {
-            for b in &selected[..i] {
-                if let Some(k) = a
-                    .iter()
-                    .flat_map(|p| &p.keys)
-                    .find(|k| b.iter().flat_map(|p| &p.keys).any(|l| l == *k))
-                {
-                    return Err(fail(
-                        Some(study.params[i].line),
-                        &format!("parameter[{i}]"),
-                        format!("`{k}` is set by two parameters"),
-                    ));
-                }
-            }
-        }
-        let scenario_text = match (study.analysis == AnalysisKind::Run, study.duration_s) {
-            (true, Some(d)) => {
-                if scene.file == scene.model_file {
-                    return Err(fail(
-                        None,
-                        "analysis.duration",
-                        "a time-domain study needs a scenario (with a rig), not a model file"
-                            .into(),
-                    ));
-                }
-                let t = std::fs::read_to_string(&scene.file).map_err(|e| {
-                    fail(
-                        None,
-                        "study.scene",
-                        format!("{}: {e}", scene.file.display()),
-                    )
-                })?;
-                let t = with_duration(&scene.file, &t, d)
-                    .map_err(|e| fail(None, "analysis.duration", e))?;
-                Some((scene.file.clone(), t))
-            }
-            _ => None,
-        };
+        let (selected, nominal) = select_params(&study, &scene, &fail)?;
+        let scenario_text = scenario_text(&study, &scene, &fail)?;
         let sc = scenario(&scene, scenario_text.as_ref(), &[])
             .map_err(|e| fail(None, "study.scene", e.to_string()))?;
         let mech = Mechanism::new(&sc.model).map_err(|e| {
@@ -215,233 +115,14 @@ impl Prepared {
         })?;
         let friction = study.friction.unwrap_or(sc.analysis.friction);
         let reference = match study.analysis {
-            AnalysisKind::Modes => {
-                let lin = mech.linearize(friction);
-                let modes = mech
-                    .try_modes(&lin)
-                    .map_err(|e| fail(None, "study.scene", format!("nominal modes: {e}")))?;
-                let mut keep: Vec<usize> = Vec::new();
-                match &study.modes {
-                    ModeSelect::Band(b) => keep.extend((0..modes.len()).filter(|&i| {
-                        !modes[i].overdamped
-                            && modes[i].frequency_hz >= b[0]
-                            && modes[i].frequency_hz <= b[1]
-                    })),
-                    ModeSelect::List(list) => {
-                        for (k, r) in list.iter().enumerate() {
-                            let key = format!("analysis.modes[{k}]");
-                            match r {
-                                ModeRef::Number(n) => {
-                                    if *n > modes.len() {
-                                        return Err(fail(
-                                            None,
-                                            &key,
-                                            format!(
-                                                "the nominal model has {} modes, not {n}",
-                                                modes.len()
-                                            ),
-                                        ));
-                                    }
-                                    keep.push(n - 1);
-                                }
-                                ModeRef::Label(l) => {
-                                    let hits: Vec<usize> = (0..modes.len())
-                                        .filter(|&i| &modes[i].label == l)
-                                        .collect();
-                                    if hits.is_empty() {
-                                        let mut labels: Vec<&str> =
-                                            modes.iter().map(|m| m.label.as_str()).collect();
-                                        labels.dedup();
-                                        return Err(fail(
-                                            None,
-                                            &key,
-                                            format!(
-                                                "no nominal mode is labelled `{l}` (labels: {})",
-                                                labels.join(", ")
-                                            ),
-                                        ));
-                                    }
-                                    keep.extend(hits);
-                                }
-                            }
-                        }
-                    }
-                }
-                let mut seen = Vec::new();
-                keep.retain(|i| {
-                    let new = !seen.contains(i);
-                    seen.push(*i);
-                    new
-                });
-                if keep.is_empty() {
-                    return Err(fail(
-                        None,
-                        "analysis.band",
-                        "no nominal mode is kept".into(),
-                    ));
-                }
-                let keep = keep
-                    .into_iter()
-                    .map(|i| (i, format!("m{}_{}", i + 1, column_stem(&modes[i].label))))
-                    .collect();
-                Reference::Modes {
-                    friction,
-                    modes,
-                    keep,
-                }
-            }
-            AnalysisKind::Frf => {
-                let rig = carvib_rig::build_rig(
-                    &sc,
-                    &carvib_rig::RigOptions {
-                        threads: 1,
-                        ..Default::default()
-                    },
-                )
-                .map_err(|e| fail(None, "study.scene", format!("the rig: {e}")))?;
-                let input = rig.linear_input().map_err(|e| {
-                    fail(None, "study.scene", format!("the rig's linear input: {e}"))
-                })?;
-                let grid = carvib_rig::linear_lines(&sc, rig.as_ref(), study.resolution_hz)
-                    .map_err(|e| fail(None, "analysis.resolution", e.to_string()))?;
-                if grid.len() > carvib_rig::MAX_LINES {
-                    return Err(fail(
-                        None,
-                        "analysis.resolution",
-                        format!("more than {} lines", carvib_rig::MAX_LINES),
-                    ));
-                }
-                let all: Vec<String> = sc.model.sensors.iter().map(|s| s.name.clone()).collect();
-                let channels = channels(&study, &all, &fail)?;
-                let envelope = match &study.envelope_channel {
-                    None => 0,
-                    Some(c) => channels.iter().position(|x| x == c).ok_or_else(|| {
-                        fail(
-                            None,
-                            "results.envelope_channel",
-                            format!("`{c}` is not a kept channel ({})", channels.join(", ")),
-                        )
-                    })?,
-                };
-                let lin = mech.linearize(friction);
-                let rows: Vec<_> = mech
-                    .sensor_rows(&lin)
-                    .into_iter()
-                    .filter(|r| channels.contains(&r.name))
-                    .collect();
-                let vals = linear_frf_values(&mech, &lin, &input, &rows, &grid);
-                Reference::Frf {
-                    friction,
-                    input,
-                    grid,
-                    channels,
-                    envelope,
-                    nominal: vals
-                        .iter()
-                        .map(|v| v.iter().map(|c| c.norm()).collect())
-                        .collect(),
-                }
-            }
-            AnalysisKind::Run => {
-                let rig = carvib_rig::build_rig(
-                    &sc,
-                    &carvib_rig::RigOptions {
-                        threads: 1,
-                        ..Default::default()
-                    },
-                )
-                .map_err(|e| fail(None, "study.scene", format!("the rig: {e}")))?;
-                let all: Vec<String> = sc.model.sensors.iter().map(|s| s.name.clone()).collect();
-                Reference::Run {
-                    sensors: channels(&study, &all, &fail)?,
-                    friction_joints: mech
-                        .dofs
-                        .iter()
-                        .filter(|d| d.friction.is_some())
-                        .filter_map(|d| d.joint.map(|j| sc.model.joints[j].name.clone()))
-                        .collect(),
-                    comfort: rig.ride_comfort(),
-                }
-            }
+            AnalysisKind::Modes => modes_reference(&study, &mech, friction, &fail)?,
+            AnalysisKind::Frf => frf_reference(&study, &sc, &mech, friction, &fail)?,
+            AnalysisKind::Run => run_reference(&study, &sc, &mech, &fail)?,
         };
-        let result_columns = match &reference {
-            Reference::Modes { keep, .. } => keep
-                .iter()
-                .flat_map(|(_, s)| [format!("{s}.f_hz"), format!("{s}.zeta"), format!("{s}.mac")])
-                .collect(),
-            Reference::Frf { channels, .. } => channels
-                .iter()
-                .flat_map(|c| {
-                    let c = column_stem(c);
-                    [format!("{c}.peak"), format!("{c}.peak_hz")]
-                })
-                .collect(),
-            Reference::Run {
-                sensors,
-                friction_joints,
-                comfort,
-            } => {
-                let mut v: Vec<String> = sensors
-                    .iter()
-                    .flat_map(|c| {
-                        let c = column_stem(c);
-                        [format!("{c}.peak"), format!("{c}.peak_hz")]
-                    })
-                    .collect();
-                v.extend(
-                    friction_joints
-                        .iter()
-                        .map(|j| format!("{}.stick", column_stem(j))),
-                );
-                if *comfort {
-                    v.extend(sensors.iter().map(|c| format!("{}.aw_rms", column_stem(c))));
-                }
-                v
-            }
-        };
-        for (k, c) in study.key_results.iter().enumerate() {
-            if !result_columns.contains(c) {
-                return Err(fail(
-                    None,
-                    &format!("results.key[{k}]"),
-                    format!(
-                        "`{c}` is not a result column (columns: {})",
-                        result_columns.join(", ")
-                    ),
-                ));
-            }
-        }
+        let result_columns = result_columns(&reference);
         let param_columns: Vec<String> = study.params.iter().map(|p| p.name.clone()).collect();
-        for c in &result_columns {
-            if param_columns.contains(c) {
-                return Err(fail(
-                    None,
-                    "parameter",
-                    format!("`{c}` names a parameter and a result column"),
-                ));
-            }
-        }
-        // The hash: what in the study file defines the samples (not comments, plots or an
-        // extensible design's sample count: Study::defining_text) and every file the scene
-        // reads.
-        let mut h = 0xCBF2_9CE4_8422_2325u64;
-        fnv1a(&mut h, study.defining_text().as_bytes());
-        for p in &study.params {
-            if let crate::design::Dist::Empirical(v) = &p.dist {
-                fnv1a(&mut h, &[2]);
-                for x in v {
-                    fnv1a(&mut h, &x.to_bits().to_le_bytes());
-                }
-            }
-        }
-        for (_, t) in &sc.model.source_texts {
-            fnv1a(&mut h, &[0]);
-            fnv1a(&mut h, t.as_bytes());
-        }
-        for t in &sc.model.tyres {
-            fnv1a(&mut h, &[1]);
-            fnv1a(&mut h, &std::fs::read(&t.property_file).unwrap_or_default());
-        }
+        check_columns(&study, &result_columns, &param_columns, &fail)?;
+        let hash = study_hash(&study, &sc);
         let dists: Vec<_> = study.params.iter().map(|p| p.dist.clone()).collect();
         let mut design = Design::new(study.design, study.seed, study.total_samples(), &dists)
             .with_morris_levels(study.morris_levels);
@@ -460,7 +141,7 @@ impl Prepared {
             reference,
             param_columns,
             result_columns,
-            hash: format!("{h:016x}"),
+            hash,
             cancel: None,
             scenario_text,
         })
@@ -704,6 +385,351 @@ pub fn peak(f: &[f64], mag: &[f64]) -> (f64, f64) {
     best
 }
 
+/// The scene's parameters each study parameter sets (tied keys with one nominal value,
+/// no key set twice), and their nominal values.
+fn select_params(
+    study: &Study,
+    scene: &SceneParams,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<(Vec<Vec<Param>>, Vec<f64>), StudyError> {
+    let mut selected = Vec::new();
+    let mut nominal = Vec::new();
+    for (i, p) in study.params.iter().enumerate() {
+        let mut ps = Vec::new();
+        for (k, sel) in p.keys.iter().enumerate() {
+            let key = if p.keys.len() == 1 {
+                format!("parameter[{i}].key")
+            } else {
+                format!("parameter[{i}].keys[{k}]")
+            };
+            let q = scene
+                .select(sel)
+                .map_err(|e| fail(Some(p.key_lines[k]), &key, e.to_string()))?;
+            if let Some(first) = ps.first() {
+                let first: &Param = first;
+                if (q.nominal - first.nominal).abs() > 1e-12 * first.nominal.abs() {
+                    return Err(fail(
+                        Some(p.line),
+                        &key,
+                        format!(
+                            "`{sel}` is {} in the scene but `{}` is {}: tied keys need one nominal value",
+                            q.nominal, first.selector, first.nominal
+                        ),
+                    ));
+                }
+            }
+            ps.push(q);
+        }
+        nominal.push(ps[0].nominal);
+        selected.push(ps);
+    }
+    for (i, a) in selected.iter().enumerate() {
+        for b in &selected[..i] {
+            if let Some(k) = a
+                .iter()
+                .flat_map(|p| &p.keys)
+                .find(|k| b.iter().flat_map(|p| &p.keys).any(|l| l == *k))
+            {
+                return Err(fail(
+                    Some(study.params[i].line),
+                    &format!("parameter[{i}]"),
+                    format!("`{k}` is set by two parameters"),
+                ));
+            }
+        }
+    }
+    Ok((selected, nominal))
+}
+
+/// A time-domain study with `analysis.duration`: the scenario's text with that duration.
+fn scenario_text(
+    study: &Study,
+    scene: &SceneParams,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<Option<(PathBuf, String)>, StudyError> {
+    let scenario_text = match (study.analysis == AnalysisKind::Run, study.duration_s) {
+        (true, Some(d)) => {
+            if scene.file == scene.model_file {
+                return Err(fail(
+                    None,
+                    "analysis.duration",
+                    "a time-domain study needs a scenario (with a rig), not a model file".into(),
+                ));
+            }
+            let t = std::fs::read_to_string(&scene.file).map_err(|e| {
+                fail(
+                    None,
+                    "study.scene",
+                    format!("{}: {e}", scene.file.display()),
+                )
+            })?;
+            let t = carvib_model::params::scenario_with_duration(&scene.file, &t, d)
+                .map_err(|e| fail(None, "analysis.duration", e.to_string()))?;
+            Some((scene.file.clone(), t))
+        }
+        _ => None,
+    };
+    Ok(scenario_text)
+}
+
+/// The nominal modes and the ones kept (by band, number or label).
+fn modes_reference(
+    study: &Study,
+    mech: &Mechanism,
+    friction: FrictionMode,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<Reference, StudyError> {
+    let lin = mech.linearize(friction);
+    let modes = mech
+        .try_modes(&lin)
+        .map_err(|e| fail(None, "study.scene", format!("nominal modes: {e}")))?;
+    let mut keep: Vec<usize> = Vec::new();
+    match &study.modes {
+        ModeSelect::Band(b) => keep.extend((0..modes.len()).filter(|&i| {
+            !modes[i].overdamped && modes[i].frequency_hz >= b[0] && modes[i].frequency_hz <= b[1]
+        })),
+        ModeSelect::List(list) => {
+            for (k, r) in list.iter().enumerate() {
+                let key = format!("analysis.modes[{k}]");
+                match r {
+                    ModeRef::Number(n) => {
+                        if *n > modes.len() {
+                            return Err(fail(
+                                None,
+                                &key,
+                                format!("the nominal model has {} modes, not {n}", modes.len()),
+                            ));
+                        }
+                        keep.push(n - 1);
+                    }
+                    ModeRef::Label(l) => {
+                        let hits: Vec<usize> =
+                            (0..modes.len()).filter(|&i| &modes[i].label == l).collect();
+                        if hits.is_empty() {
+                            let mut labels: Vec<&str> =
+                                modes.iter().map(|m| m.label.as_str()).collect();
+                            labels.dedup();
+                            return Err(fail(
+                                None,
+                                &key,
+                                format!(
+                                    "no nominal mode is labelled `{l}` (labels: {})",
+                                    labels.join(", ")
+                                ),
+                            ));
+                        }
+                        keep.extend(hits);
+                    }
+                }
+            }
+        }
+    }
+    let mut seen = Vec::new();
+    keep.retain(|i| {
+        let new = !seen.contains(i);
+        seen.push(*i);
+        new
+    });
+    if keep.is_empty() {
+        return Err(fail(
+            None,
+            "analysis.band",
+            "no nominal mode is kept".into(),
+        ));
+    }
+    let keep = keep
+        .into_iter()
+        .map(|i| (i, format!("m{}_{}", i + 1, column_stem(&modes[i].label))))
+        .collect();
+    Ok(Reference::Modes {
+        friction,
+        modes,
+        keep,
+    })
+}
+
+/// The rig's linear input, the FRF lines and kept channels, and the nominal |H|.
+fn frf_reference(
+    study: &Study,
+    sc: &carvib_model::Scenario,
+    mech: &Mechanism,
+    friction: FrictionMode,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<Reference, StudyError> {
+    let rig = carvib_rig::build_rig(
+        &sc,
+        &carvib_rig::RigOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .map_err(|e| fail(None, "study.scene", format!("the rig: {e}")))?;
+    let input = rig
+        .linear_input()
+        .map_err(|e| fail(None, "study.scene", format!("the rig's linear input: {e}")))?;
+    let grid = carvib_rig::linear_lines(&sc, rig.as_ref(), study.resolution_hz)
+        .map_err(|e| fail(None, "analysis.resolution", e.to_string()))?;
+    if grid.len() > carvib_rig::MAX_LINES {
+        return Err(fail(
+            None,
+            "analysis.resolution",
+            format!("more than {} lines", carvib_rig::MAX_LINES),
+        ));
+    }
+    let all: Vec<String> = sc.model.sensors.iter().map(|s| s.name.clone()).collect();
+    let channels = channels(&study, &all, &fail)?;
+    let envelope = match &study.envelope_channel {
+        None => 0,
+        Some(c) => channels.iter().position(|x| x == c).ok_or_else(|| {
+            fail(
+                None,
+                "results.envelope_channel",
+                format!("`{c}` is not a kept channel ({})", channels.join(", ")),
+            )
+        })?,
+    };
+    let lin = mech.linearize(friction);
+    let rows: Vec<_> = mech
+        .sensor_rows(&lin)
+        .into_iter()
+        .filter(|r| channels.contains(&r.name))
+        .collect();
+    let vals = linear_frf_values(&mech, &lin, &input, &rows, &grid);
+    Ok(Reference::Frf {
+        friction,
+        input,
+        grid,
+        channels,
+        envelope,
+        nominal: vals
+            .iter()
+            .map(|v| v.iter().map(|c| c.norm()).collect())
+            .collect(),
+    })
+}
+
+/// The sensors, friction joints and ride-comfort flag of a time-domain run.
+fn run_reference(
+    study: &Study,
+    sc: &carvib_model::Scenario,
+    mech: &Mechanism,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<Reference, StudyError> {
+    let rig = carvib_rig::build_rig(
+        &sc,
+        &carvib_rig::RigOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .map_err(|e| fail(None, "study.scene", format!("the rig: {e}")))?;
+    let all: Vec<String> = sc.model.sensors.iter().map(|s| s.name.clone()).collect();
+    Ok(Reference::Run {
+        sensors: channels(&study, &all, &fail)?,
+        friction_joints: mech
+            .dofs
+            .iter()
+            .filter(|d| d.friction.is_some())
+            .filter_map(|d| d.joint.map(|j| sc.model.joints[j].name.clone()))
+            .collect(),
+        comfort: rig.ride_comfort(),
+    })
+}
+
+/// The result columns of the reference, in the results table's order.
+fn result_columns(reference: &Reference) -> Vec<String> {
+    match reference {
+        Reference::Modes { keep, .. } => keep
+            .iter()
+            .flat_map(|(_, s)| [format!("{s}.f_hz"), format!("{s}.zeta"), format!("{s}.mac")])
+            .collect(),
+        Reference::Frf { channels, .. } => channels
+            .iter()
+            .flat_map(|c| {
+                let c = column_stem(c);
+                [format!("{c}.peak"), format!("{c}.peak_hz")]
+            })
+            .collect(),
+        Reference::Run {
+            sensors,
+            friction_joints,
+            comfort,
+        } => {
+            let mut v: Vec<String> = sensors
+                .iter()
+                .flat_map(|c| {
+                    let c = column_stem(c);
+                    [format!("{c}.peak"), format!("{c}.peak_hz")]
+                })
+                .collect();
+            v.extend(
+                friction_joints
+                    .iter()
+                    .map(|j| format!("{}.stick", column_stem(j))),
+            );
+            if *comfort {
+                v.extend(sensors.iter().map(|c| format!("{}.aw_rms", column_stem(c))));
+            }
+            v
+        }
+    }
+}
+
+/// `results.key` names result columns, and no result column is named like a parameter.
+fn check_columns(
+    study: &Study,
+    result_columns: &[String],
+    param_columns: &[String],
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<(), StudyError> {
+    for (k, c) in study.key_results.iter().enumerate() {
+        if !result_columns.contains(c) {
+            return Err(fail(
+                None,
+                &format!("results.key[{k}]"),
+                format!(
+                    "`{c}` is not a result column (columns: {})",
+                    result_columns.join(", ")
+                ),
+            ));
+        }
+    }
+    for c in result_columns {
+        if param_columns.contains(c) {
+            return Err(fail(
+                None,
+                "parameter",
+                format!("`{c}` names a parameter and a result column"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// What in the study file defines the samples (not comments, plots or an extensible
+/// design's sample count: Study::defining_text) and every file the scene reads, hashed.
+fn study_hash(study: &Study, sc: &carvib_model::Scenario) -> String {
+    let mut h = 0xCBF2_9CE4_8422_2325u64;
+    fnv1a(&mut h, study.defining_text().as_bytes());
+    for p in &study.params {
+        if let crate::design::Dist::Empirical(v) = &p.dist {
+            fnv1a(&mut h, &[2]);
+            for x in v {
+                fnv1a(&mut h, &x.to_bits().to_le_bytes());
+            }
+        }
+    }
+    for (_, t) in &sc.model.source_texts {
+        fnv1a(&mut h, &[0]);
+        fnv1a(&mut h, t.as_bytes());
+    }
+    for t in &sc.model.tyres {
+        fnv1a(&mut h, &[1]);
+        fnv1a(&mut h, &std::fs::read(&t.property_file).unwrap_or_default());
+    }
+    format!("{h:016x}")
+}
+
 fn channels(
     study: &Study,
     all: &[String],
@@ -727,29 +753,4 @@ fn channels(
         .filter(|s| study.channels.contains(s))
         .cloned()
         .collect())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn scenario_duration_is_replaced_or_added() {
-        let f = Path::new("s.toml");
-        let t = "model = \"m.toml\"\n\n[scenario]\nname = \"x\"\nduration = 60.0  # s\n";
-        assert_eq!(
-            with_duration(f, t, 12.0).unwrap(),
-            "model = \"m.toml\"\n\n[scenario]\nname = \"x\"\nduration = 12.0  # s\n"
-        );
-        let t = "model = \"m.toml\"\n[scenario]\nseed = 1\n";
-        assert_eq!(
-            with_duration(f, t, 4.0).unwrap(),
-            "model = \"m.toml\"\n[scenario]\nduration = 4.0\nseed = 1\n"
-        );
-        let t = "model = \"m.toml\"\n";
-        assert_eq!(
-            with_duration(f, t, 4.5).unwrap(),
-            "model = \"m.toml\"\n\n[scenario]\nduration = 4.5\n"
-        );
-    }
 }

@@ -329,15 +329,10 @@ pub fn run_shard(
     store::write_rows(&csv, &cols, &mine)?;
     let with_envelope = matches!(p.reference, Reference::Frf { .. });
     let rewrite_envelope = || -> Result<()> {
-        if !with_envelope {
-            return Ok(());
+        if with_envelope {
+            rewrite_envelope(&env_path)?;
         }
-        let envs = store::read_envelope(&env_path)?;
-        let mut s = String::new();
-        for (i, m) in &envs {
-            s.push_str(&store::envelope_line(*i, m));
-        }
-        store::write_atomic(&env_path, s.as_bytes())
+        Ok(())
     };
     rewrite_envelope()?;
     let total = p.study.total_samples();
@@ -349,17 +344,9 @@ pub fn run_shard(
         .collect();
     let skipped = share.len() - todo.len();
     let done_before = done_all.len();
-    let mut file = std::fs::OpenOptions::new()
-        .append(true)
-        .open(&csv)
-        .map_err(|e| io(&csv, e))?;
+    let mut file = open_append(&csv)?;
     let mut env_file = if with_envelope {
-        Some(
-            std::fs::OpenOptions::new()
-                .append(true)
-                .open(&env_path)
-                .map_err(|e| io(&env_path, e))?,
-        )
+        Some(open_append(&env_path)?)
     } else {
         None
     };
@@ -383,23 +370,7 @@ pub fn run_shard(
                 }
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some(&i) = todo.get(k) else { break };
-                let dir = p.run_dir(&o.out, i);
-                let r =
-                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| p.evaluate(i, &dir)))
-                        .unwrap_or_else(|e| {
-                            let msg = e
-                                .downcast_ref::<String>()
-                                .cloned()
-                                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
-                                .unwrap_or_default();
-                            SampleResult {
-                                index: i,
-                                params: p.values(i),
-                                results: vec![f64::NAN; p.result_columns.len()],
-                                status: format!("error: panic: {msg}"),
-                                envelope: None,
-                            }
-                        });
+                let r = evaluate_caught(p, &o.out, i);
                 // A sample stopped by the cancel flag is not a result: it is not written,
                 // so a resumed run evaluates it again.
                 if cancelled() && r.status != "ok" {
@@ -508,28 +479,7 @@ pub fn collect(p: &Prepared, dir: &Path) -> Result<Collected> {
 /// [`collect`] reading the shards in `dir` and writing the merged files ([`COLLECT_OUTPUTS`])
 /// into `out` (`carvib study collect`: a staging folder renamed into `dir` as one unit).
 pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
-    let hs = check_folder(p, dir)?;
-    if hs.is_empty() {
-        return Err(Error::NoShards {
-            dir: dir.to_path_buf(),
-        });
-    }
-    let rows = rows_in(p, dir)?;
-    let total = p.study.total_samples();
-    if rows.len() < total {
-        let missing: Vec<usize> = (0..total).filter(|i| !rows.contains_key(i)).collect();
-        let shards: Vec<String> = hs
-            .iter()
-            .map(|(_, h)| format!("{}/{}", h.shard, h.shards))
-            .collect();
-        return Err(Error::SamplesMissing {
-            dir: dir.to_path_buf(),
-            missing,
-            total,
-            shards,
-        });
-    }
-    let rows: Vec<Row> = rows.into_values().collect();
+    let rows = complete_rows(p, dir)?;
     let cols = columns(p);
     let mut files = Vec::new();
     let results = out.join("results.csv");
@@ -552,19 +502,7 @@ pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
         .collect();
     // Per result: every row's value in order (failed samples are NaN and drop their block).
     let sobol_y: Vec<Vec<f64>> = if p.study.design == DesignKind::Saltelli {
-        (np..cols.len())
-            .map(|j| {
-                rows.iter()
-                    .map(|r| {
-                        if r.status == "ok" {
-                            r.values[j]
-                        } else {
-                            f64::NAN
-                        }
-                    })
-                    .collect()
-            })
-            .collect()
+        (np..cols.len()).map(|j| ok_or_nan(&rows, j)).collect()
     } else {
         Vec::new()
     };
@@ -579,16 +517,7 @@ pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
         let x: Vec<Vec<f64>> = rows.iter().map(|r| r.values[..np].to_vec()).collect();
         (np..cols.len())
             .map(|j| {
-                let y: Vec<f64> = rows
-                    .iter()
-                    .map(|r| {
-                        if r.status == "ok" {
-                            r.values[j]
-                        } else {
-                            f64::NAN
-                        }
-                    })
-                    .collect();
+                let y = ok_or_nan(&rows, j);
                 stats::morris_effects(&x, &y, np)
             })
             .collect::<Vec<_>>()
@@ -597,46 +526,7 @@ pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
         AnalysisKind::Run => None,
         _ => p.nominal_results(&dir.join("runs").join("nominal")).ok(),
     };
-    // sensitivity.csv: one row per (result, parameter).
-    let mut sens = String::from("result,parameter,spearman");
-    if sobol.is_some() {
-        sens.push_str(",sobol_first,sobol_first_lo,sobol_first_hi,sobol_total,sobol_total_lo,sobol_total_hi,first_above_total");
-    }
-    if morris.is_some() {
-        sens.push_str(",morris_mu,morris_mu_star,morris_sigma,morris_mu_star_scaled");
-    }
-    sens.push('\n');
-    for (ri, rc) in p.result_columns.iter().enumerate() {
-        for (k, pc) in p.param_columns.iter().enumerate() {
-            let _ = write!(sens, "{rc},{pc},{}", store::num(rank[ri][k]));
-            if let Some(s) = &sobol {
-                let x = &s[ri];
-                let _ = write!(
-                    sens,
-                    ",{},{},{},{},{},{},{}",
-                    store::num(x.first[k]),
-                    store::num(x.first_ci[k][0]),
-                    store::num(x.first_ci[k][1]),
-                    store::num(x.total[k]),
-                    store::num(x.total_ci[k][0]),
-                    store::num(x.total_ci[k][1]),
-                    x.first_above_total[k]
-                );
-            }
-            if let Some(m) = &morris {
-                let m = &m[ri];
-                let _ = write!(
-                    sens,
-                    ",{},{},{},{}",
-                    store::num(m.mu[k]),
-                    store::num(m.mu_star[k]),
-                    store::num(m.sigma[k]),
-                    store::num(m.mu_star_scaled[k])
-                );
-            }
-            sens.push('\n');
-        }
-    }
+    let sens = sensitivity_csv(p, &rank, sobol.as_deref(), morris.as_deref());
     let sens_path = out.join("sensitivity.csv");
     store::write_atomic(&sens_path, sens.as_bytes())?;
     files.push(sens_path);
@@ -653,21 +543,15 @@ pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
     let md_path = out.join("summary.md");
     store::write_atomic(&md_path, summary_md.as_bytes())?;
     files.push(md_path);
-    let json = serde_json::json!({
-        "study": p.study.name,
-        "study_hash": p.hash,
-        "samples": total,
-        "failed": failed,
-        "design": format!("{:?}", p.study.design),
-        "parameters": p.study.params.iter().zip(&p.nominal).map(|(q, n)| serde_json::json!({
-            "name": q.name, "keys": q.keys, "nominal": n, "distribution": q.dist.describe(), "absolute": q.absolute,
-        })).collect::<Vec<_>>(),
-        "statistics": st,
-        "nominal": nominal.as_ref().map(|v| p.result_columns.iter().zip(v).map(|(c, x)| (c.clone(), *x)).collect::<BTreeMap<_, _>>()),
-        "rank_correlation": p.result_columns.iter().zip(&rank).map(|(c, r)| (c.clone(), p.param_columns.iter().cloned().zip(r.iter().copied()).collect::<BTreeMap<_, _>>())).collect::<BTreeMap<_, _>>(),
-        "sobol": sobol.as_ref().map(|s| p.result_columns.iter().cloned().zip(s.iter().cloned()).collect::<BTreeMap<_, _>>()),
-        "morris": morris.as_ref().map(|s| p.result_columns.iter().cloned().zip(s.iter().cloned()).collect::<BTreeMap<_, _>>()),
-    });
+    let json = summary_json(
+        p,
+        failed,
+        &st,
+        nominal.as_deref(),
+        &rank,
+        sobol.as_deref(),
+        morris.as_deref(),
+    );
     let jp = out.join("summary.json");
     store::write_atomic(
         &jp,
@@ -702,6 +586,161 @@ pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
         failed,
         files,
         summary_md,
+    })
+}
+
+/// Sample `i` evaluated; a panic inside is the sample's error, not the shard's.
+fn evaluate_caught(p: &Prepared, out: &Path, i: usize) -> SampleResult {
+    let dir = p.run_dir(out, i);
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| p.evaluate(i, &dir))).unwrap_or_else(
+        |e| {
+            let msg = e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            SampleResult {
+                index: i,
+                params: p.values(i),
+                results: vec![f64::NAN; p.result_columns.len()],
+                status: format!("error: panic: {msg}"),
+                envelope: None,
+            }
+        },
+    )
+}
+
+/// The envelope file rewritten clean (a line cut by a kill is dropped).
+fn rewrite_envelope(path: &Path) -> Result<()> {
+    let envs = store::read_envelope(path)?;
+    let mut s = String::new();
+    for (i, m) in &envs {
+        s.push_str(&store::envelope_line(*i, m));
+    }
+    store::write_atomic(path, s.as_bytes())
+}
+
+fn open_append(path: &Path) -> Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(|e| io(path, e))
+}
+
+/// Every sample's row from the shards in `dir`, by index; an error if any is missing.
+fn complete_rows(p: &Prepared, dir: &Path) -> Result<Vec<Row>> {
+    let hs = check_folder(p, dir)?;
+    if hs.is_empty() {
+        return Err(Error::NoShards {
+            dir: dir.to_path_buf(),
+        });
+    }
+    let rows = rows_in(p, dir)?;
+    let total = p.study.total_samples();
+    if rows.len() < total {
+        let missing: Vec<usize> = (0..total).filter(|i| !rows.contains_key(i)).collect();
+        let shards: Vec<String> = hs
+            .iter()
+            .map(|(_, h)| format!("{}/{}", h.shard, h.shards))
+            .collect();
+        return Err(Error::SamplesMissing {
+            dir: dir.to_path_buf(),
+            missing,
+            total,
+            shards,
+        });
+    }
+    Ok(rows.into_values().collect())
+}
+
+/// Column `j` of every row in order, NaN for a failed sample (Saltelli and Morris need
+/// the positions).
+fn ok_or_nan(rows: &[Row], j: usize) -> Vec<f64> {
+    rows.iter()
+        .map(|r| {
+            if r.status == "ok" {
+                r.values[j]
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
+}
+
+/// sensitivity.csv: one row per (result, parameter): Spearman, and Sobol and Morris
+/// indices where the design gives them.
+fn sensitivity_csv(
+    p: &Prepared,
+    rank: &[Vec<f64>],
+    sobol: Option<&[stats::SobolIndices]>,
+    morris: Option<&[stats::MorrisEffects]>,
+) -> String {
+    let mut sens = String::from("result,parameter,spearman");
+    if sobol.is_some() {
+        sens.push_str(",sobol_first,sobol_first_lo,sobol_first_hi,sobol_total,sobol_total_lo,sobol_total_hi,first_above_total");
+    }
+    if morris.is_some() {
+        sens.push_str(",morris_mu,morris_mu_star,morris_sigma,morris_mu_star_scaled");
+    }
+    sens.push('\n');
+    for (ri, rc) in p.result_columns.iter().enumerate() {
+        for (k, pc) in p.param_columns.iter().enumerate() {
+            let _ = write!(sens, "{rc},{pc},{}", store::num(rank[ri][k]));
+            if let Some(s) = sobol {
+                let x = &s[ri];
+                let _ = write!(
+                    sens,
+                    ",{},{},{},{},{},{},{}",
+                    store::num(x.first[k]),
+                    store::num(x.first_ci[k][0]),
+                    store::num(x.first_ci[k][1]),
+                    store::num(x.total[k]),
+                    store::num(x.total_ci[k][0]),
+                    store::num(x.total_ci[k][1]),
+                    x.first_above_total[k]
+                );
+            }
+            if let Some(m) = morris {
+                let m = &m[ri];
+                let _ = write!(
+                    sens,
+                    ",{},{},{},{}",
+                    store::num(m.mu[k]),
+                    store::num(m.mu_star[k]),
+                    store::num(m.sigma[k]),
+                    store::num(m.mu_star_scaled[k])
+                );
+            }
+            sens.push('\n');
+        }
+    }
+    sens
+}
+
+/// summary.json: the study, its parameters and every statistic and index by name.
+fn summary_json(
+    p: &Prepared,
+    failed: usize,
+    st: &[stats::ColumnStats],
+    nominal: Option<&[f64]>,
+    rank: &[Vec<f64>],
+    sobol: Option<&[stats::SobolIndices]>,
+    morris: Option<&[stats::MorrisEffects]>,
+) -> serde_json::Value {
+    serde_json::json!({
+        "study": p.study.name,
+        "study_hash": p.hash,
+        "samples": p.study.total_samples(),
+        "failed": failed,
+        "design": format!("{:?}", p.study.design),
+        "parameters": p.study.params.iter().zip(&p.nominal).map(|(q, n)| serde_json::json!({
+            "name": q.name, "keys": q.keys, "nominal": n, "distribution": q.dist.describe(), "absolute": q.absolute,
+        })).collect::<Vec<_>>(),
+        "statistics": st,
+        "nominal": nominal.map(|v| p.result_columns.iter().zip(v).map(|(c, x)| (c.clone(), *x)).collect::<BTreeMap<_, _>>()),
+        "rank_correlation": p.result_columns.iter().zip(rank).map(|(c, r)| (c.clone(), p.param_columns.iter().cloned().zip(r.iter().copied()).collect::<BTreeMap<_, _>>())).collect::<BTreeMap<_, _>>(),
+        "sobol": sobol.map(|s| p.result_columns.iter().cloned().zip(s.iter().cloned()).collect::<BTreeMap<_, _>>()),
+        "morris": morris.map(|s| p.result_columns.iter().cloned().zip(s.iter().cloned()).collect::<BTreeMap<_, _>>()),
     })
 }
 

@@ -307,38 +307,7 @@ impl Study {
         let scene = carvib_model_resolve(file, &st.scene);
         let dline = line_of(text, f.design.span().start);
         let ds = f.design.into_inner();
-        let design = match ds.kind.as_str() {
-            "monte-carlo" => DesignKind::MonteCarlo,
-            "latin-hypercube" => DesignKind::LatinHypercube,
-            "sobol" => DesignKind::Sobol,
-            "saltelli" => DesignKind::Saltelli,
-            "full-factorial" => DesignKind::FullFactorial,
-            "morris" => DesignKind::Morris,
-            o => return Err(fail(
-                Some(dline),
-                "design.kind",
-                format!("expected \"monte-carlo\", \"latin-hypercube\", \"sobol\", \"saltelli\", \"morris\" or \"full-factorial\", found \"{o}\""),
-            )),
-        };
-        let morris_levels = match (design, ds.levels) {
-            (DesignKind::Morris, None) => 4,
-            (DesignKind::Morris, Some(l)) if l >= 2 && l % 2 == 0 && l <= 1000 => l,
-            (DesignKind::Morris, Some(l)) => {
-                return Err(fail(
-                    Some(dline),
-                    "design.levels",
-                    format!("expected an even number of Morris grid levels in 2..=1000 (4 is usual), found {l}"),
-                ))
-            }
-            (_, Some(_)) => {
-                return Err(fail(
-                    Some(dline),
-                    "design.levels",
-                    "`levels` is the Morris design's grid (kind = \"morris\"); a parameter's levels go in its [[parameter]] table".into(),
-                ))
-            }
-            (_, None) => 4,
-        };
+        let (design, morris_levels) = design_kind(&ds, dline, &fail)?;
         if f.parameter.is_empty() {
             return Err(fail(
                 None,
@@ -360,163 +329,10 @@ impl Study {
                 ));
             }
         }
-        let samples = match design {
-            DesignKind::FullFactorial => {
-                if ds.samples.is_some() {
-                    return Err(fail(
-                        Some(dline),
-                        "design.samples",
-                        "a full factorial design has one sample per combination of the levels: remove `samples`".into(),
-                    ));
-                }
-                let mut n: usize = 1;
-                for (i, p) in params.iter().enumerate() {
-                    let Dist::Levels(l) = &p.dist else {
-                        return Err(fail(
-                            Some(p.line),
-                            &format!("parameter[{i}].levels"),
-                            "a full factorial design needs `levels = [...]` for every parameter"
-                                .into(),
-                        ));
-                    };
-                    n = n.saturating_mul(l.len());
-                }
-                n
-            }
-            _ => ds.samples.ok_or_else(|| {
-                fail(
-                    Some(dline),
-                    "design.samples",
-                    "expected the number of samples".into(),
-                )
-            })?,
-        };
-        let per_sample = match design {
-            DesignKind::Saltelli => params.len() + 2,
-            DesignKind::Morris => params.len() + 1,
-            _ => 1,
-        };
-        if samples == 0 || samples.saturating_mul(per_sample) > MAX_SAMPLES {
-            return Err(fail(
-                Some(dline),
-                "design.samples",
-                format!(
-                    "expected 1..={} samples, found {samples}",
-                    MAX_SAMPLES / per_sample
-                ),
-            ));
-        }
-        if matches!(design, DesignKind::Sobol | DesignKind::Saltelli) {
-            let dims = params.len() * if design == DesignKind::Saltelli { 2 } else { 1 };
-            if samples > 1 << 16 || dims > 256 {
-                return Err(fail(
-                    Some(dline),
-                    "design.samples",
-                    format!("the Sobol sequence (sobol_burley) has at most 65536 points in 256 dimensions; this design needs {samples} points in {dims}"),
-                ));
-            }
-        }
+        let samples = sample_count(&ds, design, dline, &params, &fail)?;
         let copula = match f.correlation {
             None => None,
-            Some(c) => {
-                let cline = Some(line_of(text, c.span().start));
-                let c = c.into_inner();
-                if matches!(
-                    design,
-                    DesignKind::Saltelli | DesignKind::Morris | DesignKind::FullFactorial
-                ) {
-                    return Err(fail(
-                        cline,
-                        "correlation",
-                        format!("correlated parameters need a sampling design (\"monte-carlo\", \"latin-hypercube\" or \"sobol\"): {:?} assumes independent parameters", design),
-                    ));
-                }
-                let n = c.parameters.len();
-                let mut idx = Vec::new();
-                for (k, name) in c.parameters.iter().enumerate() {
-                    let Some(i) = params.iter().position(|p| &p.name == name) else {
-                        return Err(fail(
-                            cline,
-                            &format!("correlation.parameters[{k}]"),
-                            format!(
-                                "`{name}` is not a parameter (parameters: {})",
-                                params
-                                    .iter()
-                                    .map(|p| p.name.as_str())
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            ),
-                        ));
-                    };
-                    if idx.contains(&i) {
-                        return Err(fail(
-                            cline,
-                            &format!("correlation.parameters[{k}]"),
-                            format!("`{name}` is listed twice"),
-                        ));
-                    }
-                    idx.push(i);
-                }
-                if c.spearman.len() != n || c.spearman.iter().any(|r| r.len() != n) {
-                    return Err(fail(
-                        cline,
-                        "correlation.spearman",
-                        format!(
-                            "expected a {n} × {n} matrix (one row and column per listed parameter)"
-                        ),
-                    ));
-                }
-                for a in 0..n {
-                    for b in 0..n {
-                        let v = c.spearman[a][b];
-                        let key = format!("correlation.spearman[{a}][{b}]");
-                        if a == b && v != 1.0 {
-                            return Err(fail(
-                                cline,
-                                &key,
-                                format!("expected 1 on the diagonal, found {v}"),
-                            ));
-                        }
-                        if a != b && !(v.is_finite() && v > -1.0 && v < 1.0) {
-                            return Err(fail(
-                                cline,
-                                &key,
-                                format!("expected a rank correlation in (−1, 1), found {v}"),
-                            ));
-                        }
-                        if c.spearman[b][a] != v {
-                            return Err(fail(
-                                cline,
-                                &key,
-                                format!(
-                                    "the matrix is not symmetric: {v} against {} at [{b}][{a}]",
-                                    c.spearman[b][a]
-                                ),
-                            ));
-                        }
-                    }
-                }
-                let d = params.len();
-                let mut m: Vec<Vec<f64>> = (0..d)
-                    .map(|i| (0..d).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
-                    .collect();
-                for a in 0..n {
-                    for b in 0..n {
-                        if a != b {
-                            m[idx[a]][idx[b]] = crate::design::copula_correlation(c.spearman[a][b]);
-                        }
-                    }
-                }
-                if let Err(row) = crate::design::cholesky(&m) {
-                    let name = &params[row].name;
-                    return Err(fail(
-                        cline,
-                        "correlation.spearman",
-                        format!("not a correlation matrix (not positive definite; the Cholesky factorisation fails at `{name}`): some rank correlations contradict each other"),
-                    ));
-                }
-                Some(m)
-            }
+            Some(c) => Some(copula(c, text, design, &params, &fail)?),
         };
         let (aline, a) = match f.analysis {
             Some(a) => (Some(line_of(text, a.span().start)), a.into_inner()),
@@ -556,72 +372,8 @@ impl Study {
                 format!("expected a MAC in 0..=1, found {min_mac}"),
             ));
         }
-        let modes = match (a.modes, a.band) {
-            (Some(_), Some(_)) => {
-                return Err(fail(
-                    aline,
-                    "analysis.band",
-                    "give either `modes` (numbers or labels) or `band`, not both".into(),
-                ))
-            }
-            (Some(list), None) => {
-                let mut out = Vec::new();
-                for (i, v) in list.iter().enumerate() {
-                    match v {
-                        toml::Value::Integer(n) if *n >= 1 => {
-                            out.push(ModeRef::Number(*n as usize))
-                        }
-                        toml::Value::String(s) => out.push(ModeRef::Label(s.clone())),
-                        o => {
-                            return Err(fail(
-                                aline,
-                                &format!("analysis.modes[{i}]"),
-                                format!(
-                                    "expected a mode number (1-based) or a mode label, found {o}"
-                                ),
-                            ))
-                        }
-                    }
-                }
-                ModeSelect::List(out)
-            }
-            (None, band) => {
-                let b = band.unwrap_or([0.5, 200.0]);
-                if !(b[0].is_finite() && b[1].is_finite() && b[0] < b[1]) {
-                    return Err(fail(
-                        aline,
-                        "analysis.band",
-                        format!("expected [low, high] in Hz, found {b:?}"),
-                    ));
-                }
-                ModeSelect::Band(b)
-            }
-        };
-        if let Some(r) = a.resolution {
-            if !(r.is_finite() && r > 0.0) {
-                return Err(fail(
-                    aline,
-                    "analysis.resolution",
-                    format!("expected a line spacing > 0 Hz, found {r}"),
-                ));
-            }
-        }
-        if let Some(d) = a.duration {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(fail(
-                    aline,
-                    "analysis.duration",
-                    format!("expected a duration > 0 s, found {d}"),
-                ));
-            }
-        }
-        if a.vary_seed == Some(true) && analysis != AnalysisKind::Run {
-            return Err(fail(
-                aline,
-                "analysis.vary_seed",
-                "applies to time-domain studies (analysis = \"run\"): the linear analyses have no random signals".into(),
-            ));
-        }
+        let modes = mode_select(aline, &a, &fail)?;
+        check_analysis(aline, &a, &analysis, &fail)?;
         let threads_per_sample = a.threads_per_sample.unwrap_or(1);
         if threads_per_sample == 0 {
             return Err(fail(
@@ -630,26 +382,7 @@ impl Study {
                 "expected at least 1".into(),
             ));
         }
-        let (rline, r) = match f.results {
-            Some(r) => (Some(line_of(text, r.span().start)), r.into_inner()),
-            None => (
-                None,
-                ResultsSection {
-                    key: None,
-                    envelope_channel: None,
-                    plots: None,
-                    plot_format: None,
-                },
-            ),
-        };
-        let plot_format = r.plot_format.clone().unwrap_or_else(|| "svg".into());
-        if plot_format != "svg" && plot_format != "png" {
-            return Err(fail(
-                rline,
-                "results.plot_format",
-                format!("expected \"svg\" or \"png\", found \"{plot_format}\""),
-            ));
-        }
+        let (r, plot_format) = results_section(f.results, text, &fail)?;
         Ok(Study {
             file: file.to_path_buf(),
             text: text.to_string(),
@@ -762,6 +495,329 @@ fn carvib_model_resolve(file: &Path, p: &str) -> PathBuf {
     }
 }
 
+/// `[design]`: the kind, and the Morris grid levels (only for kind = "morris").
+fn design_kind(
+    ds: &DesignSection,
+    dline: usize,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<(DesignKind, usize), StudyError> {
+    let design = match ds.kind.as_str() {
+        "monte-carlo" => DesignKind::MonteCarlo,
+        "latin-hypercube" => DesignKind::LatinHypercube,
+        "sobol" => DesignKind::Sobol,
+        "saltelli" => DesignKind::Saltelli,
+        "full-factorial" => DesignKind::FullFactorial,
+        "morris" => DesignKind::Morris,
+        o => return Err(fail(
+            Some(dline),
+            "design.kind",
+            format!("expected \"monte-carlo\", \"latin-hypercube\", \"sobol\", \"saltelli\", \"morris\" or \"full-factorial\", found \"{o}\""),
+        )),
+    };
+    let morris_levels = match (design, ds.levels) {
+        (DesignKind::Morris, None) => 4,
+        (DesignKind::Morris, Some(l)) if l >= 2 && l % 2 == 0 && l <= 1000 => l,
+        (DesignKind::Morris, Some(l)) => {
+            return Err(fail(
+                Some(dline),
+                "design.levels",
+                format!("expected an even number of Morris grid levels in 2..=1000 (4 is usual), found {l}"),
+            ))
+        }
+        (_, Some(_)) => {
+            return Err(fail(
+                Some(dline),
+                "design.levels",
+                "`levels` is the Morris design's grid (kind = \"morris\"); a parameter's levels go in its [[parameter]] table".into(),
+            ))
+        }
+        (_, None) => 4,
+    };
+    Ok((design, morris_levels))
+}
+
+/// `design.samples` (a full factorial's from its levels), within the limits of the design.
+fn sample_count(
+    ds: &DesignSection,
+    design: DesignKind,
+    dline: usize,
+    params: &[ParamSpec],
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<usize, StudyError> {
+    let samples = match design {
+        DesignKind::FullFactorial => {
+            if ds.samples.is_some() {
+                return Err(fail(
+                    Some(dline),
+                    "design.samples",
+                    "a full factorial design has one sample per combination of the levels: remove `samples`".into(),
+                ));
+            }
+            let mut n: usize = 1;
+            for (i, p) in params.iter().enumerate() {
+                let Dist::Levels(l) = &p.dist else {
+                    return Err(fail(
+                        Some(p.line),
+                        &format!("parameter[{i}].levels"),
+                        "a full factorial design needs `levels = [...]` for every parameter".into(),
+                    ));
+                };
+                n = n.saturating_mul(l.len());
+            }
+            n
+        }
+        _ => ds.samples.ok_or_else(|| {
+            fail(
+                Some(dline),
+                "design.samples",
+                "expected the number of samples".into(),
+            )
+        })?,
+    };
+    let per_sample = match design {
+        DesignKind::Saltelli => params.len() + 2,
+        DesignKind::Morris => params.len() + 1,
+        _ => 1,
+    };
+    if samples == 0 || samples.saturating_mul(per_sample) > MAX_SAMPLES {
+        return Err(fail(
+            Some(dline),
+            "design.samples",
+            format!(
+                "expected 1..={} samples, found {samples}",
+                MAX_SAMPLES / per_sample
+            ),
+        ));
+    }
+    if matches!(design, DesignKind::Sobol | DesignKind::Saltelli) {
+        let dims = params.len() * if design == DesignKind::Saltelli { 2 } else { 1 };
+        if samples > 1 << 16 || dims > 256 {
+            return Err(fail(
+                Some(dline),
+                "design.samples",
+                format!("the Sobol sequence (sobol_burley) has at most 65536 points in 256 dimensions; this design needs {samples} points in {dims}"),
+            ));
+        }
+    }
+    Ok(samples)
+}
+
+/// `[correlation]`: the Gaussian copula's correlation over all parameters (rank
+/// correlations of the listed ones, converted), positive definite.
+fn copula(
+    c: Spanned<CorrelationSection>,
+    text: &str,
+    design: DesignKind,
+    params: &[ParamSpec],
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<Vec<Vec<f64>>, StudyError> {
+    let cline = Some(line_of(text, c.span().start));
+    let c = c.into_inner();
+    if matches!(
+        design,
+        DesignKind::Saltelli | DesignKind::Morris | DesignKind::FullFactorial
+    ) {
+        return Err(fail(
+            cline,
+            "correlation",
+            format!("correlated parameters need a sampling design (\"monte-carlo\", \"latin-hypercube\" or \"sobol\"): {:?} assumes independent parameters", design),
+        ));
+    }
+    let n = c.parameters.len();
+    let mut idx = Vec::new();
+    for (k, name) in c.parameters.iter().enumerate() {
+        let Some(i) = params.iter().position(|p| &p.name == name) else {
+            return Err(fail(
+                cline,
+                &format!("correlation.parameters[{k}]"),
+                format!(
+                    "`{name}` is not a parameter (parameters: {})",
+                    params
+                        .iter()
+                        .map(|p| p.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        };
+        if idx.contains(&i) {
+            return Err(fail(
+                cline,
+                &format!("correlation.parameters[{k}]"),
+                format!("`{name}` is listed twice"),
+            ));
+        }
+        idx.push(i);
+    }
+    if c.spearman.len() != n || c.spearman.iter().any(|r| r.len() != n) {
+        return Err(fail(
+            cline,
+            "correlation.spearman",
+            format!("expected a {n} × {n} matrix (one row and column per listed parameter)"),
+        ));
+    }
+    for a in 0..n {
+        for b in 0..n {
+            let v = c.spearman[a][b];
+            let key = format!("correlation.spearman[{a}][{b}]");
+            if a == b && v != 1.0 {
+                return Err(fail(
+                    cline,
+                    &key,
+                    format!("expected 1 on the diagonal, found {v}"),
+                ));
+            }
+            if a != b && !(v.is_finite() && v > -1.0 && v < 1.0) {
+                return Err(fail(
+                    cline,
+                    &key,
+                    format!("expected a rank correlation in (−1, 1), found {v}"),
+                ));
+            }
+            if c.spearman[b][a] != v {
+                return Err(fail(
+                    cline,
+                    &key,
+                    format!(
+                        "the matrix is not symmetric: {v} against {} at [{b}][{a}]",
+                        c.spearman[b][a]
+                    ),
+                ));
+            }
+        }
+    }
+    let d = params.len();
+    let mut m: Vec<Vec<f64>> = (0..d)
+        .map(|i| (0..d).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
+        .collect();
+    for a in 0..n {
+        for b in 0..n {
+            if a != b {
+                m[idx[a]][idx[b]] = crate::design::copula_correlation(c.spearman[a][b]);
+            }
+        }
+    }
+    if let Err(row) = crate::design::cholesky(&m) {
+        let name = &params[row].name;
+        return Err(fail(
+            cline,
+            "correlation.spearman",
+            format!("not a correlation matrix (not positive definite; the Cholesky factorisation fails at `{name}`): some rank correlations contradict each other"),
+        ));
+    }
+    Ok(m)
+}
+
+/// `analysis.modes` (numbers or labels) or `analysis.band`: which nominal modes are kept.
+fn mode_select(
+    aline: Option<usize>,
+    a: &AnalysisSection,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<ModeSelect, StudyError> {
+    let modes = match (&a.modes, a.band) {
+        (Some(_), Some(_)) => {
+            return Err(fail(
+                aline,
+                "analysis.band",
+                "give either `modes` (numbers or labels) or `band`, not both".into(),
+            ))
+        }
+        (Some(list), None) => {
+            let mut out = Vec::new();
+            for (i, v) in list.iter().enumerate() {
+                match v {
+                    toml::Value::Integer(n) if *n >= 1 => out.push(ModeRef::Number(*n as usize)),
+                    toml::Value::String(s) => out.push(ModeRef::Label(s.clone())),
+                    o => {
+                        return Err(fail(
+                            aline,
+                            &format!("analysis.modes[{i}]"),
+                            format!("expected a mode number (1-based) or a mode label, found {o}"),
+                        ))
+                    }
+                }
+            }
+            ModeSelect::List(out)
+        }
+        (None, band) => {
+            let b = band.unwrap_or([0.5, 200.0]);
+            if !(b[0].is_finite() && b[1].is_finite() && b[0] < b[1]) {
+                return Err(fail(
+                    aline,
+                    "analysis.band",
+                    format!("expected [low, high] in Hz, found {b:?}"),
+                ));
+            }
+            ModeSelect::Band(b)
+        }
+    };
+    Ok(modes)
+}
+
+/// `analysis.resolution`, `analysis.duration` and `analysis.vary_seed` where given.
+fn check_analysis(
+    aline: Option<usize>,
+    a: &AnalysisSection,
+    analysis: &AnalysisKind,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<(), StudyError> {
+    if let Some(r) = a.resolution {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(fail(
+                aline,
+                "analysis.resolution",
+                format!("expected a line spacing > 0 Hz, found {r}"),
+            ));
+        }
+    }
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(fail(
+                aline,
+                "analysis.duration",
+                format!("expected a duration > 0 s, found {d}"),
+            ));
+        }
+    }
+    if a.vary_seed == Some(true) && *analysis != AnalysisKind::Run {
+        return Err(fail(
+            aline,
+            "analysis.vary_seed",
+            "applies to time-domain studies (analysis = \"run\"): the linear analyses have no random signals".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// `[results]`, with its defaults where the study has none.
+fn results_section(
+    results: Option<Spanned<ResultsSection>>,
+    text: &str,
+    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+) -> Result<(ResultsSection, String), StudyError> {
+    let (rline, r) = match results {
+        Some(r) => (Some(line_of(text, r.span().start)), r.into_inner()),
+        None => (
+            None,
+            ResultsSection {
+                key: None,
+                envelope_channel: None,
+                plots: None,
+                plot_format: None,
+            },
+        ),
+    };
+    let plot_format = r.plot_format.clone().unwrap_or_else(|| "svg".into());
+    if plot_format != "svg" && plot_format != "png" {
+        return Err(fail(
+            rline,
+            "results.plot_format",
+            format!("expected \"svg\" or \"png\", found \"{plot_format}\""),
+        ));
+    }
+    Ok((r, plot_format))
+}
+
 fn param(
     file: &Path,
     text: &str,
@@ -781,29 +837,7 @@ fn param(
         .distribution
         .as_ref()
         .map_or(line, |d| line_of(text, d.span().start));
-    let (keys, key_lines) = match (p.key, p.keys) {
-        (Some(k), None) => {
-            let l = line_of(text, k.span().start);
-            (vec![k.into_inner()], vec![l])
-        }
-        (None, Some(ks)) if !ks.get_ref().is_empty() => {
-            let l = line_of(text, ks.span().start);
-            let ks = ks.into_inner();
-            let n = ks.len();
-            (ks, vec![l; n])
-        }
-        (Some(_), Some(_)) => {
-            return Err(fail(
-                "keys",
-                "give `key` (one selector) or `keys` (several, tied), not both".into(),
-            ))
-        }
-        _ => return Err(fail(
-            "key",
-            "expected the scene key to vary, e.g. `key = \"joints.top_mount_*.dofs[0].stiffness\"`"
-                .into(),
-        )),
-    };
+    let (keys, key_lines) = param_keys(p.key, p.keys, text, &fail)?;
     let name = p.name.unwrap_or_else(|| keys[0].clone());
     if name.is_empty() || name.contains([',', '"', '\n']) {
         return Err(fail(
@@ -865,35 +899,148 @@ fn param(
         finite("alpha", p.alpha)?,
         finite("beta", p.beta)?,
     );
-    let bounds = |lo: Option<f64>, hi: Option<f64>| -> Result<(f64, f64), StudyError> {
-        let (lo, hi) = (lo.unwrap_or(f64::NEG_INFINITY), hi.unwrap_or(f64::INFINITY));
-        if lo >= hi {
-            return Err(fail(
-                "max",
-                format!("expected min < max, found {lo} and {hi}"),
-            ));
-        }
-        Ok((lo, hi))
+    let fields = DistFields {
+        mean,
+        std,
+        median,
+        sigma,
+        min,
+        max,
+        mode,
+        alpha,
+        beta,
+        levels: p.levels,
+        file: p.file,
+        column: p.column,
+        absolute: p.absolute,
     };
-    let dist = match dname.as_str() {
+    let unknown = |o: &str| {
+        StudyError::rule(
+            at(file, Some(dist_line), &key_of("distribution")),
+            format!("expected \"uniform\", \"normal\", \"log-normal\", \"triangular\", \"beta\", \"empirical\" or \"levels\", found \"{o}\""),
+        )
+    };
+    let dist = distribution(&dname, fields, file, &only, &fail, &unknown)?;
+    Ok(ParamSpec {
+        name,
+        keys,
+        dist,
+        absolute: p.absolute,
+        line,
+        key_lines,
+    })
+}
+
+/// `key` (one selector) or `keys` (several, tied) and the line of each.
+fn param_keys(
+    key: Option<Spanned<String>>,
+    keys: Option<Spanned<Vec<String>>>,
+    text: &str,
+    fail: &dyn Fn(&str, String) -> StudyError,
+) -> Result<(Vec<String>, Vec<usize>), StudyError> {
+    Ok(match (key, keys) {
+        (Some(k), None) => {
+            let l = line_of(text, k.span().start);
+            (vec![k.into_inner()], vec![l])
+        }
+        (None, Some(ks)) if !ks.get_ref().is_empty() => {
+            let l = line_of(text, ks.span().start);
+            let ks = ks.into_inner();
+            let n = ks.len();
+            (ks, vec![l; n])
+        }
+        (Some(_), Some(_)) => {
+            return Err(fail(
+                "keys",
+                "give `key` (one selector) or `keys` (several, tied), not both".into(),
+            ))
+        }
+        _ => return Err(fail(
+            "key",
+            "expected the scene key to vary, e.g. `key = \"joints.top_mount_*.dofs[0].stiffness\"`"
+                .into(),
+        )),
+    })
+}
+
+/// `min` < `max` (each unbounded where not given).
+fn bounds(
+    lo: Option<f64>,
+    hi: Option<f64>,
+    fail: &dyn Fn(&str, String) -> StudyError,
+) -> Result<(f64, f64), StudyError> {
+    let (lo, hi) = (lo.unwrap_or(f64::NEG_INFINITY), hi.unwrap_or(f64::INFINITY));
+    if lo >= hi {
+        return Err(fail(
+            "max",
+            format!("expected min < max, found {lo} and {hi}"),
+        ));
+    }
+    Ok((lo, hi))
+}
+
+/// The numbers and data of a [[parameter]] table that a distribution reads (the numbers
+/// checked finite).
+struct DistFields {
+    mean: Option<f64>,
+    std: Option<f64>,
+    median: Option<f64>,
+    sigma: Option<f64>,
+    min: Option<f64>,
+    max: Option<f64>,
+    mode: Option<f64>,
+    alpha: Option<f64>,
+    beta: Option<f64>,
+    levels: Option<Vec<f64>>,
+    file: Option<String>,
+    column: Option<String>,
+    absolute: bool,
+}
+
+/// The distribution `dname` from its fields (`only` refuses the fields it does not take;
+/// `unknown` is the error of a name that is no distribution).
+fn distribution(
+    dname: &str,
+    fields: DistFields,
+    file: &Path,
+    only: &dyn Fn(&[&str]) -> Result<(), StudyError>,
+    fail: &dyn Fn(&str, String) -> StudyError,
+    unknown: &dyn Fn(&str) -> StudyError,
+) -> Result<Dist, StudyError> {
+    let DistFields {
+        mean,
+        std,
+        median,
+        sigma,
+        min,
+        max,
+        mode,
+        alpha,
+        beta,
+        levels,
+        file: data_file,
+        column,
+        absolute,
+    } = fields;
+    Ok(match dname {
         "uniform" => {
             only(&["min", "max"])?;
             let (Some(lo), Some(hi)) = (min, max) else {
                 return Err(fail("min", "a uniform distribution needs `min` and `max`".into()));
             };
-            let (lo, hi) = bounds(Some(lo), Some(hi))?;
+            let (lo, hi) = bounds(Some(lo), Some(hi), fail)?;
             Dist::Uniform { lo, hi }
         }
         "normal" => {
             only(&["mean", "std", "min", "max"])?;
-            let mean = mean.unwrap_or(if p.absolute { f64::NAN } else { 1.0 });
+            let mean = mean.unwrap_or(if absolute { f64::NAN } else { 1.0 });
             if !mean.is_finite() {
                 return Err(fail("mean", "an absolute normal distribution needs `mean`".into()));
             }
             let Some(std) = std.filter(|s| *s > 0.0) else {
                 return Err(fail("std", "a normal distribution needs `std` > 0".into()));
             };
-            let (lo, hi) = bounds(min, max)?;
+            let (lo, hi) = bounds(min, max, fail)?;
             let d = Dist::Normal { mean, std, lo, hi };
             if d.truncated_mass() < 1e-6 {
                 return Err(fail("min", format!("the truncation [{lo}, {hi}] keeps almost nothing of N({mean}, {std}²)")));
@@ -902,14 +1049,14 @@ fn param(
         }
         "log-normal" => {
             only(&["median", "sigma", "min", "max"])?;
-            let median = median.unwrap_or(if p.absolute { f64::NAN } else { 1.0 });
+            let median = median.unwrap_or(if absolute { f64::NAN } else { 1.0 });
             if !(median > 0.0) {
                 return Err(fail("median", "a log-normal distribution needs `median` > 0 (absolute: give it)".into()));
             }
             let Some(sigma) = sigma.filter(|s| *s > 0.0) else {
                 return Err(fail("sigma", "a log-normal distribution needs `sigma` > 0 (the std of ln x)".into()));
             };
-            let (lo, hi) = bounds(min, max)?;
+            let (lo, hi) = bounds(min, max, fail)?;
             if hi <= 0.0 {
                 return Err(fail("max", "a log-normal value is positive: expected max > 0".into()));
             }
@@ -926,7 +1073,7 @@ fn param(
         }
         "levels" => {
             only(&["levels"])?;
-            let l = p.levels.unwrap_or_default();
+            let l = levels.unwrap_or_default();
             if l.is_empty() || l.iter().any(|x| !x.is_finite()) {
                 return Err(fail("levels", "expected a list of finite values".into()));
             }
@@ -955,16 +1102,16 @@ fn param(
             let (Some(lo), Some(hi)) = (min, max) else {
                 return Err(fail("min", "a beta distribution needs `min` and `max` (its support)".into()));
             };
-            let (lo, hi) = bounds(Some(lo), Some(hi))?;
+            let (lo, hi) = bounds(Some(lo), Some(hi), fail)?;
             Dist::Beta { a, b, lo, hi }
         }
         "empirical" => {
             only(&["file", "column"])?;
-            let Some(f) = &p.file else {
+            let Some(f) = &data_file else {
                 return Err(fail("file", "an empirical distribution needs `file`: a CSV of measured values (one column, or `column = \"name\"` of a header)".into()));
             };
             let path = carvib_model_resolve(file, f);
-            let v = read_values(&path, p.column.as_deref()).map_err(|m| fail("file", m))?;
+            let v = read_values(&path, column.as_deref()).map_err(|m| fail("file", m))?;
             Dist::Empirical(v)
         }
         "" => {
@@ -973,20 +1120,7 @@ fn param(
                 "expected `distribution = \"uniform\" | \"normal\" | \"log-normal\" | \"triangular\" | \"beta\" | \"empirical\"` or `levels = [...]`".into(),
             ))
         }
-        o => {
-            return Err(StudyError::rule(
-                at(file, Some(dist_line), &key_of("distribution")),
-                format!("expected \"uniform\", \"normal\", \"log-normal\", \"triangular\", \"beta\", \"empirical\" or \"levels\", found \"{o}\""),
-            ))
-        }
-    };
-    Ok(ParamSpec {
-        name,
-        keys,
-        dist,
-        absolute: p.absolute,
-        line,
-        key_lines,
+        o => return Err(unknown(o)),
     })
 }
 
