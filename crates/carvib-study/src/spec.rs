@@ -1200,3 +1200,44 @@ fn parse_cell(path: &Path, n: usize, c: &str) -> Result<f64, String> {
         )),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const STUDY: &str = "[study]\nscene = \"car.toml\"\nanalysis = \"modes\"\n\n[design]\nkind = \"monte-carlo\"\nsamples = 3\n\n[[parameter]]\nkey = \"bodies.a.mass\"\nstd = 0.05\ndistribution = \"normal\"\n";
+
+    fn error_of(from: &str, to: &str) -> StudyError {
+        assert!(STUDY.contains(from), "{from}");
+        Study::parse(Path::new("s.toml"), &STUDY.replace(from, to)).expect_err("must fail")
+    }
+
+    #[test]
+    fn study_errors_are_typed_and_located() {
+        assert!(Study::parse(Path::new("s.toml"), STUDY).is_ok());
+        // A rule of the format: at the key, with the line of its table.
+        let e = error_of("kind = \"monte-carlo\"", "kind = \"grid\"");
+        assert!(
+            matches!(&e, StudyError::Rule { rule, .. } if rule.contains("found \"grid\"")),
+            "{e:?}"
+        );
+        assert_eq!((e.file(), e.key()), (Path::new("s.toml"), "design.kind"));
+        assert!(e.line().is_some_and(|l| (5..=6).contains(&l)), "{e}");
+        assert_eq!(e.to_string(), format!("{}: {}", e.location(), e.message()));
+        // A parameter's key is prefixed by its table.
+        let e = error_of("std = 0.05", "std = -1.0");
+        assert_eq!(e.key(), "parameter[0].std");
+        assert!(e.message().contains("`std` > 0"), "{e}");
+        // An unknown key: toml's message and line, no key of ours.
+        let e = error_of("samples = 3", "sample = 3");
+        assert!(
+            matches!(&e, StudyError::Syntax { why, .. } if why.contains("sample")),
+            "{e:?}"
+        );
+        assert_eq!((e.key(), e.line()), ("", Some(7)));
+        assert!(
+            e.to_string().starts_with("s.toml:7: invalid study file: "),
+            "{e}"
+        );
+    }
+}

@@ -201,14 +201,39 @@ fn a_latin_hypercube_is_not_extended() {
     assert_ne!(a.hash, b.hash);
     let dir = tmp("lhs-extend");
     run_shard(&a, &ShardOptions::local(&dir), &|_| {}).unwrap();
-    let e = run_shard(&b, &ShardOptions::local(&dir), &|_| {})
+    let err = run_shard(&b, &ShardOptions::local(&dir), &|_| {})
         .err()
-        .unwrap()
-        .to_string();
+        .unwrap();
+    // The error carries both studies' hash and sample count.
+    match &err {
+        carvib_study::Error::ForeignShard {
+            found_hash,
+            found_samples,
+            hash,
+            samples,
+            extensible,
+            ..
+        } => {
+            assert_eq!((found_hash, hash), (&a.hash, &b.hash));
+            assert_eq!((*found_samples, *samples, *extensible), (3, 6, false));
+        }
+        other => panic!("expected ForeignShard, found {other:?}"),
+    }
+    let e = err.to_string();
     assert!(
         e.contains("a shard of another study") && e.contains("Latin hypercube"),
         "{e}"
     );
+    // A shard K/N with K >= N is refused before the folder is touched.
+    let mut bad = ShardOptions::local(&dir);
+    (bad.shard, bad.shards) = (2, 2);
+    assert!(matches!(
+        run_shard(&a, &bad, &|_| {}),
+        Err(carvib_study::Error::BadShard {
+            shard: 2,
+            shards: 2
+        })
+    ));
     let _ = std::fs::remove_dir_all(dir);
 }
 
