@@ -2,7 +2,7 @@
 //! reference (modes to track, FRF lines, result columns), and the evaluation of a sample.
 
 use crate::design::Design;
-use crate::spec::{AnalysisKind, ModeRef, ModeSelect, Study, StudyError};
+use crate::spec::{AnalysisKind, Fail, ModeRef, ModeSelect, Study, StudyError};
 use carvib_mech::frf::{linear_frf_values, FrfInput};
 use carvib_mech::linear::{FrictionMode, Mode};
 use carvib_mech::tracking::track_modes;
@@ -390,7 +390,7 @@ pub fn peak(f: &[f64], mag: &[f64]) -> (f64, f64) {
 fn select_params(
     study: &Study,
     scene: &SceneParams,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<(Vec<Vec<Param>>, Vec<f64>), StudyError> {
     let mut selected = Vec::new();
     let mut nominal = Vec::new();
@@ -445,7 +445,7 @@ fn select_params(
 fn scenario_text(
     study: &Study,
     scene: &SceneParams,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<Option<(PathBuf, String)>, StudyError> {
     let scenario_text = match (study.analysis == AnalysisKind::Run, study.duration_s) {
         (true, Some(d)) => {
@@ -477,7 +477,7 @@ fn modes_reference(
     study: &Study,
     mech: &Mechanism,
     friction: FrictionMode,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<Reference, StudyError> {
     let lin = mech.linearize(friction);
     let modes = mech
@@ -548,26 +548,34 @@ fn modes_reference(
     })
 }
 
+/// The scene's rig on one thread (the nominal reference).
+fn nominal_rig(
+    sc: &carvib_model::Scenario,
+    fail: &Fail,
+) -> Result<Box<dyn carvib_rig::Rig>, StudyError> {
+    carvib_rig::build_rig(
+        sc,
+        &carvib_rig::RigOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .map_err(|e| fail(None, "study.scene", format!("the rig: {e}")))
+}
+
 /// The rig's linear input, the FRF lines and kept channels, and the nominal |H|.
 fn frf_reference(
     study: &Study,
     sc: &carvib_model::Scenario,
     mech: &Mechanism,
     friction: FrictionMode,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<Reference, StudyError> {
-    let rig = carvib_rig::build_rig(
-        &sc,
-        &carvib_rig::RigOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .map_err(|e| fail(None, "study.scene", format!("the rig: {e}")))?;
+    let rig = nominal_rig(sc, fail)?;
     let input = rig
         .linear_input()
         .map_err(|e| fail(None, "study.scene", format!("the rig's linear input: {e}")))?;
-    let grid = carvib_rig::linear_lines(&sc, rig.as_ref(), study.resolution_hz)
+    let grid = carvib_rig::linear_lines(sc, rig.as_ref(), study.resolution_hz)
         .map_err(|e| fail(None, "analysis.resolution", e.to_string()))?;
     if grid.len() > carvib_rig::MAX_LINES {
         return Err(fail(
@@ -577,7 +585,7 @@ fn frf_reference(
         ));
     }
     let all: Vec<String> = sc.model.sensors.iter().map(|s| s.name.clone()).collect();
-    let channels = channels(&study, &all, &fail)?;
+    let channels = channels(study, &all, fail)?;
     let envelope = match &study.envelope_channel {
         None => 0,
         Some(c) => channels.iter().position(|x| x == c).ok_or_else(|| {
@@ -613,19 +621,12 @@ fn run_reference(
     study: &Study,
     sc: &carvib_model::Scenario,
     mech: &Mechanism,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<Reference, StudyError> {
-    let rig = carvib_rig::build_rig(
-        &sc,
-        &carvib_rig::RigOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .map_err(|e| fail(None, "study.scene", format!("the rig: {e}")))?;
+    let rig = nominal_rig(sc, fail)?;
     let all: Vec<String> = sc.model.sensors.iter().map(|s| s.name.clone()).collect();
     Ok(Reference::Run {
-        sensors: channels(&study, &all, &fail)?,
+        sensors: channels(study, &all, fail)?,
         friction_joints: mech
             .dofs
             .iter()
@@ -680,7 +681,7 @@ fn check_columns(
     study: &Study,
     result_columns: &[String],
     param_columns: &[String],
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<(), StudyError> {
     for (k, c) in study.key_results.iter().enumerate() {
         if !result_columns.contains(c) {
@@ -730,11 +731,7 @@ fn study_hash(study: &Study, sc: &carvib_model::Scenario) -> String {
     format!("{h:016x}")
 }
 
-fn channels(
-    study: &Study,
-    all: &[String],
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
-) -> Result<Vec<String>, StudyError> {
+fn channels(study: &Study, all: &[String], fail: &Fail) -> Result<Vec<String>, StudyError> {
     if study.channels.is_empty() {
         return Ok(all.to_vec());
     }

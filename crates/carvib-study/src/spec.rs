@@ -76,6 +76,9 @@ impl StudyError {
     }
 }
 
+/// How the readers' phases report a broken rule: (line, key, message) to the error.
+pub(crate) type Fail<'a> = dyn Fn(Option<usize>, &str, String) -> StudyError + 'a;
+
 /// The place of `key` at `line` of the study file `file`.
 pub(crate) fn at(file: &Path, line: Option<usize>, key: &str) -> Location {
     Location::file(file).at_line(line).at_key(key)
@@ -499,7 +502,7 @@ fn carvib_model_resolve(file: &Path, p: &str) -> PathBuf {
 fn design_kind(
     ds: &DesignSection,
     dline: usize,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<(DesignKind, usize), StudyError> {
     let design = match ds.kind.as_str() {
         "monte-carlo" => DesignKind::MonteCarlo,
@@ -542,7 +545,7 @@ fn sample_count(
     design: DesignKind,
     dline: usize,
     params: &[ParamSpec],
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<usize, StudyError> {
     let samples = match design {
         DesignKind::FullFactorial => {
@@ -609,7 +612,7 @@ fn copula(
     text: &str,
     design: DesignKind,
     params: &[ParamSpec],
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<Vec<Vec<f64>>, StudyError> {
     let cline = Some(line_of(text, c.span().start));
     let c = c.into_inner();
@@ -712,7 +715,7 @@ fn copula(
 fn mode_select(
     aline: Option<usize>,
     a: &AnalysisSection,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<ModeSelect, StudyError> {
     let modes = match (&a.modes, a.band) {
         (Some(_), Some(_)) => {
@@ -759,7 +762,7 @@ fn check_analysis(
     aline: Option<usize>,
     a: &AnalysisSection,
     analysis: &AnalysisKind,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<(), StudyError> {
     if let Some(r) = a.resolution {
         if !(r.is_finite() && r > 0.0) {
@@ -793,7 +796,7 @@ fn check_analysis(
 fn results_section(
     results: Option<Spanned<ResultsSection>>,
     text: &str,
-    fail: &dyn Fn(Option<usize>, &str, String) -> StudyError,
+    fail: &Fail,
 ) -> Result<(ResultsSection, String), StudyError> {
     let (rline, r) = match results {
         Some(r) => (Some(line_of(text, r.span().start)), r.into_inner()),
