@@ -53,6 +53,10 @@ pub struct FrfArgs {
     /// Harmonic balance: harmonics H (default 15).
     #[arg(long, requires = "harmonic_balance")]
     pub harmonics: Option<usize>,
+    /// Harmonic balance: Floquet stability and 2H convergence on `local` lines (folds,
+    /// stick/slip and lift-off onsets, the peak; the default), `all` lines, or `off`.
+    #[arg(long, requires = "harmonic_balance", default_value = "local")]
+    pub checks: carvib_hbm::Checks,
     /// Replace existing output files.
     #[arg(long)]
     pub overwrite: bool,

@@ -59,7 +59,7 @@ pub fn run(a: &FrfArgs) -> Result<()> {
     let o = RunOptions {
         hbm,
         levels: a.levels.clone().unwrap_or_default(),
-        stability: true,
+        checks: a.checks,
         overwrite: true,
     };
     output::fault_point("analysis");
@@ -89,10 +89,12 @@ pub fn run(a: &FrfArgs) -> Result<()> {
             })
             .collect();
         println!(
-            "  level ×{}: {} lines in {:.3} s; stuck (mean over lines) {}; H-doubling change {:.2e}",
+            "  level ×{}: {} lines in {:.3} s, checks ({}) {:.3} s; stuck (mean over lines) {}; H-doubling change {:.2e}",
             l.level,
             l.lines.len(),
             l.wall_s,
+            l.checks,
+            l.checks_wall_s,
             stuck.join(", "),
             l.harmonics_check
         );

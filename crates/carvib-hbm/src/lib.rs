@@ -11,6 +11,7 @@
 //!
 //! Method, validity and the checks against the time domain: docs/harmonic-balance.md.
 
+pub mod checks;
 pub mod elements;
 pub mod fourier;
 pub mod linear;
@@ -19,8 +20,11 @@ pub mod solve;
 pub mod stability;
 pub mod vehicle;
 
+pub use checks::Checks;
 pub use elements::{Element, Evaluation};
 pub use fourier::Fourier;
 pub use linear::{HarmonicBlock, LinearModel, C64};
-pub use solve::{Blocks, BranchPoint, ContinuationOptions, Hbm, HbmError, Parameter, Solution};
+pub use solve::{
+    Blocks, BranchPoint, ContinuationOptions, Factorised, Hbm, HbmError, Parameter, Solution,
+};
 pub use stability::Floquet;

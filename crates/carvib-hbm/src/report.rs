@@ -3,6 +3,7 @@
 //! solved, stick fraction per strut, harmonic distortion, Floquet stability, and the
 //! harmonics convergence check), with a validity verdict and the time-domain fall-back.
 
+use crate::checks::{self, Checks};
 use crate::vehicle::{HbmOptions, Line, VehicleError, VehicleHbm};
 use carvib_model::Scenario;
 use carvib_signal::FrfSet;
@@ -15,8 +16,8 @@ pub struct RunOptions {
     pub hbm: HbmOptions,
     /// Factors on the scenario's amplitude (one sweep each); `[1]` by default.
     pub levels: Vec<f64>,
-    /// Floquet stability of every line.
-    pub stability: bool,
+    /// Which lines get the Floquet multipliers and the 2H re-solve ([`Checks`]).
+    pub checks: Checks,
     pub overwrite: bool,
 }
 
@@ -32,6 +33,10 @@ pub struct LineReport {
     pub stuck_fraction: Vec<f64>,
     /// Acceleration harmonic distortion per output.
     pub distortion: Vec<f64>,
+    /// Share of the coefficients' energy in the upper third of the harmonics
+    /// ([`checks::harmonic_tail`]).
+    pub harmonic_tail: f64,
+    /// Floquet result where computed ([`Checks`]); `None` = not computed.
     pub max_multiplier: Option<f64>,
     pub stable: Option<bool>,
 }
@@ -44,6 +49,14 @@ pub struct LevelReport {
     /// Largest relative change of |H1| over outputs and checked lines when H is doubled.
     pub harmonics_check: f64,
     pub harmonics_checked_lines: usize,
+    /// Line of the largest change (None: no line re-solved).
+    pub harmonics_check_at_hz: Option<f64>,
+    /// "local", "all" or "off" ([`Checks`]).
+    pub checks: &'static str,
+    /// Lines with Floquet multipliers.
+    pub stability_checked_lines: usize,
+    /// Wall time of the checks [s].
+    pub checks_wall_s: f64,
     pub lines: Vec<LineReport>,
     pub warnings: Vec<String>,
     #[serde(skip)]
@@ -61,70 +74,6 @@ pub struct Outcome {
 
 fn io(p: &Path) -> impl FnOnce(std::io::Error) -> VehicleError + '_ {
     move |e| VehicleError::Invalid(format!("{}: {e}", p.display()))
-}
-
-/// Largest relative |H1| change over outputs between `a` (H) and a re-solve at 2H.
-fn harmonics_check(
-    v: &VehicleHbm,
-    opts: &HbmOptions,
-    lines: &[Line],
-) -> Result<(f64, usize), VehicleError> {
-    let mut o2 = opts.clone();
-    o2.harmonics = 2 * opts.harmonics;
-    o2.samples = (2 * opts.samples).max(4 * o2.harmonics + 2);
-    let m1 = v.hbm.fourier.width();
-    let m2 = 2 * o2.harmonics + 1;
-    let mut v2 = VehicleHbm {
-        hbm: v.hbm.clone(),
-        input: v.input.clone(),
-        amplitude: v.amplitude,
-        lines: v.lines.clone(),
-        output_names: v.output_names.clone(),
-        friction_names: v.friction_names.clone(),
-        dofs: v.dofs,
-    };
-    v2.hbm = crate::Hbm::new(
-        v.hbm.model.clone(),
-        v.hbm.elements.clone(),
-        o2.harmonics,
-        o2.samples,
-    )?;
-    // Every 5th line and the line of the largest response.
-    let peak = (0..lines.len())
-        .max_by(|&a, &b| {
-            let m = |i: usize| {
-                (0..v.output_names.len())
-                    .map(|o| v.h1(&lines[i], o).norm())
-                    .fold(0.0, f64::max)
-            };
-            m(a).total_cmp(&m(b))
-        })
-        .unwrap_or(0);
-    let mut idx: Vec<usize> = (0..lines.len()).step_by(5).collect();
-    idx.push(peak);
-    let mut worst: f64 = 0.0;
-    for &i in &idx {
-        let s = &lines[i].solution;
-        let nl = v.hbm.elements.len();
-        let mut guess = nalgebra::DVector::zeros(nl * m2);
-        for c in 0..nl {
-            for j in 0..m1 {
-                guess[c * m2 + j] = s.coef[c * m1 + j];
-            }
-        }
-        let b = v2.hbm.blocks(s.omega);
-        let s2 = v2.hbm.solve(&b, s.level, &guess)?;
-        let l2 = Line {
-            frequency_hz: lines[i].frequency_hz,
-            solution: s2,
-            method: "check",
-        };
-        for o in 0..v.output_names.len() {
-            let (a, b) = (v.h1(&lines[i], o).norm(), v2.h1(&l2, o).norm());
-            worst = worst.max((a - b).abs() / b.max(1e-300));
-        }
-    }
-    Ok((worst, idx.len()))
 }
 
 /// Runs the harmonic balance of `sc` into `out_dir`.
@@ -154,11 +103,15 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
         let t = std::time::Instant::now();
         let lines = v.sweep(level)?;
         let wall = t.elapsed().as_secs_f64();
-        let stab: Vec<Option<crate::Floquet>> = lines
-            .iter()
-            .map(|l| o.stability.then(|| v.hbm.floquet(&l.solution)))
-            .collect();
-        let (hcheck, hlines) = harmonics_check(&v, &o.hbm, &lines)?;
+        let t = std::time::Instant::now();
+        let on = checks::stability_lines(&v, &lines, o.checks);
+        let mut stab: Vec<Option<crate::Floquet>> = vec![None; lines.len()];
+        for &i in &on {
+            stab[i] = Some(v.hbm.floquet(&lines[i].solution));
+        }
+        let hidx = checks::harmonics_lines(&v, &lines, o.checks);
+        let (hcheck, hat) = checks::harmonics_check(&v, &o.hbm, &lines, &hidx)?;
+        let checks_wall = t.elapsed().as_secs_f64();
         let frf = v.frf_set(&lines);
         let title = format!("{} — harmonic balance, level ×{level}", sc.name);
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
@@ -180,6 +133,7 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
                 distortion: (0..v.output_names.len())
                     .map(|k| v.distortion(l, k))
                     .collect(),
+                harmonic_tail: checks::harmonic_tail(&v, &l.solution),
                 max_multiplier: st.map(|s| s.max_multiplier),
                 stable: st.map(|s| s.stable),
             })
@@ -190,7 +144,15 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
             amplitude: v.amplitude * level,
             wall_s: wall,
             harmonics_check: hcheck,
-            harmonics_checked_lines: hlines,
+            harmonics_checked_lines: hidx.len(),
+            harmonics_check_at_hz: hat,
+            checks: match o.checks {
+                Checks::Local => "local",
+                Checks::All => "all",
+                Checks::Off => "off",
+            },
+            stability_checked_lines: on.len(),
+            checks_wall_s: checks_wall,
             lines: line_reports,
             warnings,
             frf,
@@ -271,7 +233,7 @@ fn validity(
 
 fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {
     let mut md = format!(
-        "# {} — harmonic balance, level ×{} (amplitude {:.4e})\n\n{} DOF condensed onto {} friction coordinates; H = {}, N = {} samples per period (friction and tyre elements: docs/harmonic-balance.md). Sweep {:.3} s wall ({} lines). Doubling H changes |H1| by at most {:.2e} (relative, {} lines checked).\n\n",
+        "# {} — harmonic balance, level ×{} (amplitude {:.4e})\n\n{} DOF condensed onto {} friction coordinates; H = {}, N = {} samples per period (friction and tyre elements: docs/harmonic-balance.md). Sweep {:.3} s wall ({} lines), checks {:.3} s ({}).\n\n",
         sc.name,
         r.level,
         r.amplitude,
@@ -281,9 +243,19 @@ fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {
         v.hbm.fourier.samples,
         r.wall_s,
         r.lines.len(),
-        r.harmonics_check,
-        r.harmonics_checked_lines
+        r.checks_wall_s,
+        r.checks,
     );
+    match r.harmonics_check_at_hz {
+        Some(f) => {
+            let _ = writeln!(md, "Doubling H changes |H1| by at most {:.2e} (relative, at {f:.3} Hz; {} lines re-solved: {}).\n", r.harmonics_check, r.harmonics_checked_lines,
+                if r.checks == "local" { "the largest response and the largest harmonic tails" } else { "every 5th line and the largest response" });
+        }
+        None => md.push_str("H convergence not checked (`--checks off`).\n\n"),
+    }
+    let tail = r.lines.iter().map(|l| l.harmonic_tail).fold(0.0, f64::max);
+    let _ = writeln!(md, "Floquet multipliers on {} of {} lines{}; largest harmonic tail (energy share of the upper third of the harmonics) {tail:.2e}.\n", r.stability_checked_lines, r.lines.len(),
+        match r.checks { "local" => " (local: folds, stick/slip and lift-off onsets and their neighbours, the largest response, the ends, every 25th line; \"–\" = not computed)", "off" => " (`--checks off`)", _ => "" });
     if r.warnings.is_empty() {
         md.push_str(
             "Validity: periodic, converged in H and (where computed) stable on every line.\n\n",

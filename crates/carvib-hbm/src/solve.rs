@@ -53,7 +53,20 @@ pub struct Hbm {
     /// between two samples has no exact root of the sampled problem); the solution then
     /// carries its residual and the report flags it.
     pub accept: f64,
+    /// Floquet: matrix exponentials per period at most for smooth elements (the tangent
+    /// averaged over groups of samples; `usize::MAX`: one per sample).
+    pub floquet_intervals: usize,
+    /// Newton: keep a factorised Jacobian for the next (chord) steps while they contract
+    /// the residual by [`CHORD_CONTRACTION`] (false: a fresh Jacobian every step).
+    pub reuse_jacobian: bool,
 }
+
+/// A factorised Jacobian of the harmonic residual.
+pub type Factorised = nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>;
+
+/// A chord step (the Jacobian of an earlier point) is accepted when it reduces the
+/// residual's 2-norm at least this much; otherwise the Jacobian is refreshed.
+pub const CHORD_CONTRACTION: f64 = 0.25;
 
 /// The condensed matrices of all harmonics at one frequency.
 #[derive(Debug, Clone)]
@@ -155,6 +168,8 @@ impl Hbm {
             tolerance: 1e-10,
             max_iterations: 40,
             accept: 1e-3,
+            floquet_intervals: 64,
+            reuse_jacobian: true,
         })
     }
 
@@ -321,8 +336,28 @@ impl Hbm {
         level: f64,
         guess: &DVector<f64>,
     ) -> Result<Solution, HbmError> {
+        self.solve_reusing(b, level, guess, &mut None)
+    }
+
+    /// [`Hbm::solve`] starting with chord steps on `jacobian` (a factorised Jacobian of a
+    /// nearby problem, e.g. the previous line of a sweep) when given; on return it holds
+    /// the last factorisation made (for the next call).
+    pub fn solve_reusing(
+        &self,
+        b: &Blocks,
+        level: f64,
+        guess: &DVector<f64>,
+        jacobian: &mut Option<Factorised>,
+    ) -> Result<Solution, HbmError> {
         let mut coef = guess.clone();
-        let mut e = self.evaluate(b, level, &coef, true);
+        // The factorised Jacobian, and whether it belongs to the current point.
+        let mut lu = if self.reuse_jacobian {
+            jacobian.take()
+        } else {
+            None
+        };
+        let mut fresh = false;
+        let mut e = self.evaluate(b, level, &coef, lu.is_none());
         let mut best: Option<(f64, DVector<f64>, usize)> = None;
         for it in 0..self.max_iterations {
             let scale = self.scale(b, level, &coef);
@@ -331,26 +366,56 @@ impl Hbm {
                 best = Some((norm / scale, coef.clone(), it));
             }
             if norm <= self.tolerance * scale {
+                *jacobian = lu;
                 return Ok(self.finish(b, level, coef, it, &e));
             }
-            let Some(dx) = e.jac.take().unwrap().lu().solve(&(-&e.r)) else {
+            if lu.is_none() {
+                let j = match e.jac.take() {
+                    Some(j) => j,
+                    None => self.evaluate(b, level, &coef, true).jac.unwrap(),
+                };
+                lu = Some(j.lu());
+                fresh = true;
+            }
+            let Some(dx) = lu.as_ref().unwrap().solve(&(-&e.r)) else {
                 break;
             };
+            let n2 = e.r.norm();
+            if !fresh {
+                // Chord step with an earlier point's Jacobian: kept while it contracts
+                // the residual by CHORD_CONTRACTION, else the Jacobian is refreshed here.
+                let trial = &coef + &dx;
+                let et = self.evaluate(b, level, &trial, false);
+                if et.r.norm() <= CHORD_CONTRACTION * n2 {
+                    coef = trial;
+                    e = et;
+                } else {
+                    lu = None;
+                }
+                continue;
+            }
             // Backtracking on the 2-norm: the exact Jacobian makes the step a descent
             // direction, but the stick–slip pieces can be short.
-            let n2 = e.r.norm();
             let mut t = 1.0;
-            loop {
+            let et = loop {
                 let trial = &coef + t * &dx;
                 let et = self.evaluate(b, level, &trial, false);
                 if et.r.norm() < (1.0 - 1e-4 * t) * n2 || t < 1.0 / 4096.0 {
                     coef = trial;
-                    break;
+                    break et;
                 }
                 t *= 0.5;
+            };
+            if self.reuse_jacobian && t == 1.0 && et.r.norm() <= CHORD_CONTRACTION * n2 {
+                // A full step that contracted well: the next steps reuse this factorisation.
+                e = et;
+                fresh = false;
+            } else {
+                lu = None;
+                e = self.evaluate(b, level, &coef, true);
             }
-            e = self.evaluate(b, level, &coef, true);
         }
+        *jacobian = lu;
         let scale = self.scale(b, level, &coef);
         if e.r.amax() / scale < best.as_ref().map(|b| b.0).unwrap_or(f64::INFINITY) {
             best = Some((e.r.amax() / scale, coef.clone(), self.max_iterations));

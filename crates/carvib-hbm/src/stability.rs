@@ -26,8 +26,20 @@ pub struct Floquet {
 pub const MULTIPLIER_TOLERANCE: f64 = 1e-5;
 
 impl Hbm {
-    /// Floquet multipliers of `s` (see the module text).
+    /// Stability of `s` from its largest Floquet multiplier (see the module text).
     pub fn floquet(&self, s: &Solution) -> Floquet {
+        let mu = match self.multipliers(s) {
+            Some(m) => m.iter().map(|z| z.norm()).fold(0.0, f64::max),
+            None => f64::NAN,
+        };
+        Floquet {
+            max_multiplier: mu,
+            stable: mu.is_finite() && mu <= 1.0 + MULTIPLIER_TOLERANCE,
+        }
+    }
+
+    /// All Floquet multipliers of `s` (None: singular mass matrix).
+    pub fn multipliers(&self, s: &Solution) -> Option<Vec<nalgebra::Complex<f64>>> {
         let md = &self.model;
         let n = md.dofs();
         let evals = self.evaluations(s);
@@ -40,12 +52,7 @@ impl Hbm {
             .collect();
         let nw = jenkins.len();
         let ns = 2 * n + nw;
-        let Some(minv) = md.m.clone().try_inverse() else {
-            return Floquet {
-                max_multiplier: f64::NAN,
-                stable: false,
-            };
-        };
+        let minv = md.m.clone().try_inverse()?;
         let nt = self.fourier.samples;
         let dt = 2.0 * std::f64::consts::PI / s.omega / nt as f64;
         // Tangent of each element on each sample: (k, c, stuck Jenkins k_t or sliding).
@@ -98,12 +105,37 @@ impl Hbm {
             }
             any.then_some(r)
         };
+        // Smooth elements only: the tangent is averaged over groups of samples (the first
+        // Magnus term of each group, a second-order exponential integrator), so at most
+        // `floquet_intervals` exponentials per period. Jenkins sliders switch their state
+        // between samples and keep one interval per run of equal states. (`floquet_intervals`
+        // ≥ N: one interval per sample, the earlier scheme.)
+        let group = if nw == 0 {
+            nt.div_ceil(self.floquet_intervals.max(1)).max(1)
+        } else {
+            1
+        };
+        let mean_tangent = |t0: usize, len: usize| -> Vec<(f64, f64, bool)> {
+            let mut tg = tangent(t0);
+            for t in t0 + 1..t0 + len {
+                for (a, b) in tg.iter_mut().zip(tangent(t)) {
+                    a.0 += b.0;
+                    a.1 += b.1;
+                }
+            }
+            for a in tg.iter_mut() {
+                a.0 /= len as f64;
+                a.1 /= len as f64;
+            }
+            tg
+        };
         let mut phi = DMatrix::<f64>::identity(ns, ns);
         let mut t = 0;
         while t < nt {
-            let tg = tangent(t);
-            let mut run = 1;
-            while t + run < nt && tangent(t + run) == tg {
+            let len = group.min(nt - t);
+            let tg = mean_tangent(t, len);
+            let mut run = len;
+            while t + run < nt && group == 1 && tangent(t + run) == tg {
                 run += 1;
             }
             let e = (build(&tg) * (dt * run as f64)).exp();
@@ -113,14 +145,6 @@ impl Hbm {
             }
             t += run;
         }
-        let mu = phi
-            .complex_eigenvalues()
-            .iter()
-            .map(|z| z.norm())
-            .fold(0.0, f64::max);
-        Floquet {
-            max_multiplier: mu,
-            stable: mu.is_finite() && mu <= 1.0 + MULTIPLIER_TOLERANCE,
-        }
+        Some(phi.complex_eigenvalues().iter().copied().collect())
     }
 }

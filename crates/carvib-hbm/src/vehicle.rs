@@ -79,6 +79,7 @@ impl Default for HbmOptions {
 }
 
 /// A scenario's harmonic-balance problem.
+#[derive(Clone)]
 pub struct VehicleHbm {
     pub hbm: Hbm,
     pub input: FrfInput,
@@ -252,6 +253,8 @@ impl VehicleHbm {
     pub fn sweep(&self, level: f64) -> Result<Vec<Line>, VehicleError> {
         let u = self.amplitude * level;
         let mut out: Vec<Line> = Vec::new();
+        // The last factorised Jacobian, reused (chord steps) on the next line.
+        let mut jacobian = None;
         for &f in &self.lines {
             let om = 2.0 * PI * f;
             let b = self.hbm.blocks(om);
@@ -264,9 +267,10 @@ impl VehicleHbm {
                     &c.coef + t * (&c.coef - &a.coef)
                 }
             };
-            let (solution, method) = match self.hbm.solve(&b, u, &guess) {
+            let (solution, method) = match self.hbm.solve_reusing(&b, u, &guess, &mut jacobian) {
                 Ok(s) => (s, "newton"),
                 Err(e) => {
+                    jacobian = None;
                     // Around a turning point or a stick–slip switch: arclength from the
                     // previous line; failing that (and on the first line), from a level
                     // so small that every slider sticks (a linear problem) up in level.

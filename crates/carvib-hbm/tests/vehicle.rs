@@ -1,6 +1,7 @@
 //! The vehicle on the hydropuls: with the friction removed the harmonic balance is the
 //! linear (sliding) FRF; with sliders that never slip it is the linear FRF with the
 //! slider springs added, and within their compliance of the stuck (locked) one.
+use carvib_hbm::checks::{self, Checks};
 use carvib_hbm::vehicle::{FrictionTreatment, HbmOptions, VehicleHbm};
 use carvib_mech::frf::linear_frf;
 use carvib_mech::linear::FrictionMode;
@@ -174,4 +175,57 @@ fn strut_stick_share_and_the_high_lines_match_the_converged_time_domain() {
         );
         assert!((h / want - 1.0).abs() < 0.015);
     }
+}
+
+#[test]
+fn local_checks_cover_the_slip_onsets_and_the_grouped_monodromy_matches_the_per_sample_one() {
+    // ×1, 5.0–6.2 Hz: the rear struts stick the whole period up to 5.2 Hz and the front
+    // ones up to 5.6 Hz, then slip (hbm.json of the full sweep).
+    let sc = scenario("hydropuls_front.toml");
+    let mut v = VehicleHbm::new(&sc, &HbmOptions::default()).unwrap();
+    v.lines = (0..=6).map(|i| 5.0 + 0.2 * i as f64).collect();
+    let lines = v.sweep(1.0).unwrap();
+    let share = |i: usize, k: usize| lines[i].solution.stuck_fraction[k];
+    assert_eq!((share(1, 2), share(3, 0)), (1.0, 1.0));
+    assert!(share(2, 2) < 1.0 && share(4, 0) < 1.0);
+    let local = checks::stability_lines(&v, &lines, Checks::Local);
+    // Onsets between lines 1|2 and 3|4, each with its neighbours: lines 0..=5 (and the
+    // first line, the backstop, the largest response).
+    for i in 0..=5 {
+        assert!(local.contains(&i), "line {i} not in {local:?}");
+    }
+    assert_eq!(
+        checks::stability_lines(&v, &lines, Checks::All),
+        (0..lines.len()).collect::<Vec<_>>()
+    );
+    assert!(checks::stability_lines(&v, &lines, Checks::Off).is_empty());
+    assert!(checks::harmonics_lines(&v, &lines, Checks::Off).is_empty());
+    assert!(
+        checks::harmonics_lines(&v, &lines, Checks::Local).contains(&checks::peak_line(&v, &lines))
+    );
+    // The monodromy from 64 tangent-averaged intervals against one exponential per sample
+    // (256) at 6.0 Hz, where both strut pairs slip: the five largest multipliers, which
+    // decide stability (measured: to 3.5e-4; the mid-range friction-damped ones, 0.4–0.9,
+    // are off by up to 0.1 — docs/harmonic-balance.md).
+    let s = &lines[5].solution;
+    let mut per_sample = v.hbm.clone();
+    per_sample.floquet_intervals = usize::MAX;
+    let sorted = |h: &carvib_hbm::Hbm| {
+        let mut m: Vec<f64> = h.multipliers(s).unwrap().iter().map(|z| z.norm()).collect();
+        m.sort_by(|a, b| b.total_cmp(a));
+        m
+    };
+    let (a, b) = (sorted(&v.hbm), sorted(&per_sample));
+    let d = a[..5]
+        .iter()
+        .zip(&b[..5])
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "6.0 Hz: five largest multipliers, grouped {:?} vs per sample {:?} (max diff {d:.2e})",
+        &a[..5],
+        &b[..5]
+    );
+    assert!(d < 1e-3, "{d:e}");
+    assert_eq!(v.hbm.floquet(s).stable, per_sample.floquet(s).stable);
 }

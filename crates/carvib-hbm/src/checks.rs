@@ -1,0 +1,205 @@
+//! Which lines of a sweep get the two expensive checks: the Floquet multipliers and the
+//! re-solve with 2H harmonics.
+//!
+//! Both cost more than the sweep itself when done everywhere (a 54-state monodromy from
+//! N matrix exponentials per line; Newton on twice the unknowns). `Checks::Local`, the
+//! default, spends them where the verdict can change:
+//!
+//! * **Stability** can only change at a bifurcation of the periodic branch. The sweep
+//!   detects folds (a line it could reach only by arc-length or level continuation) and
+//!   the non-smooth events of this model: an element entering or leaving a whole-period
+//!   regime (a strut that stuck the whole period begins to slip, a tyre that was always in
+//!   contact lifts off). The multipliers are computed on those lines and their
+//!   neighbours, on the largest-response line, on the first and last line, and on every
+//!   `STABILITY_STRIDE`-th line as a backstop against period doubling or a
+//!   Neimark–Sacker bifurcation, which a sweep does not see. Other lines report no
+//!   multiplier ("–"), not "stable".
+//! * **H convergence** is measured by the re-solve at 2H on the largest-response line and
+//!   on the `TAIL_LINES` lines whose coefficients carry the largest share in their upper
+//!   third of harmonics (the `harmonic_tail`, computed on every line for free): where the
+//!   spectrum has not decayed, truncation errs most.
+//!
+//! `Checks::All` is the earlier behaviour (Floquet on every line, 2H on every 5th line and
+//! the peak), kept to measure what `Local` misses (docs/harmonic-balance.md).
+
+use crate::vehicle::{HbmOptions, Line, VehicleError, VehicleHbm};
+
+/// How much of the sweep the stability and harmonics checks cover.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Checks {
+    /// Only where the verdict can change (see the module text). The default.
+    #[default]
+    Local,
+    /// Floquet on every line, 2H on every 5th line and the peak.
+    All,
+    /// Neither: the report says stability and H convergence were not checked.
+    Off,
+}
+
+impl std::str::FromStr for Checks {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Checks, String> {
+        match s {
+            "local" => Ok(Checks::Local),
+            "all" => Ok(Checks::All),
+            "off" => Ok(Checks::Off),
+            _ => Err(format!("expected local, all or off, found `{s}`")),
+        }
+    }
+}
+
+/// Backstop spacing of the local stability check.
+pub const STABILITY_STRIDE: usize = 25;
+/// Lines with the largest harmonic tail re-solved at 2H by the local check.
+pub const TAIL_LINES: usize = 2;
+
+/// Element regime over a whole period: 0 never stuck / in contact, 2 always, 1 mixed.
+fn regime(share: f64) -> u8 {
+    if share >= 1.0 - 1e-12 {
+        2
+    } else if share <= 1e-12 {
+        0
+    } else {
+        1
+    }
+}
+
+/// Index of the line with the largest |H1| over all outputs.
+pub fn peak_line(v: &VehicleHbm, lines: &[Line]) -> usize {
+    let m = |i: usize| {
+        (0..v.output_names.len())
+            .map(|o| v.h1(&lines[i], o).norm())
+            .fold(0.0, f64::max)
+    };
+    (0..lines.len())
+        .max_by(|&a, &b| m(a).total_cmp(&m(b)))
+        .unwrap_or(0)
+}
+
+/// Lines (sorted, unique) whose Floquet multipliers `checks` asks for.
+pub fn stability_lines(v: &VehicleHbm, lines: &[Line], checks: Checks) -> Vec<usize> {
+    let n = lines.len();
+    let mut pick = vec![false; n];
+    match checks {
+        Checks::Off => {}
+        Checks::All => pick.iter_mut().for_each(|p| *p = true),
+        Checks::Local => {
+            let mut mark = |i: usize| {
+                for j in i.saturating_sub(1)..=(i + 1).min(n.saturating_sub(1)) {
+                    pick[j] = true;
+                }
+            };
+            for i in 0..n {
+                if lines[i].method != "newton" {
+                    mark(i);
+                }
+                if i > 0 {
+                    let (a, b) = (&lines[i - 1].solution, &lines[i].solution);
+                    let switched = a
+                        .stuck_fraction
+                        .iter()
+                        .zip(&b.stuck_fraction)
+                        .any(|(x, y)| regime(*x) != regime(*y));
+                    if switched {
+                        mark(i - 1);
+                        mark(i);
+                    }
+                }
+            }
+            if n > 0 {
+                pick[peak_line(v, lines)] = true;
+                pick[n - 1] = true;
+            }
+            for i in (0..n).step_by(STABILITY_STRIDE) {
+                pick[i] = true;
+            }
+        }
+    }
+    (0..n).filter(|&i| pick[i]).collect()
+}
+
+/// Share of a solution's coefficient energy (over the nonlinear coordinates, harmonics
+/// 1..H) in the upper third of the harmonics: a free indicator of truncation.
+pub fn harmonic_tail(v: &VehicleHbm, s: &crate::Solution) -> f64 {
+    let h = v.hbm.fourier.harmonics;
+    let m = v.hbm.fourier.width();
+    let top = h - h / 3;
+    let (mut all, mut tail) = (0.0, 0.0);
+    for c in 0..v.hbm.elements.len() {
+        for k in 1..=h {
+            let e = s.coef[c * m + 2 * k - 1].powi(2) + s.coef[c * m + 2 * k].powi(2);
+            all += e;
+            if k > top {
+                tail += e;
+            }
+        }
+    }
+    (tail / all.max(1e-300)).sqrt()
+}
+
+/// Lines re-solved at 2H under `checks`.
+pub fn harmonics_lines(v: &VehicleHbm, lines: &[Line], checks: Checks) -> Vec<usize> {
+    let n = lines.len();
+    let mut idx: Vec<usize> = match checks {
+        Checks::Off => return Vec::new(),
+        Checks::All => (0..n).step_by(5).collect(),
+        Checks::Local => {
+            let mut by_tail: Vec<(f64, usize)> = (0..n)
+                .map(|i| (harmonic_tail(v, &lines[i].solution), i))
+                .collect();
+            by_tail.sort_by(|a, b| b.0.total_cmp(&a.0));
+            by_tail.iter().take(TAIL_LINES).map(|x| x.1).collect()
+        }
+    };
+    if n > 0 {
+        idx.push(peak_line(v, lines));
+    }
+    idx.sort_unstable();
+    idx.dedup();
+    idx
+}
+
+/// Largest relative |H1| change over outputs between `lines[idx]` (H) and a re-solve at
+/// 2H harmonics and 2N samples, and the line where it is largest.
+pub fn harmonics_check(
+    v: &VehicleHbm,
+    opts: &HbmOptions,
+    lines: &[Line],
+    idx: &[usize],
+) -> Result<(f64, Option<f64>), VehicleError> {
+    if idx.is_empty() {
+        return Ok((0.0, None));
+    }
+    let h2 = 2 * opts.harmonics;
+    let n2 = (2 * opts.samples).max(4 * h2 + 2);
+    let m1 = v.hbm.fourier.width();
+    let m2 = 2 * h2 + 1;
+    let mut v2 = v.clone();
+    v2.hbm = crate::Hbm::new(v.hbm.model.clone(), v.hbm.elements.clone(), h2, n2)?;
+    let mut worst: (f64, Option<f64>) = (0.0, None);
+    for &i in idx {
+        let s = &lines[i].solution;
+        let nl = v.hbm.elements.len();
+        let mut guess = nalgebra::DVector::zeros(nl * m2);
+        for c in 0..nl {
+            for j in 0..m1 {
+                guess[c * m2 + j] = s.coef[c * m1 + j];
+            }
+        }
+        let b = v2.hbm.blocks(s.omega);
+        let s2 = v2.hbm.solve(&b, s.level, &guess)?;
+        let l2 = Line {
+            frequency_hz: lines[i].frequency_hz,
+            solution: s2,
+            method: "check",
+        };
+        for o in 0..v.output_names.len() {
+            let (a, b) = (v.h1(&lines[i], o).norm(), v2.h1(&l2, o).norm());
+            let d = (a - b).abs() / b.max(1e-300);
+            if d > worst.0 || worst.1.is_none() {
+                worst = (worst.0.max(d), Some(lines[i].frequency_hz));
+            }
+        }
+    }
+    Ok(worst)
+}
