@@ -3,6 +3,12 @@
 
 usage: check_mcap.py RECORDING.mcap EXPECTED.json
 
+Scalar channels are fields of one protobuf message per subsystem and time step (group topic
+`/accel` holds `/accel/...`; the channel metadata `carvib.channels` maps fields to topics),
+with a min/max envelope topic `<group>/envelope` per group, checked here against the samples.
+`/tf` is protobuf `foxglove.FrameTransforms`, decoded both from the file's own descriptor and
+with Foxglove's published compiled schema (`foxglove-schemas-protobuf`).
+
 EXPECTED.json (written by the Rust test that made the recording):
   {"scalars": [{"topic", "unit", "description", "times_ns": [...], "values": [...]}],
    "frames": ["id", ...], "frame_times_ns": [...], "first_poses": [[tx,ty,tz,qx,qy,qz,qw], ...],
@@ -16,6 +22,9 @@ import sys
 
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+ENVELOPE_WINDOW_NS = 100_000_000
 
 
 def fail(msg):
@@ -50,24 +59,33 @@ def main(path, expected_path):
             check(len(ci.message_index_offsets) > 0, "chunk without message indexes (Foxglove needs them)")
         topics = {c.topic: c for c in summary.channels.values()}
 
-        # Channels and schemas.
-        for s in exp["scalars"]:
-            c = topics.get(s["topic"])
-            check(c is not None, f"missing topic {s['topic']}")
+        # Channels and schemas: every scalar is a field of its group's channel.
+        where = {}  # scalar topic -> (group topic, field name)
+        groups = [c for c in summary.channels.values() if "carvib.channels" in c.metadata]
+        for c in groups:
             schema = summary.schemas[c.schema_id]
-            check((schema.name, schema.encoding, c.message_encoding) == ("carvib.Scalar", "protobuf", "protobuf"),
-                  f"{s['topic']}: schema {schema.name}/{schema.encoding}/{c.message_encoding}")
-            check(c.metadata.get("unit") == s["unit"], f"{s['topic']}: unit {c.metadata.get('unit')!r}")
-            check(c.metadata.get("description") == s["description"], f"{s['topic']}: description")
-        want = {"/tf": ("foxglove.FrameTransforms", "jsonschema", "json"),
+            check((schema.encoding, c.message_encoding) == ("protobuf", "protobuf"), f"{c.topic}: {schema.encoding}")
+            for k, e in enumerate(json.loads(c.metadata["carvib.channels"])):
+                check(e["field"] == k + 1, f"{c.topic}: field numbers")
+                where[e["topic"]] = (c.topic, e["name"], e)
+            env = topics.get(c.topic + "/envelope")
+            check(env is not None and env.metadata.get("carvib.envelope_of") == c.topic, f"{c.topic}: no envelope")
+        for s in exp["scalars"]:
+            check(s["topic"] in where, f"missing scalar {s['topic']}")
+            e = where[s["topic"]][2]
+            check(e["unit"] == s["unit"], f"{s['topic']}: unit {e['unit']!r}")
+            check(e["description"] == s["description"], f"{s['topic']}: description")
+        check(len(where) == len(exp["scalars"]), f"unexpected scalars: {sorted(where)}")
+        want = {"/tf": ("foxglove.FrameTransforms", "protobuf", "protobuf"),
                 "/vehicle/scene": ("foxglove.SceneUpdate", "jsonschema", "json")}
         for t, w in want.items():
             c = topics.get(t)
             check(c is not None, f"missing topic {t}")
             schema = summary.schemas[c.schema_id]
             check((schema.name, schema.encoding, c.message_encoding) == w, f"{t}: {schema.name}/{schema.encoding}")
-            json.loads(schema.data)  # the schema itself is valid JSON
-        check(len(topics) == len(exp["scalars"]) + 2, f"unexpected topics: {sorted(topics)}")
+            if schema.encoding == "jsonschema":
+                json.loads(schema.data)  # the schema itself is valid JSON
+        check(len(topics) == 2 * len(groups) + 2, f"unexpected topics: {sorted(topics)}")
 
         # Messages: counts, log times, decoded values.
         got = {t: ([], []) for t in topics}
@@ -85,6 +103,13 @@ def main(path, expected_path):
             last = message.log_time
             if channel.message_encoding == "json":
                 decoded = json.loads(message.data)
+            if channel.topic == "/tf":
+                # Foxglove's own compiled schema reads the same message.
+                official = FrameTransforms()
+                official.ParseFromString(message.data)
+                check([(t.parent_frame_id, t.child_frame_id, t.translation.x, t.rotation.w) for t in official.transforms]
+                      == [(t.parent_frame_id, t.child_frame_id, t.translation.x, t.rotation.w) for t in decoded.transforms],
+                      "/tf: foxglove-schemas-protobuf decodes it differently")
             got[channel.topic][0].append(message.log_time)
             got[channel.topic][1].append(decoded)
         check(n == summary.statistics.message_count, f"statistics say {summary.statistics.message_count} messages, read {n}")
@@ -92,24 +117,36 @@ def main(path, expected_path):
             t = summary.channels[cid].topic
             check(len(got[t][0]) == cnt, f"{t}: statistics count {cnt}, read {len(got[t][0])}")
         for s in exp["scalars"]:
-            times, msgs = got[s["topic"]]
+            group, field, _ = where[s["topic"]]
+            times, msgs = got[group]
             check(times == s["times_ns"], f"{s['topic']}: log times differ")
-            vals = [m.value for m in msgs]
+            vals = [getattr(m, field) for m in msgs]
             check(len(vals) == len(s["values"]), f"{s['topic']}: {len(vals)} values, want {len(s['values'])}")
             for i, (a, b) in enumerate(zip(vals, s["values"])):
                 check(a == b, f"{s['topic']}[{i}] = {a!r}, want {b!r}")
+            # The envelope: min/max per window of simulation time, logged at the window's end.
+            offset = int(exp["metadata"].get("carvib.time", {}).get("log_time_offset_ns", 0))
+            windows = {}
+            for t, v in zip(s["times_ns"], s["values"]):
+                lo, hi = windows.get((t - offset) // ENVELOPE_WINDOW_NS, (math.inf, -math.inf))
+                windows[(t - offset) // ENVELOPE_WINDOW_NS] = (min(lo, v), max(hi, v))
+            etimes, emsgs = got[group + "/envelope"]
+            env = [(getattr(m, field + "_min"), getattr(m, field + "_max")) for m in emsgs]
+            check(env == [windows[w] for w in sorted(windows)], f"{s['topic']}: envelope differs from the samples' min/max")
+            starts = [min(t for t in s["times_ns"] if (t - offset) // ENVELOPE_WINDOW_NS == w) for w in sorted(windows)]
+            check(etimes == starts[1:] + [s["times_ns"][-1]], f"{s['topic']}: envelope log times")
 
         times, tfs = got["/tf"]
         check(times == exp["frame_times_ns"], "/tf log times differ")
         for tf, t in zip(tfs, times):
-            tr = tf["transforms"]
-            check([x["child_frame_id"] for x in tr] == exp["frames"], "/tf child frames differ")
-            check(all(x["parent_frame_id"] == "world" for x in tr), "/tf parent is not world")
-            ts = tr[0]["timestamp"]
-            check(ts["sec"] * 10**9 + ts["nsec"] == t, "/tf header timestamp differs from log_time")
-        for x, p in zip(tfs[0]["transforms"], exp["first_poses"]):
-            got_p = [x["translation"][k] for k in "xyz"] + [x["rotation"][k] for k in "xyzw"]
-            check(got_p == p, f"first pose of {x['child_frame_id']}: {got_p} != {p}")
+            tr = tf.transforms
+            check([x.child_frame_id for x in tr] == exp["frames"], "/tf child frames differ")
+            check(all(x.parent_frame_id == "world" for x in tr), "/tf parent is not world")
+            ts = tr[0].timestamp
+            check(ts.seconds * 10**9 + ts.nanos == t, "/tf header timestamp differs from log_time")
+        for x, p in zip(tfs[0].transforms, exp["first_poses"]):
+            got_p = [getattr(x.translation, k) for k in "xyz"] + [getattr(x.rotation, k) for k in "xyzw"]
+            check(got_p == p, f"first pose of {x.child_frame_id}: {got_p} != {p}")
 
         times, scenes = got["/vehicle/scene"]
         check(times == exp["scene_times_ns"], f"/vehicle/scene log times {times}, want {exp['scene_times_ns']}")

@@ -5,7 +5,9 @@ topics.
 
 usage: decode_topics.py RECORDING.mcap EXPECTED.json
 
-EXPECTED.json: {"topics": [topic, ...] that must be present, "blocks": number of blocks,
+EXPECTED.json: {"topics": [topic, ...] that must be present (an MCAP topic, or a scalar channel
+recorded as a field of its group's protobuf message, e.g. `/accel/body_rear_left` in `/accel`,
+per the group channel's `carvib.channels` metadata), "blocks": number of blocks,
 "jumps": [block index, ...] that start from rest (a warning in /run/log),
 "once": [metadata record names that must be written exactly once]}.
 Prints the sizes (bytes per topic, message-index share) and "decode_topics: OK".
@@ -34,6 +36,7 @@ def main(path, expected_path):
     proto = DecoderFactory()
     decoders = {}
     counts, sizes = Counter(), Counter()
+    last, span = {}, [2**64, 0]
     blocks, logs = [], []
     with open(path, "rb") as f:
         reader = make_reader(f)
@@ -51,6 +54,9 @@ def main(path, expected_path):
                 fail(f"{t}: message encoding {channel.message_encoding!r}")
             counts[t] += 1
             sizes[t] += len(msg.data)
+            last[t] = value
+            span[0] = min(span[0], msg.log_time)
+            span[1] = max(span[1], msg.log_time)
             if t == "/run/block":
                 blocks.append((msg.log_time, value))
             elif t == "/run/log":
@@ -59,8 +65,18 @@ def main(path, expected_path):
         for cid, c in summary.channels.items():
             check(counts[c.topic] == stats.get(cid, 0),
                   f"{c.topic}: decoded {counts[c.topic]} messages, statistics say {stats.get(cid, 0)}")
+        fields = {}
+        for c in summary.channels.values():
+            if "carvib.channels" in c.metadata:
+                for e in json.loads(c.metadata["carvib.channels"]):
+                    fields[e["topic"]] = (c.topic, e["name"])
+                check(counts[c.topic + "/envelope"] > 0, f"no envelope of {c.topic}")
         for t in exp["topics"]:
-            check(counts[t] > 0, f"no messages on {t}")
+            if t in fields:
+                g, name = fields[t]
+                check(counts[g] > 0 and hasattr(last[g], name), f"no field {name} of {g} for {t}")
+            else:
+                check(counts[t] > 0, f"no messages on {t}")
         names = Counter(m.name for m in reader.iter_metadata())
         for n in exp["once"]:
             check(names[n] == 1, f"metadata {n!r} written {names[n]} times")
@@ -79,8 +95,10 @@ def main(path, expected_path):
     for i in range(1, len(blocks)):
         check(blocks[i][0] >= blocks[i - 1][0], "block markers out of time order")
     size = os.path.getsize(path)
+    seconds = (span[1] - span[0]) * 1e-9
     print(f"decode_topics: {sum(counts.values())} messages on {len(counts)} topics, {size} bytes, "
-          f"message indexes {index} bytes ({100 * index / size:.1f} % of the file)")
+          f"message indexes {index} bytes ({100 * index / size:.1f} % of the file), "
+          f"{seconds:.3f} s simulated: {size / max(seconds, 1e-9) / 1e6:.3f} MB per simulated second")
     for t in sorted(counts):
         print(f"  {t}: {counts[t]} messages, {sizes[t]} payload bytes")
     print("decode_topics: OK")

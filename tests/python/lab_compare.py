@@ -246,8 +246,16 @@ def check_shapes_mcap(out, c):
         r = make_reader(fh)
         meta = {m.name: m.metadata for m in r.iter_metadata()}
         fh.seek(0)
-        r = make_reader(fh)
-        tf = [json.loads(m.data) for _, ch, m in r.iter_messages(topics=["/tf"])]
+        # /tf is protobuf foxglove.FrameTransforms, decoded from the file's own descriptor.
+        from mcap_protobuf.decoder import DecoderFactory
+
+        r = make_reader(fh, decoder_factories=[DecoderFactory()])
+        tf = [
+            {"transforms": [{"child_frame_id": t.child_frame_id,
+                             "translation": {"x": t.translation.x, "y": t.translation.y, "z": t.translation.z}}
+                            for t in d.transforms]}
+            for _, _, _, d in r.iter_decoded_messages(topics=["/tf"])
+        ]
     info = meta.get("carvib.shapes")
     if info is None:
         return ["shapes.mcap: no carvib.shapes metadata"]

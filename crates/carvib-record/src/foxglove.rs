@@ -6,9 +6,8 @@
 
 use serde_json::{json, Value};
 
-use crate::{FramePose, Shape, ShapeKind};
+use crate::{Shape, ShapeKind};
 
-pub const FRAME_TRANSFORMS: &str = "foxglove.FrameTransforms";
 pub const SCENE_UPDATE: &str = "foxglove.SceneUpdate";
 
 fn time_schema() -> Value {
@@ -33,24 +32,6 @@ fn color_schema() -> Value {
     json!({"type": "object", "title": "foxglove.Color",
            "properties": {"r": {"type": "number"}, "g": {"type": "number"},
                           "b": {"type": "number"}, "a": {"type": "number"}}})
-}
-
-/// JSON Schema of `foxglove.FrameTransforms` (fields written by carvib).
-pub fn frame_transforms_schema() -> Vec<u8> {
-    let s = json!({
-        "title": FRAME_TRANSFORMS,
-        "description": "Poses of the carvib body frames in `world` (x rearward, y right, z up; m)",
-        "type": "object",
-        "properties": {"transforms": {"type": "array", "items": {
-            "title": "foxglove.FrameTransform", "type": "object",
-            "properties": {
-                "timestamp": time_schema(),
-                "parent_frame_id": {"type": "string"},
-                "child_frame_id": {"type": "string"},
-                "translation": vec3_schema("foxglove.Vector3"),
-                "rotation": quat_schema()}}}}
-    });
-    serde_json::to_vec(&s).expect("static schema")
 }
 
 /// JSON Schema of `foxglove.SceneUpdate` (fields written by carvib).
@@ -94,22 +75,6 @@ pub fn scene_update_schema() -> Vec<u8> {
 
 fn time(t_ns: u64) -> Value {
     json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000})
-}
-
-pub fn frame_transforms(t_ns: u64, frames: &[String], poses: &[FramePose]) -> Vec<u8> {
-    let ts = time(t_ns);
-    let transforms: Vec<Value> = frames
-        .iter()
-        .zip(poses)
-        .map(|(id, p)| {
-            let [x, y, z] = p.translation;
-            let [qx, qy, qz, qw] = p.rotation;
-            json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": id,
-                   "translation": {"x": x, "y": y, "z": z},
-                   "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})
-        })
-        .collect();
-    serde_json::to_vec(&json!({ "transforms": transforms })).expect("json")
 }
 
 /// Rotation taking a Foxglove cylinder's axis (its local z) onto the frame's y axis:

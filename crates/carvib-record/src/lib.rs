@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 mod clock;
 mod foxglove;
+mod groups;
 pub mod output;
 pub mod proto;
 mod reader;
@@ -15,6 +16,8 @@ mod summary_order;
 mod wav;
 
 pub use clock::{format_rfc3339, now_ns, parse_time};
+pub use groups::{envelope_paths, group_of, plot_path, ENVELOPE_WINDOW_NS};
+pub use proto::FrameTransform;
 pub use reader::{ScalarRows, ScalarSample, ScalarStream, StreamChannel};
 pub use wav::{export_wav, sidecar_path, WavExport};
 
@@ -168,7 +171,13 @@ pub struct RecordingWriter {
     path: PathBuf,
     partial: PathBuf,
     overwrite: bool,
-    scalar_ids: Vec<u16>,
+    /// The scalar groups with their channel and envelope channel ids.
+    groups: Vec<(groups::Group, u16, u16)>,
+    n_scalars: usize,
+    envelope: groups::Envelope,
+    /// Scratch for one message's bytes and one group's values.
+    buf: Vec<u8>,
+    vals: Vec<f64>,
     frames: Vec<String>,
     tf_id: Option<u16>,
     scene_id: Option<u16>,
@@ -188,6 +197,7 @@ impl RecordingWriter {
     /// Create a writer. Fails with [`RecordError::Exists`] if `path` exists and `overwrite` is false.
     pub fn create(path: &Path, setup: &RecordingSetup, overwrite: bool) -> Result<Self> {
         validate_setup(setup)?;
+        let groups = groups::groups(&setup.scalars)?;
         if path.exists() && !overwrite {
             return Err(RecordError::Exists {
                 path: path.to_owned(),
@@ -223,7 +233,11 @@ impl RecordingWriter {
             path: path.to_owned(),
             partial: partial.clone(),
             overwrite,
-            scalar_ids: Vec::new(),
+            groups: Vec::new(),
+            n_scalars: setup.scalars.len(),
+            envelope: groups::Envelope::new(setup.scalars.len()),
+            buf: Vec::new(),
+            vals: Vec::new(),
             frames: setup.frames.iter().map(|f| f.id.clone()).collect(),
             tf_id: None,
             scene_id: None,
@@ -276,28 +290,42 @@ impl RecordingWriter {
                     data: std::borrow::Cow::Borrowed(&a.data),
                 })?;
             }
-            if !setup.scalars.is_empty() {
+            for g in &groups {
                 let sid = m.add_schema(
-                    proto::SCALAR_SCHEMA_NAME,
+                    &format!("carvib.{}", g.message),
                     "protobuf",
-                    &proto::scalar_descriptor_set(),
+                    &proto::doubles_descriptor_set(&g.message, &g.fields),
                 )?;
-                for s in &setup.scalars {
-                    let meta = BTreeMap::from([
-                        ("unit".to_string(), s.unit.clone()),
-                        ("description".to_string(), s.description.clone()),
-                    ]);
-                    w.scalar_ids
-                        .push(m.add_channel(sid, &s.topic, "protobuf", &meta)?);
-                }
+                let meta = groups::group_metadata(g, &setup.scalars);
+                let id = m.add_channel(sid, &g.topic, "protobuf", &meta)?;
+                let env = format!("{}Envelope", g.message);
+                let sid = m.add_schema(
+                    &format!("carvib.{env}"),
+                    "protobuf",
+                    &proto::doubles_descriptor_set(&env, &groups::envelope_fields(g)),
+                )?;
+                let meta = BTreeMap::from([
+                    (groups::ENVELOPE_OF_KEY.to_string(), g.topic.clone()),
+                    (
+                        "window_s".to_string(),
+                        format!("{}", ENVELOPE_WINDOW_NS as f64 * 1e-9),
+                    ),
+                    (
+                        "note".to_string(),
+                        "min and max of every channel of the group over each window, logged at the first sample after it".to_string(),
+                    ),
+                ]);
+                let topic = format!("{}{}", g.topic, groups::ENVELOPE_SUFFIX);
+                let eid = m.add_channel(sid, &topic, "protobuf", &meta)?;
+                w.groups.push((g.clone(), id, eid));
             }
             if !setup.frames.is_empty() {
                 let sid = m.add_schema(
-                    foxglove::FRAME_TRANSFORMS,
-                    "jsonschema",
-                    &foxglove::frame_transforms_schema(),
+                    proto::FRAME_TRANSFORMS_SCHEMA_NAME,
+                    "protobuf",
+                    &proto::frame_transforms_descriptor_set(),
                 )?;
-                w.tf_id = Some(m.add_channel(sid, TF_TOPIC, "json", &BTreeMap::new())?);
+                w.tf_id = Some(m.add_channel(sid, TF_TOPIC, "protobuf", &BTreeMap::new())?);
             }
             if !setup.shapes.is_empty() {
                 let sid = m.add_schema(
@@ -317,21 +345,56 @@ impl RecordingWriter {
     /// One sample of every scalar channel, in the order of `setup.scalars`; `t_ns`
     /// (simulation time; the log time is `t_ns + setup.log_time_offset_ns`) monotonic.
     pub fn write_scalars(&mut self, t_ns: u64, values: &[f64]) -> Result<()> {
-        if values.len() != self.scalar_ids.len() {
+        if values.len() != self.n_scalars {
             return Err(RecordError::Usage(format!(
                 "write_scalars: got {} values for {} scalar channels",
                 values.len(),
-                self.scalar_ids.len()
+                self.n_scalars
             )));
         }
         self.check_time(t_ns, self.last_scalar_t, "write_scalars")?;
         self.maybe_scene(t_ns)?;
-        for (i, &v) in values.iter().enumerate() {
-            self.write_msg(self.scalar_ids[i], t_ns, &proto::encode_scalar(v))?;
+        let window = t_ns / ENVELOPE_WINDOW_NS;
+        if self.envelope.window.is_some_and(|w| w != window) {
+            self.write_envelopes(t_ns)?;
         }
+        self.envelope.add(window, values);
+        let (mut buf, mut vals) = (std::mem::take(&mut self.buf), std::mem::take(&mut self.vals));
+        let mut r = Ok(());
+        for k in 0..self.groups.len() {
+            let (g, id, _) = &self.groups[k];
+            vals.clear();
+            vals.extend(g.members.iter().map(|&i| values[i]));
+            buf.clear();
+            proto::encode_doubles(&mut buf, &vals);
+            r = self.write_msg(*id, t_ns, &buf);
+            if r.is_err() {
+                break;
+            }
+        }
+        (self.buf, self.vals) = (buf, vals);
+        r?;
         self.last_scalar_t = Some(t_ns);
         self.last_t = Some(t_ns);
         Ok(())
+    }
+
+    /// The envelope of the window held, one message per group at `t_ns`, then reset.
+    fn write_envelopes(&mut self, t_ns: u64) -> Result<()> {
+        let mut buf = std::mem::take(&mut self.buf);
+        let mut r = Ok(());
+        for k in 0..self.groups.len() {
+            let (g, _, eid) = &self.groups[k];
+            buf.clear();
+            self.envelope.take(g, &mut buf);
+            r = self.write_msg(*eid, t_ns, &buf);
+            if r.is_err() {
+                break;
+            }
+        }
+        self.buf = buf;
+        self.envelope.reset();
+        r
     }
 
     /// One pose per frame of `setup.frames`, in order (already magnified by the caller).
@@ -360,7 +423,20 @@ impl RecordingWriter {
         }
         self.check_time(t_ns, self.last_frame_t, "write_frames")?;
         self.maybe_scene(t_ns)?;
-        let data = foxglove::frame_transforms(self.log_time(t_ns)?, &self.frames, poses);
+        let log_time = self.log_time(t_ns)?;
+        let transforms: Vec<FrameTransform> = self
+            .frames
+            .iter()
+            .zip(poses)
+            .map(|(f, p)| FrameTransform {
+                parent_frame_id: "world".to_string(),
+                child_frame_id: f.clone(),
+                translation: p.translation,
+                rotation: p.rotation,
+                timestamp_ns: log_time,
+            })
+            .collect();
+        let data = proto::encode_frame_transforms(&transforms);
         self.write_msg(tf_id, t_ns, &data)?;
         self.last_frame_t = Some(t_ns);
         self.last_t = Some(t_ns);
@@ -460,6 +536,11 @@ impl RecordingWriter {
     /// Identical input gives a bit-identical file: the summary's schema and channel records
     /// are put in id order (mcap 0.24 writes them in random `HashMap` order).
     pub fn finish(mut self) -> Result<PathBuf> {
+        if self.envelope.window.is_some() {
+            // The last window, at the last message's time (log time must not decrease).
+            let t = self.last_t.unwrap_or(0);
+            self.write_envelopes(t)?;
+        }
         let mut m = self.mcap.take().expect("writer present until finish");
         m.finish().map_err(|e| self.mcap_err(e))?;
         let buf = m.into_inner();
@@ -581,7 +662,9 @@ fn validate_setup(setup: &RecordingSetup) -> Result<()> {
                 s.topic
             )));
         }
-        if [TF_TOPIC, SCENE_TOPIC, BLOCK_TOPIC, LOG_TOPIC].contains(&s.topic.as_str())
+        let reserved = [TF_TOPIC, SCENE_TOPIC, BLOCK_TOPIC, LOG_TOPIC];
+        if reserved.contains(&s.topic.as_str())
+            || reserved.contains(&group_of(&s.topic).0.as_str())
             || !seen.insert(s.topic.as_str())
         {
             return Err(RecordError::Usage(format!(
@@ -702,29 +785,49 @@ pub fn read_frames(path: &Path) -> Result<Vec<FramesAt>> {
         if m.channel.topic != TF_TOPIC {
             continue;
         }
-        let v: serde_json::Value =
-            serde_json::from_slice(&m.data).map_err(|e| bad(format!("/tf: {e}")))?;
-        let f = |t: &serde_json::Value, k: &str| t[k].as_f64().unwrap_or(f64::NAN);
-        let poses = v["transforms"]
-            .as_array()
-            .map(|a| a.as_slice())
-            .unwrap_or_default()
-            .iter()
-            .map(|t| {
-                let (p, q) = (&t["translation"], &t["rotation"]);
-                (
-                    t["child_frame_id"].as_str().unwrap_or_default().to_string(),
-                    FramePose {
-                        translation: [f(p, "x"), f(p, "y"), f(p, "z")],
-                        rotation: [f(q, "x"), f(q, "y"), f(q, "z"), f(q, "w")],
-                    },
-                )
-            })
-            .collect();
+        let poses = if m.channel.message_encoding == "protobuf" {
+            proto::decode_frame_transforms(&m.data)
+                .ok_or_else(|| bad("/tf: undecodable foxglove.FrameTransforms".into()))?
+                .into_iter()
+                .map(|t| {
+                    (
+                        t.child_frame_id,
+                        FramePose {
+                            translation: t.translation,
+                            rotation: t.rotation,
+                        },
+                    )
+                })
+                .collect()
+        } else {
+            // JSON: recordings before the protobuf `/tf`.
+            json_frames(&m.data).map_err(|e| bad(format!("/tf: {e}")))?
+        };
         out.push(FramesAt {
             log_time_ns: m.log_time,
             poses,
         });
     }
     Ok(out)
+}
+
+fn json_frames(data: &[u8]) -> serde_json::Result<Vec<(String, FramePose)>> {
+    let v: serde_json::Value = serde_json::from_slice(data)?;
+    let f = |t: &serde_json::Value, k: &str| t[k].as_f64().unwrap_or(f64::NAN);
+    Ok(v["transforms"]
+        .as_array()
+        .map(|a| a.as_slice())
+        .unwrap_or_default()
+        .iter()
+        .map(|t| {
+            let (p, q) = (&t["translation"], &t["rotation"]);
+            (
+                t["child_frame_id"].as_str().unwrap_or_default().to_string(),
+                FramePose {
+                    translation: [f(p, "x"), f(p, "y"), f(p, "z")],
+                    rotation: [f(q, "x"), f(q, "y"), f(q, "z"), f(q, "w")],
+                },
+            )
+        })
+        .collect())
 }

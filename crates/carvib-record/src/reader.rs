@@ -61,43 +61,79 @@ fn open_file(path: &Path) -> Result<(std::fs::File, mcap::Summary)> {
     Ok((file, summary))
 }
 
-/// The scalar channels (`carvib.Scalar` schema) in id order: id, topic, unit.
-fn scalar_channels(summary: &mcap::Summary) -> Vec<(u16, &str, String)> {
-    let mut scalar: Vec<(u16, &str, String)> = summary
-        .channels
-        .values()
-        .filter(|c| {
-            c.schema
-                .as_ref()
-                .is_some_and(|s| s.name == proto::SCALAR_SCHEMA_NAME)
-        })
-        .map(|c| {
-            (
-                c.id,
-                c.topic.as_str(),
-                c.metadata.get("unit").cloned().unwrap_or_default(),
-            )
-        })
-        .collect();
-    scalar.sort_by_key(|c| c.0);
-    scalar
+/// A scalar channel as stored: MCAP channel `id` and, in a group channel, its protobuf
+/// `field` (0: a `carvib.Scalar` channel of its own, recordings before the groups).
+#[derive(Debug, Clone)]
+struct Source {
+    id: u16,
+    field: u32,
+    topic: String,
+    unit: String,
+}
+
+/// The scalar channels in (channel id, field) order: `carvib.Scalar` channels and the
+/// fields of group channels (channel metadata [`crate::groups::CHANNELS_KEY`]).
+fn scalar_channels(path: &Path, summary: &mcap::Summary) -> Result<Vec<Source>> {
+    let mut scalar = Vec::new();
+    for c in summary.channels.values() {
+        if let Some(list) = c.metadata.get(crate::groups::CHANNELS_KEY) {
+            let bad = |m: String| {
+                format_err(
+                    path,
+                    format!(
+                        "channel `{}`: metadata `{}`: {m}",
+                        c.topic,
+                        crate::groups::CHANNELS_KEY
+                    ),
+                )
+            };
+            let v: serde_json::Value =
+                serde_json::from_str(list).map_err(|e| bad(e.to_string()))?;
+            for (k, f) in v.as_array().map(|a| a.as_slice()).unwrap_or_default().iter().enumerate() {
+                let field = f["field"].as_u64().filter(|&n| n == k as u64 + 1);
+                let topic = f["topic"].as_str();
+                let (Some(field), Some(topic)) = (field, topic) else {
+                    return Err(bad(format!(
+                        "entry {} needs `field` = {} and a `topic`",
+                        k + 1,
+                        k + 1
+                    )));
+                };
+                scalar.push(Source {
+                    id: c.id,
+                    field: field as u32,
+                    topic: topic.to_string(),
+                    unit: f["unit"].as_str().unwrap_or_default().to_string(),
+                });
+            }
+        } else if c
+            .schema
+            .as_ref()
+            .is_some_and(|s| s.name == proto::SCALAR_SCHEMA_NAME)
+        {
+            scalar.push(Source {
+                id: c.id,
+                field: 0,
+                topic: c.topic.clone(),
+                unit: c.metadata.get("unit").cloned().unwrap_or_default(),
+            });
+        }
+    }
+    scalar.sort_by_key(|c| (c.id, c.field));
+    Ok(scalar)
 }
 
 /// The channels `topics` asks for (all when `None`), in that order.
-fn select<'a>(
-    path: &Path,
-    scalar: &[(u16, &'a str, String)],
-    topics: Option<&[&str]>,
-) -> Result<Vec<(u16, &'a str, String)>> {
+fn select(path: &Path, scalar: &[Source], topics: Option<&[&str]>) -> Result<Vec<Source>> {
     let Some(want) = topics else {
         return Ok(scalar.to_vec());
     };
     let mut out = Vec::with_capacity(want.len());
     for t in want {
-        match scalar.iter().find(|c| c.1 == *t) {
+        match scalar.iter().find(|c| c.topic == *t) {
             Some(c) => out.push(c.clone()),
             None => {
-                let avail: Vec<&str> = scalar.iter().map(|c| c.1).collect();
+                let avail: Vec<&str> = scalar.iter().map(|c| c.topic.as_str()).collect();
                 return Err(RecordError::Usage(format!(
                     "{}: no scalar channel `{t}`; it has: {}",
                     path.display(),
@@ -107,6 +143,50 @@ fn select<'a>(
         }
     }
     Ok(out)
+}
+
+/// Where the values of one MCAP channel go: `out[k]` is the selected channel of field
+/// k + 1 (`NONE`: not selected); a `carvib.Scalar` channel has one entry.
+#[derive(Debug, Clone, Default)]
+struct Route {
+    scalar: bool,
+    out: Vec<usize>,
+}
+
+const NONE: usize = usize::MAX;
+
+impl Route {
+    fn wanted(&self) -> bool {
+        self.out.iter().any(|&o| o != NONE)
+    }
+}
+
+/// Routes by channel id for `selected` (index = channel id); `Err` names a channel asked
+/// for twice.
+fn routes(path: &Path, selected: &[Source]) -> Result<Vec<Route>> {
+    let n = selected.iter().map(|c| c.id as usize + 1).max().unwrap_or(0);
+    let mut r = vec![Route::default(); n];
+    for (i, c) in selected.iter().enumerate() {
+        let route = &mut r[c.id as usize];
+        route.scalar = c.field == 0;
+        let k = (c.field as usize).saturating_sub(1);
+        if route.out.len() <= k {
+            route.out.resize(k + 1, NONE);
+        }
+        if route.out[k] != NONE {
+            return Err(RecordError::Usage(format!(
+                "{}: channel `{}` asked for twice",
+                path.display(),
+                c.topic
+            )));
+        }
+        route.out[k] = i;
+    }
+    Ok(r)
+}
+
+fn wanted_id(routes: &[Route], id: u16) -> bool {
+    routes.get(id as usize).is_some_and(Route::wanted)
 }
 
 /// The log time sample times count from: the first message of the recording (any topic).
@@ -160,16 +240,13 @@ fn read_metadata(
 
 pub(crate) fn read(path: &Path, topics: Option<&[&str]>) -> Result<Recording> {
     let (file, summary) = open_file(path)?;
-    let scalar = scalar_channels(&summary);
+    let scalar = scalar_channels(path, &summary)?;
     let selected = select(path, &scalar, topics)?;
-    let mut slot = vec![usize::MAX; 1 << 16];
-    for (i, c) in selected.iter().enumerate() {
-        slot[c.0 as usize] = i;
-    }
+    let routes = routes(path, &selected)?;
     let counts = summary.stats.as_ref().map(|s| &s.channel_message_counts);
     let expected: Vec<usize> = selected
         .iter()
-        .map(|c| counts.and_then(|m| m.get(&c.0)).copied().unwrap_or(0) as usize)
+        .map(|c| counts.and_then(|m| m.get(&c.id)).copied().unwrap_or(0) as usize)
         .collect();
 
     let t0 = start_time(&summary);
@@ -184,7 +261,7 @@ pub(crate) fn read(path: &Path, topics: Option<&[&str]>) -> Result<Recording> {
             .unwrap_or(1)
             .min(8);
         let per = chunks.len().div_ceil(threads.max(1)).max(1);
-        let (slot, file) = (&slot, &file);
+        let (routes, file) = (&routes, &file);
         let ngroups = chunks.len().div_ceil(per);
         let parts: Vec<Result<Part>> = std::thread::scope(|sc| {
             let handles: Vec<_> = chunks
@@ -209,9 +286,8 @@ pub(crate) fn read(path: &Path, topics: Option<&[&str]>) -> Result<Recording> {
                                 ci,
                                 &mut raw,
                                 &mut scratch,
-                                |ch| slot[ch] != usize::MAX,
-                                |ch, t, v| {
-                                    let s = slot[ch];
+                                routes,
+                                |s, t, v| {
                                     part.times[s].push(t.saturating_sub(t0) as f64 * 1e-9);
                                     part.values[s].push(v);
                                 },
@@ -253,8 +329,8 @@ pub(crate) fn read(path: &Path, topics: Option<&[&str]>) -> Result<Recording> {
             );
         }
         channels.push(Channel {
-            topic: c.1.to_string(),
-            unit: c.2.clone(),
+            topic: c.topic.clone(),
+            unit: c.unit.clone(),
             times: t,
             values: v,
         });
@@ -305,18 +381,19 @@ fn read_summary(file: &std::fs::File, len: u64) -> mcap::McapResult<Option<mcap:
     Ok(reader.finish())
 }
 
-/// Decompresses one chunk and hands every `carvib.Scalar` message of a channel `wanted`
-/// accepts to `sink(channel id, log time, value)`, in file order (other channels are
-/// skipped before their payload is decoded).
+/// Decompresses one chunk and hands every value `routes` selects to `sink(selected
+/// channel, log time, value)`, in file order, a group message's fields in field order
+/// (other channels are skipped before their payload is decoded).
 fn read_chunk(
     path: &Path,
     file: &std::fs::File,
     ci: &mcap::records::ChunkIndex,
     raw: &mut Vec<u8>,
     scratch: &mut Vec<u8>,
-    wanted: impl Fn(usize) -> bool,
+    routes: &[Route],
     mut sink: impl FnMut(usize, u64, f64),
 ) -> Result<()> {
+    let mut vals = Vec::new();
     let bad = |m: String| {
         format_err(
             path,
@@ -374,13 +451,24 @@ fn read_chunk(
             continue;
         }
         let ch = u16::from_le_bytes([body[0], body[1]]) as usize;
-        if !wanted(ch) {
+        let Some(route) = routes.get(ch).filter(|r| r.wanted()) else {
             continue;
-        }
+        };
         let log_time = u64::from_le_bytes(body[6..14].try_into().unwrap());
-        let v = proto::decode_scalar(&body[22..])
-            .ok_or_else(|| bad(format!("undecodable carvib.Scalar on channel {ch}")))?;
-        sink(ch, log_time, v);
+        if route.scalar {
+            let v = proto::decode_scalar(&body[22..])
+                .ok_or_else(|| bad(format!("undecodable carvib.Scalar on channel {ch}")))?;
+            sink(route.out[0], log_time, v);
+        } else {
+            vals.resize(route.out.len(), 0.0);
+            proto::decode_doubles(&body[22..], &mut vals)
+                .ok_or_else(|| bad(format!("undecodable group message on channel {ch}")))?;
+            for (&o, &v) in route.out.iter().zip(&vals) {
+                if o != NONE {
+                    sink(o, log_time, v);
+                }
+            }
+        }
     }
     Ok(())
 }
@@ -424,8 +512,8 @@ pub struct ScalarStream {
     /// Chunks that can hold samples of the selected channels, in reading order.
     chunks: Vec<mcap::records::ChunkIndex>,
     next_chunk: usize,
-    /// Channel id → index in `channels` (`u32::MAX`: not selected).
-    slot: Vec<u32>,
+    /// Channel id → where its values go in `channels`.
+    routes: Vec<Route>,
     t0: u64,
     raw: Vec<u8>,
     scratch: Vec<u8>,
@@ -444,19 +532,9 @@ impl ScalarStream {
     /// first and last chunks holding each channel (for [`StreamChannel`]'s times).
     pub fn open(path: &Path, topics: Option<&[&str]>) -> Result<ScalarStream> {
         let (file, summary) = open_file(path)?;
-        let scalar = scalar_channels(&summary);
+        let scalar = scalar_channels(path, &summary)?;
         let selected = select(path, &scalar, topics)?;
-        let mut slot = vec![u32::MAX; 1 << 16];
-        for (i, c) in selected.iter().enumerate() {
-            if slot[c.0 as usize] != u32::MAX {
-                return Err(RecordError::Usage(format!(
-                    "{}: channel `{}` asked for twice",
-                    path.display(),
-                    c.1
-                )));
-            }
-            slot[c.0 as usize] = i as u32;
-        }
+        let routes = routes(path, &selected)?;
         // Chunks without any selected channel are skipped (when the file has message
         // indexes to tell).
         let chunks: Vec<mcap::records::ChunkIndex> = if selected.is_empty() {
@@ -468,7 +546,7 @@ impl ScalarStream {
                     c.message_index_offsets.is_empty()
                         || c.message_index_offsets
                             .keys()
-                            .any(|&id| slot[id as usize] != u32::MAX)
+                            .any(|&id| wanted_id(&routes, id))
                 })
                 .cloned()
                 .collect()
@@ -493,7 +571,7 @@ impl ScalarStream {
             file,
             chunks,
             next_chunk: 0,
-            slot,
+            routes,
             t0: start_time(&summary),
             raw: Vec::new(),
             scratch: Vec::new(),
@@ -502,15 +580,15 @@ impl ScalarStream {
             channels: selected
                 .iter()
                 .map(|c| StreamChannel {
-                    topic: c.1.to_string(),
-                    unit: c.2.clone(),
-                    samples: counts.and_then(|m| m.get(&c.0)).copied().unwrap_or(0) as usize,
+                    topic: c.topic.clone(),
+                    unit: c.unit.clone(),
+                    samples: counts.and_then(|m| m.get(&c.id)).copied().unwrap_or(0) as usize,
                     first_time_s: None,
                     last_time_s: None,
                 })
                 .collect(),
             metadata,
-            topics: scalar.iter().map(|c| c.1.to_string()).collect(),
+            topics: scalar.iter().map(|c| c.topic.clone()).collect(),
         };
         if counts.is_some() {
             s.edge_times()?;
@@ -541,7 +619,7 @@ impl ScalarStream {
             path,
             file,
             chunks,
-            slot,
+            routes,
             t0,
             raw,
             scratch,
@@ -556,10 +634,10 @@ impl ScalarStream {
             &chunks[i],
             raw,
             scratch,
-            |ch| slot[ch] != u32::MAX,
-            |ch, t, v| {
+            routes,
+            |s, t, v| {
                 pending.push(ScalarSample {
-                    channel: slot[ch] as usize,
+                    channel: s,
                     time_s: t.saturating_sub(t0) as f64 * 1e-9,
                     value: v,
                 })

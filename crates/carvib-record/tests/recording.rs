@@ -509,7 +509,7 @@ fn python_mcap_reader_agrees() {
         "check_mcap.py",
         &path,
         &exp_path,
-        &["mcap", "mcap_protobuf"],
+        &["mcap", "mcap_protobuf", "foxglove_schemas_protobuf"],
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -633,7 +633,9 @@ fn write_many(path: &Path) -> PathBuf {
     let mut setup = setup();
     setup.scalars = (0..16)
         .map(|i| ScalarChannel {
-            topic: format!("/accel/sensor_{i:02}"),
+            // 8 groups: 16 schemas and 16 channels (with the envelopes) besides /tf and the
+            // scene, for the summary's random order to show.
+            topic: format!("/group_{}/sensor_{i:02}", i % 8),
             unit: "m/s^2".into(),
             description: format!("sensor {i}"),
         })
@@ -720,7 +722,11 @@ fn identical_input_gives_identical_bytes() {
 
     let recs = summary_records(&a);
     let ids = |op: u8| -> Vec<u16> { recs.iter().filter(|r| r.0 == op).map(|r| r.1).collect() };
-    assert_eq!(ids(0x03), vec![1, 2, 3], "schema records in the summary");
+    assert_eq!(
+        ids(0x03),
+        (1..=18).collect::<Vec<u16>>(),
+        "schema records in the summary"
+    );
     assert_eq!(
         ids(0x04),
         (1..=18).collect::<Vec<u16>>(),
@@ -795,12 +801,8 @@ fn wall_clock_offset_keeps_times_exact() {
     }
     let tf = first_tf.unwrap();
     assert_eq!(tf.log_time, OFFSET_NS + START_NS);
-    let v: serde_json::Value = serde_json::from_slice(&tf.data).unwrap();
-    let ts = &v["transforms"][0]["timestamp"];
-    assert_eq!(
-        ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap(),
-        tf.log_time
-    );
+    let v = carvib_record::proto::decode_frame_transforms(&tf.data).unwrap();
+    assert_eq!(v[0].timestamp_ns, tf.log_time);
     // 3 s of samples: a scene at +0, +1 s, +2 s.
     let st: Vec<u64> = scenes.iter().map(|m| m.log_time).collect();
     assert_eq!(

@@ -13,8 +13,9 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// Rate of the 3D poses in the recording [Hz]: ~7 poses per cycle at 30 Hz.
-const POSE_RATE_HZ: f64 = 200.0;
+/// Rate of the 3D poses in the recording [Hz]: a replay rate (Foxglove draws at screen
+/// rate; the plots carry every sample). 200 Hz before issue 28 made `/tf` half the file.
+const POSE_RATE_HZ: f64 = 100.0;
 
 /// Options of one run.
 #[derive(Debug, Clone)]

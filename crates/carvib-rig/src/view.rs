@@ -400,7 +400,7 @@ pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[St
     let series = |sel: &[&(String, String)], label: &dyn Fn(&str) -> String| -> Vec<Value> {
         sel.iter()
             .map(|(t, u)| {
-                json!({"value": format!("{t}.value"), "enabled": true,
+                json!({"value": carvib_record::plot_path(t), "enabled": true,
                        "timestampMethod": "receiveTime",
                        "label": format!("{} [{}]", label(t), unit_text(u))})
             })

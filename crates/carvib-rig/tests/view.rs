@@ -133,11 +133,11 @@ fn check_layout(out: &Path, rec_topics: &[String], must: &[&str]) {
         assert!(title.contains('['), "{id}: title without unit: {title}");
         for s in p["paths"].as_array().unwrap() {
             let path = s["value"].as_str().unwrap();
-            let topic = path.strip_suffix(".value").unwrap();
-            assert!(
-                rec_topics.iter().any(|t| t == topic),
-                "{id}: {topic} is not recorded"
-            );
+            // Grouped channels: `/accel/x` is plotted as `/accel.x`.
+            let topic = rec_topics
+                .iter()
+                .find(|t| carvib_record::plot_path(t) == path)
+                .unwrap_or_else(|| panic!("{id}: {path} is not a recorded channel"));
             assert!(
                 s["label"].as_str().unwrap().contains('['),
                 "{path}: no unit"
