@@ -21,7 +21,8 @@ pub use proto::FrameTransform;
 pub use reader::{ScalarRows, ScalarSample, ScalarStream, StreamChannel};
 pub use wav::{export_wav, sidecar_path, WavExport};
 
-/// A scalar time series written as its own topic (e.g. `/accel/body_front_right`).
+/// A scalar time series, named like a topic (e.g. `/accel/body_front_right`) and recorded as
+/// a field of its subsystem's group message (`/accel`, field `body_front_right`; [`group_of`]).
 #[derive(Debug, Clone)]
 pub struct ScalarChannel {
     /// Topic name, e.g. `/accel/body_front_right`.
@@ -32,7 +33,8 @@ pub struct ScalarChannel {
     pub description: String,
 }
 
-/// A coordinate frame whose pose is written as `foxglove.FrameTransforms` (parent `world`).
+/// A coordinate frame whose pose is written on `/tf` (protobuf `foxglove.FrameTransforms`,
+/// parent `world`).
 #[derive(Debug, Clone)]
 pub struct FrameDef {
     pub id: String,
@@ -359,7 +361,10 @@ impl RecordingWriter {
             self.write_envelopes(t_ns)?;
         }
         self.envelope.add(window, values);
-        let (mut buf, mut vals) = (std::mem::take(&mut self.buf), std::mem::take(&mut self.vals));
+        let (mut buf, mut vals) = (
+            std::mem::take(&mut self.buf),
+            std::mem::take(&mut self.vals),
+        );
         let mut r = Ok(());
         for k in 0..self.groups.len() {
             let (g, id, _) = &self.groups[k];
@@ -423,19 +428,7 @@ impl RecordingWriter {
         }
         self.check_time(t_ns, self.last_frame_t, "write_frames")?;
         self.maybe_scene(t_ns)?;
-        let log_time = self.log_time(t_ns)?;
-        let transforms: Vec<FrameTransform> = self
-            .frames
-            .iter()
-            .zip(poses)
-            .map(|(f, p)| FrameTransform {
-                parent_frame_id: "world".to_string(),
-                child_frame_id: f.clone(),
-                translation: p.translation,
-                rotation: p.rotation,
-                timestamp_ns: log_time,
-            })
-            .collect();
+        let transforms = in_world(&self.frames, poses, self.log_time(t_ns)?);
         let data = proto::encode_frame_transforms(&transforms);
         self.write_msg(tf_id, t_ns, &data)?;
         self.last_frame_t = Some(t_ns);
@@ -651,6 +644,22 @@ impl Drop for RecordingWriter {
             let _ = m.into_inner().into_inner();
         }
     }
+}
+
+/// Which transforms `/tf` holds (how they are encoded is [`proto::encode_frame_transforms`]):
+/// every frame's pose with parent `world`, stamped with the message's log time.
+fn in_world(frames: &[String], poses: &[FramePose], log_time: u64) -> Vec<FrameTransform> {
+    frames
+        .iter()
+        .zip(poses)
+        .map(|(f, p)| FrameTransform {
+            parent_frame_id: "world".to_string(),
+            child_frame_id: f.clone(),
+            translation: p.translation,
+            rotation: p.rotation,
+            timestamp_ns: log_time,
+        })
+        .collect()
 }
 
 fn validate_setup(setup: &RecordingSetup) -> Result<()> {

@@ -98,7 +98,6 @@ pub fn decode_scalar(mut data: &[u8]) -> Option<f64> {
     Some(value)
 }
 
-
 // ---- Descriptors of the grouped channels and of `/tf` -------------------------------
 //
 // Hand-written rather than `prost`/`prost-types`: the grouped messages' fields are the
@@ -416,6 +415,9 @@ mod tests {
             rotation: [0.0, 0.0, 0.0, 1.0],
             timestamp_ns: 1_797_500_000_123_456_789,
         }];
-        assert_eq!(decode_frame_transforms(&encode_frame_transforms(&t)), Some(t));
+        assert_eq!(
+            decode_frame_transforms(&encode_frame_transforms(&t)),
+            Some(t)
+        );
     }
 }

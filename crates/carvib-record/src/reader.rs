@@ -89,7 +89,13 @@ fn scalar_channels(path: &Path, summary: &mcap::Summary) -> Result<Vec<Source>> 
             };
             let v: serde_json::Value =
                 serde_json::from_str(list).map_err(|e| bad(e.to_string()))?;
-            for (k, f) in v.as_array().map(|a| a.as_slice()).unwrap_or_default().iter().enumerate() {
+            for (k, f) in v
+                .as_array()
+                .map(|a| a.as_slice())
+                .unwrap_or_default()
+                .iter()
+                .enumerate()
+            {
                 let field = f["field"].as_u64().filter(|&n| n == k as u64 + 1);
                 let topic = f["topic"].as_str();
                 let (Some(field), Some(topic)) = (field, topic) else {
@@ -164,7 +170,11 @@ impl Route {
 /// Routes by channel id for `selected` (index = channel id); `Err` names a channel asked
 /// for twice.
 fn routes(path: &Path, selected: &[Source]) -> Result<Vec<Route>> {
-    let n = selected.iter().map(|c| c.id as usize + 1).max().unwrap_or(0);
+    let n = selected
+        .iter()
+        .map(|c| c.id as usize + 1)
+        .max()
+        .unwrap_or(0);
     let mut r = vec![Route::default(); n];
     for (i, c) in selected.iter().enumerate() {
         let route = &mut r[c.id as usize];
@@ -628,21 +638,13 @@ impl ScalarStream {
         } = self;
         pending.clear();
         let t0 = *t0;
-        read_chunk(
-            path,
-            file,
-            &chunks[i],
-            raw,
-            scratch,
-            routes,
-            |s, t, v| {
-                pending.push(ScalarSample {
-                    channel: s,
-                    time_s: t.saturating_sub(t0) as f64 * 1e-9,
-                    value: v,
-                })
-            },
-        )?;
+        read_chunk(path, file, &chunks[i], raw, scratch, routes, |s, t, v| {
+            pending.push(ScalarSample {
+                channel: s,
+                time_s: t.saturating_sub(t0) as f64 * 1e-9,
+                value: v,
+            })
+        })?;
         // As read_recording: a channel whose times decrease is sorted by time (stable).
         // Chunks do not overlap in time, so sorting each one sorts the whole channel.
         if pending.windows(2).any(|w| w[1].time_s < w[0].time_s) {

@@ -467,6 +467,19 @@ pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[St
     if !body.is_empty() {
         plots.push(("Plot!body".into(), body_title.into(), series(&body, &short)));
     }
+    // Long runs: the raw channels are 1 000 messages a second, which Foxglove cannot
+    // preload for an hour; the envelope topic (10 a second) plots the whole run at once.
+    if let Some((t, u)) = body.first().or(other.first()).copied() {
+        plots.push((
+            "Plot!range".into(),
+            format!(
+                "Full range: {}, min/max per 0.1 s [{}]",
+                short(t),
+                unit_text(u)
+            ),
+            envelope_series(t, u),
+        ));
+    }
     if !other.is_empty() {
         plots.push((
             "Plot!other".into(),
@@ -581,6 +594,19 @@ pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[St
     };
     json!({"configById": config, "layout": layout, "globalVariables": {}, "userNodes": {},
            "playbackConfig": {"speed": 1}})
+}
+
+/// The min and max series of a channel's envelope topic (`carvib_record::envelope_paths`).
+fn envelope_series(topic: &str, unit: &str) -> Vec<Value> {
+    let name = topic.rsplit('/').next().unwrap_or(topic);
+    carvib_record::envelope_paths(topic)
+        .iter()
+        .zip(["min", "max"])
+        .map(|(p, w)| {
+            json!({"value": p, "enabled": true, "timestampMethod": "receiveTime",
+                   "label": format!("{name} {w} [{}]", unit_text(unit))})
+        })
+        .collect()
 }
 
 /// Frame ids of a scenario's recording: the massive bodies, then [`VIEW_FRAME`].

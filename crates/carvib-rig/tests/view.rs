@@ -133,10 +133,14 @@ fn check_layout(out: &Path, rec_topics: &[String], must: &[&str]) {
         assert!(title.contains('['), "{id}: title without unit: {title}");
         for s in p["paths"].as_array().unwrap() {
             let path = s["value"].as_str().unwrap();
-            // Grouped channels: `/accel/x` is plotted as `/accel.x`.
+            // Grouped channels: `/accel/x` is plotted as `/accel.x`, its envelope as
+            // `/accel/envelope.x_min` and `…_max`.
             let topic = rec_topics
                 .iter()
-                .find(|t| carvib_record::plot_path(t) == path)
+                .find(|t| {
+                    carvib_record::plot_path(t) == path
+                        || carvib_record::envelope_paths(t).contains(&path.to_string())
+                })
                 .unwrap_or_else(|| panic!("{id}: {path} is not a recorded channel"));
             assert!(
                 s["label"].as_str().unwrap().contains('['),
