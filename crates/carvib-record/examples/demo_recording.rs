@@ -2,7 +2,10 @@
 //! four wheel cylinders) bouncing on sines, with accelerometer and excitation channels.
 //!
 //!     cargo run -p carvib-record --example demo_recording -- recordings/demo/recording.mcap \
-//!         [--seconds 10] [--rate 1000] [--overwrite]
+//!         [--seconds 10] [--rate 1000] [--overwrite] [--noise CHANNELS]
+//!
+//! `--noise N`: N more accelerometer channels of pseudo-random noise (as incompressible as a
+//! simulation's samples), to measure sizes and viewer load times of long runs.
 use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 use std::path::PathBuf;
@@ -31,7 +34,7 @@ pub const ACCELS: [&str; 6] = [
     "windscreen_top",
 ];
 
-fn setup(seconds: f64, rate: f64) -> RecordingSetup {
+fn setup(seconds: f64, rate: f64, noise: usize) -> RecordingSetup {
     let mut scalars: Vec<ScalarChannel> = ACCELS
         .iter()
         .map(|a| ScalarChannel {
@@ -40,6 +43,11 @@ fn setup(seconds: f64, rate: f64) -> RecordingSetup {
             description: format!("{a}, z (synthetic)"),
         })
         .collect();
+    scalars.extend((0..noise).map(|i| ScalarChannel {
+        topic: format!("/accel/noise_{i:02}"),
+        unit: "m/s^2".into(),
+        description: "pseudo-random noise".into(),
+    }));
     scalars.push(ScalarChannel {
         topic: "/excitation/shaker_force".into(),
         unit: "N".into(),
@@ -138,19 +146,21 @@ fn heave(i: usize, t: f64) -> f64 {
 fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let mut out = PathBuf::from("recordings/demo/recording.mcap");
-    let (mut seconds, mut rate, mut overwrite) = (10.0, 1000.0, false);
+    let (mut seconds, mut rate, mut overwrite, mut noise) = (10.0, 1000.0, false, 0usize);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--seconds" => seconds = args.next().ok_or("--seconds N")?.parse()?,
             "--rate" => rate = args.next().ok_or("--rate HZ")?.parse()?,
             "--overwrite" => overwrite = true,
+            "--noise" => noise = args.next().ok_or("--noise CHANNELS")?.parse()?,
             p => out = PathBuf::from(p),
         }
     }
-    let setup = setup(seconds, rate);
+    let setup = setup(seconds, rate, noise);
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
     let mut w = RecordingWriter::create(&out, &setup, overwrite)?;
     let n = (seconds * rate).round() as u64;
-    let frame_every = (rate / 50.0).round().max(1.0) as u64; // 50 Hz poses
+    let frame_every = (rate / 100.0).round().max(1.0) as u64; // 100 Hz poses, as the runner
     let nframes = BODIES.len() + WHEELS.len();
     let mut vals = vec![0.0; setup.scalars.len()];
     let mut poses = vec![
@@ -167,8 +177,15 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
             let f = 8.0 + 3.0 * i as f64;
             *v = (1.0 + 0.2 * i as f64) * (TAU * f * t).sin();
         }
-        vals[ACCELS.len()] = 49.0 * (TAU * 17.0 * t).sin();
-        vals[ACCELS.len() + 1] = if (t % 2.0) < 1.0 { 1.0 } else { 0.0 };
+        for v in vals.iter_mut().skip(ACCELS.len()).take(noise) {
+            // xorshift64: uniform in [-1, 1), full 52-bit mantissas
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            *v = (rng >> 11) as f64 / (1u64 << 52) as f64 - 1.0;
+        }
+        vals[ACCELS.len() + noise] = 49.0 * (TAU * 17.0 * t).sin();
+        vals[ACCELS.len() + noise + 1] = if (t % 2.0) < 1.0 { 1.0 } else { 0.0 };
         w.write_scalars(t_ns, &vals)?;
         if k % frame_every == 0 {
             for (i, (_, p0)) in BODIES.iter().chain(&WHEELS).enumerate() {
