@@ -13,8 +13,9 @@ use std::collections::BTreeMap;
 
 /// Window of the envelope topics [ns of simulation time]: 10 envelope messages a second.
 pub const ENVELOPE_WINDOW_NS: u64 = 100_000_000;
-/// Channel metadata key of a group channel: a JSON array of its channels
-/// (`field`, `topic`, `unit`, `description`), in field order.
+/// Channel metadata key of a group channel: a JSON array of its channels (`field`,
+/// `name`, `index` = position among all the recording's scalars, `topic`, `unit`,
+/// `description`), in field order.
 pub const CHANNELS_KEY: &str = "carvib.channels";
 /// Channel metadata key of an envelope channel: the topic of its group.
 pub const ENVELOPE_OF_KEY: &str = "carvib.envelope_of";
@@ -132,7 +133,7 @@ pub(crate) fn group_metadata(g: &Group, scalars: &[ScalarChannel]) -> BTreeMap<S
         .zip(&g.fields)
         .enumerate()
         .map(|(k, (&i, f))| {
-            serde_json::json!({"field": k + 1, "name": f, "topic": scalars[i].topic,
+            serde_json::json!({"field": k + 1, "name": f, "index": i, "topic": scalars[i].topic,
                                "unit": scalars[i].unit, "description": scalars[i].description})
         })
         .collect();

@@ -69,9 +69,11 @@ struct Source {
     field: u32,
     topic: String,
     unit: String,
+    /// Position in the writer's setup (grouped files: `index` in the metadata), else the id.
+    order: u64,
 }
 
-/// The scalar channels in (channel id, field) order: `carvib.Scalar` channels and the
+/// The scalar channels in the writer's order: `carvib.Scalar` channels and the
 /// fields of group channels (channel metadata [`crate::groups::CHANNELS_KEY`]).
 fn scalar_channels(path: &Path, summary: &mcap::Summary) -> Result<Vec<Source>> {
     let mut scalar = Vec::new();
@@ -110,6 +112,7 @@ fn scalar_channels(path: &Path, summary: &mcap::Summary) -> Result<Vec<Source>> 
                     field: field as u32,
                     topic: topic.to_string(),
                     unit: f["unit"].as_str().unwrap_or_default().to_string(),
+                    order: f["index"].as_u64().unwrap_or(c.id as u64),
                 });
             }
         } else if c
@@ -122,10 +125,11 @@ fn scalar_channels(path: &Path, summary: &mcap::Summary) -> Result<Vec<Source>> 
                 field: 0,
                 topic: c.topic.clone(),
                 unit: c.metadata.get("unit").cloned().unwrap_or_default(),
+                order: c.id as u64,
             });
         }
     }
-    scalar.sort_by_key(|c| (c.id, c.field));
+    scalar.sort_by_key(|c| (c.order, c.id, c.field));
     Ok(scalar)
 }
 
@@ -537,7 +541,7 @@ pub struct ScalarStream {
 
 impl ScalarStream {
     /// Opens `path` for streaming the scalar channels `topics` (all when `None`, in
-    /// channel-id order); the errors of [`crate::read_recording`] for a missing channel or
+    /// the recording's order); the errors of [`crate::read_recording`] for a missing channel or
     /// a damaged, truncated or unfinished file. Reads the summary, the metadata and the
     /// first and last chunks holding each channel (for [`StreamChannel`]'s times).
     pub fn open(path: &Path, topics: Option<&[&str]>) -> Result<ScalarStream> {
@@ -618,7 +622,7 @@ impl ScalarStream {
         &self.metadata
     }
 
-    /// Every scalar topic of the recording (selected or not), in channel-id order.
+    /// Every scalar topic of the recording (selected or not), in the recording's order (the writer's setup).
     pub fn topics(&self) -> &[String] {
         &self.topics
     }

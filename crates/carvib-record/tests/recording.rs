@@ -863,3 +863,50 @@ fn scene_metadata_and_text() {
     assert_eq!(texts[0]["billboard"], true);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Channels of different groups interleaved in the setup come back in the setup's order,
+/// with their own values, from both readers.
+#[test]
+fn grouped_channels_read_back_in_setup_order() {
+    let dir = tmpdir("groups_order");
+    let ch = |t: &str| ScalarChannel {
+        topic: t.into(),
+        unit: "1".into(),
+        description: String::new(),
+    };
+    let setup = RecordingSetup {
+        scalars: vec![
+            ch("/accel/a"),
+            ch("/excitation/x"),
+            ch("/accel/b"),
+            ch("/y"),
+        ],
+        ..Default::default()
+    };
+    let path = dir.join("g.mcap");
+    let mut w = RecordingWriter::create(&path, &setup, false).unwrap();
+    for k in 0..250u64 {
+        let v = [k as f64, -(k as f64), 0.5 * k as f64, 7.0];
+        w.write_scalars(k * 1_000_000, &v).unwrap();
+    }
+    w.finish().unwrap();
+    let r = read_recording(&path, None).unwrap();
+    let topics: Vec<&str> = r.channels.iter().map(|c| c.topic.as_str()).collect();
+    assert_eq!(topics, ["/accel/a", "/excitation/x", "/accel/b", "/y"]);
+    assert_eq!(r.channels[1].values[3], -3.0);
+    assert_eq!(r.channels[2].values[249], 124.5);
+    assert_eq!(r.channels[3].values[0], 7.0);
+    assert_eq!(r.channels[0].times[249], 249_000_000.0 * 1e-9);
+    let s = carvib_record::stream_recording(&path, None).unwrap();
+    let st: Vec<String> = s.channels().iter().map(|c| c.topic.clone()).collect();
+    assert_eq!(st, topics);
+    let mut rows = s.rows();
+    let (mut t, mut v) = (vec![0.0; 4], vec![0.0; 4]);
+    let mut n = 0;
+    while rows.next_row(&mut t, &mut v).unwrap() {
+        assert_eq!(v, [n as f64, -(n as f64), 0.5 * n as f64, 7.0]);
+        n += 1;
+    }
+    assert_eq!(n, 250);
+    let _ = std::fs::remove_dir_all(&dir);
+}
