@@ -509,7 +509,7 @@ fn python_mcap_reader_agrees() {
         "check_mcap.py",
         &path,
         &exp_path,
-        &["mcap", "mcap_protobuf"],
+        &["mcap", "mcap_protobuf", "foxglove_schemas_protobuf"],
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -633,7 +633,9 @@ fn write_many(path: &Path) -> PathBuf {
     let mut setup = setup();
     setup.scalars = (0..16)
         .map(|i| ScalarChannel {
-            topic: format!("/accel/sensor_{i:02}"),
+            // 8 groups: 16 schemas and 16 channels (with the envelopes) besides /tf and the
+            // scene, for the summary's random order to show.
+            topic: format!("/group_{}/sensor_{i:02}", i % 8),
             unit: "m/s^2".into(),
             description: format!("sensor {i}"),
         })
@@ -720,7 +722,11 @@ fn identical_input_gives_identical_bytes() {
 
     let recs = summary_records(&a);
     let ids = |op: u8| -> Vec<u16> { recs.iter().filter(|r| r.0 == op).map(|r| r.1).collect() };
-    assert_eq!(ids(0x03), vec![1, 2, 3], "schema records in the summary");
+    assert_eq!(
+        ids(0x03),
+        (1..=18).collect::<Vec<u16>>(),
+        "schema records in the summary"
+    );
     assert_eq!(
         ids(0x04),
         (1..=18).collect::<Vec<u16>>(),
@@ -795,12 +801,8 @@ fn wall_clock_offset_keeps_times_exact() {
     }
     let tf = first_tf.unwrap();
     assert_eq!(tf.log_time, OFFSET_NS + START_NS);
-    let v: serde_json::Value = serde_json::from_slice(&tf.data).unwrap();
-    let ts = &v["transforms"][0]["timestamp"];
-    assert_eq!(
-        ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap(),
-        tf.log_time
-    );
+    let v = carvib_record::proto::decode_frame_transforms(&tf.data).unwrap();
+    assert_eq!(v[0].timestamp_ns, tf.log_time);
     // 3 s of samples: a scene at +0, +1 s, +2 s.
     let st: Vec<u64> = scenes.iter().map(|m| m.log_time).collect();
     assert_eq!(
@@ -859,5 +861,52 @@ fn scene_metadata_and_text() {
     let texts = &v["entities"][0]["texts"];
     assert_eq!(texts[0]["text"], "motion ×200");
     assert_eq!(texts[0]["billboard"], true);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Channels of different groups interleaved in the setup come back in the setup's order,
+/// with their own values, from both readers.
+#[test]
+fn grouped_channels_read_back_in_setup_order() {
+    let dir = tmpdir("groups_order");
+    let ch = |t: &str| ScalarChannel {
+        topic: t.into(),
+        unit: "1".into(),
+        description: String::new(),
+    };
+    let setup = RecordingSetup {
+        scalars: vec![
+            ch("/accel/a"),
+            ch("/excitation/x"),
+            ch("/accel/b"),
+            ch("/y"),
+        ],
+        ..Default::default()
+    };
+    let path = dir.join("g.mcap");
+    let mut w = RecordingWriter::create(&path, &setup, false).unwrap();
+    for k in 0..250u64 {
+        let v = [k as f64, -(k as f64), 0.5 * k as f64, 7.0];
+        w.write_scalars(k * 1_000_000, &v).unwrap();
+    }
+    w.finish().unwrap();
+    let r = read_recording(&path, None).unwrap();
+    let topics: Vec<&str> = r.channels.iter().map(|c| c.topic.as_str()).collect();
+    assert_eq!(topics, ["/accel/a", "/excitation/x", "/accel/b", "/y"]);
+    assert_eq!(r.channels[1].values[3], -3.0);
+    assert_eq!(r.channels[2].values[249], 124.5);
+    assert_eq!(r.channels[3].values[0], 7.0);
+    assert_eq!(r.channels[0].times[249], 249_000_000.0 * 1e-9);
+    let s = carvib_record::stream_recording(&path, None).unwrap();
+    let st: Vec<String> = s.channels().iter().map(|c| c.topic.clone()).collect();
+    assert_eq!(st, topics);
+    let mut rows = s.rows();
+    let (mut t, mut v) = (vec![0.0; 4], vec![0.0; 4]);
+    let mut n = 0;
+    while rows.next_row(&mut t, &mut v).unwrap() {
+        assert_eq!(v, [n as f64, -(n as f64), 0.5 * n as f64, 7.0]);
+        n += 1;
+    }
+    assert_eq!(n, 250);
     let _ = std::fs::remove_dir_all(&dir);
 }
