@@ -2,7 +2,7 @@
 //! scenario, assemble the mechanism and derive its statics, build the rig (when there is
 //! one) and the Rapier assembly, linear modes — then a one-screen summary. Any error exits
 //! non-zero with the message.
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use carvib_mech::Mechanism;
 use carvib_model::Rig;
 use clap::Args;
@@ -14,21 +14,6 @@ use std::sync::Arc;
 pub struct CheckArgs {
     /// Model or scenario file (TOML).
     pub scene: PathBuf,
-}
-
-/// An error and its sources on one line, each message once (a source whose text the
-/// message already contains is not repeated).
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut out = e.to_string();
-    let mut src = e.source();
-    while let Some(s) = src {
-        let t = s.to_string();
-        if !out.contains(&t) {
-            out = format!("{out}: {t}");
-        }
-        src = s.source();
-    }
-    out
 }
 
 /// Milliseconds or seconds, whichever reads better.
@@ -52,35 +37,41 @@ pub fn run(a: CheckArgs) -> Result<()> {
             model.source.display()
         ));
     }
-    let mech = Mechanism::new(model)
-        .map_err(|e| anyhow!("{file}: cannot assemble the model: {}", chain(&e)))?;
+    let mech =
+        Mechanism::new(model).with_context(|| format!("{file}: cannot assemble the model"))?;
     let rig = match sc.rig {
         Rig::None => None,
         _ => Some(
             carvib_rig::build_rig(&sc, &carvib_rig::RigOptions::default())
-                .map_err(|e| anyhow!("{file}: cannot build the rig: {}", chain(&e)))?,
+                .with_context(|| format!("{file}: cannot build the rig"))?,
         ),
     };
     // The road against the tyres' geometry, as `run` checks it before simulating.
-    let road_warnings = carvib_rig::check_road_geometry(&sc, &mech)
-        .map_err(|e| anyhow!("{file}: {}", chain(&e)))?;
+    let road_warnings = carvib_rig::check_road_geometry(&sc, &mech).context(file.clone())?;
     let lin = mech.linearize(sc.analysis.friction);
-    let modes = mech
-        .try_modes(&lin)
-        .map_err(|e| anyhow!("{file}: {}", chain(&e)))?;
+    let modes = mech.try_modes(&lin).context(file.clone())?;
     let mech = Arc::new(mech);
     carvib_sim::Simulation::new(mech.clone())
-        .map_err(|e| anyhow!("{file}: cannot assemble the simulation: {}", chain(&e)))?;
+        .with_context(|| format!("{file}: cannot assemble the simulation"))?;
 
-    // --- summary ---
+    print_model(&file, &sc, &mech, rig.as_deref());
+    print_modes(&sc, &lin, &modes, &road_warnings);
+    Ok(())
+}
+
+/// The summary's first part: the model, the solver, the statics and the rig.
+fn print_model(
+    file: &str,
+    sc: &carvib_model::Scenario,
+    mech: &Mechanism,
+    rig: Option<&dyn carvib_rig::Rig>,
+) {
+    let model = &sc.model;
     let sim = &model.simulation;
     let weight = model.total_mass() * model.gravity.norm();
     let residual = mech.static_residual().amax();
     let friction_dofs = mech.dofs.iter().filter(|d| d.friction.is_some()).count();
-    let friction = match sc.analysis.friction {
-        carvib_model::FrictionMode::Stuck => "stuck",
-        carvib_model::FrictionMode::Sliding => "sliding",
-    };
+    let friction = friction_name(sc.analysis.friction);
     println!("{file}: ok — {}", sc.name);
     println!(
         "  model       {} ({}): {} bodies ({} massless), {:.1} kg; {} joints, {} DOF ({} with friction); {} springs; {} tyres; {} sensors",
@@ -126,7 +117,7 @@ pub fn run(a: CheckArgs) -> Result<()> {
         if tyres.is_empty() { "" } else { "; tyres " },
         tyres.join(", ")
     );
-    match &rig {
+    match rig {
         None => {
             println!("  rig         none (a model file; a scenario adds the rig and the analysis)")
         }
@@ -154,6 +145,25 @@ pub fn run(a: CheckArgs) -> Result<()> {
             );
         }
     }
+}
+
+fn friction_name(f: carvib_model::FrictionMode) -> &'static str {
+    match f {
+        carvib_model::FrictionMode::Stuck => "stuck",
+        carvib_model::FrictionMode::Sliding => "sliding",
+    }
+}
+
+/// The summary's second part: the modes (the first elastic ones), instabilities, road
+/// warnings and the Nyquist note.
+fn print_modes(
+    sc: &carvib_model::Scenario,
+    lin: &carvib_mech::linear::Linearization,
+    modes: &[carvib_mech::linear::Mode],
+    road_warnings: &[String],
+) {
+    let sim = &sc.model.simulation;
+    let friction = friction_name(sc.analysis.friction);
     let scale = modes
         .iter()
         .map(|m| m.eigenvalue.norm())
@@ -210,7 +220,7 @@ pub fn run(a: CheckArgs) -> Result<()> {
             unstable.join("; ")
         );
     }
-    for w in &road_warnings {
+    for w in road_warnings {
         println!("  warning: {w}");
     }
     if top > sim.sample_rate / 2.0 {
@@ -219,5 +229,4 @@ pub fn run(a: CheckArgs) -> Result<()> {
             sim.sample_rate / 2.0
         );
     }
-    Ok(())
 }

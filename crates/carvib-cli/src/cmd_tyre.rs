@@ -5,8 +5,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use carvib_tyre::{OperatingPoint, Quantity, RangeViolation, TyreModel, Warning, WarningKind};
-use plotters::coord::Shift;
-use plotters::prelude::*;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct TyreArgs {
@@ -88,7 +86,50 @@ fn describe(v: &RangeViolation, a: &TyreArgs) -> String {
     )
 }
 
+/// The tyre read and evaluated at the operating point of the flags (checked against the
+/// file's validity ranges and for finite results).
+struct Evaluated {
+    tyre: TyreModel,
+    warnings: Vec<Warning>,
+    fz: f64,
+    alpha: f64,
+    gamma: f64,
+    vx: f64,
+    violations: Vec<RangeViolation>,
+    /// The violations phrased for the command line.
+    range_msgs: Vec<String>,
+    out: carvib_tyre::MfOutput,
+    rho: f64,
+    lin: carvib_tyre::CarcassLinear,
+    rho_op: f64,
+    long_src: carvib_tyre::StructuralSource,
+    lat_src: carvib_tyre::StructuralSource,
+}
+
 pub fn run(a: TyreArgs) -> Result<()> {
+    let e = evaluate(&a)?;
+    // The plots' folder as one unit (carvib_record::output): staged, renamed together.
+    let plots = match &a.plot {
+        Some(dir) => {
+            let set = carvib_record::output::OutputSet::open(dir, a.overwrite)?;
+            let files = plot_files();
+            set.refuse_existing(&files.iter().map(String::as_str).collect::<Vec<_>>())?;
+            carvib_record::output::fault_point("analysis");
+            write_plots(&e.tyre, set.stage()).map_err(|e| crate::cmd_frf::no_space(e, &set))?;
+            set.commit(Some(&[]))?
+        }
+        None => Vec::new(),
+    };
+
+    if a.json {
+        print_json(&a, &e, &plots)
+    } else {
+        print_text(&a, &e, &plots);
+        Ok(())
+    }
+}
+
+fn evaluate(a: &TyreArgs) -> Result<Evaluated> {
     // NaN and infinite inputs are errors whatever the file says.
     for (name, v) in [
         ("--fz", a.fz),
@@ -130,7 +171,7 @@ pub fn run(a: TyreArgs) -> Result<()> {
         gamma,
         pressure: a.pressure,
     });
-    let range_msgs: Vec<String> = violations.iter().map(|v| describe(v, &a)).collect();
+    let range_msgs: Vec<String> = violations.iter().map(|v| describe(v, a)).collect();
     // Where the file's data are unusable (a negative carcass stiffness, ...): always refused.
     let unusable: Vec<&String> = violations
         .iter()
@@ -190,59 +231,86 @@ pub fn run(a: TyreArgs) -> Result<()> {
         );
     }
 
-    // The plots' folder as one unit (carvib_record::output): staged, renamed together.
-    let plots = match &a.plot {
-        Some(dir) => {
-            let set = carvib_record::output::OutputSet::open(dir, a.overwrite)?;
-            set.refuse_existing(&PLOT_FILES)?;
-            carvib_record::output::fault_point("analysis");
-            write_plots(&tyre, set.stage()).map_err(|e| crate::cmd_frf::no_space(e, &set))?;
-            set.commit(Some(&[]))?
-        }
-        None => Vec::new(),
-    };
+    Ok(Evaluated {
+        tyre,
+        warnings,
+        fz,
+        alpha,
+        gamma,
+        vx,
+        violations,
+        range_msgs,
+        out,
+        rho,
+        lin,
+        rho_op,
+        long_src,
+        lat_src,
+    })
+}
 
-    if a.json {
-        let v = serde_json::json!({
-            "file": a.file.display().to_string(),
-            "version": tyre.version(),
-            "unloaded_radius": tyre.unloaded_radius(),
-            "width": tyre.width(),
-            "rim_radius": tyre.rim_radius(),
-            "fnomin": tyre.nominal_load(),
-            "pressure": tyre.file_pressure().map(|p| p.0),
-            "pressure_source": tyre.file_pressure().map(|p| p.1),
-            "deflection_at_input": rho_op,
-            "load_curves": {
-                "deflection_load_curve": tyre.load_curves().0,
-                "bottoming_curve": tyre.load_curves().1,
-            },
-            "usable_load_band": tyre.usable_load_band(),
-            "vertical_stiffness_nominal": tyre.nominal_vertical_stiffness(),
-            "vertical_damping": tyre.vertical_damping(),
-            "static_deflection": rho,
-            "loaded_radius": tyre.loaded_radius(rho),
-            "effective_rolling_radius": tyre.effective_rolling_radius(rho, 0.0),
-            "standstill": lin,
-            "relaxation_length_long": tyre.sigma_kappa(fz),
-            "relaxation_length_lat": tyre.sigma_alpha(fz, gamma),
-            "structural_source": [long_src, lat_src],
-            "defaulted_keys": tyre.defaulted_keys(),
-            "warnings": warnings,
-            "validity_ranges": tyre.validity_ranges(),
-            "range_violations": violations
-                .iter()
-                .zip(&range_msgs)
-                .map(|(v, m)| serde_json::json!({"violation": v, "message": m}))
-                .collect::<Vec<_>>(),
-            "input": {"fz": fz, "kappa": a.kappa, "alpha": alpha, "gamma": gamma, "vx": vx},
-            "output": out,
-            "plots": plots.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
-        });
-        println!("{}", serde_json::to_string(&v)?);
-        return Ok(());
-    }
+/// One JSON object: the file's data, the results at the operating point, the plots.
+fn print_json(a: &TyreArgs, e: &Evaluated, plots: &[PathBuf]) -> Result<()> {
+    let Evaluated {
+        tyre,
+        warnings,
+        violations,
+        range_msgs,
+        out,
+        lin,
+        long_src,
+        lat_src,
+        ..
+    } = e;
+    let (fz, alpha, gamma, vx, rho, rho_op) = (e.fz, e.alpha, e.gamma, e.vx, e.rho, e.rho_op);
+    let v = serde_json::json!({
+        "file": a.file.display().to_string(),
+        "version": tyre.version(),
+        "unloaded_radius": tyre.unloaded_radius(),
+        "width": tyre.width(),
+        "rim_radius": tyre.rim_radius(),
+        "fnomin": tyre.nominal_load(),
+        "pressure": tyre.file_pressure().map(|p| p.0),
+        "pressure_source": tyre.file_pressure().map(|p| p.1),
+        "deflection_at_input": rho_op,
+        "load_curves": {
+            "deflection_load_curve": tyre.load_curves().0,
+            "bottoming_curve": tyre.load_curves().1,
+        },
+        "usable_load_band": tyre.usable_load_band(),
+        "vertical_stiffness_nominal": tyre.nominal_vertical_stiffness(),
+        "vertical_damping": tyre.vertical_damping(),
+        "static_deflection": rho,
+        "loaded_radius": tyre.loaded_radius(rho),
+        "effective_rolling_radius": tyre.effective_rolling_radius(rho, 0.0),
+        "standstill": lin,
+        "relaxation_length_long": tyre.sigma_kappa(fz),
+        "relaxation_length_lat": tyre.sigma_alpha(fz, gamma),
+        "structural_source": [long_src, lat_src],
+        "defaulted_keys": tyre.defaulted_keys(),
+        "warnings": warnings,
+        "validity_ranges": tyre.validity_ranges(),
+        "range_violations": violations
+            .iter()
+            .zip(range_msgs)
+            .map(|(v, m)| serde_json::json!({"violation": v, "message": m}))
+            .collect::<Vec<_>>(),
+        "input": {"fz": fz, "kappa": a.kappa, "alpha": alpha, "gamma": gamma, "vx": vx},
+        "output": out,
+        "plots": plots.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+    });
+    println!("{}", serde_json::to_string(&v)?);
+    Ok(())
+}
 
+/// The text summary: the file's data, then the operating point.
+fn print_text(a: &TyreArgs, e: &Evaluated, plots: &[PathBuf]) {
+    let Evaluated {
+        tyre,
+        warnings,
+        range_msgs,
+        ..
+    } = e;
     println!("tyre           {}", a.file.display());
     println!(
         "equations      {}{}",
@@ -309,6 +377,43 @@ pub fn run(a: TyreArgs) -> Result<()> {
         tyre.nominal_vertical_stiffness(),
         tyre.vertical_damping()
     );
+    print_operating_point(a, e);
+    for m in range_msgs {
+        println!("warning        {m}");
+    }
+    let defaulted = tyre.defaulted_keys();
+    if defaulted.is_empty() {
+        println!("defaulted keys none");
+    } else {
+        println!("defaulted keys {} (MF defaults used):", defaulted.len());
+        for d in defaulted {
+            println!("  {d}");
+        }
+    }
+    let shown: Vec<&Warning> = warnings
+        .iter()
+        .filter(|w| a.all_warnings || w.kind != WarningKind::Defaulted)
+        .collect();
+    for w in shown {
+        println!("warning        {w}");
+    }
+    for p in plots {
+        println!("wrote          {}", p.display());
+    }
+}
+
+/// The text summary at the operating point: deflection, carcass, relaxation, cam road,
+/// rigid ring, slip stiffnesses and forces.
+fn print_operating_point(a: &TyreArgs, e: &Evaluated) {
+    let Evaluated {
+        tyre,
+        out,
+        lin,
+        long_src,
+        lat_src,
+        ..
+    } = e;
+    let (fz, alpha, gamma, vx, rho, rho_op) = (e.fz, e.alpha, e.gamma, e.vx, e.rho, e.rho_op);
     println!(
         "at Fz {:.0} N   deflection {:.2} mm, loaded radius {:.4} m, Re {:.4} m, kz {:.0} N/m",
         fz,
@@ -376,162 +481,34 @@ pub fn run(a: TyreArgs) -> Result<()> {
         "               Fx {:.1} N  Fy {:.1} N  Mz {:.2} Nm  Mx {:.2} Nm  My {:.2} Nm",
         out.fx, out.fy, out.mz, out.mx, out.my
     );
-    for m in &range_msgs {
-        println!("warning        {m}");
-    }
-    let defaulted = tyre.defaulted_keys();
-    if defaulted.is_empty() {
-        println!("defaulted keys none");
-    } else {
-        println!("defaulted keys {} (MF defaults used):", defaulted.len());
-        for d in defaulted {
-            println!("  {d}");
-        }
-    }
-    let shown: Vec<&Warning> = warnings
-        .iter()
-        .filter(|w| a.all_warnings || w.kind != WarningKind::Defaulted)
-        .collect();
-    for w in shown {
-        println!("warning        {w}");
-    }
-    for p in &plots {
-        println!("wrote          {}", p.display());
-    }
-    Ok(())
 }
 
-/// The files [`write_plots`] writes.
-pub const PLOT_FILES: [&str; 6] = [
-    "fx_kappa.svg",
-    "fx_kappa.png",
-    "fy_alpha.svg",
-    "fy_alpha.png",
-    "mz_alpha.svg",
-    "mz_alpha.png",
-];
+/// The files `--plot` writes: each characteristic curve family as SVG and PNG.
+fn plot_files() -> Vec<String> {
+    carvib_tyre::CURVE_STEMS
+        .iter()
+        .flat_map(|s| [format!("{s}.svg"), format!("{s}.png")])
+        .collect()
+}
 
-/// Write Fx(κ), Fy(α) and Mz(α) for 0.5, 1, 1.5 and 2 × FNOMIN (zero camber, rolling at LONGVL) as
-/// `fx_kappa`, `fy_alpha`, `mz_alpha` .svg and .png in `dir`. Returns the files written.
-pub fn write_plots(tyre: &TyreModel, dir: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    // Text is drawn with plotters directly: the bundled font must be registered first.
-    carvib_plot::register_fonts();
-    let f0 = tyre.nominal_load();
-    let loads = [0.5 * f0, f0, 1.5 * f0, 2.0 * f0];
-    let n = 201;
-    let kappas: Vec<f64> = (0..n).map(|i| -0.5 + i as f64 / (n - 1) as f64).collect();
-    let alphas: Vec<f64> = (0..n)
-        .map(|i| (-15.0 + 30.0 * i as f64 / (n - 1) as f64).to_radians())
-        .collect();
-    let fam =
-        |f: &dyn Fn(f64, f64) -> f64, xs: &[f64], xscale: f64| -> Vec<(String, Vec<(f64, f64)>)> {
-            loads
-                .iter()
-                .map(|&fz| {
-                    (
-                        format!("Fz = {fz:.0} N"),
-                        xs.iter().map(|&x| (x * xscale, f(fz, x))).collect(),
-                    )
-                })
-                .collect()
-        };
-    let deg = 180.0 / std::f64::consts::PI;
-    let v = tyre.coeffs().LONGVL; // rolling at the reference speed
-    let charts = [
-        (
-            "fx_kappa",
-            "Longitudinal force Fx(kappa), pure slip",
-            "kappa [-]",
-            "Fx [N]",
-            fam(&|fz, k| tyre.steady(fz, k, 0.0, 0.0, v).fx, &kappas, 1.0),
-        ),
-        (
-            "fy_alpha",
-            "Lateral force Fy(alpha), pure slip",
-            "alpha [deg]",
-            "Fy [N]",
-            fam(&|fz, a| tyre.steady(fz, 0.0, a, 0.0, v).fy, &alphas, deg),
-        ),
-        (
-            "mz_alpha",
-            "Aligning moment Mz(alpha), pure slip",
-            "alpha [deg]",
-            "Mz [Nm]",
-            fam(&|fz, a| tyre.steady(fz, 0.0, a, 0.0, v).mz, &alphas, deg),
-        ),
-    ];
+/// Fx(κ), Fy(α) and Mz(α) for 0.5, 1, 1.5 and 2 × FNOMIN (carvib_tyre's characteristic
+/// curves) as `fx_kappa`, `fy_alpha`, `mz_alpha` .svg and .png in `dir`.
+fn write_plots(tyre: &TyreModel, dir: &Path) -> Result<Vec<PathBuf>> {
+    let name = tyre.name().rsplit('/').next().unwrap_or("");
     let mut written = Vec::new();
-    for (stem, title, xl, yl, series) in &charts {
-        let title = format!("{title} - {}", tyre.name().rsplit('/').next().unwrap_or(""));
-        let svg = dir.join(format!("{stem}.svg"));
-        {
-            let root = SVGBackend::new(&svg, (900, 600)).into_drawing_area();
-            draw(&root, &title, xl, yl, series)?;
-            root.present()
-                .map_err(|e| anyhow::anyhow!("writing {}: {e}", svg.display()))?;
+    for f in tyre.characteristic_curves() {
+        let plot = carvib_plot::LinePlot {
+            title: format!("{} - {name}", f.title),
+            x_label: f.x_label.into(),
+            y_label: f.y_label.into(),
+            curves: f.curves,
+        };
+        for ext in ["svg", "png"] {
+            let p = dir.join(format!("{}.{ext}", f.stem));
+            carvib_plot::plot_lines(&p, &plot)
+                .with_context(|| format!("writing {}", p.display()))?;
+            written.push(p);
         }
-        written.push(svg);
-        let png = dir.join(format!("{stem}.png"));
-        {
-            let root = BitMapBackend::new(&png, (900, 600)).into_drawing_area();
-            draw(&root, &title, xl, yl, series)?;
-            root.present()
-                .map_err(|e| anyhow::anyhow!("writing {}: {e}", png.display()))?;
-        }
-        written.push(png);
     }
     Ok(written)
-}
-
-fn draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
-    series: &[(String, Vec<(f64, f64)>)],
-) -> Result<()> {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("plot: {e:?}");
-    root.fill(&WHITE).map_err(e)?;
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (_, pts) in series {
-        for &(x, y) in pts {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            y0 = y0.min(y);
-            y1 = y1.max(y);
-        }
-    }
-    let pad = 0.05 * (y1 - y0).max(1e-9);
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, (carvib_plot::FONT_FAMILY, 22))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc(xlabel)
-        .y_desc(ylabel)
-        .draw()
-        .map_err(e)?;
-    for (i, (label, pts)) in series.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
-        chart
-            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-            .map_err(e)?
-            .label(label.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(e)?;
-    Ok(())
 }

@@ -2,6 +2,7 @@
 //! (docs/updating.md). Writes the updated scene, report.md, update.json and plots.
 use anyhow::{bail, Context, Result};
 use carvib_record::output::{self, OutputSet};
+use carvib_update::verify::VerifiedChannel;
 use carvib_update::{update_with_progress, FrfTarget, UpdateSpec};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -141,56 +142,28 @@ fn verify(spec: &UpdateSpec, out: &Path, targets: &[FrfTarget]) -> Result<()> {
     }
     // The overlays join the run's files in verify/ together (staged, then renamed).
     let plots = OutputSet::open(&dir, true)?;
-    let mut said = Vec::new();
-    for t in targets {
-        for c in &t.measured.channels {
-            let Some(s) = sim.channels.iter().find(|s| s.name == c.name) else {
-                println!("verify: {} is not a channel of the run", c.name);
-                continue;
-            };
-            // RMS dB difference on the target's lines in band (run interpolated linearly).
-            let mut sq = 0.0;
-            let mut k = 0;
-            for (i, &f) in c.frequency_hz.iter().enumerate() {
-                if f < t.band.0 || f > t.band.1 {
-                    continue;
-                }
-                let j = s.frequency_hz.partition_point(|&x| x < f);
-                if j == 0 || j >= s.frequency_hz.len() {
-                    continue;
-                }
-                let w = (f - s.frequency_hz[j - 1]) / (s.frequency_hz[j] - s.frequency_hz[j - 1]);
-                let m = |q: usize| s.re[q].hypot(s.im[q]);
-                let ms = m(j - 1) * (1.0 - w) + m(j) * w;
-                let mt = c.re[i].hypot(c.im[i]);
-                if ms > 0.0 && mt > 0.0 {
-                    sq += (20.0 * (ms / mt).log10()).powi(2);
-                    k += 1;
-                }
+    let checked = carvib_update::verify::verify_frfs(targets, sim, plots.stage())?;
+    let said: Vec<String> = checked
+        .into_iter()
+        .map(|c| match c {
+            VerifiedChannel::NotInRun { channel } => {
+                format!("verify: {channel} is not a channel of the run")
             }
-            let p = plots.path(&format!("verify_{}.png", c.name));
-            carvib_plot::plot_bode(
-                &p,
-                &[
-                    carvib_plot::Series::from_channel(c).with_label("target"),
-                    carvib_plot::Series::from_channel(s)
-                        .with_label("updated model, time domain (carvib run)"),
-                ],
-                &carvib_plot::PlotOptions {
-                    title: format!("{}: target against the updated model", c.name),
-                    unit: c.unit.clone(),
-                    f_range_hz: Some(t.band),
-                    ..Default::default()
+            VerifiedChannel::Compared {
+                channel,
+                rms_db,
+                lines,
+                plot,
+            } => format!(
+                "verify: {channel:<24} {}; wrote {}",
+                match rms_db {
+                    Some(d) => format!("RMS difference {d:.2} dB on {lines} lines"),
+                    None => "no target line in band within the run's lines".into(),
                 },
-            )?;
-            said.push(format!(
-                "verify: {:<24} RMS difference {:.2} dB on {k} lines; wrote {}",
-                c.name,
-                (sq / k.max(1) as f64).sqrt(),
-                plots.final_path(&p).display()
-            ));
-        }
-    }
+                plots.final_path(&plot).display()
+            ),
+        })
+        .collect();
     plots.commit(Some(&[]))?;
     for l in said {
         println!("{l}");

@@ -18,6 +18,8 @@ mod time;
 pub use time::{plot_time, TimePanel};
 mod overlay;
 pub use overlay::{plot_overlay, tick_label, OverlayKind, OverlayOptions};
+mod lines;
+pub use lines::{plot_lines, LinePlot};
 mod stabilisation;
 pub use stabilisation::{plot_stabilisation, DiagramPole, PoleClass, StabilisationPlot};
 

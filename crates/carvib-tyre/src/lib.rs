@@ -46,6 +46,7 @@ pub mod mf;
 pub mod model;
 pub mod params;
 pub mod ring;
+pub mod sweep;
 pub mod tir;
 pub mod validity;
 
@@ -58,6 +59,7 @@ pub use model::{
 };
 pub use params::{Coeffs, MfVersion};
 pub use ring::{RingParameters, RingState, RingTyre};
+pub use sweep::{CurveFamily, CURVE_STEMS};
 pub use tir::{TirError, TirFile, TirValue};
 pub use validity::{
     Limit, OperatingPoint, Quantity, RangeViolation, ValidityRange, ValidityRanges, ViolationKind,

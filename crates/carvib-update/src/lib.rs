@@ -13,16 +13,18 @@
 //!   with mode tracking, and the identifiability of the parameters from the Jacobian.
 
 use carvib_mech::linear::{Linearization, Mode};
-use carvib_mech::{MechError, Mechanism};
-use carvib_model::{FrictionMode, ModelError, Param, SceneParams};
+use carvib_mech::Mechanism;
+use carvib_model::{FrictionMode, Param, SceneParams};
 
 pub mod analytic;
+pub mod error;
 pub mod pairing;
 pub mod plots;
 pub mod report;
 pub mod sensitivity;
 pub mod spec;
 pub mod update;
+pub mod verify;
 
 pub use sensitivity::{sensitivity, Method, Sensitivity, SensitivityOptions};
 pub use spec::{FrfTargetSpec, JacobianMethod, ModeTarget, ParamSpec, UpdateSpec};
@@ -31,24 +33,7 @@ pub use update::{
     JacobianCheck, Progress, UpdateResult, Warning, WarningKind,
 };
 
-/// Errors of this crate.
-#[derive(Debug, thiserror::Error)]
-pub enum Error {
-    #[error("{0}")]
-    Model(#[from] ModelError),
-    #[error("{0}")]
-    Mech(#[from] MechError),
-    #[error("{0}")]
-    Invalid(String),
-    // The OS cause in the message, not as a source: a `{:#}` chain prints it once.
-    #[error("{path}: {cause}")]
-    Io {
-        path: std::path::PathBuf,
-        cause: std::io::Error,
-    },
-}
-
-pub type Result<T> = std::result::Result<T, Error>;
+pub use error::{Error, Result};
 
 /// A scene and the parameters that vary, evaluated at log-space points `x = ln(p/p0)`.
 #[derive(Debug, Clone)]
@@ -105,34 +90,32 @@ impl Evaluator {
 /// (they must agree in the file).
 pub fn select_tied(scene: &SceneParams, selectors: &[String]) -> Result<Param> {
     let mut it = selectors.iter();
-    let first = it
-        .next()
-        .ok_or_else(|| Error::Invalid("a parameter needs at least one selector".into()))?;
+    let first = it.next().ok_or(Error::NoSelector)?;
     let mut p = scene.select(first)?;
     for s in it {
         let q = scene.select(s)?;
         let tol = 1e-12 * p.nominal.abs().max(1e-300);
         if (q.nominal - p.nominal).abs() > tol {
-            return Err(Error::Invalid(format!(
-                "`{}` = {} and `{}` = {} are tied to one value but differ in the file",
-                first, p.nominal, s, q.nominal
-            )));
+            return Err(Error::TiedDiffer {
+                first: first.clone(),
+                first_value: p.nominal,
+                other: s.clone(),
+                other_value: q.nominal,
+            });
         }
         for k in q.keys {
             if p.keys.contains(&k) {
-                return Err(Error::Invalid(format!(
-                    "`{k}` is selected twice in one parameter"
-                )));
+                return Err(Error::SelectedTwice { key: k });
             }
             p.keys.push(k);
         }
         p.selector = format!("{} + {}", p.selector, s);
     }
     if p.nominal <= 0.0 {
-        return Err(Error::Invalid(format!(
-            "`{}` is {} in the file: only positive parameters can be varied (they are scaled in log space)",
-            p.selector, p.nominal
-        )));
+        return Err(Error::NotPositive {
+            selector: p.selector,
+            value: p.nominal,
+        });
     }
     Ok(p)
 }

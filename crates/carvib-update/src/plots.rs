@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use std::path::Path;
 
 fn perr<E: std::fmt::Display>(e: E) -> Error {
-    Error::Invalid(format!("plot: {e}"))
+    Error::Plot { why: e.to_string() }
 }
 
 fn with_backend(
@@ -26,10 +26,9 @@ fn with_backend(
     {
         Some("svg") => svg(SVGBackend::new(path, size).into_drawing_area()),
         Some("png") => png(BitMapBackend::new(path, size).into_drawing_area()),
-        _ => Err(Error::Invalid(format!(
-            "{}: use .svg or .png",
-            path.display()
-        ))),
+        _ => Err(Error::PlotFormat {
+            path: path.to_path_buf(),
+        }),
     }
 }
 
@@ -145,7 +144,7 @@ pub fn sensitivity_heatmap(path: &Path, s: &Sensitivity, min_abs: f64) -> Result
 /// The residual history: cost ½Σr² of every evaluated trial point and the best so far.
 pub fn residual_history(path: &Path, history: &[HistoryEntry], title: &str) -> Result<()> {
     if history.is_empty() {
-        return Err(Error::Invalid("no history".into()));
+        return Err(Error::NothingToPlot { what: "no history" });
     }
     let history: Vec<HistoryEntry> = history
         .iter()
@@ -154,7 +153,9 @@ pub fn residual_history(path: &Path, history: &[HistoryEntry], title: &str) -> R
         .collect();
     let history = &history[..];
     if history.is_empty() {
-        return Err(Error::Invalid("no evaluated trial point".into()));
+        return Err(Error::NothingToPlot {
+            what: "no evaluated trial point",
+        });
     }
     let pos: Vec<f64> = history.iter().map(|h| h.cost.max(1e-30)).collect();
     let ymax = pos.iter().copied().fold(f64::MIN, f64::max) * 3.0;
@@ -260,7 +261,9 @@ pub fn trajectories(
 ) -> Result<()> {
     let acc: Vec<&HistoryEntry> = history.iter().filter(|h| h.accepted).collect();
     if acc.is_empty() {
-        return Err(Error::Invalid("no accepted point".into()));
+        return Err(Error::NothingToPlot {
+            what: "no accepted point",
+        });
     }
     let par: Vec<Vec<(f64, f64)>> = (0..names.len())
         .map(|j| {

@@ -14,6 +14,19 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
     }
 }
 
+/// The header of a Markdown table of `k` numbered columns after a first column `corner`.
+fn numbered_header(s: &mut String, corner: &str, k: usize) {
+    let _ = write!(s, "|{corner}|");
+    for j in 0..k {
+        let _ = write!(s, " {} |", j + 1);
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in 0..k {
+        let _ = write!(s, "---|");
+    }
+    let _ = writeln!(s);
+}
+
 fn pct(a: f64, b: f64) -> f64 {
     100.0 * (a / b - 1.0)
 }
@@ -33,6 +46,19 @@ impl UpdateResult {
     /// The report as Markdown (plots referenced by their file names in the same folder).
     pub fn to_markdown(&self) -> String {
         let mut s = String::new();
+        self.md_summary(&mut s);
+        self.md_warnings(&mut s);
+        self.md_parameters(&mut s);
+        self.md_mode_targets(&mut s);
+        self.md_frf_targets(&mut s);
+        self.md_out_of_reach(&mut s);
+        self.md_final_mac(&mut s);
+        self.md_identifiability(&mut s);
+        s
+    }
+
+    /// The title, the status and what was run.
+    fn md_summary(&self, s: &mut String) {
         let _ = writeln!(s, "# Model update: {}\n", self.update_file);
         let _ = writeln!(s, "**{}.**\n", self.status);
         let _ = writeln!(
@@ -49,6 +75,10 @@ impl UpdateResult {
             self.cost_before,
             self.cost_after
         );
+    }
+
+    /// Warnings (serious in bold) and notes.
+    fn md_warnings(&self, s: &mut String) {
         if !self.warnings.is_empty() {
             let _ = writeln!(s, "## Warnings\n");
             for w in &self.warnings {
@@ -60,6 +90,10 @@ impl UpdateResult {
             }
             let _ = writeln!(s);
         }
+    }
+
+    /// The parameters: start, updated, change, bounds, σ.
+    fn md_parameters(&self, s: &mut String) {
         let _ = writeln!(s, "## Parameters\n");
         let _ = writeln!(
             s,
@@ -85,6 +119,10 @@ impl UpdateResult {
             s,
             "\nσ: standard deviation of ln p from the scatter of the residuals at the solution (a fit to exact synthetic data has σ → 0)."
         );
+    }
+
+    /// Mode targets before and after, and their amplitudes.
+    fn md_mode_targets(&self, s: &mut String) {
         if !self.mode_targets.is_empty() {
             let _ = writeln!(s, "\n## Mode targets\n");
             let _ = writeln!(
@@ -162,6 +200,10 @@ impl UpdateResult {
                 }
             }
         }
+    }
+
+    /// FRF targets: RMS dB difference per channel before and after.
+    fn md_frf_targets(&self, s: &mut String) {
         if !self.frf_channels.is_empty() {
             let _ = writeln!(s, "\n## FRF targets\n");
             let _ = writeln!(
@@ -176,6 +218,10 @@ impl UpdateResult {
                 );
             }
         }
+    }
+
+    /// Targets out of reach at the solution, and the parameters that would reach them.
+    fn md_out_of_reach(&self, s: &mut String) {
         if !self.unreachable.is_empty() {
             let _ = writeln!(s, "\n## Out of reach\n");
             let _ = writeln!(
@@ -236,21 +282,16 @@ impl UpdateResult {
                 }
             }
         }
+    }
+
+    /// MAC of the final pairs.
+    fn md_final_mac(&self, s: &mut String) {
         if !self.final_mac.is_empty() {
             let _ = writeln!(
                 s,
                 "\n## MAC of the final pairs\n\nRows: the measured shapes; columns: the final model modes paired with the same targets (a clean pairing has a dominant diagonal).\n"
             );
-            let k = self.final_mac.len();
-            let _ = write!(s, "| measured \\ model |");
-            for j in 0..k {
-                let _ = write!(s, " {} |", j + 1);
-            }
-            let _ = write!(s, "\n|---|");
-            for _ in 0..k {
-                let _ = write!(s, "---|");
-            }
-            let _ = writeln!(s);
+            numbered_header(s, " measured \\ model ", self.final_mac.len());
             for (i, row) in self.final_mac.iter().enumerate() {
                 let _ = write!(s, "| {} {} |", i + 1, self.final_mac_labels[i]);
                 for v in row {
@@ -259,6 +300,10 @@ impl UpdateResult {
                 let _ = writeln!(s);
             }
         }
+    }
+
+    /// The plots, and identifiability: singular values, folds, bounds, correlations.
+    fn md_identifiability(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "\n## Residual history\n\n![residual history](residual_history.svg)\n\n![trajectories](trajectories.svg)\n"
@@ -312,15 +357,7 @@ impl UpdateResult {
         }
         let _ = writeln!(s, "\nParameter correlation matrix:\n");
         let n = self.parameters.len();
-        let _ = write!(s, "| |");
-        for j in 0..n {
-            let _ = write!(s, " {} |", j + 1);
-        }
-        let _ = write!(s, "\n|---|");
-        for _ in 0..n {
-            let _ = write!(s, "---|");
-        }
-        let _ = writeln!(s);
+        numbered_header(s, " ", n);
         for i in 0..n {
             let _ = write!(s, "| {} |", i + 1);
             for j in 0..n {
@@ -328,7 +365,6 @@ impl UpdateResult {
             }
             let _ = writeln!(s);
         }
-        s
     }
 
     /// Writes the updated scene (the model file under its own name, a scenario that names it
@@ -338,9 +374,9 @@ impl UpdateResult {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let mut out = Vec::new();
         let model_file = Path::new(&self.model_file);
-        let name = model_file
-            .file_name()
-            .ok_or_else(|| Error::Invalid(format!("{}: no file name", self.model_file)))?;
+        let name = model_file.file_name().ok_or_else(|| Error::NoFileName {
+            path: self.model_file.clone(),
+        })?;
         let p = dir.join(name);
         std::fs::write(&p, &self.updated_text).map_err(io(&p))?;
         out.push(p);
@@ -380,8 +416,10 @@ impl UpdateResult {
         std::fs::write(&r, self.to_markdown()).map_err(io(&r))?;
         out.push(r);
         let j = dir.join("update.json");
-        let text = serde_json::to_string_pretty(self)
-            .map_err(|e| Error::Invalid(format!("update.json: {e}")))?;
+        let text = serde_json::to_string_pretty(self).map_err(|cause| Error::Json {
+            what: "update.json",
+            cause,
+        })?;
         std::fs::write(&j, text).map_err(io(&j))?;
         out.push(j);
         for ext in ["svg", "png"] {

@@ -38,6 +38,7 @@
 //! default) or `"differences"`.
 
 use crate::{Error, Result};
+use carvib_input::Location;
 use carvib_model::FrictionMode;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -244,9 +245,59 @@ fn key_line(text: &str, span: &std::ops::Range<usize>, key: &str) -> usize {
     line_of(text, start)
 }
 
-/// `file:line: `key`: message`.
-pub fn spec_error(file: &Path, line: usize, key: &str, msg: impl std::fmt::Display) -> Error {
-    Error::Invalid(format!("{}:{line}: `{key}`: {msg}", file.display()))
+/// Where in an update file: the file, the line of a span's start or of a key in a table,
+/// the dotted key.
+struct Places<'a> {
+    file: &'a Path,
+    text: &'a str,
+}
+
+impl Places<'_> {
+    /// At the start of `span`.
+    fn span(&self, span: std::ops::Range<usize>, key: &str) -> Location {
+        Location::file(self.file)
+            .at_line(line_of(self.text, span.start))
+            .at_key(key)
+    }
+    /// At the line of `key` in the table at `table` (the table's line if not on its own),
+    /// reported as `prefix.key`.
+    fn key(&self, table: &std::ops::Range<usize>, prefix: &str, key: &str) -> Location {
+        let top = key.split('.').next().unwrap_or(key); // `shape.x` is on the `shape = {…}` line
+        Location::file(self.file)
+            .at_line(key_line(self.text, table, top))
+            .at_key(format!("{prefix}.{key}"))
+    }
+    /// The file's first line (a whole-file rule such as "no targets").
+    fn top(&self, key: &str) -> Location {
+        Location::file(self.file).at_line(1).at_key(key)
+    }
+}
+
+/// `found: expected …` at `at`.
+fn expected(at: Location, found: impl std::fmt::Display, rule: impl Into<String>) -> Error {
+    Error::Expected {
+        at,
+        found: found.to_string(),
+        expected: rule.into(),
+    }
+}
+
+/// A weight: finite and ≥ 0.
+fn check_weight(w: f64, at: impl FnOnce() -> Location) -> Result<f64> {
+    if w >= 0.0 && w.is_finite() {
+        Ok(w)
+    } else {
+        Err(expected(at(), w, "≥ 0"))
+    }
+}
+
+/// The fit's options at the top of the file.
+struct Options {
+    min_mac: f64,
+    frequency_window: f64,
+    max_evaluations: usize,
+    jacobian: JacobianMethod,
+    frf_smoothing: Vec<f64>,
 }
 
 impl UpdateSpec {
@@ -260,284 +311,66 @@ impl UpdateSpec {
 
     /// Parses the text of an update file (`file` names it and anchors relative paths).
     pub fn parse(file: &Path, text: &str) -> Result<UpdateSpec> {
-        let raw: RawSpec =
-            toml::from_str(text).map_err(|e| Error::Invalid(format!("{}: {e}", file.display())))?;
+        let raw: RawSpec = toml::from_str(text).map_err(|e| Error::Toml {
+            at: Location::file(file),
+            message: e.to_string(),
+        })?;
         let dir = file.parent().unwrap_or(Path::new("."));
         let rel = |s: &str| dir.join(s);
-        let bad = |span: std::ops::Range<usize>, key: &str, msg: String| {
-            spec_error(file, line_of(text, span.start), key, msg)
-        };
-        let min_mac = match &raw.min_mac {
-            Some(m) => {
-                let v = *m.get_ref();
-                if !(0.0..1.0).contains(&v) {
-                    return Err(bad(
-                        m.span(),
-                        "min_mac",
-                        format!("{v}: expected 0 ≤ min_mac < 1"),
-                    ));
-                }
-                v
-            }
-            None => 0.8,
-        };
-        let frequency_window = match &raw.frequency_window {
-            Some(m) => {
-                let v = *m.get_ref();
-                if !(v > 0.0 && v <= 10.0) {
-                    return Err(bad(
-                        m.span(),
-                        "frequency_window",
-                        format!("{v}: expected 0 < window ≤ 10 (a fraction: 0.3 = ±30 %)"),
-                    ));
-                }
-                v
-            }
-            None => 0.3,
-        };
-        let max_evaluations = match &raw.max_evaluations {
-            Some(m) => {
-                let v = *m.get_ref();
-                if !(1..=100_000).contains(&v) {
-                    return Err(bad(
-                        m.span(),
-                        "max_evaluations",
-                        format!("{v}: expected 1 … 100000"),
-                    ));
-                }
-                v as usize
-            }
-            None => 0,
-        };
-        let jacobian = match &raw.jacobian {
-            None => JacobianMethod::Analytic,
-            Some(j) => match j.get_ref().as_str() {
-                "analytic" => JacobianMethod::Analytic,
-                "differences" => JacobianMethod::Differences,
-                other => {
-                    return Err(bad(
-                        j.span(),
-                        "jacobian",
-                        format!("`{other}`: expected \"analytic\" or \"differences\""),
-                    ))
-                }
-            },
-        };
-        let mut parameters = Vec::new();
-        for (i, p) in raw.parameter.iter().enumerate() {
-            let span = p.span();
-            let key = |k: &str| format!("parameter[{i}].{k}");
-            let at =
-                |k: &str, msg: String| spec_error(file, key_line(text, &span, k), &key(k), msg);
-            let p = p.get_ref();
-            let selectors = match &p.select {
-                OneOrMany::One(s) => vec![s.clone()],
-                OneOrMany::Many(v) => v.clone(),
-            };
-            if selectors.is_empty() {
-                return Err(at("select", "no selector".into()));
-            }
-            let bounds = match p.bounds.as_deref() {
-                Some(&[lo, hi]) => {
-                    if !(lo > 0.0 && hi > lo && hi.is_finite()) {
-                        return Err(at(
-                            "bounds",
-                            format!(
-                                "[{lo}, {hi}]: expected 0 < low < high (parameters are positive)"
-                            ),
-                        ));
-                    }
-                    Some((lo, hi))
-                }
-                Some(v) => {
-                    return Err(at(
-                        "bounds",
-                        format!("{v:?}: {} values, expected two: [low, high]", v.len()),
-                    ))
-                }
-                None => None,
-            };
-            if let Some(pr) = p.prior {
-                if !(pr > 0.0 && pr.is_finite()) {
-                    return Err(at("prior", format!("{pr}: expected a positive value")));
-                }
-                if let Some((lo, hi)) = bounds {
-                    if !(lo..=hi).contains(&pr) {
-                        return Err(at(
-                            "prior",
-                            format!("{pr} is outside the bounds [{lo}, {hi}]"),
-                        ));
-                    }
-                }
-            }
-            let prior_weight = p.prior_weight.unwrap_or(0.0);
-            if !(prior_weight >= 0.0 && prior_weight.is_finite()) {
-                return Err(at("prior_weight", format!("{prior_weight}: expected ≥ 0")));
-            }
-            parameters.push(ParamSpec {
-                selectors,
-                name: p.name.clone(),
-                bounds,
-                prior: p.prior,
-                prior_weight,
-                line: line_of(text, span.start),
-                select_line: key_line(text, &span, "select"),
-                bounds_line: key_line(text, &span, "bounds"),
-                prior_line: key_line(text, &span, "prior"),
+        let places = Places { file, text };
+        let o = parse_options(&raw, &places)?;
+        let parameters = raw
+            .parameter
+            .iter()
+            .enumerate()
+            .map(|(i, p)| parse_parameter(i, p, &places))
+            .collect::<Result<Vec<_>>>()?;
+        if parameters.is_empty() {
+            return Err(Error::Missing {
+                at: places.top("parameter"),
+                what: "no [[parameter]] to adjust",
             });
         }
-        if parameters.is_empty() {
-            return Err(spec_error(
-                file,
-                1,
-                "parameter",
-                "no [[parameter]] to adjust",
-            ));
-        }
         let mut modes = Vec::new();
-        let (mut wf, mut wd, mut ws, mut wa) = (1.0, 1.0, 1.0, 1.0);
+        let mut weights = [1.0; 4];
         if let Some(m) = &raw.modes {
-            wf = m.weight_frequency.unwrap_or(1.0);
-            wd = m.weight_damping.unwrap_or(1.0);
-            ws = m.weight_shape.unwrap_or(1.0);
-            wa = m.weight_amplitude.unwrap_or(1.0);
-            for (k, w) in [
-                ("weight_frequency", wf),
-                ("weight_damping", wd),
-                ("weight_shape", ws),
-                ("weight_amplitude", wa),
-            ] {
-                if !(w >= 0.0 && w.is_finite()) {
-                    return Err(spec_error(
-                        file,
-                        1,
-                        &format!("modes.{k}"),
-                        format!("{w}: expected ≥ 0"),
-                    ));
-                }
-            }
+            weights = parse_mode_weights(m, &places)?;
             for (i, t) in m.target.iter().enumerate() {
-                let span = t.span();
-                let key = |k: &str| format!("modes.target[{i}].{k}");
-                let at = |k: &str, msg: String| {
-                    // `shape.x` is on the `shape = {…}` line
-                    let top = k.split('.').next().unwrap_or(k);
-                    spec_error(file, key_line(text, &span, top), &key(k), msg)
-                };
-                let t = t.get_ref();
-                let origin = format!("{}:{}", file.display(), line_of(text, span.start));
-                let numbers = |table: &Option<toml::Table>, what: &str| {
-                    let mut out = Vec::new();
-                    for (name, v) in table.iter().flatten() {
-                        let v = match v {
-                            toml::Value::Float(f) => *f,
-                            toml::Value::Integer(i) => *i as f64,
-                            _ => {
-                                return Err(at(
-                                    &format!("{what}.{name}"),
-                                    "expected a number".into(),
-                                ))
-                            }
-                        };
-                        out.push((name.clone(), v));
-                    }
-                    Ok(out)
-                };
-                let shape = numbers(&t.shape, "shape")?;
-                let amplitude = numbers(&t.amplitude, "amplitude")?;
-                let model_mode = match t.model_mode {
-                    Some(n) if n < 1 => {
-                        return Err(at("model_mode", format!("{n}: modes are numbered from 1")))
-                    }
-                    n => n.map(|n| n as usize),
-                };
-                modes.push(check_target(
-                    ModeTarget {
-                        name: t.name.clone(),
-                        frequency_hz: t.frequency,
-                        damping_ratio: t.damping,
-                        shape,
-                        amplitude,
-                        model_mode,
-                        weight: t.weight.unwrap_or(1.0),
-                        origin,
-                    },
-                    |k, msg| at(k, msg),
-                )?);
+                modes.push(parse_target(i, t, &places)?);
             }
             if let Some(f) = &m.file {
                 let path = rel(f.get_ref());
-                let csv = std::fs::read_to_string(&path)
-                    .map_err(|e| bad(f.span(), "modes.file", format!("{}: {e}", path.display())))?;
+                let csv = std::fs::read_to_string(&path).map_err(|e| Error::At {
+                    at: places.span(f.span(), "modes.file"),
+                    cause: Box::new(Error::Io {
+                        path: path.clone(),
+                        cause: e,
+                    }),
+                })?;
                 modes.extend(read_mode_csv(&path, &csv)?);
             }
         }
-        let mut frfs = Vec::new();
-        for (i, f) in raw.frf.iter().enumerate() {
-            let span = f.span();
-            let g = f.get_ref();
-            let at = |k: &str, msg: String| {
-                spec_error(
-                    file,
-                    key_line(text, &span, k),
-                    &format!("frf[{i}].{k}"),
-                    msg,
-                )
-            };
-            let &[lo, hi] = g.band.as_slice() else {
-                return Err(at(
-                    "band",
-                    format!(
-                        "{:?}: {} values, expected two: [low, high] in Hz",
-                        g.band,
-                        g.band.len()
-                    ),
-                ));
-            };
-            if !(lo >= 0.0 && hi > lo && hi.is_finite()) {
-                return Err(at("band", format!("[{lo}, {hi}]: expected 0 ≤ low < high")));
-            }
-            let weight = g.weight.unwrap_or(1.0);
-            if !(weight >= 0.0 && weight.is_finite()) {
-                return Err(at("weight", format!("{weight}: expected ≥ 0")));
-            }
-            frfs.push(FrfTargetSpec {
-                file: rel(&g.file),
-                map: g.map.as_deref().map(rel),
-                band: (lo, hi),
-                weight,
-                line: line_of(text, span.start),
+        let frfs = raw
+            .frf
+            .iter()
+            .enumerate()
+            .map(|(i, f)| parse_frf(i, f, &places, &rel))
+            .collect::<Result<Vec<_>>>()?;
+        if modes.is_empty() && frfs.is_empty() {
+            return Err(Error::Missing {
+                at: places.top("modes"),
+                what: "no targets: give [[modes.target]], modes.file or [[frf]]",
             });
         }
-        let frf_smoothing = match &raw.frf_smoothing {
-            Some(v) => {
-                let l = v.get_ref();
-                if l.is_empty()
-                    || l.iter().any(|s| !(0.0..=1.0).contains(s))
-                    || *l.last().unwrap() != 0.0
-                {
-                    return Err(bad(v.span(), "frf_smoothing", format!("{l:?}: expected σ values in ln f between 0 and 1, the last 0 (e.g. [0.1, 0.03, 0.0])")));
-                }
-                l.clone()
-            }
-            None => vec![0.1, 0.03, 0.0],
-        };
-        if modes.is_empty() && frfs.is_empty() {
-            return Err(spec_error(
-                file,
-                1,
-                "modes",
-                "no targets: give [[modes.target]], modes.file or [[frf]]",
-            ));
-        }
+        let [wf, wd, ws, wa] = weights;
         Ok(UpdateSpec {
             file: file.to_path_buf(),
             text: text.to_string(),
             scene: rel(raw.scene.get_ref()),
             friction: raw.friction,
-            min_mac,
-            frequency_window,
-            max_evaluations,
+            min_mac: o.min_mac,
+            frequency_window: o.frequency_window,
+            max_evaluations: o.max_evaluations,
             parameters,
             modes,
             weight_frequency: wf,
@@ -545,45 +378,303 @@ impl UpdateSpec {
             weight_shape: ws,
             weight_amplitude: wa,
             frfs,
-            frf_smoothing,
-            jacobian,
+            frf_smoothing: o.frf_smoothing,
+            jacobian: o.jacobian,
             amplitude_input: None,
         })
     }
 }
 
-fn check_target(t: ModeTarget, bad: impl Fn(&str, String) -> Error) -> Result<ModeTarget> {
+/// `min_mac`, `frequency_window`, `max_evaluations`, `jacobian`, `frf_smoothing`.
+fn parse_options(raw: &RawSpec, places: &Places) -> Result<Options> {
+    let min_mac = match &raw.min_mac {
+        Some(m) => {
+            let v = *m.get_ref();
+            if !(0.0..1.0).contains(&v) {
+                return Err(expected(
+                    places.span(m.span(), "min_mac"),
+                    v,
+                    "0 ≤ min_mac < 1",
+                ));
+            }
+            v
+        }
+        None => 0.8,
+    };
+    let frequency_window = match &raw.frequency_window {
+        Some(m) => {
+            let v = *m.get_ref();
+            if !(v > 0.0 && v <= 10.0) {
+                return Err(expected(
+                    places.span(m.span(), "frequency_window"),
+                    v,
+                    "0 < window ≤ 10 (a fraction: 0.3 = ±30 %)",
+                ));
+            }
+            v
+        }
+        None => 0.3,
+    };
+    let max_evaluations = match &raw.max_evaluations {
+        Some(m) => {
+            let v = *m.get_ref();
+            if !(1..=100_000).contains(&v) {
+                return Err(expected(
+                    places.span(m.span(), "max_evaluations"),
+                    v,
+                    "1 … 100000",
+                ));
+            }
+            v as usize
+        }
+        None => 0,
+    };
+    let jacobian = match &raw.jacobian {
+        None => JacobianMethod::Analytic,
+        Some(j) => match j.get_ref().as_str() {
+            "analytic" => JacobianMethod::Analytic,
+            "differences" => JacobianMethod::Differences,
+            other => {
+                return Err(expected(
+                    places.span(j.span(), "jacobian"),
+                    format!("`{other}`"),
+                    "\"analytic\" or \"differences\"",
+                ))
+            }
+        },
+    };
+    let frf_smoothing = match &raw.frf_smoothing {
+        Some(v) => {
+            let l = v.get_ref();
+            if l.is_empty()
+                || l.iter().any(|s| !(0.0..=1.0).contains(s))
+                || *l.last().unwrap() != 0.0
+            {
+                return Err(expected(
+                    places.span(v.span(), "frf_smoothing"),
+                    format!("{l:?}"),
+                    "σ values in ln f between 0 and 1, the last 0 (e.g. [0.1, 0.03, 0.0])",
+                ));
+            }
+            l.clone()
+        }
+        None => vec![0.1, 0.03, 0.0],
+    };
+    Ok(Options {
+        min_mac,
+        frequency_window,
+        max_evaluations,
+        jacobian,
+        frf_smoothing,
+    })
+}
+
+/// One `[[parameter]]` (its keys against the scene are checked by the update).
+fn parse_parameter(i: usize, p: &Spanned<RawParam>, places: &Places) -> Result<ParamSpec> {
+    let span = p.span();
+    let at = |k: &str| places.key(&span, &format!("parameter[{i}]"), k);
+    let p = p.get_ref();
+    let selectors = match &p.select {
+        OneOrMany::One(s) => vec![s.clone()],
+        OneOrMany::Many(v) => v.clone(),
+    };
+    if selectors.is_empty() {
+        return Err(Error::Missing {
+            at: at("select"),
+            what: "no selector",
+        });
+    }
+    let bounds = match p.bounds.as_deref() {
+        Some(&[lo, hi]) => {
+            if !(lo > 0.0 && hi > lo && hi.is_finite()) {
+                return Err(expected(
+                    at("bounds"),
+                    format!("[{lo}, {hi}]"),
+                    "0 < low < high (parameters are positive)",
+                ));
+            }
+            Some((lo, hi))
+        }
+        Some(v) => {
+            return Err(Error::Count {
+                at: at("bounds"),
+                found: format!("{v:?}"),
+                count: v.len(),
+                expected: "two: [low, high]",
+            })
+        }
+        None => None,
+    };
+    if let Some(pr) = p.prior {
+        if !(pr > 0.0 && pr.is_finite()) {
+            return Err(expected(at("prior"), pr, "a positive value"));
+        }
+        if let Some((lo, hi)) = bounds {
+            if !(lo..=hi).contains(&pr) {
+                return Err(Error::OutsideBounds {
+                    at: at("prior"),
+                    value: pr,
+                    lo,
+                    hi,
+                    whose: "",
+                    note: String::new(),
+                });
+            }
+        }
+    }
+    let prior_weight = check_weight(p.prior_weight.unwrap_or(0.0), || at("prior_weight"))?;
+    let line = |k| key_line(places.text, &span, k);
+    Ok(ParamSpec {
+        selectors,
+        name: p.name.clone(),
+        bounds,
+        prior: p.prior,
+        prior_weight,
+        line: line_of(places.text, span.start),
+        select_line: line("select"),
+        bounds_line: line("bounds"),
+        prior_line: line("prior"),
+    })
+}
+
+/// `[modes]`'s weights: frequency, damping, shape, amplitude.
+fn parse_mode_weights(m: &RawModes, places: &Places) -> Result<[f64; 4]> {
+    let mut out = [1.0; 4];
+    for (o, (k, w)) in out.iter_mut().zip([
+        ("weight_frequency", m.weight_frequency),
+        ("weight_damping", m.weight_damping),
+        ("weight_shape", m.weight_shape),
+        ("weight_amplitude", m.weight_amplitude),
+    ]) {
+        *o = check_weight(w.unwrap_or(1.0), || places.top(&format!("modes.{k}")))?;
+    }
+    Ok(out)
+}
+
+/// One `[[modes.target]]`.
+fn parse_target(i: usize, t: &Spanned<RawTarget>, places: &Places) -> Result<ModeTarget> {
+    let span = t.span();
+    let at = |k: &str| places.key(&span, &format!("modes.target[{i}]"), k);
+    let t = t.get_ref();
+    let origin = format!(
+        "{}:{}",
+        places.file.display(),
+        line_of(places.text, span.start)
+    );
+    let numbers = |table: &Option<toml::Table>, what: &str| {
+        let mut out = Vec::new();
+        for (name, v) in table.iter().flatten() {
+            let v = match v {
+                toml::Value::Float(f) => *f,
+                toml::Value::Integer(i) => *i as f64,
+                other => {
+                    return Err(Error::NotANumber {
+                        at: at(&format!("{what}.{name}")),
+                        found: other.to_string(),
+                    })
+                }
+            };
+            out.push((name.clone(), v));
+        }
+        Ok(out)
+    };
+    let shape = numbers(&t.shape, "shape")?;
+    let amplitude = numbers(&t.amplitude, "amplitude")?;
+    let model_mode = match t.model_mode {
+        Some(n) if n < 1 => {
+            return Err(expected(at("model_mode"), n, "a mode number from 1"));
+        }
+        n => n.map(|n| n as usize),
+    };
+    check_target(
+        ModeTarget {
+            name: t.name.clone(),
+            frequency_hz: t.frequency,
+            damping_ratio: t.damping,
+            shape,
+            amplitude,
+            model_mode,
+            weight: t.weight.unwrap_or(1.0),
+            origin,
+        },
+        at,
+    )
+}
+
+/// One `[[frf]]`.
+fn parse_frf(
+    i: usize,
+    f: &Spanned<RawFrf>,
+    places: &Places,
+    rel: &dyn Fn(&str) -> PathBuf,
+) -> Result<FrfTargetSpec> {
+    let span = f.span();
+    let g = f.get_ref();
+    let at = |k: &str| places.key(&span, &format!("frf[{i}]"), k);
+    let &[lo, hi] = g.band.as_slice() else {
+        return Err(Error::Count {
+            at: at("band"),
+            found: format!("{:?}", g.band),
+            count: g.band.len(),
+            expected: "two: [low, high] in Hz",
+        });
+    };
+    if !(lo >= 0.0 && hi > lo && hi.is_finite()) {
+        return Err(expected(
+            at("band"),
+            format!("[{lo}, {hi}]"),
+            "0 ≤ low < high",
+        ));
+    }
+    let weight = check_weight(g.weight.unwrap_or(1.0), || at("weight"))?;
+    Ok(FrfTargetSpec {
+        file: rel(&g.file),
+        map: g.map.as_deref().map(rel),
+        band: (lo, hi),
+        weight,
+        line: line_of(places.text, span.start),
+    })
+}
+
+fn check_target(t: ModeTarget, at: impl Fn(&str) -> Location) -> Result<ModeTarget> {
     if !(t.frequency_hz > 0.0 && t.frequency_hz.is_finite()) {
-        return Err(bad(
-            "frequency",
-            format!("{}: expected a frequency > 0 Hz", t.frequency_hz),
+        return Err(expected(
+            at("frequency"),
+            t.frequency_hz,
+            "a frequency > 0 Hz",
         ));
     }
     if let Some(z) = t.damping_ratio {
         if !(0.0..1.0).contains(&z) {
-            return Err(bad(
-                "damping",
-                format!("{z}: expected a damping ratio 0 ≤ ζ < 1 (not in %)"),
+            return Err(expected(
+                at("damping"),
+                z,
+                "a damping ratio 0 ≤ ζ < 1 (not in %)",
             ));
         }
     }
-    if !(t.weight >= 0.0 && t.weight.is_finite()) {
-        return Err(bad("weight", format!("{}: expected ≥ 0", t.weight)));
-    }
+    check_weight(t.weight, || at("weight"))?;
     if t.shape.iter().any(|(_, v)| !v.is_finite()) {
-        return Err(bad("shape", "values must be finite".into()));
+        return Err(Error::UnusableShape {
+            at: at("shape"),
+            why: "values must be finite",
+        });
     }
     if !t.shape.is_empty() && t.shape.iter().all(|(_, v)| *v == 0.0) {
-        return Err(bad("shape", "all values are zero".into()));
+        return Err(Error::UnusableShape {
+            at: at("shape"),
+            why: "all values are zero",
+        });
     }
     if let Some((s, v)) = t
         .amplitude
         .iter()
         .find(|(_, v)| !(*v > 0.0 && v.is_finite()))
     {
-        return Err(bad(
-            "amplitude",
-            format!("`{s}` = {v}: expected an FRF magnitude > 0 (not in dB)"),
+        return Err(expected(
+            at("amplitude"),
+            format!("`{s}` = {v}"),
+            "an FRF magnitude > 0 (not in dB)",
         ));
     }
     Ok(t)
@@ -598,6 +689,7 @@ pub fn read_mode_csv(path: &Path, text: &str) -> Result<Vec<ModeTarget>> {
     let mut out = Vec::new();
     for (i, l) in text.lines().enumerate() {
         let line = i + 1;
+        let at = |key: &str| Location::file(path).at_line(line).at_key(key);
         let t = l.trim();
         if t.is_empty() || t.starts_with('#') {
             continue;
@@ -605,23 +697,20 @@ pub fn read_mode_csv(path: &Path, text: &str) -> Result<Vec<ModeTarget>> {
         let cells: Vec<&str> = t.split(',').map(str::trim).collect();
         let Some(h) = &header else {
             if !cells.contains(&"frequency_hz") {
-                return Err(spec_error(
-                    path,
-                    line,
-                    "frequency_hz",
-                    "the header needs a `frequency_hz` column",
-                ));
+                return Err(Error::Missing {
+                    at: at("frequency_hz"),
+                    what: "the header needs a `frequency_hz` column",
+                });
             }
             header = Some(cells.iter().map(|s| s.to_string()).collect());
             continue;
         };
         if cells.len() != h.len() {
-            return Err(spec_error(
-                path,
-                line,
-                "",
-                format!("{} cells, the header has {}", cells.len(), h.len()),
-            ));
+            return Err(Error::RowLength {
+                at: at(""),
+                cells: cells.len(),
+                header: h.len(),
+            });
         }
         let mut tgt = ModeTarget {
             name: None,
@@ -641,21 +730,17 @@ pub fn read_mode_csv(path: &Path, text: &str) -> Result<Vec<ModeTarget>> {
                 tgt.name = Some(cell.to_string());
                 continue;
             }
-            let v: f64 = cell
-                .parse()
-                .map_err(|_| spec_error(path, line, col, format!("`{cell}` is not a number")))?;
+            let v: f64 = cell.parse().map_err(|_| Error::NotANumber {
+                at: at(col),
+                found: cell.to_string(),
+            })?;
             match col.as_str() {
                 "frequency_hz" => tgt.frequency_hz = v,
                 "damping_ratio" => tgt.damping_ratio = Some(v),
                 "weight" => tgt.weight = v,
                 "model_mode" => {
                     if v < 1.0 || v.fract() != 0.0 {
-                        return Err(spec_error(
-                            path,
-                            line,
-                            col,
-                            format!("{v}: a mode number from 1"),
-                        ));
+                        return Err(expected(at(col), v, "a mode number from 1"));
                     }
                     tgt.model_mode = Some(v as usize)
                 }
@@ -665,7 +750,7 @@ pub fn read_mode_csv(path: &Path, text: &str) -> Result<Vec<ModeTarget>> {
                 },
             }
         }
-        out.push(check_target(tgt, |k, m| spec_error(path, line, k, m))?);
+        out.push(check_target(tgt, at)?);
     }
     Ok(out)
 }

@@ -27,8 +27,9 @@
 use crate::analytic::{amplitude_derivatives, mac_derivative, mode_derivatives, ParamDerivative};
 use crate::pairing::{pair, Candidate};
 use crate::sensitivity::ParamInfo;
-use crate::spec::{spec_error, JacobianMethod, ModeTarget, UpdateSpec};
+use crate::spec::{JacobianMethod, ModeTarget, UpdateSpec};
 use crate::{select_tied, Error, Evaluator, Result};
+use carvib_input::Location;
 use carvib_mech::derivatives::ElementValue;
 use carvib_mech::frf::{linear_frf_values, FrfInput};
 use carvib_mech::linear::{Linearization, Mode};
@@ -731,11 +732,11 @@ impl Fit {
                     z.iter().zip(&b).map(|(z, b)| (z - b) / STEP).collect()
                 }
                 (Some(Err(e)), _) | (_, Some(Err(e))) => {
-                    return Err(Error::Invalid(format!(
-                        "the Jacobian at {:?}: neither neighbour of `{}` can be evaluated: {e}",
-                        self.ev.values(&p.x),
-                        self.ev.params[c].selector
-                    )))
+                    return Err(Error::Jacobian {
+                        values: self.ev.values(&p.x),
+                        selector: self.ev.params[c].selector.clone(),
+                        cause: Box::new(e),
+                    })
                 }
                 _ => unreachable!("both sides of every column are evaluated"),
             };
@@ -1158,240 +1159,25 @@ fn prepare(spec: &UpdateSpec, frfs: &[FrfTarget]) -> Result<Prepared> {
         None => carvib_model::load_scenario(&spec.scene)?.analysis.friction,
     };
     let mut warnings = Vec::new();
-    // Parameters, with the update file's line in errors.
-    let mut params: Vec<Param> = Vec::new();
-    let mut names = Vec::new();
-    let (mut lo, mut hi, mut priors) = (Vec::new(), Vec::new(), Vec::new());
-    for (i, ps) in spec.parameters.iter().enumerate() {
-        let at = |m: String| {
-            spec_error(
-                &spec.file,
-                ps.select_line,
-                &format!("parameter[{i}].select"),
-                m,
-            )
-        };
-        let p = select_tied(&scene, &ps.selectors).map_err(|e| at(e.to_string()))?;
-        for q in &params {
-            if let Some(k) = p.keys.iter().find(|k| q.keys.contains(k)) {
-                return Err(at(format!("`{k}` is already adjusted by `{}`", q.selector)));
-            }
-        }
-        let (mut a, mut b) = ps.bounds.unwrap_or((p.nominal / 4.0, p.nominal * 4.0));
-        if !(a <= p.nominal && p.nominal <= b) || a == b {
-            return Err(spec_error(
-                &spec.file,
-                ps.bounds_line,
-                &format!("parameter[{i}].bounds"),
-                format!(
-                    "[{a}, {b}] does not contain the start value {} (the file's) strictly",
-                    p.nominal
-                ),
-            ));
-        }
-        if let Some(pr) = ps.prior {
-            if !(a..=b).contains(&pr) {
-                return Err(spec_error(
-                    &spec.file,
-                    ps.prior_line,
-                    &format!("parameter[{i}].prior"),
-                    format!(
-                        "{pr} is outside the parameter's bounds [{a}, {b}]{}",
-                        if ps.bounds.is_none() {
-                            " (the default [p0/4, 4·p0])"
-                        } else {
-                            ""
-                        }
-                    ),
-                ));
-            }
-        }
-        // A principal moment of inertia stays within the triangle inequality of the other
-        // two (else the scene is refused and the trial point wasted): the bounds are
-        // narrowed to it (a margin of 1e-6 keeps the body from degenerating to a disc).
-        for key in &p.keys {
-            let Some((tl, th, others)) = inertia_interval(&scene, key) else {
-                continue;
-            };
-            let others_adjusted = params
-                .iter()
-                .chain(std::iter::once(&p))
-                .flat_map(|q| q.keys.iter())
-                .filter(|k| *k != key)
-                .any(|k| {
-                    inertia_interval(&scene, k).is_some()
-                        && k.split(".inertia[").next() == key.split(".inertia[").next()
-                });
-            if others_adjusted {
-                warnings.push(Warning::note(
-                    WarningKind::Narrowed,
-                    format!("{key}: another principal moment of the same body is adjusted too; trial points that violate the triangle inequality are rejected"),
-                ));
-                continue;
-            }
-            let (na, nb) = (a.max(tl * (1.0 + 1e-6)), b.min(th * (1.0 - 1e-6)));
-            if na > a || nb < b {
-                warnings.push(Warning::note(
-                    WarningKind::Narrowed,
-                    format!(
-                        "{}: bounds [{a:.6e}, {b:.6e}] narrowed to [{na:.6e}, {nb:.6e}], the triangle inequality with {others} (|I₁ − I₂| ≤ I ≤ I₁ + I₂)",
-                        ps.name.clone().unwrap_or_else(|| p.selector.clone())
-                    ),
-                ));
-                a = na;
-                b = nb;
-            }
-        }
-        lo.push((a / p.nominal).ln());
-        hi.push((b / p.nominal).ln());
-        priors.push((
-            (ps.prior.unwrap_or(p.nominal) / p.nominal).ln(),
-            ps.prior_weight,
-        ));
-        names.push(ps.name.clone().unwrap_or_else(|| p.selector.clone()));
-        params.push(p);
-    }
+    let Parameters {
+        params,
+        names,
+        lo,
+        hi,
+        priors,
+    } = select_parameters(spec, &scene, &mut warnings)?;
     let n = params.len();
     let ev = Evaluator::new(scene.clone(), params.clone(), friction);
     let x0 = vec![0.0; n];
     let start = ev.evaluate(&x0)?;
     let model = &start.mech.model;
 
-    // Pair the target modes with the start model's modes.
-    let sensor_index = |name: &str, origin: &str| {
-        model
-            .sensors
-            .iter()
-            .position(|s| s.name == name)
-            .ok_or_else(|| {
-                Error::Invalid(format!(
-                    "{origin}: shape at `{name}`: the model has no such sensor (sensors: {})",
-                    model
-                        .sensors
-                        .iter()
-                        .map(|s| s.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ))
-            })
-    };
-    let mut paired: Vec<Paired> = Vec::new();
-    for t in &spec.modes {
-        let sensors = t
-            .shape
-            .iter()
-            .map(|(s, _)| sensor_index(s, &t.origin))
-            .collect::<Result<Vec<_>>>()?;
-        let mut amplitude = Vec::new();
-        for (s, v) in &t.amplitude {
-            if spec.amplitude_input.is_none() {
-                return Err(Error::Invalid(format!(
-                    "{}: `amplitude` at `{s}` needs the linear input of the scenario's rig (a shaker or a sine four-post; `carvib update` takes it from the scenario `{}`)",
-                    t.origin,
-                    spec.scene.display()
-                )));
-            }
-            amplitude.push((sensor_index(s, &t.origin)?, 20.0 * v.log10(), s.clone()));
-        }
-        paired.push(Paired {
-            target: t.clone(),
-            sensors,
-            amplitude,
-            shape: t.shape.iter().map(|(_, v)| C64::new(*v, 0.0)).collect(),
-            start: None,
-            pairing: String::new(),
-        });
-    }
-    let macs: Vec<ShapeMac> = paired
-        .iter()
-        .map(|p| {
-            let p = p.clone();
-            Box::new(move |m: &Mode| shape_mac(&p, m)) as ShapeMac
-        })
-        .collect();
-    let cands: Vec<Candidate> = paired
-        .iter()
-        .zip(&macs)
-        .map(|(p, f)| Candidate {
-            frequency_hz: p.target.frequency_hz,
-            model_mode: p.target.model_mode,
-            shape_mac: (!p.shape.is_empty()).then_some(f.as_ref()),
-        })
-        .collect();
-    let pairs = pair(&cands, &start.modes, spec.frequency_window, spec.min_mac)
-        .map_err(|(i, m)| Error::Invalid(format!("{}: {m}", paired[i].target.origin)))?;
-    for (p, q) in paired.iter_mut().zip(pairs) {
-        p.start = q.mode;
-        p.pairing = q.how;
-        if p.start.is_none() {
-            warnings.push(Warning::serious(
-                WarningKind::Unpaired,
-                format!("target mode {}: {}", p.label(), p.pairing),
-            ));
-        }
-        if let Some(t) = q.near_tie {
-            warnings.push(Warning::note(
-                WarningKind::NearTie,
-                format!("target mode {}: {t}", p.label()),
-            ));
-        }
-    }
-
-    // FRF targets: channels on model sensors, lines in band.
-    let mut frf = Vec::new();
-    let mut frf_norm = Vec::new();
-    let mut frf_inputs = Vec::new();
-    for (ti, f) in frfs.iter().enumerate() {
-        let mut count = 0;
-        for c in &f.measured.channels {
-            let sensor = model
-                .sensors
-                .iter()
-                .position(|s| s.name == c.name)
-                .ok_or_else(|| {
-                    Error::Invalid(format!(
-                        "{}: channel `{}` is not a sensor of the model (give a map)",
-                        f.name, c.name
-                    ))
-                })?;
-            let mut lines = Vec::new();
-            let mut db = Vec::new();
-            for k in 0..c.frequency_hz.len() {
-                let fr = c.frequency_hz[k];
-                let mag = c.re[k].hypot(c.im[k]);
-                if fr >= f.band.0 && fr <= f.band.1 && fr > 0.0 && mag > 0.0 && mag.is_finite() {
-                    lines.push(fr);
-                    db.push(20.0 * mag.log10());
-                }
-            }
-            if lines.is_empty() {
-                warnings.push(Warning::note(
-                    WarningKind::Frf,
-                    format!("{}: channel {} has no line in the band", f.name, c.name),
-                ));
-                continue;
-            }
-            count += lines.len();
-            frf.push(FrfChan {
-                target: ti,
-                name: c.name.clone(),
-                sensor,
-                lines,
-                db_raw: db.clone(),
-                db,
-                kernel: Vec::new(),
-            });
-        }
-        if count == 0 {
-            return Err(Error::Invalid(format!(
-                "{}: no measured line in the band {}–{} Hz",
-                f.name, f.band.0, f.band.1
-            )));
-        }
-        frf_norm.push(f.weight / (count as f64).sqrt());
-        frf_inputs.push(f.input.clone());
-    }
-
+    let paired = pair_targets(spec, model, &start.modes, &mut warnings)?;
+    let FrfChannels {
+        frf,
+        frf_norm,
+        frf_inputs,
+    } = frf_channels(frfs, model, &mut warnings)?;
     let analytic: Vec<Option<Vec<ElementValue>>> = params
         .iter()
         .map(|p| {
@@ -1423,15 +1209,10 @@ fn prepare(spec: &UpdateSpec, frfs: &[FrfTarget]) -> Result<Prepared> {
         frf_norm,
     };
     if !fit.needs_modes() && fit.frf.is_empty() {
-        return Err(Error::Invalid(format!(
-            "{}: no target could be used ({})",
-            spec.file.display(),
-            warnings
-                .iter()
-                .map(|w| w.message.clone())
-                .collect::<Vec<_>>()
-                .join("; ")
-        )));
+        return Err(Error::NoUsableTarget {
+            file: spec.file.clone(),
+            why: warnings.iter().map(|w| w.message.clone()).collect(),
+        });
     }
     let start_ref: Vec<Option<Mode>> = fit
         .paired
@@ -1455,6 +1236,284 @@ fn prepare(spec: &UpdateSpec, frfs: &[FrfTarget]) -> Result<Prepared> {
         start_ref,
         warnings,
         stages,
+    })
+}
+
+/// The update file's parameters selected in the scene, with their log-space bounds and
+/// priors.
+struct Parameters {
+    params: Vec<Param>,
+    names: Vec<String>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    priors: Vec<(f64, f64)>,
+}
+
+/// Selects the parameters (the update file's line in errors) and narrows the bounds of
+/// principal moments of inertia to the triangle inequality.
+fn select_parameters(
+    spec: &UpdateSpec,
+    scene: &SceneParams,
+    warnings: &mut Vec<Warning>,
+) -> Result<Parameters> {
+    let mut params: Vec<Param> = Vec::new();
+    let mut names = Vec::new();
+    let (mut lo, mut hi, mut priors) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, ps) in spec.parameters.iter().enumerate() {
+        let place = |line: usize, key: &str| {
+            Location::file(&spec.file)
+                .at_line(line)
+                .at_key(format!("parameter[{i}].{key}"))
+        };
+        let at = |cause: Error| Error::At {
+            at: place(ps.select_line, "select"),
+            cause: Box::new(cause),
+        };
+        let p = select_tied(scene, &ps.selectors).map_err(at)?;
+        for q in &params {
+            if let Some(k) = p.keys.iter().find(|k| q.keys.contains(k)) {
+                return Err(at(Error::AdjustedTwice {
+                    key: k.clone(),
+                    by: q.selector.clone(),
+                }));
+            }
+        }
+        let (mut a, mut b) = ps.bounds.unwrap_or((p.nominal / 4.0, p.nominal * 4.0));
+        if !(a <= p.nominal && p.nominal <= b) || a == b {
+            return Err(Error::StartOutsideBounds {
+                at: place(ps.bounds_line, "bounds"),
+                start: p.nominal,
+                lo: a,
+                hi: b,
+            });
+        }
+        if let Some(pr) = ps.prior {
+            if !(a..=b).contains(&pr) {
+                return Err(Error::OutsideBounds {
+                    at: place(ps.prior_line, "prior"),
+                    value: pr,
+                    lo: a,
+                    hi: b,
+                    whose: "parameter's ",
+                    note: if ps.bounds.is_none() {
+                        " (the default [p0/4, 4·p0])".into()
+                    } else {
+                        String::new()
+                    },
+                });
+            }
+        }
+        // A principal moment of inertia stays within the triangle inequality of the other
+        // two (else the scene is refused and the trial point wasted): the bounds are
+        // narrowed to it (a margin of 1e-6 keeps the body from degenerating to a disc).
+        for key in &p.keys {
+            let Some((tl, th, others)) = inertia_interval(scene, key) else {
+                continue;
+            };
+            let others_adjusted = params
+                .iter()
+                .chain(std::iter::once(&p))
+                .flat_map(|q| q.keys.iter())
+                .filter(|k| *k != key)
+                .any(|k| {
+                    inertia_interval(scene, k).is_some()
+                        && k.split(".inertia[").next() == key.split(".inertia[").next()
+                });
+            if others_adjusted {
+                warnings.push(Warning::note(
+                    WarningKind::Narrowed,
+                    format!("{key}: another principal moment of the same body is adjusted too; trial points that violate the triangle inequality are rejected"),
+                ));
+                continue;
+            }
+            let (na, nb) = (a.max(tl * (1.0 + 1e-6)), b.min(th * (1.0 - 1e-6)));
+            if na > a || nb < b {
+                warnings.push(Warning::note(
+                    WarningKind::Narrowed,
+                    format!(
+                        "{}: bounds [{a:.6e}, {b:.6e}] narrowed to [{na:.6e}, {nb:.6e}], the triangle inequality with {others} (|I₁ − I₂| ≤ I ≤ I₁ + I₂)",
+                        ps.name.clone().unwrap_or_else(|| p.selector.clone())
+                    ),
+                ));
+                a = na;
+                b = nb;
+            }
+        }
+        lo.push((a / p.nominal).ln());
+        hi.push((b / p.nominal).ln());
+        priors.push((
+            (ps.prior.unwrap_or(p.nominal) / p.nominal).ln(),
+            ps.prior_weight,
+        ));
+        names.push(ps.name.clone().unwrap_or_else(|| p.selector.clone()));
+        params.push(p);
+    }
+    Ok(Parameters {
+        params,
+        names,
+        lo,
+        hi,
+        priors,
+    })
+}
+
+/// Pairs the target modes with the start model's modes (their sensors found in `model`).
+fn pair_targets(
+    spec: &UpdateSpec,
+    model: &carvib_model::Model,
+    start_modes: &[Mode],
+    warnings: &mut Vec<Warning>,
+) -> Result<Vec<Paired>> {
+    let sensor_index = |name: &str, origin: &str| {
+        model
+            .sensors
+            .iter()
+            .position(|s| s.name == name)
+            .ok_or_else(|| Error::NoSuchSensor {
+                origin: origin.to_string(),
+                sensor: name.to_string(),
+                sensors: model.sensors.iter().map(|s| s.name.clone()).collect(),
+            })
+    };
+    let mut paired: Vec<Paired> = Vec::new();
+    for t in &spec.modes {
+        let sensors = t
+            .shape
+            .iter()
+            .map(|(s, _)| sensor_index(s, &t.origin))
+            .collect::<Result<Vec<_>>>()?;
+        let mut amplitude = Vec::new();
+        for (s, v) in &t.amplitude {
+            if spec.amplitude_input.is_none() {
+                return Err(Error::NeedsLinearInput {
+                    origin: t.origin.clone(),
+                    sensor: s.clone(),
+                    scene: spec.scene.clone(),
+                });
+            }
+            amplitude.push((sensor_index(s, &t.origin)?, 20.0 * v.log10(), s.clone()));
+        }
+        paired.push(Paired {
+            target: t.clone(),
+            sensors,
+            amplitude,
+            shape: t.shape.iter().map(|(_, v)| C64::new(*v, 0.0)).collect(),
+            start: None,
+            pairing: String::new(),
+        });
+    }
+    let macs: Vec<ShapeMac> = paired
+        .iter()
+        .map(|p| {
+            let p = p.clone();
+            Box::new(move |m: &Mode| shape_mac(&p, m)) as ShapeMac
+        })
+        .collect();
+    let cands: Vec<Candidate> = paired
+        .iter()
+        .zip(&macs)
+        .map(|(p, f)| Candidate {
+            frequency_hz: p.target.frequency_hz,
+            model_mode: p.target.model_mode,
+            shape_mac: (!p.shape.is_empty()).then_some(f.as_ref()),
+        })
+        .collect();
+    let pairs =
+        pair(&cands, start_modes, spec.frequency_window, spec.min_mac).map_err(|(i, m)| {
+            Error::Pairing {
+                origin: paired[i].target.origin.clone(),
+                why: m,
+            }
+        })?;
+    for (p, q) in paired.iter_mut().zip(pairs) {
+        p.start = q.mode;
+        p.pairing = q.how;
+        if p.start.is_none() {
+            warnings.push(Warning::serious(
+                WarningKind::Unpaired,
+                format!("target mode {}: {}", p.label(), p.pairing),
+            ));
+        }
+        if let Some(t) = q.near_tie {
+            warnings.push(Warning::note(
+                WarningKind::NearTie,
+                format!("target mode {}: {t}", p.label()),
+            ));
+        }
+    }
+
+    Ok(paired)
+}
+
+/// The FRF targets' channels on model sensors, with their lines in band.
+struct FrfChannels {
+    frf: Vec<FrfChan>,
+    frf_norm: Vec<f64>,
+    frf_inputs: Vec<FrfInput>,
+}
+
+fn frf_channels(
+    frfs: &[FrfTarget],
+    model: &carvib_model::Model,
+    warnings: &mut Vec<Warning>,
+) -> Result<FrfChannels> {
+    let mut frf = Vec::new();
+    let mut frf_norm = Vec::new();
+    let mut frf_inputs = Vec::new();
+    for (ti, f) in frfs.iter().enumerate() {
+        let mut count = 0;
+        for c in &f.measured.channels {
+            let sensor = model
+                .sensors
+                .iter()
+                .position(|s| s.name == c.name)
+                .ok_or_else(|| Error::ChannelNotASensor {
+                    target: f.name.clone(),
+                    channel: c.name.clone(),
+                })?;
+            let mut lines = Vec::new();
+            let mut db = Vec::new();
+            for k in 0..c.frequency_hz.len() {
+                let fr = c.frequency_hz[k];
+                let mag = c.re[k].hypot(c.im[k]);
+                if fr >= f.band.0 && fr <= f.band.1 && fr > 0.0 && mag > 0.0 && mag.is_finite() {
+                    lines.push(fr);
+                    db.push(20.0 * mag.log10());
+                }
+            }
+            if lines.is_empty() {
+                warnings.push(Warning::note(
+                    WarningKind::Frf,
+                    format!("{}: channel {} has no line in the band", f.name, c.name),
+                ));
+                continue;
+            }
+            count += lines.len();
+            frf.push(FrfChan {
+                target: ti,
+                name: c.name.clone(),
+                sensor,
+                lines,
+                db_raw: db.clone(),
+                db,
+                kernel: Vec::new(),
+            });
+        }
+        if count == 0 {
+            return Err(Error::EmptyBand {
+                target: f.name.clone(),
+                lo: f.band.0,
+                hi: f.band.1,
+            });
+        }
+        frf_norm.push(f.weight / (count as f64).sqrt());
+        frf_inputs.push(f.input.clone());
+    }
+
+    Ok(FrfChannels {
+        frf,
+        frf_norm,
+        frf_inputs,
     })
 }
 
@@ -1486,13 +1545,142 @@ pub fn update_with_progress(
     fit.set_smoothing(stages[0]);
     let p0 = fit.eval(&x0, &start_ref, true)?;
     if p0.r.is_empty() {
-        return Err(Error::Invalid(
-            "all weights are zero: nothing to fit".into(),
-        ));
+        return Err(Error::AllWeightsZero);
     }
 
-    let mut u = fit.u_of_x(&x0);
-    let mut reference = start_ref.clone();
+    let Solved {
+        u,
+        reference,
+        history,
+        trial_evaluations,
+        jacobians,
+        jacobian_evaluations,
+        termination,
+        converged,
+    } = solve(
+        &mut fit,
+        &x0,
+        &start_ref,
+        &stages,
+        spec.max_evaluations,
+        progress,
+        &mut warnings,
+    )?;
+    let x = fit.x_of_u(&u);
+    let end = fit.eval(&x, &reference, true)?;
+    let analysis = analyse(&fit, &scene, &params, &names, &x, &end, spec)?;
+    warnings.extend(analysis.warnings);
+    if !converged {
+        warnings.push(Warning::serious(
+            WarningKind::NotConverged,
+            format!(
+                "the solver did not converge ({}): the parameters are where it stopped",
+                termination.last().cloned().unwrap_or_default()
+            ),
+        ));
+    }
+    let evaluations = trial_evaluations + jacobian_evaluations + analysis.evaluations;
+
+    let values = fit.ev.values(&x);
+    let parameters = parameter_results(
+        &fit,
+        &params,
+        &names,
+        &values,
+        &analysis.at_bound,
+        &analysis.std_percent,
+    );
+    let mode_targets = mode_target_results(&fit, &start_modes, &p0, &end);
+    final_pair_warnings(
+        &fit,
+        &mode_targets,
+        &start_ref,
+        &start_modes,
+        &end,
+        spec,
+        &mut warnings,
+    );
+    let (final_mac, final_mac_labels) = final_mac_table(&fit, &end);
+    let frf_channels = frf_channel_results(&fit, &frfs, &p0, &end);
+    // The scene gets 6 significant digits (far finer than any σ of a real test).
+    let pairs: Vec<(&Param, f64)> = params
+        .iter()
+        .zip(values.iter().map(|&v| round_significant(v, 6)))
+        .collect();
+    let updated_text = scene.text_with(&pairs, true)?;
+    // Serious first, in one list.
+    warnings.sort_by_key(|w| !w.serious);
+    let serious = warnings.iter().filter(|w| w.serious).count();
+    let status = if converged && serious == 0 {
+        "Converged".to_string()
+    } else if converged {
+        format!("Not a trustworthy fit: the solver stopped at a minimum, but {serious} serious warning(s) (listed first)")
+    } else {
+        format!("Not converged ({serious} serious warning(s), listed first)")
+    };
+    Ok(UpdateResult {
+        update_file: spec.file.display().to_string(),
+        scene: spec.scene.display().to_string(),
+        model_file: scene.model_file.display().to_string(),
+        friction,
+        converged: converged && serious == 0,
+        status,
+        parameters,
+        mode_targets,
+        frf_channels,
+        cost_before: p0.cost(),
+        cost_after: end.cost(),
+        iterations: jacobians,
+        evaluations,
+        jacobian: spec.jacobian,
+        analytic_parameters: if fit.rows_analytic() {
+            fit.analytic.iter().filter(|a| a.is_some()).count()
+        } else {
+            0
+        },
+        termination: termination.join(", "),
+        history,
+        singular_values: analysis.singular_values,
+        correlation: analysis.correlation,
+        unidentifiable: analysis.unidentifiable,
+        folds: analysis.folds,
+        correlated_pairs: analysis.correlated,
+        unreachable: analysis.unreachable,
+        suggestions: analysis.suggestions,
+        final_mac,
+        final_mac_labels,
+        warnings,
+        wall_s: t0.elapsed().as_secs_f64(),
+        updated_text,
+    })
+}
+
+/// Where the solver ended, over all smoothing stages.
+struct Solved {
+    u: Vec<f64>,
+    reference: Vec<Option<Mode>>,
+    history: Vec<HistoryEntry>,
+    trial_evaluations: usize,
+    jacobians: usize,
+    jacobian_evaluations: usize,
+    termination: Vec<String>,
+    converged: bool,
+}
+
+/// The Levenberg–Marquardt fit, stage by stage (smoothed FRF stages first), from the start
+/// point `x0`; failed trial points are noted in `warnings`.
+fn solve(
+    fit: &mut Fit,
+    x0: &[f64],
+    start_ref: &[Option<Mode>],
+    stages: &[f64],
+    max_evaluations: usize,
+    progress: &dyn Fn(&Progress),
+    warnings: &mut Vec<Warning>,
+) -> Result<Solved> {
+    let n = x0.len();
+    let mut u = fit.u_of_x(x0);
+    let mut reference = start_ref.to_vec();
     let mut reference_id = 0;
     let mut history = Vec::new();
     let mut trial_evaluations = 0;
@@ -1505,7 +1693,7 @@ pub fn update_with_progress(
         fit.set_smoothing(sigma);
         let mut prob = Problem {
             stage,
-            fit: &fit,
+            fit: &*fit,
             u: na34::DVector::from_vec(u.clone()),
             cur: None,
             reference: RefCell::new(reference.clone()),
@@ -1528,8 +1716,8 @@ pub fn update_with_progress(
             // A smoothed stage only has to bring the start near.
             lm.with_ftol(1e-4).with_xtol(1e-4)
         };
-        if spec.max_evaluations > 0 {
-            lm = lm.with_patience(spec.max_evaluations.div_ceil(n + 1).max(1));
+        if max_evaluations > 0 {
+            lm = lm.with_patience(max_evaluations.div_ceil(n + 1).max(1));
         }
         let (prob, report) = lm.minimize(prob);
         if let Some(e) = prob.error {
@@ -1554,114 +1742,71 @@ pub fn update_with_progress(
         trial_evaluations = prob.evaluations;
         jacobians = prob.jacobians.get();
         jacobian_evaluations = prob.jacobian_evaluations.get();
-        let how = match &report.termination {
-            TerminationReason::Converged { ftol, xtol } => format!(
-                "solver stopped: {}",
-                match (ftol, xtol) {
-                    (true, true) => "cost and step tolerances met",
-                    (true, false) => "cost tolerance met",
-                    _ => "step tolerance met",
-                }
-            ),
-            TerminationReason::ResidualsZero => "solver stopped: residuals zero".into(),
-            TerminationReason::Orthogonal => {
-                "solver stopped: gradient orthogonal to the residuals".into()
-            }
-            TerminationReason::NoImprovementPossible(what) => {
-                format!("solver stopped: no improvement possible ({what} at machine precision)")
-            }
-            other => {
-                if last {
-                    converged = false;
-                }
-                format!("solver did not converge: {other:?}")
-            }
-        };
+        let how = termination_text(&report.termination, last, &mut converged);
         termination.push(if stages.len() > 1 {
             format!("{how} (smoothing {sigma})")
         } else {
             how
         });
     }
-    let x = fit.x_of_u(&u);
-    let end = fit.eval(&x, &reference, true)?;
-    let analysis = analyse(&fit, &scene, &params, &names, &x, &end, spec)?;
-    warnings.extend(analysis.warnings);
-    if !converged {
-        warnings.push(Warning::serious(
-            WarningKind::NotConverged,
-            format!(
-                "the solver did not converge ({}): the parameters are where it stopped",
-                termination.last().cloned().unwrap_or_default()
-            ),
-        ));
-    }
-    let evaluations = trial_evaluations + jacobian_evaluations + analysis.evaluations;
+    Ok(Solved {
+        u,
+        reference,
+        history,
+        trial_evaluations,
+        jacobians,
+        jacobian_evaluations,
+        termination,
+        converged,
+    })
+}
 
-    let values = fit.ev.values(&x);
-    let parameters: Vec<ParamResult> = (0..n)
-        .map(|j| {
-            let p = &params[j];
-            let b = (p.nominal * fit.lo[j].exp(), p.nominal * fit.hi[j].exp());
-            ParamResult {
-                name: names[j].clone(),
-                param: ParamInfo::from(p),
-                start: p.nominal,
-                updated: values[j],
-                change_percent: 100.0 * (values[j] / p.nominal - 1.0),
-                bounds: b,
-                at_bound: analysis.at_bound[j],
-                std_percent: analysis.std_percent[j],
+/// The solver's termination in words; a stop without convergence at the last stage
+/// clears `converged`.
+fn termination_text(t: &TerminationReason, last: bool, converged: &mut bool) -> String {
+    match t {
+        TerminationReason::Converged { ftol, xtol } => format!(
+            "solver stopped: {}",
+            match (ftol, xtol) {
+                (true, true) => "cost and step tolerances met",
+                (true, false) => "cost tolerance met",
+                _ => "step tolerance met",
             }
-        })
-        .collect();
-    let state = |pp: &Paired, m: &Mode, k: usize| ModeState {
-        number: k + 1,
-        label: m.label.clone(),
-        frequency_hz: m.frequency_hz,
-        damping_ratio: m.damping_ratio,
-        mac: (!pp.shape.is_empty()).then(|| shape_mac(pp, m)),
-    };
-    let mode_targets: Vec<ModeTargetResult> = fit
-        .paired
-        .iter()
-        .zip(&end.tracked)
-        .enumerate()
-        .map(|(i, (pp, tr))| {
-            let before = pp.start.map(|k| state(pp, &start_modes[k], k));
-            let after = tr.map(|k| state(pp, &end.modes[k], k));
-            ModeTargetResult {
-                name: pp.target.name.clone().unwrap_or_default(),
-                origin: pp.target.origin.clone(),
-                frequency_hz: pp.target.frequency_hz,
-                damping_ratio: pp.target.damping_ratio,
-                shape_sensors: pp.shape.len(),
-                pairing: pp.pairing.clone(),
-                used: pp.start.is_some(),
-                before,
-                after,
-                amplitudes: pp
-                    .amplitude
-                    .iter()
-                    .enumerate()
-                    .map(|(k, a)| AmplitudeResult {
-                        sensor: a.2.clone(),
-                        target: 10f64.powf(a.1 / 20.0),
-                        before: p0.amplitudes[i].get(k).copied(),
-                        after: end.amplitudes[i].get(k).copied(),
-                    })
-                    .collect(),
+        ),
+        TerminationReason::ResidualsZero => "solver stopped: residuals zero".into(),
+        TerminationReason::Orthogonal => {
+            "solver stopped: gradient orthogonal to the residuals".into()
+        }
+        TerminationReason::NoImprovementPossible(what) => {
+            format!("solver stopped: no improvement possible ({what} at machine precision)")
+        }
+        other => {
+            if last {
+                *converged = false;
             }
-        })
-        .collect();
-    // The final pairs: lost, far off, MAC, and checked against the start model's shapes.
+            format!("solver did not converge: {other:?}")
+        }
+    }
+}
+
+/// Warnings on the final pairs: lost, far off, below min_mac, and changed against the
+/// start model's shapes (tracked step by step vs. matched directly).
+fn final_pair_warnings(
+    fit: &Fit,
+    mode_targets: &[ModeTargetResult],
+    start_ref: &[Option<Mode>],
+    start_modes: &[Mode],
+    end: &Point,
+    spec: &UpdateSpec,
+    warnings: &mut Vec<Warning>,
+) {
     let direct = track_modes_global(
         &start_ref.iter().flatten().cloned().collect::<Vec<_>>(),
         &end.modes,
         0.0,
     );
     let mut k = 0;
-    for ((pp, t), tr) in fit.paired.iter().zip(&mode_targets).zip(&end.tracked) {
+    for ((pp, t), tr) in fit.paired.iter().zip(mode_targets).zip(&end.tracked) {
         if pp.start.is_none() {
             continue;
         }
@@ -1724,7 +1869,85 @@ pub fn update_with_progress(
             }
         }
     }
-    // MAC of the measured shapes with the final modes of all shape targets.
+}
+
+/// Each mode target before (start model) and after (solution), with its amplitudes.
+fn mode_target_results(
+    fit: &Fit,
+    start_modes: &[Mode],
+    p0: &Point,
+    end: &Point,
+) -> Vec<ModeTargetResult> {
+    let state = |pp: &Paired, m: &Mode, k: usize| ModeState {
+        number: k + 1,
+        label: m.label.clone(),
+        frequency_hz: m.frequency_hz,
+        damping_ratio: m.damping_ratio,
+        mac: (!pp.shape.is_empty()).then(|| shape_mac(pp, m)),
+    };
+    fit.paired
+        .iter()
+        .zip(&end.tracked)
+        .enumerate()
+        .map(|(i, (pp, tr))| {
+            let before = pp.start.map(|k| state(pp, &start_modes[k], k));
+            let after = tr.map(|k| state(pp, &end.modes[k], k));
+            ModeTargetResult {
+                name: pp.target.name.clone().unwrap_or_default(),
+                origin: pp.target.origin.clone(),
+                frequency_hz: pp.target.frequency_hz,
+                damping_ratio: pp.target.damping_ratio,
+                shape_sensors: pp.shape.len(),
+                pairing: pp.pairing.clone(),
+                used: pp.start.is_some(),
+                before,
+                after,
+                amplitudes: pp
+                    .amplitude
+                    .iter()
+                    .enumerate()
+                    .map(|(k, a)| AmplitudeResult {
+                        sensor: a.2.clone(),
+                        target: 10f64.powf(a.1 / 20.0),
+                        before: p0.amplitudes[i].get(k).copied(),
+                        after: end.amplitudes[i].get(k).copied(),
+                    })
+                    .collect(),
+            }
+        })
+        .collect()
+}
+
+/// Each parameter: start, updated, bounds, at a bound, σ.
+fn parameter_results(
+    fit: &Fit,
+    params: &[Param],
+    names: &[String],
+    values: &[f64],
+    at_bound: &[bool],
+    std_percent: &[Option<f64>],
+) -> Vec<ParamResult> {
+    (0..params.len())
+        .map(|j| {
+            let p = &params[j];
+            let b = (p.nominal * fit.lo[j].exp(), p.nominal * fit.hi[j].exp());
+            ParamResult {
+                name: names[j].clone(),
+                param: ParamInfo::from(p),
+                start: p.nominal,
+                updated: values[j],
+                change_percent: 100.0 * (values[j] / p.nominal - 1.0),
+                bounds: b,
+                at_bound: at_bound[j],
+                std_percent: std_percent[j],
+            }
+        })
+        .collect()
+}
+
+/// MAC of the measured shapes (rows) with the final modes of all shape targets
+/// (columns), and the targets' labels.
+fn final_mac_table(fit: &Fit, end: &Point) -> (Vec<Vec<f64>>, Vec<String>) {
     let used: Vec<(usize, &Paired)> = fit
         .paired
         .iter()
@@ -1740,11 +1963,20 @@ pub fn update_with_progress(
         })
         .collect();
     let final_mac_labels: Vec<String> = used.iter().map(|(_, p)| p.label()).collect();
+    (final_mac, final_mac_labels)
+}
+
+/// Each FRF target channel's RMS dB difference at the start and at the solution.
+fn frf_channel_results(
+    fit: &Fit,
+    frfs: &[FrfTarget],
+    p0: &Point,
+    end: &Point,
+) -> Vec<FrfChannelResult> {
     let rms = |a: &[f64], b: &[f64]| {
         (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len().max(1) as f64).sqrt()
     };
-    let frf_channels: Vec<FrfChannelResult> = fit
-        .frf
+    fit.frf
         .iter()
         .enumerate()
         .map(|(i, c)| FrfChannelResult {
@@ -1754,58 +1986,7 @@ pub fn update_with_progress(
             rms_db_before: rms(&p0.frf_db[i], &c.db),
             rms_db_after: rms(&end.frf_db[i], &c.db),
         })
-        .collect();
-    // The scene gets 6 significant digits (far finer than any σ of a real test).
-    let pairs: Vec<(&Param, f64)> = params
-        .iter()
-        .zip(values.iter().map(|&v| round_significant(v, 6)))
-        .collect();
-    let updated_text = scene.text_with(&pairs, true)?;
-    // Serious first, in one list.
-    warnings.sort_by_key(|w| !w.serious);
-    let serious = warnings.iter().filter(|w| w.serious).count();
-    let status = if converged && serious == 0 {
-        "Converged".to_string()
-    } else if converged {
-        format!("Not a trustworthy fit: the solver stopped at a minimum, but {serious} serious warning(s) (listed first)")
-    } else {
-        format!("Not converged ({serious} serious warning(s), listed first)")
-    };
-    Ok(UpdateResult {
-        update_file: spec.file.display().to_string(),
-        scene: spec.scene.display().to_string(),
-        model_file: scene.model_file.display().to_string(),
-        friction,
-        converged: converged && serious == 0,
-        status,
-        parameters,
-        mode_targets,
-        frf_channels,
-        cost_before: p0.cost(),
-        cost_after: end.cost(),
-        iterations: jacobians,
-        evaluations,
-        jacobian: spec.jacobian,
-        analytic_parameters: if fit.rows_analytic() {
-            fit.analytic.iter().filter(|a| a.is_some()).count()
-        } else {
-            0
-        },
-        termination: termination.join(", "),
-        history,
-        singular_values: analysis.singular_values,
-        correlation: analysis.correlation,
-        unidentifiable: analysis.unidentifiable,
-        folds: analysis.folds,
-        correlated_pairs: analysis.correlated,
-        unreachable: analysis.unreachable,
-        suggestions: analysis.suggestions,
-        final_mac,
-        final_mac_labels,
-        warnings,
-        wall_s: t0.elapsed().as_secs_f64(),
-        updated_text,
-    })
+        .collect()
 }
 
 /// The costs of the accepted points of `history` evaluated afresh (a new model per point,
@@ -1827,11 +2008,9 @@ pub fn reevaluate_accepted(
             stage = h.stage;
             pr.fit.set_smoothing(pr.stages[stage]);
         }
-        let reference = refs.get(&h.reference).ok_or_else(|| {
-            Error::Invalid(format!(
-                "evaluation {}: its reference {} is not an accepted point",
-                h.evaluation, h.reference
-            ))
+        let reference = refs.get(&h.reference).ok_or_else(|| Error::NotAccepted {
+            evaluation: h.evaluation,
+            reference: h.reference,
         })?;
         let p = pr.fit.eval(&h.x, reference, true)?;
         out.push((h.evaluation, p.cost()));
@@ -1864,11 +2043,11 @@ pub fn check_jacobian(spec: &UpdateSpec, frfs: &[FrfTarget], x: &[f64]) -> Resul
     spec.jacobian = JacobianMethod::Analytic;
     let mut pr = prepare(&spec, frfs)?;
     if x.len() != pr.params.len() {
-        return Err(Error::Invalid(format!(
-            "check_jacobian: {} values for {} parameters",
-            x.len(),
-            pr.params.len()
-        )));
+        return Err(Error::WrongLength {
+            what: "check_jacobian",
+            got: x.len(),
+            expected: pr.params.len(),
+        });
     }
     pr.fit
         .set_smoothing(pr.stages.last().copied().unwrap_or(0.0));
@@ -1954,7 +2133,6 @@ fn analyse(
     evaluations += e;
     let jt = jf.rows(0, mt).into_owned();
     let rt = DVector::from_column_slice(&end.r[..mt]);
-    let cost_t = half_sq(&end.r[..mt]);
 
     // Full SVD: with fewer residuals than parameters the missing directions are zero
     // singular values (rows of zeros added), not dropped.
@@ -1998,6 +2176,84 @@ fn analyse(
             (at_lo && g[j] > 0.0) || (at_hi && g[j] < 0.0)
         })
         .collect();
+    bound_warnings(fit, params, names, x, &at_bound, &active, &mut warnings);
+
+    let vt = svd.v_t.expect("V was asked for");
+    let (unidentifiable, folds) = unseen_directions(
+        fit,
+        x,
+        &reference,
+        &sv,
+        &vt,
+        &rt,
+        names,
+        &mut warnings,
+        &mut evaluations,
+    );
+    let correlated = correlated_pairs(&correlation, &unidentifiable, &folds, names, &mut warnings);
+    // Standard deviations from the scatter of the residuals (targets only).
+    let s2 = (mt > n).then(|| rt.norm_squared() / (mt - n) as f64);
+    let std_percent: Vec<Option<f64>> = (0..n)
+        .map(|j| s2.map(|s2| 100.0 * (s2 * cov[(j, j)]).sqrt()))
+        .collect();
+
+    // Reachability: the residual the free parameters can still reduce (its projection on
+    // the range of their Jacobian columns, priors included) and the rest.
+    let free: Vec<usize> = (0..n).filter(|&j| !active[j]).collect();
+    let jfree = DMatrix::from_fn(jf.nrows(), free.len(), |i, c| jf[(i, free[c])]);
+    // Directions of tiny singular value are left out: at a fold the residual can have a
+    // large component along one without the parameters being able to remove it.
+    let q = range_basis(&jfree, SINGULAR_RATIO);
+    let rfull = DVector::from_column_slice(&end.r);
+    let reducible = 0.5 * (q.transpose() * &rfull).norm_squared();
+    let total = half_sq(&end.r);
+    let stationary = reducible <= STATIONARY * total;
+    let (unreachable, urows) = out_of_reach(fit, &rows, &rt, end, &active, stationary);
+    // Other scene parameters ranked by the reduction each would bring (linear, the fitted
+    // ones re-adjusting): only when something is out of reach.
+    let mut suggestions = Vec::new();
+    if !unreachable.is_empty() {
+        suggestions = self::suggestions(
+            fit,
+            scene,
+            params,
+            x,
+            end,
+            &reference,
+            &q,
+            &rfull,
+            &urows,
+            &mut evaluations,
+        );
+        warnings.push(unreachable_warning(&unreachable, &suggestions));
+    }
+    let _ = spec;
+    Ok(Analysis {
+        singular_values: sv,
+        correlation,
+        unidentifiable,
+        folds,
+        correlated,
+        unreachable,
+        suggestions,
+        at_bound,
+        std_percent,
+        warnings,
+        evaluations,
+    })
+}
+
+/// A serious warning for each parameter at a bound (`active`: the data push outward).
+fn bound_warnings(
+    fit: &Fit,
+    params: &[Param],
+    names: &[String],
+    x: &[f64],
+    at_bound: &[bool],
+    active: &[bool],
+    warnings: &mut Vec<Warning>,
+) {
+    let n = x.len();
     for j in 0..n {
         if at_bound[j] {
             let b = (
@@ -2021,12 +2277,28 @@ fn analyse(
             ));
         }
     }
+}
 
-    // Directions the Jacobian does not see: undetermined, or determined by the curvature
-    // the residual left gives them (a fold).
+/// Directions the Jacobian does not see (singular value below SINGULAR_RATIO of the
+/// largest): undetermined, or determined by the curvature the residual left gives them
+/// (a fold, from second differences along the direction).
+#[allow(clippy::too_many_arguments)]
+fn unseen_directions(
+    fit: &Fit,
+    x: &[f64],
+    reference: &[Option<Mode>],
+    sv: &[f64],
+    vt: &DMatrix<f64>,
+    rt: &DVector<f64>,
+    names: &[String],
+    warnings: &mut Vec<Warning>,
+    evaluations: &mut usize,
+) -> (Vec<Unidentifiable>, Vec<Unidentifiable>) {
+    let n = x.len();
+    let mt = rt.len();
+    let smax = sv.iter().copied().fold(0.0, f64::max);
     let mut unidentifiable = Vec::new();
     let mut folds = Vec::new();
-    let vt = svd.v_t.expect("V was asked for");
     for (k, &s) in sv.iter().enumerate() {
         let ratio = if smax > 0.0 { s / smax } else { 0.0 };
         if ratio >= SINGULAR_RATIO {
@@ -2038,9 +2310,9 @@ fn analyse(
             let h = CURVATURE_STEP;
             let side = |sgn: f64| {
                 let xs: Vec<f64> = x.iter().zip(&v).map(|(a, b)| a + sgn * h * b).collect();
-                fit.eval(&xs, &reference, false).map(|p| p.r)
+                fit.eval(&xs, reference, false).map(|p| p.r)
             };
-            evaluations += 2;
+            *evaluations += 2;
             match (side(1.0), side(-1.0)) {
                 (Ok(a), Ok(b)) if a.len() == mt && b.len() == mt => {
                     let second: f64 = (0..mt)
@@ -2105,6 +2377,19 @@ fn analyse(
             message,
         });
     }
+    (unidentifiable, folds)
+}
+
+/// Pairs of parameters with |ρ| > CORRELATION_FLAG; a note for those not already in an
+/// unidentifiable direction or fold.
+fn correlated_pairs(
+    correlation: &[Vec<f64>],
+    unidentifiable: &[Unidentifiable],
+    folds: &[Unidentifiable],
+    names: &[String],
+    warnings: &mut Vec<Warning>,
+) -> Vec<(usize, usize, f64)> {
+    let n = correlation.len();
     let mut correlated = Vec::new();
     for i in 0..n {
         for j in i + 1..n {
@@ -2116,7 +2401,7 @@ fn analyse(
     for &(i, j, c) in &correlated {
         let in_null = unidentifiable
             .iter()
-            .chain(&folds)
+            .chain(folds)
             .any(|u| u.direction.iter().any(|d| d.0 == i) && u.direction.iter().any(|d| d.0 == j));
         if !in_null {
             warnings.push(Warning::note(
@@ -2128,23 +2413,19 @@ fn analyse(
             ));
         }
     }
-    // Standard deviations from the scatter of the residuals (targets only).
-    let s2 = (mt > n).then(|| rt.norm_squared() / (mt - n) as f64);
-    let std_percent: Vec<Option<f64>> = (0..n)
-        .map(|j| s2.map(|s2| 100.0 * (s2 * cov[(j, j)]).sqrt()))
-        .collect();
+    correlated
+}
 
-    // Reachability: the residual the free parameters can still reduce (its projection on
-    // the range of their Jacobian columns, priors included) and the rest.
-    let free: Vec<usize> = (0..n).filter(|&j| !active[j]).collect();
-    let jfree = DMatrix::from_fn(jf.nrows(), free.len(), |i, c| jf[(i, free[c])]);
-    // Directions of tiny singular value are left out: at a fold the residual can have a
-    // large component along one without the parameters being able to remove it.
-    let q = range_basis(&jfree, SINGULAR_RATIO);
-    let rfull = DVector::from_column_slice(&end.r);
-    let reducible = 0.5 * (q.transpose() * &rfull).norm_squared();
-    let total = half_sq(&end.r);
-    let stationary = reducible <= STATIONARY * total;
+/// At a stationary solution, the target rows left off by more than REACH_TOL, and their
+/// row indices.
+fn out_of_reach(
+    fit: &Fit,
+    rows: &[Row],
+    rt: &DVector<f64>,
+    end: &Point,
+    active: &[bool],
+    stationary: bool,
+) -> (Vec<Unreachable>, Vec<usize>) {
     let mut unreachable = Vec::new();
     let mut urows = Vec::new();
     if stationary {
@@ -2178,180 +2459,188 @@ fn analyse(
             });
         }
     }
-    // Other scene parameters ranked by the reduction each would bring (linear, the fitted
-    // ones re-adjusting): only when something is out of reach.
+    (unreachable, urows)
+}
+
+/// Other scene parameters ranked by the reduction each would bring if freed (linear at
+/// the solution, the fitted ones re-adjusting; `q`: basis of the fitted columns' range,
+/// `urows`: the rows out of reach).
+#[allow(clippy::too_many_arguments)]
+fn suggestions(
+    fit: &Fit,
+    scene: &SceneParams,
+    params: &[Param],
+    x: &[f64],
+    end: &Point,
+    reference: &[Option<Mode>],
+    q: &DMatrix<f64>,
+    rfull: &DVector<f64>,
+    urows: &[usize],
+    evaluations: &mut usize,
+) -> Vec<Suggestion> {
+    let mt = fit.rows(false).len();
+    let cost_t = half_sq(&end.r[..mt]);
     let mut suggestions = Vec::new();
-    if !unreachable.is_empty() {
-        let fitted: Vec<&String> = params.iter().flat_map(|p| p.keys.iter()).collect();
-        let others: Vec<Param> = scene
-            .physical_parameters()
-            .into_iter()
-            .filter(|p| p.nominal > 0.0 && !p.keys.iter().any(|k| fitted.contains(&k)))
-            .collect();
-        let left = project_out(&q, &rfull);
-        // Analytic columns where every key has a known matrix derivative (no evaluation),
-        // central differences for the others.
-        let elements: Vec<Option<Vec<ElementValue>>> = others
-            .iter()
-            .map(|o| {
-                let mech = &end.model.as_ref()?.0;
-                if fit.jacobian != JacobianMethod::Analytic {
-                    return None;
-                }
-                o.keys.iter().map(|k| mech.element_value(k)).collect()
-            })
-            .collect();
-        let exact: Vec<usize> = (0..others.len())
-            .filter(|&k| elements[k].is_some())
-            .collect();
-        let analytic_cols = fit
-            .jacobian_analytic_of(
-                end,
-                true,
-                &exact
-                    .iter()
-                    .map(|&k| (None, elements[k].as_deref().unwrap_or(&[])))
-                    .collect::<Vec<_>>(),
+    let fitted: Vec<&String> = params.iter().flat_map(|p| p.keys.iter()).collect();
+    let others: Vec<Param> = scene
+        .physical_parameters()
+        .into_iter()
+        .filter(|p| p.nominal > 0.0 && !p.keys.iter().any(|k| fitted.contains(&k)))
+        .collect();
+    let left = project_out(q, rfull);
+    // Analytic columns where every key has a known matrix derivative (no evaluation),
+    // central differences for the others.
+    let elements: Vec<Option<Vec<ElementValue>>> = others
+        .iter()
+        .map(|o| {
+            let mech = &end.model.as_ref()?.0;
+            if fit.jacobian != JacobianMethod::Analytic {
+                return None;
+            }
+            o.keys.iter().map(|k| mech.element_value(k)).collect()
+        })
+        .collect();
+    let exact: Vec<usize> = (0..others.len())
+        .filter(|&k| elements[k].is_some())
+        .collect();
+    let analytic_cols = fit
+        .jacobian_analytic_of(
+            end,
+            true,
+            &exact
+                .iter()
+                .map(|&k| (None, elements[k].as_deref().unwrap_or(&[])))
+                .collect::<Vec<_>>(),
+        )
+        .filter(|_| !exact.is_empty());
+    let by_differences: Vec<usize> = (0..others.len())
+        .filter(|k| analytic_cols.is_none() || !exact.contains(k))
+        .collect();
+    let diff_cols = par_map(&by_differences, |&k| -> Option<DVector<f64>> {
+        let o = &others[k];
+        let mut ps = params.to_vec();
+        ps.push(o.clone());
+        let ev = Evaluator::new(scene.clone(), ps, fit.ev.friction);
+        let side = |h: f64| {
+            let mut xs = x.to_vec();
+            xs.push(h);
+            fit.eval_with(&ev, &xs, reference, true).ok().map(|p| p.r)
+        };
+        let (a, b) = (side(STEP)?, side(-STEP)?);
+        (a.len() == rfull.len() && b.len() == rfull.len()).then(|| {
+            DVector::from_iterator(
+                a.len(),
+                a.iter().zip(&b).map(|(a, b)| (a - b) / (2.0 * STEP)),
             )
-            .filter(|_| !exact.is_empty());
-        let by_differences: Vec<usize> = (0..others.len())
-            .filter(|k| analytic_cols.is_none() || !exact.contains(k))
-            .collect();
-        let diff_cols = par_map(&by_differences, |&k| -> Option<DVector<f64>> {
-            let o = &others[k];
-            let mut ps = params.to_vec();
-            ps.push(o.clone());
-            let ev = Evaluator::new(scene.clone(), ps, fit.ev.friction);
-            let side = |h: f64| {
-                let mut xs = x.to_vec();
-                xs.push(h);
-                fit.eval_with(&ev, &xs, &reference, true).ok().map(|p| p.r)
-            };
-            let (a, b) = (side(STEP)?, side(-STEP)?);
-            (a.len() == rfull.len() && b.len() == rfull.len()).then(|| {
-                DVector::from_iterator(
-                    a.len(),
-                    a.iter().zip(&b).map(|(a, b)| (a - b) / (2.0 * STEP)),
-                )
-            })
-        });
-        evaluations += 2 * by_differences.len();
-        let mut cols: Vec<Option<DVector<f64>>> = vec![None; others.len()];
-        for (&k, c) in by_differences.iter().zip(diff_cols) {
-            cols[k] = c;
-        }
-        if let Some(a) = &analytic_cols {
-            for (c, &k) in exact.iter().enumerate() {
-                cols[k] = Some(a.column(c).into_owned());
-            }
-        }
-        for (o, c) in others.iter().zip(cols) {
-            let Some(c) = c else { continue };
-            let cp = project_out(&q, &c);
-            let cc = cp.norm_squared();
-            if cc <= 1e-12 * c.norm_squared().max(1e-300) {
-                continue;
-            }
-            // The change that removes most (linear), within a factor of SUGGESTION_RANGE and
-            // what the scene accepts (a principal moment within the triangle inequality).
-            let (mut dlo, mut dhi) = (-SUGGESTION_RANGE.ln(), SUGGESTION_RANGE.ln());
-            let mut limit = format!("a factor of {SUGGESTION_RANGE}");
-            if let Some((tl, th, _)) = o.keys.first().and_then(|k| inertia_interval(scene, k)) {
-                let (a, b) = (
-                    (tl * (1.0 + 1e-6) / o.nominal).ln(),
-                    (th * (1.0 - 1e-6) / o.nominal).ln(),
-                );
-                if a > dlo || b < dhi {
-                    limit = "the triangle inequality of the inertia".into();
-                }
-                dlo = dlo.max(a);
-                dhi = dhi.min(b);
-            }
-            let a = cp.dot(&left);
-            let free = -a / cc;
-            let delta = free.clamp(dlo, dhi);
-            let after = &left + &cp * delta;
-            suggestions.push(Suggestion {
-                selector: o.selector.clone(),
-                nominal: o.nominal,
-                change_percent: 100.0 * (delta.exp() - 1.0),
-                limited_by: (delta != free).then_some(limit),
-                cost_now: cost_t,
-                cost_predicted: half_sq(&after.as_slice()[..mt]),
-                residuals_predicted: urows.iter().map(|&i| after[i]).collect(),
-            });
-        }
-        // Least predicted cost first; those that remove (numerically) all of it by the
-        // smallest change (their predicted costs differ only by round-off).
-        let floor = 1e-12 * cost_t;
-        suggestions.sort_by(|a, b| {
-            let key = |s: &Suggestion| {
-                (
-                    s.cost_predicted.max(floor),
-                    (1.0 + s.change_percent / 100.0).ln().abs(),
-                )
-            };
-            let (ka, kb) = (key(a), key(b));
-            ka.0.total_cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
-        });
-        suggestions.truncate(SUGGESTIONS);
-        let what: Vec<String> = unreachable
-            .iter()
-            .map(|u| match u.quantity.as_str() {
-                "frequency" => format!(
-                    "{} frequency (closest reachable {:.3} Hz, {:+.2} %)",
-                    u.target,
-                    u.closest,
-                    100.0 * (u.closest / u.target_value - 1.0)
-                ),
-                "damping" => format!(
-                    "{} damping {:.2} % (closest reachable {:.2} %)",
-                    u.target,
-                    100.0 * u.target_value,
-                    100.0 * u.closest
-                ),
-                _ => format!(
-                    "{} shape (closest reachable MAC {:.3})",
-                    u.target, u.closest
-                ),
-            })
-            .collect();
-        let bound = unreachable.iter().any(|u| u.bound_limited);
-        let best = suggestions.first().map_or(String::new(), |s| {
-            format!(
-                "; freeing `{}` would reduce the targets' cost {:.3e} → {:.3e} (linear prediction, it {:+.1} %{})",
-                s.selector,
-                s.cost_now,
-                s.cost_predicted,
-                s.change_percent,
-                s.limited_by
-                    .as_ref()
-                    .map_or(String::new(), |l| format!(", limited by {l}"))
-            )
-        });
-        warnings.push(Warning::serious(
-            WarningKind::Unreachable,
-            format!(
-                "out of reach with these parameters{}: {}{best}",
-                if bound { " within their bounds" } else { "" },
-                what.join("; ")
-            ),
-        ));
+        })
+    });
+    *evaluations += 2 * by_differences.len();
+    let mut cols: Vec<Option<DVector<f64>>> = vec![None; others.len()];
+    for (&k, c) in by_differences.iter().zip(diff_cols) {
+        cols[k] = c;
     }
-    let _ = spec;
-    Ok(Analysis {
-        singular_values: sv,
-        correlation,
-        unidentifiable,
-        folds,
-        correlated,
-        unreachable,
-        suggestions,
-        at_bound,
-        std_percent,
-        warnings,
-        evaluations,
-    })
+    if let Some(a) = &analytic_cols {
+        for (c, &k) in exact.iter().enumerate() {
+            cols[k] = Some(a.column(c).into_owned());
+        }
+    }
+    for (o, c) in others.iter().zip(cols) {
+        let Some(c) = c else { continue };
+        let cp = project_out(q, &c);
+        let cc = cp.norm_squared();
+        if cc <= 1e-12 * c.norm_squared().max(1e-300) {
+            continue;
+        }
+        // The change that removes most (linear), within a factor of SUGGESTION_RANGE and
+        // what the scene accepts (a principal moment within the triangle inequality).
+        let (mut dlo, mut dhi) = (-SUGGESTION_RANGE.ln(), SUGGESTION_RANGE.ln());
+        let mut limit = format!("a factor of {SUGGESTION_RANGE}");
+        if let Some((tl, th, _)) = o.keys.first().and_then(|k| inertia_interval(scene, k)) {
+            let (a, b) = (
+                (tl * (1.0 + 1e-6) / o.nominal).ln(),
+                (th * (1.0 - 1e-6) / o.nominal).ln(),
+            );
+            if a > dlo || b < dhi {
+                limit = "the triangle inequality of the inertia".into();
+            }
+            dlo = dlo.max(a);
+            dhi = dhi.min(b);
+        }
+        let a = cp.dot(&left);
+        let free = -a / cc;
+        let delta = free.clamp(dlo, dhi);
+        let after = &left + &cp * delta;
+        suggestions.push(Suggestion {
+            selector: o.selector.clone(),
+            nominal: o.nominal,
+            change_percent: 100.0 * (delta.exp() - 1.0),
+            limited_by: (delta != free).then_some(limit),
+            cost_now: cost_t,
+            cost_predicted: half_sq(&after.as_slice()[..mt]),
+            residuals_predicted: urows.iter().map(|&i| after[i]).collect(),
+        });
+    }
+    // Least predicted cost first; those that remove (numerically) all of it by the
+    // smallest change (their predicted costs differ only by round-off).
+    let floor = 1e-12 * cost_t;
+    suggestions.sort_by(|a, b| {
+        let key = |s: &Suggestion| {
+            (
+                s.cost_predicted.max(floor),
+                (1.0 + s.change_percent / 100.0).ln().abs(),
+            )
+        };
+        let (ka, kb) = (key(a), key(b));
+        ka.0.total_cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+    });
+    suggestions.truncate(SUGGESTIONS);
+    suggestions
+}
+
+/// The serious warning on the targets out of reach, with the best suggestion.
+fn unreachable_warning(unreachable: &[Unreachable], suggestions: &[Suggestion]) -> Warning {
+    let what: Vec<String> = unreachable
+        .iter()
+        .map(|u| match u.quantity.as_str() {
+            "frequency" => format!(
+                "{} frequency (closest reachable {:.3} Hz, {:+.2} %)",
+                u.target,
+                u.closest,
+                100.0 * (u.closest / u.target_value - 1.0)
+            ),
+            "damping" => format!(
+                "{} damping {:.2} % (closest reachable {:.2} %)",
+                u.target,
+                100.0 * u.target_value,
+                100.0 * u.closest
+            ),
+            _ => format!(
+                "{} shape (closest reachable MAC {:.3})",
+                u.target, u.closest
+            ),
+        })
+        .collect();
+    let bound = unreachable.iter().any(|u| u.bound_limited);
+    let best = suggestions.first().map_or(String::new(), |s| {
+        format!(
+            "; freeing `{}` would reduce the targets' cost {:.3e} → {:.3e} (linear prediction, it {:+.1} %{})",
+            s.selector,
+            s.cost_now,
+            s.cost_predicted,
+            s.change_percent,
+            s.limited_by
+                .as_ref()
+                .map_or(String::new(), |l| format!(", limited by {l}"))
+        )
+    });
+    Warning::serious(
+        WarningKind::Unreachable,
+        format!(
+            "out of reach with these parameters{}: {}{best}",
+            if bound { " within their bounds" } else { "" },
+            what.join("; ")
+        ),
+    )
 }
 
 /// `v` rounded to `digits` significant digits.
