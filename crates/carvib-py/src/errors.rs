@@ -54,10 +54,16 @@ fn locate(e: &(dyn StdError + 'static), loc: &mut Location) {
             }
             _ => {}
         }
-    } else if let Some(carvib_update::Error::Io { path, .. }) =
-        e.downcast_ref::<carvib_update::Error>()
-    {
-        loc.path(path);
+    } else if let Some(u) = e.downcast_ref::<carvib_update::Error>() {
+        match u {
+            carvib_update::Error::Io { path, .. } => loc.path(path),
+            carvib_update::Error::Model(m) => loc.at(&m.file, m.line, &m.key),
+            other => {
+                if let Some(at) = other.location() {
+                    loc.at(&at.file, at.line, at.key_str());
+                }
+            }
+        }
     } else if let Some(carvib_study::Error::Study(s)) = e.downcast_ref::<carvib_study::Error>() {
         loc.at(&s.file, s.line, &s.key);
     }

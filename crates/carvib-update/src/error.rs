@@ -9,9 +9,11 @@ use std::path::PathBuf;
 /// Errors of this crate.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{0}")]
+    // Transparent: the inner error's message once (a `{:#}` chain printed "{0}" variants
+    // twice, as the message and again as the source).
+    #[error(transparent)]
     Model(#[from] ModelError),
-    #[error("{0}")]
+    #[error(transparent)]
     Mech(#[from] MechError),
     // The OS cause in the message, not as a source: a `{:#}` chain prints it once.
     #[error("{path}: {cause}")]
