@@ -198,7 +198,7 @@ mod tests {
         // BiW: first bending (A/B rot y) below first torsion (A/B rot x); 0.4 x the
         // torsion stiffness of A and B moves torsion below bending.
         let e = sp.select("joints.Q.dofs[0].stiffness").unwrap_err();
-        assert!(e.message.contains("joints.A.dofs[0].stiffness"), "{e}");
+        assert!(e.message().contains("joints.A.dofs[0].stiffness"), "{e}");
         let d = sp.select("joints.A.dofs[0].stiffness").unwrap();
         let e = sp.select("joints.B.dofs[0].stiffness").unwrap();
         let changed = Mechanism::new(

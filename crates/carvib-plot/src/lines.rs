@@ -23,7 +23,7 @@ pub fn plot_lines(path: impl AsRef<Path>, plot: &LinePlot) -> Result<()> {
 }
 
 fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &LinePlot) -> Result<()> {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError(format!("{e:?}"));
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Drawing(format!("{e:?}"));
     root.fill(&WHITE).map_err(e)?;
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for (_, pts) in &plot.curves {

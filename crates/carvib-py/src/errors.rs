@@ -84,7 +84,9 @@ fn locate(e: &(dyn StdError + 'static), loc: &mut Location) {
 fn record(r: &carvib_record::RecordError, loc: &mut Location) {
     use carvib_record::RecordError as R;
     match r {
-        R::Exists { path } | R::Io { path, .. } | R::Format { path, .. } => loc.path(path),
+        R::Exists { path } | R::Io { path, .. } | R::Format { path, .. } | R::Wav { path, .. } => {
+            loc.path(path)
+        }
         R::NoSpace { path, .. } => loc.path(path),
         R::Usage(_) => {}
     }
