@@ -85,9 +85,8 @@ pub fn stability_lines(v: &VehicleHbm, lines: &[Line], checks: Checks) -> Vec<us
         Checks::All => pick.iter_mut().for_each(|p| *p = true),
         Checks::Local => {
             let mut mark = |i: usize| {
-                for j in i.saturating_sub(1)..=(i + 1).min(n.saturating_sub(1)) {
-                    pick[j] = true;
-                }
+                let (lo, hi) = (i.saturating_sub(1), (i + 1).min(n.saturating_sub(1)));
+                pick[lo..=hi].iter_mut().for_each(|p| *p = true);
             };
             for i in 0..n {
                 if lines[i].method != "newton" {
