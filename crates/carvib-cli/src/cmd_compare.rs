@@ -3,8 +3,10 @@
 //! scenario (.toml, linear FRFs on the measured lines). Writes compare.json/.md, mac.svg/.png and
 //! overlay plots per channel. `carvib export uff` writes carvib's FRFs as UFF 58.
 use anyhow::Result;
+use carvib_analysis::{
+    correlate, read_measured, write_correlation, ChannelMap, CorrelationOptions,
+};
 use carvib_record::output::{self, OutputSet};
-use carvib_rig::{correlate, read_measured, write_correlation, ChannelMap, CorrelationOptions};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
@@ -52,7 +54,7 @@ fn parse_reference(s: &str) -> Result<(i64, String), String> {
     let node: i64 = n
         .parse()
         .map_err(|_| format!("expected NODE+DIR like `1+Z`, found `{s}`"))?;
-    if carvib_signal::uff::parse_dir(d).is_none() {
+    if carvib_analysis::uff::parse_dir(d).is_none() {
         return Err(format!(
             "direction `{d}` of `{s}` (expected +X, -Z, RX, 3, ...)"
         ));
@@ -86,7 +88,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
     // One unit of outputs (carvib_record::output): refused before reading and fitting,
     // staged, renamed into place together.
     let set = OutputSet::open(&out, a.overwrite)?;
-    let earlier = carvib_rig::earlier_compare_outputs(&set);
+    let earlier = carvib_analysis::earlier_compare_outputs(&set);
     set.refuse_existing(&earlier.iter().map(String::as_str).collect::<Vec<_>>())?;
     let mut map = match &a.map {
         Some(p) => Some(ChannelMap::load(p)?),
@@ -122,7 +124,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
     write_correlation(&c, set.stage(), &title, true)
         .map_err(|e| crate::cmd_frf::no_space(e.into(), &set))?;
     // An earlier comparison's files this one did not write (other channels) go with it.
-    let stale = carvib_rig::earlier_compare_outputs(&set);
+    let stale = carvib_analysis::earlier_compare_outputs(&set);
     let files = set.commit(Some(&stale.iter().map(String::as_str).collect::<Vec<_>>()))?;
     println!(
         "measured: {} ({} channels)",
@@ -161,25 +163,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
         "  map entries matching no record: {}",
         list(&c.unused_map_entries)
     );
-    println!(
-        "  mode {:<22} {:<16}  f test    f model    Δf [Hz]  Δf [%]  ζ test  ζ model   MAC",
-        "label", "main deflection"
-    );
-    for (k, p) in c.pairs.iter().enumerate() {
-        println!(
-            "  {:4} {:<22} {:<16} {:8.3} {:10.3} {:+10.3} {:+7.2} {:6.2} % {:6.2} % {:6.3}",
-            k + 1,
-            p.label,
-            p.main_deflection,
-            p.f_test_hz,
-            p.f_model_hz,
-            p.df_hz,
-            p.df_percent,
-            100.0 * p.zeta_test,
-            100.0 * p.zeta_model,
-            p.mac
-        );
-    }
+    print!("{}", c.pair_table_text());
     for m in c.analysis_modes.iter().filter(|m| m.pair.is_none()) {
         println!(
             "  model mode {:8.3} Hz {:<22}: {}",

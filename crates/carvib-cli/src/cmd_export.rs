@@ -112,7 +112,7 @@ fn export_uff(input: &Path, out: &Path, binary: bool, overwrite: bool) -> anyhow
             input.display()
         );
     }
-    let recs = carvib_rig::frf_to_uff(&frf_set, binary)?;
+    let recs = carvib_analysis::frf_to_uff(&frf_set, binary)?;
     if let Some(r) = recs.iter().find(|r| r.data.is_empty()) {
         bail!(
             "{}: channel `{}` has no finite FRF line: nothing to export for it",
@@ -123,7 +123,7 @@ fn export_uff(input: &Path, out: &Path, binary: bool, overwrite: bool) -> anyhow
     match set {
         Some((set, name)) => {
             let staged = set.path(&name);
-            if let Err(e) = carvib_signal::uff::write_uff58(&staged, &recs) {
+            if let Err(e) = carvib_analysis::uff::write_uff58(&staged, &recs) {
                 if output::is_no_space(&e) {
                     return Err(output::no_space(set.dir(), None).into());
                 }
@@ -132,7 +132,7 @@ fn export_uff(input: &Path, out: &Path, binary: bool, overwrite: bool) -> anyhow
             set.commit(Some(&[]))?;
         }
         None => {
-            if let Err(e) = carvib_signal::uff::write_uff58(out, &recs) {
+            if let Err(e) = carvib_analysis::uff::write_uff58(out, &recs) {
                 if output::is_no_space(&e) {
                     return Err(output::no_space(out, None).into());
                 }

@@ -5,8 +5,8 @@ use anyhow::{bail, Context, Result};
 
 use carvib_mech::linear::FrictionMode;
 
+use carvib_analysis::Overrides;
 use carvib_record::output::{self, OutputSet};
-use carvib_rig::Overrides;
 use carvib_signal::{PeakKind, ResonanceTable};
 use clap::Args;
 use std::fmt::Write as _;
@@ -103,7 +103,7 @@ pub fn run(a: FrfArgs) -> Result<()> {
         .unwrap_or_else(|| a.input.with_file_name(format!("{}_frf", stem(&a.input))));
     // One unit of outputs: refused before reading, renamed into place at the end.
     let set = OutputSet::open(&out, a.overwrite)?;
-    set.refuse_existing(&carvib_rig::ANALYSIS_OUTPUTS)?;
+    set.refuse_existing(&carvib_analysis::ANALYSIS_OUTPUTS)?;
     // The reader's errors name the file.
     let rec = carvib_record::read_recording(&a.input, None)?;
     let ov = Overrides {
@@ -113,10 +113,10 @@ pub fn run(a: FrfArgs) -> Result<()> {
     };
     let t = std::time::Instant::now();
     output::fault_point("analysis");
-    let r = carvib_rig::analyse_recording(&rec, set.stage(), true, &ov)
+    let r = carvib_analysis::analyse_recording(&rec, set.stage(), true, &ov)
         .map_err(|e| no_space(e.into(), &set))?;
     let files = set
-        .commit(Some(&carvib_rig::ANALYSIS_OUTPUTS))
+        .commit(Some(&carvib_analysis::ANALYSIS_OUTPUTS))
         .map_err(anyhow::Error::from)?;
     for w in &r.warnings {
         eprintln!("warning: {w}");
@@ -178,10 +178,10 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
         None
     };
     let set = OutputSet::open(&out, a.overwrite)?;
-    let mut names: Vec<&str> = carvib_rig::ANALYSIS_OUTPUTS.to_vec();
+    let mut names: Vec<&str> = carvib_analysis::ANALYSIS_OUTPUTS.to_vec();
     names.extend(carvib_rig::LINEAR_OUTPUTS);
     if a.compare.is_some() {
-        names.extend(carvib_rig::COMPARE_OUTPUTS);
+        names.extend(carvib_analysis::COMPARE_OUTPUTS);
     }
     set.refuse_existing(&names)?;
     let time = match &a.compare {
@@ -204,7 +204,7 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
     let set_frf = r.frf;
     let rows = match &time {
         Some(time) => Some(
-            carvib_rig::compare_with_linear(time, &set_frf, set.stage(), true)
+            carvib_analysis::compare_with_linear(time, &set_frf, set.stage(), true)
                 .map_err(|e| no_space(e.into(), &set))?
                 .1,
         ),

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 /// The outputs of an earlier harmonic balance in `set`'s folder: the analysis files, the
 /// reports, and a level sweep's `level_<factor>/` folders and overlay.
 fn earlier_outputs(set: &OutputSet) -> Vec<String> {
-    let fixed: Vec<&str> = carvib_rig::ANALYSIS_OUTPUTS
+    let fixed: Vec<&str> = carvib_analysis::ANALYSIS_OUTPUTS
         .iter()
         .copied()
         .chain([

@@ -1,6 +1,6 @@
 //! `carvib update <update.toml>`: fit scene parameters to measured modes and/or FRFs
 //! (docs/updating.md). Writes the updated scene, report.md, update.json and plots.
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use carvib_record::output::{self, OutputSet};
 use carvib_update::{update_with_progress, FrfTarget, UpdateSpec};
 use clap::Args;
@@ -217,32 +217,11 @@ fn rig_input(spec: &UpdateSpec, what: &str) -> Result<carvib_mech::frf::FrfInput
     })
 }
 
-/// The `[[frf]]` targets read as `carvib compare` reads them, in the model's units, with
-/// the linear input of the scenario's rig.
+/// The `[[frf]]` targets, with the linear input of the scenario's rig (none: no rig built).
 pub fn read_frf_targets(spec: &UpdateSpec) -> Result<Vec<FrfTarget>> {
     if spec.frfs.is_empty() {
         return Ok(Vec::new());
     }
     let input = rig_input(spec, "FRF targets")?;
-    let mut out = Vec::new();
-    for f in &spec.frfs {
-        let at = || format!("{}:{}: frf", spec.file.display(), f.line);
-        let map = match &f.map {
-            Some(m) => Some(carvib_rig::ChannelMap::load(m).with_context(at)?),
-            None => None,
-        };
-        let m = carvib_rig::read_measured(&f.file, map.as_ref()).with_context(at)?;
-        let set = carvib_rig::convert_units(m.frf, input.unit()).with_context(at)?;
-        if set.channels.is_empty() {
-            bail!("{}: no channel", at());
-        }
-        out.push(FrfTarget {
-            name: f.file.display().to_string(),
-            measured: set,
-            input: input.clone(),
-            band: f.band,
-            weight: f.weight,
-        });
-    }
-    Ok(out)
+    Ok(carvib_update::read_frf_targets(spec, &input)?)
 }

@@ -4,7 +4,7 @@
 //! paired with itself (MAC ≥ 0.9) and Δf agrees with the two models' own modal analyses.
 //! Also: the nominal model against itself in g / −Z (units and signs through the map file),
 //! the exported UFF read back, and errors that name the problem.
-use carvib_signal::uff::{read_uff, write_uff58, Uff58};
+use carvib_analysis::uff::{read_uff, write_uff58, Uff58};
 use carvib_signal::{read_frf_json, Complex64};
 use serde_json::Value;
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@
 //! correct file, and precise refusals (empty file, unknown abscissa unit, zero increment —
 //! nothing written —, CSV with repeated / falling frequencies, repeated columns, no
 //! frequency column; the map message when --map was given).
-use carvib_signal::uff::{uff58_bytes, Uff58};
+use carvib_analysis::uff::{uff58_bytes, Uff58};
 use carvib_signal::{read_frf_json, FrfSet};
 use serde_json::Value;
 use std::path::{Path, PathBuf};

@@ -150,7 +150,7 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
             out_dir.to_path_buf()
         };
         let extra = ["hbm.md", "hbm.json"].map(|n| dir.join(n));
-        carvib_rig::check_writable(&extra, o.overwrite)?;
+        carvib_analysis::check_writable(&extra, o.overwrite)?;
         let t = std::time::Instant::now();
         let lines = v.sweep(level)?;
         let wall = t.elapsed().as_secs_f64();
@@ -162,7 +162,7 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
         let frf = v.frf_set(&lines);
         let title = format!("{} — harmonic balance, level ×{level}", sc.name);
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-        files.extend(carvib_rig::write_frf_outputs(
+        files.extend(carvib_analysis::write_frf_outputs(
             &frf,
             &dir,
             &title,
@@ -349,7 +349,7 @@ fn overlay(
         .iter()
         .map(|n| out.join(n))
         .collect();
-    carvib_rig::check_writable(&paths, overwrite)?;
+    carvib_analysis::check_writable(&paths, overwrite)?;
     let mut md = format!("# {} — harmonic balance level sweep\n\n| level | wall [s] | {} | max distortion |\n|---|---|{}---|\n", sc.name,
         v.friction_names.iter().map(|n| format!("{} (mean)", state_name(n))).collect::<Vec<_>>().join(" | "),
         "---|".repeat(v.friction_names.len()));

@@ -20,6 +20,8 @@ use std::f64::consts::PI;
 pub enum VehicleError {
     #[error(transparent)]
     Rig(#[from] carvib_rig::Error),
+    #[error(transparent)]
+    Analysis(#[from] carvib_analysis::Error),
     #[error("cannot assemble the model")]
     Mechanism(#[from] carvib_mech::MechError),
     #[error(transparent)]

@@ -52,14 +52,29 @@ fn locate(e: &(dyn StdError + 'static), loc: &mut Location) {
             carvib_rig::Error::Io { path, .. } | carvib_rig::Error::Plot { path, .. } => {
                 loc.path(path)
             }
+            carvib_rig::Error::Analysis(a) => analysis(a, loc),
             _ => {}
         }
-    } else if let Some(carvib_update::Error::Io { path, .. }) =
-        e.downcast_ref::<carvib_update::Error>()
-    {
-        loc.path(path);
+    } else if let Some(a) = e.downcast_ref::<carvib_analysis::Error>() {
+        analysis(a, loc);
+    } else if let Some(u) = e.downcast_ref::<carvib_update::Error>() {
+        match u {
+            carvib_update::Error::Io { path, .. } => loc.path(path),
+            carvib_update::Error::FrfTarget { at, .. } => loc.at(&at.file, at.line, at.key_str()),
+            _ => {}
+        }
     } else if let Some(carvib_study::Error::Study(s)) = e.downcast_ref::<carvib_study::Error>() {
         loc.at(&s.file, s.line, &s.key);
+    }
+}
+
+fn analysis(a: &carvib_analysis::Error, loc: &mut Location) {
+    use carvib_analysis::Error as A;
+    match a {
+        A::Model(m) => loc.at(&m.file, m.line, &m.key),
+        A::Record(r) => record(r, loc),
+        A::Io { path, .. } | A::Plot { path, .. } => loc.path(path),
+        _ => {}
     }
 }
 

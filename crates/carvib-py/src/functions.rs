@@ -272,7 +272,7 @@ pub fn linear_frf(
         let (r, files) = match &out {
             Some(dir) => {
                 let set = OutputSet::open(dir, overwrite).map_err(py_err)?;
-                let mut names: Vec<&str> = carvib_rig::ANALYSIS_OUTPUTS.to_vec();
+                let mut names: Vec<&str> = carvib_analysis::ANALYSIS_OUTPUTS.to_vec();
                 names.extend(carvib_rig::LINEAR_OUTPUTS);
                 set.refuse_existing(&names).map_err(py_err)?;
                 let r = carvib_rig::linear_test(&sc, set.stage(), &opts).map_err(py_err)?;
@@ -375,7 +375,7 @@ pub fn frf(
             )));
         }
     }
-    let ov = carvib_rig::Overrides {
+    let ov = carvib_analysis::Overrides {
         resolution_hz: resolution,
         window: window.map(parse_window).transpose()?,
         estimator: estimator.map(parse_estimator).transpose()?,
@@ -384,20 +384,21 @@ pub fn frf(
         let (r, files) = match &out {
             Some(dir) => {
                 let set = OutputSet::open(dir, overwrite).map_err(py_err)?;
-                set.refuse_existing(&carvib_rig::ANALYSIS_OUTPUTS)
+                set.refuse_existing(&carvib_analysis::ANALYSIS_OUTPUTS)
                     .map_err(py_err)?;
                 let rec = carvib_record::read_recording(&recording, None).map_err(py_err)?;
-                let r =
-                    carvib_rig::analyse_recording(&rec, set.stage(), true, &ov).map_err(py_err)?;
+                let r = carvib_analysis::analyse_recording(&rec, set.stage(), true, &ov)
+                    .map_err(py_err)?;
                 let files = set
-                    .commit(Some(&carvib_rig::ANALYSIS_OUTPUTS))
+                    .commit(Some(&carvib_analysis::ANALYSIS_OUTPUTS))
                     .map_err(py_err)?;
                 (r, files)
             }
             None => {
                 let tmp = Scratch::new();
                 let rec = carvib_record::read_recording(&recording, None).map_err(py_err)?;
-                let r = carvib_rig::analyse_recording(&rec, &tmp.0, true, &ov).map_err(py_err)?;
+                let r =
+                    carvib_analysis::analyse_recording(&rec, &tmp.0, true, &ov).map_err(py_err)?;
                 (r, Vec::new())
             }
         };
@@ -530,7 +531,7 @@ fn parse_reference(s: &str) -> PyResult<(i64, String)> {
     let (n, d) = t.split_at(k);
     let d = d.trim_start_matches(':');
     let node: i64 = n.parse().map_err(|_| bad())?;
-    if carvib_signal::uff::parse_dir(d).is_none() {
+    if carvib_analysis::uff::parse_dir(d).is_none() {
         return Err(invalid(format!(
             "reference: direction `{d}` of {s:?} (expected +X, -Z, RX, 3, ...)"
         )));
@@ -581,18 +582,18 @@ pub fn compare(
         // As `carvib compare`: one unit of outputs, refused before reading and fitting,
         // staged, renamed into place together.
         let set = OutputSet::open(&out, overwrite).map_err(py_err)?;
-        let earlier = carvib_rig::earlier_compare_outputs(&set);
+        let earlier = carvib_analysis::earlier_compare_outputs(&set);
         set.refuse_existing(&earlier.iter().map(String::as_str).collect::<Vec<_>>())
             .map_err(py_err)?;
         let mut map = match &map {
-            Some(p) => Some(carvib_rig::ChannelMap::load(p).map_err(py_err)?),
+            Some(p) => Some(carvib_analysis::ChannelMap::load(p).map_err(py_err)?),
             None => None,
         };
         if let Some((node, dir)) = &reference {
-            map.get_or_insert_with(carvib_rig::ChannelMap::default)
+            map.get_or_insert_with(carvib_analysis::ChannelMap::default)
                 .set_reference(*node, dir);
         }
-        let m = carvib_rig::read_measured(&measured, map.as_ref()).map_err(py_err)?;
+        let m = carvib_analysis::read_measured(&measured, map.as_ref()).map_err(py_err)?;
         let lines = m
             .frf
             .channels
@@ -600,21 +601,21 @@ pub fn compare(
             .map(|c| c.frequency_hz.clone())
             .unwrap_or_default();
         let side = carvib_rig::model_side(&model, &lines).map_err(py_err)?;
-        let o = carvib_rig::CorrelationOptions {
+        let o = carvib_analysis::CorrelationOptions {
             band_hz: band,
             min_mac,
             max_df,
             log_frequency: !linear_frequency,
         };
-        let c = carvib_rig::correlate(&m, &side, &o).map_err(py_err)?;
+        let c = carvib_analysis::correlate(&m, &side, &o).map_err(py_err)?;
         let name = |p: &Path| {
             p.file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| p.display().to_string())
         };
         let title = format!("{} vs {}", name(&measured), name(&model));
-        carvib_rig::write_correlation(&c, set.stage(), &title, true).map_err(py_err)?;
-        let stale = carvib_rig::earlier_compare_outputs(&set);
+        carvib_analysis::write_correlation(&c, set.stage(), &title, true).map_err(py_err)?;
+        let stale = carvib_analysis::earlier_compare_outputs(&set);
         let files = set
             .commit(Some(&stale.iter().map(String::as_str).collect::<Vec<_>>()))
             .map_err(py_err)?;
@@ -659,45 +660,7 @@ fn frf_targets(spec: &carvib_update::UpdateSpec) -> PyResult<Vec<carvib_update::
         return Ok(Vec::new());
     }
     let input = rig_linear_input(spec, "FRF targets")?;
-    let mut out = Vec::new();
-    for f in &spec.frfs {
-        let at = |e: PyErr| {
-            Python::attach(|py| {
-                let msg = format!("{}:{}: frf: {}", spec.file.display(), f.line, e.value(py));
-                crate::errors::with_location(
-                    msg,
-                    Some(spec.file.display().to_string()),
-                    Some(f.line),
-                    Some("frf".into()),
-                )
-            })
-        };
-        let map = match &f.map {
-            Some(m) => Some(
-                carvib_rig::ChannelMap::load(m)
-                    .map_err(py_err)
-                    .map_err(at)?,
-            ),
-            None => None,
-        };
-        let m = carvib_rig::read_measured(&f.file, map.as_ref())
-            .map_err(py_err)
-            .map_err(at)?;
-        let set = carvib_rig::convert_units(m.frf, input.unit())
-            .map_err(py_err)
-            .map_err(at)?;
-        if set.channels.is_empty() {
-            return Err(at(invalid("no channel")));
-        }
-        out.push(carvib_update::FrfTarget {
-            name: f.file.display().to_string(),
-            measured: set,
-            input: input.clone(),
-            band: f.band,
-            weight: f.weight,
-        });
-    }
-    Ok(out)
+    carvib_update::read_frf_targets(spec, &input).map_err(py_err)
 }
 
 /// Model updating (`carvib update`), as JSON (update.json's content, files, folder);

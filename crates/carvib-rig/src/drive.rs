@@ -15,9 +15,9 @@
 //! Distance s = 0 is the front axle's start position, growing forwards (the car drives
 //! towards −x); a random road is the four-post rig's profile, read so that the same seed
 //! gives both rigs the same road under the same tyre at the same time.
-use crate::analysis::Method;
 use crate::rig::split_blocks;
 use crate::{Block, BlockDriver, Error, Result, Rig, RigOptions};
+use carvib_analysis::Method;
 use carvib_mech::frf::FrfInput;
 use carvib_mech::Mechanism;
 use carvib_model::{

@@ -2,8 +2,8 @@
 //! against the tyre's own Magic Formula, the heading drift, and for an obstacle the
 //! wheel-centre force response (`drive.json`, `drive.md` section, `obstacle.svg/png`).
 use crate::drive::{DriveRig, AERO, PER_TYRE, VEHICLE};
-use crate::outputs::check_writable;
 use crate::{Error, Result};
+use carvib_analysis::check_writable;
 use carvib_model::DriveRoad;
 use serde::Serialize;
 use std::fmt::Write as _;

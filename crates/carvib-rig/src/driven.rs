@@ -3,8 +3,8 @@
 //! the adaptive stepped sine that settles each step until the sensors' harmonic amplitudes
 //! stop changing. Both are [`BlockDriver`]s: the run loop asks them for the inputs of each
 //! step and hands them every sample.
-use crate::analysis::{AdaptiveStep, Method};
 use crate::{Block, BlockRun, Result};
+use carvib_analysis::{AdaptiveStep, Method};
 use carvib_model::{AdaptiveSettle, MultisineSpec};
 use carvib_signal::multisine as ms;
 use carvib_signal::{Complex64, SineStep};

@@ -13,6 +13,8 @@ pub enum Error {
     #[error(transparent)]
     Record(#[from] carvib_record::RecordError),
     #[error(transparent)]
+    Analysis(#[from] carvib_analysis::Error),
+    #[error(transparent)]
     Signal(#[from] carvib_signal::Error),
     #[error("plot {path}: {message}")]
     Plot { path: PathBuf, message: String },

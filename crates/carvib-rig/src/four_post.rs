@@ -1,11 +1,11 @@
 //! The four-post rig: a displacement post under each tyre, driven by a stepped sine with
 //! a phase per post (the hydropuls test is its two-post, out-of-phase case), an ISO 8608
 //! random road at a speed, or a measured displacement table.
-use crate::analysis::Method;
 use crate::driven::{AdaptiveSine, MultisinePlan, SteadyWatch};
 use crate::rig::split_blocks;
 use crate::{Block, Error, Result, Rig, RigOptions};
 use crate::{BlockDriver, BlockRun};
+use carvib_analysis::Method;
 use carvib_mech::frf::FrfInput;
 use carvib_model::{AdaptiveSettle, FourPost, Model, PostDrive, Scenario, Tracks};
 use carvib_record::ScalarChannel;
@@ -712,7 +712,7 @@ impl Rig for FourPostRig {
                 let mut adaptive = Vec::new();
                 let mut next = 0;
                 for r in runs {
-                    let done: Vec<(SineStep, crate::analysis::AdaptiveStep)> =
+                    let done: Vec<(SineStep, carvib_analysis::AdaptiveStep)> =
                         serde_json::from_value(r.report.clone()).unwrap_or_default();
                     let sh = r.shift as f64 * self.dt;
                     for (st, q) in done {

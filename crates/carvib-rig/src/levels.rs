@@ -163,7 +163,7 @@ fn write_overlay(
     overwrite: bool,
 ) -> Result<Vec<PathBuf>> {
     let paths: Vec<PathBuf> = OVERLAY.iter().map(|n| out.join(n)).collect();
-    crate::check_writable(&paths, overwrite)?;
+    carvib_analysis::check_writable(&paths, overwrite)?;
     let mut md = format!("# {} — level sweep\n\n", sc.name);
     let names: Vec<String> = runs[0]
         .outcome

@@ -17,8 +17,6 @@
 //! println!("{}", out.report_path.display());
 //! ```
 
-mod analysis;
-mod correlation;
 mod drive;
 mod drive_outputs;
 mod driven;
@@ -27,26 +25,14 @@ mod four_post;
 mod geometry;
 mod levels;
 mod linear;
-mod outputs;
+mod model_side;
 mod report;
 mod rig;
 mod run;
 mod setup;
 mod shaker;
-mod shapes_recording;
 mod view;
 
-pub use analysis::{
-    analyse_recording, analyse_recording_file, recording_frf, recording_frf_file, resonance_table,
-    AdaptiveStep, AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides,
-    ANALYSIS_METADATA,
-};
-pub use correlation::{
-    convert_units, correlate, earlier_compare_outputs, frf_to_uff, model_frf, model_side,
-    read_measured, write_correlation, AnalysisMode, ChannelMap, Correlation, CorrelationOptions,
-    FitBand, MapEntry, MapReference, Measured, ModelSide, SensorGeometry, COMPARE_FILES,
-    OBSERVABLE_SHARE,
-};
 pub use drive::DriveRig;
 pub use error::{Error, Result};
 pub use four_post::FourPostRig;
@@ -57,10 +43,7 @@ pub use levels::{
 pub use linear::{
     linear_lines, linear_test, LinearOptions, LinearOutcome, LINEAR_OUTPUTS, MAX_LINES,
 };
-pub use outputs::{
-    check_writable, compare_with_linear, write_frf_outputs, CompareRow, ANALYSIS_OUTPUTS,
-    COMPARE_OUTPUTS,
-};
+pub use model_side::{model_frf, model_side};
 pub use rig::{build_rig, Block, BlockDriver, BlockRun, Rig, RigOptions};
 pub use run::{
     run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats, RUN_OUTPUTS,

@@ -1,7 +1,8 @@
 //! The linear counterpart of a test: FRFs of the linearised model for the rig's input on
 //! the rig's frequency lines, the resonance table, and the modal contributions at one
 //! output (`carvib frf --linear`).
-use crate::{Error, Method, Result, RigOptions};
+use crate::{Error, Result, RigOptions};
+use carvib_analysis::Method;
 use carvib_mech::frf::{frequency_grid, linear_frf, modal_contributions};
 use carvib_mech::linear::FrictionMode;
 use carvib_mech::Mechanism;
@@ -97,7 +98,7 @@ pub fn linear_lines(
     })
 }
 
-/// Names [`linear_test`] writes beside those of [`crate::ANALYSIS_OUTPUTS`].
+/// Names [`linear_test`] writes beside those of [`carvib_analysis::ANALYSIS_OUTPUTS`].
 pub const LINEAR_OUTPUTS: [&str; 3] = [
     "modal_contributions.md",
     "modal_contributions.svg",
@@ -119,7 +120,7 @@ pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<L
     let input = rig.linear_input()?;
     let grid = linear_lines(sc, rig.as_ref(), o.resolution_hz)?;
     let extra = LINEAR_OUTPUTS.map(|n| out_dir.join(n));
-    crate::check_writable(&extra, o.overwrite)?;
+    carvib_analysis::check_writable(&extra, o.overwrite)?;
     let t = std::time::Instant::now();
     let lin = mech.linearize(friction);
     // Modal contributions at one output: a wrong name is refused before anything is written.
@@ -143,8 +144,8 @@ pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<L
         FrictionMode::Sliding => "sliding",
     };
     let title = format!("{} — linear FRF ({fname} friction)", sc.name);
-    let mut files = crate::write_frf_outputs(&set, out_dir, &title, o.overwrite)?;
-    let resonances = crate::resonance_table(&set);
+    let mut files = carvib_analysis::write_frf_outputs(&set, out_dir, &title, o.overwrite)?;
+    let resonances = carvib_analysis::resonance_table(&set);
     let oi = match named {
         Some(i) => i,
         None => (0..set.channels.len())

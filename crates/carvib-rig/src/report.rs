@@ -1,5 +1,6 @@
 //! The test report (report.md) of a run.
-use crate::{AnalysisOutput, Rig, SimulationStats};
+use crate::{Rig, SimulationStats};
+use carvib_analysis::AnalysisOutput;
 use carvib_mech::linear::Mode;
 use carvib_model::Scenario;
 use std::fmt::Write as _;
@@ -44,7 +45,7 @@ pub(crate) fn markdown(
     }
     if !an.comfort.is_empty() {
         s += "## Ride comfort (ISO 2631-1 frequency-weighted accelerations)\n\n";
-        s += &crate::outputs::comfort_markdown(&an.comfort);
+        s += &carvib_analysis::comfort_markdown(&an.comfort);
         s += "\nAcceleration PSDs: `psd.csv`.\n\n";
     }
     if an.frf.channels.is_empty() {
@@ -194,7 +195,7 @@ fn schedule_markdown(stats: &SimulationStats) -> String {
     if stats.block_reports.is_empty() {
         return s;
     }
-    let mut steps: Vec<(carvib_signal::SineStep, crate::AdaptiveStep)> = Vec::new();
+    let mut steps: Vec<(carvib_signal::SineStep, carvib_analysis::AdaptiveStep)> = Vec::new();
     let mut seen = 0;
     for r in &stats.block_reports {
         if r.get("periods_simulated").is_some() {
@@ -207,8 +208,9 @@ fn schedule_markdown(stats: &SimulationStats) -> String {
                 seen, r["periods_simulated"], r["first_steady_period"]
             );
             seen += 1;
-        } else if let Ok(v) =
-            serde_json::from_value::<Vec<(carvib_signal::SineStep, crate::AdaptiveStep)>>(r.clone())
+        } else if let Ok(v) = serde_json::from_value::<
+            Vec<(carvib_signal::SineStep, carvib_analysis::AdaptiveStep)>,
+        >(r.clone())
         {
             for (st, q) in v {
                 if steps.last().is_none_or(|(l, _)| st.index > l.index) {

@@ -1,6 +1,6 @@
 //! The rig abstraction: what a test rig does to the vehicle and what it records.
-use crate::analysis::Method;
 use crate::{DriveRig, Error, FourPostRig, Result, ShakerRig};
+use carvib_analysis::Method;
 use carvib_mech::frf::FrfInput;
 use carvib_model::{Model, Scenario};
 use carvib_record::{ScalarChannel, Shape};

@@ -1,8 +1,8 @@
 //! The run loop: simulate a rig's blocks (in parallel where it has several), stream the
 //! samples to the recording, then analyse and report.
-use crate::analysis::{analyse_recording_file, AnalysisOutput, AnalysisSettings, Overrides};
 use crate::setup::{layout, Layout};
 use crate::{build_rig, Block, BlockRun, Error, Result, Rig, RigOptions};
+use carvib_analysis::{analyse_recording_file, AnalysisOutput, AnalysisSettings, Overrides};
 use carvib_mech::Mechanism;
 use carvib_model::Scenario;
 use carvib_record::output::{self, OutputSet};
@@ -312,7 +312,9 @@ fn simulate_blocks(
     if driven_run {
         // What the drivers did is known only at the end: the analysis settings are
         // written once, then (a reader taking the first record must not find a plan).
-        lay.setup.metadata.remove(crate::ANALYSIS_METADATA);
+        lay.setup
+            .metadata
+            .remove(carvib_analysis::ANALYSIS_METADATA);
     }
     // Refused before simulating when the disk cannot hold the recording.
     *needed = recording_bytes(sc, rig, &lay) + OUTPUTS_MARGIN;
@@ -439,7 +441,7 @@ fn simulate_blocks(
         done.method = rig.method_after(sc, &runs);
         let json = serde_json::to_string(&done).map_err(|e| Error::Invalid(e.to_string()))?;
         writer.write_metadata(
-            crate::ANALYSIS_METADATA,
+            carvib_analysis::ANALYSIS_METADATA,
             &std::collections::BTreeMap::from([("settings".to_string(), json)]),
         )?;
     }

@@ -1,7 +1,7 @@
 //! What a run records: channels, 3D frames and shapes, metadata and attachments.
-use crate::analysis::{AnalysisSettings, ANALYSIS_METADATA};
 use crate::view::{Magnification, VIEW_FRAME};
 use crate::{Error, Result, Rig, RunOptions};
+use carvib_analysis::{AnalysisSettings, ANALYSIS_METADATA};
 use carvib_mech::Mechanism;
 use carvib_model::{Scenario, Shape};
 use carvib_record::{Attachment, FrameDef, FramePose, RecordingSetup, ScalarChannel, ShapeKind};

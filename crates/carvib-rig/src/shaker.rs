@@ -1,9 +1,9 @@
 //! The shaker: band-limited white-noise force on a body point (modal laboratory).
-use crate::analysis::Method;
 use crate::driven::{MultisinePlan, SteadyWatch};
 use crate::rig::split_blocks;
 use crate::{Block, Error, Result, Rig, RigOptions};
 use crate::{BlockDriver, BlockRun};
+use carvib_analysis::Method;
 use carvib_mech::frf::FrfInput;
 use carvib_model::{Model, Scenario, Shaker, ShakerExcitation};
 use carvib_record::ScalarChannel;

@@ -614,7 +614,7 @@ pub(crate) fn write_layout_with(
     posts: &[usize],
 ) -> Result<std::path::PathBuf> {
     let path = out_dir.join(LAYOUT_FILE);
-    crate::outputs::check_writable(std::slice::from_ref(&path), overwrite)?;
+    carvib_analysis::check_writable(std::slice::from_ref(&path), overwrite)?;
     let topics: Vec<(String, String)> = rec
         .channels
         .iter()

@@ -2,7 +2,8 @@
 //! amplitudes agree between consecutive blocks; the FRF is that of the fixed schedule
 //! within 0.5 %, in less simulated time. And the nonlinear distortion of the sliding
 //! struts shows in a hydropuls-style multisine.
-use carvib_rig::{run_scenario, Method, RigOptions, RunOptions, RunOutcome};
+use carvib_analysis::Method;
+use carvib_rig::{run_scenario, RigOptions, RunOptions, RunOutcome};
 use std::path::Path;
 
 fn run(name: &str) -> RunOutcome {
@@ -18,7 +19,7 @@ fn run(name: &str) -> RunOutcome {
         ..Default::default()
     };
     let r = run_scenario(&sc, &out, &opts, &|_| {}).unwrap();
-    let settings = carvib_rig::AnalysisSettings::from_metadata(
+    let settings = carvib_analysis::AnalysisSettings::from_metadata(
         carvib_record::stream_recording(&r.recording, Some(&[]))
             .unwrap()
             .metadata(),

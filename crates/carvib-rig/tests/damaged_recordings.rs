@@ -4,8 +4,10 @@
 //! allocated: `--resolution 1e-9` asked for 8 TB).
 mod common;
 
+use carvib_analysis::{
+    analyse_recording_file, AnalysisSettings, Method, Overrides, ANALYSIS_METADATA,
+};
 use carvib_record::{RecordingSetup, RecordingWriter, ScalarChannel};
-use carvib_rig::{analyse_recording_file, AnalysisSettings, Method, Overrides, ANALYSIS_METADATA};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -219,7 +221,7 @@ fn a_hole_in_one_channel_only_is_refused_not_paired_out_of_step() {
         c.times = keep.iter().map(|&k| c.times[k]).collect();
         c.values = keep.iter().map(|&k| c.values[k]).collect();
         let out = rec.with_file_name("out-mem");
-        let e = carvib_rig::analyse_recording(&r, &out, true, &Overrides::default())
+        let e = carvib_analysis::analyse_recording(&r, &out, true, &Overrides::default())
             .map(|_| ())
             .unwrap_err()
             .to_string();

@@ -21,7 +21,6 @@ pub mod multisine;
 pub mod road;
 pub mod spectral;
 pub mod stepped;
-pub mod uff;
 
 pub use rustfft::num_complex::Complex64;
 

@@ -111,9 +111,9 @@ fn main() {
             c.im[k] = h.im;
         }
     }
-    carvib_signal::uff::write_uff58(
+    carvib_analysis::uff::write_uff58(
         out.join("vehicle_frf.uff"),
-        &carvib_rig::frf_to_uff(&set, false).unwrap(),
+        &carvib_analysis::frf_to_uff(&set, false).unwrap(),
     )
     .unwrap();
     println!("wrote {}/vehicle_modes.csv, vehicle_frf.uff", out.display());

@@ -17,6 +17,7 @@ use carvib_mech::{MechError, Mechanism};
 use carvib_model::{FrictionMode, ModelError, Param, SceneParams};
 
 pub mod analytic;
+mod frf_targets;
 pub mod pairing;
 pub mod plots;
 pub mod report;
@@ -24,6 +25,7 @@ pub mod sensitivity;
 pub mod spec;
 pub mod update;
 
+pub use frf_targets::read_frf_targets;
 pub use sensitivity::{sensitivity, Method, Sensitivity, SensitivityOptions};
 pub use spec::{FrfTargetSpec, JacobianMethod, ModeTarget, ParamSpec, UpdateSpec};
 pub use update::{
@@ -38,6 +40,12 @@ pub enum Error {
     Model(#[from] ModelError),
     #[error("{0}")]
     Mech(#[from] MechError),
+    /// An `[[frf]]` target's measured file could not be read (the cause is the source).
+    #[error("{at}")]
+    FrfTarget {
+        at: carvib_input::Location,
+        source: carvib_analysis::Error,
+    },
     #[error("{0}")]
     Invalid(String),
     // The OS cause in the message, not as a source: a `{:#}` chain prints it once.

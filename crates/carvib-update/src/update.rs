@@ -74,7 +74,7 @@ const SUGGESTIONS: usize = 5;
 /// (linear prediction: a weak parameter would otherwise "reach" anything by a huge change).
 pub const SUGGESTION_RANGE: f64 = 2.0;
 
-/// Measured FRFs of one `[[frf]]` entry, read by the caller (`carvib_rig::read_measured`,
+/// Measured FRFs of one `[[frf]]` entry, read by the caller (`carvib_analysis::read_measured`,
 /// units converted to the model's) with the linear input of the scenario's rig.
 #[derive(Debug, Clone)]
 pub struct FrfTarget {

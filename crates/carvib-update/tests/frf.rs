@@ -52,8 +52,9 @@ fn vehicle_six_parameters_recovered_from_noisy_frfs() {
     let dir = std::env::temp_dir().join(format!("carvib-update-frf-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let uff = dir.join("measured.uff");
-    carvib_signal::uff::write_uff58(&uff, &carvib_rig::frf_to_uff(&set, false).unwrap()).unwrap();
-    let measured = carvib_rig::read_measured(&uff, None).unwrap();
+    carvib_analysis::uff::write_uff58(&uff, &carvib_analysis::frf_to_uff(&set, false).unwrap())
+        .unwrap();
+    let measured = carvib_analysis::read_measured(&uff, None).unwrap();
     let p: String = params
         .iter()
         .map(|p| {

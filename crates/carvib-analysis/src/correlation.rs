@@ -5,8 +5,8 @@
 //! the shared channels (one to one, best MAC first, within a frequency window); the validation
 //! table, the relative amplitude table (model |Im H| at each paired peak in % of the test),
 //! FRAC per channel, overlay plots and a MAC matrix heat map are written (docs/validation.md).
+use crate::uff::{parse_dir, Uff58, UffFile};
 use crate::{Error, Result};
-use carvib_signal::uff::{parse_dir, Uff58, UffFile};
 use carvib_signal::{
     fit_modes_with_diagram, mac, Complex64, FrfChannel, FrfKind, FrfSet, ModalFitOptions, Mode,
 };
@@ -660,16 +660,10 @@ pub struct SensorGeometry {
     pub axis: [f64; 3],
 }
 
-/// [`model_side`] without the modal analysis.
-pub fn model_frf(path: &Path, lines: &[f64]) -> Result<(FrfSet, String)> {
-    let m = model_side(path, lines)?;
-    Ok((m.frf, m.what))
-}
-
-/// The model side: a `frf.json`, a recording (`.mcap`, FRFs as its analysis settings say) or
-/// a scenario (`.toml`: linear FRFs of the model on `lines`, friction as the scenario's
-/// analysis says, and its modal analysis with each mode's observability).
-pub fn model_side(path: &Path, lines: &[f64]) -> Result<ModelSide> {
+/// The model side from a file that needs no rig: a `frf.json` or a recording (`.mcap`, FRFs
+/// as its analysis settings say). A scenario (`.toml`) needs its rig's linear input:
+/// `carvib_rig::model_side` reads all three and calls [`linear_model_side`] for it.
+pub fn model_side_of_file(path: &Path) -> Result<ModelSide> {
     let plain = |(frf, what): (FrfSet, String)| ModelSide {
         frf,
         what,
@@ -693,51 +687,51 @@ pub fn model_side(path: &Path, lines: &[f64]) -> Result<ModelSide> {
             let set = crate::recording_frf(&rec, &s, &crate::Overrides::default(), &mut w)?;
             Ok(plain((set, format!("recording {}", path.display()))))
         }
-        "toml" => {
-            let sc = carvib_model::load_scenario(path)?;
-            let mech = carvib_mech::Mechanism::new(&sc.model)?;
-            let rig = crate::build_rig(
-                &sc,
-                &crate::RigOptions {
-                    threads: 1,
-                    ..Default::default()
-                },
-            )?;
-            let input = rig.linear_input()?;
-            let grid: Vec<f64> = lines.iter().copied().filter(|&f| f > 0.0).collect();
-            if grid.len() < 8 {
-                return Err(Error::Invalid(
-                    "fewer than 8 measured lines above 0 Hz".into(),
-                ));
-            }
-            let lin = mech.linearize(sc.analysis.friction);
-            let set = carvib_mech::frf::linear_frf(&mech, &lin, &input, &grid);
-            let analysis = observability(&mech, &lin, &input, &set, &grid);
-            Ok(ModelSide {
-                frf: set,
-                what: format!(
-                    "linear FRFs of {} ({:?} friction) on the measured lines",
-                    path.display(),
-                    sc.analysis.friction
-                ),
-                analysis,
-                sensors: sc
-                    .model
-                    .sensors
-                    .iter()
-                    .map(|s| SensorGeometry {
-                        name: s.name.clone(),
-                        position_m: [s.point.x, s.point.y, s.point.z],
-                        axis: [s.axis.x, s.axis.y, s.axis.z],
-                    })
-                    .collect(),
-            })
-        }
         _ => Err(Error::Invalid(format!(
             "{}: the model side must be a frf.json, a recording (.mcap) or a scenario (.toml)",
             path.display()
         ))),
     }
+}
+
+/// The model side of scenario `sc` read from `path`: linear FRFs of its model driven by
+/// `input` (its rig's linear input) on the measured `lines`, friction as the scenario's
+/// analysis says, and its modal analysis with each mode's observability.
+pub fn linear_model_side(
+    sc: &carvib_model::Scenario,
+    path: &Path,
+    input: &carvib_mech::frf::FrfInput,
+    lines: &[f64],
+) -> Result<ModelSide> {
+    let mech = carvib_mech::Mechanism::new(&sc.model)?;
+    let grid: Vec<f64> = lines.iter().copied().filter(|&f| f > 0.0).collect();
+    if grid.len() < 8 {
+        return Err(Error::Invalid(
+            "fewer than 8 measured lines above 0 Hz".into(),
+        ));
+    }
+    let lin = mech.linearize(sc.analysis.friction);
+    let set = carvib_mech::frf::linear_frf(&mech, &lin, input, &grid);
+    let analysis = observability(&mech, &lin, input, &set, &grid);
+    Ok(ModelSide {
+        frf: set,
+        what: format!(
+            "linear FRFs of {} ({:?} friction) on the measured lines",
+            path.display(),
+            sc.analysis.friction
+        ),
+        analysis,
+        sensors: sc
+            .model
+            .sensors
+            .iter()
+            .map(|s| SensorGeometry {
+                name: s.name.clone(),
+                position_m: [s.point.x, s.point.y, s.point.z],
+                axis: [s.axis.x, s.axis.y, s.axis.z],
+            })
+            .collect(),
+    })
 }
 
 /// The oscillating modes inside the lines' range with their share of |H| per channel.
@@ -966,6 +960,21 @@ pub fn measured_from_csv(text: &str, map: Option<&ChannelMap>) -> Result<Measure
     Ok(m)
 }
 
+/// Measured FRFs for a fit, read as `carvib compare` reads them: `file` (UFF or CSV) through
+/// the channel map at `map` if any, converted to the model's FRF `unit`; a file that yields
+/// no channel is refused.
+pub fn read_measured_frf(file: &Path, map: Option<&Path>, unit: &str) -> Result<FrfSet> {
+    let map = map.map(ChannelMap::load).transpose()?;
+    let m = read_measured(file, map.as_ref())?;
+    let set = convert_units(m.frf, unit)?;
+    if set.channels.is_empty() {
+        return Err(Error::NoChannel {
+            path: file.to_path_buf(),
+        });
+    }
+    Ok(set)
+}
+
 /// Reads a measured file: `.uff`/`.unv`/`.uf` (or any file starting with a `-1` line) as UFF,
 /// otherwise CSV.
 pub fn read_measured(path: &Path, map: Option<&ChannelMap>) -> Result<Measured> {
@@ -994,13 +1003,13 @@ pub fn read_measured(path: &Path, map: Option<&ChannelMap>) -> Result<Measured> 
             .map(|l| l.trim() == "-1")
             == Some(true);
     let r = if is_uff {
-        let f = carvib_signal::uff::parse_uff(&b)
+        let f = crate::uff::parse_uff(&b)
             .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
         measured_from_uff(&f, map)
     } else {
         let t = match String::from_utf8(b) {
             Ok(t) => t,
-            Err(e) => carvib_signal::uff::decode_windows_1252(e.as_bytes()),
+            Err(e) => crate::uff::decode_windows_1252(e.as_bytes()),
         };
         measured_from_csv(&t, map)
     };
@@ -1916,6 +1925,46 @@ pub fn correlate(
 
 impl Correlation {
     /// The tables as Markdown (compare.md).
+    /// The mode-pair (validation) table, one row per pair: number, label, main deflection,
+    /// f test, f model [Hz], Δf [Hz], Δf [%], ζ test, ζ model [%], MAC — formatted once
+    /// here for comparison.md and the command line's table.
+    pub fn pair_rows(&self) -> Vec<[String; 10]> {
+        self.pairs
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                [
+                    (k + 1).to_string(),
+                    p.label.clone(),
+                    p.main_deflection.clone(),
+                    format!("{:.3}", p.f_test_hz),
+                    format!("{:.3}", p.f_model_hz),
+                    format!("{:+.3}", p.df_hz),
+                    format!("{:+.2}", p.df_percent),
+                    format!("{:.2}", 100.0 * p.zeta_test),
+                    format!("{:.2}", 100.0 * p.zeta_model),
+                    format!("{:.3}", p.mac),
+                ]
+            })
+            .collect()
+    }
+
+    /// [`Correlation::pair_rows`] as a fixed-width text table (heading line first), each line
+    /// indented by two spaces, for a terminal.
+    pub fn pair_table_text(&self) -> String {
+        let mut s = format!(
+            "  mode {:<22} {:<16}  f test    f model    Δf [Hz]  Δf [%]  ζ test  ζ model   MAC\n",
+            "label", "main deflection"
+        );
+        for [k, label, deflection, ft, fm, df, dfp, zt, zm, mac] in self.pair_rows() {
+            let _ = writeln!(
+                s,
+                "  {k:>4} {label:<22} {deflection:<16} {ft:>8} {fm:>10} {df:>10} {dfp:>7} {zt:>6} % {zm:>6} % {mac:>6}"
+            );
+        }
+        s
+    }
+
     pub fn to_markdown(&self, title: &str) -> String {
         let mut s = format!(
             "# {title}\n\nFRF unit {} (both sides), {:.2}–{:.2} Hz, {} shared channels.\n\n",
@@ -1939,21 +1988,8 @@ impl Correlation {
             list(&self.unused_map_entries)
         );
         s.push_str("## Validation table\n\n| mode | label | main deflection | f test [Hz] | f model [Hz] | Δf [Hz] | Δf [%] | ζ test [%] | ζ model [%] | MAC |\n|---:|---|---|---:|---:|---:|---:|---:|---:|---:|\n");
-        for (k, p) in self.pairs.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {:.3} | {:.3} | {:+.3} | {:+.2} | {:.2} | {:.2} | {:.3} |",
-                k + 1,
-                p.label,
-                p.main_deflection,
-                p.f_test_hz,
-                p.f_model_hz,
-                p.df_hz,
-                p.df_percent,
-                100.0 * p.zeta_test,
-                100.0 * p.zeta_model,
-                p.mac
-            );
+        for row in self.pair_rows() {
+            let _ = writeln!(s, "| {} |", row.join(" | "));
         }
         if !self.unpaired_test.is_empty() || !self.unpaired_model.is_empty() {
             let f = |v: &[usize], m: &[FittedMode]| {
@@ -2305,7 +2341,7 @@ pub fn write_correlation(
 /// (node k + 1 = compared channel k, when the model side is a scenario) and one dataset 55
 /// per mode (complex shape × the sensor's axis, eigenvalue from f and ζ).
 fn shapes_uff(c: &Correlation, side: &str, modes: &[FittedMode], title: &str) -> Result<Vec<u8>> {
-    use carvib_signal::uff::{Uff55, UffNode};
+    use crate::uff::{Uff55, UffNode};
     let geo = c.channel_geometry.len() == c.channels.len();
     let nodes: Vec<UffNode> = if geo {
         c.channel_geometry
@@ -2350,7 +2386,7 @@ fn shapes_uff(c: &Correlation, side: &str, modes: &[FittedMode], title: &str) ->
             }
         })
         .collect();
-    carvib_signal::uff::uff55_bytes(&nodes, &shapes)
+    crate::uff::uff55_bytes(&nodes, &shapes)
         .map_err(|e| Error::Invalid(format!("shapes_{side}.uff: {e}")))
 }
 

@@ -75,7 +75,7 @@ pub enum Method {
 impl Method {
     /// Welch analysis of `records` [s] at `resolution_hz` with the scenario's averages,
     /// overlap, window, estimator and settling time.
-    pub(crate) fn broadband(
+    pub fn broadband(
         sc: &carvib_model::Scenario,
         resolution_hz: f64,
         records: Vec<[f64; 2]>,

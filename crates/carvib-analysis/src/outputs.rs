@@ -580,7 +580,7 @@ pub(crate) fn write_comfort(
     Ok(paths)
 }
 
-pub(crate) fn comfort_markdown(rows: &[ComfortRow]) -> String {
+pub fn comfort_markdown(rows: &[ComfortRow]) -> String {
     let mut s = String::from(
         "| sensor | weighting | a_w RMS [m/s²] | crest factor | VDV [m/s^1.75] |\n|---|---|---|---|---|\n",
     );

@@ -22,7 +22,7 @@
 //!
 //! Errors name the line (ASCII) or the dataset's line and byte offset (binary); nothing is
 //! returned from a malformed file.
-use crate::{Complex64, Error, Result};
+use carvib_signal::{Complex64, Error, Result};
 use std::path::Path;
 
 /// Axis description of record 8..11 (abscissa, ordinate numerator, denominator, z axis).

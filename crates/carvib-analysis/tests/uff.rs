@@ -1,7 +1,7 @@
 //! UFF dataset 58/58b: files written by an independent writer (pyuff; fixtures in tests/data,
 //! regenerated when python3 + pyuff are present) are read exactly; files carvib writes are
 //! read back by pyuff; malformed files give an error naming the line.
-use carvib_signal::uff::{parse_uff, read_uff, uff58_bytes, write_uff58, Uff58};
+use carvib_analysis::uff::{parse_uff, read_uff, uff58_bytes, write_uff58, Uff58};
 use carvib_signal::Complex64;
 use std::path::{Path, PathBuf};
 use std::process::Command;
