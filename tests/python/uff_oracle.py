@@ -1,4 +1,4 @@
-"""Independent UFF oracle for crates/carvib-signal/tests/uff.rs (pyuff).
+"""Independent UFF oracle for crates/carvib-analysis/tests/uff.rs (pyuff).
 
   python3 uff_oracle.py write DIR    -> DIR/<case>.uff written by pyuff + DIR/<case>.json (what was written)
   python3 uff_oracle.py check FILE EXPECTED.json  -> pyuff reads FILE (written by carvib) and compares

@@ -138,18 +138,11 @@ impl AnalysisSettings {
     pub fn from_metadata(
         metadata: &BTreeMap<String, BTreeMap<String, String>>,
     ) -> Result<AnalysisSettings> {
-        let m = metadata.get(ANALYSIS_METADATA).ok_or_else(|| {
-            Error::Invalid(format!(
-                "the recording has no `{ANALYSIS_METADATA}` metadata record (not written by `carvib run`?)"
-            ))
-        })?;
-        let text = m.get("settings").ok_or_else(|| {
-            Error::Invalid(format!(
-                "metadata `{ANALYSIS_METADATA}` has no `settings` (a recording of an older carvib: run the scenario again)"
-            ))
-        })?;
-        serde_json::from_str(text)
-            .map_err(|e| Error::Invalid(format!("metadata `{ANALYSIS_METADATA}.settings`: {e}")))
+        let m = metadata
+            .get(ANALYSIS_METADATA)
+            .ok_or_else(|| Error::NoAnalysisMetadata)?;
+        let text = m.get("settings").ok_or_else(|| Error::NoAnalysisSettings)?;
+        serde_json::from_str(text).map_err(|cause| Error::BadAnalysisSettings { cause })
     }
 }
 
@@ -354,9 +347,10 @@ impl FrfChannels {
             if available.iter().any(|a| a == t) {
                 Ok(())
             } else {
-                Err(Error::Invalid(format!(
-                    "the recording has no channel `{t}` ({role})"
-                )))
+                Err(Error::MissingChannel {
+                    channel: t.to_string(),
+                    role: role.to_string(),
+                })
             }
         };
         check(&s.input, "analysis input")?;
@@ -481,30 +475,31 @@ impl Rows<'_> {
             return Ok(false);
         }
         if let Some(i) = v.iter().position(|x| !(x.abs() <= MAX_SAMPLE)) {
-            return Err(Error::Invalid(format!(
-                "channel `{}` has the sample {} at t = {:.6} s (non-finite or beyond ±{MAX_SAMPLE:e}): the recording is damaged and cannot be analysed",
-                self.topics[i], v[i], t[i]
-            )));
+            return Err(Error::DamagedSample {
+                channel: self.topics[i].clone(),
+                value: v[i],
+                time_s: t[i],
+            });
         }
         // Every channel's i-th sample is at the input's time: a hole in one channel only
         // (the others whole) would pair its samples out of step from there on.
         let half = 0.5 * (self.max_step - 1e-9) / 1.5;
         if let Some(i) = (1..t.len()).find(|&i| !((t[i] - t[0]).abs() <= half)) {
-            return Err(Error::Invalid(format!(
-                "channel `{}` is out of step with `{}`: its sample at t = {:.6} s comes where `{}` has t = {:.6} s (a gap or missing samples in one of them): the analysis needs continuous samples at the same times; analyse the parts separately",
-                self.topics[i], self.topics[0], t[i], self.topics[0], t[0]
-            )));
+            return Err(Error::OutOfStep {
+                channel: self.topics[i].clone(),
+                first: self.topics[0].clone(),
+                time_s: t[i],
+                first_time_s: t[0],
+            });
         }
         if let Some(p) = self.prev {
             if t[0] - p > self.max_step {
-                return Err(Error::Invalid(format!(
-                    "channel `{}` has a gap of {:.6} s between t = {:.6} s and t = {:.6} s (samples every {:.6} s elsewhere): the analysis needs continuous samples; analyse the parts separately",
-                    self.topics[0],
-                    t[0] - p,
-                    p,
-                    t[0],
-                    (self.max_step - 1e-9) / 1.5
-                )));
+                return Err(Error::Gap {
+                    channel: self.topics[0].clone(),
+                    from_s: p,
+                    to_s: t[0],
+                    period_s: (self.max_step - 1e-9) / 1.5,
+                });
             }
         }
         self.prev = Some(t[0]);
@@ -529,17 +524,14 @@ fn frf_of(
     warnings: &mut Vec<String>,
 ) -> Result<FrfSet> {
     if s.outputs.is_empty() {
-        return Err(Error::Invalid(
-            "the analysis settings list no outputs".into(),
-        ));
+        return Err(Error::NoOutputs);
     }
     let ch = FrfChannels::new(src, s)?;
     let n_in = ch.samples[ch.input];
     if n_in < 2 {
-        return Err(Error::Invalid(format!(
-            "channel `{}` has fewer than 2 samples",
-            s.input
-        )));
+        return Err(Error::TooFewSamples {
+            channel: s.input.clone(),
+        });
     }
     let t0 = ch.first[ch.input].expect("samples");
     let t_last = ch.last[ch.input].expect("samples");
@@ -585,18 +577,17 @@ fn frf_of(
             };
             let seg_s = 1.0 / res;
             if !(seg_s <= longest + 1.5 / fs) {
-                return Err(Error::Invalid(format!(
-                    "{} {} Hz needs segments of {} s, longer than the {:.3} s recorded after the {settle_s} s settling; the finest resolution of this recording is {:.4} Hz",
-                    if ov.resolution_hz.is_some() {
+                return Err(Error::ResolutionTooFine {
+                    asked: if ov.resolution_hz.is_some() {
                         "--resolution"
                     } else {
                         "the recording's resolution"
                     },
-                    carvib_model::num(res),
-                    carvib_model::num(seg_s),
-                    longest.max(0.0),
-                    1.0 / longest.max(1.0 / fs)
-                )));
+                    resolution_hz: res,
+                    recorded_s: longest.max(0.0),
+                    settle_s: *settle_s,
+                    finest_hz: 1.0 / longest.max(1.0 / fs),
+                });
             }
             // One record: from the settling time to the end; several (independent
             // blocks): each from its start plus the settling time to its end.
@@ -650,11 +641,7 @@ fn frf_of(
             }
             restrict_band(set, s.band_hz[0], s.band_hz[1])?
         }
-        Method::Response { .. } => {
-            return Err(Error::Invalid(
-                "a response-only recording (a drive over a level road or an obstacle) has no FRF: its results are the PSDs and ride comfort (`carvib frf` writes those)".into(),
-            ))
-        }
+        Method::Response { .. } => return Err(Error::ResponseOnly),
         Method::Multisine {
             period_s,
             band_hz,
@@ -746,9 +733,11 @@ fn multisine_frf(
             Some(p) if p + periods <= avail => p,
             _ => {
                 if avail < periods.max(1) {
-                    return Err(Error::Invalid(format!(
-                        "multisine realisation {r}: {avail} whole periods recorded, {periods} needed"
-                    )));
+                    return Err(Error::TooFewPeriods {
+                        realisation: r,
+                        recorded: avail,
+                        needed: periods,
+                    });
                 }
                 warnings.push(format!(
                     "multisine realisation {r}: no steady period within the {avail} recorded (period-to-period difference ≥ {tol}); the last {} used", periods.max(2).min(avail)
@@ -827,7 +816,7 @@ fn stepped_sine_rows(
     opts: &SteppedSineOptions,
 ) -> Result<SteppedSineResult> {
     if steps.is_empty() {
-        return Err(carvib_signal::Error::Invalid("no steps".into()).into());
+        return Err(Error::NoSteps);
     }
     let windows: Vec<(usize, usize)> = steps
         .iter()
@@ -957,10 +946,11 @@ pub fn restrict_band(mut set: FrfSet, lo: f64, hi: f64) -> Result<FrfSet> {
         })
         .unwrap_or_default();
     if !keep.iter().any(|&k| k) {
-        return Err(Error::Invalid(format!(
-            "no FRF line inside the analysis band {lo}..{hi} Hz (resolution {} Hz)",
-            set.resolution_hz
-        )));
+        return Err(Error::NoLineInBand {
+            lo_hz: lo,
+            hi_hz: hi,
+            resolution_hz: set.resolution_hz,
+        });
     }
     let pick = |v: &mut Vec<f64>| {
         let mut i = 0;

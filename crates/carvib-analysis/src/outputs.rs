@@ -1,6 +1,7 @@
 //! Files written for any FRF set (JSON, CSV, resonance table, Bode / Im / coherence
 //! plots), the time-domain vs linear comparison, and ride-comfort results.
 use crate::analysis::{resonance_table, AnalysisSettings, ComfortRow, Method, Source};
+use crate::error::json_err;
 use crate::{Error, Result};
 use carvib_plot::{plot_bode, plot_coherence, plot_imag, series_from_set, PlotOptions};
 use carvib_signal::{
@@ -46,10 +47,7 @@ pub const COMPARE_OUTPUTS: [&str; 6] = [
 pub fn check_writable(paths: &[PathBuf], overwrite: bool) -> Result<()> {
     if !overwrite {
         if let Some(p) = paths.iter().find(|p| p.exists()) {
-            return Err(Error::Invalid(format!(
-                "{} exists; pass --overwrite to replace it",
-                p.display()
-            )));
+            return Err(Error::Exists { path: p.clone() });
         }
     }
     Ok(())
@@ -82,9 +80,7 @@ pub fn write_frf_outputs(
     overwrite: bool,
 ) -> Result<Vec<PathBuf>> {
     if frf.channels.is_empty() || frf.channels[0].frequency_hz.is_empty() {
-        return Err(Error::Invalid(
-            "the FRF has no lines: nothing to write".into(),
-        ));
+        return Err(Error::NoLines);
     }
     let has_coh = frf.channels.iter().any(|c| c.coherence.is_some());
     let mut names = vec![
@@ -237,9 +233,7 @@ pub fn compare_with_linear(
         .filter(|n| linear.channel(n).is_some())
         .collect();
     if common.is_empty() {
-        return Err(Error::Invalid(
-            "the time-domain and linear FRFs share no channel names".into(),
-        ));
+        return Err(Error::NoSharedChannels);
     }
     let mut series = Vec::new();
     for n in &common {
@@ -319,7 +313,7 @@ pub fn compare_with_linear(
         .unwrap();
     }
     std::fs::write(&paths[4], md).map_err(crate::error::io(&paths[4]))?;
-    let json = serde_json::to_string_pretty(&rows).map_err(|e| Error::Invalid(e.to_string()))?;
+    let json = serde_json::to_string_pretty(&rows).map_err(json_err(&paths[5]))?;
     std::fs::write(&paths[5], json).map_err(crate::error::io(&paths[5]))?;
     Ok((paths, rows))
 }
@@ -503,17 +497,13 @@ impl ComfortAcc {
     /// `comfort_metrics` of the evaluated samples (same checks, same numbers).
     fn finish(self) -> Result<carvib_signal::ComfortResult> {
         if !(self.fs > 0.0 && self.fs.is_finite()) {
-            return Err(carvib_signal::Error::Invalid(format!(
-                "fs_hz must be finite and > 0, got {}",
-                self.fs
-            ))
-            .into());
+            return Err(Error::BadSampleRate { fs_hz: self.fs });
         }
         if self.n == 0 {
             return Err(carvib_signal::Error::TooShort("no samples to evaluate".into()).into());
         }
         if let Some(i) = self.non_finite {
-            return Err(carvib_signal::Error::Invalid(format!("sample {i} is not finite")).into());
+            return Err(Error::NonFiniteSample { index: i });
         }
         let n = self.n as f64;
         let rms = (self.sum2 / n).sqrt();
@@ -556,7 +546,7 @@ pub(crate) fn write_comfort(
         .collect();
     check_writable(&paths, overwrite)?;
     std::fs::write(&paths[0], comfort_markdown(rows)).map_err(crate::error::io(&paths[0]))?;
-    let json = serde_json::to_string_pretty(rows).map_err(|e| Error::Invalid(e.to_string()))?;
+    let json = serde_json::to_string_pretty(rows).map_err(json_err(&paths[1]))?;
     std::fs::write(&paths[1], json).map_err(crate::error::io(&paths[1]))?;
     let mut csv = String::from("frequency_hz");
     for c in &frf.channels {
