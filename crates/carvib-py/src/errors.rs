@@ -52,8 +52,11 @@ fn locate(e: &(dyn StdError + 'static), loc: &mut Location) {
             carvib_rig::Error::Io { path, .. } | carvib_rig::Error::Plot { path, .. } => {
                 loc.path(path)
             }
+            carvib_rig::Error::Analysis(a) => analysis(a, loc),
             _ => {}
         }
+    } else if let Some(a) = e.downcast_ref::<carvib_analysis::Error>() {
+        analysis(a, loc);
     } else if let Some(u) = e.downcast_ref::<carvib_update::Error>() {
         match u {
             carvib_update::Error::Io { path, .. } => loc.path(path),
@@ -78,6 +81,16 @@ fn locate(e: &(dyn StdError + 'static), loc: &mut Location) {
             S::Interrupted { file, .. } => loc.path(file),
             _ => {}
         }
+    }
+}
+
+fn analysis(a: &carvib_analysis::Error, loc: &mut Location) {
+    use carvib_analysis::Error as A;
+    match a {
+        A::Model(m) => loc.at(m.file(), m.line(), m.key()),
+        A::Record(r) => record(r, loc),
+        A::Io { path, .. } | A::Plot { path, .. } => loc.path(path),
+        _ => {}
     }
 }
 

@@ -22,6 +22,13 @@ pub enum Error {
         cause: std::io::Error,
     },
 
+    /// An `[[frf]]` target's measured file could not be read (the cause is the source).
+    #[error("{at}")]
+    FrfTarget {
+        at: Location,
+        source: carvib_analysis::Error,
+    },
+
     // --- the update file (update.toml) and its mode table (CSV) ---
     /// The file is not TOML of the expected tables (the parser's message).
     #[error("{at}: {message}")]
@@ -172,7 +179,8 @@ impl Error {
             | Error::UnusableShape { at, .. }
             | Error::OutsideBounds { at, .. }
             | Error::StartOutsideBounds { at, .. }
-            | Error::At { at, .. } => Some(at),
+            | Error::At { at, .. }
+            | Error::FrfTarget { at, .. } => Some(at),
             _ => None,
         }
     }

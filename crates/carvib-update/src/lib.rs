@@ -18,6 +18,7 @@ use carvib_model::{FrictionMode, Param, SceneParams};
 
 pub mod analytic;
 pub mod error;
+mod frf_targets;
 pub mod pairing;
 pub mod plots;
 pub mod report;
@@ -26,6 +27,7 @@ pub mod spec;
 pub mod update;
 pub mod verify;
 
+pub use frf_targets::read_frf_targets;
 pub use sensitivity::{sensitivity, Method, Sensitivity, SensitivityOptions};
 pub use spec::{FrfTargetSpec, JacobianMethod, ModeTarget, ParamSpec, UpdateSpec};
 pub use update::{
