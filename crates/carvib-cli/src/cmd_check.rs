@@ -132,14 +132,15 @@ pub fn run(a: CheckArgs) -> Result<()> {
         }
         Some(r) => {
             let steps: usize = r.blocks().iter().map(|b| b.end - b.warm_start).sum();
-            println!("  rig         {}", r.describe(model));
+            let d = r.declaration(&sc);
+            println!("  rig         {}", d.description);
             println!(
                 "  run         {:.1} s simulated in {} block{}: {} steps, {} samples per channel",
-                r.duration_s(),
+                d.duration_s,
                 r.blocks().len(),
                 if r.blocks().len() == 1 { "" } else { "s" },
                 steps,
-                (r.duration_s() * sim.sample_rate).round()
+                (d.duration_s * sim.sample_rate).round()
             );
             let an = &sc.analysis;
             println!(

@@ -201,19 +201,15 @@ fn verify(spec: &UpdateSpec, out: &Path, targets: &[FrfTarget]) -> Result<()> {
 /// The linear input of the scenario's rig (FRF and amplitude targets).
 fn rig_input(spec: &UpdateSpec, what: &str) -> Result<carvib_mech::frf::FrfInput> {
     let sc = carvib_model::load_scenario(&spec.scene)?;
-    let rig = carvib_rig::build_rig(
-        &sc,
-        &carvib_rig::RigOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .with_context(|| format!("{}: the rig of the {what}", spec.scene.display()))?;
-    rig.linear_input().with_context(|| {
-        format!(
-            "{}: {what} need a scenario whose rig has a linear input (a shaker or a sine four-post)",
-            spec.scene.display()
-        )
+    carvib_rig::linear_input(&sc).map_err(|e| {
+        let context = match &e {
+            carvib_rig::Error::NoLinearInput(_) => format!(
+                "{}: {what} need a scenario whose rig has a linear input (a shaker or a sine four-post)",
+                spec.scene.display()
+            ),
+            _ => format!("{}: the rig of the {what}", spec.scene.display()),
+        };
+        anyhow::Error::new(e).context(context)
     })
 }
 

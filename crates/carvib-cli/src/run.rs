@@ -94,8 +94,8 @@ pub fn run(a: RunArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         Some(t) => Some(carvib_record::parse_time(t).context("--start-time")?),
         None => None,
     };
-    if a.duration.is_some() && !matches!(sc.rig, carvib_model::Rig::Shaker(_)) {
-        bail!("--duration applies to shaker runs; a four-post run's length follows its schedule, road duration or table");
+    if let (Some(_), Some(length)) = (a.duration, sc.rig.fixed_length()) {
+        bail!("--duration applies to broadband shaker runs only: {length}");
     }
     let stem = a
         .scenario

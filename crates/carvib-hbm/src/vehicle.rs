@@ -138,7 +138,10 @@ impl VehicleHbm {
                 ..Default::default()
             },
         )?;
-        let input = rig.linear_input()?;
+        let input = rig
+            .declaration(sc)
+            .linear_input
+            .map_err(carvib_rig::Error::from)?;
         let lines = carvib_rig::linear_lines(sc, rig.as_ref(), o.resolution_hz)?;
         let lin = mech.linearize(FrictionMode::Sliding);
         let iv = mech.input_vector(&lin, &input);

@@ -11,9 +11,11 @@
 
 mod exact;
 pub mod params;
+mod rig_rules;
 mod rig_section;
 mod scene;
 
+pub use rig_rules::shaker_record_s;
 pub use rig_section::{axles, MAX_DURATION_S};
 
 pub use nalgebra::{Unit, Vector3};

@@ -294,7 +294,7 @@ struct RawDriveRoad {
     file: Option<String>,
 }
 
-pub(crate) fn build_rig(
+pub(crate) fn read_rig(
     shaker: Option<&RawShaker>,
     hydropuls: Option<&RawHydropuls>,
     four_post: Option<&RawFourPost>,
@@ -330,79 +330,10 @@ pub(crate) fn build_rig(
     }
     let nyquist = model.simulation.sample_rate / 2.0;
     if let Some(s) = shaker {
-        let mut sh = shaker_rig(s, model, ctx, nyquist)?;
-        match s.excitation.as_deref() {
-            None | Some("noise") => {
-                if s.multisine.is_some() {
-                    return Err(ctx.err(
-                        "shaker.multisine",
-                        "a [shaker.multisine] table needs `shaker.excitation = \"multisine\"`",
-                    ));
-                }
-            }
-            Some("multisine") => {
-                let m = s.multisine.as_ref().ok_or_else(|| {
-                    ctx.err(
-                        "shaker.excitation",
-                        "\"multisine\" needs a [shaker.multisine] table (band, resolution, rms, ...)",
-                    )
-                })?;
-                if m.phase.is_some() {
-                    return Err(ctx.err(
-                        "shaker.multisine.phase",
-                        "per-post phases belong to [four_post.multisine]",
-                    ));
-                }
-                let spec = multisine_spec(m, model, ctx, "shaker.multisine", sh.band, sh.rms)?;
-                ranged(
-                    ctx,
-                    "shaker.multisine.rms",
-                    spec.rms,
-                    "force RMS [N] (a laboratory shaker)",
-                    MIN_SHAKER_RMS_N,
-                    false,
-                    MAX_SHAKER_RMS_N,
-                )?;
-                sh.excitation = ShakerExcitation::Multisine(spec);
-            }
-            Some(e) => {
-                return Err(ctx.err(
-                    "shaker.excitation",
-                    &format!("expected \"noise\" or \"multisine\", found \"{e}\""),
-                ))
-            }
-        }
-        return Ok(Rig::Shaker(sh));
+        return Ok(Rig::Shaker(shaker_section(s, model, ctx, nyquist)?));
     }
     if let Some(h) = hydropuls {
-        let left = tyre_index(model, ctx, "hydropuls.left", &h.left)?;
-        let right = tyre_index(model, ctx, "hydropuls.right", &h.right)?;
-        if left == right {
-            return Err(ctx.err(
-                "hydropuls.right",
-                "left and right posts are under the same tyre (`hydropuls.left`)",
-            ));
-        }
-        let amplitude = post_amplitude(ctx, "hydropuls.amplitude", h.amplitude)?;
-        let schedule = schedule(&schedule_of!(h), ctx, "hydropuls", nyquist)?;
-        let adaptive = adaptive(h.adaptive.as_ref(), ctx, "hydropuls.adaptive")?;
-        return Ok(Rig::FourPost(FourPost {
-            drive: PostDrive::SteppedSine {
-                amplitude,
-                posts: vec![
-                    SinePost {
-                        tyre: left,
-                        phase_deg: 0.0,
-                    },
-                    SinePost {
-                        tyre: right,
-                        phase_deg: 180.0,
-                    },
-                ],
-                schedule,
-                adaptive,
-            },
-        }));
+        return hydropuls_section(h, model, ctx, nyquist);
     }
     if let Some(d) = drive {
         return Ok(Rig::Drive(drive_test(d, model, ctx, duration_s, nyquist)?));
@@ -421,106 +352,226 @@ pub(crate) fn build_rig(
         ));
     }
     let drive = if let Some(m) = &fp.multisine {
-        let phase = m.phase.as_ref().filter(|p| !p.is_empty()).ok_or_else(|| {
-            ctx.err(
-                "four_post.multisine.phase",
-                "expected the phase [deg] of at least one post, e.g. { fl = 0, fr = 180 }",
-            )
-        })?;
-        let mut posts = Vec::new();
-        for (name, &ph) in phase {
-            let key = format!("four_post.multisine.phase.{name}");
-            let tyre = tyre_index(model, ctx, &key, name)?;
-            ranged(ctx, &key, ph, "phase [deg]", -360.0, false, 360.0)?;
-            posts.push(SinePost {
-                tyre,
-                phase_deg: ph,
-            });
-        }
-        let rms = m.rms.ok_or_else(|| {
-            ctx.err(
-                "four_post.multisine.rms",
-                "expected the RMS post displacement [m], e.g. rms = 0.7e-3",
-            )
-        })?;
-        let band = m.band.ok_or_else(|| {
-            ctx.err(
-                "four_post.multisine.band",
-                "expected the excited band [lo, hi] [Hz]",
-            )
-        })?;
-        let spec = multisine_spec(m, model, ctx, "four_post.multisine", band, rms)?;
-        post_amplitude(ctx, "four_post.multisine.rms", spec.rms)?;
-        PostDrive::Multisine { posts, spec }
+        post_multisine(m, model, ctx)?
     } else if let Some(s) = &fp.sine {
-        let amplitude = post_amplitude(ctx, "four_post.sine.amplitude", s.amplitude)?;
-        if s.phase.is_empty() {
-            return Err(ctx.err(
-                "four_post.sine.phase",
-                "expected the phase [deg] of at least one post, e.g. { fl = 0, fr = 180 }",
-            ));
-        }
-        let mut posts = Vec::new();
-        for (name, &ph) in &s.phase {
-            let key = format!("four_post.sine.phase.{name}");
-            let tyre = tyre_index(model, ctx, &key, name)?;
-            ranged(ctx, &key, ph, "phase [deg]", -360.0, false, 360.0)?;
-            posts.push(SinePost {
-                tyre,
-                phase_deg: ph,
-            });
-        }
-        PostDrive::SteppedSine {
-            amplitude,
-            posts,
-            schedule: schedule(&schedule_of!(s), ctx, "four_post.sine", nyquist)?,
-            adaptive: adaptive(s.adaptive.as_ref(), ctx, "four_post.sine.adaptive")?,
-        }
+        post_sine(s, model, ctx, nyquist)?
     } else if let Some(r) = &fp.road {
-        let road = iso8608_road(
-            &RoadKeys {
-                section: "four_post.road",
-                class: &r.class,
-                speed_key: "four_post.road.speed",
-                speed_kmh: r.speed,
-                band: r.band,
-                duration_s,
-                no_duration: "a road-profile run needs its length: [scenario] duration = ... [s]",
-            },
-            model,
-            ctx,
-            nyquist,
-        )?;
-        PostDrive::Road(RoadDrive {
-            class: road.class,
-            speed_mps: road.speed_mps,
-            tracks: r.tracks,
-            band_cycles_per_m: road.band,
-            duration_s: road.duration_s,
-            track_width_m: road.track_width_m,
-        })
+        post_road(r, model, ctx, duration_s, nyquist)?
     } else {
         let t = fp.table.as_ref().unwrap();
-        let table = read_post_table(&resolve(&ctx.file, &t.file), model, ctx)?;
-        // A table run lasts as long as its table: a different duration is not silently
-        // ignored (a 60 s duration over an 8 s table ran 8 s).
-        let end = *table.times.last().expect("two samples");
-        if let Some(d) = duration_s {
-            if (d - end).abs() > model.simulation.dt {
+        post_table(t, model, ctx, duration_s)?
+    };
+    Ok(Rig::FourPost(FourPost { drive }))
+}
+
+/// `[shaker]`: where and how the shaker pushes, noise or a multisine.
+fn shaker_section(
+    s: &RawShaker,
+    model: &Model,
+    ctx: &Ctx,
+    nyquist: f64,
+) -> Result<Shaker, ModelError> {
+    let mut sh = shaker_rig(s, model, ctx, nyquist)?;
+    match s.excitation.as_deref() {
+        None | Some("noise") => {
+            if s.multisine.is_some() {
                 return Err(ctx.err(
-                    "scenario.duration",
-                    &format!(
-                        "{} s, but the four-post table `{}` ends at {} s: a table run lasts as long as its table (remove `scenario.duration` or change the table)",
-                        num(d),
-                        table.file.display(),
-                        num(end)
-                    ),
+                    "shaker.multisine",
+                    "a [shaker.multisine] table needs `shaker.excitation = \"multisine\"`",
                 ));
             }
         }
-        PostDrive::Table(table)
-    };
-    Ok(Rig::FourPost(FourPost { drive }))
+        Some("multisine") => {
+            let m = s.multisine.as_ref().ok_or_else(|| {
+                ctx.err(
+                    "shaker.excitation",
+                    "\"multisine\" needs a [shaker.multisine] table (band, resolution, rms, ...)",
+                )
+            })?;
+            if m.phase.is_some() {
+                return Err(ctx.err(
+                    "shaker.multisine.phase",
+                    "per-post phases belong to [four_post.multisine]",
+                ));
+            }
+            let spec = multisine_spec(m, model, ctx, "shaker.multisine", sh.band, sh.rms)?;
+            ranged(
+                ctx,
+                "shaker.multisine.rms",
+                spec.rms,
+                "force RMS [N] (a laboratory shaker)",
+                MIN_SHAKER_RMS_N,
+                false,
+                MAX_SHAKER_RMS_N,
+            )?;
+            sh.excitation = ShakerExcitation::Multisine(spec);
+        }
+        Some(e) => {
+            return Err(ctx.err(
+                "shaker.excitation",
+                &format!("expected \"noise\" or \"multisine\", found \"{e}\""),
+            ))
+        }
+    }
+    Ok(sh)
+}
+
+/// `[hydropuls]`: the two-post stepped sine, read as a four-post one at 0° and 180°.
+fn hydropuls_section(
+    h: &RawHydropuls,
+    model: &Model,
+    ctx: &Ctx,
+    nyquist: f64,
+) -> Result<Rig, ModelError> {
+    let left = tyre_index(model, ctx, "hydropuls.left", &h.left)?;
+    let right = tyre_index(model, ctx, "hydropuls.right", &h.right)?;
+    if left == right {
+        return Err(ctx.err(
+            "hydropuls.right",
+            "left and right posts are under the same tyre (`hydropuls.left`)",
+        ));
+    }
+    let amplitude = post_amplitude(ctx, "hydropuls.amplitude", h.amplitude)?;
+    let schedule = schedule(&schedule_of!(h), ctx, "hydropuls", nyquist)?;
+    let adaptive = adaptive(h.adaptive.as_ref(), ctx, "hydropuls.adaptive")?;
+    Ok(Rig::FourPost(FourPost {
+        drive: PostDrive::SteppedSine {
+            amplitude,
+            posts: vec![
+                SinePost {
+                    tyre: left,
+                    phase_deg: 0.0,
+                },
+                SinePost {
+                    tyre: right,
+                    phase_deg: 180.0,
+                },
+            ],
+            schedule,
+            adaptive,
+        },
+    }))
+}
+
+/// `[four_post.multisine]`: posts at given phases, one periodic multisine.
+fn post_multisine(m: &RawMultisine, model: &Model, ctx: &Ctx) -> Result<PostDrive, ModelError> {
+    let phase = m.phase.as_ref().filter(|p| !p.is_empty()).ok_or_else(|| {
+        ctx.err(
+            "four_post.multisine.phase",
+            "expected the phase [deg] of at least one post, e.g. { fl = 0, fr = 180 }",
+        )
+    })?;
+    let mut posts = Vec::new();
+    for (name, &ph) in phase {
+        let key = format!("four_post.multisine.phase.{name}");
+        let tyre = tyre_index(model, ctx, &key, name)?;
+        ranged(ctx, &key, ph, "phase [deg]", -360.0, false, 360.0)?;
+        posts.push(SinePost {
+            tyre,
+            phase_deg: ph,
+        });
+    }
+    let rms = m.rms.ok_or_else(|| {
+        ctx.err(
+            "four_post.multisine.rms",
+            "expected the RMS post displacement [m], e.g. rms = 0.7e-3",
+        )
+    })?;
+    let band = m.band.ok_or_else(|| {
+        ctx.err(
+            "four_post.multisine.band",
+            "expected the excited band [lo, hi] [Hz]",
+        )
+    })?;
+    let spec = multisine_spec(m, model, ctx, "four_post.multisine", band, rms)?;
+    post_amplitude(ctx, "four_post.multisine.rms", spec.rms)?;
+    Ok(PostDrive::Multisine { posts, spec })
+}
+
+/// `[four_post.sine]`: posts at given phases, a stepped sine.
+fn post_sine(s: &RawSine, model: &Model, ctx: &Ctx, nyquist: f64) -> Result<PostDrive, ModelError> {
+    let amplitude = post_amplitude(ctx, "four_post.sine.amplitude", s.amplitude)?;
+    if s.phase.is_empty() {
+        return Err(ctx.err(
+            "four_post.sine.phase",
+            "expected the phase [deg] of at least one post, e.g. { fl = 0, fr = 180 }",
+        ));
+    }
+    let mut posts = Vec::new();
+    for (name, &ph) in &s.phase {
+        let key = format!("four_post.sine.phase.{name}");
+        let tyre = tyre_index(model, ctx, &key, name)?;
+        ranged(ctx, &key, ph, "phase [deg]", -360.0, false, 360.0)?;
+        posts.push(SinePost {
+            tyre,
+            phase_deg: ph,
+        });
+    }
+    Ok(PostDrive::SteppedSine {
+        amplitude,
+        posts,
+        schedule: schedule(&schedule_of!(s), ctx, "four_post.sine", nyquist)?,
+        adaptive: adaptive(s.adaptive.as_ref(), ctx, "four_post.sine.adaptive")?,
+    })
+}
+
+/// `[four_post.road]`: an ISO 8608 road under the posts.
+fn post_road(
+    r: &RawRoad,
+    model: &Model,
+    ctx: &Ctx,
+    duration_s: Option<f64>,
+    nyquist: f64,
+) -> Result<PostDrive, ModelError> {
+    let road = iso8608_road(
+        &RoadKeys {
+            section: "four_post.road",
+            class: &r.class,
+            speed_key: "four_post.road.speed",
+            speed_kmh: r.speed,
+            band: r.band,
+            duration_s,
+            no_duration: "a road-profile run needs its length: [scenario] duration = ... [s]",
+        },
+        model,
+        ctx,
+        nyquist,
+    )?;
+    Ok(PostDrive::Road(RoadDrive {
+        class: road.class,
+        speed_mps: road.speed_mps,
+        tracks: r.tracks,
+        band_cycles_per_m: road.band,
+        duration_s: road.duration_s,
+        track_width_m: road.track_width_m,
+    }))
+}
+
+/// `[four_post.table]`: post displacements read from a file.
+fn post_table(
+    t: &RawTable,
+    model: &Model,
+    ctx: &Ctx,
+    duration_s: Option<f64>,
+) -> Result<PostDrive, ModelError> {
+    let table = read_post_table(&resolve(&ctx.file, &t.file), model, ctx)?;
+    // A table run lasts as long as its table: a different duration is not silently
+    // ignored (a 60 s duration over an 8 s table ran 8 s).
+    let end = *table.times.last().expect("two samples");
+    if let Some(d) = duration_s {
+        if (d - end).abs() > model.simulation.dt {
+            return Err(ctx.err(
+                "scenario.duration",
+                &format!(
+                    "{} s, but the four-post table `{}` ends at {} s: a table run lasts as long as its table (remove `scenario.duration` or change the table)",
+                    num(d),
+                    table.file.display(),
+                    num(end)
+                ),
+            ));
+        }
+    }
+    Ok(PostDrive::Table(table))
 }
 
 /// The ISO 8608 keys of a road section (`[four_post.road]`, `[drive.road]`), each error
@@ -858,14 +909,6 @@ fn drive_road(
             ));
         }
     }
-    let needed = |key: &str, v: Option<f64>, what: &str| {
-        v.ok_or_else(|| {
-            ctx.err(
-                &format!("drive.road.{key}"),
-                &format!("a {kind} needs its {what}: {key} = ... [m]"),
-            )
-        })
-    };
     Ok(match kind {
         "flat" => DriveRoad::Flat,
         "iso8608" => {
@@ -905,89 +948,106 @@ fn drive_road(
             })?;
             DriveRoad::Table(read_road_table(&resolve(&ctx.file, file), d, ctx)?)
         }
-        _ => {
-            let (hkey, hv, hwhat) = if kind == "pothole" {
-                ("depth", r.depth, "depth")
-            } else {
-                ("height", r.height, "height")
-            };
-            let height_key = format!("drive.road.{hkey}");
-            let h = ranged(
-                ctx,
-                &height_key,
-                needed(hkey, hv, hwhat)?,
-                &format!("{kind} {hwhat} [m] (expected metres, 1 mm = 0.001)"),
-                MIN_OBSTACLE_HEIGHT_M,
-                true,
-                MAX_OBSTACLE_HEIGHT_M,
-            )?;
-            let length_m = ranged(
-                ctx,
-                "drive.road.length",
-                needed("length", r.length, "length along the road")?,
-                &format!("{kind} length [m]"),
-                MIN_OBSTACLE_LENGTH_M,
-                true,
-                MAX_OBSTACLE_LENGTH_M,
-            )?;
-            let at_m = ranged(
-                ctx,
-                "drive.road.at",
-                needed("at", r.at, "start ahead of the front axle")?,
-                "distance ahead of the front axle [m]",
-                0.0,
-                false,
-                f64::MAX,
-            )?;
-            let track = match r.track.as_deref() {
-                None | Some("both") => None,
-                Some("left") => Some(carvib_signal::road::Track::Left),
-                Some("right") => Some(carvib_signal::road::Track::Right),
-                Some(t) => {
-                    return Err(ctx.err(
-                        "drive.road.track",
-                        &format!("expected \"both\", \"left\" or \"right\", found \"{t}\""),
-                    ))
-                }
-            };
-            let passed = at_m + length_m + d.wheelbase_m;
-            if !(passed <= d.speed_mps * d.duration_s) {
-                return Err(ctx.err(
-                    "scenario.duration",
-                    &format!(
-                        "{} s at {} km/h drives {} m, but the rear axle passes the end of the {kind} only after `drive.road.at` + `drive.road.length` + wheelbase = {} + {} + {} = {} m: expected a duration of at least {} s",
-                        num(d.duration_s),
-                        num(d.speed_kmh),
-                        approx(d.speed_mps * d.duration_s),
-                        num(at_m),
-                        num(length_m),
-                        approx(d.wheelbase_m),
-                        approx(passed),
-                        approx((passed / d.speed_mps * 100.0).ceil() / 100.0)
-                    ),
-                ));
-            }
-            use carvib_signal::road::Obstacle;
-            let obstacle = match kind {
-                "cleat" => Obstacle::Cleat {
-                    height_m: h,
-                    length_m,
-                },
-                "bump" => Obstacle::Bump {
-                    height_m: h,
-                    length_m,
-                },
-                _ => Obstacle::Pothole {
-                    depth_m: h,
-                    length_m,
-                },
-            };
-            DriveRoad::Obstacle {
-                obstacle,
-                at_m,
-                track,
-            }
+        _ => obstacle_road(r, d, kind, ctx)?,
+    })
+}
+
+/// A cleat, bump or pothole (`drive.road.kind`): its size, where it is and on which
+/// track; the run must last until the rear axle has passed it.
+fn obstacle_road(
+    r: &RawDriveRoad,
+    d: &Drive,
+    kind: &str,
+    ctx: &Ctx,
+) -> Result<DriveRoad, ModelError> {
+    let needed = |key: &str, v: Option<f64>, what: &str| {
+        v.ok_or_else(|| {
+            ctx.err(
+                &format!("drive.road.{key}"),
+                &format!("a {kind} needs its {what}: {key} = ... [m]"),
+            )
+        })
+    };
+    let (hkey, hv, hwhat) = if kind == "pothole" {
+        ("depth", r.depth, "depth")
+    } else {
+        ("height", r.height, "height")
+    };
+    let height_key = format!("drive.road.{hkey}");
+    let h = ranged(
+        ctx,
+        &height_key,
+        needed(hkey, hv, hwhat)?,
+        &format!("{kind} {hwhat} [m] (expected metres, 1 mm = 0.001)"),
+        MIN_OBSTACLE_HEIGHT_M,
+        true,
+        MAX_OBSTACLE_HEIGHT_M,
+    )?;
+    let length_m = ranged(
+        ctx,
+        "drive.road.length",
+        needed("length", r.length, "length along the road")?,
+        &format!("{kind} length [m]"),
+        MIN_OBSTACLE_LENGTH_M,
+        true,
+        MAX_OBSTACLE_LENGTH_M,
+    )?;
+    let at_m = ranged(
+        ctx,
+        "drive.road.at",
+        needed("at", r.at, "start ahead of the front axle")?,
+        "distance ahead of the front axle [m]",
+        0.0,
+        false,
+        f64::MAX,
+    )?;
+    let track = match r.track.as_deref() {
+        None | Some("both") => None,
+        Some("left") => Some(carvib_signal::road::Track::Left),
+        Some("right") => Some(carvib_signal::road::Track::Right),
+        Some(t) => {
+            return Err(ctx.err(
+                "drive.road.track",
+                &format!("expected \"both\", \"left\" or \"right\", found \"{t}\""),
+            ))
         }
+    };
+    let passed = at_m + length_m + d.wheelbase_m;
+    if !(passed <= d.speed_mps * d.duration_s) {
+        return Err(ctx.err(
+            "scenario.duration",
+            &format!(
+                "{} s at {} km/h drives {} m, but the rear axle passes the end of the {kind} only after `drive.road.at` + `drive.road.length` + wheelbase = {} + {} + {} = {} m: expected a duration of at least {} s",
+                num(d.duration_s),
+                num(d.speed_kmh),
+                approx(d.speed_mps * d.duration_s),
+                num(at_m),
+                num(length_m),
+                approx(d.wheelbase_m),
+                approx(passed),
+                approx((passed / d.speed_mps * 100.0).ceil() / 100.0)
+            ),
+        ));
+    }
+    use carvib_signal::road::Obstacle;
+    let obstacle = match kind {
+        "cleat" => Obstacle::Cleat {
+            height_m: h,
+            length_m,
+        },
+        "bump" => Obstacle::Bump {
+            height_m: h,
+            length_m,
+        },
+        _ => Obstacle::Pothole {
+            depth_m: h,
+            length_m,
+        },
+    };
+    Ok(DriveRoad::Obstacle {
+        obstacle,
+        at_m,
+        track,
     })
 }
 

@@ -3,7 +3,7 @@
 //! Syntax and type errors come from `toml` with line and column; semantic errors name
 //! the dotted key (and the line of its table header when it can be found).
 
-use crate::rig_section::{build_rig, RawDrive, RawFourPost, RawHydropuls, RawShaker};
+use crate::rig_section::{read_rig, RawDrive, RawFourPost, RawHydropuls, RawShaker};
 use crate::*;
 use indexmap::IndexMap;
 use serde::Deserialize;
@@ -1345,7 +1345,7 @@ fn build_scenario(
         }
         None => None,
     };
-    let rig = build_rig(
+    let rig = read_rig(
         raw.shaker.as_ref(),
         raw.hydropuls.as_ref(),
         raw.four_post.as_ref(),
@@ -1355,26 +1355,8 @@ fn build_scenario(
         duration_s,
     )?;
     let a = raw.analysis.as_ref();
-    let band_default = match &rig {
-        Rig::Shaker(Shaker {
-            excitation: ShakerExcitation::Multisine(m),
-            ..
-        }) => m.band,
-        Rig::FourPost(FourPost {
-            drive: PostDrive::Multisine { spec, .. },
-        }) => spec.band,
-        Rig::Shaker(s) => s.band,
-        Rig::FourPost(FourPost {
-            drive: PostDrive::SteppedSine { schedule, .. },
-        }) => [schedule.start_hz, schedule.stop_hz.min(nyquist)],
-        // Broadband road runs (four-post road or table, drive) and no rig.
-        _ => [0.5, nyquist.min(100.0)],
-    };
-    // Posts or a road moving millimetres break the strut friction loose; a shaker does not.
-    let friction_default = match &rig {
-        Rig::FourPost(_) | Rig::Drive(_) => FrictionMode::Sliding,
-        _ => FrictionMode::Stuck,
-    };
+    let band_default = rig.default_band(nyquist);
+    let friction_default = rig.default_friction();
     let window = match a.and_then(|a| a.window.as_deref()) {
         None | Some("hann") => Window::Hann,
         Some("hamming") => Window::Hamming,
@@ -1509,24 +1491,7 @@ fn build_scenario(
         friction,
     };
     // The length of the run, bounded before anything is allocated for it.
-    let run_s = match &rig {
-        Rig::None => None,
-        Rig::Shaker(Shaker {
-            excitation: ShakerExcitation::Multisine(m),
-            ..
-        }) => Some(multisine_duration(m)),
-        Rig::Shaker(_) => Some(match duration_s {
-            Some(d) => d,
-            None => shaker_duration(settle_s, &analysis),
-        }),
-        Rig::FourPost(FourPost { drive }) => Some(match drive {
-            PostDrive::Multisine { spec, .. } => multisine_duration(spec),
-            PostDrive::SteppedSine { schedule, .. } => schedule.duration_s(),
-            PostDrive::Road(r) => r.duration_s,
-            PostDrive::Table(t) => *t.times.last().unwrap_or(&0.0),
-        }),
-        Rig::Drive(d) => Some(d.duration_s),
-    };
+    let run_s = rig.run_length_s(duration_s, settle_s, &analysis);
     if let Some(run_s) = run_s {
         if matches!(rig, Rig::Shaker(_)) && !(run_s <= MAX_DURATION_S) {
             return Err(ctx.err(
@@ -1555,17 +1520,7 @@ fn build_scenario(
         }
     }
     // Broadband runs of a given length: one Welch segment must fit after the settling.
-    let given = match &rig {
-        Rig::Shaker(_) => duration_s,
-        Rig::FourPost(FourPost {
-            drive: PostDrive::Road(r),
-        }) => Some(r.duration_s),
-        Rig::FourPost(FourPost {
-            drive: PostDrive::Table(t),
-        }) => t.times.last().copied(),
-        Rig::Drive(d) => Some(d.duration_s),
-        _ => None,
-    };
+    let given = rig.given_length_s(duration_s);
     if let Some(d) = given {
         let seg = 1.0 / resolution_hz;
         if seg > d - settle_s && !matches!(rig, Rig::Shaker(_)) {
@@ -1601,24 +1556,4 @@ fn build_scenario(
         rig,
         analysis,
     })
-}
-
-/// Simulated time of a shaker run whose length follows from the analysis: the longer of
-/// one record with all the averages and two records (two cores) with half each, each
-/// record the settling plus its segments at the overlap plus 10 ms (as carvib-rig's
-/// shaker builds it).
-/// Longest simulated time of a multisine run: every realisation at its transient bound.
-fn multisine_duration(m: &MultisineSpec) -> f64 {
-    (m.realisations * (m.periods + m.max_transient_periods + 1)) as f64 / m.resolution_hz
-}
-
-fn shaker_duration(settle_s: f64, a: &Analysis) -> f64 {
-    let record =
-        |n: usize| settle_s + (1.0 + (n as f64 - 1.0) * (1.0 - a.overlap)) / a.resolution_hz + 0.01;
-    let one = record(a.averages);
-    if a.averages >= 2 {
-        one.max(record(a.averages.div_ceil(2)) + record(a.averages / 2))
-    } else {
-        one
-    }
 }

@@ -459,8 +459,10 @@ pub fn run(
                 num(d)
             )));
         }
-        if !matches!(sc.rig, carvib_model::Rig::Shaker(_)) {
-            return Err(invalid("duration applies to shaker runs; a four-post run's length follows its schedule, road duration or table"));
+        if let Some(length) = sc.rig.fixed_length() {
+            return Err(invalid(format!(
+                "duration applies to broadband shaker runs only: {length}"
+            )));
         }
     }
     let start_time_ns = match &start_time {
@@ -635,19 +637,12 @@ fn rig_linear_input(
     what: &str,
 ) -> PyResult<carvib_mech::frf::FrfInput> {
     let sc = carvib_model::load_scenario(&spec.scene).map_err(py_err)?;
-    let rig = carvib_rig::build_rig(
-        &sc,
-        &carvib_rig::RigOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .map_err(py_err)?;
-    rig.linear_input().map_err(|e| {
-        invalid(format!(
+    carvib_rig::linear_input(&sc).map_err(|e| match e {
+        carvib_rig::Error::NoLinearInput(e) => invalid(format!(
             "{}: {what} need a scenario whose rig has a linear input (a shaker or a sine four-post): {e}",
             spec.scene.display()
-        ))
+        )),
+        e => py_err(e),
     })
 }
 

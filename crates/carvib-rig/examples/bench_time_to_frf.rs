@@ -12,7 +12,7 @@
 //! error f·(1 − (2πf·dt)²/24) (docs/accuracy.md), which is not the estimator's.
 use carvib_mech::frf::linear_frf;
 use carvib_mech::Mechanism;
-use carvib_rig::{build_rig, run_scenario, RigOptions, RunOptions};
+use carvib_rig::{run_scenario, RunOptions};
 use std::f64::consts::PI;
 
 fn main() {
@@ -28,10 +28,7 @@ fn main() {
         let mech = Mechanism::new(&sc.model).unwrap();
         let lin = mech.linearize(carvib_model::FrictionMode::Stuck);
         let modes = mech.modes(&lin);
-        let input = build_rig(&sc, &RigOptions::default())
-            .unwrap()
-            .linear_input()
-            .unwrap();
+        let input = carvib_rig::linear_input(&sc).unwrap();
         let f = frf.channels[0].frequency_hz.clone();
         let h = sc.model.simulation.dt;
         let warped: Vec<f64> = f

@@ -696,14 +696,7 @@ pub fn model_side(path: &Path, lines: &[f64]) -> Result<ModelSide> {
         "toml" => {
             let sc = carvib_model::load_scenario(path)?;
             let mech = carvib_mech::Mechanism::new(&sc.model)?;
-            let rig = crate::build_rig(
-                &sc,
-                &crate::RigOptions {
-                    threads: 1,
-                    ..Default::default()
-                },
-            )?;
-            let input = rig.linear_input()?;
+            let input = crate::linear_input(&sc)?;
             let grid: Vec<f64> = lines.iter().copied().filter(|&f| f > 0.0).collect();
             if grid.len() < 8 {
                 return Err(Error::Invalid(

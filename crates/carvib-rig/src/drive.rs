@@ -17,8 +17,8 @@
 //! gives both rigs the same road under the same tyre at the same time.
 use crate::analysis::Method;
 use crate::rig::split_blocks;
-use crate::{Block, BlockDriver, Error, Result, Rig, RigOptions};
-use carvib_mech::frf::FrfInput;
+use crate::view::ViewKind;
+use crate::{Block, BlockDriver, Error, NoLinearInput, Result, Rig, RigDeclaration, RigOptions};
 use carvib_mech::Mechanism;
 use carvib_model::{
     Axle, DriveRoad, DriveTest, Enveloping, Model, Scenario, Tracks, TyreStructure,
@@ -169,10 +169,10 @@ fn rigid_rings(model: &Model) -> Result<(Arc<Mechanism>, Vec<RingTyre>)> {
         let b = &mut m.bodies[model.tyres[ti].wheel];
         let (mass, iyy) = (b.mass - ring.ring.mass, b.inertia.y - ring.ring.iyy);
         if !(mass > 0.0 && iyy > 0.0) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::RigSetting { key: "drive.tyre_model", message: format!(
                 "drive.tyre_model = \"rigid_ring\": wheel body `{}` ({} kg, Iyy {} kg m²) is lighter than the belt of its tyre {} ({:.2} kg, {:.3} kg m²)",
                 b.name, b.mass, b.inertia.y, t.model.name(), ring.ring.mass, ring.ring.iyy
-            )));
+            ) });
         }
         b.mass = mass;
         b.inertia.y = iyy;
@@ -205,9 +205,158 @@ fn common_ancestor(model: &Model, bodies: &[usize]) -> usize {
         .unwrap_or_else(|| model.root())
 }
 
+/// The road under the drive: its profile (none for a flat road), the road distance under
+/// the front axle at the start [m], a description, and whether the run may be split into
+/// two warmed-up halves (not across an obstacle met once).
+fn drive_road_profile(
+    sc: &Scenario,
+    d: &DriveTest,
+    wheelbase: f64,
+) -> Result<(Option<RoadProfile>, f64, String, bool)> {
+    let run_m = d.speed_mps * d.duration_s;
+    Ok(match &d.road {
+        DriveRoad::Flat => (None, 0.0, "flat road".into(), true),
+        DriveRoad::Random(r) => {
+            // The four-post rig's road: same length, spacing and seed, distance 0
+            // under the rear axle's start.
+            let p = crate::four_post::iso8608_profile(
+                r.class.to_string().parse()?,
+                r.tracks,
+                r.band_cycles_per_m,
+                r.track_width_m,
+                run_m + wheelbase + 1.0,
+                sc.seed,
+            )?;
+            let p = if r.tracks == Tracks::Identical {
+                RoadProfile::from_tracks(p.dx_m, p.left.clone(), p.left)?
+            } else {
+                p
+            };
+            (
+                Some(p),
+                wheelbase,
+                format!(
+                    "ISO 8608 class {} road ({:?} tracks, {}–{} cycles/m)",
+                    r.class, r.tracks, r.band_cycles_per_m[0], r.band_cycles_per_m[1]
+                ),
+                true,
+            )
+        }
+        DriveRoad::Obstacle {
+            obstacle,
+            at_m,
+            track,
+        } => {
+            let reach_s = at_m / d.speed_mps;
+            if reach_s < sc.settle_s {
+                return Err(Error::RigSetting { key: "drive.road.at", message: format!(
+                        "drive.road.at: the front axle reaches the obstacle {at_m} m ahead after {reach_s:.2} s, within the {} s settling time (`scenario.settle`): place it at least {:.1} m ahead",
+                        sc.settle_s,
+                        sc.settle_s * d.speed_mps
+                    ) });
+            }
+            let p =
+                RoadProfile::with_obstacle(*obstacle, *at_m, *track, run_m + 1.0, OBSTACLE_DX_M)?;
+            (
+                Some(p),
+                0.0,
+                format!(
+                    "{} {at_m} m ahead{}",
+                    obstacle_name(obstacle),
+                    match track {
+                        None => " across both tracks".to_string(),
+                        Some(t) => format!(", {t:?} track"),
+                    }
+                ),
+                false,
+            )
+        }
+        DriveRoad::Table(t) => (
+            Some(RoadProfile::from_tracks(
+                t.dx_m,
+                t.left.clone(),
+                t.right.clone(),
+            )?),
+            0.0,
+            format!("measured profile {}", t.file.display()),
+            true,
+        ),
+    })
+}
+
+/// One line for reports: speed, drive, controller, road, tyre options, air forces.
+fn describe_drive(d: &DriveTest, what: &str) -> String {
+    format!(
+        "driving at {:.0} km/h, {} drive (PI {} Nm/(m/s), {} Nm/m), {what}{}{}, {:.0} s",
+        3.6 * d.speed_mps,
+        match d.driven_axle {
+            Axle::Front => "front",
+            Axle::Rear => "rear",
+        },
+        d.kp,
+        d.ki,
+        match (d.enveloping, d.tyre_model) {
+            (Enveloping::Basic, TyreStructure::Point) => "",
+            (Enveloping::Cam, TyreStructure::Point) => " (tandem-cam enveloping)",
+            (Enveloping::Basic, TyreStructure::RigidRing) => " (rigid-ring tyres)",
+            (Enveloping::Cam, TyreStructure::RigidRing) => {
+                " (tandem-cam enveloping, rigid-ring tyres)"
+            }
+        },
+        match &d.aero {
+            Some(a) => format!(
+                ", air drag CdA {} m², lift ClA {}/{} m²",
+                a.cd_a_m2, a.cl_a_front_m2, a.cl_a_rear_m2
+            ),
+            None => ", no air forces".into(),
+        },
+        d.duration_s
+    )
+}
+
+/// Where the air forces act: drag at the aero height over the ground between the axles,
+/// lift at each axle's wheel centres (carried by the bodies the wheels hang from).
+fn aero_points(
+    model: &carvib_model::Model,
+    mech: &Mechanism,
+    a: &carvib_model::Aero,
+    front: &[usize],
+    rear: &[usize],
+    [x_front, x_rear]: [f64; 2],
+    mid_y: f64,
+) -> AeroPoints {
+    // Ground under the design position: the wheel centres less their static
+    // loaded radius R0 − ρ.
+    let ground_z = mech
+        .tyres
+        .iter()
+        .map(|t| {
+            model.bodies[t.wheel].cog.z - t.model.unloaded_radius()
+                + t.model.static_deflection(t.static_load.0)
+        })
+        .sum::<f64>()
+        / mech.tyres.len().max(1) as f64;
+    let axle = |tyres: &[usize], x: f64| {
+        let wheels: Vec<usize> = tyres.iter().map(|&t| model.tyres[t].wheel).collect();
+        let z = wheels.iter().map(|&w| model.bodies[w].cog.z).sum::<f64>() / wheels.len() as f64;
+        (
+            common_ancestor(model, &wheels),
+            nalgebra::Vector3::new(x, mid_y, z),
+        )
+    };
+    AeroPoints {
+        aero: a.clone(),
+        drag: (
+            model.root(),
+            nalgebra::Vector3::new(0.5 * (x_front + x_rear), mid_y, ground_z + a.height_m),
+        ),
+        front: axle(front, x_front),
+        rear: axle(rear, x_rear),
+    }
+}
+
 impl DriveRig {
     pub fn new(sc: &Scenario, d: &DriveTest, opts: &RigOptions) -> Result<DriveRig> {
-        crate::rig::no_duration_override(opts, "a drive lasts `scenario.duration`")?;
         let model = &sc.model;
         let (mech, rings) = match d.tyre_model {
             TyreStructure::Point => (Arc::new(Mechanism::new(model)?), Vec::new()),
@@ -241,81 +390,7 @@ impl DriveRig {
                     .sqrt()
             })
             .collect();
-        let run_m = d.speed_mps * d.duration_s;
-        let (profile, offset, what, split): (Option<RoadProfile>, f64, String, bool) = match &d.road
-        {
-            DriveRoad::Flat => (None, 0.0, "flat road".into(), true),
-            DriveRoad::Random(r) => {
-                // The four-post rig's road: same length, spacing and seed, distance 0
-                // under the rear axle's start.
-                let p = crate::four_post::iso8608_profile(
-                    r.class.to_string().parse()?,
-                    r.tracks,
-                    r.band_cycles_per_m,
-                    r.track_width_m,
-                    run_m + wheelbase + 1.0,
-                    sc.seed,
-                )?;
-                let p = if r.tracks == Tracks::Identical {
-                    RoadProfile::from_tracks(p.dx_m, p.left.clone(), p.left)?
-                } else {
-                    p
-                };
-                (
-                    Some(p),
-                    wheelbase,
-                    format!(
-                        "ISO 8608 class {} road ({:?} tracks, {}–{} cycles/m)",
-                        r.class, r.tracks, r.band_cycles_per_m[0], r.band_cycles_per_m[1]
-                    ),
-                    true,
-                )
-            }
-            DriveRoad::Obstacle {
-                obstacle,
-                at_m,
-                track,
-            } => {
-                let reach_s = at_m / d.speed_mps;
-                if reach_s < sc.settle_s {
-                    return Err(Error::Invalid(format!(
-                        "drive.road.at: the front axle reaches the obstacle {at_m} m ahead after {reach_s:.2} s, within the {} s settling time (`scenario.settle`): place it at least {:.1} m ahead",
-                        sc.settle_s,
-                        sc.settle_s * d.speed_mps
-                    )));
-                }
-                let p = RoadProfile::with_obstacle(
-                    *obstacle,
-                    *at_m,
-                    *track,
-                    run_m + 1.0,
-                    OBSTACLE_DX_M,
-                )?;
-                (
-                    Some(p),
-                    0.0,
-                    format!(
-                        "{} {at_m} m ahead{}",
-                        obstacle_name(obstacle),
-                        match track {
-                            None => " across both tracks".to_string(),
-                            Some(t) => format!(", {t:?} track"),
-                        }
-                    ),
-                    false,
-                )
-            }
-            DriveRoad::Table(t) => (
-                Some(RoadProfile::from_tracks(
-                    t.dx_m,
-                    t.left.clone(),
-                    t.right.clone(),
-                )?),
-                0.0,
-                format!("measured profile {}", t.file.display()),
-                true,
-            ),
-        };
+        let (profile, offset, what, split) = drive_road_profile(sc, d, wheelbase)?;
         // One effective road per footprint length (tyres of an axle share theirs): the
         // moving average (basic) or the tandem cams (height and their own slope).
         type Effective = (Arc<RoadProfile>, Option<Arc<RoadProfile>>);
@@ -360,37 +435,10 @@ impl DriveRig {
         // The second half warmed up over the same road: the recording has no seam.
         let halves = crate::rig::warmed_halves(d.duration_s, sc.settle_s, dt, two);
         let names: Vec<String> = model.tyres.iter().map(|t| t.name.clone()).collect();
-        let aero = d.aero.as_ref().map(|a| {
-            // Ground under the design position: the wheel centres less their static
-            // loaded radius R0 − ρ.
-            let ground_z = mech
-                .tyres
-                .iter()
-                .map(|t| {
-                    model.bodies[t.wheel].cog.z - t.model.unloaded_radius()
-                        + t.model.static_deflection(t.static_load.0)
-                })
-                .sum::<f64>()
-                / mech.tyres.len().max(1) as f64;
-            let axle = |tyres: &[usize], x: f64| {
-                let wheels: Vec<usize> = tyres.iter().map(|&t| model.tyres[t].wheel).collect();
-                let z = wheels.iter().map(|&w| model.bodies[w].cog.z).sum::<f64>()
-                    / wheels.len() as f64;
-                (
-                    common_ancestor(model, &wheels),
-                    nalgebra::Vector3::new(x, mid_y, z),
-                )
-            };
-            AeroPoints {
-                aero: a.clone(),
-                drag: (
-                    model.root(),
-                    nalgebra::Vector3::new(0.5 * (x_front + x_rear), mid_y, ground_z + a.height_m),
-                ),
-                front: axle(&front, x_front),
-                rear: axle(&rear, x_rear),
-            }
-        });
+        let aero = d
+            .aero
+            .as_ref()
+            .map(|a| aero_points(model, &mech, a, &front, &rear, [x_front, x_rear], mid_y));
         let integral_start = match &d.aero {
             Some(a) if d.ki > 0.0 => {
                 let r = driven
@@ -405,32 +453,7 @@ impl DriveRig {
             }
             _ => 0.0,
         };
-        let description = format!(
-            "driving at {:.0} km/h, {} drive (PI {} Nm/(m/s), {} Nm/m), {what}{}{}, {:.0} s",
-            3.6 * d.speed_mps,
-            match d.driven_axle {
-                Axle::Front => "front",
-                Axle::Rear => "rear",
-            },
-            d.kp,
-            d.ki,
-            match (d.enveloping, d.tyre_model) {
-                (Enveloping::Basic, TyreStructure::Point) => "",
-                (Enveloping::Cam, TyreStructure::Point) => " (tandem-cam enveloping)",
-                (Enveloping::Basic, TyreStructure::RigidRing) => " (rigid-ring tyres)",
-                (Enveloping::Cam, TyreStructure::RigidRing) => {
-                    " (tandem-cam enveloping, rigid-ring tyres)"
-                }
-            },
-            match &d.aero {
-                Some(a) => format!(
-                    ", air drag CdA {} m², lift ClA {}/{} m²",
-                    a.cd_a_m2, a.cl_a_front_m2, a.cl_a_rear_m2
-                ),
-                None => ", no air forces".into(),
-            },
-            d.duration_s
-        );
+        let description = describe_drive(d, &what);
         Ok(DriveRig {
             test: d.clone(),
             mech,
@@ -476,17 +499,8 @@ impl DriveRig {
     }
 }
 
-impl Rig for DriveRig {
-    fn describe(&self, _model: &Model) -> String {
-        self.description.clone()
-    }
-    fn duration_s(&self) -> f64 {
-        self.test.duration_s
-    }
-    fn blocks(&self) -> &[Block] {
-        &self.blocks
-    }
-    fn excitation_channels(&self, _model: &Model) -> Vec<ScalarChannel> {
+impl DriveRig {
+    fn excitation_channels(&self) -> Vec<ScalarChannel> {
         let mut c: Vec<ScalarChannel> = VEHICLE
             .iter()
             .map(|(n, u, d)| ScalarChannel {
@@ -539,6 +553,28 @@ impl Rig for DriveRig {
             }
         }
     }
+}
+
+impl Rig for DriveRig {
+    fn declaration(&self, sc: &Scenario) -> RigDeclaration {
+        RigDeclaration {
+            description: self.description.clone(),
+            duration_s: self.test.duration_s,
+            channels: self.excitation_channels(),
+            reference: self.reference(),
+            method: self.method(sc),
+            view: ViewKind::Drive,
+            linear_input: Err(NoLinearInput {
+                why: "linear FRF of a drive: its tyre inputs are delayed copies of the road, not one input; use the modes, or a four-post sine drive".into(),
+            }),
+            ride_comfort: true,
+            posts: Vec::new(),
+            travel_speed_mps: self.test.speed_mps,
+        }
+    }
+    fn blocks(&self) -> &[Block] {
+        &self.blocks
+    }
     fn simulated_mechanism(&self) -> Option<Arc<Mechanism>> {
         (!self.rings.is_empty()).then(|| self.mech.clone())
     }
@@ -570,9 +606,6 @@ impl Rig for DriveRig {
     fn initial_velocity(&self) -> Option<Vec<f64>> {
         self.mech.rolling_velocity(self.test.speed_mps).ok()
     }
-    fn travel_speed(&self) -> f64 {
-        self.test.speed_mps
-    }
     fn driver(&self, b: usize) -> Option<Box<dyn BlockDriver + '_>> {
         let k0 = self.blocks[b].warm_start;
         Some(Box::new(SpeedController {
@@ -582,14 +615,6 @@ impl Rig for DriveRig {
             integral: self.integral_start,
             air: [0.0; 3],
         }))
-    }
-    fn linear_input(&self) -> Result<FrfInput> {
-        Err(Error::Invalid(
-            "linear FRF of a drive: its tyre inputs are delayed copies of the road, not one input; use the modes, or a four-post sine drive".into(),
-        ))
-    }
-    fn ride_comfort(&self) -> bool {
-        true
     }
     fn scene_shapes(&self, magnification: f64, ground_z: f64) -> Vec<Shape> {
         road_shapes(self, magnification, ground_z)

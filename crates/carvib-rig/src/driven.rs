@@ -37,9 +37,12 @@ impl MultisinePlan {
         let n_rec = ms::period_samples(sample_rate, spec.resolution_hz)?;
         let decim = (fs / sample_rate).round() as usize;
         if n_rec * decim != n_steps {
-            return Err(crate::Error::Invalid(format!(
-                "multisine period: {n_steps} steps is not {n_rec} samples × {decim}"
-            )));
+            return Err(crate::Error::RigSetting {
+                key: "simulation.sample_rate",
+                message: format!(
+                    "multisine period: {n_steps} steps is not {n_rec} samples × {decim}"
+                ),
+            });
         }
         let o = options(spec, seed);
         let mut signals = Vec::new();

@@ -24,6 +24,67 @@ pub enum Error {
     },
     #[error("the simulation diverged at t = {time_s:.4} s (non-finite sensor values); the recording was not finished")]
     Diverged { time_s: f64 },
+    // Building a rig and its run.
+    #[error("excitation level: expected a factor > 0, found {level}")]
+    Level { level: f64 },
+    #[error("{}: no rig: a scenario needs a [shaker], [hydropuls], [four_post] or [drive] section", file.display())]
+    NoRig { file: PathBuf },
+    #[error(
+        "a duration override ({duration_s} s) applies to broadband shaker runs only: {length}"
+    )]
+    DurationOverride {
+        duration_s: f64,
+        /// Where the run's length comes from instead (`carvib_model::Rig::fixed_length`).
+        length: &'static str,
+    },
+    /// A run length or rig setting that the scenario checks could not see (it follows from
+    /// the rig's own construction): `key` is the setting to change.
+    #[error("{message}")]
+    RigSetting { key: &'static str, message: String },
+    #[error(transparent)]
+    NoLinearInput(#[from] crate::rig::NoLinearInput),
+    // The experiment's own options (the CLI's flags of the same names).
+    #[error("--levels: {message}")]
+    Levels { message: String },
+    #[error("resolution: expected a resolution > 0 Hz, found {resolution_hz}")]
+    Resolution { resolution_hz: f64 },
+    #[error(
+        "resolution {resolution_hz} Hz over {low_hz}..{high_hz} Hz gives more than {max} lines"
+    )]
+    TooManyLines {
+        resolution_hz: f64,
+        low_hz: f64,
+        high_hz: f64,
+        max: usize,
+    },
+    #[error("--output: no sensor `{name}`; the sensors are {}", known.join(", "))]
+    NoSensor { name: String, known: Vec<String> },
+    #[error("magnification: expected a factor > 0, found {factor}")]
+    Magnification { factor: f64 },
+    #[error("the {what} of {height_m} m is more than tyre `{tyre}` can take: with its static deflection of {:.1} mm the rim would reach the road (sidewall R0 − RIM_RADIUS = {:.1} mm, {} m at most); the model has no rim contact", 1e3 * deflection_m, 1e3 * sidewall_m, ((sidewall_m - deflection_m) * 1e3).floor() / 1e3)]
+    RimContact {
+        what: String,
+        height_m: f64,
+        tyre: String,
+        deflection_m: f64,
+        sidewall_m: f64,
+    },
+    // Running.
+    #[error("interrupted: the run was not finished; nothing was written to the output folder (earlier outputs there are unchanged)")]
+    Interrupted,
+    #[error("interrupted at t = {time_s:.3} s: the recording was not finished; nothing was written to the output folder (earlier outputs there are unchanged)")]
+    InterruptedAt { time_s: f64 },
+    #[error("a simulation thread panicked")]
+    Panicked,
+    #[error("{}: damaged block spill file (tag {tag})", path.display())]
+    DamagedSpill { path: PathBuf, tag: u64 },
+    #[error("cannot write {what} as JSON: {cause}")]
+    Json {
+        what: &'static str,
+        cause: serde_json::Error,
+    },
+    /// Area A's analysis/correlation/outputs files still use it; they move to
+    /// carvib-analysis with their own typed errors.
     #[error("{0}")]
     Invalid(String),
 }

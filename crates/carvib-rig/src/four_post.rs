@@ -4,7 +4,8 @@
 use crate::analysis::Method;
 use crate::driven::{AdaptiveSine, MultisinePlan, SteadyWatch};
 use crate::rig::split_blocks;
-use crate::{Block, Error, Result, Rig, RigOptions};
+use crate::view::ViewKind;
+use crate::{Block, Error, NoLinearInput, Result, Rig, RigDeclaration, RigOptions};
 use crate::{BlockDriver, BlockRun};
 use carvib_mech::frf::FrfInput;
 use carvib_model::{AdaptiveSettle, FourPost, Model, PostDrive, Scenario, Tracks};
@@ -167,202 +168,239 @@ fn exact_sin_cos(deg: f64) -> (f64, f64) {
     }
 }
 
+/// A post drive prepared for one run: the drive, the tyres on moving posts, the run's
+/// length [s], its split into two blocks (warm-up start, record start) and the rig's
+/// description.
+type PreparedDrive = (Drive, Vec<usize>, f64, Option<(usize, usize)>, String);
+
+/// `PostDrive::Multisine`: posts in or out of phase, one periodic multisine.
+fn multisine_drive(
+    sc: &Scenario,
+    opts: &RigOptions,
+    names: &[String],
+    posts: &[carvib_model::SinePost],
+    spec: &carvib_model::MultisineSpec,
+) -> Result<PreparedDrive> {
+    let model = &sc.model;
+    let dt = sc.model.simulation.dt;
+    let mut signs = Vec::new();
+    for p in posts {
+        let (s, c) = exact_sin_cos(p.phase_deg);
+        if s != 0.0 {
+            return Err(Error::RigSetting { key: "four_post.multisine", message: format!(
+                "four_post.multisine: the post under {} has phase {}°; a multisine drive takes 0° or 180° (in or out of phase)",
+                names[p.tyre], p.phase_deg
+            ) });
+        }
+        signs.push(c);
+    }
+    let plan = MultisinePlan::new(spec, dt, model.simulation.sample_rate, sc.seed, opts.level)?;
+    let zs = plan
+        .signals
+        .iter()
+        .map(|x| carvib_signal::multisine::periodic_derivatives(x, 1.0 / dt, 0.5 * dt))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let desc = format!(
+        "{} posts ({}), multisine {:.3} mm RMS, {}–{} Hz at {} Hz, {:?} phases, {} realisations × {} periods (+ transient, tolerance {}), crest factor {:.2}",
+        posts.len(),
+        posts
+            .iter()
+            .map(|p| format!("{} {}°", names[p.tyre], p.phase_deg))
+            .collect::<Vec<_>>()
+            .join(", "),
+        1e3 * spec.rms * opts.level,
+        spec.band[0],
+        spec.band[1],
+        spec.resolution_hz,
+        spec.phases,
+        spec.realisations,
+        spec.periods,
+        spec.transient_tolerance,
+        plan.crest.iter().cloned().fold(0.0, f64::max)
+    );
+    let duration = plan.duration_s();
+    Ok((
+        Drive::Multisine { plan, signs, zs },
+        posts.iter().map(|p| p.tyre).collect::<Vec<_>>(),
+        duration,
+        None,
+        desc,
+    ))
+}
+
+/// `PostDrive::SteppedSine`: the stepped sine, split at a middle step on two cores.
+fn sine_drive(
+    opts: &RigOptions,
+    names: &[String],
+    dt: f64,
+    amplitude: &f64,
+    posts: &[carvib_model::SinePost],
+    schedule: &carvib_model::SteppedSineSchedule,
+    adaptive: &Option<AdaptiveSettle>,
+) -> Result<PreparedDrive> {
+    let two = opts.threads > 1;
+    let steps = schedule.steps();
+    let duration = steps.last().map(|s| s.measure_end_s).unwrap_or(0.0);
+    // The second block starts one step early (a warm-up step whose output is
+    // discarded) so its start from rest has died out before its first
+    // recorded step.
+    let split = (steps.len() >= 8 && two).then(|| {
+        let mid = split_step(&steps, adaptive.is_some());
+        (
+            (steps[mid - 1].start_s / dt).round() as usize,
+            (steps[mid].start_s / dt).round() as usize,
+        )
+    });
+    let desc = format!(
+        "{} posts ({}), stepped sine ±{:.2} mm, {}–{} Hz in {} Hz steps",
+        posts.len(),
+        posts
+            .iter()
+            .map(|p| format!("{} {}°", names[p.tyre], p.phase_deg))
+            .collect::<Vec<_>>()
+            .join(", "),
+        1e3 * amplitude * opts.level,
+        schedule.start_hz,
+        schedule.stop_hz,
+        schedule.step_hz
+    );
+    Ok((
+        Drive::Sine {
+            amplitude: *amplitude,
+            phases: posts.iter().map(|p| exact_sin_cos(p.phase_deg)).collect(),
+            steps,
+            adaptive: *adaptive,
+        },
+        posts.iter().map(|p| p.tyre).collect::<Vec<_>>(),
+        duration,
+        split,
+        desc,
+    ))
+}
+
+/// `PostDrive::Road`: an ISO 8608 road, the rear posts reading it a wheelbase later.
+fn road_drive(
+    sc: &Scenario,
+    opts: &RigOptions,
+    r: &carvib_model::RoadDrive,
+) -> Result<PreparedDrive> {
+    let model = &sc.model;
+    let dt = sc.model.simulation.dt;
+    let two = opts.threads > 1;
+    let class: RoadClass = r.class.to_string().parse()?;
+    let (all, front, _) = carvib_model::axles(model);
+    let x = |t: usize| model.bodies[model.tyres[t].wheel].cog.x;
+    let x_rear = all.iter().map(|&t| x(t)).fold(f64::NEG_INFINITY, f64::max);
+    let x_front = all.iter().map(|&t| x(t)).fold(f64::INFINITY, f64::min);
+    let profile = iso8608_profile(
+        class,
+        r.tracks,
+        r.band_cycles_per_m,
+        r.track_width_m,
+        r.speed_mps * r.duration_s + (x_rear - x_front) + 1.0,
+        sc.seed,
+    )?;
+    // Road distance under tyre t at time τ: the car drives towards −x, so a
+    // tyre further back reads the profile (x_t − x_front)/v later.
+    let front_y: Vec<f64> = front
+        .iter()
+        .map(|&t| model.bodies[model.tyres[t].wheel].cog.y)
+        .collect();
+    let mid_y = front_y.iter().sum::<f64>() / front_y.len().max(1) as f64;
+    let per_tyre: Vec<(Track, f64)> = (0..model.tyres.len())
+        .map(|t| {
+            let left = model.bodies[model.tyres[t].wheel].cog.y < mid_y;
+            let track = if left || r.tracks == Tracks::Identical {
+                Track::Left
+            } else {
+                Track::Right
+            };
+            (track, x_rear - x(t))
+        })
+        .collect();
+    let v = r.speed_mps;
+    let desc = format!(
+        "four posts, ISO 8608 class {} road at {:.0} km/h ({:?} tracks, {}–{} cycles/m, wheelbase delay {:.4} s), {:.0} s",
+        r.class,
+        3.6 * v,
+        r.tracks,
+        r.band_cycles_per_m[0],
+        r.band_cycles_per_m[1],
+        (x_rear - x_front) / v,
+        r.duration_s
+    );
+    let profile: RoadProfile = profile;
+    let f = move |t: usize, tau: f64| {
+        let (track, lead) = per_tyre[t];
+        profile.height(track, v * tau + lead)
+    };
+    Ok((
+        Drive::Signal(Box::new(f)),
+        all,
+        r.duration_s,
+        halves(r.duration_s, sc.settle_s, dt, two),
+        desc,
+    ))
+}
+
+/// `PostDrive::Table`: post displacements interpolated in a table.
+fn table_drive(
+    sc: &Scenario,
+    opts: &RigOptions,
+    tab: &carvib_model::PostTable,
+) -> Result<PreparedDrive> {
+    let model = &sc.model;
+    let dt = sc.model.simulation.dt;
+    let two = opts.threads > 1;
+    let times = tab.times.clone();
+    let cols = tab.columns.clone();
+    let duration = *times.last().unwrap();
+    let mut col_of = vec![None; model.tyres.len()];
+    for (i, (t, _)) in cols.iter().enumerate() {
+        col_of[*t] = Some(i);
+    }
+    let desc = format!(
+        "{} posts from {} ({} samples, {:.1} s)",
+        cols.len(),
+        tab.file.display(),
+        times.len(),
+        duration
+    );
+    let posts = cols.iter().map(|c| c.0).collect();
+    let f = move |t: usize, tau: f64| match col_of[t] {
+        Some(c) => interpolate(&times, &cols[c].1, tau),
+        None => 0.0,
+    };
+    Ok((
+        Drive::Signal(Box::new(f)),
+        posts,
+        duration,
+        halves(duration, sc.settle_s, dt, two),
+        desc,
+    ))
+}
+
 impl FourPostRig {
     pub fn new(sc: &Scenario, fp: &FourPost, opts: &RigOptions) -> Result<FourPostRig> {
-        crate::rig::no_duration_override(
-            opts,
-            "a four-post run's length follows its schedule, road duration (`four_post.road.duration`) or table",
-        )?;
         let model = &sc.model;
         let dt = model.simulation.dt;
         let names: Vec<String> = model.tyres.iter().map(|t| t.name.clone()).collect();
-        let two = opts.threads > 1;
         let (drive, posts, duration_s, split, description) = match &fp.drive {
-            PostDrive::Multisine { posts, spec } => {
-                let mut signs = Vec::new();
-                for p in posts {
-                    let (s, c) = exact_sin_cos(p.phase_deg);
-                    if s != 0.0 {
-                        return Err(Error::Invalid(format!(
-                            "four_post.multisine: the post under {} has phase {}°; a multisine drive takes 0° or 180° (in or out of phase)",
-                            names[p.tyre], p.phase_deg
-                        )));
-                    }
-                    signs.push(c);
-                }
-                let plan = MultisinePlan::new(
-                    spec,
-                    dt,
-                    model.simulation.sample_rate,
-                    sc.seed,
-                    opts.level,
-                )?;
-                let zs = plan
-                    .signals
-                    .iter()
-                    .map(|x| carvib_signal::multisine::periodic_derivatives(x, 1.0 / dt, 0.5 * dt))
-                    .collect::<std::result::Result<Vec<_>, _>>()?;
-                let desc = format!(
-                    "{} posts ({}), multisine {:.3} mm RMS, {}–{} Hz at {} Hz, {:?} phases, {} realisations × {} periods (+ transient, tolerance {}), crest factor {:.2}",
-                    posts.len(),
-                    posts
-                        .iter()
-                        .map(|p| format!("{} {}°", names[p.tyre], p.phase_deg))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    1e3 * spec.rms * opts.level,
-                    spec.band[0],
-                    spec.band[1],
-                    spec.resolution_hz,
-                    spec.phases,
-                    spec.realisations,
-                    spec.periods,
-                    spec.transient_tolerance,
-                    plan.crest.iter().cloned().fold(0.0, f64::max)
-                );
-                let duration = plan.duration_s();
-                (
-                    Drive::Multisine { plan, signs, zs },
-                    posts.iter().map(|p| p.tyre).collect::<Vec<_>>(),
-                    duration,
-                    None,
-                    desc,
-                )
-            }
+            PostDrive::Multisine { posts, spec } => multisine_drive(sc, opts, &names, posts, spec)?,
             PostDrive::SteppedSine {
                 amplitude,
                 posts,
                 schedule,
                 adaptive,
-            } => {
-                let steps = schedule.steps();
-                let duration = steps.last().map(|s| s.measure_end_s).unwrap_or(0.0);
-                // The second block starts one step early (a warm-up step whose output is
-                // discarded) so its start from rest has died out before its first
-                // recorded step.
-                let split = (steps.len() >= 8 && two).then(|| {
-                    let mid = split_step(&steps, adaptive.is_some());
-                    (
-                        (steps[mid - 1].start_s / dt).round() as usize,
-                        (steps[mid].start_s / dt).round() as usize,
-                    )
-                });
-                let desc = format!(
-                    "{} posts ({}), stepped sine ±{:.2} mm, {}–{} Hz in {} Hz steps",
-                    posts.len(),
-                    posts
-                        .iter()
-                        .map(|p| format!("{} {}°", names[p.tyre], p.phase_deg))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    1e3 * amplitude * opts.level,
-                    schedule.start_hz,
-                    schedule.stop_hz,
-                    schedule.step_hz
-                );
-                (
-                    Drive::Sine {
-                        amplitude: *amplitude,
-                        phases: posts.iter().map(|p| exact_sin_cos(p.phase_deg)).collect(),
-                        steps,
-                        adaptive: *adaptive,
-                    },
-                    posts.iter().map(|p| p.tyre).collect::<Vec<_>>(),
-                    duration,
-                    split,
-                    desc,
-                )
-            }
-            PostDrive::Road(r) => {
-                let class: RoadClass = r.class.to_string().parse()?;
-                let (all, front, _) = carvib_model::axles(model);
-                let x = |t: usize| model.bodies[model.tyres[t].wheel].cog.x;
-                let x_rear = all.iter().map(|&t| x(t)).fold(f64::NEG_INFINITY, f64::max);
-                let x_front = all.iter().map(|&t| x(t)).fold(f64::INFINITY, f64::min);
-                let profile = iso8608_profile(
-                    class,
-                    r.tracks,
-                    r.band_cycles_per_m,
-                    r.track_width_m,
-                    r.speed_mps * r.duration_s + (x_rear - x_front) + 1.0,
-                    sc.seed,
-                )?;
-                // Road distance under tyre t at time τ: the car drives towards −x, so a
-                // tyre further back reads the profile (x_t − x_front)/v later.
-                let front_y: Vec<f64> = front
-                    .iter()
-                    .map(|&t| model.bodies[model.tyres[t].wheel].cog.y)
-                    .collect();
-                let mid_y = front_y.iter().sum::<f64>() / front_y.len().max(1) as f64;
-                let per_tyre: Vec<(Track, f64)> = (0..model.tyres.len())
-                    .map(|t| {
-                        let left = model.bodies[model.tyres[t].wheel].cog.y < mid_y;
-                        let track = if left || r.tracks == Tracks::Identical {
-                            Track::Left
-                        } else {
-                            Track::Right
-                        };
-                        (track, x_rear - x(t))
-                    })
-                    .collect();
-                let v = r.speed_mps;
-                let desc = format!(
-                    "four posts, ISO 8608 class {} road at {:.0} km/h ({:?} tracks, {}–{} cycles/m, wheelbase delay {:.4} s), {:.0} s",
-                    r.class,
-                    3.6 * v,
-                    r.tracks,
-                    r.band_cycles_per_m[0],
-                    r.band_cycles_per_m[1],
-                    (x_rear - x_front) / v,
-                    r.duration_s
-                );
-                let profile: RoadProfile = profile;
-                let f = move |t: usize, tau: f64| {
-                    let (track, lead) = per_tyre[t];
-                    profile.height(track, v * tau + lead)
-                };
-                (
-                    Drive::Signal(Box::new(f)),
-                    all,
-                    r.duration_s,
-                    halves(r.duration_s, sc.settle_s, dt, two),
-                    desc,
-                )
-            }
-            PostDrive::Table(tab) => {
-                let times = tab.times.clone();
-                let cols = tab.columns.clone();
-                let duration = *times.last().unwrap();
-                let mut col_of = vec![None; model.tyres.len()];
-                for (i, (t, _)) in cols.iter().enumerate() {
-                    col_of[*t] = Some(i);
-                }
-                let desc = format!(
-                    "{} posts from {} ({} samples, {:.1} s)",
-                    cols.len(),
-                    tab.file.display(),
-                    times.len(),
-                    duration
-                );
-                let posts = cols.iter().map(|c| c.0).collect();
-                let f = move |t: usize, tau: f64| match col_of[t] {
-                    Some(c) => interpolate(&times, &cols[c].1, tau),
-                    None => 0.0,
-                };
-                (
-                    Drive::Signal(Box::new(f)),
-                    posts,
-                    duration,
-                    halves(duration, sc.settle_s, dt, two),
-                    desc,
-                )
-            }
+            } => sine_drive(opts, &names, dt, amplitude, posts, schedule, adaptive)?,
+            PostDrive::Road(r) => road_drive(sc, opts, r)?,
+            PostDrive::Table(tab) => table_drive(sc, opts, tab)?,
         };
         if duration_s <= sc.settle_s && matches!(drive, Drive::Signal(_)) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::RigSetting { key: "scenario.duration", message: format!(
                 "the run lasts {duration_s} s, not longer than the {} s settling time (scenario.settle)",
                 sc.settle_s
-            )));
+            ) });
         }
         let n = (duration_s / dt).round() as usize;
         let blocks = match &drive {
@@ -547,17 +585,8 @@ fn interpolate(t: &[f64], y: &[f64], x: f64) -> f64 {
     y[i - 1] + a * (y[i] - y[i - 1])
 }
 
-impl Rig for FourPostRig {
-    fn describe(&self, _model: &Model) -> String {
-        self.description.clone()
-    }
-    fn duration_s(&self) -> f64 {
-        self.duration_s
-    }
-    fn blocks(&self) -> &[Block] {
-        &self.blocks
-    }
-    fn excitation_channels(&self, _model: &Model) -> Vec<ScalarChannel> {
+impl FourPostRig {
+    fn excitation_channels(&self) -> Vec<ScalarChannel> {
         let mut c = Vec::new();
         for &t in &self.posts {
             let n = &self.names[t];
@@ -618,6 +647,54 @@ impl Rig for FourPostRig {
                 crate::rig::records_of(&self.blocks, self.dt),
             ),
         }
+    }
+    fn linear_input(&self) -> std::result::Result<FrfInput, NoLinearInput> {
+        match &self.drive {
+            Drive::Multisine { .. } => Ok(FrfInput::Road {
+                tyres: self.posts.iter().copied().zip(self.signs()).collect(),
+            }),
+            Drive::Sine { phases, .. } => {
+                let mut tyres = Vec::new();
+                for (&t, &(s, c)) in self.posts.iter().zip(phases) {
+                    if s != 0.0 {
+                        return Err(NoLinearInput {
+                            why: format!(
+                                "linear FRF: the post under {} moves at a phase that is not 0° or 180° to the reference; only in-phase and out-of-phase posts have a real input vector",
+                                self.names[t]
+                            ),
+                        });
+                    }
+                    tyres.push((t, c));
+                }
+                Ok(FrfInput::Road { tyres })
+            }
+            Drive::Signal(_) => Err(NoLinearInput {
+                why: "linear FRF of a road or table drive: its post inputs are delayed copies of each other, not one input; use the modes, or a sine drive".into(),
+            }),
+        }
+    }
+}
+
+impl Rig for FourPostRig {
+    fn declaration(&self, sc: &Scenario) -> RigDeclaration {
+        RigDeclaration {
+            description: self.description.clone(),
+            duration_s: self.duration_s,
+            channels: self.excitation_channels(),
+            reference: self.reference(),
+            method: self.method(sc),
+            view: match self.drive {
+                Drive::Sine { .. } => ViewKind::SteppedSine,
+                Drive::Multisine { .. } | Drive::Signal(_) => ViewKind::Road,
+            },
+            linear_input: self.linear_input(),
+            ride_comfort: matches!(self.drive, Drive::Signal(_)),
+            posts: self.posts.clone(),
+            travel_speed_mps: 0.0,
+        }
+    }
+    fn blocks(&self) -> &[Block] {
+        &self.blocks
     }
     fn initial_inputs(&self, _model: &Model) -> Inputs {
         Inputs {
@@ -733,35 +810,6 @@ impl Rig for FourPostRig {
             }
             _ => self.method(sc),
         }
-    }
-    fn linear_input(&self) -> Result<FrfInput> {
-        match &self.drive {
-            Drive::Multisine { .. } => Ok(FrfInput::Road {
-                tyres: self.posts.iter().copied().zip(self.signs()).collect(),
-            }),
-            Drive::Sine { phases, .. } => {
-                let mut tyres = Vec::new();
-                for (&t, &(s, c)) in self.posts.iter().zip(phases) {
-                    if s != 0.0 {
-                        return Err(Error::Invalid(format!(
-                            "linear FRF: the post under {} moves at a phase that is not 0° or 180° to the reference; only in-phase and out-of-phase posts have a real input vector",
-                            self.names[t]
-                        )));
-                    }
-                    tyres.push((t, c));
-                }
-                Ok(FrfInput::Road { tyres })
-            }
-            Drive::Signal(_) => Err(Error::Invalid(
-                "linear FRF of a road or table drive: its post inputs are delayed copies of each other, not one input; use the modes, or a sine drive".into(),
-            )),
-        }
-    }
-    fn ride_comfort(&self) -> bool {
-        matches!(self.drive, Drive::Signal(_))
-    }
-    fn posts(&self) -> Vec<usize> {
-        self.posts.clone()
     }
     fn block_warmed_up(&self, block: usize) -> bool {
         let b = &self.blocks[block];

@@ -60,13 +60,13 @@ pub fn check_road_geometry(sc: &Scenario, mech: &Mechanism) -> Result<Vec<String
         let rho0 = m.static_deflection(t.static_load.0);
         let rho = rho0 + h;
         if rim > 0.0 && rho >= r0 - rim {
-            return Err(Error::Invalid(format!(
-                "the {what} of {h} m is more than tyre `{}` can take: with its static deflection of {:.1} mm the rim would reach the road (sidewall R0 − RIM_RADIUS = {:.1} mm, {} m at most); the model has no rim contact",
-                t.name,
-                1e3 * rho0,
-                1e3 * (r0 - rim),
-                ((r0 - rim - rho0) * 1e3).floor() / 1e3
-            )));
+            return Err(Error::RimContact {
+                what,
+                height_m: h,
+                tyre: t.name.clone(),
+                deflection_m: rho0,
+                sidewall_m: r0 - rim,
+            });
         }
         let fz = m.vertical_spring_force(rho, 0.0, 0.0);
         if let Some(max) = &m.validity_ranges().fz.max {

@@ -67,33 +67,36 @@ fn level_names(levels: &[f64]) -> Vec<String> {
 /// harmonic-balance sweep).
 pub fn check_levels(levels: &[f64]) -> Result<()> {
     if levels.is_empty() {
-        return Err(Error::Invalid(
-            "--levels: expected at least one level".into(),
-        ));
+        return Err(Error::Levels {
+            message: "expected at least one level".into(),
+        });
     }
     if levels.len() > MAX_LEVELS {
-        return Err(Error::Invalid(format!(
-            "--levels: {} levels given, at most {MAX_LEVELS} (each level is a whole run)",
-            levels.len()
-        )));
+        return Err(Error::Levels {
+            message: format!(
+                "{} levels given, at most {MAX_LEVELS} (each level is a whole run)",
+                levels.len()
+            ),
+        });
     }
     if let Some(l) = levels
         .iter()
         .find(|l| !(**l >= MIN_LEVEL && **l <= MAX_LEVEL))
     {
-        return Err(Error::Invalid(format!(
-            "--levels: expected factors in [{}, {}] on the scenario's excitation, found {}",
-            carvib_model::num(MIN_LEVEL),
-            carvib_model::num(MAX_LEVEL),
-            carvib_model::num(*l)
-        )));
+        return Err(Error::Levels {
+            message: format!(
+                "expected factors in [{}, {}] on the scenario's excitation, found {}",
+                carvib_model::num(MIN_LEVEL),
+                carvib_model::num(MAX_LEVEL),
+                carvib_model::num(*l)
+            ),
+        });
     }
     let names = level_names(levels);
     if let Some(i) = (1..names.len()).find(|&i| names[..i].contains(&names[i])) {
-        return Err(Error::Invalid(format!(
-            "--levels: {} is given twice",
-            levels[i]
-        )));
+        return Err(Error::Levels {
+            message: format!("{} is given twice", levels[i]),
+        });
     }
     Ok(())
 }
@@ -206,7 +209,10 @@ fn write_overlay(
     }
     md += "\nFRFs of every level overlaid: `levels_bode.svg` (the most responsive channel, per level).\n";
     std::fs::write(&paths[0], md).map_err(crate::error::io(&paths[0]))?;
-    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Invalid(e.to_string()))?;
+    let text = serde_json::to_string_pretty(&json).map_err(|cause| Error::Json {
+        what: "the levels' summary",
+        cause,
+    })?;
     std::fs::write(&paths[1], text).map_err(crate::error::io(&paths[1]))?;
     // The channel that responds most (largest |H| at the first level).
     let first = &runs[0].outcome.analysis.frf;

@@ -30,6 +30,7 @@ mod linear;
 mod outputs;
 mod report;
 mod rig;
+mod rigs;
 mod run;
 mod setup;
 mod shaker;
@@ -61,7 +62,8 @@ pub use outputs::{
     check_writable, compare_with_linear, write_frf_outputs, CompareRow, ANALYSIS_OUTPUTS,
     COMPARE_OUTPUTS,
 };
-pub use rig::{build_rig, Block, BlockDriver, BlockRun, Rig, RigOptions};
+pub use rig::{Block, BlockDriver, BlockRun, NoLinearInput, Rig, RigDeclaration, RigOptions};
+pub use rigs::{build_rig, linear_input};
 pub use run::{
     run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats, RUN_OUTPUTS,
 };

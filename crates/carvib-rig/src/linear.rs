@@ -40,15 +40,18 @@ pub struct LinearOutcome {
 /// The frequency lines lo..=hi at `resolution`, bounded.
 fn lines(lo: f64, hi: f64, resolution: f64) -> Result<Vec<f64>> {
     if !(resolution.is_finite() && resolution > 0.0) {
-        return Err(Error::Invalid(format!(
-            "resolution: expected a resolution > 0 Hz, found {resolution}"
-        )));
+        return Err(Error::Resolution {
+            resolution_hz: resolution,
+        });
     }
     let n = (hi - lo) / resolution;
     if !(n < MAX_LINES as f64) {
-        return Err(Error::Invalid(format!(
-            "resolution {resolution} Hz over {lo}..{hi} Hz gives more than {MAX_LINES} lines"
-        )));
+        return Err(Error::TooManyLines {
+            resolution_hz: resolution,
+            low_hz: lo,
+            high_hz: hi,
+            max: MAX_LINES,
+        });
     }
     Ok(frequency_grid(lo, hi, resolution))
 }
@@ -61,7 +64,7 @@ pub fn linear_lines(
     rig: &dyn crate::Rig,
     resolution_hz: Option<f64>,
 ) -> Result<Vec<f64>> {
-    Ok(match rig.method(sc) {
+    Ok(match rig.declaration(sc).method {
         Method::Multisine {
             period_s, band_hz, ..
         } => match resolution_hz {
@@ -116,7 +119,7 @@ pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<L
             ..Default::default()
         },
     )?;
-    let input = rig.linear_input()?;
+    let input = rig.declaration(sc).linear_input?;
     let grid = linear_lines(sc, rig.as_ref(), o.resolution_hz)?;
     let extra = LINEAR_OUTPUTS.map(|n| out_dir.join(n));
     crate::check_writable(&extra, o.overwrite)?;
@@ -125,15 +128,14 @@ pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<L
     // Modal contributions at one output: a wrong name is refused before anything is written.
     let rows = mech.sensor_rows(&lin);
     let named = match &o.output {
-        Some(n) => Some(rows.iter().position(|r| &r.name == n).ok_or_else(|| {
-            Error::Invalid(format!(
-                "--output: no sensor `{n}`; the sensors are {}",
-                rows.iter()
-                    .map(|r| r.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-        })?),
+        Some(n) => Some(
+            rows.iter()
+                .position(|r| &r.name == n)
+                .ok_or_else(|| Error::NoSensor {
+                    name: n.clone(),
+                    known: rows.iter().map(|r| r.name.clone()).collect(),
+                })?,
+        ),
         None => None,
     };
     let set = linear_frf(&mech, &lin, &input, &grid);

@@ -21,7 +21,7 @@ pub(crate) fn markdown(
         sc.model.source_texts[0].0.display(),
         sc.model.name,
         sc.seed,
-        rig.describe(&sc.model)
+        rig.declaration(sc).description
     );
     let _ = writeln!(s, "Simulated {:.1} s ({} steps in {} block{}) at dt = {} s ({} substep), {} Hz output: {:.1} s wall ({:.3} s per simulated s); FRFs in {:.2} s.\n",
         stats.duration_s, stats.steps, stats.blocks, if stats.blocks > 1 { "s" } else { "" },

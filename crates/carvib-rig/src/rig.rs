@@ -1,6 +1,10 @@
-//! The rig abstraction: what a test rig does to the vehicle and what it records.
+//! The rig abstraction: what a test rig does to the vehicle step by step (the [`Rig`]
+//! trait) and what it declares about its run (one [`RigDeclaration`] value). The rigs
+//! themselves and the factory that picks one for a scenario live in their own files
+//! (shaker.rs, four_post.rs, drive.rs; rigs.rs).
 use crate::analysis::Method;
-use crate::{DriveRig, Error, FourPostRig, Result, ShakerRig};
+use crate::view::ViewKind;
+use crate::Result;
 use carvib_mech::frf::FrfInput;
 use carvib_model::{Model, Scenario};
 use carvib_record::{ScalarChannel, Shape};
@@ -40,32 +44,58 @@ impl Default for RigOptions {
     }
 }
 
-/// A test rig: excitation, schedule, recorded excitation channels and implied analysis.
-pub trait Rig: Send + Sync {
+/// What a rig declares about its run, the same for every block: computed in one place
+/// (the rig's [`Rig::declaration`]) and read by the run loop, the analysis, the 3D view,
+/// the report, `carvib check`, the linear FRF and carvib-update.
+#[derive(Debug, Clone)]
+pub struct RigDeclaration {
     /// One line for reports, e.g. "shaker on front_body, 49 N RMS, 0–100 Hz".
-    fn describe(&self, model: &Model) -> String;
+    pub description: String,
     /// Simulated time of the whole run [s].
-    fn duration_s(&self) -> f64;
+    pub duration_s: f64,
+    /// Excitation channels recorded after the accelerometers, in the order
+    /// [`Rig::inputs`] (or the block driver) pushes their values.
+    pub channels: Vec<ScalarChannel>,
+    /// Topic and unit of the FRF reference (one of `channels`).
+    pub reference: (String, String),
+    /// The analysis the recorded data imply, as planned (a rig with block drivers says
+    /// what the blocks actually did in [`Rig::method_after`]).
+    pub method: Method,
+    /// The layout of the recording's plots and 3D view.
+    pub view: ViewKind,
+    /// The input of the linear FRF that matches this rig, or why there is none.
+    pub linear_input: std::result::Result<FrfInput, NoLinearInput>,
+    /// True when the run is a ride test: ISO 2631-1 weighted accelerations are reported.
+    pub ride_comfort: bool,
+    /// Tyres standing on posts that move (drawn in the 3D view under them, at the height
+    /// of the road input under that tyre, magnified like the car).
+    pub posts: Vec<usize>,
+    /// Speed of the travelling frame the 3D view follows [m/s] (forward, −x); 0 for a car
+    /// standing on a rig. The magnification applies to the motion relative to it.
+    pub travel_speed_mps: f64,
+}
+
+/// Why a rig has no linear FRF input (its inputs are not one input vector).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{why}")]
+pub struct NoLinearInput {
+    pub why: String,
+}
+
+/// A test rig, the per-step part: its blocks, the inputs of every step (or a driver that
+/// reacts to the responses) and the state every block starts from; and the one
+/// [`RigDeclaration`] of what the run is.
+pub trait Rig: Send + Sync {
+    /// What the rig declares about its run (computed from its settings, not stored
+    /// elsewhere).
+    fn declaration(&self, sc: &Scenario) -> RigDeclaration;
     /// The independent blocks of the run, in recording order.
     fn blocks(&self) -> &[Block];
-    /// Excitation channels recorded after the accelerometers, in the order
-    /// [`Rig::inputs`] pushes their values.
-    fn excitation_channels(&self, model: &Model) -> Vec<ScalarChannel>;
-    /// Topic and unit of the FRF reference (one of the excitation channels).
-    fn reference(&self) -> (String, String);
-    /// The analysis the recorded data implies.
-    fn method(&self, sc: &Scenario) -> Method;
     /// Inputs at rest (before the first step).
     fn initial_inputs(&self, model: &Model) -> Inputs;
     /// Sets the inputs held over step `k` (`[k·dt, (k+1)·dt)`) of `block` and pushes the
     /// excitation values recorded with that step.
     fn inputs(&self, k: usize, block: &Block, inputs: &mut Inputs, excitation: &mut Vec<f64>);
-    /// The input of the linear FRF that matches this rig.
-    fn linear_input(&self) -> Result<FrfInput>;
-    /// True when the run is a ride test: ISO 2631-1 weighted accelerations are reported.
-    fn ride_comfort(&self) -> bool {
-        false
-    }
     /// A per-block driver when the excitation reacts to the simulated responses (adaptive
     /// stepped sine, multisine stopped once steady): it then sets the inputs instead of
     /// [`Rig::inputs`], decides which steps are recorded and when the block ends.
@@ -76,7 +106,7 @@ pub trait Rig: Send + Sync {
     /// (`runs` in block order, their recorded steps already moved so that the blocks follow
     /// each other without gaps in the recording).
     fn method_after(&self, sc: &Scenario, _runs: &[BlockRun]) -> Method {
-        self.method(sc)
+        self.declaration(sc).method
     }
     /// Whether block `block` (> 0) continues the one before in the recording: warmed up
     /// from rest over the same excitation before its first recorded step, so that the
@@ -93,11 +123,6 @@ pub trait Rig: Send + Sync {
     fn block_note(&self, _block: usize) -> String {
         String::new()
     }
-    /// Tyres standing on posts that move (drawn in the 3D view under them, at the
-    /// height of the road input under that tyre, magnified like the car).
-    fn posts(&self) -> Vec<usize> {
-        Vec::new()
-    }
     /// Generalised velocity every block starts with (`None`: at rest). A drive starts
     /// rolling at its speed.
     fn initial_velocity(&self) -> Option<Vec<f64>> {
@@ -110,11 +135,6 @@ pub trait Rig: Send + Sync {
     }
     /// Sets up a new block's simulation beyond the mechanism (rigid-ring belts).
     fn prepare(&self, _sim: &mut Simulation) {}
-    /// Speed of the travelling frame the 3D view follows [m/s] (forward, −x); 0 for a
-    /// car standing on a rig. The magnification applies to the motion relative to it.
-    fn travel_speed(&self) -> f64 {
-        0.0
-    }
     /// Extra shapes of the 3D view fixed in the world (a road), drawn at `magnification`
     /// on the ground at height `ground_z`.
     fn scene_shapes(&self, _magnification: f64, _ground_z: f64) -> Vec<Shape> {
@@ -167,42 +187,12 @@ pub trait BlockDriver: Send {
     fn report(&self) -> serde_json::Value;
 }
 
-/// The rig a scenario describes.
-pub fn build_rig(sc: &Scenario, opts: &RigOptions) -> Result<Box<dyn Rig>> {
-    if !(opts.level.is_finite() && opts.level > 0.0) {
-        return Err(Error::Invalid(format!(
-            "excitation level: expected a factor > 0, found {}",
-            opts.level
-        )));
-    }
-    match &sc.rig {
-        carvib_model::Rig::None => Err(Error::Invalid(format!(
-            "{}: no rig: a scenario needs a [shaker], [hydropuls], [four_post] or [drive] section",
-            sc.model.source_texts[0].0.display()
-        ))),
-        carvib_model::Rig::Shaker(s) => Ok(Box::new(ShakerRig::new(sc, s, opts)?)),
-        carvib_model::Rig::FourPost(f) => Ok(Box::new(FourPostRig::new(sc, f, opts)?)),
-        carvib_model::Rig::Drive(d) => Ok(Box::new(DriveRig::new(sc, d, opts)?)),
-    }
-}
-
 /// The recorded spans `[record_start, end)` of `blocks` [s].
 pub(crate) fn records_of(blocks: &[Block], dt: f64) -> Vec<[f64; 2]> {
     blocks
         .iter()
         .map(|b| [b.record_start as f64 * dt, b.end as f64 * dt])
         .collect()
-}
-
-/// Refuses a duration override for a rig whose run length follows from its own settings
-/// (`length`: where it comes from) — said, not ignored.
-pub(crate) fn no_duration_override(opts: &RigOptions, length: &str) -> Result<()> {
-    match opts.duration_s {
-        Some(d) => Err(Error::Invalid(format!(
-            "a duration override ({d} s) applies to broadband shaker runs only: {length}"
-        ))),
-        None => Ok(()),
-    }
 }
 
 /// The split of a run of `duration` [s] into two halves on two cores, when `two` and

@@ -2,7 +2,7 @@
 //! samples to the recording, then analyse and report.
 use crate::analysis::{analyse_recording_file, AnalysisOutput, AnalysisSettings, Overrides};
 use crate::setup::{layout, Layout};
-use crate::{build_rig, Block, BlockRun, Error, Result, Rig, RigOptions};
+use crate::{build_rig, Block, BlockRun, Error, Result, Rig, RigDeclaration, RigOptions};
 use carvib_mech::Mechanism;
 use carvib_model::Scenario;
 use carvib_record::output::{self, OutputSet};
@@ -74,6 +74,8 @@ pub struct SimulationStats {
     pub wall_s: f64,
     /// Per block, what its driver did (data-driven excitations; empty otherwise).
     pub block_reports: Vec<serde_json::Value>,
+    /// The recorded scalar channels, in the order of a sample's values.
+    pub channels: Vec<carvib_record::ScalarChannel>,
 }
 
 /// A finished test.
@@ -128,9 +130,7 @@ pub(crate) fn check_cancel(opts: &RunOptions) -> Result<()> {
         .as_ref()
         .is_some_and(|f| f.load(Ordering::SeqCst))
     {
-        return Err(Error::Invalid(
-            "interrupted: the run was not finished; nothing was written to the output folder (earlier outputs there are unchanged)".into(),
-        ));
+        return Err(Error::Interrupted);
     }
     Ok(())
 }
@@ -197,21 +197,14 @@ pub(crate) fn run_into(
     let stats = simulate(sc, mech.clone(), rig, &mcap, opts, progress)?;
     output::fault_point("analysis");
     check_cancel(opts)?;
-    {
-        // The view layout needs the channels' topics and units only: no samples are read.
-        let st = carvib_record::stream_recording(&mcap, None)?;
-        let channels = st.channels().iter().map(|c| carvib_record::Channel {
-            topic: c.topic.clone(),
-            unit: c.unit.clone(),
-            times: Vec::new(),
-            values: Vec::new(),
-        });
-        let rec = carvib_record::Recording {
-            channels: channels.collect(),
-            metadata: st.metadata().clone(),
-        };
-        crate::view::write_layout_with(sc, &rec, out_dir, true, &rig.posts())?;
-    }
+    let decl = rig.declaration(sc);
+    // The view layout needs the recorded channels' topics and units only.
+    let topics: Vec<(String, String)> = stats
+        .channels
+        .iter()
+        .map(|c| (c.topic.clone(), c.unit.clone()))
+        .collect();
+    crate::view::write_layout(decl.view, &sc.model, &topics, out_dir, true, &decl.posts)?;
     let t0 = Instant::now();
     // Streams the recording: the memory does not grow with its length.
     let mut analysis = analyse_recording_file(&mcap, out_dir, true, &Overrides::default())?;
@@ -225,8 +218,11 @@ pub(crate) fn run_into(
     if stats.block_reports.iter().any(|r| !r.is_null()) {
         // What the data-driven excitation did, per block (adaptive steps, multisine periods).
         let p = out_dir.join("schedule.json");
-        let json = serde_json::to_string_pretty(&stats.block_reports)
-            .map_err(|e| Error::Invalid(e.to_string()))?;
+        let json =
+            serde_json::to_string_pretty(&stats.block_reports).map_err(|cause| Error::Json {
+                what: "the block reports",
+                cause,
+            })?;
         std::fs::write(&p, json).map_err(crate::error::io(&p))?;
     }
     let (_, rig_section) = rig.write_outputs(&mcap, out_dir, true)?;
@@ -234,7 +230,7 @@ pub(crate) fn run_into(
     let report_path = out_dir.join("report.md");
     std::fs::write(&report_path, report).map_err(crate::error::io(&report_path))?;
     Ok(RunOutcome {
-        rig: rig.describe(&sc.model),
+        rig: decl.description,
         stats,
         analysis,
         recording: mcap,
@@ -244,16 +240,16 @@ pub(crate) fn run_into(
 }
 
 /// The analysis settings a rig implies for a scenario.
-fn settings(sc: &Scenario, rig: &dyn Rig, lay_outputs: Vec<String>) -> AnalysisSettings {
-    let (input, input_unit) = rig.reference();
+fn settings(sc: &Scenario, decl: &RigDeclaration, lay_outputs: Vec<String>) -> AnalysisSettings {
+    let (input, input_unit) = decl.reference.clone();
     AnalysisSettings {
-        method: rig.method(sc),
+        method: decl.method.clone(),
         input,
         input_unit,
         outputs: lay_outputs,
         band_hz: sc.analysis.band,
         friction: sc.analysis.friction,
-        ride_comfort: rig.ride_comfort(),
+        ride_comfort: decl.ride_comfort,
         scenario: sc.model.source_texts[0].0.display().to_string(),
     }
 }
@@ -282,8 +278,8 @@ pub fn simulate(
 /// The estimated size of a run's recording [bytes]: ~30 bytes per scalar sample and ~100
 /// per frame pose (zstd-compressed MCAP; the shaker run of 3 s, 27 scalars at 1 kHz and 17
 /// frames at 200 Hz, is 2.9 MB against 3.5 MB estimated; docs/reliability.md).
-fn recording_bytes(sc: &Scenario, rig: &dyn Rig, lay: &Layout) -> u64 {
-    let t = rig.duration_s().max(0.0);
+fn recording_bytes(sc: &Scenario, decl: &RigDeclaration, lay: &Layout) -> u64 {
+    let t = decl.duration_s.max(0.0);
     let scalars = t * sc.model.simulation.sample_rate * lay.setup.scalars.len() as f64;
     let poses = t * POSE_RATE_HZ * lay.setup.frames.len() as f64;
     (30.0 * scalars + 100.0 * poses).min(u64::MAX as f64 / 2.0) as u64
@@ -305,8 +301,9 @@ fn simulate_blocks(
         .iter()
         .map(|s| format!("/accel/{}", s.name))
         .collect();
-    let settings = settings(sc, rig, outputs);
-    let mut lay = layout(sc, &mech, rig, &settings, opts)?;
+    let decl = rig.declaration(sc);
+    let settings = settings(sc, &decl, outputs);
+    let mut lay = layout(sc, &mech, rig, &decl, &settings, opts)?;
     let blocks = rig.blocks();
     let driven_run = (0..blocks.len()).any(|i| rig.driver(i).is_some());
     if driven_run {
@@ -315,7 +312,7 @@ fn simulate_blocks(
         lay.setup.metadata.remove(crate::ANALYSIS_METADATA);
     }
     // Refused before simulating when the disk cannot hold the recording.
-    *needed = recording_bytes(sc, rig, &lay) + OUTPUTS_MARGIN;
+    *needed = recording_bytes(sc, &decl, &lay) + OUTPUTS_MARGIN;
     output::check_space(path.parent().unwrap_or(Path::new(".")), *needed)?;
     let mut writer = RecordingWriter::create(path, &lay.setup, true)?;
     output::fault_point("simulate");
@@ -326,6 +323,7 @@ fn simulate_blocks(
         mech: &mech,
         rig,
         lay: &lay,
+        travel_speed_mps: decl.travel_speed_mps,
         done: &done,
         cancel: opts.cancel.as_deref(),
     };
@@ -334,7 +332,7 @@ fn simulate_blocks(
             steps_done: done.load(Ordering::Relaxed),
             steps_total,
             elapsed_s: started.elapsed().as_secs_f64(),
-            duration_s: rig.duration_s(),
+            duration_s: decl.duration_s,
         })
     };
     // The first block streams to the file; later blocks spill to a temporary file next to
@@ -395,9 +393,7 @@ fn simulate_blocks(
                 std::thread::sleep(Duration::from_millis(200));
                 report();
             }
-            let mut st = h
-                .join()
-                .map_err(|_| Error::Invalid("a simulation thread panicked".into()))??;
+            let mut st = h.join().map_err(|_| Error::Panicked)??;
             if st.driven {
                 st.shift = next_start - st.first_recorded as i64;
             }
@@ -424,36 +420,63 @@ fn simulate_blocks(
     report();
     let driven = stats.iter().any(|s| s.driven);
     if driven {
-        // What the drivers did: the analysis settings, written only now (not in the
-        // setup), so the file has one `carvib.analysis` record.
-        let runs: Vec<BlockRun> = stats
-            .iter()
-            .map(|s| BlockRun {
-                first_recorded: s.first_recorded,
-                end: s.end,
-                shift: s.shift,
-                report: s.report.clone(),
-            })
-            .collect();
-        let mut done = settings.clone();
-        done.method = rig.method_after(sc, &runs);
-        let json = serde_json::to_string(&done).map_err(|e| Error::Invalid(e.to_string()))?;
-        writer.write_metadata(
-            crate::ANALYSIS_METADATA,
-            &std::collections::BTreeMap::from([("settings".to_string(), json)]),
-        )?;
+        write_settings_after(&mut writer, sc, rig, &settings, &stats)?;
     }
     writer.finish()?;
+    Ok(run_stats(sc, &decl, &lay, &stats, steps_total, started))
+}
+
+/// What the drivers did, as the analysis settings: written only at the end (not in the
+/// setup), so the file has one `carvib.analysis` record.
+fn write_settings_after(
+    writer: &mut RecordingWriter,
+    sc: &Scenario,
+    rig: &dyn Rig,
+    settings: &AnalysisSettings,
+    stats: &[BlockStats],
+) -> Result<()> {
+    let runs: Vec<BlockRun> = stats
+        .iter()
+        .map(|s| BlockRun {
+            first_recorded: s.first_recorded,
+            end: s.end,
+            shift: s.shift,
+            report: s.report.clone(),
+        })
+        .collect();
+    let mut done = settings.clone();
+    done.method = rig.method_after(sc, &runs);
+    let json = serde_json::to_string(&done).map_err(|cause| Error::Json {
+        what: "the analysis settings",
+        cause,
+    })?;
+    writer.write_metadata(
+        crate::ANALYSIS_METADATA,
+        &std::collections::BTreeMap::from([("settings".to_string(), json)]),
+    )?;
+    Ok(())
+}
+
+/// The run's statistics from its blocks (with drivers: what the blocks simulated).
+fn run_stats(
+    sc: &Scenario,
+    decl: &RigDeclaration,
+    lay: &Layout,
+    stats: &[BlockStats],
+    steps_total: usize,
+    started: Instant,
+) -> SimulationStats {
+    let driven = stats.iter().any(|s| s.driven);
     let simulated_steps: usize = stats.iter().map(|s| s.end - s.warm_start).sum();
     let samples: usize = stats.iter().map(|s| s.samples).sum();
-    Ok(SimulationStats {
+    SimulationStats {
         duration_s: if driven {
             simulated_steps as f64 * dt_of(sc)
         } else {
-            rig.duration_s()
+            decl.duration_s
         },
         steps: if driven { simulated_steps } else { steps_total },
-        blocks: blocks.len(),
+        blocks: stats.len(),
         stuck_fraction: lay
             .friction_names
             .iter()
@@ -470,7 +493,8 @@ fn simulate_blocks(
             Vec::new()
         },
         wall_s: started.elapsed().as_secs_f64(),
-    })
+        channels: lay.setup.scalars.clone(),
+    }
 }
 
 /// Read-only inputs of a simulation block.
@@ -478,6 +502,8 @@ struct BlockContext<'a> {
     mech: &'a Arc<Mechanism>,
     rig: &'a dyn Rig,
     lay: &'a Layout,
+    /// The rig's [`RigDeclaration::travel_speed_mps`].
+    travel_speed_mps: f64,
     done: &'a AtomicUsize,
     cancel: Option<&'a AtomicBool>,
 }
@@ -632,10 +658,10 @@ impl Spill {
                     sink(Sample::Frames(t, &poses))?;
                 }
                 _ => {
-                    return Err(Error::Invalid(format!(
-                        "{}: damaged block spill file (tag {tag})",
-                        self.path.display()
-                    )))
+                    return Err(Error::DamagedSpill {
+                        path: self.path.clone(),
+                        tag,
+                    })
                 }
             }
         }
@@ -719,10 +745,9 @@ fn run_block(
     let t_ns = |k: usize| ((k + 1) as f64 * dt * 1e9).round() as u64;
     for k in b.warm_start..b.end {
         if k % 1024 == 0 && c.cancel.is_some_and(|f| f.load(Ordering::Relaxed)) {
-            return Err(Error::Invalid(format!(
-                "interrupted at t = {:.3} s: the recording was not finished; nothing was written to the output folder (earlier outputs there are unchanged)",
-                k as f64 * dt
-            )));
+            return Err(Error::InterruptedAt {
+                time_s: k as f64 * dt,
+            });
         }
         // Inputs held over [t, t + dt).
         excitation.clear();
@@ -781,7 +806,7 @@ fn run_block(
             let states = sim.body_states();
             // The travelling frame at the sample time (the view magnifies the motion
             // relative to it) and where this block's run started along the road.
-            let v = c.rig.travel_speed();
+            let v = c.travel_speed_mps;
             let travel = (-v * (k + 1) as f64 * dt, -v * b.warm_start as f64 * dt);
             // The posts at the road input held over this step (the recorded displacement).
             post_z.clear();

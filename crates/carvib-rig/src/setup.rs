@@ -1,7 +1,7 @@
 //! What a run records: channels, 3D frames and shapes, metadata and attachments.
 use crate::analysis::{AnalysisSettings, ANALYSIS_METADATA};
 use crate::view::{Magnification, VIEW_FRAME};
-use crate::{Error, Result, Rig, RunOptions};
+use crate::{Error, Result, Rig, RigDeclaration, RunOptions};
 use carvib_mech::Mechanism;
 use carvib_model::{Scenario, Shape};
 use carvib_record::{Attachment, FrameDef, FramePose, RecordingSetup, ScalarChannel, ShapeKind};
@@ -36,17 +36,14 @@ fn vec_text(v: &nalgebra::Vector3<f64>, p: usize) -> String {
     format!("{:.p$}, {:.p$}, {:.p$}", v.x, v.y, v.z)
 }
 
-pub(crate) fn layout(
-    sc: &Scenario,
+/// The recorded scalar channels in a sample's order: accelerometers, the rig's declared
+/// channels, stuck/velocity/force of every friction DOF; with the number of sensors and
+/// the friction joints' names.
+fn scalar_channels(
+    model: &carvib_model::Model,
     mech: &Mechanism,
-    rig: &dyn Rig,
-    settings: &AnalysisSettings,
-    opts: &RunOptions,
-) -> Result<Layout> {
-    let model = &mech.model;
-    let magnification = crate::view::choose_magnification(sc, mech, rig, opts.magnification)?;
-    let view_pose = crate::view::view_pose(model);
-    let start_ns = opts.start_time_ns.unwrap_or_else(carvib_record::now_ns);
+    decl: &RigDeclaration,
+) -> (Vec<ScalarChannel>, usize, Vec<String>) {
     let mut scalars: Vec<ScalarChannel> = model
         .sensors
         .iter()
@@ -64,7 +61,7 @@ pub(crate) fn layout(
         })
         .collect();
     let n_sensors = scalars.len();
-    scalars.extend(rig.excitation_channels(model));
+    scalars.extend(decl.channels.iter().cloned());
     let friction_names: Vec<String> = mech
         .dofs
         .iter()
@@ -84,23 +81,12 @@ pub(crate) fn layout(
             });
         }
     }
-    let frame_bodies: Vec<usize> = (0..model.bodies.len())
-        .filter(|&b| !model.bodies[b].massless)
-        .collect();
-    let post_tyres = rig.posts();
-    let frames = frame_bodies
-        .iter()
-        .map(|&b| FrameDef {
-            id: model.bodies[b].name.clone(),
-        })
-        .chain(post_tyres.iter().map(|&t| FrameDef {
-            id: post_frame(&model.tyres[t].name),
-        }))
-        .chain([FrameDef {
-            id: VIEW_FRAME.to_string(),
-        }])
-        .collect();
-    let mut shapes: Vec<carvib_record::Shape> = model
+    (scalars, n_sensors, friction_names)
+}
+
+/// The drawn shapes of the bodies that have one (on their own frames).
+fn body_shapes(model: &carvib_model::Model) -> Vec<carvib_record::Shape> {
+    model
         .bodies
         .iter()
         .filter_map(|b| {
@@ -126,45 +112,19 @@ pub(crate) fn layout(
                 },
             })
         })
-        .collect();
+        .collect()
+}
+
+/// The recording's metadata: the run, the sensors, the scene files and the analysis
+/// settings.
+fn metadata(
+    sc: &Scenario,
+    model: &carvib_model::Model,
+    decl: &RigDeclaration,
+    magnification: &Magnification,
+    settings: &AnalysisSettings,
+) -> Result<BTreeMap<String, BTreeMap<String, String>>> {
     let mag_text = format!("{}", magnification.factor);
-    if !shapes.is_empty() {
-        // Above the roof, so that nobody reads the picture as the true motion.
-        let top = model
-            .bodies
-            .iter()
-            .filter(|b| b.shape.is_some())
-            .map(|b| b.cog.z)
-            .fold(0.0, f64::max);
-        shapes.push(carvib_record::Shape {
-            frame: VIEW_FRAME.to_string(),
-            kind: ShapeKind::Text {
-                text: format!("motion ×{mag_text} (plots: true values)"),
-                font_size: 14.0,
-            },
-            offset: [0.0, 0.0, top - view_pose.translation[2] + 1.0],
-            rotation: [0.0, 0.0, 0.0, 1.0],
-            color: [0.55, 0.1, 0.6, 1.0],
-        });
-    }
-    shapes.extend(rig.scene_shapes(magnification.factor, view_pose.translation[2]));
-    for &t in &post_tyres {
-        shapes.push(carvib_record::Shape {
-            frame: post_frame(&model.tyres[t].name),
-            kind: ShapeKind::Cuboid { size: POST_SIZE },
-            offset: [0.0, 0.0, -0.5 * POST_SIZE[2]],
-            rotation: [0.0, 0.0, 0.0, 1.0],
-            color: [0.85, 0.55, 0.1, 1.0],
-        });
-    }
-    let scene_metadata = vec![
-        ("magnification".to_string(), mag_text.clone()),
-        (
-            "shows".to_string(),
-            format!("displacements and rotations about the design position ×{mag_text}; the plots show the true values"),
-        ),
-        ("chosen".to_string(), magnification.describe()),
-    ];
     let s = &model.simulation;
     let mut metadata = BTreeMap::new();
     metadata.insert(
@@ -173,7 +133,7 @@ pub(crate) fn layout(
             ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
             ("scenario".to_string(), sc.name.clone()),
             ("model".to_string(), model.name.clone()),
-            ("rig".to_string(), rig.describe(model)),
+            ("rig".to_string(), decl.description.clone()),
             ("seed".to_string(), sc.seed.to_string()),
             ("dt_s".to_string(), s.dt.to_string()),
             ("substeps".to_string(), s.substeps.to_string()),
@@ -215,11 +175,19 @@ pub(crate) fn layout(
             .map(|(p, t)| (p.display().to_string(), t.clone()))
             .collect(),
     );
-    let json = serde_json::to_string(settings).map_err(|e| Error::Invalid(e.to_string()))?;
+    let json = serde_json::to_string(settings).map_err(|cause| Error::Json {
+        what: "the analysis settings",
+        cause,
+    })?;
     metadata.insert(
         ANALYSIS_METADATA.to_string(),
         BTreeMap::from([("settings".to_string(), json)]),
     );
+    Ok(metadata)
+}
+
+/// The scene files and the tyres' property files, attached to the recording.
+fn attachments(model: &carvib_model::Model) -> Result<Vec<Attachment>> {
     let mut attachments: Vec<Attachment> = model
         .source_texts
         .iter()
@@ -241,6 +209,79 @@ pub(crate) fn layout(
             });
         }
     }
+    Ok(attachments)
+}
+
+pub(crate) fn layout(
+    sc: &Scenario,
+    mech: &Mechanism,
+    rig: &dyn Rig,
+    decl: &RigDeclaration,
+    settings: &AnalysisSettings,
+    opts: &RunOptions,
+) -> Result<Layout> {
+    let model = &mech.model;
+    let magnification = crate::view::choose_magnification(sc, mech, rig, opts.magnification)?;
+    let view_pose = crate::view::view_pose(model);
+    let start_ns = opts.start_time_ns.unwrap_or_else(carvib_record::now_ns);
+    let (scalars, n_sensors, friction_names) = scalar_channels(model, mech, decl);
+    let frame_bodies: Vec<usize> = (0..model.bodies.len())
+        .filter(|&b| !model.bodies[b].massless)
+        .collect();
+    let post_tyres = decl.posts.clone();
+    let frames = frame_bodies
+        .iter()
+        .map(|&b| FrameDef {
+            id: model.bodies[b].name.clone(),
+        })
+        .chain(post_tyres.iter().map(|&t| FrameDef {
+            id: post_frame(&model.tyres[t].name),
+        }))
+        .chain([FrameDef {
+            id: VIEW_FRAME.to_string(),
+        }])
+        .collect();
+    let mut shapes = body_shapes(model);
+    let mag_text = format!("{}", magnification.factor);
+    if !shapes.is_empty() {
+        // Above the roof, so that nobody reads the picture as the true motion.
+        let top = model
+            .bodies
+            .iter()
+            .filter(|b| b.shape.is_some())
+            .map(|b| b.cog.z)
+            .fold(0.0, f64::max);
+        shapes.push(carvib_record::Shape {
+            frame: VIEW_FRAME.to_string(),
+            kind: ShapeKind::Text {
+                text: format!("motion ×{mag_text} (plots: true values)"),
+                font_size: 14.0,
+            },
+            offset: [0.0, 0.0, top - view_pose.translation[2] + 1.0],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            color: [0.55, 0.1, 0.6, 1.0],
+        });
+    }
+    shapes.extend(rig.scene_shapes(magnification.factor, view_pose.translation[2]));
+    for &t in &post_tyres {
+        shapes.push(carvib_record::Shape {
+            frame: post_frame(&model.tyres[t].name),
+            kind: ShapeKind::Cuboid { size: POST_SIZE },
+            offset: [0.0, 0.0, -0.5 * POST_SIZE[2]],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            color: [0.85, 0.55, 0.1, 1.0],
+        });
+    }
+    let scene_metadata = vec![
+        ("magnification".to_string(), mag_text.clone()),
+        (
+            "shows".to_string(),
+            format!("displacements and rotations about the design position ×{mag_text}; the plots show the true values"),
+        ),
+        ("chosen".to_string(), magnification.describe()),
+    ];
+    let metadata = metadata(sc, model, decl, &magnification, settings)?;
+    let attachments = attachments(model)?;
     Ok(Layout {
         setup: RecordingSetup {
             scalars,

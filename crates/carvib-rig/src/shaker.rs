@@ -2,7 +2,8 @@
 use crate::analysis::Method;
 use crate::driven::{MultisinePlan, SteadyWatch};
 use crate::rig::split_blocks;
-use crate::{Block, Error, Result, Rig, RigOptions};
+use crate::view::ViewKind;
+use crate::{Block, Error, Result, Rig, RigDeclaration, RigOptions};
 use crate::{BlockDriver, BlockRun};
 use carvib_mech::frf::FrfInput;
 use carvib_model::{Model, Scenario, Shaker, ShakerExcitation};
@@ -44,22 +45,10 @@ fn approx(x: f64) -> String {
     format!("{}", format!("{x:.5e}").parse::<f64>().unwrap_or(x))
 }
 
-/// Length of one record of a broadband run: settling plus `averages` segments
-/// 1/resolution long at the overlap (plus 10 ms so the last segment is complete).
-pub fn record_length(sc: &Scenario, resolution_hz: f64, averages: usize) -> f64 {
-    let seg = 1.0 / resolution_hz;
-    sc.settle_s + seg * (1.0 + (averages as f64 - 1.0) * (1.0 - sc.analysis.overlap)) + 0.01
-}
-
 impl ShakerRig {
     pub fn new(sc: &Scenario, shaker: &Shaker, opts: &RigOptions) -> Result<ShakerRig> {
         let dt = sc.model.simulation.dt;
         if let ShakerExcitation::Multisine(spec) = &shaker.excitation {
-            if let Some(d) = opts.duration_s {
-                return Err(Error::Invalid(format!(
-                    "a duration override ({d} s) does not apply to a multisine run: its length follows the realisations and periods (`shaker.multisine`)"
-                )));
-            }
             let plan = MultisinePlan::new(
                 spec,
                 dt,
@@ -85,16 +74,19 @@ impl ShakerRig {
         let (duration_s, split) = match opts.duration_s.or(sc.duration_s) {
             Some(d) => {
                 if !(d.is_finite() && d > sc.settle_s) {
-                    return Err(Error::Invalid(format!(
+                    return Err(Error::RigSetting { key: "scenario.duration", message: format!(
                         "duration {d} s: expected more than the {} s settling time (scenario.settle)",
                         sc.settle_s
-                    )));
+                    ) });
                 }
                 if d > carvib_model::MAX_DURATION_S {
-                    return Err(Error::Invalid(format!(
-                        "duration {d} s is longer than the limit of {} s per run",
-                        carvib_model::MAX_DURATION_S
-                    )));
+                    return Err(Error::RigSetting {
+                        key: "scenario.duration",
+                        message: format!(
+                            "duration {d} s is longer than the limit of {} s per run",
+                            carvib_model::MAX_DURATION_S
+                        ),
+                    });
                 }
                 // A shorter run than the analysis asks for keeps the averages and
                 // coarsens the resolution (reported by the run).
@@ -106,7 +98,7 @@ impl ShakerRig {
                 let coarsest = (a.band[1] - a.band[0]) / MIN_BAND_LINES;
                 if need > coarsest {
                     let min_d = sc.settle_s + spans / coarsest;
-                    return Err(Error::Invalid(format!(
+                    return Err(Error::RigSetting { key: "scenario.duration", message: format!(
                         "{} {d} s leaves {} s after the {} s settling: with {} averages the FRF would have {} Hz lines, fewer than {MIN_BAND_LINES} over the {}–{} Hz band; give at least {} s",
                         if opts.duration_s.is_some() { "--duration" } else { "scenario.duration" },
                         approx(d - sc.settle_s),
@@ -116,7 +108,7 @@ impl ShakerRig {
                         a.band[0],
                         a.band[1],
                         (min_d * 100.0).ceil() / 100.0
-                    )));
+                    ) });
                 }
                 if need > resolution_hz {
                     resolution_hz = need * 1.0001;
@@ -124,20 +116,33 @@ impl ShakerRig {
                 (d, None)
             }
             None if opts.threads > 1 && a.averages >= 2 => {
-                let da = record_length(sc, resolution_hz, a.averages.div_ceil(2));
-                let db = record_length(sc, resolution_hz, a.averages / 2);
+                let da = carvib_model::shaker_record_s(
+                    sc.settle_s,
+                    a.overlap,
+                    resolution_hz,
+                    a.averages.div_ceil(2),
+                );
+                let db = carvib_model::shaker_record_s(
+                    sc.settle_s,
+                    a.overlap,
+                    resolution_hz,
+                    a.averages / 2,
+                );
                 let k = (da / dt).round() as usize;
                 (da + db, Some((k, k)))
             }
-            None => (record_length(sc, resolution_hz, a.averages), None),
+            None => (
+                carvib_model::shaker_record_s(sc.settle_s, a.overlap, resolution_hz, a.averages),
+                None,
+            ),
         };
         if duration_s > carvib_model::MAX_DURATION_S {
-            return Err(Error::Invalid(format!(
+            return Err(Error::RigSetting { key: "analysis.resolution", message: format!(
                 "the analysis needs {duration_s:.0} s of simulation (resolution {} Hz, {} averages), longer than the limit of {} s per run",
                 a.resolution_hz,
                 a.averages,
                 carvib_model::MAX_DURATION_S
-            )));
+            ) });
         }
         let n = (duration_s / dt).round() as usize;
         let noise = NoiseOptions {
@@ -183,7 +188,7 @@ impl ShakerRig {
     }
 }
 
-impl Rig for ShakerRig {
+impl ShakerRig {
     fn describe(&self, model: &Model) -> String {
         let s = &self.shaker;
         if let Some(p) = &self.multisine {
@@ -225,12 +230,6 @@ impl Rig for ShakerRig {
             s.band[1]
         )
     }
-    fn duration_s(&self) -> f64 {
-        self.duration_s
-    }
-    fn blocks(&self) -> &[Block] {
-        &self.blocks
-    }
     fn excitation_channels(&self, model: &Model) -> Vec<ScalarChannel> {
         vec![ScalarChannel {
             topic: "/excitation/shaker_force".into(),
@@ -249,6 +248,33 @@ impl Rig for ShakerRig {
             return p.planned_method();
         }
         Method::broadband(sc, self.resolution_hz, self.records.clone())
+    }
+    fn linear_input(&self) -> FrfInput {
+        FrfInput::Force {
+            body: self.shaker.body,
+            point: self.shaker.point,
+            axis: self.shaker.axis.into_inner(),
+        }
+    }
+}
+
+impl Rig for ShakerRig {
+    fn declaration(&self, sc: &Scenario) -> RigDeclaration {
+        RigDeclaration {
+            description: self.describe(&sc.model),
+            duration_s: self.duration_s,
+            channels: self.excitation_channels(&sc.model),
+            reference: self.reference(),
+            method: self.method(sc),
+            view: ViewKind::Shaker,
+            linear_input: Ok(self.linear_input()),
+            ride_comfort: false,
+            posts: Vec::new(),
+            travel_speed_mps: 0.0,
+        }
+    }
+    fn blocks(&self) -> &[Block] {
+        &self.blocks
     }
     fn initial_inputs(&self, _model: &Model) -> Inputs {
         Inputs::default()
@@ -297,13 +323,6 @@ impl Rig for ShakerRig {
         let s = &self.shaker;
         inputs.point_forces = vec![(s.body, s.point, s.axis.into_inner() * f)];
         excitation.push(f);
-    }
-    fn linear_input(&self) -> Result<FrfInput> {
-        Ok(FrfInput::Force {
-            body: self.shaker.body,
-            point: self.shaker.point,
-            axis: self.shaker.axis.into_inner(),
-        })
     }
 }
 

@@ -13,7 +13,7 @@ use crate::setup::Layout;
 use crate::{Result, Rig};
 use carvib_mech::elements::BodyState;
 use carvib_mech::Mechanism;
-use carvib_model::{Model, PostDrive, Scenario, Shape};
+use carvib_model::{Model, Scenario, Shape};
 use carvib_record::FramePose;
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use serde_json::{json, Value};
@@ -232,9 +232,7 @@ pub fn choose_magnification(
 ) -> Result<Magnification> {
     if let Some(f) = given {
         if !(f.is_finite() && f > 0.0) {
-            return Err(crate::Error::Invalid(format!(
-                "magnification: expected a factor > 0, found {f}"
-            )));
+            return Err(crate::Error::Magnification { factor: f });
         }
         return Ok(Magnification {
             factor: f,
@@ -367,19 +365,6 @@ pub enum ViewKind {
     Road,
     /// Driving over a road (the 3D view travels with the car).
     Drive,
-}
-
-impl ViewKind {
-    pub fn of(sc: &Scenario) -> ViewKind {
-        match &sc.rig {
-            carvib_model::Rig::FourPost(f) => match f.drive {
-                PostDrive::SteppedSine { .. } => ViewKind::SteppedSine,
-                _ => ViewKind::Road,
-            },
-            carvib_model::Rig::Drive(_) => ViewKind::Drive,
-            _ => ViewKind::Shaker,
-        }
-    }
 }
 
 fn unit_text(unit: &str) -> String {
@@ -594,37 +579,24 @@ pub fn recording_frames(model: &Model) -> Vec<String> {
         .collect()
 }
 
-/// Writes [`LAYOUT_FILE`] into `out_dir` for a recording of `sc`: the layout of its kind with
-/// the recording's own scalar topics. Returns the path.
+/// Writes [`LAYOUT_FILE`] into `out_dir`: the layout of `kind` (the rig's
+/// [`crate::RigDeclaration::view`]) with the recording's scalar `topics` (topic, unit) and
+/// the frames of `model` and of `posts` (tyre indices). Returns the path.
 pub fn write_layout(
-    sc: &Scenario,
-    rec: &carvib_record::Recording,
-    out_dir: &std::path::Path,
-    overwrite: bool,
-) -> Result<std::path::PathBuf> {
-    write_layout_with(sc, rec, out_dir, overwrite, &[])
-}
-
-/// [`write_layout`] for a recording with the frames of `posts` (tyre indices) too.
-pub(crate) fn write_layout_with(
-    sc: &Scenario,
-    rec: &carvib_record::Recording,
+    kind: ViewKind,
+    model: &carvib_model::Model,
+    topics: &[(String, String)],
     out_dir: &std::path::Path,
     overwrite: bool,
     posts: &[usize],
 ) -> Result<std::path::PathBuf> {
     let path = out_dir.join(LAYOUT_FILE);
     crate::outputs::check_writable(std::slice::from_ref(&path), overwrite)?;
-    let topics: Vec<(String, String)> = rec
-        .channels
-        .iter()
-        .map(|c| (c.topic.clone(), c.unit.clone()))
-        .collect();
-    let mut frames = recording_frames(&sc.model);
+    let mut frames = recording_frames(model);
     for &t in posts {
-        frames.push(crate::setup::post_frame(&sc.model.tyres[t].name));
+        frames.push(crate::setup::post_frame(&model.tyres[t].name));
     }
-    let v = foxglove_layout(ViewKind::of(sc), &topics, &frames);
+    let v = foxglove_layout(kind, topics, &frames);
     let text = serde_json::to_string_pretty(&v).expect("json") + "\n";
     std::fs::write(&path, text).map_err(crate::error::io(&path))?;
     Ok(path)

@@ -98,7 +98,7 @@ fn a_road_run_splits_into_two_independent_records_on_two_cores() {
     assert_eq!(b.len(), 2);
     assert_eq!(b[1].record_start, b[0].end);
     assert_eq!(b[1].end, (60.0 / sc.model.simulation.dt).round() as usize);
-    assert!(rig.ride_comfort());
+    assert!(rig.declaration(&sc).ride_comfort);
 }
 
 #[test]

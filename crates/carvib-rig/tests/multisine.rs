@@ -4,7 +4,7 @@
 use carvib_mech::frf::linear_frf;
 use carvib_mech::Mechanism;
 use carvib_model::{FrictionMode, Scenario};
-use carvib_rig::{build_rig, run_scenario, RigOptions, RunOptions, RunOutcome};
+use carvib_rig::{run_scenario, RigOptions, RunOptions, RunOutcome};
 use carvib_signal::FrfSet;
 use std::f64::consts::PI;
 use std::path::Path;
@@ -48,10 +48,7 @@ fn run(sc: &Scenario, name: &str) -> RunOutcome {
 fn linear(sc: &Scenario, friction: FrictionMode, f: &[f64], warp: bool) -> FrfSet {
     let mech = Mechanism::new(&sc.model).unwrap();
     let lin = mech.linearize(friction);
-    let input = build_rig(sc, &RigOptions::default())
-        .unwrap()
-        .linear_input()
-        .unwrap();
+    let input = carvib_rig::linear_input(sc).unwrap();
     let h = sc.model.simulation.dt;
     let grid: Vec<f64> = f
         .iter()

@@ -300,7 +300,7 @@ impl Prepared {
                     },
                 )
                 .map_err(|e| fail(None, "study.scene", format!("the rig: {e}")))?;
-                let input = rig.linear_input().map_err(|e| {
+                let input = rig.declaration(&sc).linear_input.map_err(|e| {
                     fail(None, "study.scene", format!("the rig's linear input: {e}"))
                 })?;
                 let grid = carvib_rig::linear_lines(&sc, rig.as_ref(), study.resolution_hz)
@@ -361,7 +361,7 @@ impl Prepared {
                         .filter(|d| d.friction.is_some())
                         .filter_map(|d| d.joint.map(|j| sc.model.joints[j].name.clone()))
                         .collect(),
-                    comfort: rig.ride_comfort(),
+                    comfort: rig.declaration(&sc).ride_comfort,
                 }
             }
         };

@@ -95,10 +95,7 @@ fn main() {
     std::fs::write(out.join("vehicle_modes.csv"), csv).unwrap();
 
     let sc = carvib_model::load_scenario(&scenario).unwrap();
-    let input = carvib_rig::build_rig(&sc, &Default::default())
-        .unwrap()
-        .linear_input()
-        .unwrap();
+    let input = carvib_rig::linear_input(&sc).unwrap();
     let lines: Vec<f64> = (0..=290).map(|k| 2.0 + 0.2 * k as f64).collect();
     let mut set = carvib_mech::frf::linear_frf(&truth.mech, &truth.lin, &input, &lines);
     let mut rng = rand::rngs::StdRng::seed_from_u64(13);

@@ -11,16 +11,7 @@ fn scenes() -> PathBuf {
 
 fn shaker_input() -> FrfInput {
     let sc = carvib_model::load_scenario(&scenes().join("shaker.toml")).unwrap();
-    carvib_rig::build_rig(
-        &sc,
-        &carvib_rig::RigOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap()
-    .linear_input()
-    .unwrap()
+    carvib_rig::linear_input(&sc).unwrap()
 }
 
 const DAMPING: [&[&str]; 3] = [

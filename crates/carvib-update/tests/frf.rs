@@ -30,10 +30,7 @@ fn vehicle_six_parameters_recovered_from_noisy_frfs() {
         .collect();
     let ev = Evaluator::new(sp, ps, FrictionMode::Stuck);
     let sc = carvib_model::load_scenario(&scenario).unwrap();
-    let input = carvib_rig::build_rig(&sc, &Default::default())
-        .unwrap()
-        .linear_input()
-        .unwrap();
+    let input = carvib_rig::linear_input(&sc).unwrap();
     let lines: Vec<f64> = (0..=290).map(|k| 2.0 + 0.2 * k as f64).collect();
     let x: Vec<f64> = truth.iter().map(|f| f.ln()).collect();
     let (mech, lin) = ev.linearize(&x).unwrap();
