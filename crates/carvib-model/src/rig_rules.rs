@@ -7,10 +7,10 @@ use crate::{Analysis, FourPost, FrictionMode, MultisineSpec, PostDrive, Rig, Sha
 impl Rig {
     /// Where the run's length comes from when it is fixed by the rig's own settings, said
     /// to refuse a duration override (`--duration`); `None` for a broadband shaker run,
-    /// whose length an override may set.
+    /// whose length an override may set, and without a rig (refused for having none).
     pub fn fixed_length(&self) -> Option<&'static str> {
         match self {
-            Rig::None => Some("a model file has no run"),
+            Rig::None => None,
             Rig::Shaker(s) => match s.excitation {
                 ShakerExcitation::Multisine(_) => Some(
                     "a multisine run's length follows the realisations and periods (`shaker.multisine`)",

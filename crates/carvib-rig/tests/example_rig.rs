@@ -191,3 +191,50 @@ fn a_rig_written_against_the_seam_runs_through_the_run_loop() {
         "before {before}, after {after} m/s²"
     );
 }
+
+/// The model's rule for a rig kind's run length (`carvib_model::Rig::run_length_s`, the
+/// bound the scenario checks use before anything is allocated) covers the duration every
+/// shipped rig declares, on one core and on two; and a duration override is refused
+/// exactly where `carvib_model::Rig::fixed_length` says so.
+#[test]
+fn the_model_rules_of_a_rig_kind_agree_with_the_built_rigs() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut checked = 0;
+    for e in std::fs::read_dir(root.join("scenes")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
+        let Ok(sc) = carvib_model::load_scenario(&p) else {
+            continue; // a study or update file
+        };
+        let Some(bound) = sc
+            .rig
+            .run_length_s(sc.duration_s, sc.settle_s, &sc.analysis)
+        else {
+            continue; // a model file
+        };
+        for threads in [1, 2] {
+            let o = RigOptions {
+                threads,
+                ..Default::default()
+            };
+            let rig = carvib_rig::build_rig(&sc, &o).unwrap();
+            let d = rig.declaration(&sc).duration_s;
+            assert!(
+                d <= bound * (1.0 + 1e-12),
+                "{}: the rig runs {d} s, the model's bound is {bound} s",
+                p.display()
+            );
+        }
+        // Long enough for any broadband shaker's analysis band.
+        let o = RigOptions {
+            duration_s: Some(200.0),
+            ..Default::default()
+        };
+        let refused = carvib_rig::build_rig(&sc, &o).is_err();
+        assert_eq!(refused, sc.rig.fixed_length().is_some(), "{}", p.display());
+        checked += 1;
+    }
+    assert!(checked >= 10, "{checked} scenarios checked");
+}
