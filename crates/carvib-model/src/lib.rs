@@ -12,10 +12,12 @@
 mod error;
 mod exact;
 pub mod params;
+mod rig_rules;
 mod rig_section;
 mod scene;
 
 pub use error::{Location, ModelError};
+pub use rig_rules::shaker_record_s;
 pub use rig_section::{axles, MAX_DURATION_S};
 
 pub use nalgebra::{Unit, Vector3};

@@ -28,6 +28,7 @@ mod linear;
 mod model_side;
 mod report;
 mod rig;
+mod rigs;
 mod run;
 mod setup;
 mod shaker;
@@ -44,7 +45,8 @@ pub use linear::{
     linear_lines, linear_test, LinearOptions, LinearOutcome, LINEAR_OUTPUTS, MAX_LINES,
 };
 pub use model_side::{model_frf, model_side};
-pub use rig::{build_rig, Block, BlockDriver, BlockRun, Rig, RigOptions};
+pub use rig::{Block, BlockDriver, BlockRun, NoLinearInput, Rig, RigDeclaration, RigOptions};
+pub use rigs::{build_rig, linear_input};
 pub use run::{
     run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats, RUN_OUTPUTS,
 };

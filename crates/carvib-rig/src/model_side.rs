@@ -1,6 +1,6 @@
 //! The model side of a test–model comparison read from a file: a scenario needs its rig (the
 //! linear input), the other kinds (frf.json, a recording) are carvib-analysis's.
-use crate::{build_rig, Result, RigOptions};
+use crate::{linear_input, Result};
 use carvib_analysis::{linear_model_side, model_side_of_file, ModelSide};
 use carvib_signal::FrfSet;
 use std::path::Path;
@@ -22,13 +22,6 @@ pub fn model_side(path: &Path, lines: &[f64]) -> Result<ModelSide> {
         return Ok(model_side_of_file(path)?);
     }
     let sc = carvib_model::load_scenario(path)?;
-    let rig = build_rig(
-        &sc,
-        &RigOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )?;
-    let input = rig.linear_input()?;
+    let input = linear_input(&sc)?;
     Ok(linear_model_side(&sc, path, &input, lines)?)
 }

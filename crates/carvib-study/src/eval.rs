@@ -573,7 +573,8 @@ fn frf_reference(
 ) -> Result<Reference, StudyError> {
     let rig = nominal_rig(sc, fail)?;
     let input = rig
-        .linear_input()
+        .declaration(sc)
+        .linear_input
         .map_err(|e| fail(None, "study.scene", format!("the rig's linear input: {e}")))?;
     let grid = carvib_rig::linear_lines(sc, rig.as_ref(), study.resolution_hz)
         .map_err(|e| fail(None, "analysis.resolution", e.to_string()))?;
@@ -633,7 +634,7 @@ fn run_reference(
             .filter(|d| d.friction.is_some())
             .filter_map(|d| d.joint.map(|j| sc.model.joints[j].name.clone()))
             .collect(),
-        comfort: rig.ride_comfort(),
+        comfort: rig.declaration(sc).ride_comfort,
     })
 }
 
