@@ -53,7 +53,7 @@ fn setup(seconds: f64, rate: f64) -> RecordingSetup {
     let frames = BODIES
         .iter()
         .chain(&WHEELS)
-        .map(|(id, _)| FrameDef { id: id.to_string() })
+        .map(|(id, _)| FrameDef::in_world(id.to_string()))
         .collect();
     let grey = [0.6, 0.62, 0.66, 0.55];
     let mut shapes: Vec<Shape> = BODIES[..3]

@@ -6,7 +6,7 @@
 
 use serde_json::{json, Value};
 
-use crate::{FramePose, Shape, ShapeKind};
+use crate::{ChannelArrow, FrameDef, FramePose, Shape, ShapeKind};
 
 pub const FRAME_TRANSFORMS: &str = "foxglove.FrameTransforms";
 pub const SCENE_UPDATE: &str = "foxglove.SceneUpdate";
@@ -65,6 +65,15 @@ pub fn scene_update_schema() -> Vec<u8> {
         "properties": {"pose": pose_schema(), "billboard": {"type": "boolean"},
                        "font_size": {"type": "number"}, "scale_invariant": {"type": "boolean"},
                        "color": color_schema(), "text": {"type": "string"}}});
+    let point = vec3_schema("foxglove.Point3");
+    let triangles = json!({"title": "foxglove.TriangleListPrimitive", "type": "object",
+        "properties": {"pose": pose_schema(), "points": {"type": "array", "items": point},
+                       "color": color_schema(), "colors": {"type": "array", "items": color_schema()},
+                       "indices": {"type": "array", "items": {"type": "integer", "minimum": 0}}}});
+    let arrow = json!({"title": "foxglove.ArrowPrimitive", "type": "object",
+        "properties": {"pose": pose_schema(), "shaft_length": {"type": "number"},
+                       "shaft_diameter": {"type": "number"}, "head_length": {"type": "number"},
+                       "head_diameter": {"type": "number"}, "color": color_schema()}});
     // Arrays carvib leaves empty: items typed loosely (Foxglove's schema parser needs `items`).
     let empty = json!({"type": "array", "items": {"type": "object", "properties": {}}});
     let s = json!({
@@ -84,8 +93,8 @@ pub fn scene_update_schema() -> Vec<u8> {
                     "frame_locked": {"type": "boolean"},
                     "metadata": {"type": "array", "items": {"title": "foxglove.KeyValuePair", "type": "object",
                         "properties": {"key": {"type": "string"}, "value": {"type": "string"}}}},
-                    "arrows": empty.clone(), "spheres": empty.clone(), "lines": empty.clone(),
-                    "triangles": empty.clone(), "texts": {"type": "array", "items": text}, "models": empty.clone(),
+                    "arrows": {"type": "array", "items": arrow}, "spheres": empty.clone(), "lines": empty.clone(),
+                    "triangles": {"type": "array", "items": triangles}, "texts": {"type": "array", "items": text}, "models": empty.clone(),
                     "cubes": {"type": "array", "items": cube},
                     "cylinders": {"type": "array", "items": cylinder}}}}}
     });
@@ -96,15 +105,16 @@ fn time(t_ns: u64) -> Value {
     json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000})
 }
 
-pub fn frame_transforms(t_ns: u64, frames: &[String], poses: &[FramePose]) -> Vec<u8> {
+/// One `foxglove.FrameTransforms`: the pose of every frame in its parent.
+pub fn frame_transforms(t_ns: u64, frames: &[FrameDef], poses: &[FramePose]) -> Vec<u8> {
     let ts = time(t_ns);
     let transforms: Vec<Value> = frames
         .iter()
         .zip(poses)
-        .map(|(id, p)| {
+        .map(|(f, p)| {
             let [x, y, z] = p.translation;
             let [qx, qy, qz, qw] = p.rotation;
-            json!({"timestamp": ts, "parent_frame_id": "world", "child_frame_id": id,
+            json!({"timestamp": ts, "parent_frame_id": f.parent, "child_frame_id": f.id,
                    "translation": {"x": x, "y": y, "z": z},
                    "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})
         })
@@ -135,6 +145,7 @@ pub fn scene_update(t_ns: u64, shapes: &[Shape], metadata: &[(String, String)]) 
         .iter()
         .map(|frame| {
             let (mut cubes, mut cylinders, mut texts) = (Vec::new(), Vec::new(), Vec::new());
+            let mut triangles = Vec::new();
             for s in shapes.iter().filter(|s| s.frame == *frame) {
                 let [r, g, b, a] = s.color;
                 let color = json!({"r": r, "g": g, "b": b, "a": a});
@@ -148,6 +159,10 @@ pub fn scene_update(t_ns: u64, shapes: &[Shape], metadata: &[(String, String)]) 
                         "pose": {"position": position, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
                         "billboard": true, "font_size": font_size, "scale_invariant": true,
                         "color": color, "text": text})),
+                    ShapeKind::Mesh { points, indices } => triangles.push(json!({
+                        "pose": {"position": position, "orientation": {"x": s.rotation[0], "y": s.rotation[1], "z": s.rotation[2], "w": s.rotation[3]}},
+                        "points": points.iter().map(|p| json!({"x": p[0], "y": p[1], "z": p[2]})).collect::<Vec<_>>(),
+                        "color": color, "colors": [], "indices": indices})),
                     ShapeKind::Cylinder { diameter, width } => {
                         let q = quat_mul(s.rotation, Z_TO_Y);
                         cylinders.push(json!({
@@ -166,10 +181,47 @@ pub fn scene_update(t_ns: u64, shapes: &[Shape], metadata: &[(String, String)]) 
             json!({"timestamp": ts, "frame_id": frame, "id": frame,
                    "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": metadata,
                    "arrows": [], "cubes": cubes, "spheres": [], "cylinders": cylinders,
-                   "lines": [], "triangles": [], "texts": texts, "models": []})
+                   "lines": [], "triangles": triangles, "texts": texts, "models": []})
         })
         .collect();
     serde_json::to_vec(&json!({"deletions": [], "entities": entities})).expect("json")
+}
+
+/// The scene of one [`ChannelArrow`] for the channel value `v`: one entity (id = the
+/// topic) with one arrow (none at 0), replacing the one before.
+pub fn channel_arrow(t_ns: u64, a: &ChannelArrow, v: f64) -> Vec<u8> {
+    let len = a.metres_per_unit * v.abs();
+    let d = if v < 0.0 {
+        a.direction.map(|c| -c)
+    } else {
+        a.direction
+    };
+    // Foxglove's arrow points along the pose's +x: rotate x onto d (half-way vector).
+    let h = [1.0 + d[0], d[1], d[2]];
+    let n = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+    let q = if n < 1e-12 {
+        [0.0, 0.0, 1.0, 0.0] // d = −x: half a turn about z
+    } else {
+        // q = (x × h, x · h) / |h|
+        [0.0, -h[2] / n, h[1] / n, h[0] / n]
+    };
+    let head = (0.3 * len).min(0.1);
+    let arrows: Vec<Value> = if len > 0.0 {
+        vec![json!({
+            "pose": {"position": {"x": a.offset[0], "y": a.offset[1], "z": a.offset[2]},
+                     "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}},
+            "shaft_length": len - head, "shaft_diameter": 0.03,
+            "head_length": head, "head_diameter": 0.08,
+            "color": {"r": a.color[0], "g": a.color[1], "b": a.color[2], "a": a.color[3]}})]
+    } else {
+        Vec::new()
+    };
+    serde_json::to_vec(&json!({"deletions": [], "entities": [{
+        "timestamp": time(t_ns), "frame_id": a.frame, "id": a.topic,
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+        "arrows": arrows, "cubes": [], "spheres": [], "cylinders": [], "lines": [],
+        "triangles": [], "texts": [], "models": []}]}))
+    .expect("json")
 }
 
 /// Hamilton product a·b of quaternions [x, y, z, w].

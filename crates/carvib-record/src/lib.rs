@@ -29,10 +29,22 @@ pub struct ScalarChannel {
     pub description: String,
 }
 
-/// A coordinate frame whose pose is written as `foxglove.FrameTransforms` (parent `world`).
+/// A coordinate frame whose pose is written as `foxglove.FrameTransforms`, relative to
+/// `parent` (`world` or a frame listed before it).
 #[derive(Debug, Clone)]
 pub struct FrameDef {
     pub id: String,
+    pub parent: String,
+}
+
+impl FrameDef {
+    /// A frame whose pose is given in `world`.
+    pub fn in_world(id: impl Into<String>) -> FrameDef {
+        FrameDef {
+            id: id.into(),
+            parent: "world".into(),
+        }
+    }
 }
 
 /// Shape kinds drawn once in a `foxglove.SceneUpdate`, attached to a frame.
@@ -44,6 +56,36 @@ pub enum ShapeKind {
     Cylinder { diameter: f64, width: f64 },
     /// A text label at the shape's offset, facing the viewer, `font_size` in screen pixels.
     Text { text: String, font_size: f64 },
+    /// A triangle mesh: vertices in the shape's pose [m], three indices per triangle.
+    Mesh {
+        points: Vec<[f64; 3]>,
+        indices: Vec<u32>,
+    },
+}
+
+/// A second, static scene on its own topic (e.g. the same car at a stronger
+/// magnification, on its own frames), re-published like [`SCENE_TOPIC`].
+#[derive(Debug, Clone)]
+pub struct ExtraScene {
+    pub topic: String,
+    pub shapes: Vec<Shape>,
+    pub metadata: Vec<(String, String)>,
+}
+
+/// An arrow that shows a scalar channel in the 3D view: on `topic`, a `foxglove.SceneUpdate`
+/// written with every `/tf` message, its tail at `offset` in `frame`, pointing along
+/// `direction` (unit vector in `frame`) when the channel's last value is positive, its
+/// length `metres_per_unit` × |value|.
+#[derive(Debug, Clone)]
+pub struct ChannelArrow {
+    pub topic: String,
+    pub frame: String,
+    pub offset: [f64; 3],
+    pub direction: [f64; 3],
+    /// Index of the channel in [`RecordingSetup::scalars`].
+    pub channel: usize,
+    pub metres_per_unit: f64,
+    pub color: [f64; 4],
 }
 
 #[derive(Debug, Clone)]
@@ -75,6 +117,10 @@ pub struct RecordingSetup {
     /// Key/value pairs written into every entity of the scene (Foxglove shows them in the
     /// entity's details and in a Raw Messages panel), e.g. the 3D view's magnification.
     pub scene_metadata: Vec<(String, String)>,
+    /// Further static scenes on their own topics.
+    pub extra_scenes: Vec<ExtraScene>,
+    /// Arrows drawn from scalar channels (a shaker's force).
+    pub arrows: Vec<ChannelArrow>,
     /// MCAP metadata records: name -> key/value map.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     pub attachments: Vec<Attachment>,
@@ -169,9 +215,12 @@ pub struct RecordingWriter {
     partial: PathBuf,
     overwrite: bool,
     scalar_ids: Vec<u16>,
-    frames: Vec<String>,
+    frames: Vec<FrameDef>,
     tf_id: Option<u16>,
     scene_id: Option<u16>,
+    extra_scenes: Vec<(u16, ExtraScene)>,
+    /// Arrow channels and the last value written of each arrow's scalar.
+    arrows: Vec<(u16, ChannelArrow, f64)>,
     /// `/run/block` and `/run/log`, added with the first block marker.
     marker_ids: Option<(u16, u16)>,
     shapes: Vec<Shape>,
@@ -224,9 +273,11 @@ impl RecordingWriter {
             partial: partial.clone(),
             overwrite,
             scalar_ids: Vec::new(),
-            frames: setup.frames.iter().map(|f| f.id.clone()).collect(),
+            frames: setup.frames.clone(),
             tf_id: None,
             scene_id: None,
+            extra_scenes: Vec::new(),
+            arrows: Vec::new(),
             marker_ids: None,
             shapes: setup.shapes.clone(),
             scene_metadata: setup.scene_metadata.clone(),
@@ -306,6 +357,14 @@ impl RecordingWriter {
                     &foxglove::scene_update_schema(),
                 )?;
                 w.scene_id = Some(m.add_channel(sid, SCENE_TOPIC, "json", &BTreeMap::new())?);
+                for e in &setup.extra_scenes {
+                    let id = m.add_channel(sid, &e.topic, "json", &BTreeMap::new())?;
+                    w.extra_scenes.push((id, e.clone()));
+                }
+                for a in &setup.arrows {
+                    let id = m.add_channel(sid, &a.topic, "json", &BTreeMap::new())?;
+                    w.arrows.push((id, a.clone(), 0.0));
+                }
             }
             Ok(())
         })()
@@ -328,6 +387,9 @@ impl RecordingWriter {
         self.maybe_scene(t_ns)?;
         for (i, &v) in values.iter().enumerate() {
             self.write_msg(self.scalar_ids[i], t_ns, &proto::encode_scalar(v))?;
+        }
+        for a in &mut self.arrows {
+            a.2 = values[a.1.channel];
         }
         self.last_scalar_t = Some(t_ns);
         self.last_t = Some(t_ns);
@@ -355,13 +417,19 @@ impl RecordingWriter {
                 .all(|v| v.is_finite()))
         }) {
             return Err(RecordError::Usage(format!(
-                "write_frames: non-finite pose of frame `{f}` at t = {t_ns} ns"
+                "write_frames: non-finite pose of frame `{}` at t = {t_ns} ns",
+                f.id
             )));
         }
         self.check_time(t_ns, self.last_frame_t, "write_frames")?;
         self.maybe_scene(t_ns)?;
         let data = foxglove::frame_transforms(self.log_time(t_ns)?, &self.frames, poses);
         self.write_msg(tf_id, t_ns, &data)?;
+        for i in 0..self.arrows.len() {
+            let (id, a, v) = &self.arrows[i];
+            let data = foxglove::channel_arrow(self.log_time(t_ns)?, a, *v);
+            self.write_msg(*id, t_ns, &data)?;
+        }
         self.last_frame_t = Some(t_ns);
         self.last_t = Some(t_ns);
         Ok(())
@@ -519,6 +587,11 @@ impl RecordingWriter {
         }
         let data = foxglove::scene_update(self.log_time(t_ns)?, &self.shapes, &self.scene_metadata);
         self.write_msg(id, t_ns, &data)?;
+        for i in 0..self.extra_scenes.len() {
+            let (id, e) = &self.extra_scenes[i];
+            let data = foxglove::scene_update(self.log_time(t_ns)?, &e.shapes, &e.metadata);
+            self.write_msg(*id, t_ns, &data)?;
+        }
         self.next_scene_t = Some(t_ns.saturating_add(SCENE_REPUBLISH_NS));
         Ok(())
     }
@@ -598,14 +671,50 @@ fn validate_setup(setup: &RecordingSetup) -> Result<()> {
                 f.id
             )));
         }
+        if f.parent != "world" && (f.parent == f.id || !frames.contains(f.parent.as_str())) {
+            return Err(RecordError::Usage(format!(
+                "frame `{}`: parent `{}` is neither `world` nor a frame listed before it",
+                f.id, f.parent
+            )));
+        }
+    }
+    let mut topics: Vec<&str> = setup.scalars.iter().map(|s| s.topic.as_str()).collect();
+    topics.extend([TF_TOPIC, SCENE_TOPIC, BLOCK_TOPIC, LOG_TOPIC]);
+    let extra = setup.extra_scenes.iter().map(|e| e.topic.as_str());
+    for t in extra.chain(setup.arrows.iter().map(|a| a.topic.as_str())) {
+        if !t.starts_with('/') || topics.contains(&t) {
+            return Err(RecordError::Usage(format!(
+                "scene topic `{t}` does not start with `/`, or is used twice or reserved"
+            )));
+        }
+        topics.push(t);
+    }
+    if (!setup.extra_scenes.is_empty() || !setup.arrows.is_empty()) && setup.shapes.is_empty() {
+        return Err(RecordError::Usage(
+            "extra scenes and arrows need the main scene (`shapes`)".into(),
+        ));
+    }
+    for a in &setup.arrows {
+        let known = a.frame == "world" || frames.contains(a.frame.as_str());
+        if !known || a.channel >= setup.scalars.len() || !a.metres_per_unit.is_finite() {
+            return Err(RecordError::Usage(format!(
+                "arrow `{}`: frame `{}`, channel {} of {} or scale {} not usable",
+                a.topic,
+                a.frame,
+                a.channel,
+                setup.scalars.len(),
+                a.metres_per_unit
+            )));
+        }
     }
     if setup.metadata.contains_key(TIME_METADATA) {
         return Err(RecordError::Usage(format!(
             "metadata record `{TIME_METADATA}` is reserved (set `log_time_offset_ns`)"
         )));
     }
-    for s in &setup.shapes {
-        // `world`, the parent of every frame, holds shapes fixed in space (a road).
+    let extra = setup.extra_scenes.iter().flat_map(|e| &e.shapes);
+    for s in setup.shapes.iter().chain(extra) {
+        // `world`, the root of every frame, holds shapes fixed in space (a road).
         if s.frame != "world" && !frames.contains(s.frame.as_str()) {
             return Err(RecordError::Usage(format!(
                 "shape on unknown frame `{}`",

@@ -754,7 +754,7 @@ mod tests {
         };
         let setup = RecordingSetup {
             scalars: vec![sc("/a"), sc("/b"), sc("/c"), sc("/d")],
-            frames: vec![FrameDef { id: "body".into() }],
+            frames: vec![FrameDef::in_world("body")],
             metadata: BTreeMap::from([(
                 "carvib.analysis".to_string(),
                 BTreeMap::from([("settings".to_string(), "{}".to_string())]),

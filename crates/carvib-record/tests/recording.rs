@@ -25,12 +25,8 @@ fn setup() -> RecordingSetup {
             sc("/friction/strut_fr/stuck", "1"),
         ],
         frames: vec![
-            FrameDef {
-                id: "middle_body".into(),
-            },
-            FrameDef {
-                id: "wheel_fr".into(),
-            },
+            FrameDef::in_world("middle_body"),
+            FrameDef::in_world("wheel_fr"),
         ],
         shapes: vec![
             Shape {

@@ -23,7 +23,7 @@ use carvib_mech::Mechanism;
 use carvib_model::{
     Axle, DriveRoad, DriveTest, Enveloping, Model, Scenario, Tracks, TyreStructure,
 };
-use carvib_record::{ScalarChannel, Shape, ShapeKind};
+use carvib_record::{ScalarChannel, Shape};
 use carvib_signal::road::{RoadProfile, TandemCam, Track};
 use carvib_sim::{Inputs, Simulation};
 use carvib_tyre::RingTyre;
@@ -592,7 +592,7 @@ impl Rig for DriveRig {
         true
     }
     fn scene_shapes(&self, magnification: f64, ground_z: f64) -> Vec<Shape> {
-        road_shapes(self, magnification, ground_z)
+        crate::road_view::road_shapes(self, magnification, ground_z)
     }
     fn write_outputs(
         &self,
@@ -622,6 +622,21 @@ impl DriveRig {
     }
     pub(crate) fn mechanism(&self) -> &Mechanism {
         &self.mech
+    }
+    /// The effective road height under tyre `t` at road distance `s` from that tyre's
+    /// design position, before the fade-in and `--level` [m]; and the wheel's design x.
+    pub(crate) fn road_height(&self, t: usize, s: f64) -> f64 {
+        let r = &self.roads[t];
+        r.profile
+            .as_ref()
+            .map_or(0.0, |p| p.height(r.track, s + r.s0))
+    }
+    pub(crate) fn road_x0(&self, t: usize) -> f64 {
+        self.roads[t].x0
+    }
+    /// The road level factor (`--level`).
+    pub(crate) fn level(&self) -> f64 {
+        self.level
     }
 }
 
@@ -720,68 +735,6 @@ impl BlockDriver for SpeedController<'_> {
     fn report(&self) -> serde_json::Value {
         serde_json::Value::Null
     }
-}
-
-/// The road drawn in the 3D view: each track as a strip of tiles at the magnified
-/// effective height (every 0.25 m, or coarser on long roads), with a white distance
-/// marker every 10 m so that the travel shows.
-fn road_shapes(rig: &DriveRig, magnification: f64, ground_z: f64) -> Vec<Shape> {
-    let d = &rig.test;
-    let model = &rig.mech.model;
-    let (_, front, _) = carvib_model::axles(model);
-    let len = d.speed_mps * d.duration_s + 10.0;
-    let step = (len / 1500.0).max(0.25);
-    let x_front = rig.roads[front[0]].x0;
-    let mut shapes = Vec::new();
-    let mut push = |x: f64, y: f64, z: f64, size: [f64; 3], color: [f64; 4]| {
-        shapes.push(Shape {
-            frame: "world".into(),
-            kind: ShapeKind::Cuboid { size },
-            offset: [x, y, z],
-            rotation: [0.0, 0.0, 0.0, 1.0],
-            color,
-        })
-    };
-    for &t in &front {
-        let y = model.bodies[model.tyres[t].wheel].cog.y;
-        let r = &rig.roads[t];
-        let mut s = -5.0;
-        while s < len {
-            // Height at the tile's middle (the front tyre's road; the rear one reads the
-            // same profile later).
-            let h = r
-                .profile
-                .as_ref()
-                .map_or(0.0, |p| p.height(r.track, s + 0.5 * step + r.s0));
-            let z = ground_z + magnification * rig.level * h - 0.01;
-            push(
-                x_front - s - 0.5 * step,
-                y,
-                z,
-                [step * 0.98, 0.3, 0.02],
-                [0.35, 0.35, 0.38, 1.0],
-            );
-            s += step;
-        }
-    }
-    let width = front
-        .iter()
-        .map(|&t| model.bodies[model.tyres[t].wheel].cog.y.abs())
-        .fold(0.0, f64::max)
-        * 2.0
-        + 0.6;
-    let mut s = 0.0;
-    while s < len {
-        push(
-            x_front - s,
-            0.0,
-            ground_z - 0.015,
-            [0.1, width, 0.01],
-            [0.95, 0.95, 0.95, 1.0],
-        );
-        s += 10.0;
-    }
-    shapes
 }
 
 #[cfg(test)]

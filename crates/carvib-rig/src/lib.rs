@@ -25,12 +25,15 @@ mod driven;
 mod error;
 mod four_post;
 mod geometry;
+mod layout;
 mod levels;
 mod linear;
 mod outputs;
 mod report;
 mod rig;
+mod road_view;
 mod run;
+mod scene;
 mod setup;
 mod shaker;
 mod shapes_recording;
@@ -65,9 +68,13 @@ pub use rig::{build_rig, Block, BlockDriver, BlockRun, Rig, RigOptions};
 pub use run::{
     run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats, RUN_OUTPUTS,
 };
+pub use scene::{
+    arrow_scale, frame_parent, FORCE_ARROW_TOPIC, MAGNIFIED, STRONG, STRONG_FACTOR,
+    STRONG_SCENE_TOPIC,
+};
 pub use shaker::ShakerRig;
 pub use view::{
     choose_magnification, foxglove_layout, linear_peak_motion, nice_factor, recording_frames,
-    view_pose, write_layout, Magnification, MagnificationSource, ViewKind, LAYOUT_FILE,
+    view_pose, write_layout, Grid, Magnification, MagnificationSource, ViewKind, LAYOUT_FILE,
     TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
 };

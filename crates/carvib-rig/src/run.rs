@@ -786,8 +786,14 @@ fn run_block(
             // The posts at the road input held over this step (the recorded displacement).
             post_z.clear();
             post_z.extend(c.lay.post_tyres.iter().map(|&t| inputs.road[t].0));
-            let poses =
-                crate::view::frame_poses(c.lay, model, states, travel, &post_z, &mut stats.max_rot);
+            let poses = crate::scene::frame_poses(
+                c.lay,
+                model,
+                states,
+                travel,
+                &post_z,
+                &mut stats.max_rot,
+            );
             sink(Sample::Frames(t_ns(k), &poses))?;
         }
         if !go_on {

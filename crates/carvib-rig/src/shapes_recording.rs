@@ -70,7 +70,7 @@ pub fn write_shapes_recording(c: &Correlation, path: &Path, title: &str) -> Resu
     for (side, color) in sides {
         for n in &c.channels {
             let id = frame_id(side, n);
-            frames.push(FrameDef { id: id.clone() });
+            frames.push(FrameDef::in_world(id.clone()));
             shapes.push(Shape {
                 frame: id,
                 kind: ShapeKind::Cuboid {
@@ -82,7 +82,7 @@ pub fn write_shapes_recording(c: &Correlation, path: &Path, title: &str) -> Resu
             });
         }
         let id = format!("{side}/label");
-        frames.push(FrameDef { id: id.clone() });
+        frames.push(FrameDef::in_world(id.clone()));
         shapes.push(Shape {
             frame: id,
             kind: ShapeKind::Text {

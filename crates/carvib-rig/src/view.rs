@@ -1,5 +1,6 @@
-//! The 3D view of a recording: how much the motion is magnified, the world-aligned frame the
-//! camera follows, and the Foxglove layout `carvib run` writes next to the recording.
+//! The 3D view of a recording: how much the motion is magnified and the world-aligned frame
+//! the camera follows (the scene's frames and shapes: `scene.rs`; the Foxglove layout:
+//! `layout.rs`).
 //!
 //! **Magnification** (docs/recording.md): the poses are streamed while the run goes, so the
 //! factor is fixed before the first step, from the linear model driven by the rig's own,
@@ -9,24 +10,23 @@
 //! the largest rotation and CoG displacement of every drawn body over the run are taken.
 //! The factor puts the larger of the two at [`TARGET_ROTATION_DEG`] or
 //! [`TARGET_DISPLACEMENT_M`], rounded down to one significant digit, at least 1.
-use crate::setup::Layout;
+pub(crate) use crate::layout::write_layout_with;
+pub use crate::layout::{foxglove_layout, recording_frames, write_layout, Grid, LAYOUT_FILE};
 use crate::{Result, Rig};
-use carvib_mech::elements::BodyState;
 use carvib_mech::Mechanism;
 use carvib_model::{Model, PostDrive, Scenario, Shape};
 use carvib_record::FramePose;
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
-use serde_json::{json, Value};
 
 /// Frame at the car, level with the ground and parallel to `world`: the camera follows it,
 /// so the ground stays level whatever the body does and whenever the file is opened.
 pub const VIEW_FRAME: &str = "view";
-/// File name of the Foxglove layout written next to the recording.
-pub const LAYOUT_FILE: &str = "foxglove-layout.json";
-/// Largest displayed rotation of a body the automatic factor aims at [deg].
-pub const TARGET_ROTATION_DEG: f64 = 3.0;
-/// Largest displayed CoG displacement the automatic factor aims at [m].
-pub const TARGET_DISPLACEMENT_M: f64 = 0.04;
+/// Largest displayed rotation of a body the automatic factor aims at [deg]: on a 4.4 m
+/// car, its ends move 0.19 m (16 px in a 600 px high 3D panel at the layout's camera,
+/// 8.5 m away with a 45° field of view: 85 px/m).
+pub const TARGET_ROTATION_DEG: f64 = 5.0;
+/// Largest displayed CoG displacement the automatic factor aims at [m] (13 px there).
+pub const TARGET_DISPLACEMENT_M: f64 = 0.15;
 
 /// The magnification of one recording.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -291,71 +291,6 @@ pub fn view_pose(model: &Model) -> FramePose {
     }
 }
 
-/// The poses written with one `/tf` message: every body frame of the layout (its motion
-/// about the design position magnified), the posts (under their tyre's design position,
-/// top face at the ground plus the magnified road input `post_z` under that tyre), then
-/// [`VIEW_FRAME`]. On a drive the motion is
-/// taken relative to the travelling frame (the design position moved by `travel_x` along
-/// x since the run's start, not magnified; a block that started `block_x` along the road
-/// from the design position has its positions moved by that), and a wheel's spin about
-/// its bearing is shown as it is: only its other rotations are magnified. `max_rot` is
-/// raised to the largest true rotation [deg] (the wheels' spin not counted).
-pub(crate) fn frame_poses(
-    lay: &Layout,
-    model: &Model,
-    states: &[BodyState],
-    (travel_x, block_x): (f64, f64),
-    post_z: &[f64],
-    max_rot: &mut f64,
-) -> Vec<FramePose> {
-    let m = lay.magnification.factor;
-    let shift = Vector3::new(travel_x, 0.0, 0.0);
-    let block = Vector3::new(block_x, 0.0, 0.0);
-    let mut poses: Vec<FramePose> = lay
-        .frame_bodies
-        .iter()
-        .map(|&bi| {
-            let st = &states[bi];
-            let cog = model.bodies[bi].cog + shift;
-            let p = cog + m * (st.position + block - cog);
-            let spins = travel_x != 0.0 && model.tyres.iter().any(|t| t.wheel == bi);
-            let r = if spins {
-                // Swing-twist split about the spin axis: the twist (rolling) as it is.
-                let q = st.rotation;
-                let a = carvib_mech::elements::DESIGN_SPIN_AXIS;
-                let proj = a * q.imag().dot(&a);
-                let twist = UnitQuaternion::new_normalize(nalgebra::Quaternion::from_parts(
-                    q.scalar(),
-                    proj,
-                ));
-                let swing = (q * twist.inverse()).scaled_axis();
-                *max_rot = max_rot.max(swing.norm().to_degrees());
-                UnitQuaternion::from_scaled_axis(swing * m) * twist
-            } else {
-                let rv = st.rotation.scaled_axis();
-                *max_rot = max_rot.max(rv.norm().to_degrees());
-                UnitQuaternion::from_scaled_axis(rv * m)
-            };
-            FramePose {
-                translation: [p.x, p.y, p.z],
-                rotation: [r.i, r.j, r.k, r.w],
-            }
-        })
-        .collect();
-    let ground = lay.view_pose.translation[2];
-    for (&t, z) in lay.post_tyres.iter().zip(post_z) {
-        let c = model.bodies[model.tyres[t].wheel].cog;
-        poses.push(FramePose {
-            translation: [c.x + travel_x, c.y, ground + m * z],
-            rotation: [0.0, 0.0, 0.0, 1.0],
-        });
-    }
-    let mut view = lay.view_pose;
-    view.translation[0] += travel_x;
-    poses.push(view);
-    poses
-}
-
 /// The kind of test a layout is made for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ViewKind {
@@ -380,252 +315,4 @@ impl ViewKind {
             _ => ViewKind::Shaker,
         }
     }
-}
-
-fn unit_text(unit: &str) -> String {
-    match unit {
-        "m/s^2" => "m/s²".into(),
-        "" | "1" => "1".into(),
-        u => u.into(),
-    }
-}
-
-/// A Foxglove layout for a recording of `kind` with the scalar channels `topics`
-/// (topic, unit), in recording order: a 3D panel following [`VIEW_FRAME`] on
-/// `/vehicle/scene` (frame axes hidden, grid on the ground), a small "3D view" panel with the
-/// scene's magnification, and plots of the recorded channels only, units in titles and
-/// series labels, legends above the plots. `frames` are the recording's frame ids.
-pub fn foxglove_layout(kind: ViewKind, topics: &[(String, String)], frames: &[String]) -> Value {
-    let short = |t: &str| t.rsplit('/').next().unwrap_or(t).to_string();
-    let series = |sel: &[&(String, String)], label: &dyn Fn(&str) -> String| -> Vec<Value> {
-        sel.iter()
-            .map(|(t, u)| {
-                json!({"value": format!("{t}.value"), "enabled": true,
-                       "timestampMethod": "receiveTime",
-                       "label": format!("{} [{}]", label(t), unit_text(u))})
-            })
-            .collect()
-    };
-    let accel: Vec<&(String, String)> = topics
-        .iter()
-        .filter(|(t, _)| t.starts_with("/accel/"))
-        .collect();
-    let (body, other): (Vec<_>, Vec<_>) = accel
-        .iter()
-        .partition(|(t, _)| short(t).starts_with("body_") || short(t).starts_with("floor_"));
-    let excitation: Vec<&(String, String)> = topics
-        .iter()
-        .filter(|(t, _)| match kind {
-            ViewKind::Shaker => t.starts_with("/excitation/"),
-            // Post heights: the input a viewer reads (the accelerations are its second derivative).
-            ViewKind::SteppedSine | ViewKind::Road => {
-                t.starts_with("/excitation/") && t.ends_with("_displacement")
-            }
-            ViewKind::Drive => t.starts_with("/tyre/") && t.ends_with("/road_height"),
-        })
-        .collect();
-    let loads: Vec<&(String, String)> = topics
-        .iter()
-        .filter(|(t, _)| kind == ViewKind::Drive && t.starts_with("/tyre/") && t.ends_with("/fz"))
-        .collect();
-    let tyre = |t: &str| {
-        t.trim_start_matches("/tyre/")
-            .split('/')
-            .next()
-            .unwrap_or(t)
-            .to_string()
-    };
-    let stuck: Vec<&(String, String)> = topics
-        .iter()
-        .filter(|(t, _)| t.starts_with("/friction/") && t.ends_with("/stuck"))
-        .collect();
-    let strut = |t: &str| {
-        t.trim_start_matches("/friction/")
-            .trim_end_matches("/stuck")
-            .to_string()
-    };
-    let post = |t: &str| {
-        short(t)
-            .trim_start_matches("post_")
-            .trim_end_matches("_displacement")
-            .to_string()
-    };
-    let exc_title = match kind {
-        ViewKind::Shaker => "Shaker force [N]".to_string(),
-        ViewKind::SteppedSine => "Post displacement, stepped sine [m]".to_string(),
-        ViewKind::Road => "Post displacement, road [m]".to_string(),
-        ViewKind::Drive => "Effective road height under the tyres [m]".to_string(),
-    };
-    let mut plots: Vec<(String, String, Vec<Value>)> = Vec::new();
-    let (body_title, other_title) = match kind {
-        ViewKind::Road | ViewKind::Drive => (
-            "Body floor and corners [m/s²]",
-            "Other accelerometers [m/s²]",
-        ),
-        _ => ("Body corners [m/s²]", "Engine, windscreen, hubs [m/s²]"),
-    };
-    if !body.is_empty() {
-        plots.push(("Plot!body".into(), body_title.into(), series(&body, &short)));
-    }
-    if !other.is_empty() {
-        plots.push((
-            "Plot!other".into(),
-            other_title.into(),
-            series(&other, &short),
-        ));
-    }
-    if !excitation.is_empty() {
-        let label: Box<dyn Fn(&str) -> String> = match kind {
-            ViewKind::Shaker => Box::new(short),
-            ViewKind::Drive => Box::new(tyre),
-            _ => Box::new(post),
-        };
-        plots.push((
-            "Plot!excitation".into(),
-            exc_title,
-            series(&excitation, &label),
-        ));
-    }
-    if !loads.is_empty() {
-        plots.push((
-            "Plot!loads".into(),
-            "Tyre vertical loads Fz [N]".into(),
-            series(&loads, &tyre),
-        ));
-    }
-    if let Some(f) = topics.iter().find(|(t, _)| t == "/excitation/frequency") {
-        plots.push((
-            "Plot!frequency".into(),
-            "Stepped-sine frequency [Hz]".into(),
-            series(&[f], &|_| "step frequency".to_string()),
-        ));
-    }
-    if !stuck.is_empty() && kind != ViewKind::Shaker {
-        plots.push((
-            "Plot!friction".into(),
-            "Strut friction state [1 = stuck, 0 = sliding]".into(),
-            series(&stuck, &strut),
-        ));
-    }
-    let mut config = serde_json::Map::new();
-    let mut transforms = serde_json::Map::new();
-    for f in frames.iter().map(|s| s.as_str()).chain(["world"]) {
-        transforms.insert(format!("frame:{f}"), json!({"visible": false}));
-    }
-    config.insert(
-        "3D!carvib".into(),
-        json!({
-            "followTf": VIEW_FRAME,
-            "followMode": "follow-pose",
-            "cameraState": {"distance": 8.5, "thetaOffset": 50, "phi": 62,
-                            "target": [0, 0, 0], "targetOffset": [0, 0, 0.6],
-                            "targetOrientation": [0, 0, 0, 1], "perspective": true,
-                            "fovy": 45, "near": 0.2, "far": 500},
-            "scene": {"transforms": {"showLabel": false, "axisScale": 0.3}},
-            "transforms": transforms,
-            "topics": {carvib_record::SCENE_TOPIC: {"visible": true}},
-            "layers": {"grid": {"visible": true, "frameId": VIEW_FRAME, "size": 10,
-                                "divisions": 10, "lineWidth": 1, "color": "#248eff",
-                                "position": [0, 0, 0], "rotation": [0, 0, 0], "order": 1,
-                                "layerId": "foxglove.Grid", "label": "Grid (1 m)",
-                                "instanceId": "grid"}},
-            "foxglovePanelTitle": "3D (motion magnified; see the 3D view panel)"
-        }),
-    );
-    // Also the reason the scene reaches the 3D panel on every open: this panel subscribes
-    // to the scene topic from the start, so the player's first read includes it even when
-    // the 3D panel subscribes while that read is under way (docs/recording.md).
-    config.insert(
-        "RawMessages!view".into(),
-        json!({"topicPath": format!("{}.entities[0].metadata", carvib_record::SCENE_TOPIC),
-               "diffTopicPath": "", "diffMethod": "custom", "diffEnabled": false,
-               "showFullMessageForDiff": false, "foxglovePanelTitle": "3D view"}),
-    );
-    for (id, title, paths) in &plots {
-        config.insert(
-            id.clone(),
-            json!({"paths": paths, "showLegend": true, "legendDisplay": "left",
-                   "showPlotValuesInLegend": false, "isSynced": true, "xAxisVal": "timestamp",
-                   "showXAxisLabels": true, "showYAxisLabels": true, "sidebarDimension": 210,
-                   "foxglovePanelTitle": title}),
-        );
-    }
-    // Right column: the plots stacked, equal heights, then the run log.
-    let mut ids: Vec<&str> = plots.iter().map(|p| p.0.as_str()).collect();
-    ids.push("RosOut!runlog");
-    fn stack(ids: &[&str]) -> Value {
-        match ids {
-            [] => Value::Null,
-            [one] => json!(one),
-            [first, rest @ ..] => json!({"direction": "column", "first": first,
-                "second": stack(rest),
-                "splitPercentage": 100.0 / ids.len() as f64}),
-        }
-    }
-    // The run's log: one line per block, saying where the recording jumps (blocks that
-    // start from rest) and where it continues.
-    config.insert(
-        "RosOut!runlog".into(),
-        json!({"searchTerms": [], "minLogLevel": 1, "topicToRender": carvib_record::LOG_TOPIC,
-               "foxglovePanelTitle": "Run log (blocks)"}),
-    );
-    // The left column as before the log panel (3D over the small Raw Messages panel): that
-    // panel's early subscription is what brings the scene on every open (above); the log
-    // panel goes under the plots.
-    let left = json!({"direction": "column", "first": "3D!carvib", "second": "RawMessages!view",
-                      "splitPercentage": 85});
-    let layout = if ids.is_empty() {
-        left
-    } else {
-        json!({"direction": "row", "first": left, "second": stack(&ids), "splitPercentage": 50})
-    };
-    json!({"configById": config, "layout": layout, "globalVariables": {}, "userNodes": {},
-           "playbackConfig": {"speed": 1}})
-}
-
-/// Frame ids of a scenario's recording: the massive bodies, then [`VIEW_FRAME`].
-pub fn recording_frames(model: &Model) -> Vec<String> {
-    model
-        .bodies
-        .iter()
-        .filter(|b| !b.massless)
-        .map(|b| b.name.clone())
-        .chain([VIEW_FRAME.to_string()])
-        .collect()
-}
-
-/// Writes [`LAYOUT_FILE`] into `out_dir` for a recording of `sc`: the layout of its kind with
-/// the recording's own scalar topics. Returns the path.
-pub fn write_layout(
-    sc: &Scenario,
-    rec: &carvib_record::Recording,
-    out_dir: &std::path::Path,
-    overwrite: bool,
-) -> Result<std::path::PathBuf> {
-    write_layout_with(sc, rec, out_dir, overwrite, &[])
-}
-
-/// [`write_layout`] for a recording with the frames of `posts` (tyre indices) too.
-pub(crate) fn write_layout_with(
-    sc: &Scenario,
-    rec: &carvib_record::Recording,
-    out_dir: &std::path::Path,
-    overwrite: bool,
-    posts: &[usize],
-) -> Result<std::path::PathBuf> {
-    let path = out_dir.join(LAYOUT_FILE);
-    crate::outputs::check_writable(std::slice::from_ref(&path), overwrite)?;
-    let topics: Vec<(String, String)> = rec
-        .channels
-        .iter()
-        .map(|c| (c.topic.clone(), c.unit.clone()))
-        .collect();
-    let mut frames = recording_frames(&sc.model);
-    for &t in posts {
-        frames.push(crate::setup::post_frame(&sc.model.tyres[t].name));
-    }
-    let v = foxglove_layout(ViewKind::of(sc), &topics, &frames);
-    let text = serde_json::to_string_pretty(&v).expect("json") + "\n";
-    std::fs::write(&path, text).map_err(crate::error::io(&path))?;
-    Ok(path)
 }

@@ -456,8 +456,12 @@ fn the_3d_view_travels_with_the_car_across_blocks() {
     for f in &frames {
         let t = (f.log_time_ns - t0) as f64 * 1e-9 + 1e-3; // first pose after step 0
         for (name, p) in &f.poses {
-            let Some(b) = m.body_index(name) else {
-                continue; // the camera frame: checked below
+            // The drawn (magnified) frames in `world`; the true ones hang in the tree.
+            let Some(b) = name
+                .strip_prefix(carvib_rig::MAGNIFIED)
+                .and_then(|n| m.body_index(n))
+            else {
+                continue;
             };
             let want = m.bodies[b].cog.x - v * t;
             worst = worst.max((p.translation[0] - want).abs());

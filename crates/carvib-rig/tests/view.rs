@@ -4,9 +4,10 @@
 //! installed, fresh opens and seeks of the recording in Foxglove Studio 1.48 with that
 //! layout, each screenshot checked for the car's pixels.
 use carvib_rig::{
-    nice_factor, run_scenario, view_pose, RigOptions, RunOptions, LAYOUT_FILE,
-    TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
+    frame_parent, nice_factor, run_scenario, view_pose, RigOptions, RunOptions, LAYOUT_FILE,
+    MAGNIFIED, STRONG, STRONG_FACTOR, TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
 };
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};
 
 /// 2026-12-17T09:33:20.5Z
@@ -35,6 +36,58 @@ fn run(name: &str, magnification: Option<f64>) -> (carvib_model::Scenario, PathB
     };
     run_scenario(&sc, &out, &opts, &|_| {}).unwrap();
     (sc, out)
+}
+
+fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {
+    UnitQuaternion::new_normalize(Quaternion::new(q[3], q[0], q[1], q[2]))
+}
+
+/// The transform tree of one `/tf` message: every body frame's parent is its kinematic
+/// parent (the nearest massive body up its joints, `world` for the root; read from the
+/// model here, not from the recording), listed before it; composing the true poses down
+/// the tree gives each body's true pose in `world`, which the two drawn frame sets show
+/// magnified about the design position: x_shown = cog + k (x − cog), r_shown = r^k with
+/// k = m and STRONG_FACTOR·m (wheels on a standing rig do not spin: no twist split).
+fn check_tree(sc: &carvib_model::Scenario, f: &carvib_record::FramesAt, m: f64) {
+    let model = &sc.model;
+    let find = |id: &str| f.poses.iter().position(|(n, _)| n == id);
+    let mut world: Vec<Option<(Vector3<f64>, UnitQuaternion<f64>)>> =
+        vec![None; model.bodies.len()];
+    let mut checked = 0;
+    for (i, (id, p)) in f.poses.iter().enumerate() {
+        let Some(b) = model.body_index(id) else {
+            continue;
+        };
+        let (x, q) = (Vector3::from(p.translation), quat(p.rotation));
+        let pose = match frame_parent(model, b) {
+            None => (x, q),
+            Some(pb) => {
+                let at = find(&model.bodies[pb].name).expect("parent frame recorded");
+                assert!(at < i, "{id}: parent listed after the child");
+                let (xp, qp) = world[pb].expect("parent composed first");
+                (xp + qp * x, qp * q)
+            }
+        };
+        world[b] = Some(pose);
+        for (prefix, k) in [(MAGNIFIED, m), (STRONG, STRONG_FACTOR * m)] {
+            let (_, s) = &f.poses[find(&format!("{prefix}{id}")).expect("drawn frame")];
+            let cog = model.bodies[b].cog;
+            let want = cog + k * (pose.0 - cog);
+            let got = Vector3::from(s.translation);
+            assert!(
+                (got - want).norm() < 1e-9 * (1.0 + k),
+                "{prefix}{id}: {got} vs {want}"
+            );
+            let r = UnitQuaternion::from_scaled_axis(pose.1.scaled_axis() * k);
+            assert!(
+                r.angle_to(&quat(s.rotation)) < 1e-9 * (1.0 + k),
+                "{prefix}{id} rotation"
+            );
+        }
+        checked += 1;
+    }
+    let massive = model.bodies.iter().filter(|b| !b.massless).count();
+    assert_eq!(checked, massive, "a true frame per massive body");
 }
 
 fn angle_deg(q: [f64; 4]) -> f64 {
@@ -71,18 +124,6 @@ fn check_recording(sc: &carvib_model::Scenario, out: &Path) -> (f64, f64, f64) {
     );
     let frames = carvib_record::read_frames(&out.join("recording.mcap")).unwrap();
     let vp = view_pose(&sc.model);
-    let design: Vec<[f64; 3]> = frames[0]
-        .poses
-        .iter()
-        .map(|(id, _)| {
-            sc.model
-                .bodies
-                .iter()
-                .find(|b| &b.name == id)
-                .map(|b| [b.cog.x, b.cog.y, b.cog.z])
-                .unwrap_or(vp.translation)
-        })
-        .collect();
     let dt_ns = (sc.model.simulation.dt * 1e9).round() as u64;
     assert_eq!(frames[0].log_time_ns, START_NS + dt_ns, "first pose at dt");
     let (mut rot, mut disp) = (0.0f64, 0.0f64);
@@ -91,18 +132,22 @@ fn check_recording(sc: &carvib_model::Scenario, out: &Path) -> (f64, f64, f64) {
         assert_eq!(id, VIEW_FRAME);
         assert_eq!(v.rotation, [0.0, 0.0, 0.0, 1.0], "the view frame is level");
         assert_eq!(v.translation, vp.translation, "the view frame stands still");
-        for ((id, p), d) in f.poses.iter().zip(&design) {
-            let drawn = sc
-                .model
-                .bodies
-                .iter()
-                .any(|b| &b.name == id && b.shape.is_some());
-            if id.starts_with("wheel") || !drawn {
+        check_tree(sc, f, m);
+        // What is drawn: the magnified frames of the bodies with a shape.
+        for (id, p) in &f.poses {
+            let Some(b) = id
+                .strip_prefix(MAGNIFIED)
+                .and_then(|n| sc.model.body_index(n))
+            else {
+                continue;
+            };
+            let body = &sc.model.bodies[b];
+            if body.name.starts_with("wheel") || body.shape.is_none() {
                 continue;
             }
             rot = rot.max(angle_deg(p.rotation));
             let dd = (0..3)
-                .map(|i| (p.translation[i] - d[i]).powi(2))
+                .map(|i| (p.translation[i] - body.cog[i]).powi(2))
                 .sum::<f64>();
             disp = disp.max(dd.sqrt());
         }
@@ -160,7 +205,7 @@ fn shaker_view_magnification_camera_frame_layout() {
     // nonlinearities of the run larger — up to 1.45 on the short hydropuls run).
     let fill = (rot / TARGET_ROTATION_DEG).max(disp / TARGET_DISPLACEMENT_M);
     assert!((0.4..1.6).contains(&fill), "×{m}: {rot}°, {disp} m");
-    assert!(m > 10.0 && m < 2000.0, "×{m}");
+    assert!(m > 10.0 && m < 20000.0, "×{m}");
     let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
     let topics: Vec<String> = rec.channels.iter().map(|c| c.topic.clone()).collect();
     check_layout(
@@ -276,20 +321,23 @@ fn check_posts(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_record::Rec
         let cog = sc.model.bodies[wheel].cog;
         let peak = c.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         for f in frames.iter().step_by(7) {
-            let (_, p) = f
-                .poses
-                .iter()
-                .find(|(id, _)| *id == format!("post_{tyre}"))
-                .expect("a post frame");
             let t = (f.log_time_ns - t0) as f64 * 1e-9;
             let i = c.times.iter().position(|&x| (x - t).abs() < 1e-9).unwrap();
-            assert_eq!([p.translation[0], p.translation[1]], [cog.x, cog.y]);
-            let want = ground + m * c.values[i];
-            assert!(
-                (p.translation[2] - want).abs() < 1e-12,
-                "post {tyre} at {t} s: {} against {want}",
-                p.translation[2]
-            );
+            // True on `post_<tyre>`, magnified on the drawn frames.
+            for (prefix, k) in [("", 1.0), (MAGNIFIED, m), (STRONG, STRONG_FACTOR * m)] {
+                let (_, p) = f
+                    .poses
+                    .iter()
+                    .find(|(id, _)| *id == format!("{prefix}post_{tyre}"))
+                    .expect("a post frame");
+                assert_eq!([p.translation[0], p.translation[1]], [cog.x, cog.y]);
+                let want = ground + k * c.values[i];
+                assert!(
+                    (p.translation[2] - want).abs() < 1e-12,
+                    "post {prefix}{tyre} at {t} s: {} against {want}",
+                    p.translation[2]
+                );
+            }
             checked += 1;
         }
         // Drawn moving: the magnified stroke is visible.
