@@ -18,7 +18,15 @@ fn data(name: &str) -> PathBuf {
 }
 
 fn run(name: &str, magnification: Option<f64>) -> (carvib_model::Scenario, PathBuf) {
-    let sc = carvib_model::load_scenario(&data(name)).unwrap();
+    run_file(&data(name), name, magnification)
+}
+
+fn run_file(
+    file: &Path,
+    name: &str,
+    magnification: Option<f64>,
+) -> (carvib_model::Scenario, PathBuf) {
+    let sc = carvib_model::load_scenario(file).unwrap();
     let out = std::env::temp_dir().join(format!(
         "carvib-view-{}-{name}-{}",
         std::process::id(),
@@ -213,7 +221,8 @@ fn shaker_view_magnification_camera_frame_layout() {
         &topics,
         &["/accel/body_front_right", "/excitation/shaker_force"],
     );
-    foxglove_check(&out, "shaker", false);
+    check_force_arrow(&sc, &out, &rec);
+    foxglove_check_with(&out, "shaker", 300, 2, "0.7,0.2,0.95");
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -244,11 +253,112 @@ fn hydropuls_view_and_given_magnification() {
     }
 }
 
+/// The four-post road rig: the posts drawn and moving in every open and seek.
+#[test]
+fn four_post_road_view_shows_the_posts() {
+    let (sc, out) = run("four_post_road_short", None);
+    let (m, rot, disp) = check_recording(&sc, &out);
+    eprintln!("four-post road: ×{m}, shown {rot:.2}° and {disp:.3} m");
+    foxglove_check_with(&out, "four_post_road", 300, 1, "0.5,0.9");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The drive over the 20 mm cleat: the road is a few meshes (the scene message a few kB,
+/// not 88 kB of tiles), the obstacle's part in the rig colour, at the cleat's place (16 m
+/// ahead of the front axle's start) and as high as the magnified effective road there;
+/// in Foxglove the car is there on every open and seek, and the obstacle is seen when the
+/// car is at it.
+#[test]
+fn drive_view_draws_the_road_and_the_cleat() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/drive_cleat.toml");
+    let (sc, out) = run_file(&file, "drive_cleat", None);
+    let path = out.join("recording.mcap");
+    let rec = carvib_record::read_recording(&path, None).unwrap();
+    let m: f64 = rec.metadata["carvib"]["magnification"].parse().unwrap();
+    let scenes = json_messages(&path, "/vehicle/scene");
+    let size = serde_json::to_vec(&scenes[0].1).unwrap().len();
+    eprintln!("drive scene message: {size} bytes, ×{m}");
+    assert!(size < 20_000, "{size} bytes");
+    let orange = |c: &serde_json::Value| c["r"] == 0.85 && c["g"] == 0.55;
+    let world = scenes[0].1["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["frame_id"] == "world")
+        .expect("the road in world");
+    let obstacle: Vec<&serde_json::Value> = world["triangles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| orange(&t["color"]))
+        .collect();
+    assert_eq!(obstacle.len(), 2, "the obstacle on both tracks");
+    let x_front = sc.model.bodies[sc.model.body_index("wheel_fl").unwrap()]
+        .cog
+        .x;
+    let ground = view_pose(&sc.model).translation[2];
+    // The effective (footprint-averaged) cleat: 20 mm over about 0.15 m, 2.6 mm high.
+    let road = rec.channel("/tyre/fl/road_height").unwrap();
+    let peak = road.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    for t in &obstacle {
+        let pts = t["points"].as_array().unwrap();
+        let xs: Vec<f64> = pts.iter().map(|p| p["x"].as_f64().unwrap()).collect();
+        let top = pts
+            .iter()
+            .map(|p| p["z"].as_f64().unwrap())
+            .fold(f64::MIN, f64::max);
+        let mid = 0.5
+            * (xs.iter().cloned().fold(f64::MAX, f64::min)
+                + xs.iter().cloned().fold(f64::MIN, f64::max));
+        assert!(
+            (mid - (x_front - 16.01)).abs() < 0.15,
+            "obstacle at x = {mid}"
+        );
+        assert!(
+            (top - ground - m * peak).abs() < 0.05 * m * peak + 2e-3,
+            "obstacle top {} m above ground, recorded effective peak {peak} ×{m}",
+            top - ground
+        );
+    }
+    let shots = foxglove_check_with(&out, "drive_cleat", 0, 1, "0.47,0.5,0.9");
+    if !shots.is_empty() {
+        // At the cleat (front axle there at 2.9 s of 6 s) the orange obstacle is seen.
+        let at: Vec<u64> = shots[1..3]
+            .iter()
+            .map(|r| r["rig_px"].as_u64().unwrap())
+            .collect();
+        assert!(
+            at.iter().any(|&p| p >= 30),
+            "no obstacle seen at the cleat: {at:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 /// Fresh opens and seeks in Foxglove Studio 1.48 (headless Chromium): the car is drawn in
 /// every screenshot. Runs where `/usr/bin/chromium` and the harness of
 /// shared/tools/foxglove-render/ (`/tmp/fxharness`, installed by its render.sh) exist;
 /// otherwise says so and returns.
 fn foxglove_check(out: &Path, name: &str, with_posts: bool) {
+    foxglove_check_with(
+        out,
+        name,
+        if with_posts { 300 } else { 0 },
+        2,
+        "0.7,0.2,0.95",
+    );
+}
+
+/// [`foxglove_check`] with `opens` fresh opens (the first followed by the `seeks`) and
+/// at least `rig_px` pixels of the rig's orange (posts, shaker, a drive's obstacle) in
+/// each screenshot. `CARVIB_FOXGLOVE_SHOTS=<dir>` keeps the screenshots there.
+fn foxglove_check_with(
+    out: &Path,
+    name: &str,
+    rig_px: u64,
+    opens: usize,
+    seeks: &str,
+) -> Vec<serde_json::Value> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/view/foxglove_check.sh");
     // FOXGLOVE_RENDER names the tool elsewhere (a worktree not beside `shared/`).
     let tool = std::env::var_os("FOXGLOVE_RENDER")
@@ -267,7 +377,7 @@ fn foxglove_check(out: &Path, name: &str, with_posts: bool) {
             "foxglove check of {name} skipped: {} missing (run shared/tools/foxglove-render/render.sh once)",
             missing.display()
         );
-        return;
+        return Vec::new();
     }
     let shots = out.join("foxglove");
     // Two fresh opens (the first with three seeks) and one open at a time (a deep link).
@@ -277,7 +387,9 @@ fn foxglove_check(out: &Path, name: &str, with_posts: bool) {
         .arg(out.join("recording.mcap"))
         .arg(out.join(LAYOUT_FILE))
         .arg(&shots)
-        .args(["2", "0.7,0.2,0.95", &at])
+        .arg(opens.to_string())
+        .arg(seeks)
+        .arg(&at)
         .env("FOXGLOVE_RENDER", &tool)
         .output()
         .unwrap();
@@ -287,17 +399,25 @@ fn foxglove_check(out: &Path, name: &str, with_posts: bool) {
         .lines()
         .filter_map(|l| serde_json::from_str(l).ok())
         .collect();
-    assert_eq!(results.len(), 6, "{name}: expected 6 screenshots");
+    let want = opens + seeks.split(',').count() + 1;
+    assert_eq!(results.len(), want, "{name}: expected {want} screenshots");
     for r in &results {
         assert_eq!(r["car"], true, "{name}: no car in {r}");
-        // The posts of a four-post rig (orange) are drawn too.
-        if with_posts {
-            assert!(
-                r["rig_px"].as_u64().unwrap() >= 300,
-                "{name}: no posts in {r}"
-            );
+        // The rig (orange: posts, shaker, obstacle) is drawn too.
+        assert!(
+            r["rig_px"].as_u64().unwrap() >= rig_px,
+            "{name}: no rig in {r}"
+        );
+    }
+    if let Some(keep) = std::env::var_os("CARVIB_FOXGLOVE_SHOTS") {
+        let keep = PathBuf::from(keep).join(name);
+        std::fs::create_dir_all(&keep).unwrap();
+        for e in std::fs::read_dir(&shots).unwrap() {
+            let e = e.unwrap();
+            std::fs::copy(e.path(), keep.join(e.file_name())).unwrap();
         }
     }
+    results
 }
 
 /// The posts in the 3D view: a frame `post_<tyre>` under each moving tyre, its top at the
@@ -344,4 +464,70 @@ fn check_posts(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_record::Rec
         assert!(m * peak > 5e-3, "post {tyre}: ±{} m on screen", m * peak);
     }
     assert!(checked > 100);
+}
+
+/// JSON messages of `topic`: (log time − start [ns], message).
+fn json_messages(path: &Path, topic: &str) -> Vec<(u64, serde_json::Value)> {
+    let data = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&data)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| {
+            (
+                m.log_time - START_NS,
+                serde_json::from_slice(&m.data).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// The shaker's force arrow: one per `/tf` message, on the drawn front body, its tail at
+/// the force point, its length 2 mm/N (the shaker's 49 N RMS: 0.6 m / (3 × 49 N) =
+/// 4.1 mm/N, rounded down to 1-2-5) × |recorded force| at the same time, pointing up
+/// (the shaker's axis) when the force is positive, down when negative.
+fn check_force_arrow(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_record::Recording) {
+    let cog = sc.model.bodies[sc.model.body_index("front_body").unwrap()].cog;
+    let path = out.join("recording.mcap");
+    let arrows = json_messages(&path, carvib_rig::FORCE_ARROW_TOPIC);
+    let tf = json_messages(&path, "/tf");
+    assert_eq!(arrows.len(), tf.len(), "an arrow with every /tf message");
+    let force = rec.channel("/excitation/shaker_force").unwrap();
+    let (mut checked, mut longest) = (0, 0.0f64);
+    for (t, v) in &arrows {
+        let e = &v["entities"][0];
+        assert_eq!(e["frame_id"], format!("{MAGNIFIED}front_body"));
+        let i = force
+            .times
+            .iter()
+            .position(|&x| (x - *t as f64 * 1e-9).abs() < 1e-9)
+            .expect("a force sample at the arrow's time");
+        let f = force.values[i];
+        let Some(a) = e["arrows"].as_array().unwrap().first() else {
+            assert_eq!(f, 0.0);
+            continue;
+        };
+        let len = a["shaft_length"].as_f64().unwrap() + a["head_length"].as_f64().unwrap();
+        assert!(
+            (len - 2e-3 * f.abs()).abs() < 1e-12,
+            "at {t}: {len} m for {f} N"
+        );
+        // The pose turns +x onto the arrow's direction.
+        let o = &a["pose"]["orientation"];
+        let q = quat(["x", "y", "z", "w"].map(|k| o[k].as_f64().unwrap()));
+        let dir = q * Vector3::x();
+        let want = Vector3::z() * f.signum();
+        assert!((dir - want).norm() < 1e-12, "at {t}: {dir} for {f} N");
+        // Tail at the force point (front-right corner) in the front body's frame.
+        let p = &a["pose"]["position"];
+        let at = ["x", "y", "z"].map(|k| p[k].as_f64().unwrap());
+        let want = [-0.823 - cog.x, 0.8905 - cog.y, 0.52 - cog.z];
+        assert!((0..3).all(|i| (at[i] - want[i]).abs() < 1e-12), "{at:?}");
+        longest = longest.max(len);
+        checked += 1;
+    }
+    assert!(
+        checked > 100 && longest > 0.1,
+        "{checked} arrows, longest {longest} m"
+    );
 }
