@@ -857,3 +857,79 @@ fn scene_metadata_and_text() {
     assert_eq!(texts[0]["billboard"], true);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A frame tree (child after its parent, parent written on `/tf`), a second scene and an
+/// arrow showing a scalar channel: what the writer refuses and what it writes.
+#[test]
+fn frame_tree_extra_scene_and_channel_arrow() {
+    let dir = tmpdir("tree");
+    let mut s = setup();
+    s.frames = vec![
+        FrameDef::in_world("middle_body"),
+        FrameDef {
+            id: "wheel_fr".into(),
+            parent: "middle_body".into(),
+        },
+    ];
+    s.extra_scenes = vec![ExtraScene {
+        topic: "/vehicle/scene_strong".into(),
+        shapes: s.shapes.clone(),
+        metadata: vec![("Shown".into(), "x5".into())],
+    }];
+    s.arrows = vec![ChannelArrow {
+        topic: "/rig/force_arrow".into(),
+        frame: "middle_body".into(),
+        offset: [0.1, 0.2, 0.3],
+        direction: [0.0, 0.0, 1.0],
+        channel: 2,
+        metres_per_unit: 0.5,
+        color: [1.0, 0.0, 0.0, 1.0],
+    }];
+    // A parent listed after its child, or unknown, is refused.
+    let mut bad = s.clone();
+    bad.frames.reverse();
+    assert!(RecordingWriter::create(&dir.join("bad.mcap"), &bad, false).is_err());
+    let mut bad = s.clone();
+    bad.arrows[0].channel = 99;
+    assert!(RecordingWriter::create(&dir.join("bad.mcap"), &bad, false).is_err());
+    let path = write_setup(&dir.join("rec.mcap"), 50, &s);
+    let data = std::fs::read(&path).unwrap();
+    let (mut tf, mut strong, mut arrows) = (0, 0, 0);
+    for m in mcap::MessageStream::new(&data).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = match m.channel.message_encoding.as_str() {
+            "json" => serde_json::from_slice(&m.data).unwrap(),
+            _ => continue,
+        };
+        match m.channel.topic.as_str() {
+            "/tf" => {
+                assert_eq!(v["transforms"][0]["parent_frame_id"], "world");
+                assert_eq!(v["transforms"][1]["parent_frame_id"], "middle_body");
+                tf += 1;
+            }
+            "/vehicle/scene_strong" => {
+                assert_eq!(v["entities"][0]["metadata"][0]["key"], "Shown");
+                strong += 1;
+            }
+            "/rig/force_arrow" => {
+                // The last value written of channel 2 (samples come before poses).
+                let k = (m.log_time - s.log_time_offset_ns - START_NS) * RATE_HZ / 1_000_000_000;
+                let f = value(2, k);
+                arrows += 1;
+                if f == 0.0 {
+                    assert_eq!(v["entities"][0]["arrows"].as_array().unwrap().len(), 0);
+                    continue;
+                }
+                let a = &v["entities"][0]["arrows"][0];
+                let len = a["shaft_length"].as_f64().unwrap() + a["head_length"].as_f64().unwrap();
+                assert!((len - 0.5 * f.abs()).abs() < 1e-12, "{len} for {f}");
+                // Pointing up (+x turned onto +z: w = √½, y = −√½) or down by the sign.
+                let y = a["pose"]["orientation"]["y"].as_f64().unwrap();
+                assert!((y + f.signum() * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+            }
+            _ => {}
+        }
+    }
+    assert_eq!((tf, arrows, strong), (5, 5, 1));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -243,6 +243,16 @@ fn hydropuls_view_and_given_magnification() {
     check_layout(&out, &topics, &posts);
     check_posts(&sc, &out, &rec, m);
     foxglove_check(&out, "hydropuls", true);
+    // The stronger view selected (its scene ticked, the main one not): car and posts drawn.
+    let layout = out.join(LAYOUT_FILE);
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&layout).unwrap()).unwrap();
+    let topics = &mut v["configById"]["3D!carvib"]["topics"];
+    assert_eq!(topics[carvib_rig::STRONG_SCENE_TOPIC]["visible"], false);
+    topics[carvib_rig::STRONG_SCENE_TOPIC]["visible"] = true.into();
+    topics["/vehicle/scene"]["visible"] = false.into();
+    std::fs::write(&layout, v.to_string()).unwrap();
+    foxglove_check_with(&out, "hydropuls_strong", 300, 1, "0.5");
     // --magnification overrides; the poses scale with it.
     let (_, out2) = run("hydropuls_short", Some(2.0 * m));
     let (m2, rot2, _) = check_recording(&sc, &out2);
@@ -494,13 +504,15 @@ fn check_force_arrow(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_recor
     assert_eq!(arrows.len(), tf.len(), "an arrow with every /tf message");
     let force = rec.channel("/excitation/shaker_force").unwrap();
     let (mut checked, mut longest) = (0, 0.0f64);
+    // Channel times count from the first sample, at the first `/tf` message.
+    let t0 = tf[0].0;
     for (t, v) in &arrows {
         let e = &v["entities"][0];
         assert_eq!(e["frame_id"], format!("{MAGNIFIED}front_body"));
         let i = force
             .times
             .iter()
-            .position(|&x| (x - *t as f64 * 1e-9).abs() < 1e-9)
+            .position(|&x| (x - (*t - t0) as f64 * 1e-9).abs() < 1e-9)
             .expect("a force sample at the arrow's time");
         let f = force.values[i];
         let Some(a) = e["arrows"].as_array().unwrap().first() else {
