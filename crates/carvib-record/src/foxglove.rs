@@ -205,13 +205,17 @@ pub fn channel_arrow(t_ns: u64, a: &ChannelArrow, v: f64) -> Vec<u8> {
         // q = (x × h, x · h) / |h|
         [0.0, -h[2] / n, h[1] / n, h[0] / n]
     };
-    let head = (0.3 * len).min(0.1);
+    let head = (0.3 * len).min(0.15);
+    // On the side of the point opposite `direction` (where a shaker pushes from): the
+    // head at the point for a positive value, the tail there for a negative one.
+    let back = if v > 0.0 { len } else { 0.0 };
+    let tail: [f64; 3] = std::array::from_fn(|i| a.offset[i] - back * a.direction[i]);
     let arrows: Vec<Value> = if len > 0.0 {
         vec![json!({
-            "pose": {"position": {"x": a.offset[0], "y": a.offset[1], "z": a.offset[2]},
+            "pose": {"position": {"x": tail[0], "y": tail[1], "z": tail[2]},
                      "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}},
-            "shaft_length": len - head, "shaft_diameter": 0.03,
-            "head_length": head, "head_diameter": 0.08,
+            "shaft_length": len - head, "shaft_diameter": 0.05,
+            "head_length": head, "head_diameter": 0.12,
             "color": {"r": a.color[0], "g": a.color[1], "b": a.color[2], "a": a.color[3]}})]
     } else {
         Vec::new()

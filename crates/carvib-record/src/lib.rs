@@ -73,9 +73,11 @@ pub struct ExtraScene {
 }
 
 /// An arrow that shows a scalar channel in the 3D view: on `topic`, a `foxglove.SceneUpdate`
-/// written with every `/tf` message, its tail at `offset` in `frame`, pointing along
-/// `direction` (unit vector in `frame`) when the channel's last value is positive, its
-/// length `metres_per_unit` × |value|.
+/// written with every `/tf` message, at the point `offset` in `frame`, pointing along
+/// `direction` (unit vector in `frame`) when the channel's last value is positive, against
+/// it when negative, its length `metres_per_unit` × |value|. It lies on the side of the
+/// point opposite `direction` (a shaker's side): its head at the point for a positive
+/// value, its tail there for a negative one.
 #[derive(Debug, Clone)]
 pub struct ChannelArrow {
     pub topic: String,

@@ -926,6 +926,10 @@ fn frame_tree_extra_scene_and_channel_arrow() {
                 // Pointing up (+x turned onto +z: w = √½, y = −√½) or down by the sign.
                 let y = a["pose"]["orientation"]["y"].as_f64().unwrap();
                 assert!((y + f.signum() * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+                // Below the point: the head at it when positive, the tail when negative.
+                let z = a["pose"]["position"]["z"].as_f64().unwrap();
+                let want = 0.3 - if f > 0.0 { len } else { 0.0 };
+                assert!((z - want).abs() < 1e-12, "tail at z = {z}");
             }
             _ => {}
         }

@@ -247,13 +247,14 @@ pub(crate) fn shaker_shapes(s: &carvib_model::Shaker) -> Vec<Shape> {
     ]
 }
 
-/// Arrow scale [m/N] for a shaker of force RMS `rms`: three RMS (the white noise's
-/// usual peak) drawn at most 0.6 m long, the scale rounded to 1, 2 or 5 × 10ⁿ.
+/// Arrow scale [m/N] for a shaker of force RMS `rms`: the RMS drawn 0.5 m long (peaks
+/// of white noise, ~3 RMS, 1.5 m: seen from the layout's camera), the scale rounded down
+/// to 1, 2 or 5 × 10ⁿ.
 pub fn arrow_scale(rms: f64) -> f64 {
     if !(rms.is_finite() && rms > 0.0) {
         return 1e-3;
     }
-    let raw = 0.6 / (3.0 * rms);
+    let raw = 0.5 / rms;
     let p = 10f64.powf(raw.log10().floor());
     [5.0, 2.0, 1.0]
         .into_iter()

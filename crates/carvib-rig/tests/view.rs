@@ -160,6 +160,7 @@ fn check_recording(sc: &carvib_model::Scenario, out: &Path) -> (f64, f64, f64) {
             disp = disp.max(dd.sqrt());
         }
     }
+    eprintln!("{}: ×{m}, shown {rot:.2}° and {disp:.3} m", sc.name);
     // The view frame is on the ground under the car.
     assert!(vp.translation[2].abs() < 0.05, "{:?}", vp.translation);
     (m, rot, disp)
@@ -492,10 +493,11 @@ fn json_messages(path: &Path, topic: &str) -> Vec<(u64, serde_json::Value)> {
         .collect()
 }
 
-/// The shaker's force arrow: one per `/tf` message, on the drawn front body, its tail at
-/// the force point, its length 2 mm/N (the shaker's 49 N RMS: 0.6 m / (3 × 49 N) =
-/// 4.1 mm/N, rounded down to 1-2-5) × |recorded force| at the same time, pointing up
-/// (the shaker's axis) when the force is positive, down when negative.
+/// The shaker's force arrow: one per `/tf` message, on the drawn front body, below the
+/// force point (head there when pushing up, tail there when pulling down), its length
+/// 1 cm/N (the shaker's 49 N RMS drawn 0.5 m: 10.2 mm/N, rounded down to 1-2-5) ×
+/// |recorded force| at the same time, pointing up (the shaker's axis) when the force is
+/// positive, down when negative.
 fn check_force_arrow(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_record::Recording) {
     let cog = sc.model.bodies[sc.model.body_index("front_body").unwrap()].cog;
     let path = out.join("recording.mcap");
@@ -521,7 +523,7 @@ fn check_force_arrow(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_recor
         };
         let len = a["shaft_length"].as_f64().unwrap() + a["head_length"].as_f64().unwrap();
         assert!(
-            (len - 2e-3 * f.abs()).abs() < 1e-12,
+            (len - 1e-2 * f.abs()).abs() < 1e-12,
             "at {t}: {len} m for {f} N"
         );
         // The pose turns +x onto the arrow's direction.
@@ -533,13 +535,15 @@ fn check_force_arrow(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_recor
         // Tail at the force point (front-right corner) in the front body's frame.
         let p = &a["pose"]["position"];
         let at = ["x", "y", "z"].map(|k| p[k].as_f64().unwrap());
-        let want = [-0.823 - cog.x, 0.8905 - cog.y, 0.52 - cog.z];
+        // Below the point (the shaker's side): the head there when pushing up.
+        let below = if f > 0.0 { len } else { 0.0 };
+        let want = [-0.823 - cog.x, 0.8905 - cog.y, 0.52 - cog.z - below];
         assert!((0..3).all(|i| (at[i] - want[i]).abs() < 1e-12), "{at:?}");
         longest = longest.max(len);
         checked += 1;
     }
     assert!(
-        checked > 100 && longest > 0.1,
+        checked > 100 && longest > 0.5,
         "{checked} arrows, longest {longest} m"
     );
 }
