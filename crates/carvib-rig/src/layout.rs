@@ -164,6 +164,8 @@ fn arrange(ids: &[&str]) -> Value {
 }
 
 type Series<'a> = Vec<&'a (String, String)>;
+/// A plot panel: id suffix, title, series, label of a series from its topic.
+type Panel<'a> = (&'a str, &'a str, Series<'a>, &'a dyn Fn(&str) -> String);
 
 /// The plot panels (id, title, series) of a recording of `kind` with channels `topics`.
 fn plots(kind: ViewKind, topics: &[(String, String)]) -> Vec<(String, String, Vec<Value>)> {
@@ -232,7 +234,7 @@ fn plots(kind: ViewKind, topics: &[(String, String)]) -> Vec<(String, String, Ve
     } else {
         stuck
     };
-    let panels: [(&str, &str, Series, &dyn Fn(&str) -> String); 6] = [
+    let panels: [Panel; 6] = [
         ("body", body_title, body, &short),
         ("other", other_title, other, &short),
         ("excitation", exc_title, excitation, &*exc_label),
