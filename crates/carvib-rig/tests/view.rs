@@ -504,6 +504,15 @@ fn check_force_arrow(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_recor
     let arrows = json_messages(&path, carvib_rig::FORCE_ARROW_TOPIC);
     let tf = json_messages(&path, "/tf");
     assert_eq!(arrows.len(), tf.len(), "an arrow with every /tf message");
+    let bytes = |v: &serde_json::Value| serde_json::to_vec(v).unwrap().len();
+    let scene = json_messages(&path, "/vehicle/scene");
+    eprintln!(
+        "shaker: /tf {} B ({} transforms), scene {} B, arrow {} B a message (JSON)",
+        bytes(&tf[0].1),
+        tf[0].1["transforms"].as_array().unwrap().len(),
+        bytes(&scene[0].1),
+        bytes(&arrows[0].1)
+    );
     let force = rec.channel("/excitation/shaker_force").unwrap();
     let (mut checked, mut longest) = (0, 0.0f64);
     // Channel times count from the first sample, at the first `/tf` message.
