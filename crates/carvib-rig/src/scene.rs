@@ -14,7 +14,7 @@
 //! * [`crate::VIEW_FRAME`] last: level, under the car, travelling with it on a drive.
 use crate::setup::{post_frame, Layout};
 use carvib_mech::elements::BodyState;
-use carvib_model::Model;
+use carvib_model::{Model, Shape as ModelShape};
 use carvib_record::{FrameDef, FramePose, Shape, ShapeKind};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -192,6 +192,141 @@ fn magnified(
         UnitQuaternion::from_scaled_axis(rv * m)
     };
     pose(p, r)
+}
+
+/// Size of a drawn post [m] (its top face is the frame's origin, at the road input).
+const POST_SIZE: [f64; 3] = [0.5, 0.4, 0.35];
+
+/// The scenes of a recording: the main one at the view's magnification (its shapes and
+/// notes), the stronger view, and a shaker's force arrows on the channel
+/// `/excitation/shaker_force` of `scalars`.
+pub(crate) struct Scenes {
+    pub shapes: Vec<Shape>,
+    pub metadata: Vec<(String, String)>,
+    pub extra: Vec<carvib_record::ExtraScene>,
+    pub arrows: Vec<carvib_record::ChannelArrow>,
+}
+
+pub(crate) fn scene(
+    sc: &carvib_model::Scenario,
+    rig: &dyn crate::Rig,
+    magnification: &crate::view::Magnification,
+    view_pose: FramePose,
+    post_tyres: &[usize],
+    scalars: &[carvib_record::ScalarChannel],
+) -> Scenes {
+    let model = &sc.model;
+    let m = magnification.factor;
+    let shaker = match &sc.rig {
+        carvib_model::Rig::Shaker(s) => Some(s),
+        _ => None,
+    };
+    let arrow_scale = shaker.map(|s| arrow_scale(s.rms));
+    // The car, posts and rig at one magnification, each on that view's frames.
+    let scene_at = |factor: f64, prefix: &str| {
+        let mut shapes = on_frames(&car_shapes(model, post_tyres), prefix);
+        shapes.extend(roof_label(model, view_pose.translation[2], factor));
+        shapes.extend(rig.scene_shapes(factor, view_pose.translation[2]));
+        if let Some(s) = shaker {
+            shapes.extend(shaker_shapes(s));
+        }
+        shapes
+    };
+    let channel = scalars
+        .iter()
+        .position(|c| c.topic == "/excitation/shaker_force");
+    let mut arrows = Vec::new();
+    if let (Some(s), Some(k), Some(channel)) = (shaker, arrow_scale, channel) {
+        let body = &model.bodies[s.body];
+        let d = s.point - body.cog;
+        for (topic, prefix) in [
+            (FORCE_ARROW_TOPIC.to_string(), MAGNIFIED),
+            (format!("{FORCE_ARROW_TOPIC}_strong"), STRONG),
+        ] {
+            arrows.push(carvib_record::ChannelArrow {
+                topic,
+                frame: format!("{prefix}{}", body.name),
+                offset: [d.x, d.y, d.z],
+                direction: [s.axis.x, s.axis.y, s.axis.z],
+                channel,
+                metres_per_unit: k,
+                color: [0.9, 0.1, 0.1, 1.0],
+            });
+        }
+    }
+    let strong = STRONG_FACTOR * m;
+    Scenes {
+        shapes: scene_at(m, MAGNIFIED),
+        metadata: notes(magnification, m, arrow_scale),
+        extra: vec![carvib_record::ExtraScene {
+            topic: STRONG_SCENE_TOPIC.into(),
+            shapes: scene_at(strong, STRONG),
+            metadata: notes(magnification, strong, arrow_scale),
+        }],
+        arrows,
+    }
+}
+
+/// The car's shapes on the frames of its bodies, the posts on theirs.
+fn car_shapes(model: &carvib_model::Model, post_tyres: &[usize]) -> Vec<carvib_record::Shape> {
+    let mut shapes: Vec<carvib_record::Shape> = model
+        .bodies
+        .iter()
+        .filter_map(|b| {
+            b.shape.as_ref().map(|s| carvib_record::Shape {
+                frame: b.name.clone(),
+                kind: match s {
+                    ModelShape::Box(v) | ModelShape::Plate(v) => ShapeKind::Cuboid { size: *v },
+                    ModelShape::Cylinder { diameter, width } => ShapeKind::Cylinder {
+                        diameter: *diameter,
+                        width: *width,
+                    },
+                },
+                offset: [0.0; 3],
+                rotation: {
+                    let q = nalgebra::UnitQuaternion::from_scaled_axis(b.shape_rotation);
+                    [q.i, q.j, q.k, q.w]
+                },
+                color: match s {
+                    ModelShape::Box(_) if b.name.contains("engine") => [0.8, 0.3, 0.2, 0.9],
+                    ModelShape::Box(_) => [0.55, 0.6, 0.7, 0.8],
+                    ModelShape::Plate(_) => [0.3, 0.6, 0.9, 0.5],
+                    ModelShape::Cylinder { .. } => [0.15, 0.15, 0.15, 1.0],
+                },
+            })
+        })
+        .collect();
+    for &t in post_tyres {
+        shapes.push(carvib_record::Shape {
+            frame: post_frame(&model.tyres[t].name),
+            kind: ShapeKind::Cuboid { size: POST_SIZE },
+            offset: [0.0, 0.0, -0.5 * POST_SIZE[2]],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            color: RIG_COLOR,
+        });
+    }
+    shapes
+}
+
+/// "motion ×factor" above the roof, so that nobody reads the picture as the true motion
+/// (none for a model without shapes).
+fn roof_label(
+    model: &carvib_model::Model,
+    ground_z: f64,
+    factor: f64,
+) -> Option<carvib_record::Shape> {
+    let drawn = model.bodies.iter().filter(|b| b.shape.is_some());
+    let top = drawn.clone().map(|b| b.cog.z).fold(0.0, f64::max);
+    drawn.count().gt(&0).then(|| carvib_record::Shape {
+        frame: crate::VIEW_FRAME.to_string(),
+        kind: ShapeKind::Text {
+            text: format!("motion ×{factor} (plots: true values)"),
+            font_size: 14.0,
+        },
+        offset: [0.0, 0.0, top - ground_z + 1.0],
+        rotation: [0.0, 0.0, 0.0, 1.0],
+        color: [0.55, 0.1, 0.6, 1.0],
+    })
 }
 
 /// `shapes` (drawn on body, post and view frames) moved onto the frames with `prefix`

@@ -1,10 +1,10 @@
 //! What a run records: channels, 3D frames and shapes, metadata and attachments.
 use crate::analysis::{AnalysisSettings, ANALYSIS_METADATA};
-use crate::view::{Magnification, VIEW_FRAME};
+use crate::view::Magnification;
 use crate::{Error, Result, Rig, RunOptions};
 use carvib_mech::Mechanism;
-use carvib_model::{Scenario, Shape};
-use carvib_record::{Attachment, FramePose, RecordingSetup, ScalarChannel, ShapeKind};
+use carvib_model::Scenario;
+use carvib_record::{Attachment, FramePose, RecordingSetup, ScalarChannel};
 use std::collections::BTreeMap;
 
 /// The recorded channels, in the order of a sample's values: accelerometers, the rig's
@@ -27,71 +27,6 @@ pub(crate) struct Layout {
 /// Frame id of the post under tyre `name`.
 pub(crate) fn post_frame(name: &str) -> String {
     format!("post_{name}")
-}
-
-/// Size of a drawn post [m] (its top face is the frame's origin, at the road input).
-const POST_SIZE: [f64; 3] = [0.5, 0.4, 0.35];
-
-/// The car's shapes on the frames of its bodies, the posts on theirs.
-fn car_shapes(model: &carvib_model::Model, post_tyres: &[usize]) -> Vec<carvib_record::Shape> {
-    let mut shapes: Vec<carvib_record::Shape> = model
-        .bodies
-        .iter()
-        .filter_map(|b| {
-            b.shape.as_ref().map(|s| carvib_record::Shape {
-                frame: b.name.clone(),
-                kind: match s {
-                    Shape::Box(v) | Shape::Plate(v) => ShapeKind::Cuboid { size: *v },
-                    Shape::Cylinder { diameter, width } => ShapeKind::Cylinder {
-                        diameter: *diameter,
-                        width: *width,
-                    },
-                },
-                offset: [0.0; 3],
-                rotation: {
-                    let q = nalgebra::UnitQuaternion::from_scaled_axis(b.shape_rotation);
-                    [q.i, q.j, q.k, q.w]
-                },
-                color: match s {
-                    Shape::Box(_) if b.name.contains("engine") => [0.8, 0.3, 0.2, 0.9],
-                    Shape::Box(_) => [0.55, 0.6, 0.7, 0.8],
-                    Shape::Plate(_) => [0.3, 0.6, 0.9, 0.5],
-                    Shape::Cylinder { .. } => [0.15, 0.15, 0.15, 1.0],
-                },
-            })
-        })
-        .collect();
-    for &t in post_tyres {
-        shapes.push(carvib_record::Shape {
-            frame: post_frame(&model.tyres[t].name),
-            kind: ShapeKind::Cuboid { size: POST_SIZE },
-            offset: [0.0, 0.0, -0.5 * POST_SIZE[2]],
-            rotation: [0.0, 0.0, 0.0, 1.0],
-            color: crate::scene::RIG_COLOR,
-        });
-    }
-    shapes
-}
-
-/// "motion ×factor" above the roof, so that nobody reads the picture as the true motion
-/// (none for a model without shapes).
-fn roof_label(
-    model: &carvib_model::Model,
-    ground_z: f64,
-    factor: f64,
-) -> Option<carvib_record::Shape> {
-    let drawn = model.bodies.iter().filter(|b| b.shape.is_some());
-    let top = drawn.clone().map(|b| b.cog.z).fold(0.0, f64::max);
-    drawn.count().gt(&0).then(|| carvib_record::Shape {
-        frame: VIEW_FRAME.to_string(),
-        kind: ShapeKind::Text {
-            text: format!("motion ×{factor} (plots: true values)"),
-            font_size: 14.0,
-        },
-        offset: [0.0, 0.0, top - ground_z + 1.0],
-        rotation: [0.0, 0.0, 0.0, 1.0],
-        color: [0.55, 0.1, 0.6, 1.0],
-    })
 }
 
 fn vec_text(v: &nalgebra::Vector3<f64>, p: usize) -> String {
@@ -148,63 +83,9 @@ pub(crate) fn layout(
     }
     let frame_bodies = crate::scene::frame_bodies(model);
     let post_tyres = rig.posts();
+    let scene = crate::scene::scene(sc, rig, &magnification, view_pose, &post_tyres, &scalars);
     let frames = crate::scene::frames(model, &frame_bodies, &post_tyres);
     let m = magnification.factor;
-    let strong = crate::scene::STRONG_FACTOR * m;
-    let shaker = match &sc.rig {
-        carvib_model::Rig::Shaker(s) => Some(s),
-        _ => None,
-    };
-    let arrow_scale = shaker.map(|s| crate::scene::arrow_scale(s.rms));
-    // The car, posts and rig at one magnification, each on that view's frames.
-    let scene_at = |factor: f64, prefix: &str| {
-        let mut shapes = crate::scene::on_frames(&car_shapes(model, &post_tyres), prefix);
-        if let Some(label) = roof_label(model, view_pose.translation[2], factor) {
-            shapes.push(label);
-        }
-        shapes.extend(rig.scene_shapes(factor, view_pose.translation[2]));
-        if let Some(s) = shaker {
-            shapes.extend(crate::scene::shaker_shapes(s));
-        }
-        shapes
-    };
-    let shapes = scene_at(m, crate::scene::MAGNIFIED);
-    let mut arrows = Vec::new();
-    if let (Some(s), Some(k)) = (shaker, arrow_scale) {
-        let channel = scalars
-            .iter()
-            .position(|c| c.topic == "/excitation/shaker_force");
-        let body = &model.bodies[s.body];
-        for (topic, prefix) in [
-            (
-                crate::scene::FORCE_ARROW_TOPIC.to_string(),
-                crate::scene::MAGNIFIED,
-            ),
-            (
-                format!("{}_strong", crate::scene::FORCE_ARROW_TOPIC),
-                crate::scene::STRONG,
-            ),
-        ] {
-            let Some(channel) = channel else { break };
-            let d = s.point - body.cog;
-            arrows.push(carvib_record::ChannelArrow {
-                topic,
-                frame: format!("{prefix}{}", body.name),
-                offset: [d.x, d.y, d.z],
-                direction: [s.axis.x, s.axis.y, s.axis.z],
-                channel,
-                metres_per_unit: k,
-                color: [0.9, 0.1, 0.1, 1.0],
-            });
-        }
-    }
-    let notes = |factor: f64| crate::scene::notes(&magnification, factor, arrow_scale);
-    let extra_scenes = vec![carvib_record::ExtraScene {
-        topic: crate::scene::STRONG_SCENE_TOPIC.into(),
-        shapes: scene_at(strong, crate::scene::STRONG),
-        metadata: notes(strong),
-    }];
-    let scene_metadata = notes(m);
     let mag_text = format!("{m}");
     let s = &model.simulation;
     let mut metadata = BTreeMap::new();
@@ -286,10 +167,10 @@ pub(crate) fn layout(
         setup: RecordingSetup {
             scalars,
             frames,
-            shapes,
-            scene_metadata,
-            extra_scenes,
-            arrows,
+            shapes: scene.shapes,
+            scene_metadata: scene.metadata,
+            extra_scenes: scene.extra,
+            arrows: scene.arrows,
             metadata,
             attachments,
             log_time_offset_ns: start_ns,
