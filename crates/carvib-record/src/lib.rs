@@ -33,11 +33,22 @@ pub struct ScalarChannel {
     pub description: String,
 }
 
-/// A coordinate frame whose pose is written on `/tf` (protobuf `foxglove.FrameTransforms`,
-/// parent `world`).
+/// A coordinate frame whose pose is written on `/tf` (protobuf `foxglove.FrameTransforms`),
+/// relative to `parent` (`world` or a frame listed before it).
 #[derive(Debug, Clone)]
 pub struct FrameDef {
     pub id: String,
+    pub parent: String,
+}
+
+impl FrameDef {
+    /// A frame whose pose is given in `world`.
+    pub fn in_world(id: impl Into<String>) -> FrameDef {
+        FrameDef {
+            id: id.into(),
+            parent: "world".into(),
+        }
+    }
 }
 
 /// Shape kinds drawn once in a `foxglove.SceneUpdate`, attached to a frame.
@@ -49,6 +60,38 @@ pub enum ShapeKind {
     Cylinder { diameter: f64, width: f64 },
     /// A text label at the shape's offset, facing the viewer, `font_size` in screen pixels.
     Text { text: String, font_size: f64 },
+    /// A triangle mesh: vertices in the shape's pose [m], three indices per triangle.
+    Mesh {
+        points: Vec<[f64; 3]>,
+        indices: Vec<u32>,
+    },
+}
+
+/// A second, static scene on its own topic (e.g. the same car at a stronger
+/// magnification, on its own frames), re-published like [`SCENE_TOPIC`].
+#[derive(Debug, Clone)]
+pub struct ExtraScene {
+    pub topic: String,
+    pub shapes: Vec<Shape>,
+    pub metadata: Vec<(String, String)>,
+}
+
+/// An arrow that shows a scalar channel in the 3D view: on `topic`, a `foxglove.SceneUpdate`
+/// written with every `/tf` message, at the point `offset` in `frame`, pointing along
+/// `direction` (unit vector in `frame`) when the channel's last value is positive, against
+/// it when negative, its length `metres_per_unit` × |value|. It lies on the side of the
+/// point opposite `direction` (a shaker's side): its head at the point for a positive
+/// value, its tail there for a negative one.
+#[derive(Debug, Clone)]
+pub struct ChannelArrow {
+    pub topic: String,
+    pub frame: String,
+    pub offset: [f64; 3],
+    pub direction: [f64; 3],
+    /// Index of the channel in [`RecordingSetup::scalars`].
+    pub channel: usize,
+    pub metres_per_unit: f64,
+    pub color: [f64; 4],
 }
 
 #[derive(Debug, Clone)]
@@ -80,6 +123,10 @@ pub struct RecordingSetup {
     /// Key/value pairs written into every entity of the scene (Foxglove shows them in the
     /// entity's details and in a Raw Messages panel), e.g. the 3D view's magnification.
     pub scene_metadata: Vec<(String, String)>,
+    /// Further static scenes on their own topics.
+    pub extra_scenes: Vec<ExtraScene>,
+    /// Arrows drawn from scalar channels (a shaker's force).
+    pub arrows: Vec<ChannelArrow>,
     /// MCAP metadata records: name -> key/value map.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     pub attachments: Vec<Attachment>,
@@ -180,9 +227,12 @@ pub struct RecordingWriter {
     /// Scratch for one message's bytes and one group's values.
     buf: Vec<u8>,
     vals: Vec<f64>,
-    frames: Vec<String>,
+    frames: Vec<FrameDef>,
     tf_id: Option<u16>,
     scene_id: Option<u16>,
+    extra_scenes: Vec<(u16, ExtraScene)>,
+    /// Arrow channels and the last value written of each arrow's scalar.
+    arrows: Vec<(u16, ChannelArrow, f64)>,
     /// `/run/block` and `/run/log`, added with the first block marker.
     marker_ids: Option<(u16, u16)>,
     shapes: Vec<Shape>,
@@ -240,9 +290,11 @@ impl RecordingWriter {
             envelope: groups::Envelope::new(setup.scalars.len()),
             buf: Vec::new(),
             vals: Vec::new(),
-            frames: setup.frames.iter().map(|f| f.id.clone()).collect(),
+            frames: setup.frames.clone(),
             tf_id: None,
             scene_id: None,
+            extra_scenes: Vec::new(),
+            arrows: Vec::new(),
             marker_ids: None,
             shapes: setup.shapes.clone(),
             scene_metadata: setup.scene_metadata.clone(),
@@ -336,6 +388,14 @@ impl RecordingWriter {
                     &foxglove::scene_update_schema(),
                 )?;
                 w.scene_id = Some(m.add_channel(sid, SCENE_TOPIC, "json", &BTreeMap::new())?);
+                for e in &setup.extra_scenes {
+                    let id = m.add_channel(sid, &e.topic, "json", &BTreeMap::new())?;
+                    w.extra_scenes.push((id, e.clone()));
+                }
+                for a in &setup.arrows {
+                    let id = m.add_channel(sid, &a.topic, "json", &BTreeMap::new())?;
+                    w.arrows.push((id, a.clone(), 0.0));
+                }
             }
             Ok(())
         })()
@@ -379,6 +439,9 @@ impl RecordingWriter {
         }
         (self.buf, self.vals) = (buf, vals);
         r?;
+        for a in &mut self.arrows {
+            a.2 = values[a.1.channel];
+        }
         self.last_scalar_t = Some(t_ns);
         self.last_t = Some(t_ns);
         Ok(())
@@ -423,14 +486,20 @@ impl RecordingWriter {
                 .all(|v| v.is_finite()))
         }) {
             return Err(RecordError::Usage(format!(
-                "write_frames: non-finite pose of frame `{f}` at t = {t_ns} ns"
+                "write_frames: non-finite pose of frame `{}` at t = {t_ns} ns",
+                f.id
             )));
         }
         self.check_time(t_ns, self.last_frame_t, "write_frames")?;
         self.maybe_scene(t_ns)?;
-        let transforms = in_world(&self.frames, poses, self.log_time(t_ns)?);
+        let transforms = tf_transforms(&self.frames, poses, self.log_time(t_ns)?);
         let data = proto::encode_frame_transforms(&transforms);
         self.write_msg(tf_id, t_ns, &data)?;
+        for i in 0..self.arrows.len() {
+            let (id, a, v) = &self.arrows[i];
+            let data = foxglove::channel_arrow(self.log_time(t_ns)?, a, *v);
+            self.write_msg(*id, t_ns, &data)?;
+        }
         self.last_frame_t = Some(t_ns);
         self.last_t = Some(t_ns);
         Ok(())
@@ -593,6 +662,11 @@ impl RecordingWriter {
         }
         let data = foxglove::scene_update(self.log_time(t_ns)?, &self.shapes, &self.scene_metadata);
         self.write_msg(id, t_ns, &data)?;
+        for i in 0..self.extra_scenes.len() {
+            let (id, e) = &self.extra_scenes[i];
+            let data = foxglove::scene_update(self.log_time(t_ns)?, &e.shapes, &e.metadata);
+            self.write_msg(*id, t_ns, &data)?;
+        }
         self.next_scene_t = Some(t_ns.saturating_add(SCENE_REPUBLISH_NS));
         Ok(())
     }
@@ -647,14 +721,15 @@ impl Drop for RecordingWriter {
 }
 
 /// Which transforms `/tf` holds (how they are encoded is [`proto::encode_frame_transforms`]):
-/// every frame's pose with parent `world`, stamped with the message's log time.
-fn in_world(frames: &[String], poses: &[FramePose], log_time: u64) -> Vec<FrameTransform> {
+/// every frame's pose in its parent ([`FrameDef::parent`]: the model's kinematic tree, and
+/// the drawn frame sets), stamped with the message's log time.
+fn tf_transforms(frames: &[FrameDef], poses: &[FramePose], log_time: u64) -> Vec<FrameTransform> {
     frames
         .iter()
         .zip(poses)
         .map(|(f, p)| FrameTransform {
-            parent_frame_id: "world".to_string(),
-            child_frame_id: f.clone(),
+            parent_frame_id: f.parent.clone(),
+            child_frame_id: f.id.clone(),
             translation: p.translation,
             rotation: p.rotation,
             timestamp_ns: log_time,
@@ -690,14 +765,60 @@ fn validate_setup(setup: &RecordingSetup) -> Result<()> {
                 f.id
             )));
         }
+        if f.parent != "world" && (f.parent == f.id || !frames.contains(f.parent.as_str())) {
+            return Err(RecordError::Usage(format!(
+                "frame `{}`: parent `{}` is neither `world` nor a frame listed before it",
+                f.id, f.parent
+            )));
+        }
+    }
+    // The scalars are recorded on their group topics and the groups' envelope topics.
+    let group_topics: Vec<String> = setup
+        .scalars
+        .iter()
+        .flat_map(|s| {
+            let g = group_of(&s.topic).0;
+            [format!("{g}{}", groups::ENVELOPE_SUFFIX), g]
+        })
+        .collect();
+    let mut topics: Vec<&str> = setup.scalars.iter().map(|s| s.topic.as_str()).collect();
+    topics.extend(group_topics.iter().map(String::as_str));
+    topics.extend([TF_TOPIC, SCENE_TOPIC, BLOCK_TOPIC, LOG_TOPIC]);
+    let extra = setup.extra_scenes.iter().map(|e| e.topic.as_str());
+    for t in extra.chain(setup.arrows.iter().map(|a| a.topic.as_str())) {
+        if !t.starts_with('/') || topics.contains(&t) {
+            return Err(RecordError::Usage(format!(
+                "scene topic `{t}` does not start with `/`, or is used twice or reserved"
+            )));
+        }
+        topics.push(t);
+    }
+    if (!setup.extra_scenes.is_empty() || !setup.arrows.is_empty()) && setup.shapes.is_empty() {
+        return Err(RecordError::Usage(
+            "extra scenes and arrows need the main scene (`shapes`)".into(),
+        ));
+    }
+    for a in &setup.arrows {
+        let known = a.frame == "world" || frames.contains(a.frame.as_str());
+        if !known || a.channel >= setup.scalars.len() || !a.metres_per_unit.is_finite() {
+            return Err(RecordError::Usage(format!(
+                "arrow `{}`: frame `{}`, channel {} of {} or scale {} not usable",
+                a.topic,
+                a.frame,
+                a.channel,
+                setup.scalars.len(),
+                a.metres_per_unit
+            )));
+        }
     }
     if setup.metadata.contains_key(TIME_METADATA) {
         return Err(RecordError::Usage(format!(
             "metadata record `{TIME_METADATA}` is reserved (set `log_time_offset_ns`)"
         )));
     }
-    for s in &setup.shapes {
-        // `world`, the parent of every frame, holds shapes fixed in space (a road).
+    let extra = setup.extra_scenes.iter().flat_map(|e| &e.shapes);
+    for s in setup.shapes.iter().chain(extra) {
+        // `world`, the root of every frame, holds shapes fixed in space (a road).
         if s.frame != "world" && !frames.contains(s.frame.as_str()) {
             return Err(RecordError::Usage(format!(
                 "shape on unknown frame `{}`",

@@ -25,12 +25,8 @@ fn setup() -> RecordingSetup {
             sc("/friction/strut_fr/stuck", "1"),
         ],
         frames: vec![
-            FrameDef {
-                id: "middle_body".into(),
-            },
-            FrameDef {
-                id: "wheel_fr".into(),
-            },
+            FrameDef::in_world("middle_body"),
+            FrameDef::in_world("wheel_fr"),
         ],
         shapes: vec![
             Shape {
@@ -461,6 +457,7 @@ fn python_mcap_reader_agrees() {
     let n = 21_000u64; // scene at +0, +1 s, ..., +20 s
     let mut setup = setup();
     setup.log_time_offset_ns = OFFSET_NS; // log times at a wall-clock start
+    setup.frames[1].parent = "middle_body".into(); // a frame tree
     let path = write_setup(&dir.join("rec.mcap"), n, &setup);
     let times: Vec<u64> = (0..n)
         .map(|k| OFFSET_NS + START_NS + k * 1_000_000_000 / RATE_HZ)
@@ -495,6 +492,7 @@ fn python_mcap_reader_agrees() {
     let expected = serde_json::json!({
         "scalars": scalars,
         "frames": ["middle_body", "wheel_fr"],
+        "parents": ["world", "middle_body"],
         "frame_times_ns": times.iter().step_by(10).collect::<Vec<_>>(),
         "first_poses": p0,
         "shapes": [{"frame": "middle_body", "kind": "cube", "size": [1.364, 1.781, 0.69]},
@@ -908,5 +906,105 @@ fn grouped_channels_read_back_in_setup_order() {
         n += 1;
     }
     assert_eq!(n, 250);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A frame tree (child after its parent, parent written on `/tf`), a second scene and an
+/// arrow showing a scalar channel: what the writer refuses and what it writes.
+#[test]
+fn frame_tree_extra_scene_and_channel_arrow() {
+    let dir = tmpdir("tree");
+    let mut s = setup();
+    s.frames = vec![
+        FrameDef::in_world("middle_body"),
+        FrameDef {
+            id: "wheel_fr".into(),
+            parent: "middle_body".into(),
+        },
+    ];
+    s.extra_scenes = vec![ExtraScene {
+        topic: "/vehicle/scene_strong".into(),
+        shapes: s.shapes.clone(),
+        metadata: vec![("Shown".into(), "x5".into())],
+    }];
+    s.arrows = vec![ChannelArrow {
+        topic: "/rig/force_arrow".into(),
+        frame: "middle_body".into(),
+        offset: [0.1, 0.2, 0.3],
+        direction: [0.0, 0.0, 1.0],
+        channel: 2,
+        metres_per_unit: 0.5,
+        color: [1.0, 0.0, 0.0, 1.0],
+    }];
+    // A parent listed after its child, or unknown, is refused.
+    let mut bad = s.clone();
+    bad.frames.reverse();
+    assert!(RecordingWriter::create(&dir.join("bad.mcap"), &bad, false).is_err());
+    let mut bad = s.clone();
+    bad.arrows[0].channel = 99;
+    assert!(RecordingWriter::create(&dir.join("bad.mcap"), &bad, false).is_err());
+    // A scene topic on a scalar group's topic or its envelope topic is refused.
+    for t in ["/accel", "/excitation/envelope"] {
+        let mut bad = s.clone();
+        bad.extra_scenes[0].topic = t.into();
+        assert!(
+            RecordingWriter::create(&dir.join("bad.mcap"), &bad, false).is_err(),
+            "{t}"
+        );
+    }
+    let path = write_setup(&dir.join("rec.mcap"), 50, &s);
+    let data = std::fs::read(&path).unwrap();
+    let (mut tf, mut strong, mut arrows) = (0, 0, 0);
+    for m in mcap::MessageStream::new(&data).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == "/tf" {
+            // Protobuf foxglove.FrameTransforms, each frame in its parent.
+            assert_eq!(m.channel.message_encoding, "protobuf");
+            let t = proto::decode_frame_transforms(&m.data).unwrap();
+            let parents: Vec<(&str, &str)> = t
+                .iter()
+                .map(|t| (t.child_frame_id.as_str(), t.parent_frame_id.as_str()))
+                .collect();
+            assert_eq!(
+                parents,
+                [("middle_body", "world"), ("wheel_fr", "middle_body")]
+            );
+            assert!(t.iter().all(|t| t.timestamp_ns == m.log_time));
+            tf += 1;
+            continue;
+        }
+        let v: serde_json::Value = match m.channel.message_encoding.as_str() {
+            "json" => serde_json::from_slice(&m.data).unwrap(),
+            _ => continue,
+        };
+        match m.channel.topic.as_str() {
+            "/vehicle/scene_strong" => {
+                assert_eq!(v["entities"][0]["metadata"][0]["key"], "Shown");
+                strong += 1;
+            }
+            "/rig/force_arrow" => {
+                // The last value written of channel 2 (samples come before poses).
+                let k = (m.log_time - s.log_time_offset_ns - START_NS) * RATE_HZ / 1_000_000_000;
+                let f = value(2, k);
+                arrows += 1;
+                if f == 0.0 {
+                    assert_eq!(v["entities"][0]["arrows"].as_array().unwrap().len(), 0);
+                    continue;
+                }
+                let a = &v["entities"][0]["arrows"][0];
+                let len = a["shaft_length"].as_f64().unwrap() + a["head_length"].as_f64().unwrap();
+                assert!((len - 0.5 * f.abs()).abs() < 1e-12, "{len} for {f}");
+                // Pointing up (+x turned onto +z: w = √½, y = −√½) or down by the sign.
+                let y = a["pose"]["orientation"]["y"].as_f64().unwrap();
+                assert!((y + f.signum() * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+                // Below the point: the head at it when positive, the tail when negative.
+                let z = a["pose"]["position"]["z"].as_f64().unwrap();
+                let want = 0.3 - if f > 0.0 { len } else { 0.0 };
+                assert!((z - want).abs() < 1e-12, "tail at z = {z}");
+            }
+            _ => {}
+        }
+    }
+    assert_eq!((tf, arrows, strong), (5, 5, 1));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,10 +1,10 @@
 //! What a run records: channels, 3D frames and shapes, metadata and attachments.
 use crate::analysis::{AnalysisSettings, ANALYSIS_METADATA};
-use crate::view::{Magnification, VIEW_FRAME};
+use crate::view::Magnification;
 use crate::{Error, Result, Rig, RunOptions};
 use carvib_mech::Mechanism;
-use carvib_model::{Scenario, Shape};
-use carvib_record::{Attachment, FrameDef, FramePose, RecordingSetup, ScalarChannel, ShapeKind};
+use carvib_model::Scenario;
+use carvib_record::{Attachment, FramePose, RecordingSetup, ScalarChannel};
 use std::collections::BTreeMap;
 
 /// The recorded channels, in the order of a sample's values: accelerometers, the rig's
@@ -28,9 +28,6 @@ pub(crate) struct Layout {
 pub(crate) fn post_frame(name: &str) -> String {
     format!("post_{name}")
 }
-
-/// Size of a drawn post [m] (its top face is the frame's origin, at the road input).
-const POST_SIZE: [f64; 3] = [0.5, 0.4, 0.35];
 
 fn vec_text(v: &nalgebra::Vector3<f64>, p: usize) -> String {
     format!("{:.p$}, {:.p$}, {:.p$}", v.x, v.y, v.z)
@@ -84,87 +81,12 @@ pub(crate) fn layout(
             });
         }
     }
-    let frame_bodies: Vec<usize> = (0..model.bodies.len())
-        .filter(|&b| !model.bodies[b].massless)
-        .collect();
+    let frame_bodies = crate::scene::frame_bodies(model);
     let post_tyres = rig.posts();
-    let frames = frame_bodies
-        .iter()
-        .map(|&b| FrameDef {
-            id: model.bodies[b].name.clone(),
-        })
-        .chain(post_tyres.iter().map(|&t| FrameDef {
-            id: post_frame(&model.tyres[t].name),
-        }))
-        .chain([FrameDef {
-            id: VIEW_FRAME.to_string(),
-        }])
-        .collect();
-    let mut shapes: Vec<carvib_record::Shape> = model
-        .bodies
-        .iter()
-        .filter_map(|b| {
-            b.shape.as_ref().map(|s| carvib_record::Shape {
-                frame: b.name.clone(),
-                kind: match s {
-                    Shape::Box(v) | Shape::Plate(v) => ShapeKind::Cuboid { size: *v },
-                    Shape::Cylinder { diameter, width } => ShapeKind::Cylinder {
-                        diameter: *diameter,
-                        width: *width,
-                    },
-                },
-                offset: [0.0; 3],
-                rotation: {
-                    let q = nalgebra::UnitQuaternion::from_scaled_axis(b.shape_rotation);
-                    [q.i, q.j, q.k, q.w]
-                },
-                color: match s {
-                    Shape::Box(_) if b.name.contains("engine") => [0.8, 0.3, 0.2, 0.9],
-                    Shape::Box(_) => [0.55, 0.6, 0.7, 0.8],
-                    Shape::Plate(_) => [0.3, 0.6, 0.9, 0.5],
-                    Shape::Cylinder { .. } => [0.15, 0.15, 0.15, 1.0],
-                },
-            })
-        })
-        .collect();
-    let mag_text = format!("{}", magnification.factor);
-    if !shapes.is_empty() {
-        // Above the roof, so that nobody reads the picture as the true motion.
-        let top = model
-            .bodies
-            .iter()
-            .filter(|b| b.shape.is_some())
-            .map(|b| b.cog.z)
-            .fold(0.0, f64::max);
-        shapes.push(carvib_record::Shape {
-            frame: VIEW_FRAME.to_string(),
-            kind: ShapeKind::Text {
-                text: format!("motion ×{mag_text} (plots: true values)"),
-                font_size: 14.0,
-            },
-            offset: [0.0, 0.0, top - view_pose.translation[2] + 1.0],
-            rotation: [0.0, 0.0, 0.0, 1.0],
-            color: [0.55, 0.1, 0.6, 1.0],
-        });
-    }
-    shapes.extend(rig.scene_shapes(magnification.factor, view_pose.translation[2]));
-    for &t in &post_tyres {
-        shapes.push(carvib_record::Shape {
-            frame: post_frame(&model.tyres[t].name),
-            kind: ShapeKind::Cuboid { size: POST_SIZE },
-            offset: [0.0, 0.0, -0.5 * POST_SIZE[2]],
-            rotation: [0.0, 0.0, 0.0, 1.0],
-            color: [0.85, 0.55, 0.1, 1.0],
-        });
-    }
-    let scene_metadata = vec![
-        ("magnification".to_string(), mag_text.clone()),
-        (
-            "shows".to_string(),
-            format!("displacements and rotations about the design position ×{mag_text}; the plots show the true values"),
-        ),
-        ("chosen".to_string(), magnification.describe()),
-    ];
+    let scene = crate::scene::scene(sc, rig, &magnification, view_pose, &post_tyres, &scalars);
+    let frames = crate::scene::frames(model, &frame_bodies, &post_tyres);
+    let m = magnification.factor;
+    let mag_text = format!("{m}");
     let s = &model.simulation;
     let mut metadata = BTreeMap::new();
     metadata.insert(
@@ -245,8 +167,10 @@ pub(crate) fn layout(
         setup: RecordingSetup {
             scalars,
             frames,
-            shapes,
-            scene_metadata,
+            shapes: scene.shapes,
+            scene_metadata: scene.metadata,
+            extra_scenes: scene.extra,
+            arrows: scene.arrows,
             metadata,
             attachments,
             log_time_offset_ns: start_ns,
