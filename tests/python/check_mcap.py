@@ -141,7 +141,8 @@ def main(path, expected_path):
         for tf, t in zip(tfs, times):
             tr = tf.transforms
             check([x.child_frame_id for x in tr] == exp["frames"], "/tf child frames differ")
-            check(all(x.parent_frame_id == "world" for x in tr), "/tf parent is not world")
+            parents = exp.get("parents", ["world"] * len(exp["frames"]))
+            check([x.parent_frame_id for x in tr] == parents, "/tf parent frames differ")
             ts = tr[0].timestamp
             check(ts.seconds * 10**9 + ts.nanos == t, "/tf header timestamp differs from log_time")
         for x, p in zip(tfs[0].transforms, exp["first_poses"]):

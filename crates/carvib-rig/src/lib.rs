@@ -23,13 +23,16 @@ mod driven;
 mod error;
 mod four_post;
 mod geometry;
+mod layout;
 mod levels;
 mod linear;
 mod model_side;
 mod report;
 mod rig;
 mod rigs;
+mod road_view;
 mod run;
+mod scene;
 mod setup;
 mod shaker;
 mod view;
@@ -50,9 +53,13 @@ pub use rigs::{build_rig, linear_input};
 pub use run::{
     run_scenario, simulate, Progress, RunOptions, RunOutcome, SimulationStats, RUN_OUTPUTS,
 };
+pub use scene::{
+    arrow_scale, frame_parent, FORCE_ARROW_TOPIC, MAGNIFIED, STRONG, STRONG_FACTOR,
+    STRONG_SCENE_TOPIC,
+};
 pub use shaker::ShakerRig;
 pub use view::{
     choose_magnification, foxglove_layout, linear_peak_motion, nice_factor, recording_frames,
-    view_pose, write_layout, Magnification, MagnificationSource, ViewKind, LAYOUT_FILE,
+    view_pose, write_layout, Grid, Magnification, MagnificationSource, ViewKind, LAYOUT_FILE,
     TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
 };

@@ -205,7 +205,7 @@ pub(crate) fn run_into(
         .iter()
         .map(|c| (c.topic.clone(), c.unit.clone()))
         .collect();
-    crate::view::write_layout(decl.view, &sc.model, &topics, out_dir, true, &decl.posts)?;
+    crate::view::write_layout(decl.view, sc, &topics, out_dir, true, &decl.posts)?;
     let t0 = Instant::now();
     // Streams the recording: the memory does not grow with its length.
     let mut analysis = analyse_recording_file(&mcap, out_dir, true, &Overrides::default())?;
@@ -814,8 +814,14 @@ fn run_block(
             // The posts at the road input held over this step (the recorded displacement).
             post_z.clear();
             post_z.extend(c.lay.post_tyres.iter().map(|&t| inputs.road[t].0));
-            let poses =
-                crate::view::frame_poses(c.lay, model, states, travel, &post_z, &mut stats.max_rot);
+            let poses = crate::scene::frame_poses(
+                c.lay,
+                model,
+                states,
+                travel,
+                &post_z,
+                &mut stats.max_rot,
+            );
             sink(Sample::Frames(t_ns(k), &poses))?;
         }
         if !go_on {

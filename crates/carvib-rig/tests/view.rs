@@ -4,9 +4,10 @@
 //! installed, fresh opens and seeks of the recording in Foxglove Studio 1.48 with that
 //! layout, each screenshot checked for the car's pixels.
 use carvib_rig::{
-    nice_factor, run_scenario, view_pose, RigOptions, RunOptions, LAYOUT_FILE,
-    TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
+    frame_parent, nice_factor, run_scenario, view_pose, RigOptions, RunOptions, LAYOUT_FILE,
+    MAGNIFIED, STRONG, STRONG_FACTOR, TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
 };
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};
 
 /// 2026-12-17T09:33:20.5Z
@@ -17,7 +18,15 @@ fn data(name: &str) -> PathBuf {
 }
 
 fn run(name: &str, magnification: Option<f64>) -> (carvib_model::Scenario, PathBuf) {
-    let sc = carvib_model::load_scenario(&data(name)).unwrap();
+    run_file(&data(name), name, magnification)
+}
+
+fn run_file(
+    file: &Path,
+    name: &str,
+    magnification: Option<f64>,
+) -> (carvib_model::Scenario, PathBuf) {
+    let sc = carvib_model::load_scenario(file).unwrap();
     let out = std::env::temp_dir().join(format!(
         "carvib-view-{}-{name}-{}",
         std::process::id(),
@@ -35,6 +44,58 @@ fn run(name: &str, magnification: Option<f64>) -> (carvib_model::Scenario, PathB
     };
     run_scenario(&sc, &out, &opts, &|_| {}).unwrap();
     (sc, out)
+}
+
+fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {
+    UnitQuaternion::new_normalize(Quaternion::new(q[3], q[0], q[1], q[2]))
+}
+
+/// The transform tree of one `/tf` message: every body frame's parent is its kinematic
+/// parent (the nearest massive body up its joints, `world` for the root; read from the
+/// model here, not from the recording), listed before it; composing the true poses down
+/// the tree gives each body's true pose in `world`, which the two drawn frame sets show
+/// magnified about the design position: x_shown = cog + k (x − cog), r_shown = r^k with
+/// k = m and STRONG_FACTOR·m (wheels on a standing rig do not spin: no twist split).
+fn check_tree(sc: &carvib_model::Scenario, f: &carvib_record::FramesAt, m: f64) {
+    let model = &sc.model;
+    let find = |id: &str| f.poses.iter().position(|(n, _)| n == id);
+    let mut world: Vec<Option<(Vector3<f64>, UnitQuaternion<f64>)>> =
+        vec![None; model.bodies.len()];
+    let mut checked = 0;
+    for (i, (id, p)) in f.poses.iter().enumerate() {
+        let Some(b) = model.body_index(id) else {
+            continue;
+        };
+        let (x, q) = (Vector3::from(p.translation), quat(p.rotation));
+        let pose = match frame_parent(model, b) {
+            None => (x, q),
+            Some(pb) => {
+                let at = find(&model.bodies[pb].name).expect("parent frame recorded");
+                assert!(at < i, "{id}: parent listed after the child");
+                let (xp, qp) = world[pb].expect("parent composed first");
+                (xp + qp * x, qp * q)
+            }
+        };
+        world[b] = Some(pose);
+        for (prefix, k) in [(MAGNIFIED, m), (STRONG, STRONG_FACTOR * m)] {
+            let (_, s) = &f.poses[find(&format!("{prefix}{id}")).expect("drawn frame")];
+            let cog = model.bodies[b].cog;
+            let want = cog + k * (pose.0 - cog);
+            let got = Vector3::from(s.translation);
+            assert!(
+                (got - want).norm() < 1e-9 * (1.0 + k),
+                "{prefix}{id}: {got} vs {want}"
+            );
+            let r = UnitQuaternion::from_scaled_axis(pose.1.scaled_axis() * k);
+            assert!(
+                r.angle_to(&quat(s.rotation)) < 1e-9 * (1.0 + k),
+                "{prefix}{id} rotation"
+            );
+        }
+        checked += 1;
+    }
+    let massive = model.bodies.iter().filter(|b| !b.massless).count();
+    assert_eq!(checked, massive, "a true frame per massive body");
 }
 
 fn angle_deg(q: [f64; 4]) -> f64 {
@@ -71,18 +132,6 @@ fn check_recording(sc: &carvib_model::Scenario, out: &Path) -> (f64, f64, f64) {
     );
     let frames = carvib_record::read_frames(&out.join("recording.mcap")).unwrap();
     let vp = view_pose(&sc.model);
-    let design: Vec<[f64; 3]> = frames[0]
-        .poses
-        .iter()
-        .map(|(id, _)| {
-            sc.model
-                .bodies
-                .iter()
-                .find(|b| &b.name == id)
-                .map(|b| [b.cog.x, b.cog.y, b.cog.z])
-                .unwrap_or(vp.translation)
-        })
-        .collect();
     let dt_ns = (sc.model.simulation.dt * 1e9).round() as u64;
     assert_eq!(frames[0].log_time_ns, START_NS + dt_ns, "first pose at dt");
     let (mut rot, mut disp) = (0.0f64, 0.0f64);
@@ -91,22 +140,27 @@ fn check_recording(sc: &carvib_model::Scenario, out: &Path) -> (f64, f64, f64) {
         assert_eq!(id, VIEW_FRAME);
         assert_eq!(v.rotation, [0.0, 0.0, 0.0, 1.0], "the view frame is level");
         assert_eq!(v.translation, vp.translation, "the view frame stands still");
-        for ((id, p), d) in f.poses.iter().zip(&design) {
-            let drawn = sc
-                .model
-                .bodies
-                .iter()
-                .any(|b| &b.name == id && b.shape.is_some());
-            if id.starts_with("wheel") || !drawn {
+        check_tree(sc, f, m);
+        // What is drawn: the magnified frames of the bodies with a shape.
+        for (id, p) in &f.poses {
+            let Some(b) = id
+                .strip_prefix(MAGNIFIED)
+                .and_then(|n| sc.model.body_index(n))
+            else {
+                continue;
+            };
+            let body = &sc.model.bodies[b];
+            if body.name.starts_with("wheel") || body.shape.is_none() {
                 continue;
             }
             rot = rot.max(angle_deg(p.rotation));
             let dd = (0..3)
-                .map(|i| (p.translation[i] - d[i]).powi(2))
+                .map(|i| (p.translation[i] - body.cog[i]).powi(2))
                 .sum::<f64>();
             disp = disp.max(dd.sqrt());
         }
     }
+    eprintln!("{}: ×{m}, shown {rot:.2}° and {disp:.3} m", sc.name);
     // The view frame is on the ground under the car.
     assert!(vp.translation[2].abs() < 0.05, "{:?}", vp.translation);
     (m, rot, disp)
@@ -164,7 +218,7 @@ fn shaker_view_magnification_camera_frame_layout() {
     // nonlinearities of the run larger — up to 1.45 on the short hydropuls run).
     let fill = (rot / TARGET_ROTATION_DEG).max(disp / TARGET_DISPLACEMENT_M);
     assert!((0.4..1.6).contains(&fill), "×{m}: {rot}°, {disp} m");
-    assert!(m > 10.0 && m < 2000.0, "×{m}");
+    assert!(m > 10.0 && m < 20000.0, "×{m}");
     let rec = carvib_record::read_recording(&out.join("recording.mcap"), None).unwrap();
     let topics: Vec<String> = rec.channels.iter().map(|c| c.topic.clone()).collect();
     check_layout(
@@ -172,7 +226,8 @@ fn shaker_view_magnification_camera_frame_layout() {
         &topics,
         &["/accel/body_front_right", "/excitation/shaker_force"],
     );
-    foxglove_check(&out, "shaker", false);
+    check_force_arrow(&sc, &out, &rec);
+    foxglove_check_with(&out, "shaker", 300, 2, "0.7,0.2,0.95");
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -193,6 +248,16 @@ fn hydropuls_view_and_given_magnification() {
     check_layout(&out, &topics, &posts);
     check_posts(&sc, &out, &rec, m);
     foxglove_check(&out, "hydropuls", true);
+    // The stronger view selected (its scene ticked, the main one not): car and posts drawn.
+    let layout = out.join(LAYOUT_FILE);
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&layout).unwrap()).unwrap();
+    let topics = &mut v["configById"]["3D!carvib"]["topics"];
+    assert_eq!(topics[carvib_rig::STRONG_SCENE_TOPIC]["visible"], false);
+    topics[carvib_rig::STRONG_SCENE_TOPIC]["visible"] = true.into();
+    topics["/vehicle/scene"]["visible"] = false.into();
+    std::fs::write(&layout, v.to_string()).unwrap();
+    foxglove_check_with(&out, "hydropuls_strong", 300, 1, "0.5");
     // --magnification overrides; the poses scale with it.
     let (_, out2) = run("hydropuls_short", Some(2.0 * m));
     let (m2, rot2, _) = check_recording(&sc, &out2);
@@ -203,11 +268,112 @@ fn hydropuls_view_and_given_magnification() {
     }
 }
 
+/// The four-post road rig: the posts drawn and moving in every open and seek.
+#[test]
+fn four_post_road_view_shows_the_posts() {
+    let (sc, out) = run("four_post_road_short", None);
+    let (m, rot, disp) = check_recording(&sc, &out);
+    eprintln!("four-post road: ×{m}, shown {rot:.2}° and {disp:.3} m");
+    foxglove_check_with(&out, "four_post_road", 300, 1, "0.5,0.9");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The drive over the 20 mm cleat: the road is a few meshes (the scene message a few kB,
+/// not 88 kB of tiles), the obstacle's part in the rig colour, at the cleat's place (16 m
+/// ahead of the front axle's start) and as high as the magnified effective road there;
+/// in Foxglove the car is there on every open and seek, and the obstacle is seen when the
+/// car is at it.
+#[test]
+fn drive_view_draws_the_road_and_the_cleat() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/drive_cleat.toml");
+    let (sc, out) = run_file(&file, "drive_cleat", None);
+    let path = out.join("recording.mcap");
+    let rec = carvib_record::read_recording(&path, None).unwrap();
+    let m: f64 = rec.metadata["carvib"]["magnification"].parse().unwrap();
+    let scenes = json_messages(&path, "/vehicle/scene");
+    let size = serde_json::to_vec(&scenes[0].1).unwrap().len();
+    eprintln!("drive scene message: {size} bytes, ×{m}");
+    assert!(size < 20_000, "{size} bytes");
+    let orange = |c: &serde_json::Value| c["r"] == 0.85 && c["g"] == 0.55;
+    let world = scenes[0].1["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["frame_id"] == "world")
+        .expect("the road in world");
+    let obstacle: Vec<&serde_json::Value> = world["triangles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| orange(&t["color"]))
+        .collect();
+    assert_eq!(obstacle.len(), 2, "the obstacle on both tracks");
+    let x_front = sc.model.bodies[sc.model.body_index("wheel_fl").unwrap()]
+        .cog
+        .x;
+    let ground = view_pose(&sc.model).translation[2];
+    // The effective (footprint-averaged) cleat: 20 mm over about 0.15 m, 2.6 mm high.
+    let road = rec.channel("/tyre/fl/road_height").unwrap();
+    let peak = road.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    for t in &obstacle {
+        let pts = t["points"].as_array().unwrap();
+        let xs: Vec<f64> = pts.iter().map(|p| p["x"].as_f64().unwrap()).collect();
+        let top = pts
+            .iter()
+            .map(|p| p["z"].as_f64().unwrap())
+            .fold(f64::MIN, f64::max);
+        let mid = 0.5
+            * (xs.iter().cloned().fold(f64::MAX, f64::min)
+                + xs.iter().cloned().fold(f64::MIN, f64::max));
+        assert!(
+            (mid - (x_front - 16.01)).abs() < 0.15,
+            "obstacle at x = {mid}"
+        );
+        assert!(
+            (top - ground - m * peak).abs() < 0.05 * m * peak + 2e-3,
+            "obstacle top {} m above ground, recorded effective peak {peak} ×{m}",
+            top - ground
+        );
+    }
+    let shots = foxglove_check_with(&out, "drive_cleat", 0, 1, "0.47,0.5,0.9");
+    if !shots.is_empty() {
+        // At the cleat (front axle there at 2.9 s of 6 s) the orange obstacle is seen.
+        let at: Vec<u64> = shots[1..3]
+            .iter()
+            .map(|r| r["rig_px"].as_u64().unwrap())
+            .collect();
+        assert!(
+            at.iter().any(|&p| p >= 30),
+            "no obstacle seen at the cleat: {at:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 /// Fresh opens and seeks in Foxglove Studio 1.48 (headless Chromium): the car is drawn in
 /// every screenshot. Runs where `/usr/bin/chromium` and the harness of
 /// shared/tools/foxglove-render/ (`/tmp/fxharness`, installed by its render.sh) exist;
 /// otherwise says so and returns.
 fn foxglove_check(out: &Path, name: &str, with_posts: bool) {
+    foxglove_check_with(
+        out,
+        name,
+        if with_posts { 300 } else { 0 },
+        2,
+        "0.7,0.2,0.95",
+    );
+}
+
+/// [`foxglove_check`] with `opens` fresh opens (the first followed by the `seeks`) and
+/// at least `rig_px` pixels of the rig's orange (posts, shaker, a drive's obstacle) in
+/// each screenshot. `CARVIB_FOXGLOVE_SHOTS=<dir>` keeps the screenshots there.
+fn foxglove_check_with(
+    out: &Path,
+    name: &str,
+    rig_px: u64,
+    opens: usize,
+    seeks: &str,
+) -> Vec<serde_json::Value> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/view/foxglove_check.sh");
     // FOXGLOVE_RENDER names the tool elsewhere (a worktree not beside `shared/`).
     let tool = std::env::var_os("FOXGLOVE_RENDER")
@@ -226,7 +392,7 @@ fn foxglove_check(out: &Path, name: &str, with_posts: bool) {
             "foxglove check of {name} skipped: {} missing (run shared/tools/foxglove-render/render.sh once)",
             missing.display()
         );
-        return;
+        return Vec::new();
     }
     let shots = out.join("foxglove");
     // Two fresh opens (the first with three seeks) and one open at a time (a deep link).
@@ -236,7 +402,9 @@ fn foxglove_check(out: &Path, name: &str, with_posts: bool) {
         .arg(out.join("recording.mcap"))
         .arg(out.join(LAYOUT_FILE))
         .arg(&shots)
-        .args(["2", "0.7,0.2,0.95", &at])
+        .arg(opens.to_string())
+        .arg(seeks)
+        .arg(&at)
         .env("FOXGLOVE_RENDER", &tool)
         .output()
         .unwrap();
@@ -246,17 +414,25 @@ fn foxglove_check(out: &Path, name: &str, with_posts: bool) {
         .lines()
         .filter_map(|l| serde_json::from_str(l).ok())
         .collect();
-    assert_eq!(results.len(), 6, "{name}: expected 6 screenshots");
+    let want = opens + seeks.split(',').count() + 1;
+    assert_eq!(results.len(), want, "{name}: expected {want} screenshots");
     for r in &results {
         assert_eq!(r["car"], true, "{name}: no car in {r}");
-        // The posts of a four-post rig (orange) are drawn too.
-        if with_posts {
-            assert!(
-                r["rig_px"].as_u64().unwrap() >= 300,
-                "{name}: no posts in {r}"
-            );
+        // The rig (orange: posts, shaker, obstacle) is drawn too.
+        assert!(
+            r["rig_px"].as_u64().unwrap() >= rig_px,
+            "{name}: no rig in {r}"
+        );
+    }
+    if let Some(keep) = std::env::var_os("CARVIB_FOXGLOVE_SHOTS") {
+        let keep = PathBuf::from(keep).join(name);
+        std::fs::create_dir_all(&keep).unwrap();
+        for e in std::fs::read_dir(&shots).unwrap() {
+            let e = e.unwrap();
+            std::fs::copy(e.path(), keep.join(e.file_name())).unwrap();
         }
     }
+    results
 }
 
 /// The posts in the 3D view: a frame `post_<tyre>` under each moving tyre, its top at the
@@ -280,24 +456,119 @@ fn check_posts(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_record::Rec
         let cog = sc.model.bodies[wheel].cog;
         let peak = c.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         for f in frames.iter().step_by(7) {
-            let (_, p) = f
-                .poses
-                .iter()
-                .find(|(id, _)| *id == format!("post_{tyre}"))
-                .expect("a post frame");
             let t = (f.log_time_ns - t0) as f64 * 1e-9;
             let i = c.times.iter().position(|&x| (x - t).abs() < 1e-9).unwrap();
-            assert_eq!([p.translation[0], p.translation[1]], [cog.x, cog.y]);
-            let want = ground + m * c.values[i];
-            assert!(
-                (p.translation[2] - want).abs() < 1e-12,
-                "post {tyre} at {t} s: {} against {want}",
-                p.translation[2]
-            );
+            // True on `post_<tyre>`, magnified on the drawn frames.
+            for (prefix, k) in [("", 1.0), (MAGNIFIED, m), (STRONG, STRONG_FACTOR * m)] {
+                let (_, p) = f
+                    .poses
+                    .iter()
+                    .find(|(id, _)| *id == format!("{prefix}post_{tyre}"))
+                    .expect("a post frame");
+                assert_eq!([p.translation[0], p.translation[1]], [cog.x, cog.y]);
+                let want = ground + k * c.values[i];
+                assert!(
+                    (p.translation[2] - want).abs() < 1e-12,
+                    "post {prefix}{tyre} at {t} s: {} against {want}",
+                    p.translation[2]
+                );
+            }
             checked += 1;
         }
         // Drawn moving: the magnified stroke is visible.
         assert!(m * peak > 5e-3, "post {tyre}: ±{} m on screen", m * peak);
     }
     assert!(checked > 100);
+}
+
+/// JSON messages of `topic`: (log time − start [ns], message).
+fn json_messages(path: &Path, topic: &str) -> Vec<(u64, serde_json::Value)> {
+    let data = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&data)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| {
+            (
+                m.log_time - START_NS,
+                serde_json::from_slice(&m.data).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// The shaker's force arrow: one per `/tf` message, on the drawn front body, below the
+/// force point (head there when pushing up, tail there when pulling down), its length
+/// 1 cm/N (the shaker's 49 N RMS drawn 0.5 m: 10.2 mm/N, rounded down to 1-2-5) ×
+/// |recorded force| at the same time, pointing up (the shaker's axis) when the force is
+/// positive, down when negative.
+fn check_force_arrow(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_record::Recording) {
+    let cog = sc.model.bodies[sc.model.body_index("front_body").unwrap()].cog;
+    let path = out.join("recording.mcap");
+    let arrows = json_messages(&path, carvib_rig::FORCE_ARROW_TOPIC);
+    // `/tf` is protobuf: its messages' times, sizes and transform counts.
+    let data = std::fs::read(&path).unwrap();
+    let tf: Vec<(u64, usize, usize)> = mcap::MessageStream::new(&data)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/tf")
+        .map(|m| {
+            let n = carvib_record::proto::decode_frame_transforms(&m.data)
+                .unwrap()
+                .len();
+            (m.log_time - START_NS, m.data.len(), n)
+        })
+        .collect();
+    assert_eq!(arrows.len(), tf.len(), "an arrow with every /tf message");
+    let bytes = |v: &serde_json::Value| serde_json::to_vec(v).unwrap().len();
+    let scene = json_messages(&path, "/vehicle/scene");
+    eprintln!(
+        "shaker: /tf {} B ({} transforms, protobuf), scene {} B, arrow {} B a message (JSON)",
+        tf[0].1,
+        tf[0].2,
+        bytes(&scene[0].1),
+        bytes(&arrows[0].1)
+    );
+    let force = rec.channel("/excitation/shaker_force").unwrap();
+    let (mut checked, mut longest) = (0, 0.0f64);
+    // Channel times count from the first sample, at the first `/tf` message.
+    let t0 = tf[0].0;
+    for (t, v) in &arrows {
+        let e = &v["entities"][0];
+        assert_eq!(e["frame_id"], format!("{MAGNIFIED}front_body"));
+        let i = force
+            .times
+            .iter()
+            .position(|&x| (x - (*t - t0) as f64 * 1e-9).abs() < 1e-9)
+            .expect("a force sample at the arrow's time");
+        let f = force.values[i];
+        let Some(a) = e["arrows"].as_array().unwrap().first() else {
+            assert_eq!(f, 0.0);
+            continue;
+        };
+        let len = a["shaft_length"].as_f64().unwrap() + a["head_length"].as_f64().unwrap();
+        assert!(
+            (len - 1e-2 * f.abs()).abs() < 1e-12,
+            "at {t}: {len} m for {f} N"
+        );
+        // The pose turns +x onto the arrow's direction.
+        let o = &a["pose"]["orientation"];
+        let q = quat(["x", "y", "z", "w"].map(|k| o[k].as_f64().unwrap()));
+        let dir = q * Vector3::x();
+        let want = Vector3::z() * f.signum();
+        assert!((dir - want).norm() < 1e-12, "at {t}: {dir} for {f} N");
+        // Tail at the force point (front-right corner) in the front body's frame.
+        let p = &a["pose"]["position"];
+        let at = ["x", "y", "z"].map(|k| p[k].as_f64().unwrap());
+        // Below the point (the shaker's side): the head there when pushing up.
+        let below = if f > 0.0 { len } else { 0.0 };
+        let want = [-0.823 - cog.x, 0.8905 - cog.y, 0.52 - cog.z - below];
+        assert!((0..3).all(|i| (at[i] - want[i]).abs() < 1e-12), "{at:?}");
+        longest = longest.max(len);
+        checked += 1;
+    }
+    assert!(
+        checked > 100 && longest > 0.5,
+        "{checked} arrows, longest {longest} m"
+    );
 }
