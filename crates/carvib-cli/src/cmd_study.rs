@@ -1,8 +1,9 @@
 //! `carvib study`: parameter studies (DOE, Monte Carlo) over a scene's keys, on all
 //! cores or as one shard of a Slurm / Kubernetes job array; `carvib study collect` merges
 //! the shards. docs/studies.md.
-use anyhow::{bail, Context};
+use anyhow::bail;
 use carvib_record::output::{self, OutputSet};
+use carvib_study::shard::{fmt_duration as fmt_s, parse_shard, shard_from_env};
 use carvib_study::{run_shard, Prepared, ShardOptions, Study, StudyProgress};
 use clap::{Args, Subcommand};
 use std::path::{Path, PathBuf};
@@ -51,67 +52,6 @@ pub struct RunStudyArgs {
     pub quiet: bool,
 }
 
-fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
-    let (k, n) = s
-        .split_once('/')
-        .with_context(|| format!("--shard {s}: expected K/N, e.g. 0/4"))?;
-    let (k, n): (usize, usize) = (
-        k.trim()
-            .parse()
-            .with_context(|| format!("--shard {s}: K is not a number"))?,
-        n.trim()
-            .parse()
-            .with_context(|| format!("--shard {s}: N is not a number"))?,
-    );
-    if n == 0 || k >= n {
-        bail!("--shard {s}: expected 0 <= K < N");
-    }
-    Ok((k, n))
-}
-
-/// The shard from the job array's environment, if any: K is the array index
-/// (SLURM_ARRAY_TASK_ID, or JOB_COMPLETION_INDEX of a Kubernetes Indexed Job) and N is
-/// CARVIB_SHARDS. N is never inferred from the array: a task resubmitted alone
-/// (`sbatch --array=2 …`) is an array of one task and would otherwise run the whole study.
-fn shard_from_env() -> anyhow::Result<Option<(usize, usize)>> {
-    let var = |n: &str| std::env::var(n).ok().filter(|v| !v.is_empty());
-    let num = |n: &str, v: &str| -> anyhow::Result<usize> {
-        v.trim()
-            .parse()
-            .with_context(|| format!("{n}={v}: not a number"))
-    };
-    let index = match (var("SLURM_ARRAY_TASK_ID"), var("JOB_COMPLETION_INDEX")) {
-        (Some(id), _) => Some(("SLURM_ARRAY_TASK_ID", num("SLURM_ARRAY_TASK_ID", &id)?)),
-        (None, Some(idx)) => Some(("JOB_COMPLETION_INDEX", num("JOB_COMPLETION_INDEX", &idx)?)),
-        (None, None) => None,
-    };
-    let shards = match var("CARVIB_SHARDS") {
-        Some(n) => {
-            let n = num("CARVIB_SHARDS", &n)?;
-            if n == 0 {
-                bail!("CARVIB_SHARDS=0: expected the number of shards (>= 1)");
-            }
-            Some(n)
-        }
-        None => None,
-    };
-    match (index, shards) {
-        (None, None) => Ok(None),
-        (None, Some(n)) => bail!(
-            "CARVIB_SHARDS={n} is set but neither SLURM_ARRAY_TASK_ID nor JOB_COMPLETION_INDEX (which shard is this?): run inside a job array, or pass --shard K/{n}"
-        ),
-        (Some((name, k)), None) => bail!(
-            "{name}={k} is set (a job array) but CARVIB_SHARDS is not: set it to the number of shards (deploy/slurm/study.sbatch and deploy/k8s do), or pass --shard {k}/N — the count is not taken from the array, which a resubmitted task makes 1"
-        ),
-        (Some((name, k)), Some(n)) => {
-            if k >= n {
-                bail!("{name}={k} is not below CARVIB_SHARDS={n}: the array's indices must be 0..{n}-1 (e.g. --array=0-{})", n - 1);
-            }
-            Ok(Some((k, n)))
-        }
-    }
-}
-
 fn is_tty() -> bool {
     #[cfg(unix)]
     unsafe {
@@ -119,16 +59,6 @@ fn is_tty() -> bool {
     }
     #[cfg(not(unix))]
     false
-}
-
-fn fmt_s(s: f64) -> String {
-    if s >= 3600.0 {
-        format!("{:.1} h", s / 3600.0)
-    } else if s >= 60.0 {
-        format!("{:.1} min", s / 60.0)
-    } else {
-        format!("{s:.1} s")
-    }
 }
 
 pub fn run(a: StudyArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {

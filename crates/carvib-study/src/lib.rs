@@ -22,6 +22,7 @@
 pub mod design;
 pub mod eval;
 pub mod plots;
+pub mod shard;
 pub mod spec;
 pub mod stats;
 pub mod store;
