@@ -191,33 +191,10 @@ fn evaluate(a: &TyreArgs) -> Result<Evaluated> {
             range_msgs.join("\n  ")
         );
     }
-    let out = tyre.steady(fz, a.kappa, alpha, gamma, vx);
-    let rho = tyre.static_deflection(fz);
-    let lin = tyre.standstill_stiffness(fz.max(1.0));
-    let (long_src, lat_src) = tyre.structural_source();
-    // MF 6.2: the deflection under camber and the forces (Fz reduced by Fx, Fy).
-    let rho_op =
-        tyre.static_deflection_with(fz, gamma, vx / tyre.unloaded_radius(), out.fx, out.fy);
+    let r = tyre.evaluate_point(fz, a.kappa, alpha, gamma, vx);
     // Far outside the data (--fz 1e300, --kappa 1e300, --vx 1e300) the Magic Formula
     // overflows: refuse, naming the inputs, instead of printing NaN.
-    let values = [
-        ("Fx", out.fx),
-        ("Fy", out.fy),
-        ("Mz", out.mz),
-        ("Mx", out.mx),
-        ("My", out.my),
-        ("Kxk", out.kxk),
-        ("Kya", out.kya),
-        ("deflection", rho),
-        ("kx", lin.kx),
-        ("ky", lin.ky),
-        ("kz", lin.kz),
-    ];
-    let bad: Vec<String> = values
-        .iter()
-        .filter(|(_, v)| !v.is_finite())
-        .map(|(n, v)| format!("{n} = {v}"))
-        .collect();
+    let bad = r.not_finite();
     if !bad.is_empty() {
         let why = if range_msgs.is_empty() {
             "the inputs are far outside any tyre's operating range".to_string()
@@ -240,12 +217,12 @@ fn evaluate(a: &TyreArgs) -> Result<Evaluated> {
         vx,
         violations,
         range_msgs,
-        out,
-        rho,
-        lin,
-        rho_op,
-        long_src,
-        lat_src,
+        out: r.out,
+        rho: r.rho,
+        lin: r.lin,
+        rho_op: r.rho_op,
+        long_src: r.long_src,
+        lat_src: r.lat_src,
     })
 }
 

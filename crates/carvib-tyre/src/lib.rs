@@ -45,6 +45,7 @@ pub mod curve;
 pub mod mf;
 pub mod model;
 pub mod params;
+pub mod point;
 pub mod ring;
 pub mod sweep;
 pub mod tir;
@@ -58,6 +59,7 @@ pub use model::{
     WarningKind,
 };
 pub use params::{Coeffs, MfVersion};
+pub use point::PointResult;
 pub use ring::{RingParameters, RingState, RingTyre};
 pub use sweep::{CurveFamily, CURVE_STEMS};
 pub use tir::{TirError, TirFile, TirValue};
