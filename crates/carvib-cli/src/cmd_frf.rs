@@ -154,15 +154,7 @@ pub fn run(a: FrfArgs) -> Result<()> {
 
 /// A full disk while writing the staged outputs, said for the output folder.
 pub(crate) fn no_space(e: anyhow::Error, set: &OutputSet) -> anyhow::Error {
-    let staged: u64 = std::fs::read_dir(set.stage())
-        .map(|rd| {
-            rd.flatten()
-                .filter_map(|e| e.metadata().ok())
-                .map(|m| m.len())
-                .sum()
-        })
-        .unwrap_or(0);
-    match output::restate_no_space(e.as_ref(), set.dir(), staged + 4_000_000) {
+    match set.restate_no_space(e.as_ref()) {
         Some(r) => r.into(),
         None => e,
     }

@@ -2,7 +2,7 @@
 //! cores or as one shard of a Slurm / Kubernetes job array; `carvib study collect` merges
 //! the shards. docs/studies.md.
 use anyhow::bail;
-use carvib_record::output::{self, OutputSet};
+use carvib_record::output;
 use carvib_study::shard::{fmt_duration as fmt_s, parse_shard, shard_from_env};
 use carvib_study::{run_shard, Prepared, ShardOptions, Study, StudyProgress};
 use clap::{Args, Subcommand};
@@ -184,7 +184,7 @@ pub fn run(a: StudyArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    let c = collect_unit(&p, &out)?;
+    let c = carvib_study::collect_unit(&p, &out)?;
     print_collected(&c, &out);
     Ok(())
 }
@@ -196,24 +196,6 @@ fn said(e: anyhow::Error, dir: &Path) -> anyhow::Error {
     } else {
         e
     }
-}
-
-/// `collect` through the write policy (carvib_record::output): the merged files are
-/// staged and renamed into the study folder together, replacing those of an earlier
-/// collect (they are derived from the shards, which are never touched); the folder is
-/// locked against a second collect. The shards themselves are each their own unit
-/// (`run_shard`), not part of this one.
-fn collect_unit(p: &Prepared, dir: &Path) -> anyhow::Result<carvib_study::Collected> {
-    let set = OutputSet::open(dir, true)?;
-    output::fault_point("analysis");
-    let mut c = carvib_study::collect_into(p, dir, set.stage())
-        .map_err(|e| crate::cmd_frf::no_space(e.into(), &set))?;
-    let moved = set.mover();
-    set.commit(Some(&carvib_study::COLLECT_OUTPUTS))?;
-    for f in &mut c.files {
-        *f = moved(f);
-    }
-    Ok(c)
 }
 
 fn print_collected(c: &carvib_study::Collected, out: &Path) {
@@ -244,7 +226,7 @@ fn run_collect(dir: &Path, study: Option<&Path>) -> anyhow::Result<()> {
         }
     };
     let p = Prepared::new(Study::open(&file)?)?;
-    let c = collect_unit(&p, dir)?;
+    let c = carvib_study::collect_unit(&p, dir)?;
     print_collected(&c, dir);
     Ok(())
 }

@@ -310,6 +310,20 @@ impl OutputSet {
         &self.dir
     }
 
+    /// A full-disk error anywhere in `e`'s chain, restated for the output folder with the
+    /// bytes needed: those staged so far plus 4 MB of headroom.
+    pub fn restate_no_space(&self, e: &(dyn std::error::Error + 'static)) -> Option<RecordError> {
+        let staged: u64 = std::fs::read_dir(&self.stage)
+            .map(|rd| {
+                rd.flatten()
+                    .filter_map(|e| e.metadata().ok())
+                    .map(|m| m.len())
+                    .sum()
+            })
+            .unwrap_or(0);
+        restate_no_space(e, &self.dir, staged + 4_000_000)
+    }
+
     /// The staging folder: write every output here (same names as in the final folder).
     pub fn stage(&self) -> &Path {
         &self.stage

@@ -477,6 +477,26 @@ pub fn collect(p: &Prepared, dir: &Path) -> Result<Collected> {
     collect_into(p, dir, dir)
 }
 
+/// [`collect`] through the write policy (carvib_record::output), as `carvib study collect`
+/// does it: the merged files are staged and renamed into `dir` together, replacing those of
+/// an earlier collect (they derive from the shards, which are never touched); the folder is
+/// locked against a second collect; a full disk is said for `dir`.
+pub fn collect_unit(p: &Prepared, dir: &Path) -> Result<Collected> {
+    use carvib_record::output::{fault_point, OutputSet};
+    let set = OutputSet::open(dir, true)?;
+    fault_point("analysis");
+    let mut c = collect_into(p, dir, set.stage()).map_err(|e| match set.restate_no_space(&e) {
+        Some(r) => r.into(),
+        None => e,
+    })?;
+    let moved = set.mover();
+    set.commit(Some(&COLLECT_OUTPUTS))?;
+    for f in &mut c.files {
+        *f = moved(f);
+    }
+    Ok(c)
+}
+
 /// [`collect`] reading the shards in `dir` and writing the merged files ([`COLLECT_OUTPUTS`])
 /// into `out` (`carvib study collect`: a staging folder renamed into `dir` as one unit).
 pub fn collect_into(p: &Prepared, dir: &Path, out: &Path) -> Result<Collected> {
