@@ -120,25 +120,20 @@ fn export_uff(input: &Path, out: &Path, binary: bool, overwrite: bool) -> anyhow
             r.id[0]
         );
     }
-    match set {
-        Some((set, name)) => {
-            let staged = set.path(&name);
-            if let Err(e) = carvib_analysis::uff::write_uff58(&staged, &recs) {
-                if output::is_no_space(&e) {
-                    return Err(output::no_space(set.dir(), None).into());
-                }
-                return Err(e).with_context(|| format!("writing {}", out.display()));
-            }
-            set.commit(Some(&[]))?;
+    // Staged into the folder's unit, or written directly to a device; a full disk is said
+    // for the folder (or the device).
+    let (target, full) = match &set {
+        Some((set, name)) => (set.path(name), set.dir().to_path_buf()),
+        None => (out.to_path_buf(), out.to_path_buf()),
+    };
+    if let Err(e) = carvib_analysis::uff::write_uff58(&target, &recs) {
+        if output::is_no_space(&e) {
+            return Err(output::no_space(&full, None).into());
         }
-        None => {
-            if let Err(e) = carvib_analysis::uff::write_uff58(out, &recs) {
-                if output::is_no_space(&e) {
-                    return Err(output::no_space(out, None).into());
-                }
-                return Err(e).with_context(|| format!("writing {}", out.display()));
-            }
-        }
+        return Err(e).with_context(|| format!("writing {}", out.display()));
+    }
+    if let Some((set, _)) = set {
+        set.commit(Some(&[]))?;
     }
     println!(
         "wrote {} ({} FRFs of {what} as UFF 58{}; node = channel number, +Z, reference node 0)",
