@@ -6,7 +6,8 @@
 //! table, the relative amplitude table (model |Im H| at each paired peak in % of the test),
 //! FRAC per channel, overlay plots and a MAC matrix heat map are written (docs/validation.md).
 use crate::uff::{parse_dir, Uff58, UffFile};
-use crate::{Error, Result};
+use crate::{CsvProblem, Error, Result, UffProblem, Unassigned};
+use carvib_input::Location;
 use carvib_signal::{
     fit_modes_with_diagram, mac, Complex64, FrfChannel, FrfKind, FrfSet, ModalFitOptions, Mode,
 };
@@ -98,17 +99,14 @@ fn conversion(from: (UnitOf, UnitOf), to: (UnitOf, UnitOf), f: f64) -> Complex64
 /// Converts every channel of `set` to `target` (an FRF unit); refuses a unit that cannot be
 /// converted, naming both.
 pub fn convert_units(mut set: FrfSet, target: &str) -> Result<FrfSet> {
-    let to = parse_frf_unit(target).ok_or_else(|| {
-        Error::Invalid(format!(
-            "model FRF unit `{target}` is not an FRF unit carvib can convert"
-        ))
+    let to = parse_frf_unit(target).ok_or_else(|| Error::UnknownFrfUnit {
+        unit: target.to_string(),
     })?;
     for c in &mut set.channels {
-        let from = parse_frf_unit(&c.unit).ok_or_else(|| {
-            Error::Invalid(format!(
-                "cannot convert the measured unit `{}` (channel {}) to the model's `{target}`",
-                c.unit, c.name
-            ))
+        let from = parse_frf_unit(&c.unit).ok_or_else(|| Error::Unconvertible {
+            channel: c.name.clone(),
+            unit: c.unit.clone(),
+            target: target.to_string(),
         })?;
         for i in 0..c.frequency_hz.len() {
             let h = Complex64::new(c.re[i], c.im[i]) * conversion(from, to, c.frequency_hz[i]);
@@ -176,18 +174,24 @@ fn one() -> f64 {
     1.0
 }
 
+fn map_dir(what: &str, found: String, expected: &'static str) -> Error {
+    Error::MapDir {
+        what: what.to_string(),
+        found,
+        expected,
+    }
+}
+
 fn dir_value(v: &Option<toml::Value>, what: &str) -> Result<Option<i32>> {
     match v {
         None => Ok(None),
         Some(toml::Value::Integer(i)) => parse_dir(&i.to_string())
             .map(Some)
-            .ok_or_else(|| Error::Invalid(format!("map: {what} dir {i} (expected ±1..±6)"))),
-        Some(toml::Value::String(s)) => parse_dir(s).map(Some).ok_or_else(|| {
-            Error::Invalid(format!(
-                "map: {what} dir `{s}` (expected +X, -Z, RX, 3, ...)"
-            ))
-        }),
-        Some(o) => Err(Error::Invalid(format!("map: {what} dir {o}"))),
+            .ok_or_else(|| map_dir(what, i.to_string(), "±1..±6")),
+        Some(toml::Value::String(s)) => parse_dir(s)
+            .map(Some)
+            .ok_or_else(|| map_dir(what, format!("`{s}`"), "+X, -Z, RX, 3, ...")),
+        Some(o) => Err(map_dir(what, o.to_string(), "+X, -Z, RX, ±1..±6, ...")),
     }
 }
 
@@ -203,24 +207,24 @@ impl ChannelMap {
     }
     pub fn load(path: &Path) -> Result<ChannelMap> {
         let s = std::fs::read_to_string(path).map_err(crate::error::io(path))?;
-        let m: ChannelMap =
-            toml::from_str(&s).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+        let m: ChannelMap = toml::from_str(&s).map_err(|cause| Error::MapToml {
+            at: Location::file(path),
+            cause,
+        })?;
         for (i, c) in m.channel.iter().enumerate() {
             if c.name.is_none() && c.node.is_none() {
-                return Err(Error::Invalid(format!(
-                    "{}: channel {} (sensor {}) needs `node` (+ `dir`) or `name`",
-                    path.display(),
-                    i + 1,
-                    c.sensor
-                )));
+                return Err(Error::MapChannelUnplaced {
+                    at: Location::file(path),
+                    index: i + 1,
+                    sensor: c.sensor.clone(),
+                });
             }
             if c.sign.abs() != 1.0 {
-                return Err(Error::Invalid(format!(
-                    "{}: channel {} sign {} (expected 1 or -1)",
-                    path.display(),
-                    c.sensor,
-                    c.sign
-                )));
+                return Err(Error::MapSign {
+                    at: Location::file(path),
+                    sensor: c.sensor.clone(),
+                    sign: c.sign,
+                });
             }
             dir_value(&c.dir, &c.sensor)?;
         }
@@ -309,34 +313,44 @@ fn abscissa_hz(r: &Uff58) -> Result<(Vec<f64>, Option<String>)> {
             )),
         ),
         _ => {
-            return Err(Error::Invalid(format!(
-                "UFF line {}: abscissa unit `{u}` ({}): expected Hz (or rad/s, converted)",
-                r.line, r.abscissa_axis.label
-            )))
+            return Err(uff_record(
+                r,
+                UffProblem::AbscissaUnit {
+                    unit: u.to_string(),
+                    label: r.abscissa_axis.label.clone(),
+                },
+            ))
         }
     };
     let x: Vec<f64> = r.x.iter().map(|v| v * factor).collect();
     if let Some(k) = (1..x.len()).find(|&k| x[k] <= x[k - 1]) {
-        return Err(Error::Invalid(format!(
-            "UFF line {}: abscissa value {} ({}) {} value {} ({}): the frequencies must increase{}",
-            r.line,
-            k + 1,
-            r.x[k],
-            if x[k] == x[k - 1] {
-                "repeats"
-            } else {
-                "is below"
+        return Err(uff_record(
+            r,
+            UffProblem::NotIncreasing {
+                index: k + 1,
+                value: r.x[k],
+                previous: r.x[k - 1],
+                repeats: x[k] == x[k - 1],
+                even: r.even,
             },
-            k,
-            r.x[k - 1],
-            if r.even {
-                " (the record's abscissa increment is 0 or negative)"
-            } else {
-                ""
-            }
-        )));
+        ));
     }
     Ok((x, note))
+}
+
+/// A problem of record `r`, placed at its line (the file is added by [`read_measured`]).
+fn uff_record(r: &Uff58, problem: UffProblem) -> Error {
+    Error::UffRecord {
+        at: Location::default().at_line(r.line),
+        problem,
+    }
+}
+
+fn unassigned(why: Unassigned) -> Error {
+    Error::Unassigned {
+        at: Location::default(),
+        why,
+    }
 }
 
 /// A map entry in words, for the lists of what matched nothing.
@@ -385,20 +399,19 @@ pub fn measured_from_uff(f: &UffFile, map: Option<&ChannelMap>) -> Result<Measur
         ));
     }
     if frfs.is_empty() {
-        return Err(Error::Invalid(if f.functions.is_empty() {
-            "the UFF file holds no dataset 58 (no function at all)".into()
+        return Err(unassigned(if f.functions.is_empty() {
+            Unassigned::NoFunctions
         } else {
-            format!(
-                "the UFF file holds no FRF: its {} dataset-58 functions have function types {} (an FRF is 4)",
-                f.functions.len(),
-                f.functions
+            Unassigned::NoFrf {
+                functions: f.functions.len(),
+                types: f
+                    .functions
                     .iter()
                     .map(|r| r.func_type.to_string())
                     .collect::<std::collections::BTreeSet<_>>()
                     .into_iter()
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
+                    .collect(),
+            }
         }));
     }
     if let Some(u) = &f.units {
@@ -516,21 +529,13 @@ pub fn measured_from_uff(f: &UffFile, map: Option<&ChannelMap>) -> Result<Measur
                 .filter(|r| r.func_type == 4)
                 .map(|r| r.ref_label())
                 .collect();
-            return Err(Error::Invalid(format!(
-                "two measured FRFs map to sensor `{sensor}` (the second at line {}, {} ref {}){}",
-                r.line,
-                r.rsp_label(),
-                r.ref_label(),
-                if refs.len() > 1 {
-                    format!(
-                        "; the file has {} references ({}): choose one with --reference (or `[reference]` in the map)",
-                        refs.len(),
-                        refs.into_iter().collect::<Vec<_>>().join(", ")
-                    )
-                } else {
-                    "; give each FRF its own map entry".to_string()
-                }
-            )));
+            return Err(unassigned(Unassigned::TwoForOneSensor {
+                sensor,
+                line: r.line,
+                response: r.rsp_label(),
+                reference: r.ref_label(),
+                references: refs.into_iter().collect(),
+            }));
         }
         origin.push(format!(
             "{} ref {} [{}]{} → {sensor}",
@@ -554,28 +559,22 @@ pub fn measured_from_uff(f: &UffFile, map: Option<&ChannelMap>) -> Result<Measur
         .map(|(c, _)| entry_label(c))
         .collect();
     if channels.is_empty() {
-        return Err(Error::Invalid(if map.is_none() {
-            "no measured FRF could be assigned to a carvib sensor: the records have no names matching sensors (give --map)".into()
+        return Err(unassigned(if map.is_none() {
+            Unassigned::NoMatchingNames
         } else if !other_refs.is_empty() && used.iter().all(|u| !u) {
-            format!(
-                "no FRF has the chosen reference; the file's references: {}",
-                other_refs.join(", ")
-            )
+            Unassigned::NoChosenReference {
+                references: other_refs,
+            }
         } else {
-            format!(
-                "no measured FRF matches an entry of the map (records: {}; map: {})",
-                f.functions
+            Unassigned::NoMapMatch {
+                records: f
+                    .functions
                     .iter()
                     .filter(|r| r.func_type == 4)
                     .map(|r| format!("{} `{}`", r.rsp_label(), r.name().unwrap_or("")))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                entries
-                    .iter()
-                    .map(entry_label)
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
+                    .collect(),
+                map: entries.iter().map(entry_label).collect(),
+            }
         }));
     }
     let mut frf = empty_set();
@@ -591,20 +590,7 @@ pub fn measured_from_uff(f: &UffFile, map: Option<&ChannelMap>) -> Result<Measur
 }
 
 fn empty_set() -> FrfSet {
-    FrfSet {
-        channels: Vec::new(),
-        estimator: "measured".into(),
-        resolution_hz: 0.0,
-        averages: 0,
-        sample_rate_hz: None,
-        nperseg: None,
-        noverlap: None,
-        window: None,
-        detrend: None,
-        input_name: None,
-        input_unit: None,
-        gxx: None,
-    }
+    FrfSet::new(Vec::new(), "measured", 0.0, 0)
 }
 
 /// A mode of the model's own modal analysis (the model side is a scenario) and how well
@@ -676,8 +662,10 @@ pub fn model_side_of_file(path: &Path) -> Result<ModelSide> {
         .unwrap_or_default();
     match ext.as_str() {
         "json" => Ok(plain((
-            carvib_signal::read_frf_json(path)
-                .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?,
+            carvib_signal::read_frf_json(path).map_err(|cause| Error::FrfFile {
+                path: path.to_path_buf(),
+                cause,
+            })?,
             format!("FRF file {}", path.display()),
         ))),
         "mcap" => {
@@ -687,10 +675,9 @@ pub fn model_side_of_file(path: &Path) -> Result<ModelSide> {
             let set = crate::recording_frf(&rec, &s, &crate::Overrides::default(), &mut w)?;
             Ok(plain((set, format!("recording {}", path.display()))))
         }
-        _ => Err(Error::Invalid(format!(
-            "{}: the model side must be a frf.json, a recording (.mcap) or a scenario (.toml)",
-            path.display()
-        ))),
+        _ => Err(Error::UnknownModelSide {
+            path: path.to_path_buf(),
+        }),
     }
 }
 
@@ -706,9 +693,10 @@ pub fn linear_model_side(
     let mech = carvib_mech::Mechanism::new(&sc.model)?;
     let grid: Vec<f64> = lines.iter().copied().filter(|&f| f > 0.0).collect();
     if grid.len() < 8 {
-        return Err(Error::Invalid(
-            "fewer than 8 measured lines above 0 Hz".into(),
-        ));
+        return Err(Error::TooFewMeasuredLines {
+            found: grid.len(),
+            needed: 8,
+        });
     }
     let lin = mech.linearize(sc.analysis.friction);
     let set = carvib_mech::frf::linear_frf(&mech, &lin, input, &grid);
@@ -801,28 +789,8 @@ fn observability(
 /// `<name>_mag,<name>_phase_deg`; `#` lines are comments, `# unit: g/N` sets the unit
 /// (default m/s^2/N); the map's `name` entries rename columns, their sign applies.
 pub fn measured_from_csv(text: &str, map: Option<&ChannelMap>) -> Result<Measured> {
-    let mut unit = "m/s^2/N".to_string();
-    let mut rows: Vec<(usize, Vec<&str>)> = Vec::new();
-    let mut header: Option<Vec<String>> = None;
-    let mut header_line = 0;
-    for (i, l) in text.lines().enumerate() {
-        let t = l.trim();
-        if t.is_empty() {
-            continue;
-        }
-        if let Some(c) = t.strip_prefix('#') {
-            if let Some(u) = c.trim().strip_prefix("unit:") {
-                unit = u.trim().to_string();
-            }
-            continue;
-        }
-        if header.is_none() {
-            header = Some(t.split(',').map(|s| s.trim().to_string()).collect());
-            header_line = i + 1;
-        } else {
-            rows.push((i + 1, t.split(',').map(|s| s.trim()).collect()));
-        }
-    }
+    let table = CsvTable::split(text);
+    let mut unit = table.unit.clone();
     if let Some(u) = map.and_then(|m| m.units.as_ref()) {
         if let (Some(r), Some(e)) = (&u.response, &u.excitation) {
             unit = format!("{r}/{e}");
@@ -830,13 +798,97 @@ pub fn measured_from_csv(text: &str, map: Option<&ChannelMap>) -> Result<Measure
             unit = format!("{r}/N");
         }
     }
-    let h = header.ok_or_else(|| {
-        Error::Invalid(if text.trim().is_empty() {
-            "the file is empty".into()
+    let Some(h) = &table.header else {
+        return Err(if text.trim().is_empty() {
+            Error::EmptyFile {
+                at: Location::default(),
+                bytes: text.len(),
+            }
         } else {
-            "CSV: no header line (only comments)".into()
-        })
-    })?;
+            csv_err(None, CsvProblem::NoHeader)
+        });
+    };
+    let names = csv_channel_names(h, table.header_line)?;
+    let f: Vec<f64> = table
+        .rows
+        .iter()
+        .map(|(l, r)| csv_number(*l, r, 0))
+        .collect::<Result<_>>()?;
+    csv_check_increasing(&f, &table.rows)?;
+    let mut m = Measured {
+        frf: empty_set(),
+        origin: Vec::new(),
+        unused_map_entries: Vec::new(),
+        encoding: String::new(),
+        mapped: map.is_some_and(|m| !m.channel.is_empty()),
+        notes: Vec::new(),
+    };
+    for n in &names {
+        let (sensor, sign) =
+            match map.and_then(|m| m.channel.iter().find(|c| c.name.as_deref() == Some(n))) {
+                Some(c) => (c.sensor.clone(), c.sign),
+                None => (n.clone(), 1.0),
+            };
+        let vals = csv_channel_values(h, &table.rows, n, sign)?;
+        m.origin.push(format!("column {n} [{unit}] → {sensor}"));
+        m.frf
+            .channels
+            .push(FrfChannel::from_complex(&sensor, &unit, f.clone(), &vals));
+    }
+    Ok(m)
+}
+
+/// A measured CSV cut into its parts: the `# unit:` comment, the header and the data rows
+/// (1-based line, cells).
+struct CsvTable<'a> {
+    unit: String,
+    header: Option<Vec<String>>,
+    header_line: usize,
+    rows: Vec<(usize, Vec<&'a str>)>,
+}
+
+impl<'a> CsvTable<'a> {
+    fn split(text: &'a str) -> Self {
+        let mut t = CsvTable {
+            unit: "m/s^2/N".to_string(),
+            header: None,
+            header_line: 0,
+            rows: Vec::new(),
+        };
+        for (i, l) in text.lines().enumerate() {
+            let l = l.trim();
+            if l.is_empty() {
+                continue;
+            }
+            if let Some(c) = l.strip_prefix('#') {
+                if let Some(u) = c.trim().strip_prefix("unit:") {
+                    t.unit = u.trim().to_string();
+                }
+                continue;
+            }
+            if t.header.is_none() {
+                t.header = Some(l.split(',').map(|s| s.trim().to_string()).collect());
+                t.header_line = i + 1;
+            } else {
+                t.rows
+                    .push((i + 1, l.split(',').map(|s| s.trim()).collect()));
+            }
+        }
+        t
+    }
+}
+
+/// A CSV problem at `line` (none: the whole table); the file is added by [`read_measured`].
+fn csv_err(line: Option<usize>, problem: CsvProblem) -> Error {
+    Error::Csv {
+        at: Location::default().at_line(line),
+        problem,
+    }
+}
+
+/// The channel names of header `h` (from `<name>_re` / `<name>_mag` columns), after checking
+/// the frequency column and that no column repeats.
+fn csv_channel_names(h: &[String], header_line: usize) -> Result<Vec<String>> {
     let freq = h[0].to_ascii_lowercase();
     if ![
         "frequency_hz",
@@ -849,18 +901,23 @@ pub fn measured_from_csv(text: &str, map: Option<&ChannelMap>) -> Result<Measure
     ]
     .contains(&freq.as_str())
     {
-        return Err(Error::Invalid(format!(
-            "CSV line {header_line}: the first column `{}` is not a frequency column (expected `frequency_hz`, in Hz)",
-            h[0]
-        )));
+        return Err(csv_err(
+            Some(header_line),
+            CsvProblem::NotFrequency {
+                column: h[0].clone(),
+            },
+        ));
     }
     for (k, c) in h.iter().enumerate() {
         if let Some(j) = h[..k].iter().position(|d| d == c) {
-            return Err(Error::Invalid(format!(
-                "CSV line {header_line}: column `{c}` appears twice (columns {} and {})",
-                j + 1,
-                k + 1
-            )));
+            return Err(csv_err(
+                Some(header_line),
+                CsvProblem::DuplicateColumn {
+                    column: c.clone(),
+                    first: j + 1,
+                    second: k + 1,
+                },
+            ));
         }
     }
     let mut names: Vec<String> = Vec::new();
@@ -874,90 +931,76 @@ pub fn measured_from_csv(text: &str, map: Option<&ChannelMap>) -> Result<Measure
         }
     }
     if names.is_empty() {
-        return Err(Error::Invalid(
-            "CSV: header needs `<name>_re,<name>_im` or `<name>_mag,<name>_phase_deg` columns"
-                .into(),
-        ));
+        return Err(csv_err(None, CsvProblem::NoChannelColumns));
     }
-    let col = |n: &str| h.iter().position(|c| c == n);
-    let num = |line: usize, r: &[&str], k: usize| -> Result<f64> {
-        let s = r.get(k).copied().unwrap_or("");
-        let v: f64 = s.parse().map_err(|_| {
-            Error::Invalid(format!(
-                "CSV line {line}: column {} `{s}` is not a number",
-                k + 1
-            ))
-        })?;
-        if !v.is_finite() {
-            return Err(Error::Invalid(format!(
-                "CSV line {line}: column {} is not finite",
-                k + 1
-            )));
-        }
-        Ok(v)
-    };
-    let f: Vec<f64> = rows
-        .iter()
-        .map(|(l, r)| num(*l, r, 0))
-        .collect::<Result<_>>()?;
+    Ok(names)
+}
+
+/// Cell `k` (0-based) of row `r` at `line` as a finite number.
+fn csv_number(line: usize, r: &[&str], k: usize) -> Result<f64> {
+    let s = r.get(k).copied().unwrap_or("");
+    let v: f64 = s.parse().map_err(|_| {
+        csv_err(
+            Some(line),
+            CsvProblem::NotANumber {
+                column: k + 1,
+                text: s.to_string(),
+            },
+        )
+    })?;
+    if !v.is_finite() {
+        return Err(csv_err(Some(line), CsvProblem::NotFinite { column: k + 1 }));
+    }
+    Ok(v)
+}
+
+fn csv_check_increasing(f: &[f64], rows: &[(usize, Vec<&str>)]) -> Result<()> {
     for k in 1..f.len() {
         if f[k] <= f[k - 1] {
-            return Err(Error::Invalid(format!(
-                "CSV line {}: frequency {} Hz {} the previous line's ({} Hz, line {}): frequencies must increase",
-                rows[k].0,
-                f[k],
-                if f[k] == f[k - 1] { "repeats" } else { "is below" },
-                f[k - 1],
-                rows[k - 1].0
-            )));
+            return Err(csv_err(
+                Some(rows[k].0),
+                CsvProblem::NotIncreasing {
+                    frequency_hz: f[k],
+                    previous_hz: f[k - 1],
+                    previous_line: rows[k - 1].0,
+                },
+            ));
         }
     }
-    let mut channels = Vec::new();
-    let mut origin = Vec::new();
-    for n in &names {
-        let (sensor, sign) =
-            match map.and_then(|m| m.channel.iter().find(|c| c.name.as_deref() == Some(n))) {
-                Some(c) => (c.sensor.clone(), c.sign),
-                None => (n.clone(), 1.0),
-            };
-        let vals: Vec<Complex64> = match (col(&format!("{n}_re")), col(&format!("{n}_im"))) {
-            (Some(a), Some(b)) => rows
-                .iter()
-                .map(|(l, r)| Ok(Complex64::new(num(*l, r, a)?, num(*l, r, b)?) * sign))
-                .collect::<Result<_>>()?,
-            _ => {
-                let (a, b) = match (col(&format!("{n}_mag")), col(&format!("{n}_phase_deg"))) {
-                    (Some(a), Some(b)) => (a, b),
-                    _ => {
-                        return Err(Error::Invalid(format!(
-                            "CSV: channel {n} needs _re/_im or _mag/_phase_deg"
-                        )))
-                    }
-                };
-                rows.iter()
-                    .map(|(l, r)| {
-                        Ok(
-                            Complex64::from_polar(num(*l, r, a)?, num(*l, r, b)?.to_radians())
-                                * sign,
-                        )
-                    })
-                    .collect::<Result<_>>()?
-            }
-        };
-        origin.push(format!("column {n} [{unit}] → {sensor}"));
-        channels.push(FrfChannel::from_complex(&sensor, &unit, f.clone(), &vals));
+    Ok(())
+}
+
+/// Channel `n`'s complex values times `sign`, from its `_re`/`_im` columns or else its
+/// `_mag`/`_phase_deg` columns.
+fn csv_channel_values(
+    h: &[String],
+    rows: &[(usize, Vec<&str>)],
+    n: &str,
+    sign: f64,
+) -> Result<Vec<Complex64>> {
+    let col = |c: String| h.iter().position(|d| *d == c);
+    if let (Some(a), Some(b)) = (col(format!("{n}_re")), col(format!("{n}_im"))) {
+        return rows
+            .iter()
+            .map(|(l, r)| Ok(Complex64::new(csv_number(*l, r, a)?, csv_number(*l, r, b)?) * sign))
+            .collect();
     }
-    let mut m = Measured {
-        frf: empty_set(),
-        origin: Vec::new(),
-        unused_map_entries: Vec::new(),
-        encoding: String::new(),
-        mapped: map.is_some_and(|m| !m.channel.is_empty()),
-        notes: Vec::new(),
+    let (Some(a), Some(b)) = (col(format!("{n}_mag")), col(format!("{n}_phase_deg"))) else {
+        return Err(csv_err(
+            None,
+            CsvProblem::ChannelColumns {
+                channel: n.to_string(),
+            },
+        ));
     };
-    m.frf.channels = channels;
-    m.origin = origin;
-    Ok(m)
+    rows.iter()
+        .map(|(l, r)| {
+            Ok(
+                Complex64::from_polar(csv_number(*l, r, a)?, csv_number(*l, r, b)?.to_radians())
+                    * sign,
+            )
+        })
+        .collect()
 }
 
 /// Measured FRFs for a fit, read as `carvib compare` reads them: `file` (UFF or CSV) through
@@ -980,16 +1023,10 @@ pub fn read_measured_frf(file: &Path, map: Option<&Path>, unit: &str) -> Result<
 pub fn read_measured(path: &Path, map: Option<&ChannelMap>) -> Result<Measured> {
     let b = std::fs::read(path).map_err(crate::error::io(path))?;
     if b.iter().all(|c| c.is_ascii_whitespace()) {
-        return Err(Error::Invalid(format!(
-            "{}: the file is empty ({} bytes{}): expected UFF datasets 58 or CSV FRFs",
-            path.display(),
-            b.len(),
-            if b.is_empty() {
-                ""
-            } else {
-                ", blank lines only"
-            }
-        )));
+        return Err(Error::EmptyFile {
+            at: Location::file(path),
+            bytes: b.len(),
+        });
     }
     let head = String::from_utf8_lossy(&b[..b.len().min(200)]).to_string();
     let ext = path
@@ -1003,8 +1040,10 @@ pub fn read_measured(path: &Path, map: Option<&ChannelMap>) -> Result<Measured> 
             .map(|l| l.trim() == "-1")
             == Some(true);
     let r = if is_uff {
-        let f = crate::uff::parse_uff(&b)
-            .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+        let f = crate::uff::parse_uff(&b).map_err(|cause| Error::UffFile {
+            path: path.to_path_buf(),
+            cause,
+        })?;
         measured_from_uff(&f, map)
     } else {
         let t = match String::from_utf8(b) {
@@ -1013,12 +1052,7 @@ pub fn read_measured(path: &Path, map: Option<&ChannelMap>) -> Result<Measured> 
         };
         measured_from_csv(&t, map)
     };
-    r.map_err(|e| match e {
-        Error::Invalid(m) if !m.starts_with(&path.display().to_string()) => {
-            Error::Invalid(format!("{}: {m}", path.display()))
-        }
-        e => e,
-    })
+    r.map_err(|e| e.in_file(path))
 }
 
 /// carvib's FRFs as UFF 58 records (complex double, ASCII unless `binary`): response node
@@ -1027,11 +1061,9 @@ pub fn read_measured(path: &Path, map: Option<&ChannelMap>) -> Result<Measured> 
 pub fn frf_to_uff(set: &FrfSet, binary: bool) -> Result<Vec<Uff58>> {
     let mut v = Vec::new();
     for (i, c) in set.channels.iter().enumerate() {
-        let (r, e) = parse_frf_unit(&c.unit).ok_or_else(|| {
-            Error::Invalid(format!(
-                "channel {}: unit `{}` has no UFF form",
-                c.name, c.unit
-            ))
+        let (r, e) = parse_frf_unit(&c.unit).ok_or_else(|| Error::NoUffUnit {
+            channel: c.name.clone(),
+            unit: c.unit.clone(),
         })?;
         let keep: Vec<usize> = (0..c.frequency_hz.len())
             .filter(|&k| c.re[k].is_finite() && c.im[k].is_finite())
@@ -1386,7 +1418,12 @@ fn fit(set: &FrfSet, lo: f64, hi: f64, side: &str) -> Result<(Vec<Mode>, Vec<Fit
                     }
                 }
             }
-            Err(e) if e.is_bad_input() => return Err(Error::Invalid(format!("{side} FRFs: {e}"))),
+            Err(cause) if cause.is_bad_input() => {
+                return Err(Error::BadFitInput {
+                    side: side.to_string(),
+                    cause,
+                })
+            }
             Err(e) => {
                 band.not_fitted = Some(format!(
                     "fit of {:.2}–{:.2} Hz failed: {e}",
@@ -1580,7 +1617,7 @@ pub fn correlate(
     let model = &side.frf;
     let mut notes = measured.notes.clone();
     let Some(m0) = model.channels.first() else {
-        return Err(Error::Invalid("the model FRF has no channels".into()));
+        return Err(Error::NoModelChannels);
     };
     let unit = m0.unit.clone();
     let test_all = convert_units(measured.frf.clone(), &unit)?;
@@ -1619,26 +1656,11 @@ pub fn correlate(
         notes.push(format!("map entry {e} matches no record of the file"));
     }
     if names.is_empty() {
-        return Err(Error::Invalid(format!(
-            "no measured channel matches a model sensor (measured: {}; model: {}); {}",
-            test_all
-                .channels
-                .iter()
-                .map(|c| c.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-            model
-                .channels
-                .iter()
-                .map(|c| c.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-            if measured.mapped {
-                "the map's `sensor` names must be the model's sensors"
-            } else {
-                "give --map"
-            }
-        )));
+        return Err(Error::NoPairedChannel {
+            measured: test_all.channels.iter().map(|c| c.name.clone()).collect(),
+            model: model.channels.iter().map(|c| c.name.clone()).collect(),
+            mapped: measured.mapped,
+        });
     }
     // common lines: the test's lines inside both ranges
     let t0 = test_all.channel(&names[0]).unwrap();
@@ -1660,10 +1682,13 @@ pub fn correlate(
         })
         .collect();
     if lines.len() < 8 {
-        return Err(Error::Invalid(format!(
-            "measured ({tlo}..{thi} Hz) and model ({mlo}..{mhi} Hz) share {} lines in {lo}..{hi} Hz (need ≥ 8)",
-            lines.len()
-        )));
+        return Err(Error::TooFewSharedLines {
+            measured_hz: (tlo, thi),
+            model_hz: (mlo, mhi),
+            band_hz: (lo, hi),
+            found: lines.len(),
+            needed: 8,
+        });
     }
     let on = |c: &FrfChannel| -> Result<FrfChannel> {
         let v: Vec<Complex64> = interp(c, &lines)
@@ -1671,10 +1696,9 @@ pub fn correlate(
             .map(|x| x.unwrap_or(Complex64::new(f64::NAN, f64::NAN)))
             .collect();
         if v.iter().any(|x| !x.re.is_finite() || !x.im.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "channel {}: non-finite FRF values on the compared lines",
-                c.name
-            )));
+            return Err(Error::NonFiniteFrf {
+                channel: c.name.clone(),
+            });
         }
         Ok(FrfChannel::from_complex(&c.name, &unit, lines.clone(), &v))
     };
@@ -2227,13 +2251,13 @@ pub fn write_correlation(
         .chain(&c.model.channels)
         .any(|ch| ch.frequency_hz.len() < 2 || ch.frequency_hz.windows(2).any(|w| !(w[1] > w[0])))
     {
-        return Err(Error::Invalid(
-            "the compared lines do not increase: nothing to plot, nothing written".into(),
-        ));
+        return Err(Error::LinesNotIncreasing);
     }
     std::fs::create_dir_all(out_dir).map_err(crate::error::io(out_dir))?;
-    let json = serde_json::to_string_pretty(c)
-        .map_err(|e| Error::Invalid(format!("compare.json: {e}")))?;
+    let json = serde_json::to_string_pretty(c).map_err(|cause| Error::Serialize {
+        what: "compare.json".into(),
+        cause,
+    })?;
     std::fs::write(&paths[0], json).map_err(crate::error::io(&paths[0]))?;
     std::fs::write(&paths[1], c.to_markdown(title)).map_err(crate::error::io(&paths[1]))?;
     std::fs::write(&paths[2], c.to_csv()).map_err(crate::error::io(&paths[2]))?;
@@ -2384,8 +2408,10 @@ fn shapes_uff(c: &Correlation, side: &str, modes: &[FittedMode], title: &str) ->
             }
         })
         .collect();
-    crate::uff::uff55_bytes(&nodes, &shapes)
-        .map_err(|e| Error::Invalid(format!("shapes_{side}.uff: {e}")))
+    crate::uff::uff55_bytes(&nodes, &shapes).map_err(|cause| Error::Write {
+        what: format!("shapes_{side}.uff"),
+        cause,
+    })
 }
 
 /// Sum over channels of |H| normalised to each channel's peak, scaled to 0..1 (the curve

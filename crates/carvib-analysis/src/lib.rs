@@ -28,7 +28,7 @@ pub use correlation::{
     ChannelMap, Correlation, CorrelationOptions, FitBand, MapEntry, MapReference, Measured,
     ModelSide, SensorGeometry, COMPARE_FILES, OBSERVABLE_SHARE,
 };
-pub use error::{Error, Result};
+pub use error::{CsvProblem, Error, Result, UffProblem, Unassigned};
 pub use outputs::{
     check_writable, comfort_markdown, compare_with_linear, write_frf_outputs, CompareRow,
     ANALYSIS_OUTPUTS, COMPARE_OUTPUTS,

@@ -371,28 +371,15 @@ impl VehicleHbm {
                 FrfChannel::from_complex(name, self.input.unit(), f.clone(), &h)
             })
             .collect();
-        FrfSet {
-            channels,
-            estimator: format!(
-                "harmonic_balance (H = {}, N = {})",
-                self.hbm.fourier.harmonics, self.hbm.fourier.samples
-            ),
-            resolution_hz: if f.len() > 1 { f[1] - f[0] } else { 0.0 },
-            averages: 1,
-            sample_rate_hz: None,
-            nperseg: None,
-            noverlap: None,
-            window: None,
-            detrend: None,
-            input_name: Some(match self.input {
-                FrfInput::Force { .. } => "shaker_force".into(),
-                FrfInput::Road { .. } => "post_acceleration".into(),
-            }),
-            input_unit: Some(match self.input {
-                FrfInput::Force { .. } => "N".into(),
-                FrfInput::Road { .. } => "m/s^2".into(),
-            }),
-            gxx: None,
-        }
+        let estimator = format!(
+            "harmonic_balance (H = {}, N = {})",
+            self.hbm.fourier.harmonics, self.hbm.fourier.samples
+        );
+        let resolution_hz = if f.len() > 1 { f[1] - f[0] } else { 0.0 };
+        let (input_name, input_unit) = match self.input {
+            FrfInput::Force { .. } => ("shaker_force", "N"),
+            FrfInput::Road { .. } => ("post_acceleration", "m/s^2"),
+        };
+        FrfSet::new(channels, estimator, resolution_hz, 1).with_input(input_name, input_unit)
     }
 }

@@ -319,26 +319,11 @@ pub fn linear_frf(
     } else {
         0.0
     };
-    FrfSet {
-        channels,
-        estimator: format!(
-            "linear ({})",
-            match lin.friction {
-                crate::linear::FrictionMode::Stuck => "stuck",
-                crate::linear::FrictionMode::Sliding => "sliding",
-            }
-        ),
-        resolution_hz: resolution,
-        averages: 1,
-        sample_rate_hz: None,
-        nperseg: None,
-        noverlap: None,
-        window: None,
-        detrend: None,
-        input_name: Some(input.name().into()),
-        input_unit: Some(input.input_unit().into()),
-        gxx: None,
-    }
+    let estimator = match lin.friction {
+        crate::linear::FrictionMode::Stuck => "linear (stuck)",
+        crate::linear::FrictionMode::Sliding => "linear (sliding)",
+    };
+    FrfSet::new(channels, estimator, resolution, 1).with_input(input.name(), input.input_unit())
 }
 
 /// The one frequency-grid formula of the project (carvib-signal).

@@ -311,6 +311,31 @@ impl FrfChannel {
 }
 
 impl FrfSet {
+    /// FRFs `channels` estimated by `estimator` at `resolution_hz` from `averages` averages;
+    /// the settings that only some estimators have (sample rate, Welch segment and window,
+    /// input, Gxx) unset: set those that apply on the value returned.
+    pub fn new(
+        channels: Vec<FrfChannel>,
+        estimator: impl Into<String>,
+        resolution_hz: f64,
+        averages: usize,
+    ) -> Self {
+        FrfSet {
+            channels,
+            estimator: estimator.into(),
+            resolution_hz,
+            averages,
+            sample_rate_hz: None,
+            nperseg: None,
+            noverlap: None,
+            window: None,
+            detrend: None,
+            input_name: None,
+            input_unit: None,
+            gxx: None,
+        }
+    }
+
     /// Set channel names and units (slices may be shorter than the channel count; the rest
     /// keep their defaults "ch0", "ch1", ... and "").
     pub fn with_labels(mut self, names: &[&str], units: &[&str]) -> Self {

@@ -335,28 +335,20 @@ pub fn bla_frf_set(
 ) -> FrfSet {
     let df = fs / n as f64;
     let f: Vec<f64> = lines.iter().map(|&k| k as f64 * df).collect();
+    let channels = channels
+        .iter()
+        .zip(names)
+        .map(|(c, name)| {
+            let mut ch = FrfChannel::from_complex(name, unit, f.clone(), &c.bla);
+            ch.noise_variance = Some(c.noise_variance.clone());
+            ch.total_variance = Some(c.total_variance.clone());
+            ch
+        })
+        .collect();
     FrfSet {
-        channels: channels
-            .iter()
-            .zip(names)
-            .map(|(c, name)| {
-                let mut ch = FrfChannel::from_complex(name, unit, f.clone(), &c.bla);
-                ch.noise_variance = Some(c.noise_variance.clone());
-                ch.total_variance = Some(c.total_variance.clone());
-                ch
-            })
-            .collect(),
-        estimator: "multisine BLA".into(),
-        resolution_hz: df,
-        averages: realisations,
         sample_rate_hz: Some(fs),
         nperseg: Some(n),
-        noverlap: None,
-        window: None,
-        detrend: None,
-        input_name: None,
-        input_unit: None,
-        gxx: None,
+        ..FrfSet::new(channels, "multisine BLA", df, realisations)
     }
 }
 

@@ -232,18 +232,18 @@ impl CrossSpectra {
             })
             .collect();
         FrfSet {
-            channels,
-            estimator: est.name().to_string(),
-            resolution_hz: self.fs / self.nperseg as f64,
-            averages: self.averages,
             sample_rate_hz: Some(self.fs),
             nperseg: Some(self.nperseg),
             noverlap: Some(self.noverlap),
             window: Some(self.window.name().to_string()),
             detrend: Some(self.detrend.name().to_string()),
-            input_name: None,
-            input_unit: None,
             gxx: Some(self.gxx.clone()),
+            ..FrfSet::new(
+                channels,
+                est.name(),
+                self.fs / self.nperseg as f64,
+                self.averages,
+            )
         }
     }
 }

@@ -263,18 +263,8 @@ pub fn stepped_sine_result(
         .collect();
     SteppedSineResult {
         frf: FrfSet {
-            channels,
-            estimator: "stepped_sine".into(),
-            resolution_hz,
-            averages: 1,
             sample_rate_hz: Some(fs),
-            nperseg: None,
-            noverlap: None,
-            window: None,
-            detrend: None,
-            input_name: None,
-            input_unit: None,
-            gxx: None,
+            ..FrfSet::new(channels, "stepped_sine", resolution_hz, 1)
         },
         steps: quality,
     }
