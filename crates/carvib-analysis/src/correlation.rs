@@ -1621,49 +1621,191 @@ pub fn correlate(
     };
     let unit = m0.unit.clone();
     let test_all = convert_units(measured.frf.clone(), &unit)?;
-    // shared channels in the model's order
-    let mut names = Vec::new();
-    let mut origin = Vec::new();
-    for c in &model.channels {
-        if let Some(k) = test_all.channels.iter().position(|t| t.name == c.name) {
-            names.push(c.name.clone());
-            origin.push(measured.origin.get(k).cloned().unwrap_or_default());
-        }
-    }
-    let mut unmatched_measured = Vec::new();
-    for t in &test_all.channels {
-        if model.channel(&t.name).is_none() {
+    let shared = SharedChannels::of(measured, model, &test_all, &mut notes)?;
+    let names = &shared.names;
+    let lines = common_lines(&test_all, m0, &names[0], o)?;
+    let test = on_lines(&test_all, names, &lines, &unit)?;
+    let modl = on_lines(model, names, &lines, &unit)?;
+    let (flo, fhi) = (lines[0], lines[lines.len() - 1]);
+    let (tm, test_bands) = fit(&test, flo, fhi, "test")?;
+    let (mm, model_bands) = fit(&modl, flo, fhi, "model")?;
+    let (tm, te) = refine_damped(&test, tm, "test", &mut notes);
+    let (mm, me) = refine_damped(&modl, mm, "model", &mut notes);
+    for b in test_bands.iter().chain(&model_bands) {
+        // (a band without a mode of the model's analysis is only listed in fit_bands)
+        let relevant = side.analysis.is_empty()
+            || side
+                .analysis
+                .iter()
+                .any(|a| a.frequency_hz >= b.core_hz.0 && a.frequency_hz <= b.core_hz.1);
+        if let (Some(r), true) = (&b.not_fitted, relevant) {
             notes.push(format!(
-                "measured channel {} has no model sensor: not compared",
-                t.name
+                "{} side, modes in {:.2}–{:.2} Hz not fitted: {r}",
+                b.side, b.core_hz.0, b.core_hz.1
             ));
-            unmatched_measured.push(t.name.clone());
         }
     }
-    let unmeasured_sensors: Vec<String> = model
-        .channels
+    if tm.is_empty() {
+        notes.push("no mode could be fitted to the measured FRFs".into());
+    }
+    if mm.is_empty() {
+        notes.push("no mode could be fitted to the model FRFs".into());
+    }
+    let macm = mac_matrix(&tm, &mm);
+    let (mut pairs, ut, um) = pair_modes(&tm, &mm, &te, &me, &macm, o);
+    // The model's modal analysis: observability on the compared channels, and the pair
+    // each mode is in (the fitted model mode within 1 % of it, the closest).
+    let fits = SideFits {
+        model_modes: &mm,
+        model_bands: &model_bands,
+        test_bands: &test_bands,
+    };
+    let analysis: Vec<AnalysisMode> = side
+        .analysis
         .iter()
-        .filter(|c| !names.contains(&c.name))
-        .map(|c| c.name.clone())
+        .filter(|a| a.frequency_hz >= flo && a.frequency_hz <= fhi)
+        .map(|a| analysis_mode(a, names, model, &pairs, &fits, &mut notes))
         .collect();
-    if !unmeasured_sensors.is_empty() {
-        notes.push(format!(
-            "model sensors not measured (not compared): {}",
-            unmeasured_sensors.join(", ")
-        ));
+    for a in &analysis {
+        if let Some(k) = a.pair {
+            pairs[k].label = a.label.clone();
+            pairs[k].main_deflection = a.main_deflection.clone();
+        }
     }
-    for e in &measured.unused_map_entries {
-        notes.push(format!("map entry {e} matches no record of the file"));
+    if let Some(w) = scale_warning(&test, &modl) {
+        notes.push(w);
     }
-    if names.is_empty() {
-        return Err(Error::NoPairedChannel {
-            measured: test_all.channels.iter().map(|c| c.name.clone()).collect(),
-            model: model.channels.iter().map(|c| c.name.clone()).collect(),
-            mapped: measured.mapped,
-        });
+    let amplitudes = amplitude_rows(&pairs, names, &lines, &test, &modl);
+    let frac = names
+        .iter()
+        .enumerate()
+        .map(|(ci, n)| {
+            let a = test.channels[ci].values();
+            let b = modl.channels[ci].values();
+            FracRow {
+                channel: n.clone(),
+                frac: mac(&a, &b),
+            }
+        })
+        .collect();
+    let SharedChannels {
+        names,
+        origin,
+        unmatched_measured,
+        unmeasured_sensors,
+    } = shared;
+    Ok(Correlation {
+        unit,
+        measured_unit: measured
+            .frf
+            .channels
+            .first()
+            .map(|c| c.unit.clone())
+            .unwrap_or_default(),
+        encoding: measured.encoding.clone(),
+        log_frequency: o.log_frequency,
+        channel_geometry: names
+            .iter()
+            .filter_map(|n| side.sensors.iter().find(|s| &s.name == n).cloned())
+            .collect(),
+        band_hz: (flo, fhi),
+        channels: names,
+        channel_origin: origin,
+        unpaired_test: (0..tm.len()).filter(|&i| ut[i]).collect(),
+        unpaired_model: (0..mm.len()).filter(|&j| um[j]).collect(),
+        analysis_modes: analysis,
+        test_modes: tm.iter().zip(&te).map(|(m, e)| fitted(m, e)).collect(),
+        model_modes: mm.iter().zip(&me).map(|(m, e)| fitted(m, e)).collect(),
+        mac: macm,
+        pairs,
+        amplitudes,
+        frac,
+        unmeasured_sensors,
+        unmatched_measured,
+        unused_map_entries: measured.unused_map_entries.clone(),
+        fit_bands: test_bands.into_iter().chain(model_bands).collect(),
+        notes,
+        test,
+        model: modl,
+    })
+}
+
+/// The channels both sides have, in the model's order, with what matched nothing.
+struct SharedChannels {
+    names: Vec<String>,
+    /// Where each shared channel came from in the measured file.
+    origin: Vec<String>,
+    unmatched_measured: Vec<String>,
+    unmeasured_sensors: Vec<String>,
+}
+
+impl SharedChannels {
+    /// The shared channels of `measured` (converted: `test_all`) and `model`; a note for each
+    /// one-sided channel and unused map entry; refused when none is shared.
+    fn of(
+        measured: &Measured,
+        model: &FrfSet,
+        test_all: &FrfSet,
+        notes: &mut Vec<String>,
+    ) -> Result<Self> {
+        let mut names = Vec::new();
+        let mut origin = Vec::new();
+        for c in &model.channels {
+            if let Some(k) = test_all.channels.iter().position(|t| t.name == c.name) {
+                names.push(c.name.clone());
+                origin.push(measured.origin.get(k).cloned().unwrap_or_default());
+            }
+        }
+        let mut unmatched_measured = Vec::new();
+        for t in &test_all.channels {
+            if model.channel(&t.name).is_none() {
+                notes.push(format!(
+                    "measured channel {} has no model sensor: not compared",
+                    t.name
+                ));
+                unmatched_measured.push(t.name.clone());
+            }
+        }
+        let unmeasured_sensors: Vec<String> = model
+            .channels
+            .iter()
+            .filter(|c| !names.contains(&c.name))
+            .map(|c| c.name.clone())
+            .collect();
+        if !unmeasured_sensors.is_empty() {
+            notes.push(format!(
+                "model sensors not measured (not compared): {}",
+                unmeasured_sensors.join(", ")
+            ));
+        }
+        for e in &measured.unused_map_entries {
+            notes.push(format!("map entry {e} matches no record of the file"));
+        }
+        if names.is_empty() {
+            return Err(Error::NoPairedChannel {
+                measured: test_all.channels.iter().map(|c| c.name.clone()).collect(),
+                model: model.channels.iter().map(|c| c.name.clone()).collect(),
+                mapped: measured.mapped,
+            });
+        }
+        Ok(SharedChannels {
+            names,
+            origin,
+            unmatched_measured,
+            unmeasured_sensors,
+        })
     }
-    // common lines: the test's lines inside both ranges
-    let t0 = test_all.channel(&names[0]).unwrap();
+}
+
+/// The common lines: the measured lines (of the first shared channel, `first`) inside both
+/// ranges and the band asked for, above 0 Hz; refused below 8.
+fn common_lines(
+    test_all: &FrfSet,
+    m0: &FrfChannel,
+    first: &str,
+    o: &CorrelationOptions,
+) -> Result<Vec<f64>> {
+    let t0 = test_all.channel(first).unwrap();
     let (mlo, mhi) = (
         m0.frequency_hz.first().copied().unwrap_or(0.0),
         m0.frequency_hz.last().copied().unwrap_or(0.0),
@@ -1690,8 +1832,14 @@ pub fn correlate(
             needed: 8,
         });
     }
+    Ok(lines)
+}
+
+/// `src`'s channels `names` interpolated onto `lines` (in `unit`, no Gxx); refused when a
+/// value is not finite there.
+fn on_lines(src: &FrfSet, names: &[String], lines: &[f64], unit: &str) -> Result<FrfSet> {
     let on = |c: &FrfChannel| -> Result<FrfChannel> {
-        let v: Vec<Complex64> = interp(c, &lines)
+        let v: Vec<Complex64> = interp(c, lines)
             .into_iter()
             .map(|x| x.unwrap_or(Complex64::new(f64::NAN, f64::NAN)))
             .collect();
@@ -1700,51 +1848,36 @@ pub fn correlate(
                 channel: c.name.clone(),
             });
         }
-        Ok(FrfChannel::from_complex(&c.name, &unit, lines.clone(), &v))
+        Ok(FrfChannel::from_complex(&c.name, unit, lines.to_vec(), &v))
     };
-    let mk = |src: &FrfSet| -> Result<FrfSet> {
-        let mut s = src.clone();
-        s.channels = names
-            .iter()
-            .map(|n| on(src.channel(n).unwrap()))
-            .collect::<Result<_>>()?;
-        s.gxx = None;
-        Ok(s)
-    };
-    let test = mk(&test_all)?;
-    let modl = mk(model)?;
-    let (flo, fhi) = (lines[0], lines[lines.len() - 1]);
-    let (tm, test_bands) = fit(&test, flo, fhi, "test")?;
-    let (mm, model_bands) = fit(&modl, flo, fhi, "model")?;
-    let (tm, te) = refine_damped(&test, tm, "test", &mut notes);
-    let (mm, me) = refine_damped(&modl, mm, "model", &mut notes);
-    for b in test_bands.iter().chain(&model_bands) {
-        // (a band without a mode of the model's analysis is only listed in fit_bands)
-        let relevant = side.analysis.is_empty()
-            || side
-                .analysis
-                .iter()
-                .any(|a| a.frequency_hz >= b.core_hz.0 && a.frequency_hz <= b.core_hz.1);
-        if let (Some(r), true) = (&b.not_fitted, relevant) {
-            notes.push(format!(
-                "{} side, modes in {:.2}–{:.2} Hz not fitted: {r}",
-                b.side, b.core_hz.0, b.core_hz.1
-            ));
-        }
-    }
-    if tm.is_empty() {
-        notes.push("no mode could be fitted to the measured FRFs".into());
-    }
-    if mm.is_empty() {
-        notes.push("no mode could be fitted to the model FRFs".into());
-    }
+    let mut s = src.clone();
+    s.channels = names
+        .iter()
+        .map(|n| on(src.channel(n).unwrap()))
+        .collect::<Result<_>>()?;
+    s.gxx = None;
+    Ok(s)
+}
+
+/// MAC of every test mode (rows) with every model mode (columns).
+fn mac_matrix(tm: &[Mode], mm: &[Mode]) -> Vec<Vec<f64>> {
     let ts: Vec<Vec<Complex64>> = tm.iter().map(|m| m.shape()).collect();
     let ms: Vec<Vec<Complex64>> = mm.iter().map(|m| m.shape()).collect();
-    let macm: Vec<Vec<f64>> = ts
-        .iter()
+    ts.iter()
         .map(|a| ms.iter().map(|b| mac(a, b)).collect())
-        .collect();
-    // pairing: best MAC first, one to one, within the frequency window
+        .collect()
+}
+
+/// Pairing: best MAC first, one to one, within the frequency window. The pairs by test
+/// frequency (no label yet) and which test and model modes stay unpaired.
+fn pair_modes(
+    tm: &[Mode],
+    mm: &[Mode],
+    te: &[String],
+    me: &[String],
+    macm: &[Vec<f64>],
+    o: &CorrelationOptions,
+) -> (Vec<ModePair>, Vec<bool>, Vec<bool>) {
     let mut cand: Vec<(f64, usize, usize)> = Vec::new();
     for (i, row) in macm.iter().enumerate() {
         for (j, &v) in row.iter().enumerate() {
@@ -1780,60 +1913,74 @@ pub fn correlate(
         }
     }
     pairs.sort_by(|a, b| a.f_test_hz.total_cmp(&b.f_test_hz));
-    // The model's modal analysis: observability on the compared channels, and the pair
-    // each mode is in (the fitted model mode within 1 % of it, the closest).
-    let mut analysis: Vec<AnalysisMode> = Vec::new();
-    for a in &side.analysis {
-        if a.frequency_hz < flo || a.frequency_hz > fhi {
-            continue;
-        }
-        let mut a = a.clone();
-        let (mut best, mut at) = (0.0, String::new());
-        for n in &names {
-            if let Some(k) = model.channels.iter().position(|c| &c.name == n) {
-                let v = a.share.get(k).copied().unwrap_or(0.0);
-                if v > best {
-                    best = v;
-                    at = n.clone();
-                }
+    (pairs, ut, um)
+}
+
+/// What the fits of the two sides found, for the status of the model's analysis modes.
+struct SideFits<'a> {
+    model_modes: &'a [Mode],
+    model_bands: &'a [FitBand],
+    test_bands: &'a [FitBand],
+}
+
+/// Model analysis mode `a` on the compared channels `names`: its observability, its pair
+/// and its status (with a note saying why when it is not paired).
+fn analysis_mode(
+    a: &AnalysisMode,
+    names: &[String],
+    model: &FrfSet,
+    pairs: &[ModePair],
+    fits: &SideFits,
+    notes: &mut Vec<String>,
+) -> AnalysisMode {
+    let (mm, model_bands, test_bands) = (fits.model_modes, fits.model_bands, fits.test_bands);
+    let mut a = a.clone();
+    let (mut best, mut at) = (0.0, String::new());
+    for n in names {
+        if let Some(k) = model.channels.iter().position(|c| &c.name == n) {
+            let v = a.share.get(k).copied().unwrap_or(0.0);
+            if v > best {
+                best = v;
+                at = n.clone();
             }
         }
-        a.observability = best;
-        a.best_channel = at;
-        a.pair = pairs
+    }
+    a.observability = best;
+    a.best_channel = at;
+    a.pair = pairs
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| (p.f_model_hz - a.frequency_hz).abs() <= 0.01 * a.frequency_hz)
+        .min_by(|x, y| {
+            (x.1.f_model_hz - a.frequency_hz)
+                .abs()
+                .total_cmp(&(y.1.f_model_hz - a.frequency_hz).abs())
+        })
+        .map(|(k, _)| k);
+    // Where the fit of either side could not estimate the mode, say so (and why).
+    let near = |v: &[Mode], tol: f64| {
+        v.iter()
+            .any(|m| (m.frequency_hz - a.frequency_hz).abs() <= tol * a.frequency_hz)
+    };
+    let band_reason = |bands: &[FitBand]| {
+        bands
             .iter()
-            .enumerate()
-            .filter(|(_, p)| (p.f_model_hz - a.frequency_hz).abs() <= 0.01 * a.frequency_hz)
-            .min_by(|x, y| {
-                (x.1.f_model_hz - a.frequency_hz)
-                    .abs()
-                    .total_cmp(&(y.1.f_model_hz - a.frequency_hz).abs())
-            })
-            .map(|(k, _)| k);
-        // Where the fit of either side could not estimate the mode, say so (and why).
-        let near = |v: &[Mode], tol: f64| {
-            v.iter()
-                .any(|m| (m.frequency_hz - a.frequency_hz).abs() <= tol * a.frequency_hz)
-        };
-        let band_reason = |bands: &[FitBand]| {
-            bands
-                .iter()
-                .find(|b| a.frequency_hz >= b.core_hz.0 && a.frequency_hz <= b.core_hz.1)
-                .and_then(|b| b.not_fitted.clone())
-        };
-        let not_fitted = if a.pair.is_some() {
-            None
-        } else if let Some(r) = band_reason(&model_bands) {
-            Some(format!("model side: {r}"))
-        } else if !near(&mm, 0.01) {
-            Some("model side: no stable pole within 1 % of the mode".to_string())
-        } else {
-            band_reason(&test_bands).map(|r| format!("test side: {r}"))
-        };
-        a.status = if a.pair.is_some() {
-            "paired".into()
-        } else if a.observability < OBSERVABLE_SHARE {
-            notes.push(format!(
+            .find(|b| a.frequency_hz >= b.core_hz.0 && a.frequency_hz <= b.core_hz.1)
+            .and_then(|b| b.not_fitted.clone())
+    };
+    let not_fitted = if a.pair.is_some() {
+        None
+    } else if let Some(r) = band_reason(&model_bands) {
+        Some(format!("model side: {r}"))
+    } else if !near(&mm, 0.01) {
+        Some("model side: no stable pole within 1 % of the mode".to_string())
+    } else {
+        band_reason(&test_bands).map(|r| format!("test side: {r}"))
+    };
+    a.status = if a.pair.is_some() {
+        "paired".into()
+    } else if a.observability < OBSERVABLE_SHARE {
+        notes.push(format!(
                 "model mode {:.3} Hz ({}) is not observable by this test set-up: its share of |H| at its frequency is {:.1} % at best ({}), below {:.0} %; not expected in the test",
                 a.frequency_hz,
                 a.label,
@@ -1841,46 +1988,47 @@ pub fn correlate(
                 if a.best_channel.is_empty() { "-" } else { &a.best_channel },
                 100.0 * OBSERVABLE_SHARE
             ));
-            "not observable".into()
-        } else if a.damping_ratio > MAX_FIT_DAMPING {
-            notes.push(format!(
+        "not observable".into()
+    } else if a.damping_ratio > MAX_FIT_DAMPING {
+        notes.push(format!(
                 "model mode {:.3} Hz ({}) is heavily damped (ζ {:.0} %): beyond the modal fit's limit of {:.0} %, not paired",
                 a.frequency_hz,
                 a.label,
                 100.0 * a.damping_ratio,
                 100.0 * MAX_FIT_DAMPING
             ));
-            "heavily damped".into()
-        } else if let Some(r) = not_fitted {
-            notes.push(format!(
+        "heavily damped".into()
+    } else if let Some(r) = not_fitted {
+        notes.push(format!(
                 "model mode {:.3} Hz ({}, observability {:.0} % at {}) is NOT FITTED ({r}): a limit of the estimation, not a finding about the structure",
                 a.frequency_hz,
                 a.label,
                 100.0 * a.observability,
                 a.best_channel
             ));
-            format!("not fitted: {r}")
-        } else {
-            notes.push(format!(
-                "model mode {:.3} Hz ({}, observability {:.0} % at {}) is NOT PAIRED with a test mode",
-                a.frequency_hz,
-                a.label,
-                100.0 * a.observability,
-                a.best_channel
-            ));
-            "NOT PAIRED".into()
-        };
-        analysis.push(a);
-    }
-    for a in &analysis {
-        if let Some(k) = a.pair {
-            pairs[k].label = a.label.clone();
-            pairs[k].main_deflection = a.main_deflection.clone();
-        }
-    }
-    if let Some(w) = scale_warning(&test, &modl) {
-        notes.push(w);
-    }
+        format!("not fitted: {r}")
+    } else {
+        notes.push(format!(
+            "model mode {:.3} Hz ({}, observability {:.0} % at {}) is NOT PAIRED with a test mode",
+            a.frequency_hz,
+            a.label,
+            100.0 * a.observability,
+            a.best_channel
+        ));
+        "NOT PAIRED".into()
+    };
+    a
+}
+
+/// |Im H| of each pair's test and model modes, at the line nearest each one's frequency, per
+/// channel.
+fn amplitude_rows(
+    pairs: &[ModePair],
+    names: &[String],
+    lines: &[f64],
+    test: &FrfSet,
+    modl: &FrfSet,
+) -> Vec<AmplitudeRow> {
     let mut amplitudes = Vec::new();
     for (p, pr) in pairs.iter().enumerate() {
         let kt = nearest(&lines, pr.f_test_hz);
@@ -1897,52 +2045,7 @@ pub fn correlate(
             });
         }
     }
-    let frac = names
-        .iter()
-        .enumerate()
-        .map(|(ci, n)| {
-            let a = test.channels[ci].values();
-            let b = modl.channels[ci].values();
-            FracRow {
-                channel: n.clone(),
-                frac: mac(&a, &b),
-            }
-        })
-        .collect();
-    Ok(Correlation {
-        unit,
-        measured_unit: measured
-            .frf
-            .channels
-            .first()
-            .map(|c| c.unit.clone())
-            .unwrap_or_default(),
-        encoding: measured.encoding.clone(),
-        log_frequency: o.log_frequency,
-        channel_geometry: names
-            .iter()
-            .filter_map(|n| side.sensors.iter().find(|s| &s.name == n).cloned())
-            .collect(),
-        band_hz: (flo, fhi),
-        channels: names,
-        channel_origin: origin,
-        unpaired_test: (0..tm.len()).filter(|&i| ut[i]).collect(),
-        unpaired_model: (0..mm.len()).filter(|&j| um[j]).collect(),
-        analysis_modes: analysis,
-        test_modes: tm.iter().zip(&te).map(|(m, e)| fitted(m, e)).collect(),
-        model_modes: mm.iter().zip(&me).map(|(m, e)| fitted(m, e)).collect(),
-        mac: macm,
-        pairs,
-        amplitudes,
-        frac,
-        unmeasured_sensors,
-        unmatched_measured,
-        unused_map_entries: measured.unused_map_entries.clone(),
-        fit_bands: test_bands.into_iter().chain(model_bands).collect(),
-        notes,
-        test,
-        model: modl,
-    })
+    amplitudes
 }
 
 impl Correlation {
