@@ -431,16 +431,7 @@ pub fn measured_from_uff(f: &UffFile, map: Option<&ChannelMap>) -> Result<Measur
             frfs[0].rsp_label(),
             frfs[0].rsp_label()
         ));
-        swapped = frfs
-            .iter()
-            .map(|r| {
-                let mut s = (*r).clone();
-                std::mem::swap(&mut s.rsp_node, &mut s.ref_node);
-                std::mem::swap(&mut s.rsp_dir, &mut s.ref_dir);
-                std::mem::swap(&mut s.rsp_entity, &mut s.ref_entity);
-                s
-            })
-            .collect();
+        swapped = frfs.iter().map(|r| reciprocal(r)).collect();
         swapped.iter().collect()
     } else {
         frfs
@@ -463,45 +454,8 @@ pub fn measured_from_uff(f: &UffFile, map: Option<&ChannelMap>) -> Result<Measur
                 continue;
             }
         }
-        let (sensor, msign) = if !entries.is_empty() {
-            let mut hit = None;
-            for (k, c) in entries.iter().enumerate() {
-                let by_name = c.name.as_deref().is_some_and(|n| Some(n) == r.name());
-                let by_node = c.node == Some(r.rsp_node)
-                    && match dir_value(&c.dir, &c.sensor)? {
-                        None => true,
-                        Some(d) => d.abs() == r.rsp_dir.abs(),
-                    };
-                if by_name || by_node {
-                    hit = Some((c.sensor.clone(), c.sign));
-                    used[k] = true;
-                    break;
-                }
-            }
-            match hit {
-                Some(h) => h,
-                None => {
-                    notes.push(format!(
-                        "line {}: {} ({}) not in the map: skipped",
-                        r.line,
-                        r.rsp_label(),
-                        r.name().unwrap_or("unnamed")
-                    ));
-                    continue;
-                }
-            }
-        } else {
-            match r.name() {
-                Some(n) => (n.to_string(), 1.0),
-                None => {
-                    notes.push(format!(
-                        "line {}: {} has no name and there is no map: skipped",
-                        r.line,
-                        r.rsp_label()
-                    ));
-                    continue;
-                }
-            }
+        let Some((sensor, msign)) = record_sensor(r, entries, &mut used, &mut notes)? else {
+            continue;
         };
         let rsign = map
             .and_then(|m| m.reference.as_ref())
@@ -559,23 +513,13 @@ pub fn measured_from_uff(f: &UffFile, map: Option<&ChannelMap>) -> Result<Measur
         .map(|(c, _)| entry_label(c))
         .collect();
     if channels.is_empty() {
-        return Err(unassigned(if map.is_none() {
-            Unassigned::NoMatchingNames
-        } else if !other_refs.is_empty() && used.iter().all(|u| !u) {
-            Unassigned::NoChosenReference {
-                references: other_refs,
-            }
-        } else {
-            Unassigned::NoMapMatch {
-                records: f
-                    .functions
-                    .iter()
-                    .filter(|r| r.func_type == 4)
-                    .map(|r| format!("{} `{}`", r.rsp_label(), r.name().unwrap_or("")))
-                    .collect(),
-                map: entries.iter().map(entry_label).collect(),
-            }
-        }));
+        return Err(nothing_assigned(
+            f,
+            map.is_some(),
+            entries,
+            &used,
+            other_refs,
+        ));
     }
     let mut frf = empty_set();
     frf.channels = channels;
@@ -586,6 +530,94 @@ pub fn measured_from_uff(f: &UffFile, map: Option<&ChannelMap>) -> Result<Measur
         encoding: f.encoding.clone(),
         mapped: !entries.is_empty(),
         notes,
+    })
+}
+
+/// Record `r` with response and reference swapped (reciprocity H_ij = H_ji).
+fn reciprocal(r: &Uff58) -> Uff58 {
+    let mut s = r.clone();
+    std::mem::swap(&mut s.rsp_node, &mut s.ref_node);
+    std::mem::swap(&mut s.rsp_dir, &mut s.ref_dir);
+    std::mem::swap(&mut s.rsp_entity, &mut s.ref_entity);
+    s
+}
+
+/// The sensor (and the map's sign) record `r` is read as: the map entry it matches by name
+/// or node and direction (marked `used`), else its own name without a map; `None` (with a
+/// note) when it has none.
+fn record_sensor(
+    r: &Uff58,
+    entries: &[MapEntry],
+    used: &mut [bool],
+    notes: &mut Vec<String>,
+) -> Result<Option<(String, f64)>> {
+    if !entries.is_empty() {
+        let mut hit = None;
+        for (k, c) in entries.iter().enumerate() {
+            let by_name = c.name.as_deref().is_some_and(|n| Some(n) == r.name());
+            let by_node = c.node == Some(r.rsp_node)
+                && match dir_value(&c.dir, &c.sensor)? {
+                    None => true,
+                    Some(d) => d.abs() == r.rsp_dir.abs(),
+                };
+            if by_name || by_node {
+                hit = Some((c.sensor.clone(), c.sign));
+                used[k] = true;
+                break;
+            }
+        }
+        match hit {
+            Some(h) => Ok(Some(h)),
+            None => {
+                notes.push(format!(
+                    "line {}: {} ({}) not in the map: skipped",
+                    r.line,
+                    r.rsp_label(),
+                    r.name().unwrap_or("unnamed")
+                ));
+                return Ok(None);
+            }
+        }
+    } else {
+        match r.name() {
+            Some(n) => Ok(Some((n.to_string(), 1.0))),
+            None => {
+                notes.push(format!(
+                    "line {}: {} has no name and there is no map: skipped",
+                    r.line,
+                    r.rsp_label()
+                ));
+                return Ok(None);
+            }
+        }
+    }
+}
+
+/// Why no record of `f` became a channel: no map, no record with the chosen reference, or
+/// no record matching an entry of the map.
+fn nothing_assigned(
+    f: &UffFile,
+    mapped: bool,
+    entries: &[MapEntry],
+    used: &[bool],
+    other_refs: Vec<String>,
+) -> Error {
+    unassigned(if !mapped {
+        Unassigned::NoMatchingNames
+    } else if !other_refs.is_empty() && used.iter().all(|u| !u) {
+        Unassigned::NoChosenReference {
+            references: other_refs,
+        }
+    } else {
+        Unassigned::NoMapMatch {
+            records: f
+                .functions
+                .iter()
+                .filter(|r| r.func_type == 4)
+                .map(|r| format!("{} `{}`", r.rsp_label(), r.name().unwrap_or("")))
+                .collect(),
+            map: entries.iter().map(entry_label).collect(),
+        }
     })
 }
 
@@ -2364,10 +2396,6 @@ pub fn write_correlation(
     std::fs::write(&paths[0], json).map_err(crate::error::io(&paths[0]))?;
     std::fs::write(&paths[1], c.to_markdown(title)).map_err(crate::error::io(&paths[1]))?;
     std::fs::write(&paths[2], c.to_csv()).map_err(crate::error::io(&paths[2]))?;
-    let plot_err = |p: &Path, e: carvib_plot::PlotError| Error::Plot {
-        path: p.to_path_buf(),
-        message: e.to_string(),
-    };
     let mut written: Vec<PathBuf> = paths[..3].to_vec();
     if !c.test_modes.is_empty() && !c.model_modes.is_empty() {
         let h = c.mac_heatmap(title);
@@ -2376,6 +2404,41 @@ pub fn write_correlation(
             written.push(p.clone());
         }
     }
+    plot_stabilisation(c, title, &paths[5..9], &mut written)?;
+    if with_shapes {
+        let n = paths.len();
+        for (p, side, modes) in [
+            (&paths[n - 2], "test", &c.test_modes),
+            (&paths[n - 1], "model", &c.model_modes),
+        ] {
+            let b = shapes_uff(c, side, modes, title)?;
+            std::fs::write(p, b).map_err(crate::error::io(p))?;
+            written.push(p.clone());
+        }
+    }
+    plot_overlays(c, title, &paths[9..], &mut written)?;
+    if recording {
+        crate::shapes_recording::write_shapes_recording(c, &mcap, title)?;
+        written.push(mcap);
+    }
+    Ok(written)
+}
+
+fn plot_err(p: &Path, e: carvib_plot::PlotError) -> Error {
+    Error::Plot {
+        path: p.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// The stabilisation diagrams of the sides that have poles, to `paths` (test svg, png,
+/// model svg, png).
+fn plot_stabilisation(
+    c: &Correlation,
+    title: &str,
+    paths: &[PathBuf],
+    written: &mut Vec<PathBuf>,
+) -> Result<()> {
     for (k, side) in ["test", "model"].iter().enumerate() {
         let bands: Vec<&FitBand> = c.fit_bands.iter().filter(|b| b.side == *side).collect();
         let poles: Vec<carvib_plot::DiagramPole> = bands
@@ -2401,22 +2464,22 @@ pub fn write_correlation(
             width: 1400,
             height: 800,
         };
-        for p in &paths[5 + 2 * k..7 + 2 * k] {
+        for p in &paths[2 * k..2 * k + 2] {
             carvib_plot::plot_stabilisation(p, &sp).map_err(|e| plot_err(p, e))?;
             written.push(p.clone());
         }
     }
-    if with_shapes {
-        let n = paths.len();
-        for (p, side, modes) in [
-            (&paths[n - 2], "test", &c.test_modes),
-            (&paths[n - 1], "model", &c.model_modes),
-        ] {
-            let b = shapes_uff(c, side, modes, title)?;
-            std::fs::write(p, b).map_err(crate::error::io(p))?;
-            written.push(p.clone());
-        }
-    }
+    Ok(())
+}
+
+/// Test and model overlays (Bode and Im, svg and png) of each compared channel, to `paths`
+/// (four per channel, in channel order).
+fn plot_overlays(
+    c: &Correlation,
+    title: &str,
+    paths: &[PathBuf],
+    written: &mut Vec<PathBuf>,
+) -> Result<()> {
     // overlays in the measured file's unit where it converts
     let (test, model, unit) = match (
         convert_units(c.test.clone(), &c.measured_unit),
@@ -2431,7 +2494,7 @@ pub fn write_correlation(
         .enumerate()
         .map(|(k, p)| (p.f_test_hz, format!("{}", k + 1)))
         .collect();
-    let mut k = 9;
+    let mut k = 0;
     for (ci, ch) in c.channels.iter().enumerate() {
         let series = vec![
             carvib_plot::Series::from_channel(&test.channels[ci]).with_label("test"),
@@ -2455,11 +2518,7 @@ pub fn write_correlation(
         }
         k += 4;
     }
-    if recording {
-        crate::shapes_recording::write_shapes_recording(c, &mcap, title)?;
-        written.push(mcap);
-    }
-    Ok(written)
+    Ok(())
 }
 
 /// The fitted shapes of one side as UFF: dataset 2411 with the compared sensors' positions
