@@ -564,7 +564,6 @@ fn frf_of(
                 estimator: ov.estimator.unwrap_or(*estimator),
                 ..Default::default()
             };
-            let n_out = s.outputs.len();
             // The segment must fit in the longest record: checked before the window and
             // spectra (one segment long) are allocated.
             let longest = if records.len() <= 1 {
@@ -589,50 +588,8 @@ fn frf_of(
                     finest_hz: 1.0 / longest.max(1.0 / fs),
                 });
             }
-            // One record: from the settling time to the end; several (independent
-            // blocks): each from its start plus the settling time to its end.
-            let mut recs: Vec<RecordAcc> = if records.len() <= 1 {
-                vec![RecordAcc {
-                    from: (*settle_s - 1e-12 + 1e-9) - 1e-9,
-                    to: None,
-                    acc: WelchAccumulator::new(n_out, fs, &opts)?,
-                }]
-            } else {
-                records
-                    .iter()
-                    .map(|&[a, b]| {
-                        Ok(RecordAcc {
-                            from: (a + settle_s) - 1e-9,
-                            to: Some(b - 1e-9),
-                            acc: WelchAccumulator::new(n_out, fs, &opts)?,
-                        })
-                    })
-                    .collect::<Result<_>>()?
-            };
-            let mut rows = ch.rows(src)?;
-            let (mut t, mut v) = (vec![0.0; ch.topics.len()], vec![0.0; ch.topics.len()]);
-            let mut ys = vec![0.0; n_out];
-            while rows.next_row(&mut t, &mut v)? {
-                let rel = t[ch.input] - t0;
-                for (y, &k) in ys.iter_mut().zip(&ch.outputs) {
-                    *y = v[k];
-                }
-                for r in &mut recs {
-                    if rel >= r.from && !r.to.is_some_and(|to| rel >= to) {
-                        r.acc.push(v[ch.input], &ys)?;
-                    }
-                }
-            }
-            // Spectra of independent records: averaged, weighted by their segments.
-            let mut total: Option<carvib_signal::CrossSpectra> = None;
-            for r in recs {
-                let cs = r.acc.finish()?;
-                total = Some(match total {
-                    None => cs,
-                    Some(t) => merge_spectra(t, cs),
-                });
-            }
-            let set = total.expect("one record").to_frf_set(opts.estimator);
+            let spectra = welch_spectra(src, &ch, t0, fs, *settle_s, records, &opts)?;
+            let set = spectra.to_frf_set(opts.estimator);
             if set.averages < *averages {
                 warnings.push(format!(
                     "only {} Welch averages (the scenario asks for ≥ {averages}); the recording is too short for {res} Hz",
@@ -689,6 +646,65 @@ fn frf_of(
     Ok(set
         .with_labels(&name_refs, &units)
         .with_input(in_name, &s.input_unit))
+}
+
+/// Welch cross-spectra of the recording's input and outputs: one record from the settling
+/// time to the end, or several (independent blocks) each from its start plus the settling
+/// time to its end, averaged weighted by their segments.
+fn welch_spectra(
+    src: Source,
+    ch: &FrfChannels,
+    t0: f64,
+    fs: f64,
+    settle_s: f64,
+    records: &[[f64; 2]],
+    opts: &WelchOptions,
+) -> Result<carvib_signal::CrossSpectra> {
+    let n_out = ch.outputs.len();
+    // One record: from the settling time to the end; several (independent
+    // blocks): each from its start plus the settling time to its end.
+    let mut recs: Vec<RecordAcc> = if records.len() <= 1 {
+        vec![RecordAcc {
+            from: (settle_s - 1e-12 + 1e-9) - 1e-9,
+            to: None,
+            acc: WelchAccumulator::new(n_out, fs, opts)?,
+        }]
+    } else {
+        records
+            .iter()
+            .map(|&[a, b]| {
+                Ok(RecordAcc {
+                    from: (a + settle_s) - 1e-9,
+                    to: Some(b - 1e-9),
+                    acc: WelchAccumulator::new(n_out, fs, opts)?,
+                })
+            })
+            .collect::<Result<_>>()?
+    };
+    let mut rows = ch.rows(src)?;
+    let (mut t, mut v) = (vec![0.0; ch.topics.len()], vec![0.0; ch.topics.len()]);
+    let mut ys = vec![0.0; n_out];
+    while rows.next_row(&mut t, &mut v)? {
+        let rel = t[ch.input] - t0;
+        for (y, &k) in ys.iter_mut().zip(&ch.outputs) {
+            *y = v[k];
+        }
+        for r in &mut recs {
+            if rel >= r.from && !r.to.is_some_and(|to| rel >= to) {
+                r.acc.push(v[ch.input], &ys)?;
+            }
+        }
+    }
+    // Spectra of independent records: averaged, weighted by their segments.
+    let mut total: Option<carvib_signal::CrossSpectra> = None;
+    for r in recs {
+        let cs = r.acc.finish()?;
+        total = Some(match total {
+            None => cs,
+            Some(t) => merge_spectra(t, cs),
+        });
+    }
+    Ok(total.expect("one record"))
 }
 
 /// The robust BLA of a multisine recording (channels read whole: one realisation is a few
