@@ -659,128 +659,10 @@ fn read58(ls: &mut Lines, start: usize, bin: Option<BinHeader>) -> Result<Uff58>
                 err(n7, format!("truncated dataset 58 (from line {start}): {what}"))
             }
         })?;
-    let mut vals: Vec<f64> = Vec::with_capacity(total);
-    match bin {
-        Some(h) => {
-            let w = if matches!(ord, 4 | 6) { 8 } else { 4 };
-            let need = total * w;
-            let from = ls.pos;
-            if from + need > ls.b.len() {
-                return Err(err(
-                    start,
-                    format!(
-                        "truncated dataset 58b: {need} bytes of data expected, {} in the file",
-                        ls.b.len().saturating_sub(from)
-                    ),
-                ));
-            }
-            let _ = h.n_bytes; // pyuff writes num_pts·8 here even for complex data: not trusted
-            for k in 0..total {
-                let c = &ls.b[from + k * w..from + (k + 1) * w];
-                let v = if w == 8 {
-                    let a: [u8; 8] = c.try_into().unwrap();
-                    if h.little {
-                        f64::from_le_bytes(a)
-                    } else {
-                        f64::from_be_bytes(a)
-                    }
-                } else {
-                    let a: [u8; 4] = c.try_into().unwrap();
-                    (if h.little {
-                        f32::from_le_bytes(a)
-                    } else {
-                        f32::from_be_bytes(a)
-                    }) as f64
-                };
-                if !v.is_finite() {
-                    return Err(err(
-                        start,
-                        format!("dataset 58b: value {k} (byte {}) is not finite", k * w),
-                    ));
-                }
-                vals.push(v);
-            }
-            ls.pos = from + need;
-            // The closing delimiter may follow directly or after a line break.
-            let mut closed = false;
-            while let Some((_, s)) = ls.next_line() {
-                if s.trim().is_empty() {
-                    continue;
-                }
-                if is_delim(&s) {
-                    closed = true;
-                    break;
-                }
-                return Err(err(
-                    start,
-                    format!(
-                        "dataset 58b: data longer than {npts} points of type {ord} (no `-1` after {need} bytes)"
-                    ),
-                ));
-            }
-            if !closed {
-                return Err(err(start, "dataset 58b is not closed by `    -1`"));
-            }
-        }
-        None => loop {
-            let Some((n, s)) = ls.next_line() else {
-                return Err(err(
-                    start,
-                    format!(
-                        "truncated dataset 58: file ends after {} of {total} values",
-                        vals.len()
-                    ),
-                ));
-            };
-            if is_delim(&s) {
-                if vals.len() < total {
-                    return Err(err(
-                        n,
-                        format!(
-                            "truncated dataset 58 (from line {start}): {} of {total} values ({npts} points)",
-                            vals.len()
-                        ),
-                    ));
-                }
-                break;
-            }
-            if vals.len() >= total {
-                return Err(err(
-                    n,
-                    format!("dataset 58 (from line {start}): more values than {npts} points"),
-                ));
-            }
-            let t = s.trim_end();
-            let mut a = 0;
-            let mut k = 0;
-            while a < t.len() {
-                let w = widths[k % widths.len()];
-                let f = field(t, a, w);
-                if f.trim().is_empty() {
-                    return Err(err(
-                        n,
-                        format!("empty field at columns {}-{}", a + 1, a + w),
-                    ));
-                }
-                let v = parse_real(n, &f, &format!("value at columns {}-{}", a + 1, a + w))
-                    .map_err(|e| match e {
-                        Error::Uff(m) => {
-                            Error::Uff(format!("{m} (expected fields of width {widths:?})"))
-                        }
-                        e => e,
-                    })?;
-                vals.push(v);
-                a += w;
-                k += 1;
-            }
-            if vals.len() > total {
-                return Err(err(
-                    n,
-                    format!("dataset 58 (from line {start}): more values than {npts} points"),
-                ));
-            }
-        },
-    }
+    let vals = match bin {
+        Some(h) => read58b_values(ls, start, h, total, ord, npts)?,
+        None => read58_ascii_values(ls, start, total, npts, &widths)?,
+    };
     let complex = matches!(ord, 5 | 6);
     let (x, data): (Vec<f64>, Vec<Complex64>) = match (even, complex) {
         (true, false) => (
@@ -825,6 +707,151 @@ fn read58(ls: &mut Lines, start: usize, bin: Option<BinHeader>) -> Result<Uff58>
         x,
         data,
     })
+}
+
+/// The `total` binary values of a dataset 58b (`ord`: 4 and 6 are 8-byte doubles, else
+/// 4-byte floats) and its closing delimiter.
+fn read58b_values(
+    ls: &mut Lines,
+    start: usize,
+    h: BinHeader,
+    total: usize,
+    ord: i32,
+    npts: usize,
+) -> Result<Vec<f64>> {
+    let mut vals: Vec<f64> = Vec::with_capacity(total);
+    let w = if matches!(ord, 4 | 6) { 8 } else { 4 };
+    let need = total * w;
+    let from = ls.pos;
+    if from + need > ls.b.len() {
+        return Err(err(
+            start,
+            format!(
+                "truncated dataset 58b: {need} bytes of data expected, {} in the file",
+                ls.b.len().saturating_sub(from)
+            ),
+        ));
+    }
+    let _ = h.n_bytes; // pyuff writes num_pts·8 here even for complex data: not trusted
+    for k in 0..total {
+        let c = &ls.b[from + k * w..from + (k + 1) * w];
+        let v = if w == 8 {
+            let a: [u8; 8] = c.try_into().unwrap();
+            if h.little {
+                f64::from_le_bytes(a)
+            } else {
+                f64::from_be_bytes(a)
+            }
+        } else {
+            let a: [u8; 4] = c.try_into().unwrap();
+            (if h.little {
+                f32::from_le_bytes(a)
+            } else {
+                f32::from_be_bytes(a)
+            }) as f64
+        };
+        if !v.is_finite() {
+            return Err(err(
+                start,
+                format!("dataset 58b: value {k} (byte {}) is not finite", k * w),
+            ));
+        }
+        vals.push(v);
+    }
+    ls.pos = from + need;
+    // The closing delimiter may follow directly or after a line break.
+    let mut closed = false;
+    while let Some((_, s)) = ls.next_line() {
+        if s.trim().is_empty() {
+            continue;
+        }
+        if is_delim(&s) {
+            closed = true;
+            break;
+        }
+        return Err(err(
+            start,
+            format!(
+                "dataset 58b: data longer than {npts} points of type {ord} (no `-1` after {need} bytes)"
+            ),
+        ));
+    }
+    if !closed {
+        return Err(err(start, "dataset 58b is not closed by `    -1`"));
+    }
+    Ok(vals)
+}
+
+/// The `total` ASCII values of a dataset 58 in fields of `widths`, up to its closing
+/// delimiter.
+fn read58_ascii_values(
+    ls: &mut Lines,
+    start: usize,
+    total: usize,
+    npts: usize,
+    widths: &[usize],
+) -> Result<Vec<f64>> {
+    let mut vals: Vec<f64> = Vec::with_capacity(total);
+    loop {
+        let Some((n, s)) = ls.next_line() else {
+            return Err(err(
+                start,
+                format!(
+                    "truncated dataset 58: file ends after {} of {total} values",
+                    vals.len()
+                ),
+            ));
+        };
+        if is_delim(&s) {
+            if vals.len() < total {
+                return Err(err(
+                    n,
+                    format!(
+                        "truncated dataset 58 (from line {start}): {} of {total} values ({npts} points)",
+                        vals.len()
+                    ),
+                ));
+            }
+            break;
+        }
+        if vals.len() >= total {
+            return Err(err(
+                n,
+                format!("dataset 58 (from line {start}): more values than {npts} points"),
+            ));
+        }
+        let t = s.trim_end();
+        let mut a = 0;
+        let mut k = 0;
+        while a < t.len() {
+            let w = widths[k % widths.len()];
+            let f = field(t, a, w);
+            if f.trim().is_empty() {
+                return Err(err(
+                    n,
+                    format!("empty field at columns {}-{}", a + 1, a + w),
+                ));
+            }
+            let v = parse_real(n, &f, &format!("value at columns {}-{}", a + 1, a + w)).map_err(
+                |e| match e {
+                    Error::Uff(m) => {
+                        Error::Uff(format!("{m} (expected fields of width {widths:?})"))
+                    }
+                    e => e,
+                },
+            )?;
+            vals.push(v);
+            a += w;
+            k += 1;
+        }
+        if vals.len() > total {
+            return Err(err(
+                n,
+                format!("dataset 58 (from line {start}): more values than {npts} points"),
+            ));
+        }
+    }
+    Ok(vals)
 }
 
 fn is_even(x: &[f64]) -> bool {
