@@ -307,6 +307,20 @@ fn file_prefix(at: &Location) -> String {
 }
 
 impl Error {
+    /// Where in a user's file the problem is, for the variants that know it.
+    pub fn location(&self) -> Option<&Location> {
+        match self {
+            Error::MapToml { at, .. }
+            | Error::MapChannelUnplaced { at, .. }
+            | Error::MapSign { at, .. }
+            | Error::Csv { at, .. }
+            | Error::UffRecord { at, .. }
+            | Error::EmptyFile { at, .. }
+            | Error::Unassigned { at, .. } => Some(at),
+            _ => None,
+        }
+    }
+
     /// The error with `file` as the file of a table or record problem that had none.
     pub(crate) fn in_file(mut self, file: &std::path::Path) -> Self {
         if let Error::Csv { at, .. } | Error::UffRecord { at, .. } | Error::Unassigned { at, .. } =

@@ -90,7 +90,15 @@ fn analysis(a: &carvib_analysis::Error, loc: &mut Location) {
         A::Model(m) => loc.at(m.file(), m.line(), m.key()),
         A::Record(r) => record(r, loc),
         A::Io { path, .. } | A::Plot { path, .. } => loc.path(path),
-        _ => {}
+        other => {
+            // A table read from text (no file) has an empty path: the file is found further up.
+            if let Some(at) = other
+                .location()
+                .filter(|at| !at.file.as_os_str().is_empty())
+            {
+                loc.at(&at.file, at.line, at.key_str());
+            }
+        }
     }
 }
 
