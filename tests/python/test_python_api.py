@@ -245,18 +245,27 @@ def test_read_recording_against_the_mcap_reader(shaker_runs: tuple) -> None:
     rec = carvib.read_recording(d / "py/recording.mcap")
     with open(d / "py/recording.mcap", "rb") as f:
         reader = mcap_reader.make_reader(f)
-        t0 = reader.get_summary().statistics.message_start_time
+        summary = reader.get_summary()
+        t0 = summary.statistics.message_start_time
+        # Scalar channels are grouped: one protobuf message per group and time step, one
+        # field per channel; the group channel's `carvib.channels` metadata names them.
+        fields: dict = {}
+        for c in summary.channels.values():
+            for e in json.loads(c.metadata.get("carvib.channels", "[]")):
+                fields.setdefault(c.topic, []).append((e["topic"], e["name"]))
         want: dict = {}
         dec = DecoderFactory()
         decoders: dict = {}
-        for schema, ch, msg in reader.iter_messages(log_time_order=False):
-            if ch.message_encoding != "protobuf":
+        for schema, ch, msg in reader.iter_messages(log_time_order=True):
+            if ch.topic not in fields:
                 continue
             if ch.id not in decoders:
                 decoders[ch.id] = dec.decoder_for("protobuf", schema)
-            t, v = want.setdefault(ch.topic, ([], []))
-            t.append((msg.log_time - t0) * 1e-9)
-            v.append(decoders[ch.id](msg.data).value)
+            m = decoders[ch.id](msg.data)
+            for topic, name in fields[ch.topic]:
+                t, v = want.setdefault(topic, ([], []))
+                t.append((msg.log_time - t0) * 1e-9)
+                v.append(getattr(m, name))
     assert sorted(rec.topics) == sorted(want)
     for topic, (t, v) in want.items():
         assert rec[topic].time.tolist() == t, topic
