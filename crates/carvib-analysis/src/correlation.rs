@@ -1072,10 +1072,7 @@ pub fn read_measured(path: &Path, map: Option<&ChannelMap>) -> Result<Measured> 
             .map(|l| l.trim() == "-1")
             == Some(true);
     let r = if is_uff {
-        let f = crate::uff::parse_uff(&b).map_err(|cause| Error::UffFile {
-            path: path.to_path_buf(),
-            cause,
-        })?;
+        let f = crate::uff::parse_uff(&b).map_err(|e| e.in_file(path))?;
         measured_from_uff(&f, map)
     } else {
         let t = match String::from_utf8(b) {
@@ -2312,6 +2309,8 @@ impl Correlation {
 /// The fixed names `carvib compare` writes (beside them, per channel, `overlay_<channel>_*`):
 /// one list for the command line and the Python package, so a replace knows every file of
 /// an earlier comparison.
+/// (In groups: the first [`COMPARE_ALWAYS`] always written, then the two shapes files,
+/// then the shapes recording.)
 pub const COMPARE_FILES: [&str; 12] = [
     "compare.json",
     "compare.md",
@@ -2326,6 +2325,9 @@ pub const COMPARE_FILES: [&str; 12] = [
     "shapes_model.uff",
     "shapes.mcap",
 ];
+
+/// How many of [`COMPARE_FILES`] every comparison writes (tables, MAC, stabilisation).
+const COMPARE_ALWAYS: usize = 9;
 
 /// The outputs of an earlier comparison in `set`'s folder (its overlays by prefix: their
 /// channels are known only after the fit).
@@ -2347,20 +2349,10 @@ pub fn write_correlation(
     title: &str,
     overwrite: bool,
 ) -> Result<Vec<PathBuf>> {
-    let mut paths: Vec<PathBuf> = [
-        "compare.json",
-        "compare.md",
-        "compare.csv",
-        "mac.svg",
-        "mac.png",
-        "stabilisation_test.svg",
-        "stabilisation_test.png",
-        "stabilisation_model.svg",
-        "stabilisation_model.png",
-    ]
-    .iter()
-    .map(|n| out_dir.join(n))
-    .collect();
+    let mut paths: Vec<PathBuf> = COMPARE_FILES[..COMPARE_ALWAYS]
+        .iter()
+        .map(|n| out_dir.join(n))
+        .collect();
     for ch in &c.channels {
         for suf in ["bode.svg", "bode.png", "imag.svg", "imag.png"] {
             paths.push(out_dir.join(format!("overlay_{ch}_{suf}")));
@@ -2368,11 +2360,11 @@ pub fn write_correlation(
     }
     let with_shapes = !c.test_modes.is_empty() || !c.model_modes.is_empty();
     if with_shapes {
-        paths.push(out_dir.join("shapes_test.uff"));
-        paths.push(out_dir.join("shapes_model.uff"));
+        let shapes = &COMPARE_FILES[COMPARE_ALWAYS..COMPARE_ALWAYS + 2];
+        paths.extend(shapes.iter().map(|n| out_dir.join(n)));
     }
     let recording = crate::shapes_recording::has_shapes_recording(c);
-    let mcap = out_dir.join("shapes.mcap");
+    let mcap = out_dir.join(COMPARE_FILES[COMPARE_ALWAYS + 2]);
     let mut checked = paths.clone();
     if recording {
         checked.push(mcap.clone());
@@ -2400,7 +2392,7 @@ pub fn write_correlation(
     if !c.test_modes.is_empty() && !c.model_modes.is_empty() {
         let h = c.mac_heatmap(title);
         for p in &paths[3..5] {
-            carvib_plot::plot_heatmap(p, &h).map_err(|e| plot_err(p, e))?;
+            carvib_plot::plot_heatmap(p, &h).map_err(crate::error::plot(p))?;
             written.push(p.clone());
         }
     }
@@ -2422,13 +2414,6 @@ pub fn write_correlation(
         written.push(mcap);
     }
     Ok(written)
-}
-
-fn plot_err(p: &Path, e: carvib_plot::PlotError) -> Error {
-    Error::Plot {
-        path: p.to_path_buf(),
-        message: e.to_string(),
-    }
 }
 
 /// The stabilisation diagrams of the sides that have poles, to `paths` (test svg, png,
@@ -2465,7 +2450,7 @@ fn plot_stabilisation(
             height: 800,
         };
         for p in &paths[2 * k..2 * k + 2] {
-            carvib_plot::plot_stabilisation(p, &sp).map_err(|e| plot_err(p, e))?;
+            carvib_plot::plot_stabilisation(p, &sp).map_err(crate::error::plot(p))?;
             written.push(p.clone());
         }
     }
@@ -2513,7 +2498,7 @@ fn plot_overlays(
             } else {
                 carvib_plot::OverlayKind::Imag
             };
-            carvib_plot::plot_overlay(p, &series, kind, &o).map_err(|e| plot_err(p, e))?;
+            carvib_plot::plot_overlay(p, &series, kind, &o).map_err(crate::error::plot(p))?;
             written.push(p.clone());
         }
         k += 4;

@@ -1,5 +1,5 @@
 //! Errors of the analysis of recorded and measured data.
-use carvib_input::Location;
+use carvib_input::{Located, Location};
 use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
@@ -13,8 +13,11 @@ pub enum Error {
     Record(#[from] carvib_record::RecordError),
     #[error(transparent)]
     Signal(#[from] carvib_signal::Error),
-    #[error("plot {}: {message}", path.display())]
-    Plot { path: PathBuf, message: String },
+    #[error("plot {}: {cause}", path.display())]
+    Plot {
+        path: PathBuf,
+        cause: carvib_plot::PlotError,
+    },
     // The OS cause in the message and not as a source: a `{:#}` chain prints it once.
     #[error("{}: {cause}", path.display())]
     Io {
@@ -149,11 +152,12 @@ pub enum Error {
     /// A dataset-58 record that cannot be used as an FRF (`at.line`: the record's first line).
     #[error("{}: {problem}", place(at, "UFF"))]
     UffRecord { at: Location, problem: UffProblem },
-    /// The UFF parser's refusal of `path` (its message names the line).
-    #[error("{}: {cause}", path.display())]
-    UffFile {
-        path: PathBuf,
-        cause: carvib_signal::Error,
+    /// UFF bytes that do not read as a UFF file (`at.line`: where; `at.file` empty for
+    /// bytes read without one).
+    #[error("{}{}{problem}", file_prefix(at), at.line.map_or(String::new(), |l| format!("UFF line {l}: ")))]
+    UffSyntax {
+        at: Location,
+        problem: crate::uff::UffSyntax,
     },
     /// A frf.json the model side names, refused by its reader.
     #[error("{}: {cause}", path.display())]
@@ -202,11 +206,11 @@ pub enum Error {
         what: String,
         cause: serde_json::Error,
     },
-    /// Writing an output (`what`: its file name) was refused by the writer below.
+    /// Records that cannot be written as UFF (`what`: the output's file name).
     #[error("{what}: {cause}")]
     Write {
         what: String,
-        cause: carvib_signal::Error,
+        cause: crate::uff::UffUnwritable,
     },
 }
 
@@ -306,25 +310,63 @@ fn file_prefix(at: &Location) -> String {
     }
 }
 
-impl Error {
-    /// Where in a user's file the problem is, for the variants that know it.
-    pub fn location(&self) -> Option<&Location> {
+/// The variants that know the place in a user's file, a model error's place, and the file
+/// of the variants that only name one.
+impl Located for Error {
+    fn location(&self) -> Option<&Location> {
         match self {
+            Error::Model(m) => m.location(),
             Error::MapToml { at, .. }
             | Error::MapChannelUnplaced { at, .. }
             | Error::MapSign { at, .. }
             | Error::Csv { at, .. }
             | Error::UffRecord { at, .. }
+            | Error::UffSyntax { at, .. }
             | Error::EmptyFile { at, .. }
             | Error::Unassigned { at, .. } => Some(at),
             _ => None,
         }
     }
 
+    fn file(&self) -> Option<&std::path::Path> {
+        match self {
+            Error::Record(r) => record_file(r),
+            Error::Plot { path, .. }
+            | Error::Io { path, .. }
+            | Error::Exists { path }
+            | Error::Json { path, .. }
+            | Error::NoChannel { path }
+            | Error::FrfFile { path, .. }
+            | Error::UnknownModelSide { path } => Some(path),
+            // A table read from text (no file) has an empty path: no file.
+            other => other
+                .location()
+                .map(|at| at.file.as_path())
+                .filter(|f| !f.as_os_str().is_empty()),
+        }
+    }
+}
+
+/// The file a recording error names (all but a usage error name one).
+pub fn record_file(r: &carvib_record::RecordError) -> Option<&std::path::Path> {
+    use carvib_record::RecordError as R;
+    match r {
+        R::Exists { path }
+        | R::Io { path, .. }
+        | R::Format { path, .. }
+        | R::Wav { path, .. }
+        | R::NoSpace { path, .. } => Some(path),
+        R::Usage(_) => None,
+    }
+}
+
+impl Error {
     /// The error with `file` as the file of a table or record problem that had none.
     pub(crate) fn in_file(mut self, file: &std::path::Path) -> Self {
-        if let Error::Csv { at, .. } | Error::UffRecord { at, .. } | Error::Unassigned { at, .. } =
-            &mut self
+        if let Error::Csv { at, .. }
+        | Error::UffRecord { at, .. }
+        | Error::UffSyntax { at, .. }
+        | Error::Unassigned { at, .. } = &mut self
         {
             if at.file.as_os_str().is_empty() {
                 at.file = file.to_path_buf();
@@ -343,8 +385,17 @@ pub(crate) fn json_err(path: &std::path::Path) -> impl FnOnce(serde_json::Error)
     }
 }
 
-pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+/// `.map_err(io(path))`: an I/O failure on `path` (also used by the crates above).
+pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
     move |cause| Error::Io {
+        path: path.to_path_buf(),
+        cause,
+    }
+}
+
+/// `.map_err(plot(path))`: a plot of `path` that could not be drawn.
+pub fn plot(path: &std::path::Path) -> impl FnOnce(carvib_plot::PlotError) -> Error + '_ {
+    move |cause| Error::Plot {
         path: path.to_path_buf(),
         cause,
     }

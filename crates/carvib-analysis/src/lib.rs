@@ -12,7 +12,7 @@
 
 mod analysis;
 mod correlation;
-mod error;
+pub mod error;
 mod outputs;
 mod shapes_recording;
 pub mod uff;
@@ -22,6 +22,7 @@ pub use analysis::{
     AdaptiveStep, AnalysisOutput, AnalysisSettings, ComfortRow, Method, Overrides,
     ANALYSIS_METADATA,
 };
+pub use carvib_input::{Located, Location};
 pub use correlation::{
     convert_units, correlate, earlier_compare_outputs, frf_to_uff, linear_model_side,
     model_side_of_file, read_measured, read_measured_frf, write_correlation, AnalysisMode,

@@ -33,6 +33,12 @@ pub const ANALYSIS_OUTPUTS: [&str; 15] = [
     "psd.csv",
 ];
 
+/// The groups of [`ANALYSIS_OUTPUTS`] that [`write_frf_outputs`] writes: always the FRF
+/// tables and plots, the coherence plots with coherence, the BLA plots with variances.
+const FRF_FILES: std::ops::Range<usize> = 0..8;
+const COHERENCE_FILES: std::ops::Range<usize> = 8..10;
+const BLA_FILES: std::ops::Range<usize> = 10..12;
+
 /// Names `carvib frf --linear --compare` adds.
 pub const COMPARE_OUTPUTS: [&str; 6] = [
     "compare_bode.svg",
@@ -62,13 +68,6 @@ fn plot_opts(title: &str, unit: &str, f: Option<(f64, f64)>) -> PlotOptions {
     }
 }
 
-fn plot_err(path: &Path) -> impl FnOnce(carvib_plot::PlotError) -> Error + '_ {
-    move |e| Error::Plot {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    }
-}
-
 /// Writes frf.json, frf.csv, resonances.json/.md and bode/imag(/coherence) .svg/.png
 /// (channels overlaid) into `out_dir`; returns the paths. Files of an earlier run that
 /// this one does not write (e.g. `coherence.*` of a broadband run replaced by a
@@ -83,30 +82,18 @@ pub fn write_frf_outputs(
         return Err(Error::NoLines);
     }
     let has_coh = frf.channels.iter().any(|c| c.coherence.is_some());
-    let mut names = vec![
-        "frf.json",
-        "frf.csv",
-        "resonances.json",
-        "resonances.md",
-        "bode.svg",
-        "bode.png",
-        "imag.svg",
-        "imag.png",
-    ];
+    let mut names = ANALYSIS_OUTPUTS[FRF_FILES].to_vec();
     let has_var = frf
         .channels
         .iter()
         .any(|c| c.total_variance.is_some() || c.noise_variance.is_some());
     let mut stale: Vec<&str> = Vec::new();
-    if has_coh {
-        names.extend(["coherence.svg", "coherence.png"]);
-    } else {
-        stale.extend(["coherence.svg", "coherence.png"]);
-    }
-    if has_var {
-        names.extend(["bla.svg", "bla.png"]);
-    } else {
-        stale.extend(["bla.svg", "bla.png"]);
+    for (wanted, group) in [(has_coh, COHERENCE_FILES), (has_var, BLA_FILES)] {
+        if wanted {
+            names.extend(&ANALYSIS_OUTPUTS[group]);
+        } else {
+            stale.extend(&ANALYSIS_OUTPUTS[group]);
+        }
     }
     let paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
     check_writable(&paths, overwrite)?;
@@ -144,7 +131,7 @@ pub fn write_frf_outputs(
         } else {
             plot_coherence(p, &series, &o)
         };
-        r.map_err(plot_err(p))?;
+        r.map_err(crate::error::plot(p))?;
     }
     Ok(paths)
 }
@@ -253,10 +240,10 @@ pub fn compare_with_linear(
     ));
     let o = plot_opts("time domain vs linear", &time.channels[0].unit, range);
     for p in &paths[..2] {
-        plot_bode(p, &series, &o).map_err(plot_err(p))?;
+        plot_bode(p, &series, &o).map_err(crate::error::plot(p))?;
     }
     for p in &paths[2..4] {
-        plot_imag(p, &series, &o).map_err(plot_err(p))?;
+        plot_imag(p, &series, &o).map_err(crate::error::plot(p))?;
     }
     let mut rows = Vec::new();
     let popts = PeakOptions {

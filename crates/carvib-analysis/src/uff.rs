@@ -22,8 +22,136 @@
 //!
 //! Errors name the line (ASCII) or the dataset's line and byte offset (binary); nothing is
 //! returned from a malformed file.
-use carvib_signal::{Complex64, Error, Result};
+use crate::{Error, Location, Result};
+use carvib_signal::Complex64;
 use std::path::Path;
+
+/// Why UFF bytes do not read as a UFF file (the line is in the error's [`Location`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum UffSyntax {
+    #[error("the file is empty (0 bytes)")]
+    Empty,
+    #[error("the file holds only blank lines ({bytes} bytes)")]
+    BlankLines { bytes: usize },
+    /// Text but no `    -1` delimiter in lines `from..=to` (`first`: the start of the first).
+    #[error("no dataset found (lines {from}–{to} hold no `    -1` delimiter; first: `{first}`): not a UFF file")]
+    NoDataset {
+        from: usize,
+        to: usize,
+        first: String,
+    },
+    #[error("file ends after a dataset delimiter")]
+    EndsAfterDelimiter,
+    #[error("dataset type `{text}` is not a number (expected I6)")]
+    DatasetType { text: String },
+    #[error("binary dataset {dataset}b is not supported (only 58b)")]
+    UnsupportedBinary { dataset: i64 },
+    /// A dataset without its closing delimiter (`binary`: a 58b's data).
+    #[error("{}", if *binary { "dataset 58b is not closed by `    -1`" } else { "dataset is not closed by `    -1` (file truncated?)" })]
+    NotClosed { binary: bool },
+    /// An integer field (`columns`: 1-based, inclusive) that is not one.
+    #[error("{what}: `{text}` (columns {}-{}) is not an integer", columns.0, columns.1)]
+    NotAnInteger {
+        what: &'static str,
+        text: String,
+        columns: (usize, usize),
+    },
+    /// A real field that is not a number (`widths`: the data section's field widths).
+    #[error("{what}: `{text}` is not a number{}", widths_note(widths))]
+    NotANumber {
+        what: String,
+        text: String,
+        widths: Option<&'static [usize]>,
+    },
+    #[error("{what}: `{text}` is not finite{}", widths_note(widths))]
+    NotFinite {
+        what: String,
+        text: String,
+        widths: Option<&'static [usize]>,
+    },
+    #[error("empty field at columns {}-{}", columns.0, columns.1)]
+    EmptyField { columns: (usize, usize) },
+    /// A header value outside what the format allows.
+    #[error("{what} {found} (expected {expected})")]
+    HeaderValue {
+        what: &'static str,
+        found: i64,
+        expected: &'static str,
+    },
+    #[error("dataset 164 needs 3 records")]
+    UnitsRecords,
+    #[error("dataset 164: expected 3 factors and an offset")]
+    UnitsFactors,
+    #[error("58b header `{text}` has a non-integer field")]
+    BinaryHeaderField { text: String },
+    #[error("58b header needs byte order, format, ASCII lines, bytes")]
+    BinaryHeaderShort,
+    /// A dataset 58 that ends (`at` the delimiter) before header record `record` (1-based).
+    #[error("truncated dataset 58 (from line {start}): record {record} missing")]
+    RecordMissing { start: usize, record: usize },
+    #[error("truncated dataset 58: file ends in header record {record}")]
+    EndsInHeader { record: usize },
+    /// A point count the bytes left cannot hold (`min_bytes`: of one value).
+    #[error("truncated dataset 58{}: {points} points ({per_point} values each, at least {min_bytes} bytes a value) cannot be in the {bytes_left} bytes left in the file (a wrong count?)", if *binary { "b".to_string() } else { format!(" (from line {start})") })]
+    CountTooLarge {
+        binary: bool,
+        start: usize,
+        points: usize,
+        per_point: usize,
+        min_bytes: usize,
+        bytes_left: usize,
+    },
+    #[error("truncated dataset 58b: {needed} bytes of data expected, {found} in the file")]
+    BinaryShort { needed: usize, found: usize },
+    /// A 58b value (`index` 0-based, at `byte` of the data) that is NaN or infinite.
+    #[error("dataset 58b: value {index} (byte {byte}) is not finite")]
+    BinaryNotFinite { index: usize, byte: usize },
+    #[error("dataset 58b: data longer than {points} points of type {ordinate_type} (no `-1` after {bytes} bytes)")]
+    BinaryTooLong {
+        points: usize,
+        ordinate_type: i32,
+        bytes: usize,
+    },
+    #[error("truncated dataset 58: file ends after {values} of {total} values")]
+    EndsInData { values: usize, total: usize },
+    #[error(
+        "truncated dataset 58 (from line {start}): {values} of {total} values ({points} points)"
+    )]
+    TooFewValues {
+        start: usize,
+        values: usize,
+        total: usize,
+        points: usize,
+    },
+    #[error("dataset 58 (from line {start}): more values than {points} points")]
+    TooManyValues { start: usize, points: usize },
+}
+
+fn widths_note(widths: &Option<&'static [usize]>) -> String {
+    widths.map_or(String::new(), |w| {
+        format!(" (expected fields of width {w:?})")
+    })
+}
+
+/// Why records cannot be written as UFF.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum UffUnwritable {
+    /// `record`: 0-based index in the list written.
+    #[error("UFF record {record}: ordinate data type {found}")]
+    OrdinateType { record: usize, found: i32 },
+    #[error("UFF record {record}: {abscissa} abscissa values for {ordinates} ordinates")]
+    Lengths {
+        record: usize,
+        abscissa: usize,
+        ordinates: usize,
+    },
+    #[error("UFF record {record} ({id}): non-finite values cannot be written")]
+    NotFinite { record: usize, id: String },
+    #[error("UFF 2411: node {node} has non-finite coordinates")]
+    NodeNotFinite { node: i64 },
+    #[error("UFF 55 mode {mode} ({id}): non-finite values cannot be written")]
+    ShapeNotFinite { mode: i64, id: String },
+}
 
 /// Axis description of record 8..11 (abscissa, ordinate numerator, denominator, z axis).
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
@@ -212,8 +340,12 @@ pub struct UffFile {
     pub encoding: String,
 }
 
-fn err(line: usize, msg: impl std::fmt::Display) -> Error {
-    Error::Uff(format!("UFF line {line}: {msg}"))
+/// A problem at `line` of UFF bytes (the file is filled in by [`read_uff`] or the caller).
+fn err(line: usize, problem: UffSyntax) -> Error {
+    Error::UffSyntax {
+        at: Location::file("").at_line(line),
+        problem,
+    }
 }
 
 /// Lines of a byte buffer with their start offsets (end excludes `\n` and `\r`). A line that
@@ -298,7 +430,7 @@ fn field(s: &str, a: usize, w: usize) -> std::borrow::Cow<'_, str> {
     }
 }
 
-fn int_field(line: usize, s: &str, a: usize, w: usize, what: &str) -> Result<i64> {
+fn int_field(line: usize, s: &str, a: usize, w: usize, what: &'static str) -> Result<i64> {
     let f = field(s, a, w);
     let f = f.trim();
     if f.is_empty() {
@@ -307,32 +439,35 @@ fn int_field(line: usize, s: &str, a: usize, w: usize, what: &str) -> Result<i64
     f.parse::<i64>().map_err(|_| {
         err(
             line,
-            format!(
-                "{what}: `{f}` (columns {}-{}) is not an integer",
-                a + 1,
-                a + w
-            ),
+            UffSyntax::NotAnInteger {
+                what,
+                text: f.to_string(),
+                columns: (a + 1, a + w),
+            },
         )
     })
 }
 
-fn parse_real(line: usize, f: &str, what: &str) -> Result<f64> {
+/// A real field (Fortran `D` exponents read as `E`); `widths`: the data section's field
+/// widths, named in the error.
+fn parse_real(line: usize, f: &str, what: &str, widths: Option<&'static [usize]>) -> Result<f64> {
     let t = f.trim().replace(['D', 'd'], "E");
-    let v: f64 = t
-        .parse()
-        .map_err(|_| err(line, format!("{what}: `{}` is not a number", f.trim())))?;
+    let (what, text) = (what.to_string(), f.trim().to_string());
+    let Ok(v) = t.parse::<f64>() else {
+        return Err(err(line, UffSyntax::NotANumber { what, text, widths }));
+    };
     if !v.is_finite() {
-        return Err(err(line, format!("{what}: `{}` is not finite", f.trim())));
+        return Err(err(line, UffSyntax::NotFinite { what, text, widths }));
     }
     Ok(v)
 }
 
-fn real_field(line: usize, s: &str, a: usize, w: usize, what: &str) -> Result<f64> {
+fn real_field(line: usize, s: &str, a: usize, w: usize, what: &'static str) -> Result<f64> {
     let f = field(s, a, w);
     if f.trim().is_empty() {
         return Ok(0.0);
     }
-    parse_real(line, &f, what)
+    parse_real(line, &f, what, None)
 }
 
 fn axis(line: usize, s: &str) -> Result<UffAxis> {
@@ -366,23 +501,22 @@ fn layout(ord: i32, even: bool) -> (usize, &'static [usize]) {
 /// Reads a UFF file (see the module documentation).
 pub fn read_uff(path: impl AsRef<Path>) -> Result<UffFile> {
     let p = path.as_ref();
-    let b =
-        std::fs::read(p).map_err(|e| Error::Uff(format!("cannot read {}: {e}", p.display())))?;
-    parse_uff(&b).map_err(|e| match e {
-        Error::Uff(m) => Error::Uff(format!("{}: {m}", p.display())),
-        e => e,
-    })
+    let b = std::fs::read(p).map_err(crate::error::io(p))?;
+    parse_uff(&b).map_err(|e| e.in_file(p))
 }
 
 /// Parses UFF bytes (see the module documentation).
 pub fn parse_uff(b: &[u8]) -> Result<UffFile> {
     let mut out = UffFile::default();
     if b.iter().all(|c| c.is_ascii_whitespace()) {
-        return Err(Error::Uff(if b.is_empty() {
-            "the file is empty (0 bytes)".into()
-        } else {
-            format!("the file holds only blank lines ({} bytes)", b.len())
-        }));
+        return Err(Error::UffSyntax {
+            at: Location::file(""),
+            problem: if b.is_empty() {
+                UffSyntax::Empty
+            } else {
+                UffSyntax::BlankLines { bytes: b.len() }
+            },
+        });
     }
     let mut ls = Lines {
         b,
@@ -415,7 +549,7 @@ pub fn parse_uff(b: &[u8]) -> Result<UffFile> {
         }
         flush(&mut stray, &mut out.notes);
         let Some((n, s)) = ls.next_line() else {
-            return Err(err(n, "file ends after a dataset delimiter"));
+            return Err(err(n, UffSyntax::EndsAfterDelimiter));
         };
         let head = field(&s, 0, 6);
         let head = head.trim();
@@ -426,7 +560,9 @@ pub fn parse_uff(b: &[u8]) -> Result<UffFile> {
         let ty: i64 = head.parse().map_err(|_| {
             err(
                 n,
-                format!("dataset type `{}` is not a number (expected I6)", s.trim()),
+                UffSyntax::DatasetType {
+                    text: s.trim().to_string(),
+                },
             )
         })?;
         match ty {
@@ -452,10 +588,7 @@ pub fn parse_uff(b: &[u8]) -> Result<UffFile> {
             }
             _ => {
                 if binary {
-                    return Err(err(
-                        n,
-                        format!("binary dataset {ty}b is not supported (only 58b)"),
-                    ));
+                    return Err(err(n, UffSyntax::UnsupportedBinary { dataset: ty }));
                 }
                 read_until_delim(&mut ls, n)?;
                 out.notes
@@ -467,9 +600,11 @@ pub fn parse_uff(b: &[u8]) -> Result<UffFile> {
         if out.functions.is_empty() && out.header.is_none() && out.units.is_none() {
             return Err(err(
                 *a,
-                format!(
-                    "no dataset found (lines {a}–{z} hold no `    -1` delimiter; first: `{t}`): not a UFF file"
-                ),
+                UffSyntax::NoDataset {
+                    from: *a,
+                    to: *z,
+                    first: t.clone(),
+                },
             ));
         }
     }
@@ -489,12 +624,7 @@ fn read_until_delim(ls: &mut Lines, start: usize) -> Result<Vec<String>> {
     let mut v = Vec::new();
     loop {
         match ls.next_line() {
-            None => {
-                return Err(err(
-                    start,
-                    "dataset is not closed by `    -1` (file truncated?)",
-                ))
-            }
+            None => return Err(err(start, UffSyntax::NotClosed { binary: false })),
             Some((_, s)) if is_delim(&s) => return Ok(v),
             Some((_, s)) => v.push(s.to_string()),
         }
@@ -503,18 +633,18 @@ fn read_until_delim(ls: &mut Lines, start: usize) -> Result<Vec<String>> {
 
 fn read164(n: usize, r: &[String]) -> Result<Uff164> {
     if r.len() < 3 {
-        return Err(err(n, "dataset 164 needs 3 records"));
+        return Err(err(n, UffSyntax::UnitsRecords));
     }
     let l1 = &r[0];
     let nums = |k: usize| -> Result<Vec<f64>> {
         r[k].split_whitespace()
-            .map(|t| parse_real(n + 1 + k, t, "dataset 164 factor"))
+            .map(|t| parse_real(n + 1 + k, t, "dataset 164 factor", None))
             .collect()
     };
     let a = nums(1)?;
     let b = nums(2)?;
     if a.len() < 3 || b.is_empty() {
-        return Err(err(n + 2, "dataset 164: expected 3 factors and an offset"));
+        return Err(err(n + 2, UffSyntax::UnitsFactors));
     }
     Ok(Uff164 {
         line: n,
@@ -544,26 +674,32 @@ fn bin_header(n: usize, s: &str) -> Result<BinHeader> {
         .map_err(|_| {
             err(
                 n,
-                format!("58b header `{}` has a non-integer field", s.trim()),
+                UffSyntax::BinaryHeaderField {
+                    text: s.trim().to_string(),
+                },
             )
         })?;
     if v.len() < 4 {
-        return Err(err(
-            n,
-            "58b header needs byte order, format, ASCII lines, bytes",
-        ));
+        return Err(err(n, UffSyntax::BinaryHeaderShort));
     }
+    let bad = |what, found, expected| {
+        err(
+            n,
+            UffSyntax::HeaderValue {
+                what,
+                found,
+                expected,
+            },
+        )
+    };
     if v[0] != 1 && v[0] != 2 {
-        return Err(err(n, format!("58b byte order {} (expected 1 or 2)", v[0])));
+        return Err(bad("58b byte order", v[0], "1 or 2"));
     }
     if v[1] != 2 {
-        return Err(err(
-            n,
-            format!("58b floating point format {} (only 2 = IEEE 754)", v[1]),
-        ));
+        return Err(bad("58b floating point format", v[1], "2 = IEEE 754"));
     }
     if v[2] != 11 {
-        return Err(err(n, format!("58b: {} ASCII lines (expected 11)", v[2])));
+        return Err(bad("58b ASCII lines", v[2], "11"));
     }
     Ok(BinHeader {
         little: v[0] == 1,
@@ -578,19 +714,14 @@ fn read58(ls: &mut Lines, start: usize, bin: Option<BinHeader>) -> Result<Uff58>
             Some((n, s)) if is_delim(&s) => {
                 return Err(err(
                     n,
-                    format!(
-                        "truncated dataset 58 (from line {start}): record {} missing",
-                        k + 1
-                    ),
+                    UffSyntax::RecordMissing {
+                        start,
+                        record: k + 1,
+                    },
                 ))
             }
             Some((n, s)) => rec.push((n, s.to_string())),
-            None => {
-                return Err(err(
-                    start,
-                    format!("truncated dataset 58: file ends in header record {}", k + 1),
-                ))
-            }
+            None => return Err(err(start, UffSyntax::EndsInHeader { record: k + 1 })),
         }
     }
     let id = std::array::from_fn(|k| rec[k].1.trim_end().to_string());
@@ -609,23 +740,27 @@ fn read58(ls: &mut Lines, start: usize, bin: Option<BinHeader>) -> Result<Uff58>
     let (n7, r7) = (rec[6].0, rec[6].1.as_str());
     // 3I10, 3E13.5
     let ord = int_field(n7, r7, 0, 10, "ordinate data type")? as i32;
-    if ![2, 4, 5, 6].contains(&ord) {
-        return Err(err(
+    let bad = |what, found, expected| {
+        err(
             n7,
-            format!("ordinate data type {ord} (expected 2, 4, 5 or 6)"),
-        ));
+            UffSyntax::HeaderValue {
+                what,
+                found,
+                expected,
+            },
+        )
+    };
+    if ![2, 4, 5, 6].contains(&ord) {
+        return Err(bad("ordinate data type", ord as i64, "2, 4, 5 or 6"));
     }
     let npts = int_field(n7, r7, 10, 10, "number of points")?;
     if npts <= 0 {
-        return Err(err(n7, format!("number of points {npts}")));
+        return Err(bad("number of points", npts, "> 0"));
     }
     let npts = npts as usize;
     let spacing = int_field(n7, r7, 20, 10, "abscissa spacing")?;
     if spacing != 0 && spacing != 1 {
-        return Err(err(
-            n7,
-            format!("abscissa spacing {spacing} (expected 0 or 1)"),
-        ));
+        return Err(bad("abscissa spacing", spacing, "0 or 1"));
     }
     let even = spacing == 1;
     let xmin = real_field(n7, r7, 30, 13, "abscissa minimum")?;
@@ -647,21 +782,24 @@ fn read58(ls: &mut Lines, start: usize, bin: Option<BinHeader>) -> Result<Uff58>
     };
     let total = npts
         .checked_mul(per)
-        .filter(|t| t.checked_mul(min_bytes).is_some_and(|b| b <= ls.bytes_left()))
+        .filter(|t| {
+            t.checked_mul(min_bytes)
+                .is_some_and(|b| b <= ls.bytes_left())
+        })
         .ok_or_else(|| {
-            let what = format!(
-                "{npts} points ({per} values each, at least {min_bytes} bytes a value) cannot be in the {} bytes left in the file (a wrong count?)",
-                ls.bytes_left()
-            );
-            if bin.is_some() {
-                err(start, format!("truncated dataset 58b: {what}"))
-            } else {
-                err(n7, format!("truncated dataset 58 (from line {start}): {what}"))
-            }
+            let problem = UffSyntax::CountTooLarge {
+                binary: bin.is_some(),
+                start,
+                points: npts,
+                per_point: per,
+                min_bytes,
+                bytes_left: ls.bytes_left(),
+            };
+            err(if bin.is_some() { start } else { n7 }, problem)
         })?;
     let vals = match bin {
         Some(h) => read58b_values(ls, start, h, total, ord, npts)?,
-        None => read58_ascii_values(ls, start, total, npts, &widths)?,
+        None => read58_ascii_values(ls, start, total, npts, widths)?,
     };
     let complex = matches!(ord, 5 | 6);
     let (x, data): (Vec<f64>, Vec<Complex64>) = match (even, complex) {
@@ -726,10 +864,10 @@ fn read58b_values(
     if from + need > ls.b.len() {
         return Err(err(
             start,
-            format!(
-                "truncated dataset 58b: {need} bytes of data expected, {} in the file",
-                ls.b.len().saturating_sub(from)
-            ),
+            UffSyntax::BinaryShort {
+                needed: need,
+                found: ls.b.len().saturating_sub(from),
+            },
         ));
     }
     let _ = h.n_bytes; // pyuff writes num_pts·8 here even for complex data: not trusted
@@ -753,7 +891,10 @@ fn read58b_values(
         if !v.is_finite() {
             return Err(err(
                 start,
-                format!("dataset 58b: value {k} (byte {}) is not finite", k * w),
+                UffSyntax::BinaryNotFinite {
+                    index: k,
+                    byte: k * w,
+                },
             ));
         }
         vals.push(v);
@@ -771,13 +912,15 @@ fn read58b_values(
         }
         return Err(err(
             start,
-            format!(
-                "dataset 58b: data longer than {npts} points of type {ord} (no `-1` after {need} bytes)"
-            ),
+            UffSyntax::BinaryTooLong {
+                points: npts,
+                ordinate_type: ord,
+                bytes: need,
+            },
         ));
     }
     if !closed {
-        return Err(err(start, "dataset 58b is not closed by `    -1`"));
+        return Err(err(start, UffSyntax::NotClosed { binary: true }));
     }
     Ok(vals)
 }
@@ -789,27 +932,29 @@ fn read58_ascii_values(
     start: usize,
     total: usize,
     npts: usize,
-    widths: &[usize],
+    widths: &'static [usize],
 ) -> Result<Vec<f64>> {
     let mut vals: Vec<f64> = Vec::with_capacity(total);
     loop {
         let Some((n, s)) = ls.next_line() else {
             return Err(err(
                 start,
-                format!(
-                    "truncated dataset 58: file ends after {} of {total} values",
-                    vals.len()
-                ),
+                UffSyntax::EndsInData {
+                    values: vals.len(),
+                    total,
+                },
             ));
         };
         if is_delim(&s) {
             if vals.len() < total {
                 return Err(err(
                     n,
-                    format!(
-                        "truncated dataset 58 (from line {start}): {} of {total} values ({npts} points)",
-                        vals.len()
-                    ),
+                    UffSyntax::TooFewValues {
+                        start,
+                        values: vals.len(),
+                        total,
+                        points: npts,
+                    },
                 ));
             }
             break;
@@ -817,7 +962,10 @@ fn read58_ascii_values(
         if vals.len() >= total {
             return Err(err(
                 n,
-                format!("dataset 58 (from line {start}): more values than {npts} points"),
+                UffSyntax::TooManyValues {
+                    start,
+                    points: npts,
+                },
             ));
         }
         let t = s.trim_end();
@@ -829,17 +977,13 @@ fn read58_ascii_values(
             if f.trim().is_empty() {
                 return Err(err(
                     n,
-                    format!("empty field at columns {}-{}", a + 1, a + w),
+                    UffSyntax::EmptyField {
+                        columns: (a + 1, a + w),
+                    },
                 ));
             }
-            let v = parse_real(n, &f, &format!("value at columns {}-{}", a + 1, a + w)).map_err(
-                |e| match e {
-                    Error::Uff(m) => {
-                        Error::Uff(format!("{m} (expected fields of width {widths:?})"))
-                    }
-                    e => e,
-                },
-            )?;
+            let what = format!("value at columns {}-{}", a + 1, a + w);
+            let v = parse_real(n, &f, &what, Some(widths))?;
             vals.push(v);
             a += w;
             k += 1;
@@ -847,7 +991,10 @@ fn read58_ascii_values(
         if vals.len() > total {
             return Err(err(
                 n,
-                format!("dataset 58 (from line {start}): more values than {npts} points"),
+                UffSyntax::TooManyValues {
+                    start,
+                    points: npts,
+                },
             ));
         }
     }
@@ -892,31 +1039,31 @@ fn trunc(s: &str, n: usize) -> String {
 
 /// Writes dataset 58 records (ASCII or 58b as each record's `binary` says; precision and
 /// complex/real from `ord_data_type`; even/uneven from `even`). Non-finite values are refused.
-pub fn uff58_bytes(records: &[Uff58]) -> Result<Vec<u8>> {
+pub fn uff58_bytes(records: &[Uff58]) -> std::result::Result<Vec<u8>, UffUnwritable> {
     let mut out: Vec<u8> = Vec::new();
     for (i, r) in records.iter().enumerate() {
         if ![2, 4, 5, 6].contains(&r.ord_data_type) {
-            return Err(Error::Uff(format!(
-                "UFF record {i}: ordinate data type {}",
-                r.ord_data_type
-            )));
+            return Err(UffUnwritable::OrdinateType {
+                record: i,
+                found: r.ord_data_type,
+            });
         }
         if r.x.len() != r.data.len() || r.x.is_empty() {
-            return Err(Error::Uff(format!(
-                "UFF record {i}: {} abscissa values for {} ordinates",
-                r.x.len(),
-                r.data.len()
-            )));
+            return Err(UffUnwritable::Lengths {
+                record: i,
+                abscissa: r.x.len(),
+                ordinates: r.data.len(),
+            });
         }
         if r.x.iter().any(|v| !v.is_finite())
             || r.data
                 .iter()
                 .any(|c| !c.re.is_finite() || !c.im.is_finite())
         {
-            return Err(Error::Uff(format!(
-                "UFF record {i} ({}): non-finite values cannot be written",
-                r.id[0].trim()
-            )));
+            return Err(UffUnwritable::NotFinite {
+                record: i,
+                id: r.id[0].trim().to_string(),
+            });
         }
         let n = r.x.len();
         let dx = if n > 1 { r.x[1] - r.x[0] } else { 0.0 };
@@ -1013,9 +1160,12 @@ pub fn uff58_bytes(records: &[Uff58]) -> Result<Vec<u8>> {
 
 /// Writes dataset 58 records to `path` (see [`uff58_bytes`]); nothing is written on error.
 pub fn write_uff58(path: impl AsRef<Path>, records: &[Uff58]) -> Result<()> {
-    let b = uff58_bytes(records)?;
-    std::fs::write(path, b)?;
-    Ok(())
+    let path = path.as_ref();
+    let b = uff58_bytes(records).map_err(|cause| Error::Write {
+        what: path.display().to_string(),
+        cause,
+    })?;
+    std::fs::write(path, b).map_err(crate::error::io(path))
 }
 
 /// One node of dataset 2411 (nodes, double precision): label and coordinates.
@@ -1041,16 +1191,16 @@ pub struct Uff55 {
 
 /// Datasets 2411 (the nodes, when any) and 55 (one per shape) as UFF text, as pyuff reads
 /// them. Non-finite values are refused.
-pub fn uff55_bytes(nodes: &[UffNode], shapes: &[Uff55]) -> Result<Vec<u8>> {
+pub fn uff55_bytes(
+    nodes: &[UffNode],
+    shapes: &[Uff55],
+) -> std::result::Result<Vec<u8>, UffUnwritable> {
     let mut s = String::new();
     if !nodes.is_empty() {
         s.push_str("    -1\n  2411\n");
         for n in nodes {
             if n.xyz.iter().any(|v| !v.is_finite()) {
-                return Err(Error::Uff(format!(
-                    "UFF 2411: node {} has non-finite coordinates",
-                    n.label
-                )));
+                return Err(UffUnwritable::NodeNotFinite { node: n.label });
             }
             s.push_str(&format!("{:10}{:10}{:10}{:10}\n", n.label, 1, 1, 11));
             for v in n.xyz {
@@ -1067,11 +1217,10 @@ pub fn uff55_bytes(nodes: &[UffNode], shapes: &[Uff55]) -> Result<Vec<u8>> {
                 .iter()
                 .all(|(_, v)| v.iter().all(|c| c.re.is_finite() && c.im.is_finite()));
         if !finite {
-            return Err(Error::Uff(format!(
-                "UFF 55 mode {} ({}): non-finite values cannot be written",
-                m.mode,
-                m.id[0].trim()
-            )));
+            return Err(UffUnwritable::ShapeNotFinite {
+                mode: m.mode,
+                id: m.id[0].trim().to_string(),
+            });
         }
         s.push_str("    -1\n    55\n");
         for l in &m.id {

@@ -6,6 +6,10 @@ use carvib_signal::Complex64;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "common/python.rs"]
+mod python;
+use python::have_pyuff;
+
 const CASES: &[&str] = &[
     "complex_double_even",
     "complex_single_even",
@@ -22,25 +26,6 @@ fn data_dir() -> PathBuf {
 
 fn python_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python")
-}
-
-/// Whether python3 with pyuff runs; a loud skip otherwise (a failure with CARVIB_REQUIRE_PYTHON=1).
-fn have_pyuff(what: &str) -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pyuff, numpy"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !ok {
-        let msg = format!(
-            "python3 with pyuff not available: {what} NOT RUN (pip install -r tests/python/requirements.txt)"
-        );
-        if std::env::var_os("CARVIB_REQUIRE_PYTHON").is_some_and(|v| v != "0") {
-            panic!("{msg}");
-        }
-        eprintln!("\n!!!!!!!! SKIPPED: {msg} !!!!!!!!\n");
-    }
-    ok
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -291,6 +276,55 @@ fn ascii_file() -> String {
 
 fn err_of(s: &str) -> String {
     parse_uff(s.as_bytes()).unwrap_err().to_string()
+}
+
+/// The parser's errors are variants a caller can match: the line in the `Location`, the
+/// field and what was expected in the problem; `read_uff` adds the file.
+#[test]
+fn malformed_files_are_typed_errors() {
+    use carvib_analysis::uff::UffSyntax;
+    use carvib_analysis::{Error, Located};
+    let good = ascii_file();
+    let mut lines: Vec<&str> = good.lines().collect();
+    // record 7 (line 9): ordinate data type 3
+    let rec7 = format!("{:10}{}", 3, &lines[8][10..]);
+    lines[8] = &rec7;
+    let text = lines.join("\n") + "\n";
+    match parse_uff(text.as_bytes()).unwrap_err() {
+        Error::UffSyntax { at, problem } => {
+            assert_eq!((at.line, at.file.as_os_str().is_empty()), (Some(9), true));
+            assert_eq!(
+                problem,
+                UffSyntax::HeaderValue {
+                    what: "ordinate data type",
+                    found: 3,
+                    expected: "2, 4, 5 or 6"
+                }
+            );
+        }
+        e => panic!("expected a UFF syntax error, found {e:?}"),
+    }
+    let d = tmp("typed");
+    let p = d.join("bad.uff");
+    std::fs::write(&p, &text).unwrap();
+    let e = read_uff(&p).unwrap_err();
+    assert_eq!((e.file(), e.line()), (Some(p.as_path()), Some(9)));
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}: UFF line 9: ordinate data type 3 (expected 2, 4, 5 or 6)",
+            p.display()
+        )
+    );
+    // an empty file has no line
+    std::fs::write(&p, "").unwrap();
+    let e = read_uff(&p).unwrap_err();
+    assert_eq!((e.file(), e.line()), (Some(p.as_path()), None));
+    assert_eq!(
+        e.to_string(),
+        format!("{}: the file is empty (0 bytes)", p.display())
+    );
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]

@@ -8,26 +8,12 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "../../carvib-analysis/tests/common/python.rs"]
+mod python;
+use python::have_pyuff;
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn have_pyuff(what: &str) -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pyuff, numpy"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !ok {
-        let msg = format!(
-            "python3 with pyuff not available: {what} NOT RUN (pip install -r tests/python/requirements.txt)"
-        );
-        if std::env::var_os("CARVIB_REQUIRE_PYTHON").is_some_and(|v| v != "0") {
-            panic!("{msg}");
-        }
-        eprintln!("\n!!!!!!!! SKIPPED: {msg} !!!!!!!!\n");
-    }
-    ok
 }
 
 fn lab(grid: &str) {

@@ -64,6 +64,42 @@ impl fmt::Display for Location {
     }
 }
 
+/// An error that may say where in a user's input the problem is. Each crate's error type
+/// implements [`Located::location`]; the accessors are written once here. An error about a
+/// whole file it only has a path of (unreadable, already exists) overrides [`Located::file`].
+pub trait Located: std::error::Error {
+    /// Where the problem is, if the error says (for a wrapped error: the inner one's).
+    fn location(&self) -> Option<&Location>;
+
+    /// The file the problem is in.
+    fn file(&self) -> Option<&Path> {
+        self.location().map(|at| at.file.as_path())
+    }
+
+    /// The 1-based line, where known.
+    fn line(&self) -> Option<usize> {
+        self.location().and_then(|at| at.line)
+    }
+
+    /// The dotted key; `""` for whole-file and table-row problems.
+    fn key(&self) -> &str {
+        self.location().map_or("", Location::key_str)
+    }
+
+    /// What is wrong, without the location (the text after `file:line: `key`: `).
+    fn message(&self) -> String {
+        let full = self.to_string();
+        let Some(at) = self.location() else {
+            return full;
+        };
+        let at = at.to_string();
+        full.strip_prefix(&at)
+            .and_then(|s| s.strip_prefix(": "))
+            .map(str::to_string)
+            .unwrap_or(full)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -81,5 +117,37 @@ mod tests {
         assert_eq!(full.to_string(), "scenes/car.toml:12: `joints.D.stiffness`");
         assert_eq!(full.key_str(), "joints.D.stiffness");
         assert_eq!(full.clone().at_key("").key, None);
+    }
+
+    #[derive(Debug)]
+    struct Bad(Option<Location>);
+    impl fmt::Display for Bad {
+        fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            match &self.0 {
+                Some(at) => write!(f, "{at}: expected a mass > 0"),
+                None => write!(f, "expected a mass > 0"),
+            }
+        }
+    }
+    impl std::error::Error for Bad {}
+    impl Located for Bad {
+        fn location(&self) -> Option<&Location> {
+            self.0.as_ref()
+        }
+    }
+
+    #[test]
+    fn accessors_read_the_location() {
+        let e = Bad(Some(
+            Location::file("car.toml")
+                .at_line(3)
+                .at_key("bodies.a.mass"),
+        ));
+        assert_eq!(e.file(), Some(Path::new("car.toml")));
+        assert_eq!((e.line(), e.key()), (Some(3), "bodies.a.mass"));
+        assert_eq!(e.message(), "expected a mass > 0");
+        let none = Bad(None);
+        assert_eq!((none.file(), none.line(), none.key()), (None, None, ""));
+        assert_eq!(none.message(), "expected a mass > 0");
     }
 }

@@ -187,7 +187,7 @@ pub fn track_modes_global(
 mod tests {
     use super::*;
     use crate::Mechanism;
-    use carvib_model::FrictionMode;
+    use carvib_model::{FrictionMode, Located};
 
     #[test]
     fn tracks_modes_through_a_stiffness_change_that_reorders_them() {

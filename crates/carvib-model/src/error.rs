@@ -5,8 +5,7 @@
 //! format (a joint whose parent is its child, a rig section that contradicts another) are
 //! [`ModelError::Rule`] with the rule's sentence.
 
-pub use carvib_input::Location;
-use std::path::Path;
+pub use carvib_input::{Located, Location};
 
 /// An error in a scene file: names the file, the key and what was expected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -70,10 +69,13 @@ impl ModelError {
             rule: rule.into(),
         }
     }
+}
 
-    /// Where the error is.
-    pub fn location(&self) -> &Location {
-        match self {
+/// Every variant has its place (file, line, key): `file()`, `line()`, `key()` and
+/// `message()` come with the trait.
+impl Located for ModelError {
+    fn location(&self) -> Option<&Location> {
+        Some(match self {
             ModelError::Read { at, .. }
             | ModelError::Syntax { at, .. }
             | ModelError::NotFinite { at }
@@ -84,32 +86,7 @@ impl ModelError {
             | ModelError::ZeroAxis { at }
             | ModelError::Table { at, .. }
             | ModelError::Rule { at, .. } => at,
-        }
-    }
-
-    /// The file the error is in.
-    pub fn file(&self) -> &Path {
-        &self.location().file
-    }
-
-    /// The 1-based line of the key's table (for a data-file row: the line in that file).
-    pub fn line(&self) -> Option<usize> {
-        self.location().line
-    }
-
-    /// The dotted key (`joints.D.dofs[1].stiffness`); `""` for whole-file and table errors.
-    pub fn key(&self) -> &str {
-        self.location().key_str()
-    }
-
-    /// What is wrong, without the location (the text after `file:line: `key`: `).
-    pub fn message(&self) -> String {
-        let full = self.to_string();
-        let at = self.location().to_string();
-        full.strip_prefix(&at)
-            .and_then(|s| s.strip_prefix(": "))
-            .map(str::to_string)
-            .unwrap_or(full)
+        })
     }
 }
 

@@ -16,7 +16,7 @@ mod rig_rules;
 mod rig_section;
 mod scene;
 
-pub use error::{Location, ModelError};
+pub use error::{Located, Location, ModelError};
 pub use rig_rules::shaker_record_s;
 pub use rig_section::{axles, MAX_DURATION_S};
 

@@ -612,6 +612,7 @@ fn tir_value(tir: &str, key: &str) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Located;
 
     #[test]
     fn scenario_duration_is_replaced_or_added() {

@@ -715,36 +715,41 @@ fn drive_test(
 ) -> Result<DriveTest, ModelError> {
     let speed_kmh = road_speed_kmh(ctx, "drive.speed", d.speed)?;
     let speed_mps = speed_kmh / 3.6;
-    let driven_axle = match d.driven_axle.as_deref() {
-        None | Some("rear") => Axle::Rear,
-        Some("front") => Axle::Front,
-        Some(a) => {
-            return Err(ctx.err(
-                "drive.driven_axle",
-                &format!("expected \"front\" or \"rear\", found \"{a}\""),
-            ))
-        }
-    };
-    let enveloping = match d.enveloping.as_deref() {
-        None | Some("basic") => Enveloping::Basic,
-        Some("cam") => Enveloping::Cam,
-        Some(e) => {
-            return Err(ctx.err(
-                "drive.enveloping",
-                &format!("expected \"basic\" (moving average over the footprint) or \"cam\" (tandem elliptical cams), found \"{e}\""),
-            ))
-        }
-    };
-    let tyre_model = match d.tyre_model.as_deref() {
-        None | Some("point") => TyreStructure::Point,
-        Some("rigid_ring") => TyreStructure::RigidRing,
-        Some(e) => {
-            return Err(ctx.err(
-                "drive.tyre_model",
-                &format!("expected \"point\" (MF contact on the wheel) or \"rigid_ring\" (MF-Swift belt on sidewall springs), found \"{e}\""),
-            ))
-        }
-    };
+    let driven_axle = one_of(
+        ctx,
+        "drive.driven_axle",
+        d.driven_axle.as_deref(),
+        Axle::Rear,
+        &[("front", "", Axle::Front), ("rear", "", Axle::Rear)],
+    )?;
+    let enveloping = one_of(
+        ctx,
+        "drive.enveloping",
+        d.enveloping.as_deref(),
+        Enveloping::Basic,
+        &[
+            (
+                "basic",
+                "moving average over the footprint",
+                Enveloping::Basic,
+            ),
+            ("cam", "tandem elliptical cams", Enveloping::Cam),
+        ],
+    )?;
+    let tyre_model = one_of(
+        ctx,
+        "drive.tyre_model",
+        d.tyre_model.as_deref(),
+        TyreStructure::Point,
+        &[
+            ("point", "MF contact on the wheel", TyreStructure::Point),
+            (
+                "rigid_ring",
+                "MF-Swift belt on sidewall springs",
+                TyreStructure::RigidRing,
+            ),
+        ],
+    )?;
     let c = d.controller.as_ref();
     let kp = ranged(
         ctx,
@@ -1001,17 +1006,18 @@ fn obstacle_road(
         false,
         f64::MAX,
     )?;
-    let track = match r.track.as_deref() {
-        None | Some("both") => None,
-        Some("left") => Some(carvib_signal::road::Track::Left),
-        Some("right") => Some(carvib_signal::road::Track::Right),
-        Some(t) => {
-            return Err(ctx.err(
-                "drive.road.track",
-                &format!("expected \"both\", \"left\" or \"right\", found \"{t}\""),
-            ))
-        }
-    };
+    use carvib_signal::road::Track;
+    let track = one_of(
+        ctx,
+        "drive.road.track",
+        r.track.as_deref(),
+        None,
+        &[
+            ("both", "", None),
+            ("left", "", Some(Track::Left)),
+            ("right", "", Some(Track::Right)),
+        ],
+    )?;
     let passed = at_m + length_m + d.wheelbase_m;
     if !(passed <= d.speed_mps * d.duration_s) {
         return Err(ctx.err(
@@ -1274,16 +1280,17 @@ fn multisine_spec(
         ));
     }
     let rms = positive(ctx, &key("rms"), m.rms.unwrap_or(rms_default), "RMS")?;
-    let phases = match m.phases.as_deref() {
-        None | Some("random") => carvib_signal::multisine::Phases::Random,
-        Some("schroeder") => carvib_signal::multisine::Phases::Schroeder,
-        Some(p) => {
-            return Err(ctx.err(
-                &key("phases"),
-                &format!("expected \"random\" or \"schroeder\", found \"{p}\""),
-            ))
-        }
-    };
+    use carvib_signal::multisine::Phases;
+    let phases = one_of(
+        ctx,
+        &key("phases"),
+        m.phases.as_deref(),
+        Phases::Random,
+        &[
+            ("random", "", Phases::Random),
+            ("schroeder", "", Phases::Schroeder),
+        ],
+    )?;
     let amplitude = m.amplitude.clone().unwrap_or_default();
     for (i, p) in amplitude.iter().enumerate() {
         if !(p[0].is_finite() && p[1] > 0.0 && p[1].is_finite())
@@ -1710,4 +1717,33 @@ fn read_post_table(path: &Path, model: &Model, ctx: &Ctx) -> Result<PostTable, M
         times,
         columns,
     })
+}
+
+/// The option `value` names at `key` (`None`: `default`). Otherwise an error that lists the
+/// options (`(name, what it means or "", value)`): `expected "a" (…), "b" or "c", found "x"`.
+fn one_of<T: Copy>(
+    ctx: &Ctx,
+    key: &str,
+    value: Option<&str>,
+    default: T,
+    options: &[(&str, &str, T)],
+) -> Result<T, ModelError> {
+    let Some(v) = value else {
+        return Ok(default);
+    };
+    if let Some((_, _, t)) = options.iter().find(|(name, _, _)| *name == v) {
+        return Ok(*t);
+    }
+    let names: Vec<String> = options
+        .iter()
+        .map(|(name, what, _)| match *what {
+            "" => format!("\"{name}\""),
+            w => format!("\"{name}\" ({w})"),
+        })
+        .collect();
+    let list = match names.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+        _ => names.concat(),
+    };
+    Err(ctx.err(key, &format!("expected {list}, found \"{v}\"")))
 }

@@ -2,7 +2,7 @@
 //! the file, the key and its line (or, inside a profile CSV, the CSV and its line).
 
 use carvib_model::{
-    load_scenario, Axle, DriveRoad, DriveTest, FrictionMode, ModelError, Rig, Tracks,
+    load_scenario, Axle, DriveRoad, DriveTest, FrictionMode, Located, ModelError, Rig, Tracks,
 };
 use carvib_signal::road::{Obstacle, Track};
 use std::path::PathBuf;
@@ -59,7 +59,11 @@ fn drive_of(name: &str, text: &str) -> DriveTest {
 fn err_of(name: &str, text: &str) -> ModelError {
     let p = write(name, text);
     let e = load_scenario(&p).expect_err("must fail");
-    assert_eq!(e.file(), p, "error must name the scenario file: {e}");
+    assert_eq!(
+        e.file(),
+        Some(p.as_path()),
+        "error must name the scenario file: {e}"
+    );
     e
 }
 
@@ -519,7 +523,7 @@ fn profile_errors_name_the_csv_and_its_line() {
         let (csv_path, text) = table_scenario(name, csv);
         let p = write(&format!("{name}.toml"), &text);
         let e = load_scenario(&p).expect_err("must fail");
-        assert_eq!(e.file(), csv_path, "{e}");
+        assert_eq!(e.file(), Some(csv_path.as_path()), "{e}");
         assert_eq!(e.line(), line, "{e}");
         assert!(e.message().contains(says), "`{says}` not in: {e}");
         if let Some(l) = line {
@@ -576,9 +580,9 @@ fn enveloping_key() {
         "enveloping",
         "expected \"basic\"",
     );
-    assert!(
-        e.message().contains("\"cam\"") && e.message().contains("found \"swift\""),
-        "{e}"
+    assert_eq!(
+        e.message(),
+        "expected \"basic\" (moving average over the footprint) or \"cam\" (tandem elliptical cams), found \"swift\""
     );
 }
 

@@ -1,7 +1,7 @@
 //! Scene errors are variants a caller can match, with the data in fields and the place as a
 //! `Location`; the printed message is the one the command line shows.
 
-use carvib_model::{load_model, Location, ModelError};
+use carvib_model::{load_model, Located, Location, ModelError};
 use std::path::PathBuf;
 
 const SCENE: &str = r#"
@@ -69,7 +69,7 @@ fn scene_errors_are_typed_and_located() {
         matches!(&e, ModelError::Syntax { why, .. } if why.contains("mas")),
         "{e:?}"
     );
-    assert_eq!((e.file(), e.key()), (p.as_path(), ""));
+    assert_eq!((e.file(), e.key()), (Some(p.as_path()), ""));
 
     // A one-off rule of the format: the rule's sentence at its key.
     let (e, _) = error_of(&dir, "self.toml", "parent = \"ground\"", "parent = \"a\"");

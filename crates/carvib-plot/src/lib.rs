@@ -185,10 +185,16 @@ impl Default for PlotOptions {
 
 /// Axis numbers: plain decimals (≤ 4 significant digits) for 1e-3 ≤ |v| < 1e5, else `1.0e-4` style.
 fn fmt_num(v: f64) -> String {
-    let a = v.abs();
-    if a < 1e-300 {
+    if v.abs() < 1e-300 {
         return "0".into();
     }
+    short_number(v)
+}
+
+/// A non-zero number with at most 4 significant digits for 1e-3 ≤ |v| < 1e5 (trailing zeros
+/// dropped), else in `1.0e-4` style: how every axis of this crate prints its ticks.
+fn short_number(v: f64) -> String {
+    let a = v.abs();
     if (1e-3..1e5).contains(&a) {
         let digits = (3 - a.log10().floor() as i32).max(0) as usize;
         let s = format!("{v:.digits$}");
@@ -331,6 +337,60 @@ where
         .map_err(perr)
 }
 
+/// A curve through `points` in `style`, labelled `label` in the legend (a short line of the
+/// same style).
+fn curve<'a, DB: DrawingBackend + 'a, CT: CoordTranslate<From = (f64, f64)>>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    style: ShapeStyle,
+    label: impl Into<String>,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .draw_series(LineSeries::new(points, style))
+        .map_err(perr)?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    Ok(())
+}
+
+/// Each series' curve (`points`; `None`: the series has none, its colour is skipped) in the
+/// series colours, each with its legend entry.
+fn curves<'a, 's, DB: DrawingBackend + 'a, CT: CoordTranslate<From = (f64, f64)>, P>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    series: &'s [Series],
+    points: impl Fn(&'s Series) -> Option<P>,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+    P: IntoIterator<Item = (f64, f64)>,
+{
+    for (k, s) in series.iter().enumerate() {
+        if let Some(p) = points(s) {
+            curve(chart, p, color(k).stroke_width(2), s.label.clone())?;
+        }
+    }
+    Ok(())
+}
+
+/// The phase [deg] of `points` as line segments, broken where it jumps by more than 180°
+/// (a wrap at ±180°, not a change of the response).
+fn phase_segments(points: impl Iterator<Item = (f64, Complex64)>) -> Vec<Vec<(f64, f64)>> {
+    let mut seg: Vec<(f64, f64)> = Vec::new();
+    let mut segments = Vec::new();
+    for (f, v) in points {
+        let p = v.im.atan2(v.re).to_degrees();
+        if seg.last().is_some_and(|&(_, q)| (p - q).abs() > 180.0) {
+            segments.push(std::mem::take(&mut seg));
+        }
+        seg.push((f, p));
+    }
+    segments.push(seg);
+    segments
+}
+
 fn magnitude_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     series: &[Series],
@@ -370,17 +430,9 @@ where
         mesh.x_desc("frequency [Hz]");
     }
     mesh.draw().map_err(perr)?;
-    for (k, s) in series.iter().enumerate() {
-        let c = color(k);
-        chart
-            .draw_series(LineSeries::new(
-                in_range(s, fr).map(|(i, f)| (f, s.values[i].norm().max(min * 0.8))),
-                c.stroke_width(2),
-            ))
-            .map_err(perr)?
-            .label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
+    curves(&mut chart, series, |s| {
+        Some(in_range(s, fr).map(|(i, f)| (f, s.values[i].norm().max(min * 0.8))))
+    })?;
     legend(&mut chart)
 }
 
@@ -408,22 +460,7 @@ where
         .map_err(perr)?;
     for (k, s) in series.iter().enumerate() {
         let c = color(k);
-        // break the line at ±180° wraps
-        let mut seg: Vec<(f64, f64)> = Vec::new();
-        let mut prev: Option<f64> = None;
-        let mut segments = Vec::new();
-        for (i, f) in in_range(s, fr) {
-            let p = s.values[i].im.atan2(s.values[i].re).to_degrees();
-            if let Some(q) = prev {
-                if (p - q).abs() > 180.0 {
-                    segments.push(std::mem::take(&mut seg));
-                }
-            }
-            seg.push((f, p));
-            prev = Some(p);
-        }
-        segments.push(seg);
-        for sg in segments {
+        for sg in phase_segments(in_range(s, fr).map(|(i, f)| (f, s.values[i]))) {
             chart
                 .draw_series(LineSeries::new(sg, c.stroke_width(2)))
                 .map_err(perr)?;
@@ -469,17 +506,9 @@ where
             BLACK.mix(0.5),
         ))
         .map_err(perr)?;
-    for (k, s) in series.iter().enumerate() {
-        let c = color(k);
-        chart
-            .draw_series(LineSeries::new(
-                in_range(s, fr).map(|(i, f)| (f, part(&s.values[i]))),
-                c.stroke_width(2),
-            ))
-            .map_err(perr)?
-            .label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
+    curves(&mut chart, series, |s| {
+        Some(in_range(s, fr).map(|(i, f)| (f, part(&s.values[i]))))
+    })?;
     legend(&mut chart)
 }
 
@@ -507,18 +536,10 @@ where
         .label_style((FONT_FAMILY, 16))
         .draw()
         .map_err(perr)?;
-    for (k, s) in series.iter().enumerate() {
-        let Some(coh) = &s.coherence else { continue };
-        let c = color(k);
-        chart
-            .draw_series(LineSeries::new(
-                in_range(s, fr).map(|(i, f)| (f, coh[i])),
-                c.stroke_width(2),
-            ))
-            .map_err(perr)?
-            .label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
+    curves(&mut chart, series, |s| {
+        let coh = s.coherence.as_ref()?;
+        Some(in_range(s, fr).map(|(i, f)| (f, coh[i])))
+    })?;
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))

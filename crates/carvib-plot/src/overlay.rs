@@ -48,18 +48,7 @@ pub fn tick_label(v: f64, span: f64) -> String {
     if v.abs() <= 1e-9 * span.abs() || v == 0.0 {
         return "0".into();
     }
-    let a = v.abs();
-    if (1e-3..1e5).contains(&a) {
-        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
-        let s = format!("{v:.digits$}");
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s
-        }
-    } else {
-        format!("{v:.1e}")
-    }
+    crate::short_number(v)
 }
 
 /// Draws test and model (or any) series overlaid to `.svg` / `.png`.
@@ -97,11 +86,33 @@ pub fn plot_overlay(
             });
         }
     }
+    let unit = if o.unit.is_empty() {
+        String::new()
+    } else {
+        format!(" [{}]", o.unit)
+    };
     on_backend!(path, (o.width, o.height), |root| {
+        let (fr, unit) = ((lo, hi), unit.as_str());
         if o.log_frequency {
-            draw(root, series, kind, o, (lo, hi), || (lo..hi).log_scale())
+            let x = || (lo..hi).log_scale();
+            Overlay {
+                series,
+                o,
+                fr,
+                unit,
+                x,
+            }
+            .draw(root, kind)
         } else {
-            draw(root, series, kind, o, (lo, hi), || lo..hi)
+            let x = || lo..hi;
+            Overlay {
+                series,
+                o,
+                fr,
+                unit,
+                x,
+            }
+            .draw(root, kind)
         }
     })
 }
@@ -164,14 +175,12 @@ where
     DB::ErrorType: 'static,
 {
     for (k, s) in series.iter().enumerate() {
-        let col = color(k);
-        c.draw_series(LineSeries::new(
+        crate::curve(
+            c,
             in_band(s, inside).map(|(f, v)| (f, value(v))),
-            col.stroke_width(2),
-        ))
-        .map_err(perr)?
-        .label(s.label.clone())
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+            color(k).stroke_width(2),
+            s.label.clone(),
+        )?;
     }
     crate::legend(c)
 }
@@ -189,161 +198,154 @@ fn values_in_band(
         .collect()
 }
 
-fn draw<DB: DrawingBackend, X, F>(
-    root: DrawingArea<DB, Shift>,
-    series: &[Series],
-    kind: OverlayKind,
-    o: &OverlayOptions,
+/// What both overlay kinds are drawn from: the series, the options, the frequency band and
+/// its axis (`x`: log or linear, a type of its own each).
+struct Overlay<'a, F> {
+    series: &'a [Series],
+    o: &'a OverlayOptions,
     fr: (f64, f64),
+    /// ` [unit]`, or empty.
+    unit: &'a str,
     x: F,
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-    F: Fn() -> X,
-    X: AsRangedCoord<Value = f64>,
-    X::CoordDescType: ValueFormatter<f64>,
-{
-    root.fill(&WHITE).map_err(perr)?;
-    let root = if o.title.is_empty() {
-        root
-    } else {
-        root.titled(&o.title, (FONT_FAMILY, 24)).map_err(perr)?
-    };
-    let unit = if o.unit.is_empty() {
-        String::new()
-    } else {
-        format!(" [{}]", o.unit)
-    };
-    match kind {
-        OverlayKind::Bode => draw_bode(&root, series, o, fr, &unit, x)?,
-        OverlayKind::Imag => draw_imag(&root, series, o, fr, &unit, x)?,
-    }
-    root.present().map_err(perr)
 }
 
-/// |H| on a log axis over the phase.
-fn draw_bode<DB: DrawingBackend, X, F>(
-    root: &DrawingArea<DB, Shift>,
-    series: &[Series],
-    o: &OverlayOptions,
-    fr: (f64, f64),
-    unit: &str,
-    x: F,
-) -> Result<()>
+impl<X, F> Overlay<'_, F>
 where
-    DB::ErrorType: 'static,
     F: Fn() -> X,
     X: AsRangedCoord<Value = f64>,
     X::CoordDescType: ValueFormatter<f64>,
 {
-    let inside = |f: f64| f >= fr.0 && f <= fr.1;
-    let (top, bottom) = root.split_vertically((o.height as f64 * 0.6) as u32);
-    let mags: Vec<f64> = values_in_band(series, &inside, |c| c.norm())
-        .into_iter()
-        .filter(|m| *m > 0.0)
-        .collect();
-    let max = mags.iter().cloned().fold(0.0, f64::max);
-    if !(max > 0.0) {
-        return Err(PlotError::NoData {
-            plot: o.title.clone(),
-            why: "all magnitudes are zero",
-        });
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        kind: OverlayKind,
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let o = self.o;
+        root.fill(&WHITE).map_err(perr)?;
+        let root = if o.title.is_empty() {
+            root
+        } else {
+            root.titled(&o.title, (FONT_FAMILY, 24)).map_err(perr)?
+        };
+        match kind {
+            OverlayKind::Bode => self.bode(&root)?,
+            OverlayKind::Imag => self.imag(&root)?,
+        }
+        root.present().map_err(perr)
     }
-    let min = mags
-        .iter()
-        .cloned()
-        .fold(f64::INFINITY, f64::min)
-        .max(max * 1e-5);
-    let mut c = ChartBuilder::on(&top)
-        .margin(12)
-        .x_label_area_size(30)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x(), (min * 0.8..max * 1.25).log_scale())
-        .map_err(perr)?;
-    c.configure_mesh()
-        .y_desc(format!("|H|{unit}"))
-        .y_label_formatter(&|v| tick_label(*v, max))
-        .label_style((FONT_FAMILY, 16))
-        .draw()
-        .map_err(perr)?;
-    draw_markers(&mut c, o, inside, (min * 0.8, max * 1.25), max * 1.1)?;
-    draw_curves(&mut c, series, &inside, |v| v.norm().max(min * 0.8))?;
-    let mut p = ChartBuilder::on(&bottom)
-        .margin(12)
-        .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x(), -180.0..180.0)
-        .map_err(perr)?;
-    p.configure_mesh()
-        .x_desc("frequency [Hz]")
-        .y_desc("phase [deg]")
-        .y_labels(9)
-        .y_label_formatter(&|v| tick_label(*v, 360.0))
-        .label_style((FONT_FAMILY, 16))
-        .draw()
-        .map_err(perr)?;
-    for (k, s) in series.iter().enumerate() {
-        let col = color(k);
-        // A jump of more than 180° is a wrap: the curve is broken there, not joined.
-        let mut seg: Vec<(f64, f64)> = Vec::new();
-        let mut segs = Vec::new();
-        for (f, v) in in_band(s, &inside) {
-            let ph = v.im.atan2(v.re).to_degrees();
-            if seg.last().is_some_and(|&(_, q)| (ph - q).abs() > 180.0) {
-                segs.push(std::mem::take(&mut seg));
+
+    /// |H| on a log axis over the phase.
+    fn bode<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let Overlay {
+            series,
+            o,
+            fr,
+            unit,
+            x,
+        } = self;
+        let fr = *fr;
+        let inside = |f: f64| f >= fr.0 && f <= fr.1;
+        let (top, bottom) = root.split_vertically((o.height as f64 * 0.6) as u32);
+        let mags: Vec<f64> = values_in_band(series, &inside, |c| c.norm())
+            .into_iter()
+            .filter(|m| *m > 0.0)
+            .collect();
+        let max = mags.iter().cloned().fold(0.0, f64::max);
+        if !(max > 0.0) {
+            return Err(PlotError::NoData {
+                plot: o.title.clone(),
+                why: "all magnitudes are zero",
+            });
+        }
+        let min = mags
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min)
+            .max(max * 1e-5);
+        let mut c = ChartBuilder::on(&top)
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(90)
+            .build_cartesian_2d(x(), (min * 0.8..max * 1.25).log_scale())
+            .map_err(perr)?;
+        c.configure_mesh()
+            .y_desc(format!("|H|{unit}"))
+            .y_label_formatter(&|v| tick_label(*v, max))
+            .label_style((FONT_FAMILY, 16))
+            .draw()
+            .map_err(perr)?;
+        draw_markers(&mut c, o, inside, (min * 0.8, max * 1.25), max * 1.1)?;
+        draw_curves(&mut c, series, &inside, |v| v.norm().max(min * 0.8))?;
+        let mut p = ChartBuilder::on(&bottom)
+            .margin(12)
+            .x_label_area_size(50)
+            .y_label_area_size(90)
+            .build_cartesian_2d(x(), -180.0..180.0)
+            .map_err(perr)?;
+        p.configure_mesh()
+            .x_desc("frequency [Hz]")
+            .y_desc("phase [deg]")
+            .y_labels(9)
+            .y_label_formatter(&|v| tick_label(*v, 360.0))
+            .label_style((FONT_FAMILY, 16))
+            .draw()
+            .map_err(perr)?;
+        for (k, s) in series.iter().enumerate() {
+            let col = color(k);
+            for sg in crate::phase_segments(in_band(s, &inside)) {
+                p.draw_series(LineSeries::new(sg, col.stroke_width(2)))
+                    .map_err(perr)?;
             }
-            seg.push((f, ph));
         }
-        segs.push(seg);
-        for sg in segs {
-            p.draw_series(LineSeries::new(sg, col.stroke_width(2)))
-                .map_err(perr)?;
-        }
+        Ok(())
     }
-    Ok(())
-}
 
-/// Im(H) on a linear axis with the zero line.
-fn draw_imag<DB: DrawingBackend, X, F>(
-    root: &DrawingArea<DB, Shift>,
-    series: &[Series],
-    o: &OverlayOptions,
-    fr: (f64, f64),
-    unit: &str,
-    x: F,
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-    F: Fn() -> X,
-    X: AsRangedCoord<Value = f64>,
-    X::CoordDescType: ValueFormatter<f64>,
-{
-    let inside = |f: f64| f >= fr.0 && f <= fr.1;
-    let vals = values_in_band(series, &inside, |c| c.im);
-    let lo = vals.iter().cloned().fold(0.0, f64::min);
-    let hi = vals.iter().cloned().fold(0.0, f64::max);
-    let span = (hi - lo).max(1e-300);
-    let pad = 0.08 * span;
-    let mut c = ChartBuilder::on(root)
-        .margin(12)
-        .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x(), (lo - pad)..(hi + pad))
+    /// Im(H) on a linear axis with the zero line.
+    fn imag<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let Overlay {
+            series,
+            o,
+            fr,
+            unit,
+            x,
+        } = self;
+        let fr = *fr;
+        let inside = |f: f64| f >= fr.0 && f <= fr.1;
+        let vals = values_in_band(series, &inside, |c| c.im);
+        let lo = vals.iter().cloned().fold(0.0, f64::min);
+        let hi = vals.iter().cloned().fold(0.0, f64::max);
+        let span = (hi - lo).max(1e-300);
+        let pad = 0.08 * span;
+        let mut c = ChartBuilder::on(root)
+            .margin(12)
+            .x_label_area_size(50)
+            .y_label_area_size(90)
+            .build_cartesian_2d(x(), (lo - pad)..(hi + pad))
+            .map_err(perr)?;
+        c.configure_mesh()
+            .x_desc("frequency [Hz]")
+            .y_desc(format!("Im(H){unit}"))
+            .y_label_formatter(&|v| tick_label(*v, span))
+            .label_style((FONT_FAMILY, 16))
+            .draw()
+            .map_err(perr)?;
+        c.draw_series(LineSeries::new(
+            vec![(fr.0, 0.0), (fr.1, 0.0)],
+            BLACK.mix(0.5),
+        ))
         .map_err(perr)?;
-    c.configure_mesh()
-        .x_desc("frequency [Hz]")
-        .y_desc(format!("Im(H){unit}"))
-        .y_label_formatter(&|v| tick_label(*v, span))
-        .label_style((FONT_FAMILY, 16))
-        .draw()
-        .map_err(perr)?;
-    c.draw_series(LineSeries::new(
-        vec![(fr.0, 0.0), (fr.1, 0.0)],
-        BLACK.mix(0.5),
-    ))
-    .map_err(perr)?;
-    draw_markers(&mut c, o, inside, (lo - pad, hi + pad), hi + 0.5 * pad)?;
-    draw_curves(&mut c, series, &inside, |v| v.im)
+        draw_markers(&mut c, o, inside, (lo - pad, hi + pad), hi + 0.5 * pad)?;
+        draw_curves(&mut c, series, &inside, |v| v.im)
+    }
 }
 
 #[cfg(test)]

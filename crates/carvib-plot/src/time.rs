@@ -1,6 +1,6 @@
 //! Time histories: stacked panels sharing one time axis (e.g. wheel-centre forces at a
 //! cleat), to `.svg` or `.png` (the extension decides).
-use crate::{color, legend, on_backend, perr, PlotError, Result, FONT_FAMILY};
+use crate::{color, curve, legend, on_backend, perr, PlotError, Result, FONT_FAMILY};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -69,14 +69,12 @@ where
         }
         mesh.draw().map_err(perr)?;
         for (k, (label, xy)) in p.series.iter().enumerate() {
-            let c = color(k);
-            chart
-                .draw_series(LineSeries::new(xy.iter().copied(), c.stroke_width(2)))
-                .map_err(perr)?
-                .label(label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+            curve(
+                &mut chart,
+                xy.iter().copied(),
+                color(k).stroke_width(2),
+                label.as_str(),
+            )?;
         }
         legend(&mut chart)?;
     }

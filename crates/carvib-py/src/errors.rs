@@ -1,5 +1,6 @@
 //! Rust errors as `carvib.CarvibError`: the message the command line prints (the error and
 //! its causes, joined by ": ") and, where the error names them, the file, line and key.
+use carvib_model::Located;
 use pyo3::prelude::*;
 use std::error::Error as StdError;
 use std::path::Path;
@@ -12,112 +13,61 @@ pyo3::create_exception!(
      error says so (else None); str(e) is the message the command line prints."
 );
 
-/// Where an error points: the first file/line/key found along its chain.
+/// Where an error points: file, line and key of the first error along the chain that names
+/// a file.
 #[derive(Default)]
-struct Location {
+struct Found {
     file: Option<String>,
     line: Option<usize>,
     key: Option<String>,
 }
 
-impl Location {
-    fn path(&mut self, p: &Path) {
-        self.file.get_or_insert_with(|| p.display().to_string());
+/// The error as one of the libraries' located errors (each type tried once; a wrapper's
+/// `Located` impl looks into what its `transparent` variants hide from `source()`).
+fn located<'a>(e: &'a (dyn StdError + 'static)) -> Option<&'a dyn Located> {
+    fn as_located<'a, T: Located + 'static>(
+        e: &'a (dyn StdError + 'static),
+    ) -> Option<&'a dyn Located> {
+        e.downcast_ref::<T>().map(|t| t as &dyn Located)
     }
-    fn at(&mut self, file: &Path, line: Option<usize>, key: &str) {
-        if self.file.is_none() && self.key.is_none() {
-            self.file = Some(file.display().to_string());
-            self.line = line;
-            self.key = (!key.is_empty()).then(|| key.to_string());
-        }
-    }
-    fn is_full(&self) -> bool {
-        self.file.is_some() && self.key.is_some()
-    }
+    as_located::<carvib_model::ModelError>(e)
+        .or_else(|| as_located::<carvib_study::StudyError>(e))
+        .or_else(|| as_located::<carvib_study::Error>(e))
+        .or_else(|| as_located::<carvib_rig::Error>(e))
+        .or_else(|| as_located::<carvib_analysis::Error>(e))
+        .or_else(|| as_located::<carvib_update::Error>(e))
+        .or_else(|| as_located::<carvib_tyre::TyreError>(e))
 }
 
-/// The located errors of the libraries (`transparent` variants hide their inner error from
-/// `source()`, so the enums are matched here).
-fn locate(e: &(dyn StdError + 'static), loc: &mut Location) {
-    if let Some(m) = e.downcast_ref::<carvib_model::ModelError>() {
-        loc.at(m.file(), m.line(), m.key());
-    } else if let Some(s) = e.downcast_ref::<carvib_study::StudyError>() {
-        loc.at(s.file(), s.line(), s.key());
-    } else if let Some(r) = e.downcast_ref::<carvib_record::RecordError>() {
-        record(r, loc);
-    } else if let Some(r) = e.downcast_ref::<carvib_rig::Error>() {
-        match r {
-            carvib_rig::Error::Model(m) => loc.at(m.file(), m.line(), m.key()),
-            carvib_rig::Error::Record(r) => record(r, loc),
-            carvib_rig::Error::Io { path, .. } | carvib_rig::Error::Plot { path, .. } => {
-                loc.path(path)
-            }
-            carvib_rig::Error::Analysis(a) => analysis(a, loc),
-            _ => {}
-        }
-    } else if let Some(a) = e.downcast_ref::<carvib_analysis::Error>() {
-        analysis(a, loc);
-    } else if let Some(u) = e.downcast_ref::<carvib_update::Error>() {
-        match u {
-            carvib_update::Error::Io { path, .. } => loc.path(path),
-            carvib_update::Error::Model(m) => loc.at(m.file(), m.line(), m.key()),
-            other => {
-                if let Some(at) = other.location() {
-                    loc.at(&at.file, at.line, at.key_str());
-                }
-            }
-        }
-    } else if let Some(s) = e.downcast_ref::<carvib_study::Error>() {
-        use carvib_study::Error as S;
-        match s {
-            S::Study(s) => loc.at(s.file(), s.line(), s.key()),
-            S::Corrupt { at, .. } => loc.at(&at.file, at.line, at.key_str()),
-            S::Record(r) => record(r, loc),
-            S::Io { path, .. }
-            | S::ForeignShard { path, .. }
-            | S::SampleBeyond { path, .. }
-            | S::SampleDiffers { path, .. } => loc.path(path),
-            S::NoShards { dir } | S::SamplesMissing { dir, .. } => loc.path(dir),
-            S::Interrupted { file, .. } => loc.path(file),
-            _ => {}
-        }
-    }
+/// The file a recording error names (carvib-record's errors name paths only).
+fn record_file(e: &(dyn StdError + 'static)) -> Option<&Path> {
+    e.downcast_ref::<carvib_record::RecordError>()
+        .and_then(carvib_analysis::error::record_file)
 }
 
-fn analysis(a: &carvib_analysis::Error, loc: &mut Location) {
-    use carvib_analysis::Error as A;
-    match a {
-        A::Model(m) => loc.at(m.file(), m.line(), m.key()),
-        A::Record(r) => record(r, loc),
-        A::Io { path, .. } | A::Plot { path, .. } => loc.path(path),
-        other => {
-            // A table read from text (no file) has an empty path: the file is found further up.
-            if let Some(at) = other
-                .location()
-                .filter(|at| !at.file.as_os_str().is_empty())
-            {
-                loc.at(&at.file, at.line, at.key_str());
+impl Found {
+    /// Takes the place `e` names, unless an error before it along the chain named a file.
+    fn take(&mut self, e: &(dyn StdError + 'static)) {
+        if self.file.is_some() {
+            return;
+        }
+        if let Some(l) = located(e) {
+            if let Some(f) = l.file() {
+                self.file = Some(f.display().to_string());
+                self.line = l.line();
+                self.key = (!l.key().is_empty()).then(|| l.key().to_string());
             }
+        } else if let Some(f) = record_file(e) {
+            self.file = Some(f.display().to_string());
         }
-    }
-}
-
-fn record(r: &carvib_record::RecordError, loc: &mut Location) {
-    use carvib_record::RecordError as R;
-    match r {
-        R::Exists { path } | R::Io { path, .. } | R::Format { path, .. } | R::Wav { path, .. } => {
-            loc.path(path)
-        }
-        R::NoSpace { path, .. } => loc.path(path),
-        R::Usage(_) => {}
     }
 }
 
 /// A Rust error as a `CarvibError` with its location.
 pub fn to_py(e: &(dyn StdError + 'static)) -> PyErr {
     let mut msg = e.to_string();
-    let mut loc = Location::default();
-    locate(e, &mut loc);
+    let mut loc = Found::default();
+    loc.take(e);
     let mut cur = e.source();
     while let Some(s) = cur {
         let t = s.to_string();
@@ -125,9 +75,7 @@ pub fn to_py(e: &(dyn StdError + 'static)) -> PyErr {
             msg.push_str(": ");
             msg.push_str(&t);
         }
-        if !loc.is_full() {
-            locate(s, &mut loc);
-        }
+        loc.take(s);
         cur = s.source();
     }
     with_location(msg, loc.file, loc.line, loc.key)

@@ -165,7 +165,7 @@ fn rigid_rings(model: &Model) -> Result<(Arc<Mechanism>, Vec<RingTyre>)> {
     let mut m = model.clone();
     let mut rings = Vec::new();
     for (ti, t) in point.tyres.iter().enumerate() {
-        let ring = RingTyre::new(t.model.clone()).map_err(Error::Invalid)?;
+        let ring = RingTyre::new(t.model.clone())?;
         let b = &mut m.bodies[model.tyres[ti].wheel];
         let (mass, iyy) = (b.mass - ring.ring.mass, b.inertia.y - ring.ring.iyy);
         if !(mass > 0.0 && iyy > 0.0) {

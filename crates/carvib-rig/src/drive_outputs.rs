@@ -85,7 +85,10 @@ pub(crate) fn write(
         paths.push(out_dir.join("obstacle.png"));
     }
     check_writable(&paths, overwrite)?;
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| Error::Invalid(e.to_string()))?;
+    let json = serde_json::to_string_pretty(&summary).map_err(|cause| Error::Json {
+        what: "drive.json",
+        cause,
+    })?;
     std::fs::write(&paths[0], json).map_err(crate::error::io(&paths[0]))?;
     if !traces.is_empty() {
         let names = rig.tyre_names();
@@ -107,8 +110,7 @@ pub(crate) fn write(
             3.6 * rig.test().speed_mps
         );
         for p in &paths[1..] {
-            carvib_plot::plot_time(p, &title, &panels)
-                .map_err(|e| Error::Invalid(format!("{}: {e}", p.display())))?;
+            carvib_plot::plot_time(p, &title, &panels).map_err(crate::error::plot(p))?;
         }
     }
     Ok((paths, markdown(rig, &summary)))
@@ -126,72 +128,186 @@ fn obstacle_text(rig: &DriveRig) -> String {
 /// Per tyre: (vertical, longitudinal) wheel-centre force traces around the obstacle.
 type Traces = Vec<[Vec<(f64, f64)>; 2]>;
 
+/// The drive's summary and obstacle traces from its recording: one pass over the rows
+/// ([`Sums::add`]), then the steady means per tyre against the Magic Formula.
 fn summarise(rig: &DriveRig, recording: &Path) -> Result<(DriveSummary, Traces)> {
-    let names = rig.tyre_names();
-    let mut topics: Vec<String> = VEHICLE.iter().map(|v| format!("/drive/{}", v.0)).collect();
-    for n in names {
-        topics.extend(PER_TYRE.iter().map(|c| format!("/tyre/{n}/{}", c.0)));
-    }
-    let has_aero = rig.test().aero.is_some();
-    if has_aero {
-        topics.extend(AERO.iter().map(|c| format!("/drive/{}", c.0)));
-    }
+    let topics = topics(rig);
     let refs: Vec<&str> = topics.iter().map(|s| s.as_str()).collect();
     let mut rows = carvib_record::stream_recording(recording, Some(&refs))?.rows();
     let n = topics.len();
     let (mut t, mut v) = (vec![0.0; n], vec![0.0; n]);
-    let d = rig.test();
-    let settle = rig.settle_s();
-    // Recorded blocks: [start, end) [s]; the steady window starts a settling time into each.
-    let dt = rig.mechanism().model.simulation.dt;
-    let records = crate::rig::records_of(crate::Rig::blocks(rig), dt);
-    let wheelbase = {
-        let m = &rig.mechanism().model;
-        let (_, f, r) = carvib_model::axles(m);
-        let x = |t: usize| m.bodies[m.tyres[t].wheel].cog.x;
-        x(r[0]) - x(f[0])
-    };
-    // Obstacle: steady before the front axle reaches it; the trace from 0.3 s before to
-    // 1.5 s after the rear axle left it.
-    let obstacle = match &d.road {
-        DriveRoad::Obstacle { at_m, .. } => Some(at_m / d.speed_mps),
-        _ => None,
-    };
-    let steady_end = obstacle.map_or(f64::INFINITY, |a| a - 0.3);
-    let trace_win = obstacle.map(|a| [a - 0.3, a + wheelbase / d.speed_mps + 1.5]);
-    let end = records.last().map_or(0.0, |r| r[1]);
-    let nt = names.len();
-    let mut sum = vec![[0.0; 5]; nt];
-    let (mut count, mut speed_sum, mut torque_sum) = (0.0f64, 0.0, 0.0);
-    let mut air_sum = [0.0; 3];
-    let (mut vmin, mut vmax, mut lat, mut yaw) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, 0.0f64);
-    let mut traces: Traces =
-        vec![[Vec::new(), Vec::new()]; if obstacle.is_some() { nt } else { 0 }];
-    let mut extremes = vec![
-        [
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            0.0
-        ];
-        nt
-    ];
-    let per = PER_TYRE.len();
-    let nv = VEHICLE.len();
+    let w = Windows::of(rig);
+    let has_aero = rig.test().aero.is_some();
+    let mut sums = Sums::new(rig.tyre_names().len(), w.obstacle.is_some());
     while rows.next_row(&mut t, &mut v)? {
-        let time = t[0];
-        lat = lat.max(v[2].abs());
-        yaw = yaw.max(v[3].abs());
-        let steady =
-            time < steady_end && records.iter().any(|r| time >= r[0] + settle && time < r[1]);
-        if steady {
-            count += 1.0;
-            speed_sum += v[0];
-            torque_sum += v[1];
-            vmin = vmin.min(v[0]);
-            vmax = vmax.max(v[0]);
-            for (ti, s) in sum.iter_mut().enumerate() {
+        sums.add(&w, has_aero, t[0], &v);
+    }
+    if sums.count < 1.0 {
+        return Err(Error::NoSteadySamples {
+            recording: recording.to_path_buf(),
+            settle_s: w.settle,
+            obstacle: w.obstacle.is_some(),
+        });
+    }
+    let means: Vec<[f64; 5]> = sums
+        .tyres
+        .iter()
+        .map(|s| s.map(|x| x / sums.count))
+        .collect();
+    let air = sums.air.map(|x| x / sums.count);
+    let d = rig.test();
+    let count = sums.count;
+    let first = w.records.first().map_or(0.0, |r| r[0] + w.settle);
+    Ok((
+        DriveSummary {
+            speed_target_mps: d.speed_mps,
+            speed_mean_mps: sums.speed / count,
+            speed_min_mps: sums.vmin,
+            speed_max_mps: sums.vmax,
+            drive_torque_mean_nm: sums.torque / count,
+            max_lateral_m: sums.lat,
+            max_yaw_rad: sums.yaw,
+            steady_window_s: [first, w.steady_end.min(w.end)],
+            tyres: tyre_steady(rig, &means, if has_aero { air[0] } else { 0.0 }),
+            obstacle: if w.obstacle.is_some() {
+                obstacle_rows(rig.tyre_names(), &means, &sums.extremes)
+            } else {
+                Vec::new()
+            },
+            aero: has_aero.then(|| AeroSteady {
+                drag_n: air[0],
+                lift_front_n: air[1],
+                lift_rear_n: air[2],
+                drag_power_w: air[0] * sums.speed / count,
+            }),
+        },
+        sums.traces,
+    ))
+}
+
+/// The channels [`summarise`] reads, in the order of a row: [`VEHICLE`], [`PER_TYRE`] for
+/// each tyre, then [`AERO`] when the drive has air forces.
+fn topics(rig: &DriveRig) -> Vec<String> {
+    let mut topics: Vec<String> = VEHICLE.iter().map(|v| format!("/drive/{}", v.0)).collect();
+    for n in rig.tyre_names() {
+        topics.extend(PER_TYRE.iter().map(|c| format!("/tyre/{n}/{}", c.0)));
+    }
+    if rig.test().aero.is_some() {
+        topics.extend(AERO.iter().map(|c| format!("/drive/{}", c.0)));
+    }
+    topics
+}
+
+/// When the steady means and the obstacle trace are taken [s].
+struct Windows {
+    /// Recorded blocks [start, end); the steady window starts a settling time into each.
+    records: Vec<[f64; 2]>,
+    settle: f64,
+    /// When the front axle reaches the obstacle, if there is one.
+    obstacle: Option<f64>,
+    /// Steady before the front axle reaches the obstacle (0.3 s margin).
+    steady_end: f64,
+    /// The trace from 0.3 s before the obstacle to 1.5 s after the rear axle left it.
+    trace: Option<[f64; 2]>,
+    /// End of the last record.
+    end: f64,
+}
+
+impl Windows {
+    fn of(rig: &DriveRig) -> Windows {
+        let d = rig.test();
+        let dt = rig.mechanism().model.simulation.dt;
+        let records = crate::rig::records_of(crate::Rig::blocks(rig), dt);
+        let wheelbase = {
+            let m = &rig.mechanism().model;
+            let (_, f, r) = carvib_model::axles(m);
+            let x = |t: usize| m.bodies[m.tyres[t].wheel].cog.x;
+            x(r[0]) - x(f[0])
+        };
+        let obstacle = match &d.road {
+            DriveRoad::Obstacle { at_m, .. } => Some(at_m / d.speed_mps),
+            _ => None,
+        };
+        Windows {
+            end: records.last().map_or(0.0, |r| r[1]),
+            records,
+            settle: rig.settle_s(),
+            obstacle,
+            steady_end: obstacle.map_or(f64::INFINITY, |a| a - 0.3),
+            trace: obstacle.map(|a| [a - 0.3, a + wheelbase / d.speed_mps + 1.5]),
+        }
+    }
+
+    fn is_steady(&self, time: f64) -> bool {
+        time < self.steady_end
+            && self
+                .records
+                .iter()
+                .any(|r| time >= r[0] + self.settle && time < r[1])
+    }
+}
+
+/// Sums, extremes and traces over the rows of a drive's recording.
+struct Sums {
+    /// Steady samples counted.
+    count: f64,
+    speed: f64,
+    torque: f64,
+    vmin: f64,
+    vmax: f64,
+    /// Largest |y| and |yaw| over the whole run.
+    lat: f64,
+    yaw: f64,
+    /// Per tyre: steady sums of Fz, Fx, κ, My, loaded radius.
+    tyres: Vec<[f64; 5]>,
+    /// Steady sums of the drag and the two lifts.
+    air: [f64; 3],
+    traces: Traces,
+    /// Per tyre over the obstacle trace: max, min Fz; max, min Fx; largest |Fz − before|
+    /// over the last 0.5 s.
+    extremes: Vec<[f64; 5]>,
+}
+
+impl Sums {
+    fn new(tyres: usize, obstacle: bool) -> Sums {
+        Sums {
+            count: 0.0,
+            speed: 0.0,
+            torque: 0.0,
+            vmin: f64::INFINITY,
+            vmax: f64::NEG_INFINITY,
+            lat: 0.0,
+            yaw: 0.0,
+            tyres: vec![[0.0; 5]; tyres],
+            air: [0.0; 3],
+            traces: vec![[Vec::new(), Vec::new()]; if obstacle { tyres } else { 0 }],
+            extremes: vec![
+                [
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                    0.0
+                ];
+                tyres
+            ],
+        }
+    }
+
+    /// One row `v` (in the order of [`topics`]) at `time`.
+    fn add(&mut self, w: &Windows, has_aero: bool, time: f64, v: &[f64]) {
+        let per = PER_TYRE.len();
+        let nv = VEHICLE.len();
+        let nt = self.tyres.len();
+        self.lat = self.lat.max(v[2].abs());
+        self.yaw = self.yaw.max(v[3].abs());
+        if w.is_steady(time) {
+            self.count += 1.0;
+            self.speed += v[0];
+            self.torque += v[1];
+            self.vmin = self.vmin.min(v[0]);
+            self.vmax = self.vmax.max(v[0]);
+            for (ti, s) in self.tyres.iter_mut().enumerate() {
                 let b = nv + ti * per;
                 // fz, fx, kappa, my, loaded radius
                 for (x, k) in s.iter_mut().zip([1, 2, 3, 6, 7]) {
@@ -200,19 +316,19 @@ fn summarise(rig: &DriveRig, recording: &Path) -> Result<(DriveSummary, Traces)>
             }
             if has_aero {
                 let a = nv + nt * per;
-                for (x, k) in air_sum.iter_mut().zip(0..3) {
+                for (x, k) in self.air.iter_mut().zip(0..3) {
                     *x += v[a + k];
                 }
             }
         }
-        if let Some([a, b]) = trace_win {
+        if let Some([a, b]) = w.trace {
             for ti in 0..nt {
                 let base = nv + ti * per;
                 let (fl, fv) = (v[base + 4], v[base + 5]);
                 if time >= a && time <= b {
-                    traces[ti][0].push((time, fv));
-                    traces[ti][1].push((time, fl));
-                    let e = &mut extremes[ti];
+                    self.traces[ti][0].push((time, fv));
+                    self.traces[ti][1].push((time, fl));
+                    let e = &mut self.extremes[ti];
                     e[0] = e[0].max(fv);
                     e[1] = e[1].min(fv);
                     e[2] = e[2].max(fl);
@@ -220,36 +336,30 @@ fn summarise(rig: &DriveRig, recording: &Path) -> Result<(DriveSummary, Traces)>
                 }
             }
         }
-        if obstacle.is_some() && time >= end - 0.5 {
-            for (ti, e) in extremes.iter_mut().enumerate() {
+        if w.obstacle.is_some() && time >= w.end - 0.5 {
+            for (ti, e) in self.extremes.iter_mut().enumerate() {
                 let fz = v[nv + ti * per + 1];
-                let before = sum[ti][0] / count.max(1.0);
+                let before = self.tyres[ti][0] / self.count.max(1.0);
                 e[4] = f64::max(e[4], (fz - before).abs());
             }
         }
     }
-    if count < 1.0 {
-        return Err(Error::Invalid(format!(
-            "{}: no steady samples after the {settle} s settling time{}",
-            recording.display(),
-            if obstacle.is_some() {
-                " and before the obstacle"
-            } else {
-                ""
-            }
-        )));
-    }
-    let mech = rig.mechanism();
-    let means: Vec<[f64; 5]> = sum.iter().map(|s| s.map(|x| x / count)).collect();
+}
+
+/// Per tyre: its steady means (`means`: Fz, Fx, κ, My, R_l), the Fx it must carry
+/// (`drag`: the mean air drag, 0 without air forces) and the MF slip that gives it.
+fn tyre_steady(rig: &DriveRig, means: &[[f64; 5]], drag: f64) -> Vec<TyreSteady> {
+    let nt = means.len();
     let driven = rig.driven_tyres();
+    let names = rig.tyre_names();
+    let mech = rig.mechanism();
+    let speed = rig.test().speed_mps;
     // Free-rolling wheels: −R_l·Fx + My = 0 about the bearing.
     let resistance: f64 = (0..nt)
         .filter(|t| !driven.contains(t))
         .map(|t| means[t][3] / means[t][4])
         .sum();
-    let air = air_sum.map(|x| x / count);
-    let drag = if has_aero { air[0] } else { 0.0 };
-    let tyres = (0..nt)
+    (0..nt)
         .map(|ti| {
             let [fz, fx, kappa, my, rl] = means[ti];
             let is_driven = driven.contains(&ti);
@@ -267,52 +377,31 @@ fn summarise(rig: &DriveRig, recording: &Path) -> Result<(DriveSummary, Traces)>
                 loaded_radius_m: rl,
                 kappa,
                 fx_required_n: need,
-                kappa_mf: mech.tyres[ti]
-                    .model
-                    .slip_for_fx(fz, need, d.speed_mps, 0.05),
+                kappa_mf: mech.tyres[ti].model.slip_for_fx(fz, need, speed, 0.05),
             }
         })
-        .collect();
-    let obstacle_rows = if obstacle.is_some() {
-        (0..nt)
-            .map(|ti| {
-                let e = extremes[ti];
-                ObstacleResponse {
-                    tyre: names[ti].clone(),
-                    fz_before_n: means[ti][0],
-                    fz_max_n: e[0],
-                    fz_min_n: e[1],
-                    fx_max_n: e[2],
-                    fx_min_n: e[3],
-                    fz_tail_n: e[4],
-                }
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let first = records.first().map_or(0.0, |r| r[0] + settle);
-    Ok((
-        DriveSummary {
-            speed_target_mps: d.speed_mps,
-            speed_mean_mps: speed_sum / count,
-            speed_min_mps: vmin,
-            speed_max_mps: vmax,
-            drive_torque_mean_nm: torque_sum / count,
-            max_lateral_m: lat,
-            max_yaw_rad: yaw,
-            steady_window_s: [first, steady_end.min(end)],
-            tyres,
-            obstacle: obstacle_rows,
-            aero: has_aero.then(|| AeroSteady {
-                drag_n: air[0],
-                lift_front_n: air[1],
-                lift_rear_n: air[2],
-                drag_power_w: air[0] * speed_sum / count,
-            }),
-        },
-        traces,
-    ))
+        .collect()
+}
+
+/// The obstacle table: per tyre its steady Fz before and the extremes of [`Sums`].
+fn obstacle_rows(
+    names: &[String],
+    means: &[[f64; 5]],
+    extremes: &[[f64; 5]],
+) -> Vec<ObstacleResponse> {
+    names
+        .iter()
+        .zip(means.iter().zip(extremes))
+        .map(|(name, (m, e))| ObstacleResponse {
+            tyre: name.clone(),
+            fz_before_n: m[0],
+            fz_max_n: e[0],
+            fz_min_n: e[1],
+            fx_max_n: e[2],
+            fx_min_n: e[3],
+            fz_tail_n: e[4],
+        })
+        .collect()
 }
 
 fn markdown(rig: &DriveRig, s: &DriveSummary) -> String {

@@ -1,4 +1,5 @@
 //! Errors of the experiment layer; sources are kept so the CLI can print the chain.
+use carvib_model::Located;
 use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
@@ -12,18 +13,11 @@ pub enum Error {
     Simulation(#[from] carvib_sim::SimError),
     #[error(transparent)]
     Record(#[from] carvib_record::RecordError),
+    /// Also the rig's own I/O and plot failures (`carvib_analysis::Error::Io`, `Plot`).
     #[error(transparent)]
     Analysis(#[from] carvib_analysis::Error),
     #[error(transparent)]
     Signal(#[from] carvib_signal::Error),
-    #[error("plot {path}: {message}")]
-    Plot { path: PathBuf, message: String },
-    // The OS cause in the message and not as a source: a `{:#}` chain prints it once.
-    #[error("{path}: {cause}")]
-    Io {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
     #[error("the simulation diverged at t = {time_s:.4} s (non-finite sensor values); the recording was not finished")]
     Diverged { time_s: f64 },
     // Building a rig and its run.
@@ -85,17 +79,47 @@ pub enum Error {
         what: &'static str,
         cause: serde_json::Error,
     },
-    /// Area A's analysis/correlation/outputs files still use it; they move to
-    /// carvib-analysis with their own typed errors.
-    #[error("{0}")]
-    Invalid(String),
+    /// A drive whose recording has no sample in the steady window (after the settling time,
+    /// and before the obstacle when there is one).
+    #[error("{}: no steady samples after the {settle_s} s settling time{}", recording.display(), if *obstacle { " and before the obstacle" } else { "" })]
+    NoSteadySamples {
+        recording: PathBuf,
+        settle_s: f64,
+        obstacle: bool,
+    },
+    #[error(transparent)]
+    RigidRing(#[from] carvib_tyre::RingError),
+}
+
+/// A scene's place, or the file of a recording, an output or a spill the error names.
+impl Located for Error {
+    fn location(&self) -> Option<&carvib_model::Location> {
+        match self {
+            Error::Model(m) => m.location(),
+            Error::Analysis(a) => a.location(),
+            _ => None,
+        }
+    }
+
+    fn file(&self) -> Option<&std::path::Path> {
+        match self {
+            Error::Analysis(a) => a.file(),
+            Error::Record(r) => carvib_analysis::error::record_file(r),
+            Error::NoRig { file } => Some(file),
+            Error::DamagedSpill { path, .. } => Some(path),
+            other => other.location().map(|at| at.file.as_path()),
+        }
+    }
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// An I/O failure on `path`, as the analysis crate words it.
 pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |cause| Error::Io {
-        path: path.to_path_buf(),
-        cause,
-    }
+    move |cause| carvib_analysis::error::io(path)(cause).into()
+}
+
+/// A plot of `path` that could not be drawn.
+pub(crate) fn plot(path: &std::path::Path) -> impl FnOnce(carvib_plot::PlotError) -> Error + '_ {
+    move |cause| carvib_analysis::error::plot(path)(cause).into()
 }

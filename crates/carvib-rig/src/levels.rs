@@ -241,10 +241,7 @@ fn write_overlay(
         ..Default::default()
     };
     for p in &paths[2..] {
-        carvib_plot::plot_bode(p, &series, &o).map_err(|e| Error::Plot {
-            path: p.clone(),
-            message: e.to_string(),
-        })?;
+        carvib_plot::plot_bode(p, &series, &o).map_err(crate::error::plot(p))?;
     }
     Ok(paths)
 }

@@ -218,10 +218,7 @@ pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<L
         ..Default::default()
     };
     for p in &extra[1..] {
-        carvib_plot::plot_magnitude(p, &series, &po).map_err(|e| Error::Plot {
-            path: p.clone(),
-            message: e.to_string(),
-        })?;
+        carvib_plot::plot_magnitude(p, &series, &po).map_err(crate::error::plot(p))?;
     }
     files.extend(extra.iter().cloned());
     Ok(LinearOutcome {

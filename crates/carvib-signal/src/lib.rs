@@ -116,9 +116,6 @@ pub enum Error {
     /// Nothing to work on (`no steps`, `no FRFs`).
     #[error("no {0}")]
     Nothing(&'static str),
-    /// A UFF file that does not read as a UFF (the message names the file and line).
-    #[error("{0}")]
-    Uff(String),
     #[error("signal too short: {0}")]
     TooShort(String),
     /// (The cause is in the message, not a `source`: printed once in an error chain.)
@@ -146,7 +143,6 @@ impl Error {
                 | Error::UnknownName { .. }
                 | Error::Malformed { .. }
                 | Error::Nothing(_)
-                | Error::Uff(_)
         )
     }
 

@@ -31,6 +31,7 @@ pub use design::{Design, DesignKind, Dist};
 pub use eval::{Prepared, Reference, SampleResult};
 pub use spec::{AnalysisKind, Study, StudyError};
 
+use carvib_input::Located;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -109,6 +110,30 @@ pub enum Error {
     /// The output folder's lock (another run writes this shard).
     #[error(transparent)]
     Record(#[from] carvib_record::RecordError),
+}
+
+/// The study file's place, or the output file or folder the error names.
+impl Located for Error {
+    fn location(&self) -> Option<&carvib_input::Location> {
+        match self {
+            Error::Study(s) => s.location(),
+            Error::Corrupt { at, .. } => Some(at),
+            _ => None,
+        }
+    }
+
+    fn file(&self) -> Option<&Path> {
+        match self {
+            Error::Io { path, .. }
+            | Error::ForeignShard { path, .. }
+            | Error::SampleBeyond { path, .. }
+            | Error::SampleDiffers { path, .. } => Some(path),
+            Error::NoShards { dir } | Error::SamplesMissing { dir, .. } => Some(dir),
+            Error::Interrupted { file, .. } => Some(file),
+            Error::Record(r) => carvib_analysis::error::record_file(r),
+            other => other.location().map(|at| at.file.as_path()),
+        }
+    }
 }
 
 /// The message of [`Error::ForeignShard`].

@@ -4,7 +4,7 @@
 //! validated; semantic errors name the file, the line of the table and the dotted key.
 
 use crate::design::{DesignKind, Dist};
-use carvib_input::Location;
+use carvib_input::{Located, Location};
 use carvib_model::{FrictionMode, ModelError};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -39,40 +39,18 @@ impl StudyError {
             rule: rule.into(),
         }
     }
+}
 
-    /// Where the error is.
-    pub fn location(&self) -> &Location {
-        match self {
+/// Every variant is at a place of the study file (`file()`, `line()`, `key()`,
+/// `message()` come with the trait).
+impl Located for StudyError {
+    fn location(&self) -> Option<&Location> {
+        Some(match self {
             StudyError::Read { at, .. }
             | StudyError::Syntax { at, .. }
             | StudyError::Scene { at, .. }
             | StudyError::Rule { at, .. } => at,
-        }
-    }
-
-    /// The study file.
-    pub fn file(&self) -> &Path {
-        &self.location().file
-    }
-
-    /// The 1-based line of the key's table, where known.
-    pub fn line(&self) -> Option<usize> {
-        self.location().line
-    }
-
-    /// The dotted key in the study file; `""` for whole-file errors.
-    pub fn key(&self) -> &str {
-        self.location().key_str()
-    }
-
-    /// What is wrong, without the location (the text after `file:line: `key`: `).
-    pub fn message(&self) -> String {
-        let full = self.to_string();
-        let at = self.location().to_string();
-        full.strip_prefix(&at)
-            .and_then(|s| s.strip_prefix(": "))
-            .map(str::to_string)
-            .unwrap_or(full)
+        })
     }
 }
 
@@ -1224,9 +1202,15 @@ mod tests {
             matches!(&e, StudyError::Rule { rule, .. } if rule.contains("found \"grid\"")),
             "{e:?}"
         );
-        assert_eq!((e.file(), e.key()), (Path::new("s.toml"), "design.kind"));
+        assert_eq!(
+            (e.file(), e.key()),
+            (Some(Path::new("s.toml")), "design.kind")
+        );
         assert!(e.line().is_some_and(|l| (5..=6).contains(&l)), "{e}");
-        assert_eq!(e.to_string(), format!("{}: {}", e.location(), e.message()));
+        assert_eq!(
+            e.to_string(),
+            format!("{}: {}", e.location().unwrap(), e.message())
+        );
         // A parameter's key is prefixed by its table.
         let e = error_of("std = 0.05", "std = -1.0");
         assert_eq!(e.key(), "parameter[0].std");

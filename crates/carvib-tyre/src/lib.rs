@@ -60,7 +60,7 @@ pub use model::{
 };
 pub use params::{Coeffs, MfVersion};
 pub use point::PointResult;
-pub use ring::{RingParameters, RingState, RingTyre};
+pub use ring::{RingError, RingParameters, RingState, RingTyre};
 pub use sweep::{CurveFamily, CURVE_STEMS};
 pub use tir::{TirError, TirFile, TirValue};
 pub use validity::{

@@ -140,6 +140,25 @@ pub enum TyreError {
     Degenerate { at: Location, why: String },
 }
 
+impl carvib_input::Located for TyreError {
+    fn location(&self) -> Option<&Location> {
+        match self {
+            TyreError::Io { at, .. }
+            | TyreError::Override { at, .. }
+            | TyreError::Degenerate { at, .. } => Some(at),
+            TyreError::Parse(e) => Some(&e.at),
+            TyreError::Missing(_) => None,
+        }
+    }
+
+    fn file(&self) -> Option<&Path> {
+        match self {
+            TyreError::Missing(m) => Some(Path::new(&m.file)),
+            other => other.location().map(|at| at.file.as_path()),
+        }
+    }
+}
+
 impl From<MissingData> for TyreError {
     fn from(m: MissingData) -> Self {
         TyreError::Missing(Box::new(m))

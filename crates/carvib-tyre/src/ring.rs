@@ -31,6 +31,41 @@ use crate::model::TyreModel;
 use crate::params;
 use crate::tir::TirValue;
 
+/// Why a tyre cannot have a rigid ring: each variant names the tyre (`tyre`: its name), the
+/// key and what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RingError {
+    /// A belt mass, inertia or frequency that must be > 0 (`key` as the message names it).
+    #[error("{tyre}: rigid ring: expected a positive {key}, found {value}")]
+    NotPositive {
+        tyre: String,
+        key: &'static str,
+        value: f64,
+    },
+    /// A damping ratio outside [0, 2).
+    #[error("{tyre}: rigid ring: expected {key} in [0, 2) (fraction of critical), found {value}")]
+    Damping {
+        tyre: String,
+        key: &'static str,
+        value: f64,
+    },
+    /// The belt's vertical stiffness does not exceed the tyre's (no positive residual spring).
+    #[error("{tyre}: rigid ring: the belt's vertical stiffness m_b·(2π·FREQ_LONG)² = {belt_n_per_m:.0} N/m must exceed the tyre's vertical stiffness (up to {tyre_n_per_m:.0} N/m at loads to {load_n:.0} N): raise FREQ_LONG or BELT_MASS")]
+    BeltTooSoft {
+        tyre: String,
+        belt_n_per_m: f64,
+        tyre_n_per_m: f64,
+        load_n: f64,
+    },
+    /// The belt's fore-aft compliance is not below the tyre's (no positive tread spring).
+    #[error("{tyre}: rigid ring: the belt's fore-aft compliance 1/c_b + Re·Rl/c_bθ = {belt_m_per_n:.3e} m/N exceeds the tyre's 1/kx = {tyre_m_per_n:.3e} m/N (LONGITUDINAL_STIFFNESS): raise FREQ_LONG / FREQ_WINDUP")]
+    BeltTooCompliant {
+        tyre: String,
+        belt_m_per_n: f64,
+        tyre_m_per_n: f64,
+    },
+}
+
 /// Ring parameters in SI units, and where each came from.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RingParameters {
@@ -55,7 +90,7 @@ impl RingParameters {
     /// The ring of `tyre` from its MF-Swift keys (defaults where absent, see the module).
     /// Errors name the key: a non-positive tyre mass or inertia without belt data, or a
     /// belt stiffness not above the tyre's vertical stiffness (no positive residual spring).
-    pub fn from_model(tyre: &TyreModel) -> Result<RingParameters, String> {
+    pub fn from_model(tyre: &TyreModel) -> Result<RingParameters, RingError> {
         let mut from_file = Vec::new();
         let mut defaulted = Vec::new();
         let mut get = |key: &'static str, section: &str, default: f64| -> f64 {
@@ -86,16 +121,20 @@ impl RingParameters {
             ("FREQ_WINDUP", f_wind),
         ] {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(format!(
-                    "{name}: rigid ring: expected a positive {k}, found {v}"
-                ));
+                return Err(RingError::NotPositive {
+                    tyre: name.to_string(),
+                    key: k,
+                    value: v,
+                });
             }
         }
         for (k, v) in [("DAMP_LONG", z_long), ("DAMP_WINDUP", z_wind)] {
             if !(0.0..2.0).contains(&v) {
-                return Err(format!(
-                    "{name}: rigid ring: expected {k} in [0, 2) (fraction of critical), found {v}"
-                ));
+                return Err(RingError::Damping {
+                    tyre: name.to_string(),
+                    key: k,
+                    value: v,
+                });
             }
         }
         let w_long = 2.0 * std::f64::consts::PI * f_long;
@@ -126,10 +165,12 @@ impl RingParameters {
             })
             .fold(0.0, f64::max);
         if !(p.c_translation > kmax) {
-            return Err(format!(
-                "{name}: rigid ring: the belt's vertical stiffness m_b·(2π·FREQ_LONG)² = {:.0} N/m must exceed the tyre's vertical stiffness (up to {kmax:.0} N/m at loads to {fmax:.0} N): raise FREQ_LONG or BELT_MASS",
-                p.c_translation
-            ));
+            return Err(RingError::BeltTooSoft {
+                tyre: name.to_string(),
+                belt_n_per_m: p.c_translation,
+                tyre_n_per_m: kmax,
+                load_n: fmax,
+            });
         }
         Ok(p)
     }
@@ -202,7 +243,7 @@ pub struct RingOutput {
 }
 
 impl RingTyre {
-    pub fn new(model: TyreModel) -> Result<RingTyre, String> {
+    pub fn new(model: TyreModel) -> Result<RingTyre, RingError> {
         let ring = RingParameters::from_model(&model)?;
         let fz0 = model.nominal_load();
         let rho = model.static_deflection(fz0);
@@ -211,11 +252,11 @@ impl RingTyre {
         let belt = 1.0 / ring.c_translation + arm / ring.c_rotation;
         let tread = 1.0 / (1.0 / kx - belt);
         if !(tread > 0.0 && tread.is_finite()) {
-            return Err(format!(
-                "{}: rigid ring: the belt's fore-aft compliance 1/c_b + Re·Rl/c_bθ = {belt:.3e} m/N exceeds the tyre's 1/kx = {:.3e} m/N (LONGITUDINAL_STIFFNESS): raise FREQ_LONG / FREQ_WINDUP",
-                model.name(),
-                1.0 / kx
-            ));
+            return Err(RingError::BeltTooCompliant {
+                tyre: model.name().to_string(),
+                belt_m_per_n: belt,
+                tyre_m_per_n: 1.0 / kx,
+            });
         }
         let tread_scale = tread / kx;
         Ok(RingTyre {

@@ -29,6 +29,12 @@ pub struct TirError {
     pub message: String,
 }
 
+impl carvib_input::Located for TirError {
+    fn location(&self) -> Option<&Location> {
+        Some(&self.at)
+    }
+}
+
 impl TirError {
     /// An error at `line` of `file` (`line` 0: the file as a whole).
     pub fn new(file: &str, line: usize, message: String) -> TirError {

@@ -64,7 +64,11 @@ fn parameters_from_the_file_and_documented_defaults() {
     assert!(d.from_file.is_empty() && d.defaulted.len() == 7);
     // A belt softer than the tyre has no residual spring: refused, naming the key.
     let e = RingParameters::from_model(&tyre_with(true, &[("FREQ_LONG", "20")])).unwrap_err();
-    assert!(e.contains("FREQ_LONG"), "{e}");
+    assert!(
+        matches!(&e, carvib_tyre::RingError::BeltTooSoft { belt_n_per_m, tyre_n_per_m, .. } if belt_n_per_m < tyre_n_per_m),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("FREQ_LONG"), "{e}");
 }
 
 /// Zero-crossing frequency [Hz] of a signal sampled at dt (between the first and the last

@@ -1,7 +1,7 @@
 //! Errors of carvib-update. Problems with the update file or its mode table carry the
 //! [`Location`] (file, line, dotted key); problems found while fitting name the target
 //! (`origin`: the `file:line` of a mode target, or an FRF target's file) or parameter.
-use carvib_input::Location;
+use carvib_input::{Located, Location};
 use carvib_mech::MechError;
 use carvib_model::ModelError;
 use std::path::PathBuf;
@@ -166,10 +166,12 @@ pub enum Error {
     NothingToPlot { what: &'static str },
 }
 
-impl Error {
-    /// Where in the user's file the problem is, if the error says.
-    pub fn location(&self) -> Option<&Location> {
+/// Where in the user's file the problem is, if the error says; the file of the errors that
+/// only name one.
+impl Located for Error {
+    fn location(&self) -> Option<&Location> {
         match self {
+            Error::Model(m) => m.location(),
             Error::Toml { at, .. }
             | Error::Expected { at, .. }
             | Error::Count { at, .. }
@@ -182,6 +184,14 @@ impl Error {
             | Error::At { at, .. }
             | Error::FrfTarget { at, .. } => Some(at),
             _ => None,
+        }
+    }
+
+    fn file(&self) -> Option<&std::path::Path> {
+        match self {
+            Error::Io { path, .. } | Error::PlotFormat { path } => Some(path),
+            Error::NoUsableTarget { file, .. } => Some(file),
+            other => other.location().map(|at| at.file.as_path()),
         }
     }
 }

@@ -1,5 +1,6 @@
 //! The update file's errors are variants a caller can match, with the place (file, line,
 //! key) as data, and read as `file:line: `key`: …` (issue 25).
+use carvib_model::Located;
 use carvib_update::{Error, UpdateSpec};
 use std::path::Path;
 
