@@ -15,6 +15,7 @@ mod correlation;
 mod error;
 mod outputs;
 mod shapes_recording;
+pub mod tables;
 pub mod uff;
 
 pub use analysis::{

@@ -126,53 +126,9 @@ pub fn run(a: CompareArgs) -> Result<()> {
     // An earlier comparison's files this one did not write (other channels) go with it.
     let stale = carvib_analysis::earlier_compare_outputs(&set);
     let files = set.commit(Some(&stale.iter().map(String::as_str).collect::<Vec<_>>()))?;
-    println!(
-        "measured: {} ({} channels)",
-        a.measured.display(),
-        measured.frf.channels.len()
-    );
-    for o in &c.channel_origin {
-        println!("  {o}");
-    }
-    println!("model: {}", model.what);
-    println!(
-        "{} shared channels, {:.2}-{:.2} Hz, unit {}; {} test modes, {} model modes fitted",
-        c.channels.len(),
-        c.band_hz.0,
-        c.band_hz.1,
-        c.unit,
-        c.test_modes.len(),
-        c.model_modes.len()
-    );
-    let list = |v: &[String]| {
-        if v.is_empty() {
-            "none".to_string()
-        } else {
-            v.join(", ")
-        }
-    };
-    println!(
-        "  model sensors not measured: {}",
-        list(&c.unmeasured_sensors)
-    );
-    println!(
-        "  measured channels without a model sensor: {}",
-        list(&c.unmatched_measured)
-    );
-    println!(
-        "  map entries matching no record: {}",
-        list(&c.unused_map_entries)
-    );
-    print!("{}", c.pair_table_text());
-    for m in c.analysis_modes.iter().filter(|m| m.pair.is_none()) {
-        println!(
-            "  model mode {:8.3} Hz {:<22}: {}",
-            m.frequency_hz, m.label, m.status
-        );
-    }
-    for n in &c.notes {
-        println!("note: {n}");
-    }
+    let n = measured.frf.channels.len();
+    let summary = carvib_analysis::tables::correlation_summary(&c, &a.measured, n, &model.what);
+    print!("{summary}");
     println!("wrote {} files to {}", files.len(), out.display());
     Ok(())
 }

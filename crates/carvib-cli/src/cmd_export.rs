@@ -49,20 +49,7 @@ pub fn run(cmd: ExportCmd) -> anyhow::Result<()> {
             let out = out.unwrap_or_else(|| recording.with_extension("wav"));
             let x = carvib_record::export_wav(&recording, &out, overwrite, &prefix)
                 .with_context(|| format!("exporting {} to WAV", recording.display()))?;
-            println!(
-                "wrote {} ({} channels x {} samples at {} Hz, value = sample * the channel's scale){}",
-                x.wav.display(),
-                x.topics.len(),
-                x.frames,
-                x.sample_rate,
-                match &x.sidecar {
-                    Some(s) => format!(" and {}", s.display()),
-                    None => " (a device: no sidecar)".into(),
-                }
-            );
-            for (t, s) in x.topics.iter().zip(&x.scales) {
-                println!("  {t}: scale {s:.6e}");
-            }
+            print!("{}", x.summary());
             Ok(())
         }
         ExportCmd::Uff {
@@ -135,14 +122,9 @@ fn export_uff(input: &Path, out: &Path, binary: bool, overwrite: bool) -> anyhow
     if let Some((set, _)) = set {
         set.commit(Some(&[]))?;
     }
-    println!(
-        "wrote {} ({} FRFs of {what} as UFF 58{}; node = channel number, +Z, reference node 0)",
-        out.display(),
-        recs.len(),
-        if binary { "b" } else { "" }
+    print!(
+        "{}",
+        carvib_analysis::tables::uff_export_text(out, &recs, &what, binary)
     );
-    for r in &recs {
-        println!("  node {:3} {}  {}", r.rsp_node, r.rsp_label(), r.id[0]);
-    }
     Ok(())
 }

@@ -5,11 +5,10 @@ use anyhow::{bail, Context, Result};
 
 use carvib_mech::linear::FrictionMode;
 
+use carvib_analysis::tables::resonance_summary;
 use carvib_analysis::Overrides;
 use carvib_record::output::{self, OutputSet};
-use carvib_signal::{PeakKind, ResonanceTable};
 use clap::Args;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 #[derive(Args)]
@@ -147,7 +146,7 @@ pub fn run(a: FrfArgs) -> Result<()> {
         r.frf.estimator,
         t.elapsed().as_secs_f64()
     );
-    print!("{}", summary(&r.resonances));
+    print!("{}", resonance_summary(&r.resonances));
     println!("wrote {} files to {}", files.len(), out.display());
     Ok(())
 }
@@ -197,80 +196,21 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
         },
     )
     .map_err(|e| no_space(e.into(), &set))?;
-    let set_frf = r.frf;
     let rows = match &time {
         Some(time) => Some(
-            carvib_analysis::compare_with_linear(time, &set_frf, set.stage(), true)
+            carvib_analysis::compare_with_linear(time, &r.frf, set.stage(), true)
                 .map_err(|e| no_space(e.into(), &set))?
                 .1,
         ),
         None => None,
     };
     let files = set.commit(Some(&names))?;
-    println!(
-        "{}: linear FRF, {} DOF ({:?} friction), {} channels × {} lines in {:.1} ms",
-        a.input.display(),
-        r.dofs,
-        r.friction,
-        set_frf.channels.len(),
-        set_frf.channels[0].frequency_hz.len(),
-        1e3 * r.frf_s
-    );
-    print!("{}", summary(&r.resonances));
+    println!("{}", r.header(&a.input));
+    print!("{}", resonance_summary(&r.resonances));
     println!("modal contributions at {}", r.contributions_at);
     if let (Some(c), Some(rows)) = (&a.compare, &rows) {
-        println!("compared with {}: {} peaks", c.display(), rows.len());
-        for r in rows {
-            if let (Some(fl), Some(dm)) = (r.f_linear_hz, r.dmag_percent) {
-                println!(
-                    "  {:<24} {:>8.3} Hz (linear {:>8.3})  |H| {:+.1} %",
-                    r.channel, r.f_time_hz, fl, dm
-                );
-            } else {
-                println!(
-                    "  {:<24} {:>8.3} Hz (no linear peak nearby)",
-                    r.channel, r.f_time_hz
-                );
-            }
-        }
+        print!("{}", carvib_analysis::tables::compare_rows_text(c, rows));
     }
     println!("wrote {} files to {}", files.len(), out.display());
     Ok(())
-}
-
-/// Short resonance summary: the magnitude peaks, one line each.
-pub fn summary(table: &ResonanceTable) -> String {
-    let mut s = String::new();
-    for r in table
-        .peaks
-        .iter()
-        .filter(|r| r.peak.kind == PeakKind::Magnitude)
-    {
-        let z = r
-            .peak
-            .zeta_half_power
-            .map(|z| format!("ζ {:.2} %", 100.0 * z))
-            .unwrap_or_default();
-        writeln!(
-            s,
-            "  {:<24} {:>8.3} Hz  |H| {:.4e}  {}",
-            r.channel, r.peak.frequency_hz, r.peak.magnitude, z
-        )
-        .unwrap();
-    }
-    if !table.modes.is_empty() {
-        let fs: Vec<String> = table
-            .modes
-            .iter()
-            .map(|m| {
-                format!(
-                    "{:.2} Hz ({:.2} %)",
-                    m.frequency_hz,
-                    100.0 * m.damping_ratio
-                )
-            })
-            .collect();
-        writeln!(s, "  fitted modes: {}", fs.join(", ")).unwrap();
-    }
-    s
 }

@@ -3,13 +3,13 @@
 //! the shards. docs/studies.md.
 use anyhow::bail;
 use carvib_record::output;
-use carvib_study::shard::{fmt_duration as fmt_s, parse_shard, shard_from_env};
+use carvib_study::messages::ProgressThrottle;
+use carvib_study::shard::{parse_shard, shard_from_env};
 use carvib_study::{run_shard, Prepared, ShardOptions, Study, StudyProgress};
 use clap::{Args, Subcommand};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::sync::Arc;
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -92,59 +92,15 @@ pub fn run(a: StudyArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
     if jobs == 0 {
         bail!("--jobs 0: expected at least 1");
     }
-    let total = p.study.total_samples();
     if !r.quiet {
-        eprintln!(
-            "study `{}`: {} samples ({:?}), {} parameters, {} result columns; shard {}/{}, {} jobs, into {} (hash {})",
-            p.study.name,
-            total,
-            p.study.design,
-            p.param_columns.len(),
-            p.result_columns.len(),
-            shard.0,
-            shard.1,
-            jobs,
-            out.display(),
-            p.hash
-        );
+        eprintln!("{}", p.banner(shard, jobs, &out));
     }
     let tty = is_tty();
-    let last = Mutex::new((Instant::now(), 0usize));
     let quiet = r.quiet;
+    let throttle = ProgressThrottle::new(tty);
     let show = |pr: &StudyProgress| {
-        if quiet {
-            return;
-        }
-        let mut l = last.lock().unwrap();
-        let done = pr.shard_done == pr.shard_total;
-        // A tty: a line redrawn twice a second; a log: about every 10 %.
-        let due = if tty {
-            l.0.elapsed().as_secs_f64() > 0.5
-        } else {
-            pr.shard_done * 10 / pr.shard_total.max(1) > l.1
-        };
-        if !(due || done) {
-            return;
-        }
-        *l = (Instant::now(), pr.shard_done * 10 / pr.shard_total.max(1));
-        let eta = pr.eta_s.map(fmt_s).unwrap_or_else(|| "–".into());
-        let msg = format!(
-            "study: {}/{} samples done (this shard {}/{}), {} failed, {} elapsed, ETA {}",
-            pr.done,
-            pr.total,
-            pr.shard_done,
-            pr.shard_total,
-            pr.failed,
-            fmt_s(pr.elapsed_s),
-            eta
-        );
-        if tty {
-            eprint!("\r{msg}\x1b[K");
-            if done {
-                eprintln!();
-            }
-        } else {
-            eprintln!("{msg}");
+        if let Some(msg) = throttle.due(pr).filter(|_| !quiet) {
+            eprint!("{msg}");
         }
     };
     let o = run_shard(
@@ -163,17 +119,7 @@ pub fn run(a: StudyArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
     }
     let o = o.map_err(|e| said(e.into(), &out))?;
     if !quiet {
-        eprintln!(
-            "shard {}/{}: {} samples evaluated ({} failed), {} already done, {} ({:.1} samples/s) -> {}",
-            shard.0,
-            shard.1,
-            o.evaluated,
-            o.failed,
-            o.skipped,
-            fmt_s(o.wall_s),
-            o.evaluated as f64 / o.wall_s.max(1e-9),
-            o.file.display()
-        );
+        eprintln!("{}", o.summary(shard));
     }
     if sharded && shard.1 > 1 {
         if !quiet {
@@ -185,7 +131,7 @@ pub fn run(a: StudyArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         return Ok(());
     }
     let c = carvib_study::collect_unit(&p, &out)?;
-    print_collected(&c, &out);
+    print!("{}", c.text(&out));
     Ok(())
 }
 
@@ -195,19 +141,6 @@ fn said(e: anyhow::Error, dir: &Path) -> anyhow::Error {
         output::no_space(dir, None).into()
     } else {
         e
-    }
-}
-
-fn print_collected(c: &carvib_study::Collected, out: &Path) {
-    println!("{}", c.summary_md);
-    println!(
-        "{} samples ({} failed); files in {}:",
-        c.rows.len(),
-        c.failed,
-        out.display()
-    );
-    for f in &c.files {
-        println!("  {}", f.display());
     }
 }
 
@@ -227,6 +160,6 @@ fn run_collect(dir: &Path, study: Option<&Path>) -> anyhow::Result<()> {
     };
     let p = Prepared::new(Study::open(&file)?)?;
     let c = carvib_study::collect_unit(&p, dir)?;
-    print_collected(&c, dir);
+    print!("{}", c.text(dir));
     Ok(())
 }

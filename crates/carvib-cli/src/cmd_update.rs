@@ -2,7 +2,6 @@
 //! (docs/updating.md). Writes the updated scene, report.md, update.json and plots.
 use anyhow::{Context, Result};
 use carvib_record::output::{self, OutputSet};
-use carvib_update::verify::VerifiedChannel;
 use carvib_update::{update_with_progress, FrfTarget, UpdateSpec};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -44,12 +43,7 @@ pub fn run(a: UpdateArgs) -> Result<()> {
     let frfs = read_frf_targets(&spec)?;
     output::fault_point("analysis");
     let targets = frfs.clone();
-    let r = update_with_progress(&spec, frfs, &|p| {
-        eprintln!(
-            "iteration {:>3}: cost {:.4e}, {} model evaluations; largest residual {:+.3} ({})",
-            p.iteration, p.cost, p.evaluations, p.worst.1, p.worst.0
-        )
-    })?;
+    let r = update_with_progress(&spec, frfs, &|p| eprintln!("{}", p.line()))?;
     r.write(set.stage(), &spec.scene)
         .map_err(|e| crate::cmd_frf::no_space(e.into(), &set))?;
     // `verify/` is the update's (in its manifest: replaced by the next update, with or
@@ -60,44 +54,7 @@ pub fn run(a: UpdateArgs) -> Result<()> {
         std::fs::create_dir(&v).map_err(|e| anyhow::anyhow!("{}: {e}", v.display()))?;
     }
     let files = set.commit(None)?;
-    println!("{}", r.status);
-    println!(
-        "{} iterations, {} model evaluations ({}), {:.2} s ({}); cost {:.4e} -> {:.4e}",
-        r.iterations,
-        r.evaluations,
-        r.jacobian_text(),
-        r.wall_s,
-        r.termination,
-        r.cost_before,
-        r.cost_after
-    );
-    println!(
-        "{:<60} {:>14} {:>14} {:>9}",
-        "parameter", "start", "updated", "change"
-    );
-    for p in &r.parameters {
-        println!(
-            "{:<60} {:>14.6e} {:>14.6e} {:>+8.2}%{}",
-            p.name,
-            p.start,
-            p.updated,
-            p.change_percent,
-            if p.at_bound { " at bound" } else { "" }
-        );
-    }
-    for w in &r.warnings {
-        if w.serious {
-            println!("warning: {}", w.message);
-        } else {
-            println!("note: {}", w.message);
-        }
-    }
-    for g in &r.suggestions {
-        println!(
-            "suggestion: freeing `{}` ({:+.1} %) would reduce the targets' cost {:.4e} -> {:.4e} (linear prediction)",
-            g.selector, g.change_percent, g.cost_now, g.cost_predicted
-        );
-    }
+    print!("{}", r.summary());
     for f in files {
         println!("wrote {}", f.display());
     }
@@ -143,27 +100,8 @@ fn verify(spec: &UpdateSpec, out: &Path, targets: &[FrfTarget]) -> Result<()> {
     // The overlays join the run's files in verify/ together (staged, then renamed).
     let plots = OutputSet::open(&dir, true)?;
     let checked = carvib_update::verify::verify_frfs(targets, sim, plots.stage())?;
-    let said: Vec<String> = checked
-        .into_iter()
-        .map(|c| match c {
-            VerifiedChannel::NotInRun { channel } => {
-                format!("verify: {channel} is not a channel of the run")
-            }
-            VerifiedChannel::Compared {
-                channel,
-                rms_db,
-                lines,
-                plot,
-            } => format!(
-                "verify: {channel:<24} {}; wrote {}",
-                match rms_db {
-                    Some(d) => format!("RMS difference {d:.2} dB on {lines} lines"),
-                    None => "no target line in band within the run's lines".into(),
-                },
-                plots.final_path(&plot).display()
-            ),
-        })
-        .collect();
+    let shown = |p: &Path| plots.final_path(p);
+    let said: Vec<String> = checked.iter().map(|c| c.line(&shown)).collect();
     plots.commit(Some(&[]))?;
     for l in said {
         println!("{l}");

@@ -40,20 +40,9 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
-/// Progress line: fraction over all blocks, ETA from the rate so far.
+/// The progress line on stderr, redrawn in place.
 fn print_progress(p: &Progress, prefix: &str) {
-    let f = p.fraction();
-    let left = if f > 0.0 {
-        p.elapsed_s * (1.0 - f) / f
-    } else {
-        f64::NAN
-    };
-    eprint!(
-        "\r  {prefix}simulating {:5.1} % of {:.1} s ({:.0} s left)   ",
-        100.0 * f,
-        p.duration_s,
-        left
-    );
+    eprint!("{}", p.line(prefix));
     let _ = std::io::stderr().flush();
 }
 
@@ -126,24 +115,7 @@ pub fn run(a: RunArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         if !a.quiet {
             eprintln!();
         }
-        println!("{}: {} levels", sc.name, r.runs.len());
-        for l in &r.runs {
-            let st = &l.outcome.stats;
-            let stuck: Vec<String> = st
-                .stuck_fraction
-                .iter()
-                .map(|(n, f)| format!("{n} {:.0} %", 100.0 * f))
-                .collect();
-            println!(
-                "  ×{}: stuck {} → {}",
-                l.level,
-                stuck.join(", "),
-                l.out_dir.display()
-            );
-        }
-        for f in &r.files {
-            println!("  {}", f.display());
-        }
+        print!("{}", r.summary(&sc.name));
         return Ok(());
     }
     let quiet = a.quiet;
@@ -153,47 +125,12 @@ pub fn run(a: RunArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
         }
     })
     .with_context(|| format!("running {}", a.scenario.display()))?;
-    let st = &r.stats;
     if !a.quiet {
-        eprintln!(
-            "\r  simulated {:.1} s in {:.1} s ({} block{}){:30}",
-            st.duration_s,
-            st.wall_s,
-            st.blocks,
-            if st.blocks > 1 { "s in parallel" } else { "" },
-            ""
-        );
+        eprintln!("{}", r.stats.done_line());
     }
     for w in &r.analysis.warnings {
         eprintln!("warning: {w}");
     }
-    println!(
-        "{}: simulated {:.1} s in {:.1} s wall ({:.3} s/s), {} in {:.2} s",
-        sc.name,
-        st.duration_s,
-        st.wall_s,
-        st.wall_s / st.duration_s,
-        if r.analysis.frf.channels.is_empty() {
-            "PSDs (response only, no FRF)"
-        } else {
-            "FRFs"
-        },
-        r.analysis_s
-    );
-    for (name, frac) in &st.stuck_fraction {
-        println!("  friction {name}: stuck {:.1} % of the time", 100.0 * frac);
-    }
-    for c in &r.analysis.comfort {
-        println!(
-            "  comfort {:<20} {} a_w {:.4} m/s²  crest {:.2}",
-            c.channel, c.weighting, c.rms, c.crest_factor
-        );
-    }
-    println!("  recording {}", r.recording.display());
-    println!(
-        "  foxglove  {} (layout for this recording)",
-        out.join(carvib_rig::LAYOUT_FILE).display()
-    );
-    println!("  report    {}", r.report_path.display());
+    print!("{}", r.summary(&sc.name, &out));
     Ok(())
 }

@@ -16,6 +16,7 @@ pub mod derivatives;
 pub mod elements;
 pub mod frf;
 pub mod linear;
+pub mod modes_report;
 pub mod tracking;
 
 use carvib_model::{Attach, DofKind, DryFriction, Model};

@@ -1,6 +1,7 @@
 //! WAV export of a recording's accelerometer channels (multi-channel 32-bit float) with a
 //! JSON sidecar that names the channels and states the scale.
 
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::output::{self, OutputSet};
@@ -21,6 +22,30 @@ pub struct WavExport {
     /// Per channel: physical value = sample * scale (the channel's peak |value|; 1 if all
     /// its samples are 0).
     pub scales: Vec<f64>,
+}
+
+impl WavExport {
+    /// What `carvib export wav` says: the files, channels, samples and each channel's scale.
+    pub fn summary(&self) -> String {
+        let mut s = String::new();
+        writeln!(
+            s,
+            "wrote {} ({} channels x {} samples at {} Hz, value = sample * the channel's scale){}",
+            self.wav.display(),
+            self.topics.len(),
+            self.frames,
+            self.sample_rate,
+            match &self.sidecar {
+                Some(p) => format!(" and {}", p.display()),
+                None => " (a device: no sidecar)".into(),
+            }
+        )
+        .unwrap();
+        for (t, scale) in self.topics.iter().zip(&self.scales) {
+            writeln!(s, "  {t}: scale {scale:.6e}").unwrap();
+        }
+        s
+    }
 }
 
 /// The sidecar of a WAV file: `<wav>.json`.

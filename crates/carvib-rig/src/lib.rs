@@ -17,6 +17,7 @@
 //! println!("{}", out.report_path.display());
 //! ```
 
+mod check;
 mod drive;
 mod drive_outputs;
 mod driven;
@@ -35,8 +36,10 @@ mod run;
 mod scene;
 mod setup;
 mod shaker;
+mod summaries;
 mod view;
 
+pub use check::CheckSummary;
 pub use drive::DriveRig;
 pub use error::{Error, Result};
 pub use four_post::FourPostRig;

@@ -21,6 +21,7 @@
 
 pub mod design;
 pub mod eval;
+pub mod messages;
 pub mod plots;
 pub mod shard;
 pub mod spec;

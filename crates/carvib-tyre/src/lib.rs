@@ -46,6 +46,7 @@ pub mod mf;
 pub mod model;
 pub mod params;
 pub mod point;
+pub mod report;
 pub mod ring;
 pub mod sweep;
 pub mod tir;

@@ -19,6 +19,7 @@ use carvib_model::{FrictionMode, Param, SceneParams};
 pub mod analytic;
 pub mod error;
 mod frf_targets;
+pub mod messages;
 pub mod pairing;
 pub mod plots;
 pub mod report;
