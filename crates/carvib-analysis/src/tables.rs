@@ -45,6 +45,30 @@ pub fn resonance_summary(table: &ResonanceTable) -> String {
     s
 }
 
+/// What `carvib frf` says of a recording's analysis (taking `elapsed_s`): the channels,
+/// lines and estimator with the resonance summary, or for a response-only recording (no
+/// input to refer FRFs to) that it has PSDs and ride comfort.
+pub fn recording_frf_text(input: &Path, r: &crate::AnalysisOutput, elapsed_s: f64) -> String {
+    if r.frf.channels.is_empty() {
+        return format!(
+            "{}: response-only recording (no FRF): acceleration PSDs and ride comfort, {:.2} s\n",
+            input.display(),
+            elapsed_s
+        );
+    }
+    let lines = r.frf.channels[0].frequency_hz.len();
+    let mut s = format!(
+        "{}: {} channels, {} lines ({}), {:.2} s\n",
+        input.display(),
+        r.frf.channels.len(),
+        lines,
+        r.frf.estimator,
+        elapsed_s
+    );
+    s += &resonance_summary(&r.resonances);
+    s
+}
+
 /// The peaks of a time-domain `frf.json` (`compared`) against the linear FRF, one line each.
 pub fn compare_rows_text(compared: &Path, rows: &[CompareRow]) -> String {
     let mut s = String::new();
@@ -73,6 +97,16 @@ pub fn compare_rows_text(compared: &Path, rows: &[CompareRow]) -> String {
         }
     }
     s
+}
+
+/// The title that heads every plot of a comparison: the file names (not paths).
+pub fn compare_title(measured: &Path, simulated: &Path) -> String {
+    let name = |p: &Path| {
+        p.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| p.display().to_string())
+    };
+    format!("{} vs {}", name(measured), name(simulated))
 }
 
 /// The summary of a correlation: the measured file and its channels, the model side,

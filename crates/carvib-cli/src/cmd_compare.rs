@@ -114,13 +114,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
     };
     output::fault_point("analysis");
     let c = correlate(&measured, &model, &o)?;
-    // File names, not paths: the title heads every plot.
-    let name = |p: &Path| {
-        p.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| p.display().to_string())
-    };
-    let title = format!("{} vs {}", name(&a.measured), name(sim));
+    let title = carvib_analysis::tables::compare_title(&a.measured, sim);
     write_correlation(&c, set.stage(), &title, true)
         .map_err(|e| crate::cmd_frf::no_space(e.into(), &set))?;
     // An earlier comparison's files this one did not write (other channels) go with it.

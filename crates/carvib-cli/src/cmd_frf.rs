@@ -124,29 +124,8 @@ pub fn run(a: FrfArgs) -> Result<()> {
     for w in &r.warnings {
         eprintln!("warning: {w}");
     }
-    if r.frf.channels.is_empty() {
-        // A drive over a level road or an obstacle: no input to refer FRFs to.
-        println!(
-            "{}: response-only recording (no FRF): acceleration PSDs and ride comfort, {:.2} s",
-            a.input.display(),
-            t.elapsed().as_secs_f64()
-        );
-        println!("wrote {} files to {}", files.len(), out.display());
-        return Ok(());
-    }
-    println!(
-        "{}: {} channels, {} lines ({}), {:.2} s",
-        a.input.display(),
-        r.frf.channels.len(),
-        r.frf
-            .channels
-            .first()
-            .map(|c| c.frequency_hz.len())
-            .unwrap_or(0),
-        r.frf.estimator,
-        t.elapsed().as_secs_f64()
-    );
-    print!("{}", resonance_summary(&r.resonances));
+    let said = carvib_analysis::tables::recording_frf_text(&a.input, &r, t.elapsed().as_secs_f64());
+    print!("{said}");
     println!("wrote {} files to {}", files.len(), out.display());
     Ok(())
 }
@@ -173,11 +152,7 @@ fn run_linear(a: &FrfArgs) -> Result<()> {
         None
     };
     let set = OutputSet::open(&out, a.overwrite)?;
-    let mut names: Vec<&str> = carvib_analysis::ANALYSIS_OUTPUTS.to_vec();
-    names.extend(carvib_rig::LINEAR_OUTPUTS);
-    if a.compare.is_some() {
-        names.extend(carvib_analysis::COMPARE_OUTPUTS);
-    }
+    let names = carvib_rig::linear_output_names(a.compare.is_some());
     set.refuse_existing(&names)?;
     let time = match &a.compare {
         Some(c) => Some(

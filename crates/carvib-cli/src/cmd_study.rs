@@ -7,6 +7,7 @@ use carvib_study::messages::ProgressThrottle;
 use carvib_study::shard::{parse_shard, shard_from_env};
 use carvib_study::{run_shard, Prepared, ShardOptions, Study, StudyProgress};
 use clap::{Args, Subcommand};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -52,15 +53,6 @@ pub struct RunStudyArgs {
     pub quiet: bool,
 }
 
-fn is_tty() -> bool {
-    #[cfg(unix)]
-    unsafe {
-        libc::isatty(2) == 1
-    }
-    #[cfg(not(unix))]
-    false
-}
-
 pub fn run(a: StudyArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
     if let Some(StudyCmd::Collect { dir, study }) = a.cmd {
         return run_collect(&dir, study.as_deref());
@@ -95,7 +87,8 @@ pub fn run(a: StudyArgs, cancel: Arc<AtomicBool>) -> anyhow::Result<()> {
     if !r.quiet {
         eprintln!("{}", p.banner(shard, jobs, &out));
     }
-    let tty = is_tty();
+    // stderr a terminal: the progress line is redrawn in place.
+    let tty = std::io::stderr().is_terminal();
     let quiet = r.quiet;
     let throttle = ProgressThrottle::new(tty);
     let show = |pr: &StudyProgress| {

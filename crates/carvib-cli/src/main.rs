@@ -50,11 +50,7 @@ mod ranges;
 mod run;
 
 fn main() {
-    // Behave like a Unix tool when the output pipe closes (`carvib modes ... | head`).
-    #[cfg(unix)]
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    carvib_record::interrupt::default_sigpipe();
     let cli = Cli::parse();
     // Ctrl-C or SIGTERM: the command stops at its next check and leaves the output folder
     // as it was (outputs are staged and renamed into place at the end,
@@ -62,7 +58,7 @@ fn main() {
     // the staging folder, and a folder the command created goes too) and says so; a second
     // signal kills at once, except while the renames run.
     let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    install_interrupt(cancel.clone());
+    carvib_record::interrupt::install(cancel.clone());
     let result = match cli.command {
         Command::Run(a) => run::run(a, cancel),
         Command::Modes(a) => cmd_modes::run(a),
@@ -78,42 +74,5 @@ fn main() {
     if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(1);
-    }
-}
-
-static INTERRUPTED: std::sync::OnceLock<std::sync::Arc<std::sync::atomic::AtomicBool>> =
-    std::sync::OnceLock::new();
-
-extern "C" fn on_interrupt(sig: libc::c_int) {
-    carvib_record::output::note_interrupt();
-    if let Some(f) = INTERRUPTED.get() {
-        // Second signal: stop now — unless the outputs are being renamed into place (a
-        // few renames; stopping there would leave a folder of old and new files).
-        if f.swap(true, std::sync::atomic::Ordering::SeqCst) && !carvib_record::output::committing()
-        {
-            unsafe { libc::_exit(128 + sig) };
-        }
-        // write(2) is async-signal-safe (eprintln! is not): say why the run stops.
-        let msg: &[u8] = if sig == libc::SIGTERM {
-            b"\ncarvib: SIGTERM received: stopping cleanly (a second signal stops at once)\n"
-        } else {
-            b"\ncarvib: interrupted: stopping cleanly (a second Ctrl-C stops at once)\n"
-        };
-        unsafe { libc::write(2, msg.as_ptr().cast(), msg.len()) };
-    }
-}
-
-/// SIGINT (Ctrl-C) and SIGTERM (what Slurm and Kubernetes send at a time limit or a
-/// preemption) set `flag`: the run stops at its next check, like a Ctrl-C.
-fn install_interrupt(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
-    let _ = INTERRUPTED.set(flag);
-    #[cfg(unix)]
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        unsafe {
-            libc::signal(
-                sig,
-                on_interrupt as extern "C" fn(libc::c_int) as libc::sighandler_t,
-            );
-        }
     }
 }

@@ -124,3 +124,46 @@ impl ModesReport<'_> {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A mass on a spring and damper to ground: f = √(k/m)/2π, ζ = c/(2√(km)).
+    #[test]
+    fn the_table_shows_the_analytic_mode_of_a_mass_on_a_spring() {
+        let (m, k, c) = (10.0, 4.0e4, 30.0);
+        let dir = std::env::temp_dir().join(format!("carvib-modes-report-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("one_dof.toml");
+        let text = format!(
+            "name = \"one dof\"\ngravity = [0.0, 0.0, -9.81]\n[bodies.mass]\nmass = {m}\ninertia = [1.0, 1.0, 1.0]\ncog = [0.0, 0.0, 0.5]\n[joints.ground_mass]\nparent = \"ground\"\nchild = \"mass\"\nat = [0.0, 0.0, 0.5]\ndofs = [{{ trans = \"z\", stiffness = {k}, damping = {c} }}]\n"
+        );
+        std::fs::write(&path, text).unwrap();
+        let model = carvib_model::load_model(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mech = Mechanism::new(&model).unwrap();
+        let lin = mech.linearize(FrictionMode::Stuck);
+        let modes = mech.try_modes(&lin).unwrap();
+        let r = ModesReport {
+            scene: &path,
+            mech: &mech,
+            friction: FrictionMode::Stuck,
+            lin: &lin,
+            modes: &modes,
+        };
+        let t = r.table(false);
+        let f = (k / m).sqrt() / (2.0 * std::f64::consts::PI);
+        let zeta = c / (2.0 * (k * m).sqrt());
+        let row = format!("{:>4} {:>10.3} {:>9.3}  ", 1, f, 100.0 * zeta);
+        assert!(
+            t.starts_with("one dof: 1 DOF (0 friction DOFs stuck)\n"),
+            "{t}"
+        );
+        assert!(t.lines().any(|l| l.starts_with(&row)), "{row:?} in\n{t}");
+        assert_eq!(t.lines().count(), 4, "{t}");
+        let j = r.json();
+        assert_eq!(j["dofs"], 1);
+        assert!((j["modes"][0]["frequency_hz"].as_f64().unwrap() - f).abs() < 1e-9 * f);
+    }
+}

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 mod clock;
 mod foxglove;
 mod groups;
+pub mod interrupt;
 pub mod output;
 pub mod proto;
 mod reader;

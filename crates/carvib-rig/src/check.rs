@@ -231,3 +231,48 @@ impl CheckSummary<'_> {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A model file (no rig) of a mass on a spring and damper: the summary names no rig
+    /// and lists the analytic mode, f = √(k/m)/2π, ζ = c/(2√(km)).
+    #[test]
+    fn a_model_file_is_summarised_with_its_analytic_mode() {
+        let (m, k, c) = (10.0, 4.0e4, 30.0);
+        let dir = std::env::temp_dir().join(format!("carvib-check-summary-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("one_dof.toml");
+        let text = format!(
+            "name = \"one dof\"\ngravity = [0.0, 0.0, -9.81]\n[bodies.mass]\nmass = {m}\ninertia = [1.0, 1.0, 1.0]\ncog = [0.0, 0.0, 0.5]\n[joints.ground_mass]\nparent = \"ground\"\nchild = \"mass\"\nat = [0.0, 0.0, 0.5]\ndofs = [{{ trans = \"z\", stiffness = {k}, damping = {c} }}]\n"
+        );
+        std::fs::write(&path, text).unwrap();
+        let sc = carvib_model::load_scenario(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mech = Mechanism::new(&sc.model).unwrap();
+        let lin = mech.linearize(sc.analysis.friction);
+        let modes = mech.try_modes(&lin).unwrap();
+        let t = CheckSummary {
+            file: "one_dof.toml",
+            scenario: &sc,
+            mech: &mech,
+            rig: None,
+            lin: &lin,
+            modes: &modes,
+            road_warnings: &["a road note".to_string()],
+        }
+        .text();
+        let f = (k / m).sqrt() / (2.0 * std::f64::consts::PI);
+        let zeta = c / (2.0 * (k * m).sqrt());
+        let row = format!("    {:8.3} Hz  {:6.2} %  ", f, 100.0 * zeta);
+        assert!(t.starts_with("one_dof.toml: ok — "), "{t}");
+        assert!(
+            t.contains("1 bodies (0 massless), 10.0 kg; 1 joints, 1 DOF"),
+            "{t}"
+        );
+        assert!(t.contains("\n  rig         none (a model file;"), "{t}");
+        assert!(t.lines().any(|l| l.starts_with(&row)), "{row:?} in\n{t}");
+        assert!(t.ends_with("  warning: a road note\n"), "{t}");
+    }
+}

@@ -22,6 +22,7 @@ mod drive;
 mod drive_outputs;
 mod driven;
 mod error;
+mod export;
 mod four_post;
 mod geometry;
 mod layout;
@@ -42,13 +43,15 @@ mod view;
 pub use check::CheckSummary;
 pub use drive::DriveRig;
 pub use error::{Error, Result};
+pub use export::{export_uff, uff_records, ExportError, UffExport};
 pub use four_post::FourPostRig;
 pub use geometry::check_road_geometry;
 pub use levels::{
     check_levels, run_levels, LevelRun, LevelsOutcome, MAX_LEVEL, MAX_LEVELS, MIN_LEVEL,
 };
 pub use linear::{
-    linear_lines, linear_test, LinearOptions, LinearOutcome, LINEAR_OUTPUTS, MAX_LINES,
+    linear_lines, linear_output_names, linear_test, LinearOptions, LinearOutcome, LINEAR_OUTPUTS,
+    MAX_LINES,
 };
 pub use model_side::{model_frf, model_side};
 pub use rig::{Block, BlockDriver, BlockRun, NoLinearInput, Rig, RigDeclaration, RigOptions};

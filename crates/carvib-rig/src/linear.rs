@@ -108,6 +108,17 @@ pub const LINEAR_OUTPUTS: [&str; 3] = [
     "modal_contributions.png",
 ];
 
+/// Every file [`linear_test`] writes, and with `compared` those of
+/// [`carvib_analysis::compare_with_linear`].
+pub fn linear_output_names(compared: bool) -> Vec<&'static str> {
+    let mut names: Vec<&str> = carvib_analysis::ANALYSIS_OUTPUTS.to_vec();
+    names.extend(LINEAR_OUTPUTS);
+    if compared {
+        names.extend(carvib_analysis::COMPARE_OUTPUTS);
+    }
+    names
+}
+
 /// Linear FRFs of `sc` into `out_dir` (the same files as a run's, plus modal contributions).
 pub fn linear_test(sc: &Scenario, out_dir: &Path, o: &LinearOptions) -> Result<LinearOutcome> {
     let mech = Mechanism::new(&sc.model)?;

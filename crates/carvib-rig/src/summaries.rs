@@ -131,3 +131,23 @@ impl LinearOutcome {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_progress_line_extrapolates_the_time_left_from_the_rate() {
+        // A quarter done in 10 s: 30 s left.
+        let p = Progress {
+            steps_done: 25,
+            steps_total: 100,
+            elapsed_s: 10.0,
+            duration_s: 60.0,
+        };
+        assert_eq!(
+            p.line("level 2 "),
+            "\r  level 2 simulating  25.0 % of 60.0 s (30 s left)   "
+        );
+    }
+}
