@@ -132,7 +132,7 @@ mod tests {
     /// A mass on a spring and damper to ground: f = √(k/m)/2π, ζ = c/(2√(km)).
     #[test]
     fn the_table_shows_the_analytic_mode_of_a_mass_on_a_spring() {
-        let (m, k, c) = (10.0, 4.0e4, 30.0);
+        let (m, k, c): (f64, f64, f64) = (10.0, 4.0e4, 30.0);
         let dir = std::env::temp_dir().join(format!("carvib-modes-report-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("one_dof.toml");

@@ -240,7 +240,7 @@ mod tests {
     /// and lists the analytic mode, f = √(k/m)/2π, ζ = c/(2√(km)).
     #[test]
     fn a_model_file_is_summarised_with_its_analytic_mode() {
-        let (m, k, c) = (10.0, 4.0e4, 30.0);
+        let (m, k, c): (f64, f64, f64) = (10.0, 4.0e4, 30.0);
         let dir = std::env::temp_dir().join(format!("carvib-check-summary-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("one_dof.toml");

@@ -115,6 +115,9 @@ mod tests {
             re: vec![re; 3],
             im: vec![0.5; 3],
             coherence: None,
+            gyy: None,
+            noise_variance: None,
+            total_variance: None,
         };
         let p = dir.join("frf.json");
         let set = FrfSet::new(vec![ch("a", 1.0), ch("b", 2.0)], "H1", 1.0, 1);

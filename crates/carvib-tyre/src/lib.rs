@@ -3,7 +3,8 @@
 //! * [`tir`]: reader for `.tir` property files (MF 5.2, PAC2002, MF 6.1/6.2);
 //! * [`mf`]: the Magic Formula (Pacejka, *Tire and Vehicle Dynamics*, 3rd ed., 4.3.2);
 //! * [`TyreModel`]: validated data, vertical model, carcass stiffness, contact;
-//! * [`validity`]: the file's own validity ranges and the check of an operating point.
+//! * [`validity`]: the file's own validity ranges and the check of an operating point;
+//! * [`report`]: a file evaluated at an operating point as `carvib tyre` prints it.
 //!
 //! Building a model fails with a [`TyreError`] naming the file (and the line, where there
 //! is one) when the file does not parse, lacks required sections or coefficients
