@@ -107,7 +107,7 @@ impl CheckSummary<'_> {
             .unwrap(),
             Some(r) => {
                 let steps: usize = r.blocks().iter().map(|b| b.end - b.warm_start).sum();
-                let d = r.declaration(&sc);
+                let d = r.declaration(sc);
                 writeln!(s, "  rig         {}", d.description).unwrap();
                 writeln!(
                 s,
