@@ -114,65 +114,15 @@ pub fn run(a: CompareArgs) -> Result<()> {
     };
     output::fault_point("analysis");
     let c = correlate(&measured, &model, &o)?;
-    // File names, not paths: the title heads every plot.
-    let name = |p: &Path| {
-        p.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| p.display().to_string())
-    };
-    let title = format!("{} vs {}", name(&a.measured), name(sim));
+    let title = carvib_analysis::tables::compare_title(&a.measured, sim);
     write_correlation(&c, set.stage(), &title, true)
         .map_err(|e| crate::cmd_frf::no_space(e.into(), &set))?;
     // An earlier comparison's files this one did not write (other channels) go with it.
     let stale = carvib_analysis::earlier_compare_outputs(&set);
     let files = set.commit(Some(&stale.iter().map(String::as_str).collect::<Vec<_>>()))?;
-    println!(
-        "measured: {} ({} channels)",
-        a.measured.display(),
-        measured.frf.channels.len()
-    );
-    for o in &c.channel_origin {
-        println!("  {o}");
-    }
-    println!("model: {}", model.what);
-    println!(
-        "{} shared channels, {:.2}-{:.2} Hz, unit {}; {} test modes, {} model modes fitted",
-        c.channels.len(),
-        c.band_hz.0,
-        c.band_hz.1,
-        c.unit,
-        c.test_modes.len(),
-        c.model_modes.len()
-    );
-    let list = |v: &[String]| {
-        if v.is_empty() {
-            "none".to_string()
-        } else {
-            v.join(", ")
-        }
-    };
-    println!(
-        "  model sensors not measured: {}",
-        list(&c.unmeasured_sensors)
-    );
-    println!(
-        "  measured channels without a model sensor: {}",
-        list(&c.unmatched_measured)
-    );
-    println!(
-        "  map entries matching no record: {}",
-        list(&c.unused_map_entries)
-    );
-    print!("{}", c.pair_table_text());
-    for m in c.analysis_modes.iter().filter(|m| m.pair.is_none()) {
-        println!(
-            "  model mode {:8.3} Hz {:<22}: {}",
-            m.frequency_hz, m.label, m.status
-        );
-    }
-    for n in &c.notes {
-        println!("note: {n}");
-    }
+    let n = measured.frf.channels.len();
+    let summary = carvib_analysis::tables::correlation_summary(&c, &a.measured, n, &model.what);
+    print!("{summary}");
     println!("wrote {} files to {}", files.len(), out.display());
     Ok(())
 }
