@@ -57,6 +57,11 @@ def main(path, expected_path):
         for ci in summary.chunk_indexes:
             check(ci.compression == "zstd", f"chunk compression {ci.compression!r}, want zstd")
             check(len(ci.message_index_offsets) > 0, "chunk without message indexes (Foxglove needs them)")
+            # A full-range plot of an envelope reads only envelope chunks.
+            env = [summary.channels[c].topic.endswith("/envelope") for c in ci.message_index_offsets]
+            check(all(env) or not any(env), f"chunk at {ci.chunk_start_offset}: envelopes mixed with other messages")
+        check(any(summary.channels[c].topic.endswith("/envelope")
+                  for ci in summary.chunk_indexes for c in ci.message_index_offsets), "no envelope chunk")
         topics = {c.topic: c for c in summary.channels.values()}
 
         # Channels and schemas: every scalar is a field of its group's channel.
@@ -91,6 +96,7 @@ def main(path, expected_path):
         got = {t: ([], []) for t in topics}
         last = -1
         n = 0
+        in_envelopes = False
         factory = DecoderFactory()
         decoders = {}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
@@ -99,6 +105,12 @@ def main(path, expected_path):
                 if channel.id not in decoders:
                     decoders[channel.id] = factory.decoder_for("protobuf", schema)
                 decoded = decoders[channel.id](message.data)
+            # The envelopes are written last, in chunks of their own: time order holds for
+            # the other messages and, apart, for the envelopes.
+            env = channel.topic.endswith("/envelope")
+            if env and not in_envelopes:
+                in_envelopes, last = True, -1
+            check(env == in_envelopes, f"{channel.topic}: not after the samples, or among the envelopes")
             check(message.log_time >= last, f"log_time decreases in file order at message {n}")
             last = message.log_time
             if channel.message_encoding == "json":
@@ -147,7 +159,10 @@ def main(path, expected_path):
             check(ts.seconds * 10**9 + ts.nanos == t, "/tf header timestamp differs from log_time")
         for x, p in zip(tfs[0].transforms, exp["first_poses"]):
             got_p = [getattr(x.translation, k) for k in "xyz"] + [getattr(x.rotation, k) for k in "xyzw"]
-            check(got_p == p, f"first pose of {x.child_frame_id}: {got_p} != {p}")
+            # Written on the 2^-30 grid (TF_RESOLUTION): a whole number of steps, within half a step.
+            grid = 2.0 ** -30
+            check(all((g / grid).is_integer() and abs(g - w) <= grid / 2 for g, w in zip(got_p, p)),
+                  f"first pose of {x.child_frame_id}: {got_p} not {p} on the 2^-30 grid")
 
         times, scenes = got["/vehicle/scene"]
         check(times == exp["scene_times_ns"], f"/vehicle/scene log times {times}, want {exp['scene_times_ns']}")

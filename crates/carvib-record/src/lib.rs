@@ -39,15 +39,25 @@ pub struct ScalarChannel {
 pub struct FrameDef {
     pub id: String,
     pub parent: String,
+    /// Written at the low rate instead: on [`TF_SLOW_TOPIC`] with the first and every
+    /// [`SLOW_FRAME_EVERY`]-th `write_frames` call (frames looked at now and then, such as
+    /// a second, stronger view, or that stand still, such as a camera frame).
+    pub slow: bool,
 }
 
 impl FrameDef {
-    /// A frame whose pose is given in `world`.
+    /// A frame whose pose is given in `world`, written with every `write_frames` call.
     pub fn in_world(id: impl Into<String>) -> FrameDef {
         FrameDef {
             id: id.into(),
             parent: "world".into(),
+            slow: false,
         }
+    }
+
+    /// The same frame written at the low rate ([`FrameDef::slow`]).
+    pub fn at_low_rate(self) -> FrameDef {
+        FrameDef { slow: true, ..self }
     }
 }
 
@@ -191,6 +201,22 @@ pub type Result<T> = std::result::Result<T, RecordError>;
 
 /// Topic of the `foxglove.FrameTransforms` messages.
 pub const TF_TOPIC: &str = "/tf";
+/// Topic of the frames written at the low rate ([`FrameDef::slow`]), `foxglove.FrameTransforms`
+/// too (Foxglove's 3D panel joins the frames of every transform topic into one tree).
+pub const TF_SLOW_TOPIC: &str = "/tf_slow";
+/// Slow frames are written with every this-many-th `write_frames` call (the runner writes
+/// poses at 100 Hz: 25 Hz).
+pub const SLOW_FRAME_EVERY: u64 = 4;
+/// Poses on `/tf` are rounded to this grid (2^-30: 0.93 nm, and quaternion components to
+/// 2^-30, 1.9e-9 rad): their last 20-odd mantissa bits, noise far below anything drawn or
+/// measured, are then zeros that compress, which makes `/tf` 2× smaller
+/// (docs/recording.md). A power of two, so the rounding is exact and the same everywhere.
+pub const TF_RESOLUTION: f64 = 1.0 / (1u64 << 30) as f64;
+
+/// `v` rounded to the nearest multiple of [`TF_RESOLUTION`], as written on `/tf`.
+pub fn tf_round(v: f64) -> f64 {
+    (v / TF_RESOLUTION).round() * TF_RESOLUTION
+}
 /// Topic of the `foxglove.SceneUpdate` that draws the vehicle.
 pub const SCENE_TOPIC: &str = "/vehicle/scene";
 /// Topic of the block markers (`carvib.RunBlock`, JSON), [`RecordingWriter::write_block_start`].
@@ -229,15 +255,22 @@ pub struct RecordingWriter {
     groups: Vec<(groups::Group, u16, u16)>,
     n_scalars: usize,
     envelope: groups::Envelope,
+    /// Envelope messages written at `finish`: their bytes one after the other, and per
+    /// message (channel, log time, end of its bytes).
+    held_envelopes: Vec<u8>,
+    held_index: Vec<(u16, u64, usize)>,
     /// Scratch for one message's bytes and one group's values.
     buf: Vec<u8>,
     vals: Vec<f64>,
     frames: Vec<FrameDef>,
     tf_id: Option<u16>,
+    /// `/tf_slow`, when a frame is slow; `write_frames` calls so far.
+    tf_slow_id: Option<u16>,
+    frame_calls: u64,
     scene_id: Option<u16>,
     extra_scenes: Vec<(u16, ExtraScene)>,
-    /// Arrow channels and the last value written of each arrow's scalar.
-    arrows: Vec<(u16, ChannelArrow, f64)>,
+    /// Arrow channels, the last value written of each arrow's scalar, whether its frame is slow.
+    arrows: Vec<(u16, ChannelArrow, f64, bool)>,
     /// `/run/block` and `/run/log`, added with the first block marker.
     marker_ids: Option<(u16, u16)>,
     shapes: Vec<Shape>,
@@ -247,7 +280,6 @@ pub struct RecordingWriter {
     last_scalar_t: Option<u64>,
     last_frame_t: Option<u64>,
     next_scene_t: Option<u64>,
-    seq: u32,
 }
 
 impl RecordingWriter {
@@ -255,30 +287,7 @@ impl RecordingWriter {
     pub fn create(path: &Path, setup: &RecordingSetup, overwrite: bool) -> Result<Self> {
         validate_setup(setup)?;
         let groups = groups::groups(&setup.scalars)?;
-        if path.exists() && !overwrite {
-            return Err(RecordError::Exists {
-                path: path.to_owned(),
-            });
-        }
-        if path.is_dir() {
-            return Err(RecordError::Io {
-                path: path.to_owned(),
-                message: "is a directory".into(),
-            });
-        }
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "cannot create directory", e))?;
-        }
-        let partial = partial_path(path);
-        // A stale `.partial` from an interrupted run is replaced. Readable too: `finish`
-        // puts the summary's schema and channel records in id order in place.
-        let file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&partial)
-            .map_err(|e| io_err(&partial, "cannot create", e))?;
+        let (partial, file) = open_partial(path, overwrite)?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_SIZE))
@@ -288,15 +297,19 @@ impl RecordingWriter {
         let mut w = RecordingWriter {
             mcap: None,
             path: path.to_owned(),
-            partial: partial.clone(),
+            partial,
             overwrite,
             groups: Vec::new(),
             n_scalars: setup.scalars.len(),
             envelope: groups::Envelope::new(setup.scalars.len()),
+            held_envelopes: Vec::new(),
+            held_index: Vec::new(),
             buf: Vec::new(),
             vals: Vec::new(),
             frames: setup.frames.clone(),
             tf_id: None,
+            tf_slow_id: None,
+            frame_calls: 0,
             scene_id: None,
             extra_scenes: Vec::new(),
             arrows: Vec::new(),
@@ -308,105 +321,103 @@ impl RecordingWriter {
             last_scalar_t: None,
             last_frame_t: None,
             next_scene_t: None,
-            seq: 0,
         };
         let mut m = opts
             .create(std::io::BufWriter::with_capacity(1 << 16, file))
             .map_err(|e| w.mcap_err(e))?;
-        let mut metadata = setup.metadata.clone();
-        if setup.log_time_offset_ns != 0 {
-            metadata.insert(
-                TIME_METADATA.to_string(),
-                BTreeMap::from([
-                    (
-                        "log_time_offset_ns".to_string(),
-                        setup.log_time_offset_ns.to_string(),
-                    ),
-                    (
-                        "start_time".to_string(),
-                        format_rfc3339(setup.log_time_offset_ns),
-                    ),
-                    (
-                        "note".to_string(),
-                        "simulation time = log time - log_time_offset_ns".to_string(),
-                    ),
-                ]),
-            );
-        }
         (|| -> mcap::McapResult<()> {
-            for (name, map) in &metadata {
-                m.write_metadata(&mcap::records::Metadata {
-                    name: name.clone(),
-                    metadata: map.clone(),
-                })?;
-            }
-            for a in &setup.attachments {
-                m.attach(&mcap::Attachment {
-                    log_time: setup.log_time_offset_ns,
-                    create_time: setup.log_time_offset_ns,
-                    name: a.name.clone(),
-                    media_type: a.media_type.clone(),
-                    data: std::borrow::Cow::Borrowed(&a.data),
-                })?;
-            }
-            for g in &groups {
-                let sid = m.add_schema(
-                    &format!("carvib.{}", g.message),
-                    "protobuf",
-                    &proto::doubles_descriptor_set(&g.message, &g.fields),
-                )?;
-                let meta = groups::group_metadata(g, &setup.scalars);
-                let id = m.add_channel(sid, &g.topic, "protobuf", &meta)?;
-                let env = format!("{}Envelope", g.message);
-                let sid = m.add_schema(
-                    &format!("carvib.{env}"),
-                    "protobuf",
-                    &proto::doubles_descriptor_set(&env, &groups::envelope_fields(g)),
-                )?;
-                let meta = BTreeMap::from([
-                    (groups::ENVELOPE_OF_KEY.to_string(), g.topic.clone()),
-                    (
-                        "window_s".to_string(),
-                        format!("{}", ENVELOPE_WINDOW_NS as f64 * 1e-9),
-                    ),
-                    (
-                        "note".to_string(),
-                        "min and max of every channel of the group over each window, logged at the first sample after it".to_string(),
-                    ),
-                ]);
-                let topic = format!("{}{}", g.topic, groups::ENVELOPE_SUFFIX);
-                let eid = m.add_channel(sid, &topic, "protobuf", &meta)?;
-                w.groups.push((g.clone(), id, eid));
-            }
-            if !setup.frames.is_empty() {
-                let sid = m.add_schema(
-                    proto::FRAME_TRANSFORMS_SCHEMA_NAME,
-                    "protobuf",
-                    &proto::frame_transforms_descriptor_set(),
-                )?;
-                w.tf_id = Some(m.add_channel(sid, TF_TOPIC, "protobuf", &BTreeMap::new())?);
-            }
-            if !setup.shapes.is_empty() {
-                let sid = m.add_schema(
-                    foxglove::SCENE_UPDATE,
-                    "jsonschema",
-                    &foxglove::scene_update_schema(),
-                )?;
-                w.scene_id = Some(m.add_channel(sid, SCENE_TOPIC, "json", &BTreeMap::new())?);
-                for e in &setup.extra_scenes {
-                    let id = m.add_channel(sid, &e.topic, "json", &BTreeMap::new())?;
-                    w.extra_scenes.push((id, e.clone()));
-                }
-                for a in &setup.arrows {
-                    let id = m.add_channel(sid, &a.topic, "json", &BTreeMap::new())?;
-                    w.arrows.push((id, a.clone(), 0.0));
-                }
-            }
-            Ok(())
+            write_metadata_and_attachments(&mut m, setup)?;
+            w.add_group_channels(&mut m, &groups, &setup.scalars)?;
+            w.add_scene_channels(&mut m, setup)
         })()
         .map_err(|e| w.mcap_err(e))?;
         w.mcap = Some(m);
         Ok(w)
+    }
+
+    /// Every group's channel and its envelope's, in the order of the groups (ids in that order).
+    fn add_group_channels(
+        &mut self,
+        m: &mut McapWriter,
+        groups: &[groups::Group],
+        scalars: &[ScalarChannel],
+    ) -> mcap::McapResult<()> {
+        for g in groups {
+            let sid = m.add_schema(
+                &format!("carvib.{}", g.message),
+                "protobuf",
+                &proto::doubles_descriptor_set(&g.message, &g.fields),
+            )?;
+            let meta = groups::group_metadata(g, scalars);
+            let id = m.add_channel(sid, &g.topic, "protobuf", &meta)?;
+            let env = format!("{}Envelope", g.message);
+            let sid = m.add_schema(
+                &format!("carvib.{env}"),
+                "protobuf",
+                &proto::doubles_descriptor_set(&env, &groups::envelope_fields(g)),
+            )?;
+            let meta = BTreeMap::from([
+                (groups::ENVELOPE_OF_KEY.to_string(), g.topic.clone()),
+                (
+                    "window_s".to_string(),
+                    format!("{}", ENVELOPE_WINDOW_NS as f64 * 1e-9),
+                ),
+                (
+                    "note".to_string(),
+                    "min and max of every channel of the group over each window, logged at the first sample after it".to_string(),
+                ),
+            ]);
+            let topic = format!("{}{}", g.topic, groups::ENVELOPE_SUFFIX);
+            let eid = m.add_channel(sid, &topic, "protobuf", &meta)?;
+            self.groups.push((g.clone(), id, eid));
+        }
+        Ok(())
+    }
+
+    /// `/tf` (and `/tf_slow` when a frame is slow), then the scene, the extra scenes and the
+    /// arrows, in setup order.
+    fn add_scene_channels(
+        &mut self,
+        m: &mut McapWriter,
+        setup: &RecordingSetup,
+    ) -> mcap::McapResult<()> {
+        if !setup.frames.is_empty() {
+            let sid = m.add_schema(
+                proto::FRAME_TRANSFORMS_SCHEMA_NAME,
+                "protobuf",
+                &proto::frame_transforms_descriptor_set(),
+            )?;
+            self.tf_id = Some(m.add_channel(sid, TF_TOPIC, "protobuf", &BTreeMap::new())?);
+            if setup.frames.iter().any(|f| f.slow) {
+                let meta = BTreeMap::from([(
+                    "note".to_string(),
+                    format!(
+                        "frames written with every {SLOW_FRAME_EVERY}th pose message of {TF_TOPIC}"
+                    ),
+                )]);
+                self.tf_slow_id = Some(m.add_channel(sid, TF_SLOW_TOPIC, "protobuf", &meta)?);
+            }
+        }
+        if setup.shapes.is_empty() {
+            return Ok(());
+        }
+        let sid = m.add_schema(
+            foxglove::SCENE_UPDATE,
+            "jsonschema",
+            &foxglove::scene_update_schema(),
+        )?;
+        self.scene_id = Some(m.add_channel(sid, SCENE_TOPIC, "json", &BTreeMap::new())?);
+        for e in &setup.extra_scenes {
+            let id = m.add_channel(sid, &e.topic, "json", &BTreeMap::new())?;
+            self.extra_scenes.push((id, e.clone()));
+        }
+        for a in &setup.arrows {
+            let id = m.add_channel(sid, &a.topic, "json", &BTreeMap::new())?;
+            // An arrow on a slow frame is drawn at the frame's rate.
+            let slow = setup.frames.iter().any(|f| f.id == a.frame && f.slow);
+            self.arrows.push((id, a.clone(), 0.0, slow));
+        }
+        Ok(())
     }
 
     /// One sample of every scalar channel, in the order of `setup.scalars`; `t_ns`
@@ -453,21 +464,45 @@ impl RecordingWriter {
     }
 
     /// The envelope of the window held, one message per group at `t_ns`, then reset.
+    ///
+    /// Held in memory until [`finish`](Self::finish) writes them into chunks of their own
+    /// (about 0.7 kB a second of run: 25 MB for an hour), so a full-range plot of an
+    /// envelope reads those chunks and not the samples' (docs/recording.md, "Long runs").
     fn write_envelopes(&mut self, t_ns: u64) -> Result<()> {
-        let mut buf = std::mem::take(&mut self.buf);
-        let mut r = Ok(());
-        for k in 0..self.groups.len() {
-            let (g, _, eid) = &self.groups[k];
-            buf.clear();
-            self.envelope.take(g, &mut buf);
-            r = self.write_msg(*eid, t_ns, &buf);
-            if r.is_err() {
-                break;
-            }
+        let log_time = self.log_time(t_ns)?;
+        for (g, _, eid) in &self.groups {
+            self.envelope.take(g, &mut self.held_envelopes);
+            self.held_index
+                .push((*eid, log_time, self.held_envelopes.len()));
         }
-        self.buf = buf;
         self.envelope.reset();
-        r
+        Ok(())
+    }
+
+    /// Ends the samples' last chunk and writes the held envelope messages after it, in
+    /// chunks that hold nothing else.
+    fn write_held_envelopes(&mut self) -> Result<()> {
+        let m = self.mcap.as_mut().expect("writer present until finish");
+        let r = m.flush();
+        r.map_err(|e| self.mcap_err(e))?;
+        let (data, index) = (
+            std::mem::take(&mut self.held_envelopes),
+            std::mem::take(&mut self.held_index),
+        );
+        let mut start = 0;
+        for (channel_id, log_time, end) in index {
+            let header = mcap::records::MessageHeader {
+                channel_id,
+                sequence: 0,
+                log_time,
+                publish_time: log_time,
+            };
+            let m = self.mcap.as_mut().expect("writer present until finish");
+            let r = m.write_to_known_channel(&header, &data[start..end]);
+            r.map_err(|e| self.mcap_err(e))?;
+            start = end;
+        }
+        Ok(())
     }
 
     /// One pose per frame of `setup.frames`, in order (already magnified by the caller).
@@ -497,12 +532,26 @@ impl RecordingWriter {
         }
         self.check_time(t_ns, self.last_frame_t, "write_frames")?;
         self.maybe_scene(t_ns)?;
-        let transforms = tf_transforms(&self.frames, poses, self.log_time(t_ns)?);
-        let data = proto::encode_frame_transforms(&transforms);
-        self.write_msg(tf_id, t_ns, &data)?;
+        let log_time = self.log_time(t_ns)?;
+        let slow_now = self.frame_calls % SLOW_FRAME_EVERY == 0;
+        self.frame_calls += 1;
+        let mut topics = vec![(Some(tf_id), false)];
+        if slow_now {
+            topics.push((self.tf_slow_id, true));
+        }
+        for (id, slow) in topics {
+            let Some(id) = id else { continue };
+            let transforms = tf_transforms(&self.frames, poses, log_time, slow);
+            if !transforms.is_empty() {
+                self.write_msg(id, t_ns, &proto::encode_frame_transforms(&transforms))?;
+            }
+        }
         for i in 0..self.arrows.len() {
-            let (id, a, v) = &self.arrows[i];
-            let data = foxglove::channel_arrow(self.log_time(t_ns)?, a, *v);
+            let (id, a, v, slow) = &self.arrows[i];
+            if *slow && !slow_now {
+                continue;
+            }
+            let data = foxglove::channel_arrow(log_time, a, *v);
             self.write_msg(*id, t_ns, &data)?;
         }
         self.last_frame_t = Some(t_ns);
@@ -608,6 +657,7 @@ impl RecordingWriter {
             let t = self.last_t.unwrap_or(0);
             self.write_envelopes(t)?;
         }
+        self.write_held_envelopes()?;
         let mut m = self.mcap.take().expect("writer present until finish");
         m.finish().map_err(|e| self.mcap_err(e))?;
         let buf = m.into_inner();
@@ -687,13 +737,14 @@ impl RecordingWriter {
 
     fn write_msg(&mut self, channel_id: u16, t_ns: u64, data: &[u8]) -> Result<()> {
         let log_time = self.log_time(t_ns)?;
+        // Sequence 0 ("not assigned" in the MCAP spec): a counter would be 4 bytes of
+        // nothing-to-compress in every message header (1.2 % of a file), read by no one.
         let header = mcap::records::MessageHeader {
             channel_id,
-            sequence: self.seq,
+            sequence: 0,
             log_time,
             publish_time: log_time,
         };
-        self.seq = self.seq.wrapping_add(1);
         let m = self.mcap.as_mut().expect("writer present until finish");
         let r = m.write_to_known_channel(&header, data);
         r.map_err(|e| self.mcap_err(e))
@@ -725,18 +776,96 @@ impl Drop for RecordingWriter {
     }
 }
 
-/// Which transforms `/tf` holds (how they are encoded is [`proto::encode_frame_transforms`]):
-/// every frame's pose in its parent ([`FrameDef::parent`]: the model's kinematic tree, and
+/// Checks `path` and opens `<path>.partial` for writing (a stale one from an interrupted run
+/// is replaced), creating the parent directory.
+fn open_partial(path: &Path, overwrite: bool) -> Result<(PathBuf, std::fs::File)> {
+    if path.exists() && !overwrite {
+        return Err(RecordError::Exists {
+            path: path.to_owned(),
+        });
+    }
+    if path.is_dir() {
+        return Err(RecordError::Io {
+            path: path.to_owned(),
+            message: "is a directory".into(),
+        });
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "cannot create directory", e))?;
+    }
+    let partial = partial_path(path);
+    // Readable too: `finish` puts the summary's schema and channel records in id order in place.
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .open(&partial)
+        .map_err(|e| io_err(&partial, "cannot create", e))?;
+    Ok((partial, file))
+}
+
+/// The setup's metadata records (plus [`TIME_METADATA`] for a wall-clock offset) and attachments.
+fn write_metadata_and_attachments(
+    m: &mut McapWriter,
+    setup: &RecordingSetup,
+) -> mcap::McapResult<()> {
+    let mut metadata = setup.metadata.clone();
+    if setup.log_time_offset_ns != 0 {
+        metadata.insert(
+            TIME_METADATA.to_string(),
+            BTreeMap::from([
+                (
+                    "log_time_offset_ns".to_string(),
+                    setup.log_time_offset_ns.to_string(),
+                ),
+                (
+                    "start_time".to_string(),
+                    format_rfc3339(setup.log_time_offset_ns),
+                ),
+                (
+                    "note".to_string(),
+                    "simulation time = log time - log_time_offset_ns".to_string(),
+                ),
+            ]),
+        );
+    }
+    for (name, map) in &metadata {
+        m.write_metadata(&mcap::records::Metadata {
+            name: name.clone(),
+            metadata: map.clone(),
+        })?;
+    }
+    for a in &setup.attachments {
+        m.attach(&mcap::Attachment {
+            log_time: setup.log_time_offset_ns,
+            create_time: setup.log_time_offset_ns,
+            name: a.name.clone(),
+            media_type: a.media_type.clone(),
+            data: std::borrow::Cow::Borrowed(&a.data),
+        })?;
+    }
+    Ok(())
+}
+
+/// Which transforms `/tf` (`slow` false) or `/tf_slow` holds (how they are encoded is
+/// [`proto::encode_frame_transforms`]): every frame's pose in its parent, on [`TF_RESOLUTION`] ([`FrameDef::parent`]: the model's kinematic tree, and
 /// the drawn frame sets), stamped with the message's log time.
-fn tf_transforms(frames: &[FrameDef], poses: &[FramePose], log_time: u64) -> Vec<FrameTransform> {
+fn tf_transforms(
+    frames: &[FrameDef],
+    poses: &[FramePose],
+    log_time: u64,
+    slow: bool,
+) -> Vec<FrameTransform> {
     frames
         .iter()
         .zip(poses)
+        .filter(|(f, _)| f.slow == slow)
         .map(|(f, p)| FrameTransform {
             parent_frame_id: f.parent.clone(),
             child_frame_id: f.id.clone(),
-            translation: p.translation,
-            rotation: p.rotation,
+            translation: p.translation.map(tf_round),
+            rotation: p.rotation.map(tf_round),
             timestamp_ns: log_time,
         })
         .collect()
@@ -751,7 +880,7 @@ fn validate_setup(setup: &RecordingSetup) -> Result<()> {
                 s.topic
             )));
         }
-        let reserved = [TF_TOPIC, SCENE_TOPIC, BLOCK_TOPIC, LOG_TOPIC];
+        let reserved = [TF_TOPIC, TF_SLOW_TOPIC, SCENE_TOPIC, BLOCK_TOPIC, LOG_TOPIC];
         if reserved.contains(&s.topic.as_str())
             || reserved.contains(&group_of(&s.topic).0.as_str())
             || !seen.insert(s.topic.as_str())
@@ -788,7 +917,7 @@ fn validate_setup(setup: &RecordingSetup) -> Result<()> {
         .collect();
     let mut topics: Vec<&str> = setup.scalars.iter().map(|s| s.topic.as_str()).collect();
     topics.extend(group_topics.iter().map(String::as_str));
-    topics.extend([TF_TOPIC, SCENE_TOPIC, BLOCK_TOPIC, LOG_TOPIC]);
+    topics.extend([TF_TOPIC, TF_SLOW_TOPIC, SCENE_TOPIC, BLOCK_TOPIC, LOG_TOPIC]);
     let extra = setup.extra_scenes.iter().map(|e| e.topic.as_str());
     for t in extra.chain(setup.arrows.iter().map(|a| a.topic.as_str())) {
         if !t.starts_with('/') || topics.contains(&t) {
@@ -906,18 +1035,21 @@ pub struct FramesAt {
     pub poses: Vec<(String, FramePose)>,
 }
 
-/// The `/tf` messages of a recording, in file order (for checks and tools: the file is read
-/// into memory whole; recordings have a few hundred poses per second).
+/// The `/tf` messages of a recording, in file order, each with the `/tf_slow` poses of its
+/// time appended when there are any (every [`SLOW_FRAME_EVERY`]th; for checks and tools: the
+/// file is read into memory whole; recordings have a few hundred poses per second). The
+/// poses are as written: on the [`TF_RESOLUTION`] grid.
 pub fn read_frames(path: &Path) -> Result<Vec<FramesAt>> {
     let data = std::fs::read(path).map_err(|e| io_err(path, "cannot read", e))?;
     let bad = |m: String| RecordError::Format {
         path: path.to_owned(),
         message: m,
     };
-    let mut out = Vec::new();
+    let mut out: Vec<FramesAt> = Vec::new();
     for m in mcap::MessageStream::new(&data).map_err(|e| bad(e.to_string()))? {
         let m = m.map_err(|e| bad(e.to_string()))?;
-        if m.channel.topic != TF_TOPIC {
+        let slow = m.channel.topic == TF_SLOW_TOPIC;
+        if m.channel.topic != TF_TOPIC && !slow {
             continue;
         }
         let poses = if m.channel.message_encoding == "protobuf" {
@@ -938,10 +1070,14 @@ pub fn read_frames(path: &Path) -> Result<Vec<FramesAt>> {
             // JSON: recordings before the protobuf `/tf`.
             json_frames(&m.data).map_err(|e| bad(format!("/tf: {e}")))?
         };
-        out.push(FramesAt {
-            log_time_ns: m.log_time,
-            poses,
-        });
+        match out.last_mut() {
+            // Written right after the `/tf` message of the same time: one set of poses.
+            Some(f) if slow && f.log_time_ns == m.log_time => f.poses.extend(poses),
+            _ => out.push(FramesAt {
+                log_time_ns: m.log_time,
+                poses,
+            }),
+        }
     }
     Ok(out)
 }

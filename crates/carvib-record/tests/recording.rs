@@ -920,6 +920,7 @@ fn frame_tree_extra_scene_and_channel_arrow() {
         FrameDef {
             id: "wheel_fr".into(),
             parent: "middle_body".into(),
+            slow: false,
         },
     ];
     s.extra_scenes = vec![ExtraScene {
@@ -1006,5 +1007,83 @@ fn frame_tree_extra_scene_and_channel_arrow() {
         }
     }
     assert_eq!((tf, arrows, strong), (5, 5, 1));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Slow frames go on `/tf_slow` with the first and every 4th `write_frames` call, with the
+/// arrows on them; `read_frames` joins them to the `/tf` message of their time; every pose
+/// is on the 2^-30 grid, within half a step of what was passed (checked here without
+/// `tf_round`: the value times 2^30 is a whole number).
+#[test]
+fn slow_frames_and_the_pose_grid() {
+    let dir = tmpdir("slow");
+    let mut s = setup();
+    s.frames = vec![
+        FrameDef::in_world("middle_body"),
+        FrameDef {
+            id: "wheel_fr".into(),
+            parent: "middle_body".into(),
+            slow: false,
+        }
+        .at_low_rate(),
+    ];
+    s.arrows = vec![ChannelArrow {
+        topic: "/rig/force_arrow_strong".into(),
+        frame: "wheel_fr".into(),
+        offset: [0.0, 0.0, 0.3],
+        direction: [0.0, 0.0, 1.0],
+        channel: 2,
+        metres_per_unit: 0.5,
+        color: [1.0, 0.0, 0.0, 1.0],
+    }];
+    let path = write_setup(&dir.join("rec.mcap"), 95, &s);
+    let data = std::fs::read(&path).unwrap();
+    let (mut tf, mut slow, mut arrows) = (Vec::new(), Vec::new(), Vec::new());
+    for m in mcap::MessageStream::new(&data).unwrap() {
+        let m = m.unwrap();
+        let t = (m.log_time - START_NS) / 10_000_000; // pose calls are 10 ms apart
+        match m.channel.topic.as_str() {
+            "/tf" => tf.push(t),
+            "/tf_slow" => slow.push(t),
+            "/rig/force_arrow_strong" => arrows.push(t),
+            _ => continue,
+        }
+        if m.channel.topic.starts_with("/tf") {
+            let tr = proto::decode_frame_transforms(&m.data).unwrap();
+            assert_eq!(tr.len(), 1, "one frame on each topic");
+            let want = if m.channel.topic == "/tf" {
+                "middle_body"
+            } else {
+                "wheel_fr"
+            };
+            assert_eq!(tr[0].child_frame_id, want);
+        }
+    }
+    assert_eq!(tf, (0..10).collect::<Vec<_>>());
+    assert_eq!(slow, [0, 4, 8]);
+    assert_eq!(
+        arrows,
+        [0, 4, 8],
+        "an arrow on a slow frame at the slow rate"
+    );
+    let frames = carvib_record::read_frames(&path).unwrap();
+    assert_eq!(frames.len(), 10);
+    for (k, f) in frames.iter().enumerate() {
+        assert_eq!(
+            f.poses.len(),
+            if k % 4 == 0 { 2 } else { 1 },
+            "pose call {k}"
+        );
+        for (i, (_, p)) in f.poses.iter().enumerate() {
+            let given = pose(i, 10 * k as u64);
+            let got = p.translation.iter().chain(&p.rotation);
+            let want = given.translation.iter().chain(&given.rotation);
+            for (g, w) in got.zip(want) {
+                let steps = g * (1u64 << 30) as f64;
+                assert_eq!(steps, steps.round(), "{g} on the 2^-30 grid");
+                assert!((g - w).abs() <= 0.5 / (1u64 << 30) as f64, "{g} vs {w}");
+            }
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -114,6 +114,11 @@ fn three_d_panel(kind: ViewKind, frames: &[String], grid: Grid) -> Value {
     let mut topics = serde_json::Map::new();
     topics.insert(carvib_record::SCENE_TOPIC.into(), json!({"visible": true}));
     topics.insert(STRONG_SCENE_TOPIC.into(), json!({"visible": false}));
+    // The frames at the low rate (the stronger view's, a still `view`) have a topic of their own.
+    topics.insert(
+        carvib_record::TF_SLOW_TOPIC.into(),
+        json!({"visible": true}),
+    );
     if kind == ViewKind::Shaker {
         topics.insert(FORCE_ARROW_TOPIC.into(), json!({"visible": true}));
         topics.insert(
@@ -297,7 +302,7 @@ fn envelope_series(topic: &str, unit: &str) -> Vec<Value> {
 /// Frame ids of a recording of `model` with posts under the tyres `posts`, in order.
 pub fn recording_frames(model: &Model, posts: &[usize]) -> Vec<String> {
     let bodies = crate::scene::frame_bodies(model);
-    crate::scene::frames(model, &bodies, posts)
+    crate::scene::frames(model, &bodies, posts, false)
         .into_iter()
         .map(|f| f.id)
         .collect()

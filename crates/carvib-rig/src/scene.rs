@@ -62,8 +62,15 @@ pub(crate) fn frame_bodies(model: &Model) -> Vec<usize> {
     bodies
 }
 
-/// The frames of a recording, in the order [`frame_poses`] gives their poses.
-pub(crate) fn frames(model: &Model, bodies: &[usize], post_tyres: &[usize]) -> Vec<FrameDef> {
+/// The frames of a recording, in the order [`frame_poses`] gives their poses. The stronger
+/// view's set, and `view` unless it travels (`view_moves`: a drive), are written at the low
+/// rate (`/tf_slow`, 25 Hz): the one is looked at now and then, the other stands still.
+pub(crate) fn frames(
+    model: &Model,
+    bodies: &[usize],
+    post_tyres: &[usize],
+    view_moves: bool,
+) -> Vec<FrameDef> {
     let name = |b: usize| model.bodies[b].name.clone();
     let posts: Vec<String> = post_tyres
         .iter()
@@ -74,14 +81,20 @@ pub(crate) fn frames(model: &Model, bodies: &[usize], post_tyres: &[usize]) -> V
         .map(|&b| FrameDef {
             id: name(b),
             parent: frame_parent(model, b).map_or("world".into(), name),
+            slow: false,
         })
         .collect();
     out.extend(posts.iter().map(FrameDef::in_world));
     for prefix in [MAGNIFIED, STRONG] {
         let shown = bodies.iter().map(|&b| name(b)).chain(posts.iter().cloned());
-        out.extend(shown.map(|n| FrameDef::in_world(format!("{prefix}{n}"))));
+        let slow = prefix == STRONG;
+        out.extend(shown.map(|n| FrameDef {
+            slow,
+            ..FrameDef::in_world(format!("{prefix}{n}"))
+        }));
     }
-    out.push(FrameDef::in_world(crate::VIEW_FRAME));
+    let view = FrameDef::in_world(crate::VIEW_FRAME);
+    out.push(if view_moves { view } else { view.at_low_rate() });
     out
 }
 

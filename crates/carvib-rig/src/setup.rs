@@ -194,7 +194,12 @@ pub(crate) fn layout(
     let frame_bodies = crate::scene::frame_bodies(model);
     let post_tyres = decl.posts.clone();
     let scene = crate::scene::scene(sc, rig, &magnification, view_pose, &post_tyres, &scalars);
-    let frames = crate::scene::frames(model, &frame_bodies, &post_tyres);
+    let frames = crate::scene::frames(
+        model,
+        &frame_bodies,
+        &post_tyres,
+        decl.travel_speed_mps != 0.0,
+    );
     let metadata = metadata(sc, model, decl, &magnification, settings)?;
     let attachments = attachments(model)?;
     Ok(Layout {

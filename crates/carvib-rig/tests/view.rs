@@ -3,6 +3,7 @@
 //! written next to the recording — and, where Chromium and the Foxglove harness are
 //! installed, fresh opens and seeks of the recording in Foxglove Studio 1.48 with that
 //! layout, each screenshot checked for the car's pixels.
+use carvib_record::TF_RESOLUTION;
 use carvib_rig::{
     frame_parent, nice_factor, run_scenario, view_pose, RigOptions, RunOptions, LAYOUT_FILE,
     MAGNIFIED, STRONG, STRONG_FACTOR, TARGET_DISPLACEMENT_M, TARGET_ROTATION_DEG, VIEW_FRAME,
@@ -78,19 +79,25 @@ fn check_tree(sc: &carvib_model::Scenario, f: &carvib_record::FramesAt, m: f64) 
         };
         world[b] = Some(pose);
         for (prefix, k) in [(MAGNIFIED, m), (STRONG, STRONG_FACTOR * m)] {
-            let (_, s) = &f.poses[find(&format!("{prefix}{id}")).expect("drawn frame")];
+            // The strong set is on `/tf_slow`, in every 4th message only.
+            let Some(at) = find(&format!("{prefix}{id}")) else {
+                assert_eq!(
+                    prefix, STRONG,
+                    "{prefix}{id}: a drawn frame in every message"
+                );
+                continue;
+            };
+            let s = &f.poses[at].1;
             let cog = model.bodies[b].cog;
             let want = cog + k * (pose.0 - cog);
             let got = Vector3::from(s.translation);
-            assert!(
-                (got - want).norm() < 1e-9 * (1.0 + k),
-                "{prefix}{id}: {got} vs {want}"
-            );
+            // Every pose is on the 2^-30 grid (half a step off): composed down a tree of
+            // at most 4 levels with lever arms below 3 m, the true pose is within
+            // ~30 steps, and magnified k times.
+            let tol = 50.0 * TF_RESOLUTION * (1.0 + k);
+            assert!((got - want).norm() < tol, "{prefix}{id}: {got} vs {want}");
             let r = UnitQuaternion::from_scaled_axis(pose.1.scaled_axis() * k);
-            assert!(
-                r.angle_to(&quat(s.rotation)) < 1e-9 * (1.0 + k),
-                "{prefix}{id} rotation"
-            );
+            assert!(r.angle_to(&quat(s.rotation)) < tol, "{prefix}{id} rotation");
         }
         checked += 1;
     }
@@ -135,11 +142,16 @@ fn check_recording(sc: &carvib_model::Scenario, out: &Path) -> (f64, f64, f64) {
     let dt_ns = (sc.model.simulation.dt * 1e9).round() as u64;
     assert_eq!(frames[0].log_time_ns, START_NS + dt_ns, "first pose at dt");
     let (mut rot, mut disp) = (0.0f64, 0.0f64);
+    let mut views = 0;
     for f in &frames {
-        let (id, v) = f.poses.last().unwrap();
-        assert_eq!(id, VIEW_FRAME);
-        assert_eq!(v.rotation, [0.0, 0.0, 0.0, 1.0], "the view frame is level");
-        assert_eq!(v.translation, vp.translation, "the view frame stands still");
+        // `view` stands still: on `/tf_slow`, last in every 4th message.
+        if let Some((_, v)) = f.poses.iter().find(|(id, _)| id == VIEW_FRAME) {
+            assert_eq!(f.poses.last().unwrap().0, VIEW_FRAME);
+            assert_eq!(v.rotation, [0.0, 0.0, 0.0, 1.0], "the view frame is level");
+            let still = vp.translation.map(carvib_record::tf_round);
+            assert_eq!(v.translation, still, "the view frame stands still");
+            views += 1;
+        }
         check_tree(sc, f, m);
         // What is drawn: the magnified frames of the bodies with a shape.
         for (id, p) in &f.poses {
@@ -160,6 +172,7 @@ fn check_recording(sc: &carvib_model::Scenario, out: &Path) -> (f64, f64, f64) {
             disp = disp.max(dd.sqrt());
         }
     }
+    assert_eq!(views, frames.len().div_ceil(4), "view at the slow rate");
     eprintln!("{}: ×{m}, shown {rot:.2}° and {disp:.3} m", sc.name);
     // The view frame is on the ground under the car.
     assert!(vp.translation[2].abs() < 0.05, "{:?}", vp.translation);
@@ -460,15 +473,21 @@ fn check_posts(sc: &carvib_model::Scenario, out: &Path, rec: &carvib_record::Rec
             let i = c.times.iter().position(|&x| (x - t).abs() < 1e-9).unwrap();
             // True on `post_<tyre>`, magnified on the drawn frames.
             for (prefix, k) in [("", 1.0), (MAGNIFIED, m), (STRONG, STRONG_FACTOR * m)] {
-                let (_, p) = f
+                let post = f
                     .poses
                     .iter()
-                    .find(|(id, _)| *id == format!("{prefix}post_{tyre}"))
-                    .expect("a post frame");
-                assert_eq!([p.translation[0], p.translation[1]], [cog.x, cog.y]);
+                    .find(|(id, _)| *id == format!("{prefix}post_{tyre}"));
+                let Some((_, p)) = post else {
+                    // The strong set is in every 4th message only (`/tf_slow`).
+                    assert_eq!(prefix, STRONG, "no post frame {prefix}post_{tyre}");
+                    continue;
+                };
+                let xy = [cog.x, cog.y].map(carvib_record::tf_round);
+                assert_eq!([p.translation[0], p.translation[1]], xy);
                 let want = ground + k * c.values[i];
+                // On the 2^-30 grid: within half a step.
                 assert!(
-                    (p.translation[2] - want).abs() < 1e-12,
+                    (p.translation[2] - want).abs() <= 0.5 * TF_RESOLUTION * (1.0 + 1e-9),
                     "post {prefix}{tyre} at {t} s: {} against {want}",
                     p.translation[2]
                 );
