@@ -81,6 +81,10 @@ def main(path, expected_path):
         for n in exp["once"]:
             check(names[n] == 1, f"metadata {n!r} written {names[n]} times")
         index = sum(ci.message_index_length for ci in summary.chunk_indexes)
+        # The envelopes in chunks of their own: a full-range plot reads only those.
+        for ci in summary.chunk_indexes:
+            env = [summary.channels[c].topic.endswith("/envelope") for c in ci.message_index_offsets]
+            check(all(env) or not any(env), f"chunk at {ci.chunk_start_offset} mixes envelopes with other messages")
     # Block markers: a start and an end per block, in order, each start announced in the log.
     n = exp["blocks"]
     edges = [(v["block"], v["edge"]) for _, v in blocks]

@@ -216,7 +216,7 @@ fn independent_blocks_are_marked_as_jumps() {
     decode_with_python(
         &out,
         serde_json::json!({"topics": ["/accel/body_front_right", "/excitation/shaker_force",
-                                      "/tf", "/vehicle/scene", "/vehicle/scene_strong", "/rig/force_arrow",
+                                      "/tf", "/tf_slow", "/vehicle/scene", "/vehicle/scene_strong", "/rig/force_arrow",
                                       "/rig/force_arrow_strong", "/run/block", "/run/log"],
                            "blocks": 2, "jumps": [1], "once": ["carvib.analysis", "carvib"]}),
     );
@@ -248,7 +248,7 @@ fn stepped_sine_records_its_frequency_and_joins_its_blocks() {
     decode_with_python(
         &two,
         serde_json::json!({"topics": ["/excitation/frequency", "/excitation/post_rl_displacement",
-                                      "/tf", "/vehicle/scene", "/vehicle/scene_strong", "/run/block", "/run/log"],
+                                      "/tf", "/tf_slow", "/vehicle/scene", "/vehicle/scene_strong", "/run/block", "/run/log"],
                            "blocks": 2, "jumps": [], "once": ["carvib.analysis"]}),
     );
     let seam = ((b[2].0 - b[0].0) / 1e-3).round() * 1e-3;

@@ -76,7 +76,8 @@ async function shoot(browser, url, name, kind, seekFractions) {
   const out = [];
   // Screenshot until the car is there (or the time is up): a slow load is not a missing car.
   const record = async (shot, kind) => {
-    const t0 = Date.now(), limit = Number(process.env.CAR_TIMEOUT_MS || 30000);
+    // 60 s: on the shared 2-core machine a deep link took 31 s once (load ~11, another Studio running).
+    const t0 = Date.now(), limit = Number(process.env.CAR_TIMEOUT_MS || 60000);
     let r;
     for (;;) {
       const png = await page.screenshot({ path: `${outDir}/${shot}.png` });
