@@ -533,7 +533,7 @@ impl RecordingWriter {
         self.check_time(t_ns, self.last_frame_t, "write_frames")?;
         self.maybe_scene(t_ns)?;
         let log_time = self.log_time(t_ns)?;
-        let slow_now = self.frame_calls % SLOW_FRAME_EVERY == 0;
+        let slow_now = self.frame_calls.is_multiple_of(SLOW_FRAME_EVERY);
         self.frame_calls += 1;
         let mut topics = vec![(Some(tf_id), false)];
         if slow_now {
