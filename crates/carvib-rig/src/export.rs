@@ -24,7 +24,7 @@ pub enum ExportError {
     Write {
         path: PathBuf,
         #[source]
-        source: carvib_signal::Error,
+        source: carvib_analysis::Error,
     },
 }
 
