@@ -40,7 +40,7 @@ fn located<'a>(e: &'a (dyn StdError + 'static)) -> Option<&'a dyn Located> {
 }
 
 /// The file a recording error names (carvib-record's errors name paths only).
-fn record_file(e: &(dyn StdError + 'static)) -> Option<&Path> {
+fn record_file<'a>(e: &'a (dyn StdError + 'static)) -> Option<&'a Path> {
     e.downcast_ref::<carvib_record::RecordError>()
         .and_then(carvib_analysis::error::record_file)
 }
