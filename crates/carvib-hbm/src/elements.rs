@@ -133,6 +133,15 @@ impl Element {
         !matches!(self, Element::Jenkins { static_level, kinetic_level, .. } if static_level > kinetic_level)
     }
 
+    /// Whether Newton may leave this element's derivatives out of its Jacobian
+    /// ([`crate::Hbm::reduced_jacobian`]) after `ev`: a tyre in contact over the whole
+    /// period, whose only nonlinearity is its small quadratic stiffness `2q·x` (on the
+    /// vehicle ~1 % of the tyre's linear stiffness, so the Newton steps still contract by
+    /// about that). A tyre that lifts off, and every friction element, stays in.
+    pub fn weakly_nonlinear(&self, ev: &Evaluation) -> bool {
+        matches!(self, Element::TyreVertical { .. }) && ev.stuck.iter().all(|s| *s)
+    }
+
     /// Evaluates the element over one period of samples `x`, `xd`.
     pub fn evaluate(&self, x: &[f64], xd: &[f64], out: &mut Evaluation) {
         let n = x.len();

@@ -36,8 +36,12 @@ pub struct LineReport {
     /// Share of the coefficients' energy in the upper third of the harmonics
     /// ([`checks::harmonic_tail`]).
     pub harmonic_tail: f64,
-    /// Floquet result where computed ([`Checks`]); `None` = not computed.
+    /// Floquet result where computed ([`Checks`]); `None` = not computed. The largest
+    /// multiplier modulus apart from the structurally neutral ones
+    /// ([`crate::Hbm::neutral_multipliers`]).
     pub max_multiplier: Option<f64>,
+    /// Multipliers set aside as neutral (at 1 by the model's structure).
+    pub neutral_multipliers: Option<usize>,
     pub stable: Option<bool>,
 }
 
@@ -73,7 +77,10 @@ pub struct Outcome {
 }
 
 fn io(p: &Path) -> impl FnOnce(std::io::Error) -> VehicleError + '_ {
-    move |e| VehicleError::Invalid(format!("{}: {e}", p.display()))
+    move |cause| VehicleError::Io {
+        path: p.to_path_buf(),
+        cause,
+    }
 }
 
 /// Runs the harmonic balance of `sc` into `out_dir`.
@@ -85,9 +92,7 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
         o.levels.clone()
     };
     if let Some(l) = levels.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
-        return Err(VehicleError::Invalid(format!(
-            "--levels: expected factors > 0, found {l}"
-        )));
+        return Err(VehicleError::Level(*l));
     }
     let many = levels.len() > 1;
     let mut files = Vec::new();
@@ -135,6 +140,7 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
                     .collect(),
                 harmonic_tail: checks::harmonic_tail(&v, &l.solution),
                 max_multiplier: st.map(|s| s.max_multiplier),
+                neutral_multipliers: st.map(|s| s.neutral),
                 stable: st.map(|s| s.stable),
             })
             .collect();
@@ -256,6 +262,19 @@ fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {
     let tail = r.lines.iter().map(|l| l.harmonic_tail).fold(0.0, f64::max);
     let _ = writeln!(md, "Floquet multipliers on {} of {} lines{}; largest harmonic tail (energy share of the upper third of the harmonics) {tail:.2e}.\n", r.stability_checked_lines, r.lines.len(),
         match r.checks { "local" => " (local: folds, stick/slip and lift-off onsets and their neighbours, the largest response, the ends, every 25th line; \"–\" = not computed)", "off" => " (`--checks off`)", _ => "" });
+    let neutral: Vec<usize> = r
+        .lines
+        .iter()
+        .filter_map(|l| l.neutral_multipliers)
+        .collect();
+    if let (Some(lo), Some(hi)) = (neutral.iter().min(), neutral.iter().max()) {
+        let count = if lo == hi {
+            format!("{lo}")
+        } else {
+            format!("{lo}–{hi}")
+        };
+        let _ = writeln!(md, "max abs(mu) leaves out {count} multiplier(s) per line at 1 by the model's structure: constant displacements no spring and no element sees (free wheel spin), their undamped drifts, and Jenkins sliders stuck the whole period.\n");
+    }
     if r.warnings.is_empty() {
         md.push_str(
             "Validity: periodic, converged in H and (where computed) stable on every line.\n\n",
@@ -269,7 +288,7 @@ fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {
     }
     let _ = writeln!(
         md,
-        "| f [Hz] | solved by | iterations | residual | {} | max distortion | max abs(mu) | stable |",
+        "| f [Hz] | solved by | iterations | residual | {} | max distortion | max abs(mu), non-neutral | stable |",
         v.friction_names
             .iter()
             .map(|n| state_name(n))
@@ -376,8 +395,10 @@ fn overlay(
         ..Default::default()
     };
     for p in &paths[1..] {
-        carvib_plot::plot_magnitude(p, &series, &po)
-            .map_err(|e| VehicleError::Invalid(format!("plot {}: {e}", p.display())))?;
+        carvib_plot::plot_magnitude(p, &series, &po).map_err(|cause| VehicleError::Plot {
+            path: p.clone(),
+            cause,
+        })?;
     }
     Ok(paths)
 }

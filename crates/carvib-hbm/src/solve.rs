@@ -34,8 +34,16 @@ pub enum HbmError {
         level: f64,
         step: f64,
     },
-    #[error("harmonic balance: {0}")]
-    Invalid(String),
+    #[error("harmonic balance: {elements} elements for {coordinates} nonlinear coordinates (expected one element per coordinate)")]
+    ElementCount { elements: usize, coordinates: usize },
+    #[error("harmonic balance: expected harmonics ≥ 1 and time samples ≥ 2H+2, found H = {harmonics}, N = {samples}")]
+    Resolution { harmonics: usize, samples: usize },
+    #[error("harmonic balance: the {parameter:?} continuation cannot start at {frequency_hz:.4} Hz, level {level}: the extended Jacobian is singular there")]
+    SingularStart {
+        parameter: Parameter,
+        frequency_hz: f64,
+        level: f64,
+    },
 }
 
 /// A harmonic-balance problem: linear part + one element per nonlinear coordinate.
@@ -59,10 +67,85 @@ pub struct Hbm {
     /// Newton: keep a factorised Jacobian for the next (chord) steps while they contract
     /// the residual by [`CHORD_CONTRACTION`] (false: a fresh Jacobian every step).
     pub reuse_jacobian: bool,
+    /// Newton: leave the weakly nonlinear elements' own derivatives out of the Jacobian
+    /// ([`Element::weakly_nonlinear`]: a tyre in contact the whole period), so only the
+    /// strongly nonlinear coordinates' block is factorised (see [`Factorised`]). The root
+    /// is the same; if such a step fails to contract, the solve falls back to the full
+    /// Jacobian.
+    pub reduced_jacobian: bool,
 }
 
-/// A factorised Jacobian of the harmonic residual.
-pub type Factorised = nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>;
+/// A factorised Newton Jacobian of the harmonic residual.
+///
+/// With the weak elements' derivatives left out, their coefficients' columns of
+/// `J = I + R̃·∂F/∂X` are unit columns: ordered strong first, `J = [[J_ss, 0], [J_ws, I]]`,
+/// so `J_ss` alone is factorised (the 4 struts' 124 unknowns instead of all 248 on the
+/// vehicle: an 8× cheaper LU) and the weak unknowns follow by one product. With no weak
+/// element this is the LU of the whole Jacobian.
+#[derive(Debug, Clone)]
+pub struct Factorised {
+    lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    /// Unknowns of the strong coordinates (the factorised block), then of the weak ones.
+    strong: Vec<usize>,
+    weak: Vec<usize>,
+    /// `J_ws` (weak rows × strong columns).
+    coupling: DMatrix<f64>,
+}
+
+impl Factorised {
+    /// Factorises `jac`, whose columns of the coordinates marked in `weak` are unit
+    /// columns (`m` unknowns per coordinate).
+    fn new(jac: DMatrix<f64>, weak: &[bool], m: usize) -> Factorised {
+        let (mut strong, mut weak_idx) = (Vec::new(), Vec::new());
+        for (i, &w) in weak.iter().enumerate() {
+            let range = i * m..(i + 1) * m;
+            if w {
+                weak_idx.extend(range)
+            } else {
+                strong.extend(range)
+            }
+        }
+        if weak_idx.is_empty() {
+            return Factorised {
+                lu: jac.lu(),
+                strong,
+                weak: weak_idx,
+                coupling: DMatrix::zeros(0, 0),
+            };
+        }
+        let jss = jac.select_rows(&strong).select_columns(&strong);
+        let coupling = jac.select_rows(&weak_idx).select_columns(&strong);
+        Factorised {
+            lu: jss.lu(),
+            strong,
+            weak: weak_idx,
+            coupling,
+        }
+    }
+
+    /// Whether weak elements were left out.
+    pub fn reduced(&self) -> bool {
+        !self.weak.is_empty()
+    }
+
+    /// Solves `J x = rhs` (None: singular).
+    pub fn solve(&self, rhs: &DVector<f64>) -> Option<DVector<f64>> {
+        if self.weak.is_empty() {
+            return self.lu.solve(rhs);
+        }
+        let rs = rhs.select_rows(&self.strong);
+        let xs = self.lu.solve(&rs)?;
+        let xw = rhs.select_rows(&self.weak) - &self.coupling * &xs;
+        let mut x = DVector::zeros(rhs.len());
+        for (k, &i) in self.strong.iter().enumerate() {
+            x[i] = xs[k];
+        }
+        for (k, &i) in self.weak.iter().enumerate() {
+            x[i] = xw[k];
+        }
+        Some(x)
+    }
+}
 
 /// A chord step (the Jacobian of an earlier point) is accepted when it reduces the
 /// residual's 2-norm at least this much; otherwise the Jacobian is refreshed.
@@ -133,9 +216,20 @@ pub struct BranchPoint {
     pub dparam: f64,
 }
 
+/// Which Jacobian [`Hbm::evaluate`] builds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Jac {
+    None,
+    Full,
+    /// Without the weakly nonlinear elements' derivatives ([`Hbm::reduced_jacobian`]).
+    Reduced,
+}
+
 struct Eval {
     r: DVector<f64>,
     jac: Option<DMatrix<f64>>,
+    /// Per coordinate: its element's derivatives are left out of `jac`.
+    weak: Vec<bool>,
     evals: Vec<Evaluation>,
     forces: Vec<Vec<f64>>,
 }
@@ -148,16 +242,13 @@ impl Hbm {
         samples: usize,
     ) -> Result<Hbm, HbmError> {
         if elements.len() != model.coordinates() {
-            return Err(HbmError::Invalid(format!(
-                "{} elements for {} nonlinear coordinates",
-                elements.len(),
-                model.coordinates()
-            )));
+            return Err(HbmError::ElementCount {
+                elements: elements.len(),
+                coordinates: model.coordinates(),
+            });
         }
         if harmonics == 0 || samples < 2 * harmonics + 2 {
-            return Err(HbmError::Invalid(format!(
-                "expected harmonics ≥ 1 and time samples ≥ 2H+2, found H = {harmonics}, N = {samples}"
-            )));
+            return Err(HbmError::Resolution { harmonics, samples });
         }
         let fourier = Fourier::new(harmonics, samples);
         Ok(Hbm {
@@ -170,6 +261,7 @@ impl Hbm {
             accept: 1e-3,
             floquet_intervals: 64,
             reuse_jacobian: true,
+            reduced_jacobian: true,
         })
     }
 
@@ -193,7 +285,9 @@ impl Hbm {
         coef.amax().max(level.abs() * e).max(1e-300)
     }
 
-    fn evaluate(&self, b: &Blocks, level: f64, coef: &DVector<f64>, want_jac: bool) -> Eval {
+    /// Residual at `coef`, with the Jacobian when `jac` is not [`Jac::None`].
+    fn evaluate(&self, b: &Blocks, level: f64, coef: &DVector<f64>, jac: Jac) -> Eval {
+        let want_jac = jac != Jac::None;
         let f = &self.fourier;
         let (m, nt, nl) = (f.width(), f.samples, self.elements.len());
         let h = f.harmonics;
@@ -258,6 +352,12 @@ impl Hbm {
             }
             evals.push(ev);
         }
+        let weak: Vec<bool> = self
+            .elements
+            .iter()
+            .zip(&evals)
+            .map(|(el, ev)| jac == Jac::Reduced && el.weakly_nonlinear(ev))
+            .collect();
         let mut r = coef.clone();
         let mut jac = want_jac.then(|| DMatrix::<f64>::identity(nl * m, nl * m));
         for i in 0..nl {
@@ -266,7 +366,7 @@ impl Hbm {
             for j in 0..nl {
                 let rr = b0.r[(i, j)].re;
                 r[i * m] += rr * forces[j][0];
-                if let Some(jac) = jac.as_mut() {
+                if let (Some(jac), false) = (jac.as_mut(), weak[j]) {
                     for l in 0..m {
                         jac[(i * m, j * m + l)] += rr * jf[j][(0, l)];
                     }
@@ -284,7 +384,7 @@ impl Hbm {
                     let (fa, fb) = (forces[j][2 * k - 1], forces[j][2 * k]);
                     r[ia] += rr * fa + ri * fb;
                     r[ib] += -ri * fa + rr * fb;
-                    if let Some(jac) = jac.as_mut() {
+                    if let (Some(jac), false) = (jac.as_mut(), weak[j]) {
                         for l in 0..m {
                             let (da, db) = (jf[j][(2 * k - 1, l)], jf[j][(2 * k, l)]);
                             jac[(ia, j * m + l)] += rr * da + ri * db;
@@ -297,6 +397,7 @@ impl Hbm {
         Eval {
             r,
             jac,
+            weak,
             evals,
             forces,
         }
@@ -304,7 +405,7 @@ impl Hbm {
 
     /// The residual alone (for tests of the Jacobian).
     pub fn residual(&self, b: &Blocks, level: f64, coef: &DVector<f64>) -> DVector<f64> {
-        self.evaluate(b, level, coef, false).r
+        self.evaluate(b, level, coef, Jac::None).r
     }
 
     /// The residual and its analytic Jacobian.
@@ -314,7 +415,7 @@ impl Hbm {
         level: f64,
         coef: &DVector<f64>,
     ) -> (DVector<f64>, DMatrix<f64>) {
-        let e = self.evaluate(b, level, coef, true);
+        let e = self.evaluate(b, level, coef, Jac::Full);
         (e.r, e.jac.unwrap())
     }
 
@@ -357,8 +458,16 @@ impl Hbm {
             None
         };
         let mut fresh = false;
-        let mut e = self.evaluate(b, level, &coef, lu.is_none());
+        // Reduced Jacobians until one fails to contract at its own point; then full ones.
+        let mut kind = if self.reduced_jacobian {
+            Jac::Reduced
+        } else {
+            Jac::Full
+        };
+        let want = |lu: &Option<Factorised>, kind: Jac| if lu.is_none() { kind } else { Jac::None };
+        let mut e = self.evaluate(b, level, &coef, want(&lu, kind));
         let mut best: Option<(f64, DVector<f64>, usize)> = None;
+        let m = self.fourier.width();
         for it in 0..self.max_iterations {
             let scale = self.scale(b, level, &coef);
             let norm = e.r.amax();
@@ -370,11 +479,10 @@ impl Hbm {
                 return Ok(self.finish(b, level, coef, it, &e));
             }
             if lu.is_none() {
-                let j = match e.jac.take() {
-                    Some(j) => j,
-                    None => self.evaluate(b, level, &coef, true).jac.unwrap(),
-                };
-                lu = Some(j.lu());
+                if e.jac.is_none() {
+                    e = self.evaluate(b, level, &coef, kind);
+                }
+                lu = Some(Factorised::new(e.jac.take().unwrap(), &e.weak, m));
                 fresh = true;
             }
             let Some(dx) = lu.as_ref().unwrap().solve(&(-&e.r)) else {
@@ -385,7 +493,7 @@ impl Hbm {
                 // Chord step with an earlier point's Jacobian: kept while it contracts
                 // the residual by CHORD_CONTRACTION, else the Jacobian is refreshed here.
                 let trial = &coef + &dx;
-                let et = self.evaluate(b, level, &trial, false);
+                let et = self.evaluate(b, level, &trial, Jac::None);
                 if et.r.norm() <= CHORD_CONTRACTION * n2 {
                     coef = trial;
                     e = et;
@@ -399,20 +507,24 @@ impl Hbm {
             let mut t = 1.0;
             let et = loop {
                 let trial = &coef + t * &dx;
-                let et = self.evaluate(b, level, &trial, false);
+                let et = self.evaluate(b, level, &trial, Jac::None);
                 if et.r.norm() < (1.0 - 1e-4 * t) * n2 || t < 1.0 / 4096.0 {
                     coef = trial;
                     break et;
                 }
                 t *= 0.5;
             };
-            if self.reuse_jacobian && t == 1.0 && et.r.norm() <= CHORD_CONTRACTION * n2 {
+            let contracted = t == 1.0 && et.r.norm() <= CHORD_CONTRACTION * n2;
+            if self.reuse_jacobian && contracted {
                 // A full step that contracted well: the next steps reuse this factorisation.
                 e = et;
                 fresh = false;
             } else {
+                if !contracted && lu.as_ref().is_some_and(Factorised::reduced) {
+                    kind = Jac::Full;
+                }
                 lu = None;
-                e = self.evaluate(b, level, &coef, true);
+                e = self.evaluate(b, level, &coef, kind);
             }
         }
         *jacobian = lu;
@@ -422,7 +534,7 @@ impl Hbm {
         }
         match best {
             Some((rel, c, _)) if rel <= self.accept => {
-                let e = self.evaluate(b, level, &c, false);
+                let e = self.evaluate(b, level, &c, Jac::None);
                 Ok(self.finish(b, level, c, self.max_iterations, &e))
             }
             _ => Err(HbmError::NoConvergence {
@@ -612,8 +724,11 @@ impl Hbm {
         let mut prev = DVector::zeros(n + 1);
         prev[n] = dir;
         let (_, jf, _, _) = jz(&z);
-        let mut t = tangent(&jf, &prev)
-            .ok_or_else(|| HbmError::Invalid("singular start of the continuation".into()))?;
+        let mut t = tangent(&jf, &prev).ok_or(HbmError::SingularStart {
+            parameter: param,
+            frequency_hz: start.frequency_hz(),
+            level: start.level,
+        })?;
         let mut out = vec![BranchPoint {
             solution: start.clone(),
             dparam: t[n],
@@ -676,7 +791,7 @@ impl Hbm {
             }
             let (coef, om, lv) = at(&zc);
             let b = self.blocks(om);
-            let e = self.evaluate(&b, lv, &coef, false);
+            let e = self.evaluate(&b, lv, &coef, Jac::None);
             out.push(BranchPoint {
                 solution: self.finish(&b, lv, coef, iters, &e),
                 dparam: tn[n],

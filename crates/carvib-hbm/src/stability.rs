@@ -7,8 +7,10 @@
 //! sliding, `δf = 0` and δw is reset to δx after the interval. The monodromy matrix is
 //! the product of the interval matrix exponentials and resets (runs of equal tangents
 //! share one exponential). The solution is stable when every multiplier lies in the unit
-//! circle up to `1e-5`; multipliers at 1 (free wheel spin, the undetermined position of a
-//! slider that never slips) are neutral and do not make it unstable.
+//! circle up to `1e-5`; multipliers at 1 by the model's structure (free wheel spin, the
+//! undetermined position of a slider that never slips; counted by
+//! [`Hbm::neutral_multipliers`]) are neutral: they are set aside, and the largest of the
+//! others is the reported `max_multiplier`.
 
 use crate::elements::Element;
 use crate::solve::{Hbm, Solution};
@@ -17,8 +19,11 @@ use nalgebra::DMatrix;
 /// Floquet result of one solution.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Floquet {
-    /// Largest multiplier modulus.
+    /// Largest modulus among the multipliers that are not structurally neutral.
     pub max_multiplier: f64,
+    /// Multipliers set aside as neutral (the ones nearest 1, as many as
+    /// [`Hbm::neutral_multipliers`] counts).
+    pub neutral: usize,
     pub stable: bool,
 }
 
@@ -26,16 +31,58 @@ pub struct Floquet {
 pub const MULTIPLIER_TOLERANCE: f64 = 1e-5;
 
 impl Hbm {
-    /// Stability of `s` from its largest Floquet multiplier (see the module text).
+    /// Stability of `s` from its largest Floquet multiplier that is not structurally
+    /// neutral (see the module text and [`Hbm::neutral_multipliers`]).
     pub fn floquet(&self, s: &Solution) -> Floquet {
+        let neutral = self.neutral_multipliers(s);
         let mu = match self.multipliers(s) {
-            Some(m) => m.iter().map(|z| z.norm()).fold(0.0, f64::max),
+            Some(mut m) => {
+                // Set aside the `neutral` multipliers nearest 1 (exactly 1 in exact
+                // arithmetic); the largest of the rest decides.
+                m.sort_by(|a, b| (a - 1.0).norm().total_cmp(&(b - 1.0).norm()));
+                m.iter().skip(neutral).map(|z| z.norm()).fold(0.0, f64::max)
+            }
             None => f64::NAN,
         };
         Floquet {
             max_multiplier: mu,
+            neutral,
             stable: mu.is_finite() && mu <= 1.0 + MULTIPLIER_TOLERANCE,
         }
+    }
+
+    /// How many multipliers of `s` are 1 by the model's structure, whatever the solution:
+    /// a constant displacement δq that no spring and no element sees (`K δq = 0`,
+    /// `G δq = 0`: a free wheel spin) is a periodic solution of the variational equation
+    /// (one multiplier 1 each); where it is undamped too (`C δq = 0`) the drift `t·δq` is
+    /// one as well (a second multiplier 1, a Jordan pair). A Jenkins slider stuck over the
+    /// whole period keeps its position as a constant state (one more).
+    pub fn neutral_multipliers(&self, s: &Solution) -> usize {
+        let md = &self.model;
+        let n = md.dofs();
+        let null = |rows: &[&DMatrix<f64>]| -> usize {
+            let total: usize = rows.iter().map(|r| r.nrows()).sum();
+            let mut a = DMatrix::<f64>::zeros(total.max(n), n);
+            let mut at = 0;
+            for r in rows {
+                // Each block scaled to unit largest entry, so K (N/m) and G (1) weigh alike.
+                let scale = r.amax().max(1e-300);
+                a.view_mut((at, 0), (r.nrows(), n)).copy_from(&(*r / scale));
+                at += r.nrows();
+            }
+            let sv = a.singular_values();
+            let top = sv.amax().max(1e-300);
+            n - sv.iter().filter(|v| **v > 1e-9 * top).count()
+        };
+        let positions = null(&[&md.k, &md.g]);
+        let drifts = null(&[&md.k, &md.g, &md.c]);
+        let stuck_sliders = self
+            .elements
+            .iter()
+            .zip(self.evaluations(s))
+            .filter(|(e, ev)| matches!(e, Element::Jenkins { .. }) && ev.stuck_fraction() == 1.0)
+            .count();
+        positions + drifts + stuck_sliders
     }
 
     /// All Floquet multipliers of `s` (None: singular mass matrix).

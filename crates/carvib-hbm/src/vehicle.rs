@@ -26,8 +26,30 @@ pub enum VehicleError {
     Mechanism(#[from] carvib_mech::MechError),
     #[error(transparent)]
     Hbm(#[from] HbmError),
-    #[error("{0}")]
-    Invalid(String),
+    #[error("harmonic balance needs a sine excitation: this four-post drive is a {drive} (use the time domain, `carvib run`)")]
+    NotSineDrive { drive: &'static str },
+    #[error("harmonic balance needs a sine rig (`[hydropuls]` or a four-post stepped sine); this scenario's rig is {rig} (use the time domain, `carvib run`)")]
+    NotSineRig { rig: &'static str },
+    #[error("harmonic balance: the level continuation at {frequency_hz:.3} Hz stopped at {reached:.4e} of {level:.4e} ({points} points)")]
+    LevelContinuationStopped {
+        frequency_hz: f64,
+        reached: f64,
+        level: f64,
+        points: usize,
+    },
+    #[error("--levels: expected factors > 0, found {0}")]
+    Level(f64),
+    // The OS cause in the message and not as a source: a `{:#}` chain prints it once.
+    #[error("{}: {cause}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        cause: std::io::Error,
+    },
+    #[error("plot {}: {cause}", path.display())]
+    Plot {
+        path: std::path::PathBuf,
+        cause: carvib_plot::PlotError,
+    },
 }
 
 /// How the friction DOFs enter.
@@ -121,17 +143,23 @@ impl VehicleHbm {
         let amplitude = match &sc.rig {
             Rig::FourPost(fp) => match &fp.drive {
                 PostDrive::SteppedSine { amplitude, .. } => *amplitude,
-                _ => {
-                    return Err(VehicleError::Invalid(
-                        "harmonic balance needs a sine excitation: this four-post drive is a multisine, road or table (use the time domain, `carvib run`)".into(),
-                    ))
+                PostDrive::Multisine { .. } => {
+                    return Err(VehicleError::NotSineDrive { drive: "multisine" })
+                }
+                PostDrive::Road(_) => return Err(VehicleError::NotSineDrive { drive: "road" }),
+                PostDrive::Table(_) => {
+                    return Err(VehicleError::NotSineDrive {
+                        drive: "table of post motions",
+                    })
                 }
             },
-            _ => {
-                return Err(VehicleError::Invalid(
-                    "harmonic balance needs a sine rig (`[hydropuls]` or a four-post stepped sine); this scenario has none (use the time domain, `carvib run`)".into(),
-                ))
+            Rig::None => {
+                return Err(VehicleError::NotSineRig {
+                    rig: "missing (the scene has no rig)",
+                })
             }
+            Rig::Shaker(_) => return Err(VehicleError::NotSineRig { rig: "a shaker" }),
+            Rig::Drive(_) => return Err(VehicleError::NotSineRig { rig: "a drive" }),
         };
         let mech = Mechanism::new(&sc.model)?;
         let rig = carvib_rig::build_rig(
@@ -337,12 +365,12 @@ impl VehicleHbm {
         )?;
         let last = br.last().unwrap().solution.clone();
         if (last.level - u).abs() > 1e-9 * u {
-            return Err(VehicleError::Invalid(format!(
-                "harmonic balance: the level continuation at {:.3} Hz stopped at {:.4e} of {u:.4e} ({} points)",
-                b.omega / (2.0 * PI),
-                last.level,
-                br.len()
-            )));
+            return Err(VehicleError::LevelContinuationStopped {
+                frequency_hz: b.omega / (2.0 * PI),
+                reached: last.level,
+                level: u,
+                points: br.len(),
+            });
         }
         Ok(last)
     }
