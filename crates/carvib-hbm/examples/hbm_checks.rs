@@ -56,8 +56,28 @@ fn main() {
         its(&lines),
         its(&ln)
     );
+    // The same sweep factorising the whole Jacobian (tyre blocks included) at every refresh.
+    let mut vf = v.clone();
+    vf.hbm.reduced_jacobian = false;
+    let t5 = cpu();
+    let lf = vf.sweep(level).unwrap();
+    let t6 = cpu();
+    let mut df: f64 = 0.0;
+    for (a, b) in lines.iter().zip(&lf) {
+        for o in 0..v.output_names.len() {
+            let (x, y) = (v.h1(a, o).norm(), v.h1(b, o).norm());
+            df = df.max((x - y).abs() / y.max(1e-300));
+        }
+    }
+    println!(
+        "sweep with the full Jacobian {:.2} s CPU; iterations {} (reduced) vs {}; max |H1| difference {df:.2e}",
+        t6 - t5,
+        its(&lines),
+        its(&lf)
+    );
     let mut full = v.hbm.clone();
     full.floquet_intervals = usize::MAX;
+    let (mut neutral, mut reported) = (std::collections::BTreeSet::new(), 0.0f64);
     let (mut tg, mut tf, mut dmu, mut verdicts) = (0.0, 0.0, 0.0f64, 0);
     let mut worst_nonneutral: f64 = 0.0;
     let mut unstable = Vec::new();
@@ -108,6 +128,8 @@ fn main() {
             .filter(|m| (m - 1.0).abs() > 1e-6)
             .fold(0.0, f64::max);
         worst_nonneutral = worst_nonneutral.max(second);
+        neutral.insert(f.neutral);
+        reported = reported.max(f.max_multiplier);
         verdicts += usize::from(g.stable != f.stable);
         if !f.stable {
             unstable.push(l.frequency_hz);
@@ -116,6 +138,7 @@ fn main() {
     println!(
         "floquet all lines: grouped {tg:.2} s, per sample {tf:.2} s CPU; max |mu| diff {dmu:.2e}, verdicts differing {verdicts}; largest non-neutral |mu| {worst_nonneutral:.4}; unstable (per sample) at {unstable:?}"
     );
+    println!("reported max |mu| (neutral ones set aside: {neutral:?} per line) {reported:.4}");
     for ch in [Checks::Local, Checks::All] {
         let c = cpu();
         let on = checks::stability_lines(&v, &lines, ch);

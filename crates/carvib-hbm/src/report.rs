@@ -297,7 +297,7 @@ fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {
     );
     let _ = writeln!(
         md,
-        "|---|---|---|{}---|---|---|",
+        "|---|---|---|---|{}---|---|---|",
         "---|".repeat(v.friction_names.len())
     );
     for l in &r.lines {

@@ -296,6 +296,7 @@ impl Hbm {
         let mut forces = vec![vec![0.0; m]; nl];
         let mut evals = Vec::with_capacity(nl);
         let mut jf = Vec::with_capacity(nl);
+        let mut weak = Vec::with_capacity(nl);
         for (i, el) in self.elements.iter().enumerate() {
             f.to_time(
                 &coef.as_slice()[i * m..(i + 1) * m],
@@ -306,7 +307,12 @@ impl Hbm {
             let mut ev = Evaluation::default();
             el.evaluate(&x, &xd, &mut ev);
             f.to_coefficients(&ev.force, &mut forces[i]);
-            if want_jac && !el.analytic_jacobian() {
+            // A weak element's derivatives are left out: not computed at all.
+            let leave_out = jac == Jac::Reduced && el.weakly_nonlinear(&ev);
+            weak.push(leave_out);
+            if leave_out {
+                jf.push(DMatrix::zeros(0, 0));
+            } else if want_jac && !el.analytic_jacobian() {
                 // Central differences of the element's coefficients (cheap: one element
                 // over one period per coefficient).
                 let c0 = &coef.as_slice()[i * m..(i + 1) * m];
@@ -352,12 +358,6 @@ impl Hbm {
             }
             evals.push(ev);
         }
-        let weak: Vec<bool> = self
-            .elements
-            .iter()
-            .zip(&evals)
-            .map(|(el, ev)| jac == Jac::Reduced && el.weakly_nonlinear(ev))
-            .collect();
         let mut r = coef.clone();
         let mut jac = want_jac.then(|| DMatrix::<f64>::identity(nl * m, nl * m));
         for i in 0..nl {
