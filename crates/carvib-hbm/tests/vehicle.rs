@@ -228,4 +228,26 @@ fn local_checks_cover_the_slip_onsets_and_the_grouped_monodromy_matches_the_per_
     );
     assert!(d < 1e-3, "{d:e}");
     assert_eq!(v.hbm.floquet(s).stable, per_sample.floquet(s).stable);
+    // The reported maximum leaves out the structurally neutral multiplier (the damped free
+    // wheel spin: one constant displacement no spring or element sees) and is the largest
+    // of the others — independently: the largest with |μ − 1| > 1e-6.
+    let f = v.hbm.floquet(s);
+    assert_eq!(f.neutral, 1, "{f:?}");
+    assert!(
+        (a[0] - 1.0).abs() < 1e-6,
+        "largest |mu| {} is not the neutral 1",
+        a[0]
+    );
+    let others = v
+        .hbm
+        .multipliers(s)
+        .unwrap()
+        .iter()
+        .filter(|z| (**z - 1.0).norm() > 1e-6)
+        .map(|z| z.norm())
+        .fold(0.0, f64::max);
+    assert!(
+        f.max_multiplier < 1.0 && (f.max_multiplier - others).abs() < 1e-12,
+        "{f:?} vs {others}"
+    );
 }
