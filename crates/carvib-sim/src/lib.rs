@@ -7,8 +7,11 @@
 //!   damper k·h (h = dt/substeps): the joint damping is set to c − k·h so the scheme is
 //!   symplectic Euler with the physical damping (measured in docs/accuracy.md);
 //! * loop-closing springs, tyres and rig forces are computed here each step from the
-//!   shared force laws of `carvib-mech` and applied as body forces (exact with one
-//!   substep; with several substeps they are held and slightly anti-damped);
+//!   shared force laws of `carvib-mech` and applied as body forces, at the start-of-step
+//!   positions and a velocity extrapolated to the start of the step (symplectic Euler's
+//!   velocity belongs half a step earlier: using it as is makes every such damper lag by
+//!   h/2, a first-order error of the forced response); with several substeps they are
+//!   held and slightly anti-damped;
 //! * body velocities are rebuilt from the generalised velocities and the body Jacobians
 //!   (link velocities lag one substep), accelerations from the change of generalised
 //!   velocity over the step;
@@ -117,6 +120,9 @@ pub struct Simulation {
     rings: Vec<Option<(RingTyre, RingState)>>,
     /// Tyre forces applied over the last step (from the state at its start).
     tyre_outputs: Vec<ContactOutput>,
+    /// Generalised velocity at the start of the previous step (None: no step since the
+    /// velocity was set), for the velocity of the body forces (see `force_velocity`).
+    qd_previous: Option<DVector<f64>>,
     friction_dofs: Vec<usize>,
     friction: Vec<FrictionState>,
     /// Body states at the current time (refreshed after every change of the state).
@@ -210,6 +216,7 @@ impl Simulation {
             tyre_states,
             rings,
             tyre_outputs: Vec::new(),
+            qd_previous: None,
             friction_dofs,
             friction: vec![
                 FrictionState {
@@ -240,6 +247,7 @@ impl Simulation {
             .get_multibody_mut(self.multibody)
             .unwrap();
         mb.generalized_velocity_mut().fill(0.0);
+        self.qd_previous = None;
         self.refresh_states();
     }
 
@@ -321,6 +329,7 @@ impl Simulation {
                 g[i] = qd[d];
             }
         }
+        self.qd_previous = None;
         self.refresh_states();
     }
 
@@ -376,7 +385,16 @@ impl Simulation {
             .multibody_joints
             .get_multibody(self.multibody)
             .unwrap();
-        let qd = mb.generalized_velocity();
+        self.states_with_velocity(&mb.generalized_velocity().into_owned())
+    }
+
+    /// Body states at the current positions with the generalised velocity `qd`.
+    fn states_with_velocity(&self, qd: &DVector<f64>) -> Vec<BodyState> {
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .unwrap();
         self.mech
             .body_link
             .iter()
@@ -434,7 +452,9 @@ impl Simulation {
             .unwrap()
             .generalized_velocity()
             .into_owned();
-        let wrench = self.body_wrenches(&states, inputs);
+        let force_states = self.states_with_velocity(&self.force_velocity(&qd_before));
+        self.qd_previous = Some(qd_before.clone());
+        let wrench = self.body_wrenches(&force_states, inputs);
         let link_wrench = self.link_wrenches(&states, &wrench, &qd_before);
         self.apply_link_wrenches(&link_wrench);
         self.set_friction_levels();
@@ -458,6 +478,23 @@ impl Simulation {
         self.timing.forces += t1 - t0;
         self.timing.rapier += t2 - t1;
         self.timing.post += t3 - t2;
+    }
+
+    /// The velocity the body forces of this step see: qd(t) at the start of the step.
+    ///
+    /// Rapier's symplectic Euler is Störmer–Verlet: the positions are the states at tₙ,
+    /// and the velocity qdₙ = (qₙ − qₙ₋₁)/h is qd(tₙ − h/2). A damper fed with qdₙ acts
+    /// half a step late, which adds a stiffness c·ω²·h/2: first order, and where a forced
+    /// response sits near a resonance it moves |H| by several % (11 % on the vehicle's
+    /// engine mount at 1 ms, docs/accuracy.md). The linear extrapolation
+    /// qdₙ + (qdₙ − qdₙ₋₁)/2 is qd(tₙ) to O(h²) (Adams–Bashforth 2 in the dampers); the
+    /// joint dampers need none of this (their half-explicit, half-implicit split is
+    /// trapezoidal already). The first step after the velocity is set uses qdₙ.
+    fn force_velocity(&self, qd: &DVector<f64>) -> DVector<f64> {
+        match &self.qd_previous {
+            Some(prev) => qd + 0.5 * (qd - prev),
+            None => qd.clone(),
+        }
     }
 
     /// External wrenches on each model body at the start of the step: loop springs,
