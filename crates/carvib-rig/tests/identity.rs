@@ -1,6 +1,8 @@
 //! Same seed → bit-identical `frf.json` as before the experiment layer was moved out of
 //! the command line (hashes recorded with the CLI of commit 8fffe20 on two cores; the
-//! full shipped scenarios were compared the same way, docs/architecture.md).
+//! full shipped scenarios were compared the same way, docs/architecture.md). Re-pinned
+//! once since, on purpose: the body-force dampers made second order (docs/accuracy.md,
+//! "Forced response"; shaker 0xd7da53b2c39623eb, hydropuls 0x7931f723bf436434 before).
 use carvib_rig::{run_scenario, RigOptions, RunOptions};
 use std::path::{Path, PathBuf};
 
@@ -30,11 +32,11 @@ fn run(name: &str) -> PathBuf {
 #[test]
 fn shaker_frf_is_bit_identical_to_the_recorded_one() {
     let p = run("shaker_short");
-    assert_eq!(fnv1a(&std::fs::read(p).unwrap()), 0xd7da_53b2_c396_23eb);
+    assert_eq!(fnv1a(&std::fs::read(p).unwrap()), 0x6e9a_0527_df38_6007);
 }
 
 #[test]
 fn hydropuls_frf_is_bit_identical_to_the_recorded_one() {
     let p = run("hydropuls_short");
-    assert_eq!(fnv1a(&std::fs::read(p).unwrap()), 0x7931_f723_bf43_6434);
+    assert_eq!(fnv1a(&std::fs::read(p).unwrap()), 0x2bd4_0eae_4f76_09af);
 }
