@@ -213,6 +213,21 @@ fn joint_damper_forced_response_is_second_order() {
     assert!((e[0] / e[1]).log2() >= 1.8, "{e:?}");
 }
 
+/// The scheme's own steady state for the oscillator, from its discrete map (an oracle
+/// independent of Rapier): symplectic Euler, xₙ = X zⁿ, z = e^{iωh}, qdₙ = (xₙ − xₙ₋₁)/h,
+/// the damper fed with `damper_velocity(qdₙ₋₁, qdₙ)`, the excitation sample the force
+/// held over the step. Error against the exact FRF.
+fn discrete_map_error(h: f64, damper_velocity: impl Fn(C64, C64) -> C64) -> f64 {
+    let w = 2.0 * PI * F_HZ;
+    let z = C64::new(0.0, w * h).exp();
+    let one = C64::new(1.0, 0.0);
+    let vn = (one - one / z) / h;
+    let (vp, v1) = (vn / z, (z - one) / h);
+    let x = one / (MASS * (v1 - vn) / h + stiffness() + damping() * damper_velocity(vp, vn));
+    let h_map = (v1 - vn) / h * x;
+    (h_map - oscillator_exact()).norm() / oscillator_exact().norm()
+}
+
 #[test]
 fn loop_damper_forced_response_is_second_order() {
     let e = errors(
@@ -222,6 +237,18 @@ fn loop_damper_forced_response_is_second_order() {
         "loop damper",
     );
     assert!((e[0] / e[1]).log2() >= 1.8, "{e:?}");
+    // The measured error is the scheme's: the damper sees qdₙ + (qdₙ − qdₙ₋₁)/2 (qd at
+    // the start of the step); fed with qdₙ (qd half a step earlier) it is 9.1 % at 1 ms
+    // and first order.
+    for (&ei, h) in e.iter().zip([1e-3, 5e-4]) {
+        let map = discrete_map_error(h, |vp, vn| 1.5 * vn - 0.5 * vp);
+        assert!(
+            (ei - map).abs() < 0.02 * map,
+            "{ei} against the discrete map's {map}"
+        );
+    }
+    let lagging = discrete_map_error(1e-3, |_, vn| vn);
+    assert!(lagging > 2.5 * e[0], "{lagging}");
 }
 
 #[test]
