@@ -21,6 +21,19 @@ pub struct RunOptions {
     pub overwrite: bool,
 }
 
+/// Share of a line's largest first harmonic below which an output's distortion is not
+/// reported (the output sits at a node of the forced response).
+pub const NODE_SHARE: f64 = 1e-3;
+
+/// The distortion of each output on `line`, `None` at a node ([`NODE_SHARE`]).
+pub fn line_distortion(v: &VehicleHbm, line: &Line) -> Vec<Option<f64>> {
+    let first: Vec<f64> = line.solution.outputs.iter().map(|y| y[1].norm()).collect();
+    let largest = first.iter().copied().fold(0.0, f64::max);
+    (0..v.output_names.len())
+        .map(|k| (first[k] >= NODE_SHARE * largest).then(|| v.distortion(line, k)))
+        .collect()
+}
+
 /// Per-line record of hbm.json.
 #[derive(Debug, Clone, Serialize)]
 pub struct LineReport {
@@ -31,8 +44,10 @@ pub struct LineReport {
     pub residual: f64,
     /// Stuck share of the period per friction DOF (joint name order of `friction`).
     pub stuck_fraction: Vec<f64>,
-    /// Acceleration harmonic distortion per output.
-    pub distortion: Vec<f64>,
+    /// Acceleration harmonic distortion per output; `None` where the output's first
+    /// harmonic is below [`NODE_SHARE`] of the line's largest (a node of the forced shape,
+    /// e.g. the windscreen on a symmetric input: a ratio to ~0 says nothing).
+    pub distortion: Vec<Option<f64>>,
     /// Share of the coefficients' energy in the upper third of the harmonics
     /// ([`checks::harmonic_tail`]).
     pub harmonic_tail: f64,
@@ -135,9 +150,7 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
                 iterations: l.solution.iterations,
                 residual: l.solution.residual,
                 stuck_fraction: l.solution.stuck_fraction.clone(),
-                distortion: (0..v.output_names.len())
-                    .map(|k| v.distortion(l, k))
-                    .collect(),
+                distortion: line_distortion(&v, l),
                 harmonic_tail: checks::harmonic_tail(&v, &l.solution),
                 max_multiplier: st.map(|s| s.max_multiplier),
                 neutral_multipliers: st.map(|s| s.neutral),
@@ -313,7 +326,7 @@ fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {
                 .map(|s| format!("{s:.3}"))
                 .collect::<Vec<_>>()
                 .join(" | "),
-            l.distortion.iter().copied().fold(0.0, f64::max),
+            l.distortion.iter().flatten().copied().fold(0.0, f64::max),
             l.max_multiplier
                 .map(|m| format!("{m:.4}"))
                 .unwrap_or_else(|| "–".into()),
@@ -356,7 +369,7 @@ fn overlay(
         let dmax = r
             .lines
             .iter()
-            .flat_map(|l| l.distortion.iter().copied())
+            .flat_map(|l| l.distortion.iter().flatten().copied())
             .fold(0.0, f64::max);
         let _ = writeln!(
             md,

@@ -188,6 +188,29 @@ fn local_checks_cover_the_slip_onsets_and_the_grouped_monodromy_matches_the_per_
     let share = |i: usize, k: usize| lines[i].solution.stuck_fraction[k];
     assert_eq!((share(1, 2), share(3, 0)), (1.0, 1.0));
     assert!(share(2, 2) < 1.0 && share(4, 0) < 1.0);
+    // Distortion is not reported for an output at a node of the forced shape (first
+    // harmonic < 1e-3 of the line's largest): a ratio to ~0 read ~1e6 in hbm.md. The
+    // others are the harmonic ratio of vehicle.rs, finite.
+    let mut at_node = 0;
+    for l in &lines {
+        let d = carvib_hbm::report::line_distortion(&v, l);
+        let first: Vec<f64> = l.solution.outputs.iter().map(|y| y[1].norm()).collect();
+        let big = first.iter().copied().fold(0.0, f64::max);
+        for (k, dk) in d.iter().enumerate() {
+            assert_eq!(
+                dk.is_none(),
+                first[k] < 1e-3 * big,
+                "{} Hz, output {k}",
+                l.frequency_hz
+            );
+            at_node += dk.is_none() as usize;
+            assert!(dk.is_none_or(|x| x.is_finite() && x >= 0.0));
+        }
+    }
+    println!(
+        "outputs at a node (distortion not reported): {at_node} of {}",
+        lines.len() * v.output_names.len()
+    );
     let local = checks::stability_lines(&v, &lines, Checks::Local);
     // Onsets between lines 1|2 and 3|4, each with its neighbours: lines 0..=5 (and the
     // first line, the backstop, the largest response).
