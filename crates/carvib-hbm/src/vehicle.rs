@@ -304,34 +304,8 @@ impl VehicleHbm {
                 Ok(s) => (s, "newton"),
                 Err(e) => {
                     jacobian = None;
-                    // Around a turning point or a stick–slip switch: arclength from the
-                    // previous line; failing that (and on the first line), from a level
-                    // so small that every slider sticks (a linear problem) up in level.
-                    let arc = out.last().and_then(|prev| {
-                        let br = self
-                            .hbm
-                            .continuation(
-                                Parameter::Frequency,
-                                &prev.solution,
-                                om,
-                                &ContinuationOptions {
-                                    step: 0.05,
-                                    max_step: 0.25,
-                                    min_step: 1e-6,
-                                    max_points: 400,
-                                },
-                            )
-                            .ok()?;
-                        let last = br.last()?.solution.clone();
-                        ((last.omega - om).abs() <= 1e-9 * om).then_some(last)
-                    });
-                    match arc {
-                        Some(s) => (s, "arclength"),
-                        None => match self.solve_from_small_level(&b, u) {
-                            Ok(s) => (s, "level continuation"),
-                            Err(_) => return Err(e.into()),
-                        },
-                    }
+                    self.recover(&b, u, out.last(), out.len() >= 2)
+                        .ok_or(VehicleError::from(e))?
                 }
             };
             out.push(Line {
@@ -341,6 +315,54 @@ impl VehicleHbm {
             });
         }
         Ok(out)
+    }
+
+    /// A line where Newton from the extrapolated guess failed (a stick–slip switch or a
+    /// turning point between the lines), in order of cost: Newton from the previous line's
+    /// solution (as the stepped sine starts each step from the last steady state; only
+    /// when the guess was an extrapolation, `extrapolated`); arclength in frequency from
+    /// the previous line (through a turning point; at most 80 points — a longer branch
+    /// between two lines 0.2 Hz apart is a stick–slip staircase the step control crawls
+    /// along, which cost ~7 s CPU on the rear scenario ×1 at 5.6 Hz before it gave up);
+    /// from a level so small that every slider sticks (a linear problem) up in level.
+    fn recover(
+        &self,
+        b: &crate::solve::Blocks,
+        u: f64,
+        prev: Option<&Line>,
+        extrapolated: bool,
+    ) -> Option<(Solution, &'static str)> {
+        let om = b.omega;
+        if let Some(p) = prev.filter(|_| extrapolated) {
+            if let Ok(s) = self.hbm.solve(b, u, &p.solution.coef) {
+                return Some((s, "newton from the previous line"));
+            }
+        }
+        let arc = prev.and_then(|prev| {
+            let br = self
+                .hbm
+                .continuation(
+                    Parameter::Frequency,
+                    &prev.solution,
+                    om,
+                    &ContinuationOptions {
+                        step: 0.05,
+                        max_step: 0.25,
+                        min_step: 1e-6,
+                        max_points: 80,
+                    },
+                )
+                .ok()?;
+            let last = br.last()?.solution.clone();
+            ((last.omega - om).abs() <= 1e-9 * om).then_some(last)
+        });
+        match arc {
+            Some(s) => Some((s, "arclength")),
+            None => self
+                .solve_from_small_level(b, u)
+                .ok()
+                .map(|s| (s, "level continuation")),
+        }
     }
 
     /// The solution at level `u` on `b`'s frequency by pseudo-arclength continuation in
