@@ -32,18 +32,32 @@ def main(path, cycles=8.0, mtime=0.4):
     proto = DecoderFactory()
     dec = {}
     series = defaultdict(list)
+    first = None
     with open(path, "rb") as f:
         for schema, ch, msg in make_reader(f).iter_messages():
             t = ch.topic
-            if not (t == "/excitation/frequency" or (t.startswith("/friction/") and t.endswith("/stuck"))):
+            # Recordings since session 4 group the signals (/excitation, /friction with a
+            # field per joint); earlier ones had one topic per scalar.
+            grouped = t in ("/excitation", "/friction")
+            if not (grouped or t == "/excitation/frequency" or (t.startswith("/friction/") and t.endswith("/stuck"))):
                 continue
+            first = msg.log_time if first is None else first
+            time = (msg.log_time - first) * 1e-9
             if ch.message_encoding == "json":
                 v = json.loads(msg.data)
             else:
                 if ch.id not in dec:
                     dec[ch.id] = proto.decoder_for("protobuf", schema)
                 v = dec[ch.id](msg.data)
-            series[t].append((msg.log_time * 1e-9, scalar(v)))
+            if not grouped:
+                series[t].append((time, scalar(v)))
+            elif t == "/excitation":
+                series["/excitation/frequency"].append((time, float(v.frequency)))
+            else:
+                for field in v.DESCRIPTOR.fields:  # every field: proto3 leaves zeros out
+                    if field.name.endswith("_stuck"):
+                        joint = field.name[: -len("_stuck")]
+                        series[f"/friction/{joint}/stuck"].append((time, float(getattr(v, field.name))))
     freq = series.pop("/excitation/frequency")
     steps = []  # (f, t_start, t_end)
     for t, f in freq:
