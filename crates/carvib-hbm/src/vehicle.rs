@@ -323,7 +323,7 @@ impl VehicleHbm {
     /// when the guess was an extrapolation, `extrapolated`); arclength in frequency from
     /// the previous line (through a turning point; at most 80 points — a longer branch
     /// between two lines 0.2 Hz apart is a stick–slip staircase the step control crawls
-    /// along, which cost ~7 s CPU on the rear scenario ×1 at 5.6 Hz before it gave up);
+    /// along: uncapped (400) it cost ~6 s CPU on the rear scenario ×1 at 5.6 Hz before it gave up);
     /// from a level so small that every slider sticks (a linear problem) up in level.
     fn recover(
         &self,
@@ -334,8 +334,13 @@ impl VehicleHbm {
     ) -> Option<(Solution, &'static str)> {
         let om = b.omega;
         if let Some(p) = prev.filter(|_| extrapolated) {
-            if let Ok(s) = self.hbm.solve(b, u, &p.solution.coef) {
-                return Some((s, "newton from the previous line"));
+            // Only a converged restart: a stalled one (accepted up to `accept`) is left to
+            // the continuations, which reach the root.
+            match self.hbm.solve(b, u, &p.solution.coef) {
+                Ok(s) if s.residual <= self.hbm.tolerance => {
+                    return Some((s, "newton from the previous line"))
+                }
+                _ => {}
             }
         }
         let arc = prev.and_then(|prev| {

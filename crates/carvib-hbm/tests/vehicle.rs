@@ -274,3 +274,38 @@ fn local_checks_cover_the_slip_onsets_and_the_grouped_monodromy_matches_the_per_
         "{f:?} vs {others}"
     );
 }
+
+#[test]
+fn a_line_where_newton_stalls_is_recovered_converged_and_matches_the_time_domain() {
+    // Rear scenario ×1: the front struts begin to slip at 5.4 Hz (stuck 1.0 at 5.2, 0.60 at
+    // 5.4, 0.48 at 5.6 Hz); at 5.6 Hz Newton from the extrapolated guess fails, and a
+    // restart from the 5.4 Hz solution stalls at a relative residual of 6e-4 — which the
+    // sweep must not accept as a restart: the line is recovered by continuation and
+    // converged. Reference: the time-domain stepped sine at dt = 0.25 ms (`carvib run` of
+    // hydropuls_rear.toml with simulation.dt = 2.5e-4, --levels 1, release, 2026-12-21):
+    // |H| of body_front_left / body_rear_left at 5.6 Hz.
+    let reference = [1.6583, 1.8368];
+    let sc = scenario("hydropuls_rear.toml");
+    let mut v = VehicleHbm::new(&sc, &HbmOptions::default()).unwrap();
+    v.lines = vec![5.0, 5.2, 5.4, 5.6];
+    let lines = v.sweep(1.0).unwrap();
+    for l in &lines {
+        println!(
+            "{} Hz: {} ({} iterations, residual {:.1e})",
+            l.frequency_hz, l.method, l.solution.iterations, l.solution.residual
+        );
+    }
+    let l = &lines[3];
+    assert_ne!(l.method, "newton");
+    assert!(l.solution.residual <= 1e-10, "{}", l.solution.residual);
+    assert!(lines[1].solution.stuck_fraction[0] == 1.0 && l.solution.stuck_fraction[0] < 0.6);
+    for (name, want) in ["body_front_left", "body_rear_left"].iter().zip(reference) {
+        let o = v.output_names.iter().position(|n| n == name).unwrap();
+        let h = v.h1(l, o).norm();
+        println!(
+            "{name} 5.6 Hz: HBM {h:.4}, time domain {want:.4} ({:+.2} %)",
+            100.0 * (h / want - 1.0)
+        );
+        assert!((h / want - 1.0).abs() < 0.03);
+    }
+}
