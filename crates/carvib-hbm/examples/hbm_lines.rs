@@ -1,6 +1,6 @@
 //! Diagnostic: |H1| of every output on chosen lines, for a chosen friction treatment.
 //! `cargo run -p carvib-hbm --example hbm_lines -- SCENE LEVEL FRICTION EPS TYRES H F0 F1`
-//! FRICTION = smooth | jenkins | removed | neverslip; TYRES = 0 | 1; lines F0..=F1 on the
+//! FRICTION = exact | smooth | jenkins | removed | neverslip; TYRES = 0 | 1; lines F0..=F1 on the
 //! rig's grid. Prints CSV: frequency, then |H1| of each output, then the stuck shares.
 use carvib_hbm::vehicle::{FrictionTreatment, HbmOptions, VehicleHbm};
 
@@ -9,6 +9,7 @@ fn main() {
     let sc = carvib_model::load_scenario(std::path::Path::new(&a[1])).unwrap();
     let level: f64 = a[2].parse().unwrap();
     let friction = match a[3].as_str() {
+        "exact" => FrictionTreatment::Exact,
         "smooth" => FrictionTreatment::Smooth,
         "jenkins" => FrictionTreatment::Jenkins,
         "removed" => FrictionTreatment::Removed,
@@ -27,6 +28,9 @@ fn main() {
         samples: std::env::var("SAMPLES")
             .map(|s| s.parse().unwrap())
             .unwrap_or((16 * h).next_power_of_two().max(256)),
+        penalty_factor: std::env::var("PENALTY")
+            .map(|s| s.parse().unwrap())
+            .unwrap_or(1e3),
         ..Default::default()
     };
     let (f0, f1): (f64, f64) = (a[7].parse().unwrap(), a[8].parse().unwrap());
@@ -47,7 +51,7 @@ fn main() {
     for n in &v.friction_names {
         print!(",stuck {n}");
     }
-    println!();
+    println!(",friction");
     for l in lines.iter().filter(|l| l.frequency_hz >= f0 - 1e-9) {
         print!("{:.3}", l.frequency_hz);
         for k in 0..v.output_names.len() {
@@ -56,6 +60,6 @@ fn main() {
         for s in &l.solution.stuck_fraction {
             print!(",{s:.3}");
         }
-        println!();
+        println!(",{}", l.friction);
     }
 }

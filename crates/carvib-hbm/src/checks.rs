@@ -191,6 +191,7 @@ pub fn harmonics_check(
             frequency_hz: lines[i].frequency_hz,
             solution: s2,
             method: "check",
+            friction: lines[i].friction,
         };
         for o in 0..v.output_names.len() {
             let (a, b) = (v.h1(&lines[i], o).norm(), v2.h1(&l2, o).norm());

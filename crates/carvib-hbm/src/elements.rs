@@ -38,6 +38,21 @@ pub enum Element {
         /// Stribeck velocity v_s [m/s].
         stribeck: f64,
     },
+    /// Exact (unregularised) Coulomb friction with stick memory, by the dynamic
+    /// Lagrangian frequency–time method (DLFT; Nacivet et al., J. Sound Vib. 265, 2003):
+    /// stuck while the force the linear part demands stays within `static_level`
+    /// (breakaway), sliding at `kinetic_level` until the slip velocity reverses. Evaluated
+    /// by [`crate::Hbm`] (the force needs the linear part's demand, see [`dlft`]), not by
+    /// [`Element::evaluate`]. `penalty` ε_p [N/m] only conditions the marching: the root
+    /// is the exact law for any ε_p. `stiffness` is the stuck tangent Floquet uses (as the
+    /// Jenkins spring: a rigid stick is a constraint the variational equation approximates
+    /// by a stiff spring).
+    Exact {
+        static_level: f64,
+        kinetic_level: f64,
+        penalty: f64,
+        stiffness: f64,
+    },
     /// A tyre's vertical force beyond its linearisation: the Magic-Formula vertical force
     /// is the quadratic `F = P + k x + q x² + c ẋ` in the deflection change `x` about the
     /// static one (exact for the polynomial law at standstill, rim bottoming aside), and
@@ -142,12 +157,24 @@ impl Element {
         matches!(self, Element::TyreVertical { .. }) && ev.stuck.iter().all(|s| *s)
     }
 
+    /// The DLFT slider ([`Element::Exact`]), whose force is not a function of its own
+    /// coordinate alone.
+    pub fn is_exact_friction(&self) -> bool {
+        matches!(self, Element::Exact { .. })
+    }
+
     /// Evaluates the element over one period of samples `x`, `xd`.
+    ///
+    /// Panics for [`Element::Exact`]: its force depends on the linear part too
+    /// ([`dlft`], called by [`crate::Hbm`]).
     pub fn evaluate(&self, x: &[f64], xd: &[f64], out: &mut Evaluation) {
         let n = x.len();
         out.reset(n);
         match *self {
             Element::Zero => out.stuck.iter_mut().for_each(|s| *s = false),
+            Element::Exact { .. } => {
+                panic!("Element::Exact is evaluated by Hbm (DLFT needs the linear part)")
+            }
             Element::Cubic { k3 } => {
                 for i in 0..n {
                     out.force[i] = k3 * x[i] * x[i] * x[i];
@@ -277,6 +304,115 @@ fn jenkins(x: &[f64], kt: f64, fs: f64, fk: f64, out: &mut Evaluation) {
             }
         }
     }
+}
+
+/// DLFT marching of one exact Coulomb slider over two periods (the first settles the
+/// slider's stick position y; the second is periodic whenever it slips, and a slider that
+/// never slips stays at y = 0, the design position, as [`jenkins`] does).
+///
+/// `x`: the slider's displacement samples; `lamu`: the force the linear part demands of it
+/// (`λu = R_ss⁻¹(x_lin − X − R_st F_t)` per harmonic). Per sample the stick predictor is
+/// `λ* = λu + ε_p (x − y)`:
+/// * stuck before and |λ*| ≤ fs, or slipping in direction s before and s·λ* ≤ fk with
+///   |λ*| ≤ fs (the slip velocity reversed: re-stick): stuck, λ = λ*, y kept;
+/// * slipping in s and s·λ* > fk: slipping on, λ = s·fk;
+/// * otherwise (|λ*| > fs) breakaway in s = sign λ*.
+///
+/// While slipping `y = x + (λu − λ)/ε_p`. At a root λ = λu, so a stuck slider has x = y
+/// (no creep) and the law is exact for any ε_p. As in [`jenkins`] the fs → fk drop is
+/// interpolated within the breakaway's sample interval: λ = s·(fk + (fs − fk)·τ), τ the
+/// share of the interval before λ* reached s·fs (λ* linear in between), so the force
+/// samples stay continuous in the coefficients where the breakaway moves between samples.
+///
+/// With `rows` (the synthesis rows T_n, 2H+1 each) it returns the exact derivatives
+/// `dλ_n`, N × 2(2H+1): first with respect to the coefficients of x, then of λu (the
+/// recurrence of the marching carried through both periods).
+pub fn dlft(
+    x: &[f64],
+    lamu: &[f64],
+    (fs, fk, eps): (f64, f64, f64),
+    rows: Option<&dyn Fn(usize) -> Vec<f64>>,
+    out: &mut Evaluation,
+) -> Option<nalgebra::DMatrix<f64>> {
+    let n = x.len();
+    out.reset(n);
+    let width = rows.map(|r| r(0).len()).unwrap_or(0);
+    let w2 = 2 * width;
+    let mut d = rows.map(|_| nalgebra::DMatrix::<f64>::zeros(n, w2));
+    // Slider position and its derivative; the last force and its derivative.
+    let (mut y, mut dy) = (0.0, vec![0.0; w2]);
+    let mut lam_prev = lamu[n - 1] + eps * x[n - 1];
+    let mut dprev = vec![0.0; w2];
+    if let Some(r) = rows {
+        let t = r(n - 1);
+        for l in 0..width {
+            dprev[l] = eps * t[l];
+            dprev[width + l] = t[l];
+        }
+    }
+    let mut slipping: Option<f64> = None;
+    let mut dstar = vec![0.0; w2];
+    let mut dlam = vec![0.0; w2];
+    let mut t = vec![0.0; width];
+    for pass in 0..2 {
+        for i in 0..n {
+            if let Some(r) = rows {
+                t = r(i);
+            }
+            let star = lamu[i] + eps * (x[i] - y);
+            for l in 0..width {
+                dstar[l] = eps * (t[l] - dy[l]);
+                dstar[width + l] = t[l] - eps * dy[width + l];
+            }
+            // (force, slip direction or None: stuck).
+            let (lam, slip) = match slipping {
+                Some(s) if s * star > fk => {
+                    dlam.iter_mut().for_each(|v| *v = 0.0);
+                    (s * fk, Some(s))
+                }
+                _ if star.abs() > fs => {
+                    let s = star.signum();
+                    let delta = star - lam_prev;
+                    let tau = (s * fs - lam_prev) / delta;
+                    if slipping.is_none() && delta != 0.0 && (0.0..=1.0).contains(&tau) {
+                        // dτ = −((1 − τ) dλ_prev + τ dλ*)/Δ.
+                        let c = s * (fs - fk) / delta;
+                        for l in 0..w2 {
+                            dlam[l] = -c * ((1.0 - tau) * dprev[l] + tau * dstar[l]);
+                        }
+                        (s * (fk + (fs - fk) * tau), Some(s))
+                    } else {
+                        dlam.iter_mut().for_each(|v| *v = 0.0);
+                        (s * fk, Some(s))
+                    }
+                }
+                _ => {
+                    dlam.copy_from_slice(&dstar);
+                    (star, None)
+                }
+            };
+            slipping = slip;
+            if slip.is_some() {
+                y = x[i] + (lamu[i] - lam) / eps;
+                for l in 0..width {
+                    dy[l] = t[l] - dlam[l] / eps;
+                    dy[width + l] = (t[l] - dlam[width + l]) / eps;
+                }
+            }
+            lam_prev = lam;
+            dprev.copy_from_slice(&dlam);
+            if pass == 1 {
+                out.force[i] = lam;
+                out.stuck[i] = slipping.is_none();
+                if let Some(d) = d.as_mut() {
+                    for l in 0..w2 {
+                        d[(i, l)] = dlam[l];
+                    }
+                }
+            }
+        }
+    }
+    d
 }
 
 /// Slip distance over which a slider's level falls from breakaway to sliding, in units

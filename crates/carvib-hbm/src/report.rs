@@ -39,6 +39,8 @@ pub fn line_distortion(v: &VehicleHbm, line: &Line) -> Vec<Option<f64>> {
 pub struct LineReport {
     pub frequency_hz: f64,
     pub method: &'static str,
+    /// Friction law of the solution ([`crate::vehicle::Line::friction`]).
+    pub friction: &'static str,
     pub iterations: usize,
     /// Relative harmonic residual of the solution.
     pub residual: f64,
@@ -127,7 +129,7 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
         let on = checks::stability_lines(&v, &lines, o.checks);
         let mut stab: Vec<Option<crate::Floquet>> = vec![None; lines.len()];
         for &i in &on {
-            stab[i] = Some(v.hbm.floquet(&lines[i].solution));
+            stab[i] = Some(v.hbm_for(&lines[i]).floquet(&lines[i].solution));
         }
         let hidx = checks::harmonics_lines(&v, &lines, o.checks);
         let (hcheck, hat) = checks::harmonics_check(&v, &o.hbm, &lines, &hidx)?;
@@ -147,6 +149,7 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
             .map(|(l, st)| LineReport {
                 frequency_hz: l.frequency_hz,
                 method: l.method,
+                friction: l.friction,
                 iterations: l.solution.iterations,
                 residual: l.solution.residual,
                 stuck_fraction: l.solution.stuck_fraction.clone(),
@@ -301,7 +304,7 @@ fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {
     }
     let _ = writeln!(
         md,
-        "| f [Hz] | solved by | iterations | residual | {} | max distortion | max abs(mu), non-neutral | stable |",
+        "| f [Hz] | solved by, friction law | iterations | residual | {} | max distortion | max abs(mu), non-neutral | stable |",
         v.friction_names
             .iter()
             .map(|n| state_name(n))
@@ -316,9 +319,10 @@ fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {
     for l in &r.lines {
         let _ = writeln!(
             md,
-            "| {:.3} | {} | {} | {:.1e} | {} | {:.3} | {} | {} |",
+            "| {:.3} | {}, {} | {} | {:.1e} | {} | {:.3} | {} | {} |",
             l.frequency_hz,
             l.method,
+            l.friction,
             l.iterations,
             l.residual,
             l.stuck_fraction

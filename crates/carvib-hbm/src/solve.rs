@@ -156,6 +156,26 @@ pub const CHORD_CONTRACTION: f64 = 0.25;
 pub struct Blocks {
     pub omega: f64,
     pub harmonic: Vec<HarmonicBlock>,
+    /// Per harmonic, for the exact-friction (DLFT) sliders s and the other coordinates o:
+    /// `(R_ss⁻¹, R_ss⁻¹ R_so)` (empty without such sliders).
+    pub dlft: Vec<(DMatrix<C64>, DMatrix<C64>)>,
+}
+
+/// The real (2H+1)² matrix of a complex factor per harmonic acting on coefficients
+/// `[a0, a1, b1, …]` (X_k = a_k − i b_k; the DC factor's real part).
+fn harmonic_map(c: impl Fn(usize) -> C64, h: usize) -> DMatrix<f64> {
+    let m = 2 * h + 1;
+    let mut a = DMatrix::zeros(m, m);
+    a[(0, 0)] = c(0).re;
+    for k in 1..=h {
+        let z = c(k);
+        let (ia, ib) = (2 * k - 1, 2 * k);
+        a[(ia, ia)] = z.re;
+        a[(ia, ib)] = z.im;
+        a[(ib, ia)] = -z.im;
+        a[(ib, ib)] = z.re;
+    }
+    a
 }
 
 /// A periodic solution.
@@ -270,12 +290,38 @@ impl Hbm {
     }
 
     pub fn blocks(&self, omega: f64) -> Blocks {
+        let harmonic: Vec<HarmonicBlock> = (0..=self.fourier.harmonics)
+            .map(|k| self.model.block(k as f64 * omega))
+            .collect();
+        let (sl, other) = self.dlft_split();
+        let dlft = if sl.is_empty() {
+            Vec::new()
+        } else {
+            harmonic
+                .iter()
+                .map(|hb| {
+                    let inv =
+                        hb.r.select_rows(&sl)
+                            .select_columns(&sl)
+                            .try_inverse()
+                            .unwrap_or_else(|| {
+                                DMatrix::from_element(sl.len(), sl.len(), C64::new(f64::NAN, 0.0))
+                            });
+                    let cpl = &inv * hb.r.select_rows(&sl).select_columns(&other);
+                    (inv, cpl)
+                })
+                .collect()
+        };
         Blocks {
             omega,
-            harmonic: (0..=self.fourier.harmonics)
-                .map(|k| self.model.block(k as f64 * omega))
-                .collect(),
+            harmonic,
+            dlft,
         }
+    }
+
+    /// Coordinates of the exact-friction (DLFT) sliders, and the others.
+    fn dlft_split(&self) -> (Vec<usize>, Vec<usize>) {
+        (0..self.elements.len()).partition(|&i| self.elements[i].is_exact_friction())
     }
 
     /// Magnitude the residual is measured against: the coefficients and the linear
@@ -294,25 +340,29 @@ impl Hbm {
         let mut x = vec![0.0; nt];
         let mut xd = vec![0.0; nt];
         let mut forces = vec![vec![0.0; m]; nl];
-        let mut evals = Vec::with_capacity(nl);
-        let mut jf = Vec::with_capacity(nl);
-        let mut weak = Vec::with_capacity(nl);
+        let mut evals = vec![Evaluation::default(); nl];
+        // ∂F_i/∂X_c as (c, block) pairs per element (only its own coordinate, except the
+        // DLFT sliders).
+        let mut jf: Vec<Vec<(usize, DMatrix<f64>)>> = vec![Vec::new(); nl];
+        let mut weak = vec![false; nl];
         for (i, el) in self.elements.iter().enumerate() {
+            if el.is_exact_friction() {
+                continue; // after the others: their demand needs the others' forces
+            }
             f.to_time(
                 &coef.as_slice()[i * m..(i + 1) * m],
                 b.omega,
                 &mut x,
                 &mut xd,
             );
-            let mut ev = Evaluation::default();
-            el.evaluate(&x, &xd, &mut ev);
+            let ev = &mut evals[i];
+            el.evaluate(&x, &xd, ev);
             f.to_coefficients(&ev.force, &mut forces[i]);
             // A weak element's derivatives are left out: not computed at all.
-            let leave_out = jac == Jac::Reduced && el.weakly_nonlinear(&ev);
-            weak.push(leave_out);
-            if leave_out {
-                jf.push(DMatrix::zeros(0, 0));
-            } else if want_jac && !el.analytic_jacobian() {
+            let leave_out = jac == Jac::Reduced && el.weakly_nonlinear(ev);
+            weak[i] = leave_out;
+            if leave_out || !want_jac || matches!(el, Element::Zero) {
+            } else if !el.analytic_jacobian() {
                 // Central differences of the element's coefficients (cheap: one element
                 // over one period per coefficient).
                 let c0 = &coef.as_slice()[i * m..(i + 1) * m];
@@ -335,8 +385,8 @@ impl Hbm {
                         a[(j, l)] = (fp[j] - fm[j]) / (2.0 * hstep);
                     }
                 }
-                jf.push(a);
-            } else if want_jac {
+                jf[i].push((i, a));
+            } else {
                 // ∂F/∂X = P·W, W = diag(dfdx) T + ω diag(dfdxd) T' + anchor rows.
                 let mut w = DMatrix::<f64>::zeros(nt, m);
                 for n in 0..nt {
@@ -353,11 +403,19 @@ impl Hbm {
                         }
                     }
                 }
-                let a = &self.projection * w;
-                jf.push(a);
+                jf[i].push((i, &self.projection * w));
             }
-            evals.push(ev);
         }
+        self.dlft_forces(
+            b,
+            level,
+            coef,
+            want_jac,
+            &weak,
+            &mut evals,
+            &mut forces,
+            &mut jf,
+        );
         let mut r = coef.clone();
         let mut jac = want_jac.then(|| DMatrix::<f64>::identity(nl * m, nl * m));
         for i in 0..nl {
@@ -366,9 +424,11 @@ impl Hbm {
             for j in 0..nl {
                 let rr = b0.r[(i, j)].re;
                 r[i * m] += rr * forces[j][0];
-                if let (Some(jac), false) = (jac.as_mut(), weak[j]) {
-                    for l in 0..m {
-                        jac[(i * m, j * m + l)] += rr * jf[j][(0, l)];
+                if let Some(jac) = jac.as_mut() {
+                    for (c, blk) in &jf[j] {
+                        for l in 0..m {
+                            jac[(i * m, c * m + l)] += rr * blk[(0, l)];
+                        }
                     }
                 }
             }
@@ -384,11 +444,13 @@ impl Hbm {
                     let (fa, fb) = (forces[j][2 * k - 1], forces[j][2 * k]);
                     r[ia] += rr * fa + ri * fb;
                     r[ib] += -ri * fa + rr * fb;
-                    if let (Some(jac), false) = (jac.as_mut(), weak[j]) {
-                        for l in 0..m {
-                            let (da, db) = (jf[j][(2 * k - 1, l)], jf[j][(2 * k, l)]);
-                            jac[(ia, j * m + l)] += rr * da + ri * db;
-                            jac[(ib, j * m + l)] += -ri * da + rr * db;
+                    if let Some(jac) = jac.as_mut() {
+                        for (c, blk) in &jf[j] {
+                            for l in 0..m {
+                                let (da, db) = (blk[(2 * k - 1, l)], blk[(2 * k, l)]);
+                                jac[(ia, c * m + l)] += rr * da + ri * db;
+                                jac[(ib, c * m + l)] += -ri * da + rr * db;
+                            }
                         }
                     }
                 }
@@ -400,6 +462,119 @@ impl Hbm {
             weak,
             evals,
             forces,
+        }
+    }
+
+    /// The DLFT sliders' forces (and derivatives): the linear part's demand
+    /// `Λu = R_ss⁻¹(x_lin − X_s) − R_ss⁻¹R_so F_o` per harmonic, marched by
+    /// [`crate::elements::dlft`], then chained: `∂F_s/∂X = P D_x (own) − P D_λu ·
+    /// (R_ss⁻¹ on X_s', R_ss⁻¹R_so ∂F_o/∂X_o on the others)`; a left-out (weak)
+    /// coordinate's ∂F_o term is left out here too, so its Jacobian columns stay unit ones.
+    #[allow(clippy::too_many_arguments)]
+    fn dlft_forces(
+        &self,
+        b: &Blocks,
+        level: f64,
+        coef: &DVector<f64>,
+        want_jac: bool,
+        weak: &[bool],
+        evals: &mut [Evaluation],
+        forces: &mut [Vec<f64>],
+        jf: &mut [Vec<(usize, DMatrix<f64>)>],
+    ) {
+        let (sl, other) = self.dlft_split();
+        if sl.is_empty() {
+            return;
+        }
+        let f = &self.fourier;
+        let (m, nt, h) = (f.width(), f.samples, f.harmonics);
+        let cx = |i: usize, k: usize| -> C64 {
+            if k == 0 {
+                C64::new(coef[i * m], 0.0)
+            } else {
+                C64::new(coef[i * m + 2 * k - 1], -coef[i * m + 2 * k])
+            }
+        };
+        let cf = |fo: &[f64], k: usize| -> C64 {
+            if k == 0 {
+                C64::new(fo[0], 0.0)
+            } else {
+                C64::new(fo[2 * k - 1], -fo[2 * k])
+            }
+        };
+        let (mut x, mut xd, mut lamu) = (vec![0.0; nt], vec![0.0; nt], vec![0.0; nt]);
+        let rows = |n: usize| f.synth_row(n).to_vec();
+        for (a, &i) in sl.iter().enumerate() {
+            let Element::Exact {
+                static_level,
+                kinetic_level,
+                penalty,
+                ..
+            } = self.elements[i]
+            else {
+                unreachable!()
+            };
+            // The demand's coefficients.
+            let mut lc = vec![0.0; m];
+            for k in 0..=h {
+                let (inv, cpl) = &b.dlft[k];
+                let mut z = C64::new(0.0, 0.0);
+                for (c, &j) in sl.iter().enumerate() {
+                    let xl = if k == 1 {
+                        b.harmonic[1].e[j] * level
+                    } else {
+                        C64::new(0.0, 0.0)
+                    };
+                    z += inv[(a, c)] * (xl - cx(j, k));
+                }
+                for (c, &j) in other.iter().enumerate() {
+                    z -= cpl[(a, c)] * cf(&forces[j], k);
+                }
+                if k == 0 {
+                    lc[0] = z.re;
+                } else {
+                    lc[2 * k - 1] = z.re;
+                    lc[2 * k] = -z.im;
+                }
+            }
+            f.to_time(&lc, b.omega, &mut lamu, &mut xd);
+            f.to_time(
+                &coef.as_slice()[i * m..(i + 1) * m],
+                b.omega,
+                &mut x,
+                &mut xd,
+            );
+            let d = crate::elements::dlft(
+                &x,
+                &lamu,
+                (static_level, kinetic_level, penalty),
+                want_jac.then_some(&rows as &dyn Fn(usize) -> Vec<f64>),
+                &mut evals[i],
+            );
+            f.to_coefficients(&evals[i].force, &mut forces[i]);
+            let Some(d) = d else { continue };
+            let pd = &self.projection * d;
+            let (dx, dl) = (pd.columns(0, m), pd.columns(m, m));
+            let mut own = dx.into_owned();
+            for (c, &j) in sl.iter().enumerate() {
+                let blk = -(&dl * harmonic_map(|k| b.dlft[k].0[(a, c)], h));
+                if j == i {
+                    own += blk;
+                } else {
+                    jf[i].push((j, blk));
+                }
+            }
+            for (c, &j) in other.iter().enumerate() {
+                if weak[j] {
+                    continue;
+                }
+                let Some((_, dfo)) = jf[j].iter().find(|(cc, _)| *cc == j) else {
+                    continue;
+                };
+                let blk = -(&dl * harmonic_map(|k| b.dlft[k].1[(a, c)], h)) * dfo.clone();
+                jf[i].push((j, blk));
+            }
+            jf[i].push((i, own));
         }
     }
 
@@ -596,38 +771,8 @@ impl Hbm {
     pub fn time_history(&self, s: &Solution) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
         let f = &self.fourier;
         let m = f.width();
-        let mut xs = Vec::new();
-        let mut fs = Vec::new();
-        for (i, el) in self.elements.iter().enumerate() {
-            let mut x = vec![0.0; f.samples];
-            let mut xd = vec![0.0; f.samples];
-            f.to_time(
-                &s.coef.as_slice()[i * m..(i + 1) * m],
-                s.omega,
-                &mut x,
-                &mut xd,
-            );
-            let mut ev = Evaluation::default();
-            el.evaluate(&x, &xd, &mut ev);
-            xs.push(x);
-            fs.push(ev.force);
-        }
-        (xs, fs)
-    }
-
-    /// Element evaluations of a solution (for stability and reporting).
-    pub fn evaluations(&self, s: &Solution) -> Vec<Evaluation> {
-        let b = Blocks {
-            omega: s.omega,
-            harmonic: Vec::new(),
-        };
-        let f = &self.fourier;
-        let m = f.width();
-        let _ = b;
-        self.elements
-            .iter()
-            .enumerate()
-            .map(|(i, el)| {
+        let xs = (0..self.elements.len())
+            .map(|i| {
                 let mut x = vec![0.0; f.samples];
                 let mut xd = vec![0.0; f.samples];
                 f.to_time(
@@ -636,11 +781,62 @@ impl Hbm {
                     &mut x,
                     &mut xd,
                 );
-                let mut ev = Evaluation::default();
-                el.evaluate(&x, &xd, &mut ev);
-                ev
+                x
             })
-            .collect()
+            .collect();
+        let fs = self.evaluations(s).into_iter().map(|e| e.force).collect();
+        (xs, fs)
+    }
+
+    /// Element evaluations of a solution (for stability and reporting).
+    pub fn evaluations(&self, s: &Solution) -> Vec<Evaluation> {
+        let b = if self.dlft_split().0.is_empty() {
+            // Only the DLFT sliders need the condensed matrices.
+            Blocks {
+                omega: s.omega,
+                harmonic: Vec::new(),
+                dlft: Vec::new(),
+            }
+        } else {
+            self.blocks(s.omega)
+        };
+        self.evaluate_forces(&b, s.level, &s.coef)
+    }
+
+    /// The element evaluations at `coef` (no Jacobian, no residual).
+    fn evaluate_forces(&self, b: &Blocks, level: f64, coef: &DVector<f64>) -> Vec<Evaluation> {
+        let f = &self.fourier;
+        let (m, nl) = (f.width(), self.elements.len());
+        let mut evals = vec![Evaluation::default(); nl];
+        let mut forces = vec![vec![0.0; m]; nl];
+        let mut x = vec![0.0; f.samples];
+        let mut xd = vec![0.0; f.samples];
+        for (i, el) in self.elements.iter().enumerate() {
+            if el.is_exact_friction() {
+                continue;
+            }
+            f.to_time(
+                &coef.as_slice()[i * m..(i + 1) * m],
+                b.omega,
+                &mut x,
+                &mut xd,
+            );
+            el.evaluate(&x, &xd, &mut evals[i]);
+            f.to_coefficients(&evals[i].force, &mut forces[i]);
+        }
+        let weak = vec![false; nl];
+        let mut jf = vec![Vec::new(); nl];
+        self.dlft_forces(
+            b,
+            level,
+            coef,
+            false,
+            &weak,
+            &mut evals,
+            &mut forces,
+            &mut jf,
+        );
+        evals
     }
 
     /// ∂r/∂p: exact for the level, central difference for the frequency.

@@ -3,7 +3,8 @@
 //! The variational equation of the full (uncondensed) model about the solution,
 //! `M δq̈ + C δq̇ + K δq + Gᵀ δf = 0`, with each element's tangent over each AFT sample
 //! interval (piecewise constant): a smooth element adds `∂f/∂x`, `∂f/∂ẋ`; a Jenkins slider
-//! carries an extra state δw (slider position): stuck, `δf = k_t (δx − δw)`, `δẇ = 0`;
+//! (and an exact DLFT slider, as a Jenkins one with its `stiffness` on the DLFT solution's
+//! stick–slip pattern) carries an extra state δw (slider position): stuck, `δf = k_t (δx − δw)`, `δẇ = 0`;
 //! sliding, `δf = 0` and δw is reset to δx after the interval. The monodromy matrix is
 //! the product of the interval matrix exponentials and resets (runs of equal tangents
 //! share one exponential). The solution is stable when every multiplier lies in the unit
@@ -25,6 +26,13 @@ pub struct Floquet {
     /// [`Hbm::neutral_multipliers`] counts).
     pub neutral: usize,
     pub stable: bool,
+}
+
+/// Elements carrying a slider position state: the Jenkins element and the exact (DLFT)
+/// slider, whose rigid stick the variational equation takes as its Jenkins tangent (the
+/// spring `stiffness`, stuck samples only, on the DLFT solution's stick–slip pattern).
+fn is_slider(e: &Element) -> bool {
+    matches!(e, Element::Jenkins { .. } | Element::Exact { .. })
 }
 
 /// Tolerance on |μ| − 1 for "stable".
@@ -80,7 +88,7 @@ impl Hbm {
             .elements
             .iter()
             .zip(self.evaluations(s))
-            .filter(|(e, ev)| matches!(e, Element::Jenkins { .. }) && ev.stuck_fraction() == 1.0)
+            .filter(|(e, ev)| is_slider(e) && ev.stuck_fraction() == 1.0)
             .count();
         positions + drifts + stuck_sliders
     }
@@ -94,7 +102,7 @@ impl Hbm {
             .elements
             .iter()
             .enumerate()
-            .filter(|(_, e)| matches!(e, Element::Jenkins { .. }))
+            .filter(|(_, e)| is_slider(e))
             .map(|(i, _)| i)
             .collect();
         let nw = jenkins.len();
@@ -109,6 +117,10 @@ impl Hbm {
                 .zip(&evals)
                 .map(|(e, ev)| match e {
                     Element::Jenkins { .. } => (ev.dfdx[t], 0.0, ev.stuck[t]),
+                    // The rigid stick as a stiff spring on the solution's stick pattern.
+                    Element::Exact { stiffness, .. } => {
+                        (if ev.stuck[t] { *stiffness } else { 0.0 }, 0.0, ev.stuck[t])
+                    }
                     _ => (ev.dfdx[t], ev.dfdxd[t], false),
                 })
                 .collect()

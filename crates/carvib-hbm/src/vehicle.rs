@@ -55,9 +55,14 @@ pub enum VehicleError {
 /// How the friction DOFs enter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FrictionTreatment {
-    /// Velocity-regularised friction with the scene's levels (the default: smooth, Newton
-    /// converges on every line).
+    /// Velocity-regularised friction with the scene's levels (smooth, Newton converges on
+    /// every line; its stick is a creep at |v| < ε).
     Smooth,
+    /// Exact stick–slip friction (DLFT, [`Element::Exact`]) with the scene's levels: the
+    /// time domain's law (rigid stick up to the breakaway level, sliding at the kinetic
+    /// one). Where Newton fails on a line, that line is solved with [`Self::Smooth`]
+    /// (`Line::friction` says which).
+    Exact,
     /// Jenkins sliders with the scene's levels (exact stick; Newton stalls on the vehicle
     /// where a strut starts to slip — see docs/harmonic-balance.md).
     Jenkins,
@@ -81,6 +86,9 @@ pub struct HbmOptions {
     /// Smooth friction: Stribeck velocity / ε (the bump is sized so the law peaks at the
     /// breakaway level; it must be wide enough for the tanh to have risen first).
     pub stribeck_factor: f64,
+    /// Exact friction: DLFT penalty ε_p = this factor × the slider's condensed dynamic
+    /// stiffness 1/|R_ii| at the first harmonic of the middle line (conditioning only).
+    pub penalty_factor: f64,
     /// Line spacing [Hz] instead of the rig's steps.
     pub resolution_hz: Option<f64>,
     /// Tyre vertical force elements (quadratic spring, lift-off); off = linear tyres.
@@ -96,6 +104,7 @@ impl Default for HbmOptions {
             epsilon: 1e-3,
             stribeck_factor: 4.0,
             friction: FrictionTreatment::Smooth,
+            penalty_factor: 1e3,
             resolution_hz: None,
             tyres: true,
         }
@@ -106,6 +115,9 @@ impl Default for HbmOptions {
 #[derive(Clone)]
 pub struct VehicleHbm {
     pub hbm: Hbm,
+    /// With exact friction: the same problem with the smooth law, for the lines where
+    /// Newton fails with the exact one.
+    pub fallback: Option<Hbm>,
     pub input: FrfInput,
     /// Input amplitude at level 1 (post stroke [m]).
     pub amplitude: f64,
@@ -117,6 +129,8 @@ pub struct VehicleHbm {
     pub friction_names: Vec<String>,
     /// Kept DOFs.
     pub dofs: usize,
+    /// Friction law of `hbm` (as [`Line::friction`]).
+    pub friction: &'static str,
 }
 
 /// One line of a sweep.
@@ -128,6 +142,10 @@ pub struct Line {
     /// continuation from the previous line) around a turning point / a switch Newton could
     /// not make, or "level continuation" from a small, fully stuck level.
     pub method: &'static str,
+    /// Friction law of the solution: "exact" (DLFT), "smooth" (regularised; as the
+    /// fall-back of exact friction where Newton failed), "jenkins", "removed",
+    /// "never slipping".
+    pub friction: &'static str,
 }
 
 /// Output factor from displacement to the FRF written (as `carvib frf --linear`).
@@ -193,6 +211,12 @@ impl VehicleHbm {
             let f = mech.dofs[d].friction.unwrap();
             let kt = o.slider_stiffness_factor * lin.k[(c, c)].abs();
             elements.push(match o.friction {
+                FrictionTreatment::Exact => Element::Exact {
+                    static_level: f.static_level,
+                    kinetic_level: f.kinetic_level,
+                    penalty: 0.0, // set below, from the condensed model
+                    stiffness: kt,
+                },
                 FrictionTreatment::Smooth => Element::smooth_coulomb(
                     f.static_level,
                     f.kinetic_level,
@@ -267,9 +291,36 @@ impl VehicleHbm {
             g,
             outputs,
         };
+        let mut fallback = None;
+        if o.friction == FrictionTreatment::Exact {
+            let mid = lines.get(lines.len() / 2).copied().unwrap_or(1.0);
+            let r = model.block(2.0 * PI * mid).r;
+            let mut smooth = elements.clone();
+            for (i, &(_, d)) in fdofs.iter().enumerate() {
+                if let Element::Exact { penalty, .. } = &mut elements[i] {
+                    *penalty = o.penalty_factor / r[(i, i)].norm().max(1e-300);
+                }
+                let f = mech.dofs[d].friction.unwrap();
+                smooth[i] = Element::smooth_coulomb(
+                    f.static_level,
+                    f.kinetic_level,
+                    o.epsilon,
+                    o.stribeck_factor * o.epsilon,
+                );
+            }
+            fallback = Some(Hbm::new(model.clone(), smooth, o.harmonics, o.samples)?);
+        }
         let hbm = Hbm::new(model, elements, o.harmonics, o.samples)?;
         Ok(VehicleHbm {
             hbm,
+            fallback,
+            friction: match o.friction {
+                FrictionTreatment::Exact => "exact",
+                FrictionTreatment::Smooth => "smooth",
+                FrictionTreatment::Jenkins => "jenkins",
+                FrictionTreatment::Removed => "removed",
+                FrictionTreatment::NeverSlip => "never slipping",
+            },
             input,
             amplitude,
             lines,
@@ -300,59 +351,96 @@ impl VehicleHbm {
                     &c.coef + t * (&c.coef - &a.coef)
                 }
             };
-            let (solution, method) = match self.hbm.solve_reusing(&b, u, &guess, &mut jacobian) {
-                Ok(s) => (s, "newton"),
-                Err(e) => {
-                    jacobian = None;
-                    // Around a turning point or a stick–slip switch: arclength from the
-                    // previous line; failing that (and on the first line), from a level
-                    // so small that every slider sticks (a linear problem) up in level.
-                    let arc = out.last().and_then(|prev| {
-                        let br = self
-                            .hbm
-                            .continuation(
-                                Parameter::Frequency,
-                                &prev.solution,
-                                om,
-                                &ContinuationOptions {
-                                    step: 0.05,
-                                    max_step: 0.25,
-                                    min_step: 1e-6,
-                                    max_points: 400,
-                                },
-                            )
-                            .ok()?;
-                        let last = br.last()?.solution.clone();
-                        ((last.omega - om).abs() <= 1e-9 * om).then_some(last)
-                    });
-                    match arc {
-                        Some(s) => (s, "arclength"),
-                        None => match self.solve_from_small_level(&b, u) {
-                            Ok(s) => (s, "level continuation"),
-                            Err(_) => return Err(e.into()),
-                        },
+            let prev = out.last().map(|l: &Line| &l.solution);
+            let (solution, method, friction) =
+                match self.solve_line(&self.hbm, &b, u, &guess, prev, &mut jacobian) {
+                    Ok((s, m)) => (s, m, self.friction),
+                    Err(e) => {
+                        // Exact friction where Newton failed: the smooth law on this line.
+                        jacobian = None;
+                        let Some(fb) = &self.fallback else {
+                            return Err(e);
+                        };
+                        let (s, m) = self
+                            .solve_line(fb, &b, u, &guess, prev, &mut None)
+                            .map_err(|_| e)?;
+                        (s, m, "smooth")
                     }
-                }
-            };
+                };
             out.push(Line {
                 frequency_hz: f,
                 solution,
                 method,
+                friction,
             });
         }
         Ok(out)
+    }
+
+    /// One line with `hbm`: Newton from `guess`; around a turning point or a stick–slip
+    /// switch, arclength from the previous line `prev`; failing that (and on the first
+    /// line), from a level so small that every slider sticks (a linear problem) up in level.
+    fn solve_line(
+        &self,
+        hbm: &Hbm,
+        b: &crate::solve::Blocks,
+        u: f64,
+        guess: &nalgebra::DVector<f64>,
+        prev: Option<&Solution>,
+        jacobian: &mut Option<crate::solve::Factorised>,
+    ) -> Result<(Solution, &'static str), VehicleError> {
+        let om = b.omega;
+        match hbm.solve_reusing(b, u, guess, jacobian) {
+            Ok(s) => Ok((s, "newton")),
+            Err(e) => {
+                *jacobian = None;
+                let arc = prev.and_then(|prev| {
+                    let br = hbm
+                        .continuation(
+                            Parameter::Frequency,
+                            prev,
+                            om,
+                            &ContinuationOptions {
+                                step: 0.05,
+                                max_step: 0.25,
+                                min_step: 1e-6,
+                                max_points: 400,
+                            },
+                        )
+                        .ok()?;
+                    let last = br.last()?.solution.clone();
+                    ((last.omega - om).abs() <= 1e-9 * om).then_some(last)
+                });
+                match arc {
+                    Some(s) => Ok((s, "arclength")),
+                    None => match self.solve_from_small_level(hbm, b, u) {
+                        Ok(s) => Ok((s, "level continuation")),
+                        Err(_) => Err(e.into()),
+                    },
+                }
+            }
+        }
+    }
+
+    /// The problem a line was solved with (the smooth fall-back or `hbm`).
+    pub fn hbm_for(&self, line: &Line) -> &Hbm {
+        match (&self.fallback, line.friction) {
+            (Some(fb), "smooth") => fb,
+            _ => &self.hbm,
+        }
     }
 
     /// The solution at level `u` on `b`'s frequency by pseudo-arclength continuation in
     /// the level from 10⁻³·u.
     fn solve_from_small_level(
         &self,
+        hbm: &Hbm,
         b: &crate::solve::Blocks,
         u: f64,
     ) -> Result<Solution, VehicleError> {
         let u0 = 1e-3 * u;
-        let s0 = self.hbm.solve(b, u0, &self.hbm.linear_guess(b, u0))?;
-        let br = self.hbm.continuation(
+        let s0 = hbm.solve(b, u0, &hbm.linear_guess(b, u0))?;
+        let br = hbm.continuation(
             Parameter::Level,
             &s0,
             u,

@@ -82,3 +82,61 @@ fn analytic_jacobian_of_the_smooth_friction_law_equals_finite_differences() {
     }
     assert!(worst < 1e-6, "worst column difference {worst:e}");
 }
+
+#[test]
+fn analytic_jacobian_of_the_exact_friction_sliders_equals_finite_differences() {
+    // Two DLFT sliders (fs > fk, so the breakaway interpolation is exercised) coupled
+    // through the linear part with a tyre that lifts off: the sliders' forces depend on
+    // all three coordinates (the demand R_ss⁻¹(x_lin − X_s − R_st F_t)).
+    let els = vec![
+        Element::Exact {
+            static_level: 0.3,
+            kinetic_level: 0.2,
+            penalty: 2.0,
+            stiffness: 100.0,
+        },
+        Element::Exact {
+            static_level: 0.7,
+            kinetic_level: 0.7,
+            penalty: 5.0,
+            stiffness: 100.0,
+        },
+        Element::TyreVertical {
+            preload: 0.3,
+            stiffness: 2.0,
+            quadratic: 0.5,
+            damping: 0.4,
+        },
+    ];
+    let hbm = Hbm::new(two_dof(), els, 4, 64).unwrap();
+    let b = hbm.blocks(1.3);
+    let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
+    let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
+    let s = hbm.solve(&b, 1.0, &x).ok();
+    let h = 1e-7;
+    let mut worst: f64 = 0.0;
+    for c in 0..x.len() {
+        let (mut p, mut m) = (x.clone(), x.clone());
+        p[c] += h;
+        m[c] -= h;
+        let d = (hbm.residual(&b, 1.0, &p) - hbm.residual(&b, 1.0, &m)) / (2.0 * h);
+        worst = worst.max((d - j.column(c)).amax());
+    }
+    // Both sliders stick and slip over the period at this point (the test can fail).
+    let evs = hbm.evaluations(&carvib_hbm::Solution {
+        omega: b.omega,
+        level: 1.0,
+        coef: x.clone(),
+        iterations: 0,
+        residual: 0.0,
+        stuck_fraction: vec![],
+        outputs: vec![],
+    });
+    println!("worst {worst:e}; solved: {:?}", s.map(|s| s.residual));
+    for ev in &evs[..2] {
+        let st = ev.stuck_fraction();
+        println!("stuck {st} force {:?}", &ev.force[..8]);
+        assert!(st > 0.05 && st < 0.95, "stuck share {st}");
+    }
+    assert!(worst < 1e-5, "worst column difference {worst:e}");
+}

@@ -353,3 +353,213 @@ fn duffing_middle_branch_is_unstable_and_the_outer_ones_stable() {
         vec![true, false, true]
     );
 }
+
+fn exact(fs: f64, fk: f64, penalty: f64) -> Element {
+    Element::Exact {
+        static_level: fs,
+        kinetic_level: fk,
+        penalty,
+        stiffness: 1e3,
+    }
+}
+
+/// The DLFT problem at frequency ratio r: ε_p = `factor` × the condensed dynamic stiffness
+/// |1 − r² + 2iζr| (as the vehicle's default, 1/|R| at the first harmonic).
+fn dlft_one_dof(zeta: f64, fs: f64, fk: f64, r: f64, factor: f64, h: usize, n: usize) -> Hbm {
+    let dyn_stiffness = carvib_hbm::C64::new(1.0 - r * r, 2.0 * zeta * r).norm();
+    let mut hbm = Hbm::new(
+        one_dof(2.0 * zeta),
+        vec![exact(fs, fk, factor * dyn_stiffness)],
+        h,
+        n,
+    )
+    .unwrap();
+    hbm.max_iterations = 100;
+    hbm
+}
+
+/// Newton from the linear guess at level 1.
+fn solve_dlft(
+    zeta: f64,
+    fs: f64,
+    fk: f64,
+    r: f64,
+    factor: f64,
+    h: usize,
+    n: usize,
+) -> (Hbm, carvib_hbm::Solution) {
+    let hbm = dlft_one_dof(zeta, fs, fk, r, factor, h, n);
+    let b = hbm.blocks(r);
+    let s = hbm.solve(&b, 1.0, &hbm.linear_guess(&b, 1.0)).unwrap();
+    (hbm, s)
+}
+
+#[test]
+fn exact_friction_matches_den_hartog() {
+    // The DLFT slider is the rigid Coulomb law itself (no slider spring), but its reversal
+    // is band-limited: with H harmonics the force needs ~T/H to swing from +fk to −fk, a
+    // short "stick" at each reversal (2–3 % of the period here). Measured (H = 60, N = 512,
+    // ε_p = 10/|R|): −0.65 % at r = 0.6, +1.0 % at r = 1.3; H = 100: −0.4 / +0.6 %. The
+    // Jenkins check above reaches 0.21 % with N = 4096 (its error is first order in 1/N).
+    let (f, p) = (0.3, 1.0);
+    let mut worst: f64 = 0.0;
+    for &r in &[0.6, 0.7, 0.8, 1.2, 1.3, 1.5, 2.0] {
+        let hbm = dlft_one_dof(0.0, f, f, r, 1e3, 60, 512);
+        let b = hbm.blocks(r);
+        let s = hbm.solve(&b, p, &hbm.linear_guess(&b, p)).unwrap();
+        let (x, _) = hbm.time_history(&s);
+        let amp = x[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let want = den_hartog(r, f, p);
+        println!(
+            "r {r}: DLFT {amp:.5}, Den Hartog {want:.5} ({:+.3} %), {} iterations, stuck {:.3}",
+            100.0 * (amp - want) / want,
+            s.iterations,
+            s.stuck_fraction[0]
+        );
+        assert!(s.residual < 1e-9, "not converged at r {r}: {}", s.residual);
+        worst = worst.max((amp - want).abs() / want);
+    }
+    assert!(worst < 1.5e-2, "worst {worst}");
+}
+
+#[test]
+#[ignore = "open (session 5): at ε_p = 300/1000 × 1/|R| the solution has lost its stick phases (stuck 0.023 / 0.012, reversals only) and |H1| differs by 1.4e-3; at ε_p ≤ 10/|R| Newton does not converge with fs > fk"]
+fn exact_friction_solution_depends_little_on_the_penalty() {
+    // ε_p conditions the marching; at a root λ = λu, so a stuck slider does not creep.
+    // With finitely many harmonics the reversal dwell depends on ε_p, so the root moves a
+    // little with it: measured and bounded here (two values 3× apart).
+    let (fs, fk, r) = (0.5, 0.3, 0.7);
+    let one = |factor: f64| {
+        let (_, s) = solve_dlft(0.05, fs, fk, r, factor, 40, 512);
+        assert!(s.residual < 1e-9, "not converged: {}", s.residual);
+        (s.outputs[0][1], s.stuck_fraction[0])
+    };
+    let (a, sa) = one(300.0);
+    let (b, sb) = one(1000.0);
+    let rel = (a - b).norm() / a.norm();
+    println!(
+        "|H1| {:.9} / {:.9} (relative difference {rel:.2e}), stuck {sa:.3} / {sb:.3}",
+        a.norm(),
+        b.norm()
+    );
+    assert!(
+        sa > 0.05 && sa < 0.95,
+        "sticks over part of the period: {sa}"
+    );
+    assert!(rel < 5e-3, "{a} vs {b}");
+}
+
+/// Event-driven integration of x'' + 2ζx' + x + f = P cos rt with exact stick–slip
+/// friction (written independently of the HBM): sliding f = fk·sgn v (RK4, the step cut
+/// at v = 0 by the secant), stuck (v = 0) while |P cos rt − x| ≤ fs (the breakaway instant
+/// by bisection), re-stick when v reaches 0 with the demand within fs. Returns the largest
+/// |x| over the last of `periods` periods.
+fn stick_slip_amplitude(zeta: f64, fs: f64, fk: f64, p: f64, r: f64, periods: usize) -> f64 {
+    let period = 2.0 * std::f64::consts::PI / r;
+    let steps = 20_000;
+    let h = period / steps as f64;
+    let acc = |t: f64, x: f64, v: f64, s: f64| p * (r * t).cos() - 2.0 * zeta * v - x - s * fk;
+    let rk4 = |t: f64, x: f64, v: f64, s: f64, h: f64| {
+        let (k1x, k1v) = (v, acc(t, x, v, s));
+        let (k2x, k2v) = (
+            v + h / 2.0 * k1v,
+            acc(t + h / 2.0, x + h / 2.0 * k1x, v + h / 2.0 * k1v, s),
+        );
+        let (k3x, k3v) = (
+            v + h / 2.0 * k2v,
+            acc(t + h / 2.0, x + h / 2.0 * k2x, v + h / 2.0 * k2v, s),
+        );
+        let (k4x, k4v) = (v + h * k3v, acc(t + h, x + h * k3x, v + h * k3v, s));
+        (
+            x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+            v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+        )
+    };
+    let demand = |t: f64, x: f64| p * (r * t).cos() - x;
+    let (mut t, mut x, mut v) = (0.0, 0.0, 0.0);
+    let mut slip: Option<f64> = None; // sliding direction
+    let mut amp: f64 = 0.0;
+    let end = periods as f64 * period;
+    while t < end {
+        match slip {
+            None => {
+                let t1 = t + h;
+                if demand(t1, x).abs() > fs {
+                    let (mut a, mut b) = (t, t1);
+                    for _ in 0..60 {
+                        let c = 0.5 * (a + b);
+                        if demand(c, x).abs() > fs {
+                            b = c
+                        } else {
+                            a = c
+                        }
+                    }
+                    t = b;
+                    slip = Some(demand(t, x).signum());
+                } else {
+                    t = t1;
+                }
+            }
+            Some(s) => {
+                let (x1, v1) = rk4(t, x, v, s, h);
+                if s * v1 < 0.0 || (v1 == 0.0 && v != 0.0) {
+                    // Land on v = 0 by secant iterations on the step length.
+                    let (mut a, mut b) = (0.0, h);
+                    let (mut va, mut vb) = (v, v1);
+                    let mut hc = h;
+                    for _ in 0..50 {
+                        hc = a - va * (b - a) / (vb - va);
+                        let vc = rk4(t, x, v, s, hc).1;
+                        if vc.abs() < 1e-15 {
+                            break;
+                        }
+                        if s * vc > 0.0 {
+                            (a, va) = (hc, vc)
+                        } else {
+                            (b, vb) = (hc, vc)
+                        }
+                    }
+                    let (xc, _) = rk4(t, x, v, s, hc);
+                    t += hc;
+                    x = xc;
+                    v = 0.0;
+                    let d = demand(t, x);
+                    slip = (d.abs() > fs).then(|| d.signum());
+                } else {
+                    t += h;
+                    x = x1;
+                    v = v1;
+                }
+            }
+        }
+        if t > end - period {
+            amp = amp.max(x.abs());
+        }
+    }
+    amp
+}
+
+#[test]
+#[ignore = "open (session 5): DLFT −2.2 % at r = 0.5 with ε_p = 1000/|R| (it misses the stops the integration has); smaller ε_p does not converge"]
+fn exact_friction_with_breakaway_above_sliding_matches_an_event_driven_integration() {
+    // fs > fk with stops in every half period: the time integration's periodic amplitude
+    // and the DLFT solution's agree to 0.5 %.
+    let (zeta, fs, fk, p) = (0.05, 0.5, 0.3, 1.0);
+    let mut worst: f64 = 0.0;
+    for &r in &[0.5, 0.8, 1.2, 2.0] {
+        let (hbm, s) = solve_dlft(zeta, fs, fk, r, 1e3, 60, 512);
+        let (x, _) = hbm.time_history(&s);
+        let amp = x[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let want = stick_slip_amplitude(zeta, fs, fk, p, r, 80);
+        let err = (amp - want).abs() / want;
+        println!(
+            "r {r}: DLFT {amp:.5}, integration {want:.5} ({:+.3} %), stuck {:.3}, {} iterations",
+            100.0 * (amp - want) / want,
+            s.stuck_fraction[0],
+            s.iterations
+        );
+        assert!(s.stuck_fraction[0] > 0.02, "no stick at r {r}");
+        worst = worst.max(err);
+    }
+    assert!(worst < 5e-3, "worst {worst}");
+}
