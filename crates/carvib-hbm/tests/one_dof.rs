@@ -454,7 +454,7 @@ fn exact_friction_solution_depends_little_on_the_penalty() {
 /// at v = 0 by the secant), stuck (v = 0) while |P cos rt − x| ≤ fs (the breakaway instant
 /// by bisection), re-stick when v reaches 0 with the demand within fs. Returns the largest
 /// |x| over the last of `periods` periods.
-fn stick_slip_amplitude(zeta: f64, fs: f64, fk: f64, p: f64, r: f64, periods: usize) -> f64 {
+fn stick_slip_amplitude(zeta: f64, fs: f64, fk: f64, p: f64, r: f64, periods: usize) -> (f64, f64) {
     let period = 2.0 * std::f64::consts::PI / r;
     let steps = 20_000;
     let h = period / steps as f64;
@@ -479,6 +479,7 @@ fn stick_slip_amplitude(zeta: f64, fs: f64, fk: f64, p: f64, r: f64, periods: us
     let (mut t, mut x, mut v) = (0.0, 0.0, 0.0);
     let mut slip: Option<f64> = None; // sliding direction
     let mut amp: f64 = 0.0;
+    let mut stuck_time = 0.0;
     let end = periods as f64 * period;
     while t < end {
         match slip {
@@ -497,6 +498,9 @@ fn stick_slip_amplitude(zeta: f64, fs: f64, fk: f64, p: f64, r: f64, periods: us
                     t = b;
                     slip = Some(demand(t, x).signum());
                 } else {
+                    if t > end - period {
+                        stuck_time += h;
+                    }
                     t = t1;
                 }
             }
@@ -536,30 +540,32 @@ fn stick_slip_amplitude(zeta: f64, fs: f64, fk: f64, p: f64, r: f64, periods: us
             amp = amp.max(x.abs());
         }
     }
-    amp
+    (amp, stuck_time / period)
 }
 
 #[test]
-#[ignore = "open (session 5): DLFT −2.2 % at r = 0.5 with ε_p = 1000/|R| (it misses the stops the integration has); smaller ε_p does not converge"]
+#[ignore = "open (session 5): fs 0.9 / fk 0.6, ε_p = 300/|R|, H 40, N 512: −2.6 / +3.8 / +34 % at r 0.8 / 1.2 / 2; at r = 2 the integration sticks 18.5 % of the period, DLFT 3 % (a large ε_p magnifies the band-limited ripple of x past the breakaway; a small one does not converge)"]
 fn exact_friction_with_breakaway_above_sliding_matches_an_event_driven_integration() {
     // fs > fk with stops in every half period: the time integration's periodic amplitude
     // and the DLFT solution's agree to 0.5 %.
-    let (zeta, fs, fk, p) = (0.05, 0.5, 0.3, 1.0);
+    let (zeta, fs, fk, p) = (0.05, 0.9, 0.6, 1.0);
     let mut worst: f64 = 0.0;
-    for &r in &[0.5, 0.8, 1.2, 2.0] {
-        let (hbm, s) = solve_dlft(zeta, fs, fk, r, 1e3, 60, 512);
+    let mut stuck_min: f64 = 1.0;
+    for &r in &[0.8, 1.2, 2.0] {
+        let (hbm, s) = solve_dlft(zeta, fs, fk, r, 300.0, 40, 512);
         let (x, _) = hbm.time_history(&s);
         let amp = x[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let want = stick_slip_amplitude(zeta, fs, fk, p, r, 80);
+        let (want, td_stuck) = stick_slip_amplitude(zeta, fs, fk, p, r, 80);
         let err = (amp - want).abs() / want;
         println!(
-            "r {r}: DLFT {amp:.5}, integration {want:.5} ({:+.3} %), stuck {:.3}, {} iterations",
+            "r {r}: DLFT {amp:.5}, integration {want:.5} ({:+.3} %), stuck {:.3} / {td_stuck:.3}, {} iterations",
             100.0 * (amp - want) / want,
             s.stuck_fraction[0],
             s.iterations
         );
-        assert!(s.stuck_fraction[0] > 0.02, "no stick at r {r}");
         worst = worst.max(err);
+        stuck_min = stuck_min.min(s.stuck_fraction[0]);
     }
+    assert!(stuck_min > 0.02, "no stick phases: {stuck_min}");
     assert!(worst < 5e-3, "worst {worst}");
 }
