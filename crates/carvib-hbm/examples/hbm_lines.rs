@@ -30,7 +30,7 @@ fn main() {
             .unwrap_or((16 * h).next_power_of_two().max(256)),
         penalty_factor: std::env::var("PENALTY")
             .map(|s| s.parse().unwrap())
-            .unwrap_or(1e3),
+            .unwrap_or(10.0),
         ..Default::default()
     };
     let (f0, f1): (f64, f64) = (a[7].parse().unwrap(), a[8].parse().unwrap());

@@ -52,6 +52,9 @@ pub enum VehicleError {
     },
 }
 
+/// Newton iterations of an exact-friction attempt on a line before the smooth law is used.
+pub const EXACT_ITERATIONS: usize = 15;
+
 /// How the friction DOFs enter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FrictionTreatment {
@@ -60,8 +63,9 @@ pub enum FrictionTreatment {
     Smooth,
     /// Exact stick–slip friction (DLFT, [`Element::Exact`]) with the scene's levels: the
     /// time domain's law (rigid stick up to the breakaway level, sliding at the kinetic
-    /// one). Where Newton fails on a line, that line is solved with [`Self::Smooth`]
-    /// (`Line::friction` says which).
+    /// one). Where Newton fails on a line, the line is solved with [`Self::Smooth`] and
+    /// Newton on the exact law restarted from that; failing again, the line keeps the
+    /// smooth solution (`Line::friction` says which).
     Exact,
     /// Jenkins sliders with the scene's levels (exact stick; Newton stalls on the vehicle
     /// where a strut starts to slip — see docs/harmonic-balance.md).
@@ -104,7 +108,7 @@ impl Default for HbmOptions {
             epsilon: 1e-3,
             stribeck_factor: 4.0,
             friction: FrictionTreatment::Smooth,
-            penalty_factor: 1e3,
+            penalty_factor: 10.0,
             resolution_hz: None,
             tyres: true,
         }
@@ -140,7 +144,9 @@ pub struct Line {
     pub solution: Solution,
     /// How it was reached: "newton" from the previous line, "arclength" (frequency
     /// continuation from the previous line) around a turning point / a switch Newton could
-    /// not make, or "level continuation" from a small, fully stuck level.
+    /// not make, or "level continuation" from a small, fully stuck level; with exact
+    /// friction also "newton from the smooth law" (Newton on the exact law from the
+    /// smooth law's solution of the line).
     pub method: &'static str,
     /// Friction law of the solution: "exact" (DLFT), "smooth" (regularised; as the
     /// fall-back of exact friction where Newton failed), "jenkins", "removed",
@@ -310,7 +316,12 @@ impl VehicleHbm {
             }
             fallback = Some(Hbm::new(model.clone(), smooth, o.harmonics, o.samples)?);
         }
-        let hbm = Hbm::new(model, elements, o.harmonics, o.samples)?;
+        let mut hbm = Hbm::new(model, elements, o.harmonics, o.samples)?;
+        if fallback.is_some() {
+            // Exact friction: a line that needs more Newton steps than this goes to the
+            // smooth law first (a stalled exact attempt is the sweep's main cost).
+            hbm.max_iterations = EXACT_ITERATIONS;
+        }
         Ok(VehicleHbm {
             hbm,
             fallback,
@@ -333,7 +344,8 @@ impl VehicleHbm {
     /// Periodic solutions on every line at `level` × the scenario's amplitude, swept up in
     /// frequency: Newton from the secant prediction of the two previous lines, and
     /// pseudo-arclength continuation from the previous line where that fails (turning
-    /// points, stick–slip switches).
+    /// points, stick–slip switches). With exact friction the continuations are the
+    /// smooth law's (see the comment in the loop).
     pub fn sweep(&self, level: f64) -> Result<Vec<Line>, VehicleError> {
         let u = self.amplitude * level;
         let mut out: Vec<Line> = Vec::new();
@@ -352,21 +364,26 @@ impl VehicleHbm {
                 }
             };
             let prev = out.last().map(|l: &Line| &l.solution);
-            let (solution, method, friction) =
-                match self.solve_line(&self.hbm, &b, u, &guess, prev, &mut jacobian) {
-                    Ok((s, m)) => (s, m, self.friction),
-                    Err(e) => {
-                        // Exact friction where Newton failed: the smooth law on this line.
+            let (solution, method, friction) = match &self.fallback {
+                None => {
+                    let (s, m) = self.solve_line(&self.hbm, &b, u, &guess, prev, &mut jacobian)?;
+                    (s, m, self.friction)
+                }
+                // Exact friction: Newton only (its continuations cost ~100× a line); where
+                // it fails, the smooth law's solution of the line, then Newton on the
+                // exact law again from it; failing that the line keeps the smooth law.
+                Some(fb) => match self.hbm.solve_reusing(&b, u, &guess, &mut jacobian) {
+                    Ok(s) => (s, "newton", self.friction),
+                    Err(_) => {
                         jacobian = None;
-                        let Some(fb) = &self.fallback else {
-                            return Err(e);
-                        };
-                        let (s, m) = self
-                            .solve_line(fb, &b, u, &guess, prev, &mut None)
-                            .map_err(|_| e)?;
-                        (s, m, "smooth")
+                        let (smooth, m) = self.solve_line(fb, &b, u, &guess, prev, &mut None)?;
+                        match self.hbm.solve(&b, u, &smooth.coef) {
+                            Ok(s) => (s, "newton from the smooth law", self.friction),
+                            Err(_) => (smooth, m, "smooth"),
+                        }
                     }
-                };
+                },
+            };
             out.push(Line {
                 frequency_hz: f,
                 solution,
