@@ -52,12 +52,21 @@ pub enum VehicleError {
     },
 }
 
+/// Newton iterations of an exact-friction attempt on a line before the smooth law is used.
+pub const EXACT_ITERATIONS: usize = 15;
+
 /// How the friction DOFs enter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FrictionTreatment {
-    /// Velocity-regularised friction with the scene's levels (the default: smooth, Newton
-    /// converges on every line).
+    /// Velocity-regularised friction with the scene's levels (smooth, Newton converges on
+    /// every line; its stick is a creep at |v| < ε).
     Smooth,
+    /// Exact stick–slip friction (DLFT, [`Element::Exact`]) with the scene's levels: the
+    /// time domain's law (rigid stick up to the breakaway level, sliding at the kinetic
+    /// one). Where Newton fails on a line, the line is solved with [`Self::Smooth`] and
+    /// Newton on the exact law restarted from that; failing again, the line keeps the
+    /// smooth solution (`Line::friction` says which).
+    Exact,
     /// Jenkins sliders with the scene's levels (exact stick; Newton stalls on the vehicle
     /// where a strut starts to slip — see docs/harmonic-balance.md).
     Jenkins,
@@ -81,6 +90,9 @@ pub struct HbmOptions {
     /// Smooth friction: Stribeck velocity / ε (the bump is sized so the law peaks at the
     /// breakaway level; it must be wide enough for the tanh to have risen first).
     pub stribeck_factor: f64,
+    /// Exact friction: DLFT penalty ε_p = this factor × the slider's condensed dynamic
+    /// stiffness 1/|R_ii| at the first harmonic of the middle line (conditioning only).
+    pub penalty_factor: f64,
     /// Line spacing [Hz] instead of the rig's steps.
     pub resolution_hz: Option<f64>,
     /// Tyre vertical force elements (quadratic spring, lift-off); off = linear tyres.
@@ -96,6 +108,7 @@ impl Default for HbmOptions {
             epsilon: 1e-3,
             stribeck_factor: 4.0,
             friction: FrictionTreatment::Smooth,
+            penalty_factor: 10.0,
             resolution_hz: None,
             tyres: true,
         }
@@ -106,6 +119,9 @@ impl Default for HbmOptions {
 #[derive(Clone)]
 pub struct VehicleHbm {
     pub hbm: Hbm,
+    /// With exact friction: the same problem with the smooth law, for the lines where
+    /// Newton fails with the exact one.
+    pub fallback: Option<Hbm>,
     pub input: FrfInput,
     /// Input amplitude at level 1 (post stroke [m]).
     pub amplitude: f64,
@@ -117,6 +133,8 @@ pub struct VehicleHbm {
     pub friction_names: Vec<String>,
     /// Kept DOFs.
     pub dofs: usize,
+    /// Friction law of `hbm` (as [`Line::friction`]).
+    pub friction: &'static str,
 }
 
 /// One line of a sweep.
@@ -126,8 +144,14 @@ pub struct Line {
     pub solution: Solution,
     /// How it was reached: "newton" from the previous line, "arclength" (frequency
     /// continuation from the previous line) around a turning point / a switch Newton could
-    /// not make, or "level continuation" from a small, fully stuck level.
+    /// not make, or "level continuation" from a small, fully stuck level; with exact
+    /// friction also "newton from the smooth law" (Newton on the exact law from the
+    /// smooth law's solution of the line).
     pub method: &'static str,
+    /// Friction law of the solution: "exact" (DLFT), "smooth" (regularised; as the
+    /// fall-back of exact friction where Newton failed), "jenkins", "removed",
+    /// "never slipping".
+    pub friction: &'static str,
 }
 
 /// Output factor from displacement to the FRF written (as `carvib frf --linear`).
@@ -193,6 +217,12 @@ impl VehicleHbm {
             let f = mech.dofs[d].friction.unwrap();
             let kt = o.slider_stiffness_factor * lin.k[(c, c)].abs();
             elements.push(match o.friction {
+                FrictionTreatment::Exact => Element::Exact {
+                    static_level: f.static_level,
+                    kinetic_level: f.kinetic_level,
+                    penalty: 0.0, // set below, from the condensed model
+                    stiffness: kt,
+                },
                 FrictionTreatment::Smooth => Element::smooth_coulomb(
                     f.static_level,
                     f.kinetic_level,
@@ -267,9 +297,41 @@ impl VehicleHbm {
             g,
             outputs,
         };
-        let hbm = Hbm::new(model, elements, o.harmonics, o.samples)?;
+        let mut fallback = None;
+        if o.friction == FrictionTreatment::Exact {
+            let mid = lines.get(lines.len() / 2).copied().unwrap_or(1.0);
+            let r = model.block(2.0 * PI * mid).r;
+            let mut smooth = elements.clone();
+            for (i, &(_, d)) in fdofs.iter().enumerate() {
+                if let Element::Exact { penalty, .. } = &mut elements[i] {
+                    *penalty = o.penalty_factor / r[(i, i)].norm().max(1e-300);
+                }
+                let f = mech.dofs[d].friction.unwrap();
+                smooth[i] = Element::smooth_coulomb(
+                    f.static_level,
+                    f.kinetic_level,
+                    o.epsilon,
+                    o.stribeck_factor * o.epsilon,
+                );
+            }
+            fallback = Some(Hbm::new(model.clone(), smooth, o.harmonics, o.samples)?);
+        }
+        let mut hbm = Hbm::new(model, elements, o.harmonics, o.samples)?;
+        if fallback.is_some() {
+            // Exact friction: a line that needs more Newton steps than this goes to the
+            // smooth law first (a stalled exact attempt is the sweep's main cost).
+            hbm.max_iterations = EXACT_ITERATIONS;
+        }
         Ok(VehicleHbm {
             hbm,
+            fallback,
+            friction: match o.friction {
+                FrictionTreatment::Exact => "exact",
+                FrictionTreatment::Smooth => "smooth",
+                FrictionTreatment::Jenkins => "jenkins",
+                FrictionTreatment::Removed => "removed",
+                FrictionTreatment::NeverSlip => "never slipping",
+            },
             input,
             amplitude,
             lines,
@@ -282,7 +344,8 @@ impl VehicleHbm {
     /// Periodic solutions on every line at `level` × the scenario's amplitude, swept up in
     /// frequency: Newton from the secant prediction of the two previous lines, and
     /// pseudo-arclength continuation from the previous line where that fails (turning
-    /// points, stick–slip switches).
+    /// points, stick–slip switches). With exact friction the continuations are the
+    /// smooth law's (see the comment in the loop).
     pub fn sweep(&self, level: f64) -> Result<Vec<Line>, VehicleError> {
         let u = self.amplitude * level;
         let mut out: Vec<Line> = Vec::new();
@@ -300,73 +363,102 @@ impl VehicleHbm {
                     &c.coef + t * (&c.coef - &a.coef)
                 }
             };
-            let (solution, method) = match self.hbm.solve_reusing(&b, u, &guess, &mut jacobian) {
-                Ok(s) => (s, "newton"),
-                Err(e) => {
-                    jacobian = None;
-                    self.recover(&b, u, out.last(), out.len() >= 2)
-                        .ok_or(VehicleError::from(e))?
+            let prev = out.last().map(|l: &Line| &l.solution);
+            let (solution, method, friction) = match &self.fallback {
+                None => {
+                    let (s, m) = self.solve_line(&self.hbm, &b, u, &guess, prev, &mut jacobian)?;
+                    (s, m, self.friction)
                 }
+                // Exact friction: Newton only (its continuations cost ~100× a line); where
+                // it fails, the smooth law's solution of the line, then Newton on the
+                // exact law again from it; failing that the line keeps the smooth law.
+                Some(fb) => match self.hbm.solve_reusing(&b, u, &guess, &mut jacobian) {
+                    Ok(s) => (s, "newton", self.friction),
+                    Err(_) => {
+                        jacobian = None;
+                        let (smooth, m) = self.solve_line(fb, &b, u, &guess, prev, &mut None)?;
+                        match self.hbm.solve(&b, u, &smooth.coef) {
+                            Ok(s) => (s, "newton from the smooth law", self.friction),
+                            Err(_) => (smooth, m, "smooth"),
+                        }
+                    }
+                },
             };
             out.push(Line {
                 frequency_hz: f,
                 solution,
                 method,
+                friction,
             });
         }
         Ok(out)
     }
 
-    /// A line where Newton from the extrapolated guess failed (a stick–slip switch or a
-    /// turning point between the lines), in order of cost: Newton from the previous line's
-    /// solution (as the stepped sine starts each step from the last steady state; only
-    /// when the guess was an extrapolation, `extrapolated`); arclength in frequency from
-    /// the previous line (through a turning point; at most 80 points — a longer branch
+    /// One line with `hbm`: Newton from `guess`; where that fails (a stick–slip switch or
+    /// a turning point between the lines), in order of cost: Newton from the previous
+    /// line's solution `prev` (as the stepped sine starts each step from the last steady
+    /// state; when `guess` was extrapolated from it, and kept only if converged — a
+    /// stalled restart is left to the continuations, which reach the root); arclength in
+    /// frequency from `prev` (through a turning point; at most 80 points — a longer branch
     /// between two lines 0.2 Hz apart is a stick–slip staircase the step control crawls
-    /// along: uncapped (400) it cost ~6 s CPU on the rear scenario ×1 at 5.6 Hz before it gave up);
-    /// from a level so small that every slider sticks (a linear problem) up in level.
-    fn recover(
+    /// along: uncapped (400) it cost ~6 s CPU on the rear scenario ×1 at 5.6 Hz before it
+    /// gave up); failing that (and on the first line), from a level so small that every
+    /// slider sticks (a linear problem) up in level.
+    fn solve_line(
         &self,
+        hbm: &Hbm,
         b: &crate::solve::Blocks,
         u: f64,
-        prev: Option<&Line>,
-        extrapolated: bool,
-    ) -> Option<(Solution, &'static str)> {
+        guess: &nalgebra::DVector<f64>,
+        prev: Option<&Solution>,
+        jacobian: &mut Option<crate::solve::Factorised>,
+    ) -> Result<(Solution, &'static str), VehicleError> {
         let om = b.omega;
-        if let Some(p) = prev.filter(|_| extrapolated) {
-            // Only a converged restart: a stalled one (accepted up to `accept`) is left to
-            // the continuations, which reach the root.
-            match self.hbm.solve(b, u, &p.solution.coef) {
-                Ok(s) if s.residual <= self.hbm.tolerance => {
-                    return Some((s, "newton from the previous line"))
+        match hbm.solve_reusing(b, u, guess, jacobian) {
+            Ok(s) => Ok((s, "newton")),
+            Err(e) => {
+                *jacobian = None;
+                if let Some(p) = prev.filter(|p| p.coef != *guess) {
+                    match hbm.solve(b, u, &p.coef) {
+                        Ok(s) if s.residual <= hbm.tolerance => {
+                            return Ok((s, "newton from the previous line"))
+                        }
+                        _ => {}
+                    }
                 }
-                _ => {}
+                let arc = prev.and_then(|prev| {
+                    let br = hbm
+                        .continuation(
+                            Parameter::Frequency,
+                            prev,
+                            om,
+                            &ContinuationOptions {
+                                step: 0.05,
+                                max_step: 0.25,
+                                min_step: 1e-6,
+                                max_points: 80,
+                            },
+                        )
+                        .ok()?;
+                    let last = br.last()?.solution.clone();
+                    ((last.omega - om).abs() <= 1e-9 * om).then_some(last)
+                });
+                match arc {
+                    Some(s) => Ok((s, "arclength")),
+                    None => match self.solve_from_small_level(hbm, b, u) {
+                        Ok(s) => Ok((s, "level continuation")),
+                        Err(_) => Err(e.into()),
+                    },
+                }
             }
         }
-        let arc = prev.and_then(|prev| {
-            let br = self
-                .hbm
-                .continuation(
-                    Parameter::Frequency,
-                    &prev.solution,
-                    om,
-                    &ContinuationOptions {
-                        step: 0.05,
-                        max_step: 0.25,
-                        min_step: 1e-6,
-                        max_points: 80,
-                    },
-                )
-                .ok()?;
-            let last = br.last()?.solution.clone();
-            ((last.omega - om).abs() <= 1e-9 * om).then_some(last)
-        });
-        match arc {
-            Some(s) => Some((s, "arclength")),
-            None => self
-                .solve_from_small_level(b, u)
-                .ok()
-                .map(|s| (s, "level continuation")),
+    }
+
+    /// The problem a line was solved with (the smooth fall-back or `hbm`).
+    pub fn hbm_for(&self, line: &Line) -> &Hbm {
+        match (&self.fallback, line.friction) {
+            (Some(fb), "smooth") => fb,
+            _ => &self.hbm,
         }
     }
 
@@ -374,12 +466,13 @@ impl VehicleHbm {
     /// the level from 10⁻³·u.
     fn solve_from_small_level(
         &self,
+        hbm: &Hbm,
         b: &crate::solve::Blocks,
         u: f64,
     ) -> Result<Solution, VehicleError> {
         let u0 = 1e-3 * u;
-        let s0 = self.hbm.solve(b, u0, &self.hbm.linear_guess(b, u0))?;
-        let br = self.hbm.continuation(
+        let s0 = hbm.solve(b, u0, &hbm.linear_guess(b, u0))?;
+        let br = hbm.continuation(
             Parameter::Level,
             &s0,
             u,
