@@ -39,6 +39,7 @@ pub fn run(a: &FrfArgs) -> Result<()> {
         .unwrap_or_else(|| PathBuf::from("recordings").join(format!("{stem}_hbm")));
     let mut hbm = HbmOptions {
         resolution_hz: a.resolution,
+        friction: a.friction,
         ..Default::default()
     };
     if let Some(h) = a.harmonics {

@@ -55,6 +55,18 @@ pub enum VehicleError {
 /// Newton iterations of an exact-friction attempt on a line before the smooth law is used.
 pub const EXACT_ITERATIONS: usize = 15;
 
+/// `--friction smooth|exact` (the two laws a user chooses between; the others are checks).
+impl std::str::FromStr for FrictionTreatment {
+    type Err = String;
+    fn from_str(s: &str) -> Result<FrictionTreatment, String> {
+        match s {
+            "smooth" => Ok(FrictionTreatment::Smooth),
+            "exact" => Ok(FrictionTreatment::Exact),
+            _ => Err(format!("expected smooth or exact, found {s:?}")),
+        }
+    }
+}
+
 /// How the friction DOFs enter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FrictionTreatment {
