@@ -174,6 +174,10 @@ fn output_factor(input: &FrfInput, omega: f64) -> f64 {
     }
 }
 
+/// Points of the first arclength attempt between two lines, and of the last resort.
+pub const ARC_POINTS: usize = 80;
+pub const ARC_POINTS_LAST: usize = 400;
+
 impl VehicleHbm {
     pub fn new(sc: &Scenario, o: &HbmOptions) -> Result<VehicleHbm, VehicleError> {
         let amplitude = match &sc.rig {
@@ -413,9 +417,10 @@ impl VehicleHbm {
     /// stalled restart is left to the continuations, which reach the root); arclength in
     /// frequency from `prev` (through a turning point; at most 80 points — a longer branch
     /// between two lines 0.2 Hz apart is a stick–slip staircase the step control crawls
-    /// along: uncapped (400) it cost ~6 s CPU on the rear scenario ×1 at 5.6 Hz before it
+    /// along: with 400 points it cost ~6 s CPU on the rear scenario ×1 at 5.6 Hz before it
     /// gave up); failing that (and on the first line), from a level so small that every
-    /// slider sticks (a linear problem) up in level.
+    /// slider sticks (a linear problem) up in level; failing that, the arclength with
+    /// [`ARC_POINTS_LAST`] points.
     fn solve_line(
         &self,
         hbm: &Hbm,
@@ -438,29 +443,36 @@ impl VehicleHbm {
                         _ => {}
                     }
                 }
-                let arc = prev.and_then(|prev| {
-                    let br = hbm
-                        .continuation(
-                            Parameter::Frequency,
-                            prev,
-                            om,
-                            &ContinuationOptions {
-                                step: 0.05,
-                                max_step: 0.25,
-                                min_step: 1e-6,
-                                max_points: 80,
-                            },
-                        )
-                        .ok()?;
-                    let last = br.last()?.solution.clone();
-                    ((last.omega - om).abs() <= 1e-9 * om).then_some(last)
-                });
-                match arc {
+                let arc = |points: usize| {
+                    prev.and_then(|prev| {
+                        let br = hbm
+                            .continuation(
+                                Parameter::Frequency,
+                                prev,
+                                om,
+                                &ContinuationOptions {
+                                    step: 0.05,
+                                    max_step: 0.25,
+                                    min_step: 1e-6,
+                                    max_points: points,
+                                },
+                            )
+                            .ok()?;
+                        let last = br.last()?.solution.clone();
+                        ((last.omega - om).abs() <= 1e-9 * om).then_some(last)
+                    })
+                };
+                if let Some(s) = arc(ARC_POINTS) {
+                    return Ok((s, "arclength"));
+                }
+                if let Ok(s) = self.solve_from_small_level(hbm, b, u) {
+                    return Ok((s, "level continuation"));
+                }
+                // The last resort: the long arclength (the exact law's smooth fall-back
+                // at front ×2, 5.2 Hz, needs it: the level continuation fails there).
+                match arc(ARC_POINTS_LAST) {
                     Some(s) => Ok((s, "arclength")),
-                    None => match self.solve_from_small_level(hbm, b, u) {
-                        Ok(s) => Ok((s, "level continuation")),
-                        Err(_) => Err(e.into()),
-                    },
+                    None => Err(e.into()),
                 }
             }
         }
