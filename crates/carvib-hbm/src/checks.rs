@@ -158,6 +158,66 @@ pub fn harmonics_lines(v: &VehicleHbm, lines: &[Line], checks: Checks) -> Vec<us
     idx
 }
 
+/// The problem re-solved with 2H harmonics and 2N samples (built once, shared by every
+/// checked line and level).
+pub struct Doubled {
+    v2: VehicleHbm,
+    /// Coefficients per coordinate at H.
+    m1: usize,
+}
+
+impl Doubled {
+    pub fn new(v: &VehicleHbm, opts: &HbmOptions) -> Result<Doubled, VehicleError> {
+        let h2 = 2 * opts.harmonics;
+        let n2 = (2 * opts.samples).max(4 * h2 + 2);
+        let mut v2 = v.clone();
+        v2.hbm = crate::Hbm::new(v.hbm.model.clone(), v.hbm.elements.clone(), h2, n2)?;
+        Ok(Doubled {
+            v2,
+            m1: v.hbm.fourier.width(),
+        })
+    }
+
+    /// Largest relative |H1| change over outputs between `line` (solved by `v` at H) and
+    /// its re-solve at 2H, started from `line`'s coefficients (the added harmonics zero).
+    pub fn change(&self, v: &VehicleHbm, line: &Line) -> Result<f64, VehicleError> {
+        let s = &line.solution;
+        let (m1, m2) = (self.m1, self.v2.hbm.fourier.width());
+        let nl = v.hbm.elements.len();
+        let mut guess = nalgebra::DVector::zeros(nl * m2);
+        for c in 0..nl {
+            for j in 0..m1 {
+                guess[c * m2 + j] = s.coef[c * m1 + j];
+            }
+        }
+        let b = self.v2.hbm.blocks(s.omega);
+        let s2 = self.v2.hbm.solve(&b, s.level, &guess)?;
+        let l2 = Line {
+            frequency_hz: line.frequency_hz,
+            solution: s2,
+            method: "check",
+        };
+        let mut worst: f64 = 0.0;
+        for o in 0..v.output_names.len() {
+            let (a, b) = (v.h1(line, o).norm(), self.v2.h1(&l2, o).norm());
+            worst = worst.max((a - b).abs() / b.max(1e-300));
+        }
+        Ok(worst)
+    }
+}
+
+/// The largest of per-line changes ([`Doubled::change`]) and the line where it is
+/// largest (the first such line; None: no line).
+pub fn largest_change(changes: impl IntoIterator<Item = (f64, f64)>) -> (f64, Option<f64>) {
+    let mut worst: (f64, Option<f64>) = (0.0, None);
+    for (d, hz) in changes {
+        if d > worst.0 || worst.1.is_none() {
+            worst = (worst.0.max(d), Some(hz));
+        }
+    }
+    worst
+}
+
 /// Largest relative |H1| change over outputs between `lines[idx]` (H) and a re-solve at
 /// 2H harmonics and 2N samples, and the line where it is largest.
 pub fn harmonics_check(
@@ -169,36 +229,10 @@ pub fn harmonics_check(
     if idx.is_empty() {
         return Ok((0.0, None));
     }
-    let h2 = 2 * opts.harmonics;
-    let n2 = (2 * opts.samples).max(4 * h2 + 2);
-    let m1 = v.hbm.fourier.width();
-    let m2 = 2 * h2 + 1;
-    let mut v2 = v.clone();
-    v2.hbm = crate::Hbm::new(v.hbm.model.clone(), v.hbm.elements.clone(), h2, n2)?;
-    let mut worst: (f64, Option<f64>) = (0.0, None);
-    for &i in idx {
-        let s = &lines[i].solution;
-        let nl = v.hbm.elements.len();
-        let mut guess = nalgebra::DVector::zeros(nl * m2);
-        for c in 0..nl {
-            for j in 0..m1 {
-                guess[c * m2 + j] = s.coef[c * m1 + j];
-            }
-        }
-        let b = v2.hbm.blocks(s.omega);
-        let s2 = v2.hbm.solve(&b, s.level, &guess)?;
-        let l2 = Line {
-            frequency_hz: lines[i].frequency_hz,
-            solution: s2,
-            method: "check",
-        };
-        for o in 0..v.output_names.len() {
-            let (a, b) = (v.h1(&lines[i], o).norm(), v2.h1(&l2, o).norm());
-            let d = (a - b).abs() / b.max(1e-300);
-            if d > worst.0 || worst.1.is_none() {
-                worst = (worst.0.max(d), Some(lines[i].frequency_hz));
-            }
-        }
-    }
-    Ok(worst)
+    let d = Doubled::new(v, opts)?;
+    let changes = idx
+        .iter()
+        .map(|&i| Ok((d.change(v, &lines[i])?, lines[i].frequency_hz)))
+        .collect::<Result<Vec<_>, VehicleError>>()?;
+    Ok(largest_change(changes))
 }

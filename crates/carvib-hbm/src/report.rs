@@ -10,6 +10,8 @@ use carvib_signal::FrfSet;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex, OnceLock};
 
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -98,8 +100,56 @@ fn io(p: &Path) -> impl FnOnce(std::io::Error) -> VehicleError + '_ {
     }
 }
 
-/// Runs the harmonic balance of `sc` into `out_dir`.
+/// Runs the harmonic balance of `sc` into `out_dir`, on all cores ([`run_on`]).
 pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, VehicleError> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    run_on(sc, out_dir, o, threads)
+}
+
+/// What one level's check tasks do: Floquet multipliers of a line, or its 2H re-solve.
+#[derive(Debug, Clone, Copy)]
+enum Unit {
+    Floquet(usize),
+    Doubled(usize),
+}
+
+/// One level's state while the tasks run.
+#[derive(Default)]
+struct LevelWork {
+    /// The sweep and its wall time [s].
+    lines: OnceLock<Result<(Vec<Line>, f64), VehicleError>>,
+    /// Lines checked (stability, 2H) and the units to compute, the 2H re-solves first.
+    plan: OnceLock<(Vec<usize>, Vec<usize>, Vec<Unit>)>,
+    /// Next unit to take (the level's check tasks share them).
+    next_unit: AtomicUsize,
+    /// Results per unit: multipliers, or the 2H change; and the units' summed wall [s].
+    floquet: Mutex<Vec<(usize, crate::Floquet)>>,
+    doubled: Mutex<Vec<Result<(usize, f64), VehicleError>>>,
+    checks_s: Mutex<f64>,
+    /// The FRF and its files, written as soon as the sweep is done (no checks needed).
+    frf: Mutex<Option<Result<(FrfSet, Vec<PathBuf>), VehicleError>>>,
+}
+
+/// Task flags, waited on by the tasks that need an earlier one.
+#[derive(Default)]
+struct Done {
+    swept: Vec<bool>,
+    /// Check tasks finished per level.
+    checked: Vec<usize>,
+    written: Vec<bool>,
+}
+
+/// [`run`] on at most `threads` threads. Tasks, in this order: every level's sweep; then
+/// per level its FRF files and `threads` check tasks sharing its lines' Floquet and 2H
+/// units; then per level its reports. Each task waits only for earlier ones, so the
+/// threads take them in order without a deadlock; the results do not depend on
+/// `threads` (every unit is computed as in the sequential code).
+pub fn run_on(
+    sc: &Scenario,
+    out_dir: &Path,
+    o: &RunOptions,
+    threads: usize,
+) -> Result<Outcome, VehicleError> {
     let v = VehicleHbm::new(sc, &o.hbm)?;
     let levels = if o.levels.is_empty() {
         vec![1.0]
@@ -110,98 +160,231 @@ pub fn run(sc: &Scenario, out_dir: &Path, o: &RunOptions) -> Result<Outcome, Veh
         return Err(VehicleError::Level(*l));
     }
     let many = levels.len() > 1;
-    let mut files = Vec::new();
-    let mut reports = Vec::new();
-    for &level in &levels {
-        let dir = if many {
-            out_dir.join(format!("level_{level}"))
-        } else {
-            out_dir.to_path_buf()
-        };
-        let extra = ["hbm.md", "hbm.json"].map(|n| dir.join(n));
-        carvib_analysis::check_writable(&extra, o.overwrite)?;
-        let t = std::time::Instant::now();
-        let lines = v.sweep(level)?;
-        let wall = t.elapsed().as_secs_f64();
-        let t = std::time::Instant::now();
-        let on = checks::stability_lines(&v, &lines, o.checks);
-        let mut stab: Vec<Option<crate::Floquet>> = vec![None; lines.len()];
-        for &i in &on {
-            stab[i] = Some(v.hbm.floquet(&lines[i].solution));
+    let dirs: Vec<PathBuf> = levels
+        .iter()
+        .map(|level| {
+            if many {
+                out_dir.join(format!("level_{level}"))
+            } else {
+                out_dir.to_path_buf()
+            }
+        })
+        .collect();
+    for dir in &dirs {
+        carvib_analysis::check_writable(&["hbm.md", "hbm.json"].map(|n| dir.join(n)), o.overwrite)?;
+    }
+    let doubled = match o.checks {
+        Checks::Off => None,
+        _ => Some(checks::Doubled::new(&v, &o.hbm)?),
+    };
+    let threads = threads.max(1);
+    let nl = levels.len();
+    let work: Vec<LevelWork> = (0..nl).map(|_| LevelWork::default()).collect();
+    let done = Mutex::new(Done {
+        swept: vec![false; nl],
+        checked: vec![0; nl],
+        written: vec![false; nl],
+    });
+    let changed = Condvar::new();
+    let wait = |ready: &dyn Fn(&Done) -> bool| {
+        let mut d = done.lock().unwrap();
+        while !ready(&d) {
+            d = changed.wait(d).unwrap();
         }
-        let hidx = checks::harmonics_lines(&v, &lines, o.checks);
-        let (hcheck, hat) = checks::harmonics_check(&v, &o.hbm, &lines, &hidx)?;
-        let checks_wall = t.elapsed().as_secs_f64();
-        let frf = v.frf_set(&lines);
-        let title = format!("{} — harmonic balance, level ×{level}", sc.name);
-        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-        files.extend(carvib_analysis::write_frf_outputs(
-            &frf,
-            &dir,
-            &title,
-            o.overwrite,
-        )?);
-        let line_reports: Vec<LineReport> = lines
-            .iter()
-            .zip(&stab)
-            .map(|(l, st)| LineReport {
-                frequency_hz: l.frequency_hz,
-                method: l.method,
-                iterations: l.solution.iterations,
-                residual: l.solution.residual,
-                stuck_fraction: l.solution.stuck_fraction.clone(),
-                distortion: line_distortion(&v, l),
-                harmonic_tail: checks::harmonic_tail(&v, &l.solution),
-                max_multiplier: st.map(|s| s.max_multiplier),
-                neutral_multipliers: st.map(|s| s.neutral),
-                stable: st.map(|s| s.stable),
-            })
-            .collect();
-        let warnings = validity(&v, &lines, &line_reports, hcheck, sc);
-        let rep = LevelReport {
-            level,
-            amplitude: v.amplitude * level,
-            wall_s: wall,
-            harmonics_check: hcheck,
-            harmonics_checked_lines: hidx.len(),
-            harmonics_check_at_hz: hat,
-            checks: match o.checks {
-                Checks::Local => "local",
-                Checks::All => "all",
-                Checks::Off => "off",
-            },
-            stability_checked_lines: on.len(),
-            checks_wall_s: checks_wall,
-            lines: line_reports,
-            warnings,
-            frf,
-        };
-        std::fs::write(&extra[0], markdown(sc, &v, &rep)).map_err(io(&extra[0]))?;
-        let json = serde_json::json!({
-            "scenario": sc.name,
-            "harmonics": v.hbm.fourier.harmonics,
-            "samples": v.hbm.fourier.samples,
-            "slider_stiffness_factor": o.hbm.slider_stiffness_factor,
-            "outputs": v.output_names,
-            "friction": v.friction_names,
-            "level": rep,
-        });
-        std::fs::write(&extra[1], serde_json::to_string_pretty(&json).unwrap())
-            .map_err(io(&extra[1]))?;
-        files.extend(extra);
-        reports.push(rep);
+    };
+    let mark = |f: &dyn Fn(&mut Done)| {
+        f(&mut done.lock().unwrap());
+        changed.notify_all();
+    };
+    let reports: Vec<OnceLock<Result<(LevelReport, Vec<PathBuf>), VehicleError>>> =
+        (0..nl).map(|_| OnceLock::new()).collect();
+    // Task t: [0, nl) sweeps; then per level 1 + threads (FRF files, check tasks); then
+    // nl reports.
+    let per_level = 1 + threads;
+    let tasks = nl + nl * per_level + nl;
+    let next = AtomicUsize::new(0);
+    let task = |t: usize| {
+        if t < nl {
+            let tm = std::time::Instant::now();
+            let r = v.sweep(levels[t]).map(|l| (l, tm.elapsed().as_secs_f64()));
+            let _ = work[t].lines.set(r);
+            mark(&|d| d.swept[t] = true);
+        } else if t < nl + nl * per_level {
+            let (l, k) = ((t - nl) / per_level, (t - nl) % per_level);
+            wait(&|d| d.swept[l]);
+            let w = &work[l];
+            let Some(Ok((lines, _))) = w.lines.get() else {
+                // A failed sweep: nothing to check or write.
+                mark(&|d| match k {
+                    0 => d.written[l] = true,
+                    _ => d.checked[l] += 1,
+                });
+                return;
+            };
+            if k == 0 {
+                let title = format!("{} — harmonic balance, level ×{}", sc.name, levels[l]);
+                let r = std::fs::create_dir_all(&dirs[l])
+                    .map_err(io(&dirs[l]))
+                    .and_then(|_| {
+                        let frf = v.frf_set(lines);
+                        let f = carvib_analysis::write_frf_outputs(
+                            &frf,
+                            &dirs[l],
+                            &title,
+                            o.overwrite,
+                        )?;
+                        Ok((frf, f))
+                    });
+                *w.frf.lock().unwrap() = Some(r);
+                mark(&|d| d.written[l] = true);
+                return;
+            }
+            let (_, _, units) = w.plan.get_or_init(|| {
+                let on = checks::stability_lines(&v, lines, o.checks);
+                let hidx = checks::harmonics_lines(&v, lines, o.checks);
+                let units = hidx
+                    .iter()
+                    .map(|&i| Unit::Doubled(i))
+                    .chain(on.iter().map(|&i| Unit::Floquet(i)))
+                    .collect();
+                (on, hidx, units)
+            });
+            loop {
+                let u = w.next_unit.fetch_add(1, Ordering::Relaxed);
+                let Some(&unit) = units.get(u) else { break };
+                let tm = std::time::Instant::now();
+                match unit {
+                    Unit::Floquet(i) => {
+                        let f = v.hbm.floquet(&lines[i].solution);
+                        w.floquet.lock().unwrap().push((i, f));
+                    }
+                    Unit::Doubled(i) => {
+                        let d = doubled.as_ref().expect("2H units only with checks on");
+                        let r = d.change(&v, &lines[i]).map(|c| (i, c));
+                        w.doubled.lock().unwrap().push(r);
+                    }
+                }
+                *w.checks_s.lock().unwrap() += tm.elapsed().as_secs_f64();
+            }
+            mark(&|d| d.checked[l] += 1);
+        } else {
+            let l = t - nl - nl * per_level;
+            wait(&|d| d.checked[l] == threads && d.written[l]);
+            if let Some(Ok((lines, wall))) = work[l].lines.get() {
+                let r = level_report(sc, &v, o, (levels[l], *wall), lines, &dirs[l], &work[l]);
+                let _ = reports[l].set(r);
+            }
+        }
+    };
+    std::thread::scope(|scope| {
+        for _ in 0..threads.min(tasks) {
+            scope.spawn(|| loop {
+                let t = next.fetch_add(1, Ordering::Relaxed);
+                if t >= tasks {
+                    break;
+                }
+                task(t);
+            });
+        }
+    });
+    let mut files = Vec::new();
+    let mut level_reports = Vec::new();
+    for (w, r) in work.into_iter().zip(reports) {
+        // A failed sweep has no report: its error comes first.
+        if let Some(Err(e)) = w.lines.into_inner() {
+            return Err(e);
+        }
+        let (rep, f) = r.into_inner().expect("every level reported")?;
+        files.extend(f);
+        level_reports.push(rep);
     }
     if many {
-        files.extend(overlay(sc, &v, &reports, out_dir, o.overwrite)?);
+        files.extend(overlay(sc, &v, &level_reports, out_dir, o.overwrite)?);
     }
     Ok(Outcome {
-        levels: reports,
+        levels: level_reports,
         files,
         dofs: v.dofs,
         friction: v.friction_names.clone(),
         harmonics: v.hbm.fourier.harmonics,
         samples: v.hbm.fourier.samples,
     })
+}
+
+/// A level's hbm.md and hbm.json from its finished sweep, checks and FRF files.
+fn level_report(
+    sc: &Scenario,
+    v: &VehicleHbm,
+    o: &RunOptions,
+    (level, wall): (f64, f64),
+    lines: &[Line],
+    dir: &Path,
+    w: &LevelWork,
+) -> Result<(LevelReport, Vec<PathBuf>), VehicleError> {
+    let (frf, mut files) = w.frf.lock().unwrap().take().expect("the FRF task ran")?;
+    let (on, hidx, _) = w.plan.get().expect("planned by the check tasks");
+    let mut stab: Vec<Option<crate::Floquet>> = vec![None; lines.len()];
+    for &(i, f) in w.floquet.lock().unwrap().iter() {
+        stab[i] = Some(f);
+    }
+    let mut changes = vec![0.0; lines.len()];
+    for r in w.doubled.lock().unwrap().drain(..) {
+        let (i, c) = r?;
+        changes[i] = c;
+    }
+    // In line order, as the sequential check (the first line of the largest change).
+    let (hcheck, hat) =
+        checks::largest_change(hidx.iter().map(|&i| (changes[i], lines[i].frequency_hz)));
+    let line_reports: Vec<LineReport> = lines
+        .iter()
+        .zip(&stab)
+        .map(|(l, st)| LineReport {
+            frequency_hz: l.frequency_hz,
+            method: l.method,
+            iterations: l.solution.iterations,
+            residual: l.solution.residual,
+            stuck_fraction: l.solution.stuck_fraction.clone(),
+            distortion: line_distortion(v, l),
+            harmonic_tail: checks::harmonic_tail(v, &l.solution),
+            max_multiplier: st.map(|s| s.max_multiplier),
+            neutral_multipliers: st.map(|s| s.neutral),
+            stable: st.map(|s| s.stable),
+        })
+        .collect();
+    let warnings = validity(v, lines, &line_reports, hcheck, sc);
+    let rep = LevelReport {
+        level,
+        amplitude: v.amplitude * level,
+        wall_s: wall,
+        harmonics_check: hcheck,
+        harmonics_checked_lines: hidx.len(),
+        harmonics_check_at_hz: hat,
+        checks: match o.checks {
+            Checks::Local => "local",
+            Checks::All => "all",
+            Checks::Off => "off",
+        },
+        stability_checked_lines: on.len(),
+        checks_wall_s: *w.checks_s.lock().unwrap(),
+        lines: line_reports,
+        warnings,
+        frf,
+    };
+    let extra = ["hbm.md", "hbm.json"].map(|n| dir.join(n));
+    std::fs::write(&extra[0], markdown(sc, v, &rep)).map_err(io(&extra[0]))?;
+    let json = serde_json::json!({
+        "scenario": sc.name,
+        "harmonics": v.hbm.fourier.harmonics,
+        "samples": v.hbm.fourier.samples,
+        "slider_stiffness_factor": o.hbm.slider_stiffness_factor,
+        "outputs": v.output_names,
+        "friction": v.friction_names,
+        "level": rep,
+    });
+    std::fs::write(&extra[1], serde_json::to_string_pretty(&json).unwrap())
+        .map_err(io(&extra[1]))?;
+    files.extend(extra);
+    Ok((rep, files))
 }
 
 /// Where the answer is not to be trusted, each with the time-domain fall-back.

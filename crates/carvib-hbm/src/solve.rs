@@ -75,6 +75,47 @@ pub struct Hbm {
     pub reduced_jacobian: bool,
 }
 
+/// A dense LU factorisation with partial pivoting (faer's blocked LU: on the vehicle's
+/// 124- and 244-unknown Newton Jacobians it is several times faster than nalgebra's
+/// unblocked one; docs/performance.md).
+#[derive(Debug, Clone)]
+pub struct Lu {
+    lu: faer::linalg::solvers::PartialPivLu<f64>,
+    /// A zero or non-finite pivot: [`Lu::solve`] answers None (as nalgebra's LU does).
+    singular: bool,
+}
+
+impl Lu {
+    pub fn new(a: &DMatrix<f64>) -> Lu {
+        let view = faer::MatRef::from_column_major_slice(a.as_slice(), a.nrows(), a.ncols());
+        let lu = faer::linalg::solvers::PartialPivLu::new(view);
+        let singular = lu
+            .U()
+            .diagonal()
+            .column_vector()
+            .iter()
+            .any(|d| *d == 0.0 || !d.is_finite());
+        Lu { lu, singular }
+    }
+
+    /// Solves `A x = rhs` (None: singular).
+    pub fn solve(&self, rhs: &DVector<f64>) -> Option<DVector<f64>> {
+        use faer::linalg::solvers::Solve;
+        if self.singular {
+            return None;
+        }
+        let mut x = rhs.clone();
+        let n = x.len();
+        self.lu
+            .solve_in_place(faer::MatMut::from_column_major_slice_mut(
+                x.as_mut_slice(),
+                n,
+                1,
+            ));
+        Some(x)
+    }
+}
+
 /// A factorised Newton Jacobian of the harmonic residual.
 ///
 /// With the weak elements' derivatives left out, their coefficients' columns of
@@ -84,7 +125,7 @@ pub struct Hbm {
 /// element this is the LU of the whole Jacobian.
 #[derive(Debug, Clone)]
 pub struct Factorised {
-    lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    lu: Lu,
     /// Unknowns of the strong coordinates (the factorised block), then of the weak ones.
     strong: Vec<usize>,
     weak: Vec<usize>,
@@ -107,7 +148,7 @@ impl Factorised {
         }
         if weak_idx.is_empty() {
             return Factorised {
-                lu: jac.lu(),
+                lu: Lu::new(&jac),
                 strong,
                 weak: weak_idx,
                 coupling: DMatrix::zeros(0, 0),
@@ -116,7 +157,7 @@ impl Factorised {
         let jss = jac.select_rows(&strong).select_columns(&strong);
         let coupling = jac.select_rows(&weak_idx).select_columns(&strong);
         Factorised {
-            lu: jss.lu(),
+            lu: Lu::new(&jss),
             strong,
             weak: weak_idx,
             coupling,
@@ -717,7 +758,7 @@ impl Hbm {
             a.set_row(n, &prev.transpose());
             let mut rhs = DVector::zeros(n + 1);
             rhs[n] = 1.0;
-            let t = a.lu().solve(&rhs)?;
+            let t = Lu::new(&a).solve(&rhs)?;
             let nrm = t.norm();
             (nrm.is_finite() && nrm > 0.0).then(|| t / nrm)
         };
@@ -755,7 +796,7 @@ impl Hbm {
                 let mut rhs = DVector::zeros(n + 1);
                 rhs.rows_mut(0, n).copy_from(&(-&r));
                 rhs[n] = -g;
-                match a.lu().solve(&rhs) {
+                match Lu::new(&a).solve(&rhs) {
                     Some(d) if d.iter().all(|v| v.is_finite()) => zc += d,
                     _ => break,
                 }
