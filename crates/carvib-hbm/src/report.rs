@@ -66,6 +66,8 @@ pub struct LineReport {
 pub struct LevelReport {
     pub level: f64,
     pub amplitude: f64,
+    /// Wall time of the sweep [s], with the lines' condensed matrices (computed once for
+    /// all levels, on all threads).
     pub wall_s: f64,
     /// Largest relative change of |H1| over outputs and checked lines when H is doubled.
     pub harmonics_check: f64,
@@ -178,6 +180,31 @@ pub fn run_on(
         _ => Some(checks::Doubled::new(&v, &o.hbm)?),
     };
     let threads = threads.max(1);
+    // The lines' condensed matrices, shared by the levels' sweeps, computed on all
+    // threads (each line's alone: the same numbers as `VehicleHbm::line_blocks`).
+    let tm = std::time::Instant::now();
+    let blocks: Vec<crate::solve::Blocks> = {
+        let chunk = v.lines.len().div_ceil(threads).max(1);
+        std::thread::scope(|scope| {
+            let parts: Vec<_> = v
+                .lines
+                .chunks(chunk)
+                .map(|fs| {
+                    let v = &v;
+                    scope.spawn(move || {
+                        fs.iter()
+                            .map(|&f| v.hbm.blocks(2.0 * std::f64::consts::PI * f))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            parts
+                .into_iter()
+                .flat_map(|p| p.join().expect("blocks thread"))
+                .collect()
+        })
+    };
+    let blocks_s = tm.elapsed().as_secs_f64();
     let nl = levels.len();
     let work: Vec<LevelWork> = (0..nl).map(|_| LevelWork::default()).collect();
     let done = Mutex::new(Done {
@@ -206,7 +233,9 @@ pub fn run_on(
     let task = |t: usize| {
         if t < nl {
             let tm = std::time::Instant::now();
-            let r = v.sweep(levels[t]).map(|l| (l, tm.elapsed().as_secs_f64()));
+            let r = v
+                .sweep_with(levels[t], &blocks)
+                .map(|l| (l, blocks_s + tm.elapsed().as_secs_f64()));
             let _ = work[t].lines.set(r);
             mark(&|d| d.swept[t] = true);
         } else if t < nl + nl * per_level {

@@ -284,15 +284,32 @@ impl VehicleHbm {
     /// pseudo-arclength continuation from the previous line where that fails (turning
     /// points, stick–slip switches).
     pub fn sweep(&self, level: f64) -> Result<Vec<Line>, VehicleError> {
+        self.sweep_with(level, &self.line_blocks())
+    }
+
+    /// The condensed matrices of every line ([`Hbm::blocks`]): they do not depend on the
+    /// level, so a level sweep computes them once ([`VehicleHbm::sweep_with`]).
+    pub fn line_blocks(&self) -> Vec<crate::solve::Blocks> {
+        self.lines
+            .iter()
+            .map(|&f| self.hbm.blocks(2.0 * PI * f))
+            .collect()
+    }
+
+    /// [`VehicleHbm::sweep`] with the lines' blocks given ([`VehicleHbm::line_blocks`]).
+    pub fn sweep_with(
+        &self,
+        level: f64,
+        blocks: &[crate::solve::Blocks],
+    ) -> Result<Vec<Line>, VehicleError> {
         let u = self.amplitude * level;
         let mut out: Vec<Line> = Vec::new();
         // The last factorised Jacobian, reused (chord steps) on the next line.
         let mut jacobian = None;
-        for &f in &self.lines {
+        for (&f, b) in self.lines.iter().zip(blocks) {
             let om = 2.0 * PI * f;
-            let b = self.hbm.blocks(om);
             let guess = match out.len() {
-                0 => self.hbm.linear_guess(&b, u),
+                0 => self.hbm.linear_guess(b, u),
                 1 => out[0].solution.coef.clone(),
                 k => {
                     let (a, c) = (&out[k - 2].solution, &out[k - 1].solution);
@@ -300,7 +317,7 @@ impl VehicleHbm {
                     &c.coef + t * (&c.coef - &a.coef)
                 }
             };
-            let (solution, method) = match self.hbm.solve_reusing(&b, u, &guess, &mut jacobian) {
+            let (solution, method) = match self.hbm.solve_reusing(b, u, &guess, &mut jacobian) {
                 Ok(s) => (s, "newton"),
                 Err(e) => {
                     jacobian = None;
@@ -327,7 +344,7 @@ impl VehicleHbm {
                     });
                     match arc {
                         Some(s) => (s, "arclength"),
-                        None => match self.solve_from_small_level(&b, u) {
+                        None => match self.solve_from_small_level(b, u) {
                             Ok(s) => (s, "level continuation"),
                             Err(_) => return Err(e.into()),
                         },
