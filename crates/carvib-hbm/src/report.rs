@@ -78,7 +78,7 @@ pub struct LevelReport {
     pub checks: &'static str,
     /// Lines with Floquet multipliers.
     pub stability_checked_lines: usize,
-    /// Wall time of the checks [s].
+    /// Wall time of the checks [s], summed over the threads that ran them.
     pub checks_wall_s: f64,
     pub lines: Vec<LineReport>,
     pub warnings: Vec<String>,
@@ -131,6 +131,9 @@ struct LevelWork {
     /// The FRF and its files, written as soon as the sweep is done (no checks needed).
     frf: Mutex<Option<Result<(FrfSet, Vec<PathBuf>), VehicleError>>>,
 }
+
+/// A level's report and the files it wrote.
+type Reported = Result<(LevelReport, Vec<PathBuf>), VehicleError>;
 
 /// Task flags, waited on by the tasks that need an earlier one.
 #[derive(Default)]
@@ -223,8 +226,7 @@ pub fn run_on(
         f(&mut done.lock().unwrap());
         changed.notify_all();
     };
-    let reports: Vec<OnceLock<Result<(LevelReport, Vec<PathBuf>), VehicleError>>> =
-        (0..nl).map(|_| OnceLock::new()).collect();
+    let reports: Vec<OnceLock<Reported>> = (0..nl).map(|_| OnceLock::new()).collect();
     // Task t: [0, nl) sweeps; then per level 1 + threads (FRF files, check tasks); then
     // nl reports.
     let per_level = 1 + threads;
@@ -349,7 +351,7 @@ fn level_report(
     lines: &[Line],
     dir: &Path,
     w: &LevelWork,
-) -> Result<(LevelReport, Vec<PathBuf>), VehicleError> {
+) -> Reported {
     let (frf, mut files) = w.frf.lock().unwrap().take().expect("the FRF task ran")?;
     let (on, hidx, _) = w.plan.get().expect("planned by the check tasks");
     let mut stab: Vec<Option<crate::Floquet>> = vec![None; lines.len()];
