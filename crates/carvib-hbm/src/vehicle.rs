@@ -363,15 +363,32 @@ impl VehicleHbm {
     /// points, stick–slip switches). With exact friction the continuations are the
     /// smooth law's (see the comment in the loop).
     pub fn sweep(&self, level: f64) -> Result<Vec<Line>, VehicleError> {
+        self.sweep_with(level, &self.line_blocks())
+    }
+
+    /// The condensed matrices of every line ([`Hbm::blocks`]): they do not depend on the
+    /// level, so a level sweep computes them once ([`VehicleHbm::sweep_with`]).
+    pub fn line_blocks(&self) -> Vec<crate::solve::Blocks> {
+        self.lines
+            .iter()
+            .map(|&f| self.hbm.blocks(2.0 * PI * f))
+            .collect()
+    }
+
+    /// [`VehicleHbm::sweep`] with the lines' blocks given ([`VehicleHbm::line_blocks`]).
+    pub fn sweep_with(
+        &self,
+        level: f64,
+        blocks: &[crate::solve::Blocks],
+    ) -> Result<Vec<Line>, VehicleError> {
         let u = self.amplitude * level;
         let mut out: Vec<Line> = Vec::new();
         // The last factorised Jacobian, reused (chord steps) on the next line.
         let mut jacobian = None;
-        for &f in &self.lines {
+        for (&f, b) in self.lines.iter().zip(blocks) {
             let om = 2.0 * PI * f;
-            let b = self.hbm.blocks(om);
             let guess = match out.len() {
-                0 => self.hbm.linear_guess(&b, u),
+                0 => self.hbm.linear_guess(b, u),
                 1 => out[0].solution.coef.clone(),
                 k => {
                     let (a, c) = (&out[k - 2].solution, &out[k - 1].solution);
@@ -382,18 +399,18 @@ impl VehicleHbm {
             let prev = out.last().map(|l: &Line| &l.solution);
             let (solution, method, friction) = match &self.fallback {
                 None => {
-                    let (s, m) = self.solve_line(&self.hbm, &b, u, &guess, prev, &mut jacobian)?;
+                    let (s, m) = self.solve_line(&self.hbm, b, u, &guess, prev, &mut jacobian)?;
                     (s, m, self.friction)
                 }
                 // Exact friction: Newton only (its continuations cost ~100× a line); where
                 // it fails, the smooth law's solution of the line, then Newton on the
                 // exact law again from it; failing that the line keeps the smooth law.
-                Some(fb) => match self.hbm.solve_reusing(&b, u, &guess, &mut jacobian) {
+                Some(fb) => match self.hbm.solve_reusing(b, u, &guess, &mut jacobian) {
                     Ok(s) => (s, "newton", self.friction),
                     Err(_) => {
                         jacobian = None;
-                        let (smooth, m) = self.solve_line(fb, &b, u, &guess, prev, &mut None)?;
-                        match self.hbm.solve(&b, u, &smooth.coef) {
+                        let (smooth, m) = self.solve_line(fb, b, u, &guess, prev, &mut None)?;
+                        match self.hbm.solve(b, u, &smooth.coef) {
                             Ok(s) => (s, "newton from the smooth law", self.friction),
                             Err(_) => (smooth, m, "smooth"),
                         }
