@@ -97,10 +97,11 @@ def main():
     hstuck = {round(l["frequency_hz"], 6): dict(zip(names, l["stuck_fraction"])) for l in hj["level"]["lines"]}
     peak = {c: max(abs(v) for v in td[c].values()) for c in td}
     # A channel at a node of the forced shape in the HBM (the windscreen on out-of-phase
-    # posts: < 1e-6 of the largest channel) is not compared: the time domain's value there
-    # is its numerical asymmetry.
+    # posts: < 1e-3 of the largest channel, as carvib-hbm NODE_SHARE) is not compared: the
+    # values there (TD ~4e-5, HBM 1e-10 smooth / ~6e-6 exact of the largest)
+    # are numerical asymmetry.
     hpeak = {c: max(abs(v) for v in hbm[c].values()) for c in hbm}
-    node = {c for c in hbm if hpeak[c] < 1e-6 * max(hpeak.values())}
+    node = {c for c in hbm if hpeak[c] < 1e-3 * max(hpeak.values())}
     t_exc, freq, t_acc, accel, t_fr, stuck = read_recording(f"{a.td}/recording.mcap")
     not_periodic, td_stuck, drift_of = set(), {}, {}
     for f, t0, t1 in steps_of(t_exc, freq):

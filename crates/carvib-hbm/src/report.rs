@@ -474,7 +474,34 @@ fn validity(
     if !arcs.is_empty() {
         w.push(format!("lines reached by arc-length continuation (a turning point or a stick–slip switch between lines; the up-sweep branch is reported) at {} Hz", arcs.join(", ")));
     }
+    let creep = stick_onset_lines(v, lines);
+    if !creep.is_empty() {
+        w.push(format!("smoothed friction within two lines of a whole-period stick at {} Hz: its creep at |v| < ε can put |H1| a few per cent off there (measured up to 6 % at ×0.5 on the front axle; docs/harmonic-balance.md); `--friction exact` (stick–slip without creep, slower) or {fallback}", creep.join(", ")));
+    }
     w
+}
+
+/// Lines solved with the smoothed friction law within two lines of a strut's whole-period
+/// stick beginning or ending: where the law's creep was measured to miss the time domain
+/// by 3–6 % (session 5; the exact law meets it there).
+pub fn stick_onset_lines(v: &VehicleHbm, lines: &[Line]) -> Vec<String> {
+    let struts: Vec<usize> = (0..v.friction_names.len())
+        .filter(|&j| !v.friction_names[j].starts_with("tyre "))
+        .collect();
+    let whole = |i: usize, j: usize| lines[i].solution.stuck_fraction[j] >= 1.0;
+    let n = lines.len();
+    let mut near = vec![false; n];
+    for i in 1..n {
+        if struts.iter().any(|&j| whole(i, j) != whole(i - 1, j)) {
+            for k in i.saturating_sub(2)..(i + 2).min(n) {
+                near[k] = true;
+            }
+        }
+    }
+    (0..n)
+        .filter(|&i| near[i] && lines[i].friction == "smooth")
+        .map(|i| format!("{:.2}", lines[i].frequency_hz))
+        .collect()
 }
 
 fn markdown(sc: &Scenario, v: &VehicleHbm, r: &LevelReport) -> String {

@@ -309,3 +309,22 @@ fn a_line_where_newton_stalls_is_recovered_converged_and_matches_the_time_domain
         assert!((h / want - 1.0).abs() < 0.03);
     }
 }
+
+#[test]
+fn smoothed_friction_lines_next_to_a_whole_period_stick_are_flagged() {
+    // Front ×0.5: the smoothed law misses the 0.25 ms time domain by +6.1 % at 6.0 Hz and
+    // +5.6 % at 6.4 Hz (docs/harmonic-balance.md, session 5), next to the front struts'
+    // whole-period stick ending (5.8 | 6.0 Hz) and the rear struts' one beginning
+    // (6.4 | 6.6 Hz): both lines must carry the report's warning; 10 Hz, far from any
+    // change of the stick pattern, must not.
+    let sc = scenario("hydropuls_front.toml");
+    let mut v = VehicleHbm::new(&sc, &HbmOptions::default()).unwrap();
+    v.lines = vec![5.6, 5.8, 6.0, 6.2, 6.4, 6.6];
+    let lines = v.sweep(0.5).unwrap();
+    let flagged = carvib_hbm::report::stick_onset_lines(&v, &lines);
+    println!("{flagged:?}");
+    assert!(flagged.contains(&"6.00".to_string()) && flagged.contains(&"6.40".to_string()));
+    v.lines = vec![9.8, 10.0, 10.2];
+    let lines = v.sweep(0.5).unwrap();
+    assert!(carvib_hbm::report::stick_onset_lines(&v, &lines).is_empty());
+}
