@@ -146,6 +146,61 @@ struct Done {
     written: Vec<bool>,
 }
 
+/// The lines' condensed matrices, shared by the levels' sweeps, computed on all
+/// threads (each line's alone: the same numbers as `VehicleHbm::line_blocks`).
+fn blocks_on(v: &VehicleHbm, threads: usize) -> Vec<crate::solve::Blocks> {
+    let chunk = v.lines.len().div_ceil(threads).max(1);
+    std::thread::scope(|scope| {
+        let parts: Vec<_> = v
+            .lines
+            .chunks(chunk)
+            .map(|fs| {
+                let v = &v;
+                scope.spawn(move || {
+                    fs.iter()
+                        .map(|&f| v.hbm.blocks(2.0 * std::f64::consts::PI * f))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        parts
+            .into_iter()
+            .flat_map(|p| p.join().expect("blocks thread"))
+            .collect()
+    })
+}
+
+/// One folder per level (`level_<factor>/`) when there are several, else `out_dir`.
+fn level_dirs(out_dir: &Path, levels: &[f64]) -> Vec<PathBuf> {
+    let many = levels.len() > 1;
+    levels
+        .iter()
+        .map(|level| {
+            if many {
+                out_dir.join(format!("level_{level}"))
+            } else {
+                out_dir.to_path_buf()
+            }
+        })
+        .collect()
+}
+
+/// A level's FRF files (frf.json/csv, resonances, plots) in `dir`.
+fn write_level_frf(
+    sc: &Scenario,
+    v: &VehicleHbm,
+    lines: &[Line],
+    dir: &Path,
+    level: f64,
+    overwrite: bool,
+) -> Result<(FrfSet, Vec<PathBuf>), VehicleError> {
+    let title = format!("{} — harmonic balance, level ×{level}", sc.name);
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let frf = v.frf_set(lines);
+    let f = carvib_analysis::write_frf_outputs(&frf, dir, &title, overwrite)?;
+    Ok((frf, f))
+}
+
 /// [`run`] on at most `threads` threads. Tasks, in this order: every level's sweep; then
 /// per level its FRF files and `threads` check tasks sharing its lines' Floquet and 2H
 /// units; then per level its reports. Each task waits only for earlier ones, so the
@@ -167,16 +222,7 @@ pub fn run_on(
         return Err(VehicleError::Level(*l));
     }
     let many = levels.len() > 1;
-    let dirs: Vec<PathBuf> = levels
-        .iter()
-        .map(|level| {
-            if many {
-                out_dir.join(format!("level_{level}"))
-            } else {
-                out_dir.to_path_buf()
-            }
-        })
-        .collect();
+    let dirs = level_dirs(out_dir, &levels);
     for dir in &dirs {
         carvib_analysis::check_writable(&["hbm.md", "hbm.json"].map(|n| dir.join(n)), o.overwrite)?;
     }
@@ -185,30 +231,8 @@ pub fn run_on(
         _ => Some(checks::Doubled::new(&v, &o.hbm)?),
     };
     let threads = threads.max(1);
-    // The lines' condensed matrices, shared by the levels' sweeps, computed on all
-    // threads (each line's alone: the same numbers as `VehicleHbm::line_blocks`).
     let tm = std::time::Instant::now();
-    let blocks: Vec<crate::solve::Blocks> = {
-        let chunk = v.lines.len().div_ceil(threads).max(1);
-        std::thread::scope(|scope| {
-            let parts: Vec<_> = v
-                .lines
-                .chunks(chunk)
-                .map(|fs| {
-                    let v = &v;
-                    scope.spawn(move || {
-                        fs.iter()
-                            .map(|&f| v.hbm.blocks(2.0 * std::f64::consts::PI * f))
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            parts
-                .into_iter()
-                .flat_map(|p| p.join().expect("blocks thread"))
-                .collect()
-        })
-    };
+    let blocks = blocks_on(&v, threads);
     let blocks_s = tm.elapsed().as_secs_f64();
     let nl = levels.len();
     let work: Vec<LevelWork> = (0..nl).map(|_| LevelWork::default()).collect();
@@ -255,19 +279,7 @@ pub fn run_on(
                 return;
             };
             if k == 0 {
-                let title = format!("{} — harmonic balance, level ×{}", sc.name, levels[l]);
-                let r = std::fs::create_dir_all(&dirs[l])
-                    .map_err(io(&dirs[l]))
-                    .and_then(|_| {
-                        let frf = v.frf_set(lines);
-                        let f = carvib_analysis::write_frf_outputs(
-                            &frf,
-                            &dirs[l],
-                            &title,
-                            o.overwrite,
-                        )?;
-                        Ok((frf, f))
-                    });
+                let r = write_level_frf(sc, &v, lines, &dirs[l], levels[l], o.overwrite);
                 *w.frf.lock().unwrap() = Some(r);
                 mark(&|d| d.written[l] = true);
                 return;

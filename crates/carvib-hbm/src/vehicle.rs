@@ -174,33 +174,69 @@ fn output_factor(input: &FrfInput, omega: f64) -> f64 {
     }
 }
 
+/// The post amplitude of a sine rig (stepped sine on the four posts / hydropuls); every
+/// other rig or drive is refused with the time-domain fall-back.
+fn sine_amplitude(sc: &Scenario) -> Result<f64, VehicleError> {
+    Ok(match &sc.rig {
+        Rig::FourPost(fp) => match &fp.drive {
+            PostDrive::SteppedSine { amplitude, .. } => *amplitude,
+            PostDrive::Multisine { .. } => {
+                return Err(VehicleError::NotSineDrive { drive: "multisine" })
+            }
+            PostDrive::Road(_) => return Err(VehicleError::NotSineDrive { drive: "road" }),
+            PostDrive::Table(_) => {
+                return Err(VehicleError::NotSineDrive {
+                    drive: "table of post motions",
+                })
+            }
+        },
+        Rig::None => {
+            return Err(VehicleError::NotSineRig {
+                rig: "missing (the scene has no rig)",
+            })
+        }
+        Rig::Shaker(_) => return Err(VehicleError::NotSineRig { rig: "a shaker" }),
+        Rig::Drive(_) => return Err(VehicleError::NotSineRig { rig: "a drive" }),
+    })
+}
+
+/// The element of one friction DOF with levels `f` under `o`'s treatment (`kt`: the
+/// Jenkins spring).
+fn friction_element(o: &HbmOptions, f: &carvib_model::DryFriction, kt: f64) -> Element {
+    match o.friction {
+        FrictionTreatment::Exact => Element::Exact {
+            static_level: f.static_level,
+            kinetic_level: f.kinetic_level,
+            penalty: 0.0, // set below, from the condensed model
+            stiffness: kt,
+        },
+        FrictionTreatment::Smooth => Element::smooth_coulomb(
+            f.static_level,
+            f.kinetic_level,
+            o.epsilon,
+            o.stribeck_factor * o.epsilon,
+        ),
+        FrictionTreatment::Jenkins => Element::Jenkins {
+            stiffness: kt,
+            static_level: f.static_level,
+            kinetic_level: f.kinetic_level,
+        },
+        FrictionTreatment::Removed => Element::Zero,
+        FrictionTreatment::NeverSlip => Element::Jenkins {
+            stiffness: kt,
+            static_level: f64::INFINITY,
+            kinetic_level: f64::INFINITY,
+        },
+    }
+}
+
 /// Points of the first arclength attempt between two lines, and of the last resort.
 pub const ARC_POINTS: usize = 80;
 pub const ARC_POINTS_LAST: usize = 400;
 
 impl VehicleHbm {
     pub fn new(sc: &Scenario, o: &HbmOptions) -> Result<VehicleHbm, VehicleError> {
-        let amplitude = match &sc.rig {
-            Rig::FourPost(fp) => match &fp.drive {
-                PostDrive::SteppedSine { amplitude, .. } => *amplitude,
-                PostDrive::Multisine { .. } => {
-                    return Err(VehicleError::NotSineDrive { drive: "multisine" })
-                }
-                PostDrive::Road(_) => return Err(VehicleError::NotSineDrive { drive: "road" }),
-                PostDrive::Table(_) => {
-                    return Err(VehicleError::NotSineDrive {
-                        drive: "table of post motions",
-                    })
-                }
-            },
-            Rig::None => {
-                return Err(VehicleError::NotSineRig {
-                    rig: "missing (the scene has no rig)",
-                })
-            }
-            Rig::Shaker(_) => return Err(VehicleError::NotSineRig { rig: "a shaker" }),
-            Rig::Drive(_) => return Err(VehicleError::NotSineRig { rig: "a drive" }),
-        };
+        let amplitude = sine_amplitude(sc)?;
         let mech = Mechanism::new(&sc.model)?;
         let rig = carvib_rig::build_rig(
             sc,
@@ -232,31 +268,7 @@ impl VehicleHbm {
             g[(i, c)] = 1.0;
             let f = mech.dofs[d].friction.unwrap();
             let kt = o.slider_stiffness_factor * lin.k[(c, c)].abs();
-            elements.push(match o.friction {
-                FrictionTreatment::Exact => Element::Exact {
-                    static_level: f.static_level,
-                    kinetic_level: f.kinetic_level,
-                    penalty: 0.0, // set below, from the condensed model
-                    stiffness: kt,
-                },
-                FrictionTreatment::Smooth => Element::smooth_coulomb(
-                    f.static_level,
-                    f.kinetic_level,
-                    o.epsilon,
-                    o.stribeck_factor * o.epsilon,
-                ),
-                FrictionTreatment::Jenkins => Element::Jenkins {
-                    stiffness: kt,
-                    static_level: f.static_level,
-                    kinetic_level: f.kinetic_level,
-                },
-                FrictionTreatment::Removed => Element::Zero,
-                FrictionTreatment::NeverSlip => Element::Jenkins {
-                    stiffness: kt,
-                    static_level: f64::INFINITY,
-                    kinetic_level: f64::INFINITY,
-                },
-            });
+            elements.push(friction_element(o, &f, kt));
             friction_names.push(
                 mech.dofs[d]
                     .joint
