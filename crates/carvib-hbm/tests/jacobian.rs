@@ -45,15 +45,7 @@ fn analytic_jacobian_equals_finite_differences() {
     hbm.elements[2].evaluate(&xt, &xd, &mut ev);
     let contact = ev.stuck_fraction();
     assert!(contact > 0.1 && contact < 0.9, "contact {contact}");
-    let h = 1e-7;
-    let mut worst: f64 = 0.0;
-    for c in 0..x.len() {
-        let (mut p, mut m) = (x.clone(), x.clone());
-        p[c] += h;
-        m[c] -= h;
-        let d = (hbm.residual(&b, 1.0, &p) - hbm.residual(&b, 1.0, &m)) / (2.0 * h);
-        worst = worst.max((d - j.column(c)).amax());
-    }
+    let worst = worst_column_difference(&hbm, &b, &x, &j);
     // Piecewise linear: exact away from a switch of the stick–slip pattern.
     assert!(worst < 1e-5, "worst column difference {worst:e}");
 }
@@ -71,15 +63,7 @@ fn analytic_jacobian_of_the_smooth_friction_law_equals_finite_differences() {
     let b = hbm.blocks(1.3);
     let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
     let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
-    let h = 1e-7;
-    let mut worst: f64 = 0.0;
-    for c in 0..x.len() {
-        let (mut p, mut m) = (x.clone(), x.clone());
-        p[c] += h;
-        m[c] -= h;
-        let d = (hbm.residual(&b, 1.0, &p) - hbm.residual(&b, 1.0, &m)) / (2.0 * h);
-        worst = worst.max((d - j.column(c)).amax());
-    }
+    let worst = worst_column_difference(&hbm, &b, &x, &j);
     assert!(worst < 1e-6, "worst column difference {worst:e}");
 }
 
@@ -113,15 +97,7 @@ fn analytic_jacobian_of_the_exact_friction_sliders_equals_finite_differences() {
     let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
     let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
     let s = hbm.solve(&b, 1.0, &x).ok();
-    let h = 1e-7;
-    let mut worst: f64 = 0.0;
-    for c in 0..x.len() {
-        let (mut p, mut m) = (x.clone(), x.clone());
-        p[c] += h;
-        m[c] -= h;
-        let d = (hbm.residual(&b, 1.0, &p) - hbm.residual(&b, 1.0, &m)) / (2.0 * h);
-        worst = worst.max((d - j.column(c)).amax());
-    }
+    let worst = worst_column_difference(&hbm, &b, &x, &j);
     // Both sliders stick and slip over the period at this point (the test can fail).
     let evs = hbm.evaluations(&carvib_hbm::Solution {
         omega: b.omega,
@@ -139,4 +115,24 @@ fn analytic_jacobian_of_the_exact_friction_sliders_equals_finite_differences() {
         assert!(st > 0.05 && st < 0.95, "stuck share {st}");
     }
     assert!(worst < 1e-5, "worst column difference {worst:e}");
+}
+
+/// Largest difference between the columns of the analytic Jacobian `j` at `x` and central
+/// differences of the residual (level 1).
+fn worst_column_difference(
+    hbm: &Hbm,
+    b: &carvib_hbm::Blocks,
+    x: &DVector<f64>,
+    j: &DMatrix<f64>,
+) -> f64 {
+    let h = 1e-7;
+    let mut worst: f64 = 0.0;
+    for c in 0..x.len() {
+        let (mut p, mut m) = (x.clone(), x.clone());
+        p[c] += h;
+        m[c] -= h;
+        let d = (hbm.residual(b, 1.0, &p) - hbm.residual(b, 1.0, &m)) / (2.0 * h);
+        worst = worst.max((d - j.column(c)).amax());
+    }
+    worst
 }
