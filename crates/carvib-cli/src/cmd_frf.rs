@@ -56,9 +56,10 @@ pub struct FrfArgs {
     /// stick/slip and lift-off onsets, the peak; the default), `all` lines, or `off`.
     #[arg(long, requires = "harmonic_balance", default_value = "local")]
     pub checks: carvib_hbm::Checks,
-    /// Harmonic balance: strut friction law, `smooth` (regularised, the default) or `exact`
-    /// (DLFT stick–slip: closer near stick onsets, ~15× slower; docs/harmonic-balance.md).
-    #[arg(long, requires = "harmonic_balance", default_value = "smooth")]
+    /// Harmonic balance: strut friction law, `hybrid` (the default: regularised, with the
+    /// lines next to a whole-period stick re-solved exactly), `smooth` (regularised) or
+    /// `exact` (DLFT stick–slip on every line, ~15× slower; docs/harmonic-balance.md).
+    #[arg(long, requires = "harmonic_balance", default_value = "hybrid")]
     pub friction: carvib_hbm::vehicle::FrictionTreatment,
     /// Replace existing output files.
     #[arg(long)]

@@ -158,6 +158,10 @@ pub fn harmonics_lines(v: &VehicleHbm, lines: &[Line], checks: Checks) -> Vec<us
     idx
 }
 
+/// Channels below this share of a line's largest |H1| are compared with the H-doubling
+/// check against that share (nodes of the forced shape; [`Doubled::change`]).
+pub const NODE_FLOOR: f64 = 1e-2;
+
 /// The problem re-solved with 2H harmonics and 2N samples (built once, shared by every
 /// checked line and level).
 pub struct Doubled {
@@ -171,25 +175,27 @@ impl Doubled {
         let h2 = 2 * opts.harmonics;
         let n2 = (2 * opts.samples).max(4 * h2 + 2);
         let mut v2 = v.clone();
-        v2.hbm = crate::Hbm::new(v.hbm.model.clone(), v.hbm.elements.clone(), h2, n2)?;
-        // Exact friction's smooth fall-back doubled too: each line is re-solved with the
-        // law it was solved with.
-        if let Some(fb) = &v.fallback {
-            v2.fallback = Some(crate::Hbm::new(
-                fb.model.clone(),
-                fb.elements.clone(),
-                h2,
-                n2,
-            )?);
-        }
+        // Each line is re-solved with the law it was solved with.
+        // So are exact friction's smooth fall-back and hybrid friction's exact refinement.
+        // The exact law's iteration bound kept (its 2H re-solve stalls at a relative
+        // residual ~1e-4 on the stick–slip lines: 40 iterations cost 0.7 s a line for the
+        // same change to 1e-3).
+        let doubled = |p: &crate::Hbm| -> Result<crate::Hbm, VehicleError> {
+            let mut d = crate::Hbm::new(p.model.clone(), p.elements.clone(), h2, n2)?;
+            d.max_iterations = p.max_iterations;
+            Ok(d)
+        };
+        v2.hbm = doubled(&v.hbm)?;
+        v2.fallback = v.fallback.as_ref().map(doubled).transpose()?;
+        v2.refinement = v.refinement.as_ref().map(doubled).transpose()?;
         Ok(Doubled {
             v2,
             m1: v.hbm.fourier.width(),
         })
     }
 
-    /// Largest relative |H1| change over outputs between `line` (solved by `v` at H) and
-    /// its re-solve at 2H, started from `line`'s coefficients (the added harmonics zero).
+    /// Largest relative |H1| change over outputs (a node's against [`NODE_FLOOR`] of the
+    /// largest) between `line` (solved by `v` at H) and its re-solve at 2H, started from `line`'s coefficients (the added harmonics zero).
     pub fn change(&self, v: &VehicleHbm, line: &Line) -> Result<f64, VehicleError> {
         let s = &line.solution;
         let (m1, m2) = (self.m1, self.v2.hbm.fourier.width());
@@ -208,11 +214,20 @@ impl Doubled {
             solution: s2,
             method: "check",
             friction: line.friction,
+            near_stick_onset: line.near_stick_onset,
         };
+        // Relative to the channel's own |H1|, but not below NODE_FLOOR × the line's
+        // largest: a channel at a node of the forced shape (the windscreen on the
+        // out-of-phase hydropuls, |H1| ~1e-10 of the body's) moves by ~1e-4 of the
+        // body's at 2H where the exact law's re-solve stalls a little asymmetrically
+        // (measured: front ×0.5, 6.0 Hz), which says nothing about H.
+        let n = v.output_names.len();
+        let b: Vec<f64> = (0..n).map(|o| self.v2.h1(&l2, o).norm()).collect();
+        let floor = NODE_FLOOR * b.iter().fold(0.0f64, |x, y| x.max(*y));
         let mut worst: f64 = 0.0;
-        for o in 0..v.output_names.len() {
-            let (a, b) = (v.h1(line, o).norm(), self.v2.h1(&l2, o).norm());
-            worst = worst.max((a - b).abs() / b.max(1e-300));
+        for (o, bo) in b.iter().enumerate() {
+            let a = v.h1(line, o).norm();
+            worst = worst.max((a - bo).abs() / bo.max(floor).max(1e-300));
         }
         Ok(worst)
     }

@@ -122,6 +122,10 @@ enum Unit {
 struct LevelWork {
     /// The sweep and its wall time [s].
     lines: OnceLock<Result<(Vec<Line>, f64), VehicleError>>,
+    /// The sweep's parts as they finish ([`VehicleHbm::sweep_parts`]), and when the first
+    /// began.
+    parts: Mutex<Vec<Option<Result<Vec<Line>, VehicleError>>>>,
+    started: OnceLock<std::time::Instant>,
     /// Lines checked (stability, 2H) and the units to compute, the 2H re-solves first.
     plan: OnceLock<(Vec<usize>, Vec<usize>, Vec<Unit>)>,
     /// Next unit to take (the level's check tasks share them).
@@ -158,7 +162,7 @@ fn blocks_on(v: &VehicleHbm, threads: usize) -> Vec<crate::solve::Blocks> {
                 let v = &v;
                 scope.spawn(move || {
                     fs.iter()
-                        .map(|&f| v.hbm.blocks(2.0 * std::f64::consts::PI * f))
+                        .map(|&f| v.blocks(2.0 * std::f64::consts::PI * f))
                         .collect::<Vec<_>>()
                 })
             })
@@ -201,7 +205,8 @@ fn write_level_frf(
     Ok((frf, f))
 }
 
-/// [`run`] on at most `threads` threads. Tasks, in this order: every level's sweep; then
+/// [`run`] on at most `threads` threads. Tasks, in this order: every level's sweep parts
+/// (the parts of [`VehicleHbm::sweep_parts`], joined by the last to finish); then
 /// per level its FRF files and `threads` check tasks sharing its lines' Floquet and 2H
 /// units; then per level its reports. Each task waits only for earlier ones, so the
 /// threads take them in order without a deadlock; the results do not depend on
@@ -253,21 +258,42 @@ pub fn run_on(
         changed.notify_all();
     };
     let reports: Vec<OnceLock<Reported>> = (0..nl).map(|_| OnceLock::new()).collect();
-    // Task t: [0, nl) sweeps; then per level 1 + threads (FRF files, check tasks); then
-    // nl reports.
+    // Task t: [0, nl·np) the levels' sweep parts (the last of a level's parts joins them);
+    // then per level 1 + threads (FRF files, check tasks); then nl reports.
+    let parts = v.sweep_parts();
+    let np = parts.len();
     let per_level = 1 + threads;
-    let tasks = nl + nl * per_level + nl;
+    let tasks = nl * np + nl * per_level + nl;
     let next = AtomicUsize::new(0);
     let task = |t: usize| {
-        if t < nl {
-            let tm = std::time::Instant::now();
-            let r = v
-                .sweep_with(levels[t], &blocks)
-                .map(|l| (l, blocks_s + tm.elapsed().as_secs_f64()));
-            let _ = work[t].lines.set(r);
-            mark(&|d| d.swept[t] = true);
-        } else if t < nl + nl * per_level {
-            let (l, k) = ((t - nl) / per_level, (t - nl) % per_level);
+        if t < nl * np {
+            let (l, p) = (t / np, t % np);
+            let w = &work[l];
+            let tm = *w.started.get_or_init(std::time::Instant::now);
+            let r = v.sweep_part(levels[l], &blocks, parts[p].clone());
+            let mut done_parts = w.parts.lock().unwrap();
+            done_parts.resize_with(np, || None);
+            done_parts[p] = Some(r);
+            if done_parts.iter().any(|x| x.is_none()) {
+                return;
+            }
+            // The last part of the level: join them and finish (hybrid refinement).
+            let joined: Result<Vec<Line>, VehicleError> = done_parts
+                .drain(..)
+                .map(|x| x.expect("every part done"))
+                .try_fold(Vec::new(), |mut all, part| {
+                    all.extend(part?);
+                    Ok(all)
+                });
+            drop(done_parts);
+            let r = joined.map(|mut lines| {
+                v.finish(levels[l], &blocks, &mut lines);
+                (lines, blocks_s + tm.elapsed().as_secs_f64())
+            });
+            let _ = w.lines.set(r);
+            mark(&|d| d.swept[l] = true);
+        } else if t < nl * np + nl * per_level {
+            let (l, k) = ((t - nl * np) / per_level, (t - nl * np) % per_level);
             wait(&|d| d.swept[l]);
             let w = &work[l];
             let Some(Ok((lines, _))) = w.lines.get() else {
@@ -313,7 +339,7 @@ pub fn run_on(
             }
             mark(&|d| d.checked[l] += 1);
         } else {
-            let l = t - nl - nl * per_level;
+            let l = t - nl * np - nl * per_level;
             wait(&|d| d.checked[l] == threads && d.written[l]);
             if let Some(Ok((lines, wall))) = work[l].lines.get() {
                 let r = level_report(sc, &v, o, (levels[l], *wall), lines, &dirs[l], &work[l]);
@@ -469,7 +495,7 @@ fn validity(
     }
     let stalled: Vec<String> = rep
         .iter()
-        .filter(|r| r.residual > 1e-8)
+        .filter(|r| r.residual > crate::vehicle::CONVERGED)
         .map(|r| format!("{:.2} ({:.1e})", r.frequency_hz, r.residual))
         .collect();
     if !stalled.is_empty() {
@@ -486,33 +512,25 @@ fn validity(
     if !arcs.is_empty() {
         w.push(format!("lines reached by arc-length continuation (a turning point or a stick–slip switch between lines; the up-sweep branch is reported) at {} Hz", arcs.join(", ")));
     }
-    let creep = stick_onset_lines(v, lines);
+    let creep = stick_onset_lines(lines);
     if !creep.is_empty() {
-        w.push(format!("smoothed friction within two lines of a whole-period stick at {} Hz: its creep at |v| < ε can put |H1| a few per cent off there (measured up to 6 % at ×0.5 on the front axle; docs/harmonic-balance.md); `--friction exact` (stick–slip without creep, slower) or {fallback}", creep.join(", ")));
+        let why = match v.refinement {
+            Some(_) => "the exact law's Newton did not converge there, so the smoothed law is kept",
+            None => "`--friction hybrid` (the default) re-solves such lines with the exact law",
+        };
+        w.push(format!("smoothed friction within two lines of a whole-period stick at {} Hz ({why}): its creep at |v| < ε can put |H1| a few per cent off there (measured up to 6 % at ×0.5 on the front axle; docs/harmonic-balance.md); `--friction exact` (stick–slip without creep, slower) or {fallback}", creep.join(", ")));
     }
     w
 }
 
-/// Lines solved with the smoothed friction law within two lines of a strut's whole-period
-/// stick beginning or ending: where the law's creep was measured to miss the time domain
-/// by 3–6 % (session 5; the exact law meets it there).
-pub fn stick_onset_lines(v: &VehicleHbm, lines: &[Line]) -> Vec<String> {
-    let struts: Vec<usize> = (0..v.friction_names.len())
-        .filter(|&j| !v.friction_names[j].starts_with("tyre "))
-        .collect();
-    let whole = |i: usize, j: usize| lines[i].solution.stuck_fraction[j] >= 1.0;
-    let n = lines.len();
-    let mut near = vec![false; n];
-    for i in 1..n {
-        if struts.iter().any(|&j| whole(i, j) != whole(i - 1, j)) {
-            for k in i.saturating_sub(2)..(i + 2).min(n) {
-                near[k] = true;
-            }
-        }
-    }
-    (0..n)
-        .filter(|&i| near[i] && lines[i].friction == "smooth")
-        .map(|i| format!("{:.2}", lines[i].frequency_hz))
+/// The lines solved with the smoothed law near a whole-period stick
+/// ([`Line::near_stick_onset`]; with hybrid friction: where the exact law's Newton
+/// failed), as "%.2f" Hz.
+pub fn stick_onset_lines(lines: &[Line]) -> Vec<String> {
+    lines
+        .iter()
+        .filter(|l| l.near_stick_onset && l.friction == "smooth")
+        .map(|l| format!("{:.2}", l.frequency_hz))
         .collect()
 }
 

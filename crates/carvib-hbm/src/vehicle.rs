@@ -55,14 +55,16 @@ pub enum VehicleError {
 /// Newton iterations of an exact-friction attempt on a line before the smooth law is used.
 pub const EXACT_ITERATIONS: usize = 15;
 
-/// `--friction smooth|exact` (the two laws a user chooses between; the others are checks).
+/// `--friction hybrid|smooth|exact` (the laws a user chooses between; the others are
+/// checks).
 impl std::str::FromStr for FrictionTreatment {
     type Err = String;
     fn from_str(s: &str) -> Result<FrictionTreatment, String> {
         match s {
+            "hybrid" => Ok(FrictionTreatment::Hybrid),
             "smooth" => Ok(FrictionTreatment::Smooth),
             "exact" => Ok(FrictionTreatment::Exact),
-            _ => Err(format!("expected smooth or exact, found {s:?}")),
+            _ => Err(format!("expected hybrid, smooth or exact, found {s:?}")),
         }
     }
 }
@@ -70,6 +72,13 @@ impl std::str::FromStr for FrictionTreatment {
 /// How the friction DOFs enter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FrictionTreatment {
+    /// The default: the sweep with [`Self::Smooth`], then, on the lines within two lines of
+    /// a strut's whole-period stick beginning or ending ([`VehicleHbm::stick_onset`], where
+    /// the smooth law's creep misses the time domain by 3–6 %), Newton on the exact law
+    /// ([`Self::Exact`]) from the smooth solution; a line where that fails keeps the smooth
+    /// solution (`Line::friction` says which). The exact law's accuracy at the smooth
+    /// law's cost: the exact law's Newton runs on a few lines per level.
+    Hybrid,
     /// Velocity-regularised friction with the scene's levels (smooth, Newton converges on
     /// every line; its stick is a creep at |v| < ε).
     Smooth,
@@ -119,7 +128,7 @@ impl Default for HbmOptions {
             slider_stiffness_factor: 1e3,
             epsilon: 1e-3,
             stribeck_factor: 4.0,
-            friction: FrictionTreatment::Smooth,
+            friction: FrictionTreatment::Hybrid,
             penalty_factor: 10.0,
             resolution_hz: None,
             tyres: true,
@@ -134,6 +143,9 @@ pub struct VehicleHbm {
     /// With exact friction: the same problem with the smooth law, for the lines where
     /// Newton fails with the exact one.
     pub fallback: Option<Hbm>,
+    /// With hybrid friction: the same problem with the exact law, for the lines near a
+    /// whole-period stick ([`VehicleHbm::refine`]).
+    pub refinement: Option<Hbm>,
     pub input: FrfInput,
     /// Input amplitude at level 1 (post stroke [m]).
     pub amplitude: f64,
@@ -164,6 +176,9 @@ pub struct Line {
     /// fall-back of exact friction where Newton failed), "jenkins", "removed",
     /// "never slipping".
     pub friction: &'static str,
+    /// Within two lines of a strut's whole-period stick beginning or ending in the sweep
+    /// ([`VehicleHbm::stick_onset`]; before a hybrid refinement).
+    pub near_stick_onset: bool,
 }
 
 /// Output factor from displacement to the FRF written (as `carvib frf --linear`).
@@ -210,7 +225,7 @@ fn friction_element(o: &HbmOptions, f: &carvib_model::DryFriction, kt: f64) -> E
             penalty: 0.0, // set below, from the condensed model
             stiffness: kt,
         },
-        FrictionTreatment::Smooth => Element::smooth_coulomb(
+        FrictionTreatment::Smooth | FrictionTreatment::Hybrid => Element::smooth_coulomb(
             f.static_level,
             f.kinetic_level,
             o.epsilon,
@@ -230,9 +245,75 @@ fn friction_element(o: &HbmOptions, f: &carvib_model::DryFriction, kt: f64) -> E
     }
 }
 
+/// Parts of a sweep solved independently (on the cores by `carvib frf`), and the fewest
+/// lines a part has.
+pub const SWEEP_PARTS: usize = 2;
+pub const MIN_PART_LINES: usize = 20;
+
+/// Relative residual below which a line counts as converged (above it the report calls
+/// the line stalled).
+pub const CONVERGED: f64 = 1e-8;
+
 /// Points of the first arclength attempt between two lines, and of the last resort.
 pub const ARC_POINTS: usize = 80;
 pub const ARC_POINTS_LAST: usize = 400;
+
+/// The problems of `o.friction` on `model` with `elements` (the first `frictions.len()`
+/// the friction DOFs', with their levels and Jenkins springs): the sweep's, exact
+/// friction's smooth fall-back, hybrid friction's exact refinement.
+fn the_laws(
+    o: &HbmOptions,
+    model: LinearModel,
+    elements: Vec<Element>,
+    lines: &[f64],
+    frictions: &[(carvib_model::DryFriction, f64)],
+) -> Result<(Hbm, Option<Hbm>, Option<Hbm>), VehicleError> {
+    let with = |law: FrictionTreatment| -> Vec<Element> {
+        let mut els = elements.clone();
+        let mid = lines.get(lines.len() / 2).copied().unwrap_or(1.0);
+        let r = model.block(2.0 * PI * mid).r;
+        let lo = HbmOptions {
+            friction: law,
+            ..o.clone()
+        };
+        for (i, (f, kt)) in frictions.iter().enumerate() {
+            els[i] = friction_element(&lo, f, *kt);
+            if let Element::Exact { penalty, .. } = &mut els[i] {
+                *penalty = o.penalty_factor / r[(i, i)].norm().max(1e-300);
+            }
+        }
+        els
+    };
+    // An exact-friction attempt that needs more Newton steps than EXACT_ITERATIONS goes to
+    // the smooth law (a stalled exact attempt is the exact sweep's main cost).
+    let exact = || -> Result<Hbm, VehicleError> {
+        let mut h = Hbm::new(
+            model.clone(),
+            with(FrictionTreatment::Exact),
+            o.harmonics,
+            o.samples,
+        )?;
+        h.max_iterations = EXACT_ITERATIONS;
+        Ok(h)
+    };
+    let smooth = || {
+        Hbm::new(
+            model.clone(),
+            with(FrictionTreatment::Smooth),
+            o.harmonics,
+            o.samples,
+        )
+    };
+    Ok(match o.friction {
+        FrictionTreatment::Exact => (exact()?, Some(smooth()?), None),
+        FrictionTreatment::Hybrid => (smooth()?, None, Some(exact()?)),
+        _ => (
+            Hbm::new(model.clone(), elements.clone(), o.harmonics, o.samples)?,
+            None,
+            None,
+        ),
+    })
+}
 
 impl VehicleHbm {
     pub fn new(sc: &Scenario, o: &HbmOptions) -> Result<VehicleHbm, VehicleError> {
@@ -263,12 +344,14 @@ impl VehicleHbm {
             .collect();
         let mut g = DMatrix::zeros(fdofs.len(), n);
         let mut elements = Vec::new();
+        let mut frictions = Vec::new();
         let mut friction_names = Vec::new();
         for (i, &(c, d)) in fdofs.iter().enumerate() {
             g[(i, c)] = 1.0;
             let f = mech.dofs[d].friction.unwrap();
             let kt = o.slider_stiffness_factor * lin.k[(c, c)].abs();
             elements.push(friction_element(o, &f, kt));
+            frictions.push((f, kt));
             friction_names.push(
                 mech.dofs[d]
                     .joint
@@ -325,36 +408,14 @@ impl VehicleHbm {
             g,
             outputs,
         };
-        let mut fallback = None;
-        if o.friction == FrictionTreatment::Exact {
-            let mid = lines.get(lines.len() / 2).copied().unwrap_or(1.0);
-            let r = model.block(2.0 * PI * mid).r;
-            let mut smooth = elements.clone();
-            for (i, &(_, d)) in fdofs.iter().enumerate() {
-                if let Element::Exact { penalty, .. } = &mut elements[i] {
-                    *penalty = o.penalty_factor / r[(i, i)].norm().max(1e-300);
-                }
-                let f = mech.dofs[d].friction.unwrap();
-                smooth[i] = Element::smooth_coulomb(
-                    f.static_level,
-                    f.kinetic_level,
-                    o.epsilon,
-                    o.stribeck_factor * o.epsilon,
-                );
-            }
-            fallback = Some(Hbm::new(model.clone(), smooth, o.harmonics, o.samples)?);
-        }
-        let mut hbm = Hbm::new(model, elements, o.harmonics, o.samples)?;
-        if fallback.is_some() {
-            // Exact friction: a line that needs more Newton steps than this goes to the
-            // smooth law first (a stalled exact attempt is the sweep's main cost).
-            hbm.max_iterations = EXACT_ITERATIONS;
-        }
+        let (hbm, fallback, refinement) = the_laws(o, model, elements, &lines, &frictions)?;
         Ok(VehicleHbm {
             hbm,
             fallback,
+            refinement,
             friction: match o.friction {
                 FrictionTreatment::Exact => "exact",
+                FrictionTreatment::Hybrid => "smooth",
                 FrictionTreatment::Smooth => "smooth",
                 FrictionTreatment::Jenkins => "jenkins",
                 FrictionTreatment::Removed => "removed",
@@ -369,22 +430,28 @@ impl VehicleHbm {
         })
     }
 
-    /// Periodic solutions on every line at `level` × the scenario's amplitude, swept up in
-    /// frequency: Newton from the secant prediction of the two previous lines, and
-    /// pseudo-arclength continuation from the previous line where that fails (turning
-    /// points, stick–slip switches). With exact friction the continuations are the
-    /// smooth law's (see the comment in the loop).
+    /// Periodic solutions on every line at `level` × the scenario's amplitude: the lines
+    /// in [`SWEEP_PARTS`] parts ([`VehicleHbm::sweep_parts`]), each swept up in frequency
+    /// from its first line ([`VehicleHbm::sweep_part`]; `carvib frf` runs the parts on
+    /// the cores), then with hybrid friction the lines near a whole-period stick refined
+    /// with the exact law ([`VehicleHbm::refine`]).
     pub fn sweep(&self, level: f64) -> Result<Vec<Line>, VehicleError> {
         self.sweep_with(level, &self.line_blocks())
     }
 
-    /// The condensed matrices of every line ([`Hbm::blocks`]): they do not depend on the
-    /// level, so a level sweep computes them once ([`VehicleHbm::sweep_with`]).
+    /// The condensed matrices of every line ([`VehicleHbm::blocks`]): they do not depend
+    /// on the level, so a level sweep computes them once ([`VehicleHbm::sweep_with`]).
     pub fn line_blocks(&self) -> Vec<crate::solve::Blocks> {
         self.lines
             .iter()
-            .map(|&f| self.hbm.blocks(2.0 * PI * f))
+            .map(|&f| self.blocks(2.0 * PI * f))
             .collect()
+    }
+
+    /// The condensed matrices at `omega`, with the exact law's slider blocks whenever one
+    /// of the problems has the exact law (the others do not read them).
+    pub fn blocks(&self, omega: f64) -> crate::solve::Blocks {
+        self.refinement.as_ref().unwrap_or(&self.hbm).blocks(omega)
     }
 
     /// [`VehicleHbm::sweep`] with the lines' blocks given ([`VehicleHbm::line_blocks`]).
@@ -393,11 +460,41 @@ impl VehicleHbm {
         level: f64,
         blocks: &[crate::solve::Blocks],
     ) -> Result<Vec<Line>, VehicleError> {
+        let mut lines = Vec::new();
+        for part in self.sweep_parts() {
+            lines.extend(self.sweep_part(level, blocks, part)?);
+        }
+        self.finish(level, blocks, &mut lines);
+        Ok(lines)
+    }
+
+    /// The lines' index ranges swept independently: [`SWEEP_PARTS`] equal parts (fewer
+    /// when there are fewer than [`MIN_PART_LINES`] lines per part). Each part starts
+    /// from the linear solution at its first line, as each block of the time domain's
+    /// stepped sine starts from the static state; the parts do not depend on the cores.
+    pub fn sweep_parts(&self) -> Vec<std::ops::Range<usize>> {
+        let n = self.lines.len();
+        let parts = (n / MIN_PART_LINES).clamp(1, SWEEP_PARTS);
+        let size = n.div_ceil(parts).max(1);
+        (0..n).step_by(size).map(|a| a..(a + size).min(n)).collect()
+    }
+
+    /// Periodic solutions on the lines `part` at `level`, swept up in frequency: Newton
+    /// from the secant prediction of the two previous lines, and pseudo-arclength
+    /// continuation from the previous line where that fails (turning points, stick–slip
+    /// switches). With exact friction the continuations are the smooth law's (see the
+    /// comment in the loop).
+    pub fn sweep_part(
+        &self,
+        level: f64,
+        blocks: &[crate::solve::Blocks],
+        part: std::ops::Range<usize>,
+    ) -> Result<Vec<Line>, VehicleError> {
         let u = self.amplitude * level;
         let mut out: Vec<Line> = Vec::new();
         // The last factorised Jacobian, reused (chord steps) on the next line.
         let mut jacobian = None;
-        for (&f, b) in self.lines.iter().zip(blocks) {
+        for (&f, b) in self.lines[part.clone()].iter().zip(&blocks[part]) {
             let om = 2.0 * PI * f;
             let guess = match out.len() {
                 0 => self.hbm.linear_guess(b, u),
@@ -434,9 +531,115 @@ impl VehicleHbm {
                 solution,
                 method,
                 friction,
+                near_stick_onset: false,
             });
         }
         Ok(out)
+    }
+
+    /// The swept parts joined: the lines near a whole-period stick marked
+    /// ([`Line::near_stick_onset`]), then with hybrid friction the smooth ones among them
+    /// re-solved by Newton on the exact law ([`VehicleHbm::refine`]).
+    pub fn finish(&self, level: f64, blocks: &[crate::solve::Blocks], lines: &mut [Line]) {
+        for i in self.stick_onset(lines) {
+            lines[i].near_stick_onset = true;
+        }
+        self.refine(level, blocks, lines);
+    }
+
+    /// Hybrid friction: each smooth line marked near a whole-period stick re-solved by
+    /// Newton on the exact law, from its smooth solution and, where that does not
+    /// converge, from the previous line's exact one (the exact sweep's start); the
+    /// converged result is kept, else the one with the smaller residual (a stalled
+    /// solution carries its residual: the report flags it), else the line stays smooth.
+    /// Each run of consecutive marked lines is one task; the runs are shared by the cores
+    /// (the result does not depend on how many). No-op for the other laws.
+    pub fn refine(&self, level: f64, blocks: &[crate::solve::Blocks], lines: &mut [Line]) {
+        let Some(exact) = &self.refinement else {
+            return;
+        };
+        let u = self.amplitude * level;
+        let marked = |l: &Line| l.near_stick_onset && l.friction == "smooth";
+        let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+        for i in (0..lines.len()).filter(|&i| marked(&lines[i])) {
+            match runs.last_mut() {
+                Some(r) if r.end == i => r.end = i + 1,
+                _ => runs.push(i..i + 1),
+            }
+        }
+        let refine_run = |run: std::ops::Range<usize>| -> Vec<(usize, Option<Solution>)> {
+            let mut out: Vec<(usize, Option<Solution>)> = Vec::new();
+            for i in run.clone() {
+                let b = &blocks[i];
+                let mut best = exact.solve(b, u, &lines[i].solution.coef).ok();
+                let converged = best.as_ref().is_some_and(|s| s.residual <= CONVERGED);
+                // The previous line's exact solution: refined in this run, or exact already.
+                let prev = match out.last() {
+                    Some((_, s)) => s.as_ref(),
+                    None => {
+                        (i > 0 && lines[i - 1].friction == "exact").then(|| &lines[i - 1].solution)
+                    }
+                };
+                if let (false, Some(p)) = (converged, prev) {
+                    let again = exact.solve(b, u, &p.coef).ok();
+                    if let Some(a) = again {
+                        if best.as_ref().is_none_or(|b| a.residual < b.residual) {
+                            best = Some(a);
+                        }
+                    }
+                }
+                out.push((i, best));
+            }
+            out
+        };
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let results: Vec<(usize, Option<Solution>)> = std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..threads.min(runs.len()))
+                .map(|_| {
+                    scope.spawn(|| {
+                        let mut mine = Vec::new();
+                        loop {
+                            let r = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            let Some(run) = runs.get(r) else { break };
+                            mine.extend(refine_run(run.clone()));
+                        }
+                        mine
+                    })
+                })
+                .collect();
+            workers
+                .into_iter()
+                .flat_map(|w| w.join().expect("refinement thread"))
+                .collect()
+        });
+        for (i, s) in results {
+            if let Some(s) = s {
+                lines[i].solution = s;
+                lines[i].method = "newton from the smooth law";
+                lines[i].friction = "exact";
+            }
+        }
+    }
+
+    /// Lines within two lines of a strut's whole-period stick beginning or ending: where
+    /// the smoothed law's creep was measured to miss the time domain by 3–6 % (session 5;
+    /// the exact law meets it there).
+    pub fn stick_onset(&self, lines: &[Line]) -> Vec<usize> {
+        let struts: Vec<usize> = (0..self.friction_names.len())
+            .filter(|&j| !self.friction_names[j].starts_with("tyre "))
+            .collect();
+        let whole = |i: usize, j: usize| lines[i].solution.stuck_fraction[j] >= 1.0;
+        let n = lines.len();
+        let mut near = vec![false; n];
+        for i in 1..n {
+            if struts.iter().any(|&j| whole(i, j) != whole(i - 1, j)) {
+                for k in i.saturating_sub(2)..(i + 2).min(n) {
+                    near[k] = true;
+                }
+            }
+        }
+        (0..n).filter(|&i| near[i]).collect()
     }
 
     /// One line with `hbm`: Newton from `guess`; where that fails (a stick–slip switch or
@@ -509,8 +712,9 @@ impl VehicleHbm {
 
     /// The problem a line was solved with (the smooth fall-back or `hbm`).
     pub fn hbm_for(&self, line: &Line) -> &Hbm {
-        match (&self.fallback, line.friction) {
-            (Some(fb), "smooth") => fb,
+        match line.friction {
+            "smooth" => self.fallback.as_ref().unwrap_or(&self.hbm),
+            "exact" => self.refinement.as_ref().unwrap_or(&self.hbm),
             _ => &self.hbm,
         }
     }

@@ -1,5 +1,6 @@
 //! Exact (DLFT) strut friction on the vehicle against the time-domain stepped sine, where
-//! the regularised law missed by +6 %: hydropuls front, ×0.5, 5.6–6.6 Hz.
+//! the regularised law missed by +6 %: hydropuls front, ×0.5, 5.6–6.6 Hz; the hybrid
+//! default (smooth sweep, exact refinement next to whole-period sticks) meets it too.
 use carvib_hbm::vehicle::{FrictionTreatment, HbmOptions, VehicleHbm};
 
 /// The converged time-domain reference (dt = 0.25 ms, second-order body-force dampers):
@@ -36,10 +37,25 @@ fn exact_friction_meets_the_time_domain_at_half_level_where_the_smooth_law_misse
         .chain(REFERENCE.iter().map(|r| &r.0))
         .copied()
         .collect();
-    let mut smooth = VehicleHbm::new(&sc, &HbmOptions::default()).unwrap();
-    smooth.lines = exact.lines.clone();
+    let with = |friction| {
+        let mut v = VehicleHbm::new(
+            &sc,
+            &HbmOptions {
+                friction,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        v.lines = exact.lines.clone();
+        v
+    };
+    let (smooth, hybrid) = (
+        with(FrictionTreatment::Smooth),
+        with(FrictionTreatment::Hybrid),
+    );
     let le = exact.sweep(0.5).unwrap();
     let ls = smooth.sweep(0.5).unwrap();
+    let lh = hybrid.sweep(0.5).unwrap();
     let o = exact
         .output_names
         .iter()
@@ -50,9 +66,13 @@ fn exact_friction_meets_the_time_domain_at_half_level_where_the_smooth_law_misse
         l.solution.stuck_fraction[i]
     };
     let (mut worst_exact, mut worst_smooth, mut worst_stuck): (f64, f64, f64) = (0.0, 0.0, 0.0);
-    for ((e, s), &(f, td, front, rear)) in le[3..].iter().zip(&ls[3..]).zip(&REFERENCE) {
+    let mut worst_hybrid: f64 = 0.0;
+    for (((e, s), h), &(f, td, front, rear)) in
+        le[3..].iter().zip(&ls[3..]).zip(&lh[3..]).zip(&REFERENCE)
+    {
         let de = exact.h1(e, o).norm() / td - 1.0;
         let ds = smooth.h1(s, o).norm() / td - 1.0;
+        let dh = hybrid.h1(h, o).norm() / td - 1.0;
         let (fe, re) = (share(e, "suspension_fl"), share(e, "suspension_rl"));
         // Stability: the exact law's verdict (its sliders as Jenkins tangents on the DLFT
         // stick pattern) is the smooth law's.
@@ -61,7 +81,9 @@ fn exact_friction_meets_the_time_domain_at_half_level_where_the_smooth_law_misse
             smooth.hbm_for(s).floquet(&s.solution),
         );
         println!(
-            "{f:.1} Hz: exact {:+.2} % ({}, {}), smooth {:+.2} %; stuck front {fe:.3} / TD {front:.3}, rear {re:.3} / TD {rear:.3}; |mu| {:.4} / {:.4}",
+            "{f:.1} Hz: hybrid {:+.2} % ({}), exact {:+.2} % ({}, {}), smooth {:+.2} %; stuck front {fe:.3} / TD {front:.3}, rear {re:.3} / TD {rear:.3}; |mu| {:.4} / {:.4}",
+            100.0 * dh,
+            h.friction,
             100.0 * de,
             e.friction,
             e.method,
@@ -73,15 +95,24 @@ fn exact_friction_meets_the_time_domain_at_half_level_where_the_smooth_law_misse
             // Where the smooth law misses, the exact one must have converged (at 5.6 and
             // 6.6 Hz the smooth fall-back is within 0.7 % too).
             assert_eq!(e.friction, "exact", "{f} Hz fell back to the smooth law");
+            // The hybrid default refines exactly these lines (next to the struts'
+            // whole-period stick ending at 5.8 and beginning at 6.6 Hz).
+            assert_eq!(h.friction, "exact", "hybrid: {f} Hz was not refined");
         }
         assert_eq!(fle.stable, fls.stable, "{f} Hz: stability verdicts differ");
         worst_exact = worst_exact.max(de.abs());
         worst_smooth = worst_smooth.max(ds.abs());
+        worst_hybrid = worst_hybrid.max(dh.abs());
         worst_stuck = worst_stuck.max((fe - front).abs()).max((re - rear).abs());
     }
     // Measured: exact (with the fall-back at 6.6 Hz) 0.61 %, smooth 6.06 %; stuck shares
     // within 0.04.
     assert!(worst_exact < 0.01, "exact law {:.2} %", 100.0 * worst_exact);
+    assert!(
+        worst_hybrid < 0.01,
+        "hybrid law {:.2} %",
+        100.0 * worst_hybrid
+    );
     assert!(
         worst_smooth > 0.05,
         "the smooth law's miss is gone: the check lost its point"

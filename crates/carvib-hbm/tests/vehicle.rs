@@ -315,16 +315,36 @@ fn smoothed_friction_lines_next_to_a_whole_period_stick_are_flagged() {
     // Front ×0.5: the smoothed law misses the 0.25 ms time domain by +6.1 % at 6.0 Hz and
     // +5.6 % at 6.4 Hz (docs/harmonic-balance.md, session 5), next to the front struts'
     // whole-period stick ending (5.8 | 6.0 Hz) and the rear struts' one beginning
-    // (6.4 | 6.6 Hz): both lines must carry the report's warning; 10 Hz, far from any
-    // change of the stick pattern, must not.
+    // (6.4 | 6.6 Hz): with `--friction smooth` both lines must carry the report's warning;
+    // 10 Hz, far from any change of the stick pattern, must not. The hybrid default
+    // re-solves them with the exact law: no warning left.
     let sc = scenario("hydropuls_front.toml");
-    let mut v = VehicleHbm::new(&sc, &HbmOptions::default()).unwrap();
+    let smooth = HbmOptions {
+        friction: FrictionTreatment::Smooth,
+        ..Default::default()
+    };
+    let mut v = VehicleHbm::new(&sc, &smooth).unwrap();
     v.lines = vec![5.6, 5.8, 6.0, 6.2, 6.4, 6.6];
     let lines = v.sweep(0.5).unwrap();
-    let flagged = carvib_hbm::report::stick_onset_lines(&v, &lines);
+    let flagged = carvib_hbm::report::stick_onset_lines(&lines);
     println!("{flagged:?}");
     assert!(flagged.contains(&"6.00".to_string()) && flagged.contains(&"6.40".to_string()));
     v.lines = vec![9.8, 10.0, 10.2];
     let lines = v.sweep(0.5).unwrap();
-    assert!(carvib_hbm::report::stick_onset_lines(&v, &lines).is_empty());
+    assert!(carvib_hbm::report::stick_onset_lines(&lines).is_empty());
+    let mut h = VehicleHbm::new(&sc, &HbmOptions::default()).unwrap();
+    h.lines = vec![5.6, 5.8, 6.0, 6.2, 6.4, 6.6];
+    let lines = h.sweep(0.5).unwrap();
+    for l in &lines {
+        println!(
+            "hybrid {} Hz: {} ({})",
+            l.frequency_hz, l.friction, l.method
+        );
+    }
+    for l in &lines[2..5] {
+        let refined = l.near_stick_onset && l.friction == "exact";
+        assert!(refined, "{} Hz", l.frequency_hz);
+    }
+    let left = carvib_hbm::report::stick_onset_lines(&lines);
+    assert!(!left.contains(&"6.00".to_string()) && !left.contains(&"6.40".to_string()));
 }
