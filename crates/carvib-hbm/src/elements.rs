@@ -324,41 +324,38 @@ fn jenkins(x: &[f64], kt: f64, fs: f64, fk: f64, out: &mut Evaluation) {
 /// share of the interval before λ* reached s·fs (λ* linear in between), so the force
 /// samples stay continuous in the coefficients where the breakaway moves between samples.
 ///
-/// With `rows` (the synthesis rows T_n, 2H+1 each) it returns the exact derivatives
-/// `dλ_n`, N × 2(2H+1): first with respect to the coefficients of x, then of λu (the
-/// recurrence of the marching carried through both periods).
+/// With `rows` (the synthesis rows T_n one after the other, N × (2H+1) row-major) it
+/// returns the exact derivatives `dλ_n` as the columns of a 2(2H+1) × N matrix: first
+/// with respect to the coefficients of x, then of λu (the recurrence of the marching
+/// carried through both periods).
 pub fn dlft(
     x: &[f64],
     lamu: &[f64],
     (fs, fk, eps): (f64, f64, f64),
-    rows: Option<&dyn Fn(usize) -> Vec<f64>>,
+    rows: Option<&[f64]>,
     out: &mut Evaluation,
 ) -> Option<nalgebra::DMatrix<f64>> {
     let n = x.len();
     out.reset(n);
-    let width = rows.map(|r| r(0).len()).unwrap_or(0);
+    let width = rows.map(|r| r.len() / n).unwrap_or(0);
+    let row = |i: usize| rows.map(|r| &r[i * width..(i + 1) * width]).unwrap_or(&[]);
     let w2 = 2 * width;
-    let mut d = rows.map(|_| nalgebra::DMatrix::<f64>::zeros(n, w2));
+    let mut d = rows.map(|_| nalgebra::DMatrix::<f64>::zeros(w2, n));
     // Slider position and its derivative; the last force and its derivative.
     let (mut y, mut dy) = (0.0, vec![0.0; w2]);
     let mut lam_prev = lamu[n - 1] + eps * x[n - 1];
     let mut dprev = vec![0.0; w2];
-    if let Some(r) = rows {
-        let t = r(n - 1);
-        for l in 0..width {
-            dprev[l] = eps * t[l];
-            dprev[width + l] = t[l];
-        }
+    let t = row(n - 1);
+    for l in 0..width {
+        dprev[l] = eps * t[l];
+        dprev[width + l] = t[l];
     }
     let mut slipping: Option<f64> = None;
     let mut dstar = vec![0.0; w2];
     let mut dlam = vec![0.0; w2];
-    let mut t = vec![0.0; width];
     for pass in 0..2 {
         for i in 0..n {
-            if let Some(r) = rows {
-                t = r(i);
-            }
+            let t = row(i);
             let star = lamu[i] + eps * (x[i] - y);
             for l in 0..width {
                 dstar[l] = eps * (t[l] - dy[l]);
@@ -405,9 +402,7 @@ pub fn dlft(
                 out.force[i] = lam;
                 out.stuck[i] = slipping.is_none();
                 if let Some(d) = d.as_mut() {
-                    for l in 0..w2 {
-                        d[(i, l)] = dlam[l];
-                    }
+                    d.column_mut(i).copy_from_slice(&dlam);
                 }
             }
         }

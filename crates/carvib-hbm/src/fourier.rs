@@ -10,6 +10,7 @@
 //! N ≫ 4H+1 is chosen for the friction elements so that the stick–slip instants are
 //! resolved (see docs/harmonic-balance.md for the check).
 
+use nalgebra::{DMatrix, DMatrixView};
 use std::f64::consts::PI;
 
 #[derive(Debug, Clone)]
@@ -24,6 +25,13 @@ pub struct Fourier {
     synth_d: Vec<f64>,
     /// (2H+1) × N: sample → coefficient (exact inverse on the retained harmonics).
     project: Vec<f64>,
+    /// `[T; T']` (2N × (2H+1)) and the projection P ((2H+1) × N) as matrices, for the
+    /// transforms of all coordinates at once (one matrix product each).
+    synth_stack: DMatrix<f64>,
+    project_m: DMatrix<f64>,
+    /// (4H+1) × N: the discrete Fourier sums `[1, cos pθ_n, sin pθ_n]/N`, p = 1..2H, of a
+    /// tangent, from which its Jacobian block is assembled ([`Fourier::local_blocks`]).
+    dft: DMatrix<f64>,
 }
 
 impl Fourier {
@@ -53,12 +61,33 @@ impl Fourier {
                 project[2 * k * samples + n] = 2.0 * s / samples as f64;
             }
         }
+        let synth_stack = DMatrix::from_fn(2 * samples, m, |r, j| {
+            if r < samples {
+                synth[r * m + j]
+            } else {
+                synth_d[(r - samples) * m + j]
+            }
+        });
+        let project_m = DMatrix::from_row_slice(m, samples, &project);
+        let dft = DMatrix::from_fn(4 * harmonics + 1, samples, |r, n| {
+            let th = 2.0 * PI * n as f64 / samples as f64;
+            let p = r.div_ceil(2) as f64;
+            let v = match r {
+                0 => 1.0,
+                _ if r % 2 == 1 => (p * th).cos(),
+                _ => (p * th).sin(),
+            };
+            v / samples as f64
+        });
         Fourier {
             harmonics,
             samples,
             synth,
             synth_d,
             project,
+            synth_stack,
+            project_m,
+            dft,
         }
     }
 
@@ -84,12 +113,126 @@ impl Fourier {
         }
     }
 
+    /// Time samples of several coordinates at once: `coef` holds their coefficients one
+    /// coordinate after the other (2H+1 each); column i of `out` (2N × count) becomes
+    /// `[x_i(t_n); ẋ_i(t_n)]` at frequency `omega`.
+    ///
+    /// Each sample is summed over the coefficients in the order [`Fourier::to_time`] sums
+    /// them (bit-identical), but a column of the basis at a time, so the loop runs over
+    /// the samples in vector registers.
+    pub fn to_time_all(&self, coef: &[f64], omega: f64, out: &mut DMatrix<f64>) {
+        let (m, nt) = (self.width(), self.samples);
+        let count = coef.len() / m;
+        out.resize_mut(2 * nt, count, 0.0);
+        let basis = self.synth_stack.as_slice();
+        for (i, col) in out.as_mut_slice().chunks_exact_mut(2 * nt).enumerate() {
+            col.fill(0.0);
+            for (j, t) in basis.chunks_exact(2 * nt).enumerate() {
+                let c = coef[i * m + j];
+                for (o, v) in col.iter_mut().zip(t) {
+                    *o += v * c;
+                }
+            }
+            for v in &mut col[nt..] {
+                *v *= omega;
+            }
+        }
+    }
+
+    /// Fourier coefficients of several sampled signals at once: column i of `samples`
+    /// (N × count) to column i of `out` ((2H+1) × count); summed over the samples in the
+    /// order of [`Fourier::to_coefficients`] (bit-identical), all coefficients together.
+    pub fn to_coefficients_all(&self, samples: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+        let m = self.width();
+        out.resize_mut(m, samples.ncols(), 0.0);
+        let weights = self.project_m.as_slice();
+        for (col, f) in out
+            .as_mut_slice()
+            .chunks_exact_mut(m)
+            .zip(samples.as_slice().chunks_exact(samples.nrows()))
+        {
+            col.fill(0.0);
+            for (p, v) in weights.chunks_exact(m).zip(f) {
+                for (o, w) in col.iter_mut().zip(p) {
+                    *o += w * v;
+                }
+            }
+        }
+    }
+
+    /// The Jacobian blocks `∂F/∂X = P·diag(κ)·T + P·diag(γ)·T'` of elements whose force
+    /// sample n depends on x_n and ẋ_n alone (κ = ∂f/∂x, γ = ω ∂f/∂ẋ): `tangents` holds
+    /// κ and γ of each element as columns 2r, 2r + 1 (N × 2·count).
+    ///
+    /// Entry (j, l) of P·diag(κ)·T is `w_j Σ_n κ_n φ_j(θ_n) φ_l(θ_n)/N`, and every
+    /// product of two basis functions is a sum of two (cos a cos b = (cos(a−b) +
+    /// cos(a+b))/2, …), each a harmonic p = |a ± b| ≤ 2H. So the discrete Fourier sums of
+    /// κ and γ at p = 0..2H ((4H+1)·N operations) give the whole block as a Toeplitz part
+    /// (a − b) plus a Hankel part (a + b), instead of the (2H+1)²·N of the product; the
+    /// identity holds sample by sample, so the two agree to round-off for any N. T' = T·D
+    /// (D: d/dθ on the coefficients), so the γ block is the κ block of γ times D.
+    pub fn local_blocks(&self, tangents: &DMatrix<f64>) -> Vec<DMatrix<f64>> {
+        let sums = &self.dft * tangents;
+        (0..tangents.ncols() / 2)
+            .map(|r| {
+                let mut b = self.toeplitz_hankel(sums.column(2 * r).as_slice());
+                let g = self.toeplitz_hankel(sums.column(2 * r + 1).as_slice());
+                for k in 1..=self.harmonics {
+                    let kf = k as f64;
+                    for j in 0..self.width() {
+                        // d/dθ: cos kθ → −k sin kθ, sin kθ → k cos kθ.
+                        b[(j, 2 * k - 1)] -= kf * g[(j, 2 * k)];
+                        b[(j, 2 * k)] += kf * g[(j, 2 * k - 1)];
+                    }
+                }
+                b
+            })
+            .collect()
+    }
+
+    /// `P·diag(κ)·T` from the discrete Fourier sums `d = [C_0, C_1, S_1, …, C_2H, S_2H]`
+    /// of κ (C_p = Σ κ_n cos pθ_n / N, S_p likewise).
+    fn toeplitz_hankel(&self, d: &[f64]) -> DMatrix<f64> {
+        let (h, m) = (self.harmonics, self.width());
+        let c = |p: usize| if p == 0 { d[0] } else { d[2 * p - 1] };
+        // S_p for p of either sign (S_−p = −S_p).
+        let s = |p: isize| match p.cmp(&0) {
+            std::cmp::Ordering::Equal => 0.0,
+            std::cmp::Ordering::Greater => d[2 * p as usize],
+            std::cmp::Ordering::Less => -d[2 * (-p) as usize],
+        };
+        let mut b = DMatrix::zeros(m, m);
+        b[(0, 0)] = c(0);
+        for a in 1..=h {
+            // Row 0 (weight 1) and column 0 (rows weighted 2).
+            b[(0, 2 * a - 1)] = c(a);
+            b[(0, 2 * a)] = s(a as isize);
+            b[(2 * a - 1, 0)] = 2.0 * c(a);
+            b[(2 * a, 0)] = 2.0 * s(a as isize);
+            for l in 1..=h {
+                let (dif, sum) = (a.abs_diff(l), a + l);
+                let sd = s(a as isize - l as isize);
+                let ss = s(sum as isize);
+                b[(2 * a - 1, 2 * l - 1)] = c(dif) + c(sum);
+                b[(2 * a - 1, 2 * l)] = ss - sd;
+                b[(2 * a, 2 * l - 1)] = ss + sd;
+                b[(2 * a, 2 * l)] = c(dif) - c(sum);
+            }
+        }
+        b
+    }
+
     /// Fourier coefficients of a sampled periodic signal.
     pub fn to_coefficients(&self, f: &[f64], coef: &mut [f64]) {
         for (j, c) in coef.iter_mut().enumerate() {
             let row = &self.project[j * self.samples..(j + 1) * self.samples];
             *c = row.iter().zip(f).map(|(p, v)| p * v).sum();
         }
+    }
+
+    /// The synthesis rows T_n one after the other (N × (2H+1), row-major).
+    pub fn synth_rows(&self) -> &[f64] {
+        &self.synth
     }
 
     /// Synthesis row n (coefficient → sample n).
@@ -110,8 +253,8 @@ impl Fourier {
     }
 
     /// The projection as a (2H+1) × N matrix.
-    pub fn projection_matrix(&self) -> nalgebra::DMatrix<f64> {
-        nalgebra::DMatrix::from_row_slice(self.width(), self.samples, &self.project)
+    pub fn projection_matrix(&self) -> &DMatrix<f64> {
+        &self.project_m
     }
 }
 
@@ -133,5 +276,84 @@ mod tests {
         // d/dt of a1 cos ωt + b1 sin ωt at t = 0 is ω b1.
         let want: f64 = (1..=5).map(|k| 2.0 * k as f64 * coef[2 * k]).sum();
         assert!((xd[0] - want).abs() < 1e-12);
+    }
+
+    /// A deterministic pseudo-random sequence in (−1, 1) (no rand dependency).
+    fn noise(seed: u64, n: usize) -> Vec<f64> {
+        let mut z = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..n)
+            .map(|_| {
+                z ^= z << 13;
+                z ^= z >> 7;
+                z ^= z << 17;
+                (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn transforms_of_all_coordinates_are_the_one_by_one_ones_bit_for_bit() {
+        let (h, nt, count) = (7, 40, 6);
+        let f = Fourier::new(h, nt);
+        let m = f.width();
+        let coef = noise(1, m * count);
+        let mut all = DMatrix::zeros(0, 0);
+        f.to_time_all(&coef, 1.7, &mut all);
+        let mut fsamp = DMatrix::zeros(nt, count);
+        for i in 0..count {
+            let (mut x, mut xd) = (vec![0.0; nt], vec![0.0; nt]);
+            f.to_time(&coef[i * m..(i + 1) * m], 1.7, &mut x, &mut xd);
+            for n in 0..nt {
+                assert_eq!(all[(n, i)], x[n], "x {n} {i}");
+                assert_eq!(all[(nt + n, i)], xd[n], "xd {n} {i}");
+            }
+            fsamp
+                .column_mut(i)
+                .copy_from_slice(&noise(10 + i as u64, nt));
+        }
+        let mut back = DMatrix::zeros(0, 0);
+        f.to_coefficients_all(&fsamp, &mut back);
+        for i in 0..count {
+            let mut c = vec![0.0; m];
+            f.to_coefficients(fsamp.column(i).as_slice(), &mut c);
+            for j in 0..m {
+                assert_eq!(back[(j, i)], c[j], "{j} {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn local_blocks_equal_the_projection_of_the_sampled_tangent() {
+        // P·(diag(κ) T + diag(γ) T') formed explicitly, against the Toeplitz + Hankel
+        // assembly from the discrete Fourier sums, on random tangents; N = 2H + 2 (the
+        // fewest samples, harmonics a + b up to 2H alias there: the identity is per
+        // sample, so it holds anyway) and N ≫ 4H.
+        for (h, nt) in [(4, 10), (5, 64), (15, 256)] {
+            let f = Fourier::new(h, nt);
+            let m = f.width();
+            let mut tangents = DMatrix::zeros(nt, 4);
+            for c in 0..4 {
+                tangents
+                    .column_mut(c)
+                    .copy_from_slice(&noise(c as u64 + 3, nt));
+            }
+            let blocks = f.local_blocks(&tangents);
+            let (t, td) = (
+                f.synth_stack.rows(0, nt).into_owned(),
+                f.synth_stack.rows(nt, nt).into_owned(),
+            );
+            for (r, blk) in blocks.iter().enumerate() {
+                let mut w = DMatrix::zeros(nt, m);
+                for n in 0..nt {
+                    for l in 0..m {
+                        w[(n, l)] = tangents[(n, 2 * r)] * t[(n, l)]
+                            + tangents[(n, 2 * r + 1)] * td[(n, l)];
+                    }
+                }
+                let want = f.projection_matrix() * w;
+                let err = (blk - &want).amax() / want.amax();
+                assert!(err < 1e-13, "H {h} N {nt} element {r}: {err:e}");
+            }
+        }
     }
 }

@@ -52,8 +52,6 @@ pub struct Hbm {
     pub model: LinearModel,
     pub elements: Vec<Element>,
     pub fourier: Fourier,
-    /// `fourier`'s projection as a matrix (for the Jacobian products).
-    projection: DMatrix<f64>,
     /// Newton: relative residual tolerance and iteration bound.
     pub tolerance: f64,
     pub max_iterations: usize,
@@ -202,21 +200,22 @@ pub struct Blocks {
     pub dlft: Vec<(DMatrix<C64>, DMatrix<C64>)>,
 }
 
-/// The real (2H+1)² matrix of a complex factor per harmonic acting on coefficients
-/// `[a0, a1, b1, …]` (X_k = a_k − i b_k; the DC factor's real part).
-fn harmonic_map(c: impl Fn(usize) -> C64, h: usize) -> DMatrix<f64> {
-    let m = 2 * h + 1;
-    let mut a = DMatrix::zeros(m, m);
-    a[(0, 0)] = c(0).re;
+/// `a · M` for the real (2H+1)² matrix M of a complex factor per harmonic acting on
+/// coefficients `[a0, a1, b1, …]` (X_k = a_k − i b_k; the DC factor's real part), without
+/// forming M: per harmonic it mixes the columns (2k−1, 2k) by its 2 × 2 block.
+fn times_harmonic_map(a: &DMatrix<f64>, c: impl Fn(usize) -> C64, h: usize) -> DMatrix<f64> {
+    let mut out = DMatrix::zeros(a.nrows(), a.ncols());
+    out.column_mut(0).axpy(c(0).re, &a.column(0), 0.0);
     for k in 1..=h {
         let z = c(k);
         let (ia, ib) = (2 * k - 1, 2 * k);
-        a[(ia, ia)] = z.re;
-        a[(ia, ib)] = z.im;
-        a[(ib, ia)] = -z.im;
-        a[(ib, ib)] = z.re;
+        for r in 0..a.nrows() {
+            let (x, y) = (a[(r, ia)], a[(r, ib)]);
+            out[(r, ia)] = x * z.re - y * z.im;
+            out[(r, ib)] = x * z.im + y * z.re;
+        }
     }
-    a
+    out
 }
 
 /// A periodic solution.
@@ -292,7 +291,8 @@ struct Eval {
     /// Per coordinate: its element's derivatives are left out of `jac`.
     weak: Vec<bool>,
     evals: Vec<Evaluation>,
-    forces: Vec<Vec<f64>>,
+    /// Force coefficients, a column per element.
+    forces: DMatrix<f64>,
 }
 
 impl Hbm {
@@ -315,7 +315,6 @@ impl Hbm {
         Ok(Hbm {
             model,
             elements,
-            projection: fourier.projection_matrix(),
             fourier,
             tolerance: 1e-10,
             max_iterations: 40,
@@ -375,103 +374,182 @@ impl Hbm {
     /// Residual at `coef`, with the Jacobian when `jac` is not [`Jac::None`].
     fn evaluate(&self, b: &Blocks, level: f64, coef: &DVector<f64>, jac: Jac) -> Eval {
         let want_jac = jac != Jac::None;
-        let f = &self.fourier;
-        let (m, nt, nl) = (f.width(), f.samples, self.elements.len());
-        let h = f.harmonics;
-        let mut x = vec![0.0; nt];
-        let mut xd = vec![0.0; nt];
-        let mut forces = vec![vec![0.0; m]; nl];
-        let mut evals = vec![Evaluation::default(); nl];
+        let (samples, mut evals, mut forces) = self.element_forces(b, coef);
         // ∂F_i/∂X_c as (c, block) pairs per element (only its own coordinate, except the
         // DLFT sliders).
+        let nl = self.elements.len();
         let mut jf: Vec<Vec<(usize, DMatrix<f64>)>> = vec![Vec::new(); nl];
         let mut weak = vec![false; nl];
-        for (i, el) in self.elements.iter().enumerate() {
-            if el.is_exact_friction() {
-                continue; // after the others: their demand needs the others' forces
-            }
-            f.to_time(
-                &coef.as_slice()[i * m..(i + 1) * m],
-                b.omega,
-                &mut x,
-                &mut xd,
-            );
-            let ev = &mut evals[i];
-            el.evaluate(&x, &xd, ev);
-            f.to_coefficients(&ev.force, &mut forces[i]);
-            // A weak element's derivatives are left out: not computed at all.
-            let leave_out = jac == Jac::Reduced && el.weakly_nonlinear(ev);
-            weak[i] = leave_out;
-            if leave_out || !want_jac || matches!(el, Element::Zero) {
-            } else if !el.analytic_jacobian() {
-                // Central differences of the element's coefficients (cheap: one element
-                // over one period per coefficient).
-                let c0 = &coef.as_slice()[i * m..(i + 1) * m];
-                let hstep = 1e-7 * c0.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-12);
-                let mut a = DMatrix::<f64>::zeros(m, m);
-                let (mut xp, mut xdp) = (vec![0.0; nt], vec![0.0; nt]);
-                let mut fp = vec![0.0; m];
-                let mut fm = vec![0.0; m];
-                let mut evp = Evaluation::default();
-                let mut cp = c0.to_vec();
-                for l in 0..m {
-                    for (sgn, fout) in [(1.0, &mut fp), (-1.0, &mut fm)] {
-                        cp[l] = c0[l] + sgn * hstep;
-                        f.to_time(&cp, b.omega, &mut xp, &mut xdp);
-                        el.evaluate(&xp, &xdp, &mut evp);
-                        f.to_coefficients(&evp.force, fout);
-                    }
-                    cp[l] = c0[l];
-                    for j in 0..m {
-                        a[(j, l)] = (fp[j] - fm[j]) / (2.0 * hstep);
-                    }
-                }
-                jf[i].push((i, a));
-            } else {
-                // ∂F/∂X = P·W, W = diag(dfdx) T + ω diag(dfdxd) T' + anchor rows.
-                let mut w = DMatrix::<f64>::zeros(nt, m);
-                for n in 0..nt {
-                    let (kx, cx) = (ev.dfdx[n], ev.dfdxd[n] * b.omega);
-                    let t = f.synth_row(n);
-                    let td = f.synth_d_row(n);
-                    for l in 0..m {
-                        w[(n, l)] = kx * t[l] + cx * td[l];
-                    }
-                    for &(s, v) in &ev.anchor[n] {
-                        let ts = f.synth_row(s);
-                        for l in 0..m {
-                            w[(n, l)] += v * ts[l];
-                        }
-                    }
-                }
-                jf[i].push((i, &self.projection * w));
-            }
+        if want_jac {
+            self.element_jacobians(b, coef, jac, &evals, &mut weak, &mut jf);
         }
         self.dlft_forces(
             b,
             level,
             coef,
+            &samples,
             want_jac,
             &weak,
             &mut evals,
             &mut forces,
             &mut jf,
         );
+        let r = self.residual_of(b, level, coef, &forces);
+        let jac = want_jac.then(|| self.assemble_jacobian(b, &jf));
+        Eval {
+            r,
+            jac,
+            weak,
+            evals,
+            forces,
+        }
+    }
+
+    /// The samples `[x; ẋ]` of every coordinate (2N × nl), and the evaluations and force
+    /// coefficients ((2H+1) × nl) of every element but the DLFT sliders (their columns
+    /// zero: [`Hbm::dlft_forces`] fills them in).
+    fn element_forces(
+        &self,
+        b: &Blocks,
+        coef: &DVector<f64>,
+    ) -> (DMatrix<f64>, Vec<Evaluation>, DMatrix<f64>) {
+        let f = &self.fourier;
+        let (nt, nl) = (f.samples, self.elements.len());
+        let mut samples = DMatrix::zeros(2 * nt, nl);
+        f.to_time_all(coef.as_slice(), b.omega, &mut samples);
+        let mut evals = vec![Evaluation::default(); nl];
+        let mut fsamp = DMatrix::zeros(nt, nl);
+        for (i, el) in self.elements.iter().enumerate() {
+            if el.is_exact_friction() {
+                continue; // after the others: their demand needs the others' forces
+            }
+            let (x, xd) = samples.as_slice()[2 * i * nt..2 * (i + 1) * nt].split_at(nt);
+            el.evaluate(x, xd, &mut evals[i]);
+            fsamp.column_mut(i).copy_from_slice(&evals[i].force);
+        }
+        let mut forces = DMatrix::zeros(f.width(), nl);
+        f.to_coefficients_all(&fsamp, &mut forces);
+        (samples, evals, forces)
+    }
+
+    /// Each element's own block `∂F_i/∂X_i` (the DLFT sliders' come with their forces);
+    /// marks the weak elements left out of a reduced Jacobian in `weak`.
+    fn element_jacobians(
+        &self,
+        b: &Blocks,
+        coef: &DVector<f64>,
+        jac: Jac,
+        evals: &[Evaluation],
+        weak: &mut [bool],
+        jf: &mut [Vec<(usize, DMatrix<f64>)>],
+    ) {
+        let f = &self.fourier;
+        let nt = f.samples;
+        // Elements whose derivative is local in time: their blocks from the discrete
+        // Fourier sums of the tangents, all at once (Fourier::local_blocks).
+        let mut local = Vec::new();
+        for (i, el) in self.elements.iter().enumerate() {
+            if el.is_exact_friction() {
+                continue;
+            }
+            let ev = &evals[i];
+            // A weak element's derivatives are left out: not computed at all.
+            weak[i] = jac == Jac::Reduced && el.weakly_nonlinear(ev);
+            if weak[i] || matches!(el, Element::Zero) {
+            } else if !el.analytic_jacobian() {
+                jf[i].push((i, self.difference_block(i, b.omega, coef)));
+            } else if ev.anchor.iter().any(|a| !a.is_empty()) {
+                jf[i].push((i, self.anchored_block(ev, b.omega)));
+            } else {
+                local.push(i);
+            }
+        }
+        if local.is_empty() {
+            return;
+        }
+        let mut tangents = DMatrix::zeros(nt, 2 * local.len());
+        for (r, &i) in local.iter().enumerate() {
+            let ev = &evals[i];
+            tangents.column_mut(2 * r).copy_from_slice(&ev.dfdx);
+            for (t, d) in tangents.column_mut(2 * r + 1).iter_mut().zip(&ev.dfdxd) {
+                *t = d * b.omega;
+            }
+        }
+        for (&i, blk) in local.iter().zip(f.local_blocks(&tangents)) {
+            jf[i].push((i, blk));
+        }
+    }
+
+    /// `∂F/∂X = P·W` of an element with anchor rows (a Jenkins slider's force depends on
+    /// the sample that fixed its position): W = diag(dfdx) T + ω diag(dfdxd) T' + anchors.
+    fn anchored_block(&self, ev: &Evaluation, omega: f64) -> DMatrix<f64> {
+        let f = &self.fourier;
+        let (m, nt) = (f.width(), f.samples);
+        let mut w = DMatrix::<f64>::zeros(nt, m);
+        for n in 0..nt {
+            let (kx, cx) = (ev.dfdx[n], ev.dfdxd[n] * omega);
+            let t = f.synth_row(n);
+            let td = f.synth_d_row(n);
+            for l in 0..m {
+                w[(n, l)] = kx * t[l] + cx * td[l];
+            }
+            for &(s, v) in &ev.anchor[n] {
+                let ts = f.synth_row(s);
+                for l in 0..m {
+                    w[(n, l)] += v * ts[l];
+                }
+            }
+        }
+        f.projection_matrix() * w
+    }
+
+    /// Central differences of element `i`'s coefficients (the elements without an
+    /// analytic derivative; cheap: one element over one period per coefficient).
+    fn difference_block(&self, i: usize, omega: f64, coef: &DVector<f64>) -> DMatrix<f64> {
+        let f = &self.fourier;
+        let (m, nt) = (f.width(), f.samples);
+        let el = &self.elements[i];
+        let c0 = &coef.as_slice()[i * m..(i + 1) * m];
+        let hstep = 1e-7 * c0.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-12);
+        let mut a = DMatrix::<f64>::zeros(m, m);
+        let (mut xp, mut xdp) = (vec![0.0; nt], vec![0.0; nt]);
+        let mut fp = vec![0.0; m];
+        let mut fm = vec![0.0; m];
+        let mut evp = Evaluation::default();
+        let mut cp = c0.to_vec();
+        for l in 0..m {
+            for (sgn, fout) in [(1.0, &mut fp), (-1.0, &mut fm)] {
+                cp[l] = c0[l] + sgn * hstep;
+                f.to_time(&cp, omega, &mut xp, &mut xdp);
+                el.evaluate(&xp, &xdp, &mut evp);
+                f.to_coefficients(&evp.force, fout);
+            }
+            cp[l] = c0[l];
+            for j in 0..m {
+                a[(j, l)] = (fp[j] - fm[j]) / (2.0 * hstep);
+            }
+        }
+        a
+    }
+
+    /// `r = X − level·e δ_k1 + R̃ F` from the force coefficients.
+    fn residual_of(
+        &self,
+        b: &Blocks,
+        level: f64,
+        coef: &DVector<f64>,
+        forces: &DMatrix<f64>,
+    ) -> DVector<f64> {
+        let (m, nl, h) = (
+            self.fourier.width(),
+            self.elements.len(),
+            self.fourier.harmonics,
+        );
         let mut r = coef.clone();
-        let mut jac = want_jac.then(|| DMatrix::<f64>::identity(nl * m, nl * m));
         for i in 0..nl {
-            // DC.
             let b0 = &b.harmonic[0];
             for j in 0..nl {
-                let rr = b0.r[(i, j)].re;
-                r[i * m] += rr * forces[j][0];
-                if let Some(jac) = jac.as_mut() {
-                    for (c, blk) in &jf[j] {
-                        for l in 0..m {
-                            jac[(i * m, c * m + l)] += rr * blk[(0, l)];
-                        }
-                    }
-                }
+                r[i * m] += b0.r[(i, j)].re * forces[(0, j)];
             }
             for k in 1..=h {
                 let bk = &b.harmonic[k];
@@ -482,28 +560,50 @@ impl Hbm {
                 }
                 for j in 0..nl {
                     let (rr, ri) = (bk.r[(i, j)].re, bk.r[(i, j)].im);
-                    let (fa, fb) = (forces[j][2 * k - 1], forces[j][2 * k]);
+                    let (fa, fb) = (forces[(2 * k - 1, j)], forces[(2 * k, j)]);
                     r[ia] += rr * fa + ri * fb;
                     r[ib] += -ri * fa + rr * fb;
-                    if let Some(jac) = jac.as_mut() {
-                        for (c, blk) in &jf[j] {
-                            for l in 0..m {
-                                let (da, db) = (blk[(2 * k - 1, l)], blk[(2 * k, l)]);
-                                jac[(ia, c * m + l)] += rr * da + ri * db;
-                                jac[(ib, c * m + l)] += -ri * da + rr * db;
-                            }
+                }
+            }
+        }
+        r
+    }
+
+    /// `J = I + R̃·∂F/∂X`, block by block: the (i, c) block gains `R̃_ij·∂F_j/∂X_c`, R̃_ij
+    /// acting on each column of ∂F_j/∂X_c harmonic by harmonic (its 2 × 2 blocks).
+    fn assemble_jacobian(&self, b: &Blocks, jf: &[Vec<(usize, DMatrix<f64>)>]) -> DMatrix<f64> {
+        let (m, nl, h) = (
+            self.fourier.width(),
+            self.elements.len(),
+            self.fourier.harmonics,
+        );
+        let mut jac = DMatrix::<f64>::identity(nl * m, nl * m);
+        let mut rk = vec![(0.0, 0.0); h + 1];
+        for (j, blocks) in jf.iter().enumerate() {
+            if blocks.is_empty() {
+                continue;
+            }
+            for i in 0..nl {
+                for (k, v) in rk.iter_mut().enumerate() {
+                    let z = b.harmonic[k].r[(i, j)];
+                    *v = (z.re, z.im);
+                }
+                for (c, blk) in blocks {
+                    for l in 0..m {
+                        let src = blk.column(l);
+                        let mut col = jac.column_mut(c * m + l);
+                        let dst = &mut col.as_mut_slice()[i * m..(i + 1) * m];
+                        dst[0] += rk[0].0 * src[0];
+                        for (k, &(rr, ri)) in rk.iter().enumerate().skip(1) {
+                            let (da, db) = (src[2 * k - 1], src[2 * k]);
+                            dst[2 * k - 1] += rr * da + ri * db;
+                            dst[2 * k] += -ri * da + rr * db;
                         }
                     }
                 }
             }
         }
-        Eval {
-            r,
-            jac,
-            weak,
-            evals,
-            forces,
-        }
+        jac
     }
 
     /// The DLFT sliders' forces (and derivatives): the linear part's demand
@@ -517,10 +617,11 @@ impl Hbm {
         b: &Blocks,
         level: f64,
         coef: &DVector<f64>,
+        samples: &DMatrix<f64>,
         want_jac: bool,
         weak: &[bool],
         evals: &mut [Evaluation],
-        forces: &mut [Vec<f64>],
+        forces: &mut DMatrix<f64>,
         jf: &mut [Vec<(usize, DMatrix<f64>)>],
     ) {
         let (sl, other) = self.dlft_split();
@@ -529,22 +630,11 @@ impl Hbm {
         }
         let f = &self.fourier;
         let (m, nt, h) = (f.width(), f.samples, f.harmonics);
-        let cx = |i: usize, k: usize| -> C64 {
-            if k == 0 {
-                C64::new(coef[i * m], 0.0)
-            } else {
-                C64::new(coef[i * m + 2 * k - 1], -coef[i * m + 2 * k])
-            }
-        };
-        let cf = |fo: &[f64], k: usize| -> C64 {
-            if k == 0 {
-                C64::new(fo[0], 0.0)
-            } else {
-                C64::new(fo[2 * k - 1], -fo[2 * k])
-            }
-        };
-        let (mut x, mut xd, mut lamu) = (vec![0.0; nt], vec![0.0; nt], vec![0.0; nt]);
-        let rows = |n: usize| f.synth_row(n).to_vec();
+        // The demands' samples, all sliders at once.
+        let demand = self.dlft_demand(b, level, coef, forces, &sl, &other);
+        let mut lamu = DMatrix::zeros(2 * nt, sl.len());
+        f.to_time_all(demand.as_slice(), b.omega, &mut lamu);
+        let mut fsamp = DMatrix::zeros(nt, sl.len());
         for (a, &i) in sl.iter().enumerate() {
             let Element::Exact {
                 static_level,
@@ -555,50 +645,28 @@ impl Hbm {
             else {
                 unreachable!()
             };
-            // The demand's coefficients.
-            let mut lc = vec![0.0; m];
-            for k in 0..=h {
-                let (inv, cpl) = &b.dlft[k];
-                let mut z = C64::new(0.0, 0.0);
-                for (c, &j) in sl.iter().enumerate() {
-                    let xl = if k == 1 {
-                        b.harmonic[1].e[j] * level
-                    } else {
-                        C64::new(0.0, 0.0)
-                    };
-                    z += inv[(a, c)] * (xl - cx(j, k));
-                }
-                for (c, &j) in other.iter().enumerate() {
-                    z -= cpl[(a, c)] * cf(&forces[j], k);
-                }
-                if k == 0 {
-                    lc[0] = z.re;
-                } else {
-                    lc[2 * k - 1] = z.re;
-                    lc[2 * k] = -z.im;
-                }
-            }
-            f.to_time(&lc, b.omega, &mut lamu, &mut xd);
-            f.to_time(
-                &coef.as_slice()[i * m..(i + 1) * m],
-                b.omega,
-                &mut x,
-                &mut xd,
-            );
             let d = crate::elements::dlft(
-                &x,
-                &lamu,
+                &samples.as_slice()[2 * i * nt..(2 * i + 1) * nt],
+                &lamu.as_slice()[2 * a * nt..(2 * a + 1) * nt],
                 (static_level, kinetic_level, penalty),
-                want_jac.then_some(&rows as &dyn Fn(usize) -> Vec<f64>),
+                want_jac.then(|| f.synth_rows()),
                 &mut evals[i],
             );
-            f.to_coefficients(&evals[i].force, &mut forces[i]);
+            fsamp.column_mut(a).copy_from_slice(&evals[i].force);
             let Some(d) = d else { continue };
-            let pd = &self.projection * d;
-            let (dx, dl) = (pd.columns(0, m), pd.columns(m, m));
+            // d is 2(2H+1) × N (a row per coefficient): P·dᵀ.
+            let dt = nalgebra::DMatrixView::from_slice_with_strides(
+                d.as_slice(),
+                nt,
+                2 * m,
+                d.nrows(),
+                1,
+            );
+            let pd = f.projection_matrix() * dt;
+            let (dx, dl) = (pd.columns(0, m), pd.columns(m, m).into_owned());
             let mut own = dx.into_owned();
             for (c, &j) in sl.iter().enumerate() {
-                let blk = -(&dl * harmonic_map(|k| b.dlft[k].0[(a, c)], h));
+                let blk = -times_harmonic_map(&dl, |k| b.dlft[k].0[(a, c)], h);
                 if j == i {
                     own += blk;
                 } else {
@@ -612,11 +680,69 @@ impl Hbm {
                 let Some((_, dfo)) = jf[j].iter().find(|(cc, _)| *cc == j) else {
                     continue;
                 };
-                let blk = -(&dl * harmonic_map(|k| b.dlft[k].1[(a, c)], h)) * dfo.clone();
+                let blk = -(times_harmonic_map(&dl, |k| b.dlft[k].1[(a, c)], h) * dfo);
                 jf[i].push((j, blk));
             }
             jf[i].push((i, own));
         }
+        let mut fc = DMatrix::zeros(m, sl.len());
+        f.to_coefficients_all(&fsamp, &mut fc);
+        for (a, &i) in sl.iter().enumerate() {
+            forces.set_column(i, &fc.column(a));
+        }
+    }
+
+    /// The coefficients of the force the linear part demands of each DLFT slider
+    /// ((2H+1) × sliders): `Λu = R_ss⁻¹(x_lin − X_s) − R_ss⁻¹R_so F_o` per harmonic.
+    fn dlft_demand(
+        &self,
+        b: &Blocks,
+        level: f64,
+        coef: &DVector<f64>,
+        forces: &DMatrix<f64>,
+        sl: &[usize],
+        other: &[usize],
+    ) -> DMatrix<f64> {
+        let (m, h) = (self.fourier.width(), self.fourier.harmonics);
+        let cx = |i: usize, k: usize| -> C64 {
+            if k == 0 {
+                C64::new(coef[i * m], 0.0)
+            } else {
+                C64::new(coef[i * m + 2 * k - 1], -coef[i * m + 2 * k])
+            }
+        };
+        let cf = |j: usize, k: usize| -> C64 {
+            if k == 0 {
+                C64::new(forces[(0, j)], 0.0)
+            } else {
+                C64::new(forces[(2 * k - 1, j)], -forces[(2 * k, j)])
+            }
+        };
+        let mut lc = DMatrix::zeros(m, sl.len());
+        for a in 0..sl.len() {
+            for k in 0..=h {
+                let (inv, cpl) = &b.dlft[k];
+                let mut z = C64::new(0.0, 0.0);
+                for (c, &j) in sl.iter().enumerate() {
+                    let xl = if k == 1 {
+                        b.harmonic[1].e[j] * level
+                    } else {
+                        C64::new(0.0, 0.0)
+                    };
+                    z += inv[(a, c)] * (xl - cx(j, k));
+                }
+                for (c, &j) in other.iter().enumerate() {
+                    z -= cpl[(a, c)] * cf(j, k);
+                }
+                if k == 0 {
+                    lc[(0, a)] = z.re;
+                } else {
+                    lc[(2 * k - 1, a)] = z.re;
+                    lc[(2 * k, a)] = -z.im;
+                }
+            }
+        }
+        lc
     }
 
     /// The residual alone (for tests of the Jacobian).
@@ -782,7 +908,7 @@ impl Hbm {
                 } else {
                     C64::new(0.0, 0.0)
                 };
-                for (j, fj) in e.forces.iter().enumerate() {
+                for (j, fj) in e.forces.column_iter().enumerate() {
                     let fk = if k == 0 {
                         C64::new(fj[0], 0.0)
                     } else {
@@ -846,31 +972,15 @@ impl Hbm {
 
     /// The element evaluations at `coef` (no Jacobian, no residual).
     fn evaluate_forces(&self, b: &Blocks, level: f64, coef: &DVector<f64>) -> Vec<Evaluation> {
-        let f = &self.fourier;
-        let (m, nl) = (f.width(), self.elements.len());
-        let mut evals = vec![Evaluation::default(); nl];
-        let mut forces = vec![vec![0.0; m]; nl];
-        let mut x = vec![0.0; f.samples];
-        let mut xd = vec![0.0; f.samples];
-        for (i, el) in self.elements.iter().enumerate() {
-            if el.is_exact_friction() {
-                continue;
-            }
-            f.to_time(
-                &coef.as_slice()[i * m..(i + 1) * m],
-                b.omega,
-                &mut x,
-                &mut xd,
-            );
-            el.evaluate(&x, &xd, &mut evals[i]);
-            f.to_coefficients(&evals[i].force, &mut forces[i]);
-        }
+        let (samples, mut evals, mut forces) = self.element_forces(b, coef);
+        let nl = self.elements.len();
         let weak = vec![false; nl];
         let mut jf = vec![Vec::new(); nl];
         self.dlft_forces(
             b,
             level,
             coef,
+            &samples,
             false,
             &weak,
             &mut evals,
@@ -1040,5 +1150,103 @@ impl Hbm {
             }
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The real (2H+1)² matrix of a complex factor per harmonic acting on coefficients
+    /// `[a0, a1, b1, …]` (X_k = a_k − i b_k; the DC factor's real part).
+    fn harmonic_map(c: impl Fn(usize) -> C64, h: usize) -> DMatrix<f64> {
+        let m = 2 * h + 1;
+        let mut a = DMatrix::zeros(m, m);
+        a[(0, 0)] = c(0).re;
+        for k in 1..=h {
+            let z = c(k);
+            let (ia, ib) = (2 * k - 1, 2 * k);
+            a[(ia, ia)] = z.re;
+            a[(ia, ib)] = z.im;
+            a[(ib, ia)] = -z.im;
+            a[(ib, ib)] = z.re;
+        }
+        a
+    }
+
+    fn two_dof() -> LinearModel {
+        LinearModel {
+            m: DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 2.0]),
+            c: DMatrix::from_row_slice(2, 2, &[0.1, -0.05, -0.05, 0.05]),
+            k: DMatrix::from_row_slice(2, 2, &[3.0, -1.0, -1.0, 1.5]),
+            bk: DVector::from_vec(vec![1.0, 0.2]),
+            bc: DVector::from_vec(vec![0.0, 0.1]),
+            g: DMatrix::from_row_slice(3, 2, &[1.0, -1.0, 0.0, 1.0, 1.0, 0.5]),
+            s: DVector::from_vec(vec![0.0, 0.3, -0.2]),
+            outputs: DMatrix::from_row_slice(1, 2, &[0.0, 1.0]),
+        }
+    }
+
+    #[test]
+    fn times_harmonic_map_equals_the_product_with_the_map() {
+        let h = 6;
+        let m = 2 * h + 1;
+        let a = DMatrix::from_fn(m, m, |i, j| ((i * 7 + j * 3) as f64 * 0.37).sin());
+        let c = |k: usize| C64::new(1.0 + 0.3 * k as f64, (k as f64 * 1.1).cos());
+        let want = &a * harmonic_map(c, h);
+        let got = times_harmonic_map(&a, c, h);
+        assert!((got - &want).amax() < 1e-14 * want.amax());
+    }
+
+    #[test]
+    fn element_blocks_equal_the_projection_of_the_sampled_derivatives() {
+        // Every element kind with an analytic Jacobian: the blocks evaluate() uses (the
+        // Toeplitz + Hankel assembly where the derivative is local in time, P·W where a
+        // Jenkins slider has anchor rows) against P·W formed from its evaluation, at
+        // random coefficients large enough that the Jenkins slider slips, the smooth law
+        // crosses its Stribeck range and the tyre lifts off.
+        let kinds = [
+            Element::Cubic { k3: 0.7 },
+            Element::smooth_coulomb(0.3, 0.2, 1.0, 3.0),
+            Element::TyreVertical {
+                preload: 0.3,
+                stiffness: 2.0,
+                quadratic: 0.5,
+                damping: 0.4,
+            },
+            Element::Jenkins {
+                stiffness: 10.0,
+                static_level: 0.3,
+                kinetic_level: 0.3,
+            },
+        ];
+        for (seed, el) in kinds.iter().enumerate() {
+            let els = vec![el.clone(), Element::Zero, el.clone()];
+            let hbm = Hbm::new(two_dof(), els, 5, 64).unwrap();
+            let b = hbm.blocks(1.3);
+            let coef = DVector::from_fn(hbm.unknowns(), |i, _| {
+                0.3 * ((i as f64) * (1.7 + seed as f64)).sin()
+            });
+            let (_, evals, _) = hbm.element_forces(&b, &coef);
+            let mut weak = vec![false; 3];
+            let mut jf = vec![Vec::new(); 3];
+            hbm.element_jacobians(&b, &coef, Jac::Full, &evals, &mut weak, &mut jf);
+            assert!(jf[1].is_empty(), "no block for a Zero element");
+            for i in [0, 2] {
+                let ev = &evals[i];
+                let st = ev.stuck_fraction();
+                if !matches!(el, Element::Cubic { .. }) {
+                    assert!(st > 0.05 && st < 0.95, "{el:?}: stuck share {st}");
+                }
+                // The Jenkins slider goes the P·W way (anchor rows), the others not.
+                let anchored = ev.anchor.iter().any(|a| !a.is_empty());
+                assert_eq!(anchored, matches!(el, Element::Jenkins { .. }), "{el:?}");
+                let want = hbm.anchored_block(ev, b.omega);
+                let (c, got) = &jf[i][0];
+                assert_eq!(*c, i);
+                let err = (got - &want).amax() / want.amax().max(1e-300);
+                assert!(err < 1e-12, "{el:?}: {err:e}");
+            }
+        }
     }
 }
