@@ -89,7 +89,7 @@ pub fn stability_lines(v: &VehicleHbm, lines: &[Line], checks: Checks) -> Vec<us
                 pick[lo..=hi].iter_mut().for_each(|p| *p = true);
             };
             for i in 0..n {
-                if lines[i].method != "newton" {
+                if lines[i].method != "newton" && lines[i].method != crate::vehicle::REFINED {
                     mark(i);
                 }
                 if i > 0 {

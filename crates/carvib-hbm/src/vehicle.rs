@@ -170,7 +170,9 @@ pub struct Line {
     /// continuation from the previous line) around a turning point / a switch Newton could
     /// not make, or "level continuation" from a small, fully stuck level; with exact
     /// friction also "newton from the smooth law" (Newton on the exact law from the
-    /// smooth law's solution of the line).
+    /// smooth law's solution of the line); with hybrid friction [`REFINED`] (the sweep's
+    /// Newton, then the exact law's from it; a refined line the sweep reached otherwise
+    /// keeps the sweep's method).
     pub method: &'static str,
     /// Friction law of the solution: "exact" (DLFT), "smooth" (regularised; as the
     /// fall-back of exact friction where Newton failed), "jenkins", "removed",
@@ -249,6 +251,9 @@ fn friction_element(o: &HbmOptions, f: &carvib_model::DryFriction, kt: f64) -> E
 /// lines a part has.
 pub const SWEEP_PARTS: usize = 2;
 pub const MIN_PART_LINES: usize = 20;
+
+/// `Line::method` of a hybrid line the sweep reached by Newton and the exact law refined.
+pub const REFINED: &str = "newton, refined by the exact law";
 
 /// Relative residual below which a line counts as converged (above it the report calls
 /// the line stalled).
@@ -616,7 +621,11 @@ impl VehicleHbm {
         for (i, s) in results {
             if let Some(s) = s {
                 lines[i].solution = s;
-                lines[i].method = "newton from the smooth law";
+                // A line the sweep reached by plain Newton keeps that: the refinement is
+                // not a fold or a switch (the local checks look for those).
+                if lines[i].method == "newton" {
+                    lines[i].method = REFINED;
+                }
                 lines[i].friction = "exact";
             }
         }
