@@ -10,7 +10,8 @@
 //! N ≫ 4H+1 is chosen for the friction elements so that the stick–slip instants are
 //! resolved (see docs/harmonic-balance.md for the check).
 
-use nalgebra::{DMatrix, DMatrixView};
+use crate::solve::{product, view};
+use nalgebra::DMatrix;
 use std::f64::consts::PI;
 
 #[derive(Debug, Clone)]
@@ -115,24 +116,12 @@ impl Fourier {
 
     /// Time samples of several coordinates at once: `coef` holds their coefficients one
     /// coordinate after the other (2H+1 each); column i of `out` (2N × count) becomes
-    /// `[x_i(t_n); ẋ_i(t_n)]` at frequency `omega`.
-    ///
-    /// Each sample is summed over the coefficients in the order [`Fourier::to_time`] sums
-    /// them (bit-identical), but a column of the basis at a time, so the loop runs over
-    /// the samples in vector registers.
+    /// `[x_i(t_n); ẋ_i(t_n)]` at frequency `omega`. One matrix product `[T; T']·C`.
     pub fn to_time_all(&self, coef: &[f64], omega: f64, out: &mut DMatrix<f64>) {
         let (m, nt) = (self.width(), self.samples);
-        let count = coef.len() / m;
-        out.resize_mut(2 * nt, count, 0.0);
-        let basis = self.synth_stack.as_slice();
-        for (i, col) in out.as_mut_slice().chunks_exact_mut(2 * nt).enumerate() {
-            col.fill(0.0);
-            for (j, t) in basis.chunks_exact(2 * nt).enumerate() {
-                let c = coef[i * m + j];
-                for (o, v) in col.iter_mut().zip(t) {
-                    *o += v * c;
-                }
-            }
+        let c = faer::MatRef::from_column_major_slice(coef, m, coef.len() / m);
+        product(out, view(&self.synth_stack), c);
+        for col in out.as_mut_slice().chunks_exact_mut(2 * nt) {
             for v in &mut col[nt..] {
                 *v *= omega;
             }
@@ -140,24 +129,9 @@ impl Fourier {
     }
 
     /// Fourier coefficients of several sampled signals at once: column i of `samples`
-    /// (N × count) to column i of `out` ((2H+1) × count); summed over the samples in the
-    /// order of [`Fourier::to_coefficients`] (bit-identical), all coefficients together.
+    /// (N × count) to column i of `out` ((2H+1) × count). One matrix product `P·F`.
     pub fn to_coefficients_all(&self, samples: &DMatrix<f64>, out: &mut DMatrix<f64>) {
-        let m = self.width();
-        out.resize_mut(m, samples.ncols(), 0.0);
-        let weights = self.project_m.as_slice();
-        for (col, f) in out
-            .as_mut_slice()
-            .chunks_exact_mut(m)
-            .zip(samples.as_slice().chunks_exact(samples.nrows()))
-        {
-            col.fill(0.0);
-            for (p, v) in weights.chunks_exact(m).zip(f) {
-                for (o, w) in col.iter_mut().zip(p) {
-                    *o += w * v;
-                }
-            }
-        }
+        product(out, view(&self.project_m), view(samples));
     }
 
     /// The Jacobian blocks `∂F/∂X = P·diag(κ)·T + P·diag(γ)·T'` of elements whose force
@@ -172,7 +146,8 @@ impl Fourier {
     /// identity holds sample by sample, so the two agree to round-off for any N. T' = T·D
     /// (D: d/dθ on the coefficients), so the γ block is the κ block of γ times D.
     pub fn local_blocks(&self, tangents: &DMatrix<f64>) -> Vec<DMatrix<f64>> {
-        let sums = &self.dft * tangents;
+        let mut sums = DMatrix::zeros(0, 0);
+        product(&mut sums, view(&self.dft), view(tangents));
         (0..tangents.ncols() / 2)
             .map(|r| {
                 let mut b = self.toeplitz_hankel(sums.column(2 * r).as_slice());
@@ -292,7 +267,7 @@ mod tests {
     }
 
     #[test]
-    fn transforms_of_all_coordinates_are_the_one_by_one_ones_bit_for_bit() {
+    fn transforms_of_all_coordinates_equal_the_one_by_one_ones() {
         let (h, nt, count) = (7, 40, 6);
         let f = Fourier::new(h, nt);
         let m = f.width();
@@ -304,8 +279,8 @@ mod tests {
             let (mut x, mut xd) = (vec![0.0; nt], vec![0.0; nt]);
             f.to_time(&coef[i * m..(i + 1) * m], 1.7, &mut x, &mut xd);
             for n in 0..nt {
-                assert_eq!(all[(n, i)], x[n], "x {n} {i}");
-                assert_eq!(all[(nt + n, i)], xd[n], "xd {n} {i}");
+                assert!((all[(n, i)] - x[n]).abs() < 1e-14, "x {n} {i}");
+                assert!((all[(nt + n, i)] - xd[n]).abs() < 1e-13, "xd {n} {i}");
             }
             fsamp
                 .column_mut(i)
@@ -317,7 +292,7 @@ mod tests {
             let mut c = vec![0.0; m];
             f.to_coefficients(fsamp.column(i).as_slice(), &mut c);
             for j in 0..m {
-                assert_eq!(back[(j, i)], c[j], "{j} {i}");
+                assert!((back[(j, i)] - c[j]).abs() < 1e-15, "{j} {i}");
             }
         }
     }

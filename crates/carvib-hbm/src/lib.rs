@@ -13,6 +13,7 @@
 
 pub mod checks;
 pub mod elements;
+mod expm;
 pub mod fourier;
 pub mod linear;
 pub mod report;

@@ -96,6 +96,22 @@ impl Lu {
         Lu { lu, singular }
     }
 
+    /// Solves `A X = rhs` for all columns of `rhs` in place (false: singular).
+    pub fn solve_in_place(&self, rhs: &mut DMatrix<f64>) -> bool {
+        use faer::linalg::solvers::Solve;
+        if self.singular {
+            return false;
+        }
+        let (r, c) = rhs.shape();
+        self.lu
+            .solve_in_place(faer::MatMut::from_column_major_slice_mut(
+                rhs.as_mut_slice(),
+                r,
+                c,
+            ));
+        true
+    }
+
     /// Solves `A x = rhs` (None: singular).
     pub fn solve(&self, rhs: &DVector<f64>) -> Option<DVector<f64>> {
         use faer::linalg::solvers::Solve;
@@ -112,6 +128,38 @@ impl Lu {
             ));
         Some(x)
     }
+}
+
+/// faer's view of a nalgebra matrix (both column-major).
+pub(crate) fn view(m: &DMatrix<f64>) -> faer::MatRef<'_, f64> {
+    faer::MatRef::from_column_major_slice(m.as_slice(), m.nrows(), m.ncols())
+}
+
+/// `c = a · b` by faer's matrix product (single-threaded; `c` resized to fit): on the
+/// small products here (≤ 1024 × 61) it avoids matrixmultiply's packing of both factors.
+pub(crate) fn product(c: &mut DMatrix<f64>, a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>) {
+    c.resize_mut(a.nrows(), b.ncols(), 0.0);
+    let (r, k) = (c.nrows(), c.ncols());
+    faer::linalg::matmul::matmul(
+        faer::MatMut::from_column_major_slice_mut(c.as_mut_slice(), r, k),
+        faer::Accum::Replace,
+        a,
+        b,
+        1.0,
+        faer::Par::Seq,
+    );
+}
+
+/// `a · b` (faer's product).
+pub(crate) fn mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut c = DMatrix::zeros(0, 0);
+    product(&mut c, view(a), view(b));
+    c
+}
+
+/// `c = a · b` into an existing matrix (faer's product).
+pub(crate) fn mul_into(c: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
+    product(c, view(a), view(b));
 }
 
 /// A factorised Newton Jacobian of the harmonic residual.
@@ -500,7 +548,7 @@ impl Hbm {
                 }
             }
         }
-        f.projection_matrix() * w
+        mul(f.projection_matrix(), &w)
     }
 
     /// Central differences of element `i`'s coefficients (the elements without an
@@ -654,15 +702,10 @@ impl Hbm {
             );
             fsamp.column_mut(a).copy_from_slice(&evals[i].force);
             let Some(d) = d else { continue };
-            // d is 2(2H+1) × N (a row per coefficient): P·dᵀ.
-            let dt = nalgebra::DMatrixView::from_slice_with_strides(
-                d.as_slice(),
-                nt,
-                2 * m,
-                d.nrows(),
-                1,
-            );
-            let pd = f.projection_matrix() * dt;
+            // d is 2(2H+1) × N (a column per sample): P·dᵀ.
+            let mut pd = DMatrix::zeros(0, 0);
+            let dt = faer::MatRef::from_column_major_slice(d.as_slice(), 2 * m, nt).transpose();
+            product(&mut pd, view(f.projection_matrix()), dt);
             let (dx, dl) = (pd.columns(0, m), pd.columns(m, m).into_owned());
             let mut own = dx.into_owned();
             for (c, &j) in sl.iter().enumerate() {
@@ -680,7 +723,7 @@ impl Hbm {
                 let Some((_, dfo)) = jf[j].iter().find(|(cc, _)| *cc == j) else {
                     continue;
                 };
-                let blk = -(times_harmonic_map(&dl, |k| b.dlft[k].1[(a, c)], h) * dfo);
+                let blk = -mul(&times_harmonic_map(&dl, |k| b.dlft[k].1[(a, c)], h), dfo);
                 jf[i].push((j, blk));
             }
             jf[i].push((i, own));

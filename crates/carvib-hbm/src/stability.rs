@@ -13,9 +13,10 @@
 //! [`Hbm::neutral_multipliers`]) are neutral: they are set aside, and the largest of the
 //! others is the reported `max_multiplier`.
 
-use crate::elements::Element;
-use crate::solve::{Hbm, Solution};
-use nalgebra::DMatrix;
+use crate::elements::{Element, Evaluation};
+use crate::expm::expm;
+use crate::solve::{mul, Hbm, Solution};
+use nalgebra::{DMatrix, DVector};
 
 /// Floquet result of one solution.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,8 +43,9 @@ impl Hbm {
     /// Stability of `s` from its largest Floquet multiplier that is not structurally
     /// neutral (see the module text and [`Hbm::neutral_multipliers`]).
     pub fn floquet(&self, s: &Solution) -> Floquet {
-        let neutral = self.neutral_multipliers(s);
-        let mu = match self.multipliers(s) {
+        let evals = self.evaluations(s);
+        let neutral = self.neutral_of(&evals);
+        let mu = match self.multipliers_of(s, &evals) {
             Some(mut m) => {
                 // Set aside the `neutral` multipliers nearest 1 (exactly 1 in exact
                 // arithmetic); the largest of the rest decides.
@@ -66,6 +68,11 @@ impl Hbm {
     /// one as well (a second multiplier 1, a Jordan pair). A Jenkins slider stuck over the
     /// whole period keeps its position as a constant state (one more).
     pub fn neutral_multipliers(&self, s: &Solution) -> usize {
+        self.neutral_of(&self.evaluations(s))
+    }
+
+    /// [`Hbm::neutral_multipliers`] from the solution's element evaluations.
+    fn neutral_of(&self, evals: &[Evaluation]) -> usize {
         let md = &self.model;
         let n = md.dofs();
         let null = |rows: &[&DMatrix<f64>]| -> usize {
@@ -87,7 +94,7 @@ impl Hbm {
         let stuck_sliders = self
             .elements
             .iter()
-            .zip(self.evaluations(s))
+            .zip(evals)
             .filter(|(e, ev)| is_slider(e) && ev.stuck_fraction() == 1.0)
             .count();
         positions + drifts + stuck_sliders
@@ -95,9 +102,17 @@ impl Hbm {
 
     /// All Floquet multipliers of `s` (None: singular mass matrix).
     pub fn multipliers(&self, s: &Solution) -> Option<Vec<nalgebra::Complex<f64>>> {
+        self.multipliers_of(s, &self.evaluations(s))
+    }
+
+    /// [`Hbm::multipliers`] from the solution's element evaluations.
+    fn multipliers_of(
+        &self,
+        s: &Solution,
+        evals: &[Evaluation],
+    ) -> Option<Vec<nalgebra::Complex<f64>>> {
         let md = &self.model;
         let n = md.dofs();
-        let evals = self.evaluations(s);
         let jenkins: Vec<usize> = self
             .elements
             .iter()
@@ -114,7 +129,7 @@ impl Hbm {
         let tangent = |t: usize| -> Vec<(f64, f64, bool)> {
             self.elements
                 .iter()
-                .zip(&evals)
+                .zip(evals)
                 .map(|(e, ev)| match e {
                     Element::Jenkins { .. } => (ev.dfdx[t], 0.0, ev.stuck[t]),
                     // The rigid stick as a stiff spring on the solution's stick pattern.
@@ -125,44 +140,50 @@ impl Hbm {
                 })
                 .collect()
         };
+        // Every interval's matrix is A0 = [[0, I], [−M⁻¹K, −M⁻¹C]] plus, per element, the
+        // rank-one terms −(k, c)·u_i g_i in the lower blocks (u_i = M⁻¹ g_iᵀ) and, for a
+        // slider, its state's column +k_t u_i (the force −Gᵀ(−k_t δw)).
+        let mut a0 = DMatrix::zeros(ns, ns);
+        a0.view_mut((0, n), (n, n))
+            .copy_from(&DMatrix::identity(n, n));
+        a0.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &md.k));
+        a0.view_mut((n, n), (n, n)).copy_from(&(-&minv * &md.c));
+        let u: Vec<DVector<f64>> = (0..md.g.nrows())
+            .map(|i| &minv * md.g.row(i).transpose())
+            .collect();
         let build = |tg: &[(f64, f64, bool)]| -> DMatrix<f64> {
-            let mut k = md.k.clone();
-            let mut c = md.c.clone();
-            let mut a = DMatrix::zeros(ns, ns);
-            // Coupling to the slider states: force −Gᵀ(−k_t δw) = +Gᵀ k_t δw.
-            let mut kw = DMatrix::zeros(n, nw);
+            let mut a = a0.clone();
             for (i, &(kx, cx, _)) in tg.iter().enumerate() {
                 let gi = md.g.row(i);
-                k += gi.transpose() * gi * kx;
-                c += gi.transpose() * gi * cx;
-                if let Some(w) = jenkins.iter().position(|&j| j == i) {
-                    for r in 0..n {
-                        kw[(r, w)] = gi[r] * kx;
+                for (off, v) in [(0, kx), (n, cx)] {
+                    if v == 0.0 {
+                        continue;
+                    }
+                    for c in 0..n {
+                        let gv = v * gi[c];
+                        if gv != 0.0 {
+                            let mut col = a.column_mut(off + c);
+                            col.rows_mut(n, n).axpy(-gv, &u[i], 1.0);
+                        }
                     }
                 }
-            }
-            a.view_mut((0, n), (n, n))
-                .copy_from(&DMatrix::identity(n, n));
-            a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * k));
-            a.view_mut((n, n), (n, n)).copy_from(&(-&minv * c));
-            if nw > 0 {
-                a.view_mut((n, 2 * n), (n, nw)).copy_from(&(&minv * kw));
+                if let Some(w) = jenkins.iter().position(|&j| j == i) {
+                    a.column_mut(2 * n + w)
+                        .rows_mut(n, n)
+                        .copy_from(&(&u[i] * kx));
+                }
             }
             a
         };
-        let reset = |tg: &[(f64, f64, bool)]| -> Option<DMatrix<f64>> {
-            let mut r = DMatrix::identity(ns, ns);
-            let mut any = false;
+        // A sliding slider's state is reset to δx = g_i δq after the interval: row 2n + w
+        // of the monodromy becomes g_i times its rows 0..n (the other rows stay).
+        let reset = |tg: &[(f64, f64, bool)], phi: &mut DMatrix<f64>| {
             for (w, &i) in jenkins.iter().enumerate() {
                 if !tg[i].2 {
-                    any = true;
-                    r[(2 * n + w, 2 * n + w)] = 0.0;
-                    for c in 0..n {
-                        r[(2 * n + w, c)] = md.g[(i, c)];
-                    }
+                    let row = md.g.row(i) * phi.rows(0, n);
+                    phi.row_mut(2 * n + w).copy_from(&row);
                 }
             }
-            any.then_some(r)
         };
         // Smooth elements only: the tangent is averaged over groups of samples (the first
         // Magnus term of each group, a second-order exponential integrator), so at most
@@ -197,11 +218,9 @@ impl Hbm {
             while t + run < nt && group == 1 && tangent(t + run) == tg {
                 run += 1;
             }
-            let e = (build(&tg) * (dt * run as f64)).exp();
-            phi = e * phi;
-            if let Some(r) = reset(&tg) {
-                phi = r * phi;
-            }
+            let e = expm(&(build(&tg) * (dt * run as f64)))?;
+            phi = mul(&e, &phi);
+            reset(&tg, &mut phi);
             t += run;
         }
         Some(phi.complex_eigenvalues().iter().copied().collect())
