@@ -43,6 +43,9 @@ pub struct LineReport {
     pub method: &'static str,
     /// Friction law of the solution ([`crate::vehicle::Line::friction`]).
     pub friction: &'static str,
+    /// Within two lines of a strut's whole-period stick beginning or ending (where the
+    /// hybrid law refines with the exact one; [`crate::vehicle::Line::near_stick_onset`]).
+    pub near_stick_onset: bool,
     pub iterations: usize,
     /// Relative harmonic residual of the solution.
     pub residual: f64,
@@ -418,6 +421,7 @@ fn level_report(
             frequency_hz: l.frequency_hz,
             method: l.method,
             friction: l.friction,
+            near_stick_onset: l.near_stick_onset,
             iterations: l.solution.iterations,
             residual: l.solution.residual,
             stuck_fraction: l.solution.stuck_fraction.clone(),
