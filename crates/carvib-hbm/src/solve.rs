@@ -1087,10 +1087,19 @@ impl Hbm {
                 Parameter::Level => (coef, start.omega, p),
             }
         };
+        // The condensed matrices at a frequency: along a level continuation always the
+        // start's (computed once).
+        let fixed = (param == Parameter::Level).then(|| self.blocks(start.omega));
+        let blocks_at = |om: f64| -> std::borrow::Cow<'_, Blocks> {
+            match &fixed {
+                Some(b) => std::borrow::Cow::Borrowed(b),
+                None => std::borrow::Cow::Owned(self.blocks(om)),
+            }
+        };
         // Scaled Jacobian [J·xs, ∂r/∂p·ps].
-        let jz = |z: &DVector<f64>| -> (DVector<f64>, DMatrix<f64>, Blocks, f64) {
+        let jz = |z: &DVector<f64>| -> (DVector<f64>, DMatrix<f64>, std::borrow::Cow<'_, Blocks>, f64) {
             let (coef, om, lv) = at(z);
-            let b = self.blocks(om);
+            let b = blocks_at(om);
             let (r, j) = self.residual_jacobian(&b, lv, &coef);
             let dp = self.dparam(param, &b, lv, &coef);
             let mut full = DMatrix::zeros(n, n + 1);
@@ -1171,7 +1180,7 @@ impl Hbm {
                     Parameter::Frequency => (end, start.level),
                     Parameter::Level => (start.omega, end),
                 };
-                let b = self.blocks(om);
+                let b = blocks_at(om);
                 let s = self.solve(&b, lv, &guess)?;
                 out.push(BranchPoint {
                     solution: s,
@@ -1180,7 +1189,7 @@ impl Hbm {
                 return Ok(out);
             }
             let (coef, om, lv) = at(&zc);
-            let b = self.blocks(om);
+            let b = blocks_at(om);
             let e = self.evaluate(&b, lv, &coef, Jac::None);
             out.push(BranchPoint {
                 solution: self.finish(&b, lv, coef, iters, &e),
