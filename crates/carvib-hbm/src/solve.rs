@@ -138,8 +138,11 @@ pub(crate) fn view(m: &DMatrix<f64>) -> faer::MatRef<'_, f64> {
 /// `c = a · b` by faer's matrix product (single-threaded; `c` resized to fit): on the
 /// small products here (≤ 1024 × 61) it avoids matrixmultiply's packing of both factors.
 pub(crate) fn product(c: &mut DMatrix<f64>, a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>) {
-    c.resize_mut(a.nrows(), b.ncols(), 0.0);
-    let (r, k) = (c.nrows(), c.ncols());
+    let (r, k) = (a.nrows(), b.ncols());
+    if c.shape() != (r, k) {
+        // (resize_mut copies entry by entry; the product overwrites them all anyway)
+        *c = DMatrix::zeros(r, k);
+    }
     faer::linalg::matmul::matmul(
         faer::MatMut::from_column_major_slice_mut(c.as_mut_slice(), r, k),
         faer::Accum::Replace,
@@ -637,15 +640,21 @@ impl Hbm {
                     *v = (z.re, z.im);
                 }
                 for (c, blk) in blocks {
-                    for l in 0..m {
-                        let src = blk.column(l);
-                        let mut col = jac.column_mut(c * m + l);
-                        let dst = &mut col.as_mut_slice()[i * m..(i + 1) * m];
+                    let cols = &mut jac.as_mut_slice()[c * m * nl * m..(c + 1) * m * nl * m];
+                    for (src, col) in blk
+                        .as_slice()
+                        .chunks_exact(m)
+                        .zip(cols.chunks_exact_mut(nl * m))
+                    {
+                        let dst = &mut col[i * m..(i + 1) * m];
                         dst[0] += rk[0].0 * src[0];
-                        for (k, &(rr, ri)) in rk.iter().enumerate().skip(1) {
-                            let (da, db) = (src[2 * k - 1], src[2 * k]);
-                            dst[2 * k - 1] += rr * da + ri * db;
-                            dst[2 * k] += -ri * da + rr * db;
+                        for ((d, s), &(rr, ri)) in dst[1..]
+                            .chunks_exact_mut(2)
+                            .zip(src[1..].chunks_exact(2))
+                            .zip(&rk[1..])
+                        {
+                            d[0] += rr * s[0] + ri * s[1];
+                            d[1] += -ri * s[0] + rr * s[1];
                         }
                     }
                 }
@@ -1097,7 +1106,12 @@ impl Hbm {
             }
         };
         // Scaled Jacobian [J·xs, ∂r/∂p·ps].
-        let jz = |z: &DVector<f64>| -> (DVector<f64>, DMatrix<f64>, std::borrow::Cow<'_, Blocks>, f64) {
+        let jz = |z: &DVector<f64>| -> (
+            DVector<f64>,
+            DMatrix<f64>,
+            std::borrow::Cow<'_, Blocks>,
+            f64,
+        ) {
             let (coef, om, lv) = at(z);
             let b = blocks_at(om);
             let (r, j) = self.residual_jacobian(&b, lv, &coef);
