@@ -208,6 +208,41 @@ fn write_level_frf(
     Ok((frf, f))
 }
 
+/// Task: part `p` of `parts` of a level's sweep into `w`; the last part of the level to
+/// finish joins the parts and finishes the sweep (hybrid refinement, [`VehicleHbm::finish`])
+/// and answers true (the level is swept).
+fn sweep_part_of_level(
+    v: &VehicleHbm,
+    w: &LevelWork,
+    level: f64,
+    blocks: &[crate::solve::Blocks],
+    (p, parts): (usize, &[std::ops::Range<usize>]),
+    blocks_s: f64,
+) -> bool {
+    let tm = *w.started.get_or_init(std::time::Instant::now);
+    let r = v.sweep_part(level, blocks, parts[p].clone());
+    let mut done_parts = w.parts.lock().unwrap();
+    done_parts.resize_with(parts.len(), || None);
+    done_parts[p] = Some(r);
+    if done_parts.iter().any(|x| x.is_none()) {
+        return false;
+    }
+    let joined: Result<Vec<Line>, VehicleError> = done_parts
+        .drain(..)
+        .map(|x| x.expect("every part done"))
+        .try_fold(Vec::new(), |mut all, part| {
+            all.extend(part?);
+            Ok(all)
+        });
+    drop(done_parts);
+    let r = joined.map(|mut lines| {
+        v.finish(level, blocks, &mut lines);
+        (lines, blocks_s + tm.elapsed().as_secs_f64())
+    });
+    let _ = w.lines.set(r);
+    true
+}
+
 /// [`run`] on at most `threads` threads. Tasks, in this order: every level's sweep parts
 /// (the parts of [`VehicleHbm::sweep_parts`], joined by the last to finish); then
 /// per level its FRF files and `threads` check tasks sharing its lines' Floquet and 2H
@@ -271,29 +306,9 @@ pub fn run_on(
     let task = |t: usize| {
         if t < nl * np {
             let (l, p) = (t / np, t % np);
-            let w = &work[l];
-            let tm = *w.started.get_or_init(std::time::Instant::now);
-            let r = v.sweep_part(levels[l], &blocks, parts[p].clone());
-            let mut done_parts = w.parts.lock().unwrap();
-            done_parts.resize_with(np, || None);
-            done_parts[p] = Some(r);
-            if done_parts.iter().any(|x| x.is_none()) {
+            if !sweep_part_of_level(&v, &work[l], levels[l], &blocks, (p, &parts), blocks_s) {
                 return;
             }
-            // The last part of the level: join them and finish (hybrid refinement).
-            let joined: Result<Vec<Line>, VehicleError> = done_parts
-                .drain(..)
-                .map(|x| x.expect("every part done"))
-                .try_fold(Vec::new(), |mut all, part| {
-                    all.extend(part?);
-                    Ok(all)
-                });
-            drop(done_parts);
-            let r = joined.map(|mut lines| {
-                v.finish(levels[l], &blocks, &mut lines);
-                (lines, blocks_s + tm.elapsed().as_secs_f64())
-            });
-            let _ = w.lines.set(r);
             mark(&|d| d.swept[l] = true);
         } else if t < nl * np + nl * per_level {
             let (l, k) = ((t - nl * np) / per_level, (t - nl * np) % per_level);
