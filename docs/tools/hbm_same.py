@@ -33,10 +33,19 @@ def compare(a, b, tol):
     (ha, fa), (hb, fb) = load(a), load(b)
     bad = []
     worst_h1 = 0.0
+    top = max(max(mag(c)) for c in fa["channels"])
     for ca, cb in zip(fa["channels"], fb["channels"]):
         ma, mb = mag(ca), mag(cb)
         peak = max(ma)
-        d = max(abs(x - y) for x, y in zip(ma, mb)) / peak
+        if peak < 1e-6 * top:
+            # A channel that is zero by symmetry (e.g. the windscreen's centre under the
+            # out-of-phase front excitation: |H1| ~ 1e-10 against ~1): its values are
+            # round-off, so it is measured against the largest channel's peak.
+            d = max(abs(x - y) for x, y in zip(ma, mb)) / top
+            print(f"   {ca['name']}: peak {peak:.1e} (zero by symmetry), "
+                  f"differs by {d:.1e} of the largest peak")
+        else:
+            d = max(abs(x - y) for x, y in zip(ma, mb)) / peak
         worst_h1 = max(worst_h1, d)
         if d > tol or len(ma) != len(mb):
             bad.append(f"{ca['name']}: |H1| differs by {d:.2e} of the peak")
