@@ -3,13 +3,13 @@
 //! the matrix exponential", SIAM J. Matrix Anal. Appl. 31(3), 2009, Algorithm 5.1, with
 //! exact norms of the powers): the scaling 2^s comes from `‖A^k‖^(1/k)`, k = 6…10, not from
 //! ‖A‖₁. That matters here: a stiff spring ω² in the first-order form `[[0, I], [−ω², …]]`
-//! has ‖A‖₁ ≈ ω² but ‖A^k‖^(1/k) ≈ ω, and scaling by the 1-norm took 13–16 squarings per
-//! interval on the vehicle's stuck sliders instead of 5–8 (each one a product, and an
-//! overscaling that costs accuracy).
+//! has ‖A‖₁ ≈ ω² but ‖A^k‖^(1/k) ≈ ω; scaling by the 1-norm (Higham 2005) took 13–16
+//! squarings per interval on the vehicle's stuck sliders instead of 0–3.
 //!
-//! The same algorithm as nalgebra's `exp`, with faer's products and LU (nalgebra's
-//! unblocked LU with 2n right-hand sides was a third of its time); `tests` checks the two
-//! against each other and against closed forms.
+//! It is the algorithm of nalgebra's `exp`, on faer's products and LU (nalgebra packs both
+//! factors of every 54 × 54 product and solves with its unblocked LU); in the release
+//! build the Floquet check of the vehicle costs ~10 % less with it (docs/performance.md).
+//! `tests` checks it against nalgebra's and against closed forms.
 
 use crate::solve::{mul, mul_into, Lu};
 use nalgebra::DMatrix;

@@ -16,6 +16,7 @@ use crate::elements::{Element, Evaluation};
 use crate::fourier::Fourier;
 use crate::linear::{HarmonicBlock, LinearModel, C64};
 use nalgebra::{DMatrix, DVector};
+use std::borrow::Cow;
 
 /// Errors of the solver, each saying what did not converge where.
 #[derive(Debug, thiserror::Error)]
@@ -1096,22 +1097,15 @@ impl Hbm {
                 Parameter::Level => (coef, start.omega, p),
             }
         };
-        // The condensed matrices at a frequency: along a level continuation always the
-        // start's (computed once).
+        // Along a level continuation the frequency stays the start's: its matrices once.
         let fixed = (param == Parameter::Level).then(|| self.blocks(start.omega));
-        let blocks_at = |om: f64| -> std::borrow::Cow<'_, Blocks> {
-            match &fixed {
-                Some(b) => std::borrow::Cow::Borrowed(b),
-                None => std::borrow::Cow::Owned(self.blocks(om)),
-            }
+        let blocks_at = |om| {
+            fixed
+                .as_ref()
+                .map_or_else(|| Cow::Owned(self.blocks(om)), Cow::Borrowed)
         };
         // Scaled Jacobian [J·xs, ∂r/∂p·ps].
-        let jz = |z: &DVector<f64>| -> (
-            DVector<f64>,
-            DMatrix<f64>,
-            std::borrow::Cow<'_, Blocks>,
-            f64,
-        ) {
+        let jz = |z: &DVector<f64>| -> (DVector<f64>, DMatrix<f64>, Cow<'_, Blocks>, f64) {
             let (coef, om, lv) = at(z);
             let b = blocks_at(om);
             let (r, j) = self.residual_jacobian(&b, lv, &coef);
