@@ -185,16 +185,15 @@ impl Hbm {
                 }
             }
         };
-        // Smooth elements only: the tangent is averaged over groups of samples (the first
-        // Magnus term of each group, a second-order exponential integrator), so at most
-        // `floquet_intervals` exponentials per period. Jenkins sliders switch their state
-        // between samples and keep one interval per run of equal states. (`floquet_intervals`
-        // ≥ N: one interval per sample, the earlier scheme.)
-        let group = if nw == 0 {
-            nt.div_ceil(self.floquet_intervals.max(1)).max(1)
-        } else {
-            1
-        };
+        // The tangent is averaged over groups of samples (the first Magnus term of each
+        // group, a second-order exponential integrator), so at most `floquet_intervals`
+        // exponentials per period — within runs of equal slider states: a group never
+        // spans a slider's stick/slip switch, so each slider's stuck spring and its reset
+        // stay exact (a sliding slider carries no force, and its reset at the end of the
+        // group equals the per-sample ones). (`floquet_intervals` ≥ N: one interval per
+        // sample, the earlier scheme.)
+        let group = nt.div_ceil(self.floquet_intervals.max(1)).max(1);
+        let states = |t: usize| -> Vec<bool> { jenkins.iter().map(|&i| tangent(t)[i].2).collect() };
         let mean_tangent = |t0: usize, len: usize| -> Vec<(f64, f64, bool)> {
             let mut tg = tangent(t0);
             for t in t0 + 1..t0 + len {
@@ -212,16 +211,17 @@ impl Hbm {
         let mut phi = DMatrix::<f64>::identity(ns, ns);
         let mut t = 0;
         while t < nt {
-            let len = group.min(nt - t);
-            let tg = mean_tangent(t, len);
-            let mut run = len;
-            while t + run < nt && group == 1 && tangent(t + run) == tg {
-                run += 1;
+            // The group: up to `group` samples of the slider states at t.
+            let st = states(t);
+            let mut len = 1;
+            while len < group && t + len < nt && (nw == 0 || states(t + len) == st) {
+                len += 1;
             }
-            let e = expm(&(build(&tg) * (dt * run as f64)))?;
+            let tg = mean_tangent(t, len);
+            let e = expm(&(build(&tg) * (dt * len as f64)))?;
             phi = mul(&e, &phi);
             reset(&tg, &mut phi);
-            t += run;
+            t += len;
         }
         Some(phi.complex_eigenvalues().iter().copied().collect())
     }

@@ -229,40 +229,70 @@ fn local_checks_cover_the_slip_onsets_and_the_grouped_monodromy_matches_the_per_
     // The monodromy from 64 tangent-averaged intervals against one exponential per sample
     // (256) at 6.0 Hz, where both strut pairs slip: the five largest multipliers, which
     // decide stability (measured: to 3.5e-4; the mid-range friction-damped ones, 0.4–0.9,
-    // are off by up to 0.1 — docs/harmonic-balance.md).
-    let s = &lines[5].solution;
-    let mut per_sample = v.hbm.clone();
-    per_sample.floquet_intervals = usize::MAX;
-    let sorted = |h: &carvib_hbm::Hbm| {
-        let mut m: Vec<f64> = h.multipliers(s).unwrap().iter().map(|z| z.norm()).collect();
+    // are off by up to 0.1 — docs/harmonic-balance.md). Both laws: the hybrid default's
+    // exact law on this line (its groups never span a slider's stick/slip switch), and
+    // the smooth law's solution of it.
+    assert_eq!(
+        lines[5].friction, "exact",
+        "6.0 Hz ×1 is refined by the exact law"
+    );
+    let mut smooth = VehicleHbm::new(
+        &sc,
+        &HbmOptions {
+            friction: FrictionTreatment::Smooth,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    smooth.lines = v.lines.clone();
+    let smooth_lines = smooth.sweep(1.0).unwrap();
+    for (h, s) in [
+        (v.hbm_for(&lines[5]), &lines[5].solution),
+        (smooth.hbm_for(&smooth_lines[5]), &smooth_lines[5].solution),
+    ] {
+        let mut per_sample = h.clone();
+        per_sample.floquet_intervals = usize::MAX;
+        let sorted = |h: &carvib_hbm::Hbm| {
+            let mut m: Vec<f64> = h.multipliers(s).unwrap().iter().map(|z| z.norm()).collect();
+            m.sort_by(|a, b| b.total_cmp(a));
+            m
+        };
+        let (a, b) = (sorted(h), sorted(&per_sample));
+        let d = a[..5]
+            .iter()
+            .zip(&b[..5])
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        println!(
+            "6.0 Hz: five largest multipliers, grouped {:?} vs per sample {:?} (max diff {d:.2e})",
+            &a[..5],
+            &b[..5]
+        );
+        assert!(d < 1e-3, "{d:e}");
+        assert_eq!(h.floquet(s).stable, per_sample.floquet(s).stable);
+    }
+    let (s, hbm) = (&smooth_lines[5].solution, smooth.hbm_for(&smooth_lines[5]));
+    let a = {
+        let mut m: Vec<f64> = hbm
+            .multipliers(s)
+            .unwrap()
+            .iter()
+            .map(|z| z.norm())
+            .collect();
         m.sort_by(|a, b| b.total_cmp(a));
         m
     };
-    let (a, b) = (sorted(&v.hbm), sorted(&per_sample));
-    let d = a[..5]
-        .iter()
-        .zip(&b[..5])
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
-    println!(
-        "6.0 Hz: five largest multipliers, grouped {:?} vs per sample {:?} (max diff {d:.2e})",
-        &a[..5],
-        &b[..5]
-    );
-    assert!(d < 1e-3, "{d:e}");
-    assert_eq!(v.hbm.floquet(s).stable, per_sample.floquet(s).stable);
     // The reported maximum leaves out the structurally neutral multiplier (the damped free
     // wheel spin: one constant displacement no spring or element sees) and is the largest
     // of the others — independently: the largest with |μ − 1| > 1e-6.
-    let f = v.hbm.floquet(s);
+    let f = hbm.floquet(s);
     assert_eq!(f.neutral, 1, "{f:?}");
     assert!(
         (a[0] - 1.0).abs() < 1e-6,
         "largest |mu| {} is not the neutral 1",
         a[0]
     );
-    let others = v
-        .hbm
+    let others = hbm
         .multipliers(s)
         .unwrap()
         .iter()
