@@ -177,12 +177,13 @@ impl Doubled {
         let mut v2 = v.clone();
         // Each line is re-solved with the law it was solved with.
         // So are exact friction's smooth fall-back and hybrid friction's exact refinement.
-        // The exact law's iteration bound kept (its 2H re-solve stalls at a relative
+        // The tolerance and the exact law's iteration bound kept (its 2H re-solve stalls at a relative
         // residual ~1e-4 on the stick–slip lines: 40 iterations cost 0.7 s a line for the
         // same change to 1e-3).
         let doubled = |p: &crate::Hbm| -> Result<crate::Hbm, VehicleError> {
             let mut d = crate::Hbm::new(p.model.clone(), p.elements.clone(), h2, n2)?;
             d.max_iterations = p.max_iterations;
+            d.tolerance = p.tolerance;
             Ok(d)
         };
         v2.hbm = doubled(&v.hbm)?;

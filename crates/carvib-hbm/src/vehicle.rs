@@ -118,6 +118,10 @@ pub struct HbmOptions {
     pub resolution_hz: Option<f64>,
     /// Tyre vertical force elements (quadratic spring, lift-off); off = linear tyres.
     pub tyres: bool,
+    /// Newton's relative residual tolerance ([`Hbm::tolerance`]): [`CONVERGED`], the
+    /// report's threshold for a converged line (front ×1: |H1| within 1.4e-9 of the peak
+    /// of the 1e-10 solution, 15 % less CPU for the sweep).
+    pub tolerance: f64,
 }
 
 impl Default for HbmOptions {
@@ -132,6 +136,7 @@ impl Default for HbmOptions {
             penalty_factor: 10.0,
             resolution_hz: None,
             tyres: true,
+            tolerance: CONVERGED,
         }
     }
 }
@@ -309,11 +314,22 @@ fn the_laws(
             o.samples,
         )
     };
+    let tol = |mut h: Hbm| {
+        h.tolerance = o.tolerance;
+        h
+    };
+    let smooth = || smooth().map(tol);
+    let exact = || exact().map(tol);
     Ok(match o.friction {
         FrictionTreatment::Exact => (exact()?, Some(smooth()?), None),
         FrictionTreatment::Hybrid => (smooth()?, None, Some(exact()?)),
         _ => (
-            Hbm::new(model.clone(), elements.clone(), o.harmonics, o.samples)?,
+            tol(Hbm::new(
+                model.clone(),
+                elements.clone(),
+                o.harmonics,
+                o.samples,
+            )?),
             None,
             None,
         ),
