@@ -315,8 +315,16 @@ fn a_line_where_newton_stalls_is_recovered_converged_and_matches_the_time_domain
     // hydropuls_rear.toml with simulation.dt = 2.5e-4, --levels 1, release, 2026-12-21):
     // |H| of body_front_left / body_rear_left at 5.6 Hz.
     let reference = [1.6583, 1.8368];
+    // The smooth law: this is the sweep's recovery path (the hybrid default refines the
+    // line afterwards); at the tolerance of session 5, 1e-10 (at the default 1e-8 plain
+    // Newton reaches 2.7e-9 in its 40th iteration here).
     let sc = scenario("hydropuls_rear.toml");
-    let mut v = VehicleHbm::new(&sc, &HbmOptions::default()).unwrap();
+    let smooth = HbmOptions {
+        friction: FrictionTreatment::Smooth,
+        tolerance: 1e-10,
+        ..Default::default()
+    };
+    let mut v = VehicleHbm::new(&sc, &smooth).unwrap();
     v.lines = vec![5.0, 5.2, 5.4, 5.6];
     let lines = v.sweep(1.0).unwrap();
     for l in &lines {
