@@ -45,6 +45,21 @@ pub struct HarmonicBlock {
 }
 
 impl LinearModel {
+    /// A small coupled model (2 DOF, 3 nonlinear coordinates, road and force input) for
+    /// tests and examples of the solver.
+    pub fn two_dof_example() -> LinearModel {
+        LinearModel {
+            m: DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 2.0]),
+            c: DMatrix::from_row_slice(2, 2, &[0.1, -0.05, -0.05, 0.05]),
+            k: DMatrix::from_row_slice(2, 2, &[3.0, -1.0, -1.0, 1.5]),
+            bk: DVector::from_vec(vec![1.0, 0.2]),
+            bc: DVector::from_vec(vec![0.0, 0.1]),
+            g: DMatrix::from_row_slice(3, 2, &[1.0, -1.0, 0.0, 1.0, 1.0, 0.5]),
+            s: DVector::from_vec(vec![0.0, 0.3, -0.2]),
+            outputs: DMatrix::from_row_slice(1, 2, &[0.0, 1.0]),
+        }
+    }
+
     pub fn dofs(&self) -> usize {
         self.m.nrows()
     }

@@ -1234,19 +1234,6 @@ mod tests {
         a
     }
 
-    fn two_dof() -> LinearModel {
-        LinearModel {
-            m: DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 2.0]),
-            c: DMatrix::from_row_slice(2, 2, &[0.1, -0.05, -0.05, 0.05]),
-            k: DMatrix::from_row_slice(2, 2, &[3.0, -1.0, -1.0, 1.5]),
-            bk: DVector::from_vec(vec![1.0, 0.2]),
-            bc: DVector::from_vec(vec![0.0, 0.1]),
-            g: DMatrix::from_row_slice(3, 2, &[1.0, -1.0, 0.0, 1.0, 1.0, 0.5]),
-            s: DVector::from_vec(vec![0.0, 0.3, -0.2]),
-            outputs: DMatrix::from_row_slice(1, 2, &[0.0, 1.0]),
-        }
-    }
-
     #[test]
     fn times_harmonic_map_equals_the_product_with_the_map() {
         let h = 6;
@@ -1282,7 +1269,7 @@ mod tests {
         ];
         for (seed, el) in kinds.iter().enumerate() {
             let els = vec![el.clone(), Element::Zero, el.clone()];
-            let hbm = Hbm::new(two_dof(), els, 5, 64).unwrap();
+            let hbm = Hbm::new(LinearModel::two_dof_example(), els, 5, 64).unwrap();
             let b = hbm.blocks(1.3);
             let coef = DVector::from_fn(hbm.unknowns(), |i, _| {
                 0.3 * ((i as f64) * (1.7 + seed as f64)).sin()

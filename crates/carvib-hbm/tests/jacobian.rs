@@ -2,19 +2,6 @@
 use carvib_hbm::{Element, Hbm, LinearModel};
 use nalgebra::{DMatrix, DVector};
 
-fn two_dof() -> LinearModel {
-    LinearModel {
-        m: DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 2.0]),
-        c: DMatrix::from_row_slice(2, 2, &[0.1, -0.05, -0.05, 0.05]),
-        k: DMatrix::from_row_slice(2, 2, &[3.0, -1.0, -1.0, 1.5]),
-        bk: DVector::from_vec(vec![1.0, 0.2]),
-        bc: DVector::from_vec(vec![0.0, 0.1]),
-        g: DMatrix::from_row_slice(3, 2, &[1.0, -1.0, 0.0, 1.0, 1.0, 0.5]),
-        s: DVector::from_vec(vec![0.0, 0.3, -0.2]),
-        outputs: DMatrix::from_row_slice(1, 2, &[0.0, 1.0]),
-    }
-}
-
 #[test]
 fn analytic_jacobian_equals_finite_differences() {
     let els = vec![
@@ -32,7 +19,7 @@ fn analytic_jacobian_equals_finite_differences() {
             damping: 0.4,
         },
     ];
-    let hbm = Hbm::new(two_dof(), els, 4, 64).unwrap();
+    let hbm = Hbm::new(LinearModel::two_dof_example(), els, 4, 64).unwrap();
     let b = hbm.blocks(1.3);
     let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
     let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
@@ -59,7 +46,7 @@ fn analytic_jacobian_of_the_smooth_friction_law_equals_finite_differences() {
         Element::Cubic { k3: 0.7 },
         Element::Zero,
     ];
-    let hbm = Hbm::new(two_dof(), els, 4, 64).unwrap();
+    let hbm = Hbm::new(LinearModel::two_dof_example(), els, 4, 64).unwrap();
     let b = hbm.blocks(1.3);
     let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
     let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
@@ -92,7 +79,7 @@ fn analytic_jacobian_of_the_exact_friction_sliders_equals_finite_differences() {
             damping: 0.4,
         },
     ];
-    let hbm = Hbm::new(two_dof(), els, 4, 64).unwrap();
+    let hbm = Hbm::new(LinearModel::two_dof_example(), els, 4, 64).unwrap();
     let b = hbm.blocks(1.3);
     let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
     let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
