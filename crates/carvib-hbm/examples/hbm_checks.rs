@@ -6,18 +6,8 @@
 use carvib_hbm::checks::{self, Checks};
 use carvib_hbm::vehicle::{HbmOptions, VehicleHbm};
 
-fn cpu() -> f64 {
-    // Process CPU time (user + system) from /proc/self/stat, in s.
-    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let f: Vec<&str> = s
-        .rsplit(')')
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .collect();
-    let t = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    (t(11) + t(12)) / 100.0
-}
+mod common;
+use common::cpu;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
