@@ -198,6 +198,13 @@ impl Doubled {
     /// Largest relative |H1| change over outputs (a node's against [`NODE_FLOOR`] of the
     /// largest) between `line` (solved by `v` at H) and its re-solve at 2H, started from `line`'s coefficients (the added harmonics zero).
     pub fn change(&self, v: &VehicleHbm, line: &Line) -> Result<f64, VehicleError> {
+        Ok(self.resolve(v, line)?.0)
+    }
+
+    /// [`Doubled::change`] and the 2H re-solve's relative residual (above
+    /// [`crate::vehicle::CONVERGED`]: it stalled, and the change is measured against an
+    /// unconverged solution — the report says so).
+    pub fn resolve(&self, v: &VehicleHbm, line: &Line) -> Result<(f64, f64), VehicleError> {
         let s = &line.solution;
         let (m1, m2) = (self.m1, self.v2.hbm.fourier.width());
         let nl = v.hbm.elements.len();
@@ -230,7 +237,7 @@ impl Doubled {
             let a = v.h1(line, o).norm();
             worst = worst.max((a - bo).abs() / bo.max(floor).max(1e-300));
         }
-        Ok(worst)
+        Ok((worst, l2.solution.residual))
     }
 }
 

@@ -79,6 +79,8 @@ pub struct LevelReport {
     pub harmonics_checked_lines: usize,
     /// Line of the largest change (None: no line re-solved).
     pub harmonics_check_at_hz: Option<f64>,
+    /// Lines whose 2H re-solve stalled: (frequency [Hz], its relative residual).
+    pub harmonics_stalled: Vec<(f64, f64)>,
     /// "local", "all" or "off" ([`Checks`]).
     pub checks: &'static str,
     /// Lines with Floquet multipliers.
@@ -135,7 +137,8 @@ struct LevelWork {
     next_unit: AtomicUsize,
     /// Results per unit: multipliers, or the 2H change; and the units' summed wall [s].
     floquet: Mutex<Vec<(usize, crate::Floquet)>>,
-    doubled: Mutex<Vec<Result<(usize, f64), VehicleError>>>,
+    /// 2H units: (line, change, the re-solve's residual).
+    doubled: Mutex<Vec<Result<(usize, f64, f64), VehicleError>>>,
     checks_s: Mutex<f64>,
     /// The FRF and its files, written as soon as the sweep is done (no checks needed).
     frf: Mutex<Option<Result<(FrfSet, Vec<PathBuf>), VehicleError>>>,
@@ -349,7 +352,7 @@ pub fn run_on(
                     }
                     Unit::Doubled(i) => {
                         let d = doubled.as_ref().expect("2H units only with checks on");
-                        let r = d.change(&v, &lines[i]).map(|c| (i, c));
+                        let r = d.resolve(&v, &lines[i]).map(|(c, res)| (i, c, res));
                         w.doubled.lock().unwrap().push(r);
                     }
                 }
@@ -420,12 +423,19 @@ fn level_report(
     // A 2H re-solve that does not converge is a finding about the check, not a failed
     // run: it is reported (below) and the line counts as not checked.
     let mut not_checked = Vec::new();
+    let mut stalled_2h = Vec::new();
     for r in w.doubled.lock().unwrap().drain(..) {
         match r {
-            Ok((i, c)) => changes[i] = c,
+            Ok((i, c, res)) => {
+                changes[i] = c;
+                if res > crate::vehicle::CONVERGED {
+                    stalled_2h.push((lines[i].frequency_hz, res));
+                }
+            }
             Err(e) => not_checked.push(e.to_string()),
         }
     }
+    stalled_2h.sort_by(|a, b| a.0.total_cmp(&b.0));
     // In line order, as the sequential check (the first line of the largest change).
     let (hcheck, hat) =
         checks::largest_change(hidx.iter().map(|&i| (changes[i], lines[i].frequency_hz)));
@@ -448,6 +458,16 @@ fn level_report(
         })
         .collect();
     let mut warnings = validity(v, lines, &line_reports, hcheck, sc);
+    if !stalled_2h.is_empty() {
+        let at: Vec<String> = stalled_2h
+            .iter()
+            .map(|(f, r)| format!("{f:.2} ({r:.1e})"))
+            .collect();
+        warnings.push(format!(
+            "the 2H re-solve stalled short of convergence (relative residual) at {} Hz: the H-doubling change there is measured against an unconverged 2H solution",
+            at.join(", ")
+        ));
+    }
     for e in not_checked {
         warnings.push(format!(
             "H convergence not checked on a line: the 2H re-solve failed ({e}); check with the time domain: `carvib run <scenario>`"
@@ -460,6 +480,7 @@ fn level_report(
         harmonics_check: hcheck,
         harmonics_checked_lines: hidx.len(),
         harmonics_check_at_hz: hat,
+        harmonics_stalled: stalled_2h,
         checks: match o.checks {
             Checks::Local => "local",
             Checks::All => "all",
