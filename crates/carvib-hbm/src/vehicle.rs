@@ -278,61 +278,42 @@ fn the_laws(
     lines: &[f64],
     frictions: &[(carvib_model::DryFriction, f64)],
 ) -> Result<(Hbm, Option<Hbm>, Option<Hbm>), VehicleError> {
-    let with = |law: FrictionTreatment| -> Vec<Element> {
+    // The exact law's penalty is scaled by the slider's condensed dynamic stiffness at the
+    // middle line.
+    let mid = lines.get(lines.len() / 2).copied().unwrap_or(1.0);
+    let r = model.block(2.0 * PI * mid).r;
+    // The problem with the friction DOFs' elements of `law` (None: as given).
+    let problem = |law: Option<FrictionTreatment>| -> Result<Hbm, VehicleError> {
         let mut els = elements.clone();
-        let mid = lines.get(lines.len() / 2).copied().unwrap_or(1.0);
-        let r = model.block(2.0 * PI * mid).r;
-        let lo = HbmOptions {
-            friction: law,
-            ..o.clone()
-        };
-        for (i, (f, kt)) in frictions.iter().enumerate() {
-            els[i] = friction_element(&lo, f, *kt);
-            if let Element::Exact { penalty, .. } = &mut els[i] {
-                *penalty = o.penalty_factor / r[(i, i)].norm().max(1e-300);
+        if let Some(law) = law {
+            let lo = HbmOptions {
+                friction: law,
+                ..o.clone()
+            };
+            for (i, (f, kt)) in frictions.iter().enumerate() {
+                els[i] = friction_element(&lo, f, *kt);
+                if let Element::Exact { penalty, .. } = &mut els[i] {
+                    *penalty = o.penalty_factor / r[(i, i)].norm().max(1e-300);
+                }
             }
         }
-        els
-    };
-    // An exact-friction attempt that needs more Newton steps than EXACT_ITERATIONS goes to
-    // the smooth law (a stalled exact attempt is the exact sweep's main cost).
-    let exact = || -> Result<Hbm, VehicleError> {
-        let mut h = Hbm::new(
-            model.clone(),
-            with(FrictionTreatment::Exact),
-            o.harmonics,
-            o.samples,
-        )?;
-        h.max_iterations = EXACT_ITERATIONS;
+        let mut h = Hbm::new(model.clone(), els, o.harmonics, o.samples)?;
+        h.tolerance = o.tolerance;
+        // An exact-friction attempt that needs more Newton steps than EXACT_ITERATIONS
+        // goes to the smooth law (a stalled exact attempt is the exact sweep's main cost).
+        if law == Some(FrictionTreatment::Exact) {
+            h.max_iterations = EXACT_ITERATIONS;
+        }
         Ok(h)
     };
-    let smooth = || {
-        Hbm::new(
-            model.clone(),
-            with(FrictionTreatment::Smooth),
-            o.harmonics,
-            o.samples,
-        )
-    };
-    let tol = |mut h: Hbm| {
-        h.tolerance = o.tolerance;
-        h
-    };
-    let smooth = || smooth().map(tol);
-    let exact = || exact().map(tol);
+    let (exact, smooth) = (
+        || problem(Some(FrictionTreatment::Exact)),
+        || problem(Some(FrictionTreatment::Smooth)),
+    );
     Ok(match o.friction {
         FrictionTreatment::Exact => (exact()?, Some(smooth()?), None),
         FrictionTreatment::Hybrid => (smooth()?, None, Some(exact()?)),
-        _ => (
-            tol(Hbm::new(
-                model.clone(),
-                elements.clone(),
-                o.harmonics,
-                o.samples,
-            )?),
-            None,
-            None,
-        ),
+        _ => (problem(None)?, None, None),
     })
 }
 
