@@ -12,17 +12,9 @@ fn analytic_jacobian_equals_finite_differences() {
         },
         Element::Cubic { k3: 0.7 },
         // Lifts off over part of the period (velocity-dependent there).
-        Element::TyreVertical {
-            preload: 0.3,
-            stiffness: 2.0,
-            quadratic: 0.5,
-            damping: 0.4,
-        },
+        lifting_tyre(),
     ];
-    let hbm = Hbm::new(LinearModel::two_dof_example(), els, 4, 64).unwrap();
-    let b = hbm.blocks(1.3);
-    let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
-    let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
+    let (hbm, b, x, j) = at_a_test_point(els);
     // The tyre coordinate (x = q1 + 0.5 q2 − 0.2 u) is off the road over part of the period.
     let m = hbm.fourier.width();
     let (mut xt, mut xd) = (vec![0.0; 64], vec![0.0; 64]);
@@ -46,10 +38,7 @@ fn analytic_jacobian_of_the_smooth_friction_law_equals_finite_differences() {
         Element::Cubic { k3: 0.7 },
         Element::Zero,
     ];
-    let hbm = Hbm::new(LinearModel::two_dof_example(), els, 4, 64).unwrap();
-    let b = hbm.blocks(1.3);
-    let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
-    let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
+    let (hbm, b, x, j) = at_a_test_point(els);
     let worst = worst_column_difference(&hbm, &b, &x, &j);
     assert!(worst < 1e-6, "worst column difference {worst:e}");
 }
@@ -72,17 +61,9 @@ fn analytic_jacobian_of_the_exact_friction_sliders_equals_finite_differences() {
             penalty: 5.0,
             stiffness: 100.0,
         },
-        Element::TyreVertical {
-            preload: 0.3,
-            stiffness: 2.0,
-            quadratic: 0.5,
-            damping: 0.4,
-        },
+        lifting_tyre(),
     ];
-    let hbm = Hbm::new(LinearModel::two_dof_example(), els, 4, 64).unwrap();
-    let b = hbm.blocks(1.3);
-    let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
-    let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
+    let (hbm, b, x, j) = at_a_test_point(els);
     let s = hbm.solve(&b, 1.0, &x).ok();
     let worst = worst_column_difference(&hbm, &b, &x, &j);
     // Both sliders stick and slip over the period at this point (the test can fail).
@@ -106,6 +87,26 @@ fn analytic_jacobian_of_the_exact_friction_sliders_equals_finite_differences() {
 
 /// Largest difference between the columns of the analytic Jacobian `j` at `x` and central
 /// differences of the residual (level 1).
+/// The two-DOF model with `els`, its blocks at ω = 1.3, a point x in the coefficients
+/// and the analytic Jacobian there.
+fn at_a_test_point(els: Vec<Element>) -> (Hbm, carvib_hbm::Blocks, DVector<f64>, DMatrix<f64>) {
+    let hbm = Hbm::new(LinearModel::two_dof_example(), els, 4, 64).unwrap();
+    let b = hbm.blocks(1.3);
+    let x = DVector::from_fn(hbm.unknowns(), |i, _| 0.3 * ((i as f64) * 1.7).sin());
+    let (_, j) = hbm.residual_jacobian(&b, 1.0, &x);
+    (hbm, b, x, j)
+}
+
+/// A tyre element that lifts off over part of the period at the test point.
+fn lifting_tyre() -> Element {
+    Element::TyreVertical {
+        preload: 0.3,
+        stiffness: 2.0,
+        quadratic: 0.5,
+        damping: 0.4,
+    }
+}
+
 fn worst_column_difference(
     hbm: &Hbm,
     b: &carvib_hbm::Blocks,
